@@ -1,0 +1,226 @@
+//! Crest-factor optimisation of multisine phases.
+//!
+//! The sampled periodic multisine with `N` samples per period is synthesised exactly by an
+//! inverse FFT: `X(k_l) = (N/2) A_l exp(j phi_l)`. Two stages, from several starts
+//! (Schroeder phases, then random ones), keeping the iterate with the lowest crest factor:
+//!
+//! 1. **Clipping with amplitude restoration** (Van der Ouderaa et al. 1988): clip the
+//!    signal at a fraction of its peak, take the phases of the clipped signal's spectrum at
+//!    the lines, restore the amplitudes.
+//! 2. **`L_p` descent** (Guillaume et al. 1991): minimise `F_p(phi) = (1/p) ln mean |x/c|^p`
+//!    for `p = 4, 8, 16, ...` (its limit is the peak), by gradient descent with
+//!    Barzilai-Borwein steps. With `g_n = |x_n/c|^{p-1} sign(x_n) / (c M)`,
+//!    `M = mean |x/c|^p`, the gradient is
+//!
+//!    ```text
+//!    dF_p/dphi_l = -(A_l / N) Im( exp(j phi_l) conj(G(k_l)) ),   G = DFT(g),
+//!    ```
+//!
+//!    one forward and one inverse FFT per step.
+
+use std::f64::consts::PI;
+
+use num_complex::Complex64;
+use rand::Rng;
+
+use crate::dft::RealDft;
+use crate::multisine::{crest_factor, random_phases, schroeder_phases};
+
+/// Options of [`optimise_phases`]. The defaults reach crest factor 1.4 on dense grids.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CrestOptions {
+    /// Clipping iterations per start.
+    pub clip_iterations: usize,
+    /// Clip level as a fraction of the current peak.
+    pub clip_ratio: f64,
+    /// Largest exponent of the `L_p` stage (doubling from 4).
+    pub max_p: u32,
+    /// Descent steps per exponent.
+    pub steps_per_p: usize,
+    /// Random starts in addition to the Schroeder start.
+    pub random_starts: usize,
+}
+
+impl Default for CrestOptions {
+    fn default() -> Self {
+        Self {
+            clip_iterations: 200,
+            clip_ratio: 0.9,
+            max_p: 256,
+            steps_per_p: 60,
+            random_starts: 2,
+        }
+    }
+}
+
+/// What [`optimise_phases`] found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CrestResult {
+    /// The best phases, in rad.
+    pub phases: Vec<f64>,
+    /// Their sampled crest factor.
+    pub crest_factor: f64,
+    /// Crest factor of the Schroeder start, for comparison.
+    pub schroeder_crest_factor: f64,
+}
+
+struct Synthesiser<'a> {
+    plan: RealDft,
+    harmonics: &'a [usize],
+    amplitudes: &'a [f64],
+}
+
+impl Synthesiser<'_> {
+    fn signal(&self, phases: &[f64]) -> Vec<f64> {
+        let mut spectrum = vec![Complex64::new(0.0, 0.0); self.plan.bins()];
+        let half = self.plan.len() as f64 / 2.0;
+        for ((k, a), phi) in self.harmonics.iter().zip(self.amplitudes).zip(phases) {
+            spectrum[*k] = Complex64::from_polar(half * a, *phi);
+        }
+        self.plan.inverse(&spectrum)
+    }
+
+    /// `F_p` and its gradient at `phases`, plus the sampled crest factor there.
+    fn lp_objective(&self, phases: &[f64], p: i32) -> (f64, Vec<f64>, f64, Vec<f64>) {
+        let x = self.signal(phases);
+        let c = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let n = x.len() as f64;
+        let mean: f64 = x.iter().map(|v| (v / c).powi(p)).sum::<f64>() / n;
+        let value = mean.ln() / p as f64 + c.ln();
+        let g: Vec<f64> = x
+            .iter()
+            .map(|v| (v / c).powi(p - 1) / (c * mean))
+            .collect();
+        let big_g = self.plan.forward(&g);
+        let grad = self
+            .harmonics
+            .iter()
+            .zip(self.amplitudes)
+            .zip(phases)
+            .map(|((k, a), phi)| {
+                -(a / n) * (Complex64::from_polar(1.0, *phi) * big_g[*k].conj()).im
+            })
+            .collect();
+        let cf = crest_factor(&x);
+        (value, grad, cf, x)
+    }
+
+    fn clip_step(&self, phases: &mut [f64], ratio: f64) -> f64 {
+        let x = self.signal(phases);
+        let cf = crest_factor(&x);
+        let level = ratio * x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let clipped: Vec<f64> = x.iter().map(|v| v.clamp(-level, level)).collect();
+        let spectrum = self.plan.forward(&clipped);
+        for (phi, k) in phases.iter_mut().zip(self.harmonics) {
+            *phi = spectrum[*k].arg();
+        }
+        cf
+    }
+}
+
+/// Minimise the sampled crest factor of the multisine with the given harmonics and
+/// amplitudes, on a grid of `samples_per_period` samples.
+///
+/// # Panics
+/// If a harmonic is not below `samples_per_period / 2` or the slices differ in length
+/// (programmer errors; [`crate::MultisineSpec::design`] validates user input first).
+pub fn optimise_phases(
+    harmonics: &[usize],
+    amplitudes: &[f64],
+    samples_per_period: usize,
+    options: &CrestOptions,
+    rng: &mut impl Rng,
+) -> CrestResult {
+    assert_eq!(harmonics.len(), amplitudes.len(), "optimise_phases: lengths");
+    assert!(
+        harmonics.iter().all(|k| 2 * k < samples_per_period),
+        "optimise_phases: a harmonic is at or above Nyquist of the grid"
+    );
+    let synth = Synthesiser {
+        plan: RealDft::new(samples_per_period),
+        harmonics,
+        amplitudes,
+    };
+    let schroeder = schroeder_phases(amplitudes);
+    let schroeder_cf = crest_factor(&synth.signal(&schroeder));
+    let mut best = (schroeder_cf, schroeder.clone());
+    let mut starts = vec![schroeder];
+    for _ in 0..options.random_starts {
+        starts.push(random_phases(harmonics.len(), rng));
+    }
+    for start in starts {
+        let mut phases = start;
+        for _ in 0..options.clip_iterations {
+            let before = phases.clone();
+            let cf = synth.clip_step(&mut phases, options.clip_ratio);
+            if cf < best.0 {
+                best = (cf, before);
+            }
+        }
+        let mut p = 4u32;
+        while p <= options.max_p {
+            descend(&synth, &mut phases, p as i32, options.steps_per_p, &mut best);
+            p *= 2;
+        }
+    }
+    let (crest_factor, mut phases) = best;
+    phases.iter_mut().for_each(|phi| *phi = phi.rem_euclid(2.0 * PI));
+    CrestResult {
+        phases,
+        crest_factor,
+        schroeder_crest_factor: schroeder_cf,
+    }
+}
+
+/// Barzilai-Borwein gradient descent on `F_p`, with a backtracking safeguard; updates
+/// `best` with every iterate's crest factor.
+fn descend(
+    synth: &Synthesiser<'_>,
+    phases: &mut Vec<f64>,
+    p: i32,
+    steps: usize,
+    best: &mut (f64, Vec<f64>),
+) {
+    let (mut value, mut grad, cf, _) = synth.lp_objective(phases, p);
+    if cf < best.0 {
+        *best = (cf, phases.clone());
+    }
+    let grad_norm2: f64 = grad.iter().map(|g| g * g).sum();
+    if grad_norm2 == 0.0 {
+        return;
+    }
+    // First step: a phase change of about 0.05 rad on the largest component.
+    let gmax = grad.iter().fold(0.0f64, |m, g| m.max(g.abs()));
+    let mut step = 0.05 / gmax;
+    for _ in 0..steps {
+        let mut accepted = None;
+        for _ in 0..20 {
+            let trial: Vec<f64> = phases
+                .iter()
+                .zip(&grad)
+                .map(|(phi, g)| phi - step * g)
+                .collect();
+            let (v, g, cf, _) = synth.lp_objective(&trial, p);
+            if cf < best.0 {
+                *best = (cf, trial.clone());
+            }
+            let decrease: f64 = grad.iter().map(|g| g * g).sum::<f64>() * step * 1e-4;
+            if v <= value - decrease {
+                accepted = Some((trial, v, g));
+                break;
+            }
+            step *= 0.5;
+        }
+        let Some((trial, v, g)) = accepted else {
+            return;
+        };
+        let s: Vec<f64> = trial.iter().zip(phases.iter()).map(|(a, b)| a - b).collect();
+        let y: Vec<f64> = g.iter().zip(&grad).map(|(a, b)| a - b).collect();
+        let sy: f64 = s.iter().zip(&y).map(|(a, b)| a * b).sum();
+        let ss: f64 = s.iter().map(|a| a * a).sum();
+        step = if sy > 0.0 { ss / sy } else { step * 2.0 };
+        *phases = trial;
+        value = v;
+        grad = g;
+    }
+}

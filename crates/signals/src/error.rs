@@ -1,0 +1,123 @@
+//! The error type of this crate.
+
+use thiserror::Error;
+
+/// Everything that can go wrong in `ltvid-signals`. Messages name the offending value.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum SignalsError {
+    /// An input slice was empty.
+    #[error("{what} is empty")]
+    Empty {
+        /// Which input.
+        what: &'static str,
+    },
+    /// An input holds NaN or an infinity.
+    #[error("{what} holds a non-finite value ({value}) at index {index}")]
+    NonFinite {
+        /// Which input.
+        what: &'static str,
+        /// First offending index.
+        index: usize,
+        /// The value found there.
+        value: f64,
+    },
+    /// Two inputs that must have equal lengths do not.
+    #[error("{what}: lengths differ ({left} vs {right})")]
+    LengthMismatch {
+        /// Which inputs.
+        what: &'static str,
+        /// First length.
+        left: usize,
+        /// Second length.
+        right: usize,
+    },
+    /// A frequency band that is inverted, empty, not positive or beyond Nyquist.
+    #[error("band [{f_min}, {f_max}] Hz is invalid: {reason}")]
+    InvalidBand {
+        /// Lower edge in Hz.
+        f_min: f64,
+        /// Upper edge in Hz.
+        f_max: f64,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// No DFT bin or multisine grid line falls inside the band.
+    #[error("no {grid} line falls in the band [{f_min}, {f_max}] Hz (grid spacing {spacing_hz} Hz)")]
+    NoLineInBand {
+        /// Which grid ("DFT bin", "multisine grid", "odd grid").
+        grid: &'static str,
+        /// Lower edge in Hz.
+        f_min: f64,
+        /// Upper edge in Hz.
+        f_max: f64,
+        /// Spacing of the grid in Hz.
+        spacing_hz: f64,
+    },
+    /// More lines were requested than the band holds.
+    #[error("{requested} lines requested but the band holds only {available} grid lines")]
+    TooManyLines {
+        /// Requested count.
+        requested: usize,
+        /// Lines available in the band.
+        available: usize,
+    },
+    /// A quantity that must be strictly positive (and finite) is not.
+    #[error("{what} must be positive and finite, got {value}")]
+    NotPositive {
+        /// Which quantity.
+        what: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// User amplitudes do not match the number of selected lines.
+    #[error("{given} amplitudes given for {lines} lines")]
+    AmplitudeCount {
+        /// Number of amplitudes given.
+        given: usize,
+        /// Number of lines selected.
+        lines: usize,
+    },
+    /// Too many detrending functions for the record or the excitation.
+    #[error("detrending with {terms} (co)sine functions is too many: {reason}")]
+    TooManyTrendTerms {
+        /// Requested number of (co)sine functions.
+        terms: usize,
+        /// Why.
+        reason: String,
+    },
+    /// The least-squares problem of the detrending is numerically rank deficient.
+    #[error("detrending least squares is rank deficient (rank {rank} of {columns})")]
+    RankDeficient {
+        /// Numerical rank found.
+        rank: usize,
+        /// Number of columns.
+        columns: usize,
+    },
+}
+
+/// Result alias of this crate.
+pub type Result<T> = std::result::Result<T, SignalsError>;
+
+/// Check that `x` is non-empty and finite.
+pub fn check_finite(what: &'static str, x: &[f64]) -> Result<()> {
+    if x.is_empty() {
+        return Err(SignalsError::Empty { what });
+    }
+    match x.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(SignalsError::NonFinite {
+            what,
+            index,
+            value: x[index],
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Check that `value` is strictly positive and finite.
+pub fn check_positive(what: &'static str, value: f64) -> Result<()> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(SignalsError::NotPositive { what, value })
+    }
+}

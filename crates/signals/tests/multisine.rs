@@ -1,0 +1,176 @@
+//! Multisine design against independent truths: FFT line content, exact RMS, Schroeder's
+//! known crest factor, the optimiser's goals, analytic derivative vs finite differences.
+
+use std::f64::consts::PI;
+
+use ltvid_signals::{
+    LineSelection, MultisineSpec, PhaseMethod, RealDft, SignalsError, crest_factor, select_lines,
+};
+use proptest::prelude::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn spec(selection: LineSelection, phases: PhaseMethod) -> MultisineSpec {
+    let mut s = MultisineSpec::new(100.0, [0.01, 4.0], PI / 50.0);
+    s.selection = selection;
+    s.phases = phases;
+    s.lines = Some(150);
+    s
+}
+
+#[test]
+fn sampled_multisine_has_energy_only_on_its_lines_and_exact_rms() {
+    let ms = spec(LineSelection::Random, PhaseMethod::Random).design().unwrap();
+    // Two periods at 100 Hz: lines on bins 2 k_l.
+    let n = 20_000;
+    let x = ms.sample(100.0, n);
+    let spectrum = RealDft::new(n).forward(&x);
+    let mut on = 0.0;
+    let mut off = 0.0;
+    let lines: Vec<usize> = ms.harmonics().iter().map(|k| 2 * k).collect();
+    for (k, c) in spectrum.iter().enumerate() {
+        if lines.contains(&k) {
+            on += c.norm_sqr();
+        } else {
+            off += c.norm_sqr();
+        }
+    }
+    assert!(off / on < 1e-20, "leakage {}", off / on); // goal 1e-10 on amplitude: 1e-20 on power
+    let rms = (x.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
+    assert!((rms - PI / 50.0).abs() < 1e-12 * rms, "rms {rms}");
+    // The direct continuous-time sum agrees with the FFT tabulation.
+    for i in [0usize, 1, 777, 12_345] {
+        assert!((ms.value(i as f64 / 100.0) - x[i]).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn schroeder_crest_factor_on_a_flat_full_band_is_near_its_known_value() {
+    // Known: about 1.66 for 400 flat lines (sqrt(2) * ~1.17 asymptotically).
+    let ms = spec(LineSelection::All, PhaseMethod::Schroeder).design().unwrap();
+    assert_eq!(ms.lines().len(), 400);
+    let cf = ms.crest_factor(100.0);
+    assert!((cf - 1.66).abs() < 0.02, "Schroeder crest factor {cf}");
+}
+
+#[test]
+fn optimiser_reaches_the_crest_factor_goals() {
+    let dense = spec(LineSelection::All, PhaseMethod::Optimised).design().unwrap();
+    let odd = spec(LineSelection::Odd, PhaseMethod::Optimised).design().unwrap();
+    let paper = spec(LineSelection::Random, PhaseMethod::Optimised).design().unwrap();
+    let random = spec(LineSelection::Random, PhaseMethod::Random).design().unwrap();
+    assert_eq!(odd.lines().len(), 200);
+    assert!(dense.crest_factor(100.0) <= 1.40, "dense {}", dense.crest_factor(100.0));
+    assert!(odd.crest_factor(100.0) <= 1.40, "odd {}", odd.crest_factor(100.0));
+    assert!(paper.crest_factor(100.0) <= 1.65, "paper {}", paper.crest_factor(100.0));
+    assert!(random.crest_factor(100.0) > 2.5, "random {}", random.crest_factor(100.0));
+    // Optimisation changes only phases: same lines, same RMS.
+    assert_eq!(paper.harmonics(), random.harmonics());
+    assert!((paper.rms() - PI / 50.0).abs() < 1e-12);
+}
+
+#[test]
+fn analytic_derivative_matches_central_differences() {
+    let ms = spec(LineSelection::Random, PhaseMethod::Random).design().unwrap();
+    let h = 1e-5;
+    for t in [0.0, 3.3, 57.123, 99.99] {
+        let fd = (ms.value(t + h) - ms.value(t - h)) / (2.0 * h);
+        // Central difference error ~ h^2 r'''/6 with |r'''| <= sum A (2 pi f)^3 ~ 1e2.
+        assert!((fd - ms.derivative(t)).abs() < 1e-6, "t = {t}");
+    }
+    let (values, slopes) = ms.tabulate_period(20_000);
+    for i in [0usize, 5, 19_999] {
+        let t = i as f64 * 100.0 / 20_000.0;
+        assert!((values[i] - ms.value(t)).abs() < 1e-12);
+        assert!((slopes[i] - ms.derivative(t)).abs() < 1e-10);
+    }
+}
+
+#[test]
+fn the_signal_repeats_over_periods() {
+    let ms = spec(LineSelection::Odd, PhaseMethod::Schroeder).design().unwrap();
+    assert!((ms.value(12.5) - ms.value(312.5)).abs() < 1e-12);
+    let x = ms.sample(100.0, 30_000);
+    assert_eq!(x[123], x[20_123]);
+    assert!((crest_factor(&x) - ms.crest_factor(100.0)).abs() < 1e-12);
+}
+
+#[test]
+fn bad_specs_give_errors_naming_the_problem() {
+    let mut s = spec(LineSelection::Random, PhaseMethod::Random);
+    s.lines = Some(401);
+    assert_eq!(
+        s.design().unwrap_err(),
+        SignalsError::TooManyLines {
+            requested: 401,
+            available: 400
+        }
+    );
+    let mut s = spec(LineSelection::All, PhaseMethod::Random);
+    s.rms = 0.0;
+    assert!(s.design().unwrap_err().to_string().contains("RMS must be positive"));
+    let mut s = spec(LineSelection::All, PhaseMethod::Random);
+    s.band_hz = [4.0, 1.0];
+    assert!(matches!(s.design(), Err(SignalsError::InvalidBand { .. })));
+    let mut s = spec(LineSelection::All, PhaseMethod::Random);
+    s.band_hz = [0.01, 60.0];
+    assert!(s.design().unwrap_err().to_string().contains("Nyquist"));
+    let mut s = spec(LineSelection::All, PhaseMethod::Random);
+    s.band_hz = [0.011, 0.019];
+    assert!(matches!(s.design(), Err(SignalsError::NoLineInBand { .. })));
+    let mut s = spec(LineSelection::All, PhaseMethod::Random);
+    s.amplitudes = Some(vec![1.0; 3]);
+    assert!(matches!(s.design(), Err(SignalsError::AmplitudeCount { .. })));
+    let parsed: Result<MultisineSpec, _> =
+        toml::from_str("period_s = 1.0\nband_hz = [1.0, 2.0]\nrms = 1.0\nbogus = 3\n");
+    assert!(parsed.unwrap_err().to_string().contains("bogus"));
+}
+
+#[test]
+fn same_seed_same_multisine() {
+    let a = spec(LineSelection::RandomOdd, PhaseMethod::Random).design().unwrap();
+    let b = spec(LineSelection::RandomOdd, PhaseMethod::Random).design().unwrap();
+    assert_eq!(a, b);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, failure_persistence: None, ..ProptestConfig::default() })]
+
+    #[test]
+    fn line_selection_stays_in_band_and_on_the_grid(
+        period in 1.0f64..200.0,
+        f_lo in 0.01f64..2.0,
+        width in 0.5f64..5.0,
+        seed in 0u64..1000,
+        which in 0usize..4,
+    ) {
+        let band = [f_lo, f_lo + width];
+        let selection = [LineSelection::All, LineSelection::Odd, LineSelection::RandomOdd, LineSelection::Random][which];
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let all = select_lines(period, band, LineSelection::All, None, &mut rng);
+        prop_assume!(all.is_ok());
+        let all = all.unwrap();
+        let count = all.len().div_ceil(2);
+        match select_lines(period, band, selection, Some(count), &mut rng) {
+            Ok(lines) => {
+                prop_assert!(lines.windows(2).all(|w| w[0] < w[1]), "sorted, distinct");
+                for k in &lines {
+                    let f = *k as f64 / period;
+                    prop_assert!(f >= band[0] - 1e-9 && f <= band[1] + 1e-9);
+                    prop_assert!(all.contains(k));
+                }
+                match selection {
+                    LineSelection::All => prop_assert_eq!(lines.len(), all.len()),
+                    LineSelection::Odd => prop_assert!(lines.iter().all(|k| k % 2 == 1)),
+                    LineSelection::RandomOdd => {
+                        let odd = all.iter().filter(|k| *k % 2 == 1).count();
+                        prop_assert!(lines.iter().all(|k| k % 2 == 1));
+                        prop_assert_eq!(lines.len(), odd - odd / 3);
+                    }
+                    LineSelection::Random => prop_assert_eq!(lines.len(), count),
+                }
+            }
+            Err(e) => prop_assert!(matches!(e, SignalsError::NoLineInBand { .. }), "{e}"),
+        }
+    }
+}
