@@ -8,7 +8,10 @@ use std::path::PathBuf;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "cargo xtask", about = "ltvid: identify nonlinear systems as LTV models along a slow setpoint")]
+#[command(
+    name = "cargo xtask",
+    about = "ltvid: identify nonlinear systems as LTV models along a slow setpoint"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -51,7 +51,11 @@ fn write(multisine: &Multisine, spec: &MultisineSpec, out: &Path, periods: usize
         )?,
     )?;
     staged.commit()?;
-    println!("wrote {} and {}", out.join("multisine.csv").display(), out.join("lines.csv").display());
+    println!(
+        "wrote {} and {}",
+        out.join("multisine.csv").display(),
+        out.join("lines.csv").display()
+    );
     Ok(())
 }
 
@@ -79,7 +83,10 @@ pub fn reproduce(out: &Path) -> Result<()> {
     let cases: [(&str, &str); 3] = [
         ("dense: all 400 lines in [0.01, 4] Hz, T = 100 s", "all"),
         ("odd: 200 odd lines in [0.01, 4] Hz, T = 100 s", "odd"),
-        ("paper's pendulum: 150 random lines in [0.01, 4] Hz", "random"),
+        (
+            "paper's pendulum: 150 random lines in [0.01, 4] Hz",
+            "random",
+        ),
     ];
     for (label, selection) in cases {
         let mut factors = Vec::new();
@@ -94,7 +101,9 @@ pub fn reproduce(out: &Path) -> Result<()> {
             factors[0], factors[1], factors[2]
         );
     }
-    let spec = read_spec(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/multisine_pendulum.toml"))?;
+    let spec = read_spec(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/multisine_pendulum.toml"),
+    )?;
     let multisine = spec.design()?;
     debug_assert!(matches!(spec.phases, PhaseMethod::Optimised));
     write(&multisine, &spec, &out.join("multisine_pendulum"), 1)?;

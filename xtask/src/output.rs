@@ -57,5 +57,5 @@ pub fn csv_bytes(header: &[&str], rows: impl Iterator<Item = Vec<f64>>) -> Resul
     for row in rows {
         writer.write_record(row.iter().map(|v| format!("{v:.17e}")))?;
     }
-    Ok(writer.into_inner().context("flushing CSV")?)
+    writer.into_inner().context("flushing CSV")
 }

@@ -1,6 +1,8 @@
 //! Crest-factor optimisation of the paper's pendulum multisine (150 random lines in
 //! [0.01, 4] Hz, period 100 s, 100 Hz): `cargo bench -p ltvid-signals --bench crest_factor`.
 
+#![allow(missing_docs)] // criterion_group! generates undocumented items
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use ltvid_signals::{LineSelection, MultisineSpec};
 

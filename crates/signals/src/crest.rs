@@ -87,10 +87,7 @@ impl Synthesiser<'_> {
         let n = x.len() as f64;
         let mean: f64 = x.iter().map(|v| (v / c).powi(p)).sum::<f64>() / n;
         let value = mean.ln() / p as f64 + c.ln();
-        let g: Vec<f64> = x
-            .iter()
-            .map(|v| (v / c).powi(p - 1) / (c * mean))
-            .collect();
+        let g: Vec<f64> = x.iter().map(|v| (v / c).powi(p - 1) / (c * mean)).collect();
         let big_g = self.plan.forward(&g);
         let grad = self
             .harmonics
@@ -131,7 +128,11 @@ pub fn optimise_phases(
     options: &CrestOptions,
     rng: &mut impl Rng,
 ) -> CrestResult {
-    assert_eq!(harmonics.len(), amplitudes.len(), "optimise_phases: lengths");
+    assert_eq!(
+        harmonics.len(),
+        amplitudes.len(),
+        "optimise_phases: lengths"
+    );
     assert!(
         harmonics.iter().all(|k| 2 * k < samples_per_period),
         "optimise_phases: a harmonic is at or above Nyquist of the grid"
@@ -159,12 +160,20 @@ pub fn optimise_phases(
         }
         let mut p = 4u32;
         while p <= options.max_p {
-            descend(&synth, &mut phases, p as i32, options.steps_per_p, &mut best);
+            descend(
+                &synth,
+                &mut phases,
+                p as i32,
+                options.steps_per_p,
+                &mut best,
+            );
             p *= 2;
         }
     }
     let (crest_factor, mut phases) = best;
-    phases.iter_mut().for_each(|phi| *phi = phi.rem_euclid(2.0 * PI));
+    phases
+        .iter_mut()
+        .for_each(|phi| *phi = phi.rem_euclid(2.0 * PI));
     CrestResult {
         phases,
         crest_factor,
@@ -214,7 +223,11 @@ fn descend(
         let Some((trial, v, g)) = accepted else {
             return;
         };
-        let s: Vec<f64> = trial.iter().zip(phases.iter()).map(|(a, b)| a - b).collect();
+        let s: Vec<f64> = trial
+            .iter()
+            .zip(phases.iter())
+            .map(|(a, b)| a - b)
+            .collect();
         let y: Vec<f64> = g.iter().zip(&grad).map(|(a, b)| a - b).collect();
         let sy: f64 = s.iter().zip(&y).map(|(a, b)| a * b).sum();
         let ss: f64 = s.iter().map(|a| a * a).sum();

@@ -76,7 +76,11 @@ fn basis(n: usize, terms: usize) -> DMatrix<f64> {
             c => {
                 let m = (c - 1).div_ceil(2) as f64;
                 let arg = std::f64::consts::PI * m * tau;
-                if (c - 2) % 2 == 0 { arg.cos() } else { arg.sin() }
+                if (c - 2) % 2 == 0 {
+                    arg.cos()
+                } else {
+                    arg.sin()
+                }
             }
         }
     })
@@ -102,7 +106,11 @@ fn fit(x: &DVector<f64>, terms: usize) -> Result<(Vec<f64>, Vec<f64>, f64)> {
         .ok_or(SignalsError::RankDeficient { rank, columns })?;
     let trend = &a * &coefficients;
     let rss = (x - &trend).norm_squared();
-    Ok((coefficients.as_slice().to_vec(), trend.as_slice().to_vec(), rss))
+    Ok((
+        coefficients.as_slice().to_vec(),
+        trend.as_slice().to_vec(),
+        rss,
+    ))
 }
 
 /// Fit and remove a line plus `K` slow (co)sines from `x` sampled at `ts` seconds.

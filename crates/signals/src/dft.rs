@@ -81,7 +81,11 @@ impl RealDft {
     /// If the lengths do not match the plan.
     pub fn forward_into(&self, x: &[f64], spectrum: &mut [Complex64]) {
         assert_eq!(x.len(), self.len, "RealDft::forward: input length");
-        assert_eq!(spectrum.len(), self.bins(), "RealDft::forward: output length");
+        assert_eq!(
+            spectrum.len(),
+            self.bins(),
+            "RealDft::forward: output length"
+        );
         let mut input = x.to_vec();
         self.forward
             .process(&mut input, spectrum)
@@ -96,10 +100,14 @@ impl RealDft {
     /// # Panics
     /// If `spectrum.len() != N/2 + 1`.
     pub fn inverse(&self, spectrum: &[Complex64]) -> Vec<f64> {
-        assert_eq!(spectrum.len(), self.bins(), "RealDft::inverse: input length");
+        assert_eq!(
+            spectrum.len(),
+            self.bins(),
+            "RealDft::inverse: input length"
+        );
         let mut buffer = spectrum.to_vec();
         buffer[0].im = 0.0;
-        if self.len % 2 == 0 {
+        if self.len.is_multiple_of(2) {
             buffer[self.len / 2].im = 0.0;
         }
         let mut out = vec![0.0; self.len];
@@ -140,7 +148,9 @@ pub fn check_band(band_hz: [f64; 2], ts: f64) -> Result<()> {
         return Err(invalid("the lower edge must be above 0 Hz".into()));
     }
     if f_min >= f_max {
-        return Err(invalid("the lower edge must be below the upper edge".into()));
+        return Err(invalid(
+            "the lower edge must be below the upper edge".into(),
+        ));
     }
     let nyquist = 0.5 / ts;
     if f_max > nyquist * (1.0 + 1e-12) {

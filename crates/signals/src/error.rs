@@ -42,7 +42,9 @@ pub enum SignalsError {
         reason: String,
     },
     /// No DFT bin or multisine grid line falls inside the band.
-    #[error("no {grid} line falls in the band [{f_min}, {f_max}] Hz (grid spacing {spacing_hz} Hz)")]
+    #[error(
+        "no {grid} line falls in the band [{f_min}, {f_max}] Hz (grid spacing {spacing_hz} Hz)"
+    )]
     NoLineInBand {
         /// Which grid ("DFT bin", "multisine grid", "odd grid").
         grid: &'static str,

@@ -234,7 +234,13 @@ pub fn select_lines(
             for group in odd.chunks(3) {
                 if group.len() == 3 {
                     let drop = rng.random_range(0..3);
-                    kept.extend(group.iter().enumerate().filter(|(i, _)| *i != drop).map(|(_, k)| *k));
+                    kept.extend(
+                        group
+                            .iter()
+                            .enumerate()
+                            .filter(|(i, _)| *i != drop)
+                            .map(|(_, k)| *k),
+                    );
                 } else {
                     kept.extend_from_slice(group);
                 }
@@ -360,7 +366,13 @@ impl Multisine {
 
     /// Continuous-time RMS, `sqrt(sum A_l^2 / 2)` (exact for distinct non-zero lines).
     pub fn rms(&self) -> f64 {
-        (self.lines.iter().map(|l| l.amplitude * l.amplitude).sum::<f64>() / 2.0).sqrt()
+        (self
+            .lines
+            .iter()
+            .map(|l| l.amplitude * l.amplitude)
+            .sum::<f64>()
+            / 2.0)
+            .sqrt()
     }
 
     /// Scale all amplitudes so that the RMS equals `rms`.
@@ -427,7 +439,9 @@ impl Multisine {
             let (period, _) = self.tabulate_period(whole as usize);
             (0..n).map(|i| period[i % period.len()]).collect()
         } else {
-            (0..n).map(|i| self.value(i as f64 / sample_rate_hz)).collect()
+            (0..n)
+                .map(|i| self.value(i as f64 / sample_rate_hz))
+                .collect()
         }
     }
 

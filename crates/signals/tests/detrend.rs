@@ -2,7 +2,9 @@
 
 use std::f64::consts::PI;
 
-use ltvid_signals::{MultisineSpec, PhaseMethod, RealDft, SignalsError, TrendTerms, band_bins, detrend};
+use ltvid_signals::{
+    MultisineSpec, PhaseMethod, RealDft, SignalsError, TrendTerms, band_bins, detrend,
+};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -23,7 +25,12 @@ fn exact_trend(n: usize) -> Vec<f64> {
 fn recovers_an_exactly_representable_trend() {
     let x = exact_trend(40_000);
     let out = detrend(&x, 0.01, TrendTerms::Fixed(4), Some(0.01)).unwrap();
-    let worst = out.trend.iter().zip(&x).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let worst = out
+        .trend
+        .iter()
+        .zip(&x)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
     assert!(worst < 1e-9, "trend error {worst}");
     assert!(out.detrended.iter().all(|v| v.abs() < 1e-9));
 }
@@ -55,7 +62,10 @@ fn bic_recovers_the_true_number_of_terms() {
     let noise = Normal::new(0.0, 0.05).unwrap();
     for seed in 0..5u64 {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let x: Vec<f64> = exact_trend(n).iter().map(|v| v + noise.sample(&mut rng)).collect();
+        let x: Vec<f64> = exact_trend(n)
+            .iter()
+            .map(|v| v + noise.sample(&mut rng))
+            .collect();
         let out = detrend(&x, 0.01, TrendTerms::Auto { max: 10 }, None).unwrap();
         assert_eq!(out.terms, 4, "seed {seed}: criterion {:?}", out.criterion);
         assert_eq!(out.criterion.len(), 11);
@@ -66,7 +76,10 @@ fn bic_recovers_the_true_number_of_terms() {
 fn bad_input_is_refused_with_a_reason() {
     let x = exact_trend(1000);
     let err = detrend(&x, 0.01, TrendTerms::Fixed(4), Some(0.05)).unwrap_err(); // fastest term at 0.1 Hz
-    assert!(matches!(err, SignalsError::TooManyTrendTerms { .. }), "{err}");
+    assert!(
+        matches!(err, SignalsError::TooManyTrendTerms { .. }),
+        "{err}"
+    );
     assert!(err.to_string().contains("lowest excited frequency"));
     assert!(matches!(
         detrend(&x[..10], 0.01, TrendTerms::Fixed(6), None),
@@ -78,7 +91,10 @@ fn bad_input_is_refused_with_a_reason() {
         detrend(&bad, 0.01, TrendTerms::Fixed(2), None),
         Err(SignalsError::NonFinite { index: 17, .. })
     ));
-    assert!(matches!(detrend(&[], 0.01, TrendTerms::Fixed(0), None), Err(SignalsError::Empty { .. })));
+    assert!(matches!(
+        detrend(&[], 0.01, TrendTerms::Fixed(0), None),
+        Err(SignalsError::Empty { .. })
+    ));
     assert!(matches!(
         detrend(&x, -1.0, TrendTerms::Fixed(0), None),
         Err(SignalsError::NotPositive { .. })

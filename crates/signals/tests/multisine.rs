@@ -20,7 +20,9 @@ fn spec(selection: LineSelection, phases: PhaseMethod) -> MultisineSpec {
 
 #[test]
 fn sampled_multisine_has_energy_only_on_its_lines_and_exact_rms() {
-    let ms = spec(LineSelection::Random, PhaseMethod::Random).design().unwrap();
+    let ms = spec(LineSelection::Random, PhaseMethod::Random)
+        .design()
+        .unwrap();
     // Two periods at 100 Hz: lines on bins 2 k_l.
     let n = 20_000;
     let x = ms.sample(100.0, n);
@@ -47,7 +49,9 @@ fn sampled_multisine_has_energy_only_on_its_lines_and_exact_rms() {
 #[test]
 fn schroeder_crest_factor_on_a_flat_full_band_is_near_its_known_value() {
     // Known: about 1.66 for 400 flat lines (sqrt(2) * ~1.17 asymptotically).
-    let ms = spec(LineSelection::All, PhaseMethod::Schroeder).design().unwrap();
+    let ms = spec(LineSelection::All, PhaseMethod::Schroeder)
+        .design()
+        .unwrap();
     assert_eq!(ms.lines().len(), 400);
     let cf = ms.crest_factor(100.0);
     assert!((cf - 1.66).abs() < 0.02, "Schroeder crest factor {cf}");
@@ -55,15 +59,39 @@ fn schroeder_crest_factor_on_a_flat_full_band_is_near_its_known_value() {
 
 #[test]
 fn optimiser_reaches_the_crest_factor_goals() {
-    let dense = spec(LineSelection::All, PhaseMethod::Optimised).design().unwrap();
-    let odd = spec(LineSelection::Odd, PhaseMethod::Optimised).design().unwrap();
-    let paper = spec(LineSelection::Random, PhaseMethod::Optimised).design().unwrap();
-    let random = spec(LineSelection::Random, PhaseMethod::Random).design().unwrap();
+    let dense = spec(LineSelection::All, PhaseMethod::Optimised)
+        .design()
+        .unwrap();
+    let odd = spec(LineSelection::Odd, PhaseMethod::Optimised)
+        .design()
+        .unwrap();
+    let paper = spec(LineSelection::Random, PhaseMethod::Optimised)
+        .design()
+        .unwrap();
+    let random = spec(LineSelection::Random, PhaseMethod::Random)
+        .design()
+        .unwrap();
     assert_eq!(odd.lines().len(), 200);
-    assert!(dense.crest_factor(100.0) <= 1.40, "dense {}", dense.crest_factor(100.0));
-    assert!(odd.crest_factor(100.0) <= 1.40, "odd {}", odd.crest_factor(100.0));
-    assert!(paper.crest_factor(100.0) <= 1.65, "paper {}", paper.crest_factor(100.0));
-    assert!(random.crest_factor(100.0) > 2.5, "random {}", random.crest_factor(100.0));
+    assert!(
+        dense.crest_factor(100.0) <= 1.40,
+        "dense {}",
+        dense.crest_factor(100.0)
+    );
+    assert!(
+        odd.crest_factor(100.0) <= 1.40,
+        "odd {}",
+        odd.crest_factor(100.0)
+    );
+    assert!(
+        paper.crest_factor(100.0) <= 1.65,
+        "paper {}",
+        paper.crest_factor(100.0)
+    );
+    assert!(
+        random.crest_factor(100.0) > 2.5,
+        "random {}",
+        random.crest_factor(100.0)
+    );
     // Optimisation changes only phases: same lines, same RMS.
     assert_eq!(paper.harmonics(), random.harmonics());
     assert!((paper.rms() - PI / 50.0).abs() < 1e-12);
@@ -71,7 +99,9 @@ fn optimiser_reaches_the_crest_factor_goals() {
 
 #[test]
 fn analytic_derivative_matches_central_differences() {
-    let ms = spec(LineSelection::Random, PhaseMethod::Random).design().unwrap();
+    let ms = spec(LineSelection::Random, PhaseMethod::Random)
+        .design()
+        .unwrap();
     let h = 1e-5;
     for t in [0.0, 3.3, 57.123, 99.99] {
         let fd = (ms.value(t + h) - ms.value(t - h)) / (2.0 * h);
@@ -88,7 +118,9 @@ fn analytic_derivative_matches_central_differences() {
 
 #[test]
 fn the_signal_repeats_over_periods() {
-    let ms = spec(LineSelection::Odd, PhaseMethod::Schroeder).design().unwrap();
+    let ms = spec(LineSelection::Odd, PhaseMethod::Schroeder)
+        .design()
+        .unwrap();
     assert!((ms.value(12.5) - ms.value(312.5)).abs() < 1e-12);
     let x = ms.sample(100.0, 30_000);
     assert_eq!(x[123], x[20_123]);
@@ -108,7 +140,12 @@ fn bad_specs_give_errors_naming_the_problem() {
     );
     let mut s = spec(LineSelection::All, PhaseMethod::Random);
     s.rms = 0.0;
-    assert!(s.design().unwrap_err().to_string().contains("RMS must be positive"));
+    assert!(
+        s.design()
+            .unwrap_err()
+            .to_string()
+            .contains("RMS must be positive")
+    );
     let mut s = spec(LineSelection::All, PhaseMethod::Random);
     s.band_hz = [4.0, 1.0];
     assert!(matches!(s.design(), Err(SignalsError::InvalidBand { .. })));
@@ -120,7 +157,10 @@ fn bad_specs_give_errors_naming_the_problem() {
     assert!(matches!(s.design(), Err(SignalsError::NoLineInBand { .. })));
     let mut s = spec(LineSelection::All, PhaseMethod::Random);
     s.amplitudes = Some(vec![1.0; 3]);
-    assert!(matches!(s.design(), Err(SignalsError::AmplitudeCount { .. })));
+    assert!(matches!(
+        s.design(),
+        Err(SignalsError::AmplitudeCount { .. })
+    ));
     let parsed: Result<MultisineSpec, _> =
         toml::from_str("period_s = 1.0\nband_hz = [1.0, 2.0]\nrms = 1.0\nbogus = 3\n");
     assert!(parsed.unwrap_err().to_string().contains("bogus"));
@@ -128,8 +168,12 @@ fn bad_specs_give_errors_naming_the_problem() {
 
 #[test]
 fn same_seed_same_multisine() {
-    let a = spec(LineSelection::RandomOdd, PhaseMethod::Random).design().unwrap();
-    let b = spec(LineSelection::RandomOdd, PhaseMethod::Random).design().unwrap();
+    let a = spec(LineSelection::RandomOdd, PhaseMethod::Random)
+        .design()
+        .unwrap();
+    let b = spec(LineSelection::RandomOdd, PhaseMethod::Random)
+        .design()
+        .unwrap();
     assert_eq!(a, b);
 }
 
