@@ -1,7 +1,9 @@
 //! `cargo xtask`: the project's commands (see `README.md`).
 
+mod config;
 mod multisine;
 mod output;
+mod simulate;
 
 use std::path::PathBuf;
 
@@ -30,6 +32,14 @@ enum Command {
         #[arg(long, default_value_t = 1)]
         periods: usize,
     },
+    /// Simulate the `[simulate]` section of an experiment file; write data.csv and truth.csv.
+    Simulate {
+        /// The experiment file.
+        file: PathBuf,
+        /// Output directory (default: the file's `[output] dir`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Run what exists of the paper's reproduction (for now: design the paper's multisines).
     Reproduce {
         /// Output directory.
@@ -42,6 +52,7 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Multisine { spec, out, periods } => multisine::run(&spec, &out, periods),
+        Command::Simulate { file, out } => simulate::run(&file, out.as_deref()),
         Command::Reproduce { out } => multisine::reproduce(&out),
     };
     if let Err(error) = result {

@@ -1,0 +1,530 @@
+//! A simulated stand-in for the paper's Example 2: one joint of an RRR robot under a
+//! digital PID. The robot's data is not public; **every parameter here is an assumption**
+//! of this project, chosen to resemble the paper's description (voltage in, angle out,
+//! unstable pointing up, angle-dependent friction), and all are configurable.
+//!
+//! Plant (theta = 0 arm down):
+//!
+//! ```text
+//! J theta'' = k_m sat(u) - G sin(theta) - F_v(theta) theta' - F_c tanh(theta' / v_s),
+//! F_v(theta) = F_v0 (1 + c cos(theta)).
+//! ```
+//!
+//! Controller at `1/Ts` (default 1 kHz): encoder reading `y[n]` (quantised, plus optional
+//! noise) at `n Ts`, error `e = r - y`, PID with a first-order filtered derivative
+//! (`d[n] = alpha d[n-1] + (1 - alpha)(e[n] - e[n-1]) / Ts`, `alpha = exp(-2 pi f_d Ts)`)
+//! and conditional-integration anti-windup; one sample of computation delay: the voltage
+//! computed at `n Ts` is held (zero-order hold) over `[(n+1) Ts, (n+2) Ts)`. The recorded
+//! `u[n]` is the (saturated) voltage held over `[n Ts, (n+1) Ts)`.
+//!
+//! **Truth** (`b0 = 1`, dividing the linearised plant by `k_m`):
+//! `a2 = J / k_m`, `a1 = (F_v(theta_L) + F_c / v_s sech^2(theta_L' / v_s)) / k_m`,
+//! `a0 = (G cos(theta_L) + F_v'(theta_L) theta_L') / k_m`, along the slow trajectory (the
+//! same loop driven by `r_L` alone, without quantisation or noise).
+
+use std::f64::consts::PI;
+
+use nalgebra::{Matrix2, SMatrix, Vector2};
+use num_complex::Complex64;
+use ode_solvers::{Rk4, System};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+
+use ltvid_signals::{LineSelection, MultisineSpec, PhaseMethod};
+
+use crate::Noise;
+use crate::error::{Result, SimError, check_non_negative, check_positive};
+use crate::record::{Diagnostics, Record, Truth};
+use crate::setpoint::Setpoint;
+
+/// Joint parameters (`[simulate.plant]` for `system = "rrr_joint"`): assumptions.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct JointPlant {
+    /// Inertia `J`, kg m^2 (default 0.5).
+    pub inertia_kg_m2: f64,
+    /// Motor torque constant `k_m`, N m/V (default 2).
+    pub torque_constant_nm_per_v: f64,
+    /// Voltage saturation, V (default 10).
+    pub saturation_v: f64,
+    /// Gravity torque `G`, N m (default 12).
+    pub gravity_torque_nm: f64,
+    /// Viscous friction `F_v0`, N m s/rad (default 1).
+    pub viscous_friction_nm_s_per_rad: f64,
+    /// Relative angle dependence `c` of the viscous friction (default 0.4).
+    pub viscous_friction_cos_ratio: f64,
+    /// Coulomb friction `F_c`, N m (default 0.1).
+    pub coulomb_friction_nm: f64,
+    /// Velocity scale `v_s` of the smooth Coulomb term, rad/s (default 0.5).
+    pub coulomb_velocity_rad_per_s: f64,
+    /// Encoder counts per revolution; 0 = no quantisation (default 16384).
+    pub encoder_counts_per_rev: u32,
+}
+
+impl Default for JointPlant {
+    fn default() -> Self {
+        Self {
+            inertia_kg_m2: 0.5,
+            torque_constant_nm_per_v: 2.0,
+            saturation_v: 10.0,
+            gravity_torque_nm: 12.0,
+            viscous_friction_nm_s_per_rad: 1.0,
+            viscous_friction_cos_ratio: 0.4,
+            coulomb_friction_nm: 0.1,
+            coulomb_velocity_rad_per_s: 0.5,
+            encoder_counts_per_rev: 16384,
+        }
+    }
+}
+
+impl JointPlant {
+    fn viscous(&self, theta: f64) -> f64 {
+        self.viscous_friction_nm_s_per_rad * (1.0 + self.viscous_friction_cos_ratio * theta.cos())
+    }
+
+    fn viscous_slope(&self, theta: f64) -> f64 {
+        -self.viscous_friction_nm_s_per_rad * self.viscous_friction_cos_ratio * theta.sin()
+    }
+
+    /// Linearised damping and stiffness (N m s/rad, N m/rad) at `(theta, theta')`.
+    pub fn linearised(&self, theta: f64, velocity: f64) -> (f64, f64) {
+        let v = self.coulomb_velocity_rad_per_s;
+        let sech = 1.0 / (velocity / v).cosh();
+        let damping = self.viscous(theta) + self.coulomb_friction_nm / v * sech * sech;
+        let stiffness = self.gravity_torque_nm * theta.cos() + self.viscous_slope(theta) * velocity;
+        (damping, stiffness)
+    }
+
+    fn acceleration(&self, theta: f64, velocity: f64, voltage: f64) -> f64 {
+        let torque = self.torque_constant_nm_per_v * voltage
+            - self.gravity_torque_nm * theta.sin()
+            - self.viscous(theta) * velocity
+            - self.coulomb_friction_nm * (velocity / self.coulomb_velocity_rad_per_s).tanh();
+        torque / self.inertia_kg_m2
+    }
+}
+
+/// Digital PID (`[simulate.controller]` for the joint). Defaults: Kp = 95 V/rad,
+/// Ki = 180 V/(rad s), Kd = 6.6 V s/rad, derivative filter 100 Hz, 1 kHz.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DigitalPid {
+    /// Proportional gain, V/rad.
+    pub kp: f64,
+    /// Integral gain, V/(rad s).
+    pub ki: f64,
+    /// Derivative gain, V s/rad.
+    pub kd: f64,
+    /// Corner of the first-order derivative filter, Hz.
+    pub derivative_filter_hz: f64,
+}
+
+impl Default for DigitalPid {
+    fn default() -> Self {
+        Self {
+            kp: 95.0,
+            ki: 180.0,
+            kd: 6.6,
+            derivative_filter_hz: 100.0,
+        }
+    }
+}
+
+fn default_duration() -> f64 {
+    200.0
+}
+fn default_rate() -> f64 {
+    1000.0
+}
+fn default_seed() -> u64 {
+    1
+}
+fn default_substeps() -> usize {
+    4
+}
+fn default_setpoint() -> Setpoint {
+    Setpoint::Ramp {
+        start_rad: 0.0,
+        rate_rad_per_s: 2.0 * PI / 200.0,
+    }
+}
+
+/// The joint's multisine: all lines of [0.05, 10] Hz at period 20 s, RMS 0.005 rad,
+/// optimised phases (crest factor measured at 100 Hz, enough for a 10 Hz band).
+pub fn joint_multisine() -> MultisineSpec {
+    MultisineSpec {
+        period_s: 20.0,
+        band_hz: [0.05, 10.0],
+        selection: LineSelection::All,
+        lines: None,
+        phases: PhaseMethod::Optimised,
+        rms: 0.005,
+        amplitudes: None,
+        seed: 1,
+        sample_rate_hz: 100.0,
+    }
+}
+
+/// The joint experiment (`[simulate]` with `system = "rrr_joint"`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointExperiment {
+    /// Recorded duration, s (default 200: the ramp over one turn).
+    #[serde(default = "default_duration")]
+    pub duration_s: f64,
+    /// Controller and recording rate, Hz (default 1000).
+    #[serde(default = "default_rate")]
+    pub sample_rate_hz: f64,
+    /// Seed of the measurement noise (default 1).
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// RK4 steps per control period (default 4).
+    #[serde(default = "default_substeps")]
+    pub steps_per_sample: usize,
+    /// Pre-roll before `t = 0`, s (default one multisine period).
+    #[serde(default)]
+    pub preroll_s: Option<f64>,
+    /// Plant parameters (assumptions).
+    #[serde(default)]
+    pub plant: JointPlant,
+    /// PID gains.
+    #[serde(default)]
+    pub controller: DigitalPid,
+    /// Slow target angle (default: ramp 0 to 2 pi in 200 s).
+    #[serde(default = "default_setpoint")]
+    pub setpoint: Setpoint,
+    /// Multisine of the target angle (default [`joint_multisine`]).
+    #[serde(default = "joint_multisine")]
+    pub multisine: MultisineSpec,
+    /// Noise: `output_std` on the encoder reading (seen by the controller too),
+    /// `input_std` on the recorded voltage only.
+    #[serde(default)]
+    pub noise: Noise,
+}
+
+impl Default for JointExperiment {
+    fn default() -> Self {
+        Self {
+            duration_s: default_duration(),
+            sample_rate_hz: default_rate(),
+            seed: default_seed(),
+            steps_per_sample: default_substeps(),
+            preroll_s: None,
+            plant: JointPlant::default(),
+            controller: DigitalPid::default(),
+            setpoint: default_setpoint(),
+            multisine: joint_multisine(),
+            noise: Noise::default(),
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+struct HeldPlant {
+    plant: JointPlant,
+    voltage: f64,
+}
+
+impl System<f64, Vector2<f64>> for HeldPlant {
+    fn system(&self, _t: f64, y: &Vector2<f64>, dy: &mut Vector2<f64>) {
+        dy[0] = y[1];
+        dy[1] = self.plant.acceleration(y[0], y[1], self.voltage);
+    }
+}
+
+struct JointRun {
+    theta: Vec<f64>,
+    omega: Vec<f64>,
+    u: Vec<f64>,
+    y: Vec<f64>,
+    r: Vec<f64>,
+    saturated: usize,
+    steps: usize,
+}
+
+impl JointExperiment {
+    /// Check every parameter; called by [`JointExperiment::simulate`].
+    pub fn validate(&self) -> Result<()> {
+        check_positive("simulate.duration_s", self.duration_s)?;
+        check_positive("simulate.sample_rate_hz", self.sample_rate_hz)?;
+        if self.steps_per_sample == 0 {
+            return Err(SimError::ZeroSteps);
+        }
+        if let Some(p) = self.preroll_s {
+            check_non_negative("simulate.preroll_s", p)?;
+        }
+        let p = &self.plant;
+        check_positive("simulate.plant.inertia_kg_m2", p.inertia_kg_m2)?;
+        check_positive(
+            "simulate.plant.torque_constant_nm_per_v",
+            p.torque_constant_nm_per_v,
+        )?;
+        check_positive("simulate.plant.saturation_v", p.saturation_v)?;
+        check_non_negative("simulate.plant.gravity_torque_nm", p.gravity_torque_nm)?;
+        check_non_negative(
+            "simulate.plant.viscous_friction_nm_s_per_rad",
+            p.viscous_friction_nm_s_per_rad,
+        )?;
+        if p.viscous_friction_cos_ratio.is_nan() || p.viscous_friction_cos_ratio.abs() >= 1.0 {
+            return Err(SimError::Invalid {
+                what: "simulate.plant.viscous_friction_cos_ratio",
+                value: p.viscous_friction_cos_ratio,
+                reason: "must lie in (-1, 1) so the friction stays positive",
+            });
+        }
+        check_non_negative("simulate.plant.coulomb_friction_nm", p.coulomb_friction_nm)?;
+        check_positive(
+            "simulate.plant.coulomb_velocity_rad_per_s",
+            p.coulomb_velocity_rad_per_s,
+        )?;
+        let c = &self.controller;
+        check_non_negative("simulate.controller.kp", c.kp)?;
+        check_non_negative("simulate.controller.ki", c.ki)?;
+        check_non_negative("simulate.controller.kd", c.kd)?;
+        check_positive(
+            "simulate.controller.derivative_filter_hz",
+            c.derivative_filter_hz,
+        )?;
+        self.setpoint.validate()?;
+        self.noise.validate()?;
+        if self.sample_rate_hz < 2.0 * self.multisine.band_hz[1] {
+            return Err(SimError::SampleRateTooLow {
+                rate_hz: self.sample_rate_hz,
+                f_max_hz: self.multisine.band_hz[1],
+            });
+        }
+        Ok(())
+    }
+
+    /// Simulate the experiment and its slow trajectory; return the record with its truth.
+    pub fn simulate(&self) -> Result<Record> {
+        self.validate()?;
+        let multisine = self.multisine.design()?;
+        let ts = 1.0 / self.sample_rate_hz;
+        let n = (self.duration_s * self.sample_rate_hz).round() as usize;
+        let preroll = self.preroll_s.unwrap_or(multisine.period_s());
+        let pre = (preroll / ts).round() as usize;
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+        let full = self.run(
+            Some(&multisine),
+            n,
+            pre,
+            self.plant.encoder_counts_per_rev,
+            Some(&mut rng),
+        )?;
+        let slow = self.run(None, n, pre, 0, None)?;
+        let km = self.plant.torque_constant_nm_per_v;
+        let coefficients = |theta: &[f64], omega: &[f64]| {
+            let (damping, stiffness): (Vec<f64>, Vec<f64>) = theta
+                .iter()
+                .zip(omega)
+                .map(|(th, om)| {
+                    let (d, s) = self.plant.linearised(*th, *om);
+                    (d / km, s / km)
+                })
+                .unzip();
+            [
+                stiffness,
+                damping,
+                vec![self.plant.inertia_kg_m2 / km; theta.len()],
+            ]
+        };
+        let truth = Truth::from_coefficients(
+            slow.theta.clone(),
+            slow.u.clone(),
+            coefficients(&slow.theta, &slow.omega),
+            coefficients(&full.theta, &full.omega),
+        );
+        let max_dev = full
+            .omega
+            .iter()
+            .zip(&slow.omega)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        let mut u = full.u;
+        if self.noise.input_std > 0.0 {
+            let normal = Normal::new(0.0, self.noise.input_std).expect("validated std");
+            u.iter_mut().for_each(|v| *v += normal.sample(&mut rng));
+        }
+        Ok(Record {
+            ts,
+            t: (0..n).map(|i| i as f64 * ts).collect(),
+            r: full.r,
+            u,
+            y: full.y,
+            truth,
+            diagnostics: Diagnostics {
+                saturated_fraction: full.saturated as f64 / n as f64,
+                max_velocity_deviation_rad_per_s: max_dev,
+                coulomb_velocity_rad_per_s: self.plant.coulomb_velocity_rad_per_s,
+                steps: full.steps + slow.steps,
+            },
+            multisine,
+        })
+    }
+
+    fn run(
+        &self,
+        multisine: Option<&ltvid_signals::Multisine>,
+        n: usize,
+        pre: usize,
+        counts: u32,
+        mut rng: Option<&mut ChaCha8Rng>,
+    ) -> Result<JointRun> {
+        let ts = 1.0 / self.sample_rate_hz;
+        let h = ts / self.steps_per_sample as f64;
+        let plant = self.plant;
+        let pid = self.controller;
+        // r~ on the sample grid, one period (exact inverse FFT), indexed modulo the period.
+        let table: Option<Vec<f64>> = multisine.map(|ms| {
+            let per = (ms.period_s() * self.sample_rate_hz).round() as usize;
+            ms.tabulate_period(per).0
+        });
+        let reference = |k: i64| {
+            let t = k as f64 * ts;
+            let ms = table
+                .as_ref()
+                .map_or(0.0, |tab| tab[k.rem_euclid(tab.len() as i64) as usize]);
+            self.setpoint.value(t) + ms
+        };
+        let quantum = if counts > 0 {
+            2.0 * PI / counts as f64
+        } else {
+            0.0
+        };
+        let noise = match (&rng, self.noise.output_std > 0.0) {
+            (Some(_), true) => {
+                Some(Normal::new(0.0, self.noise.output_std).expect("validated std"))
+            }
+            _ => None,
+        };
+        let alpha = (-2.0 * PI * pid.derivative_filter_hz * ts).exp();
+        // Static equilibrium at the first reference angle.
+        let k0 = -(pre as i64);
+        let theta0 = reference(k0);
+        let v0 = (plant.gravity_torque_nm * theta0.sin() / plant.torque_constant_nm_per_v)
+            .clamp(-plant.saturation_v, plant.saturation_v);
+        let mut state = Vector2::new(theta0, 0.0);
+        let mut integral = if pid.ki > 0.0 { v0 / pid.ki } else { 0.0 };
+        let mut derivative = 0.0;
+        let mut previous_error = 0.0;
+        let mut held = v0; // voltage held over the current interval
+        let mut run = JointRun {
+            theta: Vec::with_capacity(n),
+            omega: Vec::with_capacity(n),
+            u: Vec::with_capacity(n),
+            y: Vec::with_capacity(n),
+            r: Vec::with_capacity(n),
+            saturated: 0,
+            steps: 0,
+        };
+        for k in k0..n as i64 {
+            // Measure at k Ts.
+            let mut reading = if quantum > 0.0 {
+                (state[0] / quantum).round() * quantum
+            } else {
+                state[0]
+            };
+            if let (Some(normal), Some(rng)) = (noise.as_ref(), rng.as_deref_mut()) {
+                reading += normal.sample(rng);
+            }
+            let r = reference(k);
+            let error = r - reading;
+            derivative = alpha * derivative + (1.0 - alpha) * (error - previous_error) / ts;
+            if k == k0 {
+                derivative = 0.0;
+            }
+            previous_error = error;
+            let candidate = integral + ts * error;
+            let unsat = pid.kp * error + pid.ki * candidate + pid.kd * derivative;
+            let saturating = unsat.abs() > plant.saturation_v && unsat.signum() == error.signum();
+            if !saturating {
+                integral = candidate;
+            }
+            let command = (pid.kp * error + pid.ki * integral + pid.kd * derivative)
+                .clamp(-plant.saturation_v, plant.saturation_v);
+            if k >= 0 {
+                run.theta.push(state[0]);
+                run.omega.push(state[1]);
+                run.u.push(held);
+                run.y.push(reading);
+                run.r.push(r);
+                if held.abs() >= plant.saturation_v {
+                    run.saturated += 1;
+                }
+            }
+            // Integrate the plant over [k Ts, (k+1) Ts) with the held voltage.
+            let system = HeldPlant {
+                plant,
+                voltage: held,
+            };
+            let t = k as f64 * ts;
+            let mut stepper = Rk4::new(system, t, state, t + ts, h);
+            stepper
+                .integrate()
+                .map_err(|_| SimError::Diverged { t_s: t })?;
+            let last = *stepper.y_out().last().expect("at least the initial state");
+            run.steps += self.steps_per_sample;
+            if !(last.iter().all(|v| v.is_finite()) && last[0].abs() < 1e6) {
+                return Err(SimError::Diverged { t_s: t + ts });
+            }
+            state = last;
+            // One sample of computation delay: the command is held over the next interval.
+            held = command;
+        }
+        Ok(run)
+    }
+}
+
+/// Frozen closed-loop poles (z-plane, at the sample rate) of the joint's loop linearised at
+/// `(theta, theta')`: the ZOH-discretised plant, the one-sample delay, the filtered
+/// derivative and the integrator. The loop is stable at that operating point when all have
+/// modulus below one.
+pub fn joint_frozen_loop_poles(
+    plant: &JointPlant,
+    pid: &DigitalPid,
+    sample_rate_hz: f64,
+    theta: f64,
+    velocity: f64,
+) -> Vec<Complex64> {
+    let ts = 1.0 / sample_rate_hz;
+    let (damping, stiffness) = plant.linearised(theta, velocity);
+    let j = plant.inertia_kg_m2;
+    // Continuous plant x' = A x + B v, exact ZOH discretisation by the exponential of the
+    // augmented matrix [[A, B], [0, 0]] Ts.
+    let mut aug = SMatrix::<f64, 3, 3>::zeros();
+    aug[(0, 1)] = 1.0;
+    aug[(1, 0)] = -stiffness / j;
+    aug[(1, 1)] = -damping / j;
+    aug[(1, 2)] = plant.torque_constant_nm_per_v / j;
+    let e = (aug * ts).exp();
+    let ad = Matrix2::new(e[(0, 0)], e[(0, 1)], e[(1, 0)], e[(1, 1)]);
+    let bd = Vector2::new(e[(0, 2)], e[(1, 2)]);
+    let alpha = (-2.0 * PI * pid.derivative_filter_hz * ts).exp();
+    // State [theta, omega, v_held, z_prev, d_prev, e_prev] at sample n.
+    let mut m = SMatrix::<f64, 6, 6>::zeros();
+    for r in 0..2 {
+        for c in 0..2 {
+            m[(r, c)] = ad[(r, c)];
+        }
+        m[(r, 2)] = bd[r];
+    }
+    // e_n = -theta_n; z_n = z_{n-1} - Ts theta_n;
+    // d_n = alpha d_{n-1} + (1 - alpha)/Ts (-theta_n - e_{n-1});
+    // v_{n+1} = Kp e_n + Ki z_n + Kd d_n.
+    let (kp, ki, kd) = (pid.kp, pid.ki, pid.kd);
+    let g = (1.0 - alpha) / ts;
+    m[(3, 0)] = -ts;
+    m[(3, 3)] = 1.0;
+    m[(4, 0)] = -g;
+    m[(4, 4)] = alpha;
+    m[(4, 5)] = -g;
+    m[(5, 0)] = -1.0;
+    m[(2, 0)] = -kp - ki * ts - kd * g;
+    m[(2, 3)] = ki;
+    m[(2, 4)] = kd * alpha;
+    m[(2, 5)] = -kd * g;
+    m.complex_eigenvalues().iter().copied().collect()
+}

@@ -1,0 +1,130 @@
+//! # ltvid-sim
+//!
+//! Simulated single-experiment data for LTV identification, with the ground truth that
+//! makes the identification checkable:
+//!
+//! - [`pendulum`]: the paper's Example 1, `m l theta'' + xi l theta' + m g sin(theta) = u`
+//!   under a continuous PID following a slow ramp plus a multisine.
+//! - [`joint`]: a simulated stand-in for the paper's Example 2 (one joint of an RRR robot,
+//!   whose data is not public) under a digital PID with zero-order hold, a computation
+//!   delay, a filtered derivative, anti-windup and encoder quantisation. All its
+//!   parameters are assumptions of this project.
+//!
+//! Both start in steady state (a pre-roll along the reference extended backwards in time)
+//! and are integrated by the fixed-step RK4 of `ode_solvers`. Each returns a
+//! [`Record`] with a [`Truth`]: the slow trajectory (the loop driven by the slow reference
+//! alone), the true linearised coefficients `a0, a1, a2` (`b0 = 1`) along it and on the raw
+//! signal, and the frozen poles.
+//!
+//! # Example
+//! ```
+//! use ltvid_sim::{Experiment, PendulumExperiment};
+//!
+//! let mut experiment = PendulumExperiment::default(); // the paper's settings
+//! experiment.duration_s = 20.0;                      // short, for the example
+//! experiment.multisine.phases = ltvid_signals::PhaseMethod::Schroeder;
+//! let record = Experiment::Pendulum(experiment).simulate()?;
+//! assert_eq!(record.y.len(), 2000);
+//! // a0 = m g cos(theta_L): the pendulum starts near -3 pi / 4 (arm up-ish: a0 < 0).
+//! assert!(record.truth.coefficients[0][0] < -60.0);
+//! # Ok::<(), ltvid_sim::SimError>(())
+//! ```
+//!
+//! # References
+//! J. Lataire et al., identification of a nonlinear system along a slowly varying setpoint
+//! as an LTV system (summarised in the project's design notes).
+
+pub mod error;
+pub mod joint;
+pub mod pendulum;
+pub mod record;
+mod reference;
+pub mod setpoint;
+
+use rand::Rng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+
+pub use error::{Result, SimError};
+pub use joint::{DigitalPid, JointExperiment, JointPlant, joint_frozen_loop_poles};
+pub use pendulum::{ContinuousPid, PendulumExperiment, PendulumPlant};
+pub use record::{Diagnostics, Record, Truth, quadratic_roots};
+pub use setpoint::Setpoint;
+
+/// Measurement noise (`[simulate.noise]`): white Gaussian, standard deviations in the
+/// signals' units; default none.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Noise {
+    /// Standard deviation added to the recorded output.
+    pub output_std: f64,
+    /// Standard deviation added to the recorded input.
+    pub input_std: f64,
+}
+
+impl Noise {
+    /// Both standard deviations finite and non-negative.
+    pub fn validate(&self) -> Result<()> {
+        error::check_non_negative("simulate.noise.output_std", self.output_std)?;
+        error::check_non_negative("simulate.noise.input_std", self.input_std)
+    }
+
+    /// Add the noise to recorded signals (input first, then output, sample by sample).
+    pub fn apply(&self, rng: &mut impl Rng, u: &mut [f64], y: &mut [f64]) -> Result<()> {
+        self.validate()?;
+        if self.input_std > 0.0 {
+            let normal = Normal::new(0.0, self.input_std).expect("validated std");
+            u.iter_mut().for_each(|v| *v += normal.sample(rng));
+        }
+        if self.output_std > 0.0 {
+            let normal = Normal::new(0.0, self.output_std).expect("validated std");
+            y.iter_mut().for_each(|v| *v += normal.sample(rng));
+        }
+        Ok(())
+    }
+}
+
+/// One simulated experiment (the `[simulate]` section; `system` selects the variant).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "system", rename_all = "snake_case")]
+pub enum Experiment {
+    /// The paper's pendulum.
+    Pendulum(PendulumExperiment),
+    /// The simulated robot-arm joint.
+    RrrJoint(JointExperiment),
+}
+
+impl Experiment {
+    /// Simulate the experiment.
+    pub fn simulate(&self) -> Result<Record> {
+        match self {
+            Experiment::Pendulum(e) => e.simulate(),
+            Experiment::RrrJoint(e) => e.simulate(),
+        }
+    }
+
+    /// The multisine spec of the experiment.
+    pub fn multisine(&self) -> &ltvid_signals::MultisineSpec {
+        match self {
+            Experiment::Pendulum(e) => &e.multisine,
+            Experiment::RrrJoint(e) => &e.multisine,
+        }
+    }
+
+    /// Mutable access to the multisine spec (e.g. to draw a validation realisation).
+    pub fn multisine_mut(&mut self) -> &mut ltvid_signals::MultisineSpec {
+        match self {
+            Experiment::Pendulum(e) => &mut e.multisine,
+            Experiment::RrrJoint(e) => &mut e.multisine,
+        }
+    }
+
+    /// How the input behaves between samples: `"band_limited"` for the pendulum's sampled
+    /// force, `"zoh"` for the joint's held voltage.
+    pub fn input_intersample(&self) -> &'static str {
+        match self {
+            Experiment::Pendulum(_) => "band_limited",
+            Experiment::RrrJoint(_) => "zoh",
+        }
+    }
+}
