@@ -1,0 +1,3 @@
+//! `cargo bench -p ltvid-estimator --bench fit`
+#![allow(missing_docs)]
+fn main() {}

@@ -1,0 +1,154 @@
+//! Bases for the time-varying deviations of the coefficients.
+//!
+//! # Reduced-rank squared-exponential prior (Solin & Särkkä 2020)
+//! On the padded interval `[-L', T + L']`, `2L = T + 2L'`, the Laplacian eigenfunctions
+//!
+//! ```text
+//! phi_j(t) = sin(pi j (t + L') / (2L)) / sqrt(L),   w_j = pi j / (2L),   j = 1..J,
+//! ```
+//!
+//! with independent weights `theta_j ~ N(0, S(w_j))`, `S(w) = s^2 sqrt(2 pi) l exp(-w^2 l^2 / 2)`
+//! (the SE kernel's spectral density), approximate the SE kernel
+//! `k(t, t') = s^2 exp(-(t - t')^2 / (2 l^2))` on the record. Defaults: `L' = 2 l` and the
+//! smallest `J` with `w_J >= 4 / l`.
+//!
+//! # References
+//! A. Solin, S. Särkkä, "Hilbert space methods for reduced-rank Gaussian process
+//! regression", Statistics and Computing 30, 2020.
+
+use std::f64::consts::PI;
+
+/// A basis for a coefficient's smooth deviation: `delta(t) = sum_j theta_j phi_j(t)` with
+/// independent Gaussian weights. Implement it for another basis (e.g. functions of a
+/// measured scheduling signal, for LPV models).
+pub trait CoefficientBasis: Send + Sync {
+    /// Number of basis functions `J`.
+    fn len(&self) -> usize;
+    /// True when the basis has no function.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// The `derivative`-th time derivative of `phi_j` at `t` (seconds from the record start).
+    fn eval(&self, j: usize, t: f64, derivative: usize) -> f64;
+    /// Prior variance of `theta_j` for a prior standard deviation `prior_std` of the
+    /// deviation (in the coefficient's units).
+    fn prior_variance(&self, j: usize, prior_std: f64) -> f64;
+}
+
+/// The reduced-rank SE basis on a padded interval (see the module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HilbertSe {
+    /// Length scale `l`, s.
+    pub length_scale_s: f64,
+    /// Padding `L'` beyond each end of the record, s.
+    pub padding_s: f64,
+    /// Half-width `L` of the padded interval, s.
+    pub half_width_s: f64,
+    /// Number of functions `J`.
+    pub count: usize,
+}
+
+impl HilbertSe {
+    /// The default rule: `L' = padding_factor * l` (default factor 2) and the smallest `J`
+    /// with `pi J / (2L) >= cutoff / l` (default cutoff 4).
+    pub fn new(record_s: f64, length_scale_s: f64, padding_factor: f64, cutoff: f64) -> Self {
+        let padding_s = padding_factor * length_scale_s;
+        let half_width_s = 0.5 * (record_s + 2.0 * padding_s);
+        let count = ((cutoff / length_scale_s) * 2.0 * half_width_s / PI - 1e-9)
+            .ceil()
+            .max(1.0) as usize;
+        Self {
+            length_scale_s,
+            padding_s,
+            half_width_s,
+            count,
+        }
+    }
+
+    /// Same, with an explicit number of functions.
+    pub fn with_count(mut self, count: usize) -> Self {
+        self.count = count;
+        self
+    }
+
+    /// Angular frequency `w_j = pi j / (2L)` of function `j` (0-based index, so `j + 1`).
+    pub fn frequency(&self, j: usize) -> f64 {
+        PI * (j + 1) as f64 / (2.0 * self.half_width_s)
+    }
+
+    /// The SE spectral density `S(w)` for unit prior std.
+    pub fn spectral_density(&self, w: f64) -> f64 {
+        let l = self.length_scale_s;
+        (2.0 * PI).sqrt() * l * (-0.5 * w * w * l * l).exp()
+    }
+
+    /// The approximated kernel `sum_j S(w_j) phi_j(t) phi_j(t')` for unit prior std.
+    pub fn approximate_kernel(&self, t: f64, t2: f64) -> f64 {
+        (0..self.count)
+            .map(|j| self.prior_variance(j, 1.0) * self.eval(j, t, 0) * self.eval(j, t2, 0))
+            .sum()
+    }
+}
+
+impl CoefficientBasis for HilbertSe {
+    fn len(&self) -> usize {
+        self.count
+    }
+
+    fn eval(&self, j: usize, t: f64, derivative: usize) -> f64 {
+        let w = self.frequency(j);
+        let phase = w * (t + self.padding_s) + derivative as f64 * PI / 2.0;
+        w.powi(derivative as i32) * phase.sin() / self.half_width_s.sqrt()
+    }
+
+    fn prior_variance(&self, j: usize, prior_std: f64) -> f64 {
+        prior_std * prior_std * self.spectral_density(self.frequency(j))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_rule_matches_the_design_note_for_the_pendulum() {
+        let b = HilbertSe::new(400.0, 80.0, 2.0, 4.0);
+        assert_eq!(b.count, 12); // pi J / 720 >= 0.05  =>  J = 12
+        assert_eq!(b.half_width_s, 360.0);
+    }
+
+    #[test]
+    fn reduced_rank_kernel_approximates_the_se_kernel_on_the_record() {
+        // Goal of the design note: max |phi^T S phi - k| / s^2 <= 1e-3 over the record.
+        for (record, l) in [(400.0, 80.0), (200.0, 44.0), (200.0, 20.0)] {
+            let b = HilbertSe::new(record, l, 2.0, 4.0);
+            let mut worst = 0.0f64;
+            for i in 0..=40 {
+                for k in 0..=40 {
+                    let (t, t2) = (record * i as f64 / 40.0, record * k as f64 / 40.0);
+                    let exact = (-(t - t2) * (t - t2) / (2.0 * l * l)).exp();
+                    worst = worst.max((b.approximate_kernel(t, t2) - exact).abs());
+                }
+            }
+            assert!(
+                worst <= 1e-3,
+                "record {record}, l {l}: kernel error {worst}"
+            );
+        }
+        // With the padding halved to L' = l the ends are visibly off (the note: 13 %).
+        let b = HilbertSe::new(400.0, 80.0, 1.0, 4.0);
+        assert!((b.approximate_kernel(0.0, 0.0) - 1.0).abs() > 0.05);
+    }
+
+    #[test]
+    fn derivatives_are_analytic() {
+        let b = HilbertSe::new(100.0, 20.0, 2.0, 4.0);
+        let h = 1e-4;
+        for j in 0..b.len() {
+            for d in 0..3 {
+                let fd = (b.eval(j, 37.0 + h, d) - b.eval(j, 37.0 - h, d)) / (2.0 * h);
+                assert!((fd - b.eval(j, 37.0, d + 1)).abs() < 1e-7);
+            }
+        }
+    }
+}

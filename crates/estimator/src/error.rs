@@ -1,0 +1,86 @@
+//! The error type of this crate.
+
+use ltvid_signals::SignalsError;
+use thiserror::Error;
+
+/// Everything that can go wrong in `ltvid-estimator`. Messages name the offending value.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum EstimatorError {
+    /// `u` and `y` differ in length.
+    #[error("input and output lengths differ: u has {u} samples, y has {y}")]
+    LengthMismatch {
+        /// Samples in `u`.
+        u: usize,
+        /// Samples in `y`.
+        y: usize,
+    },
+    /// A sample is NaN or infinite.
+    #[error("{signal} holds a non-finite value ({value}) at sample {index}")]
+    NonFinite {
+        /// `"u"` or `"y"`.
+        signal: &'static str,
+        /// First offending sample.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// Too few samples for the model.
+    #[error("{samples} samples are too few: need at least {needed}")]
+    TooFewSamples {
+        /// Samples given.
+        samples: usize,
+        /// Samples needed.
+        needed: usize,
+    },
+    /// A parameter that must be positive is not.
+    #[error("{what} must be positive and finite, got {value}")]
+    NotPositive {
+        /// Which parameter.
+        what: &'static str,
+        /// The value.
+        value: f64,
+    },
+    /// The band is invalid for this record.
+    #[error("band: {0}")]
+    Band(#[from] SignalsError),
+    /// The band holds too few equations for the unknowns.
+    #[error(
+        "the band holds {equations} real equations ({bins} bins) for {unknowns} unknowns: widen the band or lengthen the record"
+    )]
+    TooFewEquations {
+        /// DFT bins in the band.
+        bins: usize,
+        /// Real equations (twice the bins).
+        equations: usize,
+        /// Unknowns of the model.
+        unknowns: usize,
+    },
+    /// A coefficient name that the model does not have.
+    #[error("unknown coefficient `{name}`: the model (na = {na}, nb = {nb}) has {valid}")]
+    UnknownCoefficient {
+        /// The name given.
+        name: String,
+        /// Output order.
+        na: usize,
+        /// Input order.
+        nb: usize,
+        /// The valid names.
+        valid: String,
+    },
+    /// The fixed coefficient was also declared time-varying.
+    #[error("coefficient `{0}` is fixed to 1 and cannot also be time-varying")]
+    FixedAndVarying(String),
+    /// The linear system is singular or numerically rank deficient.
+    #[error(
+        "the least-squares problem is singular or numerically rank deficient (condition number {condition:.3e}): {hint}"
+    )]
+    Singular {
+        /// Condition number of the column-scaled normal matrix (infinite when singular).
+        condition: f64,
+        /// What usually causes it.
+        hint: &'static str,
+    },
+}
+
+/// Result alias of this crate.
+pub type Result<T> = std::result::Result<T, EstimatorError>;

@@ -1,0 +1,344 @@
+//! The estimate: coefficients and their posterior std at any time, diagnostics, and the
+//! estimated LTV operator applied to other signals.
+
+use faer::Mat;
+use num_complex::Complex64;
+
+use crate::basis::{CoefficientBasis, HilbertSe};
+use crate::error::{EstimatorError, Result};
+use crate::estimator::{LtvEstimator, Spectra, Unknown};
+use crate::model::{Coefficient, Side};
+
+/// What the fit reports besides the coefficients.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Diagnostics {
+    /// IWLS reweighted solves done after the first.
+    pub iwls_iterations: usize,
+    /// True when IWLS stopped on the tolerance (or none was asked for).
+    pub converged: bool,
+    /// Relative change of the estimate at the last IWLS pass (NaN without IWLS).
+    pub last_relative_change: f64,
+    /// Final weighted cost `sum_k 2 |E_k|^2 / sigma_k^2`.
+    pub cost: f64,
+    /// Estimated equation-error variance `sigma_k^2 = E|E_k|^2` per band bin.
+    pub noise_variance: Vec<f64>,
+    /// Condition number of the column-scaled regularised normal matrix.
+    pub condition_number: f64,
+    /// Log marginal likelihood (evidence) at the final hyperparameters.
+    pub log_evidence: f64,
+    /// SE length scale used, s.
+    pub length_scale_s: f64,
+    /// Prior std of each varying coefficient (in the order of the model), its units.
+    pub prior_std: Vec<f64>,
+    /// Basis size `J`.
+    pub basis_count: usize,
+    /// Padding `L'`, s.
+    pub padding_s: f64,
+    /// The DFT bins of the band.
+    pub bins: Vec<usize>,
+    /// Number of real unknowns.
+    pub unknowns: usize,
+}
+
+/// The fitted LTV model.
+pub struct LtvEstimate {
+    estimator: LtvEstimator,
+    spectra: Spectra,
+    basis: HilbertSe,
+    unknowns: Vec<Unknown>,
+    x: Vec<f64>,
+    covariance: Mat<f64>,
+    residual: Vec<Complex64>,
+    /// What the fit reports.
+    pub diagnostics: Diagnostics,
+}
+
+impl std::fmt::Debug for LtvEstimate {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LtvEstimate")
+            .field("coefficients", &self.names())
+            .field("diagnostics", &self.diagnostics)
+            .finish()
+    }
+}
+
+impl LtvEstimate {
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn new(
+        estimator: LtvEstimator,
+        spectra: Spectra,
+        basis: HilbertSe,
+        unknowns: Vec<Unknown>,
+        x: Vec<f64>,
+        covariance: Mat<f64>,
+        residual: Vec<Complex64>,
+        diagnostics: Diagnostics,
+    ) -> Self {
+        Self {
+            estimator,
+            spectra,
+            basis,
+            unknowns,
+            x,
+            covariance,
+            residual,
+            diagnostics,
+        }
+    }
+
+    /// Names of all coefficients `a0..a_na, b0..b_nb` (the fixed one included).
+    pub fn names(&self) -> Vec<String> {
+        let s = &self.estimator.structure;
+        (0..=s.na)
+            .map(|n| format!("a{n}"))
+            .chain((0..=s.nb).map(|m| format!("b{m}")))
+            .collect()
+    }
+
+    /// The record's duration `N Ts`, s.
+    pub fn duration_s(&self) -> f64 {
+        self.spectra.n as f64 * self.spectra.ts
+    }
+
+    /// The sample time, s.
+    pub fn sample_time_s(&self) -> f64 {
+        self.spectra.ts
+    }
+
+    /// The record length `N`.
+    pub fn samples(&self) -> usize {
+        self.spectra.n
+    }
+
+    /// The basis of the time-varying deviations.
+    pub fn basis(&self) -> &HilbertSe {
+        &self.basis
+    }
+
+    /// The coefficient fixed to 1.
+    pub fn fixed(&self) -> Coefficient {
+        self.estimator.structure.fixed
+    }
+
+    /// Output and input orders `(na, nb)`.
+    pub fn orders(&self) -> (usize, usize) {
+        (self.estimator.structure.na, self.estimator.structure.nb)
+    }
+
+    /// True when the named coefficient varies in time.
+    pub fn is_varying(&self, name: &str) -> Result<bool> {
+        let c = self.parse(name)?;
+        Ok(self
+            .estimator
+            .structure
+            .free
+            .iter()
+            .any(|(f, v)| *f == c && *v))
+    }
+
+    fn parse(&self, name: &str) -> Result<Coefficient> {
+        let (na, nb) = self.orders();
+        Coefficient::parse(name, na, nb)
+    }
+
+    fn free_index(&self, c: Coefficient) -> Option<usize> {
+        self.estimator
+            .structure
+            .free
+            .iter()
+            .position(|(f, _)| *f == c)
+    }
+
+    /// Sensitivity row `v` with `coefficient(t) = v . x`.
+    fn row(&self, c: Coefficient, t: f64) -> Option<Vec<f64>> {
+        let index = self.free_index(c)?;
+        Some(
+            self.unknowns
+                .iter()
+                .map(|u| match *u {
+                    Unknown::Constant(i) if i == index => 1.0,
+                    Unknown::Deviation(i, j) if i == index => self.basis.eval(j, t, 0),
+                    _ => 0.0,
+                })
+                .collect(),
+        )
+    }
+
+    /// The coefficient at time `t` (seconds from the record start; 1 for the fixed one).
+    pub fn coefficient(&self, name: &str, t: f64) -> Result<f64> {
+        let c = self.parse(name)?;
+        Ok(match self.row(c, t) {
+            None => 1.0,
+            Some(v) => v.iter().zip(&self.x).map(|(a, b)| a * b).sum(),
+        })
+    }
+
+    /// The posterior standard deviation of the coefficient at `t` (0 for the fixed one).
+    pub fn coefficient_std(&self, name: &str, t: f64) -> Result<f64> {
+        let c = self.parse(name)?;
+        Ok(match self.row(c, t) {
+            None => 0.0,
+            Some(v) => {
+                let p = v.len();
+                let mut var = 0.0;
+                for i in 0..p {
+                    if v[i] == 0.0 {
+                        continue;
+                    }
+                    for j in 0..p {
+                        var += v[i] * self.covariance[(i, j)] * v[j];
+                    }
+                }
+                var.max(0.0).sqrt()
+            }
+        })
+    }
+
+    /// The coefficient and its std at every sample time `n Ts` of the record.
+    pub fn coefficient_series(&self, name: &str) -> Result<(Vec<f64>, Vec<f64>)> {
+        let times: Vec<f64> = (0..self.spectra.n)
+            .map(|i| i as f64 * self.spectra.ts)
+            .collect();
+        let values = times
+            .iter()
+            .map(|t| self.coefficient(name, *t))
+            .collect::<Result<Vec<_>>>()?;
+        let stds = times
+            .iter()
+            .map(|t| self.coefficient_std(name, *t))
+            .collect::<Result<Vec<_>>>()?;
+        Ok((values, stds))
+    }
+
+    /// The residual `E_k` of the estimated equation on the band bins.
+    pub fn residual(&self) -> &[Complex64] {
+        &self.residual
+    }
+
+    /// `j w_k` of the band bins.
+    pub fn band_jw(&self) -> &[Complex64] {
+        &self.spectra.jw
+    }
+
+    /// The estimated operator of one side applied to a signal `x` of the record's length:
+    /// on the band bins, `DFT{ sum_n a_n(t) x^(n) }` (side `Output`) or
+    /// `DFT{ sum_m b_m(t) x^(m) }` (side `Input`, with the input's intersample factor), the
+    /// fixed coefficient included, boundary (transient) terms excluded.
+    pub fn apply_operator(&self, side: Side, x: &[f64]) -> Result<Vec<Complex64>> {
+        if x.len() != self.spectra.n {
+            return Err(EstimatorError::LengthMismatch {
+                u: x.len(),
+                y: self.spectra.n,
+            });
+        }
+        if let Some(index) = x.iter().position(|v| !v.is_finite()) {
+            return Err(EstimatorError::NonFinite {
+                signal: if side == Side::Output { "y" } else { "u" },
+                index,
+                value: x[index],
+            });
+        }
+        let (na, nb) = self.orders();
+        let max = if side == Side::Output { na } else { nb };
+        let dft = self.spectra.band_dft(x, side);
+        let mut out = vec![Complex64::new(0.0, 0.0); dft.len()];
+        for order in 0..=max {
+            let c = Coefficient { side, order };
+            let index = self.free_index(c);
+            let constant = match index {
+                None => 1.0,
+                Some(i) => self.x[self.position(Unknown::Constant(i))],
+            };
+            for k in 0..out.len() {
+                out[k] += dft[k] * self.spectra.jw[k].powu(order as u32) * constant;
+            }
+            if let Some(i) = index
+                && self.estimator.structure.free[i].1
+            {
+                let weights: Vec<f64> = (0..self.basis.len())
+                    .map(|j| self.x[self.position(Unknown::Deviation(i, j))])
+                    .collect();
+                let basis = &self.basis;
+                let g = move |d: usize, t: f64| -> f64 {
+                    weights
+                        .iter()
+                        .enumerate()
+                        .map(|(j, w)| w * basis.eval(j, t, d))
+                        .sum()
+                };
+                let part = self.spectra.product_dft(&g, x, order, side);
+                for k in 0..out.len() {
+                    out[k] += part[k];
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// The estimated transient polynomial plus smooth term on the band bins, as they
+    /// enter the equation `A{y} - B{u} + transient - f = E` of the estimation record.
+    pub fn boundary_and_smooth(&self) -> Vec<Complex64> {
+        let columns = self.boundary_and_smooth_columns();
+        let mut out = vec![Complex64::new(0.0, 0.0); self.spectra.jw.len()];
+        for (col, value) in columns.iter().zip(self.boundary_and_smooth_values()) {
+            for k in 0..out.len() {
+                out[k] += col[k] * value;
+            }
+        }
+        out
+    }
+
+    /// The columns of the transient terms and the smooth term (for estimating them on
+    /// another record with the coefficients frozen).
+    pub fn boundary_and_smooth_columns(&self) -> Vec<Vec<Complex64>> {
+        let w_top = self.spectra.jw.last().map_or(1.0, |s| s.im);
+        let mut columns = Vec::new();
+        for u in &self.unknowns {
+            match *u {
+                Unknown::Transient(r) => columns.push(
+                    self.spectra
+                        .jw
+                        .iter()
+                        .map(|s| (s / w_top).powu(r as u32))
+                        .collect(),
+                ),
+                Unknown::Smooth(j) => {
+                    let psi: Vec<f64> = (0..self.spectra.n)
+                        .map(|t| -self.basis.eval(j, t as f64 * self.spectra.ts, 0))
+                        .collect();
+                    columns.push(self.spectra.band_dft(&psi, Side::Output));
+                }
+                _ => {}
+            }
+        }
+        columns
+    }
+
+    fn boundary_and_smooth_values(&self) -> Vec<f64> {
+        self.unknowns
+            .iter()
+            .zip(&self.x)
+            .filter(|(u, _)| matches!(u, Unknown::Transient(_) | Unknown::Smooth(_)))
+            .map(|(_, v)| *v)
+            .collect()
+    }
+
+    /// The smooth term `f(t)` at `t` (0 when disabled).
+    pub fn smooth_term(&self, t: f64) -> f64 {
+        self.unknowns
+            .iter()
+            .zip(&self.x)
+            .map(|(u, v)| match *u {
+                Unknown::Smooth(j) => v * self.basis.eval(j, t, 0),
+                _ => 0.0,
+            })
+            .sum()
+    }
+
+    fn position(&self, unknown: Unknown) -> usize {
+        self.unknowns
+            .iter()
+            .position(|u| *u == unknown)
+            .expect("unknown present by construction")
+    }
+}

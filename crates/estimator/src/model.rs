@@ -1,0 +1,130 @@
+//! Model structure: which coefficients exist, which vary, which is fixed to 1.
+
+use std::fmt;
+
+use crate::error::{EstimatorError, Result};
+
+/// Which side of the ODE a coefficient multiplies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Side {
+    /// `a_n`, multiplying `y^(n)`.
+    Output,
+    /// `b_m`, multiplying `u^(m)`.
+    Input,
+}
+
+/// A coefficient `a_n` or `b_m`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Coefficient {
+    /// Output (`a`) or input (`b`) side.
+    pub side: Side,
+    /// Derivative order.
+    pub order: usize,
+}
+
+impl Coefficient {
+    /// `a_n`.
+    pub fn a(order: usize) -> Self {
+        Self {
+            side: Side::Output,
+            order,
+        }
+    }
+
+    /// `b_m`.
+    pub fn b(order: usize) -> Self {
+        Self {
+            side: Side::Input,
+            order,
+        }
+    }
+
+    /// Parse `"a2"`, `"b0"`, ... against orders `na`, `nb`.
+    pub fn parse(name: &str, na: usize, nb: usize) -> Result<Self> {
+        let unknown = || EstimatorError::UnknownCoefficient {
+            name: name.to_string(),
+            na,
+            nb,
+            valid: all_names(na, nb).join(", "),
+        };
+        let (side, rest) = match name.split_at_checked(1) {
+            Some(("a", rest)) => (Side::Output, rest),
+            Some(("b", rest)) => (Side::Input, rest),
+            _ => return Err(unknown()),
+        };
+        let order: usize = rest.parse().map_err(|_| unknown())?;
+        let max = if side == Side::Output { na } else { nb };
+        if order > max {
+            return Err(unknown());
+        }
+        Ok(Self { side, order })
+    }
+
+    /// `+1` for `a` (left-hand side), `-1` for `b` (moved to the left).
+    pub(crate) fn sign(&self) -> f64 {
+        match self.side {
+            Side::Output => 1.0,
+            Side::Input => -1.0,
+        }
+    }
+}
+
+impl fmt::Display for Coefficient {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let letter = if self.side == Side::Output { 'a' } else { 'b' };
+        write!(f, "{letter}{}", self.order)
+    }
+}
+
+fn all_names(na: usize, nb: usize) -> Vec<String> {
+    (0..=na)
+        .map(|n| format!("a{n}"))
+        .chain((0..=nb).map(|m| format!("b{m}")))
+        .collect()
+}
+
+/// The validated model structure.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelStructure {
+    /// Output order `na`.
+    pub na: usize,
+    /// Input order `nb`.
+    pub nb: usize,
+    /// The coefficient fixed to 1.
+    pub fixed: Coefficient,
+    /// The free coefficients, in the order `a0..a_na, b0..b_nb` (without the fixed one),
+    /// each with whether it varies in time.
+    pub free: Vec<(Coefficient, bool)>,
+}
+
+impl ModelStructure {
+    /// Validate names and build the structure.
+    pub fn new(na: usize, nb: usize, varying: &[String], fixed: &str) -> Result<Self> {
+        let fixed = Coefficient::parse(fixed, na, nb)?;
+        let mut varying_ids = Vec::new();
+        for name in varying {
+            let c = Coefficient::parse(name, na, nb)?;
+            if c == fixed {
+                return Err(EstimatorError::FixedAndVarying(name.clone()));
+            }
+            varying_ids.push(c);
+        }
+        let free = (0..=na)
+            .map(Coefficient::a)
+            .chain((0..=nb).map(Coefficient::b))
+            .filter(|c| *c != fixed)
+            .map(|c| (c, varying_ids.contains(&c)))
+            .collect();
+        Ok(Self {
+            na,
+            nb,
+            fixed,
+            free,
+        })
+    }
+
+    /// True when some coefficient varies.
+    pub fn has_varying(&self) -> bool {
+        self.free.iter().any(|(_, v)| *v)
+    }
+}

@@ -1,0 +1,229 @@
+//! Normal equations, the regularised solve, the evidence and the posterior.
+//!
+//! With complex regressor columns `A_c(k)`, right-hand side `b(k)` and per-bin weights
+//! `w_k = omega w0_k` on the real and the imaginary row of each bin, the real normal
+//! matrix is `H = omega G0 + diag(p)` with `G0_cd = sum_k w0_k Re(conj(A_c(k)) A_d(k))`
+//! and `g0_c = sum_k w0_k Re(conj(A_c(k)) b(k))`; `p_e = omega r_e` is the prior
+//! precision of unknown `e` (0 for the flat-prior unknowns). Everything is solved in
+//! column-normalised coordinates (`d_c = 1 / sqrt(G0_cc)`) by a faer Cholesky.
+//!
+//! **Evidence** (restricted marginal likelihood, flat-prior unknowns integrated out):
+//!
+//! ```text
+//! -2 ln p = -2 sum_k ln(omega w0_k) - sum_{e reg} ln(omega r_e) + ln det H
+//!           + omega (b0 - g0' x) + (m - P_flat) ln(2 pi),      b0 = sum_k w0_k |b(k)|^2,
+//! ```
+//!
+//! `m = 2F` real rows. With `r` fixed, the `omega` that maximises it is
+//! `omega* = (m - P_flat) / (b0 - g0' x)`, in closed form (the solution `x` does not depend
+//! on `omega` when the prior precisions scale with it).
+
+use faer::linalg::solvers::{DenseSolveCore, Solve};
+use faer::{Mat, Side};
+use num_complex::Complex64;
+use rayon::prelude::*;
+
+use crate::error::{EstimatorError, Result};
+
+/// Weighted normal equations of one weight set.
+pub(crate) struct Normal {
+    /// `G0` (P x P).
+    pub g0: Mat<f64>,
+    /// `g0`.
+    pub rhs: Vec<f64>,
+    /// `b0`.
+    pub b0: f64,
+    /// Column scales `d_c`.
+    pub scale: Vec<f64>,
+    /// `sum_k ln w0_k` (each bin counts twice in the evidence: real and imaginary row).
+    pub log_weights: f64,
+    /// Number of real rows `2F`.
+    pub rows: usize,
+}
+
+impl Normal {
+    pub(crate) fn new(columns: &[Vec<Complex64>], b: &[Complex64], w0: &[f64]) -> Result<Self> {
+        let p = columns.len();
+        let rows: Vec<Vec<f64>> = (0..p)
+            .into_par_iter()
+            .map(|c| {
+                (0..p)
+                    .map(|d| {
+                        if d < c {
+                            return 0.0;
+                        }
+                        columns[c]
+                            .iter()
+                            .zip(&columns[d])
+                            .zip(w0)
+                            .map(|((x, y), w)| w * (x.re * y.re + x.im * y.im))
+                            .sum()
+                    })
+                    .collect()
+            })
+            .collect();
+        let g0 = Mat::from_fn(p, p, |i, j| if i <= j { rows[i][j] } else { rows[j][i] });
+        let rhs: Vec<f64> = columns
+            .par_iter()
+            .map(|col| {
+                col.iter()
+                    .zip(b)
+                    .zip(w0)
+                    .map(|((x, y), w)| w * (x.re * y.re + x.im * y.im))
+                    .sum()
+            })
+            .collect();
+        let b0 = b.iter().zip(w0).map(|(y, w)| w * y.norm_sqr()).sum();
+        let mut scale = Vec::with_capacity(p);
+        for c in 0..p {
+            let diag = g0[(c, c)];
+            if !(diag > 0.0 && diag.is_finite()) {
+                return Err(EstimatorError::Singular {
+                    condition: f64::INFINITY,
+                    hint: "a regressor column is zero on the band (no excitation, or a coefficient the data cannot see)",
+                });
+            }
+            scale.push(1.0 / diag.sqrt());
+        }
+        Ok(Self {
+            g0,
+            rhs,
+            b0,
+            scale,
+            log_weights: w0.iter().map(|w| w.ln()).sum(),
+            rows: 2 * w0.len(),
+        })
+    }
+}
+
+/// A regularised solution for relative prior precisions `r` (`p = omega r`).
+pub(crate) struct Solution {
+    /// The estimate (unscaled).
+    pub x: Vec<f64>,
+    /// `b0 - g0' x`: weighted residual plus prior penalty, per unit `omega`.
+    pub penalised_cost: f64,
+    /// `ln det (G0 + diag r)` (unscaled).
+    pub log_det: f64,
+    /// Cholesky factor of the scaled `G0 + diag r`, for the posterior.
+    factor: faer::linalg::solvers::Llt<f64>,
+}
+
+impl Normal {
+    pub(crate) fn solve(&self, relative_precision: &[f64]) -> Result<Solution> {
+        let p = self.scale.len();
+        let d = &self.scale;
+        let h = Mat::from_fn(p, p, |i, j| {
+            let extra = if i == j { relative_precision[i] } else { 0.0 };
+            d[i] * (self.g0[(i, j)] + extra) * d[j]
+        });
+        let factor = h.llt(Side::Lower).map_err(|_| EstimatorError::Singular {
+            condition: f64::INFINITY,
+            hint: "the normal matrix is not positive definite (collinear regressors)",
+        })?;
+        let rhs = Mat::from_fn(p, 1, |i, _| d[i] * self.rhs[i]);
+        let z = factor.solve(&rhs);
+        let x: Vec<f64> = (0..p).map(|i| d[i] * z[(i, 0)]).collect();
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(EstimatorError::Singular {
+                condition: f64::INFINITY,
+                hint: "the solve produced non-finite values",
+            });
+        }
+        let l = factor.L();
+        let log_det = (0..p).map(|i| 2.0 * l[(i, i)].ln()).sum::<f64>()
+            - d.iter().map(|v| 2.0 * v.ln()).sum::<f64>();
+        let penalised_cost = self.b0 - self.rhs.iter().zip(&x).map(|(g, v)| g * v).sum::<f64>();
+        Ok(Solution {
+            x,
+            penalised_cost,
+            log_det,
+            factor,
+        })
+    }
+
+    /// `ln p` at precision `omega` (see the module docs).
+    pub(crate) fn log_evidence(
+        &self,
+        solution: &Solution,
+        relative_precision: &[f64],
+        omega: f64,
+    ) -> f64 {
+        let p = self.scale.len();
+        let regularised: Vec<f64> = relative_precision
+            .iter()
+            .copied()
+            .filter(|r| *r > 0.0)
+            .collect();
+        let flat = p - regularised.len();
+        let minus_two = -(self.rows as f64) * omega.ln()
+            - 2.0 * self.log_weights
+            - regularised.iter().map(|r| (omega * r).ln()).sum::<f64>()
+            + p as f64 * omega.ln()
+            + solution.log_det
+            + omega * solution.penalised_cost
+            + (self.rows - flat) as f64 * (2.0 * std::f64::consts::PI).ln();
+        -0.5 * minus_two
+    }
+
+    /// The `omega` maximising the evidence when the prior precisions scale with it.
+    pub(crate) fn profiled_omega(&self, solution: &Solution, relative_precision: &[f64]) -> f64 {
+        let flat = relative_precision.iter().filter(|r| **r == 0.0).count();
+        (self.rows - flat) as f64 / solution.penalised_cost.max(f64::MIN_POSITIVE)
+    }
+
+    /// Posterior covariance `(omega (G0 + diag r))^{-1}` (unscaled).
+    pub(crate) fn covariance(&self, solution: &Solution, omega: f64) -> Mat<f64> {
+        let inv = solution.factor.inverse();
+        let d = &self.scale;
+        let p = d.len();
+        Mat::from_fn(p, p, |i, j| d[i] * inv[(i, j)] * d[j] / omega)
+    }
+
+    /// Condition number of the scaled `G0 + diag r`.
+    pub(crate) fn condition(&self, relative_precision: &[f64]) -> f64 {
+        let p = self.scale.len();
+        let d = &self.scale;
+        let h = Mat::from_fn(p, p, |i, j| {
+            let extra = if i == j { relative_precision[i] } else { 0.0 };
+            d[i] * (self.g0[(i, j)] + extra) * d[j]
+        });
+        match h.self_adjoint_eigenvalues(Side::Lower) {
+            Ok(ev) => {
+                let min = ev.first().copied().unwrap_or(0.0);
+                let max = ev.last().copied().unwrap_or(0.0);
+                if min > 0.0 { max / min } else { f64::INFINITY }
+            }
+            Err(_) => f64::INFINITY,
+        }
+    }
+}
+
+/// Minimise `f` over `x` in `[lo, hi]` by golden-section search (`iterations` steps).
+pub(crate) fn golden_min(
+    mut f: impl FnMut(f64) -> f64,
+    lo: f64,
+    hi: f64,
+    iterations: usize,
+) -> (f64, f64) {
+    let ratio = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut a, mut b) = (lo, hi);
+    let mut c = b - ratio * (b - a);
+    let mut d = a + ratio * (b - a);
+    let (mut fc, mut fd) = (f(c), f(d));
+    for _ in 0..iterations {
+        if fc < fd {
+            b = d;
+            d = c;
+            fd = fc;
+            c = b - ratio * (b - a);
+            fc = f(c);
+        } else {
+            a = c;
+            c = d;
+            fc = fd;
+            d = a + ratio * (b - a);
+            fd = f(d);
+        }
+    }
+    if fc < fd { (c, fc) } else { (d, fd) }
+}
