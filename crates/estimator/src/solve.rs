@@ -5,7 +5,7 @@
 //! matrix is `H = omega G0 + diag(p)` with `G0_cd = sum_k w0_k Re(conj(A_c(k)) A_d(k))`
 //! and `g0_c = sum_k w0_k Re(conj(A_c(k)) b(k))`; `p_e = omega r_e` is the prior
 //! precision of unknown `e` (0 for the flat-prior unknowns). Everything is solved in
-//! column-normalised coordinates (`d_c = 1 / sqrt(G0_cc)`) by a faer Cholesky.
+//! Jacobi-scaled coordinates (`d_c = 1 / sqrt(G0_cc + r_c)`) by a faer Cholesky.
 //!
 //! **Evidence** (restricted marginal likelihood, flat-prior unknowns integrated out):
 //!
@@ -106,16 +106,14 @@ pub(crate) struct Solution {
     pub log_det: f64,
     /// Cholesky factor of the scaled `G0 + diag r`, for the posterior.
     factor: faer::linalg::solvers::Llt<f64>,
+    /// The symmetric scaling used: `1 / sqrt(G0_ee + r_e)`.
+    scale: Vec<f64>,
 }
 
 impl Normal {
     pub(crate) fn solve(&self, relative_precision: &[f64]) -> Result<Solution> {
-        let p = self.scale.len();
-        let d = &self.scale;
-        let h = Mat::from_fn(p, p, |i, j| {
-            let extra = if i == j { relative_precision[i] } else { 0.0 };
-            d[i] * (self.g0[(i, j)] + extra) * d[j]
-        });
+        let (d, h) = self.scaled(relative_precision);
+        let p = d.len();
         let factor = h.llt(Side::Lower).map_err(|_| EstimatorError::Singular {
             condition: f64::INFINITY,
             hint: "the normal matrix is not positive definite (collinear regressors)",
@@ -138,6 +136,7 @@ impl Normal {
             penalised_cost,
             log_det,
             factor,
+            scale: d,
         })
     }
 
@@ -174,19 +173,28 @@ impl Normal {
     /// Posterior covariance `(omega (G0 + diag r))^{-1}` (unscaled).
     pub(crate) fn covariance(&self, solution: &Solution, omega: f64) -> Mat<f64> {
         let inv = solution.factor.inverse();
-        let d = &self.scale;
+        let d = &solution.scale;
         let p = d.len();
         Mat::from_fn(p, p, |i, j| d[i] * inv[(i, j)] * d[j] / omega)
     }
 
-    /// Condition number of the scaled `G0 + diag r`.
-    pub(crate) fn condition(&self, relative_precision: &[f64]) -> f64 {
+    /// `G0 + diag r` scaled symmetrically to a unit diagonal (Jacobi scaling: a column
+    /// strongly held by its prior is as well conditioned as one held by data), and the scale.
+    fn scaled(&self, relative_precision: &[f64]) -> (Vec<f64>, Mat<f64>) {
         let p = self.scale.len();
-        let d = &self.scale;
+        let d: Vec<f64> = (0..p)
+            .map(|i| 1.0 / (self.g0[(i, i)] + relative_precision[i]).sqrt())
+            .collect();
         let h = Mat::from_fn(p, p, |i, j| {
             let extra = if i == j { relative_precision[i] } else { 0.0 };
             d[i] * (self.g0[(i, j)] + extra) * d[j]
         });
+        (d, h)
+    }
+
+    /// Condition number of the Jacobi-scaled `G0 + diag r`.
+    pub(crate) fn condition(&self, relative_precision: &[f64]) -> f64 {
+        let (_, h) = self.scaled(relative_precision);
         match h.self_adjoint_eigenvalues(Side::Lower) {
             Ok(ev) => {
                 let min = ev.first().copied().unwrap_or(0.0);

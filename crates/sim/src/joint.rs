@@ -461,7 +461,10 @@ impl JointExperiment {
                 voltage: held,
             };
             let t = k as f64 * ts;
-            let mut stepper = Rk4::new(system, t, state, t + ts, h);
+            // The held plant is time-invariant: integrate on the local interval [0, Ts], so
+            // the step count is exactly `steps_per_sample` (with absolute times, rounding in
+            // `t + Ts - t` can add a step).
+            let mut stepper = Rk4::new(system, 0.0, state, ts, h);
             stepper
                 .integrate()
                 .map_err(|_| SimError::Diverged { t_s: t })?;
