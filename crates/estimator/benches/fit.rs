@@ -1,3 +1,73 @@
-//! `cargo bench -p ltvid-estimator --bench fit`
-#![allow(missing_docs)]
-fn main() {}
+//! Estimator benchmarks: `cargo bench -p ltvid-estimator --bench fit`.
+//!
+//! - `pendulum_40k`: the paper's pendulum record (40 000 samples), a0 varying, l = 80 s,
+//!   prior std tuned by the evidence, 3 IWLS passes.
+//! - `pendulum_40k_auto`: the same with the length scale tuned too.
+//! - `scaling/N`: N = 1e4, 1e5, 1e6 samples of the same experiment at 100 Hz with
+//!   `l = T / 5`, so the basis size (and the number of FFTs) is the same for every N.
+#![allow(missing_docs)] // criterion_group! generates undocumented items
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use ltvid_estimator::{Hyper, LtvEstimator};
+use ltvid_signals::{PhaseMethod, TrendTerms, detrend};
+use ltvid_sim::PendulumExperiment;
+
+fn record(duration_s: f64) -> (Vec<f64>, Vec<f64>, f64) {
+    let mut experiment = PendulumExperiment {
+        duration_s,
+        ..PendulumExperiment::default()
+    };
+    experiment.multisine.phases = PhaseMethod::Schroeder;
+    if let ltvid_sim::Setpoint::Ramp { rate_rad_per_s, .. } = &mut experiment.setpoint {
+        *rate_rad_per_s = std::f64::consts::TAU / duration_s;
+    }
+    let rec = experiment.simulate().expect("stable");
+    let u = detrend(&rec.u, rec.ts, TrendTerms::Fixed(4), None)
+        .unwrap()
+        .detrended;
+    let y = detrend(&rec.y, rec.ts, TrendTerms::Fixed(4), None)
+        .unwrap()
+        .detrended;
+    (u, y, rec.ts)
+}
+
+fn estimator(length_scale: Hyper) -> LtvEstimator {
+    LtvEstimator::builder()
+        .orders(2, 0)
+        .varying(["a0"])
+        .band_hz(0.01, 4.0)
+        .length_scale(length_scale)
+        .iwls(3)
+        .build()
+        .unwrap()
+}
+
+fn fit(c: &mut Criterion) {
+    let (u, y, ts) = record(400.0);
+    let mut group = c.benchmark_group("fit");
+    group.sample_size(20);
+    let fixed = estimator(Hyper::Fixed(80.0));
+    group.bench_function("pendulum_40k", |b| {
+        b.iter(|| fixed.fit(&u, &y, ts).unwrap())
+    });
+    let auto = estimator(Hyper::Auto);
+    group.bench_function("pendulum_40k_auto", |b| {
+        b.iter(|| auto.fit(&u, &y, ts).unwrap())
+    });
+    group.finish();
+
+    let mut scaling = c.benchmark_group("scaling");
+    scaling.sample_size(10);
+    for n in [10_000usize, 100_000, 1_000_000] {
+        let duration = n as f64 / 100.0;
+        let (u, y, ts) = record(duration);
+        let est = estimator(Hyper::Fixed(duration / 5.0));
+        scaling.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| est.fit(&u, &y, ts).unwrap())
+        });
+    }
+    scaling.finish();
+}
+
+criterion_group!(benches, fit);
+criterion_main!(benches);

@@ -18,6 +18,8 @@
 
 use std::f64::consts::PI;
 
+use num_complex::Complex64;
+
 /// A basis for a coefficient's smooth deviation: `delta(t) = sum_j theta_j phi_j(t)` with
 /// independent Gaussian weights. Implement it for another basis (e.g. functions of a
 /// measured scheduling signal, for LPV models).
@@ -33,6 +35,13 @@ pub trait CoefficientBasis: Send + Sync {
     /// Prior variance of `theta_j` for a prior standard deviation `prior_std` of the
     /// deviation (in the coefficient's units).
     fn prior_variance(&self, j: usize, prior_std: f64) -> f64;
+
+    /// `phi_j^(derivative)` at the sample times `n ts`, `n = 0..samples` (override for speed).
+    fn sample(&self, j: usize, derivative: usize, samples: usize, ts: f64) -> Vec<f64> {
+        (0..samples)
+            .map(|n| self.eval(j, n as f64 * ts, derivative))
+            .collect()
+    }
 }
 
 /// The reduced-rank SE basis on a padded interval (see the module docs).
@@ -104,6 +113,56 @@ impl CoefficientBasis for HilbertSe {
     fn prior_variance(&self, j: usize, prior_std: f64) -> f64 {
         prior_std * prior_std * self.spectral_density(self.frequency(j))
     }
+
+    /// By phasor rotation, re-anchored on the exact value every 256 samples (error ~1e-14).
+    fn sample(&self, j: usize, derivative: usize, samples: usize, ts: f64) -> Vec<f64> {
+        let w = self.frequency(j);
+        let amplitude = w.powi(derivative as i32) / self.half_width_s.sqrt();
+        let offset = w * self.padding_s + derivative as f64 * PI / 2.0;
+        let step = Complex64::from_polar(1.0, w * ts);
+        let mut out = Vec::with_capacity(samples);
+        let mut z = Complex64::new(0.0, 0.0);
+        for n in 0..samples {
+            if n % 256 == 0 {
+                z = Complex64::from_polar(1.0, w * n as f64 * ts + offset);
+            } else {
+                z *= step;
+            }
+            out.push(amplitude * z.im);
+        }
+        out
+    }
+}
+
+impl HilbertSe {
+    /// The DFT `sum_n phi_j(n ts) exp(-j 2 pi k n / N)` at the given bins, in closed form
+    /// (two geometric series), equal to the FFT of the sampled function.
+    pub fn sampled_dft(&self, j: usize, bins: &[usize], samples: usize, ts: f64) -> Vec<Complex64> {
+        let w = self.frequency(j);
+        let theta = w * ts;
+        let c = w * self.padding_s;
+        let n = samples as f64;
+        // G(a) = sum_{n<N} exp(j a n) = exp(j a (N-1)/2) sin(a N / 2) / sin(a / 2).
+        let geometric = |a: f64| -> Complex64 {
+            let half = 0.5 * a;
+            let s = half.sin();
+            let ratio = if s.abs() < 1e-300 {
+                n
+            } else {
+                (half * n).sin() / s
+            };
+            Complex64::from_polar(ratio, half * (n - 1.0))
+        };
+        let scale = 1.0 / self.half_width_s.sqrt();
+        bins.iter()
+            .map(|k| {
+                let bin = 2.0 * PI * *k as f64 / n;
+                let plus = Complex64::from_polar(1.0, c) * geometric(theta - bin);
+                let minus = Complex64::from_polar(1.0, -c) * geometric(-theta - bin);
+                (plus - minus) / Complex64::new(0.0, 2.0) * scale
+            })
+            .collect()
+    }
 }
 
 #[cfg(test)]
@@ -138,6 +197,28 @@ mod tests {
         // With the padding halved to L' = l the ends are visibly off (the note: 13 %).
         let b = HilbertSe::new(400.0, 80.0, 1.0, 4.0);
         assert!((b.approximate_kernel(0.0, 0.0) - 1.0).abs() > 0.05);
+    }
+
+    #[test]
+    fn fast_sampling_and_closed_form_dft_match_the_direct_ones() {
+        let b = HilbertSe::new(100.0, 20.0, 2.0, 4.0);
+        let (n, ts) = (5000usize, 0.02);
+        let plan = ltvid_signals::RealDft::new(n);
+        let bins: Vec<usize> = (1..400).collect();
+        for j in 0..b.len() {
+            for d in 0..3 {
+                let fast = b.sample(j, d, n, ts);
+                for (i, v) in fast.iter().enumerate() {
+                    assert!((v - b.eval(j, i as f64 * ts, d)).abs() < 1e-12 * (1.0 + v.abs()));
+                }
+            }
+            let samples = b.sample(j, 0, n, ts);
+            let fft = plan.forward(&samples);
+            let closed = b.sampled_dft(j, &bins, n, ts);
+            for (k, c) in bins.iter().zip(&closed) {
+                assert!((fft[*k] - c).norm() < 1e-9, "j {j} bin {k}");
+            }
+        }
     }
 
     #[test]

@@ -259,12 +259,15 @@ impl LtvEstimate {
                     .map(|j| self.x[self.position(Unknown::Deviation(i, j))])
                     .collect();
                 let basis = &self.basis;
-                let g = move |d: usize, t: f64| -> f64 {
-                    weights
-                        .iter()
-                        .enumerate()
-                        .map(|(j, w)| w * basis.eval(j, t, d))
-                        .sum()
+                let (n, ts) = (self.spectra.n, self.spectra.ts);
+                let g = move |d: usize| -> Vec<f64> {
+                    let mut acc = vec![0.0; n];
+                    for (j, w) in weights.iter().enumerate() {
+                        for (a, v) in acc.iter_mut().zip(basis.sample(j, d, n, ts)) {
+                            *a += w * v;
+                        }
+                    }
+                    acc
                 };
                 let part = self.spectra.product_dft(&g, x, order, side);
                 for k in 0..out.len() {
@@ -302,12 +305,13 @@ impl LtvEstimate {
                         .map(|s| (s / w_top).powu(r as u32))
                         .collect(),
                 ),
-                Unknown::Smooth(j) => {
-                    let psi: Vec<f64> = (0..self.spectra.n)
-                        .map(|t| -self.basis.eval(j, t as f64 * self.spectra.ts, 0))
-                        .collect();
-                    columns.push(self.spectra.band_dft(&psi, Side::Output));
-                }
+                Unknown::Smooth(j) => columns.push(
+                    self.basis
+                        .sampled_dft(j, &self.spectra.bins, self.spectra.n, self.spectra.ts)
+                        .into_iter()
+                        .map(|v| -v)
+                        .collect(),
+                ),
                 _ => {}
             }
         }

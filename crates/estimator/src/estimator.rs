@@ -304,11 +304,11 @@ impl Spectra {
     }
 
     /// `DFT{ g(t) x^(n)(t) }` on the band, without its transient, for a smooth `g` given by
-    /// its derivatives `g(i, t)`: the adjoint Leibniz identity
+    /// its sampled derivatives `g(i)`: the adjoint Leibniz identity
     /// `g x^(n) = sum_i (-1)^i C(n,i) d^{n-i}/dt^{n-i} [g^(i) x]`.
     pub(crate) fn product_dft(
         &self,
-        g: &(dyn Fn(usize, f64) -> f64 + Sync),
+        g: &(dyn Fn(usize) -> Vec<f64> + Sync),
         x: &[f64],
         order: usize,
         side: Side,
@@ -316,11 +316,7 @@ impl Spectra {
         let terms: Vec<Vec<Complex64>> = (0..=order)
             .into_par_iter()
             .map(|i| {
-                let product: Vec<f64> = x
-                    .iter()
-                    .enumerate()
-                    .map(|(t, v)| g(i, t as f64 * self.ts) * v)
-                    .collect();
+                let product: Vec<f64> = g(i).iter().zip(x).map(|(a, b)| a * b).collect();
                 self.band_dft(&product, side)
             })
             .collect();
@@ -409,8 +405,16 @@ impl LtvEstimator {
         let mut unknowns = Vec::new();
         let mut columns = Vec::new();
         let mut unit_variance = Vec::new();
+        let (y_dft, u_dft) = rayon::join(
+            || spectra.band_dft(y, Side::Output),
+            || spectra.band_dft(u, Side::Input),
+        );
         let plain = |c: Coefficient| -> Vec<Complex64> {
-            let x = spectra.band_dft(signal(c.side), c.side);
+            let x = if c.side == Side::Output {
+                &y_dft
+            } else {
+                &u_dft
+            };
             x.iter()
                 .zip(&spectra.jw)
                 .map(|(v, s)| v * s.powu(c.order as u32) * c.sign())
@@ -424,7 +428,7 @@ impl LtvEstimator {
                 let deviation: Vec<Vec<Complex64>> = (0..basis.len())
                     .into_par_iter()
                     .map(|j| {
-                        let g = |i: usize, t: f64| basis.eval(j, t, i);
+                        let g = |i: usize| basis.sample(j, i, spectra.n, spectra.ts);
                         spectra
                             .product_dft(&g, signal(c.side), c.order, c.side)
                             .into_iter()
@@ -455,10 +459,11 @@ impl LtvEstimator {
             let smooth: Vec<Vec<Complex64>> = (0..basis.len())
                 .into_par_iter()
                 .map(|j| {
-                    let psi: Vec<f64> = (0..spectra.n)
-                        .map(|t| -basis.eval(j, t as f64 * spectra.ts, 0))
-                        .collect();
-                    spectra.band_dft(&psi, Side::Output)
+                    basis
+                        .sampled_dft(j, &spectra.bins, spectra.n, spectra.ts)
+                        .into_iter()
+                        .map(|v| -v)
+                        .collect()
                 })
                 .collect();
             for (j, col) in smooth.into_iter().enumerate() {
@@ -510,7 +515,7 @@ impl LtvEstimator {
             }
             let evidence = if candidates.len() > 1 {
                 let normal = Normal::new(&problem.columns, &problem.rhs, &ones)?;
-                self.tune(&problem, &normal, None)?.2
+                self.tune(&problem, &normal, None, None)?.2
             } else {
                 0.0
             };
@@ -562,6 +567,7 @@ impl LtvEstimator {
         problem: &Problem,
         normal: &Normal,
         omega_fixed: Option<f64>,
+        warm_start: Option<&[f64]>,
     ) -> Result<(Vec<f64>, f64, f64)> {
         let groups = self.groups();
         match (self.prior_std, omega_fixed) {
@@ -578,12 +584,12 @@ impl LtvEstimator {
                 let r = self.relative_precision(problem, normal, &weak);
                 let sol = normal.solve(&r)?;
                 let omega = normal.profiled_omega(&sol, &r);
-                self.tune(problem, normal, Some(omega))
+                self.tune(problem, normal, Some(omega), None)
             }
             (Hyper::Auto, _) => {
                 // Centre of the search: prior information equal to one column's data
                 // information for the first basis function of each group.
-                let mut log_lambda: Vec<f64> = (0..groups)
+                let cold: Vec<f64> = (0..groups)
                     .map(|g| {
                         let e = problem
                             .unknowns
@@ -595,6 +601,16 @@ impl LtvEstimator {
                         (problem.unit_variance[e] / (normal.scale[e] * normal.scale[e])).log10()
                     })
                     .collect();
+                // A cold start scans 24 decades in steps of one; a warm start (the previous
+                // IWLS pass) 4 decades in steps of a half. Then a golden-section refinement.
+                let (mut log_lambda, half_width, step) = match warm_start {
+                    Some(previous) => (
+                        previous.iter().map(|l| l.log10()).collect::<Vec<_>>(),
+                        4,
+                        0.5,
+                    ),
+                    None => (cold, 12, 1.0),
+                };
                 let objective = |ll: &[f64]| -> f64 {
                     let lambda: Vec<f64> = ll.iter().map(|v| 10f64.powf(*v)).collect();
                     let r = self.relative_precision(problem, normal, &lambda);
@@ -611,9 +627,9 @@ impl LtvEstimator {
                     for g in 0..groups {
                         let centre = log_lambda[g];
                         let mut best = (centre, f64::INFINITY);
-                        for step in -24..=24 {
+                        for offset in -half_width..=half_width {
                             let mut trial = log_lambda.clone();
-                            trial[g] = centre + 0.5 * step as f64;
+                            trial[g] = centre + step * offset as f64;
                             let v = objective(&trial);
                             if v < best.1 {
                                 best = (trial[g], v);
@@ -625,9 +641,9 @@ impl LtvEstimator {
                                 trial[g] = x;
                                 objective(&trial)
                             },
-                            best.0 - 0.5,
-                            best.0 + 0.5,
-                            30,
+                            best.0 - step,
+                            best.0 + step,
+                            25,
                         );
                         log_lambda[g] = arg;
                     }
@@ -646,7 +662,7 @@ impl LtvEstimator {
         let bins = spectra.bins.len();
         let mut w0 = vec![1.0; bins];
         let mut normal = Normal::new(&problem.columns, &problem.rhs, &w0)?;
-        let (mut lambda, mut omega, mut evidence) = self.tune(&problem, &normal, None)?;
+        let (mut lambda, mut omega, mut evidence) = self.tune(&problem, &normal, None, None)?;
         let mut r = self.relative_precision(&problem, &normal, &lambda);
         let mut solution: Solution = normal.solve(&r)?;
         let mut iterations = 0;
@@ -669,7 +685,7 @@ impl LtvEstimator {
                 Hyper::Fixed(_) => Some(2.0 * mean_precision),
                 Hyper::Auto => None,
             };
-            let tuned = self.tune(&problem, &normal, fixed_omega)?;
+            let tuned = self.tune(&problem, &normal, fixed_omega, Some(&lambda))?;
             lambda = tuned.0;
             omega = tuned.1;
             evidence = tuned.2;
@@ -685,7 +701,7 @@ impl LtvEstimator {
             }
         }
         let condition = normal.condition(&r);
-        if !(condition < 1e14) {
+        if condition.is_nan() || condition >= 1e14 {
             return Err(EstimatorError::Singular {
                 condition,
                 hint: "collinear regressors: too few excited bins, an unidentifiable coefficient, or too many transient terms",
