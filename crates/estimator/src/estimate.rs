@@ -164,6 +164,20 @@ impl LtvEstimate {
         )
     }
 
+    /// `vi' Cov vj` with the posterior covariance of the unknowns.
+    fn bilinear(&self, vi: &[f64], vj: &[f64]) -> f64 {
+        vi.iter()
+            .enumerate()
+            .filter(|(_, a)| **a != 0.0)
+            .map(|(i, a)| {
+                vj.iter()
+                    .enumerate()
+                    .map(|(j, b)| a * self.covariance[(i, j)] * b)
+                    .sum::<f64>()
+            })
+            .sum()
+    }
+
     /// The coefficient at time `t` (seconds from the record start; 1 for the fixed one).
     pub fn coefficient(&self, name: &str, t: f64) -> Result<f64> {
         let c = self.parse(name)?;
@@ -173,25 +187,61 @@ impl LtvEstimate {
         })
     }
 
+    /// The `order`-th time derivative of the coefficient at `t` (analytic, from the basis).
+    pub fn coefficient_derivative(&self, name: &str, t: f64, order: usize) -> Result<f64> {
+        if order == 0 {
+            return self.coefficient(name, t);
+        }
+        let c = self.parse(name)?;
+        let Some(index) = self.free_index(c) else {
+            return Ok(0.0);
+        };
+        Ok(self
+            .unknowns
+            .iter()
+            .zip(&self.x)
+            .map(|(u, v)| match *u {
+                Unknown::Deviation(i, j) if i == index => v * self.basis.eval(j, t, order),
+                _ => 0.0,
+            })
+            .sum())
+    }
+
+    /// The coefficient's `order`-th derivative at every sample time `n Ts`.
+    pub fn sampled_coefficient(&self, name: &str, order: usize) -> Result<Vec<f64>> {
+        (0..self.spectra.n)
+            .map(|i| self.coefficient_derivative(name, i as f64 * self.spectra.ts, order))
+            .collect()
+    }
+
     /// The posterior standard deviation of the coefficient at `t` (0 for the fixed one).
     pub fn coefficient_std(&self, name: &str, t: f64) -> Result<f64> {
         let c = self.parse(name)?;
         Ok(match self.row(c, t) {
             None => 0.0,
-            Some(v) => {
-                let p = v.len();
-                let mut var = 0.0;
-                for i in 0..p {
-                    if v[i] == 0.0 {
-                        continue;
-                    }
-                    for j in 0..p {
-                        var += v[i] * self.covariance[(i, j)] * v[j];
-                    }
-                }
-                var.max(0.0).sqrt()
-            }
+            Some(v) => self.bilinear(&v, &v).max(0.0).sqrt(),
         })
+    }
+
+    /// Posterior covariance at time `t` of all coefficients, in the order of
+    /// [`LtvEstimate::names`] (rows and columns of the fixed coefficient are zero).
+    pub fn coefficient_covariance(&self, t: f64) -> Vec<Vec<f64>> {
+        let (na, nb) = self.orders();
+        let coefficients: Vec<Coefficient> = (0..=na)
+            .map(Coefficient::a)
+            .chain((0..=nb).map(Coefficient::b))
+            .collect();
+        let rows: Vec<Option<Vec<f64>>> = coefficients.iter().map(|c| self.row(*c, t)).collect();
+        rows.iter()
+            .map(|ri| {
+                rows.iter()
+                    .map(|rj| match (ri, rj) {
+                        (Some(vi), Some(vj)) => self.bilinear(vi, vj),
+                        _ => 0.0,
+                    })
+                    .collect()
+            })
+            .collect()
     }
 
     /// The coefficient and its std at every sample time `n Ts` of the record.

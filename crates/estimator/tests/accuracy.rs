@@ -6,7 +6,7 @@ mod common;
 
 use std::f64::consts::PI;
 
-use common::{Ltv, Table, closed_loop_a0, closed_loop_record, middle_rms, multisine, simulate};
+use common::{LtvOde, closed_loop_a0, closed_loop_record, middle_rms, multisine, simulate};
 use ltvid_estimator::{Intersample, LtvEstimator};
 use ltvid_signals::LineSelection;
 
@@ -18,17 +18,16 @@ fn lti_special_case_recovers_the_transfer_function_to_1e6() {
     // polynomial (degree 5 in j w Ts) is then ~1e-9; at 20 Hz it is ~1e-5.
     let ts = 0.01;
     let steps = 8;
-    let table = Table::new(&ms, ts / steps as f64 / 2.0);
     let a1 = |_t: f64| 0.5;
     let a0 = |_t: f64| 4.0;
     let (u, y) = simulate(
-        Ltv {
+        LtvOde {
             a2: 1.0,
             a1: &a1,
             a0: &a0,
             pid: None,
-            table: &table,
         },
+        &ms,
         10_000,
         ts,
         steps,
@@ -85,15 +84,14 @@ fn open_loop_two_varying(seed: u64) -> (Vec<f64>, Vec<f64>, f64) {
     let ms = multisine(200.0, [0.05, 10.0], 1.0, LineSelection::All, None, seed);
     let ts = 0.01;
     let steps = 4;
-    let table = Table::new(&ms, ts / steps as f64 / 2.0);
     let (u, y) = simulate(
-        Ltv {
+        LtvOde {
             a2: 1.0,
             a1: &open_a1,
             a0: &open_a0,
             pid: None,
-            table: &table,
         },
+        &ms,
         20_000,
         ts,
         steps,

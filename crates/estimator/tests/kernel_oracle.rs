@@ -6,7 +6,7 @@ mod common;
 
 use std::f64::consts::PI;
 
-use common::{Ltv, Table, multisine, simulate};
+use common::{LtvOde, multisine, simulate};
 use faer::linalg::solvers::{DenseSolveCore, Solve};
 use faer::{Mat, Side};
 use ltvid_estimator::LtvEstimator;
@@ -25,16 +25,15 @@ fn a0_true(t: f64) -> f64 {
 fn record() -> (Vec<f64>, Vec<f64>) {
     let ms = multisine(50.0, BAND, 1.0, LineSelection::All, None, 11);
     let steps = 16;
-    let table = Table::new(&ms, TS / steps as f64 / 2.0);
     let a1 = |_t: f64| 1.5;
     simulate(
-        Ltv {
+        LtvOde {
             a2: 1.0,
             a1: &a1,
             a0: &a0_true,
             pid: None,
-            table: &table,
         },
+        &ms,
         N,
         TS,
         steps,

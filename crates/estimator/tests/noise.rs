@@ -5,7 +5,7 @@ mod common;
 
 use std::f64::consts::PI;
 
-use common::{Ltv, Table, multisine, simulate};
+use common::{LtvOde, multisine, simulate};
 use ltvid_estimator::LtvEstimator;
 use ltvid_signals::LineSelection;
 use rand::SeedableRng;
@@ -23,16 +23,15 @@ fn a0_true(t: f64) -> f64 {
 fn record() -> (Vec<f64>, Vec<f64>) {
     let ms = multisine(100.0, [0.05, 10.0], 1.0, LineSelection::All, None, 21);
     let steps = 8;
-    let table = Table::new(&ms, TS / steps as f64 / 2.0);
     let a1 = |_t: f64| 2.0;
     simulate(
-        Ltv {
+        LtvOde {
             a2: 1.0,
             a1: &a1,
             a0: &a0_true,
             pid: None,
-            table: &table,
         },
+        &ms,
         N,
         TS,
         steps,

@@ -5,6 +5,8 @@
 //!
 //! - [`pendulum`]: the paper's Example 1, `m l theta'' + xi l theta' + m g sin(theta) = u`
 //!   under a continuous PID following a slow ramp plus a multisine.
+//! - [`ltv`]: exact LTV ODEs `a2 y'' + a1(t) y' + a0(t) y = u` in open or closed loop, for
+//!   testing identification against prescribed coefficients.
 //! - [`joint`]: a simulated stand-in for the paper's Example 2 (one joint of an RRR robot,
 //!   whose data is not public) under a digital PID with zero-order hold, a computation
 //!   delay, a filtered derivative, anti-windup and encoder quantisation. All its
@@ -36,6 +38,7 @@
 
 pub mod error;
 pub mod joint;
+pub mod ltv;
 pub mod pendulum;
 pub mod record;
 mod reference;
@@ -47,6 +50,7 @@ use serde::{Deserialize, Serialize};
 
 pub use error::{Result, SimError};
 pub use joint::{DigitalPid, JointExperiment, JointPlant, joint_frozen_loop_poles};
+pub use ltv::{LtvOde, simulate_ltv};
 pub use pendulum::{ContinuousPid, PendulumExperiment, PendulumPlant};
 pub use record::{Diagnostics, Record, Truth, quadratic_roots};
 pub use setpoint::Setpoint;

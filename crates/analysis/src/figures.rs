@@ -1,0 +1,256 @@
+//! Multi-panel figures (plotters), written as SVG and PNG with an embedded font (DejaVu
+//! Sans, see `assets/DejaVuSans-LICENSE.txt`), so no system font is needed.
+//!
+//! A [`Figure`] is plain data: panels of series (lines, points, shaded bands) and marker
+//! circles; the caller composes the paper's figures from its numbers. Files are written
+//! atomically: each to a temporary name in the same directory, then renamed.
+
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::error::{AnalysisError, Result};
+
+/// How a series is drawn.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Style {
+    /// A line.
+    Line,
+    /// A dashed-looking thin line (drawn thinner and lighter).
+    Thin,
+    /// Small dots.
+    Points,
+    /// A shaded band between `y` (lower) and this upper curve.
+    Band(Vec<f64>),
+}
+
+/// One series of a panel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    /// Legend entry.
+    pub label: String,
+    /// Abscissae.
+    pub x: Vec<f64>,
+    /// Ordinates (the lower curve of a band).
+    pub y: Vec<f64>,
+    /// Drawing style.
+    pub style: Style,
+    /// Palette index (0 = blue, 1 = red, 2 = green, 3 = grey, 4 = orange, 5 = purple).
+    pub color: usize,
+}
+
+/// One panel.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Panel {
+    /// Title above the panel.
+    pub title: String,
+    /// Horizontal axis label, with units.
+    pub x_label: String,
+    /// Vertical axis label, with units.
+    pub y_label: String,
+    /// The series.
+    pub series: Vec<Series>,
+    /// Points marked with black circles.
+    pub markers: Vec<(f64, f64)>,
+}
+
+/// A figure: panels laid out in `columns` columns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Figure {
+    /// The panels, row by row.
+    pub panels: Vec<Panel>,
+    /// Number of columns.
+    pub columns: usize,
+    /// Size in pixels.
+    pub size: (u32, u32),
+}
+
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(120, 120, 120),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+];
+
+static FONT: Once = Once::new();
+
+fn register_font() {
+    FONT.call_once(|| {
+        let bytes: &'static [u8] = include_bytes!("../assets/DejaVuSans.ttf");
+        // The font is embedded and valid; failure here would be a build defect.
+        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+            .unwrap_or_else(|_| panic!("embedded DejaVu Sans font is invalid"));
+    });
+}
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = if hi > lo {
+        0.05 * (hi - lo)
+    } else {
+        0.5 * lo.abs().max(1.0)
+    };
+    (lo - pad, hi + pad)
+}
+
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    figure: &Figure,
+) -> std::result::Result<(), String> {
+    let e = |err: DrawingAreaErrorKind<DB::ErrorType>| err.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let columns = figure.columns.max(1);
+    let rows = figure.panels.len().div_ceil(columns);
+    let areas = root.split_evenly((rows, columns));
+    for (area, panel) in areas.iter().zip(&figure.panels) {
+        let xs = panel
+            .series
+            .iter()
+            .flat_map(|s| s.x.iter().copied())
+            .chain(panel.markers.iter().map(|m| m.0));
+        let ys = panel
+            .series
+            .iter()
+            .flat_map(|s| {
+                let upper = match &s.style {
+                    Style::Band(u) => u.clone(),
+                    _ => Vec::new(),
+                };
+                s.y.iter().copied().chain(upper)
+            })
+            .chain(panel.markers.iter().map(|m| m.1));
+        let (x0, x1) = range(xs);
+        let (y0, y1) = range(ys);
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(42)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .x_desc(&panel.x_label)
+            .y_desc(&panel.y_label)
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 15))
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(e)?;
+        let mut legend = false;
+        for s in &panel.series {
+            let color = PALETTE[s.color % PALETTE.len()];
+            let points: Vec<(f64, f64)> =
+                s.x.iter()
+                    .copied()
+                    .zip(s.y.iter().copied())
+                    .filter(|(a, b)| a.is_finite() && b.is_finite())
+                    .collect();
+            let drawn = match &s.style {
+                Style::Line => chart
+                    .draw_series(LineSeries::new(points, color.stroke_width(2)))
+                    .map_err(e)?,
+                Style::Thin => chart
+                    .draw_series(LineSeries::new(points, color.mix(0.6).stroke_width(1)))
+                    .map_err(e)?,
+                Style::Points => chart
+                    .draw_series(
+                        points
+                            .into_iter()
+                            .map(|p| Circle::new(p, 2, color.mix(0.6).filled())),
+                    )
+                    .map_err(e)?,
+                Style::Band(upper) => {
+                    let mut vertices: Vec<(f64, f64)> =
+                        s.x.iter().copied().zip(s.y.iter().copied()).collect();
+                    vertices.extend(s.x.iter().copied().zip(upper.iter().copied()).rev());
+                    chart
+                        .draw_series(std::iter::once(Polygon::new(
+                            vertices,
+                            color.mix(0.25).filled(),
+                        )))
+                        .map_err(e)?
+                }
+            };
+            if !s.label.is_empty() {
+                legend = true;
+                drawn.label(s.label.clone()).legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 4), (x + 18, y + 4)], color.filled())
+                });
+            }
+        }
+        if !panel.markers.is_empty() {
+            chart
+                .draw_series(
+                    panel
+                        .markers
+                        .iter()
+                        .map(|m| Circle::new(*m, 6, BLACK.stroke_width(2))),
+                )
+                .map_err(e)?;
+        }
+        if legend {
+            chart
+                .configure_series_labels()
+                .label_font(("sans-serif", 14))
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK.mix(0.5))
+                .position(SeriesLabelPosition::UpperRight)
+                .draw()
+                .map_err(e)?;
+        }
+    }
+    root.present().map_err(e)
+}
+
+/// Write `figure` as `<stem>.svg` and `<stem>.png`; returns the two paths.
+pub fn write_figure(stem: &Path, figure: &Figure) -> Result<Vec<PathBuf>> {
+    register_font();
+    if figure.panels.is_empty() {
+        return Err(AnalysisError::Empty("figure panels"));
+    }
+    let fail = |path: &Path, reason: String| AnalysisError::Figure {
+        path: path.display().to_string(),
+        reason,
+    };
+    let name = stem
+        .file_name()
+        .and_then(|n| n.to_str())
+        .ok_or_else(|| fail(stem, "no file name".into()))?
+        .to_string();
+    let dir = stem.parent().unwrap_or(Path::new("."));
+    let mut written = Vec::new();
+    for ext in ["svg", "png"] {
+        let target = dir.join(format!("{name}.{ext}"));
+        let tmp = dir.join(format!(".{name}.tmp.{ext}"));
+        let result = if ext == "svg" {
+            draw(
+                SVGBackend::new(&tmp, figure.size).into_drawing_area(),
+                figure,
+            )
+        } else {
+            draw(
+                BitMapBackend::new(&tmp, figure.size).into_drawing_area(),
+                figure,
+            )
+        };
+        if let Err(reason) = result {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(fail(&target, reason));
+        }
+        std::fs::rename(&tmp, &target).map_err(|err| fail(&target, err.to_string()))?;
+        written.push(target);
+    }
+    Ok(written)
+}

@@ -1,0 +1,46 @@
+//! # ltvid-analysis
+//!
+//! What an identified LTV model `sum a_n(t) y^(n) = sum b_m(t) u^(m) + f(t)` says:
+//!
+//! - [`poles`]: frozen transfer functions `B(t, s) / A(t, s)`; poles and zeros at each time
+//!   of a grid (closed form up to degree 2, companion eigenvalues with faer above), tracked
+//!   into continuous branches, with linearised posterior standard deviations.
+//! - [`simulate`]: frequency-domain simulation of the estimated model for an input, with
+//!   the transient fixed (from the estimate, or fitted with the coefficients frozen), and
+//!   the fit `1 - RMS(y - y_hat) / RMS(y)` on the band (the paper's eq. 21).
+//! - [`lpv`]: coefficient-vs-scheduling scatter and LPV fits `a_n = g_n(p)` (Fourier series
+//!   in an angle, polynomial otherwise, order by BIC).
+//! - [`figures`]: multi-panel SVG and PNG figures from plain data.
+//!
+//! # Example
+//! ```
+//! use ltvid_analysis::poles::polynomial_roots;
+//! use ltvid_analysis::lpv::fit_fourier;
+//!
+//! // Frozen poles of the pendulum pointing up: 10 s^2 + s - 98.1 has one unstable pole.
+//! let poles = polynomial_roots(&[-98.1, 1.0, 10.0])?;
+//! assert!(poles[0].re > 3.0 && poles[1].re < -3.0);
+//!
+//! // a0 = m g cos(theta) against theta: the LPV fit finds the cos coefficient.
+//! let theta: Vec<f64> = (0..400).map(|i| -2.4 + 6.3 * i as f64 / 400.0).collect();
+//! let a0: Vec<f64> = theta.iter().map(|t| 98.1 * t.cos()).collect();
+//! let fit = fit_fourier(&theta, &a0, 4)?;
+//! assert!((fit.harmonic(1).0 - 98.1).abs() < 1e-6);
+//! # Ok::<(), ltvid_analysis::AnalysisError>(())
+//! ```
+//!
+//! # References
+//! J. Lataire et al. (the paper of `shared/design/paper.md`): frozen poles, eq. 21 fit, the
+//! coefficient-vs-angle scatter as a first step to LPV models.
+
+pub mod error;
+pub mod figures;
+pub mod lpv;
+pub mod poles;
+pub mod simulate;
+
+pub use error::{AnalysisError, Result};
+pub use figures::{Figure, Panel, Series, Style, write_figure};
+pub use lpv::{LpvFit, fit_fourier, fit_polynomial, scatter};
+pub use poles::{PoleTracks, frozen_poles, frozen_zeros, polynomial_roots, root_std, track_roots};
+pub use simulate::{Boundary, Simulation, band_pass, fit_boundary, fit_on_band, simulate_output};

@@ -1,0 +1,229 @@
+//! Coefficients against a scheduling variable: decimated scatter pairs and LPV fits.
+//!
+//! Pairs `(p(t), a_n(t))` with `p` the measured angle (or any chosen signal). An LPV fit
+//! `g(p)` is a Fourier series in `p` for an angle,
+//! `g(p) = c_0 + sum_{h=1}^{H} (c_h cos(h p) + s_h sin(h p))`, or a polynomial in
+//! `x = (p - centre) / half_range` otherwise; the order minimises BIC,
+//! `N ln(RSS / N) + (order terms) ln N`, over `0..=max_order`. This is the paper's announced
+//! next step: an LPV model `a_n = g_n(p)` from one LTV experiment.
+
+use faer::Mat;
+use faer::linalg::solvers::Solve;
+
+use crate::error::{AnalysisError, Result, check_finite};
+
+/// Every `step`-th pair `(p, a)`, with `step` chosen to keep at most `max_points`.
+pub fn scatter(p: &[f64], a: &[f64], max_points: usize) -> Result<Vec<(f64, f64)>> {
+    check_finite("scheduling signal", p)?;
+    check_finite("coefficient", a)?;
+    if p.len() != a.len() {
+        return Err(AnalysisError::LengthMismatch {
+            what: "scheduling signal and coefficient",
+            left: p.len(),
+            right: a.len(),
+        });
+    }
+    let step = p.len().div_ceil(max_points.max(1)).max(1);
+    Ok(p.iter()
+        .zip(a)
+        .step_by(step)
+        .map(|(x, y)| (*x, *y))
+        .collect())
+}
+
+/// The kind of an LPV fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LpvKind {
+    /// Fourier series in an angle (rad).
+    Fourier,
+    /// Polynomial in the scaled variable `(p - centre) / half_range`.
+    Polynomial {
+        /// Centre of the data range.
+        centre_bits: u64,
+        /// Half of the data range.
+        half_range_bits: u64,
+    },
+}
+
+/// An LPV fit `g(p)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LpvFit {
+    /// Fourier or polynomial.
+    pub kind: LpvKind,
+    /// Order: harmonics `H` or degree.
+    pub order: usize,
+    /// Fourier: `[c_0, c_1, s_1, c_2, s_2, ...]`; polynomial: ascending powers of `x`.
+    pub coefficients: Vec<f64>,
+    /// RMS of the residual `a - g(p)`.
+    pub residual_rms: f64,
+    /// `(order, BIC)` for every order tried.
+    pub criterion: Vec<(usize, f64)>,
+}
+
+impl LpvFit {
+    /// `g(p)`.
+    pub fn eval(&self, p: f64) -> f64 {
+        let features = features(self.kind, self.order, p);
+        features
+            .iter()
+            .zip(&self.coefficients)
+            .map(|(f, c)| f * c)
+            .sum()
+    }
+
+    /// Fourier: `(cos coefficient, sin coefficient)` of harmonic `h` (0 when absent).
+    pub fn harmonic(&self, h: usize) -> (f64, f64) {
+        if self.kind != LpvKind::Fourier || h == 0 || h > self.order {
+            return (0.0, 0.0);
+        }
+        (self.coefficients[2 * h - 1], self.coefficients[2 * h])
+    }
+}
+
+fn features(kind: LpvKind, order: usize, p: f64) -> Vec<f64> {
+    match kind {
+        LpvKind::Fourier => {
+            let mut f = vec![1.0];
+            for h in 1..=order {
+                f.push((h as f64 * p).cos());
+                f.push((h as f64 * p).sin());
+            }
+            f
+        }
+        LpvKind::Polynomial {
+            centre_bits,
+            half_range_bits,
+        } => {
+            let x = (p - f64::from_bits(centre_bits)) / f64::from_bits(half_range_bits);
+            (0..=order).map(|d| x.powi(d as i32)).collect()
+        }
+    }
+}
+
+fn least_squares(kind: LpvKind, order: usize, p: &[f64], a: &[f64]) -> Result<(Vec<f64>, f64)> {
+    let rows: Vec<Vec<f64>> = p.iter().map(|v| features(kind, order, *v)).collect();
+    let k = rows[0].len();
+    if p.len() <= k {
+        return Err(AnalysisError::Singular(format!(
+            "{} points are too few for an LPV fit with {k} terms",
+            p.len()
+        )));
+    }
+    let h = Mat::from_fn(k, k, |i, j| rows.iter().map(|r| r[i] * r[j]).sum::<f64>());
+    let d: Vec<f64> = (0..k).map(|i| 1.0 / h[(i, i)].sqrt()).collect();
+    let hs = Mat::from_fn(k, k, |i, j| d[i] * h[(i, j)] * d[j]);
+    let rhs = Mat::from_fn(k, 1, |i, _| {
+        d[i] * rows.iter().zip(a).map(|(r, y)| r[i] * y).sum::<f64>()
+    });
+    let z = hs
+        .llt(faer::Side::Lower)
+        .map_err(|_| {
+            AnalysisError::Singular("LPV fit: the scheduling variable does not vary enough".into())
+        })?
+        .solve(&rhs);
+    let c: Vec<f64> = (0..k).map(|i| d[i] * z[(i, 0)]).collect();
+    let rss = rows
+        .iter()
+        .zip(a)
+        .map(|(r, y)| (y - r.iter().zip(&c).map(|(f, c)| f * c).sum::<f64>()).powi(2))
+        .sum();
+    Ok((c, rss))
+}
+
+fn fit(kind: LpvKind, p: &[f64], a: &[f64], max_order: usize) -> Result<LpvFit> {
+    check_finite("scheduling signal", p)?;
+    check_finite("coefficient", a)?;
+    if p.len() != a.len() {
+        return Err(AnalysisError::LengthMismatch {
+            what: "scheduling signal and coefficient",
+            left: p.len(),
+            right: a.len(),
+        });
+    }
+    let n = p.len() as f64;
+    let scale = a.iter().map(|v| v * v).sum::<f64>().max(f64::MIN_POSITIVE);
+    let mut best: Option<(f64, usize, Vec<f64>, f64)> = None;
+    let mut criterion = Vec::new();
+    for order in 0..=max_order {
+        let Ok((c, rss)) = least_squares(kind, order, p, a) else {
+            break;
+        };
+        let terms = c.len() as f64;
+        let bic = n * (rss.max(scale * 1e-30) / n).ln() + terms * n.ln();
+        criterion.push((order, bic));
+        if best.as_ref().is_none_or(|b| bic < b.0) {
+            best = Some((bic, order, c, rss));
+        }
+    }
+    let (_, order, coefficients, rss) =
+        best.ok_or_else(|| AnalysisError::Singular("LPV fit: no order could be fitted".into()))?;
+    Ok(LpvFit {
+        kind,
+        order,
+        coefficients,
+        residual_rms: (rss / n).sqrt(),
+        criterion,
+    })
+}
+
+/// Fourier-series LPV fit of `a` against an angle `p` (rad), `H` by BIC over `0..=max_harmonics`.
+pub fn fit_fourier(p: &[f64], a: &[f64], max_harmonics: usize) -> Result<LpvFit> {
+    fit(LpvKind::Fourier, p, a, max_harmonics)
+}
+
+/// Polynomial LPV fit of `a` against `p`, degree by BIC over `0..=max_degree`.
+pub fn fit_polynomial(p: &[f64], a: &[f64], max_degree: usize) -> Result<LpvFit> {
+    check_finite("scheduling signal", p)?;
+    let lo = p.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = p.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let half = (0.5 * (hi - lo)).max(f64::MIN_POSITIVE);
+    let kind = LpvKind::Polynomial {
+        centre_bits: (0.5 * (hi + lo)).to_bits(),
+        half_range_bits: half.to_bits(),
+    };
+    fit(kind, p, a, max_degree)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fourier_fit_recovers_a_known_series_and_its_order() {
+        // g(p) = 3 + 98.1 cos p - 2 sin(2 p), plus a small deterministic "noise".
+        let p: Vec<f64> = (0..2000).map(|i| -3.0 + 6.5 * i as f64 / 2000.0).collect();
+        let a: Vec<f64> = p
+            .iter()
+            .enumerate()
+            .map(|(i, x)| {
+                3.0 + 98.1 * x.cos() - 2.0 * (2.0 * x).sin()
+                    + 0.01 * ((i * 7919) % 13) as f64 / 13.0
+            })
+            .collect();
+        let fit = fit_fourier(&p, &a, 6).unwrap();
+        assert_eq!(fit.order, 2, "criterion {:?}", fit.criterion);
+        assert!((fit.harmonic(1).0 - 98.1).abs() < 1e-2);
+        assert!((fit.harmonic(2).1 + 2.0).abs() < 1e-2);
+        assert!(fit.residual_rms < 0.01);
+        assert!((fit.eval(0.3) - (3.0 + 98.1 * 0.3f64.cos() - 2.0 * 0.6f64.sin())).abs() < 0.02);
+    }
+
+    #[test]
+    fn polynomial_fit_recovers_a_quadratic() {
+        let p: Vec<f64> = (0..500).map(|i| 10.0 + i as f64 / 50.0).collect();
+        let a: Vec<f64> = p.iter().map(|x| 1.0 - 0.5 * x + 0.02 * x * x).collect();
+        let fit = fit_polynomial(&p, &a, 5).unwrap();
+        assert_eq!(fit.order, 2);
+        assert!((fit.eval(13.7) - (1.0 - 0.5 * 13.7 + 0.02 * 13.7 * 13.7)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn scatter_decimates_and_checks_lengths() {
+        let p: Vec<f64> = (0..1000).map(|i| i as f64).collect();
+        let pairs = scatter(&p, &p, 100).unwrap();
+        assert_eq!(pairs.len(), 100);
+        assert_eq!(pairs[1], (10.0, 10.0));
+        assert!(scatter(&p, &p[..10], 10).is_err());
+        assert!(scatter(&[], &[], 10).is_err());
+    }
+}

@@ -1,0 +1,184 @@
+//! The frequency-domain simulation against exact LTV data, and frozen poles of the
+//! pendulum estimate against the true ones.
+
+use std::f64::consts::PI;
+
+use ltvid_analysis::{Boundary, fit_on_band, frozen_poles, simulate_output};
+use ltvid_estimator::LtvEstimator;
+use ltvid_signals::{LineSelection, MultisineSpec, PhaseMethod};
+use ltvid_sim::{LtvOde, simulate_ltv};
+
+fn multisine(
+    period: f64,
+    band: [f64; 2],
+    rms: f64,
+    selection: LineSelection,
+    lines: Option<usize>,
+    seed: u64,
+) -> ltvid_signals::Multisine {
+    let mut spec = MultisineSpec::new(period, band, rms);
+    spec.selection = selection;
+    spec.lines = lines;
+    spec.phases = PhaseMethod::Random;
+    spec.seed = seed;
+    spec.sample_rate_hz = 40.0;
+    spec.design().unwrap()
+}
+
+#[allow(clippy::too_many_arguments)] // a test helper: one call per scenario, all visible
+fn check_fit(
+    ode: &LtvOde<'_>,
+    band: [f64; 2],
+    period: f64,
+    lines: Option<usize>,
+    rms: f64,
+    n: usize,
+    ts: f64,
+    length: f64,
+) -> (f64, f64) {
+    let selection = if lines.is_some() {
+        LineSelection::Random
+    } else {
+        LineSelection::All
+    };
+    let excited = [band[0].max(1.0 / period), band[1]];
+    let (u, y) = simulate_ltv(
+        ode,
+        &multisine(period, excited, rms, selection, lines, 1),
+        n,
+        ts,
+        4,
+    )
+    .unwrap();
+    let (u_val, y_val) = simulate_ltv(
+        ode,
+        &multisine(period, excited, rms, selection, lines, 2),
+        n,
+        ts,
+        4,
+    )
+    .unwrap();
+    let estimate = LtvEstimator::builder()
+        .orders(2, 0)
+        .varying(["a0"])
+        .band_hz(band[0], band[1])
+        .length_scale_s(length)
+        .iwls(3)
+        .build()
+        .unwrap()
+        .fit(&u, &y, ts)
+        .unwrap();
+    let sim = simulate_output(&estimate, &u, Boundary::FromEstimate).unwrap();
+    let fit = fit_on_band(&estimate, &y, &sim).unwrap();
+    let sim_val = simulate_output(&estimate, &u_val, Boundary::FitOn(&y_val)).unwrap();
+    let fit_val = fit_on_band(&estimate, &y_val, &sim_val).unwrap();
+    (fit, fit_val)
+}
+
+#[test]
+fn simulating_an_exact_ltv_model_fits_its_data() {
+    // Well-damped open loop: y'' + 3 y' + (40 + 20 cos(2 pi t / 60)) y = u, 120 s at 20 Hz.
+    let a1 = |_t: f64| 3.0;
+    let a0 = |t: f64| 40.0 + 20.0 * (2.0 * PI * t / 60.0).cos();
+    let ode = LtvOde {
+        a2: 1.0,
+        a1: &a1,
+        a0: &a0,
+        pid: None,
+    };
+    let (fit, fit_val) = check_fit(&ode, [0.05, 4.0], 40.0, None, 1.0, 2400, 0.05, 20.0);
+    println!("open loop: fit {fit:.4} (estimation), {fit_val:.4} (validation)");
+    assert!(
+        fit >= 0.99 && fit_val >= 0.99,
+        "fit {fit}, validation {fit_val}"
+    );
+
+    // Pendulum-like closed loop, lightly damped frozen modes, unstable when up: 200 s at
+    // 100 Hz. The band starts below the lowest line (0.02 Hz) so that the energy the time
+    // variation spreads next to it is simulated too: with the band from 0.02 Hz the fit is
+    // 0.990 (measured), from 0.005 Hz 0.993.
+    let a1 = |_t: f64| 1.0;
+    let a0 = |t: f64| 98.1 * (2.0 * PI * t / 200.0 - 0.75 * PI).cos();
+    let ode = LtvOde {
+        a2: 10.0,
+        a1: &a1,
+        a0: &a0,
+        pid: Some([300.0, 20.0, 10.0]),
+    };
+    let (fit, fit_val) = check_fit(
+        &ode,
+        [0.005, 4.0],
+        50.0,
+        Some(100),
+        PI / 50.0,
+        20_000,
+        0.01,
+        40.0,
+    );
+    println!("closed loop: fit {fit:.4} (estimation), {fit_val:.4} (validation)");
+    assert!(
+        fit >= 0.99 && fit_val >= 0.99,
+        "fit {fit}, validation {fit_val}"
+    );
+}
+
+#[test]
+fn frozen_poles_of_the_pendulum_estimate_follow_the_truth() {
+    let mut experiment = ltvid_sim::PendulumExperiment::default();
+    experiment.multisine.phases = PhaseMethod::Schroeder;
+    let rec = experiment.simulate().unwrap();
+    let du = ltvid_signals::detrend(
+        &rec.u,
+        rec.ts,
+        ltvid_signals::TrendTerms::Fixed(4),
+        Some(0.01),
+    )
+    .unwrap();
+    let dy = ltvid_signals::detrend(
+        &rec.y,
+        rec.ts,
+        ltvid_signals::TrendTerms::Fixed(4),
+        Some(0.01),
+    )
+    .unwrap();
+    let estimate = LtvEstimator::builder()
+        .orders(2, 0)
+        .varying(["a0"])
+        .band_hz(0.01, 4.0)
+        .length_scale_s(80.0)
+        .iwls(3)
+        .build()
+        .unwrap()
+        .fit(&du.detrended, &dy.detrended, rec.ts)
+        .unwrap();
+    let n = rec.y.len();
+    let idx: Vec<usize> = (n / 10..n - n / 10).step_by(100).collect();
+    let times: Vec<f64> = idx.iter().map(|i| rec.t[*i]).collect();
+    let tracks = frozen_poles(&estimate, &times).unwrap();
+    // Distance to the nearest true pole, on the absolute scale sqrt(g / l).
+    let scale = (9.81f64).sqrt();
+    let mut distances: Vec<f64> = Vec::new();
+    for (i, k) in idx.iter().enumerate() {
+        for branch in &tracks.branches {
+            let p = branch[i];
+            let d = rec.truth.poles[*k]
+                .iter()
+                .map(|q| (p - q).norm())
+                .fold(f64::INFINITY, f64::min);
+            distances.push(d / scale);
+        }
+    }
+    distances.sort_by(f64::total_cmp);
+    let median = distances[distances.len() / 2];
+    println!(
+        "pendulum frozen poles: median distance {:.4} % of sqrt(g/l)",
+        100.0 * median
+    );
+    assert!(median <= 0.01, "median pole distance {median}");
+    // The branches are continuous: no jump larger than the truth's own motion allows.
+    for branch in &tracks.branches {
+        for w in branch.windows(2) {
+            assert!((w[1] - w[0]).norm() < 0.5, "jump {} -> {}", w[0], w[1]);
+        }
+    }
+}
