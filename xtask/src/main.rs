@@ -1,8 +1,8 @@
 //! `cargo xtask`: the project's commands (see `README.md`).
 
-mod config;
 mod multisine;
 mod output;
+mod run;
 mod simulate;
 
 use std::path::PathBuf;
@@ -21,6 +21,32 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run the paper's examples (pendulum, robot-joint stand-in, pendulum without
+    /// detrending) and print this project's numbers next to the paper's.
+    Reproduce {
+        /// Output directory (default: each config's `[output] dir`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Shortened records (for CI): same experiments, fewer periods.
+        #[arg(long)]
+        quick: bool,
+    },
+    /// Run one experiment file: simulate or load, detrend, estimate, analyse, write outputs.
+    Run {
+        /// The experiment file (see docs/experiment.md).
+        file: PathBuf,
+        /// Output directory (default: the file's `[output] dir`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Simulate the `[simulate]` section of an experiment file; write data.csv and truth.csv.
+    Simulate {
+        /// The experiment file.
+        file: PathBuf,
+        /// Output directory (default: the file's `[output] dir`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Design a multisine from a TOML spec; write multisine.csv and lines.csv.
     Multisine {
         /// The spec (keys of `[simulate.multisine]`, see docs/experiment.md).
@@ -32,28 +58,19 @@ enum Command {
         #[arg(long, default_value_t = 1)]
         periods: usize,
     },
-    /// Simulate the `[simulate]` section of an experiment file; write data.csv and truth.csv.
-    Simulate {
-        /// The experiment file.
-        file: PathBuf,
-        /// Output directory (default: the file's `[output] dir`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-    },
-    /// Run what exists of the paper's reproduction (for now: design the paper's multisines).
-    Reproduce {
-        /// Output directory.
-        #[arg(long, default_value = "out")]
-        out: PathBuf,
-    },
+    /// Print the crest factors of random, Schroeder and optimised phases for the paper's
+    /// multisines.
+    CrestFactors,
 }
 
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Multisine { spec, out, periods } => multisine::run(&spec, &out, periods),
+        Command::Reproduce { out, quick } => run::reproduce(out.as_deref(), quick),
+        Command::Run { file, out } => run::run(&file, out.as_deref()),
         Command::Simulate { file, out } => simulate::run(&file, out.as_deref()),
-        Command::Reproduce { out } => multisine::reproduce(&out),
+        Command::Multisine { spec, out, periods } => multisine::run(&spec, &out, periods),
+        Command::CrestFactors => multisine::crest_factors(),
     };
     if let Err(error) = result {
         eprintln!("error: {error:#}");

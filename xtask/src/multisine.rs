@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use ltvid_signals::{Multisine, MultisineSpec, PhaseMethod, crest_factor};
+use ltvid_signals::{Multisine, MultisineSpec, crest_factor};
 
 use crate::output::{Staged, csv_bytes};
 
@@ -77,8 +77,8 @@ fn print_summary(multisine: &Multisine, spec: &MultisineSpec) {
 }
 
 /// The crest factors of the paper's multisines for every phase method (what
-/// `docs/benchmarks.md` records), and the pendulum multisine written to `out`.
-pub fn reproduce(out: &Path) -> Result<()> {
+/// `docs/benchmarks.md` records).
+pub fn crest_factors() -> Result<()> {
     println!("Crest factors at 100 Hz (random / Schroeder / optimised):");
     let cases: [(&str, &str); 3] = [
         ("dense: all 400 lines in [0.01, 4] Hz, T = 100 s", "all"),
@@ -101,12 +101,5 @@ pub fn reproduce(out: &Path) -> Result<()> {
             factors[0], factors[1], factors[2]
         );
     }
-    let spec = read_spec(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/multisine_pendulum.toml"),
-    )?;
-    let multisine = spec.design()?;
-    debug_assert!(matches!(spec.phases, PhaseMethod::Optimised));
-    write(&multisine, &spec, &out.join("multisine_pendulum"), 1)?;
-    print_summary(&multisine, &spec);
     Ok(())
 }

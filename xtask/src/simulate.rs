@@ -4,14 +4,14 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use ltvid_sim::Record;
+use ltvid::sim::Record;
 
-use crate::config::ExperimentFile;
 use crate::output::{Staged, csv_bytes};
+use ltvid::pipeline::ExperimentConfig;
 
 /// Simulate the experiment of `path`, write into `out` (or the file's output dir).
 pub fn run(path: &Path, out: Option<&Path>) -> Result<()> {
-    let file = ExperimentFile::read(path)?;
+    let file = ExperimentConfig::read(path)?;
     let experiment = file
         .simulate
         .as_ref()
@@ -21,7 +21,7 @@ pub fn run(path: &Path, out: Option<&Path>) -> Result<()> {
         .simulate()
         .with_context(|| format!("{}: simulation failed", path.display()))?;
     let elapsed = start.elapsed();
-    let dir = out.map_or_else(|| file.output_dir(path), Path::to_path_buf);
+    let dir = out.map_or_else(|| file.output_dir(), Path::to_path_buf);
     let mut staged = Staged::default();
     stage_record(&mut staged, &dir, &record)?;
     staged.commit()?;

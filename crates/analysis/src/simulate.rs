@@ -15,7 +15,7 @@
 //! For a real band-limited `y_hat`, `DFT{g y_hat}(k) = (1/N) sum_{k'} [G(k - k') Y(k') +
 //! G(k + k') conj(Y(k'))]` (circular indices, `G` the DFT of the sampled `g`), so the
 //! system is real-linear in `(Re Y, Im Y)` and square: it is assembled densely and solved
-//! by LU with partial pivoting (faer). It stays bounded where the frozen model is unstable,
+//! by LU with partial pivoting (faer), factored once per estimate ([`Simulator`]). It stays bounded where the frozen model is unstable,
 //! unlike a time-domain simulation.
 //!
 //! The fit (the paper's eq. 21) is `1 - RMS(y - y_hat) / RMS(y)` on the band, by Parseval
@@ -70,113 +70,141 @@ pub fn band_pass(estimate: &LtvEstimate, x: &[f64]) -> Result<Vec<f64>> {
     Ok(plan.inverse(&band))
 }
 
-/// Simulate the estimated model for the input `u` (same length as the estimation record).
+/// The factored simulation operator of one estimate: assembled and LU-factored once,
+/// then applied to any number of inputs (estimation and validation records share it).
+pub struct Simulator<'a> {
+    estimate: &'a LtvEstimate,
+    lu: faer::linalg::solvers::PartialPivLu<f64>,
+}
+
+impl<'a> Simulator<'a> {
+    /// Assemble `A` on the band bins of `estimate` and factor it.
+    pub fn new(estimate: &'a LtvEstimate) -> Result<Self> {
+        let n = estimate.samples();
+        let bins = &estimate.diagnostics.bins;
+        let f = bins.len();
+        let jw = estimate.band_jw();
+        let plan = RealDft::new(n);
+        let (na, _) = estimate.orders();
+        let mut c = vec![Complex64::new(0.0, 0.0); f * f];
+        let mut d = vec![Complex64::new(0.0, 0.0); f * f];
+        let inv_n = 1.0 / n as f64;
+        for order in 0..=na {
+            let name = format!("a{order}");
+            for i in 0..=order {
+                let g = estimate.sampled_coefficient(&name, i)?;
+                if g.iter().all(|v| *v == 0.0) {
+                    continue;
+                }
+                let half = plan.forward(&g);
+                // The full DFT of the real g, indexed circularly.
+                let full: Vec<Complex64> = (0..n)
+                    .map(|m| {
+                        if m <= n / 2 {
+                            half[m]
+                        } else {
+                            half[n - m].conj()
+                        }
+                    })
+                    .collect();
+                let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+                let binom = binomial(order, i);
+                for (row, k) in bins.iter().enumerate() {
+                    let factor = jw[row].powu((order - i) as u32) * (sign * binom * inv_n);
+                    for (col, k2) in bins.iter().enumerate() {
+                        c[row * f + col] += factor * full[(k + n - k2) % n];
+                        d[row * f + col] += factor * full[(k + k2) % n];
+                    }
+                }
+            }
+        }
+        // Real system in (a, b) with Y = a + j b: (C + D) a + j (C - D) b = rhs.
+        let m = Mat::from_fn(2 * f, 2 * f, |r, col| {
+            let (row, real_row) = (r / 2, r % 2 == 0);
+            let (k2, is_a) = if col < f {
+                (col, true)
+            } else {
+                (col - f, false)
+            };
+            let cc = c[row * f + k2];
+            let dd = d[row * f + k2];
+            let entry = if is_a {
+                cc + dd
+            } else {
+                Complex64::new(0.0, 1.0) * (cc - dd)
+            };
+            if real_row { entry.re } else { entry.im }
+        });
+        Ok(Self {
+            estimate,
+            lu: m.partial_piv_lu(),
+        })
+    }
+
+    /// Simulate the model for the input `u` (same length as the estimation record).
+    pub fn simulate(&self, u: &[f64], boundary: Boundary<'_>) -> Result<Simulation> {
+        let estimate = self.estimate;
+        let n = estimate.samples();
+        check_finite("input", u)?;
+        if u.len() != n {
+            return Err(AnalysisError::LengthMismatch {
+                what: "input and estimation record",
+                left: u.len(),
+                right: n,
+            });
+        }
+        let bins = estimate.diagnostics.bins.clone();
+        let f = bins.len();
+        let input_side = estimate.apply_operator(Side::Input, u)?;
+        let transient = match boundary {
+            Boundary::FromEstimate => estimate.boundary_and_smooth(),
+            Boundary::FitOn(y) => fit_boundary(estimate, u, y)?,
+        };
+        let rhs: Vec<Complex64> = input_side
+            .iter()
+            .zip(&transient)
+            .map(|(b, t)| b - t)
+            .collect();
+        let b = Mat::from_fn(2 * f, 1, |r, _| {
+            if r % 2 == 0 {
+                rhs[r / 2].re
+            } else {
+                rhs[r / 2].im
+            }
+        });
+        let solution = self.lu.solve(&b);
+        let spectrum: Vec<Complex64> = (0..f)
+            .map(|k| Complex64::new(solution[(k, 0)], solution[(f + k, 0)]))
+            .collect();
+        if spectrum
+            .iter()
+            .any(|v| !(v.re.is_finite() && v.im.is_finite()))
+        {
+            return Err(AnalysisError::Singular(
+                "the frequency-domain simulation system is singular".into(),
+            ));
+        }
+        let plan = RealDft::new(n);
+        let mut half = vec![Complex64::new(0.0, 0.0); plan.bins()];
+        for (k, v) in bins.iter().zip(&spectrum) {
+            half[*k] = *v;
+        }
+        Ok(Simulation {
+            bins,
+            output: plan.inverse(&half),
+            spectrum,
+        })
+    }
+}
+
+/// Simulate the estimated model for the input `u` (assembles and factors the operator;
+/// use [`Simulator`] to simulate several inputs with one factorisation).
 pub fn simulate_output(
     estimate: &LtvEstimate,
     u: &[f64],
     boundary: Boundary<'_>,
 ) -> Result<Simulation> {
-    let n = estimate.samples();
-    check_finite("input", u)?;
-    if u.len() != n {
-        return Err(AnalysisError::LengthMismatch {
-            what: "input and estimation record",
-            left: u.len(),
-            right: n,
-        });
-    }
-    let bins = estimate.diagnostics.bins.clone();
-    let f = bins.len();
-    let jw = estimate.band_jw().to_vec();
-    let input_side = estimate.apply_operator(Side::Input, u)?;
-    let transient = match boundary {
-        Boundary::FromEstimate => estimate.boundary_and_smooth(),
-        Boundary::FitOn(y) => fit_boundary(estimate, u, y)?,
-    };
-    let rhs: Vec<Complex64> = input_side
-        .iter()
-        .zip(&transient)
-        .map(|(b, t)| b - t)
-        .collect();
-
-    // Operator matrices C (on Y) and D (on conj Y).
-    let plan = RealDft::new(n);
-    let (na, _) = estimate.orders();
-    let mut c = vec![Complex64::new(0.0, 0.0); f * f];
-    let mut d = vec![Complex64::new(0.0, 0.0); f * f];
-    let inv_n = 1.0 / n as f64;
-    for order in 0..=na {
-        let name = format!("a{order}");
-        for i in 0..=order {
-            let g = estimate.sampled_coefficient(&name, i)?;
-            if g.iter().all(|v| *v == 0.0) {
-                continue;
-            }
-            let half = plan.forward(&g);
-            let big_g = |m: i64| -> Complex64 {
-                let m = m.rem_euclid(n as i64) as usize;
-                if m <= n / 2 {
-                    half[m]
-                } else {
-                    half[n - m].conj()
-                }
-            };
-            let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
-            let binom = binomial(order, i);
-            for (row, k) in bins.iter().enumerate() {
-                let factor = jw[row].powu((order - i) as u32) * (sign * binom * inv_n);
-                for (col, k2) in bins.iter().enumerate() {
-                    c[row * f + col] += factor * big_g(*k as i64 - *k2 as i64);
-                    d[row * f + col] += factor * big_g(*k as i64 + *k2 as i64);
-                }
-            }
-        }
-    }
-    // Real system in (a, b) with Y = a + j b: (C + D) a + j (C - D) b = rhs.
-    let m = Mat::from_fn(2 * f, 2 * f, |r, col| {
-        let (row, real_row) = (r / 2, r % 2 == 0);
-        let (k2, is_a) = if col < f {
-            (col, true)
-        } else {
-            (col - f, false)
-        };
-        let cc = c[row * f + k2];
-        let dd = d[row * f + k2];
-        let entry = if is_a {
-            cc + dd
-        } else {
-            Complex64::new(0.0, 1.0) * (cc - dd)
-        };
-        if real_row { entry.re } else { entry.im }
-    });
-    let b = Mat::from_fn(2 * f, 1, |r, _| {
-        if r % 2 == 0 {
-            rhs[r / 2].re
-        } else {
-            rhs[r / 2].im
-        }
-    });
-    let solution = m.partial_piv_lu().solve(&b);
-    let spectrum: Vec<Complex64> = (0..f)
-        .map(|k| Complex64::new(solution[(k, 0)], solution[(f + k, 0)]))
-        .collect();
-    if spectrum
-        .iter()
-        .any(|v| !(v.re.is_finite() && v.im.is_finite()))
-    {
-        return Err(AnalysisError::Singular(
-            "the frequency-domain simulation system is singular".into(),
-        ));
-    }
-    let mut half = vec![Complex64::new(0.0, 0.0); plan.bins()];
-    for (k, v) in bins.iter().zip(&spectrum) {
-        half[*k] = *v;
-    }
-    Ok(Simulation {
-        bins,
-        output: plan.inverse(&half),
-        spectrum,
-    })
+    Simulator::new(estimate)?.simulate(u, boundary)
 }
 
 fn binomial(n: usize, k: usize) -> f64 {

@@ -1,0 +1,304 @@
+//! The experiment file: `shared/design/experiment.md`, every key in `docs/experiment.md`.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Deserializer};
+
+use ltvid_estimator::Intersample;
+use ltvid_sim::Experiment;
+
+use super::PipelineError;
+
+/// A number or the word `"auto"`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AutoOr<T> {
+    /// Chosen by a criterion.
+    Auto,
+    /// This value.
+    Value(T),
+}
+
+impl<'de, T: Deserialize<'de>> Deserialize<'de> for AutoOr<T> {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Raw<T> {
+            Word(String),
+            Value(T),
+        }
+        match Raw::<T>::deserialize(deserializer)? {
+            Raw::Value(v) => Ok(AutoOr::Value(v)),
+            Raw::Word(w) if w == "auto" => Ok(AutoOr::Auto),
+            Raw::Word(w) => Err(serde::de::Error::custom(format!(
+                "expected a number or \"auto\", got \"{w}\""
+            ))),
+        }
+    }
+}
+
+/// `[data]`: measured data from a CSV file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DataConfig {
+    /// CSV path, relative to the experiment file.
+    pub csv: PathBuf,
+    /// Time column (default `t`).
+    #[serde(default = "default_time")]
+    pub time: String,
+    /// Input column (default `u`).
+    #[serde(default = "default_input")]
+    pub input: String,
+    /// Output column (default `y`).
+    #[serde(default = "default_output")]
+    pub output: String,
+    /// Column to scatter the coefficients against (default: the output).
+    #[serde(default)]
+    pub scheduling: Option<String>,
+    /// Relative tolerance on the uniformity of the time column (default 1e-6).
+    #[serde(default = "default_time_tolerance")]
+    pub time_tolerance: f64,
+}
+
+fn default_time() -> String {
+    "t".into()
+}
+fn default_input() -> String {
+    "u".into()
+}
+fn default_output() -> String {
+    "y".into()
+}
+fn default_time_tolerance() -> f64 {
+    1e-6
+}
+
+/// Detrending mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DetrendMode {
+    /// Detrend (the paper's Proposition 1).
+    #[default]
+    SmallSignal,
+    /// No detrending; the smooth term absorbs the large signal (Proposition 2).
+    LargeSignal,
+}
+
+/// `[detrend]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DetrendConfig {
+    /// `small_signal` (default) or `large_signal`.
+    #[serde(default)]
+    pub mode: DetrendMode,
+    /// Number of (co)sine functions, or `"auto"` (BIC); default 4.
+    #[serde(default = "default_terms")]
+    pub terms: AutoOr<usize>,
+    /// Largest number tried with `terms = "auto"` (default 10).
+    #[serde(default = "default_max_terms")]
+    pub max_terms: usize,
+}
+
+fn default_terms() -> AutoOr<usize> {
+    AutoOr::Value(4)
+}
+fn default_max_terms() -> usize {
+    10
+}
+
+impl Default for DetrendConfig {
+    fn default() -> Self {
+        Self {
+            mode: DetrendMode::SmallSignal,
+            terms: default_terms(),
+            max_terms: default_max_terms(),
+        }
+    }
+}
+
+/// `[model]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    /// Output order (default 2).
+    #[serde(default = "default_na")]
+    pub na: usize,
+    /// Input order (default 0).
+    #[serde(default)]
+    pub nb: usize,
+    /// Time-varying coefficients (default none).
+    #[serde(default)]
+    pub varying: Vec<String>,
+    /// The coefficient fixed to 1 (default `b0`).
+    #[serde(default = "default_fixed")]
+    pub fixed: String,
+}
+
+fn default_na() -> usize {
+    2
+}
+fn default_fixed() -> String {
+    "b0".into()
+}
+
+/// `[estimator]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimatorConfig {
+    /// Band `[f_min, f_max]`, Hz (required).
+    pub band_hz: [f64; 2],
+    /// SE length scale in s, or `"auto"` (default).
+    #[serde(default = "auto")]
+    pub length_scale_s: AutoOr<f64>,
+    /// Prior std in the coefficients' units, or `"auto"` (default).
+    #[serde(default = "auto")]
+    pub prior_std: AutoOr<f64>,
+    /// IWLS passes after the first solve (default 3).
+    #[serde(default = "default_iwls")]
+    pub iwls_iterations: usize,
+    /// `band_limited` (default) or `zoh`.
+    #[serde(default)]
+    pub input_intersample: Intersample,
+    /// Transient terms (default `max(na, nb) + 2`).
+    #[serde(default)]
+    pub transient_terms: Option<usize>,
+    /// Include the smooth term `f(t)` (default true).
+    #[serde(default = "default_true")]
+    pub smooth_term: bool,
+}
+
+fn auto<T>() -> AutoOr<T> {
+    AutoOr::Auto
+}
+fn default_iwls() -> usize {
+    3
+}
+fn default_true() -> bool {
+    true
+}
+
+/// `[analysis]` (an extension of the contract).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AnalysisConfig {
+    /// Simulate a validation record (another multisine realisation) when simulated
+    /// (default true).
+    #[serde(default = "default_true")]
+    pub validation: bool,
+    /// Time points of coefficients.csv and poles.csv (default 1000).
+    #[serde(default = "default_points")]
+    pub output_points: usize,
+    /// Largest harmonic of the LPV Fourier fits (default 4).
+    #[serde(default = "default_harmonics")]
+    pub lpv_max_harmonics: usize,
+    /// Write figures (default true).
+    #[serde(default = "default_true")]
+    pub figures: bool,
+}
+
+fn default_points() -> usize {
+    1000
+}
+fn default_harmonics() -> usize {
+    4
+}
+
+impl Default for AnalysisConfig {
+    fn default() -> Self {
+        Self {
+            validation: true,
+            output_points: default_points(),
+            lpv_max_harmonics: default_harmonics(),
+            figures: true,
+        }
+    }
+}
+
+/// `[output]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputConfig {
+    /// Output directory, relative to the experiment file.
+    pub dir: PathBuf,
+}
+
+/// One experiment file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// Used in output names.
+    pub name: String,
+    /// A simulated experiment (exactly one of `simulate` and `data`).
+    pub simulate: Option<Experiment>,
+    /// Measured data.
+    pub data: Option<DataConfig>,
+    /// Detrending.
+    #[serde(default)]
+    pub detrend: DetrendConfig,
+    /// Model structure.
+    pub model: ModelConfig,
+    /// Estimator settings.
+    pub estimator: EstimatorConfig,
+    /// Analysis settings.
+    #[serde(default)]
+    pub analysis: AnalysisConfig,
+    /// Output directory.
+    pub output: Option<OutputConfig>,
+    /// Directory of the experiment file (for relative paths); not a key.
+    #[serde(skip)]
+    pub base_dir: PathBuf,
+}
+
+impl ExperimentConfig {
+    /// Parse TOML text; `origin` names the file in messages.
+    pub fn from_toml(text: &str, origin: &str, base_dir: &Path) -> Result<Self, PipelineError> {
+        let mut config: Self = toml::from_str(text).map_err(|e| {
+            let location = e.span().map(|span| {
+                let before = &text[..span.start.min(text.len())];
+                let line = before.matches('\n').count() + 1;
+                let column = span.start - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+                format!("line {line}, column {column}: ")
+            });
+            PipelineError::Config(format!(
+                "{origin}: {}{}",
+                location.unwrap_or_default(),
+                e.message().replace('\n', " ")
+            ))
+        })?;
+        match (&config.simulate, &config.data) {
+            (Some(_), Some(_)) => {
+                return Err(PipelineError::Config(format!(
+                    "{origin}: give exactly one of [simulate] and [data], not both"
+                )));
+            }
+            (None, None) => {
+                return Err(PipelineError::Config(format!(
+                    "{origin}: give one of [simulate] and [data]"
+                )));
+            }
+            _ => {}
+        }
+        config.base_dir = base_dir.to_path_buf();
+        Ok(config)
+    }
+
+    /// Read and parse a file.
+    pub fn read(path: &Path) -> Result<Self, PipelineError> {
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            PipelineError::Io(format!(
+                "cannot read experiment file {}: {e}",
+                path.display()
+            ))
+        })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        Self::from_toml(&text, &path.display().to_string(), base)
+    }
+
+    /// The output directory: `[output] dir` relative to the file, or `out/<name>`.
+    pub fn output_dir(&self) -> PathBuf {
+        match &self.output {
+            Some(o) if o.dir.is_absolute() => o.dir.clone(),
+            Some(o) => self.base_dir.join(&o.dir),
+            None => PathBuf::from("out").join(&self.name),
+        }
+    }
+}

@@ -1,0 +1,110 @@
+//! Measured data from a CSV file: columns by name, uniform time checked.
+
+use std::path::Path;
+
+use super::PipelineError;
+use super::config::DataConfig;
+
+/// Signals read from a CSV file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Measured {
+    /// Sample time, s.
+    pub ts: f64,
+    /// Times.
+    pub t: Vec<f64>,
+    /// Input.
+    pub u: Vec<f64>,
+    /// Output.
+    pub y: Vec<f64>,
+    /// Scheduling signal (the output unless configured).
+    pub scheduling: Vec<f64>,
+}
+
+/// Read `[data]` from `base_dir`.
+pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, PipelineError> {
+    let path = base_dir.join(&config.csv);
+    let shown = path.display().to_string();
+    let mut reader = csv::Reader::from_path(&path)
+        .map_err(|e| PipelineError::Data(format!("{shown}: cannot open: {e}")))?;
+    let headers = reader
+        .headers()
+        .map_err(|e| PipelineError::Data(format!("{shown}: cannot read the header: {e}")))?
+        .clone();
+    let column = |name: &str, key: &str| -> Result<usize, PipelineError> {
+        headers
+            .iter()
+            .position(|h| h.trim() == name)
+            .ok_or_else(|| {
+                PipelineError::Data(format!(
+                    "{shown}: no column `{name}` (data.{key}); the header has: {}",
+                    headers.iter().collect::<Vec<_>>().join(", ")
+                ))
+            })
+    };
+    let ci = [
+        column(&config.time, "time")?,
+        column(&config.input, "input")?,
+        column(&config.output, "output")?,
+        column(
+            config.scheduling.as_deref().unwrap_or(&config.output),
+            "scheduling",
+        )?,
+    ];
+    let names = [
+        &config.time,
+        &config.input,
+        &config.output,
+        config.scheduling.as_ref().unwrap_or(&config.output),
+    ];
+    let mut columns: [Vec<f64>; 4] = Default::default();
+    for (row, record) in reader.records().enumerate() {
+        let line = row + 2; // 1-based, after the header
+        let record =
+            record.map_err(|e| PipelineError::Data(format!("{shown}: line {line}: {e}")))?;
+        for (k, c) in ci.iter().enumerate() {
+            let field = record.get(*c).unwrap_or("");
+            let value: f64 = field.trim().parse().map_err(|_| {
+                PipelineError::Data(format!(
+                    "{shown}: line {line}, column `{}`: `{field}` is not a number",
+                    names[k]
+                ))
+            })?;
+            if !value.is_finite() {
+                return Err(PipelineError::Data(format!(
+                    "{shown}: line {line}, column `{}`: non-finite value {value}",
+                    names[k]
+                )));
+            }
+            columns[k].push(value);
+        }
+    }
+    let [t, u, y, scheduling] = columns;
+    if t.len() < 2 {
+        return Err(PipelineError::Data(format!(
+            "{shown}: fewer than two data rows"
+        )));
+    }
+    let ts = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
+    if ts.is_nan() || ts <= 0.0 {
+        return Err(PipelineError::Data(format!(
+            "{shown}: the time column does not increase"
+        )));
+    }
+    for (i, w) in t.windows(2).enumerate() {
+        let step = w[1] - w[0];
+        if ((step - ts) / ts).abs() > config.time_tolerance {
+            return Err(PipelineError::Data(format!(
+                "{shown}: line {}: non-uniform time (step {step} s, expected {ts} s within relative {})",
+                i + 3,
+                config.time_tolerance
+            )));
+        }
+    }
+    Ok(Measured {
+        ts,
+        t,
+        u,
+        y,
+        scheduling,
+    })
+}

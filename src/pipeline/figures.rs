@@ -1,0 +1,306 @@
+//! The paper's figures, composed from a run: frozen poles over time (Fig. 3), measured vs
+//! simulated output (Fig. 5), the time-varying pole map with the trend and the scatter of
+//! `a0` against the angle (Fig. 6). Black circles mark where the slow angle crosses
+//! multiples of pi/2.
+
+use std::f64::consts::FRAC_PI_2;
+
+use ltvid_analysis::{Figure, Panel, Series, Style};
+
+use super::run::RunOutput;
+
+fn series(label: &str, x: Vec<f64>, y: Vec<f64>, style: Style, color: usize) -> Series {
+    Series {
+        label: label.into(),
+        x,
+        y,
+        style,
+        color,
+    }
+}
+
+/// Grid indices where the slow angle crosses `k pi/2`.
+fn crossings(slow: &[f64], grid: &[usize]) -> Vec<usize> {
+    let mut out = Vec::new();
+    for w in grid.windows(2) {
+        let (a, b) = (slow[w[0]] / FRAC_PI_2, slow[w[1]] / FRAC_PI_2);
+        if a.floor() != b.floor() || a == a.round() {
+            out.push(w[1]);
+        }
+    }
+    out.dedup();
+    out
+}
+
+/// `(stem, figure)` for each figure of the run.
+pub fn paper_figures(run: &RunOutput) -> Vec<(String, Figure)> {
+    let grid = &run.grid;
+    let t: Vec<f64> = grid.iter().map(|i| run.t[*i]).collect();
+    let slow: Vec<f64> = match (&run.truth, &run.trends) {
+        (Some(truth), _) => truth.truth.y_slow.clone(),
+        (None, Some((_, y_trend))) => y_trend.clone(),
+        (None, None) => run.y.clone(),
+    };
+    let marks = crossings(&slow, grid);
+    let mark_at = |values: &dyn Fn(usize) -> f64| -> Vec<(f64, f64)> {
+        marks.iter().map(|i| (run.t[*i], values(*i))).collect()
+    };
+    let grid_pos = |i: usize| grid.iter().position(|g| *g == i).unwrap_or(0);
+    let mut figures = Vec::new();
+
+    // Fig. 3: frozen poles, real and imaginary parts, theta and trend, a0 vs theta.
+    let mut re_panel = Panel {
+        title: "Frozen poles: real part".into(),
+        x_label: "time (s)".into(),
+        y_label: "Re p (1/s)".into(),
+        ..Panel::default()
+    };
+    let mut im_panel = Panel {
+        title: "Frozen poles: imaginary part".into(),
+        x_label: "time (s)".into(),
+        y_label: "Im p (rad/s)".into(),
+        ..Panel::default()
+    };
+    for (b, branch) in run.poles.branches.iter().enumerate() {
+        let re: Vec<f64> = branch.iter().map(|p| p.re).collect();
+        let im: Vec<f64> = branch.iter().map(|p| p.im).collect();
+        let band = |v: &[f64], s: &[f64], sign: f64| -> Vec<f64> {
+            v.iter()
+                .zip(s)
+                .map(|(a, b)| a + sign * 2.0 * b.min(10.0))
+                .collect()
+        };
+        let label = if b == 0 { "estimate" } else { "" };
+        let band_label = if b == 0 { "estimate +-2 std" } else { "" };
+        re_panel.series.push(series(
+            band_label,
+            t.clone(),
+            band(&re, &run.poles.std_re[b], -1.0),
+            Style::Band(band(&re, &run.poles.std_re[b], 1.0)),
+            0,
+        ));
+        re_panel
+            .series
+            .push(series(label, t.clone(), re.clone(), Style::Line, 0));
+        im_panel.series.push(series(
+            band_label,
+            t.clone(),
+            band(&im, &run.poles.std_im[b], -1.0),
+            Style::Band(band(&im, &run.poles.std_im[b], 1.0)),
+            0,
+        ));
+        im_panel
+            .series
+            .push(series(label, t.clone(), im.clone(), Style::Line, 0));
+    }
+    if let Some(truth) = &run.truth {
+        for b in 0..2 {
+            let label = if b == 0 {
+                "truth (slow trajectory)"
+            } else {
+                ""
+            };
+            let raw_label = if b == 0 { "truth on raw angle" } else { "" };
+            re_panel.series.push(series(
+                raw_label,
+                t.clone(),
+                grid.iter()
+                    .map(|i| truth.truth.poles_raw[*i][b].re)
+                    .collect(),
+                Style::Thin,
+                3,
+            ));
+            im_panel.series.push(series(
+                raw_label,
+                t.clone(),
+                grid.iter()
+                    .map(|i| truth.truth.poles_raw[*i][b].im)
+                    .collect(),
+                Style::Thin,
+                3,
+            ));
+            re_panel.series.push(series(
+                label,
+                t.clone(),
+                grid.iter().map(|i| truth.truth.poles[*i][b].re).collect(),
+                Style::Line,
+                1,
+            ));
+            im_panel.series.push(series(
+                label,
+                t.clone(),
+                grid.iter().map(|i| truth.truth.poles[*i][b].im).collect(),
+                Style::Line,
+                1,
+            ));
+        }
+    }
+    re_panel.markers = mark_at(&|i| run.poles.branches[0][grid_pos(i)].re);
+    im_panel.markers = mark_at(&|i| run.poles.branches[0][grid_pos(i)].im);
+    let mut angle_panel = Panel {
+        title: "Output angle and its trend".into(),
+        x_label: "time (s)".into(),
+        y_label: "theta (rad)".into(),
+        ..Panel::default()
+    };
+    angle_panel.series.push(series(
+        "measured",
+        t.clone(),
+        grid.iter().map(|i| run.y[*i]).collect(),
+        Style::Thin,
+        3,
+    ));
+    if let Some((_, trend)) = &run.trends {
+        angle_panel.series.push(series(
+            "trend",
+            t.clone(),
+            grid.iter().map(|i| trend[*i]).collect(),
+            Style::Line,
+            0,
+        ));
+    }
+    angle_panel.markers = mark_at(&|i| slow[i]);
+    let scatter_panel = |name: &str, title: &str| -> Option<Panel> {
+        let (_, values, _) = run.coefficients.iter().find(|c| c.0 == name)?;
+        let mut panel = Panel {
+            title: title.into(),
+            x_label: "theta (rad)".into(),
+            y_label: format!("{name} (model units)"),
+            ..Panel::default()
+        };
+        panel.series.push(series(
+            &format!("estimated {name}"),
+            grid.iter().map(|i| run.scheduling[*i]).collect(),
+            values.clone(),
+            Style::Points,
+            0,
+        ));
+        if let Some(truth) = &run.truth {
+            let order: usize = name[1..].parse().ok()?;
+            if order <= 2 {
+                let mut pairs: Vec<(f64, f64)> = grid
+                    .iter()
+                    .map(|i| (truth.truth.y_slow[*i], truth.truth.coefficients[order][*i]))
+                    .collect();
+                pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let (x, y): (Vec<f64>, Vec<f64>) = pairs.into_iter().unzip();
+                panel.series.push(series(
+                    "truth along the slow trajectory",
+                    x,
+                    y,
+                    Style::Line,
+                    1,
+                ));
+            }
+        }
+        panel.markers = marks
+            .iter()
+            .map(|i| (slow[*i], values[grid_pos(*i)]))
+            .collect();
+        Some(panel)
+    };
+    let mut fig3 = vec![re_panel, im_panel, angle_panel];
+    if let Some(p) = scatter_panel("a0", "a0 against the angle") {
+        fig3.push(p);
+    }
+    figures.push((
+        "fig3_frozen_poles".to_string(),
+        Figure {
+            panels: fig3,
+            columns: 2,
+            size: (1400, 1000),
+        },
+    ));
+
+    // Fig. 5: measured vs simulated output and difference; a1 against the angle.
+    let (measured, simulated) = &run.simulated;
+    let step = (run.t.len() / 4000).max(1);
+    let tt: Vec<f64> = run.t.iter().step_by(step).copied().collect();
+    let m: Vec<f64> = measured.iter().step_by(step).copied().collect();
+    let s: Vec<f64> = simulated.iter().step_by(step).copied().collect();
+    let diff: Vec<f64> = m.iter().zip(&s).map(|(a, b)| a - b).collect();
+    let mut fig5 = vec![
+        Panel {
+            title: match run.fit_estimation {
+                Some(fit) => format!("Detrended output: measured and simulated (fit {fit:.3})"),
+                None => "Output: measured and simulated (large-signal mode)".into(),
+            },
+            x_label: "time (s)".into(),
+            y_label: "output (band-passed)".into(),
+            series: vec![
+                series("measured", tt.clone(), m, Style::Line, 3),
+                series("simulated", tt.clone(), s, Style::Thin, 0),
+            ],
+            markers: vec![],
+        },
+        Panel {
+            title: "Difference".into(),
+            x_label: "time (s)".into(),
+            y_label: "measured - simulated".into(),
+            series: vec![series("", tt, diff, Style::Line, 1)],
+            markers: vec![],
+        },
+    ];
+    if let Some(p) = scatter_panel("a1", "a1 against the angle") {
+        fig5.push(p);
+    }
+    figures.push((
+        "fig5_simulation".to_string(),
+        Figure {
+            panels: fig5,
+            columns: 1,
+            size: (1200, 1200),
+        },
+    ));
+
+    // Fig. 6: pole map, trend, a0 against the angle.
+    let mut map = Panel {
+        title: "Time-varying frozen pole map".into(),
+        x_label: "Re p (1/s)".into(),
+        y_label: "Im p (rad/s)".into(),
+        ..Panel::default()
+    };
+    for (b, branch) in run.poles.branches.iter().enumerate() {
+        map.series.push(series(
+            if b == 0 { "frozen poles" } else { "" },
+            branch.iter().map(|p| p.re).collect(),
+            branch.iter().map(|p| p.im).collect(),
+            Style::Points,
+            b,
+        ));
+    }
+    map.markers = marks
+        .iter()
+        .map(|i| {
+            let p = run.poles.branches[0][grid_pos(*i)];
+            (p.re, p.im)
+        })
+        .collect();
+    let mut trend = Panel {
+        title: "Slow angle".into(),
+        x_label: "time (s)".into(),
+        y_label: "theta_L (rad)".into(),
+        ..Panel::default()
+    };
+    trend.series.push(series(
+        "slow angle",
+        t.clone(),
+        grid.iter().map(|i| slow[*i]).collect(),
+        Style::Line,
+        0,
+    ));
+    trend.markers = mark_at(&|i| slow[i]);
+    let mut fig6 = vec![map, trend];
+    if let Some(p) = scatter_panel("a0", "a0 against the angle") {
+        fig6.push(p);
+    }
+    figures.push((
+        "fig6_pole_map".to_string(),
+        Figure {
+            panels: fig6,
+            columns: 3,
+            size: (1800, 600),
+        },
+    ));
+    figures
+}

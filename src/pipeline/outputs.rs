@@ -1,0 +1,388 @@
+//! Output files, written atomically: everything goes to a staging directory inside the
+//! output directory and is renamed into place only when all files are written, so a failed
+//! run leaves the previous outputs intact and no partial file.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use super::PipelineError;
+use super::figures;
+use super::run::RunOutput;
+
+struct Staging {
+    dir: PathBuf,
+    target: PathBuf,
+    files: Vec<String>,
+}
+
+impl Staging {
+    fn new(target: &Path) -> Result<Self, PipelineError> {
+        let dir = target.join(format!(".staging-{}", std::process::id()));
+        std::fs::create_dir_all(&dir)
+            .map_err(|e| PipelineError::Io(format!("cannot create {}: {e}", dir.display())))?;
+        Ok(Self {
+            dir,
+            target: target.to_path_buf(),
+            files: Vec::new(),
+        })
+    }
+
+    fn write(&mut self, name: &str, bytes: &[u8]) -> Result<(), PipelineError> {
+        let path = self.dir.join(name);
+        std::fs::write(&path, bytes)
+            .map_err(|e| PipelineError::Io(format!("cannot write {}: {e}", path.display())))?;
+        self.files.push(name.to_string());
+        Ok(())
+    }
+
+    fn commit(mut self) -> Result<Vec<PathBuf>, PipelineError> {
+        let mut written = Vec::new();
+        for name in std::mem::take(&mut self.files) {
+            let to = self.target.join(&name);
+            std::fs::rename(self.dir.join(&name), &to).map_err(|e| {
+                PipelineError::Io(format!("cannot move {} into place: {e}", to.display()))
+            })?;
+            written.push(to);
+        }
+        Ok(written)
+    }
+}
+
+impl Drop for Staging {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+fn csv(header: &[String], rows: impl Iterator<Item = Vec<f64>>) -> Result<Vec<u8>, PipelineError> {
+    let mut writer = csv::Writer::from_writer(Vec::new());
+    let io = |e: csv::Error| PipelineError::Io(format!("CSV: {e}"));
+    writer.write_record(header).map_err(io)?;
+    for row in rows {
+        writer
+            .write_record(row.iter().map(|v| format!("{v:.12e}")))
+            .map_err(io)?;
+    }
+    writer
+        .into_inner()
+        .map_err(|e| PipelineError::Io(format!("CSV: {e}")))
+}
+
+fn names(list: &[&str]) -> Vec<String> {
+    list.iter().map(|s| s.to_string()).collect()
+}
+
+/// Write every output of `run` into `dir`; returns the paths written. With
+/// `with_figures = false` the SVG/PNG figures are skipped.
+pub fn write_outputs(
+    run: &RunOutput,
+    dir: &Path,
+    with_figures: bool,
+) -> Result<(Vec<PathBuf>, f64), PipelineError> {
+    let mut staging = Staging::new(dir)?;
+    let n = run.t.len();
+    // data.csv
+    let mut header = names(&["t", "u", "y"]);
+    if run.truth.is_some() {
+        header.push("r".into());
+    }
+    if run.trends.is_some() {
+        header.extend(names(&["u_trend", "y_trend"]));
+    }
+    let rows = (0..n).map(|i| {
+        let mut row = vec![run.t[i], run.u[i], run.y[i]];
+        if let Some(truth) = &run.truth {
+            row.push(truth.r[i]);
+        }
+        if let Some((ut, yt)) = &run.trends {
+            row.extend([ut[i], yt[i]]);
+        }
+        row
+    });
+    staging.write("data.csv", &csv(&header, rows)?)?;
+    // truth.csv
+    if let Some(truth) = &run.truth {
+        let tr = &truth.truth;
+        let header = names(&[
+            "t", "a0", "a1", "a2", "y_slow", "a0_raw", "a1_raw", "a2_raw",
+        ]);
+        let rows = (0..n).map(|i| {
+            vec![
+                run.t[i],
+                tr.coefficients[0][i],
+                tr.coefficients[1][i],
+                tr.coefficients[2][i],
+                tr.y_slow[i],
+                tr.coefficients_raw[0][i],
+                tr.coefficients_raw[1][i],
+                tr.coefficients_raw[2][i],
+            ]
+        });
+        staging.write("truth.csv", &csv(&header, rows)?)?;
+    }
+    // coefficients.csv
+    let mut header = vec!["t".to_string()];
+    header.extend(run.coefficients.iter().map(|c| c.0.clone()));
+    header.extend(run.coefficients.iter().map(|c| format!("{}_std", c.0)));
+    let rows = run.grid.iter().enumerate().map(|(g, i)| {
+        let mut row = vec![run.t[*i]];
+        row.extend(run.coefficients.iter().map(|c| c.1[g]));
+        row.extend(run.coefficients.iter().map(|c| c.2[g]));
+        row
+    });
+    staging.write("coefficients.csv", &csv(&header, rows)?)?;
+    // poles.csv
+    let branches = run.poles.branches.len();
+    let mut header = vec!["t".to_string()];
+    for b in 1..=branches {
+        header.extend([format!("p{b}_re"), format!("p{b}_im")]);
+    }
+    for b in 1..=branches {
+        header.extend([format!("p{b}_re_std"), format!("p{b}_im_std")]);
+    }
+    if run.truth.is_some() {
+        for b in 1..=2 {
+            header.extend([format!("true_p{b}_re"), format!("true_p{b}_im")]);
+        }
+    }
+    let rows = run.grid.iter().enumerate().map(|(g, i)| {
+        let mut row = vec![run.t[*i]];
+        for b in 0..branches {
+            row.extend([run.poles.branches[b][g].re, run.poles.branches[b][g].im]);
+        }
+        for b in 0..branches {
+            row.extend([run.poles.std_re[b][g], run.poles.std_im[b][g]]);
+        }
+        if let Some(truth) = &run.truth {
+            for p in truth.truth.poles[*i] {
+                row.extend([p.re, p.im]);
+            }
+        }
+        row
+    });
+    staging.write("poles.csv", &csv(&header, rows)?)?;
+    // figures
+    let figure_start = std::time::Instant::now();
+    let mut figure_names = Vec::new();
+    if with_figures {
+        for (stem, figure) in figures::paper_figures(run) {
+            let paths = ltvid_analysis::write_figure(&staging.dir.join(&stem), &figure)
+                .map_err(|e| PipelineError::Io(e.to_string()))?;
+            for p in paths {
+                let name = p
+                    .file_name()
+                    .and_then(|n| n.to_str())
+                    .unwrap_or_default()
+                    .to_string();
+                staging.files.push(name);
+            }
+            figure_names.push(stem);
+        }
+    }
+    let figures_ms = figure_start.elapsed().as_secs_f64() * 1e3;
+    staging.write("summary.json", summary_json(run, figures_ms).as_bytes())?;
+    staging.write("report.md", report(run, &figure_names).as_bytes())?;
+    Ok((staging.commit()?, figures_ms))
+}
+
+/// summary.json as a string.
+pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
+    use serde_json::{Map, Value, json};
+    let mut coefficients = Map::new();
+    for (name, values, stds) in &run.coefficients {
+        let varying = run.estimate.is_varying(name).unwrap_or(false);
+        let mean = values.iter().sum::<f64>() / values.len() as f64;
+        let std = stds.iter().sum::<f64>() / stds.len() as f64;
+        let mut entry = Map::new();
+        entry.insert("varying".into(), json!(varying));
+        if varying {
+            entry.insert("mean".into(), json!(mean));
+            entry.insert(
+                "min".into(),
+                json!(values.iter().cloned().fold(f64::INFINITY, f64::min)),
+            );
+            entry.insert(
+                "max".into(),
+                json!(values.iter().cloned().fold(f64::NEG_INFINITY, f64::max)),
+            );
+            entry.insert("std_mean".into(), json!(std));
+        } else {
+            entry.insert("value".into(), json!(values[0]));
+            entry.insert("std".into(), json!(stds[0]));
+        }
+        coefficients.insert(name.clone(), Value::Object(entry));
+    }
+    let d = &run.estimate.diagnostics;
+    let mut timings: Map<String, Value> = run
+        .timings_ms
+        .iter()
+        .map(|(k, v)| (k.to_string(), json!(v)))
+        .collect();
+    timings.insert("figures".into(), json!(figures_ms));
+    let mut root = Map::new();
+    root.insert("name".into(), json!(run.name));
+    root.insert("coefficients".into(), Value::Object(coefficients));
+    root.insert(
+        "fit".into(),
+        json!({ "estimation": run.fit_estimation, "validation": run.fit_validation }),
+    );
+    let band = [
+        d.bins[0] as f64 / (run.t.len() as f64 * run.ts),
+        *d.bins.last().unwrap_or(&0) as f64 / (run.t.len() as f64 * run.ts),
+    ];
+    root.insert("band_hz".into(), json!(band));
+    root.insert(
+        "hyperparameters".into(),
+        json!({
+            "length_scale_s": d.length_scale_s,
+            "prior_std": d.prior_std,
+            "basis_count": d.basis_count,
+            "padding_s": d.padding_s,
+            "log_evidence": d.log_evidence,
+        }),
+    );
+    root.insert("iwls".into(), json!({ "iterations": d.iwls_iterations, "converged": d.converged, "cost": d.cost, "condition_number": d.condition_number }));
+    root.insert("detrend_terms".into(), json!(run.detrend_terms));
+    root.insert("timings_ms".into(), Value::Object(timings));
+    if let Some(errors) = &run.errors {
+        let mut e = Map::new();
+        for (name, err, varying) in &errors.coefficients {
+            let key = if *varying {
+                format!("{name}_rms_relative")
+            } else {
+                format!("{name}_relative")
+            };
+            e.insert(key, json!(err));
+        }
+        e.insert(
+            "poles_median_distance_relative".into(),
+            json!(errors.poles_median),
+        );
+        e.insert("pole_scale".into(), json!(errors.pole_scale));
+        root.insert("errors".into(), Value::Object(e));
+    }
+    if let Some(truth) = &run.truth {
+        root.insert("simulation".into(), json!({
+            "saturated_fraction": truth.diagnostics.saturated_fraction,
+            "max_velocity_deviation_rad_per_s": truth.diagnostics.max_velocity_deviation_rad_per_s,
+        }));
+    }
+    let max_re = run
+        .poles
+        .branches
+        .iter()
+        .flatten()
+        .map(|p| p.re)
+        .fold(f64::NEG_INFINITY, f64::max);
+    root.insert("largest_pole_real_part".into(), json!(max_re));
+    let lpv: Map<String, Value> = run
+        .lpv
+        .iter()
+        .map(|(name, fit)| (name.clone(), json!({ "harmonics": fit.order, "coefficients": fit.coefficients, "residual_rms": fit.residual_rms })))
+        .collect();
+    root.insert("lpv".into(), Value::Object(lpv));
+    serde_json::to_string_pretty(&Value::Object(root)).unwrap_or_default()
+}
+
+/// report.md as a string.
+pub fn report(run: &RunOutput, figures: &[String]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# {}: LTV identification report\n", run.name);
+    let d = &run.estimate.diagnostics;
+    let _ = writeln!(
+        s,
+        "Record: {} samples at {} Hz. Band: bins {}..={} ({} bins). Length scale {:.1} s, prior std {:?}, J = {}, IWLS passes {} (converged: {}).\n",
+        run.t.len(),
+        1.0 / run.ts,
+        d.bins[0],
+        d.bins.last().unwrap_or(&0),
+        d.bins.len(),
+        d.length_scale_s,
+        d.prior_std,
+        d.basis_count,
+        d.iwls_iterations,
+        d.converged
+    );
+    let _ = writeln!(
+        s,
+        "## Coefficients\n\n| coefficient | estimate | posterior std |\n|---|---|---|"
+    );
+    for (name, values, stds) in &run.coefficients {
+        if run.estimate.is_varying(name).unwrap_or(false) {
+            let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);
+            let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let _ = writeln!(
+                s,
+                "| {name}(t) | varies in [{lo:.4}, {hi:.4}] | mean {:.3e} |",
+                stds.iter().sum::<f64>() / stds.len() as f64
+            );
+        } else {
+            let _ = writeln!(s, "| {name} | {:.6} | {:.3e} |", values[0], stds[0]);
+        }
+    }
+    match run.fit_estimation {
+        Some(fit) => {
+            let _ = writeln!(
+                s,
+                "\n## Fit (paper's eq. 21, on the band)\n\n- estimation record: {fit:.4}"
+            );
+        }
+        None => {
+            let _ = writeln!(
+                s,
+                "\n## Fit\n\nNot computed in large-signal mode: the band-limited simulation cannot represent the large non-periodic trend that leaks into the band."
+            );
+        }
+    }
+    if let Some(v) = run.fit_validation {
+        let _ = writeln!(
+            s,
+            "- validation record (another multisine realisation): {v:.4}"
+        );
+    }
+    if let Some(errors) = &run.errors {
+        let _ = writeln!(
+            s,
+            "\n## Errors against the truth (slow trajectory, middle 80 %)\n\n| quantity | error |\n|---|---|"
+        );
+        for (name, err, varying) in &errors.coefficients {
+            if *varying {
+                let _ = writeln!(
+                    s,
+                    "| {name}(t), RMS / max abs truth | {:.3} % |",
+                    100.0 * err
+                );
+            } else {
+                let _ = writeln!(s, "| {name}, relative | {err:.2e} |");
+            }
+        }
+        let _ = writeln!(
+            s,
+            "| frozen poles, median distance / {:.3} | {:.3} % |",
+            errors.pole_scale,
+            100.0 * errors.poles_median
+        );
+    }
+    if !run.lpv.is_empty() {
+        let _ = writeln!(s, "\n## LPV fits against the scheduling angle\n");
+        for (name, fit) in &run.lpv {
+            let (c1, s1) = fit.harmonic(1);
+            let _ = writeln!(
+                s,
+                "- {name}(theta) = {:.4} + {:.4} cos(theta) + {:.4} sin(theta) + ... ({} harmonics by BIC, residual RMS {:.3e})",
+                fit.coefficients[0], c1, s1, fit.order, fit.residual_rms
+            );
+        }
+    }
+    let _ = writeln!(s, "\n## Timings (ms)\n");
+    for (k, v) in &run.timings_ms {
+        let _ = writeln!(s, "- {k}: {v:.0}");
+    }
+    if !figures.is_empty() {
+        let _ = writeln!(s, "\n## Figures\n");
+        for f in figures {
+            let _ = writeln!(s, "![{f}]({f}.png)\n");
+        }
+    }
+    s
+}

@@ -1,0 +1,371 @@
+//! The stages: load or simulate, detrend, estimate, analyse.
+
+use std::time::Instant;
+
+use num_complex::Complex64;
+
+use ltvid_analysis::{
+    Boundary, LpvFit, PoleTracks, Simulator, band_pass, fit_fourier, fit_on_band, frozen_poles,
+};
+use ltvid_estimator::{Hyper, LtvEstimate, LtvEstimator};
+use ltvid_signals::{TrendTerms, detrend};
+use ltvid_sim::{Diagnostics as SimDiagnostics, Truth};
+
+use super::PipelineError;
+use super::config::{AutoOr, DetrendMode, ExperimentConfig};
+use super::data::read_csv;
+
+/// The truth of a simulated experiment, on the record.
+#[derive(Debug, Clone)]
+pub struct SimulatedTruth {
+    /// The simulator's truth.
+    pub truth: Truth,
+    /// The reference.
+    pub r: Vec<f64>,
+    /// Simulator diagnostics.
+    pub diagnostics: SimDiagnostics,
+}
+
+/// Errors of the estimate against the truth (simulations only).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TruthErrors {
+    /// Per coefficient `(name, error)`: relative error for constants, RMS error over the
+    /// middle 80 % relative to `max |truth|` for varying ones.
+    pub coefficients: Vec<(String, f64, bool)>,
+    /// Median distance of the frozen poles to the true slow-trajectory poles over the
+    /// middle 80 %, relative to `pole_scale`.
+    pub poles_median: f64,
+    /// `sqrt(max |a0| / a2)` of the truth (for the pendulum `sqrt(g / l)`).
+    pub pole_scale: f64,
+}
+
+/// Everything a run produced.
+pub struct RunOutput {
+    /// Experiment name.
+    pub name: String,
+    /// Sample time.
+    pub ts: f64,
+    /// Times.
+    pub t: Vec<f64>,
+    /// Measured input and output.
+    pub u: Vec<f64>,
+    /// Measured output.
+    pub y: Vec<f64>,
+    /// Signals given to the estimator (detrended in small-signal mode).
+    pub u_used: Vec<f64>,
+    /// Output given to the estimator.
+    pub y_used: Vec<f64>,
+    /// Trends (small-signal mode).
+    pub trends: Option<(Vec<f64>, Vec<f64>)>,
+    /// Detrending terms used.
+    pub detrend_terms: Option<usize>,
+    /// Scheduling signal.
+    pub scheduling: Vec<f64>,
+    /// The simulated truth.
+    pub truth: Option<SimulatedTruth>,
+    /// The estimate.
+    pub estimate: LtvEstimate,
+    /// Sample indices of the output grid.
+    pub grid: Vec<usize>,
+    /// `(name, values, stds)` on the grid for every coefficient.
+    pub coefficients: Vec<(String, Vec<f64>, Vec<f64>)>,
+    /// Frozen poles on the grid.
+    pub poles: PoleTracks,
+    /// Fit on the estimation record (`None` in large-signal mode: the band-limited
+    /// simulation cannot represent the large non-periodic trend that leaks into the band).
+    pub fit_estimation: Option<f64>,
+    /// Fit on the validation record.
+    pub fit_validation: Option<f64>,
+    /// Band-passed measured output and simulated output (estimation record).
+    pub simulated: (Vec<f64>, Vec<f64>),
+    /// Errors against the truth.
+    pub errors: Option<TruthErrors>,
+    /// LPV Fourier fits of the varying coefficients against the scheduling signal.
+    pub lpv: Vec<(String, LpvFit)>,
+    /// Stage timings in ms.
+    pub timings_ms: Vec<(&'static str, f64)>,
+}
+
+fn to_hyper(v: AutoOr<f64>) -> Hyper {
+    match v {
+        AutoOr::Auto => Hyper::Auto,
+        AutoOr::Value(x) => Hyper::Fixed(x),
+    }
+}
+
+fn estimator(config: &ExperimentConfig) -> Result<LtvEstimator, PipelineError> {
+    let e = &config.estimator;
+    let mut builder = LtvEstimator::builder()
+        .orders(config.model.na, config.model.nb)
+        .varying(config.model.varying.iter())
+        .fixed(&config.model.fixed)
+        .band_hz(e.band_hz[0], e.band_hz[1])
+        .length_scale(to_hyper(e.length_scale_s))
+        .prior(to_hyper(e.prior_std))
+        .iwls(e.iwls_iterations)
+        .intersample(e.input_intersample)
+        .smooth_term(e.smooth_term);
+    if let Some(r) = e.transient_terms {
+        builder = builder.transient_terms(r);
+    }
+    builder
+        .build()
+        .map_err(|err| PipelineError::Config(format!("[model]/[estimator]: {err}")))
+}
+
+type Detrended = (
+    Vec<f64>,
+    Vec<f64>,
+    Option<(Vec<f64>, Vec<f64>)>,
+    Option<usize>,
+);
+
+fn detrend_pair(
+    config: &ExperimentConfig,
+    u: &[f64],
+    y: &[f64],
+    ts: f64,
+) -> Result<Detrended, PipelineError> {
+    match config.detrend.mode {
+        DetrendMode::LargeSignal => Ok((u.to_vec(), y.to_vec(), None, None)),
+        DetrendMode::SmallSignal => {
+            let terms = match config.detrend.terms {
+                AutoOr::Value(k) => TrendTerms::Fixed(k),
+                AutoOr::Auto => TrendTerms::Auto {
+                    max: config.detrend.max_terms,
+                },
+            };
+            let lowest = Some(config.estimator.band_hz[0]);
+            let du = detrend(u, ts, terms, lowest)
+                .map_err(|e| PipelineError::Config(format!("[detrend] input: {e}")))?;
+            let dy = detrend(y, ts, terms, lowest)
+                .map_err(|e| PipelineError::Config(format!("[detrend] output: {e}")))?;
+            let k = du.terms.max(dy.terms);
+            Ok((
+                du.detrended,
+                dy.detrended,
+                Some((du.trend, dy.trend)),
+                Some(k),
+            ))
+        }
+    }
+}
+
+/// Run one experiment; `stage` is called with each stage's name as it starts.
+pub fn run_experiment(
+    config: &ExperimentConfig,
+    stage: &mut dyn FnMut(&'static str),
+) -> Result<RunOutput, PipelineError> {
+    let mut timings = Vec::new();
+    let mut clock = Instant::now();
+    let lap = |name: &'static str, timings: &mut Vec<(&'static str, f64)>, clock: &mut Instant| {
+        timings.push((name, clock.elapsed().as_secs_f64() * 1e3));
+        *clock = Instant::now();
+    };
+
+    // 1. Data.
+    stage("simulate");
+    let (ts, t, u, y, scheduling, truth) = if let Some(experiment) = &config.simulate {
+        let record = experiment
+            .simulate()
+            .map_err(|e| PipelineError::Simulation(format!("[simulate]: {e}")))?;
+        let truth = SimulatedTruth {
+            truth: record.truth.clone(),
+            r: record.r.clone(),
+            diagnostics: record.diagnostics.clone(),
+        };
+        (
+            record.ts,
+            record.t,
+            record.u,
+            record.y.clone(),
+            record.y,
+            Some(truth),
+        )
+    } else {
+        let data = config.data.as_ref().expect("checked when parsed");
+        let m = read_csv(data, &config.base_dir)?;
+        (m.ts, m.t, m.u, m.y, m.scheduling, None)
+    };
+    lap("simulate", &mut timings, &mut clock);
+
+    // The record must resolve the band's lower edge: a bin spacing of 1/T at most f_min.
+    let duration = t.len() as f64 * ts;
+    let f_min = config.estimator.band_hz[0];
+    if duration * f_min < 1.0 {
+        return Err(PipelineError::Config(format!(
+            "the record ({duration} s, {} samples) is too short for the band starting at {f_min} Hz: it needs at least {} s",
+            t.len(),
+            1.0 / f_min
+        )));
+    }
+
+    // 2. Detrend.
+    stage("detrend");
+    let (u_used, y_used, trends, detrend_terms) = detrend_pair(config, &u, &y, ts)?;
+    lap("detrend", &mut timings, &mut clock);
+
+    // 3. Estimate.
+    stage("estimate");
+    let estimate = estimator(config)?
+        .fit(&u_used, &y_used, ts)
+        .map_err(|e| PipelineError::Estimation(format!("{e}")))?;
+    lap("estimate", &mut timings, &mut clock);
+
+    // 4. Analyse.
+    stage("analyse");
+    let n = t.len();
+    let points = config.analysis.output_points.clamp(2, n);
+    let grid: Vec<usize> = (0..points).map(|i| i * (n - 1) / (points - 1)).collect();
+    let grid_t: Vec<f64> = grid.iter().map(|i| t[*i] - t[0]).collect();
+    let mut coefficients = Vec::new();
+    for name in estimate.names() {
+        let values = grid_t
+            .iter()
+            .map(|s| estimate.coefficient(&name, *s))
+            .collect::<Result<Vec<_>, _>>();
+        let stds = grid_t
+            .iter()
+            .map(|s| estimate.coefficient_std(&name, *s))
+            .collect::<Result<Vec<_>, _>>();
+        let (values, stds) = (values.map_err(analysis_err)?, stds.map_err(analysis_err)?);
+        coefficients.push((name, values, stds));
+    }
+    let poles = frozen_poles(&estimate, &grid_t).map_err(analysis_err)?;
+    let simulator = Simulator::new(&estimate).map_err(analysis_err)?;
+    let simulation = simulator
+        .simulate(&u_used, Boundary::FromEstimate)
+        .map_err(analysis_err)?;
+    let small_signal = config.detrend.mode == DetrendMode::SmallSignal;
+    let fit_estimation = if small_signal {
+        Some(fit_on_band(&estimate, &y_used, &simulation).map_err(analysis_err)?)
+    } else {
+        None
+    };
+    let measured_band = band_pass(&estimate, &y_used).map_err(analysis_err)?;
+    let fit_validation = match (&config.simulate, config.analysis.validation && small_signal) {
+        (Some(experiment), true) => {
+            let mut other = experiment.clone();
+            let spec = other.multisine_mut();
+            spec.seed = spec.seed.wrapping_add(1000);
+            let record = other
+                .simulate()
+                .map_err(|e| PipelineError::Simulation(format!("validation record: {e}")))?;
+            let (uv, yv, _, _) = detrend_pair(config, &record.u, &record.y, record.ts)?;
+            let sim = simulator
+                .simulate(&uv, Boundary::FitOn(&yv))
+                .map_err(analysis_err)?;
+            Some(fit_on_band(&estimate, &yv, &sim).map_err(analysis_err)?)
+        }
+        _ => None,
+    };
+    let errors = truth
+        .as_ref()
+        .map(|truth| truth_errors(&estimate, truth, &poles, &grid, ts));
+    let mut lpv = Vec::new();
+    for name in &config.model.varying {
+        let series = estimate
+            .sampled_coefficient(name, 0)
+            .map_err(analysis_err)?;
+        let step = (n / 4000).max(1);
+        let p: Vec<f64> = scheduling.iter().step_by(step).copied().collect();
+        let a: Vec<f64> = series.iter().step_by(step).copied().collect();
+        lpv.push((
+            name.clone(),
+            fit_fourier(&p, &a, config.analysis.lpv_max_harmonics).map_err(analysis_err)?,
+        ));
+    }
+    lap("analyse", &mut timings, &mut clock);
+
+    Ok(RunOutput {
+        name: config.name.clone(),
+        ts,
+        t,
+        u,
+        y,
+        u_used,
+        y_used,
+        trends,
+        detrend_terms,
+        scheduling,
+        truth,
+        estimate,
+        grid,
+        coefficients,
+        poles,
+        fit_estimation,
+        fit_validation,
+        simulated: (measured_band, simulation.output),
+        errors,
+        lpv,
+        timings_ms: timings,
+    })
+}
+
+fn analysis_err(e: impl std::fmt::Display) -> PipelineError {
+    PipelineError::Analysis(e.to_string())
+}
+
+fn truth_errors(
+    estimate: &LtvEstimate,
+    truth: &SimulatedTruth,
+    poles: &PoleTracks,
+    grid: &[usize],
+    ts: f64,
+) -> TruthErrors {
+    let truth = &truth.truth;
+    let n = truth.y_slow.len();
+    let (lo, hi) = (n / 10, n - n / 10);
+    let mut coefficients = Vec::new();
+    let (na, _) = estimate.orders();
+    for order in 0..=na.min(2) {
+        let name = format!("a{order}");
+        let series = &truth.coefficients[order];
+        let varying = estimate.is_varying(&name).unwrap_or(false);
+        if varying {
+            let scale = series.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let se: f64 = (lo..hi)
+                .map(|i| {
+                    (estimate
+                        .coefficient(&name, i as f64 * ts)
+                        .unwrap_or(f64::NAN)
+                        - series[i])
+                        .powi(2)
+                })
+                .sum();
+            coefficients.push((name, (se / (hi - lo) as f64).sqrt() / scale, true));
+        } else {
+            let mean = series[lo..hi].iter().sum::<f64>() / (hi - lo) as f64;
+            let value = estimate.coefficient(&name, 0.0).unwrap_or(f64::NAN);
+            coefficients.push((name, (value - mean) / mean, false));
+        }
+    }
+    let a0_max = truth.coefficients[0]
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    let a2_mean = truth.coefficients[2].iter().sum::<f64>() / n as f64;
+    let pole_scale = (a0_max / a2_mean).sqrt();
+    let mut distances = Vec::new();
+    for (g, i) in grid.iter().enumerate() {
+        if *i < lo || *i >= hi {
+            continue;
+        }
+        for branch in &poles.branches {
+            let p: Complex64 = branch[g];
+            let d = truth.poles[*i]
+                .iter()
+                .map(|q| (p - q).norm())
+                .fold(f64::INFINITY, f64::min);
+            distances.push(d / pole_scale);
+        }
+    }
+    distances.sort_by(f64::total_cmp);
+    TruthErrors {
+        coefficients,
+        poles_median: distances
+            .get(distances.len() / 2)
+            .copied()
+            .unwrap_or(f64::NAN),
+        pole_scale,
+    }
+}

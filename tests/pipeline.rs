@@ -1,0 +1,217 @@
+//! End to end through the library pipeline: the paper's pendulum against its accuracy
+//! goals, the shipped CSV example against its truth, bad inputs, determinism.
+
+use std::path::{Path, PathBuf};
+
+use ltvid::analysis::polynomial_roots;
+use ltvid::pipeline::{ExperimentConfig, run_experiment, write_outputs};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ltvid-e2e-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let mut reader = csv::Reader::from_path(path).unwrap();
+    let header = reader.headers().unwrap().iter().map(String::from).collect();
+    let rows = reader
+        .records()
+        .map(|r| r.unwrap().iter().map(|v| v.parse().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+#[test]
+fn pendulum_meets_the_accuracy_goals_and_poles_csv_matches_coefficients_csv() {
+    let mut config = ExperimentConfig::read(&root().join("configs/pendulum.toml")).unwrap();
+    config.analysis.validation = false; // the validation fit is exercised by `reproduce`
+    let run = run_experiment(&config, &mut |_| {}).unwrap();
+    let errors = run.errors.as_ref().unwrap();
+    let get = |name: &str| errors.coefficients.iter().find(|c| c.0 == name).unwrap().1;
+    assert!(get("a2").abs() <= 5e-5, "a2 relative error {}", get("a2"));
+    assert!(get("a1").abs() <= 5e-4, "a1 error {}", get("a1"));
+    assert!(get("a0") <= 0.006, "a0 RMS error {}", get("a0"));
+    assert!(
+        errors.poles_median <= 0.01,
+        "pole median distance {}",
+        errors.poles_median
+    );
+    assert!((errors.pole_scale - 9.81f64.sqrt()).abs() < 0.01 * 9.81f64.sqrt());
+
+    let dir = temp_dir("pendulum");
+    write_outputs(&run, &dir, false).unwrap();
+    let (ch, coefficients) = read_csv(&dir.join("coefficients.csv"));
+    let (ph, poles) = read_csv(&dir.join("poles.csv"));
+    assert_eq!(coefficients.len(), poles.len());
+    let col = |h: &[String], name: &str| h.iter().position(|x| x == name).unwrap();
+    for (c, p) in coefficients.iter().zip(&poles) {
+        let roots =
+            polynomial_roots(&[c[col(&ch, "a0")], c[col(&ch, "a1")], c[col(&ch, "a2")]]).unwrap();
+        for b in 0..2 {
+            let pole = num_complex::Complex64::new(
+                p[col(&ph, &format!("p{}_re", b + 1))],
+                p[col(&ph, &format!("p{}_im", b + 1))],
+            );
+            let nearest = roots
+                .iter()
+                .map(|r| (r - pole).norm())
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                nearest < 1e-8 * (1.0 + pole.norm()),
+                "pole {pole} vs roots {roots:?}"
+            );
+        }
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["timings_ms"]["estimate"].as_f64().unwrap() > 0.0);
+    assert!(summary["errors"]["a2_relative"].as_f64().unwrap().abs() <= 5e-5);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn shipped_csv_example_recovers_its_truth() {
+    let config = ExperimentConfig::read(&root().join("configs/example_csv.toml")).unwrap();
+    let run = run_experiment(&config, &mut |_| {}).unwrap();
+    let value = |name: &str| run.coefficients.iter().find(|c| c.0 == name).unwrap().1[0];
+    // The truth: m l = 10, xi l = 1 (the simulator made the CSV), a0 along the slow trajectory.
+    assert!(
+        (value("a2") - 10.0).abs() / 10.0 < 5e-4,
+        "a2 = {}",
+        value("a2")
+    );
+    assert!((value("a1") - 1.0).abs() < 1e-2, "a1 = {}", value("a1"));
+    let (th, truth) = read_csv(&root().join("configs/data/example_truth.csv"));
+    let a0 = th.iter().position(|h| h == "a0").unwrap();
+    let n = truth.len();
+    let mut se = 0.0;
+    let mut count = 0;
+    for (i, row) in truth.iter().enumerate().take(n - n / 10).skip(n / 10) {
+        let t = i as f64 * run.ts;
+        se += (run.estimate.coefficient("a0", t).unwrap() - row[a0]).powi(2);
+        count += 1;
+    }
+    let rms = (se / count as f64).sqrt() / 98.1;
+    assert!(rms < 0.01, "a0 RMS error {rms}");
+}
+
+fn expect_error(toml_text: &str, expected: &str) {
+    let dir = temp_dir("bad");
+    let text = toml_text.replace("OUTDIR", &dir.display().to_string());
+    let outcome = ExperimentConfig::from_toml(&text, "bad.toml", &root().join("configs"))
+        .and_then(|config| run_experiment(&config, &mut |_| {}).map(|_| ()));
+    let err = outcome
+        .expect_err("a bad input must be refused")
+        .to_string();
+    assert!(err.contains(expected), "message `{err}` lacks `{expected}`");
+    assert!(!err.contains('\n'), "one line: `{err}`");
+    assert_eq!(
+        std::fs::read_dir(&dir).unwrap().count(),
+        0,
+        "no output file"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+const BASE: &str = r#"
+name = "bad"
+[data]
+csv = "data/example.csv"
+[model]
+na = 2
+varying = ["a0"]
+[estimator]
+band_hz = [0.02, 4.0]
+length_scale_s = 40.0
+[output]
+dir = "OUTDIR"
+"#;
+
+#[test]
+fn bad_inputs_give_one_clear_line_and_no_output() {
+    expect_error(
+        &BASE.replace("[model]", "[model]\nbogus = 1"),
+        "unknown field `bogus`",
+    );
+    expect_error(&BASE.replace("[model]", "[model]\nbogus = 1"), "line 6");
+    expect_error(&BASE.replace("na = 2", "na = \"two\""), "invalid type");
+    expect_error(
+        &BASE.replace("data/example.csv", "data/missing.csv"),
+        "missing.csv: cannot open",
+    );
+    expect_error(
+        &BASE.replace("[data]", "[data]\noutput = \"theta\""),
+        "no column `theta` (data.output)",
+    );
+    expect_error(
+        &BASE.replace("band_hz = [0.02, 4.0]", "band_hz = [0.02, 60.0]"),
+        "exceeds Nyquist 10 Hz",
+    );
+    expect_error(
+        &BASE.replace("varying = [\"a0\"]", "varying = [\"a3\"]"),
+        "unknown coefficient `a3`",
+    );
+    expect_error(
+        &BASE.replace(
+            "[data]\ncsv = \"data/example.csv\"",
+            "[simulate]\nsystem = \"pendulum\"\n[data]\ncsv = \"x.csv\"",
+        ),
+        "exactly one of [simulate] and [data]",
+    );
+    expect_error(
+        &BASE.replace("length_scale_s = 40.0", "length_scale_s = \"long\""),
+        "expected a number or \"auto\"",
+    );
+}
+
+#[test]
+fn bad_data_files_name_the_row() {
+    let dir = temp_dir("data");
+    let good = std::fs::read_to_string(root().join("configs/data/example.csv")).unwrap();
+    let lines: Vec<&str> = good.lines().collect();
+    let write = |name: &str, lines: &[String]| {
+        std::fs::write(dir.join(name), lines.join("\n")).unwrap();
+    };
+    let mut nan: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+    nan[10] = "4.5e-1,NaN,0.1,0.1".into();
+    write("nan.csv", &nan);
+    let mut jitter: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+    jitter[20] = "0.97,1.0,0.1,0.1".into();
+    write("jitter.csv", &jitter);
+    let short: Vec<String> = lines[..40].iter().map(|l| l.to_string()).collect();
+    write("short.csv", &short);
+    let out = temp_dir("data-out");
+    let check = |csv: &str, expected: &str| {
+        let text = BASE
+            .replace("data/example.csv", &dir.join(csv).display().to_string())
+            .replace("OUTDIR", &out.display().to_string());
+        let config = ExperimentConfig::from_toml(&text, "bad.toml", &root()).unwrap();
+        let err = run_experiment(&config, &mut |_| {})
+            .map(|_| ())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(expected), "`{err}` lacks `{expected}`");
+        assert_eq!(std::fs::read_dir(&out).unwrap().count(), 0);
+    };
+    check("nan.csv", "line 11, column `u`: non-finite value NaN");
+    check("jitter.csv", "line 21: non-uniform time");
+    // 39 samples at 20 Hz: 1.95 s cannot resolve a band starting at 0.02 Hz.
+    check("short.csv", "too short for the band starting at 0.02 Hz");
+    std::fs::remove_dir_all(&dir).unwrap();
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
+fn same_config_same_numbers() {
+    let config = ExperimentConfig::read(&root().join("configs/example_csv.toml")).unwrap();
+    let a = run_experiment(&config, &mut |_| {}).unwrap();
+    let b = run_experiment(&config, &mut |_| {}).unwrap();
+    assert_eq!(a.coefficients, b.coefficients);
+    assert_eq!(a.fit_estimation, b.fit_estimation);
+}
