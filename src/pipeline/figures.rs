@@ -61,38 +61,6 @@ pub fn paper_figures(run: &RunOutput) -> Vec<(String, Figure)> {
         y_label: "Im p (rad/s)".into(),
         ..Panel::default()
     };
-    for (b, branch) in run.poles.branches.iter().enumerate() {
-        let re: Vec<f64> = branch.iter().map(|p| p.re).collect();
-        let im: Vec<f64> = branch.iter().map(|p| p.im).collect();
-        let band = |v: &[f64], s: &[f64], sign: f64| -> Vec<f64> {
-            v.iter()
-                .zip(s)
-                .map(|(a, b)| a + sign * 2.0 * b.min(10.0))
-                .collect()
-        };
-        let label = if b == 0 { "estimate" } else { "" };
-        let band_label = if b == 0 { "estimate +-2 std" } else { "" };
-        re_panel.series.push(series(
-            band_label,
-            t.clone(),
-            band(&re, &run.poles.std_re[b], -1.0),
-            Style::Band(band(&re, &run.poles.std_re[b], 1.0)),
-            0,
-        ));
-        re_panel
-            .series
-            .push(series(label, t.clone(), re.clone(), Style::Line, 0));
-        im_panel.series.push(series(
-            band_label,
-            t.clone(),
-            band(&im, &run.poles.std_im[b], -1.0),
-            Style::Band(band(&im, &run.poles.std_im[b], 1.0)),
-            0,
-        ));
-        im_panel
-            .series
-            .push(series(label, t.clone(), im.clone(), Style::Line, 0));
-    }
     if let Some(truth) = &run.truth {
         for b in 0..2 {
             let label = if b == 0 {
@@ -134,6 +102,38 @@ pub fn paper_figures(run: &RunOutput) -> Vec<(String, Figure)> {
                 1,
             ));
         }
+    }
+    for (b, branch) in run.poles.branches.iter().enumerate() {
+        let re: Vec<f64> = branch.iter().map(|p| p.re).collect();
+        let im: Vec<f64> = branch.iter().map(|p| p.im).collect();
+        let band = |v: &[f64], s: &[f64], sign: f64| -> Vec<f64> {
+            v.iter()
+                .zip(s)
+                .map(|(a, b)| a + sign * 2.0 * b.min(10.0))
+                .collect()
+        };
+        let label = if b == 0 { "estimate" } else { "" };
+        let band_label = if b == 0 { "estimate +-2 std" } else { "" };
+        re_panel.series.push(series(
+            band_label,
+            t.clone(),
+            band(&re, &run.poles.std_re[b], -1.0),
+            Style::Band(band(&re, &run.poles.std_re[b], 1.0)),
+            0,
+        ));
+        re_panel
+            .series
+            .push(series(label, t.clone(), re.clone(), Style::Line, 0));
+        im_panel.series.push(series(
+            band_label,
+            t.clone(),
+            band(&im, &run.poles.std_im[b], -1.0),
+            Style::Band(band(&im, &run.poles.std_im[b], 1.0)),
+            0,
+        ));
+        im_panel
+            .series
+            .push(series(label, t.clone(), im.clone(), Style::Line, 0));
     }
     re_panel.markers = mark_at(&|i| run.poles.branches[0][grid_pos(i)].re);
     im_panel.markers = mark_at(&|i| run.poles.branches[0][grid_pos(i)].im);
