@@ -9,14 +9,17 @@ use super::PipelineError;
 use super::figures;
 use super::run::RunOutput;
 
-struct Staging {
+/// Files staged in `<target>/.staging-<pid>/` and renamed into `target` by
+/// [`Staging::commit`]; dropped without a commit, the staging directory is removed.
+pub struct Staging {
     dir: PathBuf,
     target: PathBuf,
     files: Vec<String>,
 }
 
 impl Staging {
-    fn new(target: &Path) -> Result<Self, PipelineError> {
+    /// Stage files for the directory `target` (created if missing).
+    pub fn new(target: &Path) -> Result<Self, PipelineError> {
         let dir = target.join(format!(".staging-{}", std::process::id()));
         std::fs::create_dir_all(&dir)
             .map_err(|e| PipelineError::Io(format!("cannot create {}: {e}", dir.display())))?;
@@ -27,7 +30,8 @@ impl Staging {
         })
     }
 
-    fn write(&mut self, name: &str, bytes: &[u8]) -> Result<(), PipelineError> {
+    /// Stage `bytes` as the file `name` of the target directory.
+    pub fn write(&mut self, name: &str, bytes: &[u8]) -> Result<(), PipelineError> {
         let path = self.dir.join(name);
         std::fs::write(&path, bytes)
             .map_err(|e| PipelineError::Io(format!("cannot write {}: {e}", path.display())))?;
@@ -35,7 +39,8 @@ impl Staging {
         Ok(())
     }
 
-    fn commit(mut self) -> Result<Vec<PathBuf>, PipelineError> {
+    /// Rename every staged file into the target directory; returns their paths.
+    pub fn commit(mut self) -> Result<Vec<PathBuf>, PipelineError> {
         let mut written = Vec::new();
         for name in std::mem::take(&mut self.files) {
             let to = self.target.join(&name);
@@ -54,7 +59,11 @@ impl Drop for Staging {
     }
 }
 
-fn csv(header: &[String], rows: impl Iterator<Item = Vec<f64>>) -> Result<Vec<u8>, PipelineError> {
+/// A CSV document from a header and rows of numbers (12 significant digits after the point).
+pub fn csv(
+    header: &[String],
+    rows: impl Iterator<Item = Vec<f64>>,
+) -> Result<Vec<u8>, PipelineError> {
     let mut writer = csv::Writer::from_writer(Vec::new());
     let io = |e: csv::Error| PipelineError::Io(format!("CSV: {e}"));
     writer.write_record(header).map_err(io)?;
@@ -68,8 +77,29 @@ fn csv(header: &[String], rows: impl Iterator<Item = Vec<f64>>) -> Result<Vec<u8
         .map_err(|e| PipelineError::Io(format!("CSV: {e}")))
 }
 
-fn names(list: &[&str]) -> Vec<String> {
+/// Column names from string literals.
+pub fn names(list: &[&str]) -> Vec<String> {
     list.iter().map(|s| s.to_string()).collect()
+}
+
+/// `truth.csv`: `t,a0,a1,a2,y_slow,a0_raw,a1_raw,a2_raw`.
+pub fn truth_csv(t: &[f64], truth: &ltvid_sim::Truth) -> Result<Vec<u8>, PipelineError> {
+    let header = names(&[
+        "t", "a0", "a1", "a2", "y_slow", "a0_raw", "a1_raw", "a2_raw",
+    ]);
+    let rows = (0..t.len()).map(|i| {
+        vec![
+            t[i],
+            truth.coefficients[0][i],
+            truth.coefficients[1][i],
+            truth.coefficients[2][i],
+            truth.y_slow[i],
+            truth.coefficients_raw[0][i],
+            truth.coefficients_raw[1][i],
+            truth.coefficients_raw[2][i],
+        ]
+    });
+    csv(&header, rows)
 }
 
 /// Write every output of `run` into `dir`; returns the paths written. With
@@ -102,23 +132,7 @@ pub fn write_outputs(
     staging.write("data.csv", &csv(&header, rows)?)?;
     // truth.csv
     if let Some(truth) = &run.truth {
-        let tr = &truth.truth;
-        let header = names(&[
-            "t", "a0", "a1", "a2", "y_slow", "a0_raw", "a1_raw", "a2_raw",
-        ]);
-        let rows = (0..n).map(|i| {
-            vec![
-                run.t[i],
-                tr.coefficients[0][i],
-                tr.coefficients[1][i],
-                tr.coefficients[2][i],
-                tr.y_slow[i],
-                tr.coefficients_raw[0][i],
-                tr.coefficients_raw[1][i],
-                tr.coefficients_raw[2][i],
-            ]
-        });
-        staging.write("truth.csv", &csv(&header, rows)?)?;
+        staging.write("truth.csv", &truth_csv(&run.t, &truth.truth)?)?;
     }
     // coefficients.csv
     let mut header = vec!["t".to_string()];

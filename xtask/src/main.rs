@@ -1,7 +1,6 @@
 //! `cargo xtask`: the project's commands (see `README.md`).
 
 mod multisine;
-mod output;
 mod run;
 mod simulate;
 

@@ -5,7 +5,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use ltvid_signals::{Multisine, MultisineSpec, crest_factor};
 
-use crate::output::{Staged, csv_bytes};
+use ltvid::pipeline::outputs::{Staging, csv, names};
 
 /// Read a multisine spec (unknown keys are errors).
 pub fn read_spec(path: &Path) -> Result<MultisineSpec> {
@@ -30,20 +30,20 @@ fn write(multisine: &Multisine, spec: &MultisineSpec, out: &Path, periods: usize
     let per_period = (spec.period_s * spec.sample_rate_hz).round() as usize;
     let n = per_period * periods;
     let r = multisine.sample(spec.sample_rate_hz, n);
-    let mut staged = Staged::default();
-    staged.add(
-        &out.join("multisine.csv"),
-        &csv_bytes(
-            &["t", "r"],
+    let mut staged = Staging::new(out)?;
+    staged.write(
+        "multisine.csv",
+        &csv(
+            &names(&["t", "r"]),
             r.iter()
                 .enumerate()
                 .map(|(i, v)| vec![i as f64 / spec.sample_rate_hz, *v]),
         )?,
     )?;
-    staged.add(
-        &out.join("lines.csv"),
-        &csv_bytes(
-            &["f_hz", "amplitude", "phase_rad"],
+    staged.write(
+        "lines.csv",
+        &csv(
+            &names(&["f_hz", "amplitude", "phase_rad"]),
             multisine
                 .lines()
                 .iter()

@@ -6,8 +6,8 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use ltvid::sim::Record;
 
-use crate::output::{Staged, csv_bytes};
 use ltvid::pipeline::ExperimentConfig;
+use ltvid::pipeline::outputs::{Staging, csv, names, truth_csv};
 
 /// Simulate the experiment of `path`, write into `out` (or the file's output dir).
 pub fn run(path: &Path, out: Option<&Path>) -> Result<()> {
@@ -22,8 +22,8 @@ pub fn run(path: &Path, out: Option<&Path>) -> Result<()> {
         .with_context(|| format!("{}: simulation failed", path.display()))?;
     let elapsed = start.elapsed();
     let dir = out.map_or_else(|| file.output_dir(), Path::to_path_buf);
-    let mut staged = Staged::default();
-    stage_record(&mut staged, &dir, &record)?;
+    let mut staged = Staging::new(&dir)?;
+    stage_record(&mut staged, &record)?;
     staged.commit()?;
     let d = &record.diagnostics;
     println!(
@@ -56,37 +56,16 @@ pub fn run(path: &Path, out: Option<&Path>) -> Result<()> {
     Ok(())
 }
 
-/// Stage `data.csv` (`t,u,y,r`) and `truth.csv` for `record` in `dir`.
-pub fn stage_record(staged: &mut Staged, dir: &Path, record: &Record) -> Result<()> {
+/// Stage `data.csv` (`t,u,y,r`) and `truth.csv` for `record`.
+pub fn stage_record(staged: &mut Staging, record: &Record) -> Result<()> {
     let n = record.y.len();
-    staged.add(
-        &dir.join("data.csv"),
-        &csv_bytes(
-            &["t", "u", "y", "r"],
+    staged.write(
+        "data.csv",
+        &csv(
+            &names(&["t", "u", "y", "r"]),
             (0..n).map(|i| vec![record.t[i], record.u[i], record.y[i], record.r[i]]),
         )?,
     )?;
-    let truth = &record.truth;
-    staged.add(
-        &dir.join("truth.csv"),
-        &csv_bytes(
-            &[
-                "t", "a0", "a1", "a2", "y_slow", "u_slow", "a0_raw", "a1_raw", "a2_raw",
-            ],
-            (0..n).map(|i| {
-                vec![
-                    record.t[i],
-                    truth.coefficients[0][i],
-                    truth.coefficients[1][i],
-                    truth.coefficients[2][i],
-                    truth.y_slow[i],
-                    truth.u_slow[i],
-                    truth.coefficients_raw[0][i],
-                    truth.coefficients_raw[1][i],
-                    truth.coefficients_raw[2][i],
-                ]
-            }),
-        )?,
-    )?;
+    staged.write("truth.csv", &truth_csv(&record.t, &record.truth)?)?;
     Ok(())
 }

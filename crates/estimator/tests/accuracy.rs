@@ -6,7 +6,9 @@ mod common;
 
 use std::f64::consts::PI;
 
-use common::{LtvOde, closed_loop_a0, closed_loop_record, middle_rms, multisine, simulate};
+use common::{
+    LtvOde, closed_loop_a0, closed_loop_record, detrended, middle_rms, multisine, simulate,
+};
 use ltvid_estimator::{Intersample, LtvEstimator};
 use ltvid_signals::LineSelection;
 
@@ -205,20 +207,7 @@ fn zoh_setting_removes_the_bias_of_a_held_input() {
     joint.plant.encoder_counts_per_rev = 0;
     joint.multisine.phases = ltvid_signals::PhaseMethod::Schroeder;
     let rec = joint.simulate().unwrap();
-    let du = ltvid_signals::detrend(
-        &rec.u,
-        rec.ts,
-        ltvid_signals::TrendTerms::Fixed(6),
-        Some(0.05),
-    )
-    .unwrap();
-    let dy = ltvid_signals::detrend(
-        &rec.y,
-        rec.ts,
-        ltvid_signals::TrendTerms::Fixed(6),
-        Some(0.05),
-    )
-    .unwrap();
+    let (du, dy) = detrended(&rec, 6, 0.05);
     let a1 = |intersample| {
         LtvEstimator::builder()
             .orders(2, 0)
@@ -229,7 +218,7 @@ fn zoh_setting_removes_the_bias_of_a_held_input() {
             .iwls(3)
             .build()
             .unwrap()
-            .fit(&du.detrended, &dy.detrended, rec.ts)
+            .fit(&du, &dy, rec.ts)
             .unwrap()
             .coefficient("a1", 0.0)
             .unwrap()
@@ -246,20 +235,7 @@ fn zoh_setting_removes_the_bias_of_a_held_input() {
 #[test]
 fn nonlinear_pendulum_meets_the_papers_accuracy() {
     let rec = ltvid_sim::PendulumExperiment::default().simulate().unwrap();
-    let du = ltvid_signals::detrend(
-        &rec.u,
-        rec.ts,
-        ltvid_signals::TrendTerms::Fixed(4),
-        Some(0.01),
-    )
-    .unwrap();
-    let dy = ltvid_signals::detrend(
-        &rec.y,
-        rec.ts,
-        ltvid_signals::TrendTerms::Fixed(4),
-        Some(0.01),
-    )
-    .unwrap();
+    let (du, dy) = detrended(&rec, 4, 0.01);
     let fit = LtvEstimator::builder()
         .orders(2, 0)
         .varying(["a0"])
@@ -268,7 +244,7 @@ fn nonlinear_pendulum_meets_the_papers_accuracy() {
         .iwls(3)
         .build()
         .unwrap()
-        .fit(&du.detrended, &dy.detrended, rec.ts)
+        .fit(&du, &dy, rec.ts)
         .unwrap();
     let a2 = fit.coefficient("a2", 0.0).unwrap();
     let a1 = fit.coefficient("a1", 0.0).unwrap();

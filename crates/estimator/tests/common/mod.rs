@@ -86,3 +86,18 @@ pub fn middle_rms(
         .sum();
     (se / (lo..hi).step_by(10).count() as f64).sqrt() / scale
 }
+
+/// Detrend `u` and `y` of a simulated record with `terms` (co)sines below `lowest_hz`.
+pub fn detrended(rec: &ltvid_sim::Record, terms: usize, lowest_hz: f64) -> (Vec<f64>, Vec<f64>) {
+    let d = |x: &[f64]| {
+        ltvid_signals::detrend(
+            x,
+            rec.ts,
+            ltvid_signals::TrendTerms::Fixed(terms),
+            Some(lowest_hz),
+        )
+        .unwrap()
+        .detrended
+    };
+    (d(&rec.u), d(&rec.y))
+}
