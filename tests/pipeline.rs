@@ -43,6 +43,15 @@ fn pendulum_meets_the_accuracy_goals_and_poles_csv_matches_coefficients_csv() {
         errors.poles_median
     );
     assert!((errors.pole_scale - 9.81f64.sqrt()).abs() < 0.01 * 9.81f64.sqrt());
+    // LPV: a0 = g(theta) with g(theta) ~ m g cos(theta): cos coefficient within 1 % of m g.
+    let (_, fit) = run.lpv.iter().find(|(name, _)| name == "a0").unwrap();
+    let (cos1, sin1) = fit.harmonic(1);
+    assert!((cos1 - 98.1).abs() <= 0.01 * 98.1, "cos coefficient {cos1}");
+    assert!(
+        sin1.abs() <= 0.01 * 98.1 && fit.coefficients[0].abs() <= 0.01 * 98.1,
+        "{:?}",
+        fit.coefficients
+    );
 
     let dir = temp_dir("pendulum");
     write_outputs(&run, &dir, false).unwrap();

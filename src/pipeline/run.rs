@@ -262,13 +262,24 @@ pub fn run_experiment(
     let errors = truth
         .as_ref()
         .map(|truth| truth_errors(&estimate, truth, &poles, &grid, ts));
+    // The LPV fit is against the slow part of the scheduling signal when it is the output
+    // and was detrended: the coefficients are functions of the setpoint, and the small
+    // signal on the raw angle would bias the fit (errors in the regressor).
+    let own_output = config
+        .data
+        .as_ref()
+        .is_none_or(|d| d.scheduling.as_ref().is_none_or(|s| *s == d.output));
+    let lpv_signal = match (&trends, own_output) {
+        (Some((_, y_trend)), true) => y_trend,
+        _ => &scheduling,
+    };
     let mut lpv = Vec::new();
     for name in &config.model.varying {
         let series = estimate
             .sampled_coefficient(name, 0)
             .map_err(analysis_err)?;
         let step = (n / 4000).max(1);
-        let p: Vec<f64> = scheduling.iter().step_by(step).copied().collect();
+        let p: Vec<f64> = lpv_signal.iter().step_by(step).copied().collect();
         let a: Vec<f64> = series.iter().step_by(step).copied().collect();
         lpv.push((
             name.clone(),
