@@ -1,9 +1,10 @@
 //! `cargo bench -p ltvid-analysis --bench simulate`: the frequency-domain simulation of the
-//! estimated pendulum model (40 000 samples, 1597 band bins: a 3194 x 3194 real system).
+//! estimated pendulum model (40 000 samples, 1597 band bins: a 3194 x 3194 real system),
+//! dense LU and preconditioned GMRES, preparation included.
 #![allow(missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use ltvid_analysis::{Boundary, simulate_output};
+use ltvid_analysis::{Boundary, Method, Simulator};
 use ltvid_estimator::LtvEstimator;
 use ltvid_signals::{PhaseMethod, TrendTerms, detrend};
 use ltvid_sim::PendulumExperiment;

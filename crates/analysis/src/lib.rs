@@ -35,6 +35,7 @@
 
 pub mod error;
 pub mod figures;
+pub mod krylov;
 pub mod lpv;
 pub mod poles;
 pub mod simulate;
@@ -44,5 +45,5 @@ pub use figures::{Figure, Panel, Series, Style, write_figure};
 pub use lpv::{LpvFit, fit_fourier, fit_polynomial, scatter};
 pub use poles::{PoleTracks, frozen_poles, frozen_zeros, polynomial_roots, root_std, track_roots};
 pub use simulate::{
-    Boundary, Simulation, Simulator, band_pass, fit_boundary, fit_on_band, simulate_output,
+    Boundary, Method, Simulation, Simulator, band_pass, fit_boundary, fit_on_band, simulate_output,
 };

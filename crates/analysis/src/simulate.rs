@@ -15,7 +15,8 @@
 //! For a real band-limited `y_hat`, `DFT{g y_hat}(k) = (1/N) sum_{k'} [G(k - k') Y(k') +
 //! G(k + k') conj(Y(k'))]` (circular indices, `G` the DFT of the sampled `g`), so the
 //! system is real-linear in `(Re Y, Im Y)` and square: it is assembled densely and solved
-//! by LU with partial pivoting (faer), factored once per estimate ([`Simulator`]). It stays bounded where the frozen model is unstable,
+//! by preconditioned GMRES (the operator applied by FFTs, a sparse LU of its banded part as
+//! preconditioner) or by a dense LU with partial pivoting (faer); see [`Method`]. It stays bounded where the frozen model is unstable,
 //! unlike a time-domain simulation.
 //!
 //! The fit (the paper's eq. 21) is `1 - RMS(y - y_hat) / RMS(y)` on the band, by Parseval
@@ -49,6 +50,8 @@ pub struct Simulation {
     pub spectrum: Vec<Complex64>,
     /// The band-limited `y_hat(t)` at the sample times.
     pub output: Vec<f64>,
+    /// GMRES operator applications (`None`: solved densely, by choice or as a fallback).
+    pub iterations: Option<usize>,
 }
 
 /// The band-pass of `x` on the estimate's band (the measured counterpart of `y_hat`).
@@ -70,25 +73,75 @@ pub fn band_pass(estimate: &LtvEstimate, x: &[f64]) -> Result<Vec<f64>> {
     Ok(plan.inverse(&band))
 }
 
-/// The factored simulation operator of one estimate: assembled and LU-factored once,
-/// then applied to any number of inputs (estimation and validation records share it).
+/// One term `factor(k) DFT{g . y}(k)` of the operator `A` (from `a_n^(i)` in the
+/// adjoint Leibniz form).
+struct Term {
+    g: Vec<f64>,
+    full: Vec<Complex64>,
+    factor: Vec<Complex64>,
+}
+
+enum Solver {
+    Dense(faer::linalg::solvers::PartialPivLu<f64>),
+    Iterative {
+        preconditioner: faer::sparse::linalg::solvers::Lu<usize, f64>,
+    },
+}
+
+/// How [`Simulator`] solves the band system.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Method {
+    /// Dense LU of the full `2F x 2F` real system (`O(F^3)`).
+    Dense,
+    /// Matrix-free GMRES (operator by FFTs) preconditioned by a sparse LU of the part of
+    /// the operator within `bandwidth` bins of the diagonal; falls back to dense when it
+    /// does not converge to `tolerance` within `max_iterations`.
+    Iterative {
+        /// Half-width in bins of the banded preconditioner.
+        bandwidth: usize,
+        /// Relative residual to reach.
+        tolerance: f64,
+        /// Operator applications allowed.
+        max_iterations: usize,
+    },
+}
+
+impl Default for Method {
+    fn default() -> Self {
+        Method::Iterative {
+            bandwidth: 24,
+            tolerance: 1e-10,
+            max_iterations: 300,
+        }
+    }
+}
+
+/// The simulation operator of one estimate, prepared once (assembled and factored, or its
+/// preconditioner factored) and applied to any number of inputs (estimation and validation
+/// records share it).
 pub struct Simulator<'a> {
     estimate: &'a LtvEstimate,
-    lu: faer::linalg::solvers::PartialPivLu<f64>,
+    terms: Vec<Term>,
+    plan: RealDft,
+    method: Method,
+    solver: Solver,
 }
 
 impl<'a> Simulator<'a> {
-    /// Assemble `A` on the band bins of `estimate` and factor it.
+    /// Prepare with the default method (preconditioned GMRES).
     pub fn new(estimate: &'a LtvEstimate) -> Result<Self> {
+        Self::with_method(estimate, Method::default())
+    }
+
+    /// Prepare with an explicit method.
+    pub fn with_method(estimate: &'a LtvEstimate, method: Method) -> Result<Self> {
         let n = estimate.samples();
         let bins = &estimate.diagnostics.bins;
-        let f = bins.len();
         let jw = estimate.band_jw();
         let plan = RealDft::new(n);
         let (na, _) = estimate.orders();
-        let mut c = vec![Complex64::new(0.0, 0.0); f * f];
-        let mut d = vec![Complex64::new(0.0, 0.0); f * f];
         let inv_n = 1.0 / n as f64;
+        let mut terms = Vec::new();
         for order in 0..=na {
             let name = format!("a{order}");
             for i in 0..=order {
@@ -97,7 +150,6 @@ impl<'a> Simulator<'a> {
                     continue;
                 }
                 let half = plan.forward(&g);
-                // The full DFT of the real g, indexed circularly.
                 let full: Vec<Complex64> = (0..n)
                     .map(|m| {
                         if m <= n / 2 {
@@ -109,36 +161,107 @@ impl<'a> Simulator<'a> {
                     .collect();
                 let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
                 let binom = binomial(order, i);
-                for (row, k) in bins.iter().enumerate() {
-                    let factor = jw[row].powu((order - i) as u32) * (sign * binom * inv_n);
-                    for (col, k2) in bins.iter().enumerate() {
-                        c[row * f + col] += factor * full[(k + n - k2) % n];
-                        d[row * f + col] += factor * full[(k + k2) % n];
-                    }
-                }
+                let factor = jw
+                    .iter()
+                    .map(|s| s.powu((order - i) as u32) * (sign * binom))
+                    .collect();
+                terms.push(Term { g, full, factor });
             }
         }
-        // Real system in (a, b) with Y = a + j b: (C + D) a + j (C - D) b = rhs.
-        let m = Mat::from_fn(2 * f, 2 * f, |r, col| {
-            let (row, real_row) = (r / 2, r % 2 == 0);
-            let (k2, is_a) = if col < f {
-                (col, true)
-            } else {
-                (col - f, false)
-            };
-            let cc = c[row * f + k2];
-            let dd = d[row * f + k2];
-            let entry = if is_a {
-                cc + dd
-            } else {
-                Complex64::new(0.0, 1.0) * (cc - dd)
-            };
-            if real_row { entry.re } else { entry.im }
-        });
+        // Entry of the real system for row bin j (rows 2j: Re, 2j+1: Im) and column bin
+        // j2 (columns 2 j2: Re Y, 2 j2 + 1: Im Y), with Y = a + j b:
+        // (C + D) a + j (C - D) b, C = sum factor G(k - k2) / N, D = sum factor G(k + k2) / N.
+        let entry = |j: usize, j2: usize, with_c: bool, with_d: bool| -> [f64; 4] {
+            let (k, k2) = (bins[j], bins[j2]);
+            let mut cc = Complex64::new(0.0, 0.0);
+            let mut dd = Complex64::new(0.0, 0.0);
+            for t in &terms {
+                if with_c {
+                    cc += t.factor[j] * t.full[(k + n - k2) % n] * inv_n;
+                }
+                if with_d {
+                    dd += t.factor[j] * t.full[(k + k2) % n] * inv_n;
+                }
+            }
+            let a = cc + dd;
+            let b = Complex64::new(0.0, 1.0) * (cc - dd);
+            [a.re, b.re, a.im, b.im]
+        };
+        let f = bins.len();
+        let solver = match method {
+            Method::Dense => {
+                let mut m = Mat::<f64>::zeros(2 * f, 2 * f);
+                for j in 0..f {
+                    for j2 in 0..f {
+                        let [ar, br, ai, bi] = entry(j, j2, true, true);
+                        m[(2 * j, 2 * j2)] = ar;
+                        m[(2 * j, 2 * j2 + 1)] = br;
+                        m[(2 * j + 1, 2 * j2)] = ai;
+                        m[(2 * j + 1, 2 * j2 + 1)] = bi;
+                    }
+                }
+                Solver::Dense(m.partial_piv_lu())
+            }
+            Method::Iterative { bandwidth, .. } => {
+                let mut triplets = Vec::new();
+                let k_min = bins[0];
+                for j in 0..f {
+                    let lo = j.saturating_sub(bandwidth);
+                    let hi = (j + bandwidth + 1).min(f);
+                    for j2 in lo..hi {
+                        let with_d = bins[j] + bins[j2] <= 2 * k_min + bandwidth;
+                        let [ar, br, ai, bi] = entry(j, j2, true, with_d);
+                        for (r, c, v) in [
+                            (2 * j, 2 * j2, ar),
+                            (2 * j, 2 * j2 + 1, br),
+                            (2 * j + 1, 2 * j2, ai),
+                            (2 * j + 1, 2 * j2 + 1, bi),
+                        ] {
+                            triplets.push(faer::sparse::Triplet::new(r, c, v));
+                        }
+                    }
+                }
+                let sparse = faer::sparse::SparseColMat::<usize, f64>::try_new_from_triplets(
+                    2 * f,
+                    2 * f,
+                    &triplets,
+                )
+                .map_err(|e| AnalysisError::Singular(format!("preconditioner assembly: {e:?}")))?;
+                let preconditioner = sparse.sp_lu().map_err(|e| {
+                    AnalysisError::Singular(format!("preconditioner factorisation: {e:?}"))
+                })?;
+                Solver::Iterative { preconditioner }
+            }
+        };
         Ok(Self {
             estimate,
-            lu: m.partial_piv_lu(),
+            terms,
+            plan,
+            method,
+            solver,
         })
+    }
+
+    /// `A{y_hat}` on the band for the interleaved real vector `(Re Y_0, Im Y_0, ...)`,
+    /// matrix-free: one inverse FFT and one FFT per term.
+    fn apply(&self, v: &[f64]) -> Vec<f64> {
+        let bins = &self.estimate.diagnostics.bins;
+        let mut half = vec![Complex64::new(0.0, 0.0); self.plan.bins()];
+        for (j, k) in bins.iter().enumerate() {
+            half[*k] = Complex64::new(v[2 * j], v[2 * j + 1]);
+        }
+        let y = self.plan.inverse(&half);
+        let mut out = vec![0.0; 2 * bins.len()];
+        for t in &self.terms {
+            let product: Vec<f64> = t.g.iter().zip(&y).map(|(a, b)| a * b).collect();
+            let spectrum = self.plan.forward(&product);
+            for (j, k) in bins.iter().enumerate() {
+                let value = t.factor[j] * spectrum[*k];
+                out[2 * j] += value.re;
+                out[2 * j + 1] += value.im;
+            }
+        }
+        out
     }
 
     /// Simulate the model for the input `u` (same length as the estimation record).
@@ -160,21 +283,55 @@ impl<'a> Simulator<'a> {
             Boundary::FromEstimate => estimate.boundary_and_smooth(),
             Boundary::FitOn(y) => fit_boundary(estimate, u, y)?,
         };
-        let rhs: Vec<Complex64> = input_side
+        let rhs: Vec<f64> = input_side
             .iter()
             .zip(&transient)
-            .map(|(b, t)| b - t)
+            .flat_map(|(b, t)| {
+                let v = b - t;
+                [v.re, v.im]
+            })
             .collect();
-        let b = Mat::from_fn(2 * f, 1, |r, _| {
-            if r % 2 == 0 {
-                rhs[r / 2].re
-            } else {
-                rhs[r / 2].im
+        let mut iterations = None;
+        let solution: Vec<f64> = match (&self.solver, self.method) {
+            (Solver::Dense(lu), _) => {
+                let b = Mat::from_fn(2 * f, 1, |r, _| rhs[r]);
+                let x = lu.solve(&b);
+                (0..2 * f).map(|r| x[(r, 0)]).collect()
             }
-        });
-        let solution = self.lu.solve(&b);
+            (
+                Solver::Iterative { preconditioner },
+                Method::Iterative {
+                    tolerance,
+                    max_iterations,
+                    ..
+                },
+            ) => {
+                let precondition = |v: &[f64]| -> Vec<f64> {
+                    let b = Mat::from_fn(v.len(), 1, |r, _| v[r]);
+                    let x = preconditioner.solve(&b);
+                    (0..v.len()).map(|r| x[(r, 0)]).collect()
+                };
+                let apply = |v: &[f64]| self.apply(v);
+                let (x, report) = crate::krylov::gmres(
+                    &apply,
+                    &precondition,
+                    &rhs,
+                    tolerance,
+                    40,
+                    max_iterations,
+                );
+                if report.converged {
+                    iterations = Some(report.iterations);
+                    x
+                } else {
+                    // Fall back to the dense solve (correct, slower).
+                    return Simulator::with_method(estimate, Method::Dense)?.simulate(u, boundary);
+                }
+            }
+            (Solver::Iterative { .. }, Method::Dense) => unreachable!("solver matches method"),
+        };
         let spectrum: Vec<Complex64> = (0..f)
-            .map(|k| Complex64::new(solution[(k, 0)], solution[(f + k, 0)]))
+            .map(|k| Complex64::new(solution[2 * k], solution[2 * k + 1]))
             .collect();
         if spectrum
             .iter()
@@ -184,15 +341,15 @@ impl<'a> Simulator<'a> {
                 "the frequency-domain simulation system is singular".into(),
             ));
         }
-        let plan = RealDft::new(n);
-        let mut half = vec![Complex64::new(0.0, 0.0); plan.bins()];
+        let mut half = vec![Complex64::new(0.0, 0.0); self.plan.bins()];
         for (k, v) in bins.iter().zip(&spectrum) {
             half[*k] = *v;
         }
         Ok(Simulation {
             bins,
-            output: plan.inverse(&half),
+            output: self.plan.inverse(&half),
             spectrum,
+            iterations,
         })
     }
 }

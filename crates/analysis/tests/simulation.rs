@@ -3,7 +3,7 @@
 
 use std::f64::consts::PI;
 
-use ltvid_analysis::{Boundary, fit_on_band, frozen_poles, simulate_output};
+use ltvid_analysis::{Boundary, Method, Simulator, fit_on_band, frozen_poles, simulate_output};
 use ltvid_estimator::LtvEstimator;
 use ltvid_signals::{LineSelection, MultisineSpec, PhaseMethod};
 use ltvid_sim::{LtvOde, simulate_ltv};
@@ -69,6 +69,29 @@ fn check_fit(
         .fit(&u, &y, ts)
         .unwrap();
     let sim = simulate_output(&estimate, &u, Boundary::FromEstimate).unwrap();
+    // The matrix-free GMRES (default) agrees with the dense LU oracle.
+    let dense = Simulator::with_method(&estimate, Method::Dense)
+        .unwrap()
+        .simulate(&u, Boundary::FromEstimate)
+        .unwrap();
+    let gap = sim
+        .spectrum
+        .iter()
+        .zip(&dense.spectrum)
+        .map(|(a, b)| (a - b).norm_sqr())
+        .sum::<f64>()
+        .sqrt();
+    let size = dense
+        .spectrum
+        .iter()
+        .map(|a| a.norm_sqr())
+        .sum::<f64>()
+        .sqrt();
+    assert!(gap <= 1e-8 * size, "iterative vs dense: {gap} of {size}");
+    let iterations = sim
+        .iterations
+        .expect("GMRES converged without the dense fallback");
+    println!("GMRES: {iterations} operator applications");
     let fit = fit_on_band(&estimate, &y, &sim).unwrap();
     let sim_val = simulate_output(&estimate, &u_val, Boundary::FitOn(&y_val)).unwrap();
     let fit_val = fit_on_band(&estimate, &y_val, &sim_val).unwrap();
