@@ -32,7 +32,20 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("simulate");
     group.sample_size(10);
     group.bench_function("pendulum_dense", |b| {
-        b.iter(|| simulate_output(&fit, &u, Boundary::FromEstimate).unwrap())
+        b.iter(|| {
+            Simulator::with_method(&fit, Method::Dense)
+                .unwrap()
+                .simulate(&u, Boundary::FromEstimate)
+                .unwrap()
+        })
+    });
+    group.bench_function("pendulum_gmres", |b| {
+        b.iter(|| {
+            Simulator::new(&fit)
+                .unwrap()
+                .simulate(&u, Boundary::FromEstimate)
+                .unwrap()
+        })
     });
     group.finish();
 }
