@@ -48,7 +48,7 @@ impl Default for CrestOptions {
             clip_ratio: 0.9,
             max_p: 256,
             steps_per_p: 60,
-            random_starts: 2,
+            random_starts: 1,
         }
     }
 }
