@@ -4,51 +4,42 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use ltvid::pipeline::config::DetrendMode;
 use ltvid::pipeline::{ExperimentConfig, RunOutput, run_experiment, write_outputs};
 
-/// Run one experiment with a spinner per stage; write its outputs; print its summary.
-pub fn run_config(config: &ExperimentConfig, out: &Path, quiet: bool) -> Result<(RunOutput, f64)> {
-    let style =
-        ProgressStyle::with_template("{spinner} {prefix:>9} {msg}").expect("valid template");
-    let mut current: Option<(ProgressBar, Instant)> = None;
-    let finish = |current: &mut Option<(ProgressBar, Instant)>| {
-        if let Some((bar, start)) = current.take() {
-            bar.finish_with_message(format!(
-                "done in {:.0} ms",
-                start.elapsed().as_secs_f64() * 1e3
-            ));
-        }
-    };
-    let mut on_stage = |name: &'static str| {
-        finish(&mut current);
-        if !quiet {
-            let bar = ProgressBar::new_spinner()
-                .with_style(style.clone())
-                .with_prefix(name);
-            bar.enable_steady_tick(Duration::from_millis(100));
-            current = Some((bar, Instant::now()));
-        }
-    };
-    let result = run_experiment(config, &mut on_stage);
-    finish(&mut current);
-    let run = result?;
+/// Run one experiment, showing its current stage on `bar`; write its outputs.
+pub fn run_config(
+    config: &ExperimentConfig,
+    out: &Path,
+    bar: &ProgressBar,
+) -> Result<(RunOutput, String)> {
     let start = Instant::now();
+    let mut on_stage = |name: &'static str| bar.set_message(format!("{name}..."));
+    let run = run_experiment(config, &mut on_stage)?;
+    bar.set_message("writing outputs and figures...");
     let (written, figures_ms) = write_outputs(&run, out, config.analysis.figures)
         .with_context(|| format!("writing outputs to {}", out.display()))?;
-    if !quiet {
-        println!(
-            "{:>11} {} files in {} ({:.0} ms, figures {:.0} ms)",
-            "wrote",
-            written.len(),
-            out.display(),
-            start.elapsed().as_secs_f64() * 1e3,
-            figures_ms
-        );
-        print_summary(&run);
-    }
-    Ok((run, figures_ms))
+    bar.finish_with_message(format!("done in {:.1} s", start.elapsed().as_secs_f64()));
+    let line = format!(
+        "wrote {} files in {} (figures {:.0} ms)",
+        written.len(),
+        out.display(),
+        figures_ms
+    );
+    Ok((run, line))
+}
+
+fn spinner(multi: &MultiProgress, name: &str) -> ProgressBar {
+    let style =
+        ProgressStyle::with_template("{spinner} {prefix:>22} {msg}").expect("valid template");
+    let bar = multi.add(
+        ProgressBar::new_spinner()
+            .with_style(style)
+            .with_prefix(name.to_string()),
+    );
+    bar.enable_steady_tick(Duration::from_millis(100));
+    bar
 }
 
 fn print_summary(run: &RunOutput) {
@@ -97,7 +88,10 @@ pub fn run(path: &Path, out: Option<&Path>) -> Result<()> {
     let config = ExperimentConfig::read(path)?;
     let dir = out.map_or_else(|| config.output_dir(), Path::to_path_buf);
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    run_config(&config, &dir, false)?;
+    let multi = MultiProgress::new();
+    let (run, line) = run_config(&config, &dir, &spinner(&multi, &config.name))?;
+    println!("{line}");
+    print_summary(&run);
     Ok(())
 }
 
@@ -110,6 +104,7 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
     let start = Instant::now();
     let mut rows = Vec::new();
     let mut cases: Vec<(String, ExperimentConfig)> = Vec::new();
+    let mut dirs: Vec<PathBuf> = Vec::new();
     for file in ["pendulum.toml", "rrr_arm.toml"] {
         let config = ExperimentConfig::read(&configs_dir().join(file))?;
         cases.push((config.name.clone(), config));
@@ -143,8 +138,33 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
             }
         };
         std::fs::create_dir_all(&dir)?;
-        println!("\n## {name}");
-        let (run, _) = run_config(config, &dir, false)?;
+        dirs.push(dir);
+    }
+    // The three experiments run concurrently (each also uses rayon inside).
+    let multi = MultiProgress::new();
+    let bars: Vec<ProgressBar> = cases
+        .iter()
+        .map(|(name, _)| spinner(&multi, name))
+        .collect();
+    let results: Vec<Result<(RunOutput, String)>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = cases
+            .iter()
+            .zip(&dirs)
+            .zip(&bars)
+            .map(|(((_, config), dir), bar)| scope.spawn(move || run_config(config, dir, bar)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("an experiment thread panicked")))
+            })
+            .collect()
+    });
+    for ((name, _), result) in cases.iter().zip(results) {
+        let (run, line) = result.with_context(|| format!("experiment {name}"))?;
+        println!("\n## {name}\n{line}");
+        print_summary(&run);
         rows.push(run);
     }
     println!(

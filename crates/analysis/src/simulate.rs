@@ -64,7 +64,7 @@ pub fn band_pass(estimate: &LtvEstimate, x: &[f64]) -> Result<Vec<f64>> {
             right: n,
         });
     }
-    let plan = RealDft::new(n);
+    let plan = RealDft::cached(n);
     let full = plan.forward(x);
     let mut band = vec![Complex64::new(0.0, 0.0); plan.bins()];
     for k in &estimate.diagnostics.bins {
@@ -138,7 +138,7 @@ impl<'a> Simulator<'a> {
         let n = estimate.samples();
         let bins = &estimate.diagnostics.bins;
         let jw = estimate.band_jw();
-        let plan = RealDft::new(n);
+        let plan = RealDft::cached(n);
         let (na, _) = estimate.orders();
         let inv_n = 1.0 / n as f64;
         let mut terms = Vec::new();
@@ -424,7 +424,7 @@ pub fn fit_on_band(estimate: &LtvEstimate, y: &[f64], simulation: &Simulation) -
             right: n,
         });
     }
-    let full = RealDft::new(n).forward(y);
+    let full = RealDft::cached(n).forward(y);
     let mut err = 0.0;
     let mut power = 0.0;
     for (k, v) in simulation.bins.iter().zip(&simulation.spectrum) {

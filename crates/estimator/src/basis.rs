@@ -142,26 +142,53 @@ impl HilbertSe {
         let theta = w * ts;
         let c = w * self.padding_s;
         let n = samples as f64;
-        // G(a) = sum_{n<N} exp(j a n) = exp(j a (N-1)/2) sin(a N / 2) / sin(a / 2).
-        let geometric = |a: f64| -> Complex64 {
-            let half = 0.5 * a;
-            let s = half.sin();
-            let ratio = if s.abs() < 1e-300 {
-                n
-            } else {
-                (half * n).sin() / s
-            };
-            Complex64::from_polar(ratio, half * (n - 1.0))
-        };
         let scale = 1.0 / self.half_width_s.sqrt();
-        bins.iter()
-            .map(|k| {
-                let bin = 2.0 * PI * *k as f64 / n;
-                let plus = Complex64::from_polar(1.0, c) * geometric(theta - bin);
-                let minus = Complex64::from_polar(1.0, -c) * geometric(-theta - bin);
-                (plus - minus) / Complex64::new(0.0, 2.0) * scale
-            })
-            .collect()
+        // G(a) = sum_{n<N} exp(j a n) = exp(j a (N-1)/2) sin(a N / 2) / sin(a / 2). With
+        // a = +-theta - 2 pi k / N the numerator is (-1)^k sin(+-theta N / 2), and from one
+        // bin to the next exp(j a (N-1)/2) and exp(j a / 2) turn by fixed phasors: each bin
+        // costs a few complex products (re-anchored exactly every 64 bins).
+        let (e_plus, e_minus) = (
+            Complex64::from_polar(1.0, c),
+            Complex64::from_polar(1.0, -c),
+        );
+        let anchor = |sign: f64, k: usize| -> (Complex64, Complex64) {
+            let a = sign * theta - 2.0 * PI * k as f64 / n;
+            (
+                Complex64::from_polar(1.0, 0.5 * a * (n - 1.0)),
+                Complex64::from_polar(1.0, 0.5 * a),
+            )
+        };
+        let step_phase = Complex64::from_polar(1.0, -PI * (n - 1.0) / n);
+        let step_half = Complex64::from_polar(1.0, -PI / n);
+        let numerators = [(0.5 * theta * n).sin(), (-0.5 * theta * n).sin()];
+        let mut state = [anchor(1.0, 0), anchor(-1.0, 0)];
+        let mut previous: Option<usize> = None;
+        let mut out = Vec::with_capacity(bins.len());
+        for (i, k) in bins.iter().enumerate() {
+            let consecutive = previous.is_some_and(|p| p + 1 == *k) && i % 64 != 0;
+            for (side, sign) in [(0usize, 1.0), (1, -1.0)] {
+                state[side] = if consecutive {
+                    (state[side].0 * step_phase, state[side].1 * step_half)
+                } else {
+                    anchor(sign, *k)
+                };
+            }
+            previous = Some(*k);
+            let parity = if k % 2 == 0 { 1.0 } else { -1.0 };
+            let g = |side: usize| -> Complex64 {
+                let s = state[side].1.im;
+                let ratio = if s.abs() < 1e-300 {
+                    n
+                } else {
+                    parity * numerators[side] / s
+                };
+                state[side].0 * ratio
+            };
+            let plus = e_plus * g(0);
+            let minus = e_minus * g(1);
+            out.push((plus - minus) / Complex64::new(0.0, 2.0) * scale);
+        }
+        out
     }
 }
 

@@ -286,7 +286,7 @@ impl Spectra {
             bins,
             jw,
             input_factor,
-            plan: RealDft::new(n),
+            plan: RealDft::cached(n),
         })
     }
 
@@ -602,11 +602,11 @@ impl LtvEstimator {
                     })
                     .collect();
                 // A cold start scans 24 decades in steps of one; a warm start (the previous
-                // IWLS pass) 4 decades in steps of a half. Then a golden-section refinement.
+                // IWLS pass) 2 decades in steps of a half. Then 16 golden-section steps (to 2e-3 decades).
                 let (mut log_lambda, half_width, step) = match warm_start {
                     Some(previous) => (
                         previous.iter().map(|l| l.log10()).collect::<Vec<_>>(),
-                        4,
+                        2,
                         0.5,
                     ),
                     None => (cold, 12, 1.0),
@@ -643,7 +643,7 @@ impl LtvEstimator {
                             },
                             best.0 - step,
                             best.0 + step,
-                            25,
+                            16,
                         );
                         log_lambda[g] = arg;
                     }

@@ -21,7 +21,6 @@
 use faer::linalg::solvers::{DenseSolveCore, Solve};
 use faer::{Mat, Side};
 use num_complex::Complex64;
-use rayon::prelude::*;
 
 use crate::error::{EstimatorError, Result};
 
@@ -44,35 +43,20 @@ pub(crate) struct Normal {
 impl Normal {
     pub(crate) fn new(columns: &[Vec<Complex64>], b: &[Complex64], w0: &[f64]) -> Result<Self> {
         let p = columns.len();
-        let rows: Vec<Vec<f64>> = (0..p)
-            .into_par_iter()
-            .map(|c| {
-                (0..p)
-                    .map(|d| {
-                        if d < c {
-                            return 0.0;
-                        }
-                        columns[c]
-                            .iter()
-                            .zip(&columns[d])
-                            .zip(w0)
-                            .map(|((x, y), w)| w * (x.re * y.re + x.im * y.im))
-                            .sum()
-                    })
-                    .collect()
-            })
-            .collect();
-        let g0 = Mat::from_fn(p, p, |i, j| if i <= j { rows[i][j] } else { rows[j][i] });
-        let rhs: Vec<f64> = columns
-            .par_iter()
-            .map(|col| {
-                col.iter()
-                    .zip(b)
-                    .zip(w0)
-                    .map(|((x, y), w)| w * (x.re * y.re + x.im * y.im))
-                    .sum()
-            })
-            .collect();
+        let f = w0.len();
+        // Real rows (Re, Im of each bin) scaled by sqrt(w0): G0 = A' A and g0 = A' b by
+        // faer's matrix products.
+        let root: Vec<f64> = w0.iter().map(|w| w.sqrt()).collect();
+        let a = Mat::from_fn(2 * f, p, |r, c| {
+            let v = columns[c][r / 2];
+            root[r / 2] * if r % 2 == 0 { v.re } else { v.im }
+        });
+        let bw = Mat::from_fn(2 * f, 1, |r, _| {
+            root[r / 2] * if r % 2 == 0 { b[r / 2].re } else { b[r / 2].im }
+        });
+        let g0 = a.transpose() * &a;
+        let g = a.transpose() * &bw;
+        let rhs: Vec<f64> = (0..p).map(|i| g[(i, 0)]).collect();
         let b0 = b.iter().zip(w0).map(|(y, w)| w * y.norm_sqr()).sum();
         let mut scale = Vec::with_capacity(p);
         for c in 0..p {

@@ -13,8 +13,9 @@
 //! A band `[f_min, f_max]` selects all bins with `f_min <= f_k <= f_max` (edges included up
 //! to a relative rounding tolerance of `1e-9` of the bin spacing).
 
+use std::collections::HashMap;
 use std::ops::Range;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, OnceLock};
 
 use num_complex::Complex64;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
@@ -48,6 +49,20 @@ impl RealDft {
             forward: planner.plan_fft_forward(len),
             inverse: planner.plan_fft_inverse(len),
         }
+    }
+
+    /// A plan of length `len` from a process-wide cache (planning a length costs about a
+    /// millisecond for 40 000 points; the cache makes repeated fits of one length free of it).
+    ///
+    /// # Panics
+    /// If `len == 0`.
+    pub fn cached(len: usize) -> Self {
+        static CACHE: OnceLock<Mutex<HashMap<usize, RealDft>>> = OnceLock::new();
+        let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+        let mut map = cache
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        map.entry(len).or_insert_with(|| RealDft::new(len)).clone()
     }
 
     /// The transform length `N`.
