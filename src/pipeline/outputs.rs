@@ -305,14 +305,18 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
     let d = &run.estimate.diagnostics;
     let _ = writeln!(
         s,
-        "Record: {} samples at {} Hz. Band: bins {}..={} ({} bins). Length scale {:.1} s, prior std {:?}, J = {}, IWLS passes {} (converged: {}).\n",
+        "Record: {} samples at {} Hz. Band: bins {}..={} ({} bins). Length scale {:.1} s, prior std [{}], J = {}, IWLS passes {} (converged: {}).\n",
         run.t.len(),
         1.0 / run.ts,
         d.bins[0],
         d.bins.last().unwrap_or(&0),
         d.bins.len(),
         d.length_scale_s,
-        d.prior_std,
+        d.prior_std
+            .iter()
+            .map(|v| format!("{v:.4}"))
+            .collect::<Vec<_>>()
+            .join(", "),
         d.basis_count,
         d.iwls_iterations,
         d.converged
@@ -376,6 +380,48 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
             errors.pole_scale,
             100.0 * errors.poles_median
         );
+    }
+    if let Some(truth) = &run.truth {
+        let value = |name: &str| {
+            run.coefficients
+                .iter()
+                .find(|c| c.0 == name)
+                .map_or(f64::NAN, |c| c.1[0])
+        };
+        let _ = writeln!(
+            s,
+            "\n## Next to the paper\n\n| quantity | this run | paper |\n|---|---|---|"
+        );
+        if truth.system == "pendulum" {
+            let _ = writeln!(
+                s,
+                "| pendulum a2 (truth m l = 10) | {:.5} | 9.9993 (relative error 7e-5) |",
+                value("a2")
+            );
+            let _ = writeln!(
+                s,
+                "| pendulum a1 (truth xi l = 1) | {:.5} | 1.0009 (error 9e-4) |",
+                value("a1")
+            );
+            let poles = run.errors.as_ref().map_or(f64::NAN, |e| e.poles_median);
+            let _ = writeln!(
+                s,
+                "| frozen poles vs the truth | median distance {:.3} % of sqrt(g/l) | agree (figure) |",
+                100.0 * poles
+            );
+        } else {
+            let fit = run
+                .fit_estimation
+                .map_or("-".to_string(), |f| format!("{f:.3}"));
+            let _ = writeln!(
+                s,
+                "| fit on the estimation record | {fit} (simulated stand-in) | about 0.5 (real robot) |"
+            );
+            let _ = writeln!(
+                s,
+                "| a1 against the angle | see the LPV fit below | roughly periodic (friction) |"
+            );
+        }
     }
     if !run.lpv.is_empty() {
         let _ = writeln!(s, "\n## LPV fits against the scheduling angle\n");

@@ -18,6 +18,8 @@ use super::data::read_csv;
 /// The truth of a simulated experiment, on the record.
 #[derive(Debug, Clone)]
 pub struct SimulatedTruth {
+    /// `"pendulum"` or `"rrr_joint"`.
+    pub system: &'static str,
     /// The simulator's truth.
     pub truth: Truth,
     /// The reference.
@@ -170,6 +172,10 @@ pub fn run_experiment(
             .simulate()
             .map_err(|e| PipelineError::Simulation(format!("[simulate]: {e}")))?;
         let truth = SimulatedTruth {
+            system: match experiment {
+                ltvid_sim::Experiment::Pendulum(_) => "pendulum",
+                ltvid_sim::Experiment::RrrJoint(_) => "rrr_joint",
+            },
             truth: record.truth.clone(),
             r: record.r.clone(),
             diagnostics: record.diagnostics.clone(),
