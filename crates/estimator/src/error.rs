@@ -40,6 +40,9 @@ pub enum EstimatorError {
         /// The value.
         value: f64,
     },
+    /// No band was given to the builder.
+    #[error("no band given: call band_hz(f_min, f_max)")]
+    MissingBand,
     /// The band is invalid for this record.
     #[error("band: {0}")]
     Band(#[from] SignalsError),

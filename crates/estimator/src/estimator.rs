@@ -178,10 +178,7 @@ impl LtvEstimatorBuilder {
     /// Validate and build.
     pub fn build(self) -> Result<LtvEstimator> {
         let structure = ModelStructure::new(self.na, self.nb, &self.varying, &self.fixed)?;
-        let band_hz = self.band_hz.ok_or(EstimatorError::NotPositive {
-            what: "band (not set: call band_hz)",
-            value: f64::NAN,
-        })?;
+        let band_hz = self.band_hz.ok_or(EstimatorError::MissingBand)?;
         for (what, h) in [
             ("length_scale_s", self.length_scale),
             ("prior_std", self.prior_std),

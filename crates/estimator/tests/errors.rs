@@ -105,7 +105,10 @@ fn bad_bands() {
             .contains("no DFT bin")
     );
     // Not set at all.
-    assert!(LtvEstimator::builder().build().is_err());
+    assert_eq!(
+        LtvEstimator::builder().build().unwrap_err(),
+        EstimatorError::MissingBand
+    );
 }
 
 #[test]
