@@ -157,9 +157,12 @@ fn draw<DB: DrawingBackend>(
                     .zip(s.y.iter().copied())
                     .filter(|(a, b)| a.is_finite() && b.is_finite())
                     .collect();
+            // Wide polylines are drawn with miter joins: on dense, jagged series the sharp
+            // corners become long spikes in the bitmap, so dense lines are drawn 1 px wide.
+            let width = if points.len() > 1000 { 1 } else { 2 };
             let drawn = match &s.style {
                 Style::Line => chart
-                    .draw_series(LineSeries::new(points, color.stroke_width(2)))
+                    .draw_series(LineSeries::new(points, color.stroke_width(width)))
                     .map_err(e)?,
                 Style::Thin => chart
                     .draw_series(LineSeries::new(points, color.mix(0.6).stroke_width(1)))
