@@ -26,7 +26,7 @@ use faer::Mat;
 use faer::linalg::solvers::Solve;
 use num_complex::Complex64;
 
-use ltvid_estimator::{LtvEstimate, Side};
+use ltvid_estimator::{LtvEstimate, Side, binomial};
 use ltvid_signals::RealDft;
 
 use crate::error::{AnalysisError, Result, check_finite};
@@ -362,10 +362,6 @@ pub fn simulate_output(
     boundary: Boundary<'_>,
 ) -> Result<Simulation> {
     Simulator::new(estimate)?.simulate(u, boundary)
-}
-
-fn binomial(n: usize, k: usize) -> f64 {
-    (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
 }
 
 /// Least-squares transient and smooth term of a record `(u, y)` with the estimated

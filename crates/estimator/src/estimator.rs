@@ -331,7 +331,8 @@ impl Spectra {
     }
 }
 
-pub(crate) fn binomial(n: usize, k: usize) -> f64 {
+/// The binomial coefficient `C(n, k)` as a float (the adjoint Leibniz weights).
+pub fn binomial(n: usize, k: usize) -> f64 {
     (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
 }
 

@@ -85,5 +85,5 @@ mod solve;
 pub use basis::{CoefficientBasis, HilbertSe};
 pub use error::{EstimatorError, Result};
 pub use estimate::{Diagnostics, LtvEstimate};
-pub use estimator::{Hyper, Intersample, LtvEstimator, LtvEstimatorBuilder};
+pub use estimator::{Hyper, Intersample, LtvEstimator, LtvEstimatorBuilder, binomial};
 pub use model::{Coefficient, ModelStructure, Side};

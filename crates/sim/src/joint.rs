@@ -343,11 +343,14 @@ impl JointExperiment {
             .zip(&slow.omega)
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
+        // The output noise was on the encoder reading inside the loop; the input noise is
+        // added to the recorded voltage only.
         let mut u = full.u;
-        if self.noise.input_std > 0.0 {
-            let normal = Normal::new(0.0, self.noise.input_std).expect("validated std");
-            u.iter_mut().for_each(|v| *v += normal.sample(&mut rng));
-        }
+        let input_only = Noise {
+            output_std: 0.0,
+            ..self.noise
+        };
+        input_only.apply(&mut rng, &mut u, &mut [])?;
         Ok(Record {
             ts,
             t: (0..n).map(|i| i as f64 * ts).collect(),

@@ -122,13 +122,4 @@ impl Experiment {
             Experiment::RrrJoint(e) => &mut e.multisine,
         }
     }
-
-    /// How the input behaves between samples: `"band_limited"` for the pendulum's sampled
-    /// force, `"zoh"` for the joint's held voltage.
-    pub fn input_intersample(&self) -> &'static str {
-        match self {
-            Experiment::Pendulum(_) => "band_limited",
-            Experiment::RrrJoint(_) => "zoh",
-        }
-    }
 }

@@ -164,6 +164,7 @@ impl Default for PendulumExperiment {
     }
 }
 
+#[derive(Clone, Copy)]
 struct PendulumLoop<'a> {
     plant: PendulumPlant,
     pid: ContinuousPid,
@@ -331,7 +332,7 @@ impl PendulumExperiment {
         let start = Vector3::new(r0, 0.0, integral0);
         let steps = pre_steps + (n - 1) * self.steps_per_sample;
         let t_end = t0 + steps as f64 * h;
-        let mut stepper = Rk4::new(system, t0, start, t_end, h);
+        let mut stepper = Rk4::new(system, t0, start, t_end, h); // a copy; `system` replays below
         stepper
             .integrate()
             .map_err(|_| SimError::Diverged { t_s: t0 })?;
@@ -347,12 +348,6 @@ impl PendulumExperiment {
                 t_s: *times.last().unwrap_or(&t0),
             });
         }
-        let system = PendulumLoop {
-            plant: self.plant,
-            pid: self.controller,
-            setpoint: self.setpoint,
-            table,
-        };
         let mut run = Run {
             theta: Vec::with_capacity(n),
             omega: Vec::with_capacity(n),
