@@ -40,6 +40,14 @@ pub enum EstimatorError {
         /// The value.
         value: f64,
     },
+    /// A parameter that must be finite is not.
+    #[error("{what} must be finite, got {value}")]
+    NonFiniteParameter {
+        /// Which parameter.
+        what: &'static str,
+        /// The value.
+        value: f64,
+    },
     /// No band was given to the builder.
     #[error("no band given: call band_hz(f_min, f_max)")]
     MissingBand,

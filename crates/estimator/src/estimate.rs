@@ -6,12 +6,14 @@ use num_complex::Complex64;
 
 use crate::basis::{CoefficientBasis, HilbertSe};
 use crate::error::{EstimatorError, Result};
-use crate::estimator::{LtvEstimator, Spectra, Unknown};
+use crate::estimator::{LtvEstimator, Method, Spectra, Unknown};
 use crate::model::{Coefficient, Side};
 
 /// What the fit reports besides the coefficients.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Diagnostics {
+    /// The solution method.
+    pub method: Method,
     /// IWLS reweighted solves done after the first.
     pub iwls_iterations: usize,
     /// True when IWLS stopped on the tolerance (or none was asked for).
@@ -38,6 +40,15 @@ pub struct Diagnostics {
     pub bins: Vec<usize>,
     /// Number of real unknowns.
     pub unknowns: usize,
+    /// [`Method::Gtls`]: the estimated variance of the white sensor noise on the output,
+    /// per sample, in the output's units squared (`None` for least squares).
+    pub sensor_noise_variance: Option<f64>,
+    /// GTLS passes done.
+    pub gtls_passes: usize,
+    /// True when the GTLS passes stopped on their tolerance.
+    pub gtls_converged: bool,
+    /// Largest relative change of a coefficient trajectory at the last GTLS pass.
+    pub gtls_last_change: f64,
 }
 
 /// The fitted LTV model.

@@ -11,6 +11,7 @@ use ltvid_signals::{RealDft, band_bins};
 use crate::basis::{CoefficientBasis, HilbertSe};
 use crate::error::{EstimatorError, Result};
 use crate::estimate::{Diagnostics, LtvEstimate};
+use crate::gtls::{Feedback, Gtls};
 use crate::model::{Coefficient, ModelStructure, Side};
 use crate::solve::{Normal, Solution, golden_min};
 
@@ -24,6 +25,19 @@ pub enum Intersample {
     /// Zero-order hold: `u[n]` held over `[n Ts, (n+1) Ts)`; the input's DFT is multiplied
     /// by `(1 - exp(-j w Ts)) / (j w Ts)`.
     Zoh,
+}
+
+/// How the coefficients are solved for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Least squares, then regularised generalised total least squares with the noise Gram
+    /// of the regressors (consistent under sensor noise on the output, in open and closed
+    /// loop; `docs/method.md`, "Noisy measurements").
+    #[default]
+    Gtls,
+    /// Least squares with IWLS only (biased when the measured output is noisy).
+    Ls,
 }
 
 /// A hyperparameter fixed by the user or tuned by the evidence.
@@ -67,6 +81,9 @@ pub struct LtvEstimatorBuilder {
     cutoff: f64,
     basis_count: Option<usize>,
     noise_window_bins: usize,
+    method: Method,
+    feedback: Feedback,
+    sandwich: bool,
 }
 
 impl Default for LtvEstimatorBuilder {
@@ -88,6 +105,9 @@ impl Default for LtvEstimatorBuilder {
             cutoff: 4.0,
             basis_count: None,
             noise_window_bins: 31,
+            method: Method::Gtls,
+            feedback: Feedback::Open,
+            sandwich: true,
         }
     }
 }
@@ -175,8 +195,29 @@ impl LtvEstimatorBuilder {
         self
     }
 
+    /// Least squares or errors-in-variables (default [`Method::Gtls`]).
+    pub fn method(mut self, method: Method) -> Self {
+        self.method = method;
+        self
+    }
+    /// Where the output's sensor noise goes (default open loop); in closed loop give the
+    /// controller, so that the noise fed back into the input is accounted for.
+    pub fn feedback(mut self, feedback: Feedback) -> Self {
+        self.feedback = feedback;
+        self
+    }
+    /// With [`Method::Gtls`], report the sandwich covariance built with the equation
+    /// error's correlation across bins (default true) instead of `(M - lambda G)^-1`.
+    pub fn sandwich(mut self, on: bool) -> Self {
+        self.sandwich = on;
+        self
+    }
+
     /// Validate and build.
     pub fn build(self) -> Result<LtvEstimator> {
+        if let Feedback::Closed(controller) = &self.feedback {
+            controller.validate()?;
+        }
         let structure = ModelStructure::new(self.na, self.nb, &self.varying, &self.fixed)?;
         let band_hz = self.band_hz.ok_or(EstimatorError::MissingBand)?;
         for (what, h) in [
@@ -218,6 +259,9 @@ impl LtvEstimatorBuilder {
             cutoff: self.cutoff,
             basis_count: self.basis_count,
             noise_window_bins: self.noise_window_bins.max(1),
+            method: self.method,
+            feedback: self.feedback,
+            sandwich: self.sandwich,
         })
     }
 }
@@ -238,6 +282,9 @@ pub struct LtvEstimator {
     cutoff: f64,
     basis_count: Option<usize>,
     noise_window_bins: usize,
+    method: Method,
+    feedback: Feedback,
+    sandwich: bool,
 }
 
 /// Relative weight of the smooth term's prior: in column-normalised coordinates its
@@ -349,6 +396,21 @@ impl LtvEstimator {
     /// A builder with the defaults (`na = 2`, `nb = 0`, `b0` fixed, all constant).
     pub fn builder() -> LtvEstimatorBuilder {
         LtvEstimatorBuilder::default()
+    }
+
+    /// Width of the local mean that estimates the equation-error variance, bins.
+    pub(crate) fn noise_window_bins(&self) -> usize {
+        self.noise_window_bins
+    }
+
+    /// The solution method.
+    pub fn method(&self) -> Method {
+        self.method
+    }
+
+    /// True when the prior std is tuned (not fixed by the user).
+    pub(crate) fn prior_is_tuned(&self) -> bool {
+        self.prior_std == Hyper::Auto
     }
 
     fn validate(&self, u: &[f64], y: &[f64], ts: f64) -> Result<()> {
@@ -527,7 +589,12 @@ impl LtvEstimator {
 
     /// Relative prior precisions `r_e` for the given per-coefficient `lambda` (auto) or
     /// fixed prior std and `omega`.
-    fn relative_precision(&self, problem: &Problem, normal: &Normal, lambda: &[f64]) -> Vec<f64> {
+    pub(crate) fn relative_precision(
+        &self,
+        problem: &Problem,
+        normal: &Normal,
+        lambda: &[f64],
+    ) -> Vec<f64> {
         let first_unit = problem
             .unknowns
             .iter()
@@ -550,7 +617,7 @@ impl LtvEstimator {
     }
 
     /// Index of free coefficient `c` among the varying ones.
-    fn group(&self, c: usize) -> usize {
+    pub(crate) fn group(&self, c: usize) -> usize {
         self.structure.free[..c].iter().filter(|(_, v)| *v).count()
     }
 
@@ -705,21 +772,14 @@ impl LtvEstimator {
                 hint: "collinear regressors: too few excited bins, an unidentifiable coefficient, or too many transient terms",
             });
         }
-        let covariance = normal.covariance(&solution, omega);
-        let residual = residuals(&problem, &solution.x);
-        let noise_variance: Vec<f64> = w0.iter().map(|w| 2.0 / (omega * w)).collect();
-        let cost = residual
-            .iter()
-            .zip(&noise_variance)
-            .map(|(e, s2)| 2.0 * e.norm_sqr() / s2)
-            .sum();
         let prior_std: Vec<f64> = lambda.iter().map(|l| 1.0 / (omega * l).sqrt()).collect();
-        let diagnostics = Diagnostics {
+        let mut diagnostics = Diagnostics {
+            method: self.method,
             iwls_iterations: iterations,
             converged,
             last_relative_change: last_change,
-            cost,
-            noise_variance,
+            cost: 0.0,
+            noise_variance: w0.iter().map(|w| 2.0 / (omega * w)).collect(),
             condition_number: condition,
             log_evidence: evidence,
             length_scale_s: basis.length_scale_s,
@@ -728,13 +788,44 @@ impl LtvEstimator {
             padding_s: basis.padding_s,
             bins: spectra.bins.clone(),
             unknowns: problem.columns.len(),
+            sensor_noise_variance: None,
+            gtls_passes: 0,
+            gtls_converged: false,
+            gtls_last_change: f64::NAN,
         };
+        let (x, covariance) = match self.method {
+            Method::Ls => {
+                let covariance = normal.covariance(&solution, omega);
+                (solution.x, covariance)
+            }
+            Method::Gtls => {
+                // Absolute weights and prior precisions (omega = 1): w_k = 2 / sigma_k^2.
+                let weights: Vec<f64> = w0.iter().map(|w| omega * w).collect();
+                let lambda_abs: Vec<f64> = lambda.iter().map(|l| omega * l).collect();
+                let gtls = Gtls::new(self, &spectra, &problem, &basis, &self.feedback);
+                let refined = gtls.refine(&solution.x, &weights, &lambda_abs, self.sandwich)?;
+                diagnostics.prior_std = refined.prior_std.clone();
+                diagnostics.noise_variance = refined.noise_variance;
+                diagnostics.condition_number = refined.condition;
+                diagnostics.sensor_noise_variance = Some(refined.sensor_variance);
+                diagnostics.gtls_passes = refined.passes;
+                diagnostics.gtls_converged = refined.converged;
+                diagnostics.gtls_last_change = refined.last_change;
+                (refined.x, refined.covariance)
+            }
+        };
+        let residual = residuals(&problem, &x);
+        diagnostics.cost = residual
+            .iter()
+            .zip(&diagnostics.noise_variance)
+            .map(|(e, s2)| 2.0 * e.norm_sqr() / s2)
+            .sum();
         Ok(LtvEstimate::new(
             self.clone(),
             spectra,
             basis,
             problem.unknowns,
-            solution.x,
+            x,
             covariance,
             residual,
             diagnostics,
@@ -757,7 +848,7 @@ pub(crate) fn residuals(problem: &Problem, x: &[f64]) -> Vec<Complex64> {
         .collect()
 }
 
-fn local_mean(values: &[f64], window: usize) -> Vec<f64> {
+pub(crate) fn local_mean(values: &[f64], window: usize) -> Vec<f64> {
     let n = values.len();
     let half = window / 2;
     let mut prefix = vec![0.0; n + 1];

@@ -76,14 +76,18 @@
 //!   regression", Statistics and Computing 30, 2020.
 
 pub mod basis;
+pub mod controller;
 pub mod error;
 pub mod estimate;
 pub mod estimator;
+pub mod gtls;
 pub mod model;
 mod solve;
 
 pub use basis::{CoefficientBasis, HilbertSe};
+pub use controller::{Controller, ControllerEstimate, estimate_digital_pid};
 pub use error::{EstimatorError, Result};
 pub use estimate::{Diagnostics, LtvEstimate};
-pub use estimator::{Hyper, Intersample, LtvEstimator, LtvEstimatorBuilder, binomial};
+pub use estimator::{Hyper, Intersample, LtvEstimator, LtvEstimatorBuilder, Method, binomial};
+pub use gtls::Feedback;
 pub use model::{Coefficient, ModelStructure, Side};

@@ -1,0 +1,374 @@
+//! The feedback path of a closed-loop record: the controller's frequency response and its
+//! estimation from the recorded reference, input and output.
+//!
+//! In closed loop with `u = C (r - y_meas)`, sensor noise `n` on the measured output reaches
+//! the regressors twice: directly in the output columns, as `S n`, and through the
+//! controller in the input columns, as `-F C S n`, with the frozen sensitivity
+//! `S = A / (A + B F C)` and `F` the input's intersample factor (ZOH or 1). The
+//! errors-in-variables solver ([`crate::Method::Gtls`]) needs `C(j w)` on the band for
+//! that; see `docs/method.md`, section "Noisy measurements".
+
+use std::f64::consts::PI;
+
+use faer::Mat;
+use faer::linalg::solvers::Solve;
+use num_complex::Complex64;
+use serde::{Deserialize, Serialize};
+
+use ltvid_signals::RealDft;
+
+use crate::error::{EstimatorError, Result};
+
+/// A controller's frequency response `C(j w)`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind", deny_unknown_fields)]
+pub enum Controller {
+    /// Continuous PID `C(s) = p + i / s + d s / (1 + s / (2 pi f_d))` (no filter when
+    /// `derivative_filter_hz` is `None`).
+    ContinuousPid {
+        /// Proportional gain.
+        p: f64,
+        /// Integral gain, per second.
+        i: f64,
+        /// Derivative gain, seconds.
+        d: f64,
+        /// Corner of the first-order derivative filter, Hz.
+        derivative_filter_hz: Option<f64>,
+    },
+    /// Digital PID at the record's sample time `Ts`, with `z = exp(j w Ts)`:
+    ///
+    /// ```text
+    /// C(z) = z^-delay [ p + i Ts / (1 - z^-1) + d (1 - alpha) (1 - z^-1) / (Ts (1 - alpha z^-1)) ],
+    /// alpha = exp(-2 pi f_d Ts),
+    /// ```
+    ///
+    /// the backward-Euler integrator and the first-order filtered difference of
+    /// `ltvid-sim`'s digital loops (`alpha = 0`, a plain difference, when
+    /// `derivative_filter_hz` is infinite). `u[k]` is the value held over `[k Ts, (k+1) Ts)`.
+    DigitalPid {
+        /// Proportional gain.
+        p: f64,
+        /// Integral gain, per second.
+        i: f64,
+        /// Derivative gain, seconds.
+        d: f64,
+        /// Corner of the derivative filter, Hz.
+        derivative_filter_hz: f64,
+        /// Samples of computation delay.
+        delay_samples: usize,
+    },
+}
+
+impl Controller {
+    /// Check that every parameter is finite (gains may be zero or negative).
+    pub fn validate(&self) -> Result<()> {
+        let values: Vec<(&'static str, f64)> = match self {
+            Self::ContinuousPid {
+                p,
+                i,
+                d,
+                derivative_filter_hz,
+            } => {
+                let mut v = vec![
+                    ("controller.p", *p),
+                    ("controller.i", *i),
+                    ("controller.d", *d),
+                ];
+                if let Some(f) = derivative_filter_hz {
+                    if !(f.is_finite() && *f > 0.0) {
+                        return Err(EstimatorError::NotPositive {
+                            what: "controller.derivative_filter_hz",
+                            value: *f,
+                        });
+                    }
+                    v.push(("controller.derivative_filter_hz", *f));
+                }
+                v
+            }
+            Self::DigitalPid {
+                p,
+                i,
+                d,
+                derivative_filter_hz,
+                ..
+            } => {
+                if derivative_filter_hz.is_nan() || *derivative_filter_hz <= 0.0 {
+                    return Err(EstimatorError::NotPositive {
+                        what: "controller.derivative_filter_hz",
+                        value: *derivative_filter_hz,
+                    });
+                }
+                vec![
+                    ("controller.p", *p),
+                    ("controller.i", *i),
+                    ("controller.d", *d),
+                ]
+            }
+        };
+        for (what, value) in values {
+            if !value.is_finite() {
+                return Err(EstimatorError::NonFiniteParameter { what, value });
+            }
+        }
+        Ok(())
+    }
+
+    /// `C(j w)` at angular frequency `w` (rad/s) for a record sampled at `ts` seconds.
+    pub fn response(&self, w: f64, ts: f64) -> Complex64 {
+        let one = Complex64::new(1.0, 0.0);
+        match *self {
+            Self::ContinuousPid {
+                p,
+                i,
+                d,
+                derivative_filter_hz,
+            } => {
+                let s = Complex64::new(0.0, w);
+                let filter = derivative_filter_hz.map_or(one, |f| one + s / (2.0 * PI * f));
+                p + i / s + d * s / filter
+            }
+            Self::DigitalPid {
+                p,
+                i,
+                d,
+                derivative_filter_hz,
+                delay_samples,
+            } => {
+                let z_inv = Complex64::from_polar(1.0, -w * ts);
+                let alpha = (-2.0 * PI * derivative_filter_hz * ts).exp();
+                let pid = p
+                    + i * ts / (one - z_inv)
+                    + d * (1.0 - alpha) * (one - z_inv) / (ts * (one - alpha * z_inv));
+                pid * z_inv.powu(delay_samples as u32)
+            }
+        }
+    }
+}
+
+/// What [`estimate_digital_pid`] found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerEstimate {
+    /// The fitted controller ([`Controller::DigitalPid`]).
+    pub controller: Controller,
+    /// `||U - C E|| / ||U||` over the bins used (after the boundary terms): small for a
+    /// controller of this form, large when the loop is not a PID.
+    pub relative_residual: f64,
+}
+
+/// Estimate a digital PID with a filtered derivative from the recorded reference `r`,
+/// input `u` and measured output `y` (sampled at `ts`), by least squares in the frequency
+/// domain: with `e = r - y`, `z = exp(j w_k Ts)` and the denominator
+/// `D(z) = (1 - z^-1)(1 - alpha z^-1)`, the controller's difference equation gives, at
+/// every DFT bin `k` of `(0, f_max_hz]`,
+///
+/// ```text
+/// z^delay D U = p D E + i Ts (1 - alpha z^-1) E + d (1 - alpha)/Ts (1 - z^-1)^2 E + c0 + c1 z^-1 + c2 z^-2,
+/// ```
+///
+/// linear in `(p, i, d)` and in the boundary terms `c` (the controller's state at the
+/// record's ends). The corner of the derivative filter and the delay (0 to 2 samples) are
+/// found by a grid search (48 corners per decade between 0.1 Hz and Nyquist) on the residual.
+/// Exact (to rounding) when the controller is such a PID and `u` is its output.
+pub fn estimate_digital_pid(
+    r: &[f64],
+    u: &[f64],
+    y: &[f64],
+    ts: f64,
+    f_max_hz: f64,
+) -> Result<ControllerEstimate> {
+    let n = u.len();
+    if r.len() != n || y.len() != n {
+        return Err(EstimatorError::LengthMismatch {
+            u: n,
+            y: if r.len() != n { r.len() } else { y.len() },
+        });
+    }
+    for (signal, x) in [("r", r), ("u", u), ("y", y)] {
+        if let Some(index) = x.iter().position(|v| !v.is_finite()) {
+            return Err(EstimatorError::NonFinite {
+                signal,
+                index,
+                value: x[index],
+            });
+        }
+    }
+    if !(ts.is_finite() && ts > 0.0) {
+        return Err(EstimatorError::NotPositive {
+            what: "sample time",
+            value: ts,
+        });
+    }
+    if n < 64 {
+        return Err(EstimatorError::TooFewSamples {
+            samples: n,
+            needed: 64,
+        });
+    }
+    let plan = RealDft::cached(n);
+    let e: Vec<f64> = r.iter().zip(y).map(|(a, b)| a - b).collect();
+    let (big_e, big_u) = (plan.forward(&e), plan.forward(u));
+    let nyquist = 0.5 / ts;
+    let top = ((f_max_hz.min(nyquist) * n as f64 * ts).floor() as usize).min(n / 2);
+    let bins: Vec<usize> = (1..=top).collect();
+    if bins.len() < 16 {
+        return Err(EstimatorError::TooFewEquations {
+            bins: bins.len(),
+            equations: 2 * bins.len(),
+            unknowns: 6,
+        });
+    }
+    let u_norm: f64 = bins
+        .iter()
+        .map(|k| big_u[*k].norm_sqr())
+        .sum::<f64>()
+        .sqrt();
+    if u_norm <= 0.0 || !u_norm.is_finite() {
+        return Err(EstimatorError::Singular {
+            condition: f64::INFINITY,
+            hint: "the input is zero on the band: no controller to estimate",
+        });
+    }
+    let decades = (nyquist / 0.1).log10().max(0.1);
+    let corners: Vec<f64> = (0..=(48.0 * decades).ceil() as usize)
+        .map(|i| 0.1 * 10f64.powf(i as f64 / 48.0))
+        .filter(|f| *f < nyquist)
+        .collect();
+    let mut best: Option<(f64, [f64; 3], f64, usize)> = None;
+    for delay in 0..=2usize {
+        for &corner in &corners {
+            let alpha = (-2.0 * PI * corner * ts).exp();
+            if let Some((gains, residual)) =
+                fit_for(&bins, &big_e, &big_u, n, ts, alpha, delay, u_norm)
+                && best.as_ref().is_none_or(|b| residual < b.0)
+            {
+                best = Some((residual, gains, corner, delay));
+            }
+        }
+    }
+    let (relative_residual, [p, i, d], corner, delay) = best.ok_or(EstimatorError::Singular {
+        condition: f64::INFINITY,
+        hint: "the controller's least-squares problem is singular at every filter corner",
+    })?;
+    Ok(ControllerEstimate {
+        controller: Controller::DigitalPid {
+            p,
+            i,
+            d,
+            derivative_filter_hz: corner,
+            delay_samples: delay,
+        },
+        relative_residual,
+    })
+}
+
+/// Least squares of the PID's difference equation for one `alpha` and delay: gains and the
+/// relative residual `||U - C E|| / ||U||`.
+#[allow(clippy::too_many_arguments)]
+fn fit_for(
+    bins: &[usize],
+    big_e: &[Complex64],
+    big_u: &[Complex64],
+    n: usize,
+    ts: f64,
+    alpha: f64,
+    delay: usize,
+    u_norm: f64,
+) -> Option<([f64; 3], f64)> {
+    let one = Complex64::new(1.0, 0.0);
+    let rows = 2 * bins.len();
+    let unknowns = 6;
+    let mut a = Mat::<f64>::zeros(rows, unknowns);
+    let mut b = Mat::<f64>::zeros(rows, 1);
+    for (row, k) in bins.iter().enumerate() {
+        let z_inv = Complex64::from_polar(1.0, -2.0 * PI * *k as f64 / n as f64);
+        let den = (one - z_inv) * (one - alpha * z_inv);
+        let lhs = big_u[*k] * den * z_inv.powi(-(delay as i32));
+        let ek = big_e[*k];
+        let cols = [
+            den * ek,
+            ts * (one - alpha * z_inv) * ek,
+            (1.0 - alpha) / ts * (one - z_inv) * (one - z_inv) * ek,
+            one,
+            z_inv,
+            z_inv * z_inv,
+        ];
+        for (c, v) in cols.iter().enumerate() {
+            a[(2 * row, c)] = v.re;
+            a[(2 * row + 1, c)] = v.im;
+        }
+        b[(2 * row, 0)] = lhs.re;
+        b[(2 * row + 1, 0)] = lhs.im;
+    }
+    // Column scaling, then normal equations (6 unknowns).
+    let scale: Vec<f64> = (0..unknowns)
+        .map(|c| {
+            let s = (0..rows).map(|r| a[(r, c)].powi(2)).sum::<f64>().sqrt();
+            if s > 0.0 { 1.0 / s } else { 1.0 }
+        })
+        .collect();
+    let a_scaled = Mat::from_fn(rows, unknowns, |r, c| a[(r, c)] * scale[c]);
+    let normal = a_scaled.transpose() * &a_scaled;
+    let rhs = a_scaled.transpose() * &b;
+    let lu = normal.partial_piv_lu();
+    let z = lu.solve(&rhs);
+    let x: Vec<f64> = (0..unknowns).map(|c| z[(c, 0)] * scale[c]).collect();
+    if x.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    // Residual in terms of U itself: U - C E - boundary / (z^delay D).
+    let controller = Controller::DigitalPid {
+        p: x[0],
+        i: x[1],
+        d: x[2],
+        derivative_filter_hz: -(alpha.ln()) / (2.0 * PI * ts),
+        delay_samples: delay,
+    };
+    let mut se = 0.0;
+    for k in bins {
+        let w = 2.0 * PI * *k as f64 / (n as f64 * ts);
+        let z_inv = Complex64::from_polar(1.0, -w * ts);
+        let den = (one - z_inv) * (one - alpha * z_inv) * z_inv.powi(-(delay as i32));
+        let boundary = (x[3] + x[4] * z_inv + x[5] * z_inv * z_inv) / den;
+        se += (big_u[*k] - controller.response(w, ts) * big_e[*k] - boundary).norm_sqr();
+    }
+    Some(([x[0], x[1], x[2]], se.sqrt() / u_norm))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn continuous_pid_response_is_the_closed_form() {
+        let c = Controller::ContinuousPid {
+            p: 3.0,
+            i: 2.0,
+            d: 0.5,
+            derivative_filter_hz: None,
+        };
+        // At w = 2: 3 + 2/(2j) + 0.5 * 2j = 3 - j + j = 3.
+        let v = c.response(2.0, 0.01);
+        assert!((v - Complex64::new(3.0, 0.0)).norm() < 1e-12, "{v}");
+    }
+
+    #[test]
+    fn digital_pid_tends_to_the_continuous_one_at_low_frequency() {
+        let digital = Controller::DigitalPid {
+            p: 300.0,
+            i: 20.0,
+            d: 10.0,
+            derivative_filter_hz: 20.0,
+            delay_samples: 0,
+        };
+        let continuous = Controller::ContinuousPid {
+            p: 300.0,
+            i: 20.0,
+            d: 10.0,
+            derivative_filter_hz: Some(20.0),
+        };
+        // At 0.1 Hz with Ts = 1 ms the discretisation error is O(w Ts) ~ 6e-4 relative.
+        let w = 2.0 * PI * 0.1;
+        let (a, b) = (digital.response(w, 1e-3), continuous.response(w, 1e-3));
+        assert!((a - b).norm() / b.norm() < 2e-3, "{a} vs {b}");
+    }
+}
