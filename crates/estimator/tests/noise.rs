@@ -1,12 +1,13 @@
-//! Monte Carlo: calibration of the posterior with input noise (unbiased case), and the
-//! measured bias of least squares with output noise (the regressors are noisy there).
+//! Monte Carlo of least squares (`Method::Ls`): calibration of the posterior with input
+//! noise (unbiased case), and the measured bias with output noise (the regressors are noisy
+//! there; `errors_in_variables.rs` tests the GTLS that removes it).
 
 mod common;
 
 use std::f64::consts::PI;
 
 use common::{LtvOde, multisine, simulate};
-use ltvid_estimator::LtvEstimator;
+use ltvid_estimator::{LtvEstimator, Method};
 use ltvid_signals::LineSelection;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -56,6 +57,7 @@ fn estimator() -> LtvEstimator {
         .band_hz(0.05, 10.0)
         .length_scale_s(20.0)
         .iwls(3)
+        .method(Method::Ls)
         .build()
         .unwrap()
 }
@@ -136,5 +138,7 @@ fn output_noise_bias_is_measured() {
         biases.push((bias2 / sigma).abs());
     }
     // The bias grows with the noise (in units of the posterior std): errors-in-variables.
+    // Measured: 0.42 std at 40 dB, 23.6 std at 20 dB.
     assert!(biases[1] > biases[0], "bias in std units: {biases:?}");
+    assert!(biases[1] > 10.0, "least squares at 20 dB: {biases:?}");
 }
