@@ -1,10 +1,10 @@
-//! The experiment file: `shared/design/experiment.md`, every key in `docs/experiment.md`.
+//! The experiment file: every key is in `docs/experiment.md`.
 
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Deserializer};
 
-use ltvid_estimator::Intersample;
+use ltvid_estimator::{Controller, Intersample, Method};
 use ltvid_sim::Experiment;
 
 use super::PipelineError;
@@ -57,6 +57,25 @@ pub struct DataConfig {
     /// Relative tolerance on the uniformity of the time column (default 1e-6).
     #[serde(default = "default_time_tolerance")]
     pub time_tolerance: f64,
+    /// Column of the recorded reference of a closed loop `u = C (r - y)` (default none:
+    /// the loop is taken as open for the noise model).
+    #[serde(default)]
+    pub reference: Option<String>,
+    /// The controller of a closed loop: `"estimate"` (fitted from the reference, input
+    /// and output; the default when `reference` is given) or a table
+    /// `{ kind = "digital_pid" | "continuous_pid", p, i, d, derivative_filter_hz, ... }`.
+    #[serde(default)]
+    pub controller: Option<ControllerConfig>,
+}
+
+/// `[data] controller`: the word `"estimate"` or a controller table.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum ControllerConfig {
+    /// `"estimate"`.
+    Word(String),
+    /// A given controller.
+    Given(Controller),
 }
 
 fn default_time() -> String {
@@ -164,6 +183,9 @@ pub struct EstimatorConfig {
     /// Include the smooth term `f(t)` (default true).
     #[serde(default = "default_true")]
     pub smooth_term: bool,
+    /// `gtls` (default: errors-in-variables, consistent under sensor noise) or `ls`.
+    #[serde(default)]
+    pub method: Method,
 }
 
 fn auto<T>() -> AutoOr<T> {

@@ -18,6 +18,8 @@ pub struct Measured {
     pub y: Vec<f64>,
     /// Scheduling signal (the output unless configured).
     pub scheduling: Vec<f64>,
+    /// The recorded reference (`[data] reference`).
+    pub reference: Option<Vec<f64>>,
 }
 
 /// Read `[data]` from `base_dir`.
@@ -41,7 +43,7 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
                 ))
             })
     };
-    let ci = [
+    let mut ci = vec![
         column(&config.time, "time")?,
         column(&config.input, "input")?,
         column(&config.output, "output")?,
@@ -50,13 +52,17 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
             "scheduling",
         )?,
     ];
-    let names = [
+    let mut names = vec![
         &config.time,
         &config.input,
         &config.output,
         config.scheduling.as_ref().unwrap_or(&config.output),
     ];
-    let mut columns: [Vec<f64>; 4] = Default::default();
+    if let Some(reference) = &config.reference {
+        ci.push(column(reference, "reference")?);
+        names.push(reference);
+    }
+    let mut columns: Vec<Vec<f64>> = vec![Vec::new(); ci.len()];
     for (row, record) in reader.records().enumerate() {
         let line = row + 2; // 1-based, after the header
         let record =
@@ -78,7 +84,10 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
             columns[k].push(value);
         }
     }
-    let [t, u, y, scheduling] = columns;
+    let mut columns = columns.into_iter();
+    let mut next = || columns.next().unwrap_or_default();
+    let (t, u, y, scheduling) = (next(), next(), next(), next());
+    let reference = config.reference.as_ref().map(|_| next());
     if t.len() < 2 {
         return Err(PipelineError::Data(format!(
             "{shown}: fewer than two data rows"
@@ -106,5 +115,6 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
         u,
         y,
         scheduling,
+        reference,
     })
 }

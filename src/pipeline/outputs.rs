@@ -256,6 +256,20 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
         }),
     );
     root.insert("iwls".into(), json!({ "iterations": d.iwls_iterations, "converged": d.converged, "cost": d.cost, "condition_number": d.condition_number }));
+    let noise = &run.noise_path;
+    root.insert(
+        "noise".into(),
+        json!({
+            "method": d.method,
+            "feedback": noise.description,
+            "sensor_noise_std_estimated": d.sensor_noise_variance.map(f64::sqrt),
+            "sensor_noise_std_true": noise.true_sensor_std,
+            "gtls_passes": d.gtls_passes,
+            "gtls_converged": d.gtls_converged,
+            "gtls_last_change": finite(d.gtls_last_change),
+            "controller_fit_relative_residual": noise.controller_fit_residual,
+        }),
+    );
     root.insert("detrend_terms".into(), json!(run.detrend_terms));
     root.insert("timings_ms".into(), Value::Object(timings));
     if let Some(errors) = &run.errors {
@@ -273,6 +287,9 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
             json!(errors.poles_median),
         );
         e.insert("pole_scale".into(), json!(errors.pole_scale));
+        for (name, z) in &errors.z_scores {
+            e.insert(format!("{name}_error_in_posterior_std"), json!(z));
+        }
         root.insert("errors".into(), Value::Object(e));
     }
     if let Some(truth) = &run.truth {
@@ -298,6 +315,11 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
     serde_json::to_string_pretty(&Value::Object(root)).unwrap_or_default()
 }
 
+/// `None` for NaN or infinite values (JSON has no NaN).
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
 /// report.md as a string.
 pub fn report(run: &RunOutput, figures: &[String]) -> String {
     let mut s = String::new();
@@ -321,6 +343,21 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
         d.iwls_iterations,
         d.converged
     );
+    let noise = &run.noise_path;
+    let method = match d.method {
+        ltvid_estimator::Method::Gtls => format!(
+            "errors-in-variables (GTLS, {} passes, converged: {}); estimated sensor noise std {}{}",
+            d.gtls_passes,
+            d.gtls_converged,
+            d.sensor_noise_variance
+                .map_or("-".into(), |v| format!("{:.3e}", v.sqrt())),
+            noise
+                .true_sensor_std
+                .map_or(String::new(), |t| format!(" (simulated: {t:.3e})"))
+        ),
+        ltvid_estimator::Method::Ls => "least squares (biased when the output is noisy)".into(),
+    };
+    let _ = writeln!(s, "Method: {method}. Noise path: {}.\n", noise.description);
     let _ = writeln!(
         s,
         "## Coefficients\n\n| coefficient | estimate | posterior std |\n|---|---|---|"
@@ -380,6 +417,9 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
             errors.pole_scale,
             100.0 * errors.poles_median
         );
+        for (name, z) in &errors.z_scores {
+            let _ = writeln!(s, "| {name}, error in posterior std | {z:+.2} |");
+        }
     }
     if let Some(truth) = &run.truth {
         let value = |name: &str| {

@@ -7,12 +7,14 @@ use num_complex::Complex64;
 use ltvid_analysis::{
     Boundary, LpvFit, PoleTracks, Simulator, band_pass, fit_fourier, fit_on_band, frozen_poles,
 };
-use ltvid_estimator::{Hyper, LtvEstimate, LtvEstimator};
+use ltvid_estimator::{
+    Controller, Feedback, Hyper, LtvEstimate, LtvEstimator, estimate_digital_pid,
+};
 use ltvid_signals::{TrendTerms, detrend};
 use ltvid_sim::{Diagnostics as SimDiagnostics, Truth};
 
 use super::PipelineError;
-use super::config::{AutoOr, DetrendMode, ExperimentConfig};
+use super::config::{AutoOr, ControllerConfig, DetrendMode, ExperimentConfig};
 use super::data::read_csv;
 
 /// The truth of a simulated experiment, on the record.
@@ -39,6 +41,21 @@ pub struct TruthErrors {
     pub poles_median: f64,
     /// `sqrt(max |a0| / a2)` of the truth (for the pendulum `sqrt(g / l)`).
     pub pole_scale: f64,
+    /// Per constant coefficient `(name, (estimate - truth) / posterior std)`.
+    pub z_scores: Vec<(String, f64)>,
+}
+
+/// How the output's sensor noise reaches the regressors, as used by the estimator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NoisePath {
+    /// The feedback given to the estimator.
+    pub feedback: Feedback,
+    /// In words, for the report.
+    pub description: String,
+    /// With `controller = "estimate"`: `||U - C E|| / ||U||` of the fitted controller.
+    pub controller_fit_residual: Option<f64>,
+    /// Simulated: the true standard deviation of the output's sensor noise.
+    pub true_sensor_std: Option<f64>,
 }
 
 /// Everything a run produced.
@@ -86,6 +103,8 @@ pub struct RunOutput {
     pub lpv: Vec<(String, LpvFit)>,
     /// Stage timings in ms.
     pub timings_ms: Vec<(&'static str, f64)>,
+    /// The noise model.
+    pub noise_path: NoisePath,
 }
 
 fn to_hyper(v: AutoOr<f64>) -> Hyper {
@@ -95,9 +114,11 @@ fn to_hyper(v: AutoOr<f64>) -> Hyper {
     }
 }
 
-fn estimator(config: &ExperimentConfig) -> Result<LtvEstimator, PipelineError> {
+fn estimator(config: &ExperimentConfig, feedback: Feedback) -> Result<LtvEstimator, PipelineError> {
     let e = &config.estimator;
     let mut builder = LtvEstimator::builder()
+        .method(e.method)
+        .feedback(feedback)
         .orders(config.model.na, config.model.nb)
         .varying(config.model.varying.iter())
         .fixed(&config.model.fixed)
@@ -167,7 +188,7 @@ pub fn run_experiment(
 
     // 1. Data.
     stage("simulate");
-    let (ts, t, u, y, scheduling, truth) = if let Some(experiment) = &config.simulate {
+    let (ts, t, u, y, scheduling, truth, reference) = if let Some(experiment) = &config.simulate {
         let record = experiment
             .simulate()
             .map_err(|e| PipelineError::Simulation(format!("[simulate]: {e}")))?;
@@ -187,11 +208,12 @@ pub fn run_experiment(
             record.y.clone(),
             record.y,
             Some(truth),
+            Some(record.r),
         )
     } else {
         let data = config.data.as_ref().expect("checked when parsed");
         let m = read_csv(data, &config.base_dir)?;
-        (m.ts, m.t, m.u, m.y, m.scheduling, None)
+        (m.ts, m.t, m.u, m.y, m.scheduling, None, m.reference)
     };
     lap("simulate", &mut timings, &mut clock);
 
@@ -206,6 +228,8 @@ pub fn run_experiment(
         )));
     }
 
+    let noise_path = noise_path(config, reference.as_deref(), &u, &y, ts)?;
+
     // 2. Detrend.
     stage("detrend");
     let (u_used, y_used, trends, detrend_terms) = detrend_pair(config, &u, &y, ts)?;
@@ -213,7 +237,7 @@ pub fn run_experiment(
 
     // 3. Estimate.
     stage("estimate");
-    let estimate = estimator(config)?
+    let estimate = estimator(config, noise_path.feedback.clone())?
         .fit(&u_used, &y_used, ts)
         .map_err(|e| PipelineError::Estimation(format!("{e}")))?;
     lap("estimate", &mut timings, &mut clock);
@@ -316,7 +340,105 @@ pub fn run_experiment(
         errors,
         lpv,
         timings_ms: timings,
+        noise_path,
     })
+}
+
+/// Where the sensor noise goes: simulated experiments know their loop; measured data name
+/// a reference column and give or estimate the controller; otherwise open loop.
+fn noise_path(
+    config: &ExperimentConfig,
+    reference: Option<&[f64]>,
+    u: &[f64],
+    y: &[f64],
+    ts: f64,
+) -> Result<NoisePath, PipelineError> {
+    use ltvid_sim::{Experiment, PidKind};
+    let closed = |controller: Controller, description: String| NoisePath {
+        feedback: Feedback::Closed(controller),
+        description,
+        controller_fit_residual: None,
+        true_sensor_std: None,
+    };
+    if let Some(experiment) = &config.simulate {
+        let mut path = match experiment {
+            Experiment::Pendulum(e) if e.controller.kind == PidKind::Digital => {
+                let c = e.controller;
+                closed(
+                    Controller::DigitalPid {
+                        p: c.p,
+                        i: c.i,
+                        d: c.d,
+                        derivative_filter_hz: c.derivative_filter_hz,
+                        delay_samples: c.delay_samples,
+                    },
+                    "closed loop: the simulated digital PID (sensor noise fed back)".into(),
+                )
+            }
+            Experiment::Pendulum(_) => NoisePath {
+                feedback: Feedback::Open,
+                description: "open loop for the noise: the continuous PID acts on the exact angle and the output noise is added after the loop".into(),
+                controller_fit_residual: None,
+                true_sensor_std: None,
+            },
+            Experiment::RrrJoint(e) => {
+                let c = e.controller;
+                closed(
+                    Controller::DigitalPid {
+                        p: c.kp,
+                        i: c.ki,
+                        d: c.kd,
+                        derivative_filter_hz: c.derivative_filter_hz,
+                        delay_samples: 1,
+                    },
+                    "closed loop: the simulated joint's digital PID (encoder noise fed back; saturation and anti-windup ignored)".into(),
+                )
+            }
+        };
+        path.true_sensor_std = Some(match experiment {
+            Experiment::Pendulum(e) => e.noise.output_std,
+            Experiment::RrrJoint(e) => e.noise.output_std,
+        });
+        return Ok(path);
+    }
+    let data = config.data.as_ref().expect("checked when parsed");
+    match (&data.controller, reference) {
+        (Some(ControllerConfig::Given(c)), _) => {
+            c.validate()
+                .map_err(|e| PipelineError::Config(format!("[data] controller: {e}")))?;
+            Ok(closed(
+                c.clone(),
+                "closed loop: the controller given in [data]".into(),
+            ))
+        }
+        (Some(ControllerConfig::Word(w)), _) if w != "estimate" => Err(PipelineError::Config(
+            format!("[data] controller: expected \"estimate\" or a table, got \"{w}\""),
+        )),
+        (Some(ControllerConfig::Word(_)), None) => Err(PipelineError::Config(
+            "[data] controller = \"estimate\" needs the reference column: set [data] reference"
+                .into(),
+        )),
+        (_, Some(r)) => {
+            let fit = estimate_digital_pid(r, u, y, ts, 0.5 / ts)
+                .map_err(|e| PipelineError::Estimation(format!("controller estimate: {e}")))?;
+            let mut path = closed(
+                fit.controller.clone(),
+                format!(
+                    "closed loop: a digital PID fitted to the reference, input and output ({:?}, relative residual {:.2e})",
+                    fit.controller, fit.relative_residual
+                ),
+            );
+            path.controller_fit_residual = Some(fit.relative_residual);
+            Ok(path)
+        }
+        (None, None) => Ok(NoisePath {
+            feedback: Feedback::Open,
+            description: "open loop (no [data] reference given): sensor noise is not fed back"
+                .into(),
+            controller_fit_residual: None,
+            true_sensor_std: None,
+        }),
+    }
 }
 
 fn analysis_err(e: impl std::fmt::Display) -> PipelineError {
@@ -334,6 +456,7 @@ fn truth_errors(
     let n = truth.y_slow.len();
     let (lo, hi) = (n / 10, n - n / 10);
     let mut coefficients = Vec::new();
+    let mut z_scores = Vec::new();
     let (na, _) = estimate.orders();
     for order in 0..=na.min(2) {
         let name = format!("a{order}");
@@ -354,6 +477,8 @@ fn truth_errors(
         } else {
             let mean = series[lo..hi].iter().sum::<f64>() / (hi - lo) as f64;
             let value = estimate.coefficient(&name, 0.0).unwrap_or(f64::NAN);
+            let std = estimate.coefficient_std(&name, 0.0).unwrap_or(f64::NAN);
+            z_scores.push((name.clone(), (value - mean) / std));
             coefficients.push((name, (value - mean) / mean, false));
         }
     }
@@ -384,5 +509,6 @@ fn truth_errors(
             .copied()
             .unwrap_or(f64::NAN),
         pole_scale,
+        z_scores,
     }
 }

@@ -105,7 +105,7 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
     let mut rows = Vec::new();
     let mut cases: Vec<(String, ExperimentConfig)> = Vec::new();
     let mut dirs: Vec<PathBuf> = Vec::new();
-    for file in ["pendulum.toml", "rrr_arm.toml"] {
+    for file in ["pendulum.toml", "rrr_arm.toml", "pendulum_noisy.toml"] {
         let config = ExperimentConfig::read(&configs_dir().join(file))?;
         cases.push((config.name.clone(), config));
     }
@@ -117,6 +117,7 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
         if quick {
             // A shortened run for CI: the experiment is the same, with fewer periods.
             if let Some(ltvid::sim::Experiment::Pendulum(p)) = config.simulate.as_mut() {
+                // (all pendulum variants)
                 p.duration_s = 200.0;
                 p.setpoint = ltvid::sim::Setpoint::Ramp {
                     start_rad: -0.75 * std::f64::consts::PI,
@@ -229,6 +230,22 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
                         "| {name}: frozen poles, median distance / sqrt(g/l) | {:.3} % | agree |",
                         100.0 * e.poles_median
                     );
+                    if run.noise_path.true_sensor_std.is_some_and(|s| s > 0.0) {
+                        let z: Vec<String> = e
+                            .z_scores
+                            .iter()
+                            .map(|(n, z)| format!("{n} {z:+.2}"))
+                            .collect();
+                        println!(
+                            "| {name}: errors in posterior std; sensor noise std estimated / true | {}; {:.2e} / {:.2e} | - |",
+                            z.join(", "),
+                            run.estimate
+                                .diagnostics
+                                .sensor_noise_variance
+                                .map_or(f64::NAN, f64::sqrt),
+                            run.noise_path.true_sensor_std.unwrap_or(f64::NAN)
+                        );
+                    }
                 }
                 println!(
                     "| {name}: fit (estimation / validation) | {} / {} | - |",

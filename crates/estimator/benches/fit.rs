@@ -3,12 +3,14 @@
 //! - `pendulum_40k`: the paper's pendulum record (40 000 samples), a0 varying, l = 80 s,
 //!   prior std tuned by the evidence, 3 IWLS passes.
 //! - `pendulum_40k_auto`: the same with the length scale tuned too.
+//! - `pendulum_40k_gtls`: `pendulum_40k` followed by the errors-in-variables passes
+//!   (`Method::Gtls`, open loop). The others use `Method::Ls`.
 //! - `scaling/N`: N = 1e4, 1e5, 1e6 samples of the same experiment at 100 Hz with
 //!   `l = T / 5`, so the basis size (and the number of FFTs) is the same for every N.
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use ltvid_estimator::{Hyper, LtvEstimator};
+use ltvid_estimator::{Hyper, LtvEstimator, Method};
 use ltvid_signals::{PhaseMethod, TrendTerms, detrend};
 use ltvid_sim::PendulumExperiment;
 
@@ -31,8 +33,9 @@ fn record(duration_s: f64) -> (Vec<f64>, Vec<f64>, f64) {
     (u, y, rec.ts)
 }
 
-fn estimator(length_scale: Hyper) -> LtvEstimator {
+fn estimator(length_scale: Hyper, method: Method) -> LtvEstimator {
     LtvEstimator::builder()
+        .method(method)
         .orders(2, 0)
         .varying(["a0"])
         .band_hz(0.01, 4.0)
@@ -46,11 +49,15 @@ fn fit(c: &mut Criterion) {
     let (u, y, ts) = record(400.0);
     let mut group = c.benchmark_group("fit");
     group.sample_size(20);
-    let fixed = estimator(Hyper::Fixed(80.0));
+    let fixed = estimator(Hyper::Fixed(80.0), Method::Ls);
     group.bench_function("pendulum_40k", |b| {
         b.iter(|| fixed.fit(&u, &y, ts).unwrap())
     });
-    let auto = estimator(Hyper::Auto);
+    let gtls = estimator(Hyper::Fixed(80.0), Method::Gtls);
+    group.bench_function("pendulum_40k_gtls", |b| {
+        b.iter(|| gtls.fit(&u, &y, ts).unwrap())
+    });
+    let auto = estimator(Hyper::Auto, Method::Ls);
     group.bench_function("pendulum_40k_auto", |b| {
         b.iter(|| auto.fit(&u, &y, ts).unwrap())
     });
@@ -61,7 +68,7 @@ fn fit(c: &mut Criterion) {
     for n in [10_000usize, 100_000, 1_000_000] {
         let duration = n as f64 / 100.0;
         let (u, y, ts) = record(duration);
-        let est = estimator(Hyper::Fixed(duration / 5.0));
+        let est = estimator(Hyper::Fixed(duration / 5.0), Method::Ls);
         scaling.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
             b.iter(|| est.fit(&u, &y, ts).unwrap())
         });

@@ -798,6 +798,13 @@ impl LtvEstimator {
                 let covariance = normal.covariance(&solution, omega);
                 (solution.x, covariance)
             }
+            Method::Gtls if w0.iter().any(|w| !(omega * w).is_finite()) => {
+                // An exact fit (zero residual): no noise to correct; least squares stands.
+                diagnostics.sensor_noise_variance = Some(0.0);
+                diagnostics.gtls_converged = true;
+                let covariance = normal.covariance(&solution, omega);
+                (solution.x, covariance)
+            }
             Method::Gtls => {
                 // Absolute weights and prior precisions (omega = 1): w_k = 2 / sigma_k^2.
                 let weights: Vec<f64> = w0.iter().map(|w| omega * w).collect();

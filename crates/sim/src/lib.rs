@@ -51,7 +51,7 @@ use serde::{Deserialize, Serialize};
 pub use error::{Result, SimError};
 pub use joint::{DigitalPid, JointExperiment, JointPlant, joint_frozen_loop_poles};
 pub use ltv::{DigitalLoop, LoopRecord, LtvOde, simulate_ltv, simulate_ltv_digital};
-pub use pendulum::{ContinuousPid, PendulumExperiment, PendulumPlant};
+pub use pendulum::{PendulumExperiment, PendulumPid, PendulumPlant, PidKind};
 pub use record::{Diagnostics, Record, Truth, quadratic_roots};
 pub use setpoint::Setpoint;
 

@@ -15,10 +15,11 @@
 
 use std::f64::consts::PI;
 
-use nalgebra::Vector3;
+use nalgebra::{Vector2, Vector3};
 use ode_solvers::{Rk4, System};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 use ltvid_signals::{LineSelection, MultisineSpec, PhaseMethod};
@@ -54,24 +55,48 @@ impl Default for PendulumPlant {
     }
 }
 
-/// Continuous PID (`[simulate.controller]`); defaults are the paper's.
+/// How the pendulum's PID is implemented.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PidKind {
+    /// The paper's continuous PID on the exact state (`e' = r' - theta'`); output noise is
+    /// added to the recorded angle after the loop.
+    #[default]
+    Continuous,
+    /// A digital PID at the sample rate on the measured angle (sensor noise
+    /// `noise.output_std` included, so it is fed back), with a filtered derivative, a
+    /// computation delay and a zero-order-held force: the law of
+    /// [`crate::ltv::DigitalLoop`].
+    Digital,
+}
+
+/// The pendulum's PID (`[simulate.controller]`); defaults are the paper's gains.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct ContinuousPid {
+pub struct PendulumPid {
     /// Proportional gain `P`, N/rad.
     pub p: f64,
     /// Integral gain `I`, N/(s rad).
     pub i: f64,
     /// Derivative gain `D`, N s/rad.
     pub d: f64,
+    /// `continuous` (default, the paper's) or `digital`.
+    pub kind: PidKind,
+    /// Digital only: corner of the first-order derivative filter, Hz (default 20).
+    pub derivative_filter_hz: f64,
+    /// Digital only: samples of computation delay (default 1).
+    pub delay_samples: usize,
 }
 
-impl Default for ContinuousPid {
+impl Default for PendulumPid {
     fn default() -> Self {
         Self {
             p: 300.0,
             i: 20.0,
             d: 10.0,
+            kind: PidKind::Continuous,
+            derivative_filter_hz: 20.0,
+            delay_samples: 1,
         }
     }
 }
@@ -135,7 +160,7 @@ pub struct PendulumExperiment {
     pub plant: PendulumPlant,
     /// PID gains.
     #[serde(default)]
-    pub controller: ContinuousPid,
+    pub controller: PendulumPid,
     /// The slow reference (default: the paper's ramp `2 pi t / 400 - 3 pi / 4`).
     #[serde(default = "default_setpoint")]
     pub setpoint: Setpoint,
@@ -156,7 +181,7 @@ impl Default for PendulumExperiment {
             steps_per_sample: default_steps(),
             preroll_s: None,
             plant: PendulumPlant::default(),
-            controller: ContinuousPid::default(),
+            controller: PendulumPid::default(),
             setpoint: default_setpoint(),
             multisine: paper_pendulum_multisine(),
             noise: Noise::default(),
@@ -167,7 +192,7 @@ impl Default for PendulumExperiment {
 #[derive(Clone, Copy)]
 struct PendulumLoop<'a> {
     plant: PendulumPlant,
-    pid: ContinuousPid,
+    pid: PendulumPid,
     setpoint: Setpoint,
     table: Option<&'a ReferenceTable>,
 }
@@ -210,6 +235,8 @@ impl System<f64, Vector3<f64>> for PendulumLoop<'_> {
 /// One run of the loop: states at the recorded samples and the input there.
 struct Run {
     theta: Vec<f64>,
+    /// The recorded angle: `theta`, plus the sensor noise in the digital loop.
+    measured: Vec<f64>,
     omega: Vec<f64>,
     u: Vec<f64>,
     r: Vec<f64>,
@@ -264,8 +291,21 @@ impl PendulumExperiment {
         let table = ReferenceTable::new(&multisine, h / 2.0)?;
         let n = (self.duration_s * self.sample_rate_hz).round() as usize;
         let preroll = self.preroll_s.unwrap_or(multisine.period_s());
-        let full = self.run(Some(&table), n, h, preroll)?;
-        let slow = self.run(None, n, h, preroll)?;
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+        let digital = self.controller.kind == PidKind::Digital;
+        let (full, slow) = if digital {
+            let table = ReferenceTable::new(&multisine, ts)?;
+            let pre = (preroll / ts).round() as usize;
+            (
+                self.run_digital(Some(&table), n, pre, Some(&mut rng))?,
+                self.run_digital(None, n, pre, None)?,
+            )
+        } else {
+            (
+                self.run(Some(&table), n, h, preroll)?,
+                self.run(None, n, h, preroll)?,
+            )
+        };
 
         let PendulumPlant {
             mass_kg: m,
@@ -292,10 +332,18 @@ impl PendulumExperiment {
             .zip(&slow.omega)
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
-        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-        let mut y = full.theta;
-        let mut u = full.u;
-        self.noise.apply(&mut rng, &mut u, &mut y)?;
+        let (mut y, mut u) = (full.measured, full.u);
+        // Digital: the output noise was on the reading inside the loop; only the input
+        // noise is added to the record.
+        let recorded = if digital {
+            Noise {
+                output_std: 0.0,
+                ..self.noise
+            }
+        } else {
+            self.noise
+        };
+        recorded.apply(&mut rng, &mut u, &mut y)?;
         Ok(Record {
             ts,
             t: (0..n).map(|i| i as f64 * ts).collect(),
@@ -350,6 +398,7 @@ impl PendulumExperiment {
         }
         let mut run = Run {
             theta: Vec::with_capacity(n),
+            measured: Vec::with_capacity(n),
             omega: Vec::with_capacity(n),
             u: Vec::with_capacity(n),
             r: Vec::with_capacity(n),
@@ -361,9 +410,119 @@ impl PendulumExperiment {
             let t = i as f64 * h * self.steps_per_sample as f64;
             let s = &states[idx];
             run.theta.push(s[0]);
+            run.measured.push(s[0]);
             run.omega.push(s[1]);
             run.u.push(system.input(t, s));
             run.r.push(system.reference(t).0);
+        }
+        Ok(run)
+    }
+}
+
+/// The pendulum alone under a held force, for one sample interval of the digital loop.
+struct HeldPendulum {
+    plant: PendulumPlant,
+    force: f64,
+}
+
+impl System<f64, Vector2<f64>> for HeldPendulum {
+    fn system(&self, _t: f64, y: &Vector2<f64>, dy: &mut Vector2<f64>) {
+        let PendulumPlant {
+            mass_kg: m,
+            damping_n_s_per_m: xi,
+            length_m: l,
+            gravity_m_per_s2: g,
+        } = self.plant;
+        dy[0] = y[1];
+        dy[1] = (self.force - xi * l * y[1] - m * g * y[0].sin()) / (m * l);
+    }
+}
+
+impl PendulumExperiment {
+    /// The digital loop (`controller.kind = "digital"`): reading with sensor noise at
+    /// `k Ts`, PID with filtered derivative, command held after the delay, RK4 over each
+    /// hold interval on `[0, Ts]`. Steady start after `pre` samples of pre-roll from the
+    /// static equilibrium at the first reference angle.
+    fn run_digital(
+        &self,
+        table: Option<&ReferenceTable>,
+        n: usize,
+        pre: usize,
+        mut rng: Option<&mut ChaCha8Rng>,
+    ) -> Result<Run> {
+        let ts = 1.0 / self.sample_rate_hz;
+        let h = ts / self.steps_per_sample as f64;
+        let pid = self.controller;
+        let p = self.plant;
+        let reference = |k: i64| {
+            let t = k as f64 * ts;
+            self.setpoint.value(t) + table.map_or(0.0, |tab| tab.at(t).0)
+        };
+        let noise =
+            match (&rng, self.noise.output_std > 0.0) {
+                (Some(_), true) => Some(Normal::new(0.0, self.noise.output_std).map_err(|_| {
+                    SimError::Invalid {
+                        what: "simulate.noise.output_std",
+                        value: self.noise.output_std,
+                        reason: "not a valid standard deviation",
+                    }
+                })?),
+                _ => None,
+            };
+        let alpha = (-2.0 * PI * pid.derivative_filter_hz * ts).exp();
+        let k0 = -(pre as i64);
+        let theta0 = reference(k0);
+        let force0 = p.mass_kg * p.gravity_m_per_s2 * theta0.sin();
+        let mut state = Vector2::new(theta0, 0.0);
+        let mut integral = if pid.i > 0.0 { force0 / pid.i } else { 0.0 };
+        let (mut derivative, mut previous_error) = (0.0, 0.0);
+        let mut commands = std::collections::VecDeque::from(vec![force0; pid.delay_samples]);
+        let mut run = Run {
+            theta: Vec::with_capacity(n),
+            measured: Vec::with_capacity(n),
+            omega: Vec::with_capacity(n),
+            u: Vec::with_capacity(n),
+            r: Vec::with_capacity(n),
+            steps: 0,
+        };
+        for k in k0..n as i64 {
+            let mut reading = state[0];
+            if let (Some(normal), Some(rng)) = (noise.as_ref(), rng.as_deref_mut()) {
+                reading += normal.sample(rng);
+            }
+            let r = reference(k);
+            let error = r - reading;
+            integral += ts * error;
+            derivative = if k == k0 {
+                0.0
+            } else {
+                alpha * derivative + (1.0 - alpha) * (error - previous_error) / ts
+            };
+            previous_error = error;
+            commands.push_back(pid.p * error + pid.i * integral + pid.d * derivative);
+            let held = commands.pop_front().expect("one command per sample");
+            if k >= 0 {
+                run.theta.push(state[0]);
+                run.measured.push(reading);
+                run.omega.push(state[1]);
+                run.u.push(held);
+                run.r.push(r);
+            }
+            let system = HeldPendulum {
+                plant: p,
+                force: held,
+            };
+            let mut stepper = Rk4::new(system, 0.0, state, ts, h);
+            stepper
+                .integrate()
+                .map_err(|_| SimError::Diverged { t_s: k as f64 * ts })?;
+            state = *stepper.y_out().last().expect("at least the initial state");
+            run.steps += self.steps_per_sample;
+            if !(state.iter().all(|v| v.is_finite()) && state[0].abs() < 1e6) {
+                return Err(SimError::Diverged {
+                    t_s: (k + 1) as f64 * ts,
+                });
+            }
         }
         Ok(run)
     }

@@ -5,8 +5,8 @@ use std::f64::consts::PI;
 
 use ltvid_signals::PhaseMethod;
 use ltvid_sim::{
-    ContinuousPid, DigitalPid, Experiment, JointExperiment, JointPlant, Noise, PendulumExperiment,
-    Setpoint, SimError, joint_frozen_loop_poles,
+    DigitalPid, Experiment, JointExperiment, JointPlant, Noise, PendulumExperiment, PendulumPid,
+    PidKind, Setpoint, SimError, joint_frozen_loop_poles,
 };
 use nalgebra::Vector2;
 use ode_solvers::{Rk4, System};
@@ -66,10 +66,11 @@ fn rk4_global_error_falls_sixteenfold_when_the_step_halves() {
 fn frictionless_uncontrolled_pendulum_conserves_energy() {
     let mut e = quick_pendulum();
     e.plant.damping_n_s_per_m = 0.0;
-    e.controller = ContinuousPid {
+    e.controller = PendulumPid {
         p: 0.0,
         i: 0.0,
         d: 0.0,
+        ..PendulumPid::default()
     };
     e.setpoint = Setpoint::Constant { value_rad: 1.0 };
     e.multisine.rms = 1e-12; // no drive (the controller is off anyway)
@@ -260,4 +261,43 @@ fn bad_parameters_are_refused_with_their_key() {
     let parsed: Experiment =
         toml::from_str("system = \"rrr_joint\"\n[plant]\ngravity_torque_nm = 10.0\n").unwrap();
     assert!(matches!(parsed, Experiment::RrrJoint(j) if j.plant.gravity_torque_nm == 10.0));
+}
+
+#[test]
+fn digital_pendulum_feeds_the_sensor_noise_back_and_keeps_its_truth() {
+    let mut e = quick_pendulum();
+    e.controller.kind = PidKind::Digital;
+    let clean = e.clone().simulate().unwrap();
+    e.noise.output_std = 1e-3;
+    let noisy = e.clone().simulate().unwrap();
+    // The truth (slow trajectory) does not depend on the noise.
+    assert_eq!(clean.truth.coefficients[0], noisy.truth.coefficients[0]);
+    // The noise reaches the input through the PID: at least P * sigma in RMS.
+    let du = (clean
+        .u
+        .iter()
+        .zip(&noisy.u)
+        .map(|(a, b)| (a - b).powi(2))
+        .sum::<f64>()
+        / clean.u.len() as f64)
+        .sqrt();
+    assert!(du > 300.0 * 1e-3, "RMS input change {du}");
+    // With the continuous PID the noise is added after the loop: the input is unchanged.
+    e.controller.kind = PidKind::Continuous;
+    let (c0, c1) = {
+        let mut quiet = e.clone();
+        quiet.noise.output_std = 0.0;
+        (quiet.simulate().unwrap(), e.simulate().unwrap())
+    };
+    assert_eq!(c0.u, c1.u);
+    // The digital loop tracks the reference as the continuous one does (same gains): the
+    // slow angles agree within 1 % of the ramp's span.
+    let span = 2.0 * std::f64::consts::PI * e.duration_s / 400.0;
+    let gap = clean
+        .truth
+        .y_slow
+        .iter()
+        .zip(&c0.truth.y_slow)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(gap < 0.01 * span.max(0.1), "slow angles differ by {gap}");
 }
