@@ -1,6 +1,6 @@
 //! The experiment pipeline behind `cargo xtask run` and `reproduce`: read an experiment
 //! file, simulate or load the data, detrend, estimate, analyse, and write the outputs of
-//! `shared/design/experiment.md` atomically.
+//! `docs/experiment.md` atomically.
 
 pub mod config;
 pub mod data;

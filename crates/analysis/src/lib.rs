@@ -30,7 +30,7 @@
 //! ```
 //!
 //! # References
-//! J. Lataire et al. (the paper of `shared/design/paper.md`): frozen poles, eq. 21 fit, the
+//! J. Lataire et al. (the paper summarised in the project's `docs/method.md`): frozen poles, eq. 21 fit, the
 //! coefficient-vs-angle scatter as a first step to LPV models.
 
 pub mod error;
