@@ -162,12 +162,13 @@ pub struct ControllerEstimate {
 /// every DFT bin `k` of `(0, f_max_hz]`,
 ///
 /// ```text
-/// z^delay D U = p D E + i Ts (1 - alpha z^-1) E + d (1 - alpha)/Ts (1 - z^-1)^2 E + c0 + c1 z^-1 + c2 z^-2,
+/// D U = z^-delay [p D E + i Ts (1 - alpha z^-1) E + d (1 - alpha)/Ts (1 - z^-1)^2 E] + sum_{r=0}^{2+delay} c_r z^-r,
 /// ```
 ///
-/// linear in `(p, i, d)` and in the boundary terms `c` (the controller's state at the
-/// record's ends). The corner of the derivative filter and the delay (0 to 2 samples) are
-/// found by a grid search (48 corners per decade between 0.1 Hz and Nyquist) on the residual.
+/// linear in `(p, i, d)` and in the boundary terms `c` (the DFT's wrap-around of the
+/// difference equation at the record's ends). The corner of the derivative filter and the delay (0 to 2 samples) are
+/// found by a grid search (48 corners per decade between 0.1 Hz and Nyquist) on the residual,
+/// the corner then refined by a golden-section search.
 /// Exact (to rounding) when the controller is such a PID and `u` is its output.
 pub fn estimate_digital_pid(
     r: &[f64],
@@ -245,9 +246,30 @@ pub fn estimate_digital_pid(
             }
         }
     }
-    let (relative_residual, [p, i, d], corner, delay) = best.ok_or(EstimatorError::Singular {
+    let (_, _, grid_corner, delay) = best.ok_or(EstimatorError::Singular {
         condition: f64::INFINITY,
         hint: "the controller's least-squares problem is singular at every filter corner",
+    })?;
+    // Refine the corner between its grid neighbours (golden section on its logarithm).
+    let residual_at = |log_corner: f64| {
+        let alpha = (-2.0 * PI * 10f64.powf(log_corner) * ts).exp();
+        fit_for(&bins, &big_e, &big_u, n, ts, alpha, delay, u_norm).map_or(f64::INFINITY, |f| f.1)
+    };
+    let step = 1.0 / 48.0;
+    let (log_corner, _) = crate::solve::golden_min(
+        residual_at,
+        grid_corner.log10() - step,
+        (grid_corner.log10() + step).min(nyquist.log10() - 1e-9),
+        40,
+    );
+    let corner = 10f64.powf(log_corner);
+    let alpha = (-2.0 * PI * corner * ts).exp();
+    let ([p, i, d], relative_residual) = fit_for(
+        &bins, &big_e, &big_u, n, ts, alpha, delay, u_norm,
+    )
+    .ok_or(EstimatorError::Singular {
+        condition: f64::INFINITY,
+        hint: "the controller's least-squares problem is singular",
     })?;
     Ok(ControllerEstimate {
         controller: Controller::DigitalPid {
@@ -276,22 +298,20 @@ fn fit_for(
 ) -> Option<([f64; 3], f64)> {
     let one = Complex64::new(1.0, 0.0);
     let rows = 2 * bins.len();
-    let unknowns = 6;
+    let unknowns = 6 + delay;
     let mut a = Mat::<f64>::zeros(rows, unknowns);
     let mut b = Mat::<f64>::zeros(rows, 1);
     for (row, k) in bins.iter().enumerate() {
         let z_inv = Complex64::from_polar(1.0, -2.0 * PI * *k as f64 / n as f64);
         let den = (one - z_inv) * (one - alpha * z_inv);
-        let lhs = big_u[*k] * den * z_inv.powi(-(delay as i32));
-        let ek = big_e[*k];
-        let cols = [
+        let lhs = big_u[*k] * den;
+        let ek = big_e[*k] * z_inv.powu(delay as u32);
+        let mut cols = vec![
             den * ek,
             ts * (one - alpha * z_inv) * ek,
             (1.0 - alpha) / ts * (one - z_inv) * (one - z_inv) * ek,
-            one,
-            z_inv,
-            z_inv * z_inv,
         ];
+        cols.extend((0..3 + delay).map(|r| z_inv.powu(r as u32)));
         for (c, v) in cols.iter().enumerate() {
             a[(2 * row, c)] = v.re;
             a[(2 * row + 1, c)] = v.im;
@@ -299,7 +319,7 @@ fn fit_for(
         b[(2 * row, 0)] = lhs.re;
         b[(2 * row + 1, 0)] = lhs.im;
     }
-    // Column scaling, then normal equations (6 unknowns).
+    // Column scaling, then normal equations (6 to 8 unknowns).
     let scale: Vec<f64> = (0..unknowns)
         .map(|c| {
             let s = (0..rows).map(|r| a[(r, c)].powi(2)).sum::<f64>().sqrt();
@@ -327,8 +347,11 @@ fn fit_for(
     for k in bins {
         let w = 2.0 * PI * *k as f64 / (n as f64 * ts);
         let z_inv = Complex64::from_polar(1.0, -w * ts);
-        let den = (one - z_inv) * (one - alpha * z_inv) * z_inv.powi(-(delay as i32));
-        let boundary = (x[3] + x[4] * z_inv + x[5] * z_inv * z_inv) / den;
+        let den = (one - z_inv) * (one - alpha * z_inv);
+        let boundary: Complex64 = (0..3 + delay)
+            .map(|r| x[3 + r] * z_inv.powu(r as u32))
+            .sum::<Complex64>()
+            / den;
         se += (big_u[*k] - controller.response(w, ts) * big_e[*k] - boundary).norm_sqr();
     }
     Some(([x[0], x[1], x[2]], se.sqrt() / u_norm))
