@@ -176,17 +176,17 @@ impl Normal {
         (d, h)
     }
 
+    /// `G0 + diag r`: the regularised normal matrix (unscaled).
+    pub(crate) fn regularised(&self, relative_precision: &[f64]) -> Mat<f64> {
+        let p = self.scale.len();
+        Mat::from_fn(p, p, |i, j| {
+            self.g0[(i, j)] + if i == j { relative_precision[i] } else { 0.0 }
+        })
+    }
+
     /// Condition number of the Jacobi-scaled `G0 + diag r`.
     pub(crate) fn condition(&self, relative_precision: &[f64]) -> f64 {
-        let (_, h) = self.scaled(relative_precision);
-        match h.self_adjoint_eigenvalues(Side::Lower) {
-            Ok(ev) => {
-                let min = ev.first().copied().unwrap_or(0.0);
-                let max = ev.last().copied().unwrap_or(0.0);
-                if min > 0.0 { max / min } else { f64::INFINITY }
-            }
-            Err(_) => f64::INFINITY,
-        }
+        scaled_condition(&self.regularised(relative_precision))
     }
 }
 
@@ -218,4 +218,74 @@ pub(crate) fn golden_min(
         }
     }
     if fc < fd { (c, fc) } else { (d, fd) }
+}
+
+/// Solve `H x = b` for a symmetric positive definite `H` (Jacobi-scaled Cholesky).
+pub(crate) fn solve_spd(h: &Mat<f64>, b: &[f64]) -> Result<Vec<f64>> {
+    let p = b.len();
+    let (d, scaled) = jacobi(h)?;
+    let llt = scaled
+        .llt(Side::Lower)
+        .map_err(|_| EstimatorError::Singular {
+            condition: f64::INFINITY,
+            hint: "the errors-in-variables correction made the normal matrix indefinite (noise level too high for the band)",
+        })?;
+    let rhs = Mat::from_fn(p, 1, |i, _| d[i] * b[i]);
+    let z = llt.solve(&rhs);
+    let x: Vec<f64> = (0..p).map(|i| d[i] * z[(i, 0)]).collect();
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(EstimatorError::Singular {
+            condition: f64::INFINITY,
+            hint: "the errors-in-variables solve produced non-finite values",
+        });
+    }
+    Ok(x)
+}
+
+/// `H^-1` for a symmetric positive definite `H`.
+pub(crate) fn spd_inverse(h: &Mat<f64>) -> Result<Mat<f64>> {
+    let p = h.nrows();
+    let (d, scaled) = jacobi(h)?;
+    let llt = scaled
+        .llt(Side::Lower)
+        .map_err(|_| EstimatorError::Singular {
+            condition: f64::INFINITY,
+            hint: "the normal matrix is not positive definite (collinear regressors)",
+        })?;
+    let inv = llt.inverse();
+    Ok(Mat::from_fn(p, p, |i, j| d[i] * inv[(i, j)] * d[j]))
+}
+
+/// `D H D` with `D = diag(H)^-1/2` (unit diagonal), and `D`; an error when a diagonal entry
+/// is not positive.
+fn jacobi(h: &Mat<f64>) -> Result<(Vec<f64>, Mat<f64>)> {
+    let p = h.nrows();
+    let mut d = Vec::with_capacity(p);
+    for i in 0..p {
+        let v = h[(i, i)];
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(EstimatorError::Singular {
+                condition: f64::INFINITY,
+                hint: "a diagonal entry of the normal matrix is not positive",
+            });
+        }
+        d.push(1.0 / v.sqrt());
+    }
+    let scaled = Mat::from_fn(p, p, |i, j| d[i] * h[(i, j)] * d[j]);
+    Ok((d, scaled))
+}
+
+/// Condition number of the Jacobi-scaled `H` (infinite when not positive definite).
+pub(crate) fn scaled_condition(h: &Mat<f64>) -> f64 {
+    let Ok((_, scaled)) = jacobi(h) else {
+        return f64::INFINITY;
+    };
+    match scaled.self_adjoint_eigenvalues(Side::Lower) {
+        Ok(ev) => {
+            let min = ev.first().copied().unwrap_or(0.0);
+            let max = ev.last().copied().unwrap_or(0.0);
+            if min > 0.0 { max / min } else { f64::INFINITY }
+        }
+        Err(_) => f64::INFINITY,
+    }
 }

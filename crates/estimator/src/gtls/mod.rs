@@ -1,0 +1,428 @@
+//! Errors-in-variables refinement: regularised generalised total least squares (GTLS) with
+//! the noise Gram of the regressors built from the model's frozen symbols
+//! (`docs/method.md`, section "Noisy measurements").
+//!
+//! Notation: `Phi = [columns, phi_fix]` on the band bins, `x~ = [x; 1]`, `E = Phi x~`,
+//! `W = diag(w_k)` (on the real and the imaginary row of each bin),
+//! `M = Re(Phi' W Phi) + blkdiag(S^-1, 0)`. Each signal column is
+//! `sum_i alpha_i (j w)^{p_i} FFT[chi_i . x]` with `x = y` or `u`; its frozen symbol is
+//! `g_c(k, t) = sum_i alpha_i (j w_k)^{p_i} chi_i(t)`. White sensor noise `n` (variance
+//! `sigma^2`) on the measured output reaches column `c` as `T_c g_c n` with `T_y = 1`,
+//! `T_u = 0` in open loop and `T_y = S = A / (A + B F C)`, `T_u = -F C S` in closed loop
+//! (`F` the input's intersample factor, `C` the controller). Then
+//! `E[Re(Phi_n' W Phi_n)] = sigma^2 G` with the unit noise Gram
+//!
+//! ```text
+//! G_cd = Re sum_k w_k sum_{samples t} conj(T_c g_c)(k, t) (T_d g_d)(k, t),
+//! ```
+//!
+//! exact in open loop (`E[conj(FFT[chi n]) FFT[chi' n]] = sigma^2 sum_t chi chi'`) and a
+//! frozen-symbol approximation in closed loop. The sum over samples is a Gauss-Legendre
+//! quadrature over the record (the integrands are smooth), and the sum over bins is done
+//! once per node for the moments `sum_k w_k conj(T_s (j w)^p) T_s' (j w)^p'`, so `G` costs
+//! `nodes x bins x (na + nb + 2)^2`, not `nodes x bins x P^2`.
+//!
+//! Each pass: weights `w_k = 2 / v_k` with `v_k` the local mean of `|E_k|^2 / (1 - h_k)`
+//! (`h_k` the bin's mean leverage), then `G`, the noise level `lambda = 1 / mu_max` with
+//! `mu_max` the largest eigenvalue of `L^-1 G L^-T` (`M = L L'`, Jacobi-scaled), and the
+//! solve `(Re(A' W A) + S^-1 - lambda G_AA) x = Re(A' W r) + lambda G_A,fix` (`r = -phi_fix`).
+//! The passes stop when no coefficient trajectory `a_n(t)` moves by more than
+//! [`TOLERANCE`] of its largest magnitude.
+
+use faer::{Mat, Par, Side as FaerSide};
+use num_complex::Complex64;
+
+use crate::basis::{CoefficientBasis, HilbertSe};
+use crate::controller::Controller;
+use crate::error::{EstimatorError, Result};
+use crate::estimator::{LtvEstimator, Problem, Spectra, Unknown, local_mean, residuals};
+use crate::solve::{Normal, scaled_condition, solve_spd, spd_inverse};
+
+mod sandwich;
+mod symbols;
+
+use symbols::{ColumnSymbol, Quadrature, column_symbols, symbol_terms};
+
+/// Where white sensor noise on the measured output goes.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum Feedback {
+    /// Open loop: the input is not affected by the output's noise.
+    #[default]
+    Open,
+    /// Closed loop `u = C (r - y_meas)`: the noise is fed back through this controller.
+    Closed(Controller),
+}
+
+/// Largest number of prior-std updates inside one pass.
+const PRIOR_ITERATIONS: usize = 50;
+/// Largest number of GTLS passes.
+pub const MAX_PASSES: usize = 20;
+/// The passes stop when no coefficient trajectory moves by more than this fraction of its
+/// largest magnitude.
+pub const TOLERANCE: f64 = 1e-5;
+
+/// What the refinement returns.
+pub(crate) struct Refined {
+    pub x: Vec<f64>,
+    pub covariance: Mat<f64>,
+    /// `v_k = E|E_k|^2` per bin (the weights are `2 / v_k`).
+    pub noise_variance: Vec<f64>,
+    /// Estimated variance of the sensor noise per sample, `lambda`.
+    pub sensor_variance: f64,
+    pub passes: usize,
+    pub converged: bool,
+    pub last_change: f64,
+    pub condition: f64,
+    /// Prior std of each varying coefficient after the passes.
+    pub prior_std: Vec<f64>,
+}
+
+/// The GTLS machinery for one problem.
+pub(crate) struct Gtls<'a> {
+    estimator: &'a LtvEstimator,
+    spectra: &'a Spectra,
+    problem: &'a Problem,
+    basis: &'a HilbertSe,
+    feedback: &'a Feedback,
+    symbols: Vec<ColumnSymbol>,
+    /// Nodes of the Gram's quadrature, and per node and column the terms `(pair, coefficient)`.
+    nodes: Quadrature,
+    terms: Vec<Vec<Vec<(usize, f64)>>>,
+    /// `F C` on the band bins (closed loop), else empty.
+    loop_gain_factor: Vec<Complex64>,
+    /// Number of `(side, power)` pairs: `na + 1 + nb + 1`.
+    pairs: usize,
+    /// Real and imaginary parts of the columns (bins x P), for the leverage of every pass.
+    columns_re: Mat<f64>,
+    columns_im: Mat<f64>,
+}
+
+/// One GTLS solve: the noise level `lambda` and `H = G0 + S^-1 - lambda G_AA`.
+struct Solved {
+    lambda: f64,
+    h: Mat<f64>,
+}
+
+/// The weights of one pass and the normal equations and prior precisions they give.
+struct Weighting {
+    weights: Vec<f64>,
+    normal: Normal,
+    /// Absolute prior precision `1 / s^2` of each group of varying coefficients.
+    lambda_abs: Vec<f64>,
+    precision: Vec<f64>,
+}
+
+impl<'a> Gtls<'a> {
+    pub(crate) fn new(
+        estimator: &'a LtvEstimator,
+        spectra: &'a Spectra,
+        problem: &'a Problem,
+        basis: &'a HilbertSe,
+        feedback: &'a Feedback,
+    ) -> Self {
+        let structure = &estimator.structure;
+        let symbols = column_symbols(structure, problem);
+        let panels = (2 * basis.len()).max(24);
+        let nodes = Quadrature::new(spectra.n, spectra.ts, panels);
+        let terms = nodes
+            .times
+            .iter()
+            .map(|t| {
+                symbols
+                    .iter()
+                    .map(|s| symbol_terms(*s, *t, basis, structure.na))
+                    .collect()
+            })
+            .collect();
+        let loop_gain_factor = match feedback {
+            Feedback::Open => Vec::new(),
+            Feedback::Closed(c) => spectra
+                .jw
+                .iter()
+                .zip(&spectra.input_factor)
+                .map(|(s, f)| f * c.response(s.im, spectra.ts))
+                .collect(),
+        };
+        let (bins, p) = (spectra.jw.len(), problem.columns.len());
+        Self {
+            estimator,
+            spectra,
+            problem,
+            basis,
+            feedback,
+            symbols,
+            nodes,
+            terms,
+            loop_gain_factor,
+            pairs: structure.na + structure.nb + 2,
+            columns_re: Mat::from_fn(bins, p, |k, c| problem.columns[c][k].re),
+            columns_im: Mat::from_fn(bins, p, |k, c| problem.columns[c][k].im),
+        }
+    }
+
+    /// Every free coefficient's trajectory at the quadrature nodes.
+    fn trajectories(&self, x: &[f64]) -> Vec<Vec<f64>> {
+        let free = self.estimator.structure.free.len();
+        let mut out = vec![vec![0.0; self.nodes.times.len()]; free];
+        for (q, t) in self.nodes.times.iter().enumerate() {
+            for (unknown, value) in self.problem.unknowns.iter().zip(x) {
+                match *unknown {
+                    Unknown::Constant(i) => out[i][q] += value,
+                    Unknown::Deviation(i, j) => out[i][q] += value * self.basis.eval(j, *t, 0),
+                    _ => {}
+                }
+            }
+        }
+        out
+    }
+
+    /// Mean leverage `h_k = (w_k / 2) Re(a_k^H H^-1 a_k)` of each bin's two real rows.
+    fn leverage(&self, weights: &[f64], inverse: &Mat<f64>) -> Vec<f64> {
+        let (re, im) = (&self.columns_re, &self.columns_im);
+        let (re_h, im_h) = (re * inverse, im * inverse);
+        (0..weights.len())
+            .map(|k| {
+                let quad: f64 = (0..re.ncols())
+                    .map(|c| re_h[(k, c)] * re[(k, c)] + im_h[(k, c)] * im[(k, c)])
+                    .sum();
+                0.5 * weights[k] * quad
+            })
+            .collect()
+    }
+
+    /// One GTLS solve at fixed weights: the estimate, `lambda` and `H`.
+    fn solve(&self, weighting: &Weighting, gram: &Mat<f64>) -> Result<(Vec<f64>, Solved)> {
+        let (normal, precision) = (&weighting.normal, &weighting.precision);
+        let p = normal.scale.len();
+        // Augmented M, Jacobi-scaled, with a tiny ridge (noiseless data make it singular).
+        let m_aug = |i: usize, j: usize| -> f64 {
+            match (i < p, j < p) {
+                (true, true) => normal.g0[(i, j)] + if i == j { precision[i] } else { 0.0 },
+                (true, false) => -normal.rhs[i],
+                (false, true) => -normal.rhs[j],
+                (false, false) => normal.b0,
+            }
+        };
+        let d: Vec<f64> = (0..=p).map(|i| 1.0 / m_aug(i, i).sqrt()).collect();
+        let ms = Mat::from_fn(p + 1, p + 1, |i, j| {
+            d[i] * m_aug(i, j) * d[j] + if i == j { 1e-13 } else { 0.0 }
+        });
+        let gs = Mat::from_fn(p + 1, p + 1, |i, j| d[i] * gram[(i, j)] * d[j]);
+        let llt = ms.llt(FaerSide::Lower).map_err(|_| EstimatorError::Singular {
+            condition: f64::INFINITY,
+            hint: "the augmented normal matrix of the errors-in-variables solve is not positive definite",
+        })?;
+        let l = llt.L();
+        let mut x = gs.clone();
+        faer::linalg::triangular_solve::solve_lower_triangular_in_place(l, x.as_mut(), Par::Seq);
+        let mut k = x.transpose().to_owned();
+        faer::linalg::triangular_solve::solve_lower_triangular_in_place(l, k.as_mut(), Par::Seq);
+        let k_sym = Mat::from_fn(p + 1, p + 1, |i, j| 0.5 * (k[(i, j)] + k[(j, i)]));
+        let mu_max = k_sym
+            .self_adjoint_eigenvalues(FaerSide::Lower)
+            .ok()
+            .and_then(|ev| ev.last().copied())
+            .unwrap_or(0.0);
+        let lambda = if mu_max > 0.0 && mu_max.is_finite() {
+            1.0 / mu_max
+        } else {
+            0.0
+        };
+        let regularised = normal.regularised(precision);
+        let h = Mat::from_fn(p, p, |i, j| regularised[(i, j)] - lambda * gram[(i, j)]);
+        let rhs: Vec<f64> = (0..p)
+            .map(|i| normal.rhs[i] + lambda * gram[(i, p)])
+            .collect();
+        let x = solve_spd(&h, &rhs)?;
+        Ok((x, Solved { lambda, h }))
+    }
+
+    /// MacKay's update of each group's prior precision `1 / s^2`:
+    /// `s^2 = sum_j theta_j^2 / u_j / gamma`, `gamma = sum_j (1 - Cov_jj / (s^2 u_j))`, with
+    /// `u_j` the unit-std prior variance of basis function `j`.
+    fn prior_update(&self, x: &[f64], covariance: &Mat<f64>, lambda_abs: &[f64]) -> Vec<f64> {
+        let groups = lambda_abs.len();
+        let mut energy = vec![0.0; groups];
+        let mut gamma = vec![0.0; groups];
+        for (e, unknown) in self.problem.unknowns.iter().enumerate() {
+            if let Unknown::Deviation(i, _) = *unknown {
+                let g = self.estimator.group(i);
+                let u = self.problem.unit_variance[e];
+                let s2 = 1.0 / lambda_abs[g];
+                energy[g] += x[e] * x[e] / u;
+                gamma[g] += 1.0 - covariance[(e, e)] / (s2 * u);
+            }
+        }
+        (0..groups)
+            .map(|g| {
+                if gamma[g] > 0.0 && energy[g] > 0.0 && energy[g].is_finite() {
+                    gamma[g] / energy[g]
+                } else {
+                    lambda_abs[g]
+                }
+            })
+            .collect()
+    }
+
+    /// The weights `2 / v_k` for the next pass at estimate `x`: `v_k` the local mean of
+    /// `|E_k|^2 / (1 - h_k)` with the leverage at the current weights. `None` for an exact
+    /// fit (nothing to weight or correct).
+    fn reweighted(&self, x: &[f64], current: &Weighting) -> Result<Option<Vec<f64>>> {
+        let inverse = spd_inverse(&current.normal.regularised(&current.precision))?;
+        let leverage = self.leverage(&current.weights, &inverse);
+        let raw: Vec<f64> = residuals(self.problem, x)
+            .iter()
+            .zip(&leverage)
+            .map(|(e, h)| e.norm_sqr() / (1.0 - h.clamp(0.0, 0.5)))
+            .collect();
+        let variance = local_mean(&raw, self.estimator.noise_window_bins());
+        if variance.iter().any(|v| !(*v > 0.0 && v.is_finite())) {
+            return Ok(None);
+        }
+        Ok(Some(variance.iter().map(|v| 2.0 / v).collect()))
+    }
+
+    /// The normal equations and prior precisions for `weights` and `lambda_abs`.
+    fn weighting(&self, weights: Vec<f64>, lambda_abs: Vec<f64>) -> Result<Weighting> {
+        let normal = Normal::new(&self.problem.columns, &self.problem.rhs, &weights)?;
+        let precision = self
+            .estimator
+            .relative_precision(self.problem, &normal, &lambda_abs);
+        Ok(Weighting {
+            weights,
+            normal,
+            lambda_abs,
+            precision,
+        })
+    }
+
+    /// The evidence of the (biased) least-squares fit underrates the variation at low SNR:
+    /// re-estimate each group's prior std by MacKay's fixed point with the corrected
+    /// posterior (the noise level is known here), solving again after each update, until
+    /// no precision moves by more than 1e-3 (in log).
+    fn tune_prior(
+        &self,
+        mut solution: (Vec<f64>, Solved),
+        weighting: &mut Weighting,
+        gram: &Mat<f64>,
+    ) -> Result<(Vec<f64>, Solved)> {
+        for _ in 0..PRIOR_ITERATIONS {
+            let inverse = spd_inverse(&solution.1.h)?;
+            let updated = self.prior_update(&solution.0, &inverse, &weighting.lambda_abs);
+            let moved = updated
+                .iter()
+                .zip(&weighting.lambda_abs)
+                .map(|(a, b)| (a / b).ln().abs())
+                .fold(0.0, f64::max);
+            weighting.precision =
+                self.estimator
+                    .relative_precision(self.problem, &weighting.normal, &updated);
+            weighting.lambda_abs = updated;
+            solution = self.solve(weighting, gram)?;
+            if moved < 1e-3 {
+                break;
+            }
+        }
+        Ok(solution)
+    }
+
+    /// Run the passes from the least-squares estimate `x0` with absolute weights `w0`.
+    pub(crate) fn refine(
+        &self,
+        x0: &[f64],
+        w0: &[f64],
+        lambda_abs: &[f64],
+        sandwich: bool,
+    ) -> Result<Refined> {
+        let mut weighting = self.weighting(w0.to_vec(), lambda_abs.to_vec())?;
+        let mut x = x0.to_vec();
+        let mut trajectories = self.trajectories(&x);
+        let (mut passes, mut converged, mut last_change) = (0, false, f64::NAN);
+        let mut solved = None;
+        for pass in 0..MAX_PASSES {
+            if pass > 0 {
+                // The first pass keeps the least-squares weights, so that a noiseless
+                // record, where lambda ~ 0, keeps its least-squares estimate.
+                match self.reweighted(&x, &weighting)? {
+                    Some(weights) => {
+                        weighting = self.weighting(weights, weighting.lambda_abs)?;
+                    }
+                    None => break,
+                }
+            }
+            let gram = self.gram(&augmented(&x), &weighting.weights);
+            let mut solution = self.solve(&weighting, &gram)?;
+            if pass > 0 && self.estimator.prior_is_tuned() {
+                solution = self.tune_prior(solution, &mut weighting, &gram)?;
+            }
+            passes += 1;
+            let next_trajectories = self.trajectories(&solution.0);
+            last_change = largest_change(&trajectories, &next_trajectories);
+            trajectories = next_trajectories;
+            x = solution.0;
+            solved = Some(solution.1);
+            if last_change < TOLERANCE {
+                converged = true;
+                break;
+            }
+        }
+        let Solved { lambda, h } = solved.expect("the first pass never stops before its solve");
+        let condition = scaled_condition(&h);
+        if condition.is_nan() || condition >= 1e14 {
+            return Err(EstimatorError::Singular {
+                condition,
+                hint: "collinear regressors after the errors-in-variables correction",
+            });
+        }
+        let h_inverse = spd_inverse(&h)?;
+        let variance: Vec<f64> = weighting.weights.iter().map(|w| 2.0 / w).collect();
+        let covariance = if sandwich {
+            self.sandwich(
+                &augmented(&x),
+                &weighting.weights,
+                &variance,
+                &weighting.precision,
+                &h_inverse,
+            )
+        } else {
+            h_inverse
+        };
+        Ok(Refined {
+            prior_std: weighting
+                .lambda_abs
+                .iter()
+                .map(|l| 1.0 / l.sqrt())
+                .collect(),
+            x,
+            covariance,
+            noise_variance: variance,
+            sensor_variance: lambda,
+            passes,
+            converged,
+            last_change,
+            condition,
+        })
+    }
+}
+
+/// `[x; 1]`: the estimate with the fixed coefficient's 1.
+fn augmented(x: &[f64]) -> Vec<f64> {
+    let mut x_aug = x.to_vec();
+    x_aug.push(1.0);
+    x_aug
+}
+
+/// The largest change of any trajectory relative to its largest magnitude.
+fn largest_change(old: &[Vec<f64>], new: &[Vec<f64>]) -> f64 {
+    old.iter()
+        .zip(new)
+        .map(|(old, new)| {
+            let size = old.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let moved = old
+                .iter()
+                .zip(new)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            moved / size.max(f64::MIN_POSITIVE)
+        })
+        .fold(0.0, f64::max)
+}

@@ -1,0 +1,132 @@
+//! The sandwich covariance: the equation error's correlation across bins from the frozen
+//! `A(t, j w)` (see the parent module's docs).
+
+use std::f64::consts::PI;
+
+use faer::Mat;
+use num_complex::Complex64;
+
+use crate::basis::CoefficientBasis;
+
+use super::Gtls;
+use super::symbols::{Quadrature, polynomials, symbol_terms};
+
+impl Gtls<'_> {
+    /// Banded correlation of the equation error across bins from the frozen `A(t, j w)`:
+    /// `rho(k, k + d)` for `|d| <= half_width`, from
+    /// `c(k, k') = sum_t A(t, j w_k) conj(A(t, j w_k')) exp(-j (w_k - w_k') t)`.
+    fn correlation(&self, x_aug: &[f64], half_width: usize) -> Vec<Vec<Complex64>> {
+        let na = self.estimator.structure.na;
+        let panels = (2 * (self.basis.len() + half_width) + 8).max(32);
+        let nodes = Quadrature::new(self.spectra.n, self.spectra.ts, panels);
+        let record = self.spectra.n as f64 * self.spectra.ts;
+        // A's coefficients at the sandwich's nodes (re-evaluate the symbols there).
+        let nb = self.estimator.structure.nb;
+        let alphas: Vec<Vec<f64>> = nodes
+            .times
+            .iter()
+            .map(|t| {
+                let terms: Vec<Vec<(usize, f64)>> = self
+                    .symbols
+                    .iter()
+                    .map(|s| symbol_terms(*s, *t, self.basis, na))
+                    .collect();
+                polynomials(&terms, x_aug, na, nb).0
+            })
+            .collect();
+        let offsets: Vec<i64> = (-(half_width as i64)..=half_width as i64).collect();
+        // Gamma_{p p'}(d) = sum_t a_p(t) a_p'(t) exp(j 2 pi d t / T).
+        let gamma: Vec<Vec<Complex64>> = offsets
+            .iter()
+            .map(|d| {
+                let mut g = vec![Complex64::new(0.0, 0.0); (na + 1) * (na + 1)];
+                for ((t, w), a) in nodes.times.iter().zip(&nodes.weights).zip(&alphas) {
+                    let phase = Complex64::from_polar(*w, 2.0 * PI * *d as f64 * t / record);
+                    for p in 0..=na {
+                        for p2 in 0..=na {
+                            g[p * (na + 1) + p2] += phase * a[p] * a[p2];
+                        }
+                    }
+                }
+                g
+            })
+            .collect();
+        let bins = self.spectra.jw.len();
+        let c = |k: usize, d_index: usize| -> Complex64 {
+            let k2 = k as i64 + offsets[d_index];
+            let (s1, s2) = (self.spectra.jw[k], self.spectra.jw[k2 as usize]);
+            let mut acc = Complex64::new(0.0, 0.0);
+            for p in 0..=na {
+                for p2 in 0..=na {
+                    acc += s1.powu(p as u32)
+                        * s2.powu(p2 as u32).conj()
+                        * gamma[d_index][p * (na + 1) + p2];
+                }
+            }
+            acc
+        };
+        let centre = half_width;
+        let diagonal: Vec<f64> = (0..bins).map(|k| c(k, centre).re.max(0.0)).collect();
+        (0..bins)
+            .map(|k| {
+                (0..offsets.len())
+                    .map(|di| {
+                        let k2 = k as i64 + offsets[di];
+                        if k2 < 0 || k2 >= bins as i64 {
+                            return Complex64::new(0.0, 0.0);
+                        }
+                        let norm = (diagonal[k] * diagonal[k2 as usize]).sqrt();
+                        if norm > 0.0 {
+                            c(k, di) / norm
+                        } else {
+                            Complex64::new(0.0, 0.0)
+                        }
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// Sandwich covariance `H^-1 (F + S^-1) H^-1`, `F = 1/2 Re(Psi^H C_E Psi)`,
+    /// `Psi = W Phi_A`, `C_E(k, k') = sqrt(v_k v_k') rho(k, k')`.
+    pub(super) fn sandwich(
+        &self,
+        x_aug: &[f64],
+        weights: &[f64],
+        variance: &[f64],
+        precision: &[f64],
+        h_inverse: &Mat<f64>,
+    ) -> Mat<f64> {
+        let bins = weights.len();
+        let p = self.problem.columns.len();
+        let half_width = (self.basis.len() + 8).min(bins.saturating_sub(1));
+        let rho = self.correlation(x_aug, half_width);
+        let psi = |k: usize, c: usize| self.problem.columns[c][k] * weights[k];
+        let sd: Vec<f64> = variance.iter().map(|v| v.sqrt()).collect();
+        // Y = C_E Psi (banded).
+        let mut y_re = Mat::<f64>::zeros(bins, p);
+        let mut y_im = Mat::<f64>::zeros(bins, p);
+        for k in 0..bins {
+            for (di, r) in rho[k].iter().enumerate() {
+                let k2 = k as i64 + di as i64 - half_width as i64;
+                if k2 < 0 || k2 >= bins as i64 || r.norm() == 0.0 {
+                    continue;
+                }
+                let k2 = k2 as usize;
+                let ckk = r * (sd[k] * sd[k2]);
+                for c in 0..p {
+                    let v = ckk * psi(k2, c);
+                    y_re[(k, c)] += v.re;
+                    y_im[(k, c)] += v.im;
+                }
+            }
+        }
+        let z_re = Mat::from_fn(bins, p, |k, c| psi(k, c).re);
+        let z_im = Mat::from_fn(bins, p, |k, c| psi(k, c).im);
+        let fisher = (z_re.transpose() * &y_re + z_im.transpose() * &y_im) * 0.5;
+        let middle = Mat::from_fn(p, p, |i, j| {
+            0.5 * (fisher[(i, j)] + fisher[(j, i)]) + if i == j { precision[i] } else { 0.0 }
+        });
+        h_inverse * &middle * h_inverse
+    }
+}
