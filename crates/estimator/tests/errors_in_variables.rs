@@ -304,3 +304,35 @@ fn open_loop_gtls_is_unbiased_with_honest_bands_at_every_snr() {
         check("open loop GTLS", snr, &level(&runs));
     }
 }
+
+#[test]
+fn the_same_noisy_record_gives_the_same_numbers_to_the_bit() {
+    let (u, y) = ol_record();
+    let mut rng = ChaCha8Rng::seed_from_u64(99);
+    let normal = Normal::new(0.0, 0.1 * rms(&y)).unwrap();
+    let noisy: Vec<f64> = y.iter().map(|v| v + normal.sample(&mut rng)).collect();
+    let estimator = ol_estimator(Method::Gtls);
+    let first = estimator.fit(&u, &noisy, OL_TS).unwrap();
+    // Repeated fits while the other core is busy too: the parallel parts must not change
+    // the order of any sum.
+    let again: Vec<[u64; 3]> = (0..16)
+        .into_par_iter()
+        .map(|_| {
+            let fit = estimator.fit(&u, &noisy, OL_TS).unwrap();
+            [
+                fit.coefficient("a2", 0.0).unwrap().to_bits(),
+                fit.coefficient_std("a1", 0.0).unwrap().to_bits(),
+                fit.diagnostics.sensor_noise_variance.unwrap().to_bits(),
+            ]
+        })
+        .collect();
+    let expected = [
+        first.coefficient("a2", 0.0).unwrap().to_bits(),
+        first.coefficient_std("a1", 0.0).unwrap().to_bits(),
+        first.diagnostics.sensor_noise_variance.unwrap().to_bits(),
+    ];
+    assert!(
+        again.iter().all(|a| *a == expected),
+        "{again:?} vs {expected:?}"
+    );
+}

@@ -235,18 +235,19 @@ impl Gtls<'_> {
             }
             g
         };
-        let total = (0..self.nodes.times.len())
+        // The nodes in parallel, summed in their order: a parallel reduce would add them in
+        // an order that depends on the scheduling, and the same record would not give the
+        // same numbers to the last bit.
+        let contributions: Vec<Vec<f64>> = (0..self.nodes.times.len())
             .into_par_iter()
             .map(contribution)
-            .reduce(
-                || vec![0.0; size * size],
-                |mut a, b| {
-                    for (x, y) in a.iter_mut().zip(b) {
-                        *x += y;
-                    }
-                    a
-                },
-            );
+            .collect();
+        let mut total = vec![0.0; size * size];
+        for part in contributions {
+            for (x, y) in total.iter_mut().zip(part) {
+                *x += y;
+            }
+        }
         Mat::from_fn(size, size, |i, j| {
             let (lo, hi) = if i <= j { (i, j) } else { (j, i) };
             total[lo * size + hi]
