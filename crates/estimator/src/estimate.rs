@@ -6,8 +6,9 @@ use num_complex::Complex64;
 
 use crate::basis::{CoefficientBasis, HilbertSe};
 use crate::error::{EstimatorError, Result};
-use crate::estimator::{LtvEstimator, Method, Spectra, Unknown};
+use crate::estimator::{LtvEstimator, Method, Unknown};
 use crate::model::{Coefficient, Side};
+use crate::spectra::Spectra;
 
 /// What the fit reports besides the coefficients.
 #[derive(Debug, Clone, PartialEq)]

@@ -76,6 +76,7 @@
 //!   regression", Statistics and Computing 30, 2020.
 
 pub mod basis;
+mod builder;
 pub mod controller;
 pub mod error;
 pub mod estimate;
@@ -83,6 +84,8 @@ pub mod estimator;
 pub mod gtls;
 pub mod model;
 mod solve;
+mod spectra;
+mod tuning;
 
 pub use basis::{CoefficientBasis, HilbertSe};
 pub use controller::{Controller, ControllerEstimate, estimate_digital_pid};

@@ -35,8 +35,9 @@ use num_complex::Complex64;
 use crate::basis::{CoefficientBasis, HilbertSe};
 use crate::controller::Controller;
 use crate::error::{EstimatorError, Result};
-use crate::estimator::{LtvEstimator, Problem, Spectra, Unknown, local_mean, residuals};
+use crate::estimator::{LtvEstimator, Problem, Unknown, local_mean, residuals};
 use crate::solve::{Normal, scaled_condition, solve_spd, spd_inverse};
+use crate::spectra::Spectra;
 
 mod sandwich;
 mod symbols;
@@ -275,7 +276,7 @@ impl<'a> Gtls<'a> {
             .zip(&leverage)
             .map(|(e, h)| e.norm_sqr() / (1.0 - h.clamp(0.0, 0.5)))
             .collect();
-        let variance = local_mean(&raw, self.estimator.noise_window_bins());
+        let variance = local_mean(&raw, self.estimator.noise_window_bins);
         if variance.iter().any(|v| !(*v > 0.0 && v.is_finite())) {
             return Ok(None);
         }

@@ -6,8 +6,9 @@ use num_complex::Complex64;
 use rayon::prelude::*;
 
 use crate::basis::{CoefficientBasis, HilbertSe};
-use crate::estimator::{Problem, Unknown, binomial};
+use crate::estimator::{Problem, Unknown};
 use crate::model::{ModelStructure, Side};
+use crate::spectra::binomial;
 
 use super::{Feedback, Gtls};
 

@@ -1,0 +1,247 @@
+//! The builder of an [`LtvEstimator`] and the settings it takes: every setter is checked
+//! by [`LtvEstimatorBuilder::build`].
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{EstimatorError, Result};
+use crate::estimator::LtvEstimator;
+use crate::gtls::Feedback;
+use crate::model::ModelStructure;
+
+/// How the input behaves between samples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Intersample {
+    /// Sampled band-limited signal: the DFT is the Fourier coefficient.
+    #[default]
+    BandLimited,
+    /// Zero-order hold: `u[n]` held over `[n Ts, (n+1) Ts)`; the input's DFT is multiplied
+    /// by `(1 - exp(-j w Ts)) / (j w Ts)`.
+    Zoh,
+}
+
+/// How the coefficients are solved for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Least squares, then regularised generalised total least squares with the noise Gram
+    /// of the regressors (consistent under sensor noise on the output, in open and closed
+    /// loop; `docs/method.md`, "Noisy measurements").
+    #[default]
+    Gtls,
+    /// Least squares with IWLS only (biased when the measured output is noisy).
+    Ls,
+}
+
+/// A hyperparameter fixed by the user or tuned by the evidence.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Hyper {
+    /// Maximise the log marginal likelihood.
+    Auto,
+    /// This value.
+    Fixed(f64),
+}
+
+/// Builder of an [`LtvEstimator`]; every setter is checked by [`LtvEstimatorBuilder::build`].
+#[derive(Debug, Clone)]
+pub struct LtvEstimatorBuilder {
+    na: usize,
+    nb: usize,
+    varying: Vec<String>,
+    fixed: String,
+    band_hz: Option<[f64; 2]>,
+    length_scale: Hyper,
+    prior_std: Hyper,
+    iwls_iterations: usize,
+    tolerance: f64,
+    smooth_term: bool,
+    transient_terms: Option<usize>,
+    intersample: Intersample,
+    padding_factor: f64,
+    cutoff: f64,
+    basis_count: Option<usize>,
+    noise_window_bins: usize,
+    method: Method,
+    feedback: Feedback,
+    sandwich: bool,
+}
+
+impl Default for LtvEstimatorBuilder {
+    fn default() -> Self {
+        Self {
+            na: 2,
+            nb: 0,
+            varying: Vec::new(),
+            fixed: "b0".into(),
+            band_hz: None,
+            length_scale: Hyper::Auto,
+            prior_std: Hyper::Auto,
+            iwls_iterations: 3,
+            tolerance: 1e-6,
+            smooth_term: true,
+            transient_terms: None,
+            intersample: Intersample::BandLimited,
+            padding_factor: 2.0,
+            cutoff: 4.0,
+            basis_count: None,
+            noise_window_bins: 31,
+            method: Method::Gtls,
+            feedback: Feedback::Open,
+            sandwich: true,
+        }
+    }
+}
+
+impl LtvEstimatorBuilder {
+    /// Orders `na` (output) and `nb` (input). Default 2, 0.
+    pub fn orders(mut self, na: usize, nb: usize) -> Self {
+        self.na = na;
+        self.nb = nb;
+        self
+    }
+    /// The time-varying coefficients by name (`"a0"`, `"b1"`, ...); the others are constant.
+    pub fn varying<S: AsRef<str>>(mut self, names: impl IntoIterator<Item = S>) -> Self {
+        self.varying = names.into_iter().map(|s| s.as_ref().to_string()).collect();
+        self
+    }
+    /// The coefficient fixed to 1 (default `"b0"`).
+    pub fn fixed(mut self, name: &str) -> Self {
+        self.fixed = name.to_string();
+        self
+    }
+    /// The band `[f_min, f_max]` in Hz (required).
+    pub fn band_hz(mut self, f_min: f64, f_max: f64) -> Self {
+        self.band_hz = Some([f_min, f_max]);
+        self
+    }
+    /// Fixed SE length scale in seconds (default: tuned by the evidence).
+    pub fn length_scale_s(mut self, length_scale_s: f64) -> Self {
+        self.length_scale = Hyper::Fixed(length_scale_s);
+        self
+    }
+    /// Length scale fixed or `Hyper::Auto`.
+    pub fn length_scale(mut self, length_scale: Hyper) -> Self {
+        self.length_scale = length_scale;
+        self
+    }
+    /// Fixed prior std of every varying coefficient, in its units (default: evidence).
+    pub fn prior_std(mut self, prior_std: f64) -> Self {
+        self.prior_std = Hyper::Fixed(prior_std);
+        self
+    }
+    /// Prior std fixed or `Hyper::Auto`.
+    pub fn prior(mut self, prior_std: Hyper) -> Self {
+        self.prior_std = prior_std;
+        self
+    }
+    /// IWLS reweighted solves after the first (default 3; 0 = one global noise level).
+    pub fn iwls(mut self, iterations: usize) -> Self {
+        self.iwls_iterations = iterations;
+        self
+    }
+    /// Stop IWLS when the relative change of the estimate is below this (default 1e-6).
+    pub fn tolerance(mut self, tolerance: f64) -> Self {
+        self.tolerance = tolerance;
+        self
+    }
+    /// Include the smooth term `f(t)` (default true).
+    pub fn smooth_term(mut self, on: bool) -> Self {
+        self.smooth_term = on;
+        self
+    }
+    /// Number of transient terms (default `max(na, nb) + 2`).
+    pub fn transient_terms(mut self, terms: usize) -> Self {
+        self.transient_terms = Some(terms);
+        self
+    }
+    /// Input intersample behaviour (default band-limited).
+    pub fn intersample(mut self, intersample: Intersample) -> Self {
+        self.intersample = intersample;
+        self
+    }
+    /// Padding `L' = factor * l` of the reduced-rank basis (default 2).
+    pub fn padding_factor(mut self, factor: f64) -> Self {
+        self.padding_factor = factor;
+        self
+    }
+    /// Explicit basis size `J` (default: smallest with `pi J / (2L) >= 4 / l`).
+    pub fn basis_count(mut self, count: usize) -> Self {
+        self.basis_count = Some(count);
+        self
+    }
+    /// Width in bins of the local mean that estimates the noise variance (default 31).
+    pub fn noise_window_bins(mut self, bins: usize) -> Self {
+        self.noise_window_bins = bins;
+        self
+    }
+
+    /// Least squares or errors-in-variables (default [`Method::Gtls`]).
+    pub fn method(mut self, method: Method) -> Self {
+        self.method = method;
+        self
+    }
+    /// Where the output's sensor noise goes (default open loop); in closed loop give the
+    /// controller, so that the noise fed back into the input is accounted for.
+    pub fn feedback(mut self, feedback: Feedback) -> Self {
+        self.feedback = feedback;
+        self
+    }
+    /// With [`Method::Gtls`], report the sandwich covariance built with the equation
+    /// error's correlation across bins (default true) instead of `(M - lambda G)^-1`.
+    pub fn sandwich(mut self, on: bool) -> Self {
+        self.sandwich = on;
+        self
+    }
+
+    /// Validate and build.
+    pub fn build(self) -> Result<LtvEstimator> {
+        if let Feedback::Closed(controller) = &self.feedback {
+            controller.validate()?;
+        }
+        let structure = ModelStructure::new(self.na, self.nb, &self.varying, &self.fixed)?;
+        let band_hz = self.band_hz.ok_or(EstimatorError::MissingBand)?;
+        for (what, h) in [
+            ("length_scale_s", self.length_scale),
+            ("prior_std", self.prior_std),
+        ] {
+            if let Hyper::Fixed(v) = h
+                && !(v.is_finite() && v > 0.0)
+            {
+                return Err(EstimatorError::NotPositive { what, value: v });
+            }
+        }
+        for (what, v) in [
+            ("tolerance", self.tolerance),
+            ("padding_factor", self.padding_factor),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(EstimatorError::NotPositive { what, value: v });
+            }
+        }
+        if self.basis_count == Some(0) {
+            return Err(EstimatorError::NotPositive {
+                what: "basis_count",
+                value: 0.0,
+            });
+        }
+        let transient_terms = self.transient_terms.unwrap_or(self.na.max(self.nb) + 2);
+        Ok(LtvEstimator {
+            structure,
+            band_hz,
+            length_scale: self.length_scale,
+            prior_std: self.prior_std,
+            iwls_iterations: self.iwls_iterations,
+            tolerance: self.tolerance,
+            smooth_term: self.smooth_term,
+            transient_terms,
+            intersample: self.intersample,
+            padding_factor: self.padding_factor,
+            cutoff: self.cutoff,
+            basis_count: self.basis_count,
+            noise_window_bins: self.noise_window_bins.max(1),
+            method: self.method,
+            feedback: self.feedback,
+            sandwich: self.sandwich,
+        })
+    }
+}
