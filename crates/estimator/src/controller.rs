@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use ltvid_signals::RealDft;
 
-use crate::error::{EstimatorError, Result};
+use crate::error::{EstimatorError, Result, check_finite, check_sample_time};
 
 /// A controller's frequency response `C(j w)`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -62,50 +62,37 @@ pub enum Controller {
 impl Controller {
     /// Check that every parameter is finite (gains may be zero or negative).
     pub fn validate(&self) -> Result<()> {
-        let values: Vec<(&'static str, f64)> = match self {
+        // The filter corner: finite for the continuous PID; the digital one may be infinite
+        // (a plain difference, alpha = 0).
+        let (gains, filter_ok, filter) = match *self {
             Self::ContinuousPid {
                 p,
                 i,
                 d,
                 derivative_filter_hz,
-            } => {
-                let mut v = vec![
-                    ("controller.p", *p),
-                    ("controller.i", *i),
-                    ("controller.d", *d),
-                ];
-                if let Some(f) = derivative_filter_hz {
-                    if !(f.is_finite() && *f > 0.0) {
-                        return Err(EstimatorError::NotPositive {
-                            what: "controller.derivative_filter_hz",
-                            value: *f,
-                        });
-                    }
-                    v.push(("controller.derivative_filter_hz", *f));
-                }
-                v
-            }
+            } => (
+                [p, i, d],
+                derivative_filter_hz.is_none_or(|f| f.is_finite() && f > 0.0),
+                derivative_filter_hz.unwrap_or(f64::NAN),
+            ),
             Self::DigitalPid {
                 p,
                 i,
                 d,
                 derivative_filter_hz,
                 ..
-            } => {
-                if derivative_filter_hz.is_nan() || *derivative_filter_hz <= 0.0 {
-                    return Err(EstimatorError::NotPositive {
-                        what: "controller.derivative_filter_hz",
-                        value: *derivative_filter_hz,
-                    });
-                }
-                vec![
-                    ("controller.p", *p),
-                    ("controller.i", *i),
-                    ("controller.d", *d),
-                ]
-            }
+            } => ([p, i, d], derivative_filter_hz > 0.0, derivative_filter_hz),
         };
-        for (what, value) in values {
+        if !filter_ok {
+            return Err(EstimatorError::NotPositive {
+                what: "controller.derivative_filter_hz",
+                value: filter,
+            });
+        }
+        for (what, value) in ["controller.p", "controller.i", "controller.d"]
+            .into_iter()
+            .zip(gains)
+        {
             if !value.is_finite() {
                 return Err(EstimatorError::NonFiniteParameter { what, value });
             }
@@ -185,20 +172,9 @@ pub fn estimate_digital_pid(
         });
     }
     for (signal, x) in [("r", r), ("u", u), ("y", y)] {
-        if let Some(index) = x.iter().position(|v| !v.is_finite()) {
-            return Err(EstimatorError::NonFinite {
-                signal,
-                index,
-                value: x[index],
-            });
-        }
+        check_finite(signal, x)?;
     }
-    if !(ts.is_finite() && ts > 0.0) {
-        return Err(EstimatorError::NotPositive {
-            what: "sample time",
-            value: ts,
-        });
-    }
+    check_sample_time(ts)?;
     if n < 64 {
         return Err(EstimatorError::TooFewSamples {
             samples: n,
@@ -360,6 +336,69 @@ fn fit_for(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn validate_names_the_bad_parameter() {
+        let digital = |p: f64, filter: f64| Controller::DigitalPid {
+            p,
+            i: 1.0,
+            d: 1.0,
+            derivative_filter_hz: filter,
+            delay_samples: 0,
+        };
+        let continuous = |filter: Option<f64>| Controller::ContinuousPid {
+            p: 1.0,
+            i: 1.0,
+            d: 1.0,
+            derivative_filter_hz: filter,
+        };
+        let err = digital(f64::NAN, 10.0).validate().unwrap_err();
+        assert!(matches!(
+            err,
+            EstimatorError::NonFiniteParameter {
+                what: "controller.p",
+                ..
+            }
+        ));
+        for bad in [0.0, -1.0, f64::NAN] {
+            let err = digital(1.0, bad).validate().unwrap_err();
+            assert!(matches!(
+                err,
+                EstimatorError::NotPositive {
+                    what: "controller.derivative_filter_hz",
+                    ..
+                }
+            ));
+        }
+        for bad in [0.0, f64::INFINITY] {
+            let err = continuous(Some(bad)).validate().unwrap_err();
+            assert!(matches!(
+                err,
+                EstimatorError::NotPositive {
+                    what: "controller.derivative_filter_hz",
+                    ..
+                }
+            ));
+        }
+        // A plain difference (infinite corner) is a valid digital PID; no filter is valid.
+        assert!(digital(1.0, f64::INFINITY).validate().is_ok());
+        assert!(continuous(None).validate().is_ok());
+        let err = Controller::ContinuousPid {
+            p: 1.0,
+            i: 1.0,
+            d: f64::INFINITY,
+            derivative_filter_hz: None,
+        }
+        .validate()
+        .unwrap_err();
+        assert!(matches!(
+            err,
+            EstimatorError::NonFiniteParameter {
+                what: "controller.d",
+                ..
+            }
+        ));
+    }
 
     #[test]
     fn continuous_pid_response_is_the_closed_form() {

@@ -95,3 +95,27 @@ pub enum EstimatorError {
 
 /// Result alias of this crate.
 pub type Result<T> = std::result::Result<T, EstimatorError>;
+
+/// `Err(NonFinite)` naming the first NaN or infinite sample of `signal`.
+pub(crate) fn check_finite(signal: &'static str, x: &[f64]) -> Result<()> {
+    match x.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(EstimatorError::NonFinite {
+            signal,
+            index,
+            value: x[index],
+        }),
+        None => Ok(()),
+    }
+}
+
+/// `Err(NotPositive)` unless the sample time is positive and finite.
+pub(crate) fn check_sample_time(ts: f64) -> Result<()> {
+    if ts.is_finite() && ts > 0.0 {
+        Ok(())
+    } else {
+        Err(EstimatorError::NotPositive {
+            what: "sample time",
+            value: ts,
+        })
+    }
+}

@@ -5,7 +5,7 @@ use faer::Mat;
 use num_complex::Complex64;
 
 use crate::basis::{CoefficientBasis, HilbertSe};
-use crate::error::{EstimatorError, Result};
+use crate::error::{EstimatorError, Result, check_finite};
 use crate::estimator::{LtvEstimator, Method, Unknown};
 use crate::model::{Coefficient, Side};
 use crate::spectra::Spectra;
@@ -293,13 +293,7 @@ impl LtvEstimate {
                 y: self.spectra.n,
             });
         }
-        if let Some(index) = x.iter().position(|v| !v.is_finite()) {
-            return Err(EstimatorError::NonFinite {
-                signal: if side == Side::Output { "y" } else { "u" },
-                index,
-                value: x[index],
-            });
-        }
+        check_finite(if side == Side::Output { "y" } else { "u" }, x)?;
         let (na, nb) = self.orders();
         let max = if side == Side::Output { na } else { nb };
         let dft = self.spectra.band_dft(x, side);

@@ -9,7 +9,7 @@ pub use crate::builder::{Hyper, Intersample, LtvEstimatorBuilder, Method};
 pub use crate::spectra::binomial;
 
 use crate::basis::{CoefficientBasis, HilbertSe};
-use crate::error::{EstimatorError, Result};
+use crate::error::{EstimatorError, Result, check_finite, check_sample_time};
 use crate::estimate::{Diagnostics, LtvEstimate};
 use crate::gtls::{Feedback, Gtls};
 use crate::model::{Coefficient, ModelStructure, Side};
@@ -84,20 +84,9 @@ impl LtvEstimator {
             });
         }
         for (signal, x) in [("u", u), ("y", y)] {
-            if let Some(index) = x.iter().position(|v| !v.is_finite()) {
-                return Err(EstimatorError::NonFinite {
-                    signal,
-                    index,
-                    value: x[index],
-                });
-            }
+            check_finite(signal, x)?;
         }
-        if !(ts.is_finite() && ts > 0.0) {
-            return Err(EstimatorError::NotPositive {
-                what: "sample time",
-                value: ts,
-            });
-        }
+        check_sample_time(ts)?;
         let needed = 16.max(4 * (self.structure.na.max(self.structure.nb) + 2));
         if u.len() < needed {
             return Err(EstimatorError::TooFewSamples {
