@@ -26,7 +26,7 @@ use std::f64::consts::PI;
 
 use nalgebra::{Matrix2, SMatrix, Vector2};
 use num_complex::Complex64;
-use ode_solvers::{Rk4, System};
+use ode_solvers::System;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -35,6 +35,7 @@ use serde::{Deserialize, Serialize};
 use ltvid_signals::{LineSelection, MultisineSpec, PhaseMethod};
 
 use crate::Noise;
+use crate::digital::hold_interval;
 use crate::error::{Result, SimError, check_non_negative, check_positive};
 use crate::record::{Diagnostics, Record, Truth};
 use crate::setpoint::Setpoint;
@@ -463,20 +464,10 @@ impl JointExperiment {
                 plant,
                 voltage: held,
             };
-            let t = k as f64 * ts;
             // The held plant is time-invariant: integrate on the local interval [0, Ts], so
-            // the step count is exactly `steps_per_sample` (with absolute times, rounding in
-            // `t + Ts - t` can add a step).
-            let mut stepper = Rk4::new(system, 0.0, state, ts, h);
-            stepper
-                .integrate()
-                .map_err(|_| SimError::Diverged { t_s: t })?;
-            let last = *stepper.y_out().last().expect("at least the initial state");
+            // the step count is exactly `steps_per_sample`.
+            state = hold_interval(system, state, ts, h, k as f64 * ts)?;
             run.steps += self.steps_per_sample;
-            if !(last.iter().all(|v| v.is_finite()) && last[0].abs() < 1e6) {
-                return Err(SimError::Diverged { t_s: t + ts });
-            }
-            state = last;
             // One sample of computation delay: the command is held over the next interval.
             held = command;
         }

@@ -36,6 +36,7 @@
 //! J. Lataire et al., identification of a nonlinear system along a slowly varying setpoint
 //! as an LTV system (summarised in the project's design notes).
 
+mod digital;
 pub mod error;
 pub mod joint;
 pub mod ltv;

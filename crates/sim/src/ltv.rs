@@ -14,8 +14,6 @@
 //! held (zero-order hold) after a computation delay, so the sensor noise is fed back into
 //! the input as on a real rig.
 
-use std::f64::consts::PI;
-
 use nalgebra::{Vector2, Vector3};
 use ode_solvers::{Rk4, System};
 use rand::SeedableRng;
@@ -24,6 +22,7 @@ use rand_distr::{Distribution, Normal};
 
 use ltvid_signals::Multisine;
 
+use crate::digital::{PidLaw, PidStart, hold_interval};
 use crate::error::{Result, SimError, check_non_negative, check_positive};
 use crate::joint::DigitalPid;
 use crate::reference::ReferenceTable;
@@ -191,10 +190,18 @@ pub fn simulate_ltv_digital(
     })?;
     let mut rng = ChaCha8Rng::seed_from_u64(control.seed);
     let pid = control.pid;
-    let alpha = (-2.0 * PI * pid.derivative_filter_hz * ts).exp();
+    let mut law = PidLaw::new(
+        [pid.kp, pid.ki, pid.kd],
+        pid.derivative_filter_hz,
+        ts,
+        control.delay_samples,
+        PidStart {
+            integral: 0.0,
+            command: 0.0,
+            previous_error: Some(0.0),
+        },
+    );
     let mut state = Vector2::zeros();
-    let (mut integral, mut derivative, mut previous_error) = (0.0, 0.0, 0.0);
-    let mut commands = std::collections::VecDeque::from(vec![0.0; control.delay_samples]);
     let mut record = LoopRecord {
         r: Vec::with_capacity(n),
         u: Vec::with_capacity(n),
@@ -205,12 +212,7 @@ pub fn simulate_ltv_digital(
         let t = k as f64 * ts;
         let measured = state[0] + noise.sample(&mut rng);
         let r = table.at(t).0;
-        let error = r - measured;
-        integral += ts * error;
-        derivative = alpha * derivative + (1.0 - alpha) * (error - previous_error) / ts;
-        previous_error = error;
-        commands.push_back(pid.kp * error + pid.ki * integral + pid.kd * derivative);
-        let held = commands.pop_front().expect("one command per sample");
+        let held = law.step(r - measured);
         record.r.push(r);
         record.u.push(held);
         record.y.push(measured);
@@ -220,14 +222,7 @@ pub fn simulate_ltv_digital(
             start_s: t,
             input: held,
         };
-        let mut stepper = Rk4::new(plant, 0.0, state, ts, ts / steps as f64);
-        stepper
-            .integrate()
-            .map_err(|_| SimError::Diverged { t_s: t })?;
-        state = *stepper.y_out().last().expect("at least the initial state");
-        if !(state.iter().all(|v| v.is_finite()) && state[0].abs() < 1e6) {
-            return Err(SimError::Diverged { t_s: t + ts });
-        }
+        state = hold_interval(plant, state, ts, ts / steps as f64, t)?;
     }
     Ok(record)
 }

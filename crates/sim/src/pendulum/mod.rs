@@ -15,11 +15,10 @@
 
 use std::f64::consts::PI;
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector3;
 use ode_solvers::{Rk4, System};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 use ltvid_signals::{LineSelection, MultisineSpec, PhaseMethod};
@@ -29,6 +28,8 @@ use crate::error::{Result, SimError, check_non_negative, check_positive};
 use crate::record::{Diagnostics, Record, Truth};
 use crate::reference::ReferenceTable;
 use crate::setpoint::Setpoint;
+
+mod digital;
 
 /// Pendulum parameters (`[simulate.plant]`); defaults are the paper's Table 1.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -42,6 +43,19 @@ pub struct PendulumPlant {
     pub length_m: f64,
     /// Gravity `g`, m/s^2.
     pub gravity_m_per_s2: f64,
+}
+
+impl PendulumPlant {
+    /// `theta''` from the plant equation `m l theta'' + xi l theta' + m g sin(theta) = u`.
+    pub fn acceleration(&self, theta: f64, velocity: f64, force: f64) -> f64 {
+        let Self {
+            mass_kg: m,
+            damping_n_s_per_m: xi,
+            length_m: l,
+            gravity_m_per_s2: g,
+        } = *self;
+        (force - xi * l * velocity - m * g * theta.sin()) / (m * l)
+    }
 }
 
 impl Default for PendulumPlant {
@@ -214,16 +228,10 @@ impl PendulumLoop<'_> {
 
 impl System<f64, Vector3<f64>> for PendulumLoop<'_> {
     fn system(&self, t: f64, y: &Vector3<f64>, dy: &mut Vector3<f64>) {
-        let PendulumPlant {
-            mass_kg: m,
-            damping_n_s_per_m: xi,
-            length_m: l,
-            gravity_m_per_s2: g,
-        } = self.plant;
         let (r, _) = self.reference(t);
         let u = self.input(t, y);
         dy[0] = y[1];
-        dy[1] = (u - xi * l * y[1] - m * g * y[0].sin()) / (m * l);
+        dy[1] = self.plant.acceleration(y[0], y[1], u);
         dy[2] = r - y[0];
     }
 
@@ -414,115 +422,6 @@ impl PendulumExperiment {
             run.omega.push(s[1]);
             run.u.push(system.input(t, s));
             run.r.push(system.reference(t).0);
-        }
-        Ok(run)
-    }
-}
-
-/// The pendulum alone under a held force, for one sample interval of the digital loop.
-struct HeldPendulum {
-    plant: PendulumPlant,
-    force: f64,
-}
-
-impl System<f64, Vector2<f64>> for HeldPendulum {
-    fn system(&self, _t: f64, y: &Vector2<f64>, dy: &mut Vector2<f64>) {
-        let PendulumPlant {
-            mass_kg: m,
-            damping_n_s_per_m: xi,
-            length_m: l,
-            gravity_m_per_s2: g,
-        } = self.plant;
-        dy[0] = y[1];
-        dy[1] = (self.force - xi * l * y[1] - m * g * y[0].sin()) / (m * l);
-    }
-}
-
-impl PendulumExperiment {
-    /// The digital loop (`controller.kind = "digital"`): reading with sensor noise at
-    /// `k Ts`, PID with filtered derivative, command held after the delay, RK4 over each
-    /// hold interval on `[0, Ts]`. Steady start after `pre` samples of pre-roll from the
-    /// static equilibrium at the first reference angle.
-    fn run_digital(
-        &self,
-        table: Option<&ReferenceTable>,
-        n: usize,
-        pre: usize,
-        mut rng: Option<&mut ChaCha8Rng>,
-    ) -> Result<Run> {
-        let ts = 1.0 / self.sample_rate_hz;
-        let h = ts / self.steps_per_sample as f64;
-        let pid = self.controller;
-        let p = self.plant;
-        let reference = |k: i64| {
-            let t = k as f64 * ts;
-            self.setpoint.value(t) + table.map_or(0.0, |tab| tab.at(t).0)
-        };
-        let noise =
-            match (&rng, self.noise.output_std > 0.0) {
-                (Some(_), true) => Some(Normal::new(0.0, self.noise.output_std).map_err(|_| {
-                    SimError::Invalid {
-                        what: "simulate.noise.output_std",
-                        value: self.noise.output_std,
-                        reason: "not a valid standard deviation",
-                    }
-                })?),
-                _ => None,
-            };
-        let alpha = (-2.0 * PI * pid.derivative_filter_hz * ts).exp();
-        let k0 = -(pre as i64);
-        let theta0 = reference(k0);
-        let force0 = p.mass_kg * p.gravity_m_per_s2 * theta0.sin();
-        let mut state = Vector2::new(theta0, 0.0);
-        let mut integral = if pid.i > 0.0 { force0 / pid.i } else { 0.0 };
-        let (mut derivative, mut previous_error) = (0.0, 0.0);
-        let mut commands = std::collections::VecDeque::from(vec![force0; pid.delay_samples]);
-        let mut run = Run {
-            theta: Vec::with_capacity(n),
-            measured: Vec::with_capacity(n),
-            omega: Vec::with_capacity(n),
-            u: Vec::with_capacity(n),
-            r: Vec::with_capacity(n),
-            steps: 0,
-        };
-        for k in k0..n as i64 {
-            let mut reading = state[0];
-            if let (Some(normal), Some(rng)) = (noise.as_ref(), rng.as_deref_mut()) {
-                reading += normal.sample(rng);
-            }
-            let r = reference(k);
-            let error = r - reading;
-            integral += ts * error;
-            derivative = if k == k0 {
-                0.0
-            } else {
-                alpha * derivative + (1.0 - alpha) * (error - previous_error) / ts
-            };
-            previous_error = error;
-            commands.push_back(pid.p * error + pid.i * integral + pid.d * derivative);
-            let held = commands.pop_front().expect("one command per sample");
-            if k >= 0 {
-                run.theta.push(state[0]);
-                run.measured.push(reading);
-                run.omega.push(state[1]);
-                run.u.push(held);
-                run.r.push(r);
-            }
-            let system = HeldPendulum {
-                plant: p,
-                force: held,
-            };
-            let mut stepper = Rk4::new(system, 0.0, state, ts, h);
-            stepper
-                .integrate()
-                .map_err(|_| SimError::Diverged { t_s: k as f64 * ts })?;
-            state = *stepper.y_out().last().expect("at least the initial state");
-            run.steps += self.steps_per_sample;
-            if !(state.iter().all(|v| v.is_finite()) && state[0].abs() < 1e6) {
-                return Err(SimError::Diverged {
-                    t_s: (k + 1) as f64 * ts,
-                });
-            }
         }
         Ok(run)
     }

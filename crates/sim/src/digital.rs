@@ -1,0 +1,95 @@
+//! Pieces shared by the digital loops (the joint, the digital pendulum, the digital LTV
+//! loop): the PID law with a filtered derivative and a computation delay, and the RK4
+//! integration of the plant over one hold interval.
+
+use std::collections::VecDeque;
+use std::f64::consts::PI;
+
+use nalgebra::Vector2;
+use ode_solvers::{Rk4, System};
+
+use crate::error::{Result, SimError};
+
+/// The state of a digital PID at the start of the record (or of the pre-roll).
+pub(crate) struct PidStart {
+    /// The integrator state `I[-1]`.
+    pub integral: f64,
+    /// The command held during the first `delay` samples.
+    pub command: f64,
+    /// `e[-1]`; `None` takes the first error, so the first derivative is zero.
+    pub previous_error: Option<f64>,
+}
+
+/// The digital PID: `e[k]` in, the command held over `[k Ts, (k+1) Ts)` out,
+///
+/// ```text
+/// I[k] = I[k-1] + Ts e[k],   D[k] = alpha D[k-1] + (1 - alpha) (e[k] - e[k-1]) / Ts,
+/// c[k] = Kp e[k] + Ki I[k] + Kd D[k],   held u[k] = c[k - delay],
+/// ```
+///
+/// with `alpha = exp(-2 pi f_d Ts)` (no anti-windup: the joint adds its own).
+pub(crate) struct PidLaw {
+    gains: [f64; 3],
+    alpha: f64,
+    ts: f64,
+    integral: f64,
+    derivative: f64,
+    previous_error: Option<f64>,
+    commands: VecDeque<f64>,
+}
+
+impl PidLaw {
+    /// Gains `[Kp, Ki, Kd]`, the derivative filter's corner, the sample time and the delay.
+    pub(crate) fn new(
+        gains: [f64; 3],
+        derivative_filter_hz: f64,
+        ts: f64,
+        delay_samples: usize,
+        start: PidStart,
+    ) -> Self {
+        Self {
+            gains,
+            alpha: (-2.0 * PI * derivative_filter_hz * ts).exp(),
+            ts,
+            integral: start.integral,
+            derivative: 0.0,
+            previous_error: start.previous_error,
+            commands: VecDeque::from(vec![start.command; delay_samples]),
+        }
+    }
+
+    /// One sample: the error in, the command held over this sample's interval out.
+    pub(crate) fn step(&mut self, error: f64) -> f64 {
+        let [kp, ki, kd] = self.gains;
+        let previous = self.previous_error.unwrap_or(error);
+        self.integral += self.ts * error;
+        self.derivative =
+            self.alpha * self.derivative + (1.0 - self.alpha) * (error - previous) / self.ts;
+        self.previous_error = Some(error);
+        self.commands
+            .push_back(kp * error + ki * self.integral + kd * self.derivative);
+        self.commands.pop_front().expect("one command per sample")
+    }
+}
+
+/// Integrate a held (time-invariant over the interval) plant over one sample interval
+/// `[0, Ts]` with steps `h` from `state`; `t_s` is the interval's start, for the errors.
+/// On the local interval the step count is exact (with absolute times, rounding in
+/// `t + Ts - t` can add a step).
+pub(crate) fn hold_interval<S: System<f64, Vector2<f64>>>(
+    system: S,
+    state: Vector2<f64>,
+    ts: f64,
+    h: f64,
+    t_s: f64,
+) -> Result<Vector2<f64>> {
+    let mut stepper = Rk4::new(system, 0.0, state, ts, h);
+    stepper
+        .integrate()
+        .map_err(|_| SimError::Diverged { t_s })?;
+    let last = *stepper.y_out().last().expect("at least the initial state");
+    if !(last.iter().all(|v| v.is_finite()) && last[0].abs() < 1e6) {
+        return Err(SimError::Diverged { t_s: t_s + ts });
+    }
+    Ok(last)
+}
