@@ -3,46 +3,12 @@
 
 mod common;
 
-use std::f64::consts::PI;
-
-use common::{LtvOde, closed_loop_a0, multisine};
+use common::digital_closed_loop_record;
 use ltvid_estimator::{Controller, estimate_digital_pid};
-use ltvid_signals::LineSelection;
-use ltvid_sim::{DigitalLoop, DigitalPid, simulate_ltv_digital};
-
-fn a1(_t: f64) -> f64 {
-    1.0
-}
 
 #[test]
 fn the_digital_pid_is_recovered_from_reference_input_and_noisy_output() {
-    let ms = multisine(
-        100.0,
-        [0.01, 4.0],
-        PI / 50.0,
-        LineSelection::Random,
-        Some(150),
-        3,
-    );
-    let ode = LtvOde {
-        a2: 10.0,
-        a1: &a1,
-        a0: &closed_loop_a0,
-        pid: None,
-    };
-    let pid = DigitalPid {
-        kp: 300.0,
-        ki: 20.0,
-        kd: 10.0,
-        derivative_filter_hz: 20.0,
-    };
-    let control = DigitalLoop {
-        pid,
-        delay_samples: 1,
-        sensor_noise_std: 6e-3,
-        seed: 9,
-    };
-    let rec = simulate_ltv_digital(&ode, &ms, 20_000, 0.01, 4, &control).unwrap();
+    let rec = digital_closed_loop_record(20_000, 6e-3, 9);
     let fit = estimate_digital_pid(&rec.r, &rec.u, &rec.y, 0.01, 50.0).unwrap();
     println!("{fit:?}");
     let Controller::DigitalPid {

@@ -12,10 +12,9 @@ mod common;
 
 use std::f64::consts::PI;
 
-use common::{LtvOde, closed_loop_a0, multisine, simulate};
+use common::{LtvOde, closed_loop_a0, digital_closed_loop_record, multisine, simulate};
 use ltvid_estimator::{Controller, Feedback, Intersample, LtvEstimator, Method};
 use ltvid_signals::LineSelection;
-use ltvid_sim::{DigitalLoop, DigitalPid, simulate_ltv_digital};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -93,15 +92,6 @@ fn score(
 const CL_TS: f64 = 0.01;
 const CL_N: usize = 40_000;
 
-fn cl_pid() -> DigitalPid {
-    DigitalPid {
-        kp: 300.0,
-        ki: 20.0,
-        kd: 10.0,
-        derivative_filter_hz: 20.0,
-    }
-}
-
 fn cl_controller() -> Controller {
     Controller::DigitalPid {
         p: 300.0,
@@ -112,32 +102,8 @@ fn cl_controller() -> Controller {
     }
 }
 
-fn cl_a1(_t: f64) -> f64 {
-    1.0
-}
-
 fn cl_record(noise_std: f64, seed: u64) -> ltvid_sim::LoopRecord {
-    let ms = multisine(
-        100.0,
-        [0.01, 4.0],
-        PI / 50.0,
-        LineSelection::Random,
-        Some(150),
-        3,
-    );
-    let ode = LtvOde {
-        a2: 10.0,
-        a1: &cl_a1,
-        a0: &closed_loop_a0,
-        pid: None,
-    };
-    let control = DigitalLoop {
-        pid: cl_pid(),
-        delay_samples: 1,
-        sensor_noise_std: noise_std,
-        seed,
-    };
-    simulate_ltv_digital(&ode, &ms, CL_N, CL_TS, 4, &control).unwrap()
+    digital_closed_loop_record(CL_N, noise_std, seed)
 }
 
 fn cl_estimator(method: Method, feedback: Feedback) -> LtvEstimator {

@@ -4,6 +4,7 @@
 use std::f64::consts::PI;
 
 use ltvid_signals::{LineSelection, Multisine, MultisineSpec, PhaseMethod};
+use ltvid_sim::{DigitalLoop, DigitalPid, LoopRecord, simulate_ltv_digital};
 pub use ltvid_sim::{LtvOde, simulate_ltv};
 
 pub fn multisine(
@@ -34,17 +35,23 @@ pub fn simulate(
     simulate_ltv(&ode, ms, n, ts, steps).unwrap()
 }
 
-/// The paper-like exact LTV closed loop: a2 = 10, a1 = 1, a0 = 98.1 cos(2 pi t/400 - 3 pi/4),
-/// PID 300/20/10, 150 random lines in [0.01, 4] Hz, period 100 s, RMS pi/50; 400 s at 100 Hz.
-pub fn closed_loop_record(seed: u64) -> (Vec<f64>, Vec<f64>, f64) {
-    let ms = multisine(
+/// The paper-like closed loop's multisine: 150 random lines in [0.01, 4] Hz, period 100 s,
+/// RMS pi/50.
+pub fn closed_loop_multisine(seed: u64) -> Multisine {
+    multisine(
         100.0,
         [0.01, 4.0],
         PI / 50.0,
         LineSelection::Random,
         Some(150),
         seed,
-    );
+    )
+}
+
+/// The paper-like exact LTV closed loop: a2 = 10, a1 = 1, a0 = 98.1 cos(2 pi t/400 - 3 pi/4),
+/// PID 300/20/10, [`closed_loop_multisine`]; 400 s at 100 Hz.
+pub fn closed_loop_record(seed: u64) -> (Vec<f64>, Vec<f64>, f64) {
+    let ms = closed_loop_multisine(seed);
     let ts = 0.01;
     let a1 = |_t: f64| 1.0;
     let a0 = |t: f64| closed_loop_a0(t);
@@ -65,6 +72,36 @@ pub fn closed_loop_record(seed: u64) -> (Vec<f64>, Vec<f64>, f64) {
 
 pub fn closed_loop_a0(t: f64) -> f64 {
     98.1 * (2.0 * PI * t / 400.0 - 0.75 * PI).cos()
+}
+
+/// The closed loop's digital PID: 300/20/10 with a 20 Hz derivative filter.
+pub fn digital_pid() -> DigitalPid {
+    DigitalPid {
+        kp: 300.0,
+        ki: 20.0,
+        kd: 10.0,
+        derivative_filter_hz: 20.0,
+    }
+}
+
+/// The same plant under [`digital_pid`] with one sample of delay and a held force, white
+/// sensor noise of std `noise_std` fed back (`ltvid_sim::simulate_ltv_digital`), multisine
+/// seed 3; `n` samples at 100 Hz, 4 RK4 steps per sample.
+pub fn digital_closed_loop_record(n: usize, noise_std: f64, seed: u64) -> LoopRecord {
+    let a1 = |_t: f64| 1.0;
+    let ode = LtvOde {
+        a2: 10.0,
+        a1: &a1,
+        a0: &closed_loop_a0,
+        pid: None,
+    };
+    let control = DigitalLoop {
+        pid: digital_pid(),
+        delay_samples: 1,
+        sensor_noise_std: noise_std,
+        seed,
+    };
+    simulate_ltv_digital(&ode, &closed_loop_multisine(3), n, 0.01, 4, &control).unwrap()
 }
 
 /// Relative RMS error of `estimate(t)` against `truth(t)` over the middle 80 % of a record
