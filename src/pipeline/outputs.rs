@@ -315,6 +315,26 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
     serde_json::to_string_pretty(&Value::Object(root)).unwrap_or_default()
 }
 
+/// The report's line on the method and the noise path.
+fn noise_line(run: &RunOutput) -> String {
+    let d = &run.estimate.diagnostics;
+    let noise = &run.noise_path;
+    let method = match d.method {
+        ltvid_estimator::Method::Gtls => format!(
+            "errors-in-variables (GTLS, {} passes, converged: {}); estimated sensor noise std {}{}",
+            d.gtls_passes,
+            d.gtls_converged,
+            d.sensor_noise_variance
+                .map_or("-".into(), |v| format!("{:.3e}", v.sqrt())),
+            noise
+                .true_sensor_std
+                .map_or(String::new(), |t| format!(" (simulated: {t:.3e})"))
+        ),
+        ltvid_estimator::Method::Ls => "least squares (biased when the output is noisy)".into(),
+    };
+    format!("Method: {method}. Noise path: {}.", noise.description)
+}
+
 /// `None` for NaN or infinite values (JSON has no NaN).
 fn finite(v: f64) -> Option<f64> {
     v.is_finite().then_some(v)
@@ -343,21 +363,7 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
         d.iwls_iterations,
         d.converged
     );
-    let noise = &run.noise_path;
-    let method = match d.method {
-        ltvid_estimator::Method::Gtls => format!(
-            "errors-in-variables (GTLS, {} passes, converged: {}); estimated sensor noise std {}{}",
-            d.gtls_passes,
-            d.gtls_converged,
-            d.sensor_noise_variance
-                .map_or("-".into(), |v| format!("{:.3e}", v.sqrt())),
-            noise
-                .true_sensor_std
-                .map_or(String::new(), |t| format!(" (simulated: {t:.3e})"))
-        ),
-        ltvid_estimator::Method::Ls => "least squares (biased when the output is noisy)".into(),
-    };
-    let _ = writeln!(s, "Method: {method}. Noise path: {}.\n", noise.description);
+    let _ = writeln!(s, "{}\n", noise_line(run));
     let _ = writeln!(
         s,
         "## Coefficients\n\n| coefficient | estimate | posterior std |\n|---|---|---|"

@@ -14,7 +14,7 @@ use ltvid_signals::{TrendTerms, detrend};
 use ltvid_sim::{Diagnostics as SimDiagnostics, Truth};
 
 use super::PipelineError;
-use super::config::{AutoOr, ControllerConfig, DetrendMode, ExperimentConfig};
+use super::config::{AutoOr, ControllerConfig, DataConfig, DetrendMode, ExperimentConfig};
 use super::data::read_csv;
 
 /// The truth of a simulated experiment, on the record.
@@ -344,6 +344,26 @@ pub fn run_experiment(
     })
 }
 
+impl NoisePath {
+    fn open(description: &str) -> Self {
+        Self {
+            feedback: Feedback::Open,
+            description: description.into(),
+            controller_fit_residual: None,
+            true_sensor_std: None,
+        }
+    }
+
+    fn closed(controller: Controller, description: String) -> Self {
+        Self {
+            feedback: Feedback::Closed(controller),
+            description,
+            controller_fit_residual: None,
+            true_sensor_std: None,
+        }
+    }
+}
+
 /// Where the sensor noise goes: simulated experiments know their loop; measured data name
 /// a reference column and give or estimate the controller; otherwise open loop.
 fn noise_path(
@@ -353,60 +373,71 @@ fn noise_path(
     y: &[f64],
     ts: f64,
 ) -> Result<NoisePath, PipelineError> {
-    use ltvid_sim::{Experiment, PidKind};
-    let closed = |controller: Controller, description: String| NoisePath {
-        feedback: Feedback::Closed(controller),
-        description,
-        controller_fit_residual: None,
-        true_sensor_std: None,
-    };
-    if let Some(experiment) = &config.simulate {
-        let mut path = match experiment {
-            Experiment::Pendulum(e) if e.controller.kind == PidKind::Digital => {
-                let c = e.controller;
-                closed(
-                    Controller::DigitalPid {
-                        p: c.p,
-                        i: c.i,
-                        d: c.d,
-                        derivative_filter_hz: c.derivative_filter_hz,
-                        delay_samples: c.delay_samples,
-                    },
-                    "closed loop: the simulated digital PID (sensor noise fed back)".into(),
-                )
-            }
-            Experiment::Pendulum(_) => NoisePath {
-                feedback: Feedback::Open,
-                description: "open loop for the noise: the continuous PID acts on the exact angle and the output noise is added after the loop".into(),
-                controller_fit_residual: None,
-                true_sensor_std: None,
-            },
-            Experiment::RrrJoint(e) => {
-                let c = e.controller;
-                closed(
-                    Controller::DigitalPid {
-                        p: c.kp,
-                        i: c.ki,
-                        d: c.kd,
-                        derivative_filter_hz: c.derivative_filter_hz,
-                        delay_samples: 1,
-                    },
-                    "closed loop: the simulated joint's digital PID (encoder noise fed back; saturation and anti-windup ignored)".into(),
-                )
-            }
-        };
-        path.true_sensor_std = Some(match experiment {
-            Experiment::Pendulum(e) => e.noise.output_std,
-            Experiment::RrrJoint(e) => e.noise.output_std,
-        });
-        return Ok(path);
+    match (&config.simulate, &config.data) {
+        (Some(experiment), _) => Ok(simulated_noise_path(experiment)),
+        (None, Some(data)) => measured_noise_path(data, reference, u, y, ts),
+        (None, None) => unreachable!("one of [simulate] and [data] is checked when parsed"),
     }
-    let data = config.data.as_ref().expect("checked when parsed");
+}
+
+/// The simulated loop's own controller, and its true sensor noise.
+fn simulated_noise_path(experiment: &ltvid_sim::Experiment) -> NoisePath {
+    use ltvid_sim::{Experiment, PidKind};
+    let (mut path, sensor_std) = match experiment {
+        Experiment::Pendulum(e) if e.controller.kind == PidKind::Digital => {
+            let c = e.controller;
+            let controller = Controller::DigitalPid {
+                p: c.p,
+                i: c.i,
+                d: c.d,
+                derivative_filter_hz: c.derivative_filter_hz,
+                delay_samples: c.delay_samples,
+            };
+            let description = "closed loop: the simulated digital PID (sensor noise fed back)";
+            (
+                NoisePath::closed(controller, description.into()),
+                e.noise.output_std,
+            )
+        }
+        Experiment::Pendulum(e) => (
+            NoisePath::open(
+                "open loop for the noise: the continuous PID acts on the exact angle and the output noise is added after the loop",
+            ),
+            e.noise.output_std,
+        ),
+        Experiment::RrrJoint(e) => {
+            let c = e.controller;
+            let controller = Controller::DigitalPid {
+                p: c.kp,
+                i: c.ki,
+                d: c.kd,
+                derivative_filter_hz: c.derivative_filter_hz,
+                delay_samples: 1,
+            };
+            let description = "closed loop: the simulated joint's digital PID (encoder noise fed back; saturation and anti-windup ignored)";
+            (
+                NoisePath::closed(controller, description.into()),
+                e.noise.output_std,
+            )
+        }
+    };
+    path.true_sensor_std = Some(sensor_std);
+    path
+}
+
+/// `[data] controller` and `reference`: a given controller, a fitted digital PID, or open.
+fn measured_noise_path(
+    data: &DataConfig,
+    reference: Option<&[f64]>,
+    u: &[f64],
+    y: &[f64],
+    ts: f64,
+) -> Result<NoisePath, PipelineError> {
     match (&data.controller, reference) {
         (Some(ControllerConfig::Given(c)), _) => {
             c.validate()
                 .map_err(|e| PipelineError::Config(format!("[data] controller: {e}")))?;
-            Ok(closed(
+            Ok(NoisePath::closed(
                 c.clone(),
                 "closed loop: the controller given in [data]".into(),
             ))
@@ -421,7 +452,7 @@ fn noise_path(
         (_, Some(r)) => {
             let fit = estimate_digital_pid(r, u, y, ts, 0.5 / ts)
                 .map_err(|e| PipelineError::Estimation(format!("controller estimate: {e}")))?;
-            let mut path = closed(
+            let mut path = NoisePath::closed(
                 fit.controller.clone(),
                 format!(
                     "closed loop: a digital PID fitted to the reference, input and output ({:?}, relative residual {:.2e})",
@@ -431,13 +462,9 @@ fn noise_path(
             path.controller_fit_residual = Some(fit.relative_residual);
             Ok(path)
         }
-        (None, None) => Ok(NoisePath {
-            feedback: Feedback::Open,
-            description: "open loop (no [data] reference given): sensor noise is not fed back"
-                .into(),
-            controller_fit_residual: None,
-            true_sensor_std: None,
-        }),
+        (None, None) => Ok(NoisePath::open(
+            "open loop (no [data] reference given): sensor noise is not fed back",
+        )),
     }
 }
 

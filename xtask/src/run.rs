@@ -231,20 +231,7 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
                         100.0 * e.poles_median
                     );
                     if run.noise_path.true_sensor_std.is_some_and(|s| s > 0.0) {
-                        let z: Vec<String> = e
-                            .z_scores
-                            .iter()
-                            .map(|(n, z)| format!("{n} {z:+.2}"))
-                            .collect();
-                        println!(
-                            "| {name}: errors in posterior std; sensor noise std estimated / true | {}; {:.2e} / {:.2e} | - |",
-                            z.join(", "),
-                            run.estimate
-                                .diagnostics
-                                .sensor_noise_variance
-                                .map_or(f64::NAN, f64::sqrt),
-                            run.noise_path.true_sensor_std.unwrap_or(f64::NAN)
-                        );
+                        print_noise_row(name, run, e);
                     }
                 }
                 println!(
@@ -256,4 +243,23 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The reproduce row of a noisy run: the constants' errors in posterior std and the
+/// estimated against the true sensor noise.
+fn print_noise_row(name: &str, run: &RunOutput, errors: &ltvid::pipeline::run::TruthErrors) {
+    let z: Vec<String> = errors
+        .z_scores
+        .iter()
+        .map(|(n, z)| format!("{n} {z:+.2}"))
+        .collect();
+    println!(
+        "| {name}: errors in posterior std; sensor noise std estimated / true | {}; {:.2e} / {:.2e} | - |",
+        z.join(", "),
+        run.estimate
+            .diagnostics
+            .sensor_noise_variance
+            .map_or(f64::NAN, f64::sqrt),
+        run.noise_path.true_sensor_std.unwrap_or(f64::NAN)
+    );
 }
