@@ -369,7 +369,7 @@ impl LtvEstimator {
         // Absolute weights and prior precisions (omega = 1): w_k = 2 / sigma_k^2.
         let weights: Vec<f64> = ls.w0.iter().map(|w| omega * w).collect();
         let lambda_abs: Vec<f64> = ls.tuned.lambda.iter().map(|l| omega * l).collect();
-        let gtls = Gtls::new(self, spectra, problem, basis, &self.feedback);
+        let gtls = Gtls::new(self, spectra, problem, basis);
         let refined = gtls.refine(&ls.solution.x, &weights, &lambda_abs, self.sandwich)?;
         diagnostics.prior_std = refined.prior_std;
         diagnostics.noise_variance = refined.noise_variance;

@@ -223,13 +223,10 @@ pub(crate) fn golden_min(
 /// Solve `H x = b` for a symmetric positive definite `H` (Jacobi-scaled Cholesky).
 pub(crate) fn solve_spd(h: &Mat<f64>, b: &[f64]) -> Result<Vec<f64>> {
     let p = b.len();
-    let (d, scaled) = jacobi(h)?;
-    let llt = scaled
-        .llt(Side::Lower)
-        .map_err(|_| EstimatorError::Singular {
-            condition: f64::INFINITY,
-            hint: "the errors-in-variables correction made the normal matrix indefinite (noise level too high for the band)",
-        })?;
+    let (d, llt) = scaled_cholesky(
+        h,
+        "the errors-in-variables correction made the normal matrix indefinite (noise level too high for the band)",
+    )?;
     let rhs = Mat::from_fn(p, 1, |i, _| d[i] * b[i]);
     let z = llt.solve(&rhs);
     let x: Vec<f64> = (0..p).map(|i| d[i] * z[(i, 0)]).collect();
@@ -245,15 +242,27 @@ pub(crate) fn solve_spd(h: &Mat<f64>, b: &[f64]) -> Result<Vec<f64>> {
 /// `H^-1` for a symmetric positive definite `H`.
 pub(crate) fn spd_inverse(h: &Mat<f64>) -> Result<Mat<f64>> {
     let p = h.nrows();
+    let (d, llt) = scaled_cholesky(
+        h,
+        "the normal matrix is not positive definite (collinear regressors)",
+    )?;
+    let inv = llt.inverse();
+    Ok(Mat::from_fn(p, p, |i, j| d[i] * inv[(i, j)] * d[j]))
+}
+
+/// The Cholesky factor of the Jacobi-scaled `H` and the scale `D`; `hint` says why it fails.
+fn scaled_cholesky(
+    h: &Mat<f64>,
+    hint: &'static str,
+) -> Result<(Vec<f64>, faer::linalg::solvers::Llt<f64>)> {
     let (d, scaled) = jacobi(h)?;
     let llt = scaled
         .llt(Side::Lower)
         .map_err(|_| EstimatorError::Singular {
             condition: f64::INFINITY,
-            hint: "the normal matrix is not positive definite (collinear regressors)",
+            hint,
         })?;
-    let inv = llt.inverse();
-    Ok(Mat::from_fn(p, p, |i, j| d[i] * inv[(i, j)] * d[j]))
+    Ok((d, llt))
 }
 
 /// `D H D` with `D = diag(H)^-1/2` (unit diagonal), and `D`; an error when a diagonal entry

@@ -119,9 +119,9 @@ impl<'a> Gtls<'a> {
         spectra: &'a Spectra,
         problem: &'a Problem,
         basis: &'a HilbertSe,
-        feedback: &'a Feedback,
     ) -> Self {
         let structure = &estimator.structure;
+        let feedback = &estimator.feedback;
         let symbols = column_symbols(structure, problem);
         let panels = (2 * basis.len()).max(24);
         let nodes = Quadrature::new(spectra.n, spectra.ts, panels);
