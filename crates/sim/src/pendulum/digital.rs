@@ -72,14 +72,7 @@ impl PendulumExperiment {
                 previous_error: None,
             },
         );
-        let mut run = Run {
-            theta: Vec::with_capacity(n),
-            measured: Vec::with_capacity(n),
-            omega: Vec::with_capacity(n),
-            u: Vec::with_capacity(n),
-            r: Vec::with_capacity(n),
-            steps: 0,
-        };
+        let mut run = Run::with_capacity(n, 0);
         for k in k0..n as i64 {
             let mut reading = state[0];
             if let (Some(normal), Some(rng)) = (noise.as_ref(), rng.as_deref_mut()) {

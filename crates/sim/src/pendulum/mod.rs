@@ -251,6 +251,20 @@ struct Run {
     steps: usize,
 }
 
+impl Run {
+    /// An empty run with room for `n` samples, `steps` RK4 steps counted.
+    fn with_capacity(n: usize, steps: usize) -> Self {
+        Self {
+            theta: Vec::with_capacity(n),
+            measured: Vec::with_capacity(n),
+            omega: Vec::with_capacity(n),
+            u: Vec::with_capacity(n),
+            r: Vec::with_capacity(n),
+            steps,
+        }
+    }
+}
+
 impl PendulumExperiment {
     /// Check every parameter; called by [`PendulumExperiment::simulate`].
     pub fn validate(&self) -> Result<()> {
@@ -404,14 +418,7 @@ impl PendulumExperiment {
                 t_s: *times.last().unwrap_or(&t0),
             });
         }
-        let mut run = Run {
-            theta: Vec::with_capacity(n),
-            measured: Vec::with_capacity(n),
-            omega: Vec::with_capacity(n),
-            u: Vec::with_capacity(n),
-            r: Vec::with_capacity(n),
-            steps,
-        };
+        let mut run = Run::with_capacity(n, steps);
         for i in 0..n {
             let idx = pre_steps + i * self.steps_per_sample;
             // Exact sample time, not the solver's accumulated one.
