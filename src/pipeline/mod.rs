@@ -5,7 +5,9 @@
 pub mod config;
 pub mod data;
 pub mod figures;
+pub mod noise;
 pub mod outputs;
+pub mod report;
 pub mod run;
 
 pub use config::ExperimentConfig;

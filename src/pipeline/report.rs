@@ -1,0 +1,178 @@
+//! report.md: the run's numbers in words and tables, next to the paper's.
+
+use std::fmt::Write as _;
+
+use super::run::RunOutput;
+
+/// report.md as a string.
+pub fn report(run: &RunOutput, figures: &[String]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# {}: LTV identification report\n", run.name);
+    let d = &run.estimate.diagnostics;
+    let _ = writeln!(
+        s,
+        "Record: {} samples at {} Hz. Band: bins {}..={} ({} bins). Length scale {:.1} s, prior std [{}], J = {}, IWLS passes {} (converged: {}).\n",
+        run.t.len(),
+        1.0 / run.ts,
+        d.bins[0],
+        d.bins.last().unwrap_or(&0),
+        d.bins.len(),
+        d.length_scale_s,
+        d.prior_std
+            .iter()
+            .map(|v| format!("{v:.4}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        d.basis_count,
+        d.iwls_iterations,
+        d.converged
+    );
+    let _ = writeln!(s, "{}\n", noise_line(run));
+    let _ = writeln!(
+        s,
+        "## Coefficients\n\n| coefficient | estimate | posterior std |\n|---|---|---|"
+    );
+    for (name, values, stds) in &run.coefficients {
+        if run.estimate.is_varying(name).unwrap_or(false) {
+            let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);
+            let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let _ = writeln!(
+                s,
+                "| {name}(t) | varies in [{lo:.4}, {hi:.4}] | mean {:.3e} |",
+                stds.iter().sum::<f64>() / stds.len() as f64
+            );
+        } else {
+            let _ = writeln!(s, "| {name} | {:.6} | {:.3e} |", values[0], stds[0]);
+        }
+    }
+    match run.fit_estimation {
+        Some(fit) => {
+            let _ = writeln!(
+                s,
+                "\n## Fit (paper's eq. 21, on the band)\n\n- estimation record: {fit:.4}"
+            );
+        }
+        None => {
+            let _ = writeln!(
+                s,
+                "\n## Fit\n\nNot computed in large-signal mode: the band-limited simulation cannot represent the large non-periodic trend that leaks into the band."
+            );
+        }
+    }
+    if let Some(v) = run.fit_validation {
+        let _ = writeln!(
+            s,
+            "- validation record (another multisine realisation): {v:.4}"
+        );
+    }
+    if let Some(errors) = &run.errors {
+        let _ = writeln!(
+            s,
+            "\n## Errors against the truth (slow trajectory, middle 80 %)\n\n| quantity | error |\n|---|---|"
+        );
+        for (name, err, varying) in &errors.coefficients {
+            if *varying {
+                let _ = writeln!(
+                    s,
+                    "| {name}(t), RMS / max abs truth | {:.3} % |",
+                    100.0 * err
+                );
+            } else {
+                let _ = writeln!(s, "| {name}, relative | {err:.2e} |");
+            }
+        }
+        let _ = writeln!(
+            s,
+            "| frozen poles, median distance / {:.3} | {:.3} % |",
+            errors.pole_scale,
+            100.0 * errors.poles_median
+        );
+        for (name, z) in &errors.z_scores {
+            let _ = writeln!(s, "| {name}, error in posterior std | {z:+.2} |");
+        }
+    }
+    if let Some(truth) = &run.truth {
+        let value = |name: &str| {
+            run.coefficients
+                .iter()
+                .find(|c| c.0 == name)
+                .map_or(f64::NAN, |c| c.1[0])
+        };
+        let _ = writeln!(
+            s,
+            "\n## Next to the paper\n\n| quantity | this run | paper |\n|---|---|---|"
+        );
+        if truth.system == "pendulum" {
+            let _ = writeln!(
+                s,
+                "| pendulum a2 (truth m l = 10) | {:.5} | 9.9993 (relative error 7e-5) |",
+                value("a2")
+            );
+            let _ = writeln!(
+                s,
+                "| pendulum a1 (truth xi l = 1) | {:.5} | 1.0009 (error 9e-4) |",
+                value("a1")
+            );
+            let poles = run.errors.as_ref().map_or(f64::NAN, |e| e.poles_median);
+            let _ = writeln!(
+                s,
+                "| frozen poles vs the truth | median distance {:.3} % of sqrt(g/l) | agree (figure) |",
+                100.0 * poles
+            );
+        } else {
+            let fit = run
+                .fit_estimation
+                .map_or("-".to_string(), |f| format!("{f:.3}"));
+            let _ = writeln!(
+                s,
+                "| fit on the estimation record | {fit} (simulated stand-in) | about 0.5 (real robot) |"
+            );
+            let _ = writeln!(
+                s,
+                "| a1 against the angle | see the LPV fit below | roughly periodic (friction) |"
+            );
+        }
+    }
+    if !run.lpv.is_empty() {
+        let _ = writeln!(s, "\n## LPV fits against the scheduling angle\n");
+        for (name, fit) in &run.lpv {
+            let (c1, s1) = fit.harmonic(1);
+            let _ = writeln!(
+                s,
+                "- {name}(theta) = {:.4} + {:.4} cos(theta) + {:.4} sin(theta) + ... ({} harmonics by BIC, residual RMS {:.3e})",
+                fit.coefficients[0], c1, s1, fit.order, fit.residual_rms
+            );
+        }
+    }
+    let _ = writeln!(s, "\n## Timings (ms)\n");
+    for (k, v) in &run.timings_ms {
+        let _ = writeln!(s, "- {k}: {v:.0}");
+    }
+    if !figures.is_empty() {
+        let _ = writeln!(s, "\n## Figures\n");
+        for f in figures {
+            let _ = writeln!(s, "![{f}]({f}.png)\n");
+        }
+    }
+    s
+}
+
+/// The report's line on the method and the noise path.
+fn noise_line(run: &RunOutput) -> String {
+    let d = &run.estimate.diagnostics;
+    let noise = &run.noise_path;
+    let method = match d.method {
+        ltvid_estimator::Method::Gtls => format!(
+            "errors-in-variables (GTLS, {} passes, converged: {}); estimated sensor noise std {}{}",
+            d.gtls_passes,
+            d.gtls_converged,
+            d.sensor_noise_variance
+                .map_or("-".into(), |v| format!("{:.3e}", v.sqrt())),
+            noise
+                .true_sensor_std
+                .map_or(String::new(), |t| format!(" (simulated: {t:.3e})"))
+        ),
+        ltvid_estimator::Method::Ls => "least squares (biased when the output is noisy)".into(),
+    };
+    format!("Method: {method}. Noise path: {}.", noise.description)
+}
