@@ -164,89 +164,13 @@ pub fn estimate_digital_pid(
     ts: f64,
     f_max_hz: f64,
 ) -> Result<ControllerEstimate> {
-    let n = u.len();
-    if r.len() != n || y.len() != n {
-        return Err(EstimatorError::LengthMismatch {
-            u: n,
-            y: if r.len() != n { r.len() } else { y.len() },
-        });
-    }
-    for (signal, x) in [("r", r), ("u", u), ("y", y)] {
-        check_finite(signal, x)?;
-    }
-    check_sample_time(ts)?;
-    if n < 64 {
-        return Err(EstimatorError::TooFewSamples {
-            samples: n,
-            needed: 64,
-        });
-    }
-    let plan = RealDft::cached(n);
-    let e: Vec<f64> = r.iter().zip(y).map(|(a, b)| a - b).collect();
-    let (big_e, big_u) = (plan.forward(&e), plan.forward(u));
-    let nyquist = 0.5 / ts;
-    let top = ((f_max_hz.min(nyquist) * n as f64 * ts).floor() as usize).min(n / 2);
-    let bins: Vec<usize> = (1..=top).collect();
-    if bins.len() < 16 {
-        return Err(EstimatorError::TooFewEquations {
-            bins: bins.len(),
-            equations: 2 * bins.len(),
-            unknowns: 6,
-        });
-    }
-    let u_norm: f64 = bins
-        .iter()
-        .map(|k| big_u[*k].norm_sqr())
-        .sum::<f64>()
-        .sqrt();
-    if u_norm <= 0.0 || !u_norm.is_finite() {
-        return Err(EstimatorError::Singular {
+    let spectra = LoopSpectra::new(r, u, y, ts, f_max_hz)?;
+    let (corner, delay) = spectra.corner_and_delay()?;
+    let ([p, i, d], relative_residual) =
+        spectra.fit(corner, delay).ok_or(EstimatorError::Singular {
             condition: f64::INFINITY,
-            hint: "the input is zero on the band: no controller to estimate",
-        });
-    }
-    let decades = (nyquist / 0.1).log10().max(0.1);
-    let corners: Vec<f64> = (0..=(48.0 * decades).ceil() as usize)
-        .map(|i| 0.1 * 10f64.powf(i as f64 / 48.0))
-        .filter(|f| *f < nyquist)
-        .collect();
-    let mut best: Option<(f64, [f64; 3], f64, usize)> = None;
-    for delay in 0..=2usize {
-        for &corner in &corners {
-            let alpha = (-2.0 * PI * corner * ts).exp();
-            if let Some((gains, residual)) =
-                fit_for(&bins, &big_e, &big_u, n, ts, alpha, delay, u_norm)
-                && best.as_ref().is_none_or(|b| residual < b.0)
-            {
-                best = Some((residual, gains, corner, delay));
-            }
-        }
-    }
-    let (_, _, grid_corner, delay) = best.ok_or(EstimatorError::Singular {
-        condition: f64::INFINITY,
-        hint: "the controller's least-squares problem is singular at every filter corner",
-    })?;
-    // Refine the corner between its grid neighbours (golden section on its logarithm).
-    let residual_at = |log_corner: f64| {
-        let alpha = (-2.0 * PI * 10f64.powf(log_corner) * ts).exp();
-        fit_for(&bins, &big_e, &big_u, n, ts, alpha, delay, u_norm).map_or(f64::INFINITY, |f| f.1)
-    };
-    let step = 1.0 / 48.0;
-    let (log_corner, _) = crate::solve::golden_min(
-        residual_at,
-        grid_corner.log10() - step,
-        (grid_corner.log10() + step).min(nyquist.log10() - 1e-9),
-        40,
-    );
-    let corner = 10f64.powf(log_corner);
-    let alpha = (-2.0 * PI * corner * ts).exp();
-    let ([p, i, d], relative_residual) = fit_for(
-        &bins, &big_e, &big_u, n, ts, alpha, delay, u_norm,
-    )
-    .ok_or(EstimatorError::Singular {
-        condition: f64::INFINITY,
-        hint: "the controller's least-squares problem is singular",
-    })?;
+            hint: "the controller's least-squares problem is singular",
+        })?;
     Ok(ControllerEstimate {
         controller: Controller::DigitalPid {
             p,
@@ -259,43 +183,152 @@ pub fn estimate_digital_pid(
     })
 }
 
-/// Least squares of the PID's difference equation for one `alpha` and delay: gains and the
-/// relative residual `||U - C E|| / ||U||`.
-#[allow(clippy::too_many_arguments)]
-fn fit_for(
-    bins: &[usize],
-    big_e: &[Complex64],
-    big_u: &[Complex64],
+/// Corners of the derivative filter tried per decade.
+const CORNERS_PER_DECADE: f64 = 48.0;
+
+/// The DFTs of the error `e = r - y` and of the input on the bins `(0, f_max]`.
+struct LoopSpectra {
+    bins: Vec<usize>,
+    error: Vec<Complex64>,
+    input: Vec<Complex64>,
     n: usize,
     ts: f64,
-    alpha: f64,
-    delay: usize,
-    u_norm: f64,
-) -> Option<([f64; 3], f64)> {
-    let one = Complex64::new(1.0, 0.0);
-    let rows = 2 * bins.len();
-    let unknowns = 6 + delay;
-    let mut a = Mat::<f64>::zeros(rows, unknowns);
-    let mut b = Mat::<f64>::zeros(rows, 1);
-    for (row, k) in bins.iter().enumerate() {
-        let z_inv = Complex64::from_polar(1.0, -2.0 * PI * *k as f64 / n as f64);
-        let den = (one - z_inv) * (one - alpha * z_inv);
-        let lhs = big_u[*k] * den;
-        let ek = big_e[*k] * z_inv.powu(delay as u32);
-        let mut cols = vec![
-            den * ek,
-            ts * (one - alpha * z_inv) * ek,
-            (1.0 - alpha) / ts * (one - z_inv) * (one - z_inv) * ek,
-        ];
-        cols.extend((0..3 + delay).map(|r| z_inv.powu(r as u32)));
-        for (c, v) in cols.iter().enumerate() {
-            a[(2 * row, c)] = v.re;
-            a[(2 * row + 1, c)] = v.im;
+    /// `||U||` over the bins.
+    input_norm: f64,
+}
+
+impl LoopSpectra {
+    fn new(r: &[f64], u: &[f64], y: &[f64], ts: f64, f_max_hz: f64) -> Result<Self> {
+        let n = u.len();
+        if r.len() != n || y.len() != n {
+            return Err(EstimatorError::LengthMismatch {
+                u: n,
+                y: if r.len() != n { r.len() } else { y.len() },
+            });
         }
-        b[(2 * row, 0)] = lhs.re;
-        b[(2 * row + 1, 0)] = lhs.im;
+        for (signal, x) in [("r", r), ("u", u), ("y", y)] {
+            check_finite(signal, x)?;
+        }
+        check_sample_time(ts)?;
+        if n < 64 {
+            return Err(EstimatorError::TooFewSamples {
+                samples: n,
+                needed: 64,
+            });
+        }
+        let plan = RealDft::cached(n);
+        let e: Vec<f64> = r.iter().zip(y).map(|(a, b)| a - b).collect();
+        let (error, input) = (plan.forward(&e), plan.forward(u));
+        let top = ((f_max_hz.min(0.5 / ts) * n as f64 * ts).floor() as usize).min(n / 2);
+        let bins: Vec<usize> = (1..=top).collect();
+        if bins.len() < 16 {
+            return Err(EstimatorError::TooFewEquations {
+                bins: bins.len(),
+                equations: 2 * bins.len(),
+                unknowns: 6,
+            });
+        }
+        let input_norm: f64 = bins
+            .iter()
+            .map(|k| input[*k].norm_sqr())
+            .sum::<f64>()
+            .sqrt();
+        if input_norm <= 0.0 || !input_norm.is_finite() {
+            return Err(EstimatorError::Singular {
+                condition: f64::INFINITY,
+                hint: "the input is zero on the band: no controller to estimate",
+            });
+        }
+        Ok(Self {
+            bins,
+            error,
+            input,
+            n,
+            ts,
+            input_norm,
+        })
     }
-    // Column scaling, then normal equations (6 to 8 unknowns).
+
+    /// The filter corner and the delay with the smallest residual: a grid of
+    /// [`CORNERS_PER_DECADE`] from 0.1 Hz to Nyquist for delays 0-2, then the corner
+    /// refined between its grid neighbours by golden section on its logarithm.
+    fn corner_and_delay(&self) -> Result<(f64, usize)> {
+        let nyquist = 0.5 / self.ts;
+        let decades = (nyquist / 0.1).log10().max(0.1);
+        let corners: Vec<f64> = (0..=(CORNERS_PER_DECADE * decades).ceil() as usize)
+            .map(|i| 0.1 * 10f64.powf(i as f64 / CORNERS_PER_DECADE))
+            .filter(|f| *f < nyquist)
+            .collect();
+        let mut best: Option<(f64, f64, usize)> = None;
+        for delay in 0..=2usize {
+            for &corner in &corners {
+                if let Some((_, residual)) = self.fit(corner, delay)
+                    && best.as_ref().is_none_or(|b| residual < b.0)
+                {
+                    best = Some((residual, corner, delay));
+                }
+            }
+        }
+        let (_, grid_corner, delay) = best.ok_or(EstimatorError::Singular {
+            condition: f64::INFINITY,
+            hint: "the controller's least-squares problem is singular at every filter corner",
+        })?;
+        let step = 1.0 / CORNERS_PER_DECADE;
+        let (log_corner, _) = crate::solve::golden_min(
+            |log_corner| {
+                self.fit(10f64.powf(log_corner), delay)
+                    .map_or(f64::INFINITY, |f| f.1)
+            },
+            grid_corner.log10() - step,
+            (grid_corner.log10() + step).min(nyquist.log10() - 1e-9),
+            40,
+        );
+        Ok((10f64.powf(log_corner), delay))
+    }
+
+    /// Least squares of the PID's difference equation for one filter corner and delay:
+    /// the gains and the relative residual `||U - C E - boundary / D|| / ||U||`, which is
+    /// the equation's residual divided by `D = (1 - z^-1)(1 - alpha z^-1)` bin by bin.
+    fn fit(&self, corner_hz: f64, delay: usize) -> Option<([f64; 3], f64)> {
+        let (ts, one) = (self.ts, Complex64::new(1.0, 0.0));
+        let alpha = (-2.0 * PI * corner_hz * ts).exp();
+        let unknowns = 6 + delay;
+        // Per bin: D (the divisor of the residual), D U (left-hand side), the columns.
+        let rows: Vec<(Complex64, Complex64, Vec<Complex64>)> = self
+            .bins
+            .iter()
+            .map(|k| {
+                let z_inv = Complex64::from_polar(1.0, -2.0 * PI * *k as f64 / self.n as f64);
+                let den = (one - z_inv) * (one - alpha * z_inv);
+                let ek = self.error[*k] * z_inv.powu(delay as u32);
+                let mut cols = vec![
+                    den * ek,
+                    ts * (one - alpha * z_inv) * ek,
+                    (1.0 - alpha) / ts * (one - z_inv) * (one - z_inv) * ek,
+                ];
+                cols.extend((0..3 + delay).map(|r| z_inv.powu(r as u32)));
+                (den, self.input[*k] * den, cols)
+            })
+            .collect();
+        let real = |v: Complex64, r: usize| if r.is_multiple_of(2) { v.re } else { v.im };
+        let a = Mat::from_fn(2 * rows.len(), unknowns, |r, c| real(rows[r / 2].2[c], r));
+        let b = Mat::from_fn(2 * rows.len(), 1, |r, _| real(rows[r / 2].1, r));
+        let x = column_scaled_least_squares(&a, &b)?;
+        let squared: f64 = rows
+            .iter()
+            .map(|(den, lhs, cols)| {
+                let model: Complex64 = cols.iter().zip(&x).map(|(c, v)| c * v).sum();
+                ((lhs - model) / den).norm_sqr()
+            })
+            .sum();
+        Some(([x[0], x[1], x[2]], squared.sqrt() / self.input_norm))
+    }
+}
+
+/// `argmin ||A x - b||` by the normal equations of the column-normalised `A` (a handful of
+/// unknowns); `None` when the solution is not finite.
+fn column_scaled_least_squares(a: &Mat<f64>, b: &Mat<f64>) -> Option<Vec<f64>> {
+    let (rows, unknowns) = (a.nrows(), a.ncols());
     let scale: Vec<f64> = (0..unknowns)
         .map(|c| {
             let s = (0..rows).map(|r| a[(r, c)].powi(2)).sum::<f64>().sqrt();
@@ -304,33 +337,10 @@ fn fit_for(
         .collect();
     let a_scaled = Mat::from_fn(rows, unknowns, |r, c| a[(r, c)] * scale[c]);
     let normal = a_scaled.transpose() * &a_scaled;
-    let rhs = a_scaled.transpose() * &b;
-    let lu = normal.partial_piv_lu();
-    let z = lu.solve(&rhs);
+    let rhs = a_scaled.transpose() * b;
+    let z = normal.partial_piv_lu().solve(&rhs);
     let x: Vec<f64> = (0..unknowns).map(|c| z[(c, 0)] * scale[c]).collect();
-    if x.iter().any(|v| !v.is_finite()) {
-        return None;
-    }
-    // Residual in terms of U itself: U - C E - boundary / (z^delay D).
-    let controller = Controller::DigitalPid {
-        p: x[0],
-        i: x[1],
-        d: x[2],
-        derivative_filter_hz: -(alpha.ln()) / (2.0 * PI * ts),
-        delay_samples: delay,
-    };
-    let mut se = 0.0;
-    for k in bins {
-        let w = 2.0 * PI * *k as f64 / (n as f64 * ts);
-        let z_inv = Complex64::from_polar(1.0, -w * ts);
-        let den = (one - z_inv) * (one - alpha * z_inv);
-        let boundary: Complex64 = (0..3 + delay)
-            .map(|r| x[3 + r] * z_inv.powu(r as u32))
-            .sum::<Complex64>()
-            / den;
-        se += (big_u[*k] - controller.response(w, ts) * big_e[*k] - boundary).norm_sqr();
-    }
-    Some(([x[0], x[1], x[2]], se.sqrt() / u_norm))
+    x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
 #[cfg(test)]
