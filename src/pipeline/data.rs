@@ -43,47 +43,25 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
                 ))
             })
     };
-    let mut ci = vec![
-        column(&config.time, "time")?,
-        column(&config.input, "input")?,
-        column(&config.output, "output")?,
-        column(
+    // (column name, its [data] key) of every signal read, the reference last when given.
+    let mut wanted: Vec<(&str, &str)> = vec![
+        (&config.time, "time"),
+        (&config.input, "input"),
+        (&config.output, "output"),
+        (
             config.scheduling.as_deref().unwrap_or(&config.output),
             "scheduling",
-        )?,
-    ];
-    let mut names = vec![
-        &config.time,
-        &config.input,
-        &config.output,
-        config.scheduling.as_ref().unwrap_or(&config.output),
+        ),
     ];
     if let Some(reference) = &config.reference {
-        ci.push(column(reference, "reference")?);
-        names.push(reference);
+        wanted.push((reference, "reference"));
     }
-    let mut columns: Vec<Vec<f64>> = vec![Vec::new(); ci.len()];
-    for (row, record) in reader.records().enumerate() {
-        let line = row + 2; // 1-based, after the header
-        let record =
-            record.map_err(|e| PipelineError::Data(format!("{shown}: line {line}: {e}")))?;
-        for (k, c) in ci.iter().enumerate() {
-            let field = record.get(*c).unwrap_or("");
-            let value: f64 = field.trim().parse().map_err(|_| {
-                PipelineError::Data(format!(
-                    "{shown}: line {line}, column `{}`: `{field}` is not a number",
-                    names[k]
-                ))
-            })?;
-            if !value.is_finite() {
-                return Err(PipelineError::Data(format!(
-                    "{shown}: line {line}, column `{}`: non-finite value {value}",
-                    names[k]
-                )));
-            }
-            columns[k].push(value);
-        }
-    }
+    let indices = wanted
+        .iter()
+        .map(|(name, key)| column(name, key))
+        .collect::<Result<Vec<_>, _>>()?;
+    let names: Vec<&str> = wanted.iter().map(|(name, _)| *name).collect();
+    let columns = read_columns(&mut reader, &indices, &names, &shown)?;
     let mut columns = columns.into_iter();
     let mut next = || columns.next().unwrap_or_default();
     let (t, u, y, scheduling) = (next(), next(), next(), next());
@@ -117,4 +95,36 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
         scheduling,
         reference,
     })
+}
+
+/// The numbers of the columns at `indices` (named `names` in messages), row by row.
+fn read_columns(
+    reader: &mut csv::Reader<std::fs::File>,
+    indices: &[usize],
+    names: &[&str],
+    shown: &str,
+) -> Result<Vec<Vec<f64>>, PipelineError> {
+    let mut columns: Vec<Vec<f64>> = vec![Vec::new(); indices.len()];
+    for (row, record) in reader.records().enumerate() {
+        let line = row + 2; // 1-based, after the header
+        let record =
+            record.map_err(|e| PipelineError::Data(format!("{shown}: line {line}: {e}")))?;
+        for (k, c) in indices.iter().enumerate() {
+            let field = record.get(*c).unwrap_or("");
+            let value: f64 = field.trim().parse().map_err(|_| {
+                PipelineError::Data(format!(
+                    "{shown}: line {line}, column `{}`: `{field}` is not a number",
+                    names[k]
+                ))
+            })?;
+            if !value.is_finite() {
+                return Err(PipelineError::Data(format!(
+                    "{shown}: line {line}, column `{}`: non-finite value {value}",
+                    names[k]
+                )));
+            }
+            columns[k].push(value);
+        }
+    }
+    Ok(columns)
 }
