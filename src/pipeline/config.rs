@@ -171,7 +171,8 @@ pub struct EstimatorConfig {
     /// Prior std in the coefficients' units, or `"auto"` (default).
     #[serde(default = "auto")]
     pub prior_std: AutoOr<f64>,
-    /// IWLS passes after the first solve (default 3).
+    /// The most IWLS passes after the first solve (default 10; they stop when the
+    /// coefficient trajectories move by less than 1e-6 relative).
     #[serde(default = "default_iwls")]
     pub iwls_iterations: usize,
     /// `band_limited` (default) or `zoh`.
@@ -192,7 +193,7 @@ fn auto<T>() -> AutoOr<T> {
     AutoOr::Auto
 }
 fn default_iwls() -> usize {
-    3
+    10
 }
 fn default_true() -> bool {
     true

@@ -8,6 +8,19 @@ use crate::estimator::LtvEstimator;
 use crate::gtls::Feedback;
 use crate::model::ModelStructure;
 
+/// The largest output or input order accepted.
+pub const MAX_ORDER: usize = 20;
+
+/// The most IWLS passes accepted (the passes stop earlier when they converge).
+pub const MAX_IWLS_ITERATIONS: usize = 100;
+
+/// The most transient terms accepted.
+pub const MAX_TRANSIENT_TERMS: usize = 50;
+
+/// The range of a fixed length scale or prior std: their squares and inverse squares stay
+/// normal numbers.
+pub const HYPER_RANGE: [f64; 2] = [1e-150, 1e150];
+
 /// How the input behaves between samples.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -76,7 +89,7 @@ impl Default for LtvEstimatorBuilder {
             band_hz: None,
             length_scale: Hyper::Auto,
             prior_std: Hyper::Auto,
-            iwls_iterations: 3,
+            iwls_iterations: 10,
             tolerance: 1e-6,
             smooth_term: true,
             transient_terms: None,
@@ -134,12 +147,14 @@ impl LtvEstimatorBuilder {
         self.prior_std = prior_std;
         self
     }
-    /// IWLS reweighted solves after the first (default 3; 0 = one global noise level).
+    /// The most IWLS reweighted solves after the first (default 10, at most
+    /// [`MAX_IWLS_ITERATIONS`]; 0 = one global noise level).
     pub fn iwls(mut self, iterations: usize) -> Self {
         self.iwls_iterations = iterations;
         self
     }
-    /// Stop IWLS when the relative change of the estimate is below this (default 1e-6).
+    /// Stop IWLS when no coefficient trajectory moves by more than this relative to its
+    /// largest magnitude (default 1e-6).
     pub fn tolerance(mut self, tolerance: f64) -> Self {
         self.tolerance = tolerance;
         self
@@ -198,7 +213,28 @@ impl LtvEstimatorBuilder {
         if let Feedback::Closed(controller) = &self.feedback {
             controller.validate()?;
         }
+        for (what, value) in [("na", self.na), ("nb", self.nb)] {
+            if value > MAX_ORDER {
+                return Err(EstimatorError::TooLarge {
+                    what,
+                    value,
+                    limit: MAX_ORDER,
+                });
+            }
+        }
         let structure = ModelStructure::new(self.na, self.nb, &self.varying, &self.fixed)?;
+        for (what, value, limit) in [
+            ("iwls_iterations", self.iwls_iterations, MAX_IWLS_ITERATIONS),
+            (
+                "transient_terms",
+                self.transient_terms.unwrap_or(0),
+                MAX_TRANSIENT_TERMS,
+            ),
+        ] {
+            if value > limit {
+                return Err(EstimatorError::TooLarge { what, value, limit });
+            }
+        }
         let band_hz = self.band_hz.ok_or(EstimatorError::MissingBand)?;
         for (what, h) in [
             ("length_scale_s", self.length_scale),
@@ -208,6 +244,16 @@ impl LtvEstimatorBuilder {
                 && !(v.is_finite() && v > 0.0)
             {
                 return Err(EstimatorError::NotPositive { what, value: v });
+            }
+            if let Hyper::Fixed(v) = h
+                && !(HYPER_RANGE[0]..=HYPER_RANGE[1]).contains(&v)
+            {
+                return Err(EstimatorError::OutOfRange {
+                    what,
+                    value: v,
+                    min: HYPER_RANGE[0],
+                    max: HYPER_RANGE[1],
+                });
             }
         }
         for (what, v) in [

@@ -48,6 +48,31 @@ pub enum EstimatorError {
         /// The value.
         value: f64,
     },
+    /// A count above its documented limit (it would only cost time or memory).
+    #[error("{what} = {value} is above the limit {limit}")]
+    TooLarge {
+        /// Which setting.
+        what: &'static str,
+        /// The value given.
+        value: usize,
+        /// The largest value accepted.
+        limit: usize,
+    },
+    /// A fixed hyperparameter whose square (or inverse square) is not a normal number.
+    #[error("{what} = {value:e} is outside [{min:e}, {max:e}]")]
+    OutOfRange {
+        /// Which setting.
+        what: &'static str,
+        /// The value given.
+        value: f64,
+        /// Smallest value accepted.
+        min: f64,
+        /// Largest value accepted.
+        max: f64,
+    },
+    /// A coefficient listed twice among the time-varying ones.
+    #[error("coefficient `{0}` is listed twice among the time-varying coefficients")]
+    DuplicateVarying(String),
     /// No band was given to the builder.
     #[error("no band given: call band_hz(f_min, f_max)")]
     MissingBand,

@@ -17,6 +17,9 @@ use crate::solve::{Normal, Solution};
 use crate::spectra::Spectra;
 use crate::tuning::Tuned;
 
+/// Times at which the IWLS convergence test compares the coefficient trajectories.
+const TRAJECTORY_POINTS: usize = 200;
+
 /// What one unknown of the linear problem is.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) enum Unknown {
@@ -241,7 +244,7 @@ impl LtvEstimator {
 
     /// The least-squares stage, then the method's refinement; assemble the estimate.
     fn iterate(&self, spectra: Spectra, basis: HilbertSe, problem: Problem) -> Result<LtvEstimate> {
-        let ls = self.least_squares(&problem)?;
+        let ls = self.least_squares(&problem, &basis, spectra.n as f64 * spectra.ts)?;
         let condition = ls.normal.condition(&ls.r);
         if condition.is_nan() || condition >= 1e14 {
             return Err(EstimatorError::Singular {
@@ -295,7 +298,12 @@ impl LtvEstimator {
     }
 
     /// First solve with one noise level, then IWLS reweighting.
-    fn least_squares(&self, problem: &Problem) -> Result<LeastSquares> {
+    fn least_squares(
+        &self,
+        problem: &Problem,
+        basis: &HilbertSe,
+        record_s: f64,
+    ) -> Result<LeastSquares> {
         let bins = problem.rhs.len();
         let mut w0 = vec![1.0; bins];
         let mut normal = Normal::new(&problem.columns, &problem.rhs, &w0)?;
@@ -305,6 +313,10 @@ impl LtvEstimator {
         let mut iterations = 0;
         let mut converged = self.iwls_iterations == 0;
         let mut last_change = f64::NAN;
+        let times: Vec<f64> = (0..TRAJECTORY_POINTS)
+            .map(|i| record_s * i as f64 / (TRAJECTORY_POINTS - 1) as f64)
+            .collect();
+        let mut trajectories = coefficient_trajectories(self, problem, basis, &solution.x, &times);
         for _ in 0..self.iwls_iterations {
             let residual = residuals(problem, &solution.x);
             // sigma_k^2 = E|E_k|^2 by a local mean; weights w_k = 2 / sigma_k^2.
@@ -326,7 +338,9 @@ impl LtvEstimator {
             r = self.relative_precision(problem, &normal, &tuned.lambda);
             let next = normal.solve(&r)?;
             iterations += 1;
-            let change = relative_change(&solution.x, &next.x, &normal.scale);
+            let next_trajectories = coefficient_trajectories(self, problem, basis, &next.x, &times);
+            let change = largest_change(&trajectories, &next_trajectories);
+            trajectories = next_trajectories;
             solution = next;
             last_change = change;
             if change < self.tolerance {
@@ -427,12 +441,42 @@ pub(crate) fn local_mean(values: &[f64], window: usize) -> Vec<f64> {
         .collect()
 }
 
-fn relative_change(old: &[f64], new: &[f64], scale: &[f64]) -> f64 {
-    let mut num = 0.0;
-    let mut den = 0.0;
-    for ((a, b), d) in old.iter().zip(new).zip(scale) {
-        num += ((a - b) / d).powi(2);
-        den += (a / d).powi(2);
+/// Every free coefficient's trajectory `a(t) = constant + sum_j x_j phi_j(t)` at `times`
+/// (seconds from the record's start).
+pub(crate) fn coefficient_trajectories(
+    estimator: &LtvEstimator,
+    problem: &Problem,
+    basis: &HilbertSe,
+    x: &[f64],
+    times: &[f64],
+) -> Vec<Vec<f64>> {
+    let free = estimator.structure.free.len();
+    let mut out = vec![vec![0.0; times.len()]; free];
+    for (q, t) in times.iter().enumerate() {
+        for (unknown, value) in problem.unknowns.iter().zip(x) {
+            match *unknown {
+                Unknown::Constant(i) => out[i][q] += value,
+                Unknown::Deviation(i, j) => out[i][q] += value * basis.eval(j, *t, 0),
+                _ => {}
+            }
+        }
     }
-    (num / den.max(f64::MIN_POSITIVE)).sqrt()
+    out
+}
+
+/// The largest change of any trajectory relative to its largest magnitude: the
+/// convergence measure of the IWLS and GTLS passes (the raw parameter vector is not one:
+/// the constant and the first basis function are nearly collinear and trade weight).
+pub(crate) fn largest_change(old: &[Vec<f64>], new: &[Vec<f64>]) -> f64 {
+    old.iter()
+        .zip(new)
+        .map(|(old, new)| {
+            let size = old.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let moved = old
+                .iter()
+                .zip(new)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            moved / size.max(f64::MIN_POSITIVE)
+        })
+        .fold(0.0, f64::max)
 }

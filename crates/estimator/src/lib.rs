@@ -88,6 +88,7 @@ mod spectra;
 mod tuning;
 
 pub use basis::{CoefficientBasis, HilbertSe};
+pub use builder::{HYPER_RANGE, MAX_IWLS_ITERATIONS, MAX_ORDER, MAX_TRANSIENT_TERMS};
 pub use controller::{Controller, ControllerEstimate, estimate_digital_pid};
 pub use error::{EstimatorError, Result};
 pub use estimate::{Diagnostics, LtvEstimate};

@@ -107,6 +107,9 @@ impl ModelStructure {
             if c == fixed {
                 return Err(EstimatorError::FixedAndVarying(name.clone()));
             }
+            if varying_ids.contains(&c) {
+                return Err(EstimatorError::DuplicateVarying(name.clone()));
+            }
             varying_ids.push(c);
         }
         let free = (0..=na)

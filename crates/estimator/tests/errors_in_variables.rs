@@ -166,10 +166,11 @@ fn closed_loop_gtls_is_unbiased_with_honest_bands_at_every_snr() {
 
 #[test]
 fn closed_loop_controls_least_squares_and_the_open_loop_assumption_are_biased() {
-    // lambda = 0 is least squares: measured a2 bias -23 posterior std at 10 dB.
+    // lambda = 0 is least squares: measured a2 bias -8.9 posterior std at 10 dB with the
+    // IWLS passes run to convergence (-23.8 after 3 passes), coverage of a0 0.03.
     let ls = cl_level(&cl_estimator(Method::Ls, Feedback::Open), 10.0, 5000);
     println!("closed loop LS 10 dB: {ls:?}");
-    assert!(ls.bias[0] < -10.0, "{ls:?}");
+    assert!(ls.bias[0] < -5.0 && ls.coverage < 0.5, "{ls:?}");
     // Without the closed-loop cross term (the noise fed back into u): measured a2 -2.4,
     // a1 -1.6 posterior std at 10 dB.
     let open = cl_level(&cl_estimator(Method::Gtls, Feedback::Open), 10.0, 5000);

@@ -148,7 +148,7 @@ pub fn bin_frequency_hz(k: usize, n: usize, ts: f64) -> f64 {
     k as f64 / (n as f64 * ts)
 }
 
-/// Validate a band against the Nyquist frequency `1 / (2 ts)`: `0 < f_min < f_max <= Nyquist`.
+/// Validate a band against the Nyquist frequency `1 / (2 ts)`: `0 < f_min < f_max < Nyquist`.
 pub fn check_band(band_hz: [f64; 2], ts: f64) -> Result<()> {
     let [f_min, f_max] = band_hz;
     let invalid = |reason: String| SignalsError::InvalidBand {
@@ -170,6 +170,11 @@ pub fn check_band(band_hz: [f64; 2], ts: f64) -> Result<()> {
     let nyquist = 0.5 / ts;
     if f_max > nyquist * (1.0 + 1e-12) {
         return Err(invalid(format!("exceeds Nyquist {nyquist} Hz")));
+    }
+    if f_max >= nyquist * (1.0 - 1e-12) {
+        return Err(invalid(format!(
+            "reaches Nyquist {nyquist} Hz: the upper edge must lie below it (the Nyquist bin carries no phase)"
+        )));
     }
     Ok(())
 }

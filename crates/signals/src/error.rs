@@ -5,6 +5,16 @@ use thiserror::Error;
 /// Everything that can go wrong in `ltvid-signals`. Messages name the offending value.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum SignalsError {
+    /// A size above a documented limit, refused before anything is allocated.
+    #[error("{what} would be {count:.3e}, above the limit {limit:.0e}")]
+    TooLarge {
+        /// What would be too large.
+        what: &'static str,
+        /// Its size.
+        count: f64,
+        /// The limit.
+        limit: f64,
+    },
     /// An input slice was empty.
     #[error("{what} is empty")]
     Empty {

@@ -38,6 +38,10 @@ use crate::crest::{CrestOptions, optimise_phases};
 use crate::dft::RealDft;
 use crate::error::{Result, SignalsError, check_positive};
 
+/// The most samples one multisine period may hold at its design rate: 10^7 (the design
+/// tabulates a period and takes its FFT in every crest-factor iteration).
+pub const MAX_PERIOD_SAMPLES: f64 = 1e7;
+
 /// Which grid lines of the band carry power.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -137,6 +141,14 @@ impl MultisineSpec {
         check_positive("multisine period", self.period_s)?;
         check_positive("multisine RMS", self.rms)?;
         check_positive("multisine sample rate", self.sample_rate_hz)?;
+        let table = self.period_s * self.sample_rate_hz;
+        if !(table <= MAX_PERIOD_SAMPLES) {
+            return Err(SignalsError::TooLarge {
+                what: "the multisine period (period_s x sample_rate_hz samples)",
+                count: table,
+                limit: MAX_PERIOD_SAMPLES,
+            });
+        }
         crate::dft::check_band(self.band_hz, 1.0 / self.sample_rate_hz)?;
         if self.band_hz[1] >= 0.5 * self.sample_rate_hz {
             return Err(SignalsError::InvalidBand {

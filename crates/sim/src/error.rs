@@ -26,7 +26,7 @@ pub enum SimError {
     },
     /// The sample rate cannot carry the multisine band.
     #[error(
-        "sample rate {rate_hz} Hz is below twice the multisine band's upper edge {f_max_hz} Hz"
+        "sample rate {rate_hz} Hz must be above twice the multisine band's upper edge {f_max_hz} Hz"
     )]
     SampleRateTooLow {
         /// The recorded sample rate.
@@ -55,6 +55,19 @@ pub enum SimError {
         /// Time of the first non-finite or exploding state.
         t_s: f64,
     },
+    /// A record, table or integration larger than the documented limit
+    /// ([`MAX_SAMPLES`], [`MAX_STEPS`]): refused before anything is allocated.
+    #[error(
+        "{what} would be {count:.3e}, above the limit {limit:.0e}: shorten the record or lower the rate"
+    )]
+    TooLarge {
+        /// What would be too large (with its config keys).
+        what: &'static str,
+        /// Its size.
+        count: f64,
+        /// The limit.
+        limit: f64,
+    },
     /// Designing the multisine failed.
     #[error("multisine: {0}")]
     Multisine(#[from] SignalsError),
@@ -62,6 +75,50 @@ pub enum SimError {
 
 /// Result alias of this crate.
 pub type Result<T> = std::result::Result<T, SimError>;
+
+/// The most samples a simulated record (with its pre-roll) or a reference table may hold:
+/// 10^7, i.e. 80 MB per signal.
+pub const MAX_SAMPLES: f64 = 1e7;
+
+/// The most integration steps one simulation may take: 10^8.
+pub const MAX_STEPS: f64 = 1e8;
+
+/// `Err(TooLarge)` when `count` exceeds `limit` (or is not finite).
+pub fn check_size(what: &'static str, count: f64, limit: f64) -> Result<()> {
+    if count.is_finite() && count <= limit {
+        Ok(())
+    } else {
+        Err(SimError::TooLarge { what, count, limit })
+    }
+}
+
+/// The size checks shared by the simulators, before any allocation: the record with its
+/// pre-roll, the integration steps, and the reference table at half a step over one
+/// multisine period.
+pub fn check_record_size(
+    duration_s: f64,
+    preroll_s: f64,
+    sample_rate_hz: f64,
+    steps_per_sample: usize,
+    period_s: f64,
+) -> Result<()> {
+    let samples = (duration_s + preroll_s) * sample_rate_hz;
+    check_size(
+        "the record ((simulate.duration_s + preroll) x simulate.sample_rate_hz samples)",
+        samples,
+        MAX_SAMPLES,
+    )?;
+    check_size(
+        "the integration (samples x simulate.steps_per_sample steps)",
+        samples * steps_per_sample as f64,
+        MAX_STEPS,
+    )?;
+    check_size(
+        "the reference table (multisine period_s x sample rate x 2 x steps_per_sample entries)",
+        period_s * sample_rate_hz * 2.0 * steps_per_sample as f64,
+        MAX_SAMPLES,
+    )
+}
 
 /// Check that `value` is strictly positive and finite.
 pub fn check_positive(what: &'static str, value: f64) -> Result<()> {

@@ -35,7 +35,9 @@ use num_complex::Complex64;
 use crate::basis::{CoefficientBasis, HilbertSe};
 use crate::controller::Controller;
 use crate::error::{EstimatorError, Result};
-use crate::estimator::{LtvEstimator, Problem, Unknown, local_mean, residuals};
+use crate::estimator::{
+    LtvEstimator, Problem, Unknown, coefficient_trajectories, largest_change, local_mean, residuals,
+};
 use crate::solve::{Normal, scaled_condition, solve_spd, spd_inverse};
 use crate::spectra::Spectra;
 
@@ -163,18 +165,13 @@ impl<'a> Gtls<'a> {
 
     /// Every free coefficient's trajectory at the quadrature nodes.
     fn trajectories(&self, x: &[f64]) -> Vec<Vec<f64>> {
-        let free = self.estimator.structure.free.len();
-        let mut out = vec![vec![0.0; self.nodes.times.len()]; free];
-        for (q, t) in self.nodes.times.iter().enumerate() {
-            for (unknown, value) in self.problem.unknowns.iter().zip(x) {
-                match *unknown {
-                    Unknown::Constant(i) => out[i][q] += value,
-                    Unknown::Deviation(i, j) => out[i][q] += value * self.basis.eval(j, *t, 0),
-                    _ => {}
-                }
-            }
-        }
-        out
+        coefficient_trajectories(
+            self.estimator,
+            self.problem,
+            self.basis,
+            x,
+            &self.nodes.times,
+        )
     }
 
     /// Mean leverage `h_k = (w_k / 2) Re(a_k^H H^-1 a_k)` of each bin's two real rows.
@@ -411,19 +408,4 @@ fn augmented(x: &[f64]) -> Vec<f64> {
     let mut x_aug = x.to_vec();
     x_aug.push(1.0);
     x_aug
-}
-
-/// The largest change of any trajectory relative to its largest magnitude.
-fn largest_change(old: &[Vec<f64>], new: &[Vec<f64>]) -> f64 {
-    old.iter()
-        .zip(new)
-        .map(|(old, new)| {
-            let size = old.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let moved = old
-                .iter()
-                .zip(new)
-                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-            moved / size.max(f64::MIN_POSITIVE)
-        })
-        .fold(0.0, f64::max)
 }
