@@ -163,7 +163,8 @@ fn default_fixed() -> String {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EstimatorConfig {
-    /// Band `[f_min, f_max]`, Hz (required).
+    /// Band `[f_min, f_max]`, Hz (required; exactly two numbers).
+    #[serde(deserialize_with = "two_numbers")]
     pub band_hz: [f64; 2],
     /// SE length scale in s, or `"auto"` (default).
     #[serde(default = "auto")]
@@ -187,6 +188,17 @@ pub struct EstimatorConfig {
     /// `gtls` (default: errors-in-variables, consistent under sensor noise) or `ls`.
     #[serde(default)]
     pub method: Method,
+}
+
+/// `[f_min, f_max]`: exactly two numbers (a third is an error, not dropped).
+fn two_numbers<'de, D: Deserializer<'de>>(deserializer: D) -> Result<[f64; 2], D::Error> {
+    let values = Vec::<f64>::deserialize(deserializer)?;
+    <[f64; 2]>::try_from(values.as_slice()).map_err(|_| {
+        serde::de::Error::custom(format!(
+            "expected two numbers [f_min, f_max], got {}",
+            values.len()
+        ))
+    })
 }
 
 fn auto<T>() -> AutoOr<T> {
@@ -236,6 +248,97 @@ impl Default for AnalysisConfig {
     }
 }
 
+/// `origin: line L, column C: message` for a TOML error in `text`.
+fn describe(e: &toml::de::Error, text: &str, origin: &str) -> String {
+    let location = e.span().map(|span| {
+        let before = &text[..span.start.min(text.len())];
+        let line = before.matches('\n').count() + 1;
+        let column = span.start - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+        format!("line {line}, column {column}: ")
+    });
+    format!(
+        "{origin}: {}{}",
+        location.unwrap_or_default(),
+        e.message().replace('\n', " ")
+    )
+}
+
+/// The error of the `[simulate]` table read as the variant its `system` names, with the
+/// `system` line blanked (same line numbers), so that the error keeps the key's position;
+/// `None` when the table reads cleanly or is not written as a `[simulate]` table.
+fn simulate_error(text: &str) -> Option<toml::de::Error> {
+    #[derive(Deserialize)]
+    struct Only<T> {
+        #[allow(dead_code)] // read for its errors only
+        simulate: T,
+    }
+    let mut in_simulate = false;
+    let mut blanked = String::with_capacity(text.len());
+    let mut system = None;
+    for line in text.split_inclusive('\n') {
+        let trimmed = line.trim();
+        if trimmed.starts_with('[') {
+            let header = trimmed
+                .trim_start_matches('[')
+                .split(']')
+                .next()
+                .unwrap_or("");
+            in_simulate = header.trim() == "simulate";
+        }
+        let value = trimmed
+            .strip_prefix("system")
+            .and_then(|rest| rest.trim_start().strip_prefix('='))
+            .map(|v| {
+                v.split('#')
+                    .next()
+                    .unwrap_or("")
+                    .trim()
+                    .trim_matches('"')
+                    .to_string()
+            });
+        match value {
+            Some(v) if in_simulate && system.is_none() => {
+                system = Some(v);
+                blanked.extend(line.chars().map(|c| if c == '\n' { c } else { ' ' }));
+            }
+            _ => blanked.push_str(line),
+        }
+    }
+    match system?.as_str() {
+        "pendulum" => toml::from_str::<Only<ltvid_sim::PendulumExperiment>>(&blanked).err(),
+        "rrr_joint" => toml::from_str::<Only<ltvid_sim::JointExperiment>>(&blanked).err(),
+        _ => None,
+    }
+}
+
+/// The largest `[analysis] lpv_max_harmonics` accepted.
+pub const MAX_LPV_HARMONICS: usize = 20;
+
+/// The 1-based line of `key = ...` in `[table]` of the TOML `text`, when written there.
+fn key_line(text: &str, table: &str, key: &str) -> Option<usize> {
+    let mut current = String::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if let Some(header) = line.strip_prefix('[') {
+            current = header
+                .trim_start_matches('[')
+                .split(']')
+                .next()
+                .unwrap_or("")
+                .trim()
+                .to_string();
+            continue;
+        }
+        if current == table
+            && let Some(rest) = line.strip_prefix(key)
+            && rest.trim_start().starts_with('=')
+        {
+            return Some(i + 1);
+        }
+    }
+    None
+}
+
 /// `[output]`.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -269,23 +372,19 @@ pub struct ExperimentConfig {
     /// Directory of the experiment file (for relative paths); not a key.
     #[serde(skip)]
     pub base_dir: PathBuf,
+    /// The experiment file itself when read from one; not a key.
+    #[serde(skip)]
+    pub source: Option<PathBuf>,
 }
 
 impl ExperimentConfig {
     /// Parse TOML text; `origin` names the file in messages.
     pub fn from_toml(text: &str, origin: &str, base_dir: &Path) -> Result<Self, PipelineError> {
         let mut config: Self = toml::from_str(text).map_err(|e| {
-            let location = e.span().map(|span| {
-                let before = &text[..span.start.min(text.len())];
-                let line = before.matches('\n').count() + 1;
-                let column = span.start - before.rfind('\n').map_or(0, |i| i + 1) + 1;
-                format!("line {line}, column {column}: ")
-            });
-            PipelineError::Config(format!(
-                "{origin}: {}{}",
-                location.unwrap_or_default(),
-                e.message().replace('\n', " ")
-            ))
+            // `[simulate]` is read through its `system` tag, which loses the key's
+            // position: read it again untagged to point at the offending key.
+            let e = simulate_error(text).unwrap_or(e);
+            PipelineError::Config(describe(&e, text, origin))
         })?;
         match (&config.simulate, &config.data) {
             (Some(_), Some(_)) => {
@@ -301,7 +400,55 @@ impl ExperimentConfig {
             _ => {}
         }
         config.base_dir = base_dir.to_path_buf();
+        config.validate().map_err(|(table, key, message)| {
+            let line = key_line(text, table, key)
+                .map(|l| format!("line {l}: "))
+                .unwrap_or_default();
+            PipelineError::Config(format!("{origin}: {line}[{table}] {key}: {message}"))
+        })?;
         Ok(config)
+    }
+
+    /// The checks that need no data: `Err((table, key, message))`.
+    fn validate(&self) -> Result<(), (&'static str, &'static str, String)> {
+        let [f_min, f_max] = self.estimator.band_hz;
+        if !(f_min.is_finite() && f_max.is_finite() && f_min > 0.0 && f_min < f_max) {
+            return Err((
+                "estimator",
+                "band_hz",
+                format!("[{f_min}, {f_max}] must satisfy 0 < f_min < f_max (finite, Hz)"),
+            ));
+        }
+        if self.analysis.output_points < 2 {
+            return Err((
+                "analysis",
+                "output_points",
+                format!("{} must be at least 2", self.analysis.output_points),
+            ));
+        }
+        if self.analysis.lpv_max_harmonics > MAX_LPV_HARMONICS {
+            return Err((
+                "analysis",
+                "lpv_max_harmonics",
+                format!(
+                    "{} is above the limit {MAX_LPV_HARMONICS}",
+                    self.analysis.lpv_max_harmonics
+                ),
+            ));
+        }
+        if let Some(data) = &self.data
+            && !(data.time_tolerance > 0.0 && data.time_tolerance <= 0.5)
+        {
+            return Err((
+                "data",
+                "time_tolerance",
+                format!(
+                    "{} must lie in (0, 0.5] (a relative tolerance on the time step)",
+                    data.time_tolerance
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// Read and parse a file.
@@ -313,7 +460,19 @@ impl ExperimentConfig {
             ))
         })?;
         let base = path.parent().unwrap_or(Path::new("."));
-        Self::from_toml(&text, &path.display().to_string(), base)
+        let mut config = Self::from_toml(&text, &path.display().to_string(), base)?;
+        config.source = Some(path.to_path_buf());
+        Ok(config)
+    }
+
+    /// The files a run reads: the experiment file and the data file. No output directory
+    /// may contain them.
+    pub fn inputs(&self) -> Vec<PathBuf> {
+        let mut inputs: Vec<PathBuf> = self.source.iter().cloned().collect();
+        if let Some(data) = &self.data {
+            inputs.push(self.base_dir.join(&data.csv));
+        }
+        inputs
     }
 
     /// The output directory: `[output] dir` relative to the file, or `out/<name>`.

@@ -10,8 +10,10 @@ use super::config::DataConfig;
 pub struct Measured {
     /// Sample time, s.
     pub ts: f64,
-    /// Times.
+    /// Times relative to the first time stamp.
     pub t: Vec<f64>,
+    /// The first time stamp of the file (s).
+    pub time_origin_s: f64,
     /// Input.
     pub u: Vec<f64>,
     /// Output.
@@ -71,25 +73,43 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
             "{shown}: fewer than two data rows"
         )));
     }
-    let ts = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
-    if ts.is_nan() || ts <= 0.0 {
+    // The step is checked against the median step, so that missing rows are reported at
+    // the line where they are missing (the mean step of a record with a gap is off
+    // everywhere). Time stamps far from zero (epoch seconds) carry a rounding error of a few
+    // units in the last place of `t`, which the tolerance allows for; the run then works
+    // with times relative to the first stamp.
+    let mut steps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+    steps.sort_by(f64::total_cmp);
+    let median = steps[steps.len() / 2];
+    if median.is_nan() || median <= 0.0 {
         return Err(PipelineError::Data(format!(
             "{shown}: the time column does not increase"
         )));
     }
+    let magnitude = t[0].abs().max(t[t.len() - 1].abs());
+    let rounding = 4.0 * magnitude * f64::EPSILON;
     for (i, w) in t.windows(2).enumerate() {
         let step = w[1] - w[0];
-        if ((step - ts) / ts).abs() > config.time_tolerance {
+        if (step - median).abs() > config.time_tolerance * median + rounding {
             return Err(PipelineError::Data(format!(
-                "{shown}: line {}: non-uniform time (step {step} s, expected {ts} s within relative {})",
+                "{shown}: line {}: non-uniform time (step {step} s after the previous row, expected {median} s within relative {}){}",
                 i + 3,
-                config.time_tolerance
+                config.time_tolerance,
+                if step > 1.5 * median {
+                    format!(": about {} rows missing", (step / median).round() - 1.0)
+                } else {
+                    String::new()
+                }
             )));
         }
     }
+    let ts = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
+    let t0 = t[0];
+    let t: Vec<f64> = t.iter().map(|v| v - t0).collect();
     Ok(Measured {
         ts,
         t,
+        time_origin_s: t0,
         u,
         y,
         scheduling,

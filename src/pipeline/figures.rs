@@ -135,8 +135,11 @@ pub fn paper_figures(run: &RunOutput) -> Vec<(String, Figure)> {
             .series
             .push(series(label, t.clone(), im.clone(), Style::Line, 0));
     }
-    re_panel.markers = mark_at(&|i| run.poles.branches[0][grid_pos(i)].re);
-    im_panel.markers = mark_at(&|i| run.poles.branches[0][grid_pos(i)].im);
+    // A model without output dynamics (na = 0) has no poles and no markers on them.
+    if let Some(first) = run.poles.branches.first() {
+        re_panel.markers = mark_at(&|i| first[grid_pos(i)].re);
+        im_panel.markers = mark_at(&|i| first[grid_pos(i)].im);
+    }
     let mut angle_panel = Panel {
         title: "Output angle and its trend".into(),
         x_label: "time (s)".into(),
@@ -269,13 +272,12 @@ pub fn paper_figures(run: &RunOutput) -> Vec<(String, Figure)> {
             b,
         ));
     }
-    map.markers = marks
-        .iter()
-        .map(|i| {
-            let p = run.poles.branches[0][grid_pos(*i)];
-            (p.re, p.im)
-        })
-        .collect();
+    if let Some(first) = run.poles.branches.first() {
+        map.markers = marks
+            .iter()
+            .map(|i| (first[grid_pos(*i)].re, first[grid_pos(*i)].im))
+            .collect();
+    }
     let mut trend = Panel {
         title: "Slow angle".into(),
         x_label: "time (s)".into(),

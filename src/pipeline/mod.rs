@@ -9,6 +9,8 @@ pub mod noise;
 pub mod outputs;
 pub mod report;
 pub mod run;
+pub mod staging;
+pub mod warnings;
 
 pub use config::ExperimentConfig;
 pub use outputs::write_outputs;

@@ -1,6 +1,6 @@
-//! Output files, written atomically: everything goes to a staging directory inside the
-//! output directory and is renamed into place only when all files are written, so a failed
-//! run leaves the previous outputs intact and no partial file.
+//! Output files of a run, written run-atomically through [`Staging`]: a failed run leaves
+//! the previous outputs intact (every file, figures included), and a run that writes fewer
+//! files leaves none of the old ones behind.
 
 use std::path::{Path, PathBuf};
 
@@ -8,56 +8,7 @@ use super::PipelineError;
 use super::figures;
 use super::report::report;
 use super::run::RunOutput;
-
-/// Files staged in `<target>/.staging-<pid>/` and renamed into `target` by
-/// [`Staging::commit`]; dropped without a commit, the staging directory is removed.
-pub struct Staging {
-    dir: PathBuf,
-    target: PathBuf,
-    files: Vec<String>,
-}
-
-impl Staging {
-    /// Stage files for the directory `target` (created if missing).
-    pub fn new(target: &Path) -> Result<Self, PipelineError> {
-        let dir = target.join(format!(".staging-{}", std::process::id()));
-        std::fs::create_dir_all(&dir)
-            .map_err(|e| PipelineError::Io(format!("cannot create {}: {e}", dir.display())))?;
-        Ok(Self {
-            dir,
-            target: target.to_path_buf(),
-            files: Vec::new(),
-        })
-    }
-
-    /// Stage `bytes` as the file `name` of the target directory.
-    pub fn write(&mut self, name: &str, bytes: &[u8]) -> Result<(), PipelineError> {
-        let path = self.dir.join(name);
-        std::fs::write(&path, bytes)
-            .map_err(|e| PipelineError::Io(format!("cannot write {}: {e}", path.display())))?;
-        self.files.push(name.to_string());
-        Ok(())
-    }
-
-    /// Rename every staged file into the target directory; returns their paths.
-    pub fn commit(mut self) -> Result<Vec<PathBuf>, PipelineError> {
-        let mut written = Vec::new();
-        for name in std::mem::take(&mut self.files) {
-            let to = self.target.join(&name);
-            std::fs::rename(self.dir.join(&name), &to).map_err(|e| {
-                PipelineError::Io(format!("cannot move {} into place: {e}", to.display()))
-            })?;
-            written.push(to);
-        }
-        Ok(written)
-    }
-}
-
-impl Drop for Staging {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.dir);
-    }
-}
+pub use super::staging::Staging;
 
 /// A CSV document from a header and rows of numbers (12 significant digits after the point).
 pub fn csv(
@@ -109,7 +60,7 @@ pub fn write_outputs(
     dir: &Path,
     with_figures: bool,
 ) -> Result<(Vec<PathBuf>, f64), PipelineError> {
-    let mut staging = Staging::new(dir)?;
+    let mut staging = Staging::new(dir, &run.inputs)?;
     let n = run.t.len();
     // data.csv
     let mut header = names(&["t", "u", "y"]);
@@ -180,16 +131,8 @@ pub fn write_outputs(
     let mut figure_names = Vec::new();
     if with_figures {
         for (stem, figure) in figures::paper_figures(run) {
-            let paths = ltvid_analysis::write_figure(&staging.dir.join(&stem), &figure)
+            ltvid_analysis::write_figure(&staging.dir().join(&stem), &figure)
                 .map_err(|e| PipelineError::Io(e.to_string()))?;
-            for p in paths {
-                let name = p
-                    .file_name()
-                    .and_then(|n| n.to_str())
-                    .unwrap_or_default()
-                    .to_string();
-                staging.files.push(name);
-            }
             figure_names.push(stem);
         }
     }
@@ -235,6 +178,8 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
     timings.insert("figures".into(), json!(figures_ms));
     let mut root = Map::new();
     root.insert("name".into(), json!(run.name));
+    root.insert("warnings".into(), json!(run.warnings));
+    root.insert("time_origin_s".into(), json!(run.time_origin_s));
     root.insert("coefficients".into(), Value::Object(coefficients));
     root.insert(
         "fit".into(),

@@ -8,6 +8,15 @@ use super::run::RunOutput;
 pub fn report(run: &RunOutput, figures: &[String]) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# {}: LTV identification report\n", run.name);
+    if run.warnings.is_empty() {
+        let _ = writeln!(s, "No warnings.\n");
+    } else {
+        let _ = writeln!(s, "## Warnings\n");
+        for w in &run.warnings {
+            let _ = writeln!(s, "- **{}**: {}", w.code, w.message);
+        }
+        let _ = writeln!(s);
+    }
     let d = &run.estimate.diagnostics;
     let _ = writeln!(
         s,

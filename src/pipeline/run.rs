@@ -1,11 +1,13 @@
 //! The stages: load or simulate, detrend, estimate, analyse.
 
+use std::path::PathBuf;
 use std::time::Instant;
 
 use num_complex::Complex64;
 
 use ltvid_analysis::{
     Boundary, LpvFit, PoleTracks, Simulator, band_pass, fit_fourier, fit_on_band, frozen_poles,
+    frozen_zeros,
 };
 use ltvid_estimator::{Feedback, Hyper, LtvEstimate, LtvEstimator};
 use ltvid_signals::{TrendTerms, detrend};
@@ -15,6 +17,7 @@ use super::PipelineError;
 use super::config::{AutoOr, DetrendMode, ExperimentConfig};
 use super::data::read_csv;
 use super::noise::{NoisePath, noise_path};
+use super::warnings::{self, ResultView, Warning};
 
 /// The truth of a simulated experiment, on the record.
 #[derive(Debug, Clone)]
@@ -50,8 +53,10 @@ pub struct RunOutput {
     pub name: String,
     /// Sample time.
     pub ts: f64,
-    /// Times.
+    /// Times (relative to the first time stamp of a data file).
     pub t: Vec<f64>,
+    /// The first time stamp of a data file (0 for a simulation).
+    pub time_origin_s: f64,
     /// Measured input and output.
     pub u: Vec<f64>,
     /// Measured output.
@@ -91,6 +96,10 @@ pub struct RunOutput {
     pub timings_ms: Vec<(&'static str, f64)>,
     /// The noise model.
     pub noise_path: NoisePath,
+    /// The files the run read (no output directory may contain them).
+    pub inputs: Vec<PathBuf>,
+    /// Warnings on doubtful results (`docs/experiment.md`).
+    pub warnings: Vec<Warning>,
 }
 
 fn to_hyper(v: AutoOr<f64>) -> Hyper {
@@ -174,6 +183,7 @@ pub fn run_experiment(
 
     // 1. Data.
     stage("simulate");
+    let mut time_origin_s = 0.0;
     let (ts, t, u, y, scheduling, truth, reference) = if let Some(experiment) = &config.simulate {
         let record = experiment
             .simulate()
@@ -199,10 +209,14 @@ pub fn run_experiment(
     } else {
         let data = config.data.as_ref().expect("checked when parsed");
         let m = read_csv(data, &config.base_dir)?;
+        time_origin_s = m.time_origin_s;
         (m.ts, m.t, m.u, m.y, m.scheduling, None, m.reference)
     };
     lap("simulate", &mut timings, &mut clock);
 
+    let mut warnings = warnings::on_settings(config);
+    ltvid_signals::check_band(config.estimator.band_hz, ts)
+        .map_err(|e| PipelineError::Config(format!("[estimator] band_hz: {e}")))?;
     // The record must resolve the band's lower edge: a bin spacing of 1/T at most f_min.
     let duration = t.len() as f64 * ts;
     let f_min = config.estimator.band_hz[0];
@@ -223,15 +237,41 @@ pub fn run_experiment(
 
     // 3. Estimate.
     stage("estimate");
+    warnings.extend(warnings::on_signals(
+        config,
+        (&u, &y),
+        (&u_used, &y_used),
+        ts,
+    ));
     let estimate = estimator(config, noise_path.feedback.clone())?
         .fit(&u_used, &y_used, ts)
-        .map_err(|e| PipelineError::Estimation(format!("{e}")))?;
+        .map_err(|e| {
+            // A failure on data that cannot identify the model says so first.
+            let cause: Vec<&str> = warnings
+                .iter()
+                .filter(|w| matches!(w.code, "input_not_exciting" | "input_equals_output"))
+                .map(|w| w.message.as_str())
+                .collect();
+            match cause.is_empty() {
+                true => PipelineError::Estimation(format!("{e}")),
+                false => PipelineError::Estimation(format!("{} ({e})", cause.join("; "))),
+            }
+        })?;
     lap("estimate", &mut timings, &mut clock);
 
     // 4. Analyse.
     stage("analyse");
     let n = t.len();
-    let points = config.analysis.output_points.clamp(2, n);
+    let points = config.analysis.output_points.min(n);
+    if points < config.analysis.output_points {
+        warnings.push(Warning {
+            code: "output_points_clamped",
+            message: format!(
+                "[analysis] output_points = {} exceeds the {n} samples: the outputs hold {n} points",
+                config.analysis.output_points
+            ),
+        });
+    }
     let grid: Vec<usize> = (0..points).map(|i| i * (n - 1) / (points - 1)).collect();
     let grid_t: Vec<f64> = grid.iter().map(|i| t[*i] - t[0]).collect();
     let mut coefficients = Vec::new();
@@ -302,12 +342,26 @@ pub fn run_experiment(
             fit_fourier(&p, &a, config.analysis.lpv_max_harmonics).map_err(analysis_err)?,
         ));
     }
+    let zeros = if config.model.nb > 0 {
+        frozen_zeros(&estimate, &grid_t).map_err(analysis_err)?
+    } else {
+        Vec::new()
+    };
+    warnings.extend(warnings::on_result(&ResultView {
+        config,
+        estimate: &estimate,
+        poles: &poles,
+        zeros: &zeros,
+        fits: [fit_estimation, fit_validation],
+        detrend_terms,
+    }));
     lap("analyse", &mut timings, &mut clock);
 
     Ok(RunOutput {
         name: config.name.clone(),
         ts,
         t,
+        time_origin_s,
         u,
         y,
         u_used,
@@ -327,6 +381,8 @@ pub fn run_experiment(
         lpv,
         timings_ms: timings,
         noise_path,
+        inputs: config.inputs(),
+        warnings,
     })
 }
 

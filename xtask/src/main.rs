@@ -37,6 +37,9 @@ enum Command {
         /// Output directory (default: the file's `[output] dir`).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Exit with code 3 when the run gives any warning (the outputs are still written).
+        #[arg(long)]
+        strict: bool,
     },
     /// Simulate the `[simulate]` section of an experiment file; write data.csv and truth.csv.
     Simulate {
@@ -66,7 +69,7 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Reproduce { out, quick } => run::reproduce(out.as_deref(), quick),
-        Command::Run { file, out } => run::run(&file, out.as_deref()),
+        Command::Run { file, out, strict } => run::run(&file, out.as_deref(), strict),
         Command::Simulate { file, out } => simulate::run(&file, out.as_deref()),
         Command::Multisine { spec, out, periods } => multisine::run(&spec, &out, periods),
         Command::CrestFactors => multisine::crest_factors(),

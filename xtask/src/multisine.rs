@@ -20,17 +20,29 @@ pub fn run(spec_path: &Path, out: &Path, periods: usize) -> Result<()> {
     let multisine = spec
         .design()
         .with_context(|| format!("{}: cannot design the multisine", spec_path.display()))?;
-    write(&multisine, &spec, out, periods)?;
+    write(&multisine, &spec, out, periods, spec_path)?;
     print_summary(&multisine, &spec);
     Ok(())
 }
 
-fn write(multisine: &Multisine, spec: &MultisineSpec, out: &Path, periods: usize) -> Result<()> {
+fn write(
+    multisine: &Multisine,
+    spec: &MultisineSpec,
+    out: &Path,
+    periods: usize,
+    spec_path: &Path,
+) -> Result<()> {
     anyhow::ensure!(periods >= 1, "--periods must be at least 1");
     let per_period = (spec.period_s * spec.sample_rate_hz).round() as usize;
-    let n = per_period * periods;
+    let n = per_period as f64 * periods as f64;
+    anyhow::ensure!(
+        n <= ltvid::sim::error::MAX_SAMPLES,
+        "--periods {periods} would write {n:.3e} samples, above the limit {:.0e}",
+        ltvid::sim::error::MAX_SAMPLES
+    );
+    let n = n as usize;
     let r = multisine.sample(spec.sample_rate_hz, n);
-    let mut staged = Staging::new(out)?;
+    let mut staged = Staging::new(out, &[spec_path.to_path_buf()])?;
     staged.write(
         "multisine.csv",
         &csv(

@@ -75,6 +75,9 @@ fn print_summary(run: &RunOutput) {
             errors.pole_scale
         );
     }
+    for w in &run.warnings {
+        println!("  warning [{}]: {}", w.code, w.message);
+    }
     let timings: Vec<String> = run
         .timings_ms
         .iter()
@@ -83,15 +86,32 @@ fn print_summary(run: &RunOutput) {
     println!("  timings (ms): {}", timings.join(", "));
 }
 
-/// `cargo xtask run FILE`.
-pub fn run(path: &Path, out: Option<&Path>) -> Result<()> {
+/// The exit code of `cargo xtask run --strict` when the run gave warnings.
+pub const STRICT_EXIT: i32 = 3;
+
+/// `cargo xtask run FILE`; with `strict`, warnings end the process with [`STRICT_EXIT`]
+/// (after the outputs are written).
+pub fn run(path: &Path, out: Option<&Path>, strict: bool) -> Result<()> {
     let config = ExperimentConfig::read(path)?;
     let dir = out.map_or_else(|| config.output_dir(), Path::to_path_buf);
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    // Refused before the work, not after it (the check creates nothing).
+    ltvid::pipeline::staging::check_target(&dir, &config.inputs())?;
     let multi = MultiProgress::new();
     let (run, line) = run_config(&config, &dir, &spinner(&multi, &config.name))?;
     println!("{line}");
     print_summary(&run);
+    if strict && !run.warnings.is_empty() {
+        eprintln!(
+            "error: --strict: {} warning(s): {}",
+            run.warnings.len(),
+            run.warnings
+                .iter()
+                .map(|w| w.code)
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        std::process::exit(STRICT_EXIT);
+    }
     Ok(())
 }
 
@@ -138,7 +158,7 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
                 }
             }
         };
-        std::fs::create_dir_all(&dir)?;
+        ltvid::pipeline::staging::check_target(&dir, &config.inputs())?;
         dirs.push(dir);
     }
     // The three experiments run concurrently (each also uses rayon inside).

@@ -22,7 +22,7 @@ pub fn run(path: &Path, out: Option<&Path>) -> Result<()> {
         .with_context(|| format!("{}: simulation failed", path.display()))?;
     let elapsed = start.elapsed();
     let dir = out.map_or_else(|| file.output_dir(), Path::to_path_buf);
-    let mut staged = Staging::new(&dir)?;
+    let mut staged = Staging::new(&dir, &file.inputs())?;
     stage_record(&mut staged, &record)?;
     staged.commit()?;
     let d = &record.diagnostics;

@@ -142,7 +142,7 @@ impl MultisineSpec {
         check_positive("multisine RMS", self.rms)?;
         check_positive("multisine sample rate", self.sample_rate_hz)?;
         let table = self.period_s * self.sample_rate_hz;
-        if !(table <= MAX_PERIOD_SAMPLES) {
+        if table.is_nan() || table > MAX_PERIOD_SAMPLES {
             return Err(SignalsError::TooLarge {
                 what: "the multisine period (period_s x sample_rate_hz samples)",
                 count: table,
