@@ -173,7 +173,7 @@ pub struct EstimatorConfig {
     #[serde(default = "auto")]
     pub prior_std: AutoOr<f64>,
     /// The most IWLS passes after the first solve (default 10; they stop when the
-    /// coefficient trajectories move by less than 1e-6 relative).
+    /// coefficient trajectories move by less than 1e-5 relative).
     #[serde(default = "default_iwls")]
     pub iwls_iterations: usize,
     /// `band_limited` (default) or `zoh`.

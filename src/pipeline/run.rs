@@ -169,22 +169,21 @@ fn detrend_pair(
     }
 }
 
-/// Run one experiment; `stage` is called with each stage's name as it starts.
-pub fn run_experiment(
-    config: &ExperimentConfig,
-    stage: &mut dyn FnMut(&'static str),
-) -> Result<RunOutput, PipelineError> {
-    let mut timings = Vec::new();
-    let mut clock = Instant::now();
-    let lap = |name: &'static str, timings: &mut Vec<(&'static str, f64)>, clock: &mut Instant| {
-        timings.push((name, clock.elapsed().as_secs_f64() * 1e3));
-        *clock = Instant::now();
-    };
+/// The record of a run, simulated or read.
+struct Loaded {
+    ts: f64,
+    t: Vec<f64>,
+    time_origin_s: f64,
+    u: Vec<f64>,
+    y: Vec<f64>,
+    scheduling: Vec<f64>,
+    truth: Option<SimulatedTruth>,
+    reference: Option<Vec<f64>>,
+}
 
-    // 1. Data.
-    stage("simulate");
-    let mut time_origin_s = 0.0;
-    let (ts, t, u, y, scheduling, truth, reference) = if let Some(experiment) = &config.simulate {
+/// Simulate `[simulate]` or read `[data]`.
+fn load(config: &ExperimentConfig) -> Result<Loaded, PipelineError> {
+    if let Some(experiment) = &config.simulate {
         let record = experiment
             .simulate()
             .map_err(|e| PipelineError::Simulation(format!("[simulate]: {e}")))?;
@@ -197,71 +196,62 @@ pub fn run_experiment(
             r: record.r.clone(),
             diagnostics: record.diagnostics.clone(),
         };
-        (
-            record.ts,
-            record.t,
-            record.u,
-            record.y.clone(),
-            record.y,
-            Some(truth),
-            Some(record.r),
-        )
+        Ok(Loaded {
+            ts: record.ts,
+            t: record.t,
+            time_origin_s: 0.0,
+            u: record.u,
+            scheduling: record.y.clone(),
+            y: record.y,
+            truth: Some(truth),
+            reference: Some(record.r),
+        })
     } else {
         let data = config.data.as_ref().expect("checked when parsed");
         let m = read_csv(data, &config.base_dir)?;
-        time_origin_s = m.time_origin_s;
-        (m.ts, m.t, m.u, m.y, m.scheduling, None, m.reference)
-    };
-    lap("simulate", &mut timings, &mut clock);
+        Ok(Loaded {
+            ts: m.ts,
+            t: m.t,
+            time_origin_s: m.time_origin_s,
+            u: m.u,
+            y: m.y,
+            scheduling: m.scheduling,
+            truth: None,
+            reference: m.reference,
+        })
+    }
+}
 
-    let mut warnings = warnings::on_settings(config);
+/// The band fits the sampling, and the record resolves its lower edge (a bin spacing of
+/// `1/T` at most `f_min`).
+fn check_record(config: &ExperimentConfig, samples: usize, ts: f64) -> Result<(), PipelineError> {
     ltvid_signals::check_band(config.estimator.band_hz, ts)
         .map_err(|e| PipelineError::Config(format!("[estimator] band_hz: {e}")))?;
-    // The record must resolve the band's lower edge: a bin spacing of 1/T at most f_min.
-    let duration = t.len() as f64 * ts;
+    let duration = samples as f64 * ts;
     let f_min = config.estimator.band_hz[0];
     if duration * f_min < 1.0 {
         return Err(PipelineError::Config(format!(
-            "the record ({duration} s, {} samples) is too short for the band starting at {f_min} Hz: it needs at least {} s",
-            t.len(),
+            "the record ({duration} s, {samples} samples) is too short for the band starting at {f_min} Hz: it needs at least {} s",
             1.0 / f_min
         )));
     }
+    Ok(())
+}
 
-    let noise_path = noise_path(config, reference.as_deref(), &u, &y, ts)?;
+/// What the analysis stage produces.
+struct Analysed {
+    grid: Vec<usize>,
+    coefficients: Vec<(String, Vec<f64>, Vec<f64>)>,
+    poles: PoleTracks,
+    zeros: Vec<Vec<Complex64>>,
+    fit_estimation: Option<f64>,
+    fit_validation: Option<f64>,
+    simulated: (Vec<f64>, Vec<f64>),
+}
 
-    // 2. Detrend.
-    stage("detrend");
-    let (u_used, y_used, trends, detrend_terms) = detrend_pair(config, &u, &y, ts)?;
-    lap("detrend", &mut timings, &mut clock);
-
-    // 3. Estimate.
-    stage("estimate");
-    warnings.extend(warnings::on_signals(
-        config,
-        (&u, &y),
-        (&u_used, &y_used),
-        ts,
-    ));
-    let estimate = estimator(config, noise_path.feedback.clone())?
-        .fit(&u_used, &y_used, ts)
-        .map_err(|e| {
-            // A failure on data that cannot identify the model says so first.
-            let cause: Vec<&str> = warnings
-                .iter()
-                .filter(|w| matches!(w.code, "input_not_exciting" | "input_equals_output"))
-                .map(|w| w.message.as_str())
-                .collect();
-            match cause.is_empty() {
-                true => PipelineError::Estimation(format!("{e}")),
-                false => PipelineError::Estimation(format!("{} ({e})", cause.join("; "))),
-            }
-        })?;
-    lap("estimate", &mut timings, &mut clock);
-
-    // 4. Analyse.
-    stage("analyse");
-    let n = t.len();
+/// Sample indices of the output grid: `points` (at most the record's samples), evenly
+/// spread; a warning when the request was clamped.
+fn output_grid(config: &ExperimentConfig, n: usize, warnings: &mut Vec<Warning>) -> Vec<usize> {
     let points = config.analysis.output_points.min(n);
     if points < config.analysis.output_points {
         warnings.push(Warning {
@@ -272,8 +262,19 @@ pub fn run_experiment(
             ),
         });
     }
-    let grid: Vec<usize> = (0..points).map(|i| i * (n - 1) / (points - 1)).collect();
-    let grid_t: Vec<f64> = grid.iter().map(|i| t[*i] - t[0]).collect();
+    (0..points).map(|i| i * (n - 1) / (points - 1)).collect()
+}
+
+/// Coefficients, frozen poles and zeros on the grid; the frequency-domain simulation and
+/// its fits on the estimation record and (simulations) on a validation record.
+fn analyse(
+    config: &ExperimentConfig,
+    estimate: &LtvEstimate,
+    (u_used, y_used): (&[f64], &[f64]),
+    grid: Vec<usize>,
+    ts: f64,
+) -> Result<Analysed, PipelineError> {
+    let grid_t: Vec<f64> = grid.iter().map(|i| *i as f64 * ts).collect();
     let mut coefficients = Vec::new();
     for name in estimate.names() {
         let values = grid_t
@@ -287,18 +288,23 @@ pub fn run_experiment(
         let (values, stds) = (values.map_err(analysis_err)?, stds.map_err(analysis_err)?);
         coefficients.push((name, values, stds));
     }
-    let poles = frozen_poles(&estimate, &grid_t).map_err(analysis_err)?;
-    let simulator = Simulator::new(&estimate).map_err(analysis_err)?;
+    let poles = frozen_poles(estimate, &grid_t).map_err(analysis_err)?;
+    let zeros = if config.model.nb > 0 {
+        frozen_zeros(estimate, &grid_t).map_err(analysis_err)?
+    } else {
+        Vec::new()
+    };
+    let simulator = Simulator::new(estimate).map_err(analysis_err)?;
     let simulation = simulator
-        .simulate(&u_used, Boundary::FromEstimate)
+        .simulate(u_used, Boundary::FromEstimate)
         .map_err(analysis_err)?;
     let small_signal = config.detrend.mode == DetrendMode::SmallSignal;
     let fit_estimation = if small_signal {
-        Some(fit_on_band(&estimate, &y_used, &simulation).map_err(analysis_err)?)
+        Some(fit_on_band(estimate, y_used, &simulation).map_err(analysis_err)?)
     } else {
         None
     };
-    let measured_band = band_pass(&estimate, &y_used).map_err(analysis_err)?;
+    let measured_band = band_pass(estimate, y_used).map_err(analysis_err)?;
     let fit_validation = match (&config.simulate, config.analysis.validation && small_signal) {
         (Some(experiment), true) => {
             let mut other = experiment.clone();
@@ -311,30 +317,45 @@ pub fn run_experiment(
             let sim = simulator
                 .simulate(&uv, Boundary::FitOn(&yv))
                 .map_err(analysis_err)?;
-            Some(fit_on_band(&estimate, &yv, &sim).map_err(analysis_err)?)
+            Some(fit_on_band(estimate, &yv, &sim).map_err(analysis_err)?)
         }
         _ => None,
     };
-    let errors = truth
-        .as_ref()
-        .map(|truth| truth_errors(&estimate, truth, &poles, &grid, ts));
-    // The LPV fit is against the slow part of the scheduling signal when it is the output
-    // and was detrended: the coefficients are functions of the setpoint, and the small
-    // signal on the raw angle would bias the fit (errors in the regressor).
+    Ok(Analysed {
+        grid,
+        coefficients,
+        poles,
+        zeros,
+        fit_estimation,
+        fit_validation,
+        simulated: (measured_band, simulation.output),
+    })
+}
+
+/// LPV Fourier fits of the varying coefficients against the scheduling signal: its slow
+/// part when it is the output and was detrended (the coefficients are functions of the
+/// setpoint, and the small signal on the raw angle would bias the fit: errors in the
+/// regressor).
+fn lpv_fits(
+    config: &ExperimentConfig,
+    estimate: &LtvEstimate,
+    trends: &Option<(Vec<f64>, Vec<f64>)>,
+    scheduling: &[f64],
+) -> Result<Vec<(String, LpvFit)>, PipelineError> {
     let own_output = config
         .data
         .as_ref()
         .is_none_or(|d| d.scheduling.as_ref().is_none_or(|s| *s == d.output));
-    let lpv_signal = match (&trends, own_output) {
+    let lpv_signal = match (trends, own_output) {
         (Some((_, y_trend)), true) => y_trend,
-        _ => &scheduling,
+        _ => scheduling,
     };
+    let step = (scheduling.len() / 4000).max(1);
     let mut lpv = Vec::new();
     for name in &config.model.varying {
         let series = estimate
             .sampled_coefficient(name, 0)
             .map_err(analysis_err)?;
-        let step = (n / 4000).max(1);
         let p: Vec<f64> = lpv_signal.iter().step_by(step).copied().collect();
         let a: Vec<f64> = series.iter().step_by(step).copied().collect();
         lpv.push((
@@ -342,41 +363,110 @@ pub fn run_experiment(
             fit_fourier(&p, &a, config.analysis.lpv_max_harmonics).map_err(analysis_err)?,
         ));
     }
-    let zeros = if config.model.nb > 0 {
-        frozen_zeros(&estimate, &grid_t).map_err(analysis_err)?
-    } else {
-        Vec::new()
+    Ok(lpv)
+}
+
+/// An error after the signal checks, led by the warnings that explain it (data that cannot
+/// identify the model fails somewhere downstream with a message about that place).
+fn with_cause(error: PipelineError, warnings: &[Warning]) -> PipelineError {
+    let cause: Vec<&str> = warnings
+        .iter()
+        .filter(|w| matches!(w.code, "input_not_exciting" | "input_equals_output"))
+        .map(|w| w.message.as_str())
+        .collect();
+    if cause.is_empty() {
+        return error;
+    }
+    let cause = cause.join("; ");
+    match error {
+        PipelineError::Estimation(e) => PipelineError::Estimation(format!("{cause} ({e})")),
+        PipelineError::Analysis(e) => PipelineError::Analysis(format!("{cause} ({e})")),
+        other => other,
+    }
+}
+
+/// Run one experiment; `stage` is called with each stage's name as it starts.
+pub fn run_experiment(
+    config: &ExperimentConfig,
+    stage: &mut dyn FnMut(&'static str),
+) -> Result<RunOutput, PipelineError> {
+    let mut timings = Vec::new();
+    let mut clock = Instant::now();
+    let mut lap = |name: &'static str| {
+        timings.push((name, clock.elapsed().as_secs_f64() * 1e3));
+        clock = Instant::now();
     };
+
+    stage("simulate");
+    let loaded = load(config)?;
+    lap("simulate");
+    let (ts, n) = (loaded.ts, loaded.t.len());
+    check_record(config, n, ts)?;
+    let mut warnings = warnings::on_settings(config);
+    let noise_path = noise_path(
+        config,
+        loaded.reference.as_deref(),
+        &loaded.u,
+        &loaded.y,
+        ts,
+    )?;
+
+    stage("detrend");
+    let (u_used, y_used, trends, detrend_terms) = detrend_pair(config, &loaded.u, &loaded.y, ts)?;
+    lap("detrend");
+
+    stage("estimate");
+    warnings.extend(warnings::on_signals(
+        config,
+        (&loaded.u, &loaded.y),
+        (&u_used, &y_used),
+        ts,
+    ));
+    let estimate = estimator(config, noise_path.feedback.clone())?
+        .fit(&u_used, &y_used, ts)
+        .map_err(|e| with_cause(PipelineError::Estimation(e.to_string()), &warnings))?;
+    lap("estimate");
+
+    stage("analyse");
+    let grid = output_grid(config, n, &mut warnings);
+    let analysed = analyse(config, &estimate, (&u_used, &y_used), grid, ts)
+        .map_err(|e| with_cause(e, &warnings))?;
+    let errors = loaded
+        .truth
+        .as_ref()
+        .map(|truth| truth_errors(&estimate, truth, &analysed.poles, &analysed.grid, ts));
+    let lpv = lpv_fits(config, &estimate, &trends, &loaded.scheduling)
+        .map_err(|e| with_cause(e, &warnings))?;
     warnings.extend(warnings::on_result(&ResultView {
         config,
         estimate: &estimate,
-        poles: &poles,
-        zeros: &zeros,
-        fits: [fit_estimation, fit_validation],
+        poles: &analysed.poles,
+        zeros: &analysed.zeros,
+        fits: [analysed.fit_estimation, analysed.fit_validation],
         detrend_terms,
     }));
-    lap("analyse", &mut timings, &mut clock);
+    lap("analyse");
 
     Ok(RunOutput {
         name: config.name.clone(),
         ts,
-        t,
-        time_origin_s,
-        u,
-        y,
+        t: loaded.t,
+        time_origin_s: loaded.time_origin_s,
+        u: loaded.u,
+        y: loaded.y,
         u_used,
         y_used,
         trends,
         detrend_terms,
-        scheduling,
-        truth,
+        scheduling: loaded.scheduling,
+        truth: loaded.truth,
         estimate,
-        grid,
-        coefficients,
-        poles,
-        fit_estimation,
-        fit_validation,
-        simulated: (measured_band, simulation.output),
+        grid: analysed.grid,
+        coefficients: analysed.coefficients,
+        poles: analysed.poles,
+        fit_estimation: analysed.fit_estimation,
+        fit_validation: analysed.fit_validation,
+        simulated: analysed.simulated,
         errors,
         lpv,
         timings_ms: timings,

@@ -90,7 +90,7 @@ impl Default for LtvEstimatorBuilder {
             length_scale: Hyper::Auto,
             prior_std: Hyper::Auto,
             iwls_iterations: 10,
-            tolerance: 1e-6,
+            tolerance: 1e-5,
             smooth_term: true,
             transient_terms: None,
             intersample: Intersample::BandLimited,
@@ -154,7 +154,7 @@ impl LtvEstimatorBuilder {
         self
     }
     /// Stop IWLS when no coefficient trajectory moves by more than this relative to its
-    /// largest magnitude (default 1e-6).
+    /// largest magnitude (default 1e-5, as for the GTLS passes).
     pub fn tolerance(mut self, tolerance: f64) -> Self {
         self.tolerance = tolerance;
         self
