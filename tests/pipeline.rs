@@ -1,31 +1,11 @@
 //! End to end through the library pipeline: the paper's pendulum against its accuracy
 //! goals, the shipped CSV example against its truth, bad inputs, determinism.
 
-use std::path::{Path, PathBuf};
+mod common;
 
+use common::{read_csv, root, temp_dir};
 use ltvid::analysis::polynomial_roots;
 use ltvid::pipeline::{ExperimentConfig, run_experiment, write_outputs};
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("ltvid-e2e-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let mut reader = csv::Reader::from_path(path).unwrap();
-    let header = reader.headers().unwrap().iter().map(String::from).collect();
-    let rows = reader
-        .records()
-        .map(|r| r.unwrap().iter().map(|v| v.parse().unwrap()).collect())
-        .collect();
-    (header, rows)
-}
 
 #[test]
 fn pendulum_meets_the_accuracy_goals_and_poles_csv_matches_coefficients_csv() {

@@ -371,7 +371,12 @@ fn lpv_fits(
 fn with_cause(error: PipelineError, warnings: &[Warning]) -> PipelineError {
     let cause: Vec<&str> = warnings
         .iter()
-        .filter(|w| matches!(w.code, "input_not_exciting" | "input_equals_output"))
+        .filter(|w| {
+            matches!(
+                w.code,
+                "input_not_exciting" | "input_equals_output" | "unstable_growth"
+            )
+        })
         .map(|w| w.message.as_str())
         .collect();
     if cause.is_empty() {

@@ -1,0 +1,119 @@
+//! Helpers shared by the end-to-end tests: paths, scratch directories, CSV variants of the
+//! shipped example, and a base experiment on it.
+#![allow(dead_code)] // each test file uses a part
+
+use std::path::{Path, PathBuf};
+
+use ltvid::pipeline::{ExperimentConfig, RunOutput, run_experiment};
+
+/// The repository root.
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// An empty scratch directory unique to this test process and `name`.
+pub fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ltvid-e2e-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Header and numeric rows of a CSV file.
+pub fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let mut reader = csv::Reader::from_path(path).unwrap();
+    let header = reader.headers().unwrap().iter().map(String::from).collect();
+    let rows = reader
+        .records()
+        .map(|r| r.unwrap().iter().map(|v| v.parse().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+/// The rows `t,u,y,r` of the shipped example (4000 samples at 20 Hz).
+pub fn example_rows() -> Vec<[f64; 4]> {
+    read_csv(&root().join("configs/data/example.csv"))
+        .1
+        .into_iter()
+        .map(|r| [r[0], r[1], r[2], r[3]])
+        .collect()
+}
+
+/// Write rows `t,u,y,r` as a CSV file (shortest round-trip formatting).
+pub fn write_rows(path: &Path, rows: &[[f64; 4]]) {
+    let mut text = String::from("t,u,y,r\n");
+    for [t, u, y, r] in rows {
+        text.push_str(&format!("{t:?},{u:?},{y:?},{r:?}\n"));
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+/// An experiment on the CSV `csv` (the shipped example's settings, figures off) writing to
+/// `out`, with `edit` applied to its text.
+pub fn csv_experiment(csv: &Path, out: &Path, edit: impl Fn(String) -> String) -> String {
+    let text = format!(
+        r#"name = "case"
+[data]
+csv = "{}"
+[model]
+na = 2
+varying = ["a0"]
+[estimator]
+band_hz = [0.02, 4.0]
+length_scale_s = 40.0
+[analysis]
+figures = false
+[output]
+dir = "{}"
+"#,
+        csv.display(),
+        out.display()
+    );
+    edit(text)
+}
+
+/// Parse the experiment `text` (relative paths from the repository's `configs/`).
+pub fn parse(text: &str) -> Result<ExperimentConfig, String> {
+    ExperimentConfig::from_toml(text, "case.toml", &root().join("configs"))
+        .map_err(|e| e.to_string())
+}
+
+/// Parse and run the experiment `text`.
+pub fn run_text(text: &str) -> Result<RunOutput, String> {
+    let config = parse(text)?;
+    run_experiment(&config, &mut |_| {}).map_err(|e| e.to_string())
+}
+
+/// The codes of a run's warnings.
+pub fn codes(run: &RunOutput) -> Vec<&'static str> {
+    run.warnings.iter().map(|w| w.code).collect()
+}
+
+/// Every file below `dir` (relative path, bytes), sorted: a snapshot to compare.
+pub fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap().flatten() {
+        let path = entry.path();
+        let name = entry.file_name().to_string_lossy().to_string();
+        if path.is_dir() {
+            for (inner, bytes) in snapshot(&path) {
+                out.push((format!("{name}/{inner}"), bytes));
+            }
+        } else {
+            out.push((name, std::fs::read(&path).unwrap()));
+        }
+    }
+    out.sort();
+    out
+}
+
+/// Names in `dir` (hidden ones included), sorted.
+pub fn names_in(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .collect();
+    names.sort();
+    names
+}

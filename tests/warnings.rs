@@ -1,0 +1,230 @@
+//! Warnings on doubtful results: each is triggered by a case the issue saw (or built to
+//! cross its documented threshold), and the shipped experiments give none.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{codes, csv_experiment, example_rows, root, run_text, temp_dir, write_rows};
+use ltvid::pipeline::warnings::{ResultView, on_result};
+use ltvid::pipeline::{ExperimentConfig, RunOutput, run_experiment};
+use ltvid::signals::MultisineSpec;
+use num_complex::Complex64;
+
+fn example() -> PathBuf {
+    root().join("configs/data/example.csv")
+}
+
+/// Run the example edited by `edit` (on the CSV `csv`).
+fn run_on(csv: &Path, edit: impl Fn(String) -> String) -> RunOutput {
+    run_text(&csv_experiment(csv, &PathBuf::from("unused"), edit)).unwrap()
+}
+
+/// The example's rows transformed by `f`, written into `dir/name`.
+fn variant(dir: &Path, name: &str, f: impl Fn(usize, [f64; 4]) -> [f64; 4]) -> PathBuf {
+    let rows: Vec<[f64; 4]> = example_rows()
+        .into_iter()
+        .enumerate()
+        .map(|(i, r)| f(i, r))
+        .collect();
+    let path = dir.join(name);
+    write_rows(&path, &rows);
+    path
+}
+
+/// An edit of an experiment's text.
+type Edit = fn(String) -> String;
+
+fn has(run: &RunOutput, code: &str) -> bool {
+    codes(run).contains(&code)
+}
+
+#[test]
+fn an_input_without_power_in_the_band_is_named() {
+    let dir = temp_dir("not-exciting");
+    // u = 5: coefficients of 1e-16 and exit 0 before; now a warning.
+    let run = run_on(
+        &variant(&dir, "const.csv", |_, [t, _, y, r]| [t, 5.0, y, r]),
+        |t| t,
+    );
+    assert!(has(&run, "input_not_exciting"), "{:?}", run.warnings);
+    // u = 0 failed with an unrelated message; now the error names the input first.
+    let text = csv_experiment(
+        &variant(&dir, "zero.csv", |_, [t, _, y, r]| [t, 0.0, y, r]),
+        &dir.join("run"),
+        |t| t,
+    );
+    let err = run_text(&text).map(|_| ()).unwrap_err();
+    assert!(
+        err.contains("the input has almost no power in the band"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn an_output_equal_to_the_input_and_non_finite_results_are_named() {
+    let dir = temp_dir("equal");
+    let run = run_on(
+        &variant(&dir, "equal.csv", |_, [t, _, y, r]| [t, y, y, r]),
+        |t| t,
+    );
+    assert!(has(&run, "input_equals_output"), "{:?}", run.warnings);
+    assert!(has(&run, "non_finite_result"), "{:?}", run.warnings);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_poor_fit_is_named() {
+    let dir = temp_dir("poor-fit");
+    // Uniform pseudo-noise of std 0.3 rad on y (about 0 dB against the detrended output).
+    let noise = |i: usize| ((i as f64 * 12.9898).sin() * 43758.5453).fract() * 0.3 * 3f64.sqrt();
+    let run = run_on(
+        &variant(&dir, "noisy.csv", |i, [t, u, y, r]| [t, u, y + noise(i), r]),
+        |t| t,
+    );
+    let fit = run.fit_estimation.unwrap();
+    assert!(fit < 0.3, "fit {fit}");
+    assert!(has(&run, "poor_fit"), "{:?}", run.warnings);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn an_exponentially_growing_record_is_named() {
+    // An open-loop unstable system (a0 < 0: a pole at +0.092 1/s) grows 1e7-fold in 200 s.
+    let mut spec = MultisineSpec::new(100.0, [0.02, 4.0], 1.0);
+    spec.sample_rate_hz = 20.0;
+    let multisine = spec.design().unwrap();
+    let ode = ltvid::sim::LtvOde {
+        a2: 1.0,
+        a1: &|_| 1.0,
+        a0: &|_| -0.1,
+        pid: None,
+    };
+    let (u, y) = ltvid::sim::simulate_ltv(&ode, &multisine, 4000, 0.05, 4).unwrap();
+    let dir = temp_dir("unstable");
+    let rows: Vec<[f64; 4]> = (0..4000)
+        .map(|i| [i as f64 * 0.05, u[i], y[i], 0.0])
+        .collect();
+    write_rows(&dir.join("unstable.csv"), &rows);
+    // Least squares returned coefficients of ~1e-7 and exit 0: now with a warning.
+    let run = run_on(&dir.join("unstable.csv"), |t| {
+        t.replace(
+            "length_scale_s = 40.0",
+            "length_scale_s = 40.0\nmethod = \"ls\"",
+        )
+    });
+    assert!(has(&run, "unstable_growth"), "{:?}", run.warnings);
+    // GTLS fails on it (the correction turns the matrix indefinite): the error says why.
+    let text = csv_experiment(&dir.join("unstable.csv"), &dir.join("run"), |t| t);
+    let err = run_text(&text).map(|_| ()).unwrap_err();
+    assert!(
+        err.contains("the system looks unstable in open loop"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn settings_near_their_limits_are_named() {
+    let cases: [(&str, Edit); 6] = [
+        // l f_min = 12 x 0.02 = 0.24 < 0.5.
+        ("length_scale_short", |t| {
+            t.replace("length_scale_s = 40.0", "length_scale_s = 12.0")
+        }),
+        // A 3-bin band with constant coefficients and no extra terms: 6 equations, 3 unknowns.
+        ("few_equations", |t| {
+            t.replace(
+                "band_hz = [0.02, 4.0]",
+                "band_hz = [0.02, 0.03]\ntransient_terms = 0\nsmooth_term = false",
+            )
+            .replace("varying = [\"a0\"]", "varying = []")
+        }),
+        ("iwls_not_converged", |t| {
+            t.replace(
+                "length_scale_s = 40.0",
+                "length_scale_s = 40.0\niwls_iterations = 1",
+            )
+        }),
+        ("detrend_at_limit", |t| {
+            t.replace(
+                "[model]",
+                "[detrend]\nterms = \"auto\"\nmax_terms = 1\n[model]",
+            )
+        }),
+        // 16 transient terms: condition 5e11.
+        ("ill_conditioned", |t| {
+            t.replace(
+                "length_scale_s = 40.0",
+                "length_scale_s = 40.0\ntransient_terms = 16",
+            )
+        }),
+        ("output_points_clamped", |t| {
+            t.replace(
+                "figures = false",
+                "figures = false\noutput_points = 1000000",
+            )
+        }),
+    ];
+    for (code, edit) in cases {
+        let run = run_on(&example(), edit);
+        assert!(has(&run, code), "{code}: {:?}", run.warnings);
+    }
+}
+
+#[test]
+fn a_cancelling_pole_zero_pair_is_named() {
+    // The example is second order without zeros: order 3/1 adds a pair that cancels.
+    let run = run_on(&example(), |t| t.replace("na = 2", "na = 3\nnb = 1"));
+    assert!(has(&run, "pole_zero_cancellation"), "{:?}", run.warnings);
+}
+
+#[test]
+fn the_result_rules_fire_on_their_conditions() {
+    // The rules of `on_result` on a clean run with one condition changed at a time.
+    let config = ExperimentConfig::read(&root().join("configs/example_csv.toml")).unwrap();
+    let run = run_experiment(&config, &mut |_| {}).unwrap();
+    let view = |run: &RunOutput, poles: &ltvid::analysis::PoleTracks| {
+        on_result(&ResultView {
+            config: &config,
+            estimate: &run.estimate,
+            poles,
+            zeros: &[],
+            fits: [run.fit_estimation, run.fit_validation],
+            detrend_terms: run.detrend_terms,
+        })
+    };
+    assert!(view(&run, &run.poles).is_empty());
+    let mut stalled = run_experiment(&config, &mut |_| {}).unwrap();
+    stalled.estimate.diagnostics.gtls_converged = false;
+    stalled.estimate.diagnostics.gtls_passes = 20;
+    let codes: Vec<_> = view(&stalled, &stalled.poles)
+        .iter()
+        .map(|w| w.code)
+        .collect();
+    assert_eq!(codes, ["gtls_not_converged"]);
+    // An undamped frozen pole pair: real part 1e-4 +- 1e-2, imaginary part 2 +- 1e-2.
+    let mut undamped = run.poles.clone();
+    for b in 0..2 {
+        let sign = if b == 0 { 1.0 } else { -1.0 };
+        undamped.branches[b][5] = Complex64::new(1e-4, sign * 2.0);
+        undamped.std_re[b][5] = 1e-2;
+        undamped.std_im[b][5] = 1e-2;
+    }
+    let codes: Vec<_> = view(&run, &undamped).iter().map(|w| w.code).collect();
+    assert_eq!(codes, ["imaginary_axis"]);
+}
+
+#[test]
+fn the_shipped_experiments_give_no_warning() {
+    for file in [
+        "example_csv.toml",
+        "pendulum.toml",
+        "pendulum_noisy.toml",
+        "rrr_arm.toml",
+    ] {
+        let config = ExperimentConfig::read(&root().join("configs").join(file)).unwrap();
+        let run = run_experiment(&config, &mut |_| {}).unwrap();
+        assert!(run.warnings.is_empty(), "{file}: {:?}", run.warnings);
+    }
+}

@@ -1,0 +1,198 @@
+//! The command line as a user meets it: exit codes, `--strict`, no output tree from a
+//! failed run, and outputs that survive `kill -9` at any moment of a run.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn xtask() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_xtask"))
+}
+
+fn repository() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ltvid-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// An experiment on the shipped example CSV writing to `out`, with `extra` estimator keys.
+fn experiment(dir: &Path, name: &str, out: &Path, extra: &str, figures: bool) -> PathBuf {
+    let text = format!(
+        r#"name = "{name}"
+[data]
+csv = "{}"
+[model]
+na = 2
+varying = ["a0"]
+[estimator]
+band_hz = [0.02, 4.0]
+{extra}
+[analysis]
+figures = {figures}
+[output]
+dir = "{}"
+"#,
+        repository().join("configs/data/example.csv").display(),
+        out.display()
+    );
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn run(file: &Path, strict: bool) -> std::process::Output {
+    let mut command = xtask();
+    command.arg("run").arg(file);
+    if strict {
+        command.arg("--strict");
+    }
+    command.output().unwrap()
+}
+
+#[test]
+fn strict_turns_warnings_into_exit_code_3_after_writing() {
+    let dir = scratch("strict");
+    let clean = experiment(
+        &dir,
+        "clean",
+        &dir.join("clean"),
+        "length_scale_s = 40.0",
+        false,
+    );
+    let doubtful = experiment(
+        &dir,
+        "doubtful",
+        &dir.join("doubtful"),
+        "length_scale_s = 40.0\niwls_iterations = 1",
+        false,
+    );
+    assert_eq!(run(&clean, true).status.code(), Some(0));
+    let plain = run(&doubtful, false);
+    assert_eq!(plain.status.code(), Some(0));
+    let stdout = String::from_utf8_lossy(&plain.stdout);
+    assert!(stdout.contains("warning [iwls_not_converged]"), "{stdout}");
+    let strict = run(&doubtful, true);
+    assert_eq!(strict.status.code(), Some(3));
+    assert!(
+        String::from_utf8_lossy(&strict.stderr)
+            .contains("--strict: 1 warning(s): iwls_not_converged")
+    );
+    let summary = std::fs::read_to_string(dir.join("doubtful/summary.json")).unwrap();
+    assert!(
+        summary.contains("\"code\": \"iwls_not_converged\""),
+        "{summary}"
+    );
+    let report = std::fs::read_to_string(dir.join("doubtful/report.md")).unwrap();
+    assert!(
+        report.contains("## Warnings\n\n- **iwls_not_converged**"),
+        "{report}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_run_failing_after_parsing_creates_no_output_tree() {
+    let dir = scratch("no-tree");
+    let out = dir.join("deep/er/out");
+    // A 2-s length scale makes the problem singular: the estimation fails.
+    let file = experiment(&dir, "failing", &out, "length_scale_s = 2.0", false);
+    let output = run(&file, false);
+    assert_eq!(output.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("singular"), "{stderr}");
+    assert!(!dir.join("deep").exists(), "nothing created");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The deterministic files of a run directory (summary.json carries timings).
+fn fingerprint(dir: &Path) -> Option<Vec<Vec<u8>>> {
+    ["data.csv", "coefficients.csv", "poles.csv", ".ltvid-output"]
+        .iter()
+        .map(|name| std::fs::read(dir.join(name)).ok())
+        .collect()
+}
+
+#[test]
+fn kill_9_at_any_moment_leaves_the_old_run_or_the_new_one_whole() {
+    let dir = scratch("kill");
+    let references = [
+        experiment(
+            &dir,
+            "ref_a",
+            &dir.join("ref_a"),
+            "length_scale_s = 40.0",
+            true,
+        ),
+        experiment(
+            &dir,
+            "ref_b",
+            &dir.join("ref_b"),
+            "length_scale_s = 30.0",
+            true,
+        ),
+    ];
+    let mut expected = Vec::new();
+    let mut duration = Duration::ZERO;
+    for (file, name) in references.iter().zip(["ref_a", "ref_b"]) {
+        let start = Instant::now();
+        assert!(run(file, false).status.success());
+        duration = duration.max(start.elapsed());
+        expected.push(fingerprint(&dir.join(name)).unwrap());
+    }
+    assert_ne!(expected[0], expected[1]);
+    let target = dir.join("shared");
+    let files = [
+        experiment(&dir, "a", &target, "length_scale_s = 40.0", true),
+        experiment(&dir, "b", &target, "length_scale_s = 30.0", true),
+    ];
+    assert!(run(&files[0], false).status.success());
+    let kills = 12;
+    for k in 0..kills {
+        let mut child = xtask()
+            .arg("run")
+            .arg(&files[(k + 1) % 2])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(duration.mul_f64(k as f64 / kills as f64 * 1.2));
+        let _ = child.kill(); // SIGKILL
+        let _ = child.wait();
+        // Either the target holds a whole run, or the swap was cut between its renames and
+        // the previous run waits whole beside it (the next run restores it).
+        let state = match fingerprint(&target) {
+            Some(found) => found,
+            None => {
+                let previous = std::fs::read_dir(&dir)
+                    .unwrap()
+                    .flatten()
+                    .find(|e| {
+                        e.file_name()
+                            .to_string_lossy()
+                            .starts_with(".shared.previous-")
+                    })
+                    .unwrap_or_else(|| panic!("kill {k}: no run in place and none aside"));
+                fingerprint(&previous.path()).expect("the previous run is whole")
+            }
+        };
+        assert!(
+            state == expected[0] || state == expected[1],
+            "kill {k}: the outputs mix two runs"
+        );
+    }
+    assert!(run(&files[0], false).status.success());
+    assert_eq!(fingerprint(&target).unwrap(), expected[0]);
+    let leftovers: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.starts_with(".shared.") && n != ".shared.lock")
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
