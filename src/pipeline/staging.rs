@@ -115,10 +115,16 @@ pub fn check_target(target: &Path, inputs: &[PathBuf]) -> Result<(), PipelineErr
         if name == MARKER {
             return Ok(());
         }
-        let known = KNOWN_OUTPUTS.contains(&name.as_str())
-            || name.ends_with(".svg")
-            || name.ends_with(".png");
-        if !known || entry.path().is_dir() {
+        let is_dir = entry.path().is_dir();
+        // `.staging-<pid>/`: what older versions staged inside the target.
+        let known = if is_dir {
+            name.starts_with(".staging-")
+        } else {
+            KNOWN_OUTPUTS.contains(&name.as_str())
+                || name.ends_with(".svg")
+                || name.ends_with(".png")
+        };
+        if !known {
             foreign.get_or_insert(name);
         }
     }
