@@ -196,3 +196,64 @@ fn kill_9_at_any_moment_leaves_the_old_run_or_the_new_one_whole() {
     assert!(leftovers.is_empty(), "{leftovers:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn two_runs_into_one_directory_at_once_never_mix() {
+    let dir = scratch("concurrent");
+    let target = dir.join("shared");
+    let files = [
+        experiment(&dir, "a", &target, "length_scale_s = 40.0", true),
+        experiment(&dir, "b", &target, "length_scale_s = 30.0", true),
+    ];
+    let mut outcomes = Vec::new();
+    for _ in 0..6 {
+        let children: Vec<_> = files
+            .iter()
+            .map(|file| {
+                xtask()
+                    .arg("run")
+                    .arg(file)
+                    .stdout(Stdio::null())
+                    .stderr(Stdio::piped())
+                    .spawn()
+                    .unwrap()
+            })
+            .collect();
+        for child in children {
+            let output = child.wait_with_output().unwrap();
+            let stderr = String::from_utf8_lossy(&output.stderr).to_string();
+            // Either it wrote, or it found the other one writing and said so.
+            assert!(
+                output.status.success() || stderr.contains("another ltvid run is writing to"),
+                "{stderr}"
+            );
+            outcomes.push(output.status.success());
+        }
+        let summary = std::fs::read_to_string(target.join("summary.json")).unwrap();
+        let name = if summary.contains("\"name\": \"a\"") {
+            "a"
+        } else {
+            "b"
+        };
+        // The whole directory is the run that wrote last: its coefficients match a
+        // directory written by that configuration alone.
+        let alone = dir.join(format!("alone_{name}"));
+        if !alone.exists() {
+            let file = experiment(
+                &dir,
+                &format!("alone_{name}"),
+                &alone,
+                if name == "a" {
+                    "length_scale_s = 40.0"
+                } else {
+                    "length_scale_s = 30.0"
+                },
+                true,
+            );
+            assert!(run(&file, false).status.success());
+        }
+        assert_eq!(fingerprint(&target), fingerprint(&alone), "mixed outputs");
+    }
+    assert!(outcomes.iter().any(|ok| *ok));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
