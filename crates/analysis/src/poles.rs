@@ -72,11 +72,20 @@ pub fn polynomial_roots(ascending: &[f64]) -> Result<Vec<Complex64>> {
 /// Reorder the roots at each time so that branch `b` is continuous: at every step the
 /// assignment to the previous roots with the smallest total distance is taken (all
 /// permutations up to 6 roots, greedy above). Returns branch-major `[branch][time]`.
-pub fn track_roots(roots: &[Vec<Complex64>]) -> Vec<Vec<Complex64>> {
+///
+/// Every time must hold as many roots as the first (`LengthMismatch` otherwise).
+pub fn track_roots(roots: &[Vec<Complex64>]) -> Result<Vec<Vec<Complex64>>> {
     let Some(first) = roots.first() else {
-        return Vec::new();
+        return Ok(Vec::new());
     };
     let count = first.len();
+    if let Some(ragged) = roots.iter().find(|r| r.len() != count) {
+        return Err(AnalysisError::LengthMismatch {
+            what: "roots per time (track_roots)",
+            left: count,
+            right: ragged.len(),
+        });
+    }
     let mut branches: Vec<Vec<Complex64>> = first.iter().map(|r| vec![*r]).collect();
     for step in roots.iter().skip(1) {
         let previous: Vec<Complex64> = branches
@@ -88,7 +97,7 @@ pub fn track_roots(roots: &[Vec<Complex64>]) -> Vec<Vec<Complex64>> {
             branches[b].push(step[idx]);
         }
     }
-    branches
+    Ok(branches)
 }
 
 fn best_assignment(previous: &[Complex64], current: &[Complex64]) -> Vec<usize> {
@@ -140,7 +149,19 @@ fn permute(items: &mut Vec<usize>, k: usize, visit: &mut impl FnMut(&[usize])) {
 
 /// Linearised standard deviations `(std Re p, std Im p)` of a simple root `p` of
 /// `sum c[n] s^n` for the coefficient covariance `cov` (ascending powers).
-pub fn root_std(ascending: &[f64], cov: &[Vec<f64>], p: Complex64) -> (f64, f64) {
+///
+/// `cov` must be square with one row per coefficient (`LengthMismatch` otherwise).
+pub fn root_std(ascending: &[f64], cov: &[Vec<f64>], p: Complex64) -> Result<(f64, f64)> {
+    if let Some(row) = std::iter::once(cov.len())
+        .chain(cov.iter().map(Vec::len))
+        .find(|len| *len != ascending.len())
+    {
+        return Err(AnalysisError::LengthMismatch {
+            what: "covariance rows or columns against coefficients (root_std)",
+            left: row,
+            right: ascending.len(),
+        });
+    }
     let derivative: Complex64 = ascending
         .iter()
         .enumerate()
@@ -159,7 +180,7 @@ pub fn root_std(ascending: &[f64], cov: &[Vec<f64>], p: Complex64) -> (f64, f64)
         }
         acc.max(0.0).sqrt()
     };
-    (quad(&|z| z.re), quad(&|z| z.im))
+    Ok((quad(&|z| z.re), quad(&|z| z.im)))
 }
 
 /// Frozen poles of an estimate on a time grid, tracked, with their std.
@@ -210,7 +231,7 @@ pub fn frozen_poles(estimate: &LtvEstimate, times: &[f64]) -> Result<PoleTracks>
         raw.push(roots);
         polys.push(a);
     }
-    let branches = track_roots(&raw);
+    let branches = track_roots(&raw)?;
     let mut std_re = vec![Vec::with_capacity(times.len()); branches.len()];
     let mut std_im = std_re.clone();
     for (i, t) in times.iter().enumerate() {
@@ -219,7 +240,7 @@ pub fn frozen_poles(estimate: &LtvEstimate, times: &[f64]) -> Result<PoleTracks>
             .map(|r| (0..=na).map(|c| full[r][c]).collect())
             .collect();
         for (b, branch) in branches.iter().enumerate() {
-            let (sr, si) = root_std(&polys[i], &cov, branch[i]);
+            let (sr, si) = root_std(&polys[i], &cov, branch[i])?;
             std_re[b].push(sr);
             std_im[b].push(si);
         }
@@ -241,7 +262,7 @@ pub fn frozen_zeros(estimate: &LtvEstimate, times: &[f64]) -> Result<Vec<Vec<Com
         .iter()
         .map(|t| polynomial_roots(&input_polynomial(estimate, *t)?))
         .collect::<Result<Vec<_>>>()?;
-    Ok(track_roots(&raw))
+    track_roots(&raw)
 }
 
 #[cfg(test)]
@@ -311,7 +332,7 @@ mod tests {
                 r
             })
             .collect();
-        let branches = track_roots(&raw);
+        let branches = track_roots(&raw).unwrap();
         let rising = if branches[0][0].re < 0.5 { 0 } else { 1 };
         for (i, t) in times.iter().enumerate() {
             assert!((branches[rising][i].re - t).abs() < 1e-12);
@@ -325,10 +346,23 @@ mod tests {
         let p = polynomial_roots(&c).unwrap()[0];
         // Unit variance on a0 only: std of p equals |dp/da0|.
         let cov = vec![vec![1.0, 0.0, 0.0], vec![0.0; 3], vec![0.0; 3]];
-        let (sr, si) = root_std(&c, &cov, p);
+        let (sr, si) = root_std(&c, &cov, p).unwrap();
         let h = 1e-6;
         let p2 = polynomial_roots(&[98.1 + h, 1.0, 10.0]).unwrap()[0];
         let d = (p2 - p) / h;
         assert!((sr - d.re.abs()).abs() < 1e-6 && (si - d.im.abs()).abs() < 1e-6);
+    }
+
+    #[test]
+    fn ragged_roots_and_covariances_are_errors_not_panics() {
+        let one = vec![Complex64::new(-1.0, 0.0)];
+        let two = vec![Complex64::new(-1.0, 0.0), Complex64::new(-2.0, 0.0)];
+        let err = track_roots(&[two.clone(), one]).unwrap_err().to_string();
+        assert!(err.contains("lengths differ (2 vs 1)"), "{err}");
+        let c = [2.0, 3.0, 1.0];
+        let ragged = vec![vec![1.0, 0.0, 0.0], vec![0.0; 2], vec![0.0; 3]];
+        let err = root_std(&c, &ragged, two[0]).unwrap_err().to_string();
+        assert!(err.contains("lengths differ (2 vs 3)"), "{err}");
+        assert!(root_std(&c, &ragged[..2], two[0]).is_err());
     }
 }

@@ -91,6 +91,21 @@ pub enum EstimatorError {
         /// Unknowns of the model.
         unknowns: usize,
     },
+    /// The coefficient basis of the length scale makes more unknowns than the band has
+    /// equations (refused before the columns are built).
+    #[error(
+        "the length scale {length_scale_s} s needs {basis_count} basis functions per time-varying term: {unknowns} unknowns for {equations} real equations; lengthen the length scale, widen the band or lengthen the record"
+    )]
+    BasisTooLarge {
+        /// The length scale tried.
+        length_scale_s: f64,
+        /// Basis functions per time-varying term.
+        basis_count: usize,
+        /// Real equations (twice the bins).
+        equations: usize,
+        /// Unknowns of the model.
+        unknowns: usize,
+    },
     /// A coefficient name that the model does not have.
     #[error("unknown coefficient `{name}`: the model (na = {na}, nb = {nb}) has {valid}")]
     UnknownCoefficient {

@@ -108,6 +108,15 @@ impl LtvEstimator {
         }
     }
 
+    /// The number of unknowns (columns) of the problem for `basis`, known before any
+    /// column is built.
+    pub(crate) fn unknown_count(&self, basis: &HilbertSe) -> usize {
+        let free = self.structure.free.len();
+        let varying = self.structure.free.iter().filter(|(_, v)| *v).count();
+        let smooth = if self.smooth_term { basis.len() } else { 0 };
+        free + varying * basis.len() + self.transient_terms + smooth
+    }
+
     /// Build the columns for `basis`.
     pub(crate) fn problem(
         &self,
@@ -219,15 +228,27 @@ impl LtvEstimator {
         let ones = vec![1.0; bins];
         for l in candidates.iter().copied() {
             let basis = self.basis_for(record_s, l);
-            let problem = self.problem(&spectra, u, y, &basis);
-            let p = problem.columns.len();
-            if 2 * bins < p {
+            // Checked before the columns are built: a tiny length scale means a huge basis
+            // (5e4 FFTs and > 1 GB for 0.01 s on the pendulum).
+            let p = self.unknown_count(&basis);
+            let uses_basis = self.structure.has_varying() || self.smooth_term;
+            if 2 * bins < p && !uses_basis {
                 return Err(EstimatorError::TooFewEquations {
                     bins,
                     equations: 2 * bins,
                     unknowns: p,
                 });
             }
+            if 2 * bins < p {
+                return Err(EstimatorError::BasisTooLarge {
+                    length_scale_s: l,
+                    basis_count: basis.len(),
+                    equations: 2 * bins,
+                    unknowns: p,
+                });
+            }
+            let problem = self.problem(&spectra, u, y, &basis);
+            debug_assert_eq!(problem.columns.len(), p);
             let evidence = if candidates.len() > 1 {
                 let normal = Normal::new(&problem.columns, &problem.rhs, &ones)?;
                 self.tune(&problem, &normal, None, None)?.log_evidence

@@ -172,7 +172,12 @@ fn unknown_and_conflicting_coefficient_names() {
 
 #[test]
 fn non_positive_hyperparameters() {
-    for (l, s) in [(0.0, 1.0), (-5.0, 1.0), (10.0, 0.0), (10.0, f64::NAN)] {
+    for (l, s, named) in [
+        (0.0, 1.0, "length_scale_s"),
+        (-5.0, 1.0, "length_scale_s"),
+        (10.0, 0.0, "prior_std"),
+        (10.0, f64::NAN, "prior_std"),
+    ] {
         let err = LtvEstimator::builder()
             .varying(["a0"])
             .band_hz(0.1, 1.0)
@@ -180,7 +185,10 @@ fn non_positive_hyperparameters() {
             .prior_std(s)
             .build()
             .unwrap_err();
-        assert!(matches!(err, EstimatorError::NotPositive { .. }), "{err}");
+        assert!(
+            matches!(err, EstimatorError::NotPositive { what, .. } if what == named),
+            "{err}"
+        );
     }
 }
 
@@ -207,4 +215,111 @@ fn singular_problem_is_an_error_not_nan() {
         err.to_string().contains("regressor column is zero"),
         "{err}"
     );
+}
+
+#[test]
+fn a_tiny_length_scale_is_refused_before_the_columns_are_built() {
+    // 100 s at 100 Hz, a0 varying with a 0.01-s length scale: thousands of basis functions.
+    let (u, y) = data(10_000);
+    let start = std::time::Instant::now();
+    let err = LtvEstimator::builder()
+        .band_hz(0.05, 4.0)
+        .varying(["a0"])
+        .length_scale_s(0.01)
+        .build()
+        .unwrap()
+        .fit(&u, &y, 0.01)
+        .unwrap_err();
+    match &err {
+        EstimatorError::BasisTooLarge {
+            length_scale_s,
+            basis_count,
+            equations,
+            unknowns,
+        } => {
+            assert_eq!(*length_scale_s, 0.01);
+            assert!(*basis_count > 1000 && unknowns > equations, "{err}");
+        }
+        other => panic!("{other}"),
+    }
+    assert!(
+        err.to_string().contains("the length scale 0.01 s needs"),
+        "{err}"
+    );
+    // Refused from the count, not after assembling (which takes tens of seconds).
+    assert!(start.elapsed().as_secs_f64() < 2.0);
+}
+
+#[test]
+fn builder_limits_name_the_setting() {
+    let build = |b: ltvid_estimator::LtvEstimatorBuilder| b.band_hz(0.05, 4.0).build().unwrap_err();
+    let err = build(LtvEstimator::builder().iwls(101));
+    assert_eq!(
+        err,
+        EstimatorError::TooLarge {
+            what: "iwls_iterations",
+            value: 101,
+            limit: 100
+        }
+    );
+    let err = build(LtvEstimator::builder().orders(21, 0));
+    assert_eq!(
+        err,
+        EstimatorError::TooLarge {
+            what: "na",
+            value: 21,
+            limit: 20
+        }
+    );
+    let err = build(LtvEstimator::builder().transient_terms(51));
+    assert_eq!(
+        err,
+        EstimatorError::TooLarge {
+            what: "transient_terms",
+            value: 51,
+            limit: 50
+        }
+    );
+    let err = build(LtvEstimator::builder().prior_std(1e300));
+    assert!(
+        matches!(
+            err,
+            EstimatorError::OutOfRange {
+                what: "prior_std",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    let err = build(LtvEstimator::builder().length_scale_s(1e-200));
+    assert!(
+        matches!(
+            err,
+            EstimatorError::OutOfRange {
+                what: "length_scale_s",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    let err = build(LtvEstimator::builder().varying(["a0", "a1", "a0"]));
+    assert_eq!(err, EstimatorError::DuplicateVarying("a0".into()));
+    for (what, builder) in [
+        ("tolerance", LtvEstimator::builder().tolerance(0.0)),
+        (
+            "padding_factor",
+            LtvEstimator::builder().padding_factor(-1.0),
+        ),
+        ("basis_count", LtvEstimator::builder().basis_count(0)),
+        (
+            "length_scale_s",
+            LtvEstimator::builder().length_scale_s(f64::NAN),
+        ),
+        ("prior_std", LtvEstimator::builder().prior_std(-2.0)),
+    ] {
+        match build(builder) {
+            EstimatorError::NotPositive { what: named, .. } => assert_eq!(named, what),
+            other => panic!("{what}: {other}"),
+        }
+    }
 }

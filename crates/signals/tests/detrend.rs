@@ -97,6 +97,9 @@ fn bad_input_is_refused_with_a_reason() {
     ));
     assert!(matches!(
         detrend(&x, -1.0, TrendTerms::Fixed(0), None),
-        Err(SignalsError::NotPositive { .. })
+        Err(SignalsError::NotPositive {
+            what: "sample time",
+            ..
+        })
     ));
 }

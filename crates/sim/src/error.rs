@@ -39,13 +39,13 @@ pub enum SimError {
     ZeroSteps,
     /// The multisine period does not fit the step grid.
     #[error(
-        "the multisine period {period_s} s is not a whole number of integration half-steps ({half_step_s} s)"
+        "the multisine period {period_s} s is not a whole number of steps of the simulation grid ({grid_step_s} s): choose the period and the rate so that period x rate is an integer"
     )]
     PeriodOffGrid {
         /// The multisine period.
         period_s: f64,
-        /// The integration half-step.
-        half_step_s: f64,
+        /// The grid step (the sample time, or the integration half-step).
+        grid_step_s: f64,
     },
     /// The state became non-finite (an unstable loop or a diverging integration).
     #[error(

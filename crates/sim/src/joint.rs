@@ -303,6 +303,7 @@ impl JointExperiment {
             self.steps_per_sample,
             self.multisine.period_s,
         )?;
+        crate::reference::grid_steps(self.multisine.period_s, 1.0 / self.sample_rate_hz)?;
         if (self.duration_s * self.sample_rate_hz).round() < 2.0 {
             return Err(SimError::Invalid {
                 what: "simulate.duration_s",

@@ -77,6 +77,8 @@ pub fn simulate_ltv(
     if steps == 0 {
         return Err(SimError::ZeroSteps);
     }
+    // The record is sampled at ts: every line below its Nyquist frequency.
+    crate::reference::check_nyquist(multisine, ts)?;
     let h = ts / steps as f64;
     let table = ReferenceTable::new(multisine, h / 2.0)?;
     let system = Loop { ode, table: &table };

@@ -239,7 +239,37 @@ fn bad_parameters_are_refused_with_their_key() {
     assert_eq!(e.simulate().unwrap_err(), SimError::ZeroSteps);
     let mut e = quick_pendulum();
     e.duration_s = 0.0;
-    assert!(matches!(e.simulate(), Err(SimError::NotPositive { .. })));
+    assert!(matches!(
+        e.simulate(),
+        Err(SimError::NotPositive {
+            what: "simulate.duration_s",
+            ..
+        })
+    ));
+    // The rate must be above twice the band edge (equal to it panicked in the tables), and
+    // the period must be a whole number of samples (the joint rounded it silently).
+    let mut j = JointExperiment::default();
+    j.sample_rate_hz = 2.0 * j.multisine.band_hz[1];
+    assert!(matches!(
+        j.simulate(),
+        Err(SimError::SampleRateTooLow { .. })
+    ));
+    let mut j = JointExperiment::default();
+    j.multisine.period_s += 0.0004;
+    assert!(
+        matches!(j.simulate(), Err(SimError::PeriodOffGrid { .. })),
+        "{:?}",
+        j.simulate()
+    );
+    // A duration x rate that rounds to one sample or none.
+    let mut e = quick_pendulum();
+    e.duration_s = 0.01;
+    assert!(
+        e.simulate()
+            .unwrap_err()
+            .to_string()
+            .contains("at least two samples")
+    );
     let mut j = JointExperiment::default();
     j.controller.ki = -500.0;
     let err = j.simulate().unwrap_err();
