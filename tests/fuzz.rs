@@ -124,10 +124,10 @@ proptest! {
             })
             .collect::<Vec<_>>()
             .join("\n");
-        if let Ok(config) = ExperimentConfig::from_toml(&text, "fuzz.toml", &root().join("configs")) {
-            if let Err(e) = ltvid::pipeline::run_experiment(&config, &mut |_| {}) {
-                prop_assert!(!e.to_string().contains('\n'), "{}", e);
-            }
+        if let Ok(config) = ExperimentConfig::from_toml(&text, "fuzz.toml", &root().join("configs"))
+            && let Err(e) = ltvid::pipeline::run_experiment(&config, &mut |_| {})
+        {
+            prop_assert!(!e.to_string().contains('\n'), "{}", e);
         }
     }
 }
