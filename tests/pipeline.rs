@@ -4,7 +4,6 @@
 mod common;
 
 use common::{read_csv, root, temp_dir};
-use ltvid::analysis::polynomial_roots;
 use ltvid::pipeline::{ExperimentConfig, run_experiment, write_outputs};
 
 #[test]
@@ -40,8 +39,10 @@ fn pendulum_meets_the_accuracy_goals_and_poles_csv_matches_coefficients_csv() {
     assert_eq!(coefficients.len(), poles.len());
     let col = |h: &[String], name: &str| h.iter().position(|x| x == name).unwrap();
     for (c, p) in coefficients.iter().zip(&poles) {
-        let roots =
-            polynomial_roots(&[c[col(&ch, "a0")], c[col(&ch, "a1")], c[col(&ch, "a2")]]).unwrap();
+        // The closed form of the quadratic, independent of `polynomial_roots`.
+        let (a0, a1, a2) = (c[col(&ch, "a0")], c[col(&ch, "a1")], c[col(&ch, "a2")]);
+        let root = num_complex::Complex64::new(a1 * a1 - 4.0 * a2 * a0, 0.0).sqrt();
+        let roots = [(-a1 + root) / (2.0 * a2), (-a1 - root) / (2.0 * a2)];
         for b in 0..2 {
             let pole = num_complex::Complex64::new(
                 p[col(&ph, &format!("p{}_re", b + 1))],
@@ -90,22 +91,26 @@ fn shipped_csv_example_recovers_its_truth() {
     assert!(rms < 0.01, "a0 RMS error {rms}");
 }
 
+/// A bad input through the whole path that writes (run, then outputs), into a directory
+/// holding an older run: one clear line, and the older run intact to the byte.
 fn expect_error(toml_text: &str, expected: &str) {
-    let dir = temp_dir("bad");
+    let parent = temp_dir("bad");
+    let dir = parent.join("run");
+    let good = ExperimentConfig::read(&root().join("configs/example_csv.toml")).unwrap();
+    let older = run_experiment(&good, &mut |_| {}).unwrap();
+    write_outputs(&older, &dir, false).unwrap();
+    let before = common::snapshot(&dir);
     let text = toml_text.replace("OUTDIR", &dir.display().to_string());
     let outcome = ExperimentConfig::from_toml(&text, "bad.toml", &root().join("configs"))
-        .and_then(|config| run_experiment(&config, &mut |_| {}).map(|_| ()));
+        .and_then(|config| run_experiment(&config, &mut |_| {}))
+        .and_then(|run| write_outputs(&run, &dir, false).map(|_| ()));
     let err = outcome
         .expect_err("a bad input must be refused")
         .to_string();
     assert!(err.contains(expected), "message `{err}` lacks `{expected}`");
     assert!(!err.contains('\n'), "one line: `{err}`");
-    assert_eq!(
-        std::fs::read_dir(&dir).unwrap().count(),
-        0,
-        "no output file"
-    );
-    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(common::snapshot(&dir), before, "the older run is intact");
+    std::fs::remove_dir_all(&parent).unwrap();
 }
 
 const BASE: &str = r#"
@@ -175,32 +180,45 @@ fn bad_data_files_name_the_row() {
     write("jitter.csv", &jitter);
     let short: Vec<String> = lines[..40].iter().map(|l| l.to_string()).collect();
     write("short.csv", &short);
-    let out = temp_dir("data-out");
     let check = |csv: &str, expected: &str| {
-        let text = BASE
-            .replace("data/example.csv", &dir.join(csv).display().to_string())
-            .replace("OUTDIR", &out.display().to_string());
-        let config = ExperimentConfig::from_toml(&text, "bad.toml", &root()).unwrap();
-        let err = run_experiment(&config, &mut |_| {})
-            .map(|_| ())
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains(expected), "`{err}` lacks `{expected}`");
-        assert_eq!(std::fs::read_dir(&out).unwrap().count(), 0);
+        expect_error(
+            &BASE.replace("data/example.csv", &dir.join(csv).display().to_string()),
+            expected,
+        );
     };
     check("nan.csv", "line 11, column `u`: non-finite value NaN");
     check("jitter.csv", "line 21: non-uniform time");
     // 39 samples at 20 Hz: 1.95 s cannot resolve a band starting at 0.02 Hz.
     check("short.csv", "too short for the band starting at 0.02 Hz");
     std::fs::remove_dir_all(&dir).unwrap();
-    std::fs::remove_dir_all(&out).unwrap();
 }
 
 #[test]
-fn same_config_same_numbers() {
-    let config = ExperimentConfig::read(&root().join("configs/example_csv.toml")).unwrap();
+fn same_config_same_numbers_on_the_random_noisy_path() {
+    // The simulated path with sensor noise fed back, a random multisine and random starts
+    // of the crest-factor optimiser: every number is the same to the bit.
+    let mut config = ExperimentConfig::read(&root().join("configs/pendulum_noisy.toml")).unwrap();
+    if let Some(ltvid::sim::Experiment::Pendulum(p)) = config.simulate.as_mut() {
+        p.duration_s = 200.0;
+    }
     let a = run_experiment(&config, &mut |_| {}).unwrap();
     let b = run_experiment(&config, &mut |_| {}).unwrap();
+    assert!(
+        a.truth.as_ref().unwrap().truth.y_slow != a.y,
+        "noisy, not the slow trajectory"
+    );
+    assert_eq!(a.y, b.y);
     assert_eq!(a.coefficients, b.coefficients);
     assert_eq!(a.fit_estimation, b.fit_estimation);
+    assert_eq!(a.fit_validation, b.fit_validation);
+    assert_eq!(
+        a.estimate.diagnostics.sensor_noise_variance,
+        b.estimate.diagnostics.sensor_noise_variance
+    );
+    // Another seed gives other numbers (the test would pass on a constant otherwise).
+    if let Some(ltvid::sim::Experiment::Pendulum(p)) = config.simulate.as_mut() {
+        p.seed += 1;
+    }
+    let c = run_experiment(&config, &mut |_| {}).unwrap();
+    assert_ne!(a.coefficients, c.coefficients);
 }

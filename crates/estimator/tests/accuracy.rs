@@ -150,7 +150,10 @@ fn open_loop_with_two_varying_coefficients() {
 }
 
 #[test]
-fn iwls_on_noiseless_exact_data_moves_the_estimate_no_more_than_the_plain_error() {
+fn iwls_on_noiseless_exact_data_makes_the_estimate_at_most_ten_percent_worse() {
+    // Measured: the reweighting makes the (tiny) errors slightly worse on noiseless data,
+    // a2 1.74e-7 -> 1.81e-7 (+4.5 %), a1 +1.0 %, a0 +7.6 %: the residual it weights by is
+    // discretisation error, not noise. The bound (the old test allowed doubling) is 10 %.
     let (u, y, ts) = open_loop_two_varying(7);
     let fit = |iwls| {
         LtvEstimator::builder()
@@ -165,34 +168,42 @@ fn iwls_on_noiseless_exact_data_moves_the_estimate_no_more_than_the_plain_error(
             .unwrap()
     };
     let (plain, weighted) = (fit(0), fit(3));
-    let err_plain = (plain.coefficient("a2", 0.0).unwrap() - 1.0).abs();
-    let moved =
-        (weighted.coefficient("a2", 0.0).unwrap() - plain.coefficient("a2", 0.0).unwrap()).abs();
+    let a2_error =
+        |e: &ltvid_estimator::LtvEstimate| (e.coefficient("a2", 0.0).unwrap() - 1.0).abs();
+    println!(
+        "a2 error: plain {:.3e}, IWLS {:.3e}",
+        a2_error(&plain),
+        a2_error(&weighted)
+    );
     assert!(
-        moved <= err_plain.max(1e-12),
-        "a2 moved {moved}, plain error {err_plain}"
+        a2_error(&weighted) <= 1.1 * a2_error(&plain) + 1e-12,
+        "a2: IWLS error {} above the plain {}",
+        a2_error(&weighted),
+        a2_error(&plain)
     );
     for (name, truth, range) in [
         ("a1", open_a1 as fn(f64) -> f64, 2.0),
         ("a0", open_a0, 100.0),
     ] {
-        let e_plain = middle_rms(
-            u.len(),
-            ts,
-            range,
-            |t| plain.coefficient(name, t).unwrap(),
-            truth,
-        );
-        let moved = middle_rms(
-            u.len(),
-            ts,
-            range,
-            |t| weighted.coefficient(name, t).unwrap(),
-            |t| plain.coefficient(name, t).unwrap(),
+        let error = |e: &ltvid_estimator::LtvEstimate| {
+            middle_rms(
+                u.len(),
+                ts,
+                range,
+                |t| e.coefficient(name, t).unwrap(),
+                truth,
+            )
+        };
+        println!(
+            "{name} RMS error: plain {:.3e}, IWLS {:.3e}",
+            error(&plain),
+            error(&weighted)
         );
         assert!(
-            moved <= e_plain.max(1e-12),
-            "{name} moved {moved}, plain error {e_plain}"
+            error(&weighted) <= 1.1 * error(&plain) + 1e-12,
+            "{name}: IWLS error {} above the plain {}",
+            error(&weighted),
+            error(&plain)
         );
     }
 }

@@ -10,6 +10,15 @@ use proptest::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+/// The closed form `sum_l A_l cos(2 pi f_l t + phi_l)` from the designed lines: an oracle
+/// independent of the tabulation that `sample` and `value` read.
+fn closed_form(ms: &ltvid_signals::Multisine, t: f64) -> f64 {
+    ms.lines()
+        .iter()
+        .map(|l| l.amplitude * (2.0 * PI * l.f_hz * t + l.phase_rad).cos())
+        .sum()
+}
+
 fn spec(selection: LineSelection, phases: PhaseMethod) -> MultisineSpec {
     let mut s = MultisineSpec::new(100.0, [0.01, 4.0], PI / 50.0);
     s.selection = selection;
@@ -40,9 +49,10 @@ fn sampled_multisine_has_energy_only_on_its_lines_and_exact_rms() {
     assert!(off / on < 1e-20, "leakage {}", off / on); // goal 1e-10 on amplitude: 1e-20 on power
     let rms = (x.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
     assert!((rms - PI / 50.0).abs() < 1e-12 * rms, "rms {rms}");
-    // The direct continuous-time sum agrees with the FFT tabulation.
-    for i in [0usize, 1, 777, 12_345] {
-        assert!((ms.value(i as f64 / 100.0) - x[i]).abs() < 1e-12);
+    // Every sample is the closed-form sum of cosines at its time.
+    for (i, v) in x.iter().enumerate().step_by(7) {
+        let truth = closed_form(&ms, i as f64 / 100.0);
+        assert!((v - truth).abs() < 1e-12, "sample {i}: {v} vs {truth}");
     }
 }
 
@@ -121,9 +131,18 @@ fn the_signal_repeats_over_periods() {
     let ms = spec(LineSelection::Odd, PhaseMethod::Schroeder)
         .design()
         .unwrap();
-    assert!((ms.value(12.5) - ms.value(312.5)).abs() < 1e-12);
+    // At off-grid times, one and three periods apart: the value is the closed form there.
+    for t in [0.123_456_7, 12.5, 47.777_7, 99.999_9] {
+        for shift in [0.0, 100.0, 300.0] {
+            let truth = closed_form(&ms, t);
+            let v = ms.value(t + shift);
+            assert!(
+                (v - truth).abs() < 1e-11,
+                "t = {t} + {shift}: {v} vs {truth}"
+            );
+        }
+    }
     let x = ms.sample(100.0, 30_000);
-    assert_eq!(x[123], x[20_123]);
     assert!((crest_factor(&x) - ms.crest_factor(100.0)).abs() < 1e-12);
 }
 
