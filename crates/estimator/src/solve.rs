@@ -298,3 +298,130 @@ pub(crate) fn scaled_condition(h: &Mat<f64>) -> f64 {
         Err(_) => f64::INFINITY,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The evidence against the Gaussian log density written out densely by another route:
+    //! the regularised unknowns integrated into the data covariance
+    //! `C = Sigma + A_r P^-1 A_r'`, the flat ones integrated by the restricted likelihood.
+
+    use super::*;
+    use faer::linalg::solvers::DenseSolveCore;
+
+    /// `ln det` and inverse of a symmetric positive definite matrix.
+    fn log_det_and_inverse(m: &Mat<f64>) -> (f64, Mat<f64>) {
+        let llt = m.llt(Side::Lower).unwrap();
+        let l = llt.L();
+        let log_det = (0..m.nrows()).map(|i| 2.0 * l[(i, i)].ln()).sum();
+        (log_det, llt.inverse())
+    }
+
+    /// The restricted log marginal likelihood of real rows `y = A x + e`,
+    /// `e ~ N(0, diag(1 / (omega w_row)))`, `x_e ~ N(0, 1 / (omega r_e))` where `r_e > 0`
+    /// and a flat prior where `r_e = 0`.
+    fn dense_log_evidence(a: &Mat<f64>, y: &[f64], w_row: &[f64], r: &[f64], omega: f64) -> f64 {
+        let m = a.nrows();
+        let flat: Vec<usize> = (0..r.len()).filter(|e| r[*e] == 0.0).collect();
+        let reg: Vec<usize> = (0..r.len()).filter(|e| r[*e] > 0.0).collect();
+        let c = Mat::from_fn(m, m, |i, j| {
+            let prior: f64 = reg
+                .iter()
+                .map(|e| a[(i, *e)] * a[(j, *e)] / (omega * r[*e]))
+                .sum();
+            prior
+                + if i == j {
+                    1.0 / (omega * w_row[i])
+                } else {
+                    0.0
+                }
+        });
+        let (log_det_c, c_inv) = log_det_and_inverse(&c);
+        let af = Mat::from_fn(m, flat.len(), |i, k| a[(i, flat[k])]);
+        let yv = Mat::from_fn(m, 1, |i, _| y[i]);
+        let ciy = &c_inv * &yv;
+        let cia = &c_inv * &af;
+        let f = af.transpose() * &cia;
+        let (log_det_f, f_inv) = log_det_and_inverse(&f);
+        let g = af.transpose() * &ciy;
+        let quad = (yv.transpose() * &ciy)[(0, 0)] - (g.transpose() * &f_inv * &g)[(0, 0)];
+        -0.5 * ((m - flat.len()) as f64 * (2.0 * std::f64::consts::PI).ln()
+            + log_det_c
+            + log_det_f
+            + quad)
+    }
+
+    /// A small problem: 9 bins, 5 unknowns (2 flat), deterministic pseudo-random values.
+    fn problem() -> (Vec<Vec<Complex64>>, Vec<Complex64>, Vec<f64>) {
+        let v = |k: usize| ((k as f64 * 12.9898).sin() * 43758.5453).fract() - 0.5;
+        let bins = 9;
+        let columns: Vec<Vec<Complex64>> = (0..5)
+            .map(|c| {
+                (0..bins)
+                    .map(|k| Complex64::new(v(31 * c + 2 * k), v(31 * c + 2 * k + 1)))
+                    .collect()
+            })
+            .collect();
+        let b: Vec<Complex64> = (0..bins)
+            .map(|k| Complex64::new(v(500 + 2 * k), v(501 + 2 * k)))
+            .collect();
+        let w0: Vec<f64> = (0..bins).map(|k| 0.5 + v(900 + k).abs()).collect();
+        (columns, b, w0)
+    }
+
+    fn real_rows(
+        columns: &[Vec<Complex64>],
+        b: &[Complex64],
+        w0: &[f64],
+    ) -> (Mat<f64>, Vec<f64>, Vec<f64>) {
+        let f = w0.len();
+        let a = Mat::from_fn(2 * f, columns.len(), |r, c| {
+            let z = columns[c][r / 2];
+            if r % 2 == 0 { z.re } else { z.im }
+        });
+        let y = (0..2 * f)
+            .map(|r| if r % 2 == 0 { b[r / 2].re } else { b[r / 2].im })
+            .collect();
+        let w = (0..2 * f).map(|r| w0[r / 2]).collect();
+        (a, y, w)
+    }
+
+    #[test]
+    fn the_log_evidence_equals_the_dense_gaussian_log_density() {
+        let (columns, b, w0) = problem();
+        let normal = Normal::new(&columns, &b, &w0).unwrap();
+        let (a, y, w_row) = real_rows(&columns, &b, &w0);
+        for (r, omega) in [
+            (vec![0.0, 0.0, 0.3, 2.0, 7.0], 1.0),
+            (vec![0.0, 0.0, 0.3, 2.0, 7.0], 13.0),
+            (vec![0.0, 0.0, 1e-3, 1e-3, 40.0], 0.2),
+        ] {
+            let solution = normal.solve(&r).unwrap();
+            let ours = normal.log_evidence(&solution, &r, omega);
+            let dense = dense_log_evidence(&a, &y, &w_row, &r, omega);
+            assert!(
+                (ours - dense).abs() <= 1e-8 * dense.abs(),
+                "omega {omega}: {ours} vs dense {dense}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_profiled_noise_precision_maximises_the_dense_log_density() {
+        let (columns, b, w0) = problem();
+        let normal = Normal::new(&columns, &b, &w0).unwrap();
+        let (a, y, w_row) = real_rows(&columns, &b, &w0);
+        let r = vec![0.0, 0.0, 0.3, 2.0, 7.0];
+        let solution = normal.solve(&r).unwrap();
+        let omega = normal.profiled_omega(&solution, &r);
+        // The parabola through ln omega +- h places the dense maximum within h^2 of ours.
+        let h = 1e-3;
+        let at = |log_shift: f64| dense_log_evidence(&a, &y, &w_row, &r, omega * log_shift.exp());
+        let (minus, centre, plus) = (at(-h), at(0.0), at(h));
+        let offset = h * (plus - minus) / (2.0 * (2.0 * centre - plus - minus));
+        assert!(centre > minus && centre > plus);
+        assert!(
+            offset.abs() < 1e-6,
+            "the dense maximum is {offset} away in ln omega"
+        );
+    }
+}

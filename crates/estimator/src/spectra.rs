@@ -103,3 +103,62 @@ impl Spectra {
 pub fn binomial(n: usize, k: usize) -> f64 {
     (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `DFT{ g x^(n) }` by the adjoint-Leibniz columns against a naive `O(N^2)` DFT of the
+    /// product of the sampled `g` and the analytic `x^(n)`, for signals periodic in the
+    /// record (no transient), orders 0-3.
+    #[test]
+    fn product_dft_equals_the_naive_dft_of_the_product() {
+        let (n, ts) = (240, 0.05);
+        let t_total = n as f64 * ts;
+        let w = |m: f64| 2.0 * PI * m / t_total;
+        // x = cos(w7 t + 0.3) + 0.5 sin(w19 t); g = 2 + 0.4 cos(w2 t) - 0.3 sin(w3 t).
+        let x_derivative = |order: u32, t: f64| {
+            let d = |a: f64, w: f64, phase: f64| {
+                a * w.powi(order as i32) * (w * t + phase + order as f64 * PI / 2.0).cos()
+            };
+            d(1.0, w(7.0), 0.3) + d(0.5, w(19.0), -PI / 2.0)
+        };
+        let g_derivative = |order: usize, t: f64| {
+            let d = |a: f64, w: f64, phase: f64| {
+                a * w.powi(order as i32) * (w * t + phase + order as f64 * PI / 2.0).cos()
+            };
+            let constant = if order == 0 { 2.0 } else { 0.0 };
+            constant + d(0.4, w(2.0), 0.0) + d(-0.3, w(3.0), -PI / 2.0)
+        };
+        let spectra = Spectra::new(n, ts, [0.1, 9.0], Intersample::BandLimited).unwrap();
+        let x: Vec<f64> = (0..n).map(|i| x_derivative(0, i as f64 * ts)).collect();
+        let g = |i: usize| -> Vec<f64> { (0..n).map(|s| g_derivative(i, s as f64 * ts)).collect() };
+        for order in 0..=3usize {
+            let ours = spectra.product_dft(&g, &x, order, Side::Output);
+            let mut largest = 0.0f64;
+            let naive: Vec<Complex64> = spectra
+                .bins
+                .iter()
+                .map(|k| {
+                    (0..n)
+                        .map(|s| {
+                            let t = s as f64 * ts;
+                            let v = g_derivative(0, t) * x_derivative(order as u32, t);
+                            Complex64::from_polar(v, -2.0 * PI * (*k * s) as f64 / n as f64)
+                        })
+                        .sum()
+                })
+                .collect();
+            for z in &naive {
+                largest = largest.max(z.norm());
+            }
+            for (k, (a, b)) in ours.iter().zip(&naive).enumerate() {
+                assert!(
+                    (a - b).norm() <= 1e-9 * largest,
+                    "order {order}, bin {}: {a} vs naive {b}",
+                    spectra.bins[k]
+                );
+            }
+        }
+    }
+}

@@ -237,3 +237,42 @@ fn descend(
         grad = g;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The analytic gradient of `F_p` against central finite differences of `F_p` itself,
+    /// on a 20-line multisine at 256 samples per period.
+    #[test]
+    fn the_lp_gradient_matches_central_differences() {
+        let harmonics: Vec<usize> = (0..20).map(|l| 3 + 5 * l).collect();
+        let amplitudes: Vec<f64> = (0..20).map(|l| 1.0 + 0.05 * l as f64).collect();
+        let synthesiser = Synthesiser {
+            plan: RealDft::new(256),
+            harmonics: &harmonics,
+            amplitudes: &amplitudes,
+        };
+        let phases: Vec<f64> = (0..20)
+            .map(|l| ((l as f64 * 12.9898).sin() * 43758.5453).fract() * 2.0 * PI)
+            .collect();
+        for p in [4, 16] {
+            let (_, gradient, _, _) = synthesiser.lp_objective(&phases, p);
+            let scale = gradient.iter().fold(0.0f64, |m, g| m.max(g.abs()));
+            let h = 1e-5;
+            for l in 0..20 {
+                let shifted = |d: f64| {
+                    let mut q = phases.clone();
+                    q[l] += d;
+                    synthesiser.lp_objective(&q, p).0
+                };
+                let numeric = (shifted(h) - shifted(-h)) / (2.0 * h);
+                assert!(
+                    (numeric - gradient[l]).abs() <= 1e-6 * scale,
+                    "p {p}, line {l}: analytic {} vs numeric {numeric}",
+                    gradient[l]
+                );
+            }
+        }
+    }
+}
