@@ -152,11 +152,11 @@ fn settings_near_their_limits_are_named() {
                 "[detrend]\nterms = \"auto\"\nmax_terms = 1\n[model]",
             )
         }),
-        // 16 transient terms: condition 5e11.
+        // 18 transient terms: condition 1.5e13.
         ("ill_conditioned", |t| {
             t.replace(
                 "length_scale_s = 40.0",
-                "length_scale_s = 40.0\ntransient_terms = 16",
+                "length_scale_s = 40.0\ntransient_terms = 18",
             )
         }),
         ("output_points_clamped", |t| {

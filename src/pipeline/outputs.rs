@@ -126,6 +126,21 @@ pub fn write_outputs(
         row
     });
     staging.write("poles.csv", &csv(&header, rows)?)?;
+    // zeros.csv
+    if !run.zeros.is_empty() {
+        let mut header = vec!["t".to_string()];
+        for b in 1..=run.zeros.len() {
+            header.extend([format!("z{b}_re"), format!("z{b}_im")]);
+        }
+        let rows = run.grid.iter().enumerate().map(|(g, i)| {
+            let mut row = vec![run.t[*i]];
+            for branch in &run.zeros {
+                row.extend([branch[g].re, branch[g].im]);
+            }
+            row
+        });
+        staging.write("zeros.csv", &csv(&header, rows)?)?;
+    }
     // figures
     let figure_start = std::time::Instant::now();
     let mut figure_names = Vec::new();

@@ -81,6 +81,8 @@ pub struct RunOutput {
     pub coefficients: Vec<(String, Vec<f64>, Vec<f64>)>,
     /// Frozen poles on the grid.
     pub poles: PoleTracks,
+    /// Frozen zeros on the grid, tracked, branch-major `[branch][time]` (`nb >= 1`).
+    pub zeros: Vec<Vec<Complex64>>,
     /// Fit on the estimation record (`None` in large-signal mode: the band-limited
     /// simulation cannot represent the large non-periodic trend that leaks into the band).
     pub fit_estimation: Option<f64>,
@@ -469,6 +471,7 @@ pub fn run_experiment(
         grid: analysed.grid,
         coefficients: analysed.coefficients,
         poles: analysed.poles,
+        zeros: analysed.zeros,
         fit_estimation: analysed.fit_estimation,
         fit_validation: analysed.fit_validation,
         simulated: analysed.simulated,

@@ -27,11 +27,12 @@ pub const MARKER: &str = ".ltvid-output";
 
 /// File names ltvid writes, besides figures (`*.svg`, `*.png`): a directory holding only
 /// these is taken as an ltvid output directory of an older version without [`MARKER`].
-const KNOWN_OUTPUTS: [&str; 9] = [
+const KNOWN_OUTPUTS: [&str; 10] = [
     "data.csv",
     "truth.csv",
     "coefficients.csv",
     "poles.csv",
+    "zeros.csv",
     "summary.json",
     "report.md",
     "multisine.csv",

@@ -41,8 +41,9 @@ pub const POOR_FIT: f64 = 0.3;
 pub const SHORT_LENGTH_SCALE: f64 = 0.5;
 /// `few_equations` below this many real equations per unknown.
 pub const EQUATIONS_PER_UNKNOWN: f64 = 4.0;
-/// `ill_conditioned` above this condition number (the estimator refuses above 1e14).
-pub const ILL_CONDITIONED: f64 = 1e10;
+/// `ill_conditioned` above this condition number, two decades below the estimator's refusal at
+/// 1e14 (exact first-order data with a varying input gain, estimated to 1e-6, reach 2e11).
+pub const ILL_CONDITIONED: f64 = 1e12;
 /// `unusual_order` above this output order.
 pub const USUAL_ORDER: usize = 4;
 /// `pole_zero_cancellation`: a zero within this many posterior std of a pole (or within
@@ -158,7 +159,7 @@ pub struct ResultView<'a> {
     pub estimate: &'a LtvEstimate,
     /// Frozen poles on the output grid.
     pub poles: &'a PoleTracks,
-    /// Frozen zeros on the same grid (empty for `nb = 0`).
+    /// Frozen zeros on the same grid, branch-major `[branch][time]` (empty for `nb = 0`).
     pub zeros: &'a [Vec<Complex64>],
     /// Fits on the estimation and validation records.
     pub fits: [Option<f64>; 2],
@@ -274,7 +275,7 @@ fn pole_zero_warnings(poles: &PoleTracks, zeros: &[Vec<Complex64>]) -> Vec<Warni
         for b in 0..poles.branches.len() {
             let p = poles.branches[b][i];
             let std = poles.std_re[b][i].hypot(poles.std_im[b][i]);
-            for z in zeros.get(i).into_iter().flatten() {
+            for z in zeros.iter().filter_map(|branch| branch.get(i)) {
                 let distance = (p - z).norm();
                 if distance <= (CANCELLATION_STD * std).max(CANCELLATION_RELATIVE * p.norm()) {
                     out.push(Warning::new(

@@ -38,6 +38,7 @@
 
 mod digital;
 pub mod error;
+pub mod general;
 pub mod joint;
 pub mod ltv;
 pub mod pendulum;
@@ -50,6 +51,7 @@ use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 pub use error::{Result, SimError};
+pub use general::{CoefficientFn, GeneralLtv, input_derivative, simulate_general_ltv};
 pub use joint::{DigitalPid, JointExperiment, JointPlant, joint_frozen_loop_poles};
 pub use ltv::{DigitalLoop, LoopRecord, LtvOde, simulate_ltv, simulate_ltv_digital};
 pub use pendulum::{PendulumExperiment, PendulumPid, PendulumPlant, PidKind};

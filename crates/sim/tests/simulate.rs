@@ -331,3 +331,44 @@ fn digital_pendulum_feeds_the_sensor_noise_back_and_keeps_its_truth() {
         .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
     assert!(gap < 0.01 * span.max(0.1), "slow angles differ by {gap}");
 }
+
+#[test]
+fn the_general_ltv_simulator_matches_the_closed_form_of_a_first_order_system() {
+    // a1 y' + a0 y = b1 u' + b0 u from rest, constant coefficients: the response to each line
+    // A cos(w t + phi) is Re(A e^{j(w t + phi)} H(jw)), H = (b1 jw + b0)/(a1 jw + a0), plus
+    // C e^{-a0 t / a1} with C fixed by y(0) = 0. RK4 error falls 16-fold per halved step.
+    use num_complex::Complex64;
+    let mut spec = ltvid_signals::MultisineSpec::new(10.0, [0.1, 2.0], 1.0);
+    spec.lines = Some(5);
+    spec.sample_rate_hz = 20.0;
+    let ms = spec.design().unwrap();
+    let (a1, a0, b1, b0) = (0.5, 2.0, 0.3, 1.5);
+    let exact = |t: f64| {
+        let mut y = 0.0;
+        let mut y0 = 0.0;
+        for l in ms.lines() {
+            let w = 2.0 * std::f64::consts::PI * l.f_hz;
+            let h = Complex64::new(b0, b1 * w) / Complex64::new(a0, a1 * w);
+            let phasor = Complex64::from_polar(l.amplitude, l.phase_rad) * h;
+            y += (phasor * Complex64::from_polar(1.0, w * t)).re;
+            y0 += phasor.re;
+        }
+        y - y0 * (-a0 * t / a1).exp()
+    };
+    let ode = ltvid_sim::GeneralLtv {
+        a: vec![Box::new(move |_| a0), Box::new(move |_| a1)],
+        b: vec![Box::new(move |_| b0), Box::new(move |_| b1)],
+    };
+    let error = |steps: usize| {
+        let (u, y) = ltvid_sim::simulate_general_ltv(&ode, &ms, 400, 0.05, steps).unwrap();
+        assert!((u[37] - ms.value(37.0 * 0.05)).abs() < 1e-12);
+        y.iter()
+            .enumerate()
+            .map(|(i, v)| (v - exact(i as f64 * 0.05)).abs())
+            .fold(0.0, f64::max)
+    };
+    let (coarse, fine) = (error(2), error(4));
+    assert!(fine < 1e-6, "error {fine}");
+    let ratio = coarse / fine;
+    assert!((12.0..20.0).contains(&ratio), "RK4 order: ratio {ratio}");
+}

@@ -1,0 +1,162 @@
+//! Model structures beyond the paper's `orders(2, 0)` with `b0` fixed, each against an exact
+//! LTV truth simulated by `ltvid_sim::simulate_general_ltv` (noiseless, open loop, 400 s at
+//! 20 Hz, a 150-line multisine in [0.02, 4] Hz). The goals are in `docs/benchmarks.md`
+//! next to the measured values.
+
+mod common;
+
+use std::f64::consts::PI;
+
+use common::{middle_rms, multisine};
+use ltvid_estimator::{LtvEstimate, LtvEstimator};
+use ltvid_signals::LineSelection;
+use ltvid_sim::{CoefficientFn, GeneralLtv, simulate_general_ltv};
+
+const N: usize = 8000;
+const TS: f64 = 0.05;
+const RECORD_S: f64 = N as f64 * TS;
+
+/// A slow coefficient `mean + amplitude sin(2 pi t / T + phase)` over the record.
+fn slow(mean: f64, amplitude: f64, phase: f64) -> impl Fn(f64) -> f64 + Sync + Copy {
+    move |t| mean + amplitude * (2.0 * PI * t / RECORD_S + phase).sin()
+}
+
+fn constant(value: f64) -> CoefficientFn<'static> {
+    Box::new(move |_| value)
+}
+
+/// `(u, y)` of the exact ODE.
+fn record(a: Vec<CoefficientFn<'static>>, b: Vec<CoefficientFn<'static>>) -> (Vec<f64>, Vec<f64>) {
+    let ms = multisine(
+        100.0,
+        [0.02, 4.0],
+        1.0,
+        LineSelection::Random,
+        Some(150),
+        11,
+    );
+    simulate_general_ltv(&GeneralLtv { a, b }, &ms, N, TS, 4).unwrap()
+}
+
+fn fit(
+    orders: (usize, usize),
+    fixed: &str,
+    varying: &[&str],
+    (u, y): &(Vec<f64>, Vec<f64>),
+) -> LtvEstimate {
+    LtvEstimator::builder()
+        .orders(orders.0, orders.1)
+        .fixed(fixed)
+        .varying(varying.iter())
+        .band_hz(0.02, 4.0)
+        .length_scale_s(80.0)
+        .build()
+        .unwrap()
+        .fit(u, y, TS)
+        .unwrap()
+}
+
+/// RMS error of a varying coefficient over the middle 80 %, relative to its largest value.
+fn trajectory_error(estimate: &LtvEstimate, name: &str, truth: impl Fn(f64) -> f64) -> f64 {
+    let scale = (0..N)
+        .map(|i| truth(i as f64 * TS).abs())
+        .fold(0.0, f64::max);
+    middle_rms(
+        N,
+        TS,
+        scale,
+        |t| estimate.coefficient(name, t).unwrap(),
+        truth,
+    )
+}
+
+fn relative_error(estimate: &LtvEstimate, name: &str, truth: f64) -> f64 {
+    (estimate.coefficient(name, 0.0).unwrap() - truth).abs() / truth.abs()
+}
+
+#[test]
+fn an_impedance_like_first_order_model_with_a_varying_input_coefficient() {
+    // a1 v' + a0(t) v = b1 i' + b0(t) i, b1 = 1 fixed: the battery and circuit structure.
+    let (a0, b0) = (slow(2.0, 0.5, 0.0), slow(1.5, 0.4, 1.0));
+    let data = record(
+        vec![Box::new(a0), constant(0.5)],
+        vec![Box::new(b0), constant(1.0)],
+    );
+    let estimate = fit((1, 1), "b1", &["a0", "b0"], &data);
+    let errors = [
+        relative_error(&estimate, "a1", 0.5),
+        trajectory_error(&estimate, "a0", a0),
+        trajectory_error(&estimate, "b0", b0),
+    ];
+    println!(
+        "nb = 1: a1 {:.2e}, a0(t) {:.2e}, b0(t) {:.2e}",
+        errors[0], errors[1], errors[2]
+    );
+    assert!(
+        errors[0] < 2e-5 && errors[1] < 2e-4 && errors[2] < 2e-4,
+        "{errors:?}"
+    );
+}
+
+#[test]
+fn a_monic_output_with_a_free_varying_input_gain() {
+    // y'' + a1 y' + a0(t) y = b0(t) u with a2 = 1 fixed.
+    let (a0, b0) = (slow(4.0, 1.0, 0.0), slow(2.0, 0.5, 2.0));
+    let data = record(
+        vec![Box::new(a0), constant(0.8), constant(1.0)],
+        vec![Box::new(b0)],
+    );
+    let estimate = fit((2, 0), "a2", &["a0", "b0"], &data);
+    let errors = [
+        relative_error(&estimate, "a1", 0.8),
+        trajectory_error(&estimate, "a0", a0),
+        trajectory_error(&estimate, "b0", b0),
+    ];
+    println!(
+        "monic: a1 {:.2e}, a0(t) {:.2e}, b0(t) {:.2e}",
+        errors[0], errors[1], errors[2]
+    );
+    assert!(
+        errors[0] < 2e-5 && errors[1] < 2e-4 && errors[2] < 2e-4,
+        "{errors:?}"
+    );
+}
+
+#[test]
+fn a_first_order_output() {
+    // a1 y' + a0(t) y = u.
+    let a0 = slow(2.0, 0.5, 0.5);
+    let data = record(vec![Box::new(a0), constant(0.5)], vec![constant(1.0)]);
+    let estimate = fit((1, 0), "b0", &["a0"], &data);
+    let errors = [
+        relative_error(&estimate, "a1", 0.5),
+        trajectory_error(&estimate, "a0", a0),
+    ];
+    println!("na = 1: a1 {:.2e}, a0(t) {:.2e}", errors[0], errors[1]);
+    assert!(errors[0] < 2e-5 && errors[1] < 2e-4, "{errors:?}");
+}
+
+#[test]
+fn a_third_order_output() {
+    // y''' + 3 y'' + 3.5 y' + a0(t) y = u, stable for a0 in (0, 10.5).
+    let a0 = slow(1.5, 0.3, 0.0);
+    let data = record(
+        vec![Box::new(a0), constant(3.5), constant(3.0), constant(1.0)],
+        vec![constant(1.0)],
+    );
+    let estimate = fit((3, 0), "b0", &["a0"], &data);
+    let errors = [
+        relative_error(&estimate, "a3", 1.0),
+        relative_error(&estimate, "a2", 3.0),
+        relative_error(&estimate, "a1", 3.5),
+        trajectory_error(&estimate, "a0", a0),
+    ];
+    println!(
+        "na = 3: a3 {:.2e}, a2 {:.2e}, a1 {:.2e}, a0(t) {:.2e}",
+        errors[0], errors[1], errors[2], errors[3]
+    );
+    assert!(
+        errors[..3].iter().all(|e| *e < 2e-5) && errors[3] < 2e-4,
+        "{errors:?}"
+    );
+}

@@ -1,0 +1,145 @@
+//! Model structures end to end through the CSV path and the files a user reads: degree-3
+//! frozen poles in poles.csv and frozen zeros in zeros.csv, checked against the exact
+//! truth of `ltvid_sim::simulate_general_ltv` without any root finder (a root `p` of the
+//! true polynomial `A` is within `|A(p)| / |A'(p)|` of the estimate, to first order).
+
+mod common;
+
+use std::f64::consts::PI;
+use std::path::Path;
+
+use common::{csv_experiment, read_csv, run_text, temp_dir, write_rows};
+use ltvid::pipeline::write_outputs;
+use ltvid::signals::MultisineSpec;
+use ltvid::sim::{CoefficientFn, GeneralLtv, simulate_general_ltv};
+use num_complex::Complex64;
+
+const N: usize = 8000;
+const TS: f64 = 0.05;
+
+fn slow(mean: f64, amplitude: f64) -> impl Fn(f64) -> f64 + Sync + Copy {
+    move |t| mean + amplitude * (2.0 * PI * t / (N as f64 * TS)).sin()
+}
+
+fn constant(value: f64) -> CoefficientFn<'static> {
+    Box::new(move |_| value)
+}
+
+/// Simulate the ODE and write it as `dir/data.csv`.
+fn write_record(dir: &Path, a: Vec<CoefficientFn<'static>>, b: Vec<CoefficientFn<'static>>) {
+    let mut spec = MultisineSpec::new(100.0, [0.02, 4.0], 1.0);
+    spec.lines = Some(150);
+    spec.sample_rate_hz = 40.0;
+    spec.seed = 5;
+    let ms = spec.design().unwrap();
+    let (u, y) = simulate_general_ltv(&GeneralLtv { a, b }, &ms, N, TS, 4).unwrap();
+    let rows: Vec<[f64; 4]> = (0..N).map(|i| [i as f64 * TS, u[i], y[i], 0.0]).collect();
+    write_rows(&dir.join("data.csv"), &rows);
+}
+
+/// `|P(p)| / |P'(p)|` for the real polynomial with ascending coefficients `c`.
+fn newton_distance(c: &[f64], p: Complex64) -> f64 {
+    let value: Complex64 = c
+        .iter()
+        .rev()
+        .fold(Complex64::new(0.0, 0.0), |acc, v| acc * p + v);
+    let slope: Complex64 = c
+        .iter()
+        .enumerate()
+        .skip(1)
+        .rev()
+        .fold(Complex64::new(0.0, 0.0), |acc, (n, v)| {
+            acc * p + *v * n as f64
+        });
+    value.norm() / slope.norm()
+}
+
+/// Columns `<prefix>1_re, <prefix>1_im, ...` of a CSV row as complex numbers.
+fn roots_in(header: &[String], row: &[f64], prefix: &str, count: usize) -> Vec<Complex64> {
+    let col = |name: String| header.iter().position(|h| *h == name).unwrap();
+    (1..=count)
+        .map(|b| {
+            Complex64::new(
+                row[col(format!("{prefix}{b}_re"))],
+                row[col(format!("{prefix}{b}_im"))],
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn third_order_frozen_poles_reach_poles_csv() {
+    // y''' + 3 y'' + 3.5 y' + a0(t) y = u: one real pole and a complex pair at all times.
+    let dir = temp_dir("third-order");
+    let a0 = slow(1.5, 0.3);
+    write_record(
+        &dir,
+        vec![Box::new(a0), constant(3.5), constant(3.0), constant(1.0)],
+        vec![constant(1.0)],
+    );
+    let out = dir.join("run");
+    let text = csv_experiment(&dir.join("data.csv"), &out, |t| {
+        // Exact data without a trend: no detrending (the smooth term stays).
+        t.replace(
+            "[model]\nna = 2",
+            "[detrend]\nmode = \"large_signal\"\n[model]\nna = 3",
+        )
+        .replace("length_scale_s = 40.0", "length_scale_s = 80.0")
+    });
+    let run = run_text(&text).unwrap();
+    write_outputs(&run, &out, false).unwrap();
+    let (header, rows) = read_csv(&out.join("poles.csv"));
+    assert!(header.contains(&"p3_im".to_string()) && !header.contains(&"p4_re".to_string()));
+    let mut worst = 0.0f64;
+    for row in rows.iter().skip(rows.len() / 10).take(rows.len() * 8 / 10) {
+        let truth = [a0(row[0]), 3.5, 3.0, 1.0];
+        for p in roots_in(&header, row, "p", 3) {
+            worst = worst.max(newton_distance(&truth, p) / p.norm());
+        }
+    }
+    println!("na = 3: worst frozen-pole distance {worst:.2e} of |p|");
+    assert!(worst < 1e-4, "worst relative distance {worst}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn frozen_zeros_reach_zeros_csv() {
+    // a1 v' + a0(t) v = b1 i' + b0(t) i with b1 = 1 fixed: the zero is -b0(t).
+    let dir = temp_dir("zeros");
+    let (a0, b0) = (slow(2.0, 0.5), slow(1.5, 0.4));
+    write_record(
+        &dir,
+        vec![Box::new(a0), constant(0.5)],
+        vec![Box::new(b0), constant(1.0)],
+    );
+    let out = dir.join("run");
+    let text = csv_experiment(&dir.join("data.csv"), &out, |t| {
+        t.replace(
+            "[model]\nna = 2",
+            "[detrend]\nmode = \"large_signal\"\n[model]\nna = 1\nnb = 1\nfixed = \"b1\"",
+        )
+        .replace("varying = [\"a0\"]", "varying = [\"a0\", \"b0\"]")
+        .replace("length_scale_s = 40.0", "length_scale_s = 80.0")
+    });
+    let run = run_text(&text).unwrap();
+    assert!(run.warnings.is_empty(), "{:?}", run.warnings);
+    write_outputs(&run, &out, false).unwrap();
+    let (header, rows) = read_csv(&out.join("zeros.csv"));
+    assert_eq!(header, ["t", "z1_re", "z1_im"]);
+    let mut worst = 0.0f64;
+    for row in rows.iter().skip(rows.len() / 10).take(rows.len() * 8 / 10) {
+        let zero = roots_in(&header, row, "z", 1)[0];
+        worst = worst.max((zero - Complex64::new(-b0(row[0]), 0.0)).norm() / b0(row[0]));
+    }
+    println!("nb = 1: worst frozen-zero error {worst:.2e} of |z|");
+    assert!(worst < 1e-4, "worst relative error {worst}");
+    // The pole too: -a0(t) / a1.
+    let (header, rows) = read_csv(&out.join("poles.csv"));
+    let row = &rows[rows.len() / 2];
+    let pole = roots_in(&header, row, "p", 1)[0];
+    assert!(
+        (pole.re + a0(row[0]) / 0.5).abs() < 1e-4 * pole.norm(),
+        "{pole}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
