@@ -111,37 +111,74 @@ fn steady_start_matches_a_run_with_twice_the_preroll() {
 
 #[test]
 fn recorded_pendulum_signals_satisfy_plant_and_pid() {
-    let e = quick_pendulum();
+    // Not the paper's values, so that a misplaced l (= 1 there) or m cannot pass.
+    let (m, xi, l, g) = (3.0, 0.4, 0.7, 9.81);
+    let (kp, ki, kd) = (200.0, 30.0, 8.0);
+    let mut e = quick_pendulum();
+    e.duration_s = 200.0;
+    e.plant = ltvid_sim::PendulumPlant {
+        mass_kg: m,
+        damping_n_s_per_m: xi,
+        length_m: l,
+        gravity_m_per_s2: g,
+    };
+    e.controller.p = kp;
+    e.controller.i = ki;
+    e.controller.d = kd;
     let rec = e.simulate().unwrap();
     let ts = rec.ts;
-    let (m, xi, l, g) = (10.0, 1.0, 1.0, 9.81);
+    let n = rec.y.len();
+    let u_rms = (rec.u.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
+    let d1 = |x: &[f64], i: usize| {
+        (-x[i + 2] + 8.0 * x[i + 1] - 8.0 * x[i - 1] + x[i - 2]) / (12.0 * ts)
+    };
+    let d2 = |x: &[f64], i: usize| {
+        (-x[i + 2] + 16.0 * x[i + 1] - 30.0 * x[i] + 16.0 * x[i - 1] - x[i - 2]) / (12.0 * ts * ts)
+    };
     let mut worst = 0.0f64;
-    let u_rms = (rec.u.iter().map(|v| v * v).sum::<f64>() / rec.u.len() as f64).sqrt();
-    for i in 2..rec.y.len() - 2 {
-        // Fourth-order central differences.
+    for i in 2..n - 2 {
         let y = &rec.y;
-        let d1 = (-y[i + 2] + 8.0 * y[i + 1] - 8.0 * y[i - 1] + y[i - 2]) / (12.0 * ts);
-        let d2 = (-y[i + 2] + 16.0 * y[i + 1] - 30.0 * y[i] + 16.0 * y[i - 1] - y[i - 2])
-            / (12.0 * ts * ts);
-        let residual = m * l * d2 + xi * l * d1 + m * g * y[i].sin() - rec.u[i];
+        let residual = m * l * d2(y, i) + xi * l * d1(y, i) + m * g * y[i].sin() - rec.u[i];
         worst = worst.max(residual.abs());
     }
-    // Difference error ~ ts^4 theta^(6) / 90 with |theta^(6)| ~ (2 pi 4)^6 0.09 ~ 1e7: 1e-2.
-    assert!(worst < 0.01 * u_rms, "residual {worst} vs RMS(u) {u_rms}");
-    // The PID: u = P e + I int e + D e'; check its increments, u' = P e' + I e + D e''.
-    let e_sig: Vec<f64> = rec.r.iter().zip(&rec.y).map(|(r, y)| r - y).collect();
-    let mut worst_pid = 0.0f64;
-    for i in 2..e_sig.len() - 2 {
-        let d = |x: &[f64]| (-x[i + 2] + 8.0 * x[i + 1] - 8.0 * x[i - 1] + x[i - 2]) / (12.0 * ts);
-        let dd = |x: &[f64]| {
-            (-x[i + 2] + 16.0 * x[i + 1] - 30.0 * x[i] + 16.0 * x[i - 1] - x[i - 2])
-                / (12.0 * ts * ts)
-        };
-        let residual = d(&rec.u) - (300.0 * d(&e_sig) + 20.0 * e_sig[i] + 10.0 * dd(&e_sig));
-        worst_pid = worst_pid.max(residual.abs());
+    // Difference error ~ ts^4 theta^(6) / 90: well below 1 % of RMS(u).
+    assert!(
+        worst < 0.01 * u_rms,
+        "plant residual {worst} vs RMS(u) {u_rms}"
+    );
+    // The truth: a2 = m l, a1 = xi l, a0 = m g cos(theta_L).
+    for i in (0..n).step_by(997) {
+        let c = &rec.truth.coefficients;
+        assert!((c[2][i] - m * l).abs() < 1e-12 && (c[1][i] - xi * l).abs() < 1e-12);
+        assert!((c[0][i] - m * g * rec.truth.y_slow[i].cos()).abs() < 1e-9);
     }
-    let du_rms = 2.0 * PI * 4.0 * u_rms;
-    assert!(worst_pid < 0.01 * du_rms, "PID residual {worst_pid}");
+    // The PID, term by term: u - P e - D e' - I int e is the integrator's start value, a
+    // constant; each term varies far more than that residual, so a wrong or missing gain
+    // fails. (e' from differences of e; int e by the trapezoid rule from the first sample.)
+    let e_sig: Vec<f64> = rec.r.iter().zip(&rec.y).map(|(r, y)| r - y).collect();
+    let mut integral = vec![0.0; n];
+    for i in 1..n {
+        integral[i] = integral[i - 1] + 0.5 * ts * (e_sig[i] + e_sig[i - 1]);
+    }
+    let std = |x: &[f64]| {
+        let mean = x.iter().sum::<f64>() / x.len() as f64;
+        (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / x.len() as f64).sqrt()
+    };
+    let range = 2..n - 2;
+    let p_term: Vec<f64> = range.clone().map(|i| kp * e_sig[i]).collect();
+    let i_term: Vec<f64> = range.clone().map(|i| ki * integral[i]).collect();
+    let d_term: Vec<f64> = range.clone().map(|i| kd * d1(&e_sig, i)).collect();
+    let residual: Vec<f64> = range
+        .clone()
+        .enumerate()
+        .map(|(k, i)| rec.u[i] - p_term[k] - i_term[k] - d_term[k])
+        .collect();
+    let (rs, ps, is, ds) = (std(&residual), std(&p_term), std(&i_term), std(&d_term));
+    println!("PID: residual std {rs:.3e}; P {ps:.3e}, I {is:.3e}, D {ds:.3e}");
+    assert!(
+        rs < 1e-3 * is.min(ps).min(ds),
+        "residual {rs} vs P {ps}, I {is}, D {ds}"
+    );
 }
 
 #[test]
@@ -371,4 +408,34 @@ fn the_general_ltv_simulator_matches_the_closed_form_of_a_first_order_system() {
     assert!(fine < 1e-6, "error {fine}");
     let ratio = coarse / fine;
     assert!((12.0..20.0).contains(&ratio), "RK4 order: ratio {ratio}");
+}
+
+#[test]
+fn a_joint_driven_into_saturation_reports_its_saturated_fraction() {
+    // A 7-V limit (10 V by default) against the gravity and friction torques of the turn: the recorded
+    // (held, clipped) voltage sits at the limit on a fraction of the samples, which the
+    // diagnostics must report.
+    let mut j = JointExperiment::default();
+    j.multisine.phases = PhaseMethod::Schroeder;
+    j.duration_s = 60.0;
+    j.plant.saturation_v = 7.0;
+    let rec = j.simulate().unwrap();
+    let at_limit = rec
+        .u
+        .iter()
+        .filter(|u| u.abs() >= j.plant.saturation_v)
+        .count() as f64
+        / rec.u.len() as f64;
+    let reported = rec.diagnostics.saturated_fraction;
+    println!("saturated fraction: reported {reported:.4}, counted {at_limit:.4}");
+    assert!(rec.u.iter().all(|u| u.abs() <= j.plant.saturation_v));
+    // Measured 0.133.
+    assert!(
+        (0.05..0.3).contains(&reported),
+        "driven into saturation: {reported}"
+    );
+    assert!(
+        (reported - at_limit).abs() < 1e-12,
+        "{reported} vs {at_limit}"
+    );
 }
