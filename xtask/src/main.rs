@@ -1,6 +1,7 @@
 //! `cargo xtask`: the project's commands (see `README.md`).
 
 mod multisine;
+mod reproduce;
 mod run;
 mod simulate;
 
@@ -68,7 +69,7 @@ enum Command {
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Reproduce { out, quick } => run::reproduce(out.as_deref(), quick),
+        Command::Reproduce { out, quick } => reproduce::reproduce(out.as_deref(), quick),
         Command::Run { file, out, strict } => run::run(&file, out.as_deref(), strict),
         Command::Simulate { file, out } => simulate::run(&file, out.as_deref()),
         Command::Multisine { spec, out, periods } => multisine::run(&spec, &out, periods),

@@ -257,3 +257,57 @@ fn two_runs_into_one_directory_at_once_never_mix() {
     assert!(outcomes.iter().any(|ok| *ok));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_shipped_example_data_regenerates_to_the_byte() {
+    let dir = scratch("regenerate");
+    let out = dir.join("example");
+    let status = xtask()
+        .arg("simulate")
+        .arg(repository().join("configs/data/example_source.toml"))
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    for (made, shipped) in [
+        ("data.csv", "example.csv"),
+        ("truth.csv", "example_truth.csv"),
+    ] {
+        let bytes = std::fs::read(out.join(made)).unwrap();
+        let expected = std::fs::read(repository().join("configs/data").join(shipped)).unwrap();
+        assert!(
+            bytes == expected,
+            "{shipped} differs from what example_source.toml makes"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn the_readme_table_is_what_reproduce_writes() {
+    let dir = scratch("reproduce");
+    let status = xtask()
+        .arg("reproduce")
+        .arg("--out")
+        .arg(&dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let written = std::fs::read_to_string(dir.join("results.md")).unwrap();
+    let readme = std::fs::read_to_string(repository().join("README.md")).unwrap();
+    let start = "cargo xtask reproduce` to out/results.md; a test checks they agree -->\n";
+    let a = readme.find(start).expect("the README's results marker") + start.len();
+    let b = a + readme[a..]
+        .find("<!-- end results -->")
+        .expect("the end marker");
+    assert_eq!(
+        &readme[a..b],
+        written,
+        "update the README's table from out/results.md"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -1,0 +1,239 @@
+//! `cargo xtask reproduce`: the paper's experiments, run concurrently, and the table of
+//! this project's numbers next to the paper's, printed and written to `results.md` (the
+//! README's table is that file, checked by `xtask/tests/cli.rs`).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use indicatif::{MultiProgress, ProgressBar};
+use ltvid::pipeline::config::DetrendMode;
+use ltvid::pipeline::{ExperimentConfig, RunOutput};
+
+use crate::run::{print_summary, run_config, spinner};
+
+fn configs_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs")
+}
+
+/// The experiments: the shipped pendulum, joint and noisy pendulum, and the pendulum
+/// without detrending; shortened with `quick` (same experiments, fewer periods).
+fn cases(quick: bool) -> Result<Vec<ExperimentConfig>> {
+    let mut cases = Vec::new();
+    for file in ["pendulum.toml", "rrr_arm.toml", "pendulum_noisy.toml"] {
+        cases.push(ExperimentConfig::read(&configs_dir().join(file))?);
+    }
+    let mut large = cases[0].clone();
+    large.name = "pendulum_large_signal".into();
+    large.detrend.mode = DetrendMode::LargeSignal;
+    cases.push(large);
+    if quick {
+        for config in cases.iter_mut() {
+            if let Some(ltvid::sim::Experiment::Pendulum(p)) = config.simulate.as_mut() {
+                p.duration_s = 200.0;
+                p.setpoint = ltvid::sim::Setpoint::Ramp {
+                    start_rad: -0.75 * std::f64::consts::PI,
+                    rate_rad_per_s: std::f64::consts::PI / 200.0,
+                };
+            }
+            if let Some(ltvid::sim::Experiment::RrrJoint(j)) = config.simulate.as_mut() {
+                j.duration_s = 60.0;
+            }
+        }
+    }
+    Ok(cases)
+}
+
+/// The output directory of a case: `<out>/<name>`, or its config's `[output] dir`.
+fn output_dir(config: &ExperimentConfig, out: Option<&Path>) -> PathBuf {
+    match out {
+        Some(o) => o.join(&config.name),
+        None if config.name == "pendulum_large_signal" => PathBuf::from("out").join(&config.name),
+        None => config.output_dir(),
+    }
+}
+
+/// `cargo xtask reproduce`.
+pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
+    let start = Instant::now();
+    let cases = cases(quick)?;
+    let dirs: Vec<PathBuf> = cases.iter().map(|c| output_dir(c, out)).collect();
+    for (config, dir) in cases.iter().zip(&dirs) {
+        ltvid::pipeline::staging::check_target(dir, &config.inputs())?;
+    }
+    // The experiments run concurrently (each also uses rayon inside).
+    let multi = MultiProgress::new();
+    let bars: Vec<ProgressBar> = cases.iter().map(|c| spinner(&multi, &c.name)).collect();
+    let results: Vec<Result<(RunOutput, String)>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = cases
+            .iter()
+            .zip(&dirs)
+            .zip(&bars)
+            .map(|((config, dir), bar)| scope.spawn(move || run_config(config, dir, bar)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("an experiment thread panicked")))
+            })
+            .collect()
+    });
+    let mut runs = Vec::new();
+    for (config, result) in cases.iter().zip(results) {
+        let (run, line) = result.with_context(|| format!("experiment {}", config.name))?;
+        println!("\n## {}\n{line}", config.name);
+        print_summary(&run);
+        runs.push(run);
+    }
+    let table = results_table(&runs);
+    println!(
+        "\n## This project vs the paper (reproduce took {:.1} s)\n\n{table}",
+        start.elapsed().as_secs_f64()
+    );
+    let base = out.map_or_else(|| PathBuf::from("out"), Path::to_path_buf);
+    write_replacing(&base.join("results.md"), &table)?;
+    println!("wrote {}", base.join("results.md").display());
+    Ok(())
+}
+
+/// Write `text` to `path` through a temporary file and a rename (never half written).
+fn write_replacing(path: &Path, text: &str) -> Result<()> {
+    if let Some(parent) = path.parent() {
+        std::fs::create_dir_all(parent)?;
+    }
+    let temporary = path.with_extension(format!("md.{}", std::process::id()));
+    std::fs::write(&temporary, text)?;
+    std::fs::rename(&temporary, path)
+        .with_context(|| format!("cannot move {} into place", path.display()))
+}
+
+fn error(run: &RunOutput, name: &str) -> f64 {
+    run.errors
+        .as_ref()
+        .and_then(|e| e.coefficients.iter().find(|c| c.0 == name).map(|c| c.1))
+        .unwrap_or(f64::NAN)
+}
+
+fn value(run: &RunOutput, name: &str) -> f64 {
+    run.coefficients
+        .iter()
+        .find(|c| c.0 == name)
+        .map_or(f64::NAN, |c| c.1[0])
+}
+
+fn z_score(run: &RunOutput, name: &str) -> f64 {
+    run.errors
+        .as_ref()
+        .and_then(|e| e.z_scores.iter().find(|z| z.0 == name).map(|z| z.1))
+        .unwrap_or(f64::NAN)
+}
+
+fn fits(run: &RunOutput, digits: usize) -> String {
+    let show = |f: Option<f64>| f.map_or("-".into(), |v| format!("{v:.digits$}"));
+    format!(
+        "{} / {}",
+        show(run.fit_estimation),
+        show(run.fit_validation)
+    )
+}
+
+/// The README's table (Markdown) from the runs of [`cases`].
+pub fn results_table(runs: &[RunOutput]) -> String {
+    let find = |name: &str| runs.iter().find(|r| r.name == name);
+    let mut s = String::from("| quantity | this project | paper |\n|---|---|---|\n");
+    let mut row = |q: &str, ours: String, paper: &str| {
+        let _ = writeln!(s, "| {q} | {ours} | {paper} |");
+    };
+    if let Some(p) = find("pendulum") {
+        row(
+            "pendulum: a2 (relative error)",
+            format!("{:.5} ({:.1e})", value(p, "a2"), error(p, "a2")),
+            "9.9993 (7e-5)",
+        );
+        row(
+            "pendulum: a1 (error)",
+            format!("{:.5} ({:.1e})", value(p, "a1"), error(p, "a1")),
+            "1.0009 (9e-4)",
+        );
+        row(
+            "pendulum: a0(t) RMS error / m g (middle 80 %)",
+            format!("{:.2} %", 100.0 * error(p, "a0")),
+            "-",
+        );
+        let poles = p.errors.as_ref().map_or(f64::NAN, |e| e.poles_median);
+        row(
+            "pendulum: frozen poles, median distance / sqrt(g/l)",
+            format!("{:.2} %", 100.0 * poles),
+            "agree",
+        );
+        row(
+            "pendulum: fit (estimation / validation record)",
+            fits(p, 2),
+            "-",
+        );
+    }
+    if let Some(j) = find("rrr_arm") {
+        row(
+            "joint stand-in: fit (estimation / validation)",
+            fits(j, 3),
+            "about 0.5 (real robot)",
+        );
+        row(
+            "joint stand-in: a0(t), a1(t) RMS error / max truth",
+            format!(
+                "{:.2} %, {:.2} %",
+                100.0 * error(j, "a0"),
+                100.0 * error(j, "a1")
+            ),
+            "-",
+        );
+        let largest = j
+            .poles
+            .branches
+            .iter()
+            .flatten()
+            .map(|p| p.re)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let kind = if largest > 0.0 { " (unstable)" } else { "" };
+        row(
+            "joint stand-in: largest frozen pole real part (arm up)",
+            format!("{largest:.2} 1/s{kind}"),
+            "unstable up",
+        );
+    }
+    if let Some(n) = find("pendulum_noisy") {
+        let q = "pendulum, 20 dB sensor noise fed back";
+        row(
+            &format!("{q}: a2, a1 errors in posterior std"),
+            format!("{:+.2}, {:+.2}", z_score(n, "a2"), z_score(n, "a1")),
+            "-",
+        );
+        row(
+            &format!("{q}: a0(t) RMS error / m g"),
+            format!("{:.2} %", 100.0 * error(n, "a0")),
+            "-",
+        );
+        row(
+            &format!("{q}: sensor noise std, estimated / true"),
+            format!(
+                "{:.2e} / {:.2e}",
+                n.estimate
+                    .diagnostics
+                    .sensor_noise_variance
+                    .map_or(f64::NAN, f64::sqrt),
+                n.noise_path.true_sensor_std.unwrap_or(f64::NAN)
+            ),
+            "-",
+        );
+    }
+    if let Some(l) = find("pendulum_large_signal") {
+        row(
+            "pendulum, no detrending: a2, a1 errors",
+            format!("{:.1e}, {:.1e}", error(l, "a2"), error(l, "a1")),
+            "-",
+        );
+    }
+    s
+}
