@@ -26,7 +26,7 @@ use faer::Mat;
 use faer::linalg::solvers::Solve;
 use num_complex::Complex64;
 
-use ltvid_estimator::{LtvEstimate, Side, binomial};
+use ltvid_estimator::{LtvEstimate, Side, adjoint_leibniz_weights};
 use ltvid_signals::RealDft;
 
 use crate::error::{AnalysisError, Result, check_finite};
@@ -144,7 +144,9 @@ impl<'a> Simulator<'a> {
         let mut terms = Vec::new();
         for order in 0..=na {
             let name = format!("a{order}");
-            for i in 0..=order {
+            // The estimator's own operator: g y^(n) = sum_i w_i(jw) DFT{g^(i) y}.
+            let weights = adjoint_leibniz_weights(order, jw);
+            for (i, factor) in weights.into_iter().enumerate() {
                 let g = estimate.sampled_coefficient(&name, i)?;
                 if g.iter().all(|v| *v == 0.0) {
                     continue;
@@ -158,12 +160,6 @@ impl<'a> Simulator<'a> {
                             half[n - m].conj()
                         }
                     })
-                    .collect();
-                let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
-                let binom = binomial(order, i);
-                let factor = jw
-                    .iter()
-                    .map(|s| s.powu((order - i) as u32) * (sign * binom))
                     .collect();
                 terms.push(Term { g, full, factor });
             }

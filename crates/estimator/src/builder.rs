@@ -3,9 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::controller::Controller;
 use crate::error::{EstimatorError, Result};
-use crate::estimator::LtvEstimator;
-use crate::gtls::Feedback;
 use crate::model::ModelStructure;
 
 /// The largest output or input order accepted.
@@ -290,4 +289,52 @@ impl LtvEstimatorBuilder {
             sandwich: self.sandwich,
         })
     }
+}
+
+/// A validated estimator; [`LtvEstimator::fit`] runs it on a record.
+#[derive(Debug, Clone)]
+pub struct LtvEstimator {
+    pub(crate) structure: ModelStructure,
+    pub(crate) band_hz: [f64; 2],
+    pub(crate) length_scale: Hyper,
+    pub(crate) prior_std: Hyper,
+    pub(crate) iwls_iterations: usize,
+    pub(crate) tolerance: f64,
+    pub(crate) smooth_term: bool,
+    pub(crate) transient_terms: usize,
+    pub(crate) intersample: Intersample,
+    pub(crate) padding_factor: f64,
+    pub(crate) cutoff: f64,
+    pub(crate) basis_count: Option<usize>,
+    pub(crate) noise_window_bins: usize,
+    pub(crate) method: Method,
+    pub(crate) feedback: Feedback,
+    pub(crate) sandwich: bool,
+}
+
+impl LtvEstimator {
+    /// A builder with the defaults (`na = 2`, `nb = 0`, `b0` fixed, all constant).
+    pub fn builder() -> LtvEstimatorBuilder {
+        LtvEstimatorBuilder::default()
+    }
+
+    /// The solution method.
+    pub fn method(&self) -> Method {
+        self.method
+    }
+
+    /// True when the prior std is tuned (not fixed by the user).
+    pub(crate) fn prior_is_tuned(&self) -> bool {
+        self.prior_std == Hyper::Auto
+    }
+}
+
+/// Where white sensor noise on the measured output goes.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum Feedback {
+    /// Open loop: the input is not affected by the output's noise.
+    #[default]
+    Open,
+    /// Closed loop `u = C (r - y_meas)`: the noise is fed back through this controller.
+    Closed(Controller),
 }

@@ -5,10 +5,11 @@ use faer::Mat;
 use num_complex::Complex64;
 
 use crate::basis::{CoefficientBasis, HilbertSe};
+use crate::builder::{LtvEstimator, Method};
 use crate::error::{EstimatorError, Result, check_finite};
-use crate::estimator::{LtvEstimator, Method, Unknown};
 use crate::model::{Coefficient, Side};
-use crate::spectra::Spectra;
+use crate::problem::Unknown;
+use crate::spectra::{Spectra, smooth_column, transient_column};
 
 /// What the fit reports besides the coefficients.
 #[derive(Debug, Clone, PartialEq)]
@@ -350,28 +351,14 @@ impl LtvEstimate {
     /// The columns of the transient terms and the smooth term (for estimating them on
     /// another record with the coefficients frozen).
     pub fn boundary_and_smooth_columns(&self) -> Vec<Vec<Complex64>> {
-        let w_top = self.spectra.jw.last().map_or(1.0, |s| s.im);
-        let mut columns = Vec::new();
-        for u in &self.unknowns {
-            match *u {
-                Unknown::Transient(r) => columns.push(
-                    self.spectra
-                        .jw
-                        .iter()
-                        .map(|s| (s / w_top).powu(r as u32))
-                        .collect(),
-                ),
-                Unknown::Smooth(j) => columns.push(
-                    self.basis
-                        .sampled_dft(j, &self.spectra.bins, self.spectra.n, self.spectra.ts)
-                        .into_iter()
-                        .map(|v| -v)
-                        .collect(),
-                ),
-                _ => {}
-            }
-        }
-        columns
+        self.unknowns
+            .iter()
+            .filter_map(|u| match *u {
+                Unknown::Transient(r) => Some(transient_column(&self.spectra, r)),
+                Unknown::Smooth(j) => Some(smooth_column(&self.spectra, &self.basis, j)),
+                _ => None,
+            })
+            .collect()
     }
 
     fn boundary_and_smooth_values(&self) -> Vec<f64> {

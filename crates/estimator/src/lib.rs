@@ -83,15 +83,16 @@ pub mod estimate;
 pub mod estimator;
 pub mod gtls;
 pub mod model;
+mod problem;
 mod solve;
 mod spectra;
 mod tuning;
 
 pub use basis::{CoefficientBasis, HilbertSe};
+pub use builder::{Feedback, Hyper, Intersample, LtvEstimator, LtvEstimatorBuilder, Method};
 pub use builder::{HYPER_RANGE, MAX_IWLS_ITERATIONS, MAX_ORDER, MAX_TRANSIENT_TERMS};
 pub use controller::{Controller, ControllerEstimate, estimate_digital_pid};
 pub use error::{EstimatorError, Result};
 pub use estimate::{Diagnostics, LtvEstimate};
-pub use estimator::{Hyper, Intersample, LtvEstimator, LtvEstimatorBuilder, Method, binomial};
-pub use gtls::Feedback;
 pub use model::{Coefficient, ModelStructure, Side};
+pub use spectra::adjoint_leibniz_weights;

@@ -8,6 +8,7 @@ use rayon::prelude::*;
 
 use ltvid_signals::{RealDft, band_bins};
 
+use crate::basis::HilbertSe;
 use crate::builder::Intersample;
 use crate::error::Result;
 use crate::model::Side;
@@ -85,23 +86,58 @@ impl Spectra {
                 self.band_dft(&product, side)
             })
             .collect();
+        let weights = adjoint_leibniz_weights(order, &self.jw);
         (0..self.bins.len())
             .map(|k| {
-                let mut acc = Complex64::new(0.0, 0.0);
-                for (i, term) in terms.iter().enumerate() {
-                    let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
-                    acc +=
-                        term[k] * (sign * binomial(order, i)) * self.jw[k].powu((order - i) as u32);
-                }
-                acc
+                terms
+                    .iter()
+                    .zip(&weights)
+                    .map(|(term, w)| term[k] * w[k])
+                    .sum()
             })
             .collect()
     }
 }
 
 /// The binomial coefficient `C(n, k)` as a float (the adjoint Leibniz weights).
-pub fn binomial(n: usize, k: usize) -> f64 {
+pub(crate) fn binomial(n: usize, k: usize) -> f64 {
     (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
+}
+
+/// The adjoint-Leibniz operator of one order: `g x^(n) = sum_i w_i(jw) * DFT{g^(i) x}` on
+/// the band (transients aside) with `w_i(jw) = (-1)^i C(n, i) (jw)^(n-i)`, for `i = 0..=n`.
+/// Returns `w_i` at each `jw` (`[i][bin]`). The estimator's varying columns and the
+/// frequency-domain simulation of `ltvid-analysis` both apply the operator through this.
+pub fn adjoint_leibniz_weights(order: usize, jw: &[Complex64]) -> Vec<Vec<Complex64>> {
+    (0..=order)
+        .map(|i| {
+            let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+            let weight = sign * binomial(order, i);
+            jw.iter()
+                .map(|s| s.powu((order - i) as u32) * weight)
+                .collect()
+        })
+        .collect()
+}
+
+/// The transient column `(jw / w_top)^r` on the band (`w_top` the band's top frequency).
+pub(crate) fn transient_column(spectra: &Spectra, r: usize) -> Vec<Complex64> {
+    let w_top = spectra.jw.last().map_or(1.0, |s| s.im);
+    spectra
+        .jw
+        .iter()
+        .map(|s| (s / w_top).powu(r as u32))
+        .collect()
+}
+
+/// The smooth term's column of basis function `j`: `-DFT{phi_j}` on the band (the smooth
+/// term enters the equation error with a minus sign).
+pub(crate) fn smooth_column(spectra: &Spectra, basis: &HilbertSe, j: usize) -> Vec<Complex64> {
+    basis
+        .sampled_dft(j, &spectra.bins, spectra.n, spectra.ts)
+        .into_iter()
+        .map(|v| -v)
+        .collect()
 }
 
 #[cfg(test)]

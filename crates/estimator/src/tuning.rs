@@ -1,9 +1,9 @@
 //! Hyperparameters: the prior precisions of the unknowns and the evidence search over the
 //! prior std (see `solve.rs` for the evidence).
 
-use crate::builder::Hyper;
+use crate::builder::{Hyper, LtvEstimator};
 use crate::error::Result;
-use crate::estimator::{LtvEstimator, Problem, Unknown};
+use crate::problem::{Problem, Unknown};
 use crate::solve::{Normal, golden_min};
 
 /// Relative weight of the smooth term's prior: in column-normalised coordinates its

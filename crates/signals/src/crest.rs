@@ -24,7 +24,7 @@ use num_complex::Complex64;
 use rand::Rng;
 
 use crate::dft::RealDft;
-use crate::multisine::{crest_factor, random_phases, schroeder_phases};
+use crate::phases::{crest_factor, random_phases, schroeder_phases};
 
 /// Options of [`optimise_phases`]. The defaults reach crest factor 1.4 on dense grids.
 #[derive(Debug, Clone, PartialEq)]

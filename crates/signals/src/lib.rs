@@ -41,6 +41,7 @@ pub mod detrend;
 pub mod dft;
 pub mod error;
 pub mod multisine;
+pub mod phases;
 
 pub use crest::{CrestOptions, CrestResult, optimise_phases};
 pub use detrend::{Detrended, TrendTerms, detrend};

@@ -37,6 +37,7 @@ use serde::{Deserialize, Serialize};
 use crate::crest::{CrestOptions, optimise_phases};
 use crate::dft::RealDft;
 use crate::error::{Result, SignalsError, check_positive};
+pub use crate::phases::{crest_factor, random_phases, schroeder_phases};
 
 /// The most samples one multisine period may hold at its design rate: 10^7 (the design
 /// tabulates a period and takes its FFT in every crest-factor iteration).
@@ -287,23 +288,6 @@ pub fn select_lines(
     Ok(lines)
 }
 
-/// Uniform random phases in `[0, 2 pi)`.
-pub fn random_phases(count: usize, rng: &mut impl Rng) -> Vec<f64> {
-    (0..count).map(|_| rng.random::<f64>() * 2.0 * PI).collect()
-}
-
-/// Schroeder's phases for the given amplitudes: `phi_l = -2 pi sum_{i<l} (l - i) p_i`.
-pub fn schroeder_phases(amplitudes: &[f64]) -> Vec<f64> {
-    let total: f64 = amplitudes.iter().map(|a| a * a).sum();
-    let powers: Vec<f64> = amplitudes.iter().map(|a| a * a / total).collect();
-    (0..amplitudes.len())
-        .map(|l| {
-            let s: f64 = (0..l).map(|i| (l - i) as f64 * powers[i]).sum();
-            (-2.0 * PI * s).rem_euclid(2.0 * PI)
-        })
-        .collect()
-}
-
 /// One line of a multisine.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Line {
@@ -462,11 +446,4 @@ impl Multisine {
         let n = (self.period_s * sample_rate_hz).round() as usize;
         crest_factor(&self.sample(sample_rate_hz, n))
     }
-}
-
-/// Crest factor `max |x| / RMS(x)` of a sampled signal (0 for an all-zero signal).
-pub fn crest_factor(x: &[f64]) -> f64 {
-    let peak = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let rms = (x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt();
-    if rms == 0.0 { 0.0 } else { peak / rms }
 }

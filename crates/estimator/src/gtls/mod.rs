@@ -33,10 +33,11 @@ use faer::{Mat, Par, Side as FaerSide};
 use num_complex::Complex64;
 
 use crate::basis::{CoefficientBasis, HilbertSe};
-use crate::controller::Controller;
+pub use crate::builder::Feedback;
+use crate::builder::LtvEstimator;
 use crate::error::{EstimatorError, Result};
-use crate::estimator::{
-    LtvEstimator, Problem, Unknown, coefficient_trajectories, largest_change, local_mean, residuals,
+use crate::problem::{
+    Problem, Unknown, coefficient_trajectories, largest_change, local_mean, residuals,
 };
 use crate::solve::{Normal, scaled_condition, solve_spd, spd_inverse};
 use crate::spectra::Spectra;
@@ -45,16 +46,6 @@ mod sandwich;
 mod symbols;
 
 use symbols::{ColumnSymbol, Quadrature, column_symbols, symbol_terms};
-
-/// Where white sensor noise on the measured output goes.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub enum Feedback {
-    /// Open loop: the input is not affected by the output's noise.
-    #[default]
-    Open,
-    /// Closed loop `u = C (r - y_meas)`: the noise is fed back through this controller.
-    Closed(Controller),
-}
 
 /// Largest number of prior-std updates inside one pass.
 const PRIOR_ITERATIONS: usize = 50;

@@ -6,8 +6,8 @@ use num_complex::Complex64;
 use rayon::prelude::*;
 
 use crate::basis::{CoefficientBasis, HilbertSe};
-use crate::estimator::{Problem, Unknown};
 use crate::model::{ModelStructure, Side};
+use crate::problem::{Problem, Unknown};
 use crate::spectra::binomial;
 
 use super::{Feedback, Gtls};

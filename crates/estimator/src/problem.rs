@@ -1,0 +1,200 @@
+//! The layout of the linear problem: what each unknown is, the complex columns on the
+//! band (the adjoint-Leibniz product DFTs of the varying coefficients, the transient and
+//! smooth columns of `spectra.rs`), the residual, and the coefficient trajectories that
+//! the passes' convergence tests compare.
+
+use num_complex::Complex64;
+use rayon::prelude::*;
+
+use crate::basis::{CoefficientBasis, HilbertSe};
+use crate::builder::LtvEstimator;
+use crate::model::{Coefficient, Side};
+use crate::spectra::{Spectra, smooth_column, transient_column};
+
+/// What one unknown of the linear problem is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Unknown {
+    /// The constant part `alpha` of free coefficient `c` (index into `free`).
+    Constant(usize),
+    /// Weight `theta_j` of free coefficient `c`'s deviation.
+    Deviation(usize, usize),
+    /// Transient term `tau_r` of `(j w / w_top)^r`.
+    Transient(usize),
+    /// Weight `zeta_j` of the smooth term.
+    Smooth(usize),
+}
+
+/// The columns of the linear problem for one basis.
+pub(crate) struct Problem {
+    pub unknowns: Vec<Unknown>,
+    pub columns: Vec<Vec<Complex64>>,
+    pub rhs: Vec<Complex64>,
+    /// Unit-std prior variance `S(w_j)` of each regularised unknown (0 = flat prior).
+    pub unit_variance: Vec<f64>,
+}
+
+impl LtvEstimator {
+    pub(crate) fn basis_for(&self, record_s: f64, length_scale_s: f64) -> HilbertSe {
+        let basis = HilbertSe::new(record_s, length_scale_s, self.padding_factor, self.cutoff);
+        match self.basis_count {
+            Some(count) => basis.with_count(count),
+            None => basis,
+        }
+    }
+
+    /// The number of unknowns (columns) of the problem for `basis`, known before any
+    /// column is built.
+    pub(crate) fn unknown_count(&self, basis: &HilbertSe) -> usize {
+        let free = self.structure.free.len();
+        let varying = self.structure.free.iter().filter(|(_, v)| *v).count();
+        let smooth = if self.smooth_term { basis.len() } else { 0 };
+        free + varying * basis.len() + self.transient_terms + smooth
+    }
+
+    /// Build the columns for `basis`.
+    pub(crate) fn problem(
+        &self,
+        spectra: &Spectra,
+        u: &[f64],
+        y: &[f64],
+        basis: &HilbertSe,
+    ) -> Problem {
+        let signal = |side: Side| if side == Side::Output { y } else { u };
+        let mut unknowns = Vec::new();
+        let mut columns = Vec::new();
+        let mut unit_variance = Vec::new();
+        let (y_dft, u_dft) = rayon::join(
+            || spectra.band_dft(y, Side::Output),
+            || spectra.band_dft(u, Side::Input),
+        );
+        let plain = |c: Coefficient| -> Vec<Complex64> {
+            let x = if c.side == Side::Output {
+                &y_dft
+            } else {
+                &u_dft
+            };
+            x.iter()
+                .zip(&spectra.jw)
+                .map(|(v, s)| v * s.powu(c.order as u32) * c.sign())
+                .collect()
+        };
+        for (index, (c, varying)) in self.structure.free.iter().enumerate() {
+            unknowns.push(Unknown::Constant(index));
+            columns.push(plain(*c));
+            unit_variance.push(0.0);
+            if *varying {
+                let deviation: Vec<Vec<Complex64>> = (0..basis.len())
+                    .into_par_iter()
+                    .map(|j| {
+                        let g = |i: usize| basis.sample(j, i, spectra.n, spectra.ts);
+                        spectra
+                            .product_dft(&g, signal(c.side), c.order, c.side)
+                            .into_iter()
+                            .map(|v| v * c.sign())
+                            .collect()
+                    })
+                    .collect();
+                for (j, col) in deviation.into_iter().enumerate() {
+                    unknowns.push(Unknown::Deviation(index, j));
+                    columns.push(col);
+                    unit_variance.push(basis.prior_variance(j, 1.0));
+                }
+            }
+        }
+        for r in 0..self.transient_terms {
+            unknowns.push(Unknown::Transient(r));
+            columns.push(transient_column(spectra, r));
+            unit_variance.push(0.0);
+        }
+        if self.smooth_term {
+            let smooth: Vec<Vec<Complex64>> = (0..basis.len())
+                .into_par_iter()
+                .map(|j| smooth_column(spectra, basis, j))
+                .collect();
+            for (j, col) in smooth.into_iter().enumerate() {
+                unknowns.push(Unknown::Smooth(j));
+                columns.push(col);
+                unit_variance.push(basis.prior_variance(j, 1.0));
+            }
+        }
+        let fixed = self.structure.fixed;
+        let rhs = plain(fixed).into_iter().map(|v| -v).collect();
+        Problem {
+            unknowns,
+            columns,
+            rhs,
+            unit_variance,
+        }
+    }
+}
+
+/// `E_k(x) = sum_c x_c A_c(k) - b(k)`.
+pub(crate) fn residuals(problem: &Problem, x: &[f64]) -> Vec<Complex64> {
+    (0..problem.rhs.len())
+        .map(|k| {
+            problem
+                .columns
+                .iter()
+                .zip(x)
+                .map(|(col, v)| col[k] * v)
+                .sum::<Complex64>()
+                - problem.rhs[k]
+        })
+        .collect()
+}
+
+pub(crate) fn local_mean(values: &[f64], window: usize) -> Vec<f64> {
+    let n = values.len();
+    let half = window / 2;
+    let mut prefix = vec![0.0; n + 1];
+    for i in 0..n {
+        prefix[i + 1] = prefix[i] + values[i];
+    }
+    (0..n)
+        .map(|i| {
+            let lo = i.saturating_sub(half);
+            let hi = (i + half + 1).min(n);
+            (prefix[hi] - prefix[lo]) / (hi - lo) as f64
+        })
+        .collect()
+}
+
+/// Every free coefficient's trajectory `a(t) = constant + sum_j x_j phi_j(t)` at `times`
+/// (seconds from the record's start).
+pub(crate) fn coefficient_trajectories(
+    estimator: &LtvEstimator,
+    problem: &Problem,
+    basis: &HilbertSe,
+    x: &[f64],
+    times: &[f64],
+) -> Vec<Vec<f64>> {
+    let free = estimator.structure.free.len();
+    let mut out = vec![vec![0.0; times.len()]; free];
+    for (q, t) in times.iter().enumerate() {
+        for (unknown, value) in problem.unknowns.iter().zip(x) {
+            match *unknown {
+                Unknown::Constant(i) => out[i][q] += value,
+                Unknown::Deviation(i, j) => out[i][q] += value * basis.eval(j, *t, 0),
+                _ => {}
+            }
+        }
+    }
+    out
+}
+
+/// The largest change of any trajectory relative to its largest magnitude: the
+/// convergence measure of the IWLS and GTLS passes (the raw parameter vector is not one:
+/// the constant and the first basis function are nearly collinear and trade weight).
+pub(crate) fn largest_change(old: &[Vec<f64>], new: &[Vec<f64>]) -> f64 {
+    old.iter()
+        .zip(new)
+        .map(|(old, new)| {
+            let size = old.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let moved = old
+                .iter()
+                .zip(new)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            moved / size.max(f64::MIN_POSITIVE)
+        })
+        .fold(0.0, f64::max)
+}
