@@ -20,30 +20,6 @@ use std::f64::consts::PI;
 
 use num_complex::Complex64;
 
-/// A basis for a coefficient's smooth deviation: `delta(t) = sum_j theta_j phi_j(t)` with
-/// independent Gaussian weights. Implement it for another basis (e.g. functions of a
-/// measured scheduling signal, for LPV models).
-pub trait CoefficientBasis: Send + Sync {
-    /// Number of basis functions `J`.
-    fn len(&self) -> usize;
-    /// True when the basis has no function.
-    fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-    /// The `derivative`-th time derivative of `phi_j` at `t` (seconds from the record start).
-    fn eval(&self, j: usize, t: f64, derivative: usize) -> f64;
-    /// Prior variance of `theta_j` for a prior standard deviation `prior_std` of the
-    /// deviation (in the coefficient's units).
-    fn prior_variance(&self, j: usize, prior_std: f64) -> f64;
-
-    /// `phi_j^(derivative)` at the sample times `n ts`, `n = 0..samples` (override for speed).
-    fn sample(&self, j: usize, derivative: usize, samples: usize, ts: f64) -> Vec<f64> {
-        (0..samples)
-            .map(|n| self.eval(j, n as f64 * ts, derivative))
-            .collect()
-    }
-}
-
 /// The reduced-rank SE basis on a padded interval (see the module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct HilbertSe {
@@ -99,23 +75,33 @@ impl HilbertSe {
     }
 }
 
-impl CoefficientBasis for HilbertSe {
-    fn len(&self) -> usize {
+impl HilbertSe {
+    /// Number of basis functions `J`.
+    pub fn len(&self) -> usize {
         self.count
     }
 
-    fn eval(&self, j: usize, t: f64, derivative: usize) -> f64 {
+    /// True when the basis has no function.
+    pub fn is_empty(&self) -> bool {
+        self.count == 0
+    }
+
+    /// The `derivative`-th time derivative of `phi_j` at `t` (seconds from the record start).
+    pub fn eval(&self, j: usize, t: f64, derivative: usize) -> f64 {
         let w = self.frequency(j);
         let phase = w * (t + self.padding_s) + derivative as f64 * PI / 2.0;
         w.powi(derivative as i32) * phase.sin() / self.half_width_s.sqrt()
     }
 
-    fn prior_variance(&self, j: usize, prior_std: f64) -> f64 {
+    /// Prior variance of `theta_j` for a prior standard deviation `prior_std` of the
+    /// deviation (in the coefficient's units).
+    pub fn prior_variance(&self, j: usize, prior_std: f64) -> f64 {
         prior_std * prior_std * self.spectral_density(self.frequency(j))
     }
 
-    /// By phasor rotation, re-anchored on the exact value every 256 samples (error ~1e-14).
-    fn sample(&self, j: usize, derivative: usize, samples: usize, ts: f64) -> Vec<f64> {
+    /// `phi_j^(derivative)` at the sample times `n ts`, `n = 0..samples`, by phasor
+    /// rotation re-anchored on the exact value every 256 samples (error ~1e-14).
+    pub fn sample(&self, j: usize, derivative: usize, samples: usize, ts: f64) -> Vec<f64> {
         let w = self.frequency(j);
         let amplitude = w.powi(derivative as i32) / self.half_width_s.sqrt();
         let offset = w * self.padding_s + derivative as f64 * PI / 2.0;
@@ -132,9 +118,7 @@ impl CoefficientBasis for HilbertSe {
         }
         out
     }
-}
 
-impl HilbertSe {
     /// The DFT `sum_n phi_j(n ts) exp(-j 2 pi k n / N)` at the given bins, in closed form
     /// (two geometric series), equal to the FFT of the sampled function.
     pub fn sampled_dft(&self, j: usize, bins: &[usize], samples: usize, ts: f64) -> Vec<Complex64> {

@@ -4,7 +4,7 @@
 use faer::Mat;
 use num_complex::Complex64;
 
-use crate::basis::{CoefficientBasis, HilbertSe};
+use crate::basis::HilbertSe;
 use crate::builder::{LtvEstimator, Method};
 use crate::error::{EstimatorError, Result, check_finite};
 use crate::model::{Coefficient, Side};

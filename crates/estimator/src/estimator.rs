@@ -3,7 +3,7 @@
 
 use faer::Mat;
 
-use crate::basis::{CoefficientBasis, HilbertSe};
+use crate::basis::HilbertSe;
 use crate::builder::{Hyper, LtvEstimator, Method};
 use crate::error::{EstimatorError, Result, check_finite, check_sample_time};
 use crate::estimate::{Diagnostics, LtvEstimate};

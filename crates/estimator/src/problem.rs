@@ -6,7 +6,7 @@
 use num_complex::Complex64;
 use rayon::prelude::*;
 
-use crate::basis::{CoefficientBasis, HilbertSe};
+use crate::basis::HilbertSe;
 use crate::builder::LtvEstimator;
 use crate::model::{Coefficient, Side};
 use crate::spectra::{Spectra, smooth_column, transient_column};

@@ -32,7 +32,7 @@
 use faer::{Mat, Par, Side as FaerSide};
 use num_complex::Complex64;
 
-use crate::basis::{CoefficientBasis, HilbertSe};
+use crate::basis::HilbertSe;
 pub use crate::builder::Feedback;
 use crate::builder::LtvEstimator;
 use crate::error::{EstimatorError, Result};

@@ -6,8 +6,6 @@ use std::f64::consts::PI;
 use faer::Mat;
 use num_complex::Complex64;
 
-use crate::basis::CoefficientBasis;
-
 use super::Gtls;
 use super::symbols::{Quadrature, polynomials, symbol_terms};
 

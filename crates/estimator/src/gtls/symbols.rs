@@ -5,7 +5,7 @@ use faer::Mat;
 use num_complex::Complex64;
 use rayon::prelude::*;
 
-use crate::basis::{CoefficientBasis, HilbertSe};
+use crate::basis::HilbertSe;
 use crate::model::{ModelStructure, Side};
 use crate::problem::{Problem, Unknown};
 use crate::spectra::binomial;
