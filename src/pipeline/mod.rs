@@ -16,7 +16,8 @@ pub use config::ExperimentConfig;
 pub use outputs::write_outputs;
 pub use run::{RunOutput, run_experiment};
 
-/// What can go wrong in the pipeline; every message is one line naming the problem.
+/// What can go wrong in the pipeline; every message is one line naming the problem. The
+/// failures of the layered crates keep their typed error as the `source`.
 #[derive(Debug, thiserror::Error)]
 pub enum PipelineError {
     /// The experiment file (syntax, unknown key, wrong type, inconsistent settings).
@@ -25,16 +26,45 @@ pub enum PipelineError {
     /// Reading measured data.
     #[error("{0}")]
     Data(String),
-    /// The simulator.
-    #[error("{0}")]
-    Simulation(String),
-    /// The estimator.
-    #[error("estimation failed: {0}")]
-    Estimation(String),
-    /// The analysis.
-    #[error("analysis failed: {0}")]
-    Analysis(String),
+    /// The simulator, on the estimation record or the validation record (`context`).
+    #[error("{context}: {source}")]
+    Simulation {
+        /// `"[simulate]"` or `"validation record"`.
+        context: &'static str,
+        /// What the simulator said.
+        #[source]
+        source: ltvid_sim::SimError,
+    },
+    /// The estimator, led by the warnings that explain the failure when there are any.
+    #[error("estimation failed: {}", led_by(.cause, .source))]
+    Estimation {
+        /// The warnings' messages that explain the failure.
+        cause: Option<String>,
+        /// What the estimator said.
+        #[source]
+        source: ltvid_estimator::EstimatorError,
+    },
+    /// The fit of the controller of a closed loop from the reference, input and output.
+    #[error("estimation failed: controller estimate: {0}")]
+    Controller(#[source] ltvid_estimator::EstimatorError),
+    /// The analysis, led by the warnings that explain the failure when there are any.
+    #[error("analysis failed: {}", led_by(.cause, .source))]
+    Analysis {
+        /// The warnings' messages that explain the failure.
+        cause: Option<String>,
+        /// What the analysis said.
+        #[source]
+        source: ltvid_analysis::AnalysisError,
+    },
     /// Files.
     #[error("{0}")]
     Io(String),
+}
+
+/// `cause (source)` when there is a cause, else `source`.
+fn led_by(cause: &Option<String>, source: &dyn std::fmt::Display) -> String {
+    match cause {
+        Some(cause) => format!("{cause} ({source})"),
+        None => source.to_string(),
+    }
 }

@@ -125,8 +125,8 @@ fn measured_noise_path(
                 .into(),
         )),
         (_, Some(r)) => {
-            let fit = estimate_digital_pid(r, u, y, ts, 0.5 / ts)
-                .map_err(|e| PipelineError::Estimation(format!("controller estimate: {e}")))?;
+            let fit =
+                estimate_digital_pid(r, u, y, ts, 0.5 / ts).map_err(PipelineError::Controller)?;
             let mut path = NoisePath::closed(
                 fit.controller.clone(),
                 format!(

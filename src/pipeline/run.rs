@@ -188,7 +188,10 @@ fn load(config: &ExperimentConfig) -> Result<Loaded, PipelineError> {
     if let Some(experiment) = &config.simulate {
         let record = experiment
             .simulate()
-            .map_err(|e| PipelineError::Simulation(format!("[simulate]: {e}")))?;
+            .map_err(|source| PipelineError::Simulation {
+                context: "[simulate]",
+                source,
+            })?;
         let truth = SimulatedTruth {
             system: match experiment {
                 ltvid_sim::Experiment::Pendulum(_) => "pendulum",
@@ -314,7 +317,10 @@ fn analyse(
             spec.seed = spec.seed.wrapping_add(1000);
             let record = other
                 .simulate()
-                .map_err(|e| PipelineError::Simulation(format!("validation record: {e}")))?;
+                .map_err(|source| PipelineError::Simulation {
+                    context: "validation record",
+                    source,
+                })?;
             let (uv, yv, _, _) = detrend_pair(config, &record.u, &record.y, record.ts)?;
             let sim = simulator
                 .simulate(&uv, Boundary::FitOn(&yv))
@@ -386,8 +392,14 @@ fn with_cause(error: PipelineError, warnings: &[Warning]) -> PipelineError {
     }
     let cause = cause.join("; ");
     match error {
-        PipelineError::Estimation(e) => PipelineError::Estimation(format!("{cause} ({e})")),
-        PipelineError::Analysis(e) => PipelineError::Analysis(format!("{cause} ({e})")),
+        PipelineError::Estimation { source, .. } => PipelineError::Estimation {
+            cause: Some(cause),
+            source,
+        },
+        PipelineError::Analysis { source, .. } => PipelineError::Analysis {
+            cause: Some(cause),
+            source,
+        },
         other => other,
     }
 }
@@ -431,7 +443,15 @@ pub fn run_experiment(
     ));
     let estimate = estimator(config, noise_path.feedback.clone())?
         .fit(&u_used, &y_used, ts)
-        .map_err(|e| with_cause(PipelineError::Estimation(e.to_string()), &warnings))?;
+        .map_err(|source| {
+            with_cause(
+                PipelineError::Estimation {
+                    cause: None,
+                    source,
+                },
+                &warnings,
+            )
+        })?;
     lap("estimate");
 
     stage("analyse");
@@ -484,8 +504,11 @@ pub fn run_experiment(
     })
 }
 
-fn analysis_err(e: impl std::fmt::Display) -> PipelineError {
-    PipelineError::Analysis(e.to_string())
+fn analysis_err(e: impl Into<ltvid_analysis::AnalysisError>) -> PipelineError {
+    PipelineError::Analysis {
+        cause: None,
+        source: e.into(),
+    }
 }
 
 fn truth_errors(

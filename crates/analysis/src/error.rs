@@ -35,9 +35,43 @@ pub enum AnalysisError {
         /// Time at which it happened.
         t_s: f64,
     },
-    /// A linear system that could not be solved.
-    #[error("{0}")]
-    Singular(String),
+    /// Too few scheduling points for the LPV fit's terms.
+    #[error("{points} points are too few for an LPV fit with {terms} terms")]
+    LpvTooFewPoints {
+        /// Points given.
+        points: usize,
+        /// Terms of the fit.
+        terms: usize,
+    },
+    /// The LPV normal equations are singular.
+    #[error("LPV fit: the scheduling variable does not vary enough")]
+    LpvSingular,
+    /// No LPV order could be fitted.
+    #[error("LPV fit: no order could be fitted")]
+    LpvNoOrder,
+    /// The companion matrix's eigenvalues did not converge.
+    #[error("companion eigenvalues did not converge (degree {degree})")]
+    RootsNotConverged {
+        /// Degree of the polynomial.
+        degree: usize,
+    },
+    /// The sparse preconditioner of the simulation could not be assembled or factored.
+    #[error("frequency-domain simulation: the preconditioner failed ({stage}: {reason})")]
+    Preconditioner {
+        /// `"assembly"` or `"factorisation"`.
+        stage: &'static str,
+        /// What faer said.
+        reason: String,
+    },
+    /// The frequency-domain simulation system is singular.
+    #[error("the frequency-domain simulation system is singular")]
+    SimulationSingular,
+    /// The transient least squares of another record is singular.
+    #[error("transient least squares is singular")]
+    TransientSingular,
+    /// The output has no power on the band (the fit is undefined).
+    #[error("the output has no power in the band")]
+    NoPowerInBand,
     /// From the estimator.
     #[error("estimator: {0}")]
     Estimator(#[from] EstimatorError),

@@ -104,10 +104,10 @@ fn least_squares(kind: LpvKind, order: usize, p: &[f64], a: &[f64]) -> Result<(V
     let rows: Vec<Vec<f64>> = p.iter().map(|v| features(kind, order, *v)).collect();
     let k = rows[0].len();
     if p.len() <= k {
-        return Err(AnalysisError::Singular(format!(
-            "{} points are too few for an LPV fit with {k} terms",
-            p.len()
-        )));
+        return Err(AnalysisError::LpvTooFewPoints {
+            points: p.len(),
+            terms: k,
+        });
     }
     let h = Mat::from_fn(k, k, |i, j| rows.iter().map(|r| r[i] * r[j]).sum::<f64>());
     let d: Vec<f64> = (0..k).map(|i| 1.0 / h[(i, i)].sqrt()).collect();
@@ -117,9 +117,7 @@ fn least_squares(kind: LpvKind, order: usize, p: &[f64], a: &[f64]) -> Result<(V
     });
     let z = hs
         .llt(faer::Side::Lower)
-        .map_err(|_| {
-            AnalysisError::Singular("LPV fit: the scheduling variable does not vary enough".into())
-        })?
+        .map_err(|_| AnalysisError::LpvSingular)?
         .solve(&rhs);
     let c: Vec<f64> = (0..k).map(|i| d[i] * z[(i, 0)]).collect();
     let rss = rows
@@ -155,8 +153,7 @@ fn fit(kind: LpvKind, p: &[f64], a: &[f64], max_order: usize) -> Result<LpvFit> 
             best = Some((bic, order, c, rss));
         }
     }
-    let (_, order, coefficients, rss) =
-        best.ok_or_else(|| AnalysisError::Singular("LPV fit: no order could be fitted".into()))?;
+    let (_, order, coefficients, rss) = best.ok_or(AnalysisError::LpvNoOrder)?;
     Ok(LpvFit {
         kind,
         order,

@@ -60,9 +60,9 @@ pub fn polynomial_roots(ascending: &[f64]) -> Result<Vec<Complex64>> {
                     0.0
                 }
             });
-            let mut roots = companion.eigenvalues().map_err(|_| {
-                AnalysisError::Singular("companion eigenvalues did not converge".into())
-            })?;
+            let mut roots = companion
+                .eigenvalues()
+                .map_err(|_| AnalysisError::RootsNotConverged { degree })?;
             roots.sort_by(|a, b| b.re.total_cmp(&a.re).then(b.im.total_cmp(&a.im)));
             roots
         }

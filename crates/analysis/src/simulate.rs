@@ -222,9 +222,13 @@ impl<'a> Simulator<'a> {
                     2 * f,
                     &triplets,
                 )
-                .map_err(|e| AnalysisError::Singular(format!("preconditioner assembly: {e:?}")))?;
-                let preconditioner = sparse.sp_lu().map_err(|e| {
-                    AnalysisError::Singular(format!("preconditioner factorisation: {e:?}"))
+                .map_err(|e| AnalysisError::Preconditioner {
+                    stage: "assembly",
+                    reason: format!("{e:?}"),
+                })?;
+                let preconditioner = sparse.sp_lu().map_err(|e| AnalysisError::Preconditioner {
+                    stage: "factorisation",
+                    reason: format!("{e:?}"),
                 })?;
                 Solver::Iterative { preconditioner }
             }
@@ -333,9 +337,7 @@ impl<'a> Simulator<'a> {
             .iter()
             .any(|v| !(v.re.is_finite() && v.im.is_finite()))
         {
-            return Err(AnalysisError::Singular(
-                "the frequency-domain simulation system is singular".into(),
-            ));
+            return Err(AnalysisError::SimulationSingular);
         }
         let mut half = vec![Complex64::new(0.0, 0.0); self.plan.bins()];
         for (k, v) in bins.iter().zip(&spectrum) {
@@ -398,7 +400,7 @@ pub fn fit_boundary(estimate: &LtvEstimate, u: &[f64], y: &[f64]) -> Result<Vec<
     let rhs = Mat::from_fn(p, 1, |i, _| gram(&columns[i], &target) / diag[i]);
     let z = h
         .llt(faer::Side::Lower)
-        .map_err(|_| AnalysisError::Singular("transient least squares is singular".into()))?
+        .map_err(|_| AnalysisError::TransientSingular)?
         .solve(&rhs);
     Ok((0..target.len())
         .map(|k| (0..p).map(|i| columns[i][k] * (z[(i, 0)] / diag[i])).sum())
@@ -424,9 +426,7 @@ pub fn fit_on_band(estimate: &LtvEstimate, y: &[f64], simulation: &Simulation) -
         power += full[*k].norm_sqr();
     }
     if power == 0.0 {
-        return Err(AnalysisError::Singular(
-            "the output has no power in the band".into(),
-        ));
+        return Err(AnalysisError::NoPowerInBand);
     }
     Ok(1.0 - (err / power).sqrt())
 }
