@@ -32,138 +32,177 @@ fn crossings(slow: &[f64], grid: &[usize]) -> Vec<usize> {
     out
 }
 
-/// `(stem, figure)` for each figure of the run.
-pub fn paper_figures(run: &RunOutput) -> Vec<(String, Figure)> {
-    let grid = &run.grid;
-    let t: Vec<f64> = grid.iter().map(|i| run.t[*i]).collect();
-    let slow: Vec<f64> = match (&run.truth, &run.trends) {
-        (Some(truth), _) => truth.truth.y_slow.clone(),
-        (None, Some((_, y_trend))) => y_trend.clone(),
-        (None, None) => run.y.clone(),
-    };
-    let marks = crossings(&slow, grid);
-    let mark_at = |values: &dyn Fn(usize) -> f64| -> Vec<(f64, f64)> {
-        marks.iter().map(|i| (run.t[*i], values(*i))).collect()
-    };
-    let grid_pos = |i: usize| grid.iter().position(|g| *g == i).unwrap_or(0);
-    let mut figures = Vec::new();
+/// What the figures of one run share: the grid times, the slow angle and the grid points
+/// where it crosses `k pi/2` (marked in every panel).
+struct Context<'a> {
+    run: &'a RunOutput,
+    grid: &'a [usize],
+    t: Vec<f64>,
+    slow: Vec<f64>,
+    marks: Vec<usize>,
+}
 
-    // Fig. 3: frozen poles, real and imaginary parts, theta and trend, a0 vs theta.
-    let mut re_panel = Panel {
-        title: "Frozen poles: real part".into(),
-        x_label: "time (s)".into(),
-        y_label: "Re p (1/s)".into(),
-        ..Panel::default()
-    };
-    let mut im_panel = Panel {
-        title: "Frozen poles: imaginary part".into(),
-        x_label: "time (s)".into(),
-        y_label: "Im p (rad/s)".into(),
-        ..Panel::default()
-    };
-    if let Some(truth) = &run.truth {
-        for b in 0..2 {
-            let label = if b == 0 {
-                "truth (slow trajectory)"
-            } else {
-                ""
-            };
-            let raw_label = if b == 0 { "truth on raw angle" } else { "" };
-            re_panel.series.push(series(
-                raw_label,
-                t.clone(),
-                grid.iter()
-                    .map(|i| truth.truth.poles_raw[*i][b].re)
-                    .collect(),
-                Style::Thin,
-                3,
-            ));
-            im_panel.series.push(series(
-                raw_label,
-                t.clone(),
-                grid.iter()
-                    .map(|i| truth.truth.poles_raw[*i][b].im)
-                    .collect(),
-                Style::Thin,
-                3,
-            ));
-            re_panel.series.push(series(
-                label,
-                t.clone(),
-                grid.iter().map(|i| truth.truth.poles[*i][b].re).collect(),
-                Style::Line,
-                1,
-            ));
-            im_panel.series.push(series(
-                label,
-                t.clone(),
-                grid.iter().map(|i| truth.truth.poles[*i][b].im).collect(),
-                Style::Line,
-                1,
-            ));
+impl<'a> Context<'a> {
+    fn new(run: &'a RunOutput) -> Self {
+        let grid = &run.grid;
+        let slow: Vec<f64> = match (&run.truth, &run.trends) {
+            (Some(truth), _) => truth.truth.y_slow.clone(),
+            (None, Some((_, y_trend))) => y_trend.clone(),
+            (None, None) => run.y.clone(),
+        };
+        Self {
+            run,
+            grid,
+            t: grid.iter().map(|i| run.t[*i]).collect(),
+            marks: crossings(&slow, grid),
+            slow,
         }
     }
-    for (b, branch) in run.poles.branches.iter().enumerate() {
-        let re: Vec<f64> = branch.iter().map(|p| p.re).collect();
-        let im: Vec<f64> = branch.iter().map(|p| p.im).collect();
-        let band = |v: &[f64], s: &[f64], sign: f64| -> Vec<f64> {
-            v.iter()
-                .zip(s)
-                .map(|(a, b)| a + sign * 2.0 * b.min(10.0))
-                .collect()
+
+    /// Position on the grid of sample `i`.
+    fn grid_pos(&self, i: usize) -> usize {
+        self.grid.iter().position(|g| *g == i).unwrap_or(0)
+    }
+
+    /// `(t, value)` at the marks.
+    fn mark_at(&self, values: &dyn Fn(usize) -> f64) -> Vec<(f64, f64)> {
+        self.marks
+            .iter()
+            .map(|i| (self.run.t[*i], values(*i)))
+            .collect()
+    }
+
+    /// Real and imaginary parts of the frozen poles over time, estimate with bands and the
+    /// truth when simulated.
+    fn pole_panels(&self) -> (Panel, Panel) {
+        let (run, grid, t) = (self.run, self.grid, &self.t);
+        let mut re_panel = Panel {
+            title: "Frozen poles: real part".into(),
+            x_label: "time (s)".into(),
+            y_label: "Re p (1/s)".into(),
+            ..Panel::default()
         };
-        let label = if b == 0 { "estimate" } else { "" };
-        let band_label = if b == 0 { "estimate +-2 std" } else { "" };
-        re_panel.series.push(series(
-            band_label,
-            t.clone(),
-            band(&re, &run.poles.std_re[b], -1.0),
-            Style::Band(band(&re, &run.poles.std_re[b], 1.0)),
-            0,
-        ));
-        re_panel
-            .series
-            .push(series(label, t.clone(), re.clone(), Style::Line, 0));
-        im_panel.series.push(series(
-            band_label,
-            t.clone(),
-            band(&im, &run.poles.std_im[b], -1.0),
-            Style::Band(band(&im, &run.poles.std_im[b], 1.0)),
-            0,
-        ));
-        im_panel
-            .series
-            .push(series(label, t.clone(), im.clone(), Style::Line, 0));
+        let mut im_panel = Panel {
+            title: "Frozen poles: imaginary part".into(),
+            x_label: "time (s)".into(),
+            y_label: "Im p (rad/s)".into(),
+            ..Panel::default()
+        };
+        if let Some(truth) = &run.truth {
+            for b in 0..2 {
+                let label = if b == 0 {
+                    "truth (slow trajectory)"
+                } else {
+                    ""
+                };
+                let raw_label = if b == 0 { "truth on raw angle" } else { "" };
+                re_panel.series.push(series(
+                    raw_label,
+                    t.clone(),
+                    grid.iter()
+                        .map(|i| truth.truth.poles_raw[*i][b].re)
+                        .collect(),
+                    Style::Thin,
+                    3,
+                ));
+                im_panel.series.push(series(
+                    raw_label,
+                    t.clone(),
+                    grid.iter()
+                        .map(|i| truth.truth.poles_raw[*i][b].im)
+                        .collect(),
+                    Style::Thin,
+                    3,
+                ));
+                re_panel.series.push(series(
+                    label,
+                    t.clone(),
+                    grid.iter().map(|i| truth.truth.poles[*i][b].re).collect(),
+                    Style::Line,
+                    1,
+                ));
+                im_panel.series.push(series(
+                    label,
+                    t.clone(),
+                    grid.iter().map(|i| truth.truth.poles[*i][b].im).collect(),
+                    Style::Line,
+                    1,
+                ));
+            }
+        }
+        for (b, branch) in run.poles.branches.iter().enumerate() {
+            let re: Vec<f64> = branch.iter().map(|p| p.re).collect();
+            let im: Vec<f64> = branch.iter().map(|p| p.im).collect();
+            let band = |v: &[f64], s: &[f64], sign: f64| -> Vec<f64> {
+                v.iter()
+                    .zip(s)
+                    .map(|(a, b)| a + sign * 2.0 * b.min(10.0))
+                    .collect()
+            };
+            let label = if b == 0 { "estimate" } else { "" };
+            let band_label = if b == 0 { "estimate +-2 std" } else { "" };
+            re_panel.series.push(series(
+                band_label,
+                t.clone(),
+                band(&re, &run.poles.std_re[b], -1.0),
+                Style::Band(band(&re, &run.poles.std_re[b], 1.0)),
+                0,
+            ));
+            re_panel
+                .series
+                .push(series(label, t.clone(), re.clone(), Style::Line, 0));
+            im_panel.series.push(series(
+                band_label,
+                t.clone(),
+                band(&im, &run.poles.std_im[b], -1.0),
+                Style::Band(band(&im, &run.poles.std_im[b], 1.0)),
+                0,
+            ));
+            im_panel
+                .series
+                .push(series(label, t.clone(), im.clone(), Style::Line, 0));
+        }
+        // A model without output dynamics (na = 0) has no poles and no markers on them.
+        if let Some(first) = run.poles.branches.first() {
+            re_panel.markers = self.mark_at(&|i| first[self.grid_pos(i)].re);
+            im_panel.markers = self.mark_at(&|i| first[self.grid_pos(i)].im);
+        }
+        (re_panel, im_panel)
     }
-    // A model without output dynamics (na = 0) has no poles and no markers on them.
-    if let Some(first) = run.poles.branches.first() {
-        re_panel.markers = mark_at(&|i| first[grid_pos(i)].re);
-        im_panel.markers = mark_at(&|i| first[grid_pos(i)].im);
-    }
-    let mut angle_panel = Panel {
-        title: "Output angle and its trend".into(),
-        x_label: "time (s)".into(),
-        y_label: "theta (rad)".into(),
-        ..Panel::default()
-    };
-    angle_panel.series.push(series(
-        "measured",
-        t.clone(),
-        grid.iter().map(|i| run.y[*i]).collect(),
-        Style::Thin,
-        3,
-    ));
-    if let Some((_, trend)) = &run.trends {
+
+    /// The measured output and its trend.
+    fn angle_panel(&self) -> Panel {
+        let (run, grid, t) = (self.run, self.grid, &self.t);
+        let mut angle_panel = Panel {
+            title: "Output angle and its trend".into(),
+            x_label: "time (s)".into(),
+            y_label: "theta (rad)".into(),
+            ..Panel::default()
+        };
         angle_panel.series.push(series(
-            "trend",
+            "measured",
             t.clone(),
-            grid.iter().map(|i| trend[*i]).collect(),
-            Style::Line,
-            0,
+            grid.iter().map(|i| run.y[*i]).collect(),
+            Style::Thin,
+            3,
         ));
+        if let Some((_, trend)) = &run.trends {
+            angle_panel.series.push(series(
+                "trend",
+                t.clone(),
+                grid.iter().map(|i| trend[*i]).collect(),
+                Style::Line,
+                0,
+            ));
+        }
+        angle_panel.markers = self.mark_at(&|i| self.slow[i]);
+        angle_panel
     }
-    angle_panel.markers = mark_at(&|i| slow[i]);
-    let scatter_panel = |name: &str, title: &str| -> Option<Panel> {
+
+    /// Coefficient `name` against the scheduling signal, with the truth along the slow
+    /// trajectory when simulated.
+    fn scatter_panel(&self, name: &str, title: &str) -> Option<Panel> {
+        let (run, grid, marks, slow) = (self.run, self.grid, &self.marks, &self.slow);
         let (_, values, _) = run.coefficients.iter().find(|c| c.0 == name)?;
         let mut panel = Panel {
             title: title.into(),
@@ -198,111 +237,117 @@ pub fn paper_figures(run: &RunOutput) -> Vec<(String, Figure)> {
         }
         panel.markers = marks
             .iter()
-            .map(|i| (slow[*i], values[grid_pos(*i)]))
+            .map(|i| (slow[*i], values[self.grid_pos(*i)]))
             .collect();
         Some(panel)
-    };
-    let mut fig3 = vec![re_panel, im_panel, angle_panel];
-    if let Some(p) = scatter_panel("a0", "a0 against the angle") {
-        fig3.push(p);
     }
-    figures.push((
-        "fig3_frozen_poles".to_string(),
+
+    /// Fig. 3: frozen poles, the angle and its trend, a0 against the angle.
+    fn fig3(&self) -> Figure {
+        let (re_panel, im_panel) = self.pole_panels();
+        let mut panels = vec![re_panel, im_panel, self.angle_panel()];
+        panels.extend(self.scatter_panel("a0", "a0 against the angle"));
         Figure {
-            panels: fig3,
+            panels,
             columns: 2,
             size: (1400, 1000),
-        },
-    ));
-
-    // Fig. 5: measured vs simulated output and difference; a1 against the angle.
-    let (measured, simulated) = &run.simulated;
-    let step = (run.t.len() / 4000).max(1);
-    let tt: Vec<f64> = run.t.iter().step_by(step).copied().collect();
-    let m: Vec<f64> = measured.iter().step_by(step).copied().collect();
-    let s: Vec<f64> = simulated.iter().step_by(step).copied().collect();
-    let diff: Vec<f64> = m.iter().zip(&s).map(|(a, b)| a - b).collect();
-    let mut fig5 = vec![
-        Panel {
-            title: match run.fit_estimation {
-                Some(fit) => format!("Detrended output: measured and simulated (fit {fit:.3})"),
-                None => "Output: measured and simulated (large-signal mode)".into(),
-            },
-            x_label: "time (s)".into(),
-            y_label: "output (band-passed)".into(),
-            series: vec![
-                series("measured", tt.clone(), m, Style::Line, 3),
-                series("simulated", tt.clone(), s, Style::Thin, 0),
-            ],
-            markers: vec![],
-        },
-        Panel {
-            title: "Difference".into(),
-            x_label: "time (s)".into(),
-            y_label: "measured - simulated".into(),
-            series: vec![series("", tt, diff, Style::Line, 1)],
-            markers: vec![],
-        },
-    ];
-    if let Some(p) = scatter_panel("a1", "a1 against the angle") {
-        fig5.push(p);
+        }
     }
-    figures.push((
-        "fig5_simulation".to_string(),
+
+    /// Fig. 5: measured against simulated output and their difference; a1 against the angle.
+    fn fig5(&self) -> Figure {
+        let run = self.run;
+        let (measured, simulated) = &run.simulated;
+        let step = (run.t.len() / 4000).max(1);
+        let tt: Vec<f64> = run.t.iter().step_by(step).copied().collect();
+        let m: Vec<f64> = measured.iter().step_by(step).copied().collect();
+        let s: Vec<f64> = simulated.iter().step_by(step).copied().collect();
+        let diff: Vec<f64> = m.iter().zip(&s).map(|(a, b)| a - b).collect();
+        let mut fig5 = vec![
+            Panel {
+                title: match run.fit_estimation {
+                    Some(fit) => format!("Detrended output: measured and simulated (fit {fit:.3})"),
+                    None => "Output: measured and simulated (large-signal mode)".into(),
+                },
+                x_label: "time (s)".into(),
+                y_label: "output (band-passed)".into(),
+                series: vec![
+                    series("measured", tt.clone(), m, Style::Line, 3),
+                    series("simulated", tt.clone(), s, Style::Thin, 0),
+                ],
+                markers: vec![],
+            },
+            Panel {
+                title: "Difference".into(),
+                x_label: "time (s)".into(),
+                y_label: "measured - simulated".into(),
+                series: vec![series("", tt, diff, Style::Line, 1)],
+                markers: vec![],
+            },
+        ];
+        fig5.extend(self.scatter_panel("a1", "a1 against the angle"));
         Figure {
             panels: fig5,
             columns: 1,
             size: (1200, 1200),
-        },
-    ));
+        }
+    }
 
-    // Fig. 6: pole map, trend, a0 against the angle.
-    let mut map = Panel {
-        title: "Time-varying frozen pole map".into(),
-        x_label: "Re p (1/s)".into(),
-        y_label: "Im p (rad/s)".into(),
-        ..Panel::default()
-    };
-    for (b, branch) in run.poles.branches.iter().enumerate() {
-        map.series.push(series(
-            if b == 0 { "frozen poles" } else { "" },
-            branch.iter().map(|p| p.re).collect(),
-            branch.iter().map(|p| p.im).collect(),
-            Style::Points,
-            b,
+    /// Fig. 6: the frozen-pole map, the slow angle, a0 against the angle.
+    fn fig6(&self) -> Figure {
+        let run = self.run;
+        let mut map = Panel {
+            title: "Time-varying frozen pole map".into(),
+            x_label: "Re p (1/s)".into(),
+            y_label: "Im p (rad/s)".into(),
+            ..Panel::default()
+        };
+        for (b, branch) in run.poles.branches.iter().enumerate() {
+            map.series.push(series(
+                if b == 0 { "frozen poles" } else { "" },
+                branch.iter().map(|p| p.re).collect(),
+                branch.iter().map(|p| p.im).collect(),
+                Style::Points,
+                b,
+            ));
+        }
+        if let Some(first) = run.poles.branches.first() {
+            map.markers = self
+                .marks
+                .iter()
+                .map(|i| (first[self.grid_pos(*i)].re, first[self.grid_pos(*i)].im))
+                .collect();
+        }
+        let mut trend = Panel {
+            title: "Slow angle".into(),
+            x_label: "time (s)".into(),
+            y_label: "theta_L (rad)".into(),
+            ..Panel::default()
+        };
+        trend.series.push(series(
+            "slow angle",
+            self.t.clone(),
+            self.grid.iter().map(|i| self.slow[*i]).collect(),
+            Style::Line,
+            0,
         ));
-    }
-    if let Some(first) = run.poles.branches.first() {
-        map.markers = marks
-            .iter()
-            .map(|i| (first[grid_pos(*i)].re, first[grid_pos(*i)].im))
-            .collect();
-    }
-    let mut trend = Panel {
-        title: "Slow angle".into(),
-        x_label: "time (s)".into(),
-        y_label: "theta_L (rad)".into(),
-        ..Panel::default()
-    };
-    trend.series.push(series(
-        "slow angle",
-        t.clone(),
-        grid.iter().map(|i| slow[*i]).collect(),
-        Style::Line,
-        0,
-    ));
-    trend.markers = mark_at(&|i| slow[i]);
-    let mut fig6 = vec![map, trend];
-    if let Some(p) = scatter_panel("a0", "a0 against the angle") {
-        fig6.push(p);
-    }
-    figures.push((
-        "fig6_pole_map".to_string(),
+        trend.markers = self.mark_at(&|i| self.slow[i]);
+        let mut panels = vec![map, trend];
+        panels.extend(self.scatter_panel("a0", "a0 against the angle"));
         Figure {
-            panels: fig6,
+            panels,
             columns: 3,
             size: (1800, 600),
-        },
-    ));
-    figures
+        }
+    }
+}
+
+/// `(stem, figure)` for each figure of the run.
+pub fn paper_figures(run: &RunOutput) -> Vec<(String, Figure)> {
+    let context = Context::new(run);
+    vec![
+        ("fig3_frozen_poles".to_string(), context.fig3()),
+        ("fig5_simulation".to_string(), context.fig5()),
+        ("fig6_pole_map".to_string(), context.fig6()),
+    ]
 }

@@ -4,10 +4,24 @@ use std::fmt::Write as _;
 
 use super::run::RunOutput;
 
-/// report.md as a string.
+/// report.md as a string: the warnings first, then the record and settings, the
+/// coefficients, the fit, the errors against the truth and the paper's numbers when
+/// simulated, the LPV fits, timings and figures.
 pub fn report(run: &RunOutput, figures: &[String]) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# {}: LTV identification report\n", run.name);
+    warnings(&mut s, run);
+    record(&mut s, run);
+    coefficients(&mut s, run);
+    fits(&mut s, run);
+    truth_errors(&mut s, run);
+    next_to_the_paper(&mut s, run);
+    lpv_timings_and_figures(&mut s, run, figures);
+    s
+}
+
+/// The warnings, or a line saying there are none.
+fn warnings(s: &mut String, run: &RunOutput) {
     if run.warnings.is_empty() {
         let _ = writeln!(s, "No warnings.\n");
     } else {
@@ -17,6 +31,10 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
         }
         let _ = writeln!(s);
     }
+}
+
+/// The record, the band, the hyperparameters and the method.
+fn record(s: &mut String, run: &RunOutput) {
     let d = &run.estimate.diagnostics;
     let _ = writeln!(
         s,
@@ -37,6 +55,10 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
         d.converged
     );
     let _ = writeln!(s, "{}\n", noise_line(run));
+}
+
+/// The coefficients with their posterior std.
+fn coefficients(s: &mut String, run: &RunOutput) {
     let _ = writeln!(
         s,
         "## Coefficients\n\n| coefficient | estimate | posterior std |\n|---|---|---|"
@@ -54,6 +76,10 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
             let _ = writeln!(s, "| {name} | {:.6} | {:.3e} |", values[0], stds[0]);
         }
     }
+}
+
+/// The fits on the estimation and validation records.
+fn fits(s: &mut String, run: &RunOutput) {
     match run.fit_estimation {
         Some(fit) => {
             let _ = writeln!(
@@ -74,6 +100,10 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
             "- validation record (another multisine realisation): {v:.4}"
         );
     }
+}
+
+/// Errors against the truth (simulations).
+fn truth_errors(s: &mut String, run: &RunOutput) {
     if let Some(errors) = &run.errors {
         let _ = writeln!(
             s,
@@ -100,6 +130,10 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
             let _ = writeln!(s, "| {name}, error in posterior std | {z:+.2} |");
         }
     }
+}
+
+/// The paper's numbers next to this run's (simulations).
+fn next_to_the_paper(s: &mut String, run: &RunOutput) {
     if let Some(truth) = &run.truth {
         let value = |name: &str| {
             run.coefficients
@@ -142,6 +176,10 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
             );
         }
     }
+}
+
+/// The LPV fits, the timings and the figures.
+fn lpv_timings_and_figures(s: &mut String, run: &RunOutput, figures: &[String]) {
     if !run.lpv.is_empty() {
         let _ = writeln!(s, "\n## LPV fits against the scheduling angle\n");
         for (name, fit) in &run.lpv {
@@ -163,7 +201,6 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
             let _ = writeln!(s, "![{f}]({f}.png)\n");
         }
     }
-    s
 }
 
 /// The report's line on the method and the noise path.
