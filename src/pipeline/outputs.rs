@@ -53,16 +53,42 @@ pub fn truth_csv(t: &[f64], truth: &ltvid_sim::Truth) -> Result<Vec<u8>, Pipelin
     csv(&header, rows)
 }
 
-/// Write every output of `run` into `dir`; returns the paths written. With
-/// `with_figures = false` the SVG/PNG figures are skipped.
+/// Write every output of `run` into `dir` (run-atomically, see [`Staging`]); returns the
+/// paths written and the time the figures took (ms). With `with_figures = false` the
+/// SVG/PNG figures are skipped.
 pub fn write_outputs(
     run: &RunOutput,
     dir: &Path,
     with_figures: bool,
 ) -> Result<(Vec<PathBuf>, f64), PipelineError> {
     let mut staging = Staging::new(dir, &run.inputs)?;
+    staging.write("data.csv", &data_csv(run)?)?;
+    if let Some(truth) = &run.truth {
+        staging.write("truth.csv", &truth_csv(&run.t, &truth.truth)?)?;
+    }
+    staging.write("coefficients.csv", &coefficients_csv(run)?)?;
+    staging.write("poles.csv", &poles_csv(run)?)?;
+    if !run.zeros.is_empty() {
+        staging.write("zeros.csv", &zeros_csv(run)?)?;
+    }
+    let figure_start = std::time::Instant::now();
+    let mut figure_names = Vec::new();
+    if with_figures {
+        for (stem, figure) in figures::paper_figures(run) {
+            ltvid_analysis::write_figure(&staging.dir().join(&stem), &figure)
+                .map_err(|e| PipelineError::Io(e.to_string()))?;
+            figure_names.push(stem);
+        }
+    }
+    let figures_ms = figure_start.elapsed().as_secs_f64() * 1e3;
+    staging.write("summary.json", summary_json(run, figures_ms).as_bytes())?;
+    staging.write("report.md", report(run, &figure_names).as_bytes())?;
+    Ok((staging.commit()?, figures_ms))
+}
+
+/// `data.csv`: `t,u,y`, `r` when simulated, `u_trend,y_trend` when detrended.
+fn data_csv(run: &RunOutput) -> Result<Vec<u8>, PipelineError> {
     let n = run.t.len();
-    // data.csv
     let mut header = names(&["t", "u", "y"]);
     if run.truth.is_some() {
         header.push("r".into());
@@ -80,12 +106,11 @@ pub fn write_outputs(
         }
         row
     });
-    staging.write("data.csv", &csv(&header, rows)?)?;
-    // truth.csv
-    if let Some(truth) = &run.truth {
-        staging.write("truth.csv", &truth_csv(&run.t, &truth.truth)?)?;
-    }
-    // coefficients.csv
+    csv(&header, rows)
+}
+
+/// `coefficients.csv`: `t`, every coefficient, then their posterior std.
+fn coefficients_csv(run: &RunOutput) -> Result<Vec<u8>, PipelineError> {
     let mut header = vec!["t".to_string()];
     header.extend(run.coefficients.iter().map(|c| c.0.clone()));
     header.extend(run.coefficients.iter().map(|c| format!("{}_std", c.0)));
@@ -95,8 +120,11 @@ pub fn write_outputs(
         row.extend(run.coefficients.iter().map(|c| c.2[g]));
         row
     });
-    staging.write("coefficients.csv", &csv(&header, rows)?)?;
-    // poles.csv
+    csv(&header, rows)
+}
+
+/// `poles.csv`: `t`, the tracked frozen poles, their std, and the truth when simulated.
+fn poles_csv(run: &RunOutput) -> Result<Vec<u8>, PipelineError> {
     let branches = run.poles.branches.len();
     let mut header = vec!["t".to_string()];
     for b in 1..=branches {
@@ -125,40 +153,87 @@ pub fn write_outputs(
         }
         row
     });
-    staging.write("poles.csv", &csv(&header, rows)?)?;
-    // zeros.csv
-    if !run.zeros.is_empty() {
-        let mut header = vec!["t".to_string()];
-        for b in 1..=run.zeros.len() {
-            header.extend([format!("z{b}_re"), format!("z{b}_im")]);
-        }
-        let rows = run.grid.iter().enumerate().map(|(g, i)| {
-            let mut row = vec![run.t[*i]];
-            for branch in &run.zeros {
-                row.extend([branch[g].re, branch[g].im]);
-            }
-            row
-        });
-        staging.write("zeros.csv", &csv(&header, rows)?)?;
+    csv(&header, rows)
+}
+
+/// `zeros.csv`: `t` and the tracked frozen zeros (`nb >= 1`).
+fn zeros_csv(run: &RunOutput) -> Result<Vec<u8>, PipelineError> {
+    let mut header = vec!["t".to_string()];
+    for b in 1..=run.zeros.len() {
+        header.extend([format!("z{b}_re"), format!("z{b}_im")]);
     }
-    // figures
-    let figure_start = std::time::Instant::now();
-    let mut figure_names = Vec::new();
-    if with_figures {
-        for (stem, figure) in figures::paper_figures(run) {
-            ltvid_analysis::write_figure(&staging.dir().join(&stem), &figure)
-                .map_err(|e| PipelineError::Io(e.to_string()))?;
-            figure_names.push(stem);
+    let rows = run.grid.iter().enumerate().map(|(g, i)| {
+        let mut row = vec![run.t[*i]];
+        for branch in &run.zeros {
+            row.extend([branch[g].re, branch[g].im]);
         }
-    }
-    let figures_ms = figure_start.elapsed().as_secs_f64() * 1e3;
-    staging.write("summary.json", summary_json(run, figures_ms).as_bytes())?;
-    staging.write("report.md", report(run, &figure_names).as_bytes())?;
-    Ok((staging.commit()?, figures_ms))
+        row
+    });
+    csv(&header, rows)
 }
 
 /// summary.json as a string.
 pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
+    use serde_json::{Map, Value, json};
+    let coefficients = coefficients_json(run);
+    let d = &run.estimate.diagnostics;
+    let mut timings: Map<String, Value> = run
+        .timings_ms
+        .iter()
+        .map(|(k, v)| (k.to_string(), json!(v)))
+        .collect();
+    timings.insert("figures".into(), json!(figures_ms));
+    let mut root = Map::new();
+    root.insert("name".into(), json!(run.name));
+    root.insert("warnings".into(), json!(run.warnings));
+    root.insert("time_origin_s".into(), json!(run.time_origin_s));
+    root.insert("coefficients".into(), coefficients);
+    root.insert(
+        "fit".into(),
+        json!({ "estimation": run.fit_estimation, "validation": run.fit_validation }),
+    );
+    let band = [
+        d.bins[0] as f64 / (run.t.len() as f64 * run.ts),
+        *d.bins.last().unwrap_or(&0) as f64 / (run.t.len() as f64 * run.ts),
+    ];
+    root.insert("band_hz".into(), json!(band));
+    root.insert(
+        "hyperparameters".into(),
+        json!({
+            "length_scale_s": d.length_scale_s,
+            "prior_std": d.prior_std,
+            "basis_count": d.basis_count,
+            "padding_s": d.padding_s,
+            "log_evidence": d.log_evidence,
+        }),
+    );
+    root.insert("iwls".into(), json!({ "iterations": d.iwls_iterations, "converged": d.converged, "cost": d.cost, "condition_number": d.condition_number }));
+    root.insert("noise".into(), noise_json(run));
+    root.insert("detrend_terms".into(), json!(run.detrend_terms));
+    root.insert("timings_ms".into(), Value::Object(timings));
+    if let Some(errors) = &run.errors {
+        root.insert("errors".into(), errors_json(errors));
+    }
+    if let Some(truth) = &run.truth {
+        root.insert("simulation".into(), json!({
+            "saturated_fraction": truth.diagnostics.saturated_fraction,
+            "max_velocity_deviation_rad_per_s": truth.diagnostics.max_velocity_deviation_rad_per_s,
+        }));
+    }
+    let max_re = run
+        .poles
+        .branches
+        .iter()
+        .flatten()
+        .map(|p| p.re)
+        .fold(f64::NEG_INFINITY, f64::max);
+    root.insert("largest_pole_real_part".into(), json!(max_re));
+    root.insert("lpv".into(), lpv_json(run));
+    serde_json::to_string_pretty(&Value::Object(root)).unwrap_or_default()
+}
+
+/// summary.json's `coefficients`: each coefficient's value and std, or its range.
+fn coefficients_json(run: &RunOutput) -> serde_json::Value {
     use serde_json::{Map, Value, json};
     let mut coefficients = Map::new();
     for (name, values, stds) in &run.coefficients {
@@ -184,82 +259,41 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
         }
         coefficients.insert(name.clone(), Value::Object(entry));
     }
-    let d = &run.estimate.diagnostics;
-    let mut timings: Map<String, Value> = run
-        .timings_ms
-        .iter()
-        .map(|(k, v)| (k.to_string(), json!(v)))
-        .collect();
-    timings.insert("figures".into(), json!(figures_ms));
-    let mut root = Map::new();
-    root.insert("name".into(), json!(run.name));
-    root.insert("warnings".into(), json!(run.warnings));
-    root.insert("time_origin_s".into(), json!(run.time_origin_s));
-    root.insert("coefficients".into(), Value::Object(coefficients));
-    root.insert(
-        "fit".into(),
-        json!({ "estimation": run.fit_estimation, "validation": run.fit_validation }),
-    );
-    let band = [
-        d.bins[0] as f64 / (run.t.len() as f64 * run.ts),
-        *d.bins.last().unwrap_or(&0) as f64 / (run.t.len() as f64 * run.ts),
-    ];
-    root.insert("band_hz".into(), json!(band));
-    root.insert(
-        "hyperparameters".into(),
-        json!({
-            "length_scale_s": d.length_scale_s,
-            "prior_std": d.prior_std,
-            "basis_count": d.basis_count,
-            "padding_s": d.padding_s,
-            "log_evidence": d.log_evidence,
-        }),
-    );
-    root.insert("iwls".into(), json!({ "iterations": d.iwls_iterations, "converged": d.converged, "cost": d.cost, "condition_number": d.condition_number }));
-    root.insert("noise".into(), noise_json(run));
-    root.insert("detrend_terms".into(), json!(run.detrend_terms));
-    root.insert("timings_ms".into(), Value::Object(timings));
-    if let Some(errors) = &run.errors {
-        let mut e = Map::new();
-        for (name, err, varying) in &errors.coefficients {
-            let key = if *varying {
-                format!("{name}_rms_relative")
-            } else {
-                format!("{name}_relative")
-            };
-            e.insert(key, json!(err));
-        }
-        e.insert(
-            "poles_median_distance_relative".into(),
-            json!(errors.poles_median),
-        );
-        e.insert("pole_scale".into(), json!(errors.pole_scale));
-        for (name, z) in &errors.z_scores {
-            e.insert(format!("{name}_error_in_posterior_std"), json!(z));
-        }
-        root.insert("errors".into(), Value::Object(e));
+    Value::Object(coefficients)
+}
+
+/// summary.json's `errors` against the truth.
+fn errors_json(errors: &super::run::TruthErrors) -> serde_json::Value {
+    use serde_json::{Map, Value, json};
+    let mut e = Map::new();
+    for (name, err, varying) in &errors.coefficients {
+        let key = if *varying {
+            format!("{name}_rms_relative")
+        } else {
+            format!("{name}_relative")
+        };
+        e.insert(key, json!(err));
     }
-    if let Some(truth) = &run.truth {
-        root.insert("simulation".into(), json!({
-            "saturated_fraction": truth.diagnostics.saturated_fraction,
-            "max_velocity_deviation_rad_per_s": truth.diagnostics.max_velocity_deviation_rad_per_s,
-        }));
+    e.insert(
+        "poles_median_distance_relative".into(),
+        json!(errors.poles_median),
+    );
+    e.insert("pole_scale".into(), json!(errors.pole_scale));
+    for (name, z) in &errors.z_scores {
+        e.insert(format!("{name}_error_in_posterior_std"), json!(z));
     }
-    let max_re = run
-        .poles
-        .branches
-        .iter()
-        .flatten()
-        .map(|p| p.re)
-        .fold(f64::NEG_INFINITY, f64::max);
-    root.insert("largest_pole_real_part".into(), json!(max_re));
+    Value::Object(e)
+}
+
+/// summary.json's `lpv`: the Fourier LPV fit of each varying coefficient.
+fn lpv_json(run: &RunOutput) -> serde_json::Value {
+    use serde_json::{Map, Value, json};
     let lpv: Map<String, Value> = run
         .lpv
         .iter()
         .map(|(name, fit)| (name.clone(), json!({ "harmonics": fit.order, "coefficients": fit.coefficients, "residual_rms": fit.residual_rms })))
         .collect();
-    root.insert("lpv".into(), Value::Object(lpv));
-    serde_json::to_string_pretty(&Value::Object(root)).unwrap_or_default()
+    Value::Object(lpv)
 }
 
 /// summary.json's `noise` section: the method, the noise path and what GTLS found.
