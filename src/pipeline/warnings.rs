@@ -169,9 +169,17 @@ pub struct ResultView<'a> {
 
 /// Warnings on the result.
 pub fn on_result(view: &ResultView) -> Vec<Warning> {
+    let mut out = fit_warnings(view);
+    out.extend(non_finite_warnings(view));
+    out.extend(problem_warnings(view));
+    out.extend(convergence_warnings(view));
+    out.extend(pole_zero_warnings(view.poles, view.zeros));
+    out
+}
+
+/// `poor_fit` and a non-finite fit.
+fn fit_warnings(view: &ResultView) -> Vec<Warning> {
     let mut out = Vec::new();
-    let d = &view.estimate.diagnostics;
-    let config = view.config;
     for (fit, record) in view.fits.iter().zip(["estimation", "validation"]) {
         match fit {
             Some(f) if !f.is_finite() => out.push(Warning::new(
@@ -186,6 +194,13 @@ pub fn on_result(view: &ResultView) -> Vec<Warning> {
             _ => {}
         }
     }
+    out
+}
+
+/// `non_finite_result`: NaN or infinity anywhere in the results.
+fn non_finite_warnings(view: &ResultView) -> Vec<Warning> {
+    let mut out = Vec::new();
+    let d = &view.estimate.diagnostics;
     let mut non_finite = Vec::new();
     for (name, value) in [
         ("log evidence", d.log_evidence),
@@ -217,6 +232,14 @@ pub fn on_result(view: &ResultView) -> Vec<Warning> {
             format!("non-finite results: {}", non_finite.join(", ")),
         ));
     }
+    out
+}
+
+/// `length_scale_short`, `few_equations`, `ill_conditioned`: the problem's shape.
+fn problem_warnings(view: &ResultView) -> Vec<Warning> {
+    let mut out = Vec::new();
+    let d = &view.estimate.diagnostics;
+    let config = view.config;
     let varies = !config.model.varying.is_empty() || config.estimator.smooth_term;
     let product = d.length_scale_s * config.estimator.band_hz[0];
     if varies && product < SHORT_LENGTH_SCALE {
@@ -233,6 +256,20 @@ pub fn on_result(view: &ResultView) -> Vec<Warning> {
             format!("the band holds {equations} real equations for {} unknowns (below {EQUATIONS_PER_UNKNOWN} per unknown): widen the band, lengthen the record, or use fewer transient terms", d.unknowns),
         ));
     }
+    if d.condition_number > ILL_CONDITIONED {
+        out.push(Warning::new(
+            "ill_conditioned",
+            format!("the normal equations have condition number {:.3e} (above {ILL_CONDITIONED:.0e}): coefficients trade off against each other; check the posterior std", d.condition_number),
+        ));
+    }
+    out
+}
+
+/// `iwls_not_converged`, `gtls_not_converged`, `detrend_at_limit`.
+fn convergence_warnings(view: &ResultView) -> Vec<Warning> {
+    let mut out = Vec::new();
+    let d = &view.estimate.diagnostics;
+    let config = view.config;
     if config.estimator.iwls_iterations > 0 && !d.converged {
         out.push(Warning::new(
             "iwls_not_converged",
@@ -258,13 +295,6 @@ pub fn on_result(view: &ResultView) -> Vec<Warning> {
             format!("the detrending criterion chose the largest number of terms allowed ({k}): the trend may be under-fitted; raise [detrend] max_terms"),
         ));
     }
-    if d.condition_number > ILL_CONDITIONED {
-        out.push(Warning::new(
-            "ill_conditioned",
-            format!("the normal equations have condition number {:.3e} (above {ILL_CONDITIONED:.0e}): coefficients trade off against each other; check the posterior std", d.condition_number),
-        ));
-    }
-    out.extend(pole_zero_warnings(view.poles, view.zeros));
     out
 }
 

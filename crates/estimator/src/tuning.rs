@@ -90,67 +90,7 @@ impl LtvEstimator {
                 self.tune(problem, normal, Some(omega), None)
             }
             (Hyper::Auto, _) => {
-                // Centre of the search: prior information equal to one column's data
-                // information for the first basis function of each group.
-                let cold: Vec<f64> = (0..groups)
-                    .map(|g| {
-                        let e = problem
-                            .unknowns
-                            .iter()
-                            .position(
-                                |u| matches!(u, Unknown::Deviation(c, 0) if self.group(*c) == g),
-                            )
-                            .expect("each group has a first function");
-                        (problem.unit_variance[e] / (normal.scale[e] * normal.scale[e])).log10()
-                    })
-                    .collect();
-                // A cold start scans 24 decades in steps of one; a warm start (the previous
-                // IWLS pass) 2 decades in steps of a half. Then 16 golden-section steps (to 2e-3 decades).
-                let (mut log_lambda, half_width, step) = match warm_start {
-                    Some(previous) => (
-                        previous.iter().map(|l| l.log10()).collect::<Vec<_>>(),
-                        2,
-                        0.5,
-                    ),
-                    None => (cold, 12, 1.0),
-                };
-                let objective = |ll: &[f64]| -> f64 {
-                    let lambda: Vec<f64> = ll.iter().map(|v| 10f64.powf(*v)).collect();
-                    let r = self.relative_precision(problem, normal, &lambda);
-                    match normal.solve(&r) {
-                        Ok(sol) => {
-                            let omega = normal.profiled_omega(&sol, &r);
-                            -normal.log_evidence(&sol, &r, omega)
-                        }
-                        Err(_) => f64::INFINITY,
-                    }
-                };
-                let sweeps = if groups > 1 { 3 } else { 1 };
-                for _ in 0..sweeps {
-                    for g in 0..groups {
-                        let centre = log_lambda[g];
-                        let mut best = (centre, f64::INFINITY);
-                        for offset in -half_width..=half_width {
-                            let mut trial = log_lambda.clone();
-                            trial[g] = centre + step * offset as f64;
-                            let v = objective(&trial);
-                            if v < best.1 {
-                                best = (trial[g], v);
-                            }
-                        }
-                        let (arg, _) = golden_min(
-                            |x| {
-                                let mut trial = log_lambda.clone();
-                                trial[g] = x;
-                                objective(&trial)
-                            },
-                            best.0 - step,
-                            best.0 + step,
-                            16,
-                        );
-                        log_lambda[g] = arg;
-                    }
-                }
+                let log_lambda = self.search_prior(problem, normal, warm_start);
                 let lambda: Vec<f64> = log_lambda.iter().map(|v| 10f64.powf(*v)).collect();
                 let r = self.relative_precision(problem, normal, &lambda);
                 let sol = normal.solve(&r)?;
@@ -162,5 +102,78 @@ impl LtvEstimator {
                 })
             }
         }
+    }
+
+    /// The evidence search over `log10 lambda` of each group of varying coefficients: a
+    /// scan around the centre (cold: 24 decades in steps of one; warm: 2 decades in steps
+    /// of a half), then 16 golden-section steps, swept over the groups (3 sweeps when
+    /// there are several).
+    fn search_prior(
+        &self,
+        problem: &Problem,
+        normal: &Normal,
+        warm_start: Option<&[f64]>,
+    ) -> Vec<f64> {
+        let groups = self.groups();
+        // Centre of the search: prior information equal to one column's data
+        // information for the first basis function of each group.
+        let cold: Vec<f64> = (0..groups)
+            .map(|g| {
+                let e = problem
+                    .unknowns
+                    .iter()
+                    .position(|u| matches!(u, Unknown::Deviation(c, 0) if self.group(*c) == g))
+                    .expect("each group has a first function");
+                (problem.unit_variance[e] / (normal.scale[e] * normal.scale[e])).log10()
+            })
+            .collect();
+        // A cold start scans 24 decades in steps of one; a warm start (the previous
+        // IWLS pass) 2 decades in steps of a half. Then 16 golden-section steps (to 2e-3 decades).
+        let (mut log_lambda, half_width, step) = match warm_start {
+            Some(previous) => (
+                previous.iter().map(|l| l.log10()).collect::<Vec<_>>(),
+                2,
+                0.5,
+            ),
+            None => (cold, 12, 1.0),
+        };
+        let objective = |ll: &[f64]| -> f64 {
+            let lambda: Vec<f64> = ll.iter().map(|v| 10f64.powf(*v)).collect();
+            let r = self.relative_precision(problem, normal, &lambda);
+            match normal.solve(&r) {
+                Ok(sol) => {
+                    let omega = normal.profiled_omega(&sol, &r);
+                    -normal.log_evidence(&sol, &r, omega)
+                }
+                Err(_) => f64::INFINITY,
+            }
+        };
+        let sweeps = if groups > 1 { 3 } else { 1 };
+        for _ in 0..sweeps {
+            for g in 0..groups {
+                let centre = log_lambda[g];
+                let mut best = (centre, f64::INFINITY);
+                for offset in -half_width..=half_width {
+                    let mut trial = log_lambda.clone();
+                    trial[g] = centre + step * offset as f64;
+                    let v = objective(&trial);
+                    if v < best.1 {
+                        best = (trial[g], v);
+                    }
+                }
+                let (arg, _) = golden_min(
+                    |x| {
+                        let mut trial = log_lambda.clone();
+                        trial[g] = x;
+                        objective(&trial)
+                    },
+                    best.0 - step,
+                    best.0 + step,
+                    16,
+                );
+                log_lambda[g] = arg;
+            }
+        }
+        log_lambda
     }
 }
