@@ -220,14 +220,10 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
             "max_velocity_deviation_rad_per_s": truth.diagnostics.max_velocity_deviation_rad_per_s,
         }));
     }
-    let max_re = run
-        .poles
-        .branches
-        .iter()
-        .flatten()
-        .map(|p| p.re)
-        .fold(f64::NEG_INFINITY, f64::max);
-    root.insert("largest_pole_real_part".into(), json!(max_re));
+    root.insert(
+        "largest_pole_real_part".into(),
+        json!(finite(run.poles.largest_real_part())),
+    );
     root.insert("lpv".into(), lpv_json(run));
     serde_json::to_string_pretty(&Value::Object(root)).unwrap_or_default()
 }

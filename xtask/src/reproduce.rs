@@ -189,13 +189,7 @@ pub fn results_table(runs: &[RunOutput]) -> String {
             ),
             "-",
         );
-        let largest = j
-            .poles
-            .branches
-            .iter()
-            .flatten()
-            .map(|p| p.re)
-            .fold(f64::NEG_INFINITY, f64::max);
+        let largest = j.poles.largest_real_part();
         let kind = if largest > 0.0 { " (unstable)" } else { "" };
         row(
             "joint stand-in: largest frozen pole real part (arm up)",

@@ -196,6 +196,18 @@ pub struct PoleTracks {
     pub std_im: Vec<Vec<f64>>,
 }
 
+impl PoleTracks {
+    /// The largest real part of any frozen pole at any time (`-inf` without poles): above
+    /// zero, the frozen system is unstable somewhere.
+    pub fn largest_real_part(&self) -> f64 {
+        self.branches
+            .iter()
+            .flatten()
+            .map(|p| p.re)
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
 /// The `a` coefficients of an estimate at `t`, ascending.
 pub fn output_polynomial(estimate: &LtvEstimate, t: f64) -> Result<Vec<f64>> {
     let (na, _) = estimate.orders();

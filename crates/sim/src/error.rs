@@ -120,6 +120,39 @@ pub fn check_record_size(
     )
 }
 
+/// The sampling checks the simulated experiments share: a rate above twice the
+/// multisine's upper band edge, the size limits of [`check_record_size`], and at least two
+/// samples in the record.
+pub fn check_sampling(
+    duration_s: f64,
+    preroll_s: Option<f64>,
+    sample_rate_hz: f64,
+    steps_per_sample: usize,
+    multisine: &ltvid_signals::MultisineSpec,
+) -> Result<()> {
+    if sample_rate_hz <= 2.0 * multisine.band_hz[1] {
+        return Err(SimError::SampleRateTooLow {
+            rate_hz: sample_rate_hz,
+            f_max_hz: multisine.band_hz[1],
+        });
+    }
+    check_record_size(
+        duration_s,
+        preroll_s.unwrap_or(multisine.period_s),
+        sample_rate_hz,
+        steps_per_sample,
+        multisine.period_s,
+    )?;
+    if (duration_s * sample_rate_hz).round() < 2.0 {
+        return Err(SimError::Invalid {
+            what: "simulate.duration_s",
+            value: duration_s,
+            reason: "the record must hold at least two samples",
+        });
+    }
+    Ok(())
+}
+
 /// Check that `value` is strictly positive and finite.
 pub fn check_positive(what: &'static str, value: f64) -> Result<()> {
     if value.is_finite() && value > 0.0 {

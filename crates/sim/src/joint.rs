@@ -290,27 +290,14 @@ impl JointExperiment {
         )?;
         self.setpoint.validate()?;
         self.noise.validate()?;
-        if self.sample_rate_hz <= 2.0 * self.multisine.band_hz[1] {
-            return Err(SimError::SampleRateTooLow {
-                rate_hz: self.sample_rate_hz,
-                f_max_hz: self.multisine.band_hz[1],
-            });
-        }
-        crate::error::check_record_size(
+        crate::error::check_sampling(
             self.duration_s,
-            self.preroll_s.unwrap_or(self.multisine.period_s),
+            self.preroll_s,
             self.sample_rate_hz,
             self.steps_per_sample,
-            self.multisine.period_s,
+            &self.multisine,
         )?;
         crate::reference::grid_steps(self.multisine.period_s, 1.0 / self.sample_rate_hz)?;
-        if (self.duration_s * self.sample_rate_hz).round() < 2.0 {
-            return Err(SimError::Invalid {
-                what: "simulate.duration_s",
-                value: self.duration_s,
-                reason: "the record must hold at least two samples",
-            });
-        }
         Ok(())
     }
 
