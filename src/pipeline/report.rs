@@ -4,6 +4,22 @@ use std::fmt::Write as _;
 
 use super::run::RunOutput;
 
+/// `value` with `digits` significant digits: fixed notation between 1e-3 and 1e5,
+/// scientific outside (so that small coefficients do not print as `-0.0000`).
+pub fn significant(value: f64, digits: usize) -> String {
+    let digits = digits.max(1);
+    let magnitude = value.abs();
+    if magnitude == 0.0 || !value.is_finite() {
+        return format!("{value}");
+    }
+    if (1e-3..1e5).contains(&magnitude) {
+        let decimals = (digits as i32 - 1 - magnitude.log10().floor() as i32).max(0) as usize;
+        format!("{value:.decimals$}")
+    } else {
+        format!("{value:.prec$e}", prec = digits - 1)
+    }
+}
+
 /// report.md as a string: the warnings first, then the record and settings, the
 /// coefficients, the fit, the errors against the truth and the paper's numbers when
 /// simulated, the LPV fits, timings and figures.
@@ -47,7 +63,7 @@ fn record(s: &mut String, run: &RunOutput) {
         d.length_scale_s,
         d.prior_std
             .iter()
-            .map(|v| format!("{v:.4}"))
+            .map(|v| significant(*v, 4))
             .collect::<Vec<_>>()
             .join(", "),
         d.basis_count,
@@ -69,11 +85,18 @@ fn coefficients(s: &mut String, run: &RunOutput) {
             let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
             let _ = writeln!(
                 s,
-                "| {name}(t) | varies in [{lo:.4}, {hi:.4}] | mean {:.3e} |",
+                "| {name}(t) | varies in [{}, {}] | mean {:.3e} |",
+                significant(lo, 5),
+                significant(hi, 5),
                 stds.iter().sum::<f64>() / stds.len() as f64
             );
         } else {
-            let _ = writeln!(s, "| {name} | {:.6} | {:.3e} |", values[0], stds[0]);
+            let _ = writeln!(
+                s,
+                "| {name} | {} | {:.3e} |",
+                significant(values[0], 7),
+                stds[0]
+            );
         }
     }
 }
@@ -186,8 +209,12 @@ fn lpv_timings_and_figures(s: &mut String, run: &RunOutput, figures: &[String]) 
             let (c1, s1) = fit.harmonic(1);
             let _ = writeln!(
                 s,
-                "- {name}(theta) = {:.4} + {:.4} cos(theta) + {:.4} sin(theta) + ... ({} harmonics by BIC, residual RMS {:.3e})",
-                fit.coefficients[0], c1, s1, fit.order, fit.residual_rms
+                "- {name}(theta) = {} + {} cos(theta) + {} sin(theta) + ... ({} harmonics by BIC, residual RMS {:.3e})",
+                significant(fit.coefficients[0], 5),
+                significant(c1, 5),
+                significant(s1, 5),
+                fit.order,
+                fit.residual_rms
             );
         }
     }
@@ -221,4 +248,18 @@ fn noise_line(run: &RunOutput) -> String {
         ltvid_estimator::Method::Ls => "least squares (biased when the output is noisy)".into(),
     };
     format!("Method: {method}. Noise path: {}.", noise.description)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::significant;
+
+    #[test]
+    fn small_and_large_values_keep_their_significant_digits() {
+        assert_eq!(significant(-3.2e-6, 5), "-3.2000e-6");
+        assert_eq!(significant(98.1234567, 5), "98.123");
+        assert_eq!(significant(0.0123456, 3), "0.0123");
+        assert_eq!(significant(1.5e7, 3), "1.50e7");
+        assert_eq!(significant(0.0, 4), "0");
+    }
 }

@@ -5,6 +5,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use ltvid::pipeline::report::significant;
 use ltvid::pipeline::{ExperimentConfig, RunOutput, run_experiment, write_outputs};
 
 /// Run one experiment, showing its current stage on `bar`; write its outputs.
@@ -47,9 +48,9 @@ pub(crate) fn print_summary(run: &RunOutput) {
         if run.estimate.is_varying(name).unwrap_or(false) {
             let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);
             let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-            println!("  {name}(t) in [{lo:.4}, {hi:.4}]");
+            println!("  {name}(t) in [{}, {}]", significant(lo, 5), significant(hi, 5));
         } else {
-            println!("  {name} = {:.6} +- {:.2e}", values[0], stds[0]);
+            println!("  {name} = {} +- {:.2e}", significant(values[0], 7), stds[0]);
         }
     }
     match run.fit_estimation {
