@@ -143,3 +143,46 @@ fn frozen_zeros_reach_zeros_csv() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_linear_scheduling_variable_gets_a_polynomial_lpv_fit() {
+    // a0 = 2 + 0.5 p with p a slow ramp from 0 to 1 (a state of charge, say), written in the
+    // CSV's fourth column: the LPV fit of a0 against p is a polynomial, not a Fourier series
+    // in an angle, and recovers the line.
+    let dir = temp_dir("linear-scheduling");
+    let record_s = N as f64 * TS;
+    let a0 = move |t: f64| 2.0 + 0.5 * t / record_s;
+    let mut spec = MultisineSpec::new(100.0, [0.02, 4.0], 1.0);
+    spec.lines = Some(150);
+    spec.sample_rate_hz = 40.0;
+    spec.seed = 5;
+    let ms = spec.design().unwrap();
+    let ode = GeneralLtv {
+        a: vec![Box::new(a0), constant(0.5)],
+        b: vec![constant(1.0)],
+    };
+    let (u, y) = simulate_general_ltv(&ode, &ms, N, TS, 4).unwrap();
+    let rows: Vec<[f64; 4]> = (0..N)
+        .map(|i| [i as f64 * TS, u[i], y[i], i as f64 * TS / record_s])
+        .collect();
+    write_rows(&dir.join("data.csv"), &rows);
+    let text = csv_experiment(&dir.join("data.csv"), &dir.join("run"), |t| {
+        t.replace(
+            "[model]\nna = 2",
+            "[detrend]\nmode = \"large_signal\"\n[model]\nna = 1",
+        )
+        .replace("csv = ", "scheduling = \"r\"\ncsv = ")
+        .replace("length_scale_s = 40.0", "length_scale_s = 80.0")
+    });
+    let run = run_text(&text).unwrap();
+    let (_, fit) = run.lpv.iter().find(|(name, _)| name == "a0").unwrap();
+    assert!(matches!(
+        fit.kind,
+        ltvid::analysis::LpvKind::Polynomial { .. }
+    ));
+    for p in [0.15, 0.5, 0.85] {
+        let error = (fit.eval(p) - (2.0 + 0.5 * p)).abs();
+        assert!(error < 1e-3, "a0({p}) off by {error}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -222,9 +222,15 @@ pub struct AnalysisConfig {
     /// Time points of coefficients.csv and poles.csv (default 1000).
     #[serde(default = "default_points")]
     pub output_points: usize,
-    /// Largest harmonic of the LPV Fourier fits (default 4).
+    /// Largest harmonic of the LPV Fourier fits, or largest degree of the polynomial ones
+    /// (default 4).
     #[serde(default = "default_harmonics")]
     pub lpv_max_harmonics: usize,
+    /// What the scheduling variable is: `angle` (a Fourier LPV fit) or `linear` (a
+    /// polynomial one, e.g. a state of charge or a load). Default: `angle` for the simulated
+    /// pendulum and joint, `linear` for measured data.
+    #[serde(default)]
+    pub scheduling_kind: Option<SchedulingKind>,
     /// Write figures (default true).
     #[serde(default = "default_true")]
     pub figures: bool,
@@ -237,12 +243,23 @@ fn default_harmonics() -> usize {
     4
 }
 
+/// The kind of the scheduling variable of the LPV fits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SchedulingKind {
+    /// An angle in rad: a Fourier series.
+    Angle,
+    /// Any other variable: a polynomial over its range.
+    Linear,
+}
+
 impl Default for AnalysisConfig {
     fn default() -> Self {
         Self {
             validation: true,
             output_points: default_points(),
             lpv_max_harmonics: default_harmonics(),
+            scheduling_kind: None,
             figures: true,
         }
     }
@@ -473,6 +490,16 @@ impl ExperimentConfig {
             inputs.push(self.base_dir.join(&data.csv));
         }
         inputs
+    }
+
+    /// The scheduling variable's kind: as declared, else `angle` when simulated (the
+    /// pendulum's and the joint's angle) and `linear` for measured data.
+    pub fn scheduling_kind(&self) -> SchedulingKind {
+        match (self.analysis.scheduling_kind, &self.simulate) {
+            (Some(kind), _) => kind,
+            (None, Some(_)) => SchedulingKind::Angle,
+            (None, None) => SchedulingKind::Linear,
+        }
     }
 
     /// The output directory: `[output] dir` relative to the file, or `out/<name>`.

@@ -287,7 +287,20 @@ fn lpv_json(run: &RunOutput) -> serde_json::Value {
     let lpv: Map<String, Value> = run
         .lpv
         .iter()
-        .map(|(name, fit)| (name.clone(), json!({ "harmonics": fit.order, "coefficients": fit.coefficients, "residual_rms": fit.residual_rms })))
+        .map(|(name, fit)| {
+            (
+                name.clone(),
+                json!({
+                    "kind": match fit.kind {
+                        ltvid_analysis::LpvKind::Fourier => "fourier",
+                        ltvid_analysis::LpvKind::Polynomial { .. } => "polynomial",
+                    },
+                    "order": fit.order,
+                    "coefficients": fit.coefficients,
+                    "residual_rms": fit.residual_rms,
+                }),
+            )
+        })
         .collect();
     Value::Object(lpv)
 }

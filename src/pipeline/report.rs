@@ -204,18 +204,30 @@ fn next_to_the_paper(s: &mut String, run: &RunOutput) {
 /// The LPV fits, the timings and the figures.
 fn lpv_timings_and_figures(s: &mut String, run: &RunOutput, figures: &[String]) {
     if !run.lpv.is_empty() {
-        let _ = writeln!(s, "\n## LPV fits against the scheduling angle\n");
+        let _ = writeln!(s, "\n## LPV fits against the scheduling variable\n");
         for (name, fit) in &run.lpv {
-            let (c1, s1) = fit.harmonic(1);
-            let _ = writeln!(
-                s,
-                "- {name}(theta) = {} + {} cos(theta) + {} sin(theta) + ... ({} harmonics by BIC, residual RMS {:.3e})",
-                significant(fit.coefficients[0], 5),
-                significant(c1, 5),
-                significant(s1, 5),
-                fit.order,
-                fit.residual_rms
-            );
+            let line = match fit.kind {
+                ltvid_analysis::LpvKind::Fourier => {
+                    let (c1, s1) = fit.harmonic(1);
+                    format!(
+                        "{name}(theta) = {} + {} cos(theta) + {} sin(theta) + ... ({} harmonics by BIC",
+                        significant(fit.coefficients[0], 5),
+                        significant(c1, 5),
+                        significant(s1, 5),
+                        fit.order
+                    )
+                }
+                ltvid_analysis::LpvKind::Polynomial { .. } => format!(
+                    "{name}(p) = {} in powers of x = (p - centre) / half range (degree {} by BIC",
+                    fit.coefficients
+                        .iter()
+                        .map(|c| significant(*c, 5))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    fit.order
+                ),
+            };
+            let _ = writeln!(s, "- {line}, residual RMS {:.3e})", fit.residual_rms);
         }
     }
     let _ = writeln!(s, "\n## Timings (ms)\n");

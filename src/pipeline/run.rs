@@ -6,15 +6,15 @@ use std::time::Instant;
 use num_complex::Complex64;
 
 use ltvid_analysis::{
-    Boundary, LpvFit, PoleTracks, Simulator, band_pass, fit_fourier, fit_on_band, frozen_poles,
-    frozen_zeros,
+    Boundary, LpvFit, PoleTracks, Simulator, band_pass, fit_fourier, fit_on_band, fit_polynomial,
+    frozen_poles, frozen_zeros,
 };
 use ltvid_estimator::{Feedback, Hyper, LtvEstimate, LtvEstimator};
 use ltvid_signals::{TrendTerms, detrend};
 use ltvid_sim::{Diagnostics as SimDiagnostics, Truth};
 
 use super::PipelineError;
-use super::config::{AutoOr, DetrendMode, ExperimentConfig};
+use super::config::{AutoOr, DetrendMode, ExperimentConfig, SchedulingKind};
 use super::data::read_csv;
 use super::noise::{NoisePath, noise_path};
 use super::warnings::{self, ResultView, Warning};
@@ -92,7 +92,8 @@ pub struct RunOutput {
     pub simulated: (Vec<f64>, Vec<f64>),
     /// Errors against the truth.
     pub errors: Option<TruthErrors>,
-    /// LPV Fourier fits of the varying coefficients against the scheduling signal.
+    /// LPV fits (Fourier in an angle, or polynomial) of the varying coefficients against
+    /// the scheduling signal.
     pub lpv: Vec<(String, LpvFit)>,
     /// Stage timings in ms.
     pub timings_ms: Vec<(&'static str, f64)>,
@@ -366,10 +367,12 @@ fn lpv_fits(
             .map_err(analysis_err)?;
         let p: Vec<f64> = lpv_signal.iter().step_by(step).copied().collect();
         let a: Vec<f64> = series.iter().step_by(step).copied().collect();
-        lpv.push((
-            name.clone(),
-            fit_fourier(&p, &a, config.analysis.lpv_max_harmonics).map_err(analysis_err)?,
-        ));
+        let max = config.analysis.lpv_max_harmonics;
+        let fit = match config.scheduling_kind() {
+            SchedulingKind::Angle => fit_fourier(&p, &a, max),
+            SchedulingKind::Linear => fit_polynomial(&p, &a, max),
+        };
+        lpv.push((name.clone(), fit.map_err(analysis_err)?));
     }
     Ok(lpv)
 }

@@ -48,9 +48,17 @@ pub(crate) fn print_summary(run: &RunOutput) {
         if run.estimate.is_varying(name).unwrap_or(false) {
             let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);
             let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-            println!("  {name}(t) in [{}, {}]", significant(lo, 5), significant(hi, 5));
+            println!(
+                "  {name}(t) in [{}, {}]",
+                significant(lo, 5),
+                significant(hi, 5)
+            );
         } else {
-            println!("  {name} = {} +- {:.2e}", significant(values[0], 7), stds[0]);
+            println!(
+                "  {name} = {} +- {:.2e}",
+                significant(values[0], 7),
+                stds[0]
+            );
         }
     }
     match run.fit_estimation {
