@@ -36,6 +36,7 @@
 //! J. Lataire et al., identification of a nonlinear system along a slowly varying setpoint
 //! as an LTV system (summarised in the project's design notes).
 
+pub mod battery;
 mod digital;
 pub mod error;
 pub mod general;
@@ -50,6 +51,7 @@ use rand::Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
+pub use battery::{BatteryCell, BatteryExperiment, BatteryRecord};
 pub use error::{Result, SimError};
 pub use general::{CoefficientFn, GeneralLtv, input_derivative, simulate_general_ltv};
 pub use joint::{DigitalPid, JointExperiment, JointPlant, joint_frozen_loop_poles};

@@ -439,3 +439,69 @@ fn a_joint_driven_into_saturation_reports_its_saturated_fraction() {
         "{reported} vs {at_limit}"
     );
 }
+
+#[test]
+fn the_battery_frozen_impedance_matches_a_small_signal_simulation() {
+    // The DC run and the run with a small multisine differ by the small-signal response:
+    // over one period late in the discharge (the slow branches' start-up transients gone),
+    // -DFT(v - v_dc) / DFT(i - i_dc) at the lines is the frozen impedance there.
+    use ltvid_sim::BatteryExperiment;
+    let mut spec = ltvid_signals::MultisineSpec::new(20.0, [0.1, 2.0], 0.15);
+    spec.lines = Some(30);
+    spec.sample_rate_hz = 20.0;
+    let mut e = BatteryExperiment::new(spec);
+    e.duration_s = 1600.0;
+    let rec = e.simulate().unwrap();
+    let mut dc_only = e.clone();
+    dc_only.multisine.rms = 1e-12;
+    let dc = dc_only.simulate().unwrap();
+    let ms = {
+        let mut s = e.multisine.clone();
+        s.seed = e.seed;
+        s.design().unwrap()
+    };
+    let per = 400; // one 20-s period at 20 Hz
+    for start in [20_000usize, 31_000] {
+        let window = start..start + per;
+        let dv: Vec<f64> = window
+            .clone()
+            .map(|i| rec.voltage[i] - dc.voltage[i])
+            .collect();
+        let di: Vec<f64> = window
+            .clone()
+            .map(|i| rec.current[i] - dc.current[i])
+            .collect();
+        let dft = |x: &[f64], k: usize| -> num_complex::Complex64 {
+            x.iter()
+                .enumerate()
+                .map(|(n, v)| {
+                    num_complex::Complex64::from_polar(*v, -2.0 * PI * (k * n) as f64 / per as f64)
+                })
+                .sum()
+        };
+        let lines: Vec<f64> = ms.lines().iter().map(|l| l.f_hz).collect();
+        let truth = rec.frozen_impedance(start + per / 2, &lines).unwrap();
+        let mut errors: Vec<f64> = ms
+            .harmonics()
+            .iter()
+            .zip(&truth)
+            .map(|(k, z)| {
+                let measured = -dft(&dv, *k) / dft(&di, *k);
+                (measured - z).norm() / z.norm()
+            })
+            .collect();
+        errors.sort_by(f64::total_cmp);
+        let (median, worst) = (errors[errors.len() / 2], errors[errors.len() - 1]);
+        println!(
+            "battery at SOC {:.3}: |Z| {:.4}..{:.4} ohm, small-signal error median {median:.2e}, max {worst:.2e}",
+            rec.soc_slow[start],
+            truth.iter().map(|z| z.norm()).fold(f64::INFINITY, f64::min),
+            truth.iter().map(|z| z.norm()).fold(0.0, f64::max)
+        );
+        // Measured: median 1.9e-4 and 2.4e-4, max 4.9e-4 and 6.5e-4.
+        assert!(
+            median < 2e-3 && worst < 5e-3,
+            "median {median}, max {worst}"
+        );
+    }
+}
