@@ -35,6 +35,7 @@ use ltvid_signals::{Multisine, MultisineSpec};
 
 use crate::error::{Result, SimError, check_non_negative, check_positive};
 use crate::general::input_derivative;
+use crate::reference::ReferenceTable;
 
 /// Thermal voltage `R T / F` at 25 degrees C, V.
 pub const THERMAL_VOLTAGE: f64 = 0.025_693;
@@ -253,12 +254,13 @@ pub struct BatteryRecord {
 struct Cell<'a> {
     cell: &'a BatteryCell,
     dc: f64,
-    multisine: Option<&'a Multisine>,
+    /// The multisine tabulated on the half-step grid (exact there).
+    table: Option<&'a ReferenceTable>,
 }
 
 impl Cell<'_> {
     fn current(&self, t: f64) -> f64 {
-        self.dc + self.multisine.map_or(0.0, |m| input_derivative(m, 0, t))
+        self.dc + self.table.map_or(0.0, |table| table.at(t).0)
     }
 }
 
@@ -317,13 +319,16 @@ impl BatteryExperiment {
     fn run(&self, multisine: Option<&Multisine>, n: usize) -> Result<Vec<DVector<f64>>> {
         let ts = 1.0 / self.sample_rate_hz;
         let h = ts / self.steps_per_sample as f64;
+        let table = multisine
+            .map(|m| ReferenceTable::new(m, h / 2.0))
+            .transpose()?;
         let dc = self.c_rate * self.cell.capacity_ah;
         let start = self.cell.settled_state(self.initial_soc, dc);
         let mut rk = Rk4::new(
             Cell {
                 cell: &self.cell,
                 dc,
-                multisine,
+                table: table.as_ref(),
             },
             0.0,
             start,

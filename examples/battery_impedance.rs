@@ -1,0 +1,75 @@
+//! The battery stand-in through the estimator: frozen impedance `-B/A` against the truth
+//! at 7 states of charge. Run: `cargo run --release --example battery_impedance`.
+
+use ltvid::estimator::{LtvEstimate, LtvEstimator};
+use ltvid::signals::MultisineSpec;
+use ltvid::sim::BatteryExperiment;
+use num_complex::Complex64;
+
+fn impedance(e: &LtvEstimate, t: f64, f: f64) -> Complex64 {
+    let s = Complex64::new(0.0, 2.0 * std::f64::consts::PI * f);
+    let (na, nb) = e.orders();
+    let poly = |side: char, order: usize| -> Complex64 {
+        (0..=order)
+            .map(|n| s.powu(n as u32) * e.coefficient(&format!("{side}{n}"), t).unwrap())
+            .sum()
+    };
+    -poly('b', nb) / poly('a', na)
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let na: usize = args.get(1).map_or(2, |a| a.parse().unwrap());
+    let fixed = args.get(2).cloned().unwrap_or("a2".into());
+    let mut spec = MultisineSpec::new(200.0, [0.005, 2.0], 0.15);
+    spec.sample_rate_hz = 20.0;
+    let experiment = BatteryExperiment::new(spec);
+    let start = std::time::Instant::now();
+    let record = experiment.simulate()?;
+    println!(
+        "simulated {} samples in {:.2} s",
+        record.t.len(),
+        start.elapsed().as_secs_f64()
+    );
+    let varying: Vec<String> = (0..=na)
+        .map(|n| format!("a{n}"))
+        .chain((0..=na).map(|m| format!("b{m}")))
+        .filter(|c| *c != fixed)
+        .collect();
+    let start = std::time::Instant::now();
+    let estimate = LtvEstimator::builder()
+        .orders(na, na)
+        .fixed(&fixed)
+        .varying(varying.iter())
+        .band_hz(0.005, 2.0)
+        .length_scale_s(260.0)
+        .build()?
+        .fit(&record.current, &record.voltage, record.ts)?;
+    println!("estimated in {:.2} s", start.elapsed().as_secs_f64());
+    let freqs: Vec<f64> = (0..40)
+        .map(|k| 0.005 * (400f64).powf(k as f64 / 39.0))
+        .collect();
+    for soc in [0.85, 0.75, 0.65, 0.55, 0.45, 0.35, 0.25] {
+        let index = record.soc_slow.iter().position(|z| *z <= soc).unwrap();
+        let t = record.t[index];
+        let truth = record.frozen_impedance(index, &freqs)?;
+        let mut errors: Vec<f64> = freqs
+            .iter()
+            .zip(&truth)
+            .map(|(f, z)| (impedance(&estimate, t, *f) - z).norm() / z.norm())
+            .collect();
+        let worst_at = freqs[errors
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .unwrap()
+            .0];
+        errors.sort_by(f64::total_cmp);
+        println!(
+            "SOC {soc:.2} (t = {t:.0} s): median {:.2} %, max {:.2} % (at {worst_at:.3} Hz)",
+            100.0 * errors[errors.len() / 2],
+            100.0 * errors[errors.len() - 1]
+        );
+    }
+    Ok(())
+}
