@@ -21,6 +21,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let na: usize = args.get(1).map_or(2, |a| a.parse().unwrap());
     let fixed = args.get(2).cloned().unwrap_or("a2".into());
+    let weighting = match args.get(3).map(String::as_str) {
+        Some("residual") => ltvid::estimator::BinWeighting::Residual,
+        _ => ltvid::estimator::BinWeighting::OutputError,
+    };
+    let method = match args.get(4).map(String::as_str) {
+        Some("ls") => ltvid::estimator::Method::Ls,
+        _ => ltvid::estimator::Method::Gtls,
+    };
     let mut spec = MultisineSpec::new(200.0, [0.005, 2.0], 0.15);
     spec.sample_rate_hz = 20.0;
     let experiment = BatteryExperiment::new(spec);
@@ -43,6 +51,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .varying(varying.iter())
         .band_hz(0.005, 2.0)
         .length_scale_s(260.0)
+        .weighting(weighting)
+        .method(method)
         .build()?
         .fit(&record.current, &record.voltage, record.ts)?;
     println!("estimated in {:.2} s", start.elapsed().as_secs_f64());

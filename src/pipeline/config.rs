@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Deserializer};
 
-use ltvid_estimator::{Controller, Intersample, Method};
+use ltvid_estimator::{BinWeighting, Controller, Intersample, Method};
 use ltvid_sim::Experiment;
 
 use super::PipelineError;
@@ -188,6 +188,11 @@ pub struct EstimatorConfig {
     /// `gtls` (default: errors-in-variables, consistent under sensor noise) or `ls`.
     #[serde(default)]
     pub method: Method,
+    /// `residual` (default: IWLS, the paper's) or `output_error` (Sanathanan-Koerner
+    /// weights over log-frequency: for systems whose response spans decades, such as an
+    /// impedance).
+    #[serde(default)]
+    pub weighting: BinWeighting,
 }
 
 /// `[f_min, f_max]`: exactly two numbers (a third is an error, not dropped).

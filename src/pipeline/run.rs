@@ -116,6 +116,7 @@ fn estimator(config: &ExperimentConfig, feedback: Feedback) -> Result<LtvEstimat
     let e = &config.estimator;
     let mut builder = LtvEstimator::builder()
         .method(e.method)
+        .weighting(e.weighting)
         .feedback(feedback)
         .orders(config.model.na, config.model.nb)
         .varying(config.model.varying.iter())

@@ -45,6 +45,20 @@ pub enum Method {
     Ls,
 }
 
+/// How the frequency bins are weighted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BinWeighting {
+    /// IWLS: each bin by the inverse of the local mean of the squared residual (the paper's).
+    #[default]
+    Residual,
+    /// The output error (Sanathanan-Koerner): each bin by `c_k / mean_t |A(t, jw_k)|^2`
+    /// from the previous estimate (first `c_k / |w_k|^(2 na)`), with `c_k = 1 / f_k` (a
+    /// uniform density over log-frequency): the equation error divided by `A` is the
+    /// output error, so every decade of the band counts alike (`docs/method.md`).
+    OutputError,
+}
+
 /// A hyperparameter fixed by the user or tuned by the evidence.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Hyper {
@@ -76,6 +90,7 @@ pub struct LtvEstimatorBuilder {
     method: Method,
     feedback: Feedback,
     sandwich: bool,
+    weighting: BinWeighting,
 }
 
 impl Default for LtvEstimatorBuilder {
@@ -100,6 +115,7 @@ impl Default for LtvEstimatorBuilder {
             method: Method::Gtls,
             feedback: Feedback::Open,
             sandwich: true,
+            weighting: BinWeighting::Residual,
         }
     }
 }
@@ -200,6 +216,11 @@ impl LtvEstimatorBuilder {
         self.feedback = feedback;
         self
     }
+    /// How the bins are weighted (default [`BinWeighting::Residual`], the paper's IWLS).
+    pub fn weighting(mut self, weighting: BinWeighting) -> Self {
+        self.weighting = weighting;
+        self
+    }
     /// With [`Method::Gtls`], report the sandwich covariance built with the equation
     /// error's correlation across bins (default true) instead of `(M - lambda G)^-1`.
     pub fn sandwich(mut self, on: bool) -> Self {
@@ -287,6 +308,7 @@ impl LtvEstimatorBuilder {
             method: self.method,
             feedback: self.feedback,
             sandwich: self.sandwich,
+            weighting: self.weighting,
         })
     }
 }
@@ -310,6 +332,7 @@ pub struct LtvEstimator {
     pub(crate) method: Method,
     pub(crate) feedback: Feedback,
     pub(crate) sandwich: bool,
+    pub(crate) weighting: BinWeighting,
 }
 
 impl LtvEstimator {

@@ -4,11 +4,13 @@
 use faer::Mat;
 
 use crate::basis::HilbertSe;
-use crate::builder::{Hyper, LtvEstimator, Method};
+use crate::builder::{BinWeighting, Hyper, LtvEstimator, Method};
 use crate::error::{EstimatorError, Result, check_finite, check_sample_time};
 use crate::estimate::{Diagnostics, LtvEstimate};
 use crate::gtls::Gtls;
-use crate::problem::{Problem, coefficient_trajectories, largest_change, local_mean, residuals};
+use crate::problem::{
+    Problem, coefficient_trajectories, largest_change, local_mean, output_error_weights, residuals,
+};
 use crate::solve::{Normal, Solution};
 use crate::spectra::Spectra;
 use crate::tuning::Tuned;
@@ -97,7 +99,7 @@ impl LtvEstimator {
 
     /// The least-squares stage, then the method's refinement; assemble the estimate.
     fn iterate(&self, spectra: Spectra, basis: HilbertSe, problem: Problem) -> Result<LtvEstimate> {
-        let ls = self.least_squares(&problem, &basis, spectra.n as f64 * spectra.ts)?;
+        let ls = self.least_squares(&problem, &basis, &spectra)?;
         let condition = ls.normal.condition(&ls.r);
         if condition.is_nan() || condition >= 1e14 {
             return Err(EstimatorError::Singular {
@@ -150,15 +152,44 @@ impl LtvEstimator {
         ))
     }
 
-    /// First solve with one noise level, then IWLS reweighting.
+    /// IWLS weights from the residual of `x`: `sigma_k^2` by a local mean of `|E_k|^2`,
+    /// relative weights `1 / sigma_k^2` normalised to mean precision 1, and the absolute
+    /// noise precision scale a fixed prior needs; `None` for an exact fit.
+    fn residual_weights(&self, problem: &Problem, x: &[f64]) -> Option<(Vec<f64>, Option<f64>)> {
+        let residual = residuals(problem, x);
+        let sigma2 = local_mean(
+            &residual.iter().map(|e| e.norm_sqr()).collect::<Vec<_>>(),
+            self.noise_window_bins,
+        );
+        if sigma2.iter().any(|v| !(*v > 0.0 && v.is_finite())) {
+            return None;
+        }
+        let mean_precision = sigma2.iter().map(|v| 1.0 / v).sum::<f64>() / sigma2.len() as f64;
+        let w0 = sigma2.iter().map(|v| 1.0 / (v * mean_precision)).collect();
+        let fixed_omega = match self.prior_std {
+            Hyper::Fixed(_) => Some(2.0 * mean_precision),
+            Hyper::Auto => None,
+        };
+        Some((w0, fixed_omega))
+    }
+
+    /// First solve, then the reweighting passes (IWLS or the output error).
     fn least_squares(
         &self,
         problem: &Problem,
         basis: &HilbertSe,
-        record_s: f64,
+        spectra: &Spectra,
     ) -> Result<LeastSquares> {
-        let bins = problem.rhs.len();
-        let mut w0 = vec![1.0; bins];
+        let record_s = spectra.n as f64 * spectra.ts;
+        let times: Vec<f64> = (0..TRAJECTORY_POINTS)
+            .map(|i| record_s * i as f64 / (TRAJECTORY_POINTS - 1) as f64)
+            .collect();
+        let mut w0 = match self.weighting {
+            BinWeighting::Residual => vec![1.0; problem.rhs.len()],
+            BinWeighting::OutputError => {
+                output_error_weights(self, problem, basis, spectra, None, &times)
+            }
+        };
         let mut normal = Normal::new(&problem.columns, &problem.rhs, &w0)?;
         let mut tuned = self.tune(problem, &normal, None, None)?;
         let mut r = self.relative_precision(problem, &normal, &tuned.lambda);
@@ -166,27 +197,20 @@ impl LtvEstimator {
         let mut iterations = 0;
         let mut converged = self.iwls_iterations == 0;
         let mut last_change = f64::NAN;
-        let times: Vec<f64> = (0..TRAJECTORY_POINTS)
-            .map(|i| record_s * i as f64 / (TRAJECTORY_POINTS - 1) as f64)
-            .collect();
         let mut trajectories = coefficient_trajectories(self, problem, basis, &solution.x, &times);
         for _ in 0..self.iwls_iterations {
-            let residual = residuals(problem, &solution.x);
-            // sigma_k^2 = E|E_k|^2 by a local mean; weights w_k = 2 / sigma_k^2.
-            let sigma2 = local_mean(
-                &residual.iter().map(|e| e.norm_sqr()).collect::<Vec<_>>(),
-                self.noise_window_bins,
-            );
-            if sigma2.iter().any(|v| !(*v > 0.0 && v.is_finite())) {
-                break; // an exact fit: nothing to reweight
-            }
-            let mean_precision = sigma2.iter().map(|v| 1.0 / v).sum::<f64>() / bins as f64;
-            w0 = sigma2.iter().map(|v| 1.0 / (v * mean_precision)).collect();
-            normal = Normal::new(&problem.columns, &problem.rhs, &w0)?;
-            let fixed_omega = match self.prior_std {
-                Hyper::Fixed(_) => Some(2.0 * mean_precision),
-                Hyper::Auto => None,
+            let (weights, fixed_omega) = match self.weighting {
+                BinWeighting::Residual => match self.residual_weights(problem, &solution.x) {
+                    Some(next) => next,
+                    None => break, // an exact fit: nothing to reweight
+                },
+                BinWeighting::OutputError => (
+                    output_error_weights(self, problem, basis, spectra, Some(&solution.x), &times),
+                    None,
+                ),
             };
+            w0 = weights;
+            normal = Normal::new(&problem.columns, &problem.rhs, &w0)?;
             tuned = self.tune(problem, &normal, fixed_omega, Some(&tuned.lambda))?;
             r = self.relative_precision(problem, &normal, &tuned.lambda);
             let next = normal.solve(&r)?;

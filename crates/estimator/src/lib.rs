@@ -89,7 +89,9 @@ mod spectra;
 mod tuning;
 
 pub use basis::HilbertSe;
-pub use builder::{Feedback, Hyper, Intersample, LtvEstimator, LtvEstimatorBuilder, Method};
+pub use builder::{
+    BinWeighting, Feedback, Hyper, Intersample, LtvEstimator, LtvEstimatorBuilder, Method,
+};
 pub use builder::{HYPER_RANGE, MAX_IWLS_ITERATIONS, MAX_ORDER, MAX_TRANSIENT_TERMS};
 pub use controller::{Controller, ControllerEstimate, estimate_digital_pid};
 pub use error::{EstimatorError, Result};

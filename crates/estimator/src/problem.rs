@@ -198,3 +198,62 @@ pub(crate) fn largest_change(old: &[Vec<f64>], new: &[Vec<f64>]) -> f64 {
         })
         .fold(0.0, f64::max)
 }
+
+/// Sanathanan-Koerner weights of the output-error cost, normalised to mean 1:
+/// `c_k / D_k` with `c_k = 1 / f_k` and `D_k = mean_t |A(t, jw_k)|^2` over `times` for the
+/// estimate `x`, or `D_k = |w_k|^(2 na)` before any estimate (`x = None`).
+pub(crate) fn output_error_weights(
+    estimator: &LtvEstimator,
+    problem: &Problem,
+    basis: &HilbertSe,
+    spectra: &Spectra,
+    x: Option<&[f64]>,
+    times: &[f64],
+) -> Vec<f64> {
+    let na = estimator.structure.na;
+    let density: Vec<f64> = spectra.jw.iter().map(|s| 1.0 / s.im).collect();
+    let denominator: Vec<f64> = match x {
+        None => spectra
+            .jw
+            .iter()
+            .map(|s| s.im.powi(2 * na as i32))
+            .collect(),
+        Some(x) => {
+            // a_n(t) for n = 0..=na at every time: the free trajectories and the fixed one.
+            let free = coefficient_trajectories(estimator, problem, basis, x, times);
+            let mut a = vec![vec![0.0; times.len()]; na + 1];
+            for ((c, _), trajectory) in estimator.structure.free.iter().zip(&free) {
+                if c.side == Side::Output {
+                    a[c.order] = trajectory.clone();
+                }
+            }
+            let fixed = estimator.structure.fixed;
+            if fixed.side == Side::Output {
+                a[fixed.order] = vec![1.0; times.len()];
+            }
+            spectra
+                .jw
+                .par_iter()
+                .map(|s| {
+                    let powers: Vec<Complex64> = (0..=na).map(|n| s.powu(n as u32)).collect();
+                    (0..times.len())
+                        .map(|q| {
+                            (0..=na)
+                                .map(|n| powers[n] * a[n][q])
+                                .sum::<Complex64>()
+                                .norm_sqr()
+                        })
+                        .sum::<f64>()
+                        / times.len() as f64
+                })
+                .collect()
+        }
+    };
+    let raw: Vec<f64> = density
+        .iter()
+        .zip(&denominator)
+        .map(|(c, d)| c / d.max(f64::MIN_POSITIVE))
+        .collect();
+    let mean = raw.iter().sum::<f64>() / raw.len() as f64;
+    raw.iter().map(|w| w / mean).collect()
+}

@@ -34,10 +34,11 @@ use num_complex::Complex64;
 
 use crate::basis::HilbertSe;
 pub use crate::builder::Feedback;
-use crate::builder::LtvEstimator;
+use crate::builder::{BinWeighting, LtvEstimator};
 use crate::error::{EstimatorError, Result};
 use crate::problem::{
-    Problem, Unknown, coefficient_trajectories, largest_change, local_mean, residuals,
+    Problem, Unknown, coefficient_trajectories, largest_change, local_mean, output_error_weights,
+    residuals,
 };
 use crate::solve::{Normal, scaled_condition, solve_spd, spd_inverse};
 use crate::spectra::Spectra;
@@ -264,6 +265,24 @@ impl<'a> Gtls<'a> {
             .zip(&leverage)
             .map(|(e, h)| e.norm_sqr() / (1.0 - h.clamp(0.0, 0.5)))
             .collect();
+        if self.estimator.weighting == BinWeighting::OutputError {
+            // The output-error shape `c_k / D_k` of this estimate, scaled by the noise level
+            // `s^2 = mean_k shape_k |E_k|^2 / (1 - h_k)`: variance `s^2 / shape_k`.
+            let times = &self.nodes.times;
+            let shape = output_error_weights(
+                self.estimator,
+                self.problem,
+                self.basis,
+                self.spectra,
+                Some(x),
+                times,
+            );
+            let level = shape.iter().zip(&raw).map(|(w, e)| w * e).sum::<f64>() / raw.len() as f64;
+            if !(level > 0.0 && level.is_finite()) {
+                return Ok(None);
+            }
+            return Ok(Some(shape.iter().map(|w| 2.0 * w / level).collect()));
+        }
         let variance = local_mean(&raw, self.estimator.noise_window_bins);
         if variance.iter().any(|v| !(*v > 0.0 && v.is_finite())) {
             return Ok(None);
