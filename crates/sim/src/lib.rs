@@ -11,6 +11,10 @@
 //!   whose data is not public) under a digital PID with zero-order hold, a computation
 //!   delay, a filtered derivative, anti-windup and encoder quantisation. All its
 //!   parameters are assumptions of this project.
+//! - [`general`]: exact LTV ODEs of any orders, `sum a_n(t) y^(n) = sum b_m(t) u^(m)`, in
+//!   open loop (the truth of the model-structure tests).
+//! - [`battery`]: a nonlinear equivalent-circuit Li-ion cell along a discharge (current in,
+//!   voltage out), with its frozen impedance from the Jacobian as the truth.
 //!
 //! Both start in steady state (a pre-roll along the reference extended backwards in time)
 //! and are integrated by the fixed-step RK4 of `ode_solvers`. Each returns a
