@@ -186,3 +186,64 @@ fn a_linear_scheduling_variable_gets_a_polynomial_lpv_fit() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_battery_impedance_reaches_impedance_csv_and_a_nyquist_figure() {
+    // The battery stand-in through the CSV path (current, voltage, SOC as the scheduling
+    // column), order 3 with the output-error weights: impedance.csv against the truth.
+    use ltvid::sim::BatteryExperiment;
+    let dir = temp_dir("battery");
+    let mut spec = MultisineSpec::new(200.0, [0.005, 2.0], 0.15);
+    spec.sample_rate_hz = 20.0;
+    let record = BatteryExperiment::new(spec).simulate().unwrap();
+    let rows: Vec<[f64; 4]> = (0..record.t.len())
+        .map(|i| {
+            [
+                record.t[i],
+                record.current[i],
+                record.voltage[i],
+                record.soc_slow[i],
+            ]
+        })
+        .collect();
+    write_rows(&dir.join("data.csv"), &rows);
+    let out = dir.join("run");
+    let text = csv_experiment(&dir.join("data.csv"), &out, |t| {
+        t.replace(
+            "[model]\nna = 2\nvarying = [\"a0\"]",
+            "[model]\nna = 3\nnb = 3\nfixed = \"a3\"\nvarying = [\"a0\", \"a1\", \"a2\", \"b0\", \"b1\", \"b2\", \"b3\"]",
+        )
+        .replace("csv = ", "scheduling = \"r\"\ncsv = ")
+        .replace("band_hz = [0.02, 4.0]", "band_hz = [0.005, 2.0]")
+        .replace(
+            "length_scale_s = 40.0",
+            "length_scale_s = 260.0\nweighting = \"output_error\"\nmethod = \"ls\"",
+        )
+        .replace(
+            "figures = false",
+            "figures = true\nimpedance = \"minus_b_over_a\"",
+        )
+    });
+    let run = run_text(&text).unwrap();
+    let (written, _) = write_outputs(&run, &out, true).unwrap();
+    assert!(written.iter().any(|p| p.ends_with("fig_nyquist.png")));
+    let (header, rows) = read_csv(&out.join("impedance.csv"));
+    assert_eq!(header, ["t", "f_hz", "re", "im", "re_std", "im_std"]);
+    assert_eq!(rows.len(), 7 * 30);
+    let mut errors: Vec<f64> = rows
+        .iter()
+        .map(|row| {
+            let index = (row[0] / record.ts).round() as usize;
+            let truth = record.frozen_impedance(index, &[row[1]]).unwrap()[0];
+            (Complex64::new(row[2], row[3]) - truth).norm() / truth.norm()
+        })
+        .collect();
+    errors.sort_by(f64::total_cmp);
+    let (median, worst) = (errors[errors.len() / 2], errors[errors.len() - 1]);
+    println!("battery through the pipeline: impedance error median {median:.2e}, max {worst:.2e}");
+    assert!(
+        median < 0.01 && worst < 0.05,
+        "median {median}, max {worst}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -231,6 +231,11 @@ pub struct AnalysisConfig {
     /// (default 4).
     #[serde(default = "default_harmonics")]
     pub lpv_max_harmonics: usize,
+    /// Write the frozen response as `impedance.csv` and a Nyquist figure: `"b_over_a"`
+    /// (`B/A`) or `"minus_b_over_a"` (`-B/A`: the impedance of a cell whose current is
+    /// positive on discharge); default none.
+    #[serde(default)]
+    pub impedance: Option<ImpedanceSign>,
     /// What the scheduling variable is: `angle` (a Fourier LPV fit) or `linear` (a
     /// polynomial one, e.g. a state of charge or a load). Default: `angle` for the simulated
     /// pendulum and joint, `linear` for measured data.
@@ -246,6 +251,26 @@ fn default_points() -> usize {
 }
 fn default_harmonics() -> usize {
     4
+}
+
+/// The sign convention of the frozen response written to `impedance.csv`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ImpedanceSign {
+    /// `B/A`.
+    BOverA,
+    /// `-B/A`.
+    MinusBOverA,
+}
+
+impl ImpedanceSign {
+    /// `+1` or `-1`.
+    pub fn sign(self) -> f64 {
+        match self {
+            ImpedanceSign::BOverA => 1.0,
+            ImpedanceSign::MinusBOverA => -1.0,
+        }
+    }
 }
 
 /// The kind of the scheduling variable of the LPV fits.
@@ -265,6 +290,7 @@ impl Default for AnalysisConfig {
             output_points: default_points(),
             lpv_max_harmonics: default_harmonics(),
             scheduling_kind: None,
+            impedance: None,
             figures: true,
         }
     }

@@ -342,12 +342,44 @@ impl<'a> Context<'a> {
     }
 }
 
+/// The Nyquist figure of the frozen response (`-Im Z` against `Re Z`), one curve per time
+/// of `impedance.csv` (its std are in the file).
+fn nyquist(run: &RunOutput) -> Figure {
+    let mut panel = Panel {
+        title: "Frozen response over time (Nyquist)".into(),
+        x_label: "Re Z".into(),
+        y_label: "-Im Z".into(),
+        ..Panel::default()
+    };
+    let mut times: Vec<f64> = run.impedance.iter().map(|v| v.t_s).collect();
+    times.dedup();
+    for (k, t) in times.iter().enumerate() {
+        let curve: Vec<_> = run.impedance.iter().filter(|v| v.t_s == *t).collect();
+        panel.series.push(series(
+            &format!("t = {t:.0} s"),
+            curve.iter().map(|v| v.value.re).collect(),
+            curve.iter().map(|v| -v.value.im).collect(),
+            Style::Line,
+            k,
+        ));
+    }
+    Figure {
+        panels: vec![panel],
+        columns: 1,
+        size: (900, 700),
+    }
+}
+
 /// `(stem, figure)` for each figure of the run.
 pub fn paper_figures(run: &RunOutput) -> Vec<(String, Figure)> {
     let context = Context::new(run);
-    vec![
+    let mut figures = vec![
         ("fig3_frozen_poles".to_string(), context.fig3()),
         ("fig5_simulation".to_string(), context.fig5()),
         ("fig6_pole_map".to_string(), context.fig6()),
-    ]
+    ];
+    if !run.impedance.is_empty() {
+        figures.push(("fig_nyquist".to_string(), nyquist(run)));
+    }
+    figures
 }

@@ -71,6 +71,9 @@ pub fn write_outputs(
     if !run.zeros.is_empty() {
         staging.write("zeros.csv", &zeros_csv(run)?)?;
     }
+    if !run.impedance.is_empty() {
+        staging.write("impedance.csv", &impedance_csv(run)?)?;
+    }
     let figure_start = std::time::Instant::now();
     let mut figure_names = Vec::new();
     if with_figures {
@@ -153,6 +156,16 @@ fn poles_csv(run: &RunOutput) -> Result<Vec<u8>, PipelineError> {
         }
         row
     });
+    csv(&header, rows)
+}
+
+/// `impedance.csv`: `t,f_hz,re,im,re_std,im_std` of the frozen response.
+fn impedance_csv(run: &RunOutput) -> Result<Vec<u8>, PipelineError> {
+    let header = names(&["t", "f_hz", "re", "im", "re_std", "im_std"]);
+    let rows = run
+        .impedance
+        .iter()
+        .map(|v| vec![v.t_s, v.f_hz, v.value.re, v.value.im, v.std_re, v.std_im]);
     csv(&header, rows)
 }
 

@@ -103,6 +103,8 @@ pub struct RunOutput {
     pub inputs: Vec<PathBuf>,
     /// Warnings on doubtful results (`docs/experiment.md`).
     pub warnings: Vec<Warning>,
+    /// The frozen response at 7 times and 30 frequencies (`[analysis] impedance`).
+    pub impedance: Vec<ltvid_analysis::FrozenValue>,
 }
 
 fn to_hyper(v: AutoOr<f64>) -> Hyper {
@@ -378,6 +380,27 @@ fn lpv_fits(
     Ok(lpv)
 }
 
+/// The frozen response for `impedance.csv`: 7 times evenly over the middle 80 % of the
+/// record and 30 log-spaced frequencies over the band (empty unless asked for).
+fn impedance(
+    config: &ExperimentConfig,
+    estimate: &LtvEstimate,
+) -> Result<Vec<ltvid_analysis::FrozenValue>, PipelineError> {
+    let Some(sign) = config.analysis.impedance else {
+        return Ok(Vec::new());
+    };
+    let duration = estimate.duration_s();
+    let times: Vec<f64> = (0..7)
+        .map(|k| duration * (0.1 + 0.8 * k as f64 / 6.0))
+        .collect();
+    let [f_min, f_max] = config.estimator.band_hz;
+    let frequencies: Vec<f64> = (0..30)
+        .map(|k| f_min * (f_max / f_min).powf(k as f64 / 29.0))
+        .collect();
+    ltvid_analysis::frozen_response(estimate, &times, &frequencies, sign.sign())
+        .map_err(analysis_err)
+}
+
 /// An error after the signal checks, led by the warnings that explain it (data that cannot
 /// identify the model fails somewhere downstream with a message about that place).
 fn with_cause(error: PipelineError, warnings: &[Warning]) -> PipelineError {
@@ -468,6 +491,7 @@ pub fn run_experiment(
         .map(|truth| truth_errors(&estimate, truth, &analysed.poles, &analysed.grid, ts));
     let lpv = lpv_fits(config, &estimate, &trends, &loaded.scheduling)
         .map_err(|e| with_cause(e, &warnings))?;
+    let impedance = impedance(config, &estimate).map_err(|e| with_cause(e, &warnings))?;
     warnings.extend(warnings::on_result(&ResultView {
         config,
         estimate: &estimate,
@@ -505,6 +529,7 @@ pub fn run_experiment(
         noise_path,
         inputs: config.inputs(),
         warnings,
+        impedance,
     })
 }
 

@@ -27,7 +27,8 @@ pub const MARKER: &str = ".ltvid-output";
 
 /// File names ltvid writes, besides figures (`*.svg`, `*.png`): a directory holding only
 /// these is taken as an ltvid output directory of an older version without [`MARKER`].
-const KNOWN_OUTPUTS: [&str; 10] = [
+const KNOWN_OUTPUTS: [&str; 11] = [
+    "impedance.csv",
     "data.csv",
     "truth.csv",
     "coefficients.csv",

@@ -38,12 +38,14 @@ pub mod figures;
 pub mod krylov;
 pub mod lpv;
 pub mod poles;
+pub mod response;
 pub mod simulate;
 
 pub use error::{AnalysisError, Result};
 pub use figures::{Figure, Panel, Series, Style, write_figure};
 pub use lpv::{LpvFit, LpvKind, fit_fourier, fit_polynomial, scatter};
 pub use poles::{PoleTracks, frozen_poles, frozen_zeros, polynomial_roots, root_std, track_roots};
+pub use response::{FrozenValue, frozen_response};
 pub use simulate::{
     Boundary, Method, Simulation, Simulator, band_pass, fit_boundary, fit_on_band, simulate_output,
 };

@@ -1,0 +1,96 @@
+//! Frozen frequency responses `G(t, jw) = B(t, jw) / A(t, jw)` of an estimate (an impedance
+//! when the input is a current and the output a voltage), with linearised posterior std:
+//!
+//! ```text
+//! dG/da_n = -G (jw)^n / A,   dG/db_m = (jw)^m / A,
+//! var Re G = Re(g)' Sigma(t) Re(g),   var Im G = Im(g)' Sigma(t) Im(g),
+//! ```
+//!
+//! with `Sigma(t)` the posterior covariance of the coefficients at `t`
+//! ([`LtvEstimate::coefficient_covariance`]).
+
+use std::f64::consts::PI;
+
+use num_complex::Complex64;
+
+use ltvid_estimator::LtvEstimate;
+
+use crate::error::{AnalysisError, Result, check_finite};
+use crate::poles::{input_polynomial, output_polynomial};
+
+/// One value of a frozen response with its posterior std.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrozenValue {
+    /// Time, s.
+    pub t_s: f64,
+    /// Frequency, Hz.
+    pub f_hz: f64,
+    /// `sign B(t, jw) / A(t, jw)`.
+    pub value: Complex64,
+    /// Posterior std of the real part.
+    pub std_re: f64,
+    /// Posterior std of the imaginary part.
+    pub std_im: f64,
+}
+
+/// `sign B / A` of `estimate` at every pair of `times` (s) and `frequencies_hz`
+/// (time-major), with linearised std; `sign = -1` gives the impedance of a cell whose
+/// current is positive on discharge.
+pub fn frozen_response(
+    estimate: &LtvEstimate,
+    times: &[f64],
+    frequencies_hz: &[f64],
+    sign: f64,
+) -> Result<Vec<FrozenValue>> {
+    if times.is_empty() || frequencies_hz.is_empty() {
+        return Err(AnalysisError::Empty(
+            "times or frequencies of the frozen response",
+        ));
+    }
+    check_finite("frozen-response times", times)?;
+    check_finite("frozen-response frequencies", frequencies_hz)?;
+    let (na, nb) = estimate.orders();
+    let mut out = Vec::with_capacity(times.len() * frequencies_hz.len());
+    for &t in times {
+        let a = output_polynomial(estimate, t)?;
+        let b = input_polynomial(estimate, t)?;
+        let covariance = estimate.coefficient_covariance(t);
+        for &f in frequencies_hz {
+            let s = Complex64::new(0.0, 2.0 * PI * f);
+            let eval = |c: &[f64]| -> Complex64 {
+                c.iter()
+                    .enumerate()
+                    .map(|(n, v)| s.powu(n as u32) * v)
+                    .sum()
+            };
+            let (a_s, b_s) = (eval(&a), eval(&b));
+            if a_s.norm() == 0.0 {
+                return Err(AnalysisError::DegenerateLeading { t_s: t });
+            }
+            let g = b_s / a_s;
+            // Gradient over (a_0..a_na, b_0..b_nb), the covariance's order.
+            let gradient: Vec<Complex64> = (0..=na)
+                .map(|n| -g * s.powu(n as u32) / a_s)
+                .chain((0..=nb).map(|m| s.powu(m as u32) / a_s))
+                .map(|d| d * sign)
+                .collect();
+            let quad = |part: &dyn Fn(Complex64) -> f64| -> f64 {
+                let mut acc = 0.0;
+                for (i, gi) in gradient.iter().enumerate() {
+                    for (j, gj) in gradient.iter().enumerate() {
+                        acc += part(*gi) * covariance[i][j] * part(*gj);
+                    }
+                }
+                acc.max(0.0).sqrt()
+            };
+            out.push(FrozenValue {
+                t_s: t,
+                f_hz: f,
+                value: g * sign,
+                std_re: quad(&|z| z.re),
+                std_im: quad(&|z| z.im),
+            });
+        }
+    }
+    Ok(out)
+}
