@@ -19,6 +19,15 @@ fn impedance(e: &LtvEstimate, t: f64, f: f64) -> Complex64 {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
+    if args.get(1).map(String::as_str) == Some("mc") {
+        let runs = args.get(2).map_or(10, |a| a.parse().unwrap());
+        let method = match args.get(3).map(String::as_str) {
+            Some("ls") => ltvid::estimator::Method::Ls,
+            _ => ltvid::estimator::Method::Gtls,
+        };
+        let noise_std = args.get(4).map_or(3.0e-5, |a| a.parse().unwrap());
+        return monte_carlo(runs, method, noise_std);
+    }
     let na: usize = args.get(1).map_or(2, |a| a.parse().unwrap());
     let fixed = args.get(2).cloned().unwrap_or("a2".into());
     let weighting = match args.get(3).map(String::as_str) {
@@ -81,5 +90,66 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             100.0 * errors[errors.len() - 1]
         );
     }
+    Ok(())
+}
+
+/// `cargo run --release --example battery_impedance -- mc RUNS METHOD [NOISE_STD]`: coverage
+/// of the frozen impedance's +-2 sigma bands with voltage noise (default 3e-5 V: 40 dB below
+/// the small-signal voltage of about 3 mV RMS), over 7 times x 40 frequencies, Re and Im.
+fn monte_carlo(
+    runs: u64,
+    method: ltvid::estimator::Method,
+    noise_std: f64,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let freqs: Vec<f64> = (0..40)
+        .map(|k| 0.005 * (400f64).powf(k as f64 / 39.0))
+        .collect();
+    let (mut inside, mut total) = (0usize, 0usize);
+    let mut z_sq = 0.0;
+    for seed in 0..runs {
+        let mut spec = MultisineSpec::new(200.0, [0.005, 2.0], 0.15);
+        spec.sample_rate_hz = 20.0;
+        let mut experiment = BatteryExperiment::new(spec);
+        experiment.seed = 100 + seed;
+        experiment.voltage_noise_std = noise_std;
+        let record = experiment.simulate()?;
+        let estimate = LtvEstimator::builder()
+            .orders(3, 3)
+            .fixed("a3")
+            .varying(["a0", "a1", "a2", "b0", "b1", "b2", "b3"])
+            .band_hz(0.005, 2.0)
+            .length_scale_s(260.0)
+            .weighting(ltvid::estimator::BinWeighting::OutputError)
+            .method(method)
+            .build()?
+            .fit(&record.current, &record.voltage, record.ts)?;
+        let times: Vec<f64> = (0..7)
+            .map(|k| 2600.0 * (0.1 + 0.8 * k as f64 / 6.0))
+            .collect();
+        let values = ltvid::analysis::frozen_response(&estimate, &times, &freqs, -1.0)?;
+        for v in values {
+            let index = (v.t_s / record.ts).round() as usize;
+            let truth = record.frozen_impedance(index, &[v.f_hz])?[0];
+            for (e, s) in [
+                (v.value.re - truth.re, v.std_re),
+                (v.value.im - truth.im, v.std_im),
+            ] {
+                total += 1;
+                if e.abs() <= 2.0 * s {
+                    inside += 1;
+                }
+                z_sq += (e / s).powi(2);
+            }
+        }
+        println!(
+            "run {seed}: coverage so far {:.3}",
+            inside as f64 / total as f64
+        );
+    }
+    println!(
+        "coverage {:.3} of {total}, RMS z {:.2}",
+        inside as f64 / total as f64,
+        (z_sq / total as f64).sqrt()
+    );
     Ok(())
 }
