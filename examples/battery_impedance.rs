@@ -1,21 +1,9 @@
 //! The battery stand-in through the estimator: frozen impedance `-B/A` against the truth
 //! at 7 states of charge. Run: `cargo run --release --example battery_impedance`.
 
-use ltvid::estimator::{LtvEstimate, LtvEstimator};
+use ltvid::estimator::LtvEstimator;
 use ltvid::signals::MultisineSpec;
 use ltvid::sim::BatteryExperiment;
-use num_complex::Complex64;
-
-fn impedance(e: &LtvEstimate, t: f64, f: f64) -> Complex64 {
-    let s = Complex64::new(0.0, 2.0 * std::f64::consts::PI * f);
-    let (na, nb) = e.orders();
-    let poly = |side: char, order: usize| -> Complex64 {
-        (0..=order)
-            .map(|n| s.powu(n as u32) * e.coefficient(&format!("{side}{n}"), t).unwrap())
-            .sum()
-    };
-    -poly('b', nb) / poly('a', na)
-}
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
@@ -72,10 +60,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let index = record.soc_slow.iter().position(|z| *z <= soc).unwrap();
         let t = record.t[index];
         let truth = record.frozen_impedance(index, &freqs)?;
-        let mut errors: Vec<f64> = freqs
+        let estimated = ltvid::analysis::frozen_response(&estimate, &[t], &freqs, -1.0)?;
+        let mut errors: Vec<f64> = estimated
             .iter()
             .zip(&truth)
-            .map(|(f, z)| (impedance(&estimate, t, *f) - z).norm() / z.norm())
+            .map(|(v, z)| (v.value - z).norm() / z.norm())
             .collect();
         let worst_at = freqs[errors
             .iter()
