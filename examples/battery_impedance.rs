@@ -14,7 +14,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             _ => ltvid::estimator::Method::Gtls,
         };
         let noise_std = args.get(4).map_or(3.0e-5, |a| a.parse().unwrap());
-        return monte_carlo(runs, method, noise_std);
+        let na = args.get(5).map_or(3, |a| a.parse().unwrap());
+        return monte_carlo(runs, method, noise_std, na);
     }
     let na: usize = args.get(1).map_or(2, |a| a.parse().unwrap());
     let fixed = args.get(2).cloned().unwrap_or("a2".into());
@@ -82,14 +83,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// `cargo run --release --example battery_impedance -- mc RUNS METHOD [NOISE_STD]`: coverage
+/// `cargo run --release --example battery_impedance -- mc RUNS METHOD [NOISE_STD [NA]]`: coverage
 /// of the frozen impedance's +-2 sigma bands with voltage noise (default 3e-5 V: 40 dB below
 /// the small-signal voltage of about 3 mV RMS), over 7 times x 40 frequencies, Re and Im.
 fn monte_carlo(
     runs: u64,
     method: ltvid::estimator::Method,
     noise_std: f64,
+    na: usize,
 ) -> Result<(), Box<dyn std::error::Error>> {
+    let fixed = format!("a{na}");
+    let varying: Vec<String> = (0..=na)
+        .map(|n| format!("a{n}"))
+        .chain((0..=na).map(|m| format!("b{m}")))
+        .filter(|c| *c != fixed)
+        .collect();
     let freqs: Vec<f64> = (0..40)
         .map(|k| 0.005 * (400f64).powf(k as f64 / 39.0))
         .collect();
@@ -103,9 +111,9 @@ fn monte_carlo(
         experiment.voltage_noise_std = noise_std;
         let record = experiment.simulate()?;
         let estimate = LtvEstimator::builder()
-            .orders(3, 3)
-            .fixed("a3")
-            .varying(["a0", "a1", "a2", "b0", "b1", "b2", "b3"])
+            .orders(na, na)
+            .fixed(&fixed)
+            .varying(varying.iter())
             .band_hz(0.005, 2.0)
             .length_scale_s(260.0)
             .weighting(ltvid::estimator::BinWeighting::OutputError)
