@@ -188,9 +188,9 @@ pub struct EstimatorConfig {
     /// `gtls` (default: errors-in-variables, consistent under sensor noise) or `ls`.
     #[serde(default)]
     pub method: Method,
-    /// `residual` (default: IWLS, the paper's) or `output_error` (Sanathanan-Koerner
-    /// weights over log-frequency: for systems whose response spans decades, such as an
-    /// impedance).
+    /// `auto` (default: `residual` for `nb = 0`, `output_error` for `nb >= 1`), `residual`
+    /// (IWLS, the paper's) or `output_error` (Sanathanan-Koerner weights over
+    /// log-frequency: for responses spanning decades, such as an impedance).
     #[serde(default)]
     pub weighting: BinWeighting,
 }

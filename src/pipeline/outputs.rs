@@ -324,6 +324,7 @@ fn noise_json(run: &RunOutput) -> serde_json::Value {
     let noise = &run.noise_path;
     serde_json::json!({
         "method": d.method,
+        "weighting": d.weighting,
         "feedback": noise.description,
         "sensor_noise_std_estimated": d.sensor_noise_variance.map(f64::sqrt),
         "sensor_noise_std_true": noise.true_sensor_std,

@@ -259,7 +259,16 @@ fn noise_line(run: &RunOutput) -> String {
         ),
         ltvid_estimator::Method::Ls => "least squares (biased when the output is noisy)".into(),
     };
-    format!("Method: {method}. Noise path: {}.", noise.description)
+    let weighting = match d.weighting {
+        ltvid_estimator::BinWeighting::OutputError => {
+            "output error (Sanathanan-Koerner over log-frequency)"
+        }
+        _ => "residual (IWLS)",
+    };
+    format!(
+        "Method: {method}. Bin weighting: {weighting}. Noise path: {}.",
+        noise.description
+    )
 }
 
 #[cfg(test)]

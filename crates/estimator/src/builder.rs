@@ -49,8 +49,12 @@ pub enum Method {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum BinWeighting {
-    /// IWLS: each bin by the inverse of the local mean of the squared residual (the paper's).
+    /// [`BinWeighting::Residual`] without input dynamics (`nb = 0`, the paper's
+    /// structures), [`BinWeighting::OutputError`] with them (`nb >= 1`: impedances and
+    /// other responses over decades).
     #[default]
+    Auto,
+    /// IWLS: each bin by the inverse of the local mean of the squared residual (the paper's).
     Residual,
     /// The output error (Sanathanan-Koerner): each bin by `c_k / mean_t |A(t, jw_k)|^2`
     /// from the previous estimate (first `c_k / |w_k|^(2 na)`), with `c_k = 1 / f_k` (a
@@ -115,7 +119,7 @@ impl Default for LtvEstimatorBuilder {
             method: Method::Gtls,
             feedback: Feedback::Open,
             sandwich: true,
-            weighting: BinWeighting::Residual,
+            weighting: BinWeighting::Auto,
         }
     }
 }
@@ -216,7 +220,8 @@ impl LtvEstimatorBuilder {
         self.feedback = feedback;
         self
     }
-    /// How the bins are weighted (default [`BinWeighting::Residual`], the paper's IWLS).
+    /// How the bins are weighted (default [`BinWeighting::Auto`]: residual for `nb = 0`,
+    /// output error for `nb >= 1`).
     pub fn weighting(mut self, weighting: BinWeighting) -> Self {
         self.weighting = weighting;
         self
@@ -308,7 +313,11 @@ impl LtvEstimatorBuilder {
             method: self.method,
             feedback: self.feedback,
             sandwich: self.sandwich,
-            weighting: self.weighting,
+            weighting: match self.weighting {
+                BinWeighting::Auto if self.nb == 0 => BinWeighting::Residual,
+                BinWeighting::Auto => BinWeighting::OutputError,
+                chosen => chosen,
+            },
         })
     }
 }
@@ -332,6 +341,7 @@ pub struct LtvEstimator {
     pub(crate) method: Method,
     pub(crate) feedback: Feedback,
     pub(crate) sandwich: bool,
+    /// Never `Auto`: resolved by `build`.
     pub(crate) weighting: BinWeighting,
 }
 
@@ -344,6 +354,11 @@ impl LtvEstimator {
     /// The solution method.
     pub fn method(&self) -> Method {
         self.method
+    }
+
+    /// The bin weighting in use (`Auto` resolved).
+    pub fn weighting(&self) -> BinWeighting {
+        self.weighting
     }
 
     /// True when the prior std is tuned (not fixed by the user).

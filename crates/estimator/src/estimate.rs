@@ -16,6 +16,8 @@ use crate::spectra::{Spectra, smooth_column, transient_column};
 pub struct Diagnostics {
     /// The solution method.
     pub method: Method,
+    /// The bin weighting used (`Auto` resolved).
+    pub weighting: crate::builder::BinWeighting,
     /// IWLS reweighted solves done after the first.
     pub iwls_iterations: usize,
     /// True when IWLS stopped on the tolerance (or none was asked for).

@@ -110,6 +110,7 @@ impl LtvEstimator {
         let omega = ls.tuned.omega;
         let mut diagnostics = Diagnostics {
             method: self.method,
+            weighting: self.weighting,
             iwls_iterations: ls.iterations,
             converged: ls.converged,
             last_relative_change: ls.last_change,
@@ -185,7 +186,7 @@ impl LtvEstimator {
             .map(|i| record_s * i as f64 / (TRAJECTORY_POINTS - 1) as f64)
             .collect();
         let mut w0 = match self.weighting {
-            BinWeighting::Residual => vec![1.0; problem.rhs.len()],
+            BinWeighting::Residual | BinWeighting::Auto => vec![1.0; problem.rhs.len()],
             BinWeighting::OutputError => {
                 output_error_weights(self, problem, basis, spectra, None, &times)
             }
@@ -200,10 +201,13 @@ impl LtvEstimator {
         let mut trajectories = coefficient_trajectories(self, problem, basis, &solution.x, &times);
         for _ in 0..self.iwls_iterations {
             let (weights, fixed_omega) = match self.weighting {
-                BinWeighting::Residual => match self.residual_weights(problem, &solution.x) {
-                    Some(next) => next,
-                    None => break, // an exact fit: nothing to reweight
-                },
+                // (`Auto` is resolved by the builder; taken as residual here.)
+                BinWeighting::Residual | BinWeighting::Auto => {
+                    match self.residual_weights(problem, &solution.x) {
+                        Some(next) => next,
+                        None => break, // an exact fit: nothing to reweight
+                    }
+                }
                 BinWeighting::OutputError => (
                     output_error_weights(self, problem, basis, spectra, Some(&solution.x), &times),
                     None,
