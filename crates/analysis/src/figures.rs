@@ -67,13 +67,17 @@ pub struct Figure {
     pub size: (u32, u32),
 }
 
-const PALETTE: [RGBColor; 6] = [
+/// Series colours by index (the first six as before; eight, so that the seven curves of
+/// a Nyquist figure are told apart).
+const PALETTE: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
     RGBColor(120, 120, 120),
     RGBColor(255, 127, 14),
     RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(23, 190, 207),
 ];
 
 static FONT: Once = Once::new();
