@@ -147,16 +147,14 @@ pub struct ModelConfig {
     /// Time-varying coefficients (default none).
     #[serde(default)]
     pub varying: Vec<String>,
-    /// The coefficient fixed to 1 (default `b0`).
-    #[serde(default = "default_fixed")]
-    pub fixed: String,
+    /// The coefficient fixed to 1 (default `b0` for `nb = 0`, the leading `a<na>` for
+    /// `nb >= 1`; report.md names the one used).
+    #[serde(default)]
+    pub fixed: Option<String>,
 }
 
 fn default_na() -> usize {
     2
-}
-fn default_fixed() -> String {
-    "b0".into()
 }
 
 /// `[estimator]`.

@@ -266,7 +266,8 @@ fn noise_line(run: &RunOutput) -> String {
         _ => "residual (IWLS)",
     };
     format!(
-        "Method: {method}. Bin weighting: {weighting}. Noise path: {}.",
+        "Method: {method}. Bin weighting: {weighting}. Fixed to 1: {}. Noise path: {}.",
+        run.estimate.fixed(),
         noise.description
     )
 }

@@ -122,7 +122,7 @@ fn estimator(config: &ExperimentConfig, feedback: Feedback) -> Result<LtvEstimat
         .feedback(feedback)
         .orders(config.model.na, config.model.nb)
         .varying(config.model.varying.iter())
-        .fixed(&config.model.fixed)
+        .fixed_if(config.model.fixed.as_deref())
         .band_hz(e.band_hz[0], e.band_hz[1])
         .length_scale(to_hyper(e.length_scale_s))
         .prior(to_hyper(e.prior_std))

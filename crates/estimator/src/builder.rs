@@ -78,7 +78,7 @@ pub struct LtvEstimatorBuilder {
     na: usize,
     nb: usize,
     varying: Vec<String>,
-    fixed: String,
+    fixed: Option<String>,
     band_hz: Option<[f64; 2]>,
     length_scale: Hyper,
     prior_std: Hyper,
@@ -103,7 +103,7 @@ impl Default for LtvEstimatorBuilder {
             na: 2,
             nb: 0,
             varying: Vec::new(),
-            fixed: "b0".into(),
+            fixed: None,
             band_hz: None,
             length_scale: Hyper::Auto,
             prior_std: Hyper::Auto,
@@ -136,9 +136,12 @@ impl LtvEstimatorBuilder {
         self.varying = names.into_iter().map(|s| s.as_ref().to_string()).collect();
         self
     }
-    /// The coefficient fixed to 1 (default `"b0"`).
+    /// The coefficient fixed to 1. Default: `"b0"` for `nb = 0` (the paper's structures),
+    /// the leading output coefficient `"a<na>"` for `nb >= 1` (a monic `A`: with `b0 = 1`
+    /// a strongly varying leading coefficient distorts the normalisation of a
+    /// wide-dynamic-range response).
     pub fn fixed(mut self, name: &str) -> Self {
-        self.fixed = name.to_string();
+        self.fixed = Some(name.to_string());
         self
     }
     /// The band `[f_min, f_max]` in Hz (required).
@@ -150,6 +153,13 @@ impl LtvEstimatorBuilder {
     pub fn length_scale_s(mut self, length_scale_s: f64) -> Self {
         self.length_scale = Hyper::Fixed(length_scale_s);
         self
+    }
+    /// [`LtvEstimatorBuilder::fixed`] when given, else the default.
+    pub fn fixed_if(self, name: Option<&str>) -> Self {
+        match name {
+            Some(name) => self.fixed(name),
+            None => self,
+        }
     }
     /// Length scale fixed or `Hyper::Auto`.
     pub fn length_scale(mut self, length_scale: Hyper) -> Self {
@@ -247,7 +257,11 @@ impl LtvEstimatorBuilder {
                 });
             }
         }
-        let structure = ModelStructure::new(self.na, self.nb, &self.varying, &self.fixed)?;
+        let fixed = self.fixed.clone().unwrap_or_else(|| match self.nb {
+            0 => "b0".to_string(),
+            _ => format!("a{}", self.na),
+        });
+        let structure = ModelStructure::new(self.na, self.nb, &self.varying, &fixed)?;
         for (what, value, limit) in [
             ("iwls_iterations", self.iwls_iterations, MAX_IWLS_ITERATIONS),
             (

@@ -160,3 +160,34 @@ fn a_third_order_output() {
         "{errors:?}"
     );
 }
+
+#[test]
+fn with_input_dynamics_the_default_normalisation_is_a_monic_output() {
+    // nb >= 1 without `fixed`: a1 = 1 is fixed (not b0), and B/A is the truth's.
+    let (a0, b0) = (slow(2.0, 0.5, 0.0), slow(1.5, 0.4, 1.0));
+    let data = record(
+        vec![Box::new(a0), constant(0.5)],
+        vec![Box::new(b0), constant(1.0)],
+    );
+    let estimate = LtvEstimator::builder()
+        .orders(1, 1)
+        .varying(["a0", "b0"])
+        .band_hz(0.02, 4.0)
+        .length_scale_s(80.0)
+        .build()
+        .unwrap()
+        .fit(&data.0, &data.1, TS)
+        .unwrap();
+    assert_eq!(estimate.fixed().to_string(), "a1");
+    for t in [100.0, 200.0, 300.0] {
+        // B/A at s = j: (j + b0) / (0.5 j + a0).
+        let s = num_complex::Complex64::new(0.0, 1.0);
+        let c = |name: &str| estimate.coefficient(name, t).unwrap();
+        let ours = (c("b1") * s + c("b0")) / (c("a1") * s + c("a0"));
+        let truth = (s + b0(t)) / (0.5 * s + a0(t));
+        assert!(
+            (ours - truth).norm() < 1e-4 * truth.norm(),
+            "{ours} vs {truth}"
+        );
+    }
+}
