@@ -7,7 +7,7 @@
 //! - [`multisine`]: `r(t) = sum_l A_l cos(2 pi f_l t + phi_l)` on a grid `f_l = k_l / T_ms`;
 //!   line selection (all, odd, random-odd, random count), phases (random, Schroeder,
 //!   crest-factor optimised, see [`crest`]), exact continuous-time value and derivative.
-//! - [`detrend`]: `x ~ c0 + c1 t + K slow (co)sines`, `K` fixed or chosen by BIC.
+//! - [`detrend()`]: `x ~ c0 + c1 t + K slow (co)sines`, `K` fixed or chosen by BIC.
 //! - [`dft`]: planned real FFTs (`X(k) = sum x[n] exp(-j 2 pi k n / N)`), bins of a band,
 //!   excited and non-excited bins of a periodic multisine.
 //!

@@ -18,7 +18,7 @@
 //! **Truth.** Along the slow trajectory (the DC-only run), the frozen small-signal impedance
 //! is `Z(jw, t) = -(C (jw I - A(t))^-1 B + D)` from the Jacobian `(A, B, C, D)` of the state
 //! equations (the sign makes `Z` the impedance seen by a discharge current:
-//! `v~ = -Z i~`). [`BatteryExperiment::frozen_impedance`] evaluates it; a test checks it
+//! `v~ = -Z i~`). [`BatteryRecord::frozen_impedance`] evaluates it; a test checks it
 //! against a small-signal finite-difference simulation.
 
 use std::f64::consts::PI;
