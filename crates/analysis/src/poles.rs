@@ -171,16 +171,23 @@ pub fn root_std(ascending: &[f64], cov: &[Vec<f64>], p: Complex64) -> Result<(f6
     let g: Vec<Complex64> = (0..ascending.len())
         .map(|n| -p.powu(n as u32) / derivative)
         .collect();
+    Ok(linearised_std(&g, cov))
+}
+
+/// `(std Re q, std Im q)` of a complex quantity `q` with gradient `g` (complex, over real
+/// coefficients) and coefficient covariance `cov`: `sqrt(Re(g)' cov Re(g))` and
+/// `sqrt(Im(g)' cov Im(g))`. Shared by the frozen poles and the frozen responses.
+pub(crate) fn linearised_std(g: &[Complex64], cov: &[Vec<f64>]) -> (f64, f64) {
     let quad = |part: &dyn Fn(Complex64) -> f64| -> f64 {
         let mut acc = 0.0;
-        for i in 0..g.len() {
-            for j in 0..g.len() {
-                acc += part(g[i]) * cov[i][j] * part(g[j]);
+        for (i, gi) in g.iter().enumerate() {
+            for (j, gj) in g.iter().enumerate() {
+                acc += part(*gi) * cov[i][j] * part(*gj);
             }
         }
         acc.max(0.0).sqrt()
     };
-    Ok((quad(&|z| z.re), quad(&|z| z.im)))
+    (quad(&|z| z.re), quad(&|z| z.im))
 }
 
 /// Frozen poles of an estimate on a time grid, tracked, with their std.

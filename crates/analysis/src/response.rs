@@ -16,7 +16,7 @@ use num_complex::Complex64;
 use ltvid_estimator::LtvEstimate;
 
 use crate::error::{AnalysisError, Result, check_finite};
-use crate::poles::{input_polynomial, output_polynomial};
+use crate::poles::{input_polynomial, linearised_std, output_polynomial};
 
 /// One value of a frozen response with its posterior std.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -74,21 +74,13 @@ pub fn frozen_response(
                 .chain((0..=nb).map(|m| s.powu(m as u32) / a_s))
                 .map(|d| d * sign)
                 .collect();
-            let quad = |part: &dyn Fn(Complex64) -> f64| -> f64 {
-                let mut acc = 0.0;
-                for (i, gi) in gradient.iter().enumerate() {
-                    for (j, gj) in gradient.iter().enumerate() {
-                        acc += part(*gi) * covariance[i][j] * part(*gj);
-                    }
-                }
-                acc.max(0.0).sqrt()
-            };
+            let (std_re, std_im) = linearised_std(&gradient, &covariance);
             out.push(FrozenValue {
                 t_s: t,
                 f_hz: f,
                 value: g * sign,
-                std_re: quad(&|z| z.re),
-                std_im: quad(&|z| z.im),
+                std_re,
+                std_im,
             });
         }
     }
