@@ -2,14 +2,18 @@
 //! file, simulate or load the data, detrend, estimate, analyse, and write the outputs of
 //! `docs/experiment.md` atomically.
 
+pub mod analyse;
 pub mod config;
 pub mod data;
+pub mod detrend;
 pub mod figures;
+mod locate;
 pub mod noise;
 pub mod outputs;
 pub mod report;
 pub mod run;
 pub mod staging;
+pub mod truth;
 pub mod warnings;
 
 pub use config::ExperimentConfig;

@@ -5,47 +5,18 @@ use std::time::Instant;
 
 use num_complex::Complex64;
 
-use ltvid_analysis::{
-    Boundary, LpvFit, PoleTracks, Simulator, band_pass, fit_fourier, fit_on_band, fit_polynomial,
-    frozen_poles, frozen_zeros,
-};
+use ltvid_analysis::{LpvFit, PoleTracks};
 use ltvid_estimator::{Feedback, Hyper, LtvEstimate, LtvEstimator};
-use ltvid_signals::{TrendTerms, detrend};
-use ltvid_sim::{Diagnostics as SimDiagnostics, Truth};
 
 use super::PipelineError;
-use super::config::{AutoOr, DetrendMode, ExperimentConfig, SchedulingKind};
+use super::analyse::{analyse, impedance, lpv_fits, output_grid};
+use super::config::{AutoOr, ExperimentConfig};
 use super::data::read_csv;
+use super::detrend::detrend_pair;
 use super::noise::{NoisePath, noise_path};
+use super::truth::truth_errors;
+pub use super::truth::{SimulatedTruth, TruthErrors};
 use super::warnings::{self, ResultView, Warning};
-
-/// The truth of a simulated experiment, on the record.
-#[derive(Debug, Clone)]
-pub struct SimulatedTruth {
-    /// `"pendulum"` or `"rrr_joint"`.
-    pub system: &'static str,
-    /// The simulator's truth.
-    pub truth: Truth,
-    /// The reference.
-    pub r: Vec<f64>,
-    /// Simulator diagnostics.
-    pub diagnostics: SimDiagnostics,
-}
-
-/// Errors of the estimate against the truth (simulations only).
-#[derive(Debug, Clone, PartialEq)]
-pub struct TruthErrors {
-    /// Per coefficient `(name, error)`: relative error for constants, RMS error over the
-    /// middle 80 % relative to `max |truth|` for varying ones.
-    pub coefficients: Vec<(String, f64, bool)>,
-    /// Median distance of the frozen poles to the true slow-trajectory poles over the
-    /// middle 80 %, relative to `pole_scale`.
-    pub poles_median: f64,
-    /// `sqrt(max |a0| / a2)` of the truth (for the pendulum `sqrt(g / l)`).
-    pub pole_scale: f64,
-    /// Per constant coefficient `(name, (estimate - truth) / posterior std)`.
-    pub z_scores: Vec<(String, f64)>,
-}
 
 /// Everything a run produced.
 pub struct RunOutput {
@@ -137,44 +108,6 @@ fn estimator(config: &ExperimentConfig, feedback: Feedback) -> Result<LtvEstimat
         .map_err(|err| PipelineError::Config(format!("[model]/[estimator]: {err}")))
 }
 
-type Detrended = (
-    Vec<f64>,
-    Vec<f64>,
-    Option<(Vec<f64>, Vec<f64>)>,
-    Option<usize>,
-);
-
-fn detrend_pair(
-    config: &ExperimentConfig,
-    u: &[f64],
-    y: &[f64],
-    ts: f64,
-) -> Result<Detrended, PipelineError> {
-    match config.detrend.mode {
-        DetrendMode::LargeSignal => Ok((u.to_vec(), y.to_vec(), None, None)),
-        DetrendMode::SmallSignal => {
-            let terms = match config.detrend.terms {
-                AutoOr::Value(k) => TrendTerms::Fixed(k),
-                AutoOr::Auto => TrendTerms::Auto {
-                    max: config.detrend.max_terms,
-                },
-            };
-            let lowest = Some(config.estimator.band_hz[0]);
-            let du = detrend(u, ts, terms, lowest)
-                .map_err(|e| PipelineError::Config(format!("[detrend] input: {e}")))?;
-            let dy = detrend(y, ts, terms, lowest)
-                .map_err(|e| PipelineError::Config(format!("[detrend] output: {e}")))?;
-            let k = du.terms.max(dy.terms);
-            Ok((
-                du.detrended,
-                dy.detrended,
-                Some((du.trend, dy.trend)),
-                Some(k),
-            ))
-        }
-    }
-}
-
 /// The record of a run, simulated or read.
 struct Loaded {
     ts: f64,
@@ -245,160 +178,6 @@ fn check_record(config: &ExperimentConfig, samples: usize, ts: f64) -> Result<()
         )));
     }
     Ok(())
-}
-
-/// What the analysis stage produces.
-struct Analysed {
-    grid: Vec<usize>,
-    coefficients: Vec<(String, Vec<f64>, Vec<f64>)>,
-    poles: PoleTracks,
-    zeros: Vec<Vec<Complex64>>,
-    fit_estimation: Option<f64>,
-    fit_validation: Option<f64>,
-    simulated: (Vec<f64>, Vec<f64>),
-}
-
-/// Sample indices of the output grid: `points` (at most the record's samples), evenly
-/// spread; a warning when the request was clamped.
-fn output_grid(config: &ExperimentConfig, n: usize, warnings: &mut Vec<Warning>) -> Vec<usize> {
-    let points = config.analysis.output_points.min(n);
-    if points < config.analysis.output_points {
-        warnings.push(Warning {
-            code: "output_points_clamped",
-            message: format!(
-                "[analysis] output_points = {} exceeds the {n} samples: the outputs hold {n} points",
-                config.analysis.output_points
-            ),
-        });
-    }
-    (0..points).map(|i| i * (n - 1) / (points - 1)).collect()
-}
-
-/// Coefficients, frozen poles and zeros on the grid; the frequency-domain simulation and
-/// its fits on the estimation record and (simulations) on a validation record.
-fn analyse(
-    config: &ExperimentConfig,
-    estimate: &LtvEstimate,
-    (u_used, y_used): (&[f64], &[f64]),
-    grid: Vec<usize>,
-    ts: f64,
-) -> Result<Analysed, PipelineError> {
-    let grid_t: Vec<f64> = grid.iter().map(|i| *i as f64 * ts).collect();
-    let mut coefficients = Vec::new();
-    for name in estimate.names() {
-        let values = grid_t
-            .iter()
-            .map(|s| estimate.coefficient(&name, *s))
-            .collect::<Result<Vec<_>, _>>();
-        let stds = grid_t
-            .iter()
-            .map(|s| estimate.coefficient_std(&name, *s))
-            .collect::<Result<Vec<_>, _>>();
-        let (values, stds) = (values.map_err(analysis_err)?, stds.map_err(analysis_err)?);
-        coefficients.push((name, values, stds));
-    }
-    let poles = frozen_poles(estimate, &grid_t).map_err(analysis_err)?;
-    let zeros = if config.model.nb > 0 {
-        frozen_zeros(estimate, &grid_t).map_err(analysis_err)?
-    } else {
-        Vec::new()
-    };
-    let simulator = Simulator::new(estimate).map_err(analysis_err)?;
-    let simulation = simulator
-        .simulate(u_used, Boundary::FromEstimate)
-        .map_err(analysis_err)?;
-    let small_signal = config.detrend.mode == DetrendMode::SmallSignal;
-    let fit_estimation = if small_signal {
-        Some(fit_on_band(estimate, y_used, &simulation).map_err(analysis_err)?)
-    } else {
-        None
-    };
-    let measured_band = band_pass(estimate, y_used).map_err(analysis_err)?;
-    let fit_validation = match (&config.simulate, config.analysis.validation && small_signal) {
-        (Some(experiment), true) => {
-            let mut other = experiment.clone();
-            let spec = other.multisine_mut();
-            spec.seed = spec.seed.wrapping_add(1000);
-            let record = other
-                .simulate()
-                .map_err(|source| PipelineError::Simulation {
-                    context: "validation record",
-                    source,
-                })?;
-            let (uv, yv, _, _) = detrend_pair(config, &record.u, &record.y, record.ts)?;
-            let sim = simulator
-                .simulate(&uv, Boundary::FitOn(&yv))
-                .map_err(analysis_err)?;
-            Some(fit_on_band(estimate, &yv, &sim).map_err(analysis_err)?)
-        }
-        _ => None,
-    };
-    Ok(Analysed {
-        grid,
-        coefficients,
-        poles,
-        zeros,
-        fit_estimation,
-        fit_validation,
-        simulated: (measured_band, simulation.output),
-    })
-}
-
-/// LPV Fourier fits of the varying coefficients against the scheduling signal: its slow
-/// part when it is the output and was detrended (the coefficients are functions of the
-/// setpoint, and the small signal on the raw angle would bias the fit: errors in the
-/// regressor).
-fn lpv_fits(
-    config: &ExperimentConfig,
-    estimate: &LtvEstimate,
-    trends: &Option<(Vec<f64>, Vec<f64>)>,
-    scheduling: &[f64],
-) -> Result<Vec<(String, LpvFit)>, PipelineError> {
-    let own_output = config
-        .data
-        .as_ref()
-        .is_none_or(|d| d.scheduling.as_ref().is_none_or(|s| *s == d.output));
-    let lpv_signal = match (trends, own_output) {
-        (Some((_, y_trend)), true) => y_trend,
-        _ => scheduling,
-    };
-    let step = (scheduling.len() / 4000).max(1);
-    let mut lpv = Vec::new();
-    for name in &config.model.varying {
-        let series = estimate
-            .sampled_coefficient(name, 0)
-            .map_err(analysis_err)?;
-        let p: Vec<f64> = lpv_signal.iter().step_by(step).copied().collect();
-        let a: Vec<f64> = series.iter().step_by(step).copied().collect();
-        let max = config.analysis.lpv_max_harmonics;
-        let fit = match config.scheduling_kind() {
-            SchedulingKind::Angle => fit_fourier(&p, &a, max),
-            SchedulingKind::Linear => fit_polynomial(&p, &a, max),
-        };
-        lpv.push((name.clone(), fit.map_err(analysis_err)?));
-    }
-    Ok(lpv)
-}
-
-/// The frozen response for `impedance.csv`: 7 times evenly over the middle 80 % of the
-/// record and 30 log-spaced frequencies over the band (empty unless asked for).
-fn impedance(
-    config: &ExperimentConfig,
-    estimate: &LtvEstimate,
-) -> Result<Vec<ltvid_analysis::FrozenValue>, PipelineError> {
-    let Some(sign) = config.analysis.impedance else {
-        return Ok(Vec::new());
-    };
-    let duration = estimate.duration_s();
-    let times: Vec<f64> = (0..7)
-        .map(|k| duration * (0.1 + 0.8 * k as f64 / 6.0))
-        .collect();
-    let [f_min, f_max] = config.estimator.band_hz;
-    let frequencies: Vec<f64> = (0..30)
-        .map(|k| f_min * (f_max / f_min).powf(k as f64 / 29.0))
-        .collect();
-    ltvid_analysis::frozen_response(estimate, &times, &frequencies, sign.sign())
-        .map_err(analysis_err)
 }
 
 /// An error after the signal checks, led by the warnings that explain it (data that cannot
@@ -531,79 +310,4 @@ pub fn run_experiment(
         warnings,
         impedance,
     })
-}
-
-fn analysis_err(e: impl Into<ltvid_analysis::AnalysisError>) -> PipelineError {
-    PipelineError::Analysis {
-        cause: None,
-        source: e.into(),
-    }
-}
-
-fn truth_errors(
-    estimate: &LtvEstimate,
-    truth: &SimulatedTruth,
-    poles: &PoleTracks,
-    grid: &[usize],
-    ts: f64,
-) -> TruthErrors {
-    let truth = &truth.truth;
-    let n = truth.y_slow.len();
-    let (lo, hi) = (n / 10, n - n / 10);
-    let mut coefficients = Vec::new();
-    let mut z_scores = Vec::new();
-    let (na, _) = estimate.orders();
-    for order in 0..=na.min(2) {
-        let name = format!("a{order}");
-        let series = &truth.coefficients[order];
-        let varying = estimate.is_varying(&name).unwrap_or(false);
-        if varying {
-            let scale = series.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let se: f64 = (lo..hi)
-                .map(|i| {
-                    (estimate
-                        .coefficient(&name, i as f64 * ts)
-                        .unwrap_or(f64::NAN)
-                        - series[i])
-                        .powi(2)
-                })
-                .sum();
-            coefficients.push((name, (se / (hi - lo) as f64).sqrt() / scale, true));
-        } else {
-            let mean = series[lo..hi].iter().sum::<f64>() / (hi - lo) as f64;
-            let value = estimate.coefficient(&name, 0.0).unwrap_or(f64::NAN);
-            let std = estimate.coefficient_std(&name, 0.0).unwrap_or(f64::NAN);
-            z_scores.push((name.clone(), (value - mean) / std));
-            coefficients.push((name, (value - mean) / mean, false));
-        }
-    }
-    let a0_max = truth.coefficients[0]
-        .iter()
-        .fold(0.0f64, |m, v| m.max(v.abs()));
-    let a2_mean = truth.coefficients[2].iter().sum::<f64>() / n as f64;
-    let pole_scale = (a0_max / a2_mean).sqrt();
-    let mut distances = Vec::new();
-    for (g, i) in grid.iter().enumerate() {
-        if *i < lo || *i >= hi {
-            continue;
-        }
-        for branch in &poles.branches {
-            let p: Complex64 = branch[g];
-            let d = truth.poles[*i]
-                .iter()
-                .map(|q| (p - q).norm())
-                .fold(f64::INFINITY, f64::min);
-            distances.push(d / pole_scale);
-        }
-    }
-    distances.sort_by(f64::total_cmp);
-    TruthErrors {
-        coefficients,
-        poles_median: distances
-            .get(distances.len() / 2)
-            .copied()
-            .unwrap_or(f64::NAN),
-        pole_scale,
-        z_scores,
-    }
 }

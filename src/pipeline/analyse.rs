@@ -1,0 +1,181 @@
+//! The analysis stage: coefficients, frozen poles, zeros and responses on the output grid,
+//! the frequency-domain simulation and its fits, and the LPV fits.
+
+use num_complex::Complex64;
+
+use ltvid_analysis::{
+    Boundary, LpvFit, PoleTracks, Simulator, band_pass, fit_fourier, fit_on_band, fit_polynomial,
+    frozen_poles, frozen_zeros,
+};
+use ltvid_estimator::LtvEstimate;
+
+use super::PipelineError;
+use super::config::{DetrendMode, ExperimentConfig, SchedulingKind};
+use super::detrend::detrend_pair;
+use super::warnings::Warning;
+
+/// What the analysis stage produces.
+pub(crate) struct Analysed {
+    pub(crate) grid: Vec<usize>,
+    pub(crate) coefficients: Vec<(String, Vec<f64>, Vec<f64>)>,
+    pub(crate) poles: PoleTracks,
+    pub(crate) zeros: Vec<Vec<Complex64>>,
+    pub(crate) fit_estimation: Option<f64>,
+    pub(crate) fit_validation: Option<f64>,
+    pub(crate) simulated: (Vec<f64>, Vec<f64>),
+}
+
+/// Sample indices of the output grid: `points` (at most the record's samples), evenly
+/// spread; a warning when the request was clamped.
+pub(crate) fn output_grid(
+    config: &ExperimentConfig,
+    n: usize,
+    warnings: &mut Vec<Warning>,
+) -> Vec<usize> {
+    let points = config.analysis.output_points.min(n);
+    if points < config.analysis.output_points {
+        warnings.push(Warning {
+            code: "output_points_clamped",
+            message: format!(
+                "[analysis] output_points = {} exceeds the {n} samples: the outputs hold {n} points",
+                config.analysis.output_points
+            ),
+        });
+    }
+    (0..points).map(|i| i * (n - 1) / (points - 1)).collect()
+}
+
+/// Coefficients, frozen poles and zeros on the grid; the frequency-domain simulation and
+/// its fits on the estimation record and (simulations) on a validation record.
+pub(crate) fn analyse(
+    config: &ExperimentConfig,
+    estimate: &LtvEstimate,
+    (u_used, y_used): (&[f64], &[f64]),
+    grid: Vec<usize>,
+    ts: f64,
+) -> Result<Analysed, PipelineError> {
+    let grid_t: Vec<f64> = grid.iter().map(|i| *i as f64 * ts).collect();
+    let mut coefficients = Vec::new();
+    for name in estimate.names() {
+        let values = grid_t
+            .iter()
+            .map(|s| estimate.coefficient(&name, *s))
+            .collect::<Result<Vec<_>, _>>();
+        let stds = grid_t
+            .iter()
+            .map(|s| estimate.coefficient_std(&name, *s))
+            .collect::<Result<Vec<_>, _>>();
+        let (values, stds) = (values.map_err(analysis_err)?, stds.map_err(analysis_err)?);
+        coefficients.push((name, values, stds));
+    }
+    let poles = frozen_poles(estimate, &grid_t).map_err(analysis_err)?;
+    let zeros = if config.model.nb > 0 {
+        frozen_zeros(estimate, &grid_t).map_err(analysis_err)?
+    } else {
+        Vec::new()
+    };
+    let simulator = Simulator::new(estimate).map_err(analysis_err)?;
+    let simulation = simulator
+        .simulate(u_used, Boundary::FromEstimate)
+        .map_err(analysis_err)?;
+    let small_signal = config.detrend.mode == DetrendMode::SmallSignal;
+    let fit_estimation = if small_signal {
+        Some(fit_on_band(estimate, y_used, &simulation).map_err(analysis_err)?)
+    } else {
+        None
+    };
+    let measured_band = band_pass(estimate, y_used).map_err(analysis_err)?;
+    let fit_validation = match (&config.simulate, config.analysis.validation && small_signal) {
+        (Some(experiment), true) => {
+            let mut other = experiment.clone();
+            let spec = other.multisine_mut();
+            spec.seed = spec.seed.wrapping_add(1000);
+            let record = other
+                .simulate()
+                .map_err(|source| PipelineError::Simulation {
+                    context: "validation record",
+                    source,
+                })?;
+            let (uv, yv, _, _) = detrend_pair(config, &record.u, &record.y, record.ts)?;
+            let sim = simulator
+                .simulate(&uv, Boundary::FitOn(&yv))
+                .map_err(analysis_err)?;
+            Some(fit_on_band(estimate, &yv, &sim).map_err(analysis_err)?)
+        }
+        _ => None,
+    };
+    Ok(Analysed {
+        grid,
+        coefficients,
+        poles,
+        zeros,
+        fit_estimation,
+        fit_validation,
+        simulated: (measured_band, simulation.output),
+    })
+}
+
+/// LPV Fourier fits of the varying coefficients against the scheduling signal: its slow
+/// part when it is the output and was detrended (the coefficients are functions of the
+/// setpoint, and the small signal on the raw angle would bias the fit: errors in the
+/// regressor).
+pub(crate) fn lpv_fits(
+    config: &ExperimentConfig,
+    estimate: &LtvEstimate,
+    trends: &Option<(Vec<f64>, Vec<f64>)>,
+    scheduling: &[f64],
+) -> Result<Vec<(String, LpvFit)>, PipelineError> {
+    let own_output = config
+        .data
+        .as_ref()
+        .is_none_or(|d| d.scheduling.as_ref().is_none_or(|s| *s == d.output));
+    let lpv_signal = match (trends, own_output) {
+        (Some((_, y_trend)), true) => y_trend,
+        _ => scheduling,
+    };
+    let step = (scheduling.len() / 4000).max(1);
+    let mut lpv = Vec::new();
+    for name in &config.model.varying {
+        let series = estimate
+            .sampled_coefficient(name, 0)
+            .map_err(analysis_err)?;
+        let p: Vec<f64> = lpv_signal.iter().step_by(step).copied().collect();
+        let a: Vec<f64> = series.iter().step_by(step).copied().collect();
+        let max = config.analysis.lpv_max_harmonics;
+        let fit = match config.scheduling_kind() {
+            SchedulingKind::Angle => fit_fourier(&p, &a, max),
+            SchedulingKind::Linear => fit_polynomial(&p, &a, max),
+        };
+        lpv.push((name.clone(), fit.map_err(analysis_err)?));
+    }
+    Ok(lpv)
+}
+
+/// The frozen response for `impedance.csv`: 7 times evenly over the middle 80 % of the
+/// record and 30 log-spaced frequencies over the band (empty unless asked for).
+pub(crate) fn impedance(
+    config: &ExperimentConfig,
+    estimate: &LtvEstimate,
+) -> Result<Vec<ltvid_analysis::FrozenValue>, PipelineError> {
+    let Some(sign) = config.analysis.impedance else {
+        return Ok(Vec::new());
+    };
+    let duration = estimate.duration_s();
+    let times: Vec<f64> = (0..7)
+        .map(|k| duration * (0.1 + 0.8 * k as f64 / 6.0))
+        .collect();
+    let [f_min, f_max] = config.estimator.band_hz;
+    let frequencies: Vec<f64> = (0..30)
+        .map(|k| f_min * (f_max / f_min).powf(k as f64 / 29.0))
+        .collect();
+    ltvid_analysis::frozen_response(estimate, &times, &frequencies, sign.sign())
+        .map_err(analysis_err)
+}
+
+/// An analysis failure, without a cause yet.
+pub(crate) fn analysis_err(e: impl Into<ltvid_analysis::AnalysisError>) -> PipelineError {
+    PipelineError::Analysis {
+        cause: None,
+        source: e.into(),
+    }
+}

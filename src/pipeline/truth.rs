@@ -1,0 +1,104 @@
+//! The truth of a simulated experiment and the errors of an estimate against it (the
+//! coefficients over the middle 80 %, the constants in posterior std, the frozen poles).
+
+use num_complex::Complex64;
+
+use ltvid_analysis::PoleTracks;
+use ltvid_estimator::LtvEstimate;
+use ltvid_sim::{Diagnostics as SimDiagnostics, Truth};
+
+/// The truth of a simulated experiment, on the record.
+#[derive(Debug, Clone)]
+pub struct SimulatedTruth {
+    /// `"pendulum"` or `"rrr_joint"`.
+    pub system: &'static str,
+    /// The simulator's truth.
+    pub truth: Truth,
+    /// The reference.
+    pub r: Vec<f64>,
+    /// Simulator diagnostics.
+    pub diagnostics: SimDiagnostics,
+}
+
+/// Errors of the estimate against the truth (simulations only).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TruthErrors {
+    /// Per coefficient `(name, error)`: relative error for constants, RMS error over the
+    /// middle 80 % relative to `max |truth|` for varying ones.
+    pub coefficients: Vec<(String, f64, bool)>,
+    /// Median distance of the frozen poles to the true slow-trajectory poles over the
+    /// middle 80 %, relative to `pole_scale`.
+    pub poles_median: f64,
+    /// `sqrt(max |a0| / a2)` of the truth (for the pendulum `sqrt(g / l)`).
+    pub pole_scale: f64,
+    /// Per constant coefficient `(name, (estimate - truth) / posterior std)`.
+    pub z_scores: Vec<(String, f64)>,
+}
+
+pub(crate) fn truth_errors(
+    estimate: &LtvEstimate,
+    truth: &SimulatedTruth,
+    poles: &PoleTracks,
+    grid: &[usize],
+    ts: f64,
+) -> TruthErrors {
+    let truth = &truth.truth;
+    let n = truth.y_slow.len();
+    let (lo, hi) = (n / 10, n - n / 10);
+    let mut coefficients = Vec::new();
+    let mut z_scores = Vec::new();
+    let (na, _) = estimate.orders();
+    for order in 0..=na.min(2) {
+        let name = format!("a{order}");
+        let series = &truth.coefficients[order];
+        let varying = estimate.is_varying(&name).unwrap_or(false);
+        if varying {
+            let scale = series.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let se: f64 = (lo..hi)
+                .map(|i| {
+                    (estimate
+                        .coefficient(&name, i as f64 * ts)
+                        .unwrap_or(f64::NAN)
+                        - series[i])
+                        .powi(2)
+                })
+                .sum();
+            coefficients.push((name, (se / (hi - lo) as f64).sqrt() / scale, true));
+        } else {
+            let mean = series[lo..hi].iter().sum::<f64>() / (hi - lo) as f64;
+            let value = estimate.coefficient(&name, 0.0).unwrap_or(f64::NAN);
+            let std = estimate.coefficient_std(&name, 0.0).unwrap_or(f64::NAN);
+            z_scores.push((name.clone(), (value - mean) / std));
+            coefficients.push((name, (value - mean) / mean, false));
+        }
+    }
+    let a0_max = truth.coefficients[0]
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    let a2_mean = truth.coefficients[2].iter().sum::<f64>() / n as f64;
+    let pole_scale = (a0_max / a2_mean).sqrt();
+    let mut distances = Vec::new();
+    for (g, i) in grid.iter().enumerate() {
+        if *i < lo || *i >= hi {
+            continue;
+        }
+        for branch in &poles.branches {
+            let p: Complex64 = branch[g];
+            let d = truth.poles[*i]
+                .iter()
+                .map(|q| (p - q).norm())
+                .fold(f64::INFINITY, f64::min);
+            distances.push(d / pole_scale);
+        }
+    }
+    distances.sort_by(f64::total_cmp);
+    TruthErrors {
+        coefficients,
+        poles_median: distances
+            .get(distances.len() / 2)
+            .copied()
+            .unwrap_or(f64::NAN),
+        pole_scale,
+        z_scores,
+    }
+}
