@@ -25,15 +25,25 @@ fn constant(value: f64) -> CoefficientFn<'static> {
     Box::new(move |_| value)
 }
 
-/// Simulate the ODE and write it as `dir/data.csv`.
-fn write_record(dir: &Path, a: Vec<CoefficientFn<'static>>, b: Vec<CoefficientFn<'static>>) {
+/// Simulate the ODE and write it as `dir/data.csv`, with `fourth(t)` in the `r` column.
+fn write_record(
+    dir: &Path,
+    a: Vec<CoefficientFn<'static>>,
+    b: Vec<CoefficientFn<'static>>,
+    fourth: impl Fn(f64) -> f64,
+) {
     let mut spec = MultisineSpec::new(100.0, [0.02, 4.0], 1.0);
     spec.lines = Some(150);
     spec.sample_rate_hz = 40.0;
     spec.seed = 5;
     let ms = spec.design().unwrap();
     let (u, y) = simulate_general_ltv(&GeneralLtv { a, b }, &ms, N, TS, 4).unwrap();
-    let rows: Vec<[f64; 4]> = (0..N).map(|i| [i as f64 * TS, u[i], y[i], 0.0]).collect();
+    let rows: Vec<[f64; 4]> = (0..N)
+        .map(|i| {
+            let t = i as f64 * TS;
+            [t, u[i], y[i], fourth(t)]
+        })
+        .collect();
     write_rows(&dir.join("data.csv"), &rows);
 }
 
@@ -76,6 +86,7 @@ fn third_order_frozen_poles_reach_poles_csv() {
         &dir,
         vec![Box::new(a0), constant(3.5), constant(3.0), constant(1.0)],
         vec![constant(1.0)],
+        |_| 0.0,
     );
     let out = dir.join("run");
     let text = csv_experiment(&dir.join("data.csv"), &out, |t| {
@@ -111,6 +122,7 @@ fn frozen_zeros_reach_zeros_csv() {
         &dir,
         vec![Box::new(a0), constant(0.5)],
         vec![Box::new(b0), constant(1.0)],
+        |_| 0.0,
     );
     let out = dir.join("run");
     let text = csv_experiment(&dir.join("data.csv"), &out, |t| {
@@ -152,20 +164,12 @@ fn a_linear_scheduling_variable_gets_a_polynomial_lpv_fit() {
     let dir = temp_dir("linear-scheduling");
     let record_s = N as f64 * TS;
     let a0 = move |t: f64| 2.0 + 0.5 * t / record_s;
-    let mut spec = MultisineSpec::new(100.0, [0.02, 4.0], 1.0);
-    spec.lines = Some(150);
-    spec.sample_rate_hz = 40.0;
-    spec.seed = 5;
-    let ms = spec.design().unwrap();
-    let ode = GeneralLtv {
-        a: vec![Box::new(a0), constant(0.5)],
-        b: vec![constant(1.0)],
-    };
-    let (u, y) = simulate_general_ltv(&ode, &ms, N, TS, 4).unwrap();
-    let rows: Vec<[f64; 4]> = (0..N)
-        .map(|i| [i as f64 * TS, u[i], y[i], i as f64 * TS / record_s])
-        .collect();
-    write_rows(&dir.join("data.csv"), &rows);
+    write_record(
+        &dir,
+        vec![Box::new(a0), constant(0.5)],
+        vec![constant(1.0)],
+        move |t| t / record_s,
+    );
     let text = csv_experiment(&dir.join("data.csv"), &dir.join("run"), |t| {
         t.replace(
             "[model]\nna = 2",
