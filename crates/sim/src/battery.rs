@@ -34,7 +34,6 @@ use serde::{Deserialize, Serialize};
 use ltvid_signals::{Multisine, MultisineSpec};
 
 use crate::error::{Result, SimError, check_non_negative, check_positive};
-use crate::general::input_derivative;
 use crate::reference::ReferenceTable;
 
 /// Thermal voltage `R T / F` at 25 degrees C, V.
@@ -360,9 +359,10 @@ impl BatteryExperiment {
         let slow = self.run(None, n)?;
         let dc = self.c_rate * self.cell.capacity_ah;
         let t: Vec<f64> = (0..n).map(|i| i as f64 * ts).collect();
-        let current: Vec<f64> = t
-            .iter()
-            .map(|t| dc + input_derivative(&multisine, 0, *t))
+        let current: Vec<f64> = multisine
+            .sample(self.sample_rate_hz, n)
+            .into_iter()
+            .map(|v| dc + v)
             .collect();
         let mut voltage: Vec<f64> = full
             .iter()
