@@ -1,17 +1,58 @@
 //! The battery stand-in through the estimator: frozen impedance `-B/A` against the truth
 //! at 7 states of charge. Run: `cargo run --release --example battery_impedance`.
 
-use ltvid::estimator::LtvEstimator;
+use ltvid::estimator::{BinWeighting, LtvEstimate, LtvEstimator, Method};
 use ltvid::signals::MultisineSpec;
-use ltvid::sim::BatteryExperiment;
+use ltvid::sim::{BatteryExperiment, BatteryRecord};
+
+/// The stand-in's experiment: 1C from 90 % over 2600 s at 20 Hz, a 0.15-A multisine on all
+/// lines of [0.005, 2] Hz (period 200 s).
+fn experiment() -> BatteryExperiment {
+    let mut spec = MultisineSpec::new(200.0, [0.005, 2.0], 0.15);
+    spec.sample_rate_hz = 20.0;
+    BatteryExperiment::new(spec)
+}
+
+/// Orders `(na, na)` with `fixed` = 1 and every other coefficient varying, on the band,
+/// length scale 260 s (a tenth of the record).
+fn fit(
+    record: &BatteryRecord,
+    na: usize,
+    fixed: &str,
+    weighting: BinWeighting,
+    method: Method,
+) -> Result<LtvEstimate, Box<dyn std::error::Error>> {
+    let varying: Vec<String> = (0..=na)
+        .map(|n| format!("a{n}"))
+        .chain((0..=na).map(|m| format!("b{m}")))
+        .filter(|c| c != fixed)
+        .collect();
+    Ok(LtvEstimator::builder()
+        .orders(na, na)
+        .fixed(fixed)
+        .varying(varying.iter())
+        .band_hz(0.005, 2.0)
+        .length_scale_s(260.0)
+        .weighting(weighting)
+        .method(method)
+        .build()?
+        .fit(&record.current, &record.voltage, record.ts)?)
+}
+
+/// 40 log-spaced frequencies over [0.005, 2] Hz.
+fn frequencies() -> Vec<f64> {
+    (0..40)
+        .map(|k| 0.005 * 400f64.powf(k as f64 / 39.0))
+        .collect()
+}
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     if args.get(1).map(String::as_str) == Some("mc") {
         let runs = args.get(2).map_or(10, |a| a.parse().unwrap());
         let method = match args.get(3).map(String::as_str) {
-            Some("ls") => ltvid::estimator::Method::Ls,
-            _ => ltvid::estimator::Method::Gtls,
+            Some("ls") => Method::Ls,
+            _ => Method::Gtls,
         };
         let noise_std = args.get(4).map_or(3.0e-5, |a| a.parse().unwrap());
         let na = args.get(5).map_or(3, |a| a.parse().unwrap());
@@ -20,43 +61,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let na: usize = args.get(1).map_or(2, |a| a.parse().unwrap());
     let fixed = args.get(2).cloned().unwrap_or("a2".into());
     let weighting = match args.get(3).map(String::as_str) {
-        Some("residual") => ltvid::estimator::BinWeighting::Residual,
-        _ => ltvid::estimator::BinWeighting::OutputError,
+        Some("residual") => BinWeighting::Residual,
+        _ => BinWeighting::OutputError,
     };
     let method = match args.get(4).map(String::as_str) {
-        Some("ls") => ltvid::estimator::Method::Ls,
-        _ => ltvid::estimator::Method::Gtls,
+        Some("ls") => Method::Ls,
+        _ => Method::Gtls,
     };
-    let mut spec = MultisineSpec::new(200.0, [0.005, 2.0], 0.15);
-    spec.sample_rate_hz = 20.0;
-    let experiment = BatteryExperiment::new(spec);
     let start = std::time::Instant::now();
-    let record = experiment.simulate()?;
+    let record = experiment().simulate()?;
     println!(
         "simulated {} samples in {:.2} s",
         record.t.len(),
         start.elapsed().as_secs_f64()
     );
-    let varying: Vec<String> = (0..=na)
-        .map(|n| format!("a{n}"))
-        .chain((0..=na).map(|m| format!("b{m}")))
-        .filter(|c| *c != fixed)
-        .collect();
     let start = std::time::Instant::now();
-    let estimate = LtvEstimator::builder()
-        .orders(na, na)
-        .fixed(&fixed)
-        .varying(varying.iter())
-        .band_hz(0.005, 2.0)
-        .length_scale_s(260.0)
-        .weighting(weighting)
-        .method(method)
-        .build()?
-        .fit(&record.current, &record.voltage, record.ts)?;
+    let estimate = fit(&record, na, &fixed, weighting, method)?;
     println!("estimated in {:.2} s", start.elapsed().as_secs_f64());
-    let freqs: Vec<f64> = (0..40)
-        .map(|k| 0.005 * (400f64).powf(k as f64 / 39.0))
-        .collect();
+    let freqs = frequencies();
     for soc in [0.85, 0.75, 0.65, 0.55, 0.45, 0.35, 0.25] {
         let index = record.soc_slow.iter().position(|z| *z <= soc).unwrap();
         let t = record.t[index];
@@ -88,38 +110,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 /// the small-signal voltage of about 3 mV RMS), over 7 times x 40 frequencies, Re and Im.
 fn monte_carlo(
     runs: u64,
-    method: ltvid::estimator::Method,
+    method: Method,
     noise_std: f64,
     na: usize,
 ) -> Result<(), Box<dyn std::error::Error>> {
     let fixed = format!("a{na}");
-    let varying: Vec<String> = (0..=na)
-        .map(|n| format!("a{n}"))
-        .chain((0..=na).map(|m| format!("b{m}")))
-        .filter(|c| *c != fixed)
-        .collect();
-    let freqs: Vec<f64> = (0..40)
-        .map(|k| 0.005 * (400f64).powf(k as f64 / 39.0))
-        .collect();
+    let freqs = frequencies();
     let (mut inside, mut total) = (0usize, 0usize);
     let mut z_sq = 0.0;
     for seed in 0..runs {
-        let mut spec = MultisineSpec::new(200.0, [0.005, 2.0], 0.15);
-        spec.sample_rate_hz = 20.0;
-        let mut experiment = BatteryExperiment::new(spec);
+        let mut experiment = experiment();
         experiment.seed = 100 + seed;
         experiment.voltage_noise_std = noise_std;
         let record = experiment.simulate()?;
-        let estimate = LtvEstimator::builder()
-            .orders(na, na)
-            .fixed(&fixed)
-            .varying(varying.iter())
-            .band_hz(0.005, 2.0)
-            .length_scale_s(260.0)
-            .weighting(ltvid::estimator::BinWeighting::OutputError)
-            .method(method)
-            .build()?
-            .fit(&record.current, &record.voltage, record.ts)?;
+        let estimate = fit(&record, na, &fixed, BinWeighting::OutputError, method)?;
         let times: Vec<f64> = (0..7)
             .map(|k| 2600.0 * (0.1 + 0.8 * k as f64 / 6.0))
             .collect();
