@@ -73,6 +73,24 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
             "{shown}: fewer than two data rows"
         )));
     }
+    check_uniform_time(&t, config.time_tolerance, &shown)?;
+    let ts = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
+    let t0 = t[0];
+    let t: Vec<f64> = t.iter().map(|v| v - t0).collect();
+    Ok(Measured {
+        ts,
+        t,
+        time_origin_s: t0,
+        u,
+        y,
+        scheduling,
+        reference,
+    })
+}
+
+/// Every step of `t` equal to the median step within `tolerance` (relative) plus the time
+/// stamps' own rounding, or an error naming the line.
+fn check_uniform_time(t: &[f64], tolerance: f64, shown: &str) -> Result<(), PipelineError> {
     // The step is checked against the median step, so that missing rows are reported at
     // the line where they are missing (the mean step of a record with a gap is off
     // everywhere). Time stamps far from zero (epoch seconds) carry a rounding error of a few
@@ -90,11 +108,11 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
     let rounding = 4.0 * magnitude * f64::EPSILON;
     for (i, w) in t.windows(2).enumerate() {
         let step = w[1] - w[0];
-        if (step - median).abs() > config.time_tolerance * median + rounding {
+        if (step - median).abs() > tolerance * median + rounding {
             return Err(PipelineError::Data(format!(
                 "{shown}: line {}: non-uniform time (step {step} s after the previous row, expected {median} s within relative {}){}",
                 i + 3,
-                config.time_tolerance,
+                tolerance,
                 if step > 1.5 * median {
                     format!(": about {} rows missing", (step / median).round() - 1.0)
                 } else {
@@ -103,18 +121,7 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
             )));
         }
     }
-    let ts = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
-    let t0 = t[0];
-    let t: Vec<f64> = t.iter().map(|v| v - t0).collect();
-    Ok(Measured {
-        ts,
-        t,
-        time_origin_s: t0,
-        u,
-        y,
-        scheduling,
-        reference,
-    })
+    Ok(())
 }
 
 /// The numbers of the columns at `indices` (named `names` in messages), row by row.

@@ -75,7 +75,7 @@ impl<'a> Context<'a> {
     /// Real and imaginary parts of the frozen poles over time, estimate with bands and the
     /// truth when simulated.
     fn pole_panels(&self) -> (Panel, Panel) {
-        let (run, grid, t) = (self.run, self.grid, &self.t);
+        let run = self.run;
         let mut re_panel = Panel {
             title: "Frozen poles: real part".into(),
             x_label: "time (s)".into(),
@@ -88,6 +88,20 @@ impl<'a> Context<'a> {
             y_label: "Im p (rad/s)".into(),
             ..Panel::default()
         };
+        self.truth_pole_series(&mut re_panel, &mut im_panel);
+        self.estimated_pole_series(&mut re_panel, &mut im_panel);
+        // A model without output dynamics (na = 0) has no poles and no markers on them.
+        if let Some(first) = run.poles.branches.first() {
+            re_panel.markers = self.mark_at(&|i| first[self.grid_pos(i)].re);
+            im_panel.markers = self.mark_at(&|i| first[self.grid_pos(i)].im);
+        }
+        (re_panel, im_panel)
+    }
+
+    /// The true frozen poles (along the slow trajectory and on the raw angle), simulations
+    /// only.
+    fn truth_pole_series(&self, re_panel: &mut Panel, im_panel: &mut Panel) {
+        let (run, grid, t) = (self.run, self.grid, &self.t);
         if let Some(truth) = &run.truth {
             for b in 0..2 {
                 let label = if b == 0 {
@@ -130,6 +144,11 @@ impl<'a> Context<'a> {
                 ));
             }
         }
+    }
+
+    /// The estimated frozen poles with their +-2 std bands.
+    fn estimated_pole_series(&self, re_panel: &mut Panel, im_panel: &mut Panel) {
+        let (run, t) = (self.run, &self.t);
         for (b, branch) in run.poles.branches.iter().enumerate() {
             let re: Vec<f64> = branch.iter().map(|p| p.re).collect();
             let im: Vec<f64> = branch.iter().map(|p| p.im).collect();
@@ -162,12 +181,6 @@ impl<'a> Context<'a> {
                 .series
                 .push(series(label, t.clone(), im.clone(), Style::Line, 0));
         }
-        // A model without output dynamics (na = 0) has no poles and no markers on them.
-        if let Some(first) = run.poles.branches.first() {
-            re_panel.markers = self.mark_at(&|i| first[self.grid_pos(i)].re);
-            im_panel.markers = self.mark_at(&|i| first[self.grid_pos(i)].im);
-        }
-        (re_panel, im_panel)
     }
 
     /// The measured output and its trend.

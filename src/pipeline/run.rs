@@ -210,6 +210,20 @@ fn with_cause(error: PipelineError, warnings: &[Warning]) -> PipelineError {
     }
 }
 
+/// An estimation failure, led by the warnings that explain it.
+fn estimation_error(
+    source: ltvid_estimator::EstimatorError,
+    warnings: &[Warning],
+) -> PipelineError {
+    with_cause(
+        PipelineError::Estimation {
+            cause: None,
+            source,
+        },
+        warnings,
+    )
+}
+
 /// Run one experiment; `stage` is called with each stage's name as it starts.
 pub fn run_experiment(
     config: &ExperimentConfig,
@@ -228,13 +242,8 @@ pub fn run_experiment(
     let (ts, n) = (loaded.ts, loaded.t.len());
     check_record(config, n, ts)?;
     let mut warnings = warnings::on_settings(config);
-    let noise_path = noise_path(
-        config,
-        loaded.reference.as_deref(),
-        &loaded.u,
-        &loaded.y,
-        ts,
-    )?;
+    let reference = loaded.reference.as_deref();
+    let noise_path = noise_path(config, reference, &loaded.u, &loaded.y, ts)?;
 
     stage("detrend");
     let (u_used, y_used, trends, detrend_terms) = detrend_pair(config, &loaded.u, &loaded.y, ts)?;
@@ -249,15 +258,7 @@ pub fn run_experiment(
     ));
     let estimate = estimator(config, noise_path.feedback.clone())?
         .fit(&u_used, &y_used, ts)
-        .map_err(|source| {
-            with_cause(
-                PipelineError::Estimation {
-                    cause: None,
-                    source,
-                },
-                &warnings,
-            )
-        })?;
+        .map_err(|source| estimation_error(source, &warnings))?;
     lap("estimate");
 
     stage("analyse");

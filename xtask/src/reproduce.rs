@@ -139,6 +139,12 @@ fn fits(run: &RunOutput, digits: usize) -> String {
     )
 }
 
+/// One row of the table: quantity, this project's value, the paper's.
+type Row<'a> = dyn FnMut(&str, String, &str) + 'a;
+
+/// The rows of one experiment.
+type Section = fn(&mut Row, &RunOutput);
+
 /// The README's table (Markdown) from the runs of [`cases`].
 pub fn results_table(runs: &[RunOutput]) -> String {
     let find = |name: &str| runs.iter().find(|r| r.name == name);
@@ -146,88 +152,107 @@ pub fn results_table(runs: &[RunOutput]) -> String {
     let mut row = |q: &str, ours: String, paper: &str| {
         let _ = writeln!(s, "| {q} | {ours} | {paper} |");
     };
-    if let Some(p) = find("pendulum") {
-        row(
-            "pendulum: a2 (relative error)",
-            format!("{:.5} ({:.1e})", value(p, "a2"), error(p, "a2")),
-            "9.9993 (7e-5)",
-        );
-        row(
-            "pendulum: a1 (error)",
-            format!("{:.5} ({:.1e})", value(p, "a1"), error(p, "a1")),
-            "1.0009 (9e-4)",
-        );
-        row(
-            "pendulum: a0(t) RMS error / m g (middle 80 %)",
-            format!("{:.2} %", 100.0 * error(p, "a0")),
-            "-",
-        );
-        let poles = p.errors.as_ref().map_or(f64::NAN, |e| e.poles_median);
-        row(
-            "pendulum: frozen poles, median distance / sqrt(g/l)",
-            format!("{:.2} %", 100.0 * poles),
-            "agree",
-        );
-        row(
-            "pendulum: fit (estimation / validation record)",
-            fits(p, 2),
-            "-",
-        );
-    }
-    if let Some(j) = find("rrr_arm") {
-        row(
-            "joint stand-in: fit (estimation / validation)",
-            fits(j, 3),
-            "about 0.5 (real robot)",
-        );
-        row(
-            "joint stand-in: a0(t), a1(t) RMS error / max truth",
-            format!(
-                "{:.2} %, {:.2} %",
-                100.0 * error(j, "a0"),
-                100.0 * error(j, "a1")
-            ),
-            "-",
-        );
-        let largest = j.poles.largest_real_part();
-        let kind = if largest > 0.0 { " (unstable)" } else { "" };
-        row(
-            "joint stand-in: largest frozen pole real part (arm up)",
-            format!("{largest:.2} 1/s{kind}"),
-            "unstable up",
-        );
-    }
-    if let Some(n) = find("pendulum_noisy") {
-        let q = "pendulum, 20 dB sensor noise fed back";
-        row(
-            &format!("{q}: a2, a1 errors in posterior std"),
-            format!("{:+.2}, {:+.2}", z_score(n, "a2"), z_score(n, "a1")),
-            "-",
-        );
-        row(
-            &format!("{q}: a0(t) RMS error / m g"),
-            format!("{:.2} %", 100.0 * error(n, "a0")),
-            "-",
-        );
-        row(
-            &format!("{q}: sensor noise std, estimated / true"),
-            format!(
-                "{:.2e} / {:.2e}",
-                n.estimate
-                    .diagnostics
-                    .sensor_noise_variance
-                    .map_or(f64::NAN, f64::sqrt),
-                n.noise_path.true_sensor_std.unwrap_or(f64::NAN)
-            ),
-            "-",
-        );
-    }
-    if let Some(l) = find("pendulum_large_signal") {
-        row(
-            "pendulum, no detrending: a2, a1 errors",
-            format!("{:.1e}, {:.1e}", error(l, "a2"), error(l, "a1")),
-            "-",
-        );
+    let sections: [(&str, Section); 4] = [
+        ("pendulum", pendulum_rows),
+        ("rrr_arm", joint_rows),
+        ("pendulum_noisy", noisy_rows),
+        ("pendulum_large_signal", large_signal_rows),
+    ];
+    for (name, rows) in sections {
+        if let Some(run) = find(name) {
+            rows(&mut row, run);
+        }
     }
     s
+}
+
+/// The pendulum's rows.
+fn pendulum_rows(row: &mut Row, p: &RunOutput) {
+    row(
+        "pendulum: a2 (relative error)",
+        format!("{:.5} ({:.1e})", value(p, "a2"), error(p, "a2")),
+        "9.9993 (7e-5)",
+    );
+    row(
+        "pendulum: a1 (error)",
+        format!("{:.5} ({:.1e})", value(p, "a1"), error(p, "a1")),
+        "1.0009 (9e-4)",
+    );
+    row(
+        "pendulum: a0(t) RMS error / m g (middle 80 %)",
+        format!("{:.2} %", 100.0 * error(p, "a0")),
+        "-",
+    );
+    let poles = p.errors.as_ref().map_or(f64::NAN, |e| e.poles_median);
+    row(
+        "pendulum: frozen poles, median distance / sqrt(g/l)",
+        format!("{:.2} %", 100.0 * poles),
+        "agree",
+    );
+    row(
+        "pendulum: fit (estimation / validation record)",
+        fits(p, 2),
+        "-",
+    );
+}
+
+/// The joint stand-in's rows.
+fn joint_rows(row: &mut Row, j: &RunOutput) {
+    row(
+        "joint stand-in: fit (estimation / validation)",
+        fits(j, 3),
+        "about 0.5 (real robot)",
+    );
+    row(
+        "joint stand-in: a0(t), a1(t) RMS error / max truth",
+        format!(
+            "{:.2} %, {:.2} %",
+            100.0 * error(j, "a0"),
+            100.0 * error(j, "a1")
+        ),
+        "-",
+    );
+    let largest = j.poles.largest_real_part();
+    let kind = if largest > 0.0 { " (unstable)" } else { "" };
+    row(
+        "joint stand-in: largest frozen pole real part (arm up)",
+        format!("{largest:.2} 1/s{kind}"),
+        "unstable up",
+    );
+}
+
+/// The noisy pendulum's rows.
+fn noisy_rows(row: &mut Row, n: &RunOutput) {
+    let q = "pendulum, 20 dB sensor noise fed back";
+    row(
+        &format!("{q}: a2, a1 errors in posterior std"),
+        format!("{:+.2}, {:+.2}", z_score(n, "a2"), z_score(n, "a1")),
+        "-",
+    );
+    row(
+        &format!("{q}: a0(t) RMS error / m g"),
+        format!("{:.2} %", 100.0 * error(n, "a0")),
+        "-",
+    );
+    row(
+        &format!("{q}: sensor noise std, estimated / true"),
+        format!(
+            "{:.2e} / {:.2e}",
+            n.estimate
+                .diagnostics
+                .sensor_noise_variance
+                .map_or(f64::NAN, f64::sqrt),
+            n.noise_path.true_sensor_std.unwrap_or(f64::NAN)
+        ),
+        "-",
+    );
+}
+
+/// The rows of the pendulum without detrending.
+fn large_signal_rows(row: &mut Row, l: &RunOutput) {
+    row(
+        "pendulum, no detrending: a2, a1 errors",
+        format!("{:.1e}, {:.1e}", error(l, "a2"), error(l, "a1")),
+        "-",
+    );
 }

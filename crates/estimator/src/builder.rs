@@ -243,25 +243,8 @@ impl LtvEstimatorBuilder {
         self
     }
 
-    /// Validate and build.
-    pub fn build(self) -> Result<LtvEstimator> {
-        if let Feedback::Closed(controller) = &self.feedback {
-            controller.validate()?;
-        }
-        for (what, value) in [("na", self.na), ("nb", self.nb)] {
-            if value > MAX_ORDER {
-                return Err(EstimatorError::TooLarge {
-                    what,
-                    value,
-                    limit: MAX_ORDER,
-                });
-            }
-        }
-        let fixed = self.fixed.clone().unwrap_or_else(|| match self.nb {
-            0 => "b0".to_string(),
-            _ => format!("a{}", self.na),
-        });
-        let structure = ModelStructure::new(self.na, self.nb, &self.varying, &fixed)?;
+    /// The IWLS passes and transient terms within their limits.
+    fn check_passes(&self) -> Result<()> {
         for (what, value, limit) in [
             ("iwls_iterations", self.iwls_iterations, MAX_IWLS_ITERATIONS),
             (
@@ -274,7 +257,12 @@ impl LtvEstimatorBuilder {
                 return Err(EstimatorError::TooLarge { what, value, limit });
             }
         }
-        let band_hz = self.band_hz.ok_or(EstimatorError::MissingBand)?;
+        Ok(())
+    }
+
+    /// Fixed hyperparameters, the tolerance, the padding and the basis size positive and
+    /// within range.
+    fn check_values(&self) -> Result<()> {
         for (what, h) in [
             ("length_scale_s", self.length_scale),
             ("prior_std", self.prior_std),
@@ -309,6 +297,31 @@ impl LtvEstimatorBuilder {
                 value: 0.0,
             });
         }
+        Ok(())
+    }
+
+    /// Validate and build.
+    pub fn build(self) -> Result<LtvEstimator> {
+        if let Feedback::Closed(controller) = &self.feedback {
+            controller.validate()?;
+        }
+        for (what, value) in [("na", self.na), ("nb", self.nb)] {
+            if value > MAX_ORDER {
+                return Err(EstimatorError::TooLarge {
+                    what,
+                    value,
+                    limit: MAX_ORDER,
+                });
+            }
+        }
+        let fixed = self.fixed.clone().unwrap_or_else(|| match self.nb {
+            0 => "b0".to_string(),
+            _ => format!("a{}", self.na),
+        });
+        let structure = ModelStructure::new(self.na, self.nb, &self.varying, &fixed)?;
+        self.check_passes()?;
+        let band_hz = self.band_hz.ok_or(EstimatorError::MissingBand)?;
+        self.check_values()?;
         let transient_terms = self.transient_terms.unwrap_or(self.na.max(self.nb) + 2);
         Ok(LtvEstimator {
             structure,
