@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Deserializer};
 
-use ltvid_estimator::{BinWeighting, Controller, Intersample, Method};
+use ltvid_estimator::{BinWeighting, Controller, Intersample, Method, NoiseCheck};
 use ltvid_sim::Experiment;
 
 use super::PipelineError;
@@ -192,6 +192,10 @@ pub struct EstimatorConfig {
     /// log-frequency: for responses spanning decades, such as an impedance).
     #[serde(default)]
     pub weighting: BinWeighting,
+    /// `out_of_band` (default: GTLS keeps least squares when its noise level is over 100
+    /// times the output's white-noise floor above the band) or `off`.
+    #[serde(default)]
+    pub noise_check: NoiseCheck,
 }
 
 /// `[f_min, f_max]`: exactly two numbers (a third is an error, not dropped).

@@ -328,6 +328,8 @@ fn noise_json(run: &RunOutput) -> serde_json::Value {
         "feedback": noise.description,
         "sensor_noise_std_estimated": d.sensor_noise_variance.map(f64::sqrt),
         "sensor_noise_std_true": noise.true_sensor_std,
+        "sensor_noise_std_out_of_band": d.out_of_band_noise_variance.map(f64::sqrt),
+        "gtls_skipped": d.gtls_skipped,
         "gtls_passes": d.gtls_passes,
         "gtls_converged": d.gtls_converged,
         "gtls_last_change": finite(d.gtls_last_change),

@@ -246,17 +246,27 @@ fn lpv_timings_and_figures(s: &mut String, run: &RunOutput, figures: &[String]) 
 fn noise_line(run: &RunOutput) -> String {
     let d = &run.estimate.diagnostics;
     let noise = &run.noise_path;
+    let floor = d.out_of_band_noise_variance.map_or(String::new(), |v| {
+        format!("; white-noise floor above the band {:.3e}", v.sqrt())
+    });
     let method = match d.method {
-        ltvid_estimator::Method::Gtls => format!(
-            "errors-in-variables (GTLS, {} passes, converged: {}); estimated sensor noise std {}{}",
-            d.gtls_passes,
-            d.gtls_converged,
-            d.sensor_noise_variance
-                .map_or("-".into(), |v| format!("{:.3e}", v.sqrt())),
-            noise
-                .true_sensor_std
-                .map_or(String::new(), |t| format!(" (simulated: {t:.3e})"))
+        ltvid_estimator::Method::Gtls if d.gtls_skipped => format!(
+            "least squares, kept by the noise check (the errors-in-variables noise level was over {} times the output's white-noise floor above the band, {:.3e}: the residual is model error, not sensor noise)",
+            ltvid_estimator::NOISE_FLOOR_RATIO,
+            d.out_of_band_noise_variance.unwrap_or(0.0).sqrt()
         ),
+        ltvid_estimator::Method::Gtls => {
+            format!(
+                "errors-in-variables (GTLS, {} passes, converged: {}); estimated sensor noise std {}{}",
+                d.gtls_passes,
+                d.gtls_converged,
+                d.sensor_noise_variance
+                    .map_or("-".into(), |v| format!("{:.3e}", v.sqrt())),
+                noise
+                    .true_sensor_std
+                    .map_or(String::new(), |t| format!(" (simulated: {t:.3e})")),
+            ) + &floor
+        }
         ltvid_estimator::Method::Ls => "least squares (biased when the output is noisy)".into(),
     };
     let weighting = match d.weighting {

@@ -90,6 +90,7 @@ fn estimator(config: &ExperimentConfig, feedback: Feedback) -> Result<LtvEstimat
     let mut builder = LtvEstimator::builder()
         .method(e.method)
         .weighting(e.weighting)
+        .noise_check(e.noise_check)
         .feedback(feedback)
         .orders(config.model.na, config.model.nb)
         .varying(config.model.varying.iter())

@@ -63,6 +63,26 @@ pub enum BinWeighting {
     OutputError,
 }
 
+/// Whether [`Method::Gtls`] checks its noise level against the output's noise floor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoiseCheck {
+    /// Read the white-noise floor of the measured output above the band, on
+    /// `[1.25 f_max, 0.8 f_Nyquist]` where the model has no signal
+    /// ([`ltvid_signals::white_noise_floor`]). When the GTLS noise level exceeds
+    /// [`NOISE_FLOOR_RATIO`] times that floor, the residual is model error (a nonlinearity,
+    /// a misfit), not sensor noise, and correcting for it as noise would be wrong: the
+    /// least-squares estimate is kept. Without 32 bins there, no check.
+    #[default]
+    OutOfBand,
+    /// Trust the GTLS noise level as it is.
+    Off,
+}
+
+/// The GTLS noise level may exceed the out-of-band noise floor by this factor (10 in std)
+/// before the residual counts as model error ([`NoiseCheck::OutOfBand`]).
+pub const NOISE_FLOOR_RATIO: f64 = 100.0;
+
 /// A hyperparameter fixed by the user or tuned by the evidence.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Hyper {
@@ -95,6 +115,7 @@ pub struct LtvEstimatorBuilder {
     feedback: Feedback,
     sandwich: bool,
     weighting: BinWeighting,
+    noise_check: NoiseCheck,
 }
 
 impl Default for LtvEstimatorBuilder {
@@ -120,6 +141,7 @@ impl Default for LtvEstimatorBuilder {
             feedback: Feedback::Open,
             sandwich: true,
             weighting: BinWeighting::Auto,
+            noise_check: NoiseCheck::OutOfBand,
         }
     }
 }
@@ -242,6 +264,12 @@ impl LtvEstimatorBuilder {
         self.sandwich = on;
         self
     }
+    /// Whether [`Method::Gtls`] checks its noise level against the out-of-band noise floor
+    /// of the output (default [`NoiseCheck::OutOfBand`]).
+    pub fn noise_check(mut self, check: NoiseCheck) -> Self {
+        self.noise_check = check;
+        self
+    }
 
     /// The IWLS passes and transient terms within their limits.
     fn check_passes(&self) -> Result<()> {
@@ -340,6 +368,7 @@ impl LtvEstimatorBuilder {
             method: self.method,
             feedback: self.feedback,
             sandwich: self.sandwich,
+            noise_check: self.noise_check,
             weighting: match self.weighting {
                 BinWeighting::Auto if self.nb == 0 => BinWeighting::Residual,
                 BinWeighting::Auto => BinWeighting::OutputError,
@@ -368,6 +397,7 @@ pub struct LtvEstimator {
     pub(crate) method: Method,
     pub(crate) feedback: Feedback,
     pub(crate) sandwich: bool,
+    pub(crate) noise_check: NoiseCheck,
     /// Never `Auto`: resolved by `build`.
     pub(crate) weighting: BinWeighting,
 }

@@ -47,6 +47,13 @@ pub struct Diagnostics {
     /// [`Method::Gtls`]: the estimated variance of the white sensor noise on the output,
     /// per sample, in the output's units squared (`None` for least squares).
     pub sensor_noise_variance: Option<f64>,
+    /// The white-noise variance of the measured output read above the band
+    /// ([`crate::NoiseCheck::OutOfBand`]; `None` when not checked or too few bins there).
+    pub out_of_band_noise_variance: Option<f64>,
+    /// True when the GTLS noise level exceeded [`crate::NOISE_FLOOR_RATIO`] times the
+    /// out-of-band floor, so that the least-squares estimate was kept (the residual is
+    /// model error, not sensor noise); `sensor_noise_variance` is then the floor.
+    pub gtls_skipped: bool,
     /// GTLS passes done.
     pub gtls_passes: usize,
     /// True when the GTLS passes stopped on their tolerance.

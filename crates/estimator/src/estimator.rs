@@ -4,7 +4,7 @@
 use faer::Mat;
 
 use crate::basis::HilbertSe;
-use crate::builder::{BinWeighting, Hyper, LtvEstimator, Method};
+use crate::builder::{BinWeighting, Hyper, LtvEstimator, Method, NOISE_FLOOR_RATIO, NoiseCheck};
 use crate::error::{EstimatorError, Result, check_finite, check_sample_time};
 use crate::estimate::{Diagnostics, LtvEstimate};
 use crate::gtls::Gtls;
@@ -94,11 +94,34 @@ impl LtvEstimator {
             }
         }
         let (_, basis, problem) = best.expect("at least one length scale");
-        self.iterate(spectra, basis, problem)
+        let floor = self.out_of_band_floor(y, ts);
+        self.iterate(spectra, basis, problem, floor)
+    }
+
+    /// The white-noise variance of `y` on `[1.25 f_max, 0.8 f_Nyquist]`, where the model
+    /// has no signal, for [`NoiseCheck::OutOfBand`]; `None` when not asked for, not GTLS, or
+    /// too few bins lie there.
+    fn out_of_band_floor(&self, y: &[f64], ts: f64) -> Option<f64> {
+        if self.method != Method::Gtls || self.noise_check != NoiseCheck::OutOfBand {
+            return None;
+        }
+        let window = [1.25 * self.band_hz[1], 0.8 * 0.5 / ts];
+        if window[0] >= window[1] {
+            return None;
+        }
+        ltvid_signals::white_noise_floor(y, ts, window)
+            .ok()
+            .map(|floor| floor.variance)
     }
 
     /// The least-squares stage, then the method's refinement; assemble the estimate.
-    fn iterate(&self, spectra: Spectra, basis: HilbertSe, problem: Problem) -> Result<LtvEstimate> {
+    fn iterate(
+        &self,
+        spectra: Spectra,
+        basis: HilbertSe,
+        problem: Problem,
+        floor: Option<f64>,
+    ) -> Result<LtvEstimate> {
         let ls = self.least_squares(&problem, &basis, &spectra)?;
         let condition = ls.normal.condition(&ls.r);
         if condition.is_nan() || condition >= 1e14 {
@@ -130,6 +153,8 @@ impl LtvEstimator {
             bins: spectra.bins.clone(),
             unknowns: problem.columns.len(),
             sensor_noise_variance: None,
+            out_of_band_noise_variance: floor,
+            gtls_skipped: false,
             gtls_passes: 0,
             gtls_converged: false,
             gtls_last_change: f64::NAN,
@@ -266,6 +291,16 @@ impl LtvEstimator {
         let lambda_abs: Vec<f64> = ls.tuned.lambda.iter().map(|l| omega * l).collect();
         let gtls = Gtls::new(self, spectra, problem, basis);
         let refined = gtls.refine(&ls.solution.x, &weights, &lambda_abs, self.sandwich)?;
+        if let Some(floor) = diagnostics.out_of_band_noise_variance
+            && refined.sensor_variance > NOISE_FLOOR_RATIO * floor
+        {
+            // The residual is not sensor noise: keep the least-squares estimate.
+            diagnostics.sensor_noise_variance = Some(floor);
+            diagnostics.gtls_skipped = true;
+            diagnostics.gtls_converged = true;
+            let covariance = ls.normal.covariance(&ls.solution, omega);
+            return Ok((ls.solution.x, covariance));
+        }
         diagnostics.prior_std = refined.prior_std;
         diagnostics.noise_variance = refined.noise_variance;
         diagnostics.condition_number = refined.condition;

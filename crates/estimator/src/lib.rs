@@ -91,8 +91,11 @@ mod tuning;
 pub use basis::HilbertSe;
 pub use builder::{
     BinWeighting, Feedback, Hyper, Intersample, LtvEstimator, LtvEstimatorBuilder, Method,
+    NoiseCheck,
 };
-pub use builder::{HYPER_RANGE, MAX_IWLS_ITERATIONS, MAX_ORDER, MAX_TRANSIENT_TERMS};
+pub use builder::{
+    HYPER_RANGE, MAX_IWLS_ITERATIONS, MAX_ORDER, MAX_TRANSIENT_TERMS, NOISE_FLOOR_RATIO,
+};
 pub use controller::{Controller, ControllerEstimate, estimate_digital_pid};
 pub use error::{EstimatorError, Result};
 pub use estimate::{Diagnostics, LtvEstimate};

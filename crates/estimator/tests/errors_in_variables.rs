@@ -12,8 +12,8 @@ mod common;
 
 use std::f64::consts::PI;
 
-use common::{LtvOde, closed_loop_a0, digital_closed_loop_record, multisine, simulate};
-use ltvid_estimator::{Controller, Feedback, Intersample, LtvEstimator, Method};
+use common::{LtvOde, closed_loop_a0, detrended, digital_closed_loop_record, multisine, simulate};
+use ltvid_estimator::{Controller, Feedback, Intersample, LtvEstimator, Method, NoiseCheck};
 use ltvid_signals::LineSelection;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -43,12 +43,18 @@ struct Level {
     spread: [f64; 2],
     coverage: f64,
     sigma_ratio: f64,
+    /// RMS over the runs of the a0(t) error, and the RMS posterior std of a0(t), both
+    /// relative to the largest |a0|.
+    a0_error: f64,
+    a0_std: f64,
 }
 
 struct Run {
     z: [f64; 2],
     covered: f64,
     sigma_ratio: f64,
+    a0_error2: f64,
+    a0_var: f64,
 }
 
 fn level(runs: &[Run]) -> Level {
@@ -58,6 +64,8 @@ fn level(runs: &[Run]) -> Level {
         spread: [std_dev(&z(0)), std_dev(&z(1))],
         coverage: mean(&runs.iter().map(|r| r.covered).collect::<Vec<_>>()),
         sigma_ratio: mean(&runs.iter().map(|r| r.sigma_ratio).collect::<Vec<_>>()),
+        a0_error: mean(&runs.iter().map(|r| r.a0_error2).collect::<Vec<_>>()).sqrt(),
+        a0_std: mean(&runs.iter().map(|r| r.a0_var).collect::<Vec<_>>()).sqrt(),
     }
 }
 
@@ -80,9 +88,24 @@ fn score(
         })
         .count() as f64
         / times.len() as f64;
+    let scale = times.iter().map(|t| a0(*t).abs()).fold(0.0, f64::max);
+    let a0_error2 = mean(
+        &times
+            .iter()
+            .map(|t| ((fit.coefficient("a0", *t).unwrap() - a0(*t)) / scale).powi(2))
+            .collect::<Vec<_>>(),
+    );
+    let a0_var = mean(
+        &times
+            .iter()
+            .map(|t| (fit.coefficient_std("a0", *t).unwrap() / scale).powi(2))
+            .collect::<Vec<_>>(),
+    );
     Run {
         z: [z("a2", truths[0]), z("a1", truths[1])],
         covered,
+        a0_error2,
+        a0_var,
         sigma_ratio: fit.diagnostics.sensor_noise_variance.unwrap_or(0.0).sqrt() / noise_std,
     }
 }
@@ -136,8 +159,15 @@ fn cl_level(estimator: &LtvEstimator, snr_db: f64, seed0: u64) -> Level {
 
 fn check(name: &str, snr: f64, l: &Level) {
     println!(
-        "{name} {snr} dB: bias a2 {:+.2}, a1 {:+.2} posterior std; z spread {:.2}, {:.2}; a0 coverage {:.3}; sigma^/sigma {:.3}",
-        l.bias[0], l.bias[1], l.spread[0], l.spread[1], l.coverage, l.sigma_ratio
+        "{name} {snr} dB: bias a2 {:+.2}, a1 {:+.2} posterior std; z spread {:.2}, {:.2}; a0 coverage {:.3}; sigma^/sigma {:.3}; a0 RMS error {:.2} %, RMS std {:.2} % of max |a0|",
+        l.bias[0],
+        l.bias[1],
+        l.spread[0],
+        l.spread[1],
+        l.coverage,
+        l.sigma_ratio,
+        100.0 * l.a0_error,
+        100.0 * l.a0_std
     );
     for (coefficient, (b, s)) in ["a2", "a1"].iter().zip(l.bias.iter().zip(&l.spread)) {
         assert!(b.abs() <= 0.5, "{name} {snr} dB: {coefficient} bias {b}");
@@ -208,6 +238,105 @@ fn noiseless_records_keep_the_least_squares_estimate() {
         let sigma = gtls.diagnostics.sensor_noise_variance.unwrap().sqrt();
         assert!(sigma < 1e-6, "sigma^ = {sigma}");
     }
+}
+
+/// The paper's nonlinear pendulum under the digital PID (the noisy reproduce experiment's
+/// loop), detrended, with sensor noise `output_std` fed back.
+fn nonlinear_pendulum(output_std: f64) -> (Vec<f64>, Vec<f64>, f64) {
+    let mut experiment = ltvid_sim::PendulumExperiment::default();
+    experiment.controller.kind = ltvid_sim::PidKind::Digital;
+    experiment.noise.output_std = output_std;
+    let rec = experiment.simulate().unwrap();
+    let (u, y) = detrended(&rec, 4, 0.01);
+    (u, y, rec.ts)
+}
+
+fn nonlinear_pendulum_estimator(method: Method, check: NoiseCheck) -> LtvEstimator {
+    LtvEstimator::builder()
+        .orders(2, 0)
+        .varying(["a0"])
+        .band_hz(0.01, 4.0)
+        .length_scale_s(80.0)
+        .intersample(Intersample::Zoh)
+        .method(method)
+        .feedback(Feedback::Closed(cl_controller()))
+        .noise_check(check)
+        .build()
+        .unwrap()
+}
+
+/// The largest difference of a2, a1, a0(t) between two fits, relative to the coefficient's
+/// size (m g = 98.1 for a0, which crosses zero).
+fn largest_difference(a: &ltvid_estimator::LtvEstimate, b: &ltvid_estimator::LtvEstimate) -> f64 {
+    let mut largest: f64 = 0.0;
+    for (name, size) in [("a2", 10.0), ("a1", 1.0), ("a0", 98.1)] {
+        for t in [50.0, 150.0, 250.0, 350.0] {
+            let (x, y) = (
+                a.coefficient(name, t).unwrap(),
+                b.coefficient(name, t).unwrap(),
+            );
+            largest = largest.max((x - y).abs() / size);
+        }
+    }
+    largest
+}
+
+#[test]
+fn noiseless_nonlinear_records_keep_the_least_squares_estimate() {
+    // Without sensor noise the residual of the nonlinear pendulum is linearisation error;
+    // GTLS alone reads it as noise (sigma^ ~ 7e-5 rad) and moves the estimate in the 5th
+    // digit. Above the band the output holds no noise (floor ~ 1e-12 rad), so the check
+    // keeps least squares.
+    let (u, y, ts) = nonlinear_pendulum(0.0);
+    let ls = nonlinear_pendulum_estimator(Method::Ls, NoiseCheck::OutOfBand)
+        .fit(&u, &y, ts)
+        .unwrap();
+    let checked = nonlinear_pendulum_estimator(Method::Gtls, NoiseCheck::OutOfBand)
+        .fit(&u, &y, ts)
+        .unwrap();
+    let unchecked = nonlinear_pendulum_estimator(Method::Gtls, NoiseCheck::Off)
+        .fit(&u, &y, ts)
+        .unwrap();
+    let floor = checked
+        .diagnostics
+        .out_of_band_noise_variance
+        .unwrap()
+        .sqrt();
+    let (kept, moved) = (
+        largest_difference(&checked, &ls),
+        largest_difference(&unchecked, &ls),
+    );
+    println!(
+        "noiseless nonlinear pendulum: out-of-band floor {floor:.1e}, GTLS sigma^ {:.1e}; difference from LS {kept:.1e} checked, {moved:.1e} unchecked",
+        unchecked.diagnostics.sensor_noise_variance.unwrap().sqrt()
+    );
+    assert!(checked.diagnostics.gtls_skipped);
+    assert!(floor < 1e-9, "floor {floor}");
+    assert!(kept <= 1e-8, "checked GTLS moved LS by {kept}");
+    // The check is what keeps it (this fails if the unchecked fit already equals LS).
+    assert!(moved > 1e-6, "unchecked GTLS moved LS by only {moved}");
+}
+
+#[test]
+fn the_noise_check_leaves_noisy_records_alone() {
+    // 20 dB, the reproduce experiment's noise: the floor reads the sensor noise, GTLS runs.
+    let sigma = 0.00628;
+    let (u, y, ts) = nonlinear_pendulum(sigma);
+    let checked = nonlinear_pendulum_estimator(Method::Gtls, NoiseCheck::OutOfBand)
+        .fit(&u, &y, ts)
+        .unwrap();
+    let unchecked = nonlinear_pendulum_estimator(Method::Gtls, NoiseCheck::Off)
+        .fit(&u, &y, ts)
+        .unwrap();
+    let floor = checked
+        .diagnostics
+        .out_of_band_noise_variance
+        .unwrap()
+        .sqrt();
+    println!("noisy nonlinear pendulum: out-of-band floor {floor:.3e} for {sigma:.3e}");
+    assert!((floor / sigma - 1.0).abs() < 0.03, "floor {floor}");
+    assert!(!checked.diagnostics.gtls_skipped);
+    assert_eq!(largest_difference(&checked, &unchecked), 0.0);
 }
 
 // ---- open loop: a resonant LTV system (damping ratio 0.1 at 10 rad/s) ----

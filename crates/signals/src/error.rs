@@ -65,6 +65,20 @@ pub enum SignalsError {
         /// Spacing of the grid in Hz.
         spacing_hz: f64,
     },
+    /// Too few DFT bins in a band to read a noise level from.
+    #[error(
+        "the band [{f_min}, {f_max}] Hz gives {differences} second differences of DFT bins; a noise floor needs {needed}"
+    )]
+    TooFewNoiseBins {
+        /// Lower edge in Hz.
+        f_min: f64,
+        /// Upper edge in Hz.
+        f_max: f64,
+        /// Second differences available.
+        differences: usize,
+        /// Second differences needed.
+        needed: usize,
+    },
     /// More lines were requested than the band holds.
     #[error("{requested} lines requested but the band holds only {available} grid lines")]
     TooManyLines {

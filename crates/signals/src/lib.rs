@@ -10,6 +10,8 @@
 //! - [`detrend()`]: `x ~ c0 + c1 t + K slow (co)sines`, `K` fixed or chosen by BIC.
 //! - [`dft`]: planned real FFTs (`X(k) = sum x[n] exp(-j 2 pi k n / N)`), bins of a band,
 //!   excited and non-excited bins of a periodic multisine.
+//! - [`noise_floor`]: the level of white noise in a signal, from second differences of its
+//!   DFT over a band where the signal has no content of its own.
 //!
 //! The crate depends on no other crate of the workspace and reads no file.
 //!
@@ -41,6 +43,7 @@ pub mod detrend;
 pub mod dft;
 pub mod error;
 pub mod multisine;
+pub mod noise_floor;
 pub mod phases;
 
 pub use crest::{CrestOptions, CrestResult, optimise_phases};
@@ -51,3 +54,4 @@ pub use multisine::{
     Line, LineSelection, Multisine, MultisineSpec, PhaseMethod, crest_factor, schroeder_phases,
     select_lines,
 };
+pub use noise_floor::{MIN_NOISE_BINS, NoiseFloor, white_noise_floor};
