@@ -1,0 +1,294 @@
+//! The paper's nonlinear pendulum under the digital PID (the loop of
+//! `configs/pendulum_noisy.toml`: filtered derivative, one sample of delay, held force),
+//! with 20 dB white sensor noise on the angle fed back: a Monte Carlo over 12 seeds, each
+//! fitted on its noiseless twin too, so that what the noise adds is separated from the
+//! linearisation error of the nonlinear plant. Also the noise check: noiseless records
+//! keep least squares, noisy ones are left alone. Numbers in docs/benchmarks.md.
+
+mod common;
+
+use common::detrended;
+use ltvid_estimator::{
+    Controller, Feedback, Intersample, LtvEstimate, LtvEstimator, Method, NoiseCheck,
+};
+use rayon::prelude::*;
+
+/// m g of the paper's pendulum: the scale of a0's errors.
+const MG: f64 = 98.1;
+/// 20 dB: the RMS of the detrended noiseless angle (0.1207 rad) over 10.
+const SENSOR_STD: f64 = 0.01207;
+const SEEDS: u64 = 12;
+
+/// The simulated record (detrended) and its truth, for noise seed `7 k` and multisine
+/// seed `11 k` (k = 0: the reproduce experiment's seeds 1, 1).
+struct Pendulum {
+    u: Vec<f64>,
+    y: Vec<f64>,
+    ts: f64,
+    truth: ltvid_sim::Truth,
+}
+
+fn pendulum(k: u64, output_std: f64) -> Pendulum {
+    let mut experiment = ltvid_sim::PendulumExperiment::default();
+    experiment.controller.kind = ltvid_sim::PidKind::Digital;
+    experiment.noise.output_std = output_std;
+    if k > 0 {
+        experiment.seed = 7 * k;
+        experiment.multisine.seed = 11 * k;
+    }
+    let rec = experiment.simulate().unwrap();
+    let (u, y) = detrended(&rec, 4, 0.01);
+    Pendulum {
+        u,
+        y,
+        ts: rec.ts,
+        truth: rec.truth,
+    }
+}
+
+fn estimator(method: Method, check: NoiseCheck) -> LtvEstimator {
+    LtvEstimator::builder()
+        .orders(2, 0)
+        .varying(["a0"])
+        .band_hz(0.01, 4.0)
+        .length_scale_s(80.0)
+        .intersample(Intersample::Zoh)
+        .method(method)
+        .feedback(Feedback::Closed(Controller::DigitalPid {
+            p: 300.0,
+            i: 20.0,
+            d: 10.0,
+            derivative_filter_hz: 20.0,
+            delay_samples: 1,
+        }))
+        .noise_check(check)
+        .build()
+        .unwrap()
+}
+
+fn fit(record: &Pendulum, method: Method, check: NoiseCheck) -> LtvEstimate {
+    estimator(method, check)
+        .fit(&record.u, &record.y, record.ts)
+        .unwrap()
+}
+
+/// The largest difference of a2, a1, a0(t) between two fits, relative to the coefficient's
+/// size (m g for a0, which crosses zero).
+fn largest_difference(a: &LtvEstimate, b: &LtvEstimate) -> f64 {
+    let mut largest: f64 = 0.0;
+    for (name, size) in [("a2", 10.0), ("a1", 1.0), ("a0", MG)] {
+        for t in [50.0, 150.0, 250.0, 350.0] {
+            let (x, y) = (
+                a.coefficient(name, t).unwrap(),
+                b.coefficient(name, t).unwrap(),
+            );
+            largest = largest.max((x - y).abs() / size);
+        }
+    }
+    largest
+}
+
+#[test]
+fn noiseless_nonlinear_records_keep_the_least_squares_estimate() {
+    // Without sensor noise the residual of the nonlinear pendulum is linearisation error;
+    // GTLS alone reads it as noise (sigma^ ~ 7e-5 rad) and moves the estimate in the 5th
+    // digit. Above the band the output holds no noise (floor ~ 1e-12 rad), so the check
+    // keeps least squares.
+    let record = pendulum(0, 0.0);
+    let ls = fit(&record, Method::Ls, NoiseCheck::OutOfBand);
+    let checked = fit(&record, Method::Gtls, NoiseCheck::OutOfBand);
+    let unchecked = fit(&record, Method::Gtls, NoiseCheck::Off);
+    let floor = checked
+        .diagnostics
+        .out_of_band_noise_variance
+        .unwrap()
+        .sqrt();
+    let (kept, moved) = (
+        largest_difference(&checked, &ls),
+        largest_difference(&unchecked, &ls),
+    );
+    println!(
+        "noiseless nonlinear pendulum: out-of-band floor {floor:.1e}, GTLS sigma^ {:.1e}; difference from LS {kept:.1e} checked, {moved:.1e} unchecked",
+        unchecked.diagnostics.sensor_noise_variance.unwrap().sqrt()
+    );
+    assert!(checked.diagnostics.gtls_skipped);
+    assert!(floor < 1e-9, "floor {floor}");
+    assert!(kept <= 1e-8, "checked GTLS moved LS by {kept}");
+    // The check is what keeps it (this fails if the unchecked fit already equals LS).
+    assert!(moved > 1e-6, "unchecked GTLS moved LS by only {moved}");
+}
+
+#[test]
+fn the_noise_check_leaves_noisy_records_alone() {
+    let record = pendulum(0, SENSOR_STD);
+    let checked = fit(&record, Method::Gtls, NoiseCheck::OutOfBand);
+    let unchecked = fit(&record, Method::Gtls, NoiseCheck::Off);
+    let floor = checked
+        .diagnostics
+        .out_of_band_noise_variance
+        .unwrap()
+        .sqrt();
+    println!("noisy nonlinear pendulum: out-of-band floor {floor:.3e} for {SENSOR_STD:.3e}");
+    assert!((floor / SENSOR_STD - 1.0).abs() < 0.03, "floor {floor}");
+    assert!(!checked.diagnostics.gtls_skipped);
+    assert_eq!(largest_difference(&checked, &unchecked), 0.0);
+}
+
+/// One fit scored against the truth: a2, a1 in posterior std, a0(t) error and std at the
+/// times of the middle 80 % (relative to m g).
+struct Scored {
+    z: [f64; 2],
+    a0_error: Vec<f64>,
+    a0_std: Vec<f64>,
+}
+
+fn times() -> Vec<f64> {
+    (0..=80).map(|i| 40.0 + 4.0 * i as f64).collect()
+}
+
+fn score(fit: &LtvEstimate, record: &Pendulum) -> Scored {
+    let truth = |i: usize, t: f64| record.truth.coefficients[i][(t / record.ts).round() as usize];
+    let z = |name: &str, i: usize| {
+        (fit.coefficient(name, 0.0).unwrap() - truth(i, 0.0))
+            / fit.coefficient_std(name, 0.0).unwrap()
+    };
+    Scored {
+        z: [z("a2", 2), z("a1", 1)],
+        a0_error: times()
+            .iter()
+            .map(|t| (fit.coefficient("a0", *t).unwrap() - truth(0, *t)) / MG)
+            .collect(),
+        a0_std: times()
+            .iter()
+            .map(|t| fit.coefficient_std("a0", *t).unwrap() / MG)
+            .collect(),
+    }
+}
+
+fn mean(x: impl IntoIterator<Item = f64>) -> f64 {
+    let (s, n) = x
+        .into_iter()
+        .fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    s / n as f64
+}
+
+fn rms(x: impl IntoIterator<Item = f64>) -> f64 {
+    mean(x.into_iter().map(|v| v * v)).sqrt()
+}
+
+/// Per seed: the noiseless fit, GTLS and LS on the noisy twin, and the noiseless record's
+/// detrended-angle variance and a0 truths (for the describing function).
+struct Seed {
+    noiseless: Scored,
+    gtls: Scored,
+    ls: Scored,
+    angle_variance: f64,
+    a0_truth: Vec<f64>,
+}
+
+#[test]
+fn noise_fed_back_adds_no_bias_and_the_rest_is_the_describing_function() {
+    let seeds: Vec<Seed> = (1..=SEEDS)
+        .into_par_iter()
+        .map(|k| {
+            let clean = pendulum(k, 0.0);
+            let noisy = pendulum(k, SENSOR_STD);
+            let n = clean.y.len();
+            let middle = &clean.y[n / 10..n - n / 10];
+            Seed {
+                noiseless: score(&fit(&clean, Method::Gtls, NoiseCheck::OutOfBand), &clean),
+                gtls: score(&fit(&noisy, Method::Gtls, NoiseCheck::OutOfBand), &noisy),
+                ls: score(&fit(&noisy, Method::Ls, NoiseCheck::OutOfBand), &noisy),
+                angle_variance: mean(middle.iter().map(|v| v * v)),
+                a0_truth: times()
+                    .iter()
+                    .map(|t| clean.truth.coefficients[0][(t / clean.ts).round() as usize] / MG)
+                    .collect(),
+            }
+        })
+        .collect();
+    let z = |pick: fn(&Seed) -> &Scored, i: usize| {
+        let v: Vec<f64> = seeds.iter().map(|s| pick(s).z[i]).collect();
+        let m = mean(v.iter().copied());
+        (m, rms(v.iter().map(|x| x - m)))
+    };
+    let a0_rms = |pick: fn(&Seed) -> &Scored| {
+        rms(seeds.iter().flat_map(|s| pick(s).a0_error.iter().copied()))
+    };
+    let (gtls_a2, gtls_a1, ls_a2) = (z(|s| &s.gtls, 0), z(|s| &s.gtls, 1), z(|s| &s.ls, 0));
+    // What the noise adds: noisy minus noiseless, the same seed, at each time.
+    let added = |pick: fn(&Seed) -> &Scored| -> Vec<Vec<f64>> {
+        seeds
+            .iter()
+            .map(|s| {
+                pick(s)
+                    .a0_error
+                    .iter()
+                    .zip(&s.noiseless.a0_error)
+                    .map(|(a, b)| a - b)
+                    .collect()
+            })
+            .collect()
+    };
+    let gtls_added = added(|s| &s.gtls);
+    let points = times().len();
+    let bias_over_seeds = rms((0..points).map(|i| mean(gtls_added.iter().map(|d| d[i]))));
+    let std_rms = rms(seeds.iter().flat_map(|s| s.gtls.a0_std.iter().copied()));
+    let chance = std_rms / (SEEDS as f64).sqrt();
+    let covered = mean(seeds.iter().zip(&gtls_added).flat_map(|(s, d)| {
+        d.iter()
+            .zip(&s.gtls.a0_std)
+            .map(|(d, sd)| f64::from(u8::from(d.abs() <= 2.0 * sd)))
+    }));
+    // The noiseless error is the statistical linearisation of the sine under the small
+    // signal: E[m g cos(theta + d)] = m g cos(theta) exp(-s^2 / 2), a scale of -s^2 / 2
+    // (least squares of the error on the truth, over all seeds).
+    let (num, den) = seeds.iter().fold((0.0, 0.0), |(num, den), s| {
+        s.noiseless
+            .a0_error
+            .iter()
+            .zip(&s.a0_truth)
+            .fold((num, den), |(n, d), (e, a)| (n + e * a, d + a * a))
+    });
+    let scale = num / den;
+    let predicted = -mean(seeds.iter().map(|s| s.angle_variance)) / 2.0;
+    println!(
+        "nonlinear pendulum, 20 dB fed back, {SEEDS} seeds: GTLS a2 {:+.2} ± {:.2}, a1 {:+.2} ± {:.2} posterior std; LS a2 {:+.2} ± {:.2}, a1 {:+.2}",
+        gtls_a2.0,
+        gtls_a2.1,
+        gtls_a1.0,
+        gtls_a1.1,
+        ls_a2.0,
+        ls_a2.1,
+        z(|s| &s.ls, 1).0
+    );
+    println!(
+        "  a0 RMS error / m g: GTLS {:.2} %, LS {:.2} %, noiseless twins {:.2} %; added by the noise (GTLS): RMS {:.2} %, mean over seeds {:.3} % (chance {:.3} %), within 2 sigma {:.3}; LS added mean over seeds {:.2} %",
+        100.0 * a0_rms(|s| &s.gtls),
+        100.0 * a0_rms(|s| &s.ls),
+        100.0 * a0_rms(|s| &s.noiseless),
+        100.0 * rms(gtls_added.iter().flatten().copied()),
+        100.0 * bias_over_seeds,
+        100.0 * chance,
+        covered,
+        100.0 * rms((0..points).map(|i| mean(added(|s| &s.ls).iter().map(|d| d[i])))),
+    );
+    println!(
+        "  noiseless a0 error as a scale of the truth: {:+.4} (describing function -s^2/2 = {predicted:+.4})",
+        scale
+    );
+    assert!(
+        gtls_a2.0.abs() <= 0.5 && gtls_a1.0.abs() <= 0.5,
+        "GTLS bias"
+    );
+    assert!(ls_a2.0 < -3.0, "least squares should be biased: {ls_a2:?}");
+    assert!(bias_over_seeds <= 2.0 * chance, "noise-added a0 bias");
+    assert!(
+        covered >= 0.9,
+        "noise-added a0 error within 2 sigma: {covered}"
+    );
+    assert!(
+        (scale / predicted - 1.0).abs() < 0.25,
+        "scale {scale} vs {predicted}"
+    );
+}
