@@ -5,12 +5,15 @@
 //! - `pendulum_40k_auto`: the same with the length scale tuned too.
 //! - `pendulum_40k_gtls`: `pendulum_40k` followed by the errors-in-variables passes
 //!   (`Method::Gtls`, open loop). The others use `Method::Ls`.
+//! - `pendulum_40k_noisy_ls` / `pendulum_40k_noisy_gtls`: the noisy reproduce experiment
+//!   (digital PID, 20 dB sensor noise fed back, held force), least squares against GTLS
+//!   with the closed-loop noise Gram (`Feedback::Closed`).
 //! - `scaling/N`: N = 1e4, 1e5, 1e6 samples of the same experiment at 100 Hz with
 //!   `l = T / 5`, so the basis size (and the number of FFTs) is the same for every N.
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use ltvid_estimator::{Hyper, LtvEstimator, Method};
+use ltvid_estimator::{Controller, Feedback, Hyper, Intersample, LtvEstimator, Method};
 use ltvid_signals::{PhaseMethod, TrendTerms, detrend};
 use ltvid_sim::PendulumExperiment;
 
@@ -31,6 +34,39 @@ fn record(duration_s: f64) -> (Vec<f64>, Vec<f64>, f64) {
         .unwrap()
         .detrended;
     (u, y, rec.ts)
+}
+
+/// The noisy reproduce experiment: digital PID, 20 dB sensor noise fed back.
+fn noisy_record() -> (Vec<f64>, Vec<f64>, f64) {
+    let mut experiment = PendulumExperiment::default();
+    experiment.controller.kind = ltvid_sim::PidKind::Digital;
+    experiment.noise.output_std = 0.01207;
+    let rec = experiment.simulate().expect("stable");
+    let d = |x: &[f64]| {
+        detrend(x, rec.ts, TrendTerms::Fixed(4), Some(0.01))
+            .unwrap()
+            .detrended
+    };
+    (d(&rec.u), d(&rec.y), rec.ts)
+}
+
+fn closed_loop_estimator(method: Method) -> LtvEstimator {
+    LtvEstimator::builder()
+        .method(method)
+        .orders(2, 0)
+        .varying(["a0"])
+        .band_hz(0.01, 4.0)
+        .length_scale_s(80.0)
+        .intersample(Intersample::Zoh)
+        .feedback(Feedback::Closed(Controller::DigitalPid {
+            p: 300.0,
+            i: 20.0,
+            d: 10.0,
+            derivative_filter_hz: 20.0,
+            delay_samples: 1,
+        }))
+        .build()
+        .unwrap()
 }
 
 fn estimator(length_scale: Hyper, method: Method) -> LtvEstimator {
@@ -61,6 +97,14 @@ fn fit(c: &mut Criterion) {
     group.bench_function("pendulum_40k_auto", |b| {
         b.iter(|| auto.fit(&u, &y, ts).unwrap())
     });
+    let (nu, ny, nts) = noisy_record();
+    for (name, method) in [
+        ("pendulum_40k_noisy_ls", Method::Ls),
+        ("pendulum_40k_noisy_gtls", Method::Gtls),
+    ] {
+        let est = closed_loop_estimator(method);
+        group.bench_function(name, |b| b.iter(|| est.fit(&nu, &ny, nts).unwrap()));
+    }
     group.finish();
 
     let mut scaling = c.benchmark_group("scaling");
