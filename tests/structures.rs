@@ -251,3 +251,55 @@ fn the_battery_impedance_reaches_impedance_csv_and_a_nyquist_figure() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_simulated_battery_writes_its_impedance_truth_errors_and_bode_map() {
+    // configs/battery.toml through [simulate] (validation off to keep the test short): the
+    // truth file is the cell's Jacobian impedance at the points of impedance.csv, computed
+    // here again from the simulator, and the errors per SOC meet the goals.
+    let dir = temp_dir("battery_simulated");
+    let text = std::fs::read_to_string(common::root().join("configs/battery.toml"))
+        .unwrap()
+        .replace("[analysis]\n", "[analysis]\nvalidation = false\n")
+        .replace(
+            "dir = \"../out/battery\"",
+            &format!("dir = \"{}\"", dir.join("run").display()),
+        );
+    let run = run_text(&text).unwrap();
+    let (written, _) = write_outputs(&run, &dir.join("run"), true).unwrap();
+    for figure in ["fig_nyquist.png", "fig_bode_map.png"] {
+        assert!(written.iter().any(|p| p.ends_with(figure)), "{figure}");
+    }
+    let config = common::parse(&text).unwrap();
+    let Some(ltvid::sim::Experiment::Battery(experiment)) = &config.simulate else {
+        panic!("a battery experiment");
+    };
+    let record = experiment.simulate().unwrap();
+    let (header, rows) = read_csv(&dir.join("run/truth_impedance.csv"));
+    assert_eq!(header, ["t", "f_hz", "re", "im"]);
+    assert_eq!(rows.len(), 7 * 30);
+    for row in &rows {
+        let index = (row[0] / record.ts).round() as usize;
+        let z = record.frozen_impedance(index, &[row[1]]).unwrap()[0];
+        assert!((Complex64::new(row[2], row[3]) - z).norm() <= 1e-9 * z.norm());
+    }
+    let errors = run.impedance_errors.as_ref().unwrap();
+    let socs: Vec<f64> = errors.per_time.iter().map(|e| e.soc).collect();
+    println!("battery [simulate]: {errors:?}");
+    assert!(
+        (socs[0] - 0.83).abs() < 0.01 && (socs[6] - 0.25).abs() < 0.01,
+        "{socs:?}"
+    );
+    for e in &errors.per_time {
+        assert!(e.median < 0.01 && e.max < 0.05, "{e:?}");
+    }
+    // summary.json carries the same numbers.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("run/summary.json")).unwrap())
+            .unwrap();
+    let max = summary["impedance_errors"]["max_relative"]
+        .as_f64()
+        .unwrap();
+    assert_eq!(max, errors.max);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -96,7 +96,8 @@ pub(crate) fn analyse(
                     context: "validation record",
                     source,
                 })?;
-            let (uv, yv, _, _) = detrend_pair(config, &record.u, &record.y, record.ts)?;
+            let (uv, yv, _, _) =
+                detrend_pair(config, record.input(), record.output(), record.ts())?;
             let sim = simulator
                 .simulate(&uv, Boundary::FitOn(&yv))
                 .map_err(analysis_err)?;
@@ -160,14 +161,8 @@ pub(crate) fn impedance(
     let Some(sign) = config.analysis.impedance else {
         return Ok(Vec::new());
     };
-    let duration = estimate.duration_s();
-    let times: Vec<f64> = (0..7)
-        .map(|k| duration * (0.1 + 0.8 * k as f64 / 6.0))
-        .collect();
-    let [f_min, f_max] = config.estimator.band_hz;
-    let frequencies: Vec<f64> = (0..30)
-        .map(|k| f_min * (f_max / f_min).powf(k as f64 / 29.0))
-        .collect();
+    let times = super::impedance::impedance_times(estimate.duration_s());
+    let frequencies = super::impedance::impedance_frequencies(config.estimator.band_hz);
     ltvid_analysis::frozen_response(estimate, &times, &frequencies, sign.sign())
         .map_err(analysis_err)
 }

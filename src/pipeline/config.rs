@@ -443,6 +443,7 @@ impl ExperimentConfig {
     pub fn scheduling_kind(&self) -> SchedulingKind {
         match (self.analysis.scheduling_kind, &self.simulate) {
             (Some(kind), _) => kind,
+            (None, Some(ltvid_sim::Experiment::Battery(_))) => SchedulingKind::Linear,
             (None, Some(_)) => SchedulingKind::Angle,
             (None, None) => SchedulingKind::Linear,
         }

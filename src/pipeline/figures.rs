@@ -40,6 +40,40 @@ struct Context<'a> {
     t: Vec<f64>,
     slow: Vec<f64>,
     marks: Vec<usize>,
+    /// Words for the scheduling variable: the angle, or a generic one.
+    words: Words,
+}
+
+/// Labels of the scheduling variable in the figures.
+struct Words {
+    /// "the angle" or "the scheduling variable".
+    against: &'static str,
+    /// Axis label of the scheduling variable.
+    axis: &'static str,
+    /// Title of the output panel.
+    output: &'static str,
+    /// Title and axis label of the slow-output panel.
+    slow: (&'static str, &'static str),
+}
+
+impl Words {
+    fn new(angle: bool) -> Self {
+        if angle {
+            Self {
+                against: "the angle",
+                axis: "theta (rad)",
+                output: "Output angle and its trend",
+                slow: ("Slow angle", "theta_L (rad)"),
+            }
+        } else {
+            Self {
+                against: "the scheduling variable",
+                axis: "scheduling variable",
+                output: "Output and its trend",
+                slow: ("Slow output", "y_L"),
+            }
+        }
+    }
 }
 
 impl<'a> Context<'a> {
@@ -54,8 +88,14 @@ impl<'a> Context<'a> {
             run,
             grid,
             t: grid.iter().map(|i| run.t[*i]).collect(),
-            marks: crossings(&slow, grid),
+            // Multiples of pi/2 mean something for an angle only.
+            marks: if run.scheduling_is_angle {
+                crossings(&slow, grid)
+            } else {
+                Vec::new()
+            },
             slow,
+            words: Words::new(run.scheduling_is_angle),
         }
     }
 
@@ -187,9 +227,9 @@ impl<'a> Context<'a> {
     fn angle_panel(&self) -> Panel {
         let (run, grid, t) = (self.run, self.grid, &self.t);
         let mut angle_panel = Panel {
-            title: "Output angle and its trend".into(),
+            title: self.words.output.into(),
             x_label: "time (s)".into(),
-            y_label: "theta (rad)".into(),
+            y_label: self.words.axis.into(),
             ..Panel::default()
         };
         angle_panel.series.push(series(
@@ -218,8 +258,8 @@ impl<'a> Context<'a> {
         let (run, grid, marks, slow) = (self.run, self.grid, &self.marks, &self.slow);
         let (_, values, _) = run.coefficients.iter().find(|c| c.0 == name)?;
         let mut panel = Panel {
-            title: title.into(),
-            x_label: "theta (rad)".into(),
+            title: format!("{title} against {}", self.words.against),
+            x_label: self.words.axis.into(),
             y_label: format!("{name} (model units)"),
             ..Panel::default()
         };
@@ -259,7 +299,7 @@ impl<'a> Context<'a> {
     fn fig3(&self) -> Figure {
         let (re_panel, im_panel) = self.pole_panels();
         let mut panels = vec![re_panel, im_panel, self.angle_panel()];
-        panels.extend(self.scatter_panel("a0", "a0 against the angle"));
+        panels.extend(self.scatter_panel("a0", "a0"));
         Figure {
             panels,
             columns: 2,
@@ -288,17 +328,17 @@ impl<'a> Context<'a> {
                     series("measured", tt.clone(), m, Style::Line, 3),
                     series("simulated", tt.clone(), s, Style::Thin, 0),
                 ],
-                markers: vec![],
+                ..Panel::default()
             },
             Panel {
                 title: "Difference".into(),
                 x_label: "time (s)".into(),
                 y_label: "measured - simulated".into(),
                 series: vec![series("", tt, diff, Style::Line, 1)],
-                markers: vec![],
+                ..Panel::default()
             },
         ];
-        fig5.extend(self.scatter_panel("a1", "a1 against the angle"));
+        fig5.extend(self.scatter_panel("a1", "a1"));
         Figure {
             panels: fig5,
             columns: 1,
@@ -332,13 +372,13 @@ impl<'a> Context<'a> {
                 .collect();
         }
         let mut trend = Panel {
-            title: "Slow angle".into(),
+            title: self.words.slow.0.into(),
             x_label: "time (s)".into(),
-            y_label: "theta_L (rad)".into(),
+            y_label: self.words.slow.1.into(),
             ..Panel::default()
         };
         trend.series.push(series(
-            "slow angle",
+            &self.words.slow.0.to_lowercase(),
             self.t.clone(),
             self.grid.iter().map(|i| self.slow[*i]).collect(),
             Style::Line,
@@ -346,7 +386,7 @@ impl<'a> Context<'a> {
         ));
         trend.markers = self.mark_at(&|i| self.slow[i]);
         let mut panels = vec![map, trend];
-        panels.extend(self.scatter_panel("a0", "a0 against the angle"));
+        panels.extend(self.scatter_panel("a0", "a0"));
         Figure {
             panels,
             columns: 3,
@@ -355,31 +395,117 @@ impl<'a> Context<'a> {
     }
 }
 
-/// The Nyquist figure of the frozen response (`-Im Z` against `Re Z`), one curve per time
-/// of `impedance.csv` (its std are in the file).
+/// The frozen response's points grouped by time: `(t, points)` in time order.
+fn by_time<T>(points: &[T], time: impl Fn(&T) -> f64) -> Vec<(f64, Vec<&T>)> {
+    let mut groups: Vec<(f64, Vec<&T>)> = Vec::new();
+    for p in points {
+        match groups.last_mut() {
+            Some((t, group)) if *t == time(p) => group.push(p),
+            _ => groups.push((time(p), vec![p])),
+        }
+    }
+    groups
+}
+
+/// The Nyquist figure of the frozen response (`-Im Z` against `Re Z`, one curve per time
+/// of `impedance.csv`) and its Bode magnitude with ±2σ bands; the truth (thin) when
+/// simulated.
 fn nyquist(run: &RunOutput) -> Figure {
-    let mut panel = Panel {
+    let mut nyquist = Panel {
         title: "Frozen response over time (Nyquist)".into(),
         x_label: "Re Z".into(),
         y_label: "-Im Z".into(),
         ..Panel::default()
     };
-    let mut times: Vec<f64> = run.impedance.iter().map(|v| v.t_s).collect();
-    times.dedup();
-    for (k, t) in times.iter().enumerate() {
-        let curve: Vec<_> = run.impedance.iter().filter(|v| v.t_s == *t).collect();
-        panel.series.push(series(
-            &format!("t = {t:.0} s"),
+    let mut bode = Panel {
+        title: "Magnitude with ±2σ bands".into(),
+        x_label: "log10 f (Hz)".into(),
+        y_label: "|Z|".into(),
+        ..Panel::default()
+    };
+    let truth = by_time(&run.impedance_truth, |p| p.0);
+    for (k, (t, curve)) in by_time(&run.impedance, |v| v.t_s).into_iter().enumerate() {
+        let label = match &run.impedance_errors {
+            Some(errors) => format!("t = {t:.0} s, SOC {:.2}", errors.per_time[k].soc),
+            None => format!("t = {t:.0} s"),
+        };
+        nyquist.series.push(series(
+            &label,
             curve.iter().map(|v| v.value.re).collect(),
             curve.iter().map(|v| -v.value.im).collect(),
             Style::Line,
             k,
         ));
+        let log_f: Vec<f64> = curve.iter().map(|v| v.f_hz.log10()).collect();
+        let magnitude: Vec<f64> = curve.iter().map(|v| v.value.norm()).collect();
+        // Linearised std of |Z| from those of Re and Im (their correlation neglected).
+        let spread: Vec<f64> = curve
+            .iter()
+            .map(|v| {
+                2.0 * ((v.value.re * v.std_re).powi(2) + (v.value.im * v.std_im).powi(2)).sqrt()
+                    / v.value.norm()
+            })
+            .collect();
+        bode.series.push(series(
+            "",
+            log_f.clone(),
+            magnitude.iter().zip(&spread).map(|(m, s)| m - s).collect(),
+            Style::Band(magnitude.iter().zip(&spread).map(|(m, s)| m + s).collect()),
+            k,
+        ));
+        bode.series
+            .push(series(&label, log_f, magnitude, Style::Line, k));
+        if let Some((_, points)) = truth.get(k) {
+            let first = k == 0;
+            nyquist.series.push(series(
+                if first { "truth (thin)" } else { "" },
+                points.iter().map(|p| p.2.re).collect(),
+                points.iter().map(|p| -p.2.im).collect(),
+                Style::Thin,
+                k,
+            ));
+            bode.series.push(series(
+                "",
+                points.iter().map(|p| p.1.log10()).collect(),
+                points.iter().map(|p| p.2.norm()).collect(),
+                Style::Thin,
+                k,
+            ));
+        }
     }
     Figure {
-        panels: vec![panel],
-        columns: 1,
-        size: (900, 700),
+        panels: vec![nyquist, bode],
+        columns: 2,
+        size: (1600, 700),
+    }
+}
+
+/// The Bode-magnitude map: `20 log10 |Z|` over time and log-frequency, from the estimate on
+/// a 60 x 40 grid; the relative error against the truth beside it when simulated.
+fn bode_map(run: &RunOutput, map: &super::impedance::BodeMap) -> Figure {
+    let (lo, hi) = map.magnitude_db.value_range();
+    let mut panels = vec![Panel {
+        title: format!("20 log10 |Z| over time and frequency (dB, viridis {lo:.1} to {hi:.1})"),
+        x_label: "time (s)".into(),
+        y_label: "log10 f (Hz)".into(),
+        heatmap: Some(map.magnitude_db.clone()),
+        ..Panel::default()
+    }];
+    if let Some(errors) = &map.error_percent {
+        let (lo, hi) = errors.value_range();
+        panels.push(Panel {
+            title: format!("|Z^ - Z| / |Z| (%, viridis {lo:.2} to {hi:.2})"),
+            x_label: "time (s)".into(),
+            y_label: "log10 f (Hz)".into(),
+            heatmap: Some(errors.clone()),
+            ..Panel::default()
+        });
+    }
+    let _ = run;
+    Figure {
+        columns: panels.len(),
+        size: (800 * panels.len() as u32, 650),
+        panels,
     }
 }
 
@@ -393,6 +519,9 @@ pub fn paper_figures(run: &RunOutput) -> Vec<(String, Figure)> {
     ];
     if !run.impedance.is_empty() {
         figures.push(("fig_nyquist".to_string(), nyquist(run)));
+    }
+    if let Some(map) = &run.bode_map {
+        figures.push(("fig_bode_map".to_string(), bode_map(run, map)));
     }
     figures
 }

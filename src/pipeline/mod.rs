@@ -7,6 +7,7 @@ pub mod config;
 pub mod data;
 pub mod detrend;
 pub mod figures;
+pub mod impedance;
 mod locate;
 pub mod noise;
 pub mod outputs;

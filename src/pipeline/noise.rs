@@ -95,6 +95,12 @@ fn simulated_noise_path(experiment: &ltvid_sim::Experiment) -> NoisePath {
                 e.noise.output_std,
             )
         }
+        Experiment::Battery(e) => (
+            NoisePath::open(
+                "open loop: the current is imposed (a current source), the voltage noise is not fed back",
+            ),
+            e.voltage_noise_std,
+        ),
     };
     path.true_sensor_std = Some(sensor_std);
     path

@@ -71,6 +71,12 @@ pub fn write_outputs(
     if !run.zeros.is_empty() {
         staging.write("zeros.csv", &zeros_csv(run)?)?;
     }
+    if !run.impedance_truth.is_empty() {
+        staging.write(
+            "truth_impedance.csv",
+            &truth_impedance_csv(&run.impedance_truth)?,
+        )?;
+    }
     if !run.impedance.is_empty() {
         staging.write("impedance.csv", &impedance_csv(run)?)?;
     }
@@ -169,6 +175,18 @@ fn impedance_csv(run: &RunOutput) -> Result<Vec<u8>, PipelineError> {
     csv(&header, rows)
 }
 
+/// `truth_impedance.csv`: `t,f_hz,re,im` of a simulated battery's frozen response, in the
+/// sign convention of `impedance.csv`.
+pub fn truth_impedance_csv(
+    truth: &[(f64, f64, num_complex::Complex64)],
+) -> Result<Vec<u8>, PipelineError> {
+    let header = names(&["t", "f_hz", "re", "im"]);
+    csv(
+        &header,
+        truth.iter().map(|(t, f, z)| vec![*t, *f, z.re, z.im]),
+    )
+}
+
 /// `zeros.csv`: `t` and the tracked frozen zeros (`nb >= 1`).
 fn zeros_csv(run: &RunOutput) -> Result<Vec<u8>, PipelineError> {
     let mut header = vec!["t".to_string()];
@@ -227,6 +245,9 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
     if let Some(errors) = &run.errors {
         root.insert("errors".into(), errors_json(errors));
     }
+    if let Some(errors) = &run.impedance_errors {
+        root.insert("impedance_errors".into(), impedance_errors_json(errors));
+    }
     if let Some(truth) = &run.truth {
         root.insert("simulation".into(), json!({
             "saturated_fraction": truth.diagnostics.saturated_fraction,
@@ -269,6 +290,30 @@ fn coefficients_json(run: &RunOutput) -> serde_json::Value {
         coefficients.insert(name.clone(), Value::Object(entry));
     }
     Value::Object(coefficients)
+}
+
+/// summary.json's `impedance_errors`: per time (state of charge) and over all points.
+fn impedance_errors_json(errors: &super::impedance::ImpedanceErrors) -> serde_json::Value {
+    use serde_json::json;
+    let per_time: Vec<_> = errors
+        .per_time
+        .iter()
+        .map(|e| {
+            json!({
+                "t_s": e.t_s,
+                "soc": e.soc,
+                "median_relative": e.median,
+                "max_relative": e.max,
+                "worst_hz": e.worst_hz,
+            })
+        })
+        .collect();
+    json!({
+        "median_relative": errors.median,
+        "max_relative": errors.max,
+        "coverage_2sigma": errors.coverage,
+        "per_time": per_time,
+    })
 }
 
 /// summary.json's `errors` against the truth.

@@ -31,9 +31,39 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
     coefficients(&mut s, run);
     fits(&mut s, run);
     truth_errors(&mut s, run);
+    impedance_errors(&mut s, run);
     next_to_the_paper(&mut s, run);
     lpv_timings_and_figures(&mut s, run, figures);
     s
+}
+
+/// A simulated battery: the frozen impedance against the truth, per state of charge.
+fn impedance_errors(s: &mut String, run: &RunOutput) {
+    let Some(errors) = &run.impedance_errors else {
+        return;
+    };
+    let _ = writeln!(
+        s,
+        "\n## Frozen impedance against the truth (`impedance.csv` vs `truth_impedance.csv`)\n\n| t (s) | state of charge | median error | max error | at (Hz) |\n|---|---|---|---|---|"
+    );
+    for e in &errors.per_time {
+        let _ = writeln!(
+            s,
+            "| {:.0} | {:.3} | {:.3} % | {:.2} % | {} |",
+            e.t_s,
+            e.soc,
+            100.0 * e.median,
+            100.0 * e.max,
+            significant(e.worst_hz, 3)
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nOver all points: median {:.3} %, max {:.2} %; ±2σ bands cover the truth at {:.1} % of the real and imaginary parts (on noiseless data the bands hold the noise only, not the model's misfit).",
+        100.0 * errors.median,
+        100.0 * errors.max,
+        100.0 * errors.coverage
+    );
 }
 
 /// The warnings, or a line saying there are none.

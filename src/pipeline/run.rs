@@ -13,6 +13,7 @@ use super::analyse::{analyse, impedance, lpv_fits, output_grid};
 use super::config::{AutoOr, ExperimentConfig};
 use super::data::read_csv;
 use super::detrend::detrend_pair;
+use super::impedance::{BodeMap, ImpedanceErrors, bode_map, impedance_errors, true_response};
 use super::noise::{NoisePath, noise_path};
 use super::truth::truth_errors;
 pub use super::truth::{SimulatedTruth, TruthErrors};
@@ -42,6 +43,8 @@ pub struct RunOutput {
     pub detrend_terms: Option<usize>,
     /// Scheduling signal.
     pub scheduling: Vec<f64>,
+    /// True when the scheduling signal is an angle (`[analysis] scheduling_kind`).
+    pub scheduling_is_angle: bool,
     /// The simulated truth.
     pub truth: Option<SimulatedTruth>,
     /// The estimate.
@@ -76,6 +79,12 @@ pub struct RunOutput {
     pub warnings: Vec<Warning>,
     /// The frozen response at 7 times and 30 frequencies (`[analysis] impedance`).
     pub impedance: Vec<ltvid_analysis::FrozenValue>,
+    /// A simulated battery: the true frozen response at the same points `(t, f, value)`.
+    pub impedance_truth: Vec<(f64, f64, Complex64)>,
+    /// A simulated battery: the errors of the frozen response against the truth.
+    pub impedance_errors: Option<ImpedanceErrors>,
+    /// The Bode-magnitude map (`[analysis] impedance`).
+    pub bode_map: Option<BodeMap>,
 }
 
 fn to_hyper(v: AutoOr<f64>) -> Hyper {
@@ -119,21 +128,39 @@ struct Loaded {
     scheduling: Vec<f64>,
     truth: Option<SimulatedTruth>,
     reference: Option<Vec<f64>>,
+    /// A simulated battery: its frozen impedance is the truth.
+    battery: Option<ltvid_sim::BatteryRecord>,
 }
 
 /// Simulate `[simulate]` or read `[data]`.
 fn load(config: &ExperimentConfig) -> Result<Loaded, PipelineError> {
     if let Some(experiment) = &config.simulate {
-        let record = experiment
+        let simulated = experiment
             .simulate()
             .map_err(|source| PipelineError::Simulation {
                 context: "[simulate]",
                 source,
             })?;
+        let record = match simulated {
+            ltvid_sim::Simulated::Loop(record) => record,
+            ltvid_sim::Simulated::Battery(cell) => {
+                return Ok(Loaded {
+                    ts: cell.ts,
+                    t: cell.t.clone(),
+                    time_origin_s: 0.0,
+                    u: cell.current.clone(),
+                    y: cell.voltage.clone(),
+                    scheduling: cell.soc_slow.clone(),
+                    truth: None,
+                    reference: None,
+                    battery: Some(cell),
+                });
+            }
+        };
         let truth = SimulatedTruth {
             system: match experiment {
                 ltvid_sim::Experiment::Pendulum(_) => "pendulum",
-                ltvid_sim::Experiment::RrrJoint(_) => "rrr_joint",
+                _ => "rrr_joint",
             },
             truth: record.truth.clone(),
             r: record.r.clone(),
@@ -148,6 +175,7 @@ fn load(config: &ExperimentConfig) -> Result<Loaded, PipelineError> {
             y: record.y,
             truth: Some(truth),
             reference: Some(record.r),
+            battery: None,
         })
     } else {
         let data = config.data.as_ref().expect("checked when parsed");
@@ -161,6 +189,7 @@ fn load(config: &ExperimentConfig) -> Result<Loaded, PipelineError> {
             scheduling: m.scheduling,
             truth: None,
             reference: m.reference,
+            battery: None,
         })
     }
 }
@@ -273,6 +302,25 @@ pub fn run_experiment(
     let lpv = lpv_fits(config, &estimate, &trends, &loaded.scheduling)
         .map_err(|e| with_cause(e, &warnings))?;
     let impedance = impedance(config, &estimate).map_err(|e| with_cause(e, &warnings))?;
+    let (impedance_truth, impedance_errors) = match (&loaded.battery, config.analysis.impedance) {
+        (Some(cell), Some(sign)) if !impedance.is_empty() => {
+            let times = super::impedance::impedance_times(estimate.duration_s());
+            let frequencies = super::impedance::impedance_frequencies(config.estimator.band_hz);
+            let truth = true_response(cell, &times, &frequencies, sign.sign())?;
+            let errors = impedance_errors(&impedance, &truth, cell);
+            (truth, Some(errors))
+        }
+        _ => (Vec::new(), None),
+    };
+    let bode_map = match config.analysis.impedance {
+        Some(sign) if config.analysis.figures => Some(bode_map(
+            &estimate,
+            config.estimator.band_hz,
+            sign.sign(),
+            loaded.battery.as_ref(),
+        )?),
+        _ => None,
+    };
     warnings.extend(warnings::on_result(&ResultView {
         config,
         estimate: &estimate,
@@ -295,6 +343,7 @@ pub fn run_experiment(
         trends,
         detrend_terms,
         scheduling: loaded.scheduling,
+        scheduling_is_angle: config.scheduling_kind() == super::config::SchedulingKind::Angle,
         truth: loaded.truth,
         estimate,
         grid: analysed.grid,
@@ -311,5 +360,8 @@ pub fn run_experiment(
         inputs: config.inputs(),
         warnings,
         impedance,
+        impedance_truth,
+        impedance_errors,
+        bode_map,
     })
 }

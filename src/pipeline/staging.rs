@@ -27,8 +27,9 @@ pub const MARKER: &str = ".ltvid-output";
 
 /// File names ltvid writes, besides figures (`*.svg`, `*.png`): a directory holding only
 /// these is taken as an ltvid output directory of an older version without [`MARKER`].
-const KNOWN_OUTPUTS: [&str; 11] = [
+const KNOWN_OUTPUTS: [&str; 12] = [
     "impedance.csv",
+    "truth_impedance.csv",
     "data.csv",
     "truth.csv",
     "coefficients.csv",

@@ -17,11 +17,16 @@ fn configs_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs")
 }
 
-/// The experiments: the shipped pendulum, joint and noisy pendulum, and the pendulum
-/// without detrending; shortened with `quick` (same experiments, fewer periods).
+/// The experiments: the shipped pendulum, joint, noisy pendulum and battery cell, and the
+/// pendulum without detrending; shortened with `quick` (same experiments, fewer periods).
 fn cases(quick: bool) -> Result<Vec<ExperimentConfig>> {
     let mut cases = Vec::new();
-    for file in ["pendulum.toml", "rrr_arm.toml", "pendulum_noisy.toml"] {
+    for file in [
+        "pendulum.toml",
+        "rrr_arm.toml",
+        "pendulum_noisy.toml",
+        "battery.toml",
+    ] {
         cases.push(ExperimentConfig::read(&configs_dir().join(file))?);
     }
     let mut large = cases[0].clone();
@@ -152,11 +157,12 @@ pub fn results_table(runs: &[RunOutput]) -> String {
     let mut row = |q: &str, ours: String, paper: &str| {
         let _ = writeln!(s, "| {q} | {ours} | {paper} |");
     };
-    let sections: [(&str, Section); 4] = [
+    let sections: [(&str, Section); 5] = [
         ("pendulum", pendulum_rows),
         ("rrr_arm", joint_rows),
         ("pendulum_noisy", noisy_rows),
         ("pendulum_large_signal", large_signal_rows),
+        ("battery", battery_rows),
     ];
     for (name, rows) in sections {
         if let Some(run) = find(name) {
@@ -253,6 +259,33 @@ fn large_signal_rows(row: &mut Row, l: &RunOutput) {
     row(
         "pendulum, no detrending: a2, a1 errors",
         format!("{:.1e}, {:.1e}", error(l, "a2"), error(l, "a1")),
+        "-",
+    );
+}
+
+/// The battery stand-in's rows (not in the paper).
+fn battery_rows(row: &mut Row, b: &RunOutput) {
+    let Some(errors) = &b.impedance_errors else {
+        return;
+    };
+    let (best, worst) = errors
+        .per_time
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), e| {
+            (lo.min(e.max), hi.max(e.max))
+        });
+    row(
+        "battery stand-in, order 3: frozen impedance error, median / max over 7 SOCs and the band",
+        format!(
+            "{:.2} % / {:.1} %",
+            100.0 * errors.median,
+            100.0 * errors.max
+        ),
+        "- (not in the paper)",
+    );
+    row(
+        "battery stand-in: worst frequency's error per SOC, smallest / largest",
+        format!("{:.1} % / {:.1} %", 100.0 * best, 100.0 * worst),
         "-",
     );
 }

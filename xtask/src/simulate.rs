@@ -4,10 +4,11 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use ltvid::sim::Record;
+use ltvid::sim::{BatteryRecord, Record, Simulated};
 
 use ltvid::pipeline::ExperimentConfig;
-use ltvid::pipeline::outputs::{Staging, csv, names, truth_csv};
+use ltvid::pipeline::impedance::{impedance_frequencies, impedance_times, true_response};
+use ltvid::pipeline::outputs::{Staging, csv, names, truth_csv, truth_impedance_csv};
 
 /// Simulate the experiment of `path`, write into `out` (or the file's output dir).
 pub fn run(path: &Path, out: Option<&Path>) -> Result<()> {
@@ -17,13 +18,32 @@ pub fn run(path: &Path, out: Option<&Path>) -> Result<()> {
         .as_ref()
         .with_context(|| format!("{}: no [simulate] section", path.display()))?;
     let start = std::time::Instant::now();
-    let record = experiment
+    let simulated = experiment
         .simulate()
         .with_context(|| format!("{}: simulation failed", path.display()))?;
     let elapsed = start.elapsed();
     let dir = out.map_or_else(|| file.output_dir(), Path::to_path_buf);
     let mut staged = Staging::new(&dir, &file.inputs())?;
-    stage_record(&mut staged, &record)?;
+    let record = match &simulated {
+        Simulated::Loop(record) => record,
+        Simulated::Battery(cell) => {
+            stage_battery(&mut staged, cell, experiment.multisine().band_hz)?;
+            staged.commit()?;
+            println!(
+                "{}: {} samples at {} Hz in {:.0} ms; SOC {:.3} to {:.3}\nwrote {} and {}",
+                file.name,
+                cell.t.len(),
+                1.0 / cell.ts,
+                elapsed.as_secs_f64() * 1e3,
+                cell.soc_slow[0],
+                cell.soc_slow[cell.soc_slow.len() - 1],
+                dir.join("data.csv").display(),
+                dir.join("truth_impedance.csv").display()
+            );
+            return Ok(());
+        }
+    };
+    stage_record(&mut staged, record)?;
     staged.commit()?;
     let d = &record.diagnostics;
     println!(
@@ -53,6 +73,31 @@ pub fn run(path: &Path, out: Option<&Path>) -> Result<()> {
         dir.join("data.csv").display(),
         dir.join("truth.csv").display()
     );
+    Ok(())
+}
+
+/// Stage a battery's `data.csv` (`t,u,y,soc`: current, voltage, slow state of charge) and
+/// `truth_impedance.csv` (the cell's impedance `Z`, the `minus_b_over_a` convention, at the
+/// points of `impedance.csv` over `band_hz`).
+fn stage_battery(staged: &mut Staging, cell: &BatteryRecord, band_hz: [f64; 2]) -> Result<()> {
+    let n = cell.t.len();
+    staged.write(
+        "data.csv",
+        &csv(
+            &names(&["t", "u", "y", "soc"]),
+            (0..n).map(|i| {
+                vec![
+                    cell.t[i],
+                    cell.current[i],
+                    cell.voltage[i],
+                    cell.soc_slow[i],
+                ]
+            }),
+        )?,
+    )?;
+    let times = impedance_times(n as f64 * cell.ts);
+    let truth = true_response(cell, &times, &impedance_frequencies(band_hz), -1.0)?;
+    staged.write("truth_impedance.csv", &truth_impedance_csv(&truth)?)?;
     Ok(())
 }
 

@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Once;
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use crate::error::{AnalysisError, Result};
@@ -54,6 +55,33 @@ pub struct Panel {
     pub series: Vec<Series>,
     /// Points marked with black circles.
     pub markers: Vec<(f64, f64)>,
+    /// A colour map drawn under the series.
+    pub heatmap: Option<Heatmap>,
+}
+
+/// A colour map over a grid of cells (viridis, from the smallest finite value to the
+/// largest; the caller states the range, e.g. in the title).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Heatmap {
+    /// Cell edges along the horizontal axis (columns + 1 values, increasing).
+    pub x_edges: Vec<f64>,
+    /// Cell edges along the vertical axis (rows + 1 values, increasing).
+    pub y_edges: Vec<f64>,
+    /// `values[column][row]`.
+    pub values: Vec<Vec<f64>>,
+}
+
+impl Heatmap {
+    /// Smallest and largest finite value.
+    pub fn value_range(&self) -> (f64, f64) {
+        self.values
+            .iter()
+            .flatten()
+            .filter(|v| v.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(*v), b.max(*v))
+            })
+    }
 }
 
 /// A figure: panels laid out in `columns` columns.
@@ -108,6 +136,165 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// The data ranges of a panel (series, bands, markers and heatmap), padded.
+fn panel_ranges(panel: &Panel) -> ((f64, f64), (f64, f64)) {
+    let edges = |pick: fn(&Heatmap) -> &Vec<f64>| -> Vec<f64> {
+        panel
+            .heatmap
+            .as_ref()
+            .map(|h| pick(h).clone())
+            .unwrap_or_default()
+    };
+    let xs = panel
+        .series
+        .iter()
+        .flat_map(|s| s.x.iter().copied())
+        .chain(panel.markers.iter().map(|m| m.0))
+        .chain(edges(|h| &h.x_edges));
+    let ys = panel
+        .series
+        .iter()
+        .flat_map(|s| {
+            let upper = match &s.style {
+                Style::Band(u) => u.clone(),
+                _ => Vec::new(),
+            };
+            s.y.iter().copied().chain(upper)
+        })
+        .chain(panel.markers.iter().map(|m| m.1))
+        .chain(edges(|h| &h.y_edges));
+    (range(xs), range(ys))
+}
+
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The heatmap's cells, viridis over its finite range (non-finite cells are left white).
+fn draw_heatmap<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    heatmap: &Heatmap,
+) -> std::result::Result<(), String> {
+    let (lo, hi) = heatmap.value_range();
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    let mut cells = Vec::new();
+    for (c, column) in heatmap.values.iter().enumerate() {
+        for (r, v) in column.iter().enumerate() {
+            let (Some(x), Some(y)) = (heatmap.x_edges.get(c..c + 2), heatmap.y_edges.get(r..r + 2))
+            else {
+                continue;
+            };
+            if v.is_finite() {
+                let color = ViridisRGB.get_color(((v - lo) / span) as f32);
+                cells.push(Rectangle::new([(x[0], y[0]), (x[1], y[1])], color.filled()));
+            }
+        }
+    }
+    chart.draw_series(cells).map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+/// One series in its style; labelled series get a legend entry.
+fn draw_series<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    s: &Series,
+) -> std::result::Result<bool, String> {
+    let e = |err: DrawingAreaErrorKind<DB::ErrorType>| err.to_string();
+    let color = PALETTE[s.color % PALETTE.len()];
+    let points: Vec<(f64, f64)> =
+        s.x.iter()
+            .copied()
+            .zip(s.y.iter().copied())
+            .filter(|(a, b)| a.is_finite() && b.is_finite())
+            .collect();
+    // Wide polylines are drawn with miter joins: on dense, jagged series the sharp
+    // corners become long spikes in the bitmap, so dense lines are drawn 1 px wide.
+    let width = if points.len() > 1000 { 1 } else { 2 };
+    let drawn = match &s.style {
+        Style::Line => chart
+            .draw_series(LineSeries::new(points, color.stroke_width(width)))
+            .map_err(e)?,
+        Style::Thin => chart
+            .draw_series(LineSeries::new(points, color.mix(0.6).stroke_width(1)))
+            .map_err(e)?,
+        Style::Points => chart
+            .draw_series(
+                points
+                    .into_iter()
+                    .map(|p| Circle::new(p, 2, color.mix(0.6).filled())),
+            )
+            .map_err(e)?,
+        Style::Band(upper) => {
+            let mut vertices: Vec<(f64, f64)> =
+                s.x.iter().copied().zip(s.y.iter().copied()).collect();
+            vertices.extend(s.x.iter().copied().zip(upper.iter().copied()).rev());
+            chart
+                .draw_series(std::iter::once(Polygon::new(
+                    vertices,
+                    color.mix(0.25).filled(),
+                )))
+                .map_err(e)?
+        }
+    };
+    if s.label.is_empty() {
+        return Ok(false);
+    }
+    drawn
+        .label(s.label.clone())
+        .legend(move |(x, y)| Rectangle::new([(x, y - 4), (x + 18, y + 4)], color.filled()));
+    Ok(true)
+}
+
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+) -> std::result::Result<(), String> {
+    let e = |err: DrawingAreaErrorKind<DB::ErrorType>| err.to_string();
+    let ((x0, x1), (y0, y1)) = panel_ranges(panel);
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(42)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc(&panel.x_label)
+        .y_desc(&panel.y_label)
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 15))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(e)?;
+    if let Some(heatmap) = &panel.heatmap {
+        draw_heatmap(&mut chart, heatmap)?;
+    }
+    let mut legend = false;
+    for s in &panel.series {
+        legend |= draw_series(&mut chart, s)?;
+    }
+    if !panel.markers.is_empty() {
+        chart
+            .draw_series(
+                panel
+                    .markers
+                    .iter()
+                    .map(|m| Circle::new(*m, 6, BLACK.stroke_width(2))),
+            )
+            .map_err(e)?;
+    }
+    if legend {
+        chart
+            .configure_series_labels()
+            .label_font(("sans-serif", 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.5))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(e)?;
+    }
+    Ok(())
+}
+
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     figure: &Figure,
@@ -118,105 +305,7 @@ fn draw<DB: DrawingBackend>(
     let rows = figure.panels.len().div_ceil(columns);
     let areas = root.split_evenly((rows, columns));
     for (area, panel) in areas.iter().zip(&figure.panels) {
-        let xs = panel
-            .series
-            .iter()
-            .flat_map(|s| s.x.iter().copied())
-            .chain(panel.markers.iter().map(|m| m.0));
-        let ys = panel
-            .series
-            .iter()
-            .flat_map(|s| {
-                let upper = match &s.style {
-                    Style::Band(u) => u.clone(),
-                    _ => Vec::new(),
-                };
-                s.y.iter().copied().chain(upper)
-            })
-            .chain(panel.markers.iter().map(|m| m.1));
-        let (x0, x1) = range(xs);
-        let (y0, y1) = range(ys);
-        let mut chart = ChartBuilder::on(area)
-            .caption(&panel.title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(42)
-            .y_label_area_size(70)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(e)?;
-        chart
-            .configure_mesh()
-            .x_desc(&panel.x_label)
-            .y_desc(&panel.y_label)
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 15))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(e)?;
-        let mut legend = false;
-        for s in &panel.series {
-            let color = PALETTE[s.color % PALETTE.len()];
-            let points: Vec<(f64, f64)> =
-                s.x.iter()
-                    .copied()
-                    .zip(s.y.iter().copied())
-                    .filter(|(a, b)| a.is_finite() && b.is_finite())
-                    .collect();
-            // Wide polylines are drawn with miter joins: on dense, jagged series the sharp
-            // corners become long spikes in the bitmap, so dense lines are drawn 1 px wide.
-            let width = if points.len() > 1000 { 1 } else { 2 };
-            let drawn = match &s.style {
-                Style::Line => chart
-                    .draw_series(LineSeries::new(points, color.stroke_width(width)))
-                    .map_err(e)?,
-                Style::Thin => chart
-                    .draw_series(LineSeries::new(points, color.mix(0.6).stroke_width(1)))
-                    .map_err(e)?,
-                Style::Points => chart
-                    .draw_series(
-                        points
-                            .into_iter()
-                            .map(|p| Circle::new(p, 2, color.mix(0.6).filled())),
-                    )
-                    .map_err(e)?,
-                Style::Band(upper) => {
-                    let mut vertices: Vec<(f64, f64)> =
-                        s.x.iter().copied().zip(s.y.iter().copied()).collect();
-                    vertices.extend(s.x.iter().copied().zip(upper.iter().copied()).rev());
-                    chart
-                        .draw_series(std::iter::once(Polygon::new(
-                            vertices,
-                            color.mix(0.25).filled(),
-                        )))
-                        .map_err(e)?
-                }
-            };
-            if !s.label.is_empty() {
-                legend = true;
-                drawn.label(s.label.clone()).legend(move |(x, y)| {
-                    Rectangle::new([(x, y - 4), (x + 18, y + 4)], color.filled())
-                });
-            }
-        }
-        if !panel.markers.is_empty() {
-            chart
-                .draw_series(
-                    panel
-                        .markers
-                        .iter()
-                        .map(|m| Circle::new(*m, 6, BLACK.stroke_width(2))),
-                )
-                .map_err(e)?;
-        }
-        if legend {
-            chart
-                .configure_series_labels()
-                .label_font(("sans-serif", 14))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.5))
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()
-                .map_err(e)?;
-        }
+        draw_panel(area, panel)?;
     }
     root.present().map_err(e)
 }

@@ -42,7 +42,7 @@ pub mod response;
 pub mod simulate;
 
 pub use error::{AnalysisError, Result};
-pub use figures::{Figure, Panel, Series, Style, write_figure};
+pub use figures::{Figure, Heatmap, Panel, Series, Style, write_figure};
 pub use lpv::{LpvFit, LpvKind, fit_fourier, fit_polynomial, scatter};
 pub use poles::{PoleTracks, frozen_poles, frozen_zeros, polynomial_roots, root_std, track_roots};
 pub use response::{FrozenValue, frozen_response};

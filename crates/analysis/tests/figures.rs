@@ -30,6 +30,7 @@ fn figure() -> Figure {
                     },
                 ],
                 markers: vec![(0.0, 0.0), (std::f64::consts::PI, 0.0)],
+                heatmap: None,
             },
             Panel {
                 title: "points".into(),
@@ -43,6 +44,7 @@ fn figure() -> Figure {
                     color: 1,
                 }],
                 markers: vec![],
+                heatmap: None,
             },
         ],
         columns: 2,
@@ -87,4 +89,38 @@ fn a_missing_directory_is_an_error_and_leaves_nothing() {
         size: (100, 100),
     };
     assert!(write_figure(std::path::Path::new("/tmp/x"), &empty).is_err());
+}
+
+#[test]
+fn a_heatmap_is_drawn_from_the_low_to_the_high_end_of_viridis() {
+    use ltvid_analysis::Heatmap;
+    let heatmap = Heatmap {
+        x_edges: vec![0.0, 1.0, 2.0, 3.0],
+        y_edges: vec![0.0, 1.0, 2.0],
+        values: vec![vec![0.0, 1.0], vec![2.0, f64::NAN], vec![3.0, 4.0]],
+    };
+    assert_eq!(heatmap.value_range(), (0.0, 4.0));
+    let figure = Figure {
+        panels: vec![Panel {
+            title: "map".into(),
+            heatmap: Some(heatmap),
+            ..Panel::default()
+        }],
+        columns: 1,
+        size: (400, 300),
+    };
+    let dir = std::env::temp_dir().join(format!("ltvid-heatmap-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let paths = write_figure(&dir.join("map"), &figure).unwrap();
+    let svg = std::fs::read_to_string(&paths[0]).unwrap().to_uppercase();
+    // Plotters' viridis runs from #440154 (the smallest value) to #FEE825 (the largest);
+    // the NaN cell is left out: 5 cells, 5 colours.
+    assert!(svg.contains("FILL=\"#440154\""), "low end missing");
+    assert!(svg.contains("FILL=\"#FEE825\""), "high end missing");
+    let cells = ["#440154", "#3A528A", "#23918C", "#60C861", "#FEE825"];
+    assert!(
+        cells.iter().all(|c| svg.contains(&format!("FILL=\"{c}\""))),
+        "cell colours"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -205,7 +205,7 @@ pub struct BatteryExperiment {
     /// White noise on the measured voltage, V (default 0).
     #[serde(default)]
     pub voltage_noise_std: f64,
-    /// Seed of the multisine and the noise.
+    /// Seed of the voltage noise (the multisine has its own `multisine.seed`).
     #[serde(default = "default_seed")]
     pub seed: u64,
 }
@@ -350,9 +350,7 @@ impl BatteryExperiment {
     /// Simulate the discharge and its slow (DC-only) trajectory.
     pub fn simulate(&self) -> Result<BatteryRecord> {
         self.validate()?;
-        let mut spec = self.multisine.clone();
-        spec.seed = self.seed;
-        let multisine = spec.design()?;
+        let multisine = self.multisine.design()?;
         let ts = 1.0 / self.sample_rate_hz;
         let n = (self.duration_s * self.sample_rate_hz).round() as usize;
         let full = self.run(Some(&multisine), n)?;

@@ -16,20 +16,23 @@
 //! - [`battery`]: a nonlinear equivalent-circuit Li-ion cell along a discharge (current in,
 //!   voltage out), with its frozen impedance from the Jacobian as the truth.
 //!
-//! Both start in steady state (a pre-roll along the reference extended backwards in time)
-//! and are integrated by the fixed-step RK4 of `ode_solvers`. Each returns a
-//! [`Record`] with a [`Truth`]: the slow trajectory (the loop driven by the slow reference
-//! alone), the true linearised coefficients `a0, a1, a2` (`b0 = 1`) along it and on the raw
-//! signal, and the frozen poles.
+//! The pendulum and the joint start in steady state (a pre-roll along the reference extended
+//! backwards in time) and are integrated by the fixed-step RK4 of `ode_solvers`. Each
+//! returns a [`Record`] with a [`Truth`]: the slow trajectory (the loop driven by the slow
+//! reference alone), the true linearised coefficients `a0, a1, a2` (`b0 = 1`) along it and
+//! on the raw signal, and the frozen poles. The battery returns a [`BatteryRecord`], whose
+//! truth is its frozen impedance; [`Experiment::simulate`] gives either as a [`Simulated`].
 //!
 //! # Example
 //! ```
-//! use ltvid_sim::{Experiment, PendulumExperiment};
+//! use ltvid_sim::{Experiment, PendulumExperiment, Simulated};
 //!
 //! let mut experiment = PendulumExperiment::default(); // the paper's settings
 //! experiment.duration_s = 20.0;                      // short, for the example
 //! experiment.multisine.phases = ltvid_signals::PhaseMethod::Schroeder;
-//! let record = Experiment::Pendulum(experiment).simulate()?;
+//! let Simulated::Loop(record) = Experiment::Pendulum(experiment).simulate()? else {
+//!     unreachable!("the pendulum is a closed loop");
+//! };
 //! assert_eq!(record.y.len(), 2000);
 //! // a0 = m g cos(theta_L): the pendulum starts near -3 pi / 4 (arm up-ish: a0 < 0).
 //! assert!(record.truth.coefficients[0][0] < -60.0);
@@ -105,15 +108,54 @@ pub enum Experiment {
     Pendulum(PendulumExperiment),
     /// The simulated robot-arm joint.
     RrrJoint(JointExperiment),
+    /// The battery-cell stand-in: current in, terminal voltage out.
+    Battery(BatteryExperiment),
+}
+
+/// What a simulation gives: a closed-loop record with its coefficient truth (pendulum,
+/// joint), or a discharge with its impedance truth (battery).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Simulated {
+    /// The pendulum or the joint.
+    Loop(Record),
+    /// The battery cell.
+    Battery(BatteryRecord),
+}
+
+impl Simulated {
+    /// Sample time, s.
+    pub fn ts(&self) -> f64 {
+        match self {
+            Simulated::Loop(r) => r.ts,
+            Simulated::Battery(r) => r.ts,
+        }
+    }
+
+    /// The input (force, voltage or current).
+    pub fn input(&self) -> &[f64] {
+        match self {
+            Simulated::Loop(r) => &r.u,
+            Simulated::Battery(r) => &r.current,
+        }
+    }
+
+    /// The measured output (angle or terminal voltage).
+    pub fn output(&self) -> &[f64] {
+        match self {
+            Simulated::Loop(r) => &r.y,
+            Simulated::Battery(r) => &r.voltage,
+        }
+    }
 }
 
 impl Experiment {
     /// Simulate the experiment.
-    pub fn simulate(&self) -> Result<Record> {
-        match self {
-            Experiment::Pendulum(e) => e.simulate(),
-            Experiment::RrrJoint(e) => e.simulate(),
-        }
+    pub fn simulate(&self) -> Result<Simulated> {
+        Ok(match self {
+            Experiment::Pendulum(e) => Simulated::Loop(e.simulate()?),
+            Experiment::RrrJoint(e) => Simulated::Loop(e.simulate()?),
+            Experiment::Battery(e) => Simulated::Battery(e.simulate()?),
+        })
     }
 
     /// The multisine spec of the experiment.
@@ -121,6 +163,7 @@ impl Experiment {
         match self {
             Experiment::Pendulum(e) => &e.multisine,
             Experiment::RrrJoint(e) => &e.multisine,
+            Experiment::Battery(e) => &e.multisine,
         }
     }
 
@@ -129,6 +172,7 @@ impl Experiment {
         match self {
             Experiment::Pendulum(e) => &mut e.multisine,
             Experiment::RrrJoint(e) => &mut e.multisine,
+            Experiment::Battery(e) => &mut e.multisine,
         }
     }
 }

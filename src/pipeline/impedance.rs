@@ -1,0 +1,205 @@
+//! The frozen impedance of a simulated battery against its truth: the points of
+//! `impedance.csv`, the truth there (`truth_impedance.csv`) and the errors per time (per
+//! state of charge) and over all points, with the coverage of the ±2σ bands.
+
+use num_complex::Complex64;
+
+use ltvid_analysis::{FrozenValue, Heatmap};
+use ltvid_sim::BatteryRecord;
+
+use super::PipelineError;
+
+/// Times of `impedance.csv`: 7, evenly over the middle 80 % of a record of `duration_s`.
+pub fn impedance_times(duration_s: f64) -> Vec<f64> {
+    (0..7)
+        .map(|k| duration_s * (0.1 + 0.8 * k as f64 / 6.0))
+        .collect()
+}
+
+/// Frequencies of `impedance.csv`: 30, log-spaced over the band.
+pub fn impedance_frequencies(band_hz: [f64; 2]) -> Vec<f64> {
+    let [f_min, f_max] = band_hz;
+    (0..30)
+        .map(|k| f_min * (f_max / f_min).powf(k as f64 / 29.0))
+        .collect()
+}
+
+/// The cell's frozen response at `(t, f)` for every time and frequency (time-major), in the
+/// convention `sign B/A`: the cell model's impedance `Z = -dV/dI` (current positive on
+/// discharge) is `-B/A`, so the truth is `-sign Z`.
+pub fn true_response(
+    cell: &BatteryRecord,
+    times: &[f64],
+    frequencies_hz: &[f64],
+    sign: f64,
+) -> Result<Vec<(f64, f64, Complex64)>, PipelineError> {
+    let mut out = Vec::with_capacity(times.len() * frequencies_hz.len());
+    for &t in times {
+        let index = ((t / cell.ts).round() as usize).min(cell.t.len().saturating_sub(1));
+        let z = cell
+            .frozen_impedance(index, frequencies_hz)
+            .map_err(|source| PipelineError::Simulation {
+                context: "battery truth",
+                source,
+            })?;
+        out.extend(
+            frequencies_hz
+                .iter()
+                .zip(z)
+                .map(|(f, z)| (t, *f, -sign * z)),
+        );
+    }
+    Ok(out)
+}
+
+/// Errors of the frozen response at one time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ErrorsAtTime {
+    /// Time, s.
+    pub t_s: f64,
+    /// State of charge of the slow trajectory there.
+    pub soc: f64,
+    /// Median over the frequencies of `|Z^ - Z| / |Z|`.
+    pub median: f64,
+    /// Largest of the same.
+    pub max: f64,
+    /// Frequency of the largest, Hz.
+    pub worst_hz: f64,
+}
+
+/// Errors of the estimated frozen response against the truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImpedanceErrors {
+    /// Per time of `impedance.csv`.
+    pub per_time: Vec<ErrorsAtTime>,
+    /// Median over all points.
+    pub median: f64,
+    /// Largest over all points.
+    pub max: f64,
+    /// Fraction of the real and imaginary parts within ±2σ of the truth.
+    pub coverage: f64,
+}
+
+/// The errors of `estimated` against `truth` (the same points, from [`true_response`]).
+pub(crate) fn impedance_errors(
+    estimated: &[FrozenValue],
+    truth: &[(f64, f64, Complex64)],
+    cell: &BatteryRecord,
+) -> ImpedanceErrors {
+    let relative: Vec<f64> = estimated
+        .iter()
+        .zip(truth)
+        .map(|(e, (_, _, z))| (e.value - z).norm() / z.norm())
+        .collect();
+    let inside = estimated
+        .iter()
+        .zip(truth)
+        .map(|(e, (_, _, z))| {
+            usize::from((e.value.re - z.re).abs() <= 2.0 * e.std_re)
+                + usize::from((e.value.im - z.im).abs() <= 2.0 * e.std_im)
+        })
+        .sum::<usize>();
+    let mut per_time = Vec::new();
+    let mut start = 0;
+    while start < estimated.len() {
+        let t = estimated[start].t_s;
+        let end = start + estimated[start..].iter().take_while(|v| v.t_s == t).count();
+        let (worst, max) =
+            relative[start..end]
+                .iter()
+                .enumerate()
+                .fold(
+                    (0, f64::NEG_INFINITY),
+                    |b, (i, v)| if *v > b.1 { (i, *v) } else { b },
+                );
+        let index = ((t / cell.ts).round() as usize).min(cell.soc_slow.len().saturating_sub(1));
+        per_time.push(ErrorsAtTime {
+            t_s: t,
+            soc: cell.soc_slow[index],
+            median: median(&relative[start..end]),
+            max,
+            worst_hz: estimated[start + worst].f_hz,
+        });
+        start = end;
+    }
+    ImpedanceErrors {
+        per_time,
+        median: median(&relative),
+        max: relative.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        coverage: inside as f64 / (2 * estimated.len()).max(1) as f64,
+    }
+}
+
+fn median(x: &[f64]) -> f64 {
+    let mut sorted = x.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    sorted.get(sorted.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+/// The Bode-magnitude map of the frozen response over time and frequency.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BodeMap {
+    /// `20 log10 |sign B/A|` of the estimate, dB.
+    pub magnitude_db: Heatmap,
+    /// A simulated battery: `100 |Z^ - Z| / |Z|`.
+    pub error_percent: Option<Heatmap>,
+}
+
+/// Cell edges around `centres` (increasing): midpoints, and half a step beyond the ends.
+fn edges(centres: &[f64]) -> Vec<f64> {
+    let n = centres.len();
+    let step = |i: usize| centres[i + 1] - centres[i];
+    let mut out = Vec::with_capacity(n + 1);
+    out.push(centres[0] - 0.5 * step(0));
+    out.extend(centres.windows(2).map(|w| 0.5 * (w[0] + w[1])));
+    out.push(centres[n - 1] + 0.5 * step(n - 2));
+    out
+}
+
+/// The map on 60 times over the middle 90 % of the record and 40 log-spaced frequencies of
+/// the band, and the error against `cell` when simulated.
+pub(crate) fn bode_map(
+    estimate: &ltvid_estimator::LtvEstimate,
+    band_hz: [f64; 2],
+    sign: f64,
+    cell: Option<&BatteryRecord>,
+) -> Result<BodeMap, PipelineError> {
+    let (columns, rows) = (60, 40);
+    let duration = estimate.duration_s();
+    let times: Vec<f64> = (0..columns)
+        .map(|k| duration * (0.05 + 0.9 * k as f64 / (columns - 1) as f64))
+        .collect();
+    let [f_min, f_max] = band_hz;
+    let frequencies: Vec<f64> = (0..rows)
+        .map(|k| f_min * (f_max / f_min).powf(k as f64 / (rows - 1) as f64))
+        .collect();
+    let values: Vec<Complex64> =
+        ltvid_analysis::frozen_response(estimate, &times, &frequencies, sign)
+            .map_err(super::analyse::analysis_err)?
+            .into_iter()
+            .map(|v| v.value)
+            .collect();
+    let log_f: Vec<f64> = frequencies.iter().map(|f| f.log10()).collect();
+    let grid = |value: &dyn Fn(usize, usize) -> f64| Heatmap {
+        x_edges: edges(&times),
+        y_edges: edges(&log_f),
+        values: (0..columns)
+            .map(|c| (0..rows).map(|r| value(c, r)).collect())
+            .collect(),
+    };
+    let magnitude_db = grid(&|c, r| 20.0 * values[c * rows + r].norm().log10());
+    let error_percent = match cell {
+        Some(cell) => {
+            let truth = true_response(cell, &times, &frequencies, sign)?;
+            Some(grid(&|c, r| {
+                let z = truth[c * rows + r].2;
+                100.0 * (values[c * rows + r] - z).norm() / z.norm()
+            }))
+        }
+        None => None,
+    };
+    Ok(BodeMap {
+        magnitude_db,
+        error_percent,
+    })
+}
