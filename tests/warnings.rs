@@ -115,8 +115,19 @@ fn an_exponentially_growing_record_is_named() {
         )
     });
     assert!(has(&run, "unstable_growth"), "{:?}", run.warnings);
-    // GTLS fails on it (the correction turns the matrix indefinite): the error says why.
-    let text = csv_experiment(&dir.join("unstable.csv"), &dir.join("run"), |t| t);
+    // With the default GTLS, the noise check sees no sensor noise above the band (the
+    // record is noiseless) and keeps least squares: the same warning.
+    let run = run_on(&dir.join("unstable.csv"), |t| t);
+    assert!(run.estimate.diagnostics.gtls_skipped);
+    assert!(has(&run, "unstable_growth"), "{:?}", run.warnings);
+    // GTLS trusted as it is fails on it (the correction turns the matrix indefinite): the
+    // error says why.
+    let text = csv_experiment(&dir.join("unstable.csv"), &dir.join("run"), |t| {
+        t.replace(
+            "length_scale_s = 40.0",
+            "length_scale_s = 40.0\nnoise_check = \"off\"",
+        )
+    });
     let err = run_text(&text).map(|_| ()).unwrap_err();
     assert!(
         err.contains("the system looks unstable in open loop"),

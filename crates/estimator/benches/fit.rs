@@ -8,6 +8,9 @@
 //! - `pendulum_40k_noisy_ls` / `pendulum_40k_noisy_gtls`: the noisy reproduce experiment
 //!   (digital PID, 20 dB sensor noise fed back, held force), least squares against GTLS
 //!   with the closed-loop noise Gram (`Feedback::Closed`).
+//! - `battery_52k_order3`: the battery stand-in of `configs/battery.toml` (2600 s at 20 Hz,
+//!   detrended with 4 terms), order 3, `a3 = 1`, the other seven coefficients varying,
+//!   output-error weighting, GTLS with its noise check (noiseless: least squares kept).
 //! - `scaling/N`: N = 1e4, 1e5, 1e6 samples of the same experiment at 100 Hz with
 //!   `l = T / 5`, so the basis size (and the number of FFTs) is the same for every N.
 #![allow(missing_docs)] // criterion_group! generates undocumented items
@@ -81,6 +84,39 @@ fn estimator(length_scale: Hyper, method: Method) -> LtvEstimator {
         .unwrap()
 }
 
+/// The battery stand-in's record, detrended as the pipeline does.
+fn battery_record() -> (Vec<f64>, Vec<f64>, f64) {
+    let mut spec = ltvid_signals::MultisineSpec::new(200.0, [0.005, 2.0], 0.15);
+    spec.sample_rate_hz = 20.0;
+    let rec = ltvid_sim::BatteryExperiment::new(spec)
+        .simulate()
+        .expect("valid");
+    let d = |x: &[f64]| {
+        detrend(x, rec.ts, TrendTerms::Fixed(4), Some(0.005))
+            .unwrap()
+            .detrended
+    };
+    (d(&rec.current), d(&rec.voltage), rec.ts)
+}
+
+fn battery(c: &mut Criterion) {
+    let (u, y, ts) = battery_record();
+    let estimator = LtvEstimator::builder()
+        .orders(3, 3)
+        .fixed("a3")
+        .varying(["a0", "a1", "a2", "b0", "b1", "b2", "b3"])
+        .band_hz(0.005, 2.0)
+        .length_scale_s(260.0)
+        .build()
+        .unwrap();
+    let mut group = c.benchmark_group("fit");
+    group.sample_size(10);
+    group.bench_function("battery_52k_order3", |b| {
+        b.iter(|| estimator.fit(&u, &y, ts).unwrap())
+    });
+    group.finish();
+}
+
 fn fit(c: &mut Criterion) {
     let (u, y, ts) = record(400.0);
     let mut group = c.benchmark_group("fit");
@@ -120,5 +156,5 @@ fn fit(c: &mut Criterion) {
     scaling.finish();
 }
 
-criterion_group!(benches, fit);
+criterion_group!(benches, fit, battery);
 criterion_main!(benches);

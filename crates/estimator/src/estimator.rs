@@ -290,17 +290,19 @@ impl LtvEstimator {
         let weights: Vec<f64> = ls.w0.iter().map(|w| omega * w).collect();
         let lambda_abs: Vec<f64> = ls.tuned.lambda.iter().map(|l| omega * l).collect();
         let gtls = Gtls::new(self, spectra, problem, basis);
-        let refined = gtls.refine(&ls.solution.x, &weights, &lambda_abs, self.sandwich)?;
-        if let Some(floor) = diagnostics.out_of_band_noise_variance
-            && refined.sensor_variance > NOISE_FLOOR_RATIO * floor
-        {
+        let bound = diagnostics
+            .out_of_band_noise_variance
+            .map(|floor| NOISE_FLOOR_RATIO * floor);
+        let Some(refined) =
+            gtls.refine(&ls.solution.x, &weights, &lambda_abs, self.sandwich, bound)?
+        else {
             // The residual is not sensor noise: keep the least-squares estimate.
-            diagnostics.sensor_noise_variance = Some(floor);
+            diagnostics.sensor_noise_variance = diagnostics.out_of_band_noise_variance;
             diagnostics.gtls_skipped = true;
             diagnostics.gtls_converged = true;
             let covariance = ls.normal.covariance(&ls.solution, omega);
             return Ok((ls.solution.x, covariance));
-        }
+        };
         diagnostics.prior_std = refined.prior_std;
         diagnostics.noise_variance = refined.noise_variance;
         diagnostics.condition_number = refined.condition;

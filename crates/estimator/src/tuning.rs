@@ -10,6 +10,12 @@ use crate::solve::{Normal, golden_min};
 /// precision is this fraction of one column's data information (scaled by the SE decay).
 const SMOOTH_PRIOR_RELATIVE: f64 = 1e-6;
 
+/// Largest number of MacKay fixed-point steps from a warm start.
+const MACKAY_ITERATIONS: usize = 40;
+/// The fixed point stops when no group's precision moves by more than this (natural log;
+/// 1e-3 decades).
+const MACKAY_TOLERANCE: f64 = 2.3e-3;
+
 /// What the evidence search returns for one weight set.
 pub(crate) struct Tuned {
     /// Relative prior precision scale of each group of varying coefficients.
@@ -104,10 +110,60 @@ impl LtvEstimator {
         }
     }
 
+    /// MacKay's fixed point of the evidence over the groups' prior precisions, from a warm
+    /// start (the previous IWLS pass): with `r_e = lambda_g / u_e` on the deviations of
+    /// group `g`, the stationarity of the log evidence (noise precision profiled) is
+    /// `lambda_g = gamma_g / (omega E_g)`, `E_g = sum_e x_e^2 / u_e`,
+    /// `gamma_g = sum_e (1 - r_e Sigma_ee)` with `Sigma = (G0 + diag r)^-1`. All groups move
+    /// at once (one Cholesky and one inverse per step, instead of a coordinate search of
+    /// about 60 solves per group), each by at most a decade; `None` when it does not settle
+    /// (then the search runs).
+    fn mackay_prior(&self, problem: &Problem, normal: &Normal, start: &[f64]) -> Option<Vec<f64>> {
+        let groups = self.groups();
+        let mut lambda = start.to_vec();
+        for _ in 0..MACKAY_ITERATIONS {
+            let r = self.relative_precision(problem, normal, &lambda);
+            let solution = normal.solve(&r).ok()?;
+            let omega = normal.profiled_omega(&solution, &r);
+            let sigma = normal.covariance(&solution, 1.0);
+            let (mut energy, mut gamma) = (vec![0.0; groups], vec![0.0; groups]);
+            for (e, unknown) in problem.unknowns.iter().enumerate() {
+                if let Unknown::Deviation(c, _) = *unknown {
+                    let g = self.group(c);
+                    energy[g] += solution.x[e] * solution.x[e] / problem.unit_variance[e];
+                    gamma[g] += 1.0 - r[e] * sigma[(e, e)];
+                }
+            }
+            // Damped: at most one decade per step (a far start otherwise overshoots into
+            // a prior so weak that the normal matrix is singular).
+            let next: Vec<f64> = (0..groups)
+                .map(|g| {
+                    let target = gamma[g] / (omega * energy[g]);
+                    target.clamp(0.1 * lambda[g], 10.0 * lambda[g])
+                })
+                .collect();
+            if next.iter().any(|l| !(*l > 0.0 && l.is_finite())) {
+                return None;
+            }
+            let moved = next
+                .iter()
+                .zip(&lambda)
+                .map(|(a, b)| (a / b).ln().abs())
+                .fold(0.0, f64::max);
+            lambda = next;
+            if moved < MACKAY_TOLERANCE {
+                return Some(lambda);
+            }
+        }
+        None
+    }
+
     /// The evidence search over `log10 lambda` of each group of varying coefficients: a
     /// scan around the centre (cold: 24 decades in steps of one; warm: 2 decades in steps
     /// of a half), then 16 golden-section steps, swept over the groups (3 sweeps when
-    /// there are several).
+    /// there are several). With several groups a warm start goes to MacKay's fixed point
+    /// instead, and to the search only if the fixed point does not settle. (From a cold
+    /// start the fixed point overshoots into singular priors: seen on the battery.)
     fn search_prior(
         &self,
         problem: &Problem,
@@ -129,6 +185,12 @@ impl LtvEstimator {
             .collect();
         // A cold start scans 24 decades in steps of one; a warm start (the previous
         // IWLS pass) 2 decades in steps of a half. Then 16 golden-section steps (to 2e-3 decades).
+        if let Some(previous) = warm_start
+            && groups > 1
+            && let Some(lambda) = self.mackay_prior(problem, normal, previous)
+        {
+            return lambda.iter().map(|l| l.log10()).collect();
+        }
         let (mut log_lambda, half_width, step) = match warm_start {
             Some(previous) => (
                 previous.iter().map(|l| l.log10()).collect::<Vec<_>>(),
@@ -175,5 +237,95 @@ impl LtvEstimator {
             }
         }
         log_lambda
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal as Gaussian};
+
+    use super::*;
+    use crate::builder::Intersample;
+    use crate::spectra::Spectra;
+
+    /// `y'' + a1(t) y' + a0(t) y = u` in open loop, 200 s at 20 Hz, with 5 % output noise;
+    /// a1 and a0 varying: two groups of prior precisions.
+    fn two_group_problem() -> (LtvEstimator, Problem, Normal) {
+        let (n, ts) = (4000, 0.05);
+        let mut spec = ltvid_signals::MultisineSpec::new(50.0, [0.02, 3.0], 1.0);
+        spec.sample_rate_hz = 20.0;
+        let multisine = spec.design().unwrap();
+        let a1 = |t: f64| 1.0 + 0.3 * (2.0 * std::f64::consts::PI * t / 200.0).sin();
+        let a0 = |t: f64| 4.0 + (2.0 * std::f64::consts::PI * t / 150.0).cos();
+        let ode = ltvid_sim::LtvOde {
+            a2: 1.0,
+            a1: &a1,
+            a0: &a0,
+            pid: None,
+        };
+        let (u, mut y) = ltvid_sim::simulate_ltv(&ode, &multisine, n, ts, 4).unwrap();
+        let spread = y.iter().map(|v| v * v).sum::<f64>().sqrt() / (n as f64).sqrt() * 0.05;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let noise = Gaussian::new(0.0, spread).unwrap();
+        y.iter_mut().for_each(|v| *v += noise.sample(&mut rng));
+        let estimator = LtvEstimator::builder()
+            .orders(2, 0)
+            .varying(["a0", "a1"])
+            .band_hz(0.02, 3.0)
+            .build()
+            .unwrap();
+        let spectra = Spectra::new(n, ts, [0.02, 3.0], Intersample::BandLimited).unwrap();
+        let basis = estimator.basis_for(n as f64 * ts, 40.0);
+        let problem = estimator.problem(&spectra, &u, &y, &basis);
+        let normal = Normal::new(
+            &problem.columns,
+            &problem.rhs,
+            &vec![1.0; spectra.bins.len()],
+        )
+        .unwrap();
+        (estimator, problem, normal)
+    }
+
+    fn evidence(e: &LtvEstimator, problem: &Problem, normal: &Normal, lambda: &[f64]) -> f64 {
+        let r = e.relative_precision(problem, normal, lambda);
+        let solution = normal.solve(&r).unwrap();
+        let omega = normal.profiled_omega(&solution, &r);
+        normal.log_evidence(&solution, &r, omega)
+    }
+
+    #[test]
+    fn the_fixed_point_is_the_evidence_maximum_of_the_search() {
+        let (estimator, problem, normal) = two_group_problem();
+        let searched = estimator.tune(&problem, &normal, None, None).unwrap();
+        // From a start a decade off in each group, the fixed point comes back.
+        let start: Vec<f64> = searched
+            .lambda
+            .iter()
+            .zip([10.0, 0.1])
+            .map(|(l, f)| l * f)
+            .collect();
+        let fixed = estimator
+            .mackay_prior(&problem, &normal, &start)
+            .expect("the fixed point settles");
+        let at_fixed = evidence(&estimator, &problem, &normal, &fixed);
+        let at_search = evidence(&estimator, &problem, &normal, &searched.lambda);
+        println!("log evidence: fixed point {at_fixed:.6}, search {at_search:.6}");
+        assert!(at_fixed >= at_search - 1e-3, "{at_fixed} vs {at_search}");
+        for (a, b) in fixed.iter().zip(&searched.lambda) {
+            assert!(
+                (a / b).log10().abs() < 0.02,
+                "{fixed:?} vs {:?}",
+                searched.lambda
+            );
+        }
+        // A maximum: a step of 0.1 decade in either direction of either group loses evidence.
+        for g in 0..fixed.len() {
+            for factor in [10f64.powf(0.1), 10f64.powf(-0.1)] {
+                let mut moved = fixed.clone();
+                moved[g] *= factor;
+                assert!(evidence(&estimator, &problem, &normal, &moved) < at_fixed);
+            }
+        }
     }
 }

@@ -334,14 +334,17 @@ impl<'a> Gtls<'a> {
         Ok(solution)
     }
 
-    /// Run the passes from the least-squares estimate `x0` with absolute weights `w0`.
+    /// Run the passes from the least-squares estimate `x0` with absolute weights `w0`;
+    /// `None` when the first pass's noise level exceeds `lambda_bound` (the noise check:
+    /// the residual is not sensor noise, so no pass is worth running).
     pub(crate) fn refine(
         &self,
         x0: &[f64],
         w0: &[f64],
         lambda_abs: &[f64],
         sandwich: bool,
-    ) -> Result<Refined> {
+        lambda_bound: Option<f64>,
+    ) -> Result<Option<Refined>> {
         let mut weighting = self.weighting(w0.to_vec(), lambda_abs.to_vec())?;
         let mut x = x0.to_vec();
         let mut trajectories = self.trajectories(&x);
@@ -360,6 +363,9 @@ impl<'a> Gtls<'a> {
             }
             let gram = self.gram(&augmented(&x), &weighting.weights);
             let mut solution = self.solve(&weighting, &gram)?;
+            if pass == 0 && lambda_bound.is_some_and(|bound| solution.1.lambda > bound) {
+                return Ok(None);
+            }
             if pass > 0 && self.estimator.prior_is_tuned() {
                 solution = self.tune_prior(solution, &mut weighting, &gram)?;
             }
@@ -395,7 +401,7 @@ impl<'a> Gtls<'a> {
         } else {
             h_inverse
         };
-        Ok(Refined {
+        Ok(Some(Refined {
             prior_std: weighting
                 .lambda_abs
                 .iter()
@@ -409,7 +415,7 @@ impl<'a> Gtls<'a> {
             converged,
             last_change,
             condition,
-        })
+        }))
     }
 }
 
