@@ -50,8 +50,8 @@ struct Words {
     against: &'static str,
     /// Axis label of the scheduling variable.
     axis: &'static str,
-    /// Title of the output panel.
-    output: &'static str,
+    /// Title and axis label of the output panel.
+    output: (&'static str, &'static str),
     /// Title and axis label of the slow-output panel.
     slow: (&'static str, &'static str),
 }
@@ -62,14 +62,14 @@ impl Words {
             Self {
                 against: "the angle",
                 axis: "theta (rad)",
-                output: "Output angle and its trend",
+                output: ("Output angle and its trend", "theta (rad)"),
                 slow: ("Slow angle", "theta_L (rad)"),
             }
         } else {
             Self {
                 against: "the scheduling variable",
                 axis: "scheduling variable",
-                output: "Output and its trend",
+                output: ("Output and its trend", "y"),
                 slow: ("Slow output", "y_L"),
             }
         }
@@ -227,9 +227,9 @@ impl<'a> Context<'a> {
     fn angle_panel(&self) -> Panel {
         let (run, grid, t) = (self.run, self.grid, &self.t);
         let mut angle_panel = Panel {
-            title: self.words.output.into(),
+            title: self.words.output.0.into(),
             x_label: "time (s)".into(),
-            y_label: self.words.axis.into(),
+            y_label: self.words.output.1.into(),
             ..Panel::default()
         };
         angle_panel.series.push(series(

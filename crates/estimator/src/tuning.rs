@@ -161,7 +161,8 @@ impl LtvEstimator {
     /// The evidence search over `log10 lambda` of each group of varying coefficients: a
     /// scan around the centre (cold: 24 decades in steps of one; warm: 2 decades in steps
     /// of a half), then 16 golden-section steps, swept over the groups (3 sweeps when
-    /// there are several). With several groups a warm start goes to MacKay's fixed point
+    /// there are several, the second and third scanning 3 decades around the first's
+    /// optimum). With several groups a warm start goes to MacKay's fixed point
     /// instead, and to the search only if the fixed point does not settle. (From a cold
     /// start the fixed point overshoots into singular priors: seen on the battery.)
     fn search_prior(
@@ -211,7 +212,14 @@ impl LtvEstimator {
             }
         };
         let sweeps = if groups > 1 { 3 } else { 1 };
-        for _ in 0..sweeps {
+        for sweep in 0..sweeps {
+            // The later sweeps only follow the coupling between groups: 3 decades around
+            // the first sweep's optimum.
+            let half_width = if sweep == 0 {
+                half_width
+            } else {
+                half_width.min(3)
+            };
             for g in 0..groups {
                 let centre = log_lambda[g];
                 let mut best = (centre, f64::INFINITY);
