@@ -72,6 +72,18 @@ fn fit(record: &Pendulum, method: Method, check: NoiseCheck) -> LtvEstimate {
         .unwrap()
 }
 
+/// GTLS with the noise check and without it, and the out-of-band floor (std) it read.
+fn checked_and_unchecked(record: &Pendulum) -> (LtvEstimate, LtvEstimate, f64) {
+    let checked = fit(record, Method::Gtls, NoiseCheck::OutOfBand);
+    let unchecked = fit(record, Method::Gtls, NoiseCheck::Off);
+    let floor = checked
+        .diagnostics
+        .out_of_band_noise_variance
+        .expect("bins above the band")
+        .sqrt();
+    (checked, unchecked, floor)
+}
+
 /// The largest difference of a2, a1, a0(t) between two fits, relative to the coefficient's
 /// size (m g for a0, which crosses zero).
 fn largest_difference(a: &LtvEstimate, b: &LtvEstimate) -> f64 {
@@ -96,13 +108,7 @@ fn noiseless_nonlinear_records_keep_the_least_squares_estimate() {
     // keeps least squares.
     let record = pendulum(0, 0.0);
     let ls = fit(&record, Method::Ls, NoiseCheck::OutOfBand);
-    let checked = fit(&record, Method::Gtls, NoiseCheck::OutOfBand);
-    let unchecked = fit(&record, Method::Gtls, NoiseCheck::Off);
-    let floor = checked
-        .diagnostics
-        .out_of_band_noise_variance
-        .unwrap()
-        .sqrt();
+    let (checked, unchecked, floor) = checked_and_unchecked(&record);
     let (kept, moved) = (
         largest_difference(&checked, &ls),
         largest_difference(&unchecked, &ls),
@@ -121,13 +127,7 @@ fn noiseless_nonlinear_records_keep_the_least_squares_estimate() {
 #[test]
 fn the_noise_check_leaves_noisy_records_alone() {
     let record = pendulum(0, SENSOR_STD);
-    let checked = fit(&record, Method::Gtls, NoiseCheck::OutOfBand);
-    let unchecked = fit(&record, Method::Gtls, NoiseCheck::Off);
-    let floor = checked
-        .diagnostics
-        .out_of_band_noise_variance
-        .unwrap()
-        .sqrt();
+    let (checked, unchecked, floor) = checked_and_unchecked(&record);
     println!("noisy nonlinear pendulum: out-of-band floor {floor:.3e} for {SENSOR_STD:.3e}");
     assert!((floor / SENSOR_STD - 1.0).abs() < 0.03, "floor {floor}");
     assert!(!checked.diagnostics.gtls_skipped);
