@@ -286,6 +286,40 @@ fn the_shipped_example_data_regenerates_to_the_byte() {
 }
 
 #[test]
+fn simulate_writes_a_battery_record_and_its_impedance_truth() {
+    let dir = scratch("battery");
+    let out = dir.join("battery");
+    let status = xtask()
+        .arg("simulate")
+        .arg(repository().join("configs/battery.toml"))
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let data = std::fs::read_to_string(out.join("data.csv")).unwrap();
+    assert!(data.starts_with("t,u,y,soc\n"));
+    assert_eq!(data.lines().count(), 1 + 52_000);
+    let truth = std::fs::read_to_string(out.join("truth_impedance.csv")).unwrap();
+    assert!(truth.starts_with("t,f_hz,re,im\n"));
+    assert_eq!(truth.lines().count(), 1 + 7 * 30);
+    // The cell's impedance: a resistance of tens of milliohm with a capacitive part.
+    let first: Vec<f64> = truth
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert!(
+        first[2] > 0.01 && first[2] < 0.05 && first[3] < 0.0,
+        "{first:?}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn the_readme_table_is_what_reproduce_writes() {
     let dir = scratch("reproduce");
     let status = xtask()
