@@ -12,8 +12,8 @@ mod common;
 
 use std::f64::consts::PI;
 
-use common::{LtvOde, closed_loop_a0, detrended, digital_closed_loop_record, multisine, simulate};
-use ltvid_estimator::{Controller, Feedback, Intersample, LtvEstimator, Method, NoiseCheck};
+use common::{LtvOde, closed_loop_a0, digital_closed_loop_record, multisine, simulate};
+use ltvid_estimator::{Controller, Feedback, Intersample, LtvEstimator, Method};
 use ltvid_signals::LineSelection;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
