@@ -258,19 +258,25 @@ fn two_runs_into_one_directory_at_once_never_mix() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-#[test]
-fn the_shipped_example_data_regenerates_to_the_byte() {
-    let dir = scratch("regenerate");
-    let out = dir.join("example");
+/// `xtask simulate FILE --out <scratch>/out`, which must succeed: the scratch dir and `out`.
+fn simulate_into(name: &str, file: &str) -> (PathBuf, PathBuf) {
+    let dir = scratch(name);
+    let out = dir.join("out");
     let status = xtask()
         .arg("simulate")
-        .arg(repository().join("configs/data/example_source.toml"))
+        .arg(repository().join(file))
         .arg("--out")
         .arg(&out)
         .stdout(Stdio::null())
         .status()
         .unwrap();
-    assert!(status.success());
+    assert!(status.success(), "xtask simulate {file}");
+    (dir, out)
+}
+
+#[test]
+fn the_shipped_example_data_regenerates_to_the_byte() {
+    let (dir, out) = simulate_into("regenerate", "configs/data/example_source.toml");
     for (made, shipped) in [
         ("data.csv", "example.csv"),
         ("truth.csv", "example_truth.csv"),
@@ -287,17 +293,7 @@ fn the_shipped_example_data_regenerates_to_the_byte() {
 
 #[test]
 fn simulate_writes_a_battery_record_and_its_impedance_truth() {
-    let dir = scratch("battery");
-    let out = dir.join("battery");
-    let status = xtask()
-        .arg("simulate")
-        .arg(repository().join("configs/battery.toml"))
-        .arg("--out")
-        .arg(&out)
-        .stdout(Stdio::null())
-        .status()
-        .unwrap();
-    assert!(status.success());
+    let (dir, out) = simulate_into("battery", "configs/battery.toml");
     let data = std::fs::read_to_string(out.join("data.csv")).unwrap();
     assert!(data.starts_with("t,u,y,soc\n"));
     assert_eq!(data.lines().count(), 1 + 52_000);
