@@ -40,7 +40,17 @@
 //! First solve with one noise level; then `sigma_k^2` is a local mean (31 bins) of
 //! `|E_k|^2` and the problem is solved again, `iwls` times or until the relative change is
 //! below the tolerance. With calibrated weights `(A' W A + S^-1)^-1` is the posterior
-//! covariance: [`LtvEstimate::coefficient_std`] gives credible bands.
+//! covariance: [`LtvEstimate::coefficient_std`] gives credible bands. For responses over
+//! decades ([`BinWeighting::OutputError`], the default when `nb >= 1`) the weights are
+//! `c_k / mean_t |A(t, jw_k)|^2` instead (Sanathanan-Koerner, `c_k = 1/f_k`).
+//!
+//! ## Sensor noise (errors in variables, the default [`Method::Gtls`])
+//! Regularised generalised total least squares with the noise Gram of the regressors
+//! ([`gtls`]), in open or closed loop ([`Feedback`]). [`NoiseCheck::OutOfBand`] reads the
+//! output's white-noise floor above the band (`ltvid_signals::white_noise_floor`) and keeps
+//! least squares when the GTLS noise level is over [`NOISE_FLOOR_RATIO`] times it: the
+//! residual is then model error (a nonlinear plant's linearisation error), not noise. The
+//! equations and failure modes are in the repository's `docs/method.md`, section 4.
 //!
 //! ## Example
 //! ```
