@@ -241,7 +241,7 @@ pub struct AnalysisConfig {
     pub impedance: Option<ImpedanceSign>,
     /// What the scheduling variable is: `angle` (a Fourier LPV fit) or `linear` (a
     /// polynomial one, e.g. a state of charge or a load). Default: `angle` for the simulated
-    /// pendulum and joint, `linear` for measured data.
+    /// pendulum and joint, `linear` for the simulated battery and for measured data.
     #[serde(default)]
     pub scheduling_kind: Option<SchedulingKind>,
     /// Write figures (default true).
