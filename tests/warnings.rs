@@ -233,6 +233,7 @@ fn the_shipped_experiments_give_no_warning() {
         "pendulum.toml",
         "pendulum_noisy.toml",
         "rrr_arm.toml",
+        "battery.toml",
     ] {
         let config = ExperimentConfig::read(&root().join("configs").join(file)).unwrap();
         let run = run_experiment(&config, &mut |_| {}).unwrap();

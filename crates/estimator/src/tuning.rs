@@ -13,8 +13,8 @@ const SMOOTH_PRIOR_RELATIVE: f64 = 1e-6;
 /// Largest number of MacKay fixed-point steps from a warm start.
 const MACKAY_ITERATIONS: usize = 40;
 /// The fixed point stops when no group's precision moves by more than this (natural log;
-/// 1e-3 decades).
-const MACKAY_TOLERANCE: f64 = 2.3e-3;
+/// 1e-4 decades).
+const MACKAY_TOLERANCE: f64 = 2.3e-4;
 
 /// What the evidence search returns for one weight set.
 pub(crate) struct Tuned {
