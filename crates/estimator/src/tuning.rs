@@ -110,6 +110,35 @@ impl LtvEstimator {
         }
     }
 
+    /// MacKay's statistics of each group of varying coefficients at estimate `x`, for group
+    /// precisions `lambda` (`r_e = lambda_g / u_e` on the group's deviations, `u_e` the
+    /// unit-std prior variance of basis function `e`) and the posterior `covariance` in the
+    /// same units: the prior energy `E_g = sum_e x_e^2 / u_e` and the number of
+    /// well-determined parameters `gamma_g = sum_e (1 - r_e Sigma_ee)`. The fixed point
+    /// `lambda_g = gamma_g / E_g` (times the noise precision when it is profiled) is the
+    /// evidence's stationary point (MacKay 1992); used by the warm starts here and by the
+    /// errors-in-variables passes.
+    pub(crate) fn group_statistics(
+        &self,
+        problem: &Problem,
+        x: &[f64],
+        lambda: &[f64],
+        covariance: &faer::Mat<f64>,
+    ) -> (Vec<f64>, Vec<f64>) {
+        let groups = lambda.len();
+        let (mut energy, mut gamma) = (vec![0.0; groups], vec![0.0; groups]);
+        for (e, unknown) in problem.unknowns.iter().enumerate() {
+            if let Unknown::Deviation(c, _) = *unknown {
+                let g = self.group(c);
+                let u = problem.unit_variance[e];
+                let s2 = 1.0 / lambda[g];
+                energy[g] += x[e] * x[e] / u;
+                gamma[g] += 1.0 - covariance[(e, e)] / (s2 * u);
+            }
+        }
+        (energy, gamma)
+    }
+
     /// MacKay's fixed point of the evidence over the groups' prior precisions, from a warm
     /// start (the previous IWLS pass): with `r_e = lambda_g / u_e` on the deviations of
     /// group `g`, the stationarity of the log evidence (noise precision profiled) is
@@ -126,14 +155,7 @@ impl LtvEstimator {
             let solution = normal.solve(&r).ok()?;
             let omega = normal.profiled_omega(&solution, &r);
             let sigma = normal.covariance(&solution, 1.0);
-            let (mut energy, mut gamma) = (vec![0.0; groups], vec![0.0; groups]);
-            for (e, unknown) in problem.unknowns.iter().enumerate() {
-                if let Unknown::Deviation(c, _) = *unknown {
-                    let g = self.group(c);
-                    energy[g] += solution.x[e] * solution.x[e] / problem.unit_variance[e];
-                    gamma[g] += 1.0 - r[e] * sigma[(e, e)];
-                }
-            }
+            let (energy, gamma) = self.group_statistics(problem, &solution.x, &lambda, &sigma);
             // Damped: at most one decade per step (a far start otherwise overshoots into
             // a prior so weak that the normal matrix is singular).
             let next: Vec<f64> = (0..groups)

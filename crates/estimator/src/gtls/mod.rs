@@ -37,8 +37,7 @@ pub use crate::builder::Feedback;
 use crate::builder::{BinWeighting, LtvEstimator};
 use crate::error::{EstimatorError, Result};
 use crate::problem::{
-    Problem, Unknown, coefficient_trajectories, largest_change, local_mean, output_error_weights,
-    residuals,
+    Problem, coefficient_trajectories, largest_change, local_mean, output_error_weights, residuals,
 };
 use crate::solve::{Normal, scaled_condition, solve_spd, spd_inverse};
 use crate::spectra::Spectra;
@@ -231,19 +230,10 @@ impl<'a> Gtls<'a> {
     /// `s^2 = sum_j theta_j^2 / u_j / gamma`, `gamma = sum_j (1 - Cov_jj / (s^2 u_j))`, with
     /// `u_j` the unit-std prior variance of basis function `j`.
     fn prior_update(&self, x: &[f64], covariance: &Mat<f64>, lambda_abs: &[f64]) -> Vec<f64> {
-        let groups = lambda_abs.len();
-        let mut energy = vec![0.0; groups];
-        let mut gamma = vec![0.0; groups];
-        for (e, unknown) in self.problem.unknowns.iter().enumerate() {
-            if let Unknown::Deviation(i, _) = *unknown {
-                let g = self.estimator.group(i);
-                let u = self.problem.unit_variance[e];
-                let s2 = 1.0 / lambda_abs[g];
-                energy[g] += x[e] * x[e] / u;
-                gamma[g] += 1.0 - covariance[(e, e)] / (s2 * u);
-            }
-        }
-        (0..groups)
+        let (energy, gamma) =
+            self.estimator
+                .group_statistics(self.problem, x, lambda_abs, covariance);
+        (0..lambda_abs.len())
             .map(|g| {
                 if gamma[g] > 0.0 && energy[g] > 0.0 && energy[g].is_finite() {
                     gamma[g] / energy[g]
