@@ -7,6 +7,7 @@ use std::f64::consts::FRAC_PI_2;
 
 use ltvid_analysis::{Figure, Panel, Series, Style};
 
+use super::impedance::by_time;
 use super::run::RunOutput;
 
 fn series(label: &str, x: Vec<f64>, y: Vec<f64>, style: Style, color: usize) -> Series {
@@ -393,18 +394,6 @@ impl<'a> Context<'a> {
             size: (1800, 600),
         }
     }
-}
-
-/// The frozen response's points grouped by time: `(t, points)` in time order.
-fn by_time<T>(points: &[T], time: impl Fn(&T) -> f64) -> Vec<(f64, Vec<&T>)> {
-    let mut groups: Vec<(f64, Vec<&T>)> = Vec::new();
-    for p in points {
-        match groups.last_mut() {
-            Some((t, group)) if *t == time(p) => group.push(p),
-            _ => groups.push((time(p), vec![p])),
-        }
-    }
-    groups
 }
 
 /// The Nyquist figure of the frozen response (`-Im Z` against `Re Z`, one curve per time

@@ -35,9 +35,8 @@ pub fn true_response(
 ) -> Result<Vec<(f64, f64, Complex64)>, PipelineError> {
     let mut out = Vec::with_capacity(times.len() * frequencies_hz.len());
     for &t in times {
-        let index = ((t / cell.ts).round() as usize).min(cell.t.len().saturating_sub(1));
         let z = cell
-            .frozen_impedance(index, frequencies_hz)
+            .frozen_impedance(sample_index(cell, t), frequencies_hz)
             .map_err(|source| PipelineError::Simulation {
                 context: "battery truth",
                 source,
@@ -50,6 +49,24 @@ pub fn true_response(
         );
     }
     Ok(out)
+}
+
+/// The points grouped by time: `(t, points)` in the order of the points, which are
+/// time-major (the layout of `impedance.csv` and of [`true_response`]).
+pub(crate) fn by_time<T>(points: &[T], time: impl Fn(&T) -> f64) -> Vec<(f64, Vec<&T>)> {
+    let mut groups: Vec<(f64, Vec<&T>)> = Vec::new();
+    for p in points {
+        match groups.last_mut() {
+            Some((t, group)) if *t == time(p) => group.push(p),
+            _ => groups.push((time(p), vec![p])),
+        }
+    }
+    groups
+}
+
+/// The record's sample nearest to time `t` (s), within the record.
+fn sample_index(cell: &BatteryRecord, t: f64) -> usize {
+    ((t / cell.ts).round() as usize).min(cell.t.len().saturating_sub(1))
 }
 
 /// Errors of the frozen response at one time.
@@ -99,29 +116,29 @@ pub(crate) fn impedance_errors(
                 + usize::from((e.value.im - z.im).abs() <= 2.0 * e.std_im)
         })
         .sum::<usize>();
-    let mut per_time = Vec::new();
-    let mut start = 0;
-    while start < estimated.len() {
-        let t = estimated[start].t_s;
-        let end = start + estimated[start..].iter().take_while(|v| v.t_s == t).count();
-        let (worst, max) =
-            relative[start..end]
+    // (t, f, relative error) per point, grouped by time.
+    let points: Vec<(f64, f64, f64)> = estimated
+        .iter()
+        .zip(&relative)
+        .map(|(e, r)| (e.t_s, e.f_hz, *r))
+        .collect();
+    let per_time = by_time(&points, |p| p.0)
+        .into_iter()
+        .map(|(t, group)| {
+            // The first of equal maxima.
+            let worst = group
                 .iter()
-                .enumerate()
-                .fold(
-                    (0, f64::NEG_INFINITY),
-                    |b, (i, v)| if *v > b.1 { (i, *v) } else { b },
-                );
-        let index = ((t / cell.ts).round() as usize).min(cell.soc_slow.len().saturating_sub(1));
-        per_time.push(ErrorsAtTime {
-            t_s: t,
-            soc: cell.soc_slow[index],
-            median: median(&relative[start..end]),
-            max,
-            worst_hz: estimated[start + worst].f_hz,
-        });
-        start = end;
-    }
+                .fold(group[0], |b, p| if p.2 > b.2 { p } else { b });
+            let errors: Vec<f64> = group.iter().map(|p| p.2).collect();
+            ErrorsAtTime {
+                t_s: t,
+                soc: cell.soc_slow[sample_index(cell, t)],
+                median: median(&errors),
+                max: worst.2,
+                worst_hz: worst.1,
+            }
+        })
+        .collect();
     ImpedanceErrors {
         per_time,
         median: median(&relative),
