@@ -152,18 +152,16 @@ pub(crate) fn lpv_fits(
     Ok(lpv)
 }
 
-/// The frozen response for `impedance.csv`: 7 times evenly over the middle 80 % of the
-/// record and 30 log-spaced frequencies over the band (empty unless asked for).
+/// The frozen response for `impedance.csv` on `grid` (empty unless asked for).
 pub(crate) fn impedance(
     config: &ExperimentConfig,
     estimate: &LtvEstimate,
+    grid: &super::impedance::ImpedanceGrid,
 ) -> Result<Vec<ltvid_analysis::FrozenValue>, PipelineError> {
     let Some(sign) = config.analysis.impedance else {
         return Ok(Vec::new());
     };
-    let times = super::impedance::impedance_times(estimate.duration_s());
-    let frequencies = super::impedance::impedance_frequencies(config.estimator.band_hz);
-    ltvid_analysis::frozen_response(estimate, &times, &frequencies, sign.sign())
+    ltvid_analysis::frozen_response(estimate, &grid.times, &grid.frequencies, sign.sign())
         .map_err(analysis_err)
 }
 

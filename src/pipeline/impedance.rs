@@ -9,32 +9,53 @@ use ltvid_sim::BatteryRecord;
 
 use super::PipelineError;
 
-/// Times of `impedance.csv`: 7, evenly over the middle 80 % of a record of `duration_s`.
-pub fn impedance_times(duration_s: f64) -> Vec<f64> {
-    (0..7)
-        .map(|k| duration_s * (0.1 + 0.8 * k as f64 / 6.0))
-        .collect()
+/// The points of `impedance.csv`: 7 times evenly over the middle 80 % of the record and 30
+/// log-spaced frequencies over the band (time-major).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImpedanceGrid {
+    /// Times, s.
+    pub times: Vec<f64>,
+    /// Frequencies, Hz.
+    pub frequencies: Vec<f64>,
 }
 
-/// Frequencies of `impedance.csv`: 30, log-spaced over the band.
-pub fn impedance_frequencies(band_hz: [f64; 2]) -> Vec<f64> {
-    let [f_min, f_max] = band_hz;
-    (0..30)
-        .map(|k| f_min * (f_max / f_min).powf(k as f64 / 29.0))
-        .collect()
+impl ImpedanceGrid {
+    /// The grid of `impedance.csv` for a record of `duration_s` and a band `band_hz`.
+    pub fn new(duration_s: f64, band_hz: [f64; 2]) -> Self {
+        Self::spread(duration_s, band_hz, (7, 0.1, 0.8), 30)
+    }
+
+    /// `count` times from `start` to `start + span` of the record (fractions of
+    /// `duration_s`), and `frequencies` log-spaced over the band.
+    fn spread(
+        duration_s: f64,
+        band_hz: [f64; 2],
+        (count, start, span): (usize, f64, f64),
+        frequencies: usize,
+    ) -> Self {
+        let [f_min, f_max] = band_hz;
+        Self {
+            times: (0..count)
+                .map(|k| duration_s * (start + span * k as f64 / (count - 1) as f64))
+                .collect(),
+            frequencies: (0..frequencies)
+                .map(|k| f_min * (f_max / f_min).powf(k as f64 / (frequencies - 1) as f64))
+                .collect(),
+        }
+    }
 }
 
-/// The cell's frozen response at `(t, f)` for every time and frequency (time-major), in the
+/// The cell's frozen response at every point of `grid` (time-major), in the
 /// convention `sign B/A`: the cell model's impedance `Z = -dV/dI` (current positive on
 /// discharge) is `-B/A`, so the truth is `-sign Z`.
 pub fn true_response(
     cell: &BatteryRecord,
-    times: &[f64],
-    frequencies_hz: &[f64],
+    grid: &ImpedanceGrid,
     sign: f64,
 ) -> Result<Vec<(f64, f64, Complex64)>, PipelineError> {
-    let mut out = Vec::with_capacity(times.len() * frequencies_hz.len());
-    for &t in times {
+    let frequencies_hz = &grid.frequencies;
+    let mut out = Vec::with_capacity(grid.times.len() * frequencies_hz.len());
+    for &t in &grid.times {
         let z = cell
             .frozen_impedance(sample_index(cell, t), frequencies_hz)
             .map_err(|source| PipelineError::Simulation {
@@ -182,23 +203,17 @@ pub(crate) fn bode_map(
     cell: Option<&BatteryRecord>,
 ) -> Result<BodeMap, PipelineError> {
     let (columns, rows) = (60, 40);
-    let duration = estimate.duration_s();
-    let times: Vec<f64> = (0..columns)
-        .map(|k| duration * (0.05 + 0.9 * k as f64 / (columns - 1) as f64))
-        .collect();
-    let [f_min, f_max] = band_hz;
-    let frequencies: Vec<f64> = (0..rows)
-        .map(|k| f_min * (f_max / f_min).powf(k as f64 / (rows - 1) as f64))
-        .collect();
+    let points = ImpedanceGrid::spread(estimate.duration_s(), band_hz, (columns, 0.05, 0.9), rows);
+    let (times, frequencies) = (&points.times, &points.frequencies);
     let values: Vec<Complex64> =
-        ltvid_analysis::frozen_response(estimate, &times, &frequencies, sign)
+        ltvid_analysis::frozen_response(estimate, times, frequencies, sign)
             .map_err(super::analyse::analysis_err)?
             .into_iter()
             .map(|v| v.value)
             .collect();
     let log_f: Vec<f64> = frequencies.iter().map(|f| f.log10()).collect();
     let grid = |value: &dyn Fn(usize, usize) -> f64| Heatmap {
-        x_edges: edges(&times),
+        x_edges: edges(times),
         y_edges: edges(&log_f),
         values: (0..columns)
             .map(|c| (0..rows).map(|r| value(c, r)).collect())
@@ -207,7 +222,7 @@ pub(crate) fn bode_map(
     let magnitude_db = grid(&|c, r| 20.0 * values[c * rows + r].norm().log10());
     let error_percent = match cell {
         Some(cell) => {
-            let truth = true_response(cell, &times, &frequencies, sign)?;
+            let truth = true_response(cell, &points, sign)?;
             Some(grid(&|c, r| {
                 let z = truth[c * rows + r].2;
                 100.0 * (values[c * rows + r] - z).norm() / z.norm()

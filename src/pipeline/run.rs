@@ -13,7 +13,9 @@ use super::analyse::{analyse, impedance, lpv_fits, output_grid};
 use super::config::{AutoOr, ExperimentConfig};
 use super::data::read_csv;
 use super::detrend::detrend_pair;
-use super::impedance::{BodeMap, ImpedanceErrors, bode_map, impedance_errors, true_response};
+use super::impedance::{
+    BodeMap, ImpedanceErrors, ImpedanceGrid, bode_map, impedance_errors, true_response,
+};
 use super::noise::{NoisePath, noise_path};
 use super::truth::truth_errors;
 pub use super::truth::{SimulatedTruth, TruthErrors};
@@ -301,12 +303,11 @@ pub fn run_experiment(
         .map(|truth| truth_errors(&estimate, truth, &analysed.poles, &analysed.grid, ts));
     let lpv = lpv_fits(config, &estimate, &trends, &loaded.scheduling)
         .map_err(|e| with_cause(e, &warnings))?;
-    let impedance = impedance(config, &estimate).map_err(|e| with_cause(e, &warnings))?;
+    let grid = ImpedanceGrid::new(estimate.duration_s(), config.estimator.band_hz);
+    let impedance = impedance(config, &estimate, &grid).map_err(|e| with_cause(e, &warnings))?;
     let (impedance_truth, impedance_errors) = match (&loaded.battery, config.analysis.impedance) {
         (Some(cell), Some(sign)) if !impedance.is_empty() => {
-            let times = super::impedance::impedance_times(estimate.duration_s());
-            let frequencies = super::impedance::impedance_frequencies(config.estimator.band_hz);
-            let truth = true_response(cell, &times, &frequencies, sign.sign())?;
+            let truth = true_response(cell, &grid, sign.sign())?;
             let errors = impedance_errors(&impedance, &truth, cell);
             (truth, Some(errors))
         }

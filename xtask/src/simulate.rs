@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use ltvid::sim::{BatteryRecord, Record, Simulated};
 
 use ltvid::pipeline::ExperimentConfig;
-use ltvid::pipeline::impedance::{impedance_frequencies, impedance_times, true_response};
+use ltvid::pipeline::impedance::{ImpedanceGrid, true_response};
 use ltvid::pipeline::outputs::{Staging, csv, names, truth_csv, truth_impedance_csv};
 
 /// Simulate the experiment of `path`, write into `out` (or the file's output dir).
@@ -95,8 +95,8 @@ fn stage_battery(staged: &mut Staging, cell: &BatteryRecord, band_hz: [f64; 2]) 
             }),
         )?,
     )?;
-    let times = impedance_times(n as f64 * cell.ts);
-    let truth = true_response(cell, &times, &impedance_frequencies(band_hz), -1.0)?;
+    let grid = ImpedanceGrid::new(n as f64 * cell.ts, band_hz);
+    let truth = true_response(cell, &grid, -1.0)?;
     staged.write("truth_impedance.csv", &truth_impedance_csv(&truth)?)?;
     Ok(())
 }
