@@ -471,7 +471,7 @@ fn nyquist(run: &RunOutput) -> Figure {
 
 /// The Bode-magnitude map: `20 log10 |Z|` over time and log-frequency, from the estimate on
 /// a 60 x 40 grid; the relative error against the truth beside it when simulated.
-fn bode_map(run: &RunOutput, map: &super::impedance::BodeMap) -> Figure {
+fn bode_map(map: &super::impedance::BodeMap) -> Figure {
     let (lo, hi) = map.magnitude_db.value_range();
     let mut panels = vec![Panel {
         title: format!("20 log10 |Z| over time and frequency (dB, viridis {lo:.1} to {hi:.1})"),
@@ -490,7 +490,6 @@ fn bode_map(run: &RunOutput, map: &super::impedance::BodeMap) -> Figure {
             ..Panel::default()
         });
     }
-    let _ = run;
     Figure {
         columns: panels.len(),
         size: (800 * panels.len() as u32, 650),
@@ -510,7 +509,7 @@ pub fn paper_figures(run: &RunOutput) -> Vec<(String, Figure)> {
         figures.push(("fig_nyquist".to_string(), nyquist(run)));
     }
     if let Some(map) = &run.bode_map {
-        figures.push(("fig_bode_map".to_string(), bode_map(run, map)));
+        figures.push(("fig_bode_map".to_string(), bode_map(map)));
     }
     figures
 }
