@@ -283,8 +283,7 @@ impl LtvEstimator {
                 diagnostics.sensor_noise_variance = Some(0.0);
                 diagnostics.gtls_converged = true;
             }
-            let covariance = ls.normal.covariance(&ls.solution, omega);
-            return Ok((ls.solution.x, covariance));
+            return Ok(ls.estimate());
         }
         // Absolute weights and prior precisions (omega = 1): w_k = 2 / sigma_k^2.
         let weights: Vec<f64> = ls.w0.iter().map(|w| omega * w).collect();
@@ -300,8 +299,7 @@ impl LtvEstimator {
             diagnostics.sensor_noise_variance = diagnostics.out_of_band_noise_variance;
             diagnostics.gtls_skipped = true;
             diagnostics.gtls_converged = true;
-            let covariance = ls.normal.covariance(&ls.solution, omega);
-            return Ok((ls.solution.x, covariance));
+            return Ok(ls.estimate());
         };
         diagnostics.prior_std = refined.prior_std;
         diagnostics.noise_variance = refined.noise_variance;
@@ -326,4 +324,12 @@ struct LeastSquares {
     iterations: usize,
     converged: bool,
     last_change: f64,
+}
+
+impl LeastSquares {
+    /// The least-squares estimate and its posterior covariance, as the method's result.
+    fn estimate(self) -> (Vec<f64>, Mat<f64>) {
+        let covariance = self.normal.covariance(&self.solution, self.tuned.omega);
+        (self.solution.x, covariance)
+    }
 }
