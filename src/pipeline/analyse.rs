@@ -152,19 +152,6 @@ pub(crate) fn lpv_fits(
     Ok(lpv)
 }
 
-/// The frozen response for `impedance.csv` on `grid` (empty unless asked for).
-pub(crate) fn impedance(
-    config: &ExperimentConfig,
-    estimate: &LtvEstimate,
-    grid: &super::impedance::ImpedanceGrid,
-) -> Result<Vec<ltvid_analysis::FrozenValue>, PipelineError> {
-    let Some(sign) = config.analysis.impedance else {
-        return Ok(Vec::new());
-    };
-    ltvid_analysis::frozen_response(estimate, &grid.times, &grid.frequencies, sign.sign())
-        .map_err(analysis_err)
-}
-
 /// An analysis failure, without a cause yet.
 pub(crate) fn analysis_err(e: impl Into<ltvid_analysis::AnalysisError>) -> PipelineError {
     PipelineError::Analysis {

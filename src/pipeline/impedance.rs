@@ -119,7 +119,7 @@ pub struct ImpedanceErrors {
 }
 
 /// The errors of `estimated` against `truth` (the same points, from [`true_response`]).
-pub(crate) fn impedance_errors(
+fn impedance_errors(
     estimated: &[FrozenValue],
     truth: &[(f64, f64, Complex64)],
     cell: &BatteryRecord,
@@ -196,7 +196,7 @@ fn edges(centres: &[f64]) -> Vec<f64> {
 
 /// The map on 60 times over the middle 90 % of the record and 40 log-spaced frequencies of
 /// the band, and the error against `cell` when simulated.
-pub(crate) fn bode_map(
+fn bode_map(
     estimate: &ltvid_estimator::LtvEstimate,
     band_hz: [f64; 2],
     sign: f64,
@@ -233,5 +233,54 @@ pub(crate) fn bode_map(
     Ok(BodeMap {
         magnitude_db,
         error_percent,
+    })
+}
+
+/// What `[analysis] impedance` gives: the values of `impedance.csv`, a simulated battery's
+/// truth at the same points and the errors there, and the Bode map (when figures are
+/// written). All empty without the key.
+pub(crate) struct FrozenResponses {
+    pub values: Vec<FrozenValue>,
+    pub truth: Vec<(f64, f64, Complex64)>,
+    pub errors: Option<ImpedanceErrors>,
+    pub bode_map: Option<BodeMap>,
+}
+
+/// The frozen responses of a run on the grid of `impedance.csv`, with the truth of a
+/// simulated `battery`.
+pub(crate) fn frozen_responses(
+    config: &super::config::ExperimentConfig,
+    estimate: &ltvid_estimator::LtvEstimate,
+    battery: Option<&BatteryRecord>,
+) -> Result<FrozenResponses, PipelineError> {
+    let Some(sign) = config.analysis.impedance.map(|s| s.sign()) else {
+        return Ok(FrozenResponses {
+            values: Vec::new(),
+            truth: Vec::new(),
+            errors: None,
+            bode_map: None,
+        });
+    };
+    let grid = ImpedanceGrid::new(estimate.duration_s(), config.estimator.band_hz);
+    let values = ltvid_analysis::frozen_response(estimate, &grid.times, &grid.frequencies, sign)
+        .map_err(super::analyse::analysis_err)?;
+    let (truth, errors) = match battery {
+        Some(cell) => {
+            let truth = true_response(cell, &grid, sign)?;
+            let errors = impedance_errors(&values, &truth, cell);
+            (truth, Some(errors))
+        }
+        None => (Vec::new(), None),
+    };
+    let bode_map = if config.analysis.figures {
+        Some(bode_map(estimate, config.estimator.band_hz, sign, battery)?)
+    } else {
+        None
+    };
+    Ok(FrozenResponses {
+        values,
+        truth,
+        errors,
+        bode_map,
     })
 }

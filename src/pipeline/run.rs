@@ -9,13 +9,11 @@ use ltvid_analysis::{LpvFit, PoleTracks};
 use ltvid_estimator::{Feedback, Hyper, LtvEstimate, LtvEstimator};
 
 use super::PipelineError;
-use super::analyse::{analyse, impedance, lpv_fits, output_grid};
+use super::analyse::{analyse, lpv_fits, output_grid};
 use super::config::{AutoOr, ExperimentConfig};
 use super::data::read_csv;
 use super::detrend::detrend_pair;
-use super::impedance::{
-    BodeMap, ImpedanceErrors, ImpedanceGrid, bode_map, impedance_errors, true_response,
-};
+use super::impedance::{BodeMap, ImpedanceErrors, frozen_responses};
 use super::noise::{NoisePath, noise_path};
 use super::truth::truth_errors;
 pub use super::truth::{SimulatedTruth, TruthErrors};
@@ -256,6 +254,25 @@ fn estimation_error(
     )
 }
 
+/// The estimation stage: the warnings on the signals, then the fit of the used (detrended)
+/// signals, its failure led by the warnings that explain it.
+fn estimate_stage(
+    config: &ExperimentConfig,
+    (loaded, u_used, y_used): (&Loaded, &[f64], &[f64]),
+    noise_path: &NoisePath,
+    warnings: &mut Vec<Warning>,
+) -> Result<LtvEstimate, PipelineError> {
+    warnings.extend(warnings::on_signals(
+        config,
+        (&loaded.u, &loaded.y),
+        (u_used, y_used),
+        loaded.ts,
+    ));
+    estimator(config, noise_path.feedback.clone())?
+        .fit(u_used, y_used, loaded.ts)
+        .map_err(|source| estimation_error(source, warnings))
+}
+
 /// Run one experiment; `stage` is called with each stage's name as it starts.
 pub fn run_experiment(
     config: &ExperimentConfig,
@@ -282,15 +299,12 @@ pub fn run_experiment(
     lap("detrend");
 
     stage("estimate");
-    warnings.extend(warnings::on_signals(
+    let estimate = estimate_stage(
         config,
-        (&loaded.u, &loaded.y),
-        (&u_used, &y_used),
-        ts,
-    ));
-    let estimate = estimator(config, noise_path.feedback.clone())?
-        .fit(&u_used, &y_used, ts)
-        .map_err(|source| estimation_error(source, &warnings))?;
+        (&loaded, &u_used, &y_used),
+        &noise_path,
+        &mut warnings,
+    )?;
     lap("estimate");
 
     stage("analyse");
@@ -303,25 +317,8 @@ pub fn run_experiment(
         .map(|truth| truth_errors(&estimate, truth, &analysed.poles, &analysed.grid, ts));
     let lpv = lpv_fits(config, &estimate, &trends, &loaded.scheduling)
         .map_err(|e| with_cause(e, &warnings))?;
-    let grid = ImpedanceGrid::new(estimate.duration_s(), config.estimator.band_hz);
-    let impedance = impedance(config, &estimate, &grid).map_err(|e| with_cause(e, &warnings))?;
-    let (impedance_truth, impedance_errors) = match (&loaded.battery, config.analysis.impedance) {
-        (Some(cell), Some(sign)) if !impedance.is_empty() => {
-            let truth = true_response(cell, &grid, sign.sign())?;
-            let errors = impedance_errors(&impedance, &truth, cell);
-            (truth, Some(errors))
-        }
-        _ => (Vec::new(), None),
-    };
-    let bode_map = match config.analysis.impedance {
-        Some(sign) if config.analysis.figures => Some(bode_map(
-            &estimate,
-            config.estimator.band_hz,
-            sign.sign(),
-            loaded.battery.as_ref(),
-        )?),
-        _ => None,
-    };
+    let frozen = frozen_responses(config, &estimate, loaded.battery.as_ref())
+        .map_err(|e| with_cause(e, &warnings))?;
     warnings.extend(warnings::on_result(&ResultView {
         config,
         estimate: &estimate,
@@ -360,9 +357,9 @@ pub fn run_experiment(
         noise_path,
         inputs: config.inputs(),
         warnings,
-        impedance,
-        impedance_truth,
-        impedance_errors,
-        bode_map,
+        impedance: frozen.values,
+        impedance_truth: frozen.truth,
+        impedance_errors: frozen.errors,
+        bode_map: frozen.bode_map,
     })
 }
