@@ -8,6 +8,7 @@ pub mod data;
 pub mod detrend;
 pub mod figures;
 pub mod impedance;
+mod impedance_figures;
 mod locate;
 pub mod noise;
 pub mod outputs;
