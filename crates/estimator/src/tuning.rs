@@ -243,31 +243,44 @@ impl LtvEstimator {
                 half_width.min(3)
             };
             for g in 0..groups {
-                let centre = log_lambda[g];
-                let mut best = (centre, f64::INFINITY);
-                for offset in -half_width..=half_width {
-                    let mut trial = log_lambda.clone();
-                    trial[g] = centre + step * offset as f64;
-                    let v = objective(&trial);
-                    if v < best.1 {
-                        best = (trial[g], v);
-                    }
-                }
-                let (arg, _) = golden_min(
-                    |x| {
-                        let mut trial = log_lambda.clone();
-                        trial[g] = x;
-                        objective(&trial)
-                    },
-                    best.0 - step,
-                    best.0 + step,
-                    16,
-                );
-                log_lambda[g] = arg;
+                log_lambda[g] = coordinate_step(&objective, &log_lambda, g, half_width, step);
             }
         }
         log_lambda
     }
+}
+
+/// One coordinate of the evidence search: `log_lambda[g]` scanned over `centre + step k`,
+/// `|k| <= half_width`, then 16 golden-section steps around the best point; the argument
+/// of the smallest `objective` (the negative log evidence).
+fn coordinate_step(
+    objective: &dyn Fn(&[f64]) -> f64,
+    log_lambda: &[f64],
+    g: usize,
+    half_width: i32,
+    step: f64,
+) -> f64 {
+    let centre = log_lambda[g];
+    let mut best = (centre, f64::INFINITY);
+    for offset in -half_width..=half_width {
+        let mut trial = log_lambda.to_vec();
+        trial[g] = centre + step * offset as f64;
+        let v = objective(&trial);
+        if v < best.1 {
+            best = (trial[g], v);
+        }
+    }
+    let (arg, _) = golden_min(
+        |x| {
+            let mut trial = log_lambda.to_vec();
+            trial[g] = x;
+            objective(&trial)
+        },
+        best.0 - step,
+        best.0 + step,
+        16,
+    );
+    arg
 }
 
 #[cfg(test)]
