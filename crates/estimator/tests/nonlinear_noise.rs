@@ -146,8 +146,13 @@ fn times() -> Vec<f64> {
     (0..=80).map(|i| 40.0 + 4.0 * i as f64).collect()
 }
 
+/// The true coefficient `a_i` at time `t` (the nearest sample).
+fn truth_at(record: &Pendulum, i: usize, t: f64) -> f64 {
+    record.truth.coefficients[i][(t / record.ts).round() as usize]
+}
+
 fn score(fit: &LtvEstimate, record: &Pendulum) -> Scored {
-    let truth = |i: usize, t: f64| record.truth.coefficients[i][(t / record.ts).round() as usize];
+    let truth = |i: usize, t: f64| truth_at(record, i, t);
     let z = |name: &str, i: usize| {
         (fit.coefficient(name, 0.0).unwrap() - truth(i, 0.0))
             / fit.coefficient_std(name, 0.0).unwrap()
@@ -186,63 +191,62 @@ struct Seed {
     a0_truth: Vec<f64>,
 }
 
-#[test]
-fn noise_fed_back_adds_no_bias_and_the_rest_is_the_describing_function() {
-    let seeds: Vec<Seed> = (1..=SEEDS)
-        .into_par_iter()
-        .map(|k| {
-            let clean = pendulum(k, 0.0);
-            let noisy = pendulum(k, SENSOR_STD);
-            let n = clean.y.len();
-            let middle = &clean.y[n / 10..n - n / 10];
-            Seed {
-                noiseless: score(&fit(&clean, Method::Gtls, NoiseCheck::OutOfBand), &clean),
-                gtls: score(&fit(&noisy, Method::Gtls, NoiseCheck::OutOfBand), &noisy),
-                ls: score(&fit(&noisy, Method::Ls, NoiseCheck::OutOfBand), &noisy),
-                angle_variance: mean(middle.iter().map(|v| v * v)),
-                a0_truth: times()
-                    .iter()
-                    .map(|t| clean.truth.coefficients[0][(t / clean.ts).round() as usize] / MG)
-                    .collect(),
-            }
-        })
-        .collect();
-    let z = |pick: fn(&Seed) -> &Scored, i: usize| {
-        let v: Vec<f64> = seeds.iter().map(|s| pick(s).z[i]).collect();
-        let m = mean(v.iter().copied());
-        (m, rms(v.iter().map(|x| x - m)))
-    };
-    let a0_rms = |pick: fn(&Seed) -> &Scored| {
-        rms(seeds.iter().flat_map(|s| pick(s).a0_error.iter().copied()))
-    };
-    let (gtls_a2, gtls_a1, ls_a2) = (z(|s| &s.gtls, 0), z(|s| &s.gtls, 1), z(|s| &s.ls, 0));
-    // What the noise adds: noisy minus noiseless, the same seed, at each time.
-    let added = |pick: fn(&Seed) -> &Scored| -> Vec<Vec<f64>> {
-        seeds
+/// Fit seed `k`'s noiseless and noisy records.
+fn run_seed(k: u64) -> Seed {
+    let clean = pendulum(k, 0.0);
+    let noisy = pendulum(k, SENSOR_STD);
+    let n = clean.y.len();
+    let middle = &clean.y[n / 10..n - n / 10];
+    Seed {
+        noiseless: score(&fit(&clean, Method::Gtls, NoiseCheck::OutOfBand), &clean),
+        gtls: score(&fit(&noisy, Method::Gtls, NoiseCheck::OutOfBand), &noisy),
+        ls: score(&fit(&noisy, Method::Ls, NoiseCheck::OutOfBand), &noisy),
+        angle_variance: mean(middle.iter().map(|v| v * v)),
+        a0_truth: times()
             .iter()
-            .map(|s| {
-                pick(s)
-                    .a0_error
-                    .iter()
-                    .zip(&s.noiseless.a0_error)
-                    .map(|(a, b)| a - b)
-                    .collect()
-            })
-            .collect()
-    };
-    let gtls_added = added(|s| &s.gtls);
-    let points = times().len();
-    let bias_over_seeds = rms((0..points).map(|i| mean(gtls_added.iter().map(|d| d[i]))));
-    let std_rms = rms(seeds.iter().flat_map(|s| s.gtls.a0_std.iter().copied()));
-    let chance = std_rms / (SEEDS as f64).sqrt();
-    let covered = mean(seeds.iter().zip(&gtls_added).flat_map(|(s, d)| {
-        d.iter()
-            .zip(&s.gtls.a0_std)
-            .map(|(d, sd)| f64::from(u8::from(d.abs() <= 2.0 * sd)))
-    }));
-    // The noiseless error is the statistical linearisation of the sine under the small
-    // signal: E[m g cos(theta + d)] = m g cos(theta) exp(-s^2 / 2), a scale of -s^2 / 2
-    // (least squares of the error on the truth, over all seeds).
+            .map(|t| truth_at(&clean, 0, *t) / MG)
+            .collect(),
+    }
+}
+
+/// Mean and spread over the seeds of the z-score `i` (0: a2, 1: a1) of one fit.
+fn z_over_seeds(seeds: &[Seed], pick: fn(&Seed) -> &Scored, i: usize) -> (f64, f64) {
+    let v: Vec<f64> = seeds.iter().map(|s| pick(s).z[i]).collect();
+    let m = mean(v.iter().copied());
+    (m, rms(v.iter().map(|x| x - m)))
+}
+
+/// RMS over seeds and times of one fit's a0 error (relative to m g).
+fn a0_rms(seeds: &[Seed], pick: fn(&Seed) -> &Scored) -> f64 {
+    rms(seeds.iter().flat_map(|s| pick(s).a0_error.iter().copied()))
+}
+
+/// What the noise adds to a0: the noisy fit's error minus its noiseless twin's, per seed
+/// and time.
+fn added_by_noise(seeds: &[Seed], pick: fn(&Seed) -> &Scored) -> Vec<Vec<f64>> {
+    seeds
+        .iter()
+        .map(|s| {
+            pick(s)
+                .a0_error
+                .iter()
+                .zip(&s.noiseless.a0_error)
+                .map(|(a, b)| a - b)
+                .collect()
+        })
+        .collect()
+}
+
+/// RMS over the times of the mean over the seeds: the bias of `added`.
+fn bias_over_seeds(added: &[Vec<f64>]) -> f64 {
+    rms((0..times().len()).map(|i| mean(added.iter().map(|d| d[i]))))
+}
+
+/// The noiseless error is the statistical linearisation of the sine under the small
+/// signal: `E[m g cos(theta + d)] = m g cos(theta) exp(-s^2 / 2)`, a scale of `-s^2 / 2`.
+/// Returns the least-squares scale of the noiseless a0 error on the truth (over all seeds)
+/// and the predicted `-s^2 / 2`.
+fn describing_function_scale(seeds: &[Seed]) -> (f64, f64) {
     let (num, den) = seeds.iter().fold((0.0, 0.0), |(num, den), s| {
         s.noiseless
             .a0_error
@@ -250,8 +254,30 @@ fn noise_fed_back_adds_no_bias_and_the_rest_is_the_describing_function() {
             .zip(&s.a0_truth)
             .fold((num, den), |(n, d), (e, a)| (n + e * a, d + a * a))
     });
-    let scale = num / den;
-    let predicted = -mean(seeds.iter().map(|s| s.angle_variance)) / 2.0;
+    (
+        num / den,
+        -mean(seeds.iter().map(|s| s.angle_variance)) / 2.0,
+    )
+}
+
+#[test]
+fn noise_fed_back_adds_no_bias_and_the_rest_is_the_describing_function() {
+    let seeds: Vec<Seed> = (1..=SEEDS).into_par_iter().map(run_seed).collect();
+    let (gtls_a2, gtls_a1) = (
+        z_over_seeds(&seeds, |s| &s.gtls, 0),
+        z_over_seeds(&seeds, |s| &s.gtls, 1),
+    );
+    let ls_a2 = z_over_seeds(&seeds, |s| &s.ls, 0);
+    let gtls_added = added_by_noise(&seeds, |s| &s.gtls);
+    let bias = bias_over_seeds(&gtls_added);
+    let std_rms = rms(seeds.iter().flat_map(|s| s.gtls.a0_std.iter().copied()));
+    let chance = std_rms / (SEEDS as f64).sqrt();
+    let covered = mean(seeds.iter().zip(&gtls_added).flat_map(|(s, d)| {
+        d.iter()
+            .zip(&s.gtls.a0_std)
+            .map(|(d, sd)| f64::from(u8::from(d.abs() <= 2.0 * sd)))
+    }));
+    let (scale, predicted) = describing_function_scale(&seeds);
     println!(
         "nonlinear pendulum, 20 dB fed back, {SEEDS} seeds: GTLS a2 {:+.2} ± {:.2}, a1 {:+.2} ± {:.2} posterior std; LS a2 {:+.2} ± {:.2}, a1 {:+.2}",
         gtls_a2.0,
@@ -260,29 +286,28 @@ fn noise_fed_back_adds_no_bias_and_the_rest_is_the_describing_function() {
         gtls_a1.1,
         ls_a2.0,
         ls_a2.1,
-        z(|s| &s.ls, 1).0
+        z_over_seeds(&seeds, |s| &s.ls, 1).0
     );
     println!(
         "  a0 RMS error / m g: GTLS {:.2} %, LS {:.2} %, noiseless twins {:.2} %; added by the noise (GTLS): RMS {:.2} %, mean over seeds {:.3} % (chance {:.3} %), within 2 sigma {:.3}; LS added mean over seeds {:.2} %",
-        100.0 * a0_rms(|s| &s.gtls),
-        100.0 * a0_rms(|s| &s.ls),
-        100.0 * a0_rms(|s| &s.noiseless),
+        100.0 * a0_rms(&seeds, |s| &s.gtls),
+        100.0 * a0_rms(&seeds, |s| &s.ls),
+        100.0 * a0_rms(&seeds, |s| &s.noiseless),
         100.0 * rms(gtls_added.iter().flatten().copied()),
-        100.0 * bias_over_seeds,
+        100.0 * bias,
         100.0 * chance,
         covered,
-        100.0 * rms((0..points).map(|i| mean(added(|s| &s.ls).iter().map(|d| d[i])))),
+        100.0 * bias_over_seeds(&added_by_noise(&seeds, |s| &s.ls)),
     );
     println!(
-        "  noiseless a0 error as a scale of the truth: {:+.4} (describing function -s^2/2 = {predicted:+.4})",
-        scale
+        "  noiseless a0 error as a scale of the truth: {scale:+.4} (describing function -s^2/2 = {predicted:+.4})"
     );
     assert!(
         gtls_a2.0.abs() <= 0.5 && gtls_a1.0.abs() <= 0.5,
         "GTLS bias"
     );
     assert!(ls_a2.0 < -3.0, "least squares should be biased: {ls_a2:?}");
-    assert!(bias_over_seeds <= 2.0 * chance, "noise-added a0 bias");
+    assert!(bias <= 2.0 * chance, "noise-added a0 bias");
     assert!(
         covered >= 0.9,
         "noise-added a0 error within 2 sigma: {covered}"
