@@ -108,6 +108,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 /// `cargo run --release --example battery_impedance -- mc RUNS METHOD [NOISE_STD [NA]]`: coverage
 /// of the frozen impedance's +-2 sigma bands with voltage noise (default 3e-5 V: 40 dB below
 /// the small-signal voltage of about 3 mV RMS), over 7 times x 40 frequencies, Re and Im.
+/// Each run is also fitted on its noiseless twin (same multisine), which splits the error
+/// into the part the noise adds (what the bands are for) and the model's own misfit.
 fn monte_carlo(
     runs: u64,
     method: Method,
@@ -116,41 +118,92 @@ fn monte_carlo(
 ) -> Result<(), Box<dyn std::error::Error>> {
     let fixed = format!("a{na}");
     let freqs = frequencies();
-    let (mut inside, mut total) = (0usize, 0usize);
-    let mut z_sq = 0.0;
+    let times: Vec<f64> = (0..7)
+        .map(|k| 2600.0 * (0.1 + 0.8 * k as f64 / 6.0))
+        .collect();
+    // Per frequency range [0.005, 0.05), [0.05, 0.5), [0.5, 2] Hz and in total.
+    let mut tallies = [Tally::default(); 4];
     for seed in 0..runs {
         let mut experiment = experiment();
         experiment.seed = 100 + seed;
         experiment.voltage_noise_std = noise_std;
         let record = experiment.simulate()?;
         let estimate = fit(&record, na, &fixed, BinWeighting::OutputError, method)?;
-        let times: Vec<f64> = (0..7)
-            .map(|k| 2600.0 * (0.1 + 0.8 * k as f64 / 6.0))
-            .collect();
+        experiment.voltage_noise_std = 0.0;
+        let twin = fit(
+            &experiment.simulate()?,
+            na,
+            &fixed,
+            BinWeighting::OutputError,
+            method,
+        )?;
         let values = ltvid::analysis::frozen_response(&estimate, &times, &freqs, -1.0)?;
-        for v in values {
+        let twin_values = ltvid::analysis::frozen_response(&twin, &times, &freqs, -1.0)?;
+        for (v, w) in values.iter().zip(&twin_values) {
             let index = (v.t_s / record.ts).round() as usize;
             let truth = record.frozen_impedance(index, &[v.f_hz])?[0];
-            for (e, s) in [
-                (v.value.re - truth.re, v.std_re),
-                (v.value.im - truth.im, v.std_im),
+            let range = if v.f_hz < 0.05 {
+                0
+            } else if v.f_hz < 0.5 {
+                1
+            } else {
+                2
+            };
+            for (error, added, std) in [
+                (v.value.re - truth.re, v.value.re - w.value.re, v.std_re),
+                (v.value.im - truth.im, v.value.im - w.value.im, v.std_im),
             ] {
-                total += 1;
-                if e.abs() <= 2.0 * s {
-                    inside += 1;
-                }
-                z_sq += (e / s).powi(2);
+                tallies[range].add(error / std, added / std);
+                tallies[3].add(error / std, added / std);
             }
         }
-        println!(
-            "run {seed}: coverage so far {:.3}",
-            inside as f64 / total as f64
-        );
+        let sensor = estimate.diagnostics.sensor_noise_variance.map(f64::sqrt);
+        println!("run {seed}: sensor noise std estimated {sensor:?} for {noise_std:e} V");
     }
     println!(
-        "coverage {:.3} of {total}, RMS z {:.2}",
-        inside as f64 / total as f64,
-        (z_sq / total as f64).sqrt()
+        "+-2 sigma coverage of the truth / of the noise-added part; RMS z of the error, the noise-added part, the twin's misfit:"
     );
+    for (name, t) in ["0.005-0.05 Hz", "0.05-0.5 Hz", "0.5-2 Hz", "all"]
+        .iter()
+        .zip(&tallies)
+    {
+        println!("{name}: {}", t.summary());
+    }
     Ok(())
+}
+
+/// Sums over points of the z-scores of the error against the truth and of the part the
+/// noise adds (noisy minus noiseless twin).
+#[derive(Clone, Copy, Debug, Default)]
+struct Tally {
+    points: usize,
+    covered: usize,
+    added_covered: usize,
+    z_sq: f64,
+    added_sq: f64,
+    misfit_sq: f64,
+}
+
+impl Tally {
+    fn add(&mut self, z: f64, z_added: f64) {
+        self.points += 1;
+        self.covered += usize::from(z.abs() <= 2.0);
+        self.added_covered += usize::from(z_added.abs() <= 2.0);
+        self.z_sq += z * z;
+        self.added_sq += z_added * z_added;
+        self.misfit_sq += (z - z_added).powi(2);
+    }
+
+    fn summary(&self) -> String {
+        let n = self.points as f64;
+        format!(
+            "coverage {:.3} / {:.3} of {}; RMS z {:.2}, {:.2}, {:.2}",
+            self.covered as f64 / n,
+            self.added_covered as f64 / n,
+            self.points,
+            (self.z_sq / n).sqrt(),
+            (self.added_sq / n).sqrt(),
+            (self.misfit_sq / n).sqrt()
+        )
+    }
 }

@@ -120,19 +120,19 @@ fn an_exponentially_growing_record_is_named() {
     let run = run_on(&dir.join("unstable.csv"), |t| t);
     assert!(run.estimate.diagnostics.gtls_skipped);
     assert!(has(&run, "unstable_growth"), "{:?}", run.warnings);
-    // GTLS trusted as it is fails on it (the correction turns the matrix indefinite): the
-    // error says why.
+    // GTLS trusted as it is: its later passes turn the matrix indefinite, so it keeps the
+    // last pass that solved and says that it did not converge, next to the same warning.
     let text = csv_experiment(&dir.join("unstable.csv"), &dir.join("run"), |t| {
         t.replace(
             "length_scale_s = 40.0",
             "length_scale_s = 40.0\nnoise_check = \"off\"",
         )
     });
-    let err = run_text(&text).map(|_| ()).unwrap_err();
-    assert!(
-        err.contains("the system looks unstable in open loop"),
-        "{err}"
-    );
+    let run = run_text(&text).unwrap();
+    assert!(!run.estimate.diagnostics.gtls_converged);
+    for code in ["unstable_growth", "gtls_not_converged"] {
+        assert!(has(&run, code), "{code}: {:?}", run.warnings);
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -225,7 +225,7 @@ pub(crate) fn solve_spd(h: &Mat<f64>, b: &[f64]) -> Result<Vec<f64>> {
     let p = b.len();
     let (d, llt) = scaled_cholesky(
         h,
-        "the errors-in-variables correction made the normal matrix indefinite (noise level too high for the band)",
+        "the errors-in-variables correction made the normal matrix indefinite: some direction of the coefficients carries more sensor noise than signal (narrow the band, lower the order, or use method = \"ls\")",
     )?;
     let rhs = Mat::from_fn(p, 1, |i, _| d[i] * b[i]);
     let z = llt.solve(&rhs);

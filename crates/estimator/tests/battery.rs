@@ -80,3 +80,57 @@ fn output_error_weights_fit_the_impedance_over_the_whole_band() {
         assert!(*rx > 0.1, "the residual weights reached {rx}");
     }
 }
+
+/// The posterior bands under the output-error weights, which are a chosen cost and not
+/// inverse variances: the part of each coefficient trajectory that voltage noise at 40 dB
+/// adds (noisy fit minus the noiseless twin's, same multisine) against its posterior std,
+/// over 4 noise seeds, 7 varying coefficients and 20 times. With the bins' variance taken
+/// from the weights (`2 / w_k`) the RMS z-score was 2.7; from the sensor noise through the
+/// frozen `A(t, jw)` it is 1.
+#[test]
+fn output_error_bands_carry_the_voltage_noise() {
+    let mut spec = MultisineSpec::new(200.0, [0.005, 2.0], 0.15);
+    spec.sample_rate_hz = 20.0;
+    let gtls = |record: &BatteryRecord| {
+        LtvEstimator::builder()
+            .orders(3, 3)
+            .fixed("a3")
+            .varying(["a0", "a1", "a2", "b0", "b1", "b2", "b3"])
+            .band_hz(0.005, 2.0)
+            .length_scale_s(260.0)
+            .build()
+            .unwrap()
+            .fit(&record.current, &record.voltage, record.ts)
+            .unwrap()
+    };
+    let twin = gtls(&BatteryExperiment::new(spec.clone()).simulate().unwrap());
+    let names = ["a0", "a1", "a2", "b0", "b1", "b2", "b3"];
+    let times: Vec<f64> = (0..20).map(|k| 130.0 + 2340.0 * k as f64 / 19.0).collect();
+    let mut z = vec![Vec::new(); names.len()];
+    for seed in 0..4 {
+        let mut experiment = BatteryExperiment::new(spec.clone());
+        experiment.voltage_noise_std = 3e-5;
+        experiment.seed = 100 + seed;
+        let noisy = gtls(&experiment.simulate().unwrap());
+        assert!(!noisy.diagnostics.gtls_skipped);
+        for (c, name) in names.iter().enumerate() {
+            for t in &times {
+                let added =
+                    noisy.coefficient(name, *t).unwrap() - twin.coefficient(name, *t).unwrap();
+                z[c].push(added / noisy.coefficient_std(name, *t).unwrap());
+            }
+        }
+    }
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    let all: Vec<f64> = z.concat();
+    let covered = all.iter().filter(|x| x.abs() <= 2.0).count() as f64 / all.len() as f64;
+    for (name, zs) in names.iter().zip(&z) {
+        println!("{name}: RMS z of the noise-added part {:.2}", rms(zs));
+    }
+    println!(
+        "all: RMS z {:.2}, +-2 sigma coverage {covered:.3}",
+        rms(&all)
+    );
+    assert!((0.8..=1.25).contains(&rms(&all)), "RMS z {}", rms(&all));
+    assert!((0.90..=0.99).contains(&covered), "coverage {covered}");
+}

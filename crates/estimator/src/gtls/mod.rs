@@ -45,6 +45,8 @@ use crate::spectra::Spectra;
 mod sandwich;
 mod symbols;
 
+use sandwich::BinVariance;
+
 use symbols::{ColumnSymbol, Quadrature, column_symbols, symbol_terms};
 
 /// Largest number of prior-std updates inside one pass.
@@ -312,16 +314,43 @@ impl<'a> Gtls<'a> {
                 .zip(&weighting.lambda_abs)
                 .map(|(a, b)| (a / b).ln().abs())
                 .fold(0.0, f64::max);
+            let previous = (weighting.precision.clone(), weighting.lambda_abs.clone());
             weighting.precision =
                 self.estimator
                     .relative_precision(self.problem, &weighting.normal, &updated);
             weighting.lambda_abs = updated;
-            solution = self.solve(weighting, gram)?;
+            match self.solve(weighting, gram) {
+                Ok(next) => solution = next,
+                // At high noise a looser prior can leave the corrected matrix indefinite:
+                // keep the last prior that solved.
+                Err(EstimatorError::Singular { .. }) => {
+                    (weighting.precision, weighting.lambda_abs) = previous;
+                    break;
+                }
+                Err(other) => return Err(other),
+            }
             if moved < 1e-3 {
                 break;
             }
         }
         Ok(solution)
+    }
+
+    /// One pass after the first at new `weights` from estimate `x`: the solve, with the
+    /// prior re-tuned when it is tuned, and the pass's weighting.
+    fn reweighted_pass(
+        &self,
+        weights: Vec<f64>,
+        current: &Weighting,
+        x: &[f64],
+    ) -> Result<((Vec<f64>, Solved), Weighting)> {
+        let mut candidate = self.weighting(weights, current.lambda_abs.clone())?;
+        let gram = self.gram(&augmented(x), &candidate.weights);
+        let mut solution = self.solve(&candidate, &gram)?;
+        if self.estimator.prior_is_tuned() {
+            solution = self.tune_prior(solution, &mut candidate, &gram)?;
+        }
+        Ok((solution, candidate))
     }
 
     /// Run the passes from the least-squares estimate `x0` with absolute weights `w0`;
@@ -341,24 +370,30 @@ impl<'a> Gtls<'a> {
         let (mut passes, mut converged, mut last_change) = (0, false, f64::NAN);
         let mut solved = None;
         for pass in 0..MAX_PASSES {
-            if pass > 0 {
+            let solution = if pass == 0 {
                 // The first pass keeps the least-squares weights, so that a noiseless
                 // record, where lambda ~ 0, keeps its least-squares estimate.
-                match self.reweighted(&x, &weighting)? {
-                    Some(weights) => {
-                        weighting = self.weighting(weights, weighting.lambda_abs)?;
-                    }
-                    None => break,
+                let gram = self.gram(&augmented(&x), &weighting.weights);
+                let solution = self.solve(&weighting, &gram)?;
+                if lambda_bound.is_some_and(|bound| solution.1.lambda > bound) {
+                    return Ok(None);
                 }
-            }
-            let gram = self.gram(&augmented(&x), &weighting.weights);
-            let mut solution = self.solve(&weighting, &gram)?;
-            if pass == 0 && lambda_bound.is_some_and(|bound| solution.1.lambda > bound) {
-                return Ok(None);
-            }
-            if pass > 0 && self.estimator.prior_is_tuned() {
-                solution = self.tune_prior(solution, &mut weighting, &gram)?;
-            }
+                solution
+            } else {
+                let Some(weights) = self.reweighted(&x, &weighting)? else {
+                    break;
+                };
+                match self.reweighted_pass(weights, &weighting, &x) {
+                    Ok((solution, candidate)) => {
+                        weighting = candidate;
+                        solution
+                    }
+                    // At high noise the reweighted correction can leave the matrix
+                    // indefinite: keep the last pass that solved (not converged).
+                    Err(EstimatorError::Singular { .. }) => break,
+                    Err(other) => return Err(other),
+                }
+            };
             passes += 1;
             let next_trajectories = self.trajectories(&solution.0);
             last_change = largest_change(&trajectories, &next_trajectories);
@@ -381,10 +416,15 @@ impl<'a> Gtls<'a> {
         let h_inverse = spd_inverse(&h)?;
         let variance: Vec<f64> = weighting.weights.iter().map(|w| 2.0 / w).collect();
         let covariance = if sandwich {
+            let bin_variance = if self.estimator.weighting == BinWeighting::OutputError {
+                BinVariance::Sensor(lambda)
+            } else {
+                BinVariance::Weights
+            };
             self.sandwich(
                 &augmented(&x),
                 &weighting.weights,
-                &variance,
+                bin_variance,
                 &weighting.precision,
                 &h_inverse,
             )

@@ -9,11 +9,25 @@ use num_complex::Complex64;
 use super::Gtls;
 use super::symbols::{Quadrature, polynomials, symbol_terms};
 
+/// The equation error's variance `v_k` per bin in the sandwich.
+#[derive(Clone, Copy, Debug)]
+pub(super) enum BinVariance {
+    /// `v_k = 2 / w_k`: the weights are inverse variances (the residual weighting).
+    Weights,
+    /// `v_k = sigma^2 sum_t |A(t, j w_k)|^2` with the sensor noise variance `sigma^2`: the
+    /// weights are a chosen cost, not inverse variances (the output-error weighting).
+    Sensor(f64),
+}
+
 impl Gtls<'_> {
     /// Banded correlation of the equation error across bins from the frozen `A(t, j w)`:
     /// `rho(k, k + d)` for `|d| <= half_width`, from
     /// `c(k, k') = sum_t A(t, j w_k) conj(A(t, j w_k')) exp(-j (w_k - w_k') t)`.
-    fn correlation(&self, x_aug: &[f64], half_width: usize) -> Vec<Vec<Complex64>> {
+    ///
+    /// Also returns `c(k, k)`, the sum over samples of `|A(t, j w_k)|^2`: white sensor
+    /// noise of variance `sigma^2` gives the equation error of bin `k` the variance
+    /// `sigma^2 c(k, k)`.
+    fn correlation(&self, x_aug: &[f64], half_width: usize) -> (Vec<Vec<Complex64>>, Vec<f64>) {
         let na = self.estimator.structure.na;
         let panels = (2 * (self.basis.len() + half_width) + 8).max(32);
         let nodes = Quadrature::new(self.spectra.n, self.spectra.ts, panels);
@@ -65,7 +79,7 @@ impl Gtls<'_> {
         };
         let centre = half_width;
         let diagonal: Vec<f64> = (0..bins).map(|k| c(k, centre).re.max(0.0)).collect();
-        (0..bins)
+        let rho = (0..bins)
             .map(|k| {
                 (0..offsets.len())
                     .map(|di| {
@@ -82,25 +96,32 @@ impl Gtls<'_> {
                     })
                     .collect()
             })
-            .collect()
+            .collect();
+        (rho, diagonal)
     }
 
     /// Sandwich covariance `H^-1 (F + S^-1) H^-1`, `F = 1/2 Re(Psi^H C_E Psi)`,
-    /// `Psi = W Phi_A`, `C_E(k, k') = sqrt(v_k v_k') rho(k, k')`.
+    /// `Psi = W Phi_A`, `C_E(k, k') = sqrt(v_k v_k') rho(k, k')`, with `v_k` from
+    /// [`BinVariance`].
     pub(super) fn sandwich(
         &self,
         x_aug: &[f64],
         weights: &[f64],
-        variance: &[f64],
+        variance: BinVariance,
         precision: &[f64],
         h_inverse: &Mat<f64>,
     ) -> Mat<f64> {
         let bins = weights.len();
         let p = self.problem.columns.len();
         let half_width = (self.basis.len() + 8).min(bins.saturating_sub(1));
-        let rho = self.correlation(x_aug, half_width);
+        let (rho, frozen_energy) = self.correlation(x_aug, half_width);
         let psi = |k: usize, c: usize| self.problem.columns[c][k] * weights[k];
-        let sd: Vec<f64> = variance.iter().map(|v| v.sqrt()).collect();
+        let sd: Vec<f64> = match variance {
+            BinVariance::Weights => weights.iter().map(|w| (2.0 / w).sqrt()).collect(),
+            BinVariance::Sensor(sigma2) => {
+                frozen_energy.iter().map(|e| (sigma2 * e).sqrt()).collect()
+            }
+        };
         // Y = C_E Psi (banded).
         let mut y_re = Mat::<f64>::zeros(bins, p);
         let mut y_im = Mat::<f64>::zeros(bins, p);
