@@ -88,6 +88,7 @@
 pub mod basis;
 mod builder;
 pub mod controller;
+mod dense;
 pub mod error;
 pub mod estimate;
 pub mod estimator;

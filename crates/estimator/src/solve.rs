@@ -18,10 +18,10 @@
 //! `omega* = (m - P_flat) / (b0 - g0' x)`, in closed form (the solution `x` does not depend
 //! on `omega` when the prior precisions scale with it).
 
-use faer::linalg::solvers::{DenseSolveCore, Solve};
-use faer::{Mat, Side};
+use faer::Mat;
 use num_complex::Complex64;
 
+use crate::dense::{Cholesky, product, symmetric_eigenvalues};
 use crate::error::{EstimatorError, Result};
 
 /// Weighted normal equations of one weight set.
@@ -54,8 +54,8 @@ impl Normal {
         let bw = Mat::from_fn(2 * f, 1, |r, _| {
             root[r / 2] * if r % 2 == 0 { b[r / 2].re } else { b[r / 2].im }
         });
-        let g0 = a.transpose() * &a;
-        let g = a.transpose() * &bw;
+        let g0 = product(a.transpose(), a.as_ref());
+        let g = product(a.transpose(), bw.as_ref());
         let rhs: Vec<f64> = (0..p).map(|i| g[(i, 0)]).collect();
         let b0 = b.iter().zip(w0).map(|(y, w)| w * y.norm_sqr()).sum();
         let mut scale = Vec::with_capacity(p);
@@ -89,7 +89,7 @@ pub(crate) struct Solution {
     /// `ln det (G0 + diag r)` (unscaled).
     pub log_det: f64,
     /// Cholesky factor of the scaled `G0 + diag r`, for the posterior.
-    factor: faer::linalg::solvers::Llt<f64>,
+    factor: Cholesky,
     /// The symmetric scaling used: `1 / sqrt(G0_ee + r_e)`.
     scale: Vec<f64>,
 }
@@ -98,7 +98,7 @@ impl Normal {
     pub(crate) fn solve(&self, relative_precision: &[f64]) -> Result<Solution> {
         let (d, h) = self.scaled(relative_precision);
         let p = d.len();
-        let factor = h.llt(Side::Lower).map_err(|_| EstimatorError::Singular {
+        let factor = Cholesky::new(h.as_ref()).ok_or(EstimatorError::Singular {
             condition: f64::INFINITY,
             hint: "the normal matrix is not positive definite (collinear regressors)",
         })?;
@@ -111,7 +111,7 @@ impl Normal {
                 hint: "the solve produced non-finite values",
             });
         }
-        let l = factor.L();
+        let l = factor.l();
         let log_det = (0..p).map(|i| 2.0 * l[(i, i)].ln()).sum::<f64>()
             - d.iter().map(|v| 2.0 * v.ln()).sum::<f64>();
         let penalised_cost = self.b0 - self.rhs.iter().zip(&x).map(|(g, v)| g * v).sum::<f64>();
@@ -251,18 +251,13 @@ pub(crate) fn spd_inverse(h: &Mat<f64>) -> Result<Mat<f64>> {
 }
 
 /// The Cholesky factor of the Jacobi-scaled `H` and the scale `D`; `hint` says why it fails.
-fn scaled_cholesky(
-    h: &Mat<f64>,
-    hint: &'static str,
-) -> Result<(Vec<f64>, faer::linalg::solvers::Llt<f64>)> {
+fn scaled_cholesky(h: &Mat<f64>, hint: &'static str) -> Result<(Vec<f64>, Cholesky)> {
     let (d, scaled) = jacobi(h)?;
-    let llt = scaled
-        .llt(Side::Lower)
-        .map_err(|_| EstimatorError::Singular {
-            condition: f64::INFINITY,
-            hint,
-        })?;
-    Ok((d, llt))
+    let factor = Cholesky::new(scaled.as_ref()).ok_or(EstimatorError::Singular {
+        condition: f64::INFINITY,
+        hint,
+    })?;
+    Ok((d, factor))
 }
 
 /// `D H D` with `D = diag(H)^-1/2` (unit diagonal), and `D`; an error when a diagonal entry
@@ -289,13 +284,13 @@ pub(crate) fn scaled_condition(h: &Mat<f64>) -> f64 {
     let Ok((_, scaled)) = jacobi(h) else {
         return f64::INFINITY;
     };
-    match scaled.self_adjoint_eigenvalues(Side::Lower) {
-        Ok(ev) => {
+    match symmetric_eigenvalues(scaled.as_ref()) {
+        Some(ev) => {
             let min = ev.first().copied().unwrap_or(0.0);
             let max = ev.last().copied().unwrap_or(0.0);
             if min > 0.0 { max / min } else { f64::INFINITY }
         }
-        Err(_) => f64::INFINITY,
+        None => f64::INFINITY,
     }
 }
 
@@ -306,6 +301,7 @@ mod tests {
     //! `C = Sigma + A_r P^-1 A_r'`, the flat ones integrated by the restricted likelihood.
 
     use super::*;
+    use faer::Side;
     use faer::linalg::solvers::DenseSolveCore;
 
     /// `ln det` and inverse of a symmetric positive definite matrix.

@@ -29,12 +29,13 @@
 //! The passes stop when no coefficient trajectory `a_n(t)` moves by more than
 //! [`TOLERANCE`] of its largest magnitude.
 
-use faer::{Mat, Par, Side as FaerSide};
+use faer::{Mat, Par};
 use num_complex::Complex64;
 
 use crate::basis::HilbertSe;
 pub use crate::builder::Feedback;
 use crate::builder::{BinWeighting, LtvEstimator};
+use crate::dense::{Cholesky, product, symmetric_eigenvalues};
 use crate::error::{EstimatorError, Result};
 use crate::problem::{
     Problem, coefficient_trajectories, largest_change, local_mean, output_error_weights, residuals,
@@ -170,7 +171,10 @@ impl<'a> Gtls<'a> {
     /// Mean leverage `h_k = (w_k / 2) Re(a_k^H H^-1 a_k)` of each bin's two real rows.
     fn leverage(&self, weights: &[f64], inverse: &Mat<f64>) -> Vec<f64> {
         let (re, im) = (&self.columns_re, &self.columns_im);
-        let (re_h, im_h) = (re * inverse, im * inverse);
+        let (re_h, im_h) = (
+            product(re.as_ref(), inverse.as_ref()),
+            product(im.as_ref(), inverse.as_ref()),
+        );
         (0..weights.len())
             .map(|k| {
                 let quad: f64 = (0..re.ncols())
@@ -199,19 +203,17 @@ impl<'a> Gtls<'a> {
             d[i] * m_aug(i, j) * d[j] + if i == j { 1e-13 } else { 0.0 }
         });
         let gs = Mat::from_fn(p + 1, p + 1, |i, j| d[i] * gram[(i, j)] * d[j]);
-        let llt = ms.llt(FaerSide::Lower).map_err(|_| EstimatorError::Singular {
+        let llt = Cholesky::new(ms.as_ref()).ok_or(EstimatorError::Singular {
             condition: f64::INFINITY,
             hint: "the augmented normal matrix of the errors-in-variables solve is not positive definite",
         })?;
-        let l = llt.L();
+        let l = llt.l();
         let mut x = gs.clone();
         faer::linalg::triangular_solve::solve_lower_triangular_in_place(l, x.as_mut(), Par::Seq);
         let mut k = x.transpose().to_owned();
         faer::linalg::triangular_solve::solve_lower_triangular_in_place(l, k.as_mut(), Par::Seq);
         let k_sym = Mat::from_fn(p + 1, p + 1, |i, j| 0.5 * (k[(i, j)] + k[(j, i)]));
-        let mu_max = k_sym
-            .self_adjoint_eigenvalues(FaerSide::Lower)
-            .ok()
+        let mu_max = symmetric_eigenvalues(k_sym.as_ref())
             .and_then(|ev| ev.last().copied())
             .unwrap_or(0.0);
         let lambda = if mu_max > 0.0 && mu_max.is_finite() {

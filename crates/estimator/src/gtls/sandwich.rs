@@ -8,6 +8,7 @@ use num_complex::Complex64;
 
 use super::Gtls;
 use super::symbols::{Quadrature, polynomials, symbol_terms};
+use crate::dense::product;
 
 /// The equation error's variance `v_k` per bin in the sandwich.
 #[derive(Clone, Copy, Debug)]
@@ -142,10 +143,15 @@ impl Gtls<'_> {
         }
         let z_re = Mat::from_fn(bins, p, |k, c| psi(k, c).re);
         let z_im = Mat::from_fn(bins, p, |k, c| psi(k, c).im);
-        let fisher = (z_re.transpose() * &y_re + z_im.transpose() * &y_im) * 0.5;
+        let fisher = (product(z_re.transpose(), y_re.as_ref())
+            + product(z_im.transpose(), y_im.as_ref()))
+            * 0.5;
         let middle = Mat::from_fn(p, p, |i, j| {
             0.5 * (fisher[(i, j)] + fisher[(j, i)]) + if i == j { precision[i] } else { 0.0 }
         });
-        h_inverse * &middle * h_inverse
+        product(
+            product(h_inverse.as_ref(), middle.as_ref()).as_ref(),
+            h_inverse.as_ref(),
+        )
     }
 }
