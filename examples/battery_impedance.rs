@@ -137,6 +137,10 @@ fn monte_carlo(
             BinWeighting::OutputError,
             method,
         )?;
+        let noise = estimate.diagnostics.sensor_noise_variance.unwrap_or(0.0);
+        let window = std::env::var("WINDOW").map_or(200.0, |v| v.parse().unwrap());
+        let misfit =
+            ltvid::analysis::misfit_map(&estimate, &record.voltage, noise, window, &freqs)?;
         let values = ltvid::analysis::frozen_response(&estimate, &times, &freqs, -1.0)?;
         let twin_values = ltvid::analysis::frozen_response(&twin, &times, &freqs, -1.0)?;
         for (v, w) in values.iter().zip(&twin_values) {
@@ -149,19 +153,24 @@ fn monte_carlo(
             } else {
                 2
             };
+            let fi = freqs.iter().position(|f| *f == v.f_hz).unwrap_or(0);
+            // Per component: the misfit's RMS |Z| delta over sqrt(2).
+            let misfit_var = (misfit.relative_at(v.t_s, fi) * v.value.norm()).powi(2) / 2.0;
             for (error, added, std) in [
                 (v.value.re - truth.re, v.value.re - w.value.re, v.std_re),
                 (v.value.im - truth.im, v.value.im - w.value.im, v.std_im),
             ] {
-                tallies[range].add(error / std, added / std);
-                tallies[3].add(error / std, added / std);
+                let total = (std * std + misfit_var).sqrt();
+                for t in [range, 3] {
+                    tallies[t].add(error / std, added / std, error / total);
+                }
             }
         }
         let sensor = estimate.diagnostics.sensor_noise_variance.map(f64::sqrt);
         println!("run {seed}: sensor noise std estimated {sensor:?} for {noise_std:e} V");
     }
     println!(
-        "+-2 sigma coverage of the truth / of the noise-added part; RMS z of the error, the noise-added part, the twin's misfit:"
+        "+-2 sigma coverage of the truth by the noise bands / of the noise-added part / of the truth by the bands of noise and misfit; RMS z of the error, the noise-added part, the twin's misfit (noise bands), the error (bands of noise and misfit):"
     );
     for (name, t) in ["0.005-0.05 Hz", "0.05-0.5 Hz", "0.5-2 Hz", "all"]
         .iter()
@@ -173,37 +182,45 @@ fn monte_carlo(
 }
 
 /// Sums over points of the z-scores of the error against the truth and of the part the
-/// noise adds (noisy minus noiseless twin).
+/// noise adds (noisy minus noiseless twin) in noise std, and of the error in the std of
+/// noise and misfit.
 #[derive(Clone, Copy, Debug, Default)]
 struct Tally {
     points: usize,
     covered: usize,
     added_covered: usize,
+    total_covered: usize,
     z_sq: f64,
     added_sq: f64,
     misfit_sq: f64,
+    total_sq: f64,
 }
 
 impl Tally {
-    fn add(&mut self, z: f64, z_added: f64) {
+    fn add(&mut self, z: f64, z_added: f64, z_total: f64) {
         self.points += 1;
         self.covered += usize::from(z.abs() <= 2.0);
         self.added_covered += usize::from(z_added.abs() <= 2.0);
+        self.total_covered += usize::from(z_total.abs() <= 2.0);
         self.z_sq += z * z;
         self.added_sq += z_added * z_added;
         self.misfit_sq += (z - z_added).powi(2);
+        self.total_sq += z_total * z_total;
     }
 
     fn summary(&self) -> String {
         let n = self.points as f64;
+        let rms = |s: f64| (s / n).sqrt();
         format!(
-            "coverage {:.3} / {:.3} of {}; RMS z {:.2}, {:.2}, {:.2}",
+            "coverage {:.3} / {:.3} / {:.3} of {}; RMS z {:.2}, {:.2}, {:.2}, {:.2}",
             self.covered as f64 / n,
             self.added_covered as f64 / n,
+            self.total_covered as f64 / n,
             self.points,
-            (self.z_sq / n).sqrt(),
-            (self.added_sq / n).sqrt(),
-            (self.misfit_sq / n).sqrt()
+            rms(self.z_sq),
+            rms(self.added_sq),
+            rms(self.misfit_sq),
+            rms(self.total_sq)
         )
     }
 }

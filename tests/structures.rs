@@ -232,16 +232,40 @@ fn the_battery_impedance_reaches_impedance_csv_and_a_nyquist_figure() {
     let (written, _) = write_outputs(&run, &out, true).unwrap();
     assert!(written.iter().any(|p| p.ends_with("fig_nyquist.png")));
     let (header, rows) = read_csv(&out.join("impedance.csv"));
-    assert_eq!(header, ["t", "f_hz", "re", "im", "re_std", "im_std"]);
+    assert_eq!(
+        header,
+        ["t", "f_hz", "re", "im", "re_std", "im_std", "misfit_std"]
+    );
     assert_eq!(rows.len(), 7 * 30);
-    let mut errors: Vec<f64> = rows
+    let truths: Vec<Complex64> = rows
         .iter()
         .map(|row| {
             let index = (row[0] / record.ts).round() as usize;
-            let truth = record.frozen_impedance(index, &[row[1]]).unwrap()[0];
-            (Complex64::new(row[2], row[3]) - truth).norm() / truth.norm()
+            record.frozen_impedance(index, &[row[1]]).unwrap()[0]
         })
         .collect();
+    let mut errors: Vec<f64> = rows
+        .iter()
+        .zip(&truths)
+        .map(|(row, truth)| (Complex64::new(row[2], row[3]) - truth).norm() / truth.norm())
+        .collect();
+    // Noiseless: the posterior bands hold nothing of the order-3 misfit; the misfit column
+    // does (measured 18.8 % and 90.7 % through configs/battery.toml).
+    let covered = |with_misfit: bool| {
+        let mut inside = 0;
+        for (row, truth) in rows.iter().zip(&truths) {
+            let m = if with_misfit { row[6] } else { 0.0 };
+            inside += usize::from((row[2] - truth.re).abs() <= 2.0 * row[4].hypot(m));
+            inside += usize::from((row[3] - truth.im).abs() <= 2.0 * row[5].hypot(m));
+        }
+        inside as f64 / (2 * rows.len()) as f64
+    };
+    println!(
+        "coverage of the truth: noise bands {:.3}, noise and misfit {:.3}",
+        covered(false),
+        covered(true)
+    );
+    assert!(covered(false) < 0.5 && covered(true) > 0.85);
     errors.sort_by(f64::total_cmp);
     let (median, worst) = (errors[errors.len() / 2], errors[errors.len() - 1]);
     println!("battery through the pipeline: impedance error median {median:.2e}, max {worst:.2e}");

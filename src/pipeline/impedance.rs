@@ -114,13 +114,17 @@ pub struct ImpedanceErrors {
     pub median: f64,
     /// Largest over all points.
     pub max: f64,
-    /// Fraction of the real and imaginary parts within ±2σ of the truth.
+    /// Fraction of the real and imaginary parts within ±2σ of the truth (the posterior
+    /// std: the noise).
     pub coverage: f64,
+    /// The same with the bands of noise and misfit (`sqrt(std^2 + misfit_std^2)`).
+    pub coverage_with_misfit: f64,
 }
 
 /// The errors of `estimated` against `truth` (the same points, from [`true_response`]).
 fn impedance_errors(
     estimated: &[FrozenValue],
+    misfit_std: &[f64],
     truth: &[(f64, f64, Complex64)],
     cell: &BatteryRecord,
 ) -> ImpedanceErrors {
@@ -129,14 +133,19 @@ fn impedance_errors(
         .zip(truth)
         .map(|(e, (_, _, z))| (e.value - z).norm() / z.norm())
         .collect();
-    let inside = estimated
-        .iter()
-        .zip(truth)
-        .map(|(e, (_, _, z))| {
-            usize::from((e.value.re - z.re).abs() <= 2.0 * e.std_re)
-                + usize::from((e.value.im - z.im).abs() <= 2.0 * e.std_im)
-        })
-        .sum::<usize>();
+    let covered = |misfit: &dyn Fn(usize) -> f64| {
+        estimated
+            .iter()
+            .zip(truth)
+            .enumerate()
+            .map(|(i, (e, (_, _, z)))| {
+                let m = misfit(i);
+                usize::from((e.value.re - z.re).abs() <= 2.0 * e.std_re.hypot(m))
+                    + usize::from((e.value.im - z.im).abs() <= 2.0 * e.std_im.hypot(m))
+            })
+            .sum::<usize>() as f64
+            / (2 * estimated.len()).max(1) as f64
+    };
     // (t, f, relative error) per point, grouped by time.
     let points: Vec<(f64, f64, f64)> = estimated
         .iter()
@@ -164,7 +173,8 @@ fn impedance_errors(
         per_time,
         median: median(&relative),
         max: relative.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-        coverage: inside as f64 / (2 * estimated.len()).max(1) as f64,
+        coverage: covered(&|_| 0.0),
+        coverage_with_misfit: covered(&|i| misfit_std[i]),
     }
 }
 
@@ -242,6 +252,8 @@ fn bode_map(
 pub(crate) struct FrozenResponses {
     pub values: Vec<FrozenValue>,
     pub truth: Vec<(f64, f64, Complex64)>,
+    /// Per point of `values`: the misfit's std per real component, `delta |Z| / sqrt(2)`.
+    pub misfit_std: Vec<f64>,
     pub errors: Option<ImpedanceErrors>,
     pub bode_map: Option<BodeMap>,
 }
@@ -251,12 +263,14 @@ pub(crate) struct FrozenResponses {
 pub(crate) fn frozen_responses(
     config: &super::config::ExperimentConfig,
     estimate: &ltvid_estimator::LtvEstimate,
+    y_used: &[f64],
     battery: Option<&BatteryRecord>,
 ) -> Result<FrozenResponses, PipelineError> {
     let Some(sign) = config.analysis.impedance.map(|s| s.sign()) else {
         return Ok(FrozenResponses {
             values: Vec::new(),
             truth: Vec::new(),
+            misfit_std: Vec::new(),
             errors: None,
             bode_map: None,
         });
@@ -264,10 +278,11 @@ pub(crate) fn frozen_responses(
     let grid = ImpedanceGrid::new(estimate.duration_s(), config.estimator.band_hz);
     let values = ltvid_analysis::frozen_response(estimate, &grid.times, &grid.frequencies, sign)
         .map_err(super::analyse::analysis_err)?;
+    let misfit_std = misfit_std(estimate, y_used, &grid, &values)?;
     let (truth, errors) = match battery {
         Some(cell) => {
             let truth = true_response(cell, &grid, sign)?;
-            let errors = impedance_errors(&values, &truth, cell);
+            let errors = impedance_errors(&values, &misfit_std, &truth, cell);
             (truth, Some(errors))
         }
         None => (Vec::new(), None),
@@ -280,7 +295,37 @@ pub(crate) fn frozen_responses(
     Ok(FrozenResponses {
         values,
         truth,
+        misfit_std,
         errors,
         bode_map,
     })
+}
+
+/// The misfit's std per real component at every point of `values` (time-major on `grid`),
+/// from [`ltvid_analysis::misfit_map`] on windows of the estimate's length scale (within
+/// 16 samples and half the record), less the sensor noise that GTLS estimated (or, when it
+/// kept least squares, the white-noise floor above the band; 0 when neither is known).
+fn misfit_std(
+    estimate: &ltvid_estimator::LtvEstimate,
+    y_used: &[f64],
+    grid: &ImpedanceGrid,
+    values: &[FrozenValue],
+) -> Result<Vec<f64>, PipelineError> {
+    let d = &estimate.diagnostics;
+    let noise = match (d.gtls_skipped, d.sensor_noise_variance) {
+        (false, Some(lambda)) => lambda,
+        _ => d.out_of_band_noise_variance.unwrap_or(0.0),
+    };
+    let ts = estimate.sample_time_s();
+    let window = d
+        .length_scale_s
+        .clamp(16.0 * ts, 0.5 * estimate.duration_s());
+    let map = ltvid_analysis::misfit_map(estimate, y_used, noise, window, &grid.frequencies)
+        .map_err(super::analyse::analysis_err)?;
+    let per_time = grid.frequencies.len();
+    Ok(values
+        .iter()
+        .enumerate()
+        .map(|(i, v)| map.relative_at(v.t_s, i % per_time) * v.value.norm() / 2f64.sqrt())
+        .collect())
 }

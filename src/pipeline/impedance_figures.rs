@@ -8,8 +8,8 @@ use super::impedance::{BodeMap, by_time};
 use super::run::RunOutput;
 
 /// The Nyquist figure of the frozen response (`-Im Z` against `Re Z`, one curve per time
-/// of `impedance.csv`) and its Bode magnitude with ±2σ bands; the truth (thin) when
-/// simulated.
+/// of `impedance.csv`) and its Bode magnitude with ±2σ bands of noise and misfit; the truth
+/// (thin) when simulated.
 pub(crate) fn nyquist(run: &RunOutput) -> Figure {
     let mut nyquist = Panel {
         title: "Frozen response over time (Nyquist)".into(),
@@ -18,12 +18,15 @@ pub(crate) fn nyquist(run: &RunOutput) -> Figure {
         ..Panel::default()
     };
     let mut bode = Panel {
-        title: "Magnitude with ±2σ bands".into(),
+        title: "Magnitude with ±2σ bands (noise and misfit)".into(),
         x_label: "log10 f (Hz)".into(),
         y_label: "|Z|".into(),
         ..Panel::default()
     };
     let truth = by_time(&run.impedance_truth, |p| p.0);
+    // The misfit std per time, in the order of `by_time(&run.impedance)` (time-major rows).
+    let per_time = run.impedance.len() / by_time(&run.impedance, |v| v.t_s).len().max(1);
+    let misfit: Vec<&[f64]> = run.impedance_misfit_std.chunks(per_time.max(1)).collect();
     for (k, (t, curve)) in by_time(&run.impedance, |v| v.t_s).into_iter().enumerate() {
         let label = match &run.impedance_errors {
             Some(errors) => format!("t = {t:.0} s, SOC {:.2}", errors.per_time[k].soc),
@@ -38,12 +41,23 @@ pub(crate) fn nyquist(run: &RunOutput) -> Figure {
         ));
         let log_f: Vec<f64> = curve.iter().map(|v| v.f_hz.log10()).collect();
         let magnitude: Vec<f64> = curve.iter().map(|v| v.value.norm()).collect();
-        // Linearised std of |Z| from those of Re and Im (their correlation neglected).
+        // Linearised std of |Z| from those of Re and Im (their correlation neglected), with
+        // the misfit's (the same std on both parts: `misfit_std` in |Z|).
         let spread: Vec<f64> = curve
             .iter()
-            .map(|v| {
-                2.0 * ((v.value.re * v.std_re).powi(2) + (v.value.im * v.std_im).powi(2)).sqrt()
-                    / v.value.norm()
+            .zip(
+                misfit
+                    .get(k)
+                    .copied()
+                    .unwrap_or_default()
+                    .iter()
+                    .chain(std::iter::repeat(&0.0)),
+            )
+            .map(|(v, m)| {
+                let noise = ((v.value.re * v.std_re).powi(2) + (v.value.im * v.std_im).powi(2))
+                    .sqrt()
+                    / v.value.norm();
+                2.0 * noise.hypot(*m)
             })
             .collect();
         bode.series.push(series(

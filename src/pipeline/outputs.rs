@@ -165,13 +165,19 @@ fn poles_csv(run: &RunOutput) -> Result<Vec<u8>, PipelineError> {
     csv(&header, rows)
 }
 
-/// `impedance.csv`: `t,f_hz,re,im,re_std,im_std` of the frozen response.
+/// `impedance.csv`: `t,f_hz,re,im,re_std,im_std,misfit_std` of the frozen response (the
+/// posterior std of each part, and the model misfit's std per part).
 fn impedance_csv(run: &RunOutput) -> Result<Vec<u8>, PipelineError> {
-    let header = names(&["t", "f_hz", "re", "im", "re_std", "im_std"]);
+    let header = names(&["t", "f_hz", "re", "im", "re_std", "im_std", "misfit_std"]);
     let rows = run
         .impedance
         .iter()
-        .map(|v| vec![v.t_s, v.f_hz, v.value.re, v.value.im, v.std_re, v.std_im]);
+        .zip(&run.impedance_misfit_std)
+        .map(|(v, m)| {
+            vec![
+                v.t_s, v.f_hz, v.value.re, v.value.im, v.std_re, v.std_im, *m,
+            ]
+        });
     csv(&header, rows)
 }
 
@@ -312,6 +318,7 @@ fn impedance_errors_json(errors: &super::impedance::ImpedanceErrors) -> serde_js
         "median_relative": errors.median,
         "max_relative": errors.max,
         "coverage_2sigma": errors.coverage,
+        "coverage_2sigma_with_misfit": errors.coverage_with_misfit,
         "per_time": per_time,
     })
 }

@@ -59,10 +59,11 @@ fn impedance_errors(s: &mut String, run: &RunOutput) {
     }
     let _ = writeln!(
         s,
-        "\nOver all points: median {:.3} %, max {:.2} %; ±2σ bands cover the truth at {:.1} % of the real and imaginary parts (on noiseless data the bands hold the noise only, not the model's misfit).",
+        "\nOver all points: median {:.3} %, max {:.2} %. The ±2σ bands of the noise (`re_std`, `im_std`) cover the truth at {:.1} % of the real and imaginary parts; with the model's misfit measured from the residual (`misfit_std`, `docs/method.md`), at {:.1} %.",
         100.0 * errors.median,
         100.0 * errors.max,
-        100.0 * errors.coverage
+        100.0 * errors.coverage,
+        100.0 * errors.coverage_with_misfit
     );
 }
 

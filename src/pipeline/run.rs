@@ -79,6 +79,9 @@ pub struct RunOutput {
     pub warnings: Vec<Warning>,
     /// The frozen response at 7 times and 30 frequencies (`[analysis] impedance`).
     pub impedance: Vec<ltvid_analysis::FrozenValue>,
+    /// Per point of `impedance`: the model misfit's std per real component, from the
+    /// residual beyond the sensor noise (`ltvid_analysis::misfit_map`).
+    pub impedance_misfit_std: Vec<f64>,
     /// A simulated battery: the true frozen response at the same points `(t, f, value)`.
     pub impedance_truth: Vec<(f64, f64, Complex64)>,
     /// A simulated battery: the errors of the frozen response against the truth.
@@ -317,7 +320,7 @@ pub fn run_experiment(
         .map(|truth| truth_errors(&estimate, truth, &analysed.poles, &analysed.grid, ts));
     let lpv = lpv_fits(config, &estimate, &trends, &loaded.scheduling)
         .map_err(|e| with_cause(e, &warnings))?;
-    let frozen = frozen_responses(config, &estimate, loaded.battery.as_ref())
+    let frozen = frozen_responses(config, &estimate, &y_used, loaded.battery.as_ref())
         .map_err(|e| with_cause(e, &warnings))?;
     warnings.extend(warnings::on_result(&ResultView {
         config,
@@ -358,6 +361,7 @@ pub fn run_experiment(
         inputs: config.inputs(),
         warnings,
         impedance: frozen.values,
+        impedance_misfit_std: frozen.misfit_std,
         impedance_truth: frozen.truth,
         impedance_errors: frozen.errors,
         bode_map: frozen.bode_map,

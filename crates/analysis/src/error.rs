@@ -72,6 +72,14 @@ pub enum AnalysisError {
     /// The output has no power on the band (the fit is undefined).
     #[error("the output has no power in the band")]
     NoPowerInBand,
+    /// A setting outside its valid range.
+    #[error("{what} = {value} is out of range")]
+    InvalidSetting {
+        /// Which setting, with its valid range.
+        what: &'static str,
+        /// The value given.
+        value: f64,
+    },
     /// From the estimator.
     #[error("estimator: {0}")]
     Estimator(#[from] EstimatorError),

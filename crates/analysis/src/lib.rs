@@ -10,6 +10,9 @@
 //!   the fit `1 - RMS(y - y_hat) / RMS(y)` on the band (the paper's eq. 21).
 //! - [`lpv`]: coefficient-vs-scheduling scatter and LPV fits `a_n = g_n(p)` (Fourier series
 //!   in an angle, polynomial otherwise, order by BIC).
+//! - [`misfit`]: the model's own misfit from its residual, beyond the sensor noise, as a
+//!   relative error of the frozen response over time and frequency (bands of noise and
+//!   misfit).
 //! - [`figures`]: multi-panel SVG and PNG figures from plain data.
 //!
 //! # Example
@@ -37,6 +40,7 @@ pub mod error;
 pub mod figures;
 pub mod krylov;
 pub mod lpv;
+pub mod misfit;
 pub mod poles;
 pub mod response;
 pub mod simulate;
@@ -44,6 +48,7 @@ pub mod simulate;
 pub use error::{AnalysisError, Result};
 pub use figures::{Figure, Heatmap, Panel, Series, Style, write_figure};
 pub use lpv::{LpvFit, LpvKind, fit_fourier, fit_polynomial, scatter};
+pub use misfit::{MisfitMap, misfit_map};
 pub use poles::{PoleTracks, frozen_poles, frozen_zeros, polynomial_roots, root_std, track_roots};
 pub use response::{FrozenValue, frozen_response};
 pub use simulate::{

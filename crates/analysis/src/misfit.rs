@@ -1,0 +1,223 @@
+//! The model's own misfit, measured from its residual: how far the frozen response of an
+//! estimate is from the system's, beyond what the sensor noise explains.
+//!
+//! The posterior bands of an estimate hold the noise. A model of too low an order also
+//! misfits: on the battery stand-in at 40 dB the order-3 impedance is off by several
+//! posterior std at 0.05-2 Hz (`docs/benchmarks.md`). That misfit is in the residual. On
+//! the band, the equation error is `E = A{y} - B{u} - transient - f`, so the part of the
+//! output that the model does not explain, relative to what it does, is `E / A{y}`: for a
+//! frozen response `Z = B/A` and `y ~ Z_true u`, `E / A{y} ~ 1 - Z / Z_true`, the relative
+//! error of the response. Its power, less the power the sensor noise puts there, measures
+//! the misfit:
+//!
+//! ```text
+//! delta^2(t_w, f) = max(0, sum_k (|E_w(k)|^2 - lambda sum_t h_w(t)^2 |A(t, j w_k)|^2))
+//!                   / sum_k |A{y}_w(k)|^2,
+//! ```
+//!
+//! with `E_w`, `A{y}_w` the DFTs of the band-limited signals `e(t)`, `A{y}(t)` under a Hann
+//! window `h_w` of length `window_s` (non-overlapping windows; the taper keeps the slow
+//! content of one window from leaking into the others' bins), the sums over the window's
+//! bins within half an octave of `f` (or the nearest bin when none is), `lambda` the sensor noise variance (white, on `y`), and
+//! `delta^2` averaged over each window and its neighbours. Then `delta |Z|` is the RMS of the
+//! complex misfit there, `delta |Z| / sqrt(2)` per real component.
+//!
+//! Measured on the battery stand-in (order 3, 40 dB, 6 noise seeds, 3360 points): the ±2σ
+//! bands of the noise alone cover the truth at 70 %, those of noise and misfit at 94 %.
+
+use ltvid_estimator::{LtvEstimate, Side};
+use ltvid_signals::dft::{RealDft, forward};
+use num_complex::Complex64;
+
+use crate::error::{AnalysisError, Result};
+
+/// Fewest samples in one window.
+pub const MIN_WINDOW_SAMPLES: usize = 16;
+
+/// The relative misfit `delta(t, f)` of an estimate on windows of the record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MisfitMap {
+    /// Window centres, s.
+    pub times_s: Vec<f64>,
+    /// The frequencies asked for, Hz.
+    pub frequencies_hz: Vec<f64>,
+    /// `delta` per window (rows) and frequency (columns): the RMS of `|Z^ - Z| / |Z|`.
+    pub relative: Vec<Vec<f64>>,
+}
+
+impl MisfitMap {
+    /// `delta` at time `t` (the nearest window) and frequency index `frequency_index`.
+    ///
+    /// # Panics
+    /// If `frequency_index` is out of range.
+    pub fn relative_at(&self, t: f64, frequency_index: usize) -> f64 {
+        let window = self
+            .times_s
+            .iter()
+            .enumerate()
+            .min_by(|a, b| (a.1 - t).abs().total_cmp(&(b.1 - t).abs()))
+            .map_or(0, |(w, _)| w);
+        self.relative[window][frequency_index]
+    }
+}
+
+/// The misfit map of `estimate` (fitted on output `y`) at `frequencies_hz`, on windows of
+/// `window_s`, with white sensor noise of variance `noise_variance` on `y` (0 when none is
+/// known: the map then holds the noise as well).
+pub fn misfit_map(
+    estimate: &LtvEstimate,
+    y: &[f64],
+    noise_variance: f64,
+    window_s: f64,
+    frequencies_hz: &[f64],
+) -> Result<MisfitMap> {
+    if frequencies_hz.is_empty() {
+        return Err(AnalysisError::Empty("frequencies of the misfit map"));
+    }
+    crate::error::check_finite("misfit-map frequencies", frequencies_hz)?;
+    if !(noise_variance >= 0.0 && noise_variance.is_finite()) {
+        return Err(AnalysisError::InvalidSetting {
+            what: "misfit map: noise variance",
+            value: noise_variance,
+        });
+    }
+    let (n, ts) = (estimate.samples(), estimate.sample_time_s());
+    if y.len() != n {
+        return Err(AnalysisError::LengthMismatch {
+            what: "misfit map: y against the estimate's record",
+            left: y.len(),
+            right: n,
+        });
+    }
+    let window = if window_s.is_finite() && window_s > 0.0 {
+        (window_s / ts).round() as usize
+    } else {
+        0
+    };
+    if window < MIN_WINDOW_SAMPLES || 2 * window > n {
+        return Err(AnalysisError::InvalidSetting {
+            what: "misfit map: window (needs 16 samples and two windows in the record), s",
+            value: window_s,
+        });
+    }
+    let residual = band_limited(estimate, estimate.residual(), n);
+    let explained = band_limited(estimate, &estimate.apply_operator(Side::Output, y)?, n);
+    let jw = estimate.band_jw();
+    let band = [jw[0].im, jw[jw.len() - 1].im];
+    let taper: Vec<f64> = (0..window)
+        .map(|i| {
+            (std::f64::consts::PI * (i as f64 + 0.5) / window as f64)
+                .sin()
+                .powi(2)
+        })
+        .collect();
+    let windows = n / window;
+    let raw: Vec<Vec<f64>> = (0..windows)
+        .map(|w| {
+            let segment = |x: &[f64]| {
+                let part: Vec<f64> = x[w * window..(w + 1) * window]
+                    .iter()
+                    .zip(&taper)
+                    .map(|(v, h)| v * h)
+                    .collect();
+                forward(&part)
+            };
+            let (e, ay) = (segment(&residual), segment(&explained));
+            let noise = noise_per_bin(estimate, &taper, w * window, noise_variance);
+            let bins: Vec<(f64, f64, f64)> = (1..e.len())
+                .filter_map(|k| {
+                    let omega = 2.0 * std::f64::consts::PI * k as f64 / (window as f64 * ts);
+                    (omega >= band[0] && omega <= band[1]).then(|| {
+                        let s = Complex64::new(0.0, omega);
+                        (omega, e[k].norm_sqr() - noise(s), ay[k].norm_sqr())
+                    })
+                })
+                .collect();
+            frequencies_hz
+                .iter()
+                .map(|f| {
+                    let omega = 2.0 * std::f64::consts::PI * f;
+                    let distance = |b: &(f64, f64, f64)| (b.0 / omega).ln().abs();
+                    // Half an octave each side, or the nearest bin when none lies there
+                    // (the band's lowest frequencies on a short window).
+                    let nearest = bins.iter().map(distance).fold(f64::INFINITY, f64::min);
+                    let reach = nearest.max(0.5 * std::f64::consts::LN_2);
+                    let (excess, power) = bins
+                        .iter()
+                        .filter(|b| distance(b) <= reach)
+                        .fold((0.0, 0.0), |(a, p), b| (a + b.1, p + b.2));
+                    if power > 0.0 {
+                        (excess / power).max(0.0)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let relative = (0..windows)
+        .map(|w| {
+            let (lo, hi) = (w.saturating_sub(1), (w + 1).min(windows - 1));
+            (0..frequencies_hz.len())
+                .map(|f| ((lo..=hi).map(|q| raw[q][f]).sum::<f64>() / (hi - lo + 1) as f64).sqrt())
+                .collect()
+        })
+        .collect();
+    Ok(MisfitMap {
+        times_s: (0..windows)
+            .map(|w| (w as f64 + 0.5) * window as f64 * ts)
+            .collect(),
+        frequencies_hz: frequencies_hz.to_vec(),
+        relative,
+    })
+}
+
+/// The real signal whose DFT is `spectrum` on the estimate's band bins and 0 elsewhere.
+fn band_limited(estimate: &LtvEstimate, spectrum: &[Complex64], n: usize) -> Vec<f64> {
+    let ts = estimate.sample_time_s();
+    let mut full = vec![Complex64::new(0.0, 0.0); n / 2 + 1];
+    for (s, v) in estimate.band_jw().iter().zip(spectrum) {
+        let k = (s.im * n as f64 * ts / (2.0 * std::f64::consts::PI)).round() as usize;
+        full[k] = *v;
+    }
+    RealDft::new(n).inverse(&full)
+}
+
+/// `lambda sum_t h(t)^2 |A(t, s)|^2` over the window starting at sample `start`, with `A`
+/// from the estimate at 8 times of the window.
+fn noise_per_bin<'a>(
+    estimate: &'a LtvEstimate,
+    taper: &'a [f64],
+    start: usize,
+    noise_variance: f64,
+) -> impl Fn(Complex64) -> f64 + 'a {
+    let ts = estimate.sample_time_s();
+    let (na, _) = estimate.orders();
+    let nodes: Vec<(f64, Vec<f64>)> = (0..8)
+        .map(|q| {
+            let i = (q * taper.len() + taper.len() / 2) / 8;
+            let t = (start + i) as f64 * ts;
+            let a = (0..=na)
+                .map(|order| estimate.coefficient(&format!("a{order}"), t).unwrap_or(0.0))
+                .collect();
+            (taper[i].powi(2), a)
+        })
+        .collect();
+    let weight: f64 = nodes.iter().map(|n| n.0).sum();
+    let power_sum: f64 = taper.iter().map(|h| h * h).sum();
+    move |s: Complex64| {
+        let mean: f64 = nodes
+            .iter()
+            .map(|(h2, a)| {
+                let value: Complex64 = a
+                    .iter()
+                    .enumerate()
+                    .map(|(order, c)| s.powu(order as u32) * c)
+                    .sum();
+                h2 * value.norm_sqr()
+            })
+            .sum::<f64>()
+            / weight;
+        noise_variance * power_sum * mean
+    }
+}
