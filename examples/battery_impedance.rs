@@ -109,7 +109,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 /// of the frozen impedance's +-2 sigma bands with voltage noise (default 3e-5 V: 40 dB below
 /// the small-signal voltage of about 3 mV RMS), over 7 times x 40 frequencies, Re and Im.
 /// Each run is also fitted on its noiseless twin (same multisine), which splits the error
-/// into the part the noise adds (what the bands are for) and the model's own misfit.
+/// into the part the noise adds (what the posterior bands are for) and the model's own
+/// misfit; the bands of noise and misfit add `ltvid::analysis::misfit_map`'s estimate.
 fn monte_carlo(
     runs: u64,
     method: Method,
@@ -137,8 +138,9 @@ fn monte_carlo(
             BinWeighting::OutputError,
             method,
         )?;
+        // The model's own misfit on windows of the length scale, beyond GTLS's noise.
         let noise = estimate.diagnostics.sensor_noise_variance.unwrap_or(0.0);
-        let window = std::env::var("WINDOW").map_or(200.0, |v| v.parse().unwrap());
+        let window = estimate.diagnostics.length_scale_s;
         let misfit =
             ltvid::analysis::misfit_map(&estimate, &record.voltage, noise, window, &freqs)?;
         let values = ltvid::analysis::frozen_response(&estimate, &times, &freqs, -1.0)?;

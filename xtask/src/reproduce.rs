@@ -288,4 +288,13 @@ fn battery_rows(row: &mut Row, b: &RunOutput) {
         format!("{:.1} % / {:.1} %", 100.0 * best, 100.0 * worst),
         "-",
     );
+    row(
+        "battery stand-in (noiseless): ±2σ coverage of the truth, noise bands / noise and misfit bands",
+        format!(
+            "{:.1} % / {:.1} %",
+            100.0 * errors.coverage,
+            100.0 * errors.coverage_with_misfit
+        ),
+        "-",
+    );
 }
