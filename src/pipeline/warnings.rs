@@ -51,6 +51,11 @@ pub const USUAL_ORDER: usize = 4;
 pub const CANCELLATION_STD: f64 = 2.0;
 /// See [`CANCELLATION_STD`].
 pub const CANCELLATION_RELATIVE: f64 = 1e-2;
+/// `pole_zero_cancellation` needs a cancelling pair at this fraction of the grid's times at
+/// least: a pair that meets inside its bands at a few times only (a battery's interlaced
+/// diffusion poles and zeros near the record's ends, where the bands widen) is not an
+/// order too high.
+pub const CANCELLATION_FRACTION: f64 = 0.1;
 
 /// Warnings on the structure and settings, before any data is read.
 pub fn on_settings(config: &ExperimentConfig) -> Vec<Warning> {
@@ -301,21 +306,34 @@ fn convergence_warnings(view: &ResultView) -> Vec<Warning> {
 /// `pole_zero_cancellation` and `imaginary_axis`, each reported once at its first time.
 fn pole_zero_warnings(poles: &PoleTracks, zeros: &[Vec<Complex64>]) -> Vec<Warning> {
     let mut out = Vec::new();
-    'cancel: for (i, t) in poles.times.iter().enumerate() {
-        for b in 0..poles.branches.len() {
-            let p = poles.branches[b][i];
-            let std = poles.std_re[b][i].hypot(poles.std_im[b][i]);
-            for z in zeros.iter().filter_map(|branch| branch.get(i)) {
-                let distance = (p - z).norm();
-                if distance <= (CANCELLATION_STD * std).max(CANCELLATION_RELATIVE * p.norm()) {
-                    out.push(Warning::new(
-                        "pole_zero_cancellation",
-                        format!("at t = {t:.2} s the frozen zero {z:.4} lies {distance:.2e} from the frozen pole {p:.4} (within its band): the pair cancels and the order is too high; lower na and nb"),
-                    ));
-                    break 'cancel;
-                }
-            }
-        }
+    // Per grid time, the first cancelling pair: (t, zero, distance, pole).
+    let cancelling: Vec<(f64, Complex64, f64, Complex64)> = poles
+        .times
+        .iter()
+        .enumerate()
+        .filter_map(|(i, t)| {
+            (0..poles.branches.len()).find_map(|b| {
+                let p = poles.branches[b][i];
+                let std = poles.std_re[b][i].hypot(poles.std_im[b][i]);
+                zeros
+                    .iter()
+                    .filter_map(|branch| branch.get(i))
+                    .find_map(|z| {
+                        let distance = (p - z).norm();
+                        (distance <= (CANCELLATION_STD * std).max(CANCELLATION_RELATIVE * p.norm()))
+                            .then_some((*t, *z, distance, p))
+                    })
+            })
+        })
+        .collect();
+    let fraction = cancelling.len() as f64 / poles.times.len().max(1) as f64;
+    if let Some((t, z, distance, p)) = cancelling.first()
+        && fraction >= CANCELLATION_FRACTION
+    {
+        out.push(Warning::new(
+            "pole_zero_cancellation",
+            format!("at {:.0} % of the times (first at t = {t:.2} s) a frozen zero lies within its band of a frozen pole ({z:.4} is {distance:.2e} from {p:.4}): the pair cancels and the order is too high; lower na and nb", 100.0 * fraction),
+        ));
     }
     'axis: for (i, t) in poles.times.iter().enumerate() {
         for b in 0..poles.branches.len() {
