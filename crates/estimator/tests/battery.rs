@@ -6,7 +6,7 @@
 
 use std::f64::consts::PI;
 
-use ltvid_estimator::{BinWeighting, LtvEstimate, LtvEstimator, Method};
+use ltvid_estimator::{BinWeighting, LtvEstimate, LtvEstimator, LtvEstimatorBuilder, Method};
 use ltvid_signals::MultisineSpec;
 use ltvid_sim::{BatteryExperiment, BatteryRecord};
 use num_complex::Complex64;
@@ -43,13 +43,18 @@ fn errors(record: &BatteryRecord, estimate: &LtvEstimate) -> Vec<(f64, f64)> {
         .collect()
 }
 
-fn fit(record: &BatteryRecord, weighting: BinWeighting) -> LtvEstimate {
+/// Order 3, `a3 = 1`, the other seven coefficients varying, the band, l = 260 s.
+fn battery_model() -> LtvEstimatorBuilder {
     LtvEstimator::builder()
         .orders(3, 3)
         .fixed("a3")
         .varying(["a0", "a1", "a2", "b0", "b1", "b2", "b3"])
         .band_hz(0.005, 2.0)
         .length_scale_s(260.0)
+}
+
+fn fit(record: &BatteryRecord, weighting: BinWeighting) -> LtvEstimate {
+    battery_model()
         .weighting(weighting)
         .method(Method::Ls)
         .build()
@@ -92,12 +97,7 @@ fn output_error_bands_carry_the_voltage_noise() {
     let mut spec = MultisineSpec::new(200.0, [0.005, 2.0], 0.15);
     spec.sample_rate_hz = 20.0;
     let gtls = |record: &BatteryRecord| {
-        LtvEstimator::builder()
-            .orders(3, 3)
-            .fixed("a3")
-            .varying(["a0", "a1", "a2", "b0", "b1", "b2", "b3"])
-            .band_hz(0.005, 2.0)
-            .length_scale_s(260.0)
+        battery_model()
             .build()
             .unwrap()
             .fit(&record.current, &record.voltage, record.ts)
