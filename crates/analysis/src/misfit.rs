@@ -71,39 +71,10 @@ pub fn misfit_map(
     window_s: f64,
     frequencies_hz: &[f64],
 ) -> Result<MisfitMap> {
-    if frequencies_hz.is_empty() {
-        return Err(AnalysisError::Empty("frequencies of the misfit map"));
-    }
-    crate::error::check_finite("misfit-map frequencies", frequencies_hz)?;
-    if !(noise_variance >= 0.0 && noise_variance.is_finite()) {
-        return Err(AnalysisError::InvalidSetting {
-            what: "misfit map: noise variance",
-            value: noise_variance,
-        });
-    }
-    let (n, ts) = (estimate.samples(), estimate.sample_time_s());
-    if y.len() != n {
-        return Err(AnalysisError::LengthMismatch {
-            what: "misfit map: y against the estimate's record",
-            left: y.len(),
-            right: n,
-        });
-    }
-    let window = if window_s.is_finite() && window_s > 0.0 {
-        (window_s / ts).round() as usize
-    } else {
-        0
-    };
-    if window < MIN_WINDOW_SAMPLES || 2 * window > n {
-        return Err(AnalysisError::InvalidSetting {
-            what: "misfit map: window (needs 16 samples and two windows in the record), s",
-            value: window_s,
-        });
-    }
+    let window = check_settings(estimate, y, noise_variance, window_s, frequencies_hz)?;
+    let n = estimate.samples();
     let residual = band_limited(estimate, estimate.residual(), n);
     let explained = band_limited(estimate, &estimate.apply_operator(Side::Output, y)?, n);
-    let jw = estimate.band_jw();
-    let band = [jw[0].im, jw[jw.len() - 1].im];
     let taper: Vec<f64> = (0..window)
         .map(|i| {
             (std::f64::consts::PI * (i as f64 + 0.5) / window as f64)
@@ -114,47 +85,30 @@ pub fn misfit_map(
     let windows = n / window;
     let raw: Vec<Vec<f64>> = (0..windows)
         .map(|w| {
+            let start = w * window;
             let segment = |x: &[f64]| {
-                let part: Vec<f64> = x[w * window..(w + 1) * window]
+                let part: Vec<f64> = x[start..start + window]
                     .iter()
                     .zip(&taper)
                     .map(|(v, h)| v * h)
                     .collect();
                 forward(&part)
             };
-            let (e, ay) = (segment(&residual), segment(&explained));
-            let noise = noise_per_bin(estimate, &taper, w * window, noise_variance);
-            let bins: Vec<(f64, f64, f64)> = (1..e.len())
-                .filter_map(|k| {
-                    let omega = 2.0 * std::f64::consts::PI * k as f64 / (window as f64 * ts);
-                    (omega >= band[0] && omega <= band[1]).then(|| {
-                        let s = Complex64::new(0.0, omega);
-                        (omega, e[k].norm_sqr() - noise(s), ay[k].norm_sqr())
-                    })
-                })
-                .collect();
+            let noise = noise_per_bin(estimate, &taper, start, noise_variance);
+            let bins = window_bins(
+                estimate,
+                &segment(&residual),
+                &segment(&explained),
+                window,
+                noise,
+            );
             frequencies_hz
                 .iter()
-                .map(|f| {
-                    let omega = 2.0 * std::f64::consts::PI * f;
-                    let distance = |b: &(f64, f64, f64)| (b.0 / omega).ln().abs();
-                    // Half an octave each side, or the nearest bin when none lies there
-                    // (the band's lowest frequencies on a short window).
-                    let nearest = bins.iter().map(distance).fold(f64::INFINITY, f64::min);
-                    let reach = nearest.max(0.5 * std::f64::consts::LN_2);
-                    let (excess, power) = bins
-                        .iter()
-                        .filter(|b| distance(b) <= reach)
-                        .fold((0.0, 0.0), |(a, p), b| (a + b.1, p + b.2));
-                    if power > 0.0 {
-                        (excess / power).max(0.0)
-                    } else {
-                        0.0
-                    }
-                })
+                .map(|f| half_octave_ratio(&bins, 2.0 * std::f64::consts::PI * f))
                 .collect()
         })
         .collect();
+    // Each window with its neighbours.
     let relative = (0..windows)
         .map(|w| {
             let (lo, hi) = (w.saturating_sub(1), (w + 1).min(windows - 1));
@@ -163,6 +117,7 @@ pub fn misfit_map(
                 .collect()
         })
         .collect();
+    let ts = estimate.sample_time_s();
     Ok(MisfitMap {
         times_s: (0..windows)
             .map(|w| (w as f64 + 0.5) * window as f64 * ts)
@@ -170,6 +125,89 @@ pub fn misfit_map(
         frequencies_hz: frequencies_hz.to_vec(),
         relative,
     })
+}
+
+/// The window's length in samples, after the settings' checks.
+fn check_settings(
+    estimate: &LtvEstimate,
+    y: &[f64],
+    noise_variance: f64,
+    window_s: f64,
+    frequencies_hz: &[f64],
+) -> Result<usize> {
+    if frequencies_hz.is_empty() {
+        return Err(AnalysisError::Empty("frequencies of the misfit map"));
+    }
+    crate::error::check_finite("misfit-map frequencies", frequencies_hz)?;
+    if !(noise_variance >= 0.0 && noise_variance.is_finite()) {
+        return Err(AnalysisError::InvalidSetting {
+            what: "misfit map: noise variance",
+            value: noise_variance,
+        });
+    }
+    let n = estimate.samples();
+    if y.len() != n {
+        return Err(AnalysisError::LengthMismatch {
+            what: "misfit map: y against the estimate's record",
+            left: y.len(),
+            right: n,
+        });
+    }
+    let window = if window_s.is_finite() && window_s > 0.0 {
+        (window_s / estimate.sample_time_s()).round() as usize
+    } else {
+        0
+    };
+    if window < MIN_WINDOW_SAMPLES || 2 * window > n {
+        return Err(AnalysisError::InvalidSetting {
+            what: "misfit map: window (needs 16 samples and two windows in the record), s",
+            value: window_s,
+        });
+    }
+    Ok(window)
+}
+
+/// `(w_k, |E_w(k)|^2 - noise(k), |A{y}_w(k)|^2)` for the window's bins on the band.
+fn window_bins(
+    estimate: &LtvEstimate,
+    residual: &[Complex64],
+    explained: &[Complex64],
+    window: usize,
+    noise: impl Fn(Complex64) -> f64,
+) -> Vec<(f64, f64, f64)> {
+    let jw = estimate.band_jw();
+    let band = [jw[0].im, jw[jw.len() - 1].im];
+    let ts = estimate.sample_time_s();
+    (1..residual.len())
+        .filter_map(|k| {
+            let omega = 2.0 * std::f64::consts::PI * k as f64 / (window as f64 * ts);
+            (omega >= band[0] && omega <= band[1]).then(|| {
+                let s = Complex64::new(0.0, omega);
+                (
+                    omega,
+                    residual[k].norm_sqr() - noise(s),
+                    explained[k].norm_sqr(),
+                )
+            })
+        })
+        .collect()
+}
+
+/// `max(0, sum excess) / sum power` over the bins within half an octave of `omega`, or the
+/// nearest bin when none lies there (the band's lowest frequencies on a short window).
+fn half_octave_ratio(bins: &[(f64, f64, f64)], omega: f64) -> f64 {
+    let distance = |b: &(f64, f64, f64)| (b.0 / omega).ln().abs();
+    let nearest = bins.iter().map(distance).fold(f64::INFINITY, f64::min);
+    let reach = nearest.max(0.5 * std::f64::consts::LN_2);
+    let (excess, power) = bins
+        .iter()
+        .filter(|b| distance(b) <= reach)
+        .fold((0.0, 0.0), |(a, p), b| (a + b.1, p + b.2));
+    if power > 0.0 {
+        (excess / power).max(0.0)
+    } else {
+        0.0
+    }
 }
 
 /// The real signal whose DFT is `spectrum` on the estimate's band bins and 0 elsewhere.

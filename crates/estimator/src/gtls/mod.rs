@@ -355,6 +355,35 @@ impl<'a> Gtls<'a> {
         Ok((solution, candidate))
     }
 
+    /// The reported covariance at estimate `x`: `H^-1`, or the sandwich, whose bins'
+    /// variances come from the weights (residual weighting) or from the sensor noise
+    /// `lambda` through the frozen `A` (output-error weighting, whose weights are a cost).
+    fn covariance(
+        &self,
+        x: &[f64],
+        weighting: &Weighting,
+        lambda: f64,
+        h: &Mat<f64>,
+        sandwich: bool,
+    ) -> Result<Mat<f64>> {
+        let h_inverse = spd_inverse(h)?;
+        if !sandwich {
+            return Ok(h_inverse);
+        }
+        let bin_variance = if self.estimator.weighting == BinWeighting::OutputError {
+            BinVariance::Sensor(lambda)
+        } else {
+            BinVariance::Weights
+        };
+        Ok(self.sandwich(
+            &augmented(x),
+            &weighting.weights,
+            bin_variance,
+            &weighting.precision,
+            &h_inverse,
+        ))
+    }
+
     /// Run the passes from the least-squares estimate `x0` with absolute weights `w0`;
     /// `None` when the first pass's noise level exceeds `lambda_bound` (the noise check:
     /// the residual is not sensor noise, so no pass is worth running).
@@ -415,24 +444,8 @@ impl<'a> Gtls<'a> {
                 hint: "collinear regressors after the errors-in-variables correction",
             });
         }
-        let h_inverse = spd_inverse(&h)?;
+        let covariance = self.covariance(&x, &weighting, lambda, &h, sandwich)?;
         let variance: Vec<f64> = weighting.weights.iter().map(|w| 2.0 / w).collect();
-        let covariance = if sandwich {
-            let bin_variance = if self.estimator.weighting == BinWeighting::OutputError {
-                BinVariance::Sensor(lambda)
-            } else {
-                BinVariance::Weights
-            };
-            self.sandwich(
-                &augmented(&x),
-                &weighting.weights,
-                bin_variance,
-                &weighting.precision,
-                &h_inverse,
-            )
-        } else {
-            h_inverse
-        };
         Ok(Some(Refined {
             prior_std: weighting
                 .lambda_abs
