@@ -134,3 +134,25 @@ fn output_error_bands_carry_the_voltage_noise() {
     assert!((0.8..=1.25).contains(&rms(&all)), "RMS z {}", rms(&all));
     assert!((0.90..=0.99).contains(&covered), "coverage {covered}");
 }
+
+/// At 20 dB (3e-4 V) a MacKay update of the prior inside a GTLS pass turned the corrected
+/// matrix indefinite and the fit failed; the pass now keeps the last prior that solved
+/// (noise std 6 % low). Without that, the pass is dropped whole and the noise std is 11 %
+/// high; without either, the fit fails.
+#[test]
+fn gtls_at_20_db_keeps_the_last_prior_that_solved() {
+    let mut spec = MultisineSpec::new(200.0, [0.005, 2.0], 0.15);
+    spec.sample_rate_hz = 20.0;
+    let mut experiment = BatteryExperiment::new(spec);
+    experiment.voltage_noise_std = 3e-4;
+    experiment.seed = 100;
+    let record = experiment.simulate().unwrap();
+    let estimate = battery_model()
+        .build()
+        .unwrap()
+        .fit(&record.current, &record.voltage, record.ts)
+        .unwrap();
+    let sigma = estimate.diagnostics.sensor_noise_variance.unwrap().sqrt();
+    println!("20 dB: sensor noise std {sigma:.3e} for 3e-4");
+    assert!((sigma / 3e-4 - 1.0).abs() < 0.1, "{sigma}");
+}
