@@ -27,7 +27,9 @@ pub(crate) struct PidStart {
 /// c[k] = Kp e[k] + Ki I[k] + Kd D[k],   held u[k] = c[k - delay],
 /// ```
 ///
-/// with `alpha = exp(-2 pi f_d Ts)` (no anti-windup: the joint adds its own).
+/// with `alpha = exp(-2 pi f_d Ts)`. With a saturation `c_max` ([`PidLaw::saturating`]) the
+/// command is clamped to `[-c_max, c_max]` and the integrator is frozen while the unclamped
+/// command exceeds `c_max` in the direction of the error (conditional integration).
 pub(crate) struct PidLaw {
     gains: [f64; 3],
     alpha: f64,
@@ -36,6 +38,7 @@ pub(crate) struct PidLaw {
     derivative: f64,
     previous_error: Option<f64>,
     commands: VecDeque<f64>,
+    saturation: Option<f64>,
 }
 
 impl PidLaw {
@@ -55,19 +58,39 @@ impl PidLaw {
             derivative: 0.0,
             previous_error: start.previous_error,
             commands: VecDeque::from(vec![start.command; delay_samples]),
+            saturation: None,
         }
+    }
+
+    /// The same law with its command clamped to `[-limit, limit]` and conditional
+    /// integration (the joint's amplifier).
+    pub(crate) fn saturating(mut self, limit: f64) -> Self {
+        self.saturation = Some(limit);
+        self
     }
 
     /// One sample: the error in, the command held over this sample's interval out.
     pub(crate) fn step(&mut self, error: f64) -> f64 {
         let [kp, ki, kd] = self.gains;
         let previous = self.previous_error.unwrap_or(error);
-        self.integral += self.ts * error;
         self.derivative =
             self.alpha * self.derivative + (1.0 - self.alpha) * (error - previous) / self.ts;
         self.previous_error = Some(error);
-        self.commands
-            .push_back(kp * error + ki * self.integral + kd * self.derivative);
+        let candidate = self.integral + self.ts * error;
+        let command = match self.saturation {
+            None => {
+                self.integral = candidate;
+                kp * error + ki * self.integral + kd * self.derivative
+            }
+            Some(limit) => {
+                let unclamped = kp * error + ki * candidate + kd * self.derivative;
+                if !(unclamped.abs() > limit && unclamped.signum() == error.signum()) {
+                    self.integral = candidate;
+                }
+                (kp * error + ki * self.integral + kd * self.derivative).clamp(-limit, limit)
+            }
+        };
+        self.commands.push_back(command);
         self.commands.pop_front().expect("one command per sample")
     }
 }

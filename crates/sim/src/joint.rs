@@ -35,7 +35,7 @@ use serde::{Deserialize, Serialize};
 use ltvid_signals::{LineSelection, MultisineSpec, PhaseMethod};
 
 use crate::Noise;
-use crate::digital::hold_interval;
+use crate::digital::{PidLaw, PidStart, hold_interval};
 use crate::error::{Result, SimError, check_non_negative, check_positive};
 use crate::record::{Diagnostics, Record, Truth};
 use crate::setpoint::Setpoint;
@@ -235,6 +235,7 @@ impl System<f64, Vector2<f64>> for HeldPlant {
     }
 }
 
+/// The recorded samples of one loop run.
 struct JointRun {
     theta: Vec<f64>,
     omega: Vec<f64>,
@@ -243,6 +244,33 @@ struct JointRun {
     r: Vec<f64>,
     saturated: usize,
     steps: usize,
+}
+
+impl JointRun {
+    fn with_capacity(n: usize) -> Self {
+        Self {
+            theta: Vec::with_capacity(n),
+            omega: Vec::with_capacity(n),
+            u: Vec::with_capacity(n),
+            y: Vec::with_capacity(n),
+            r: Vec::with_capacity(n),
+            saturated: 0,
+            steps: 0,
+        }
+    }
+
+    /// One sample: the state, the held voltage, the encoder reading and the reference;
+    /// a voltage at `saturation_v` counts as saturated.
+    fn record(&mut self, state: &Vector2<f64>, held: f64, reading: f64, r: f64, saturation_v: f64) {
+        self.theta.push(state[0]);
+        self.omega.push(state[1]);
+        self.u.push(held);
+        self.y.push(reading);
+        self.r.push(r);
+        if held.abs() >= saturation_v {
+            self.saturated += 1;
+        }
+    }
 }
 
 impl JointExperiment {
@@ -406,26 +434,26 @@ impl JointExperiment {
             }
             _ => None,
         };
-        let alpha = (-2.0 * PI * pid.derivative_filter_hz * ts).exp();
         // Static equilibrium at the first reference angle.
         let k0 = -(pre as i64);
         let theta0 = reference(k0);
         let v0 = (plant.gravity_torque_nm * theta0.sin() / plant.torque_constant_nm_per_v)
             .clamp(-plant.saturation_v, plant.saturation_v);
         let mut state = Vector2::new(theta0, 0.0);
-        let mut integral = if pid.ki > 0.0 { v0 / pid.ki } else { 0.0 };
-        let mut derivative = 0.0;
-        let mut previous_error = 0.0;
-        let mut held = v0; // voltage held over the current interval
-        let mut run = JointRun {
-            theta: Vec::with_capacity(n),
-            omega: Vec::with_capacity(n),
-            u: Vec::with_capacity(n),
-            y: Vec::with_capacity(n),
-            r: Vec::with_capacity(n),
-            saturated: 0,
-            steps: 0,
-        };
+        // One sample of computation delay: each command is held over the next interval.
+        let mut law = PidLaw::new(
+            [pid.kp, pid.ki, pid.kd],
+            pid.derivative_filter_hz,
+            ts,
+            1,
+            PidStart {
+                integral: if pid.ki > 0.0 { v0 / pid.ki } else { 0.0 },
+                command: v0,
+                previous_error: None,
+            },
+        )
+        .saturating(plant.saturation_v);
+        let mut run = JointRun::with_capacity(n);
         for k in k0..n as i64 {
             // Measure at k Ts.
             let mut reading = if quantum > 0.0 {
@@ -437,29 +465,9 @@ impl JointExperiment {
                 reading += normal.sample(rng);
             }
             let r = reference(k);
-            let error = r - reading;
-            derivative = alpha * derivative + (1.0 - alpha) * (error - previous_error) / ts;
-            if k == k0 {
-                derivative = 0.0;
-            }
-            previous_error = error;
-            let candidate = integral + ts * error;
-            let unsat = pid.kp * error + pid.ki * candidate + pid.kd * derivative;
-            let saturating = unsat.abs() > plant.saturation_v && unsat.signum() == error.signum();
-            if !saturating {
-                integral = candidate;
-            }
-            let command = (pid.kp * error + pid.ki * integral + pid.kd * derivative)
-                .clamp(-plant.saturation_v, plant.saturation_v);
+            let held = law.step(r - reading);
             if k >= 0 {
-                run.theta.push(state[0]);
-                run.omega.push(state[1]);
-                run.u.push(held);
-                run.y.push(reading);
-                run.r.push(r);
-                if held.abs() >= plant.saturation_v {
-                    run.saturated += 1;
-                }
+                run.record(&state, held, reading, r, plant.saturation_v);
             }
             // Integrate the plant over [k Ts, (k+1) Ts) with the held voltage.
             let system = HeldPlant {
@@ -470,8 +478,6 @@ impl JointExperiment {
             // the step count is exactly `steps_per_sample`.
             state = hold_interval(system, state, ts, h, k as f64 * ts)?;
             run.steps += self.steps_per_sample;
-            // One sample of computation delay: the command is held over the next interval.
-            held = command;
         }
         Ok(run)
     }
