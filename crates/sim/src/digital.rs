@@ -116,3 +116,31 @@ pub(crate) fn hold_interval<S: System<f64, Vector2<f64>>>(
     }
     Ok(last)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The saturating law by hand: Kp = 1, Ki = 10, Kd = 0, Ts = 0.1, no delay, limit 2.
+    #[test]
+    fn the_saturating_law_clamps_and_freezes_its_integrator() {
+        let mut law = PidLaw::new([1.0, 10.0, 0.0], 5.0, 0.1, 0, start_at_zero()).saturating(2.0);
+        // e = 5: unclamped 5 + 10 * 0.5 = 10 > 2 in the error's direction: clamp, I stays 0.
+        assert_eq!(law.step(5.0), 2.0);
+        assert_eq!(law.integral, 0.0);
+        // e = -1: unclamped -1 + 10 * (-0.1) = -2, not beyond the limit: I = -0.1.
+        assert!((law.step(-1.0) - (-2.0)).abs() < 1e-12);
+        assert!((law.integral + 0.1).abs() < 1e-12);
+        // Without saturation the same errors integrate: I = 0.5 after the first.
+        let mut free = PidLaw::new([1.0, 10.0, 0.0], 5.0, 0.1, 0, start_at_zero());
+        assert!((free.step(5.0) - 10.0).abs() < 1e-12);
+    }
+
+    fn start_at_zero() -> PidStart {
+        PidStart {
+            integral: 0.0,
+            command: 0.0,
+            previous_error: None,
+        }
+    }
+}
