@@ -221,7 +221,7 @@ fn the_battery_impedance_reaches_impedance_csv_and_a_nyquist_figure() {
         .replace("band_hz = [0.02, 4.0]", "band_hz = [0.005, 2.0]")
         .replace(
             "length_scale_s = 40.0",
-            "length_scale_s = 260.0\nweighting = \"output_error\"\nmethod = \"ls\"",
+            "length_scale_s = 260.0\nweighting = \"output_error\"",
         )
         .replace(
             "figures = false",
@@ -249,8 +249,9 @@ fn the_battery_impedance_reaches_impedance_csv_and_a_nyquist_figure() {
         .zip(&truths)
         .map(|(row, truth)| (Complex64::new(row[2], row[3]) - truth).norm() / truth.norm())
         .collect();
-    // Noiseless: the posterior bands hold nothing of the order-3 misfit; the misfit column
-    // does (measured 18.8 % and 90.7 % through configs/battery.toml).
+    // Noiseless, the default GTLS: the noise check keeps least squares and the posterior
+    // bands hold nothing of the order-3 misfit; the misfit column does (measured 18.8 % and
+    // 90.7 %, as through configs/battery.toml).
     let covered = |with_misfit: bool| {
         let mut inside = 0;
         for (row, truth) in rows.iter().zip(&truths) {

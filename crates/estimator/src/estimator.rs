@@ -7,7 +7,7 @@ use crate::basis::HilbertSe;
 use crate::builder::{BinWeighting, Hyper, LtvEstimator, Method, NOISE_FLOOR_RATIO, NoiseCheck};
 use crate::error::{EstimatorError, Result, check_finite, check_sample_time};
 use crate::estimate::{Diagnostics, LtvEstimate};
-use crate::gtls::Gtls;
+use crate::gtls::{BinVariance, Gtls};
 use crate::problem::{
     Problem, coefficient_trajectories, largest_change, local_mean, output_error_weights, residuals,
 };
@@ -266,6 +266,32 @@ impl LtvEstimator {
         })
     }
 
+    /// Least squares under the output-error weights, which are a chosen cost and not
+    /// inverse variances: the sandwich covariance with each bin's variance from the residual
+    /// level through the frozen `A`.
+    fn output_error_ls(
+        &self,
+        ls: LeastSquares,
+        spectra: &Spectra,
+        problem: &Problem,
+        basis: &HilbertSe,
+    ) -> (Vec<f64>, Mat<f64>) {
+        let omega = ls.tuned.omega;
+        let weights: Vec<f64> = ls.w0.iter().map(|w| omega * w).collect();
+        let precision: Vec<f64> = ls.r.iter().map(|r| omega * r).collect();
+        let (x, h_inverse) = ls.estimate();
+        let mut x_aug = x.clone();
+        x_aug.push(1.0);
+        let covariance = Gtls::new(self, spectra, problem, basis).sandwich(
+            &x_aug,
+            &weights,
+            BinVariance::Residual,
+            &precision,
+            &h_inverse,
+        );
+        (x, covariance)
+    }
+
     /// The final estimate and covariance of the method from the least-squares stage.
     fn refine(
         &self,
@@ -278,6 +304,13 @@ impl LtvEstimator {
         let omega = ls.tuned.omega;
         // An exact fit (zero residual) has infinite weights: no noise to correct.
         let exact_fit = ls.w0.iter().any(|w| !(omega * w).is_finite());
+        if self.method == Method::Ls
+            && !exact_fit
+            && self.sandwich
+            && self.weighting == BinWeighting::OutputError
+        {
+            return Ok(self.output_error_ls(ls, spectra, problem, basis));
+        }
         if self.method == Method::Ls || exact_fit {
             if self.method == Method::Gtls {
                 diagnostics.sensor_noise_variance = Some(0.0);

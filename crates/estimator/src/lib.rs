@@ -42,7 +42,10 @@
 //! below the tolerance. With calibrated weights `(A' W A + S^-1)^-1` is the posterior
 //! covariance: [`LtvEstimate::coefficient_std`] gives credible bands. For responses over
 //! decades ([`BinWeighting::OutputError`], the default when `nb >= 1`) the weights are
-//! `c_k / mean_t |A(t, jw_k)|^2` instead (Sanathanan-Koerner, `c_k = 1/f_k`).
+//! `c_k / mean_t |A(t, jw_k)|^2` instead (Sanathanan-Koerner, `c_k = 1/f_k`); they are a
+//! cost, not inverse variances, so the covariance is then a sandwich whose bins' variances
+//! come from the noise (GTLS's, or the residual's level under least squares) through the
+//! frozen `A`.
 //!
 //! ## Sensor noise (errors in variables, the default [`Method::Gtls`])
 //! Regularised generalised total least squares with the noise Gram of the regressors

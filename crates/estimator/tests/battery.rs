@@ -86,32 +86,32 @@ fn output_error_weights_fit_the_impedance_over_the_whole_band() {
     }
 }
 
-/// The posterior bands under the output-error weights, which are a chosen cost and not
-/// inverse variances: the part of each coefficient trajectory that voltage noise at 40 dB
-/// adds (noisy fit minus the noiseless twin's, same multisine) against its posterior std,
-/// over 4 noise seeds, 7 varying coefficients and 20 times. With the bins' variance taken
-/// from the weights (`2 / w_k`) the RMS z-score was 2.7; from the sensor noise through the
-/// frozen `A(t, jw)` it is 1.
-#[test]
-fn output_error_bands_carry_the_voltage_noise() {
+/// RMS z-score, ±2σ coverage and spread over the seeds (the z-scores less their mean over
+/// the seeds: what is left when the errors-in-variables bias is taken out) of the part of
+/// each coefficient trajectory that voltage noise at 40 dB adds (noisy fit minus the
+/// noiseless twin's, same multisine) against its posterior std, over 4 noise seeds, 7
+/// varying coefficients and 20 times, with `method`.
+fn noise_added_z(method: Method) -> (f64, f64, f64) {
     let mut spec = MultisineSpec::new(200.0, [0.005, 2.0], 0.15);
     spec.sample_rate_hz = 20.0;
-    let gtls = |record: &BatteryRecord| {
+    let fit = |record: &BatteryRecord| {
         battery_model()
+            .method(method)
             .build()
             .unwrap()
             .fit(&record.current, &record.voltage, record.ts)
             .unwrap()
     };
-    let twin = gtls(&BatteryExperiment::new(spec.clone()).simulate().unwrap());
+    let twin = fit(&BatteryExperiment::new(spec.clone()).simulate().unwrap());
     let names = ["a0", "a1", "a2", "b0", "b1", "b2", "b3"];
     let times: Vec<f64> = (0..20).map(|k| 130.0 + 2340.0 * k as f64 / 19.0).collect();
+    let seeds = 4;
     let mut z = vec![Vec::new(); names.len()];
-    for seed in 0..4 {
+    for seed in 0..seeds {
         let mut experiment = BatteryExperiment::new(spec.clone());
         experiment.voltage_noise_std = 3e-5;
         experiment.seed = 100 + seed;
-        let noisy = gtls(&experiment.simulate().unwrap());
+        let noisy = fit(&experiment.simulate().unwrap());
         assert!(!noisy.diagnostics.gtls_skipped);
         for (c, name) in names.iter().enumerate() {
             for t in &times {
@@ -125,14 +125,51 @@ fn output_error_bands_carry_the_voltage_noise() {
     let all: Vec<f64> = z.concat();
     let covered = all.iter().filter(|x| x.abs() <= 2.0).count() as f64 / all.len() as f64;
     for (name, zs) in names.iter().zip(&z) {
-        println!("{name}: RMS z of the noise-added part {:.2}", rms(zs));
+        println!(
+            "{method:?} {name}: RMS z of the noise-added part {:.2}",
+            rms(zs)
+        );
     }
+    // z[c] is seed-major: point i of seed s at s * times + i.
+    let points = times.len();
+    let mut deviations = Vec::new();
+    for zs in &z {
+        for i in 0..points {
+            let at: Vec<f64> = (0..seeds).map(|s| zs[s as usize * points + i]).collect();
+            let mean = at.iter().sum::<f64>() / at.len() as f64;
+            deviations.extend(at.iter().map(|v| v - mean));
+        }
+    }
+    let spread = rms(&deviations) * (seeds as f64 / (seeds as f64 - 1.0)).sqrt();
     println!(
-        "all: RMS z {:.2}, +-2 sigma coverage {covered:.3}",
+        "{method:?} all: RMS z {:.2}, +-2 sigma coverage {covered:.3}, spread over seeds {spread:.2}",
         rms(&all)
     );
-    assert!((0.8..=1.25).contains(&rms(&all)), "RMS z {}", rms(&all));
+    (rms(&all), covered, spread)
+}
+
+/// The posterior bands under the output-error weights, which are a chosen cost and not
+/// inverse variances. With the bins' variance taken from the weights (`2 / w_k`) the RMS
+/// z-score of the noise-added part was 2.7 under GTLS; from the sensor noise through the
+/// frozen `A(t, jw)` it is 1.
+#[test]
+fn output_error_bands_carry_the_voltage_noise() {
+    let (rms, covered, _) = noise_added_z(Method::Gtls);
+    assert!((0.8..=1.25).contains(&rms), "RMS z {rms}");
     assert!((0.90..=0.99).contains(&covered), "coverage {covered}");
+}
+
+/// Least squares under the output-error weights reported `H^-1` as if the weights were
+/// inverse variances: the noise-added part's spread over the seeds was 2.72 posterior std
+/// (RMS z 4.57). Its sandwich now takes the residual level through the frozen `A`, which
+/// holds the order-3 misfit as well as the noise, so the bands are somewhat wide: spread
+/// 0.74. What least squares adds beyond the spread is its errors-in-variables bias, the
+/// same at every seed (RMS z 1.92).
+#[test]
+fn least_squares_bands_under_output_error_weights_carry_the_noise() {
+    let (rms, _, spread) = noise_added_z(Method::Ls);
+    assert!((0.6..=1.25).contains(&spread), "spread {spread}");
+    assert!(rms > 1.5 * spread, "RMS z {rms}: the bias should show");
 }
 
 /// At 20 dB (3e-4 V) a MacKay update of the prior inside a GTLS pass turned the corrected

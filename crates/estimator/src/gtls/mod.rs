@@ -46,7 +46,7 @@ use crate::spectra::Spectra;
 mod sandwich;
 mod symbols;
 
-use sandwich::BinVariance;
+pub(crate) use sandwich::BinVariance;
 
 use symbols::{ColumnSymbol, Quadrature, column_symbols, symbol_terms};
 

@@ -9,15 +9,19 @@ use num_complex::Complex64;
 use super::Gtls;
 use super::symbols::{Quadrature, polynomials, symbol_terms};
 use crate::dense::product;
+use crate::problem::residuals;
 
 /// The equation error's variance `v_k` per bin in the sandwich.
 #[derive(Clone, Copy, Debug)]
-pub(super) enum BinVariance {
+pub(crate) enum BinVariance {
     /// `v_k = 2 / w_k`: the weights are inverse variances (the residual weighting).
     Weights,
     /// `v_k = sigma^2 sum_t |A(t, j w_k)|^2` with the sensor noise variance `sigma^2`: the
     /// weights are a chosen cost, not inverse variances (the output-error weighting).
     Sensor(f64),
+    /// The same shape with `sigma^2 = sum_k |E_k|^2 / sum_k sum_t |A(t, j w_k)|^2` from the
+    /// residual at the estimate (least squares, which has no noise level of its own).
+    Residual,
 }
 
 impl Gtls<'_> {
@@ -104,7 +108,7 @@ impl Gtls<'_> {
     /// Sandwich covariance `H^-1 (F + S^-1) H^-1`, `F = 1/2 Re(Psi^H C_E Psi)`,
     /// `Psi = W Phi_A`, `C_E(k, k') = sqrt(v_k v_k') rho(k, k')`, with `v_k` from
     /// [`BinVariance`].
-    pub(super) fn sandwich(
+    pub(crate) fn sandwich(
         &self,
         x_aug: &[f64],
         weights: &[f64],
@@ -120,6 +124,15 @@ impl Gtls<'_> {
         let sd: Vec<f64> = match variance {
             BinVariance::Weights => weights.iter().map(|w| (2.0 / w).sqrt()).collect(),
             BinVariance::Sensor(sigma2) => {
+                frozen_energy.iter().map(|e| (sigma2 * e).sqrt()).collect()
+            }
+            BinVariance::Residual => {
+                let x: Vec<f64> = x_aug[..x_aug.len() - 1].to_vec();
+                let power: f64 = residuals(self.problem, &x)
+                    .iter()
+                    .map(|e| e.norm_sqr())
+                    .sum();
+                let sigma2 = power / frozen_energy.iter().sum::<f64>().max(f64::MIN_POSITIVE);
                 frozen_energy.iter().map(|e| (sigma2 * e).sqrt()).collect()
             }
         };
