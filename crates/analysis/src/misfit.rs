@@ -212,13 +212,12 @@ fn half_octave_ratio(bins: &[(f64, f64, f64)], omega: f64) -> f64 {
 
 /// The real signal whose DFT is `spectrum` on the estimate's band bins and 0 elsewhere.
 fn band_limited(estimate: &LtvEstimate, spectrum: &[Complex64], n: usize) -> Vec<f64> {
-    let ts = estimate.sample_time_s();
-    let mut full = vec![Complex64::new(0.0, 0.0); n / 2 + 1];
-    for (s, v) in estimate.band_jw().iter().zip(spectrum) {
-        let k = (s.im * n as f64 * ts / (2.0 * std::f64::consts::PI)).round() as usize;
-        full[k] = *v;
+    let plan = RealDft::cached(n);
+    let mut full = vec![Complex64::new(0.0, 0.0); plan.bins()];
+    for (k, v) in estimate.diagnostics.bins.iter().zip(spectrum) {
+        full[*k] = *v;
     }
-    RealDft::new(n).inverse(&full)
+    plan.inverse(&full)
 }
 
 /// `lambda sum_t h(t)^2 |A(t, s)|^2` over the window starting at sample `start`, with `A`
