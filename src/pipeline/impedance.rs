@@ -303,8 +303,9 @@ pub(crate) fn frozen_responses(
 
 /// The misfit's std per real component at every point of `values` (time-major on `grid`),
 /// from [`ltvid_analysis::misfit_map`] on windows of the estimate's length scale (within
-/// 16 samples and half the record), less the sensor noise that GTLS estimated (or, when it
-/// kept least squares, the white-noise floor above the band; 0 when neither is known).
+/// the map's shortest window and half the record), less the sensor noise of the estimate's
+/// diagnostics (GTLS's; when the noise check kept least squares, the white-noise floor
+/// above the band; 0 under least squares).
 fn misfit_std(
     estimate: &ltvid_estimator::LtvEstimate,
     y_used: &[f64],
@@ -312,14 +313,11 @@ fn misfit_std(
     values: &[FrozenValue],
 ) -> Result<Vec<f64>, PipelineError> {
     let d = &estimate.diagnostics;
-    let noise = match (d.gtls_skipped, d.sensor_noise_variance) {
-        (false, Some(lambda)) => lambda,
-        _ => d.out_of_band_noise_variance.unwrap_or(0.0),
-    };
-    let ts = estimate.sample_time_s();
+    let noise = d.sensor_noise_variance.unwrap_or(0.0);
+    let shortest = ltvid_analysis::misfit::MIN_WINDOW_SAMPLES as f64 * estimate.sample_time_s();
     let window = d
         .length_scale_s
-        .clamp(16.0 * ts, 0.5 * estimate.duration_s());
+        .clamp(shortest, 0.5 * estimate.duration_s());
     let map = ltvid_analysis::misfit_map(estimate, y_used, noise, window, &grid.frequencies)
         .map_err(super::analyse::analysis_err)?;
     let per_time = grid.frequencies.len();

@@ -24,10 +24,14 @@ pub(crate) fn nyquist(run: &RunOutput) -> Figure {
         ..Panel::default()
     };
     let truth = by_time(&run.impedance_truth, |p| p.0);
-    // The misfit std per time, in the order of `by_time(&run.impedance)` (time-major rows).
-    let per_time = run.impedance.len() / by_time(&run.impedance, |v| v.t_s).len().max(1);
-    let misfit: Vec<&[f64]> = run.impedance_misfit_std.chunks(per_time.max(1)).collect();
-    for (k, (t, curve)) in by_time(&run.impedance, |v| v.t_s).into_iter().enumerate() {
+    // Each point with its misfit std (the two lists are point for point).
+    let points: Vec<(&ltvid_analysis::FrozenValue, f64)> = run
+        .impedance
+        .iter()
+        .zip(run.impedance_misfit_std.iter().copied())
+        .collect();
+    for (k, (t, with_misfit)) in by_time(&points, |p| p.0.t_s).into_iter().enumerate() {
+        let curve: Vec<&ltvid_analysis::FrozenValue> = with_misfit.iter().map(|p| p.0).collect();
         let label = match &run.impedance_errors {
             Some(errors) => format!("t = {t:.0} s, SOC {:.2}", errors.per_time[k].soc),
             None => format!("t = {t:.0} s"),
@@ -43,16 +47,8 @@ pub(crate) fn nyquist(run: &RunOutput) -> Figure {
         let magnitude: Vec<f64> = curve.iter().map(|v| v.value.norm()).collect();
         // Linearised std of |Z| from those of Re and Im (their correlation neglected), with
         // the misfit's (the same std on both parts: `misfit_std` in |Z|).
-        let spread: Vec<f64> = curve
+        let spread: Vec<f64> = with_misfit
             .iter()
-            .zip(
-                misfit
-                    .get(k)
-                    .copied()
-                    .unwrap_or_default()
-                    .iter()
-                    .chain(std::iter::repeat(&0.0)),
-            )
             .map(|(v, m)| {
                 let noise = ((v.value.re * v.std_re).powi(2) + (v.value.im * v.std_im).powi(2))
                     .sqrt()
