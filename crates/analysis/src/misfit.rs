@@ -30,6 +30,7 @@ use ltvid_signals::dft::{RealDft, forward};
 use num_complex::Complex64;
 
 use crate::error::{AnalysisError, Result};
+use crate::poles::output_polynomial;
 
 /// Fewest samples in one window.
 pub const MIN_WINDOW_SAMPLES: usize = 16;
@@ -73,8 +74,8 @@ pub fn misfit_map(
 ) -> Result<MisfitMap> {
     let window = check_settings(estimate, y, noise_variance, window_s, frequencies_hz)?;
     let n = estimate.samples();
-    let residual = band_limited(estimate, estimate.residual(), n);
-    let explained = band_limited(estimate, &estimate.apply_operator(Side::Output, y)?, n);
+    let residual = band_limited(estimate, estimate.residual());
+    let explained = band_limited(estimate, &estimate.apply_operator(Side::Output, y)?);
     let taper: Vec<f64> = (0..window)
         .map(|i| {
             (std::f64::consts::PI * (i as f64 + 0.5) / window as f64)
@@ -84,7 +85,7 @@ pub fn misfit_map(
         .collect();
     let windows = n / window;
     let raw: Vec<Vec<f64>> = (0..windows)
-        .map(|w| {
+        .map(|w| -> Result<Vec<f64>> {
             let start = w * window;
             let segment = |x: &[f64]| {
                 let part: Vec<f64> = x[start..start + window]
@@ -94,7 +95,7 @@ pub fn misfit_map(
                     .collect();
                 forward(&part)
             };
-            let noise = noise_per_bin(estimate, &taper, start, noise_variance);
+            let noise = noise_per_bin(estimate, &taper, start, noise_variance)?;
             let bins = window_bins(
                 estimate,
                 &segment(&residual),
@@ -102,12 +103,12 @@ pub fn misfit_map(
                 window,
                 noise,
             );
-            frequencies_hz
+            Ok(frequencies_hz
                 .iter()
                 .map(|f| half_octave_ratio(&bins, 2.0 * std::f64::consts::PI * f))
-                .collect()
+                .collect())
         })
-        .collect();
+        .collect::<Result<_>>()?;
     // Each window with its neighbours.
     let relative = (0..windows)
         .map(|w| {
@@ -211,8 +212,8 @@ fn half_octave_ratio(bins: &[(f64, f64, f64)], omega: f64) -> f64 {
 }
 
 /// The real signal whose DFT is `spectrum` on the estimate's band bins and 0 elsewhere.
-fn band_limited(estimate: &LtvEstimate, spectrum: &[Complex64], n: usize) -> Vec<f64> {
-    let plan = RealDft::cached(n);
+fn band_limited(estimate: &LtvEstimate, spectrum: &[Complex64]) -> Vec<f64> {
+    let plan = RealDft::cached(estimate.samples());
     let mut full = vec![Complex64::new(0.0, 0.0); plan.bins()];
     for (k, v) in estimate.diagnostics.bins.iter().zip(spectrum) {
         full[*k] = *v;
@@ -227,22 +228,18 @@ fn noise_per_bin<'a>(
     taper: &'a [f64],
     start: usize,
     noise_variance: f64,
-) -> impl Fn(Complex64) -> f64 + 'a {
+) -> Result<impl Fn(Complex64) -> f64 + 'a> {
     let ts = estimate.sample_time_s();
-    let (na, _) = estimate.orders();
     let nodes: Vec<(f64, Vec<f64>)> = (0..8)
         .map(|q| {
             let i = (q * taper.len() + taper.len() / 2) / 8;
-            let t = (start + i) as f64 * ts;
-            let a = (0..=na)
-                .map(|order| estimate.coefficient(&format!("a{order}"), t).unwrap_or(0.0))
-                .collect();
-            (taper[i].powi(2), a)
+            let a = output_polynomial(estimate, (start + i) as f64 * ts)?;
+            Ok((taper[i].powi(2), a))
         })
-        .collect();
+        .collect::<Result<_>>()?;
     let weight: f64 = nodes.iter().map(|n| n.0).sum();
     let power_sum: f64 = taper.iter().map(|h| h * h).sum();
-    move |s: Complex64| {
+    Ok(move |s: Complex64| {
         let mean: f64 = nodes
             .iter()
             .map(|(h2, a)| {
@@ -256,5 +253,5 @@ fn noise_per_bin<'a>(
             .sum::<f64>()
             / weight;
         noise_variance * power_sum * mean
-    }
+    })
 }
