@@ -276,14 +276,11 @@ impl LtvEstimator {
         problem: &Problem,
         basis: &HilbertSe,
     ) -> (Vec<f64>, Mat<f64>) {
-        let omega = ls.tuned.omega;
-        let weights: Vec<f64> = ls.w0.iter().map(|w| omega * w).collect();
-        let precision: Vec<f64> = ls.r.iter().map(|r| omega * r).collect();
+        let weights = ls.absolute_weights();
+        let precision: Vec<f64> = ls.r.iter().map(|r| ls.tuned.omega * r).collect();
         let (x, h_inverse) = ls.estimate();
-        let mut x_aug = x.clone();
-        x_aug.push(1.0);
         let covariance = Gtls::new(self, spectra, problem, basis).sandwich(
-            &x_aug,
+            &x,
             &weights,
             BinVariance::Residual,
             &precision,
@@ -319,7 +316,7 @@ impl LtvEstimator {
             return Ok(ls.estimate());
         }
         // Absolute weights and prior precisions (omega = 1): w_k = 2 / sigma_k^2.
-        let weights: Vec<f64> = ls.w0.iter().map(|w| omega * w).collect();
+        let weights = ls.absolute_weights();
         let lambda_abs: Vec<f64> = ls.tuned.lambda.iter().map(|l| omega * l).collect();
         let gtls = Gtls::new(self, spectra, problem, basis);
         let bound = diagnostics
@@ -360,6 +357,11 @@ struct LeastSquares {
 }
 
 impl LeastSquares {
+    /// The absolute weights `omega w0_k` (`2 / sigma_k^2` on each real row).
+    fn absolute_weights(&self) -> Vec<f64> {
+        self.w0.iter().map(|w| self.tuned.omega * w).collect()
+    }
+
     /// The least-squares estimate and its posterior covariance, as the method's result.
     fn estimate(self) -> (Vec<f64>, Mat<f64>) {
         let covariance = self.normal.covariance(&self.solution, self.tuned.omega);

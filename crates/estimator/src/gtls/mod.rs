@@ -376,7 +376,7 @@ impl<'a> Gtls<'a> {
             BinVariance::Weights
         };
         Ok(self.sandwich(
-            &augmented(x),
+            x,
             &weighting.weights,
             bin_variance,
             &weighting.precision,
@@ -465,7 +465,7 @@ impl<'a> Gtls<'a> {
 }
 
 /// `[x; 1]`: the estimate with the fixed coefficient's 1.
-fn augmented(x: &[f64]) -> Vec<f64> {
+pub(super) fn augmented(x: &[f64]) -> Vec<f64> {
     let mut x_aug = x.to_vec();
     x_aug.push(1.0);
     x_aug

@@ -6,8 +6,8 @@ use std::f64::consts::PI;
 use faer::Mat;
 use num_complex::Complex64;
 
-use super::Gtls;
 use super::symbols::{Quadrature, polynomials, symbol_terms};
+use super::{Gtls, augmented};
 use crate::dense::product;
 use crate::problem::residuals;
 
@@ -105,12 +105,12 @@ impl Gtls<'_> {
         (rho, diagonal)
     }
 
-    /// Sandwich covariance `H^-1 (F + S^-1) H^-1`, `F = 1/2 Re(Psi^H C_E Psi)`,
-    /// `Psi = W Phi_A`, `C_E(k, k') = sqrt(v_k v_k') rho(k, k')`, with `v_k` from
-    /// [`BinVariance`].
+    /// Sandwich covariance `H^-1 (F + S^-1) H^-1` at estimate `x`,
+    /// `F = 1/2 Re(Psi^H C_E Psi)`, `Psi = W Phi_A`, `C_E(k, k') = sqrt(v_k v_k') rho(k, k')`,
+    /// with `v_k` from [`BinVariance`].
     pub(crate) fn sandwich(
         &self,
-        x_aug: &[f64],
+        x: &[f64],
         weights: &[f64],
         variance: BinVariance,
         precision: &[f64],
@@ -119,7 +119,7 @@ impl Gtls<'_> {
         let bins = weights.len();
         let p = self.problem.columns.len();
         let half_width = (self.basis.len() + 8).min(bins.saturating_sub(1));
-        let (rho, frozen_energy) = self.correlation(x_aug, half_width);
+        let (rho, frozen_energy) = self.correlation(&augmented(x), half_width);
         let psi = |k: usize, c: usize| self.problem.columns[c][k] * weights[k];
         let sd: Vec<f64> = match variance {
             BinVariance::Weights => weights.iter().map(|w| (2.0 / w).sqrt()).collect(),
@@ -127,8 +127,7 @@ impl Gtls<'_> {
                 frozen_energy.iter().map(|e| (sigma2 * e).sqrt()).collect()
             }
             BinVariance::Residual => {
-                let x: Vec<f64> = x_aug[..x_aug.len() - 1].to_vec();
-                let power: f64 = residuals(self.problem, &x)
+                let power: f64 = residuals(self.problem, x)
                     .iter()
                     .map(|e| e.norm_sqr())
                     .sum();
