@@ -182,6 +182,15 @@ pub(crate) fn coefficient_trajectories(
     out
 }
 
+/// `max_g |ln(new_g / old_g)|`: how far a set of prior precisions moved in one step of
+/// MacKay's fixed point (the warm starts' and the errors-in-variables passes').
+pub(crate) fn largest_log_ratio(new: &[f64], old: &[f64]) -> f64 {
+    new.iter()
+        .zip(old)
+        .map(|(a, b)| (a / b).ln().abs())
+        .fold(0.0, f64::max)
+}
+
 /// The largest change of any trajectory relative to its largest magnitude: the
 /// convergence measure of the IWLS and GTLS passes (the raw parameter vector is not one:
 /// the constant and the first basis function are nearly collinear and trade weight).

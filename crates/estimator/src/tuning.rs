@@ -3,7 +3,7 @@
 
 use crate::builder::{Hyper, LtvEstimator};
 use crate::error::Result;
-use crate::problem::{Problem, Unknown};
+use crate::problem::{Problem, Unknown, largest_log_ratio};
 use crate::solve::{Normal, golden_min};
 
 /// Relative weight of the smooth term's prior: in column-normalised coordinates its
@@ -167,11 +167,7 @@ impl LtvEstimator {
             if next.iter().any(|l| !(*l > 0.0 && l.is_finite())) {
                 return None;
             }
-            let moved = next
-                .iter()
-                .zip(&lambda)
-                .map(|(a, b)| (a / b).ln().abs())
-                .fold(0.0, f64::max);
+            let moved = largest_log_ratio(&next, &lambda);
             lambda = next;
             if moved < MACKAY_TOLERANCE {
                 return Some(lambda);

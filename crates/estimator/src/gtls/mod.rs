@@ -38,7 +38,8 @@ use crate::builder::{BinWeighting, LtvEstimator};
 use crate::dense::{Cholesky, product, symmetric_eigenvalues};
 use crate::error::{EstimatorError, Result};
 use crate::problem::{
-    Problem, coefficient_trajectories, largest_change, local_mean, output_error_weights, residuals,
+    Problem, coefficient_trajectories, largest_change, largest_log_ratio, local_mean,
+    output_error_weights, residuals,
 };
 use crate::solve::{Normal, scaled_condition, solve_spd, spd_inverse};
 use crate::spectra::Spectra;
@@ -311,11 +312,7 @@ impl<'a> Gtls<'a> {
         for _ in 0..PRIOR_ITERATIONS {
             let inverse = spd_inverse(&solution.1.h)?;
             let updated = self.prior_update(&solution.0, &inverse, &weighting.lambda_abs);
-            let moved = updated
-                .iter()
-                .zip(&weighting.lambda_abs)
-                .map(|(a, b)| (a / b).ln().abs())
-                .fold(0.0, f64::max);
+            let moved = largest_log_ratio(&updated, &weighting.lambda_abs);
             let previous = (weighting.precision.clone(), weighting.lambda_abs.clone());
             weighting.precision =
                 self.estimator
