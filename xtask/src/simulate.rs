@@ -24,39 +24,40 @@ pub fn run(path: &Path, out: Option<&Path>) -> Result<()> {
     let elapsed = start.elapsed();
     let dir = out.map_or_else(|| file.output_dir(), Path::to_path_buf);
     let mut staged = Staging::new(&dir, &file.inputs())?;
-    let record = match &simulated {
-        Simulated::Loop(record) => record,
+    let (detail, truth_file) = match &simulated {
         Simulated::Battery(cell) => {
             stage_battery(&mut staged, cell, experiment.multisine().band_hz)?;
-            staged.commit()?;
-            println!(
-                "{}: {} samples at {} Hz in {:.0} ms; SOC {:.3} to {:.3}\nwrote {} and {}",
-                file.name,
-                cell.t.len(),
-                1.0 / cell.ts,
-                elapsed.as_secs_f64() * 1e3,
-                cell.soc_slow[0],
-                cell.soc_slow[cell.soc_slow.len() - 1],
-                dir.join("data.csv").display(),
-                dir.join("truth_impedance.csv").display()
-            );
-            return Ok(());
+            let soc = &cell.soc_slow;
+            (
+                format!("SOC {:.3} to {:.3}", soc[0], soc[soc.len() - 1]),
+                "truth_impedance.csv",
+            )
+        }
+        Simulated::Loop(record) => {
+            stage_record(&mut staged, record)?;
+            (loop_detail(record), "truth.csv")
         }
     };
-    stage_record(&mut staged, record)?;
     staged.commit()?;
-    let d = &record.diagnostics;
     println!(
-        "{}: {} samples at {} Hz in {:.0} ms; multisine {} lines, crest factor {:.3}",
+        "{}: {} samples at {} Hz in {:.0} ms; {detail}\nwrote {} and {}",
         file.name,
-        record.y.len(),
-        1.0 / record.ts,
+        simulated.output().len(),
+        1.0 / simulated.ts(),
         elapsed.as_secs_f64() * 1e3,
+        dir.join("data.csv").display(),
+        dir.join(truth_file).display()
+    );
+    Ok(())
+}
+
+/// The multisine and the loop's diagnostics of a simulated closed loop, for the summary line.
+fn loop_detail(record: &Record) -> String {
+    let d = &record.diagnostics;
+    format!(
+        "multisine {} lines, crest factor {:.3}\n  saturated samples {:.4} %, max |y' - y_L'| {:.3} rad/s{}",
         record.multisine.lines().len(),
         record.multisine.crest_factor(1.0 / record.ts),
-    );
-    println!(
-        "  saturated samples {:.4} %, max |y' - y_L'| {:.3} rad/s{}",
         100.0 * d.saturated_fraction,
         d.max_velocity_deviation_rad_per_s,
         if d.coulomb_velocity_rad_per_s > 0.0 {
@@ -67,13 +68,7 @@ pub fn run(path: &Path, out: Option<&Path>) -> Result<()> {
         } else {
             String::new()
         }
-    );
-    println!(
-        "wrote {} and {}",
-        dir.join("data.csv").display(),
-        dir.join("truth.csv").display()
-    );
-    Ok(())
+    )
 }
 
 /// Stage a battery's `data.csv` (`t,u,y,soc`: current, voltage, slow state of charge) and
