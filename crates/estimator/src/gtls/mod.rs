@@ -38,12 +38,12 @@ use crate::builder::{BinWeighting, LtvEstimator};
 use crate::dense::{Cholesky, product, symmetric_eigenvalues};
 use crate::error::{EstimatorError, Result};
 use crate::problem::{
-    Problem, coefficient_trajectories, largest_change, largest_log_ratio, local_mean,
-    output_error_weights, residuals,
+    Problem, coefficient_trajectories, largest_change, local_mean, output_error_weights, residuals,
 };
 use crate::solve::{Normal, scaled_condition, solve_spd, spd_inverse};
 use crate::spectra::Spectra;
 
+mod prior;
 mod sandwich;
 mod symbols;
 
@@ -51,8 +51,6 @@ pub(crate) use sandwich::BinVariance;
 
 use symbols::{ColumnSymbol, Quadrature, column_symbols, symbol_terms};
 
-/// Largest number of prior-std updates inside one pass.
-const PRIOR_ITERATIONS: usize = 50;
 /// Largest number of GTLS passes.
 pub const MAX_PASSES: usize = 20;
 /// The passes stop when no coefficient trajectory moves by more than this fraction of its
@@ -231,24 +229,6 @@ impl<'a> Gtls<'a> {
         Ok((x, Solved { lambda, h }))
     }
 
-    /// MacKay's update of each group's prior precision `1 / s^2`:
-    /// `s^2 = sum_j theta_j^2 / u_j / gamma`, `gamma = sum_j (1 - Cov_jj / (s^2 u_j))`, with
-    /// `u_j` the unit-std prior variance of basis function `j`.
-    fn prior_update(&self, x: &[f64], covariance: &Mat<f64>, lambda_abs: &[f64]) -> Vec<f64> {
-        let (energy, gamma) =
-            self.estimator
-                .group_statistics(self.problem, x, lambda_abs, covariance);
-        (0..lambda_abs.len())
-            .map(|g| {
-                if gamma[g] > 0.0 && energy[g] > 0.0 && energy[g].is_finite() {
-                    gamma[g] / energy[g]
-                } else {
-                    lambda_abs[g]
-                }
-            })
-            .collect()
-    }
-
     /// The weights `2 / v_k` for the next pass at estimate `x`: `v_k` the local mean of
     /// `|E_k|^2 / (1 - h_k)` with the leverage at the current weights. `None` for an exact
     /// fit (nothing to weight or correct).
@@ -297,42 +277,6 @@ impl<'a> Gtls<'a> {
             lambda_abs,
             precision,
         })
-    }
-
-    /// The evidence of the (biased) least-squares fit underrates the variation at low SNR:
-    /// re-estimate each group's prior std by MacKay's fixed point with the corrected
-    /// posterior (the noise level is known here), solving again after each update, until
-    /// no precision moves by more than 1e-3 (in log).
-    fn tune_prior(
-        &self,
-        mut solution: (Vec<f64>, Solved),
-        weighting: &mut Weighting,
-        gram: &Mat<f64>,
-    ) -> Result<(Vec<f64>, Solved)> {
-        for _ in 0..PRIOR_ITERATIONS {
-            let inverse = spd_inverse(&solution.1.h)?;
-            let updated = self.prior_update(&solution.0, &inverse, &weighting.lambda_abs);
-            let moved = largest_log_ratio(&updated, &weighting.lambda_abs);
-            let previous = (weighting.precision.clone(), weighting.lambda_abs.clone());
-            weighting.precision =
-                self.estimator
-                    .relative_precision(self.problem, &weighting.normal, &updated);
-            weighting.lambda_abs = updated;
-            match self.solve(weighting, gram) {
-                Ok(next) => solution = next,
-                // At high noise a looser prior can leave the corrected matrix indefinite:
-                // keep the last prior that solved.
-                Err(EstimatorError::Singular { .. }) => {
-                    (weighting.precision, weighting.lambda_abs) = previous;
-                    break;
-                }
-                Err(other) => return Err(other),
-            }
-            if moved < 1e-3 {
-                break;
-            }
-        }
-        Ok(solution)
     }
 
     /// One pass after the first at new `weights` from estimate `x`: the solve, with the

@@ -1,0 +1,142 @@
+//! The band system of the frequency-domain simulation: the estimated operator `A` as FFT
+//! terms, and the real `2F x 2F` system on the band's bins, dense or banded (the
+//! preconditioner), from those terms (see the parent module's docs).
+
+use faer::Mat;
+use num_complex::Complex64;
+
+use ltvid_estimator::{LtvEstimate, adjoint_leibniz_weights};
+use ltvid_signals::RealDft;
+
+use crate::error::{AnalysisError, Result};
+
+/// One term `factor(k) DFT{g . y}(k)` of the operator `A` (from `a_n^(i)` in the
+/// adjoint Leibniz form).
+pub(super) struct Term {
+    pub(super) g: Vec<f64>,
+    pub(super) full: Vec<Complex64>,
+    pub(super) factor: Vec<Complex64>,
+}
+
+/// The factored band system.
+pub(super) enum Solver {
+    Dense(faer::linalg::solvers::PartialPivLu<f64>),
+    Iterative {
+        preconditioner: faer::sparse::linalg::solvers::Lu<usize, f64>,
+    },
+}
+
+/// The estimator's own output operator, `g y^(n) = sum_i w_i(j w) DFT{g^(i) y}`, as terms:
+/// each sampled `g^(i)` of a coefficient `a_n`, its full-length DFT and its bin weights.
+pub(super) fn operator_terms(estimate: &LtvEstimate, plan: &RealDft) -> Result<Vec<Term>> {
+    let n = estimate.samples();
+    let jw = estimate.band_jw();
+    let (na, _) = estimate.orders();
+    let mut terms = Vec::new();
+    for order in 0..=na {
+        let name = format!("a{order}");
+        let weights = adjoint_leibniz_weights(order, jw);
+        for (i, factor) in weights.into_iter().enumerate() {
+            let g = estimate.sampled_coefficient(&name, i)?;
+            if g.iter().all(|v| *v == 0.0) {
+                continue;
+            }
+            let half = plan.forward(&g);
+            let full: Vec<Complex64> = (0..n)
+                .map(|m| {
+                    if m <= n / 2 {
+                        half[m]
+                    } else {
+                        half[n - m].conj()
+                    }
+                })
+                .collect();
+            terms.push(Term { g, full, factor });
+        }
+    }
+    Ok(terms)
+}
+
+/// The real band system `A{y_hat} = rhs` of the operator's terms, entry by entry.
+pub(super) struct BandSystem<'t> {
+    pub(super) terms: &'t [Term],
+    pub(super) bins: &'t [usize],
+    pub(super) n: usize,
+}
+
+impl BandSystem<'_> {
+    /// Entry of the real system for row bin j (rows 2j: Re, 2j+1: Im) and column bin
+    /// j2 (columns 2 j2: Re Y, 2 j2 + 1: Im Y), with Y = a + j b:
+    /// (C + D) a + j (C - D) b, C = sum factor G(k - k2) / N, D = sum factor G(k + k2) / N.
+    fn entry(&self, j: usize, j2: usize, with_c: bool, with_d: bool) -> [f64; 4] {
+        let (k, k2, n) = (self.bins[j], self.bins[j2], self.n);
+        let inv_n = 1.0 / n as f64;
+        let mut cc = Complex64::new(0.0, 0.0);
+        let mut dd = Complex64::new(0.0, 0.0);
+        for t in self.terms {
+            if with_c {
+                cc += t.factor[j] * t.full[(k + n - k2) % n] * inv_n;
+            }
+            if with_d {
+                dd += t.factor[j] * t.full[(k + k2) % n] * inv_n;
+            }
+        }
+        let a = cc + dd;
+        let b = Complex64::new(0.0, 1.0) * (cc - dd);
+        [a.re, b.re, a.im, b.im]
+    }
+
+    /// The whole system, LU-factored.
+    pub(super) fn dense(&self) -> Solver {
+        let f = self.bins.len();
+        let mut m = Mat::<f64>::zeros(2 * f, 2 * f);
+        for j in 0..f {
+            for j2 in 0..f {
+                let [ar, br, ai, bi] = self.entry(j, j2, true, true);
+                m[(2 * j, 2 * j2)] = ar;
+                m[(2 * j, 2 * j2 + 1)] = br;
+                m[(2 * j + 1, 2 * j2)] = ai;
+                m[(2 * j + 1, 2 * j2 + 1)] = bi;
+            }
+        }
+        Solver::Dense(m.partial_piv_lu())
+    }
+
+    /// The band `|j - j2| <= bandwidth` (with the mirrored terms near the band's bottom),
+    /// sparse-LU-factored: the preconditioner of GMRES.
+    pub(super) fn banded_lu(&self, bandwidth: usize) -> Result<Solver> {
+        let f = self.bins.len();
+        let mut triplets = Vec::new();
+        let k_min = self.bins[0];
+        for j in 0..f {
+            let lo = j.saturating_sub(bandwidth);
+            let hi = (j + bandwidth + 1).min(f);
+            for j2 in lo..hi {
+                let with_d = self.bins[j] + self.bins[j2] <= 2 * k_min + bandwidth;
+                let [ar, br, ai, bi] = self.entry(j, j2, true, with_d);
+                for (r, c, v) in [
+                    (2 * j, 2 * j2, ar),
+                    (2 * j, 2 * j2 + 1, br),
+                    (2 * j + 1, 2 * j2, ai),
+                    (2 * j + 1, 2 * j2 + 1, bi),
+                ] {
+                    triplets.push(faer::sparse::Triplet::new(r, c, v));
+                }
+            }
+        }
+        let sparse = faer::sparse::SparseColMat::<usize, f64>::try_new_from_triplets(
+            2 * f,
+            2 * f,
+            &triplets,
+        )
+        .map_err(|e| AnalysisError::Preconditioner {
+            stage: "assembly",
+            reason: format!("{e:?}"),
+        })?;
+        let preconditioner = sparse.sp_lu().map_err(|e| AnalysisError::Preconditioner {
+            stage: "factorisation",
+            reason: format!("{e:?}"),
+        })?;
+        Ok(Solver::Iterative { preconditioner })
+    }
+}
