@@ -7,7 +7,7 @@ mod common;
 use std::path::PathBuf;
 
 use common::{csv_experiment, names_in, root, run_text, snapshot, temp_dir};
-use ltvid::pipeline::staging::{MARKER, Staging};
+use ltvid::pipeline::staging::{MARKER, OutputKind, Staging};
 use ltvid::pipeline::{ExperimentConfig, run_experiment, write_outputs};
 
 fn example() -> PathBuf {
@@ -52,18 +52,14 @@ fn a_failure_while_staging_leaves_the_previous_run_intact_and_no_staging_folder(
     assert!(before.iter().any(|(n, _)| n == MARKER));
     {
         // A run that fails after staging four files (the "failure on the fifth").
-        let mut staging = Staging::new(&out, &[]).unwrap();
+        let mut staging = Staging::new(&out, &[], OutputKind::Run).unwrap();
         for name in ["data.csv", "coefficients.csv", "poles.csv", "summary.json"] {
             staging.write(name, b"new and partial").unwrap();
         }
         assert!(staging.dir().exists());
     }
     assert_eq!(snapshot(&out), before, "every old file intact");
-    assert_eq!(
-        names_in(&parent),
-        vec![".run.lock", "run"],
-        "no staging left"
-    );
+    assert_eq!(names_in(&parent), vec!["run"], "no staging left");
     std::fs::remove_dir_all(&parent).unwrap();
 }
 
@@ -111,12 +107,12 @@ fn a_swap_cut_between_its_two_renames_is_recovered_by_the_next_run() {
     std::fs::create_dir_all(parent.join(".run.staging-4343")).unwrap();
     std::fs::write(parent.join(".run.staging-4343/data.csv"), b"half").unwrap();
     {
-        let _staging = Staging::new(&out, &[]).unwrap();
+        let _staging = Staging::new(&out, &[], OutputKind::Run).unwrap();
         assert_eq!(snapshot(&out), before, "the previous run is back in place");
     }
-    assert_eq!(names_in(&parent), vec![".run.lock", "run"]);
+    assert_eq!(names_in(&parent), vec!["run"]);
     write_outputs(&run, &out, false).unwrap();
-    assert_eq!(names_in(&parent), vec![".run.lock", "run"]);
+    assert_eq!(names_in(&parent), vec!["run"]);
     std::fs::remove_dir_all(&parent).unwrap();
 }
 
@@ -124,13 +120,16 @@ fn a_swap_cut_between_its_two_renames_is_recovered_by_the_next_run() {
 fn a_second_run_into_a_directory_being_written_fails_naming_it() {
     let parent = temp_dir("locked");
     let out = parent.join("run");
-    let first = Staging::new(&out, &[]).unwrap();
-    let err = Staging::new(&out, &[]).err().unwrap().to_string();
+    let first = Staging::new(&out, &[], OutputKind::Run).unwrap();
+    let err = Staging::new(&out, &[], OutputKind::Run)
+        .err()
+        .unwrap()
+        .to_string();
     assert!(err.contains("another ltvid run is writing to"), "{err}");
     assert!(err.contains("run"), "{err}");
     drop(first);
     assert!(
-        Staging::new(&out, &[]).is_ok(),
+        Staging::new(&out, &[], OutputKind::Run).is_ok(),
         "free again once the first is done"
     );
     std::fs::remove_dir_all(&parent).unwrap();

@@ -302,6 +302,36 @@ impl Default for AnalysisConfig {
 /// The largest `[analysis] lpv_max_harmonics` accepted.
 pub const MAX_LPV_HARMONICS: usize = 20;
 
+/// The longest experiment `name` (bytes): it names the default output directory, and the
+/// staging names derived from that need room.
+pub const MAX_NAME_BYTES: usize = 200;
+
+/// An experiment name usable as a directory name on any system: not empty, no path
+/// separator or control character, not `.` or `..`, at most [`MAX_NAME_BYTES`].
+fn check_name(name: &str) -> Result<(), String> {
+    if name.trim().is_empty() {
+        return Err("is empty: give the experiment a name (it names the default output directory out/<name>)".into());
+    }
+    if let Some(c) = name.chars().find(|c| {
+        matches!(c, '/' | '\\' | ':' | '*' | '?' | '"' | '<' | '>' | '|') || c.is_control()
+    }) {
+        return Err(format!(
+            "`{}` holds {c:?}, which a directory name cannot hold portably (use letters, digits, `-`, `_`, `.`)",
+            name.escape_debug()
+        ));
+    }
+    if name == "." || name == ".." || name != name.trim() {
+        return Err(format!("`{name}` is not usable as a directory name"));
+    }
+    if name.len() > MAX_NAME_BYTES {
+        return Err(format!(
+            "is {} bytes long, above the limit {MAX_NAME_BYTES}",
+            name.len()
+        ));
+    }
+    Ok(())
+}
+
 /// `[output]`.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -367,13 +397,19 @@ impl ExperimentConfig {
             let line = key_line(text, table, key)
                 .map(|l| format!("line {l}: "))
                 .unwrap_or_default();
-            PipelineError::Config(format!("{origin}: {line}[{table}] {key}: {message}"))
+            let table = if table.is_empty() {
+                String::new()
+            } else {
+                format!("[{table}] ")
+            };
+            PipelineError::Config(format!("{origin}: {line}{table}{key}: {message}"))
         })?;
         Ok(config)
     }
 
     /// The checks that need no data: `Err((table, key, message))`.
     fn validate(&self) -> Result<(), (&'static str, &'static str, String)> {
+        check_name(&self.name).map_err(|message| ("", "name", message))?;
         let [f_min, f_max] = self.estimator.band_hz;
         if !(f_min.is_finite() && f_max.is_finite() && f_min > 0.0 && f_min < f_max) {
             return Err((
@@ -449,12 +485,24 @@ impl ExperimentConfig {
         }
     }
 
-    /// The output directory: `[output] dir` relative to the file, or `out/<name>`.
+    /// The output directory: `[output] dir`, else `out/<name>`, both relative to the
+    /// experiment file's directory.
     pub fn output_dir(&self) -> PathBuf {
         match &self.output {
             Some(o) if o.dir.is_absolute() => o.dir.clone(),
             Some(o) => self.base_dir.join(&o.dir),
-            None => PathBuf::from("out").join(&self.name),
+            None => self.base_dir.join("out").join(&self.name),
         }
+    }
+
+    /// Where `simulate` writes without `--out`: the output directory's sibling
+    /// `<dir>-simulated`, so a simulation never replaces a run's results.
+    pub fn simulation_dir(&self) -> PathBuf {
+        let dir = self.output_dir();
+        let name = dir
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_else(|| self.name.clone());
+        dir.with_file_name(format!("{name}-simulated"))
     }
 }

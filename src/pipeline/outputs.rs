@@ -8,7 +8,7 @@ use super::PipelineError;
 use super::figures;
 use super::report::report;
 use super::run::RunOutput;
-pub use super::staging::Staging;
+pub use super::staging::{OutputKind, Staging};
 
 /// A CSV document from a header and rows of numbers (12 significant digits after the point).
 pub fn csv(
@@ -61,7 +61,7 @@ pub fn write_outputs(
     dir: &Path,
     with_figures: bool,
 ) -> Result<(Vec<PathBuf>, f64), PipelineError> {
-    let mut staging = Staging::new(dir, &run.inputs)?;
+    let mut staging = Staging::new(dir, &run.inputs, OutputKind::Run)?;
     staging.write("data.csv", &data_csv(run)?)?;
     if let Some(truth) = &run.truth {
         staging.write("truth.csv", &truth_csv(&run.t, &truth.truth)?)?;

@@ -1,49 +1,114 @@
-//! Run-atomic output directories.
+//! Run-atomic output directories that never delete what ltvid did not write.
 //!
 //! The files of one run are written into a staging directory beside the target,
 //! `<parent>/.<name>.staging-<pid>/`, and the whole directory is swapped into place by
 //! two renames (the previous run to `<parent>/.<name>.previous-<pid>/`, the staging
-//! directory to `<parent>/<name>/`), then the previous run is removed. So the target holds
-//! either the whole previous run or the whole new one, never a mixture, and a run that
-//! writes fewer files leaves none of the old ones behind.
+//! directory to `<parent>/<name>/`), then the previous run's files are removed. So the
+//! target holds either the whole previous run or the whole new one, never a mixture, and
+//! a run that writes fewer files leaves none of the old ones behind.
 //!
+//! - **Manifest.** Every output directory carries [`MARKER`], a JSON [`Manifest`] of every
+//!   file the run wrote (name, size, CRC-32) and of the command that wrote it. A run
+//!   replaces a directory only when it is empty or holds exactly what its manifest lists,
+//!   unchanged, and was written by the same command: a file not in the manifest, a
+//!   changed file, any subdirectory or a missing manifest is refused before any work,
+//!   naming the first such entry. The previous run is removed file by file from its
+//!   manifest (never recursively), the manifest last.
 //! - **Lock.** `<parent>/.<name>.lock` is locked (an advisory lock the system releases when
 //!   the process ends, even when it is killed) from [`Staging::new`] until the staging
-//!   value is dropped; a second run into the same directory fails at once, naming it.
+//!   value is dropped, and then removed; a second run into the same directory fails at
+//!   once, naming it.
 //! - **Recovery.** Under the lock, leftovers of killed runs are cleared first: staging
 //!   directories are removed, and a previous run whose swap was cut between the two
 //!   renames is moved back into place when the target is missing.
-//! - **Safety.** A target that contains an input file (the data or the experiment file),
-//!   or that holds files ltvid did not write, is refused: the swap would delete them. An
-//!   ltvid output directory carries the marker file [`MARKER`].
+//! - **Inputs.** A target that contains an input file (the data or the experiment file) is
+//!   refused: the swap would move it.
 
 use std::fs::{File, OpenOptions, TryLockError};
 use std::path::{Path, PathBuf};
 
+use serde::{Deserialize, Serialize};
+
 use super::PipelineError;
 
-/// The marker file every ltvid output directory carries.
+/// The manifest every ltvid output directory carries.
 pub const MARKER: &str = ".ltvid-output";
 
-/// File names ltvid writes, besides figures (`*.svg`, `*.png`): a directory holding only
-/// these is taken as an ltvid output directory of an older version without [`MARKER`].
-const KNOWN_OUTPUTS: [&str; 12] = [
-    "impedance.csv",
-    "truth_impedance.csv",
-    "data.csv",
-    "truth.csv",
-    "coefficients.csv",
-    "poles.csv",
-    "zeros.csv",
-    "summary.json",
-    "report.md",
-    "multisine.csv",
-    "lines.csv",
-    MARKER,
-];
+/// The longest file name (bytes) most file systems accept.
+const NAME_MAX: usize = 255;
+
+/// The longest name ltvid derives from the target's (`.<name>.previous-<pid>`), less the
+/// target's own name.
+const DERIVED_EXTRA: usize = ".".len() + ".previous-".len() + 10;
+
+/// The longest output directory name: what leaves room for the names derived from it.
+pub const MAX_DIR_NAME_BYTES: usize = NAME_MAX - DERIVED_EXTRA;
+
+/// Which command wrote an output directory: a run's results are never replaced by a
+/// simulation's data (or the other way round).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OutputKind {
+    /// `run` and `reproduce`: a run's results.
+    Run,
+    /// `simulate`: a simulated record and its truth.
+    Simulate,
+    /// `multisine`: a designed multisine.
+    Multisine,
+}
+
+impl OutputKind {
+    fn command(self) -> &'static str {
+        match self {
+            Self::Run => "run",
+            Self::Simulate => "simulate",
+            Self::Multisine => "multisine",
+        }
+    }
+}
+
+/// One file of a manifest.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ManifestEntry {
+    /// File name within the output directory.
+    pub name: String,
+    /// Size in bytes.
+    pub bytes: u64,
+    /// CRC-32 (IEEE) of the content.
+    pub crc32: u32,
+}
+
+/// The content of [`MARKER`]: what one run wrote.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// `ltvid <version>`.
+    pub written_by: String,
+    /// The command that wrote the directory.
+    pub kind: OutputKind,
+    /// Every file written, sorted by name, the manifest itself left out.
+    pub files: Vec<ManifestEntry>,
+}
 
 fn io(what: &str, path: &Path, e: std::io::Error) -> PipelineError {
     PipelineError::Io(format!("cannot {what} {}: {e}", path.display()))
+}
+
+fn refuse(target: &Path, why: String) -> PipelineError {
+    PipelineError::Io(format!(
+        "refusing to write into {}: {why}; choose a new or empty directory (--out or [output] dir)",
+        target.display()
+    ))
+}
+
+/// Size and CRC-32 of the file at `path`.
+fn entry_of(path: &Path, name: String) -> Result<ManifestEntry, PipelineError> {
+    let bytes = std::fs::read(path).map_err(|e| io("read", path, e))?;
+    Ok(ManifestEntry {
+        name,
+        bytes: bytes.len() as u64,
+        crc32: crc32fast::hash(&bytes),
+    })
 }
 
 /// The target as an absolute path, with its parent and its name.
@@ -59,6 +124,13 @@ fn locate(target: &Path) -> Result<(PathBuf, PathBuf, String), PipelineError> {
                 target.display()
             ))
         })?;
+    if name.len() > MAX_DIR_NAME_BYTES {
+        return Err(PipelineError::Io(format!(
+            "the output directory's name `{}...` is {} bytes long, above the limit {MAX_DIR_NAME_BYTES} (room for the staging names derived from it)",
+            name.chars().take(24).collect::<String>(),
+            name.len()
+        )));
+    }
     let parent = absolute
         .parent()
         .map(Path::to_path_buf)
@@ -86,20 +158,124 @@ fn canonical(path: &Path) -> PathBuf {
     out
 }
 
-/// Check, without creating anything, that `target` may receive a run: it is not an input
-/// file nor contains one, and it is missing, empty or an ltvid output directory.
-pub fn check_target(target: &Path, inputs: &[PathBuf]) -> Result<(), PipelineError> {
+/// The manifest of `dir`: `Ok(None)` when it has no [`MARKER`].
+fn read_manifest(dir: &Path) -> Result<Option<Manifest>, PipelineError> {
+    let path = dir.join(MARKER);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(io("read", &path, e)),
+    };
+    serde_json::from_str(&text).map(Some).map_err(|_| {
+        refuse(
+            dir,
+            format!("its {MARKER} is not an ltvid manifest (an older ltvid wrote it, or it was edited), so what it holds cannot be told from a user's files")
+        )
+    })
+}
+
+/// The entries of `dir`, sorted by name.
+fn sorted_entries(dir: &Path) -> Result<Vec<std::fs::DirEntry>, PipelineError> {
+    let mut entries = std::fs::read_dir(dir)
+        .map_err(|e| io("read", dir, e))?
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| io("read", dir, e))?;
+    entries.sort_by_key(|e| e.file_name());
+    Ok(entries)
+}
+
+/// Check that the existing directory `dir` holds exactly what its manifest lists,
+/// unchanged, written by `kind`; returns the manifest (`None` for an empty directory).
+fn check_owned(
+    dir: &Path,
+    shown: &Path,
+    kind: OutputKind,
+) -> Result<Option<Manifest>, PipelineError> {
+    let entries = sorted_entries(dir)?;
+    if entries.is_empty() {
+        return Ok(None);
+    }
+    let Some(manifest) = read_manifest(dir)? else {
+        let first = entries[0].file_name().to_string_lossy().to_string();
+        return Err(refuse(
+            shown,
+            format!("it holds `{first}` and has no {MARKER} manifest, so ltvid did not write it"),
+        ));
+    };
+    if manifest.kind != kind {
+        return Err(refuse(
+            shown,
+            format!(
+                "it holds the output of `{}`, which `{}` would replace",
+                manifest.kind.command(),
+                kind.command()
+            ),
+        ));
+    }
+    for entry in entries {
+        let name = entry.file_name().to_string_lossy().to_string();
+        if name == MARKER {
+            continue;
+        }
+        let file_type = entry
+            .file_type()
+            .map_err(|e| io("read", &entry.path(), e))?;
+        if !file_type.is_file() {
+            return Err(refuse(
+                shown,
+                format!(
+                    "it holds `{name}`, which is not a file ltvid wrote (a directory or a link)"
+                ),
+            ));
+        }
+        let Some(listed) = manifest.files.iter().find(|f| f.name == name) else {
+            return Err(refuse(
+                shown,
+                format!("it holds `{name}`, which ltvid did not write (it is not in {MARKER})"),
+            ));
+        };
+        if entry_of(&entry.path(), name.clone())? != *listed {
+            return Err(refuse(
+                shown,
+                format!("`{name}` was changed after ltvid wrote it"),
+            ));
+        }
+    }
+    Ok(Some(manifest))
+}
+
+/// Check, without creating anything, that `target` may receive the output of `kind`: its
+/// name leaves room for the staging names, it is not an input file nor contains one, and
+/// it is missing, empty or an output of `kind` holding just what its manifest lists.
+pub fn check_target(
+    target: &Path,
+    inputs: &[PathBuf],
+    kind: OutputKind,
+) -> Result<(), PipelineError> {
     let (absolute, _, _) = locate(target)?;
     let target_canonical = canonical(&absolute);
     for input in inputs {
-        let input_canonical = canonical(input);
-        if input_canonical.starts_with(&target_canonical) {
+        if canonical(input).starts_with(&target_canonical) {
             return Err(PipelineError::Io(format!(
                 "the output directory {} contains the input {}: the run would replace it; choose another [output] dir (or --out)",
                 target.display(),
                 input.display()
             )));
         }
+    }
+    let mut ancestor = absolute.as_path();
+    while !ancestor.exists() {
+        match ancestor.parent() {
+            Some(parent) => ancestor = parent,
+            None => break,
+        }
+    }
+    if ancestor != absolute && !ancestor.is_dir() {
+        return Err(PipelineError::Io(format!(
+            "the output directory {} cannot be created: {} is not a directory",
+            target.display(),
+            ancestor.display()
+        )));
     }
     if !absolute.exists() {
         return Ok(());
@@ -110,34 +286,78 @@ pub fn check_target(target: &Path, inputs: &[PathBuf]) -> Result<(), PipelineErr
             target.display()
         )));
     }
-    let entries = std::fs::read_dir(&absolute).map_err(|e| io("read", &absolute, e))?;
-    let mut foreign = None;
-    for entry in entries {
-        let entry = entry.map_err(|e| io("read", &absolute, e))?;
-        let name = entry.file_name().to_string_lossy().to_string();
-        if name == MARKER {
-            return Ok(());
-        }
-        let is_dir = entry.path().is_dir();
-        // `.staging-<pid>/`: what older versions staged inside the target.
-        let known = if is_dir {
-            name.starts_with(".staging-")
-        } else {
-            KNOWN_OUTPUTS.contains(&name.as_str())
-                || name.ends_with(".svg")
-                || name.ends_with(".png")
-        };
-        if !known {
-            foreign.get_or_insert(name);
+    check_owned(&absolute, target, kind).map(|_| ())
+}
+
+/// Remove an output directory of ltvid's file by file from its manifest, the manifest
+/// last, then the directory itself; what is not in the manifest stays, and is named.
+fn remove_run(dir: &Path) -> Result<(), PipelineError> {
+    let files = read_manifest(dir)?.map(|m| m.files).unwrap_or_default();
+    for file in &files {
+        let path = dir.join(&file.name);
+        match std::fs::remove_file(&path) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(io("remove", &path, e)),
         }
     }
-    match foreign {
-        None => Ok(()),
-        Some(name) => Err(PipelineError::Io(format!(
-            "the output directory {} holds `{name}`, which ltvid did not write (no {MARKER} marker): refusing to replace it; choose a new or empty directory",
-            target.display()
-        ))),
+    let marker = dir.join(MARKER);
+    match std::fs::remove_file(&marker) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return Err(io("remove", &marker, e)),
     }
+    std::fs::remove_dir(dir).map_err(|_| {
+        PipelineError::Io(format!(
+            "{} holds files that appeared while ltvid wrote the new run; they were kept there",
+            dir.display()
+        ))
+    })
+}
+
+/// Lock `path` (created when missing), making sure the file locked is the one at `path`
+/// (a run that ends removes its lock file; a second run may have opened it just before).
+fn lock_file(path: &Path, target: &Path) -> Result<File, PipelineError> {
+    for _ in 0..16 {
+        let lock = OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(path)
+            .map_err(|e| io("open the lock file", path, e))?;
+        match lock.try_lock() {
+            Ok(()) => {}
+            Err(TryLockError::WouldBlock) => {
+                return Err(PipelineError::Io(format!(
+                    "another ltvid run is writing to {} (it holds {}): wait for it to finish or choose another output directory",
+                    target.display(),
+                    path.display()
+                )));
+            }
+            Err(TryLockError::Error(e)) => return Err(io("lock", path, e)),
+        }
+        if same_file(&lock, path) {
+            return Ok(lock);
+        }
+    }
+    Err(PipelineError::Io(format!(
+        "cannot lock {}: its lock file keeps being replaced",
+        path.display()
+    )))
+}
+
+#[cfg(unix)]
+fn same_file(file: &File, path: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (file.metadata(), std::fs::metadata(path)) {
+        (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+        _ => false,
+    }
+}
+
+#[cfg(not(unix))]
+fn same_file(_file: &File, path: &Path) -> bool {
+    path.exists()
 }
 
 /// The files of one run, staged beside the target and swapped in by [`Staging::commit`];
@@ -147,7 +367,10 @@ pub struct Staging {
     target: PathBuf,
     parent: PathBuf,
     name: String,
+    kind: OutputKind,
+    inputs: Vec<PathBuf>,
     committed: bool,
+    lock_path: PathBuf,
     /// Held for the lock; released when dropped.
     _lock: File,
 }
@@ -155,58 +378,38 @@ pub struct Staging {
 impl Staging {
     /// Lock `target` (its parent directories are created), clear the leftovers of killed
     /// runs, check it with [`check_target`] against the run's `inputs`, and open an empty
-    /// staging directory holding the [`MARKER`].
-    pub fn new(target: &Path, inputs: &[PathBuf]) -> Result<Self, PipelineError> {
-        check_target(target, inputs)?;
+    /// staging directory.
+    pub fn new(target: &Path, inputs: &[PathBuf], kind: OutputKind) -> Result<Self, PipelineError> {
+        check_target(target, inputs, kind)?;
         let (absolute, parent, name) = locate(target)?;
         std::fs::create_dir_all(&parent).map_err(|e| io("create", &parent, e))?;
         let lock_path = parent.join(format!(".{name}.lock"));
-        let lock = OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&lock_path)
-            .map_err(|e| io("open the lock file", &lock_path, e))?;
-        match lock.try_lock() {
-            Ok(()) => {}
-            Err(TryLockError::WouldBlock) => {
-                return Err(PipelineError::Io(format!(
-                    "another ltvid run is writing to {} (it holds {}): wait for it to finish or choose another output directory",
-                    target.display(),
-                    lock_path.display()
-                )));
-            }
-            Err(TryLockError::Error(e)) => return Err(io("lock", &lock_path, e)),
-        }
+        let lock = lock_file(&lock_path, target)?;
         let staging = Self {
             dir: parent.join(format!(".{name}.staging-{}", std::process::id())),
             target: absolute,
             parent,
             name,
+            kind,
+            inputs: inputs.to_vec(),
             committed: false,
+            lock_path,
             _lock: lock,
         };
         staging.recover()?;
         // Checked again under the lock: a recovered previous run is now the target.
-        check_target(&staging.target, inputs)?;
+        check_target(&staging.target, inputs, kind)?;
         std::fs::create_dir_all(&staging.dir).map_err(|e| io("create", &staging.dir, e))?;
-        let marker = staging.dir.join(MARKER);
-        std::fs::write(
-            &marker,
-            b"written by ltvid; the whole directory is replaced by the next run\n",
-        )
-        .map_err(|e| io("write", &marker, e))?;
         Ok(staging)
     }
 
     /// Remove staging directories of killed runs; move back a previous run whose swap was
-    /// interrupted (the target missing), else remove it.
+    /// interrupted (the target missing), else remove it from its manifest.
     fn recover(&self) -> Result<(), PipelineError> {
         let staging_prefix = format!(".{}.staging-", self.name);
         let previous_prefix = format!(".{}.previous-", self.name);
-        let entries = std::fs::read_dir(&self.parent).map_err(|e| io("read", &self.parent, e))?;
         let mut previous = Vec::new();
-        for entry in entries.flatten() {
+        for entry in sorted_entries(&self.parent)? {
             let name = entry.file_name().to_string_lossy().to_string();
             if name.starts_with(&staging_prefix) {
                 std::fs::remove_dir_all(entry.path())
@@ -215,13 +418,12 @@ impl Staging {
                 previous.push(entry.path());
             }
         }
-        previous.sort();
         for path in previous {
             if !self.target.exists() {
                 std::fs::rename(&path, &self.target)
                     .map_err(|e| io("restore the previous run from", &path, e))?;
             } else {
-                std::fs::remove_dir_all(&path).map_err(|e| io("remove the leftover", &path, e))?;
+                remove_run(&path)?;
             }
         }
         Ok(())
@@ -238,9 +440,31 @@ impl Staging {
         std::fs::write(&path, bytes).map_err(|e| io("write", &path, e))
     }
 
+    /// Write the manifest of every staged file; returns their names.
+    fn write_manifest(&self) -> Result<Vec<String>, PipelineError> {
+        let mut files = Vec::new();
+        for entry in sorted_entries(&self.dir)? {
+            let name = entry.file_name().to_string_lossy().to_string();
+            files.push(entry_of(&entry.path(), name)?);
+        }
+        let names = files.iter().map(|f| f.name.clone()).collect();
+        let manifest = Manifest {
+            written_by: format!("ltvid {}", env!("CARGO_PKG_VERSION")),
+            kind: self.kind,
+            files,
+        };
+        let text = serde_json::to_string_pretty(&manifest).expect("a manifest serialises");
+        let path = self.dir.join(MARKER);
+        std::fs::write(&path, text + "\n").map_err(|e| io("write", &path, e))?;
+        Ok(names)
+    }
+
     /// Swap the staged run into the target; returns the paths of its files (sorted, the
-    /// marker left out).
+    /// manifest left out).
     pub fn commit(mut self) -> Result<Vec<PathBuf>, PipelineError> {
+        let names = self.write_manifest()?;
+        // Checked once more just before the swap: a user may have added a file meanwhile.
+        check_target(&self.target, &self.inputs, self.kind)?;
         let previous = self
             .parent
             .join(format!(".{}.previous-{}", self.name, std::process::id()));
@@ -257,17 +481,9 @@ impl Staging {
         }
         self.committed = true;
         if had_previous {
-            std::fs::remove_dir_all(&previous)
-                .map_err(|e| io("remove the previous run in", &previous, e))?;
+            remove_run(&previous)?;
         }
-        let mut written: Vec<PathBuf> = std::fs::read_dir(&self.target)
-            .map_err(|e| io("read", &self.target, e))?
-            .flatten()
-            .filter(|entry| entry.file_name() != MARKER)
-            .map(|entry| entry.path())
-            .collect();
-        written.sort();
-        Ok(written)
+        Ok(names.iter().map(|n| self.target.join(n)).collect())
     }
 }
 
@@ -276,5 +492,8 @@ impl Drop for Staging {
         if !self.committed {
             let _ = std::fs::remove_dir_all(&self.dir);
         }
+        // Removed while still held: a run that opened it meanwhile sees that the path no
+        // longer names the file it locked, and opens it anew.
+        let _ = std::fs::remove_file(&self.lock_path);
     }
 }

@@ -5,7 +5,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use ltvid_signals::{Multisine, MultisineSpec, crest_factor};
 
-use ltvid::pipeline::outputs::{Staging, csv, names};
+use ltvid::pipeline::outputs::{OutputKind, Staging, csv, names};
 
 /// Read a multisine spec (unknown keys are errors).
 pub fn read_spec(path: &Path) -> Result<MultisineSpec> {
@@ -42,7 +42,7 @@ fn write(
     );
     let n = n as usize;
     let r = multisine.sample(spec.sample_rate_hz, n);
-    let mut staged = Staging::new(out, &[spec_path.to_path_buf()])?;
+    let mut staged = Staging::new(out, &[spec_path.to_path_buf()], OutputKind::Multisine)?;
     staged.write(
         "multisine.csv",
         &csv(

@@ -13,8 +13,14 @@ use ltvid::pipeline::{ExperimentConfig, RunOutput};
 
 use crate::run::{print_summary, run_config, spinner};
 
+/// The repository (the xtask's parent directory).
+fn repository() -> PathBuf {
+    let xtask = Path::new(env!("CARGO_MANIFEST_DIR"));
+    xtask.parent().unwrap_or(xtask).to_path_buf()
+}
+
 fn configs_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs")
+    repository().join("configs")
 }
 
 /// The experiments: the shipped pendulum, joint, noisy pendulum and battery cell, and the
@@ -50,11 +56,16 @@ fn cases(quick: bool) -> Result<Vec<ExperimentConfig>> {
     Ok(cases)
 }
 
+/// `out/` of the repository, where the shipped configs write.
+fn default_out() -> PathBuf {
+    repository().join("out")
+}
+
 /// The output directory of a case: `<out>/<name>`, or its config's `[output] dir`.
 fn output_dir(config: &ExperimentConfig, out: Option<&Path>) -> PathBuf {
     match out {
         Some(o) => o.join(&config.name),
-        None if config.name == "pendulum_large_signal" => PathBuf::from("out").join(&config.name),
+        None if config.name == "pendulum_large_signal" => default_out().join(&config.name),
         None => config.output_dir(),
     }
 }
@@ -65,7 +76,11 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
     let cases = cases(quick)?;
     let dirs: Vec<PathBuf> = cases.iter().map(|c| output_dir(c, out)).collect();
     for (config, dir) in cases.iter().zip(&dirs) {
-        ltvid::pipeline::staging::check_target(dir, &config.inputs())?;
+        ltvid::pipeline::staging::check_target(
+            dir,
+            &config.inputs(),
+            ltvid::pipeline::staging::OutputKind::Run,
+        )?;
     }
     // The experiments run concurrently (each also uses rayon inside).
     let multi = MultiProgress::new();
@@ -97,7 +112,7 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
         "\n## This project vs the paper (reproduce took {:.1} s)\n\n{table}",
         start.elapsed().as_secs_f64()
     );
-    let base = out.map_or_else(|| PathBuf::from("out"), Path::to_path_buf);
+    let base = out.map_or_else(default_out, Path::to_path_buf);
     write_replacing(&base.join("results.md"), &table)?;
     println!("wrote {}", base.join("results.md").display());
     Ok(())

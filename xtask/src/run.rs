@@ -103,7 +103,11 @@ pub fn run(path: &Path, out: Option<&Path>, strict: bool) -> Result<()> {
     let config = ExperimentConfig::read(path)?;
     let dir = out.map_or_else(|| config.output_dir(), Path::to_path_buf);
     // Refused before the work, not after it (the check creates nothing).
-    ltvid::pipeline::staging::check_target(&dir, &config.inputs())?;
+    ltvid::pipeline::staging::check_target(
+        &dir,
+        &config.inputs(),
+        ltvid::pipeline::staging::OutputKind::Run,
+    )?;
     let multi = MultiProgress::new();
     let (run, line) = run_config(&config, &dir, &spinner(&multi, &config.name))?;
     println!("{line}");

@@ -8,9 +8,10 @@ use ltvid::sim::{BatteryRecord, Record, Simulated};
 
 use ltvid::pipeline::ExperimentConfig;
 use ltvid::pipeline::impedance::{ImpedanceGrid, true_response};
-use ltvid::pipeline::outputs::{Staging, csv, names, truth_csv, truth_impedance_csv};
+use ltvid::pipeline::outputs::{OutputKind, Staging, csv, names, truth_csv, truth_impedance_csv};
 
-/// Simulate the experiment of `path`, write into `out` (or the file's output dir).
+/// Simulate the experiment of `path`, write into `out` (or beside the file's output
+/// directory, `<dir>-simulated`: never over a run's results).
 pub fn run(path: &Path, out: Option<&Path>) -> Result<()> {
     let file = ExperimentConfig::read(path)?;
     let experiment = file
@@ -22,8 +23,8 @@ pub fn run(path: &Path, out: Option<&Path>) -> Result<()> {
         .simulate()
         .with_context(|| format!("{}: simulation failed", path.display()))?;
     let elapsed = start.elapsed();
-    let dir = out.map_or_else(|| file.output_dir(), Path::to_path_buf);
-    let mut staged = Staging::new(&dir, &file.inputs())?;
+    let dir = out.map_or_else(|| file.simulation_dir(), Path::to_path_buf);
+    let mut staged = Staging::new(&dir, &file.inputs(), OutputKind::Simulate)?;
     let (detail, truth_file) = match &simulated {
         Simulated::Battery(cell) => {
             stage_battery(&mut staged, cell, experiment.multisine().band_hz)?;

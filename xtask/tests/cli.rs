@@ -110,8 +110,13 @@ fn a_run_failing_after_parsing_creates_no_output_tree() {
 }
 
 /// The deterministic files of a run directory (summary.json carries timings).
+/// The CSV outputs of the run in `dir`, `None` unless all are there with the manifest (the
+/// manifest itself differs between runs: it holds the checksum of summary.json's timings).
 fn fingerprint(dir: &Path) -> Option<Vec<Vec<u8>>> {
-    ["data.csv", "coefficients.csv", "poles.csv", ".ltvid-output"]
+    if !dir.join(".ltvid-output").is_file() {
+        return None;
+    }
+    ["data.csv", "coefficients.csv", "poles.csv"]
         .iter()
         .map(|name| std::fs::read(dir.join(name)).ok())
         .collect()
@@ -272,6 +277,37 @@ fn simulate_into(name: &str, file: &str) -> (PathBuf, PathBuf) {
         .unwrap();
     assert!(status.success(), "xtask simulate {file}");
     (dir, out)
+}
+
+#[test]
+fn simulate_without_out_never_replaces_a_runs_results() {
+    // The experiment and its default output directory (no `[output]`: `out/<name>` beside
+    // the file) in a scratch folder.
+    let dir = scratch("simulate-default");
+    let text = std::fs::read_to_string(repository().join("configs/data/example_source.toml"))
+        .unwrap()
+        .split("[output]")
+        .next()
+        .unwrap()
+        .to_string();
+    let file = dir.join("example.toml");
+    std::fs::write(&file, &text).unwrap();
+    let run_dir = dir.join("out/example_source");
+    std::fs::create_dir_all(&run_dir).unwrap();
+    std::fs::write(run_dir.join("results-i-keep.txt"), b"mine").unwrap();
+    let output = xtask().arg("simulate").arg(&file).output().unwrap();
+    assert!(output.status.success(), "{output:?}");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        stdout.contains("out/example_source-simulated/data.csv"),
+        "{stdout}"
+    );
+    assert!(dir.join("out/example_source-simulated/truth.csv").is_file());
+    assert_eq!(
+        std::fs::read(run_dir.join("results-i-keep.txt")).unwrap(),
+        b"mine"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
