@@ -58,6 +58,10 @@ pub struct DataConfig {
     /// Relative tolerance on the uniformity of the time column (default 1e-6).
     #[serde(default = "default_time_tolerance")]
     pub time_tolerance: f64,
+    /// The field delimiter, one ASCII character (default `,`; `;` or a tab for files
+    /// written with a decimal comma or by spreadsheets).
+    #[serde(default = "default_delimiter")]
+    pub delimiter: char,
     /// Column of the recorded reference of a closed loop `u = C (r - y)` (default none:
     /// the loop is taken as open for the noise model).
     #[serde(default)]
@@ -70,13 +74,29 @@ pub struct DataConfig {
 }
 
 /// `[data] controller`: the word `"estimate"` or a controller table.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(untagged)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum ControllerConfig {
     /// `"estimate"`.
     Word(String),
     /// A given controller.
     Given(Controller),
+}
+
+impl<'de> Deserialize<'de> for ControllerConfig {
+    /// A string is the word; a table is read as a [`Controller`], so that its own error
+    /// (a missing or unknown field, an unknown `kind`) reaches the user.
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        match toml::Value::deserialize(deserializer)? {
+            toml::Value::String(word) => Ok(Self::Word(word)),
+            table @ toml::Value::Table(_) => Controller::deserialize(table)
+                .map(Self::Given)
+                .map_err(|e| D::Error::custom(format!("controller: {}", e.message()))),
+            other => Err(D::Error::custom(format!(
+                "controller: expected \"estimate\" or a table {{ kind = \"digital_pid\" | \"continuous_pid\", p, i, d, ... }}, got `{other}`"
+            ))),
+        }
+    }
 }
 
 fn default_time() -> String {
@@ -90,6 +110,9 @@ fn default_output() -> String {
 }
 fn default_time_tolerance() -> f64 {
     1e-6
+}
+fn default_delimiter() -> char {
+    ','
 }
 
 /// Detrending mode.
@@ -432,6 +455,20 @@ impl ExperimentConfig {
                 format!(
                     "{} is above the limit {MAX_LPV_HARMONICS}",
                     self.analysis.lpv_max_harmonics
+                ),
+            ));
+        }
+        if let Some(data) = &self.data
+            && !(data.delimiter.is_ascii()
+                && !data.delimiter.is_ascii_alphanumeric()
+                && !matches!(data.delimiter, '.' | '-' | '+' | '"'))
+        {
+            return Err((
+                "data",
+                "delimiter",
+                format!(
+                    "{:?} must be one ASCII character that is not a letter or digit, such as ',' ';' or '\\t'",
+                    data.delimiter
                 ),
             ));
         }

@@ -24,26 +24,44 @@ pub struct Measured {
     pub reference: Option<Vec<f64>>,
 }
 
+/// The separators a misread header may hold, named in the message.
+const OTHER_DELIMITERS: [(char, &str); 3] = [(';', ";"), ('\t', "\\t"), ('|', "|")];
+
 /// Read `[data]` from `base_dir`.
 pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, PipelineError> {
     let path = base_dir.join(&config.csv);
     let shown = path.display().to_string();
-    let mut reader = csv::Reader::from_path(&path)
+    let mut reader = csv::ReaderBuilder::new()
+        .delimiter(config.delimiter as u8)
+        .from_path(&path)
         .map_err(|e| PipelineError::Data(format!("{shown}: cannot open: {e}")))?;
-    let headers = reader
-        .headers()
+    // Bytes, not text: a column ltvid does not read may hold any encoding (a Latin-1
+    // comment); the columns it reads are numbers, checked field by field.
+    let headers: Vec<String> = reader
+        .byte_headers()
         .map_err(|e| PipelineError::Data(format!("{shown}: cannot read the header: {e}")))?
-        .clone();
+        .iter()
+        .map(|h| String::from_utf8_lossy(h).trim().to_string())
+        .collect();
     let column = |name: &str, key: &str| -> Result<usize, PipelineError> {
-        headers
-            .iter()
-            .position(|h| h.trim() == name)
-            .ok_or_else(|| {
-                PipelineError::Data(format!(
-                    "{shown}: no column `{name}` (data.{key}); the header has: {}",
-                    headers.iter().collect::<Vec<_>>().join(", ")
-                ))
-            })
+        let found: Vec<usize> = (0..headers.len()).filter(|&i| headers[i] == name).collect();
+        match found[..] {
+            [index] => Ok(index),
+            [] => Err(PipelineError::Data(format!(
+                "{shown}: no column `{name}` (data.{key}); the header has: {}{}",
+                headers.join(", "),
+                delimiter_hint(&headers, config.delimiter)
+            ))),
+            _ => Err(PipelineError::Data(format!(
+                "{shown}: the header names `{name}` (data.{key}) {} times (columns {}): rename the columns so that each name is used once",
+                found.len(),
+                found
+                    .iter()
+                    .map(|i| (i + 1).to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))),
+        }
     };
     // (column name, its [data] key) of every signal read, the reference last when given.
     let mut wanted: Vec<(&str, &str)> = vec![
@@ -88,6 +106,23 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
     })
 }
 
+/// When the header is one field holding another separator: say which, and the key.
+fn delimiter_hint(headers: &[String], delimiter: char) -> String {
+    let [only] = headers else {
+        return String::new();
+    };
+    OTHER_DELIMITERS
+        .iter()
+        .find(|(c, _)| *c != delimiter && only.contains(*c))
+        .map(|(_, shown)| {
+            format!(
+                " (one field: the file seems separated by `{shown}`, not `{}`; set [data] delimiter = \"{shown}\")",
+                delimiter.escape_default()
+            )
+        })
+        .unwrap_or_default()
+}
+
 /// Every step of `t` equal to the median step within `tolerance` (relative) plus the time
 /// stamps' own rounding, or an error naming the line.
 fn check_uniform_time(t: &[f64], tolerance: f64, shown: &str) -> Result<(), PipelineError> {
@@ -99,6 +134,14 @@ fn check_uniform_time(t: &[f64], tolerance: f64, shown: &str) -> Result<(), Pipe
     let mut steps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
     steps.sort_by(f64::total_cmp);
     let median = steps[steps.len() / 2];
+    if let Some(i) = t.windows(2).position(|w| w[1] <= w[0]) {
+        return Err(PipelineError::Data(format!(
+            "{shown}: line {}: the time {} s is not after the previous row's {} s: the rows are out of order or repeated (sort the file by time, without duplicates)",
+            i + 3,
+            t[i + 1],
+            t[i]
+        )));
+    }
     if median.is_nan() || median <= 0.0 {
         return Err(PipelineError::Data(format!(
             "{shown}: the time column does not increase"
@@ -132,12 +175,12 @@ fn read_columns(
     shown: &str,
 ) -> Result<Vec<Vec<f64>>, PipelineError> {
     let mut columns: Vec<Vec<f64>> = vec![Vec::new(); indices.len()];
-    for (row, record) in reader.records().enumerate() {
+    for (row, record) in reader.byte_records().enumerate() {
         let line = row + 2; // 1-based, after the header
         let record =
             record.map_err(|e| PipelineError::Data(format!("{shown}: line {line}: {e}")))?;
         for (k, c) in indices.iter().enumerate() {
-            let field = record.get(*c).unwrap_or("");
+            let field = String::from_utf8_lossy(record.get(*c).unwrap_or(b""));
             let value: f64 = field.trim().parse().map_err(|_| {
                 PipelineError::Data(format!(
                     "{shown}: line {line}, column `{}`: `{field}` is not a number",

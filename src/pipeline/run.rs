@@ -221,7 +221,10 @@ fn with_cause(error: PipelineError, warnings: &[Warning]) -> PipelineError {
         .filter(|w| {
             matches!(
                 w.code,
-                "input_not_exciting" | "input_equals_output" | "unstable_growth"
+                "input_not_exciting"
+                    | "input_equals_output"
+                    | "unstable_growth"
+                    | "length_scale_short"
             )
         })
         .map(|w| w.message.as_str())
@@ -273,7 +276,11 @@ fn estimate_stage(
     ));
     estimator(config, noise_path.feedback.clone())?
         .fit(u_used, y_used, loaded.ts)
-        .map_err(|source| estimation_error(source, warnings))
+        .map_err(|source| {
+            let mut causes = warnings.clone();
+            causes.extend(warnings::on_estimation_failure(config));
+            estimation_error(source, &causes)
+        })
 }
 
 /// Run one experiment; `stage` is called with each stage's name as it starts.

@@ -76,6 +76,29 @@ pub fn on_settings(config: &ExperimentConfig) -> Vec<Warning> {
     out
 }
 
+/// `length_scale_short` for the length scale `length_scale_s`, with some coefficient varying
+/// or the smooth term on.
+fn length_scale_short(config: &ExperimentConfig, length_scale_s: f64) -> Option<Warning> {
+    let varies = !config.model.varying.is_empty() || config.estimator.smooth_term;
+    let product = length_scale_s * config.estimator.band_hz[0];
+    (varies && product < SHORT_LENGTH_SCALE).then(|| Warning::new(
+        "length_scale_short",
+        format!("the length scale {length_scale_s:.4} s times the band's lower edge {} Hz is {product:.3}, below {SHORT_LENGTH_SCALE}: the coefficients can follow the excitation instead of the setpoint; lengthen length_scale_s or raise the band's lower edge",
+            config.estimator.band_hz[0]),
+    ))
+}
+
+/// The settings that explain a failed estimation: a fixed `length_scale_s` short enough for
+/// the coefficients to follow the excitation (the regressors are then collinear).
+pub fn on_estimation_failure(config: &ExperimentConfig) -> Vec<Warning> {
+    match config.estimator.length_scale_s {
+        super::config::AutoOr::Value(length_scale_s) => length_scale_short(config, length_scale_s)
+            .into_iter()
+            .collect(),
+        super::config::AutoOr::Auto => Vec::new(),
+    }
+}
+
 /// Warnings on the signals given to the estimator: `u`, `y` as recorded and as used
 /// (detrended in small-signal mode), sampled at `ts`.
 pub fn on_signals(
@@ -245,15 +268,7 @@ fn problem_warnings(view: &ResultView) -> Vec<Warning> {
     let mut out = Vec::new();
     let d = &view.estimate.diagnostics;
     let config = view.config;
-    let varies = !config.model.varying.is_empty() || config.estimator.smooth_term;
-    let product = d.length_scale_s * config.estimator.band_hz[0];
-    if varies && product < SHORT_LENGTH_SCALE {
-        out.push(Warning::new(
-            "length_scale_short",
-            format!("the length scale {:.4} s times the band's lower edge {} Hz is {product:.3}, below {SHORT_LENGTH_SCALE}: the coefficients can follow the excitation instead of the setpoint; lengthen length_scale_s or raise the band's lower edge",
-                d.length_scale_s, config.estimator.band_hz[0]),
-        ));
-    }
+    out.extend(length_scale_short(config, d.length_scale_s));
     let equations = 2.0 * d.bins.len() as f64;
     if equations < EQUATIONS_PER_UNKNOWN * d.unknowns as f64 {
         out.push(Warning::new(

@@ -280,6 +280,21 @@ fn simulate_into(name: &str, file: &str) -> (PathBuf, PathBuf) {
 }
 
 #[test]
+fn an_estimation_failure_says_each_sentence_once() {
+    let dir = scratch("once");
+    let file = experiment(&dir, "short", &dir.join("o"), "length_scale_s = 2.0", false);
+    let output = run(&file, false);
+    assert_eq!(output.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    for sentence in ["length_scale_s", "singular or numerically rank deficient"] {
+        assert_eq!(stderr.matches(sentence).count(), 1, "{sentence}: {stderr}");
+    }
+    assert!(!dir.join("o").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn simulate_without_out_never_replaces_a_runs_results() {
     // The experiment and its default output directory (no `[output]`: `out/<name>` beside
     // the file) in a scratch folder.

@@ -1,0 +1,141 @@
+//! The messages a user meets on bad input, each checked whole: it names the problem, the
+//! key or the column, and what to do, once.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{csv_experiment, run_text, temp_dir};
+
+/// The shipped example's lines (header first).
+fn example_lines() -> Vec<String> {
+    std::fs::read_to_string(common::root().join("configs/data/example.csv"))
+        .unwrap()
+        .lines()
+        .map(String::from)
+        .collect()
+}
+
+/// Write `lines` as `name` in a scratch directory; the run's error on it.
+fn error_on(name: &str, bytes: &[u8], edit: impl Fn(String) -> String) -> (String, PathBuf) {
+    let dir = temp_dir(name);
+    let csv = dir.join(format!("{name}.csv"));
+    std::fs::write(&csv, bytes).unwrap();
+    let text = csv_experiment(&csv, &dir.join("out"), edit);
+    let err = run_text(&text).err().unwrap_or_else(|| "no error".into());
+    (err, csv)
+}
+
+fn joined(lines: &[String]) -> Vec<u8> {
+    (lines.join("\n") + "\n").into_bytes()
+}
+
+#[test]
+fn a_semicolon_separated_file_names_the_delimiter_and_the_key() {
+    let lines: Vec<String> = example_lines()
+        .iter()
+        .map(|l| l.replace(',', ";"))
+        .collect();
+    let (err, csv) = error_on("semicolon", &joined(&lines), |t| t);
+    assert_eq!(
+        err,
+        format!(
+            "{}: no column `t` (data.time); the header has: t;u;y;r (one field: the file seems separated by `;`, not `,`; set [data] delimiter = \";\")",
+            csv.display()
+        )
+    );
+    // And with the key set, the file is read.
+    let (err, _) = error_on("semicolon-set", &joined(&lines), |t| {
+        t.replace("[data]\n", "[data]\ndelimiter = \";\"\n")
+    });
+    assert_eq!(err, "no error");
+}
+
+#[test]
+fn two_columns_with_the_same_name_are_refused() {
+    let mut lines = example_lines();
+    lines[0] = "t,u,y,y".into();
+    let (err, csv) = error_on("duplicate", &joined(&lines), |t| t);
+    assert_eq!(
+        err,
+        format!(
+            "{}: the header names `y` (data.output) 2 times (columns 3, 4): rename the columns so that each name is used once",
+            csv.display()
+        )
+    );
+}
+
+#[test]
+fn two_swapped_rows_are_out_of_order_not_missing() {
+    let mut lines = example_lines();
+    lines.swap(100, 101); // data rows at lines 101 and 102 of the file
+    let (err, csv) = error_on("swapped", &joined(&lines), |t| t);
+    assert_eq!(
+        err,
+        format!(
+            "{}: line 102: the time 4.95 s is not after the previous row's 5 s: the rows are out of order or repeated (sort the file by time, without duplicates)",
+            csv.display()
+        )
+    );
+}
+
+#[test]
+fn a_latin1_character_in_a_column_not_read_is_accepted() {
+    let mut bytes = b"t,u,y,r,comment\n".to_vec();
+    for line in &example_lines()[1..] {
+        bytes.extend_from_slice(line.as_bytes());
+        bytes.extend_from_slice(b",caf\xe9\n"); // "café" in Latin-1
+    }
+    let (err, _) = error_on("latin1", &bytes, |t| t);
+    assert_eq!(err, "no error");
+}
+
+#[test]
+fn a_bad_controller_table_names_the_field() {
+    let cases = [
+        (
+            "{ kind = \"digital_pid\", p = 1.0, i = 2.0 }",
+            "controller: missing field `d`",
+        ),
+        (
+            "{ kind = \"digital_pid\", p = 1.0, i = 2.0, d = 0.1, derivative_filter_hz = 5.0, delay_samples = 0, gain = 3 }",
+            "controller: unknown field `gain`, expected one of `p`, `i`, `d`, `derivative_filter_hz`, `delay_samples`",
+        ),
+        (
+            "{ kind = \"pid\", p = 1.0 }",
+            "controller: unknown variant `pid`, expected `continuous_pid` or `digital_pid`",
+        ),
+        (
+            "3",
+            "controller: expected \"estimate\" or a table { kind = \"digital_pid\" | \"continuous_pid\", p, i, d, ... }, got `3`",
+        ),
+    ];
+    for (table, expected) in cases {
+        let text = csv_experiment(Path::new("x.csv"), Path::new("out"), |t| {
+            t.replace(
+                "[data]\n",
+                &format!("[data]\nreference = \"r\"\ncontroller = {table}\n"),
+            )
+        });
+        let err = common::parse(&text).unwrap_err();
+        assert_eq!(
+            err,
+            format!("case.toml: line 4, column 14: {expected}"),
+            "{table}"
+        );
+    }
+}
+
+#[test]
+fn a_short_length_scale_that_makes_the_problem_singular_is_named() {
+    let lines = example_lines();
+    let (err, _) = error_on("short-scale", &joined(&lines), |t| {
+        t.replace("length_scale_s = 40.0", "length_scale_s = 2.0")
+    });
+    assert!(
+        err.starts_with(
+            "estimation failed: the length scale 2.0000 s times the band's lower edge 0.02 Hz is 0.040, below 0.5: the coefficients can follow the excitation instead of the setpoint; lengthen length_scale_s or raise the band's lower edge (the least-squares problem is singular"
+        ),
+        "{err}"
+    );
+}
