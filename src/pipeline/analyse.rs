@@ -4,8 +4,8 @@
 use num_complex::Complex64;
 
 use ltvid_analysis::{
-    Boundary, LpvFit, PoleTracks, Simulator, band_pass, fit_fourier, fit_on_band, fit_polynomial,
-    frozen_poles, frozen_zeros,
+    AnalysisError, Boundary, LpvFit, PoleTracks, Simulator, band_pass, fit_fourier, fit_on_band,
+    fit_polynomial, frozen_poles, frozen_zeros,
 };
 use ltvid_estimator::LtvEstimate;
 
@@ -22,7 +22,10 @@ pub(crate) struct Analysed {
     pub(crate) zeros: Vec<Vec<Complex64>>,
     pub(crate) fit_estimation: Option<f64>,
     pub(crate) fit_validation: Option<f64>,
+    /// Band-passed measured output and simulated output (empty when not simulated).
     pub(crate) simulated: (Vec<f64>, Vec<f64>),
+    /// `fit_not_computed` when the simulation was skipped.
+    pub(crate) warnings: Vec<Warning>,
 }
 
 /// Sample indices of the output grid: `points` (at most the record's samples), evenly
@@ -74,18 +77,62 @@ pub(crate) fn analyse(
     } else {
         Vec::new()
     };
+    let measured_band = band_pass(estimate, y_used).map_err(analysis_err)?;
+    let (fits, warning) = match simulation_fits(config, estimate, (u_used, y_used)) {
+        Ok(fits) => (fits, None),
+        Err(PipelineError::Analysis {
+            source: source @ AnalysisError::SimulationTooLarge { .. },
+            ..
+        }) => (
+            SimulationFits {
+                estimation: None,
+                validation: None,
+                output: Vec::new(),
+            },
+            Some(Warning {
+                code: "fit_not_computed",
+                message: format!("{source}; the coefficients and poles are unaffected"),
+            }),
+        ),
+        Err(other) => return Err(other),
+    };
+    Ok(Analysed {
+        grid,
+        coefficients,
+        poles,
+        zeros,
+        fit_estimation: fits.estimation,
+        fit_validation: fits.validation,
+        simulated: (measured_band, fits.output),
+        warnings: warning.into_iter().collect(),
+    })
+}
+
+/// The frequency-domain simulation's fits and the simulated output (estimation record).
+struct SimulationFits {
+    estimation: Option<f64>,
+    validation: Option<f64>,
+    output: Vec<f64>,
+}
+
+/// Simulate the estimation record (and, simulated experiments, a validation record with
+/// another multisine realisation) and measure the fits.
+fn simulation_fits(
+    config: &ExperimentConfig,
+    estimate: &LtvEstimate,
+    (u_used, y_used): (&[f64], &[f64]),
+) -> Result<SimulationFits, PipelineError> {
     let simulator = Simulator::new(estimate).map_err(analysis_err)?;
     let simulation = simulator
         .simulate(u_used, Boundary::FromEstimate)
         .map_err(analysis_err)?;
     let small_signal = config.detrend.mode == DetrendMode::SmallSignal;
-    let fit_estimation = if small_signal {
+    let estimation = if small_signal {
         Some(fit_on_band(estimate, y_used, &simulation).map_err(analysis_err)?)
     } else {
         None
     };
-    let measured_band = band_pass(estimate, y_used).map_err(analysis_err)?;
-    let fit_validation = match (&config.simulate, config.analysis.validation && small_signal) {
+    let validation = match (&config.simulate, config.analysis.validation && small_signal) {
         (Some(experiment), true) => {
             let mut other = experiment.clone();
             let spec = other.multisine_mut();
@@ -105,14 +152,10 @@ pub(crate) fn analyse(
         }
         _ => None,
     };
-    Ok(Analysed {
-        grid,
-        coefficients,
-        poles,
-        zeros,
-        fit_estimation,
-        fit_validation,
-        simulated: (measured_band, simulation.output),
+    Ok(SimulationFits {
+        estimation,
+        validation,
+        output: simulation.output,
     })
 }
 

@@ -321,6 +321,9 @@ impl<'a> Context<'a> {
             Panel {
                 title: match run.fit_estimation {
                     Some(fit) => format!("Detrended output: measured and simulated (fit {fit:.3})"),
+                    None if simulated.is_empty() => {
+                        "Detrended output: measured (the simulation was not computed)".into()
+                    }
                     None => "Output: measured and simulated (large-signal mode)".into(),
                 },
                 x_label: "time (s)".into(),

@@ -141,6 +141,12 @@ fn fits(s: &mut String, run: &RunOutput) {
                 "\n## Fit (paper's eq. 21, on the band)\n\n- estimation record: {fit:.4}"
             );
         }
+        None if run.simulated.1.is_empty() => {
+            let _ = writeln!(
+                s,
+                "\n## Fit\n\nNot computed: the frequency-domain simulation was skipped (warning `fit_not_computed` above says why)."
+            );
+        }
         None => {
             let _ = writeln!(
                 s,

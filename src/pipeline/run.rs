@@ -319,8 +319,9 @@ pub fn run_experiment(
 
     stage("analyse");
     let grid = output_grid(config, n, &mut warnings);
-    let analysed = analyse(config, &estimate, (&u_used, &y_used), grid, ts)
+    let mut analysed = analyse(config, &estimate, (&u_used, &y_used), grid, ts)
         .map_err(|e| with_cause(e, &warnings))?;
+    warnings.append(&mut analysed.warnings);
     let errors = loaded
         .truth
         .as_ref()

@@ -63,6 +63,7 @@ pub(crate) fn print_summary(run: &RunOutput) {
     }
     match run.fit_estimation {
         Some(fit) => print!("  fit {fit:.4} (estimation)"),
+        None if run.simulated.1.is_empty() => print!("  fit not computed (fit_not_computed)"),
         None => print!("  fit not computed (large-signal mode)"),
     }
     if let Some(v) = run.fit_validation {

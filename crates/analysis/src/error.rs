@@ -63,6 +63,22 @@ pub enum AnalysisError {
         /// What faer said.
         reason: String,
     },
+    /// GMRES did not converge and the dense fallback would exceed [`crate::MAX_DENSE_BINS`].
+    #[error(
+        "the frequency-domain simulation did not converge (GMRES: relative residual {residual:.1e} after {iterations} operator products) and its dense fallback of {bins} bins is above the limit {limit} bins ({gib:.1} GiB of memory); the fit is not computed"
+    )]
+    SimulationTooLarge {
+        /// Bins of the band.
+        bins: usize,
+        /// [`crate::MAX_DENSE_BINS`].
+        limit: usize,
+        /// GMRES operator products done.
+        iterations: usize,
+        /// GMRES's final relative residual (NaN when the dense method was asked for).
+        residual: f64,
+        /// Memory the dense system would take, GiB.
+        gib: f64,
+    },
     /// The frequency-domain simulation system is singular.
     #[error("the frequency-domain simulation system is singular")]
     SimulationSingular,

@@ -52,5 +52,6 @@ pub use misfit::{MisfitMap, misfit_map};
 pub use poles::{PoleTracks, frozen_poles, frozen_zeros, polynomial_roots, root_std, track_roots};
 pub use response::{FrozenValue, frozen_response};
 pub use simulate::{
-    Boundary, Method, Simulation, Simulator, band_pass, fit_boundary, fit_on_band, simulate_output,
+    Boundary, MAX_DENSE_BINS, Method, Simulation, Simulator, band_pass, fit_boundary, fit_on_band,
+    simulate_output,
 };

@@ -77,6 +77,23 @@ pub fn band_pass(estimate: &LtvEstimate, x: &[f64]) -> Result<Vec<f64>> {
     Ok(plan.inverse(&band))
 }
 
+/// The most bins of a dense simulation system (`2F x 2F` reals: 128 MiB at this bound,
+/// factored in place): beyond it, a GMRES that does not converge ends in
+/// [`AnalysisError::SimulationTooLarge`] instead of a dense fallback (a record of 10^4 s
+/// over [0.01, 4] Hz has 40 000 bins: 51 GB dense).
+pub const MAX_DENSE_BINS: usize = 2048;
+
+/// [`AnalysisError::SimulationTooLarge`] for `bins` bins after GMRES's `report`.
+fn too_large(bins: usize, iterations: usize, residual: f64) -> AnalysisError {
+    AnalysisError::SimulationTooLarge {
+        bins,
+        limit: MAX_DENSE_BINS,
+        iterations,
+        residual,
+        gib: (2.0 * bins as f64).powi(2) * 8.0 / (1u64 << 30) as f64,
+    }
+}
+
 /// How [`Simulator`] solves the band system.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Method {
@@ -132,6 +149,9 @@ impl<'a> Simulator<'a> {
             n: estimate.samples(),
         };
         let solver = match method {
+            Method::Dense if system.bins.len() > MAX_DENSE_BINS => {
+                return Err(too_large(system.bins.len(), 0, f64::NAN));
+            }
             Method::Dense => system.dense(),
             Method::Iterative { bandwidth, .. } => system.banded_lu(bandwidth)?,
         };
@@ -225,6 +245,8 @@ impl<'a> Simulator<'a> {
                 if report.converged {
                     iterations = Some(report.iterations);
                     x
+                } else if f > MAX_DENSE_BINS {
+                    return Err(too_large(f, report.iterations, report.relative_residual));
                 } else {
                     // Fall back to the dense solve (correct, slower).
                     return Simulator::with_method(estimate, Method::Dense)?.simulate(u, boundary);

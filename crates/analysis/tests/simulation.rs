@@ -205,3 +205,60 @@ fn frozen_poles_of_the_pendulum_estimate_follow_the_truth() {
         }
     }
 }
+
+#[test]
+fn a_band_system_above_the_dense_bound_is_refused_not_allocated() {
+    // 1200 s at 20 Hz over [0.05, 4] Hz: 4741 bins, 2.7 GiB dense, above MAX_DENSE_BINS.
+    let a1 = |_t: f64| 3.0;
+    let a0 = |t: f64| 40.0 + 20.0 * (2.0 * PI * t / 600.0).cos();
+    let ode = LtvOde {
+        a2: 1.0,
+        a1: &a1,
+        a0: &a0,
+        pid: None,
+    };
+    let (n, ts) = (24_000, 0.05);
+    let signal = multisine(40.0, [0.05, 4.0], 1.0, LineSelection::All, None, 1);
+    let (u, y) = simulate_ltv(&ode, &signal, n, ts, 4).unwrap();
+    let estimate = LtvEstimator::builder()
+        .orders(2, 0)
+        .varying(["a0"])
+        .band_hz(0.05, 4.0)
+        .length_scale_s(100.0)
+        .iwls(1)
+        .build()
+        .unwrap()
+        .fit(&u, &y, ts)
+        .unwrap();
+    let bins = estimate.diagnostics.bins.len();
+    assert!(bins > ltvid_analysis::MAX_DENSE_BINS, "{bins}");
+    let dense = Simulator::with_method(&estimate, Method::Dense)
+        .err()
+        .unwrap();
+    assert!(
+        matches!(dense, ltvid_analysis::AnalysisError::SimulationTooLarge { bins: b, .. } if b == bins),
+        "{dense}"
+    );
+    // GMRES stopped before converging: an error naming the bound, not a dense fallback.
+    let starved = Method::Iterative {
+        bandwidth: 2,
+        tolerance: 1e-15,
+        max_iterations: 2,
+    };
+    let err = Simulator::with_method(&estimate, starved)
+        .unwrap()
+        .simulate(&u, Boundary::FromEstimate)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains(&format!(
+            "dense fallback of {bins} bins is above the limit 2048 bins"
+        )),
+        "{err}"
+    );
+    // The default GMRES converges on this well-damped model and fits it.
+    let sim = simulate_output(&estimate, &u, Boundary::FromEstimate).unwrap();
+    assert!(sim.iterations.is_some());
+    assert!(fit_on_band(&estimate, &y, &sim).unwrap() > 0.99);
+}

@@ -106,7 +106,12 @@ impl BandSystem<'_> {
     /// sparse-LU-factored: the preconditioner of GMRES.
     pub(super) fn banded_lu(&self, bandwidth: usize) -> Result<Solver> {
         let f = self.bins.len();
-        let mut triplets = Vec::new();
+        // Sized exactly: grown by doubling, the largest record's triplets took twice
+        // their size, and the copy at the last growth three times.
+        let entries: usize = (0..f)
+            .map(|j| 4 * ((j + bandwidth + 1).min(f) - j.saturating_sub(bandwidth)))
+            .sum();
+        let mut triplets = Vec::with_capacity(entries);
         let k_min = self.bins[0];
         for j in 0..f {
             let lo = j.saturating_sub(bandwidth);
