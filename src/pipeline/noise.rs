@@ -1,7 +1,7 @@
 //! The noise path given to the estimator: where the output's sensor noise goes (open loop,
 //! or fed back through a controller that is simulated, given or fitted).
 
-use ltvid_estimator::{Controller, Feedback, estimate_digital_pid};
+use ltvid_estimator::{Controller, Feedback, controller_residual, estimate_digital_pid};
 
 use super::PipelineError;
 use super::config::{ControllerConfig, DataConfig, ExperimentConfig};
@@ -13,8 +13,13 @@ pub struct NoisePath {
     pub feedback: Feedback,
     /// In words, for the report.
     pub description: String,
-    /// With `controller = "estimate"`: `||U - C E|| / ||U||` of the fitted controller.
+    /// With a reference column: `||U - C E|| / ||U||` of the controller, fitted or given,
+    /// against the record (`ltvid_estimator::controller_residual`).
     pub controller_fit_residual: Option<f64>,
+    /// With a reference column: the residual of a PID fitted to `u` from `r` alone, as if
+    /// the output did not enter the loop; well below `controller_fit_residual` when the
+    /// loop is open.
+    pub open_loop_residual: Option<f64>,
     /// Simulated: the true standard deviation of the output's sensor noise.
     pub true_sensor_std: Option<f64>,
 }
@@ -25,6 +30,7 @@ impl NoisePath {
             feedback: Feedback::Open,
             description: description.into(),
             controller_fit_residual: None,
+            open_loop_residual: None,
             true_sensor_std: None,
         }
     }
@@ -34,6 +40,7 @@ impl NoisePath {
             feedback: Feedback::Closed(controller),
             description,
             controller_fit_residual: None,
+            open_loop_residual: None,
             true_sensor_std: None,
         }
     }
@@ -115,13 +122,27 @@ fn measured_noise_path(
     ts: f64,
 ) -> Result<NoisePath, PipelineError> {
     match (&data.controller, reference) {
-        (Some(ControllerConfig::Given(c)), _) => {
+        (Some(ControllerConfig::Given(c)), reference) => {
             c.validate()
                 .map_err(|e| PipelineError::Config(format!("[data] controller: {e}")))?;
-            Ok(NoisePath::closed(
+            let mut path = NoisePath::closed(
                 c.clone(),
                 "closed loop: the controller given in [data]".into(),
-            ))
+            );
+            if let Some(r) = reference {
+                let residual =
+                    controller_residual(c, r, u, y, ts).map_err(PipelineError::Controller)?;
+                if residual > CONTROLLER_CONTRADICTS {
+                    return Err(PipelineError::Config(format!(
+                        "[data] controller contradicts the data: u - C (r - y) keeps {:.0} % of the input's norm (above {:.0} %); check the gains, their signs and units, the kind (digital or continuous), or remove [data] controller to let ltvid fit one",
+                        100.0 * residual,
+                        100.0 * CONTROLLER_CONTRADICTS
+                    )));
+                }
+                path.controller_fit_residual = Some(residual);
+                path.open_loop_residual = Some(open_loop_residual(r, u, y, ts)?);
+            }
+            Ok(path)
         }
         (Some(ControllerConfig::Word(w)), _) if w != "estimate" => Err(PipelineError::Config(
             format!("[data] controller: expected \"estimate\" or a table, got \"{w}\""),
@@ -141,10 +162,22 @@ fn measured_noise_path(
                 ),
             );
             path.controller_fit_residual = Some(fit.relative_residual);
+            path.open_loop_residual = Some(open_loop_residual(r, u, y, ts)?);
             Ok(path)
         }
         (None, None) => Ok(NoisePath::open(
             "open loop (no [data] reference given): sensor noise is not fed back",
         )),
     }
+}
+
+/// A given controller whose relative residual against the record is above this is refused.
+pub const CONTROLLER_CONTRADICTS: f64 = 0.5;
+
+/// The residual of a PID fitted to `u` from `r` alone (the output left out of the loop).
+fn open_loop_residual(r: &[f64], u: &[f64], y: &[f64], ts: f64) -> Result<f64, PipelineError> {
+    let without_output = vec![0.0; y.len()];
+    estimate_digital_pid(r, u, &without_output, ts, 0.5 / ts)
+        .map(|fit| fit.relative_residual)
+        .map_err(PipelineError::Controller)
 }

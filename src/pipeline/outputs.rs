@@ -386,6 +386,7 @@ fn noise_json(run: &RunOutput) -> serde_json::Value {
         "gtls_converged": d.gtls_converged,
         "gtls_last_change": finite(d.gtls_last_change),
         "controller_fit_relative_residual": noise.controller_fit_residual,
+        "open_loop_relative_residual": noise.open_loop_residual,
     })
 }
 

@@ -312,8 +312,18 @@ fn noise_line(run: &RunOutput) -> String {
         }
         _ => "residual (IWLS)",
     };
+    let checked = match (noise.controller_fit_residual, &noise.feedback) {
+        (Some(residual), _) => format!(
+            " The controller against the record: u - C (r - y) keeps {:.2} % of the input's norm.",
+            100.0 * residual
+        ),
+        (None, ltvid_estimator::Feedback::Closed(_)) if run.truth.is_none() => {
+            " The controller is not checked against the data (no [data] reference).".into()
+        }
+        _ => String::new(),
+    };
     format!(
-        "Method: {method}. Bin weighting: {weighting}. Fixed to 1: {}. Noise path: {}.",
+        "Method: {method}. Bin weighting: {weighting}. Fixed to 1: {}. Noise path: {}.{checked}",
         run.estimate.fixed(),
         noise.description
     )

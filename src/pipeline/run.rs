@@ -303,6 +303,7 @@ pub fn run_experiment(
     let mut warnings = warnings::on_settings(config);
     let reference = loaded.reference.as_deref();
     let noise_path = noise_path(config, reference, &loaded.u, &loaded.y, ts)?;
+    warnings.extend(warnings::on_noise_path(&noise_path));
 
     stage("detrend");
     let (u_used, y_used, trends, detrend_terms) = detrend_pair(config, &loaded.u, &loaded.y, ts)?;

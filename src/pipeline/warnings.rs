@@ -76,6 +76,35 @@ pub fn on_settings(config: &ExperimentConfig) -> Vec<Warning> {
     out
 }
 
+/// `controller_mismatch` above this relative residual of the controller against the record.
+pub const CONTROLLER_MISMATCH: f64 = 0.1;
+/// `loop_looks_open` when `r` alone explains `u` with a residual below this fraction of
+/// the closed-loop controller's.
+pub const OPEN_LOOP_RATIO: f64 = 0.5;
+
+/// Warnings on the noise path of measured data with a reference column: a controller that
+/// does not explain `u`, and a loop that looks open.
+pub fn on_noise_path(path: &super::noise::NoisePath) -> Vec<Warning> {
+    let mut out = Vec::new();
+    let Some(residual) = path.controller_fit_residual else {
+        return out;
+    };
+    if let Some(open) = path.open_loop_residual
+        && open < OPEN_LOOP_RATIO * residual
+    {
+        out.push(Warning::new(
+            "loop_looks_open",
+            format!("the reference alone explains the input better (relative residual {open:.2e}) than a controller acting on r - y ({residual:.2e}): the output does not enter the loop; if the experiment is open loop, remove [data] reference (the noise model then takes it as open)"),
+        ));
+    } else if residual > CONTROLLER_MISMATCH {
+        out.push(Warning::new(
+            "controller_mismatch",
+            format!("the controller explains the input poorly: u - C (r - y) keeps {:.0} % of the input's norm (above {:.0} %), so the noise model's feedback path is doubtful; give the controller in [data] controller (a continuous PID is not a digital one), or check the reference column", 100.0 * residual, 100.0 * CONTROLLER_MISMATCH),
+        ));
+    }
+    out
+}
+
 /// `length_scale_short` for the length scale `length_scale_s`, with some coefficient varying
 /// or the smooth term on.
 fn length_scale_short(config: &ExperimentConfig, length_scale_s: f64) -> Option<Warning> {

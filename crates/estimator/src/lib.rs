@@ -110,7 +110,7 @@ pub use builder::{
 pub use builder::{
     HYPER_RANGE, MAX_IWLS_ITERATIONS, MAX_ORDER, MAX_TRANSIENT_TERMS, NOISE_FLOOR_RATIO,
 };
-pub use controller::{Controller, ControllerEstimate, estimate_digital_pid};
+pub use controller::{Controller, ControllerEstimate, controller_residual, estimate_digital_pid};
 pub use error::{EstimatorError, Result};
 pub use estimate::{Diagnostics, LtvEstimate};
 pub use model::{Coefficient, ModelStructure, Side};
