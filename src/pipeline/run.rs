@@ -213,6 +213,35 @@ fn check_record(config: &ExperimentConfig, samples: usize, ts: f64) -> Result<()
     Ok(())
 }
 
+/// The most memory a run may take, estimated before the work ([`estimated_peak_bytes`]).
+pub const MAX_PEAK_MEMORY_BYTES: f64 = 4.0 * (1u64 << 30) as f64;
+
+/// The peak resident memory of a run of `samples` samples whose problem has `size`:
+/// `100 MB + 200 B x samples + 80 B x bins x unknowns`, the pendulum's measured peaks
+/// (GNU `time -v`: 158 MB, 292 MB and 780 MB at 2e5, 10^6 and 10^6 samples with 8 000 x 47,
+/// 4 000 x 32 and 40 000 x 175 bins x unknowns; docs/benchmarks.md) rounded up.
+pub fn estimated_peak_bytes(samples: usize, size: ltvid_estimator::ProblemSize) -> f64 {
+    100e6 + 200.0 * samples as f64 + 80.0 * size.bins as f64 * size.unknowns as f64
+}
+
+/// Refuse, before the work, a record whose estimated peak memory is above the limit.
+fn check_memory(config: &ExperimentConfig, samples: usize, ts: f64) -> Result<(), PipelineError> {
+    let size = estimator(config, Feedback::Open)?
+        .problem_size(samples, ts)
+        .map_err(|e| PipelineError::Config(format!("[estimator] band_hz: {e}")))?;
+    let peak = estimated_peak_bytes(samples, size);
+    if peak > MAX_PEAK_MEMORY_BYTES {
+        return Err(PipelineError::Config(format!(
+            "the record ({samples} samples, {} bins in the band, up to {} unknowns) would take about {:.1} GiB of memory, above the limit {:.0} GiB: shorten the record, narrow the band, or lengthen length_scale_s (fewer basis functions)",
+            size.bins,
+            size.unknowns,
+            peak / (1u64 << 30) as f64,
+            MAX_PEAK_MEMORY_BYTES / (1u64 << 30) as f64
+        )));
+    }
+    Ok(())
+}
+
 /// An error after the signal checks, led by the warnings that explain it (data that cannot
 /// identify the model fails somewhere downstream with a message about that place).
 fn with_cause(error: PipelineError, warnings: &[Warning]) -> PipelineError {
@@ -296,10 +325,17 @@ pub fn run_experiment(
     };
 
     stage("simulate");
+    if let Some(experiment) = &config.simulate {
+        let (samples, ts) = experiment.record_size();
+        if samples >= 2 && ts.is_finite() && ts > 0.0 {
+            check_memory(config, samples, ts)?;
+        }
+    }
     let loaded = load(config)?;
     lap("simulate");
     let (ts, n) = (loaded.ts, loaded.t.len());
     check_record(config, n, ts)?;
+    check_memory(config, n, ts)?;
     let mut warnings = warnings::on_settings(config);
     let reference = loaded.reference.as_deref();
     let noise_path = noise_path(config, reference, &loaded.u, &loaded.y, ts)?;

@@ -18,6 +18,15 @@ use crate::tuning::Tuned;
 /// Times at which the IWLS convergence test compares the coefficient trajectories.
 const TRAJECTORY_POINTS: usize = 200;
 
+/// What [`LtvEstimator::problem_size`] says of a record.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ProblemSize {
+    /// DFT bins in the band.
+    pub bins: usize,
+    /// Unknowns (regressor columns), the largest over the length scales tried.
+    pub unknowns: usize,
+}
+
 impl LtvEstimator {
     fn validate(&self, u: &[f64], y: &[f64], ts: f64) -> Result<()> {
         if u.len() != y.len() {
@@ -40,14 +49,9 @@ impl LtvEstimator {
         Ok(())
     }
 
-    /// Estimate the model from `u`, `y` sampled at `ts` seconds.
-    pub fn fit(&self, u: &[f64], y: &[f64], ts: f64) -> Result<LtvEstimate> {
-        self.validate(u, y, ts)?;
-        let n = u.len();
-        let record_s = n as f64 * ts;
-        let spectra = Spectra::new(n, ts, self.band_hz, self.intersample)?;
-        let bins = spectra.bins.len();
-        let candidates: Vec<f64> = match (
+    /// The length scales tried for a record of `record_s` seconds.
+    fn length_scale_candidates(&self, record_s: f64) -> Vec<f64> {
+        match (
             self.length_scale,
             self.structure.has_varying() || self.smooth_term,
         ) {
@@ -57,7 +61,33 @@ impl LtvEstimator {
                 .map(|d| record_s / d)
                 .collect(),
             (Hyper::Auto, false) => vec![record_s / 5.0],
-        };
+        }
+    }
+
+    /// The size of the problem [`Self::fit`] builds for `samples` samples at `ts`, known
+    /// before any work: the band's bins and the largest number of unknowns over the length
+    /// scales it tries. The regressor columns take `16 x bins x unknowns` bytes.
+    pub fn problem_size(&self, samples: usize, ts: f64) -> Result<ProblemSize> {
+        check_sample_time(ts)?;
+        let bins = ltvid_signals::band_bins(samples, ts, self.band_hz)?.len();
+        let record_s = samples as f64 * ts;
+        let unknowns = self
+            .length_scale_candidates(record_s)
+            .into_iter()
+            .map(|l| self.unknown_count(&self.basis_for(record_s, l)))
+            .max()
+            .unwrap_or(0);
+        Ok(ProblemSize { bins, unknowns })
+    }
+
+    /// Estimate the model from `u`, `y` sampled at `ts` seconds.
+    pub fn fit(&self, u: &[f64], y: &[f64], ts: f64) -> Result<LtvEstimate> {
+        self.validate(u, y, ts)?;
+        let n = u.len();
+        let record_s = n as f64 * ts;
+        let spectra = Spectra::new(n, ts, self.band_hz, self.intersample)?;
+        let bins = spectra.bins.len();
+        let candidates = self.length_scale_candidates(record_s);
         let mut best: Option<(f64, HilbertSe, Problem)> = None;
         let ones = vec![1.0; bins];
         for l in candidates.iter().copied() {

@@ -113,5 +113,6 @@ pub use builder::{
 pub use controller::{Controller, ControllerEstimate, controller_residual, estimate_digital_pid};
 pub use error::{EstimatorError, Result};
 pub use estimate::{Diagnostics, LtvEstimate};
+pub use estimator::ProblemSize;
 pub use model::{Coefficient, ModelStructure, Side};
 pub use spectra::adjoint_leibniz_weights;

@@ -21,8 +21,12 @@
 use faer::Mat;
 use num_complex::Complex64;
 
-use crate::dense::{Cholesky, product, symmetric_eigenvalues};
+use crate::dense::{Cholesky, add_transposed_product, symmetric_eigenvalues};
 use crate::error::{EstimatorError, Result};
+
+/// Bins per block of the real regressor matrix built on the fly (2 x 1024 rows: 2.6 MB at
+/// 160 columns).
+pub(crate) const BLOCK_BINS: usize = 1024;
 
 /// Weighted normal equations of one weight set.
 pub(crate) struct Normal {
@@ -46,16 +50,20 @@ impl Normal {
         let f = w0.len();
         // Real rows (Re, Im of each bin) scaled by sqrt(w0): G0 = A' A and g0 = A' b by
         // faer's matrix products.
+        // Accumulated over blocks of bins, so that the real matrix (2F x P, as large as
+        // the columns themselves) is never built whole.
         let root: Vec<f64> = w0.iter().map(|w| w.sqrt()).collect();
-        let a = Mat::from_fn(2 * f, p, |r, c| {
-            let v = columns[c][r / 2];
-            root[r / 2] * if r % 2 == 0 { v.re } else { v.im }
-        });
-        let bw = Mat::from_fn(2 * f, 1, |r, _| {
-            root[r / 2] * if r % 2 == 0 { b[r / 2].re } else { b[r / 2].im }
-        });
-        let g0 = product(a.transpose(), a.as_ref());
-        let g = product(a.transpose(), bw.as_ref());
+        let mut g0 = Mat::<f64>::zeros(p, p);
+        let mut g = Mat::<f64>::zeros(p, 1);
+        for start in (0..f).step_by(BLOCK_BINS) {
+            let rows = 2 * (f - start).min(BLOCK_BINS);
+            let part =
+                |r: usize, v: Complex64| root[start + r / 2] * if r % 2 == 0 { v.re } else { v.im };
+            let a = Mat::from_fn(rows, p, |r, c| part(r, columns[c][start + r / 2]));
+            let bw = Mat::from_fn(rows, 1, |r, _| part(r, b[start + r / 2]));
+            add_transposed_product(&mut g0, a.as_ref(), a.as_ref());
+            add_transposed_product(&mut g, a.as_ref(), bw.as_ref());
+        }
         let rhs: Vec<f64> = (0..p).map(|i| g[(i, 0)]).collect();
         let b0 = b.iter().zip(w0).map(|(y, w)| w * y.norm_sqr()).sum();
         let mut scale = Vec::with_capacity(p);

@@ -158,6 +158,17 @@ impl Experiment {
         })
     }
 
+    /// The record the simulation will write, known before it runs: `(samples, ts)`,
+    /// `samples = round(duration_s x sample_rate_hz)`.
+    pub fn record_size(&self) -> (usize, f64) {
+        let (duration_s, rate) = match self {
+            Experiment::Pendulum(e) => (e.duration_s, e.sample_rate_hz),
+            Experiment::RrrJoint(e) => (e.duration_s, e.sample_rate_hz),
+            Experiment::Battery(e) => (e.duration_s, e.sample_rate_hz),
+        };
+        ((duration_s * rate).round().max(0.0) as usize, 1.0 / rate)
+    }
+
     /// The multisine spec of the experiment.
     pub fn multisine(&self) -> &ltvid_signals::MultisineSpec {
         match self {

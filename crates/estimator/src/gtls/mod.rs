@@ -40,7 +40,7 @@ use crate::error::{EstimatorError, Result};
 use crate::problem::{
     Problem, coefficient_trajectories, largest_change, local_mean, output_error_weights, residuals,
 };
-use crate::solve::{Normal, scaled_condition, solve_spd, spd_inverse};
+use crate::solve::{BLOCK_BINS, Normal, scaled_condition, solve_spd, spd_inverse};
 use crate::spectra::Spectra;
 
 mod prior;
@@ -88,9 +88,6 @@ pub(crate) struct Gtls<'a> {
     loop_gain_factor: Vec<Complex64>,
     /// Number of `(side, power)` pairs: `na + 1 + nb + 1`.
     pairs: usize,
-    /// Real and imaginary parts of the columns (bins x P), for the leverage of every pass.
-    columns_re: Mat<f64>,
-    columns_im: Mat<f64>,
 }
 
 /// One GTLS solve: the noise level `lambda` and `H = G0 + S^-1 - lambda G_AA`.
@@ -139,7 +136,6 @@ impl<'a> Gtls<'a> {
                 .map(|(s, f)| f * c.response(s.im, spectra.ts))
                 .collect(),
         };
-        let (bins, p) = (spectra.jw.len(), problem.columns.len());
         Self {
             estimator,
             spectra,
@@ -151,8 +147,6 @@ impl<'a> Gtls<'a> {
             terms,
             loop_gain_factor,
             pairs: structure.na + structure.nb + 2,
-            columns_re: Mat::from_fn(bins, p, |k, c| problem.columns[c][k].re),
-            columns_im: Mat::from_fn(bins, p, |k, c| problem.columns[c][k].im),
         }
     }
 
@@ -169,19 +163,26 @@ impl<'a> Gtls<'a> {
 
     /// Mean leverage `h_k = (w_k / 2) Re(a_k^H H^-1 a_k)` of each bin's two real rows.
     fn leverage(&self, weights: &[f64], inverse: &Mat<f64>) -> Vec<f64> {
-        let (re, im) = (&self.columns_re, &self.columns_im);
-        let (re_h, im_h) = (
-            product(re.as_ref(), inverse.as_ref()),
-            product(im.as_ref(), inverse.as_ref()),
-        );
-        (0..weights.len())
-            .map(|k| {
-                let quad: f64 = (0..re.ncols())
+        // By blocks of bins: the products with H^-1 are as large as the columns.
+        let columns = &self.problem.columns;
+        let (f, p) = (weights.len(), columns.len());
+        let mut out = Vec::with_capacity(f);
+        for start in (0..f).step_by(BLOCK_BINS) {
+            let rows = (f - start).min(BLOCK_BINS);
+            let re = Mat::from_fn(rows, p, |k, c| columns[c][start + k].re);
+            let im = Mat::from_fn(rows, p, |k, c| columns[c][start + k].im);
+            let (re_h, im_h) = (
+                product(re.as_ref(), inverse.as_ref()),
+                product(im.as_ref(), inverse.as_ref()),
+            );
+            out.extend((0..rows).map(|k| {
+                let quad: f64 = (0..p)
                     .map(|c| re_h[(k, c)] * re[(k, c)] + im_h[(k, c)] * im[(k, c)])
                     .sum();
-                0.5 * weights[k] * quad
-            })
-            .collect()
+                0.5 * weights[start + k] * quad
+            }));
+        }
+        out
     }
 
     /// One GTLS solve at fixed weights: the estimate, `lambda` and `H`.

@@ -5,6 +5,9 @@ use faer::Mat;
 use num_complex::Complex64;
 use rayon::prelude::*;
 
+/// Quadrature nodes summed per parallel block of the Gram matrix.
+const NODES_PER_BLOCK: usize = 64;
+
 use crate::basis::HilbertSe;
 use crate::model::{ModelStructure, Side};
 use crate::problem::{Problem, Unknown};
@@ -236,18 +239,29 @@ impl Gtls<'_> {
             }
             g
         };
-        // The nodes in parallel, summed in their order: a parallel reduce would add them in
-        // an order that depends on the scheduling, and the same record would not give the
-        // same numbers to the last bit.
-        let contributions: Vec<Vec<f64>> = (0..self.nodes.times.len())
-            .into_par_iter()
-            .map(contribution)
-            .collect();
-        let mut total = vec![0.0; size * size];
-        for part in contributions {
+        // Blocks of nodes in parallel, each summed in its order, then the blocks in theirs:
+        // a parallel reduce would add them in an order that depends on the scheduling, and
+        // the same record would not give the same numbers to the last bit. One matrix per
+        // node, kept until the sum, took 1.2 GB on a 10^6-sample record (5 000 nodes).
+        let add = |total: &mut [f64], part: &[f64]| {
             for (x, y) in total.iter_mut().zip(part) {
                 *x += y;
             }
+        };
+        let nodes: Vec<usize> = (0..self.nodes.times.len()).collect();
+        let blocks: Vec<Vec<f64>> = nodes
+            .par_chunks(NODES_PER_BLOCK)
+            .map(|block| {
+                let mut sum = vec![0.0; size * size];
+                for q in block {
+                    add(&mut sum, &contribution(*q));
+                }
+                sum
+            })
+            .collect();
+        let mut total = vec![0.0; size * size];
+        for block in &blocks {
+            add(&mut total, block);
         }
         Mat::from_fn(size, size, |i, j| {
             let (lo, hi) = if i <= j { (i, j) } else { (j, i) };
