@@ -57,8 +57,9 @@ impl Normal {
         let mut g = Mat::<f64>::zeros(p, 1);
         for start in (0..f).step_by(BLOCK_BINS) {
             let rows = 2 * (f - start).min(BLOCK_BINS);
-            let part =
-                |r: usize, v: Complex64| root[start + r / 2] * if r % 2 == 0 { v.re } else { v.im };
+            let part = |r: usize, v: Complex64| {
+                root[start + r / 2] * if r.is_multiple_of(2) { v.re } else { v.im }
+            };
             let a = Mat::from_fn(rows, p, |r, c| part(r, columns[c][start + r / 2]));
             let bw = Mat::from_fn(rows, 1, |r, _| part(r, b[start + r / 2]));
             add_transposed_product(&mut g0, a.as_ref(), a.as_ref());
