@@ -5,7 +5,6 @@ mod common;
 
 use common::root;
 use ltvid::pipeline::ExperimentConfig;
-use ltvid::pipeline::run::{MAX_PEAK_MEMORY_BYTES, estimated_peak_bytes};
 
 #[test]
 fn a_record_too_large_for_memory_is_refused_before_it_is_simulated() {
