@@ -7,7 +7,7 @@ use ltvid_analysis::{
     AnalysisError, Boundary, LpvFit, PoleTracks, Simulator, band_pass, fit_fourier, fit_on_band,
     fit_polynomial, frozen_poles, frozen_zeros,
 };
-use ltvid_estimator::LtvEstimate;
+use ltvid_estimator::{Controller, LtvEstimate};
 
 use super::PipelineError;
 use super::config::{DetrendMode, ExperimentConfig, SchedulingKind};
@@ -22,6 +22,8 @@ pub(crate) struct Analysed {
     pub(crate) zeros: Vec<Vec<Complex64>>,
     pub(crate) fit_estimation: Option<f64>,
     pub(crate) fit_validation: Option<f64>,
+    /// Closed loop: the open-loop simulation's fit on the estimation record.
+    pub(crate) fit_open_loop: Option<f64>,
     /// Band-passed measured output and simulated output (empty when not simulated).
     pub(crate) simulated: (Vec<f64>, Vec<f64>),
     /// `fit_not_computed` when the simulation was skipped.
@@ -56,6 +58,7 @@ pub(crate) fn analyse(
     (u_used, y_used): (&[f64], &[f64]),
     grid: Vec<usize>,
     ts: f64,
+    loop_controller: Option<&Controller>,
 ) -> Result<Analysed, PipelineError> {
     let grid_t: Vec<f64> = grid.iter().map(|i| *i as f64 * ts).collect();
     let mut coefficients = Vec::new();
@@ -78,7 +81,8 @@ pub(crate) fn analyse(
         Vec::new()
     };
     let measured_band = band_pass(estimate, y_used).map_err(analysis_err)?;
-    let (fits, warning) = match simulation_fits(config, estimate, (u_used, y_used)) {
+    let (fits, warning) = match simulation_fits(config, estimate, (u_used, y_used), loop_controller)
+    {
         Ok(fits) => (fits, None),
         Err(PipelineError::Analysis {
             source: source @ AnalysisError::SimulationTooLarge { .. },
@@ -87,6 +91,7 @@ pub(crate) fn analyse(
             SimulationFits {
                 estimation: None,
                 validation: None,
+                open_loop_estimation: None,
                 output: Vec::new(),
             },
             Some(Warning {
@@ -102,6 +107,7 @@ pub(crate) fn analyse(
         poles,
         zeros,
         fit_estimation: fits.estimation,
+        fit_open_loop: fits.open_loop_estimation,
         fit_validation: fits.validation,
         simulated: (measured_band, fits.output),
         warnings: warning.into_iter().collect(),
@@ -112,25 +118,48 @@ pub(crate) fn analyse(
 struct SimulationFits {
     estimation: Option<f64>,
     validation: Option<f64>,
+    /// Closed loop: the open-loop simulation's fit on the estimation record, for
+    /// comparison (it is ill-conditioned where the frozen plant is marginal).
+    open_loop_estimation: Option<f64>,
     output: Vec<f64>,
 }
 
 /// Simulate the estimation record (and, simulated experiments, a validation record with
-/// another multisine realisation) and measure the fits.
+/// another multisine realisation) and measure the fits: through the loop when its
+/// controller is known (`docs/method.md`, "The fit"), else in open loop.
 fn simulation_fits(
     config: &ExperimentConfig,
     estimate: &LtvEstimate,
     (u_used, y_used): (&[f64], &[f64]),
+    loop_controller: Option<&Controller>,
 ) -> Result<SimulationFits, PipelineError> {
-    let simulator = Simulator::new(estimate).map_err(analysis_err)?;
-    let simulation = simulator
-        .simulate(u_used, Boundary::FromEstimate)
-        .map_err(analysis_err)?;
+    let simulator = match loop_controller {
+        Some(c) => Simulator::closed_loop(estimate, c),
+        None => Simulator::new(estimate),
+    }
+    .map_err(analysis_err)?;
+    let simulate = |u: &[f64], y: &[f64], boundary: Boundary<'_>| match loop_controller {
+        Some(_) => simulator.simulate_loop(u, y, boundary),
+        None => simulator.simulate(u, boundary),
+    };
+    let simulation = simulate(u_used, y_used, Boundary::FromEstimate).map_err(analysis_err)?;
     let small_signal = config.detrend.mode == DetrendMode::SmallSignal;
+    let fit = |y: &[f64], simulation: &ltvid_analysis::Simulation| {
+        fit_on_band(estimate, y, simulation).map_err(analysis_err)
+    };
     let estimation = if small_signal {
-        Some(fit_on_band(estimate, y_used, &simulation).map_err(analysis_err)?)
+        Some(fit(y_used, &simulation)?)
     } else {
         None
+    };
+    let open_loop_estimation = match (loop_controller, small_signal) {
+        (Some(_), true) => Some(fit(
+            y_used,
+            &Simulator::new(estimate)
+                .and_then(|open| open.simulate(u_used, Boundary::FromEstimate))
+                .map_err(analysis_err)?,
+        )?),
+        _ => None,
     };
     let validation = match (&config.simulate, config.analysis.validation && small_signal) {
         (Some(experiment), true) => {
@@ -145,16 +174,15 @@ fn simulation_fits(
                 })?;
             let (uv, yv, _, _) =
                 detrend_pair(config, record.input(), record.output(), record.ts())?;
-            let sim = simulator
-                .simulate(&uv, Boundary::FitOn(&yv))
-                .map_err(analysis_err)?;
-            Some(fit_on_band(estimate, &yv, &sim).map_err(analysis_err)?)
+            let sim = simulate(&uv, &yv, Boundary::FitOn(&yv)).map_err(analysis_err)?;
+            Some(fit(&yv, &sim)?)
         }
         _ => None,
     };
     Ok(SimulationFits {
         estimation,
         validation,
+        open_loop_estimation,
         output: simulation.output,
     })
 }

@@ -22,6 +22,10 @@ pub struct NoisePath {
     pub open_loop_residual: Option<f64>,
     /// Simulated: the true standard deviation of the output's sensor noise.
     pub true_sensor_std: Option<f64>,
+    /// The loop's controller `u = C (r - y)` when known (simulated, given, or fitted with
+    /// a relative residual at most `warnings::CONTROLLER_MISMATCH`): the fit is then that
+    /// of the closed-loop simulation (`docs/method.md`, "The fit").
+    pub loop_controller: Option<Controller>,
 }
 
 impl NoisePath {
@@ -32,16 +36,18 @@ impl NoisePath {
             controller_fit_residual: None,
             open_loop_residual: None,
             true_sensor_std: None,
+            loop_controller: None,
         }
     }
 
     fn closed(controller: Controller, description: String) -> Self {
         Self {
-            feedback: Feedback::Closed(controller),
+            feedback: Feedback::Closed(controller.clone()),
             description,
             controller_fit_residual: None,
             open_loop_residual: None,
             true_sensor_std: None,
+            loop_controller: Some(controller),
         }
     }
 }
@@ -81,12 +87,19 @@ fn simulated_noise_path(experiment: &ltvid_sim::Experiment) -> NoisePath {
                 e.noise.output_std,
             )
         }
-        Experiment::Pendulum(e) => (
-            NoisePath::open(
+        Experiment::Pendulum(e) => {
+            let mut path = NoisePath::open(
                 "open loop for the noise: the continuous PID acts on the exact angle and the output noise is added after the loop",
-            ),
-            e.noise.output_std,
-        ),
+            );
+            let c = e.controller;
+            path.loop_controller = Some(Controller::ContinuousPid {
+                p: c.p,
+                i: c.i,
+                d: c.d,
+                derivative_filter_hz: None,
+            });
+            (path, e.noise.output_std)
+        }
         Experiment::RrrJoint(e) => {
             let c = e.controller;
             let controller = Controller::DigitalPid {
@@ -163,6 +176,12 @@ fn measured_noise_path(
             );
             path.controller_fit_residual = Some(fit.relative_residual);
             path.open_loop_residual = Some(open_loop_residual(r, u, y, ts)?);
+            let open = path.open_loop_residual.unwrap_or(f64::INFINITY);
+            if fit.relative_residual > super::warnings::CONTROLLER_MISMATCH
+                || open < super::warnings::OPEN_LOOP_RATIO * fit.relative_residual
+            {
+                path.loop_controller = None;
+            }
             Ok(path)
         }
         (None, None) => Ok(NoisePath::open(

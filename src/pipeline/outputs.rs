@@ -227,7 +227,12 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
     root.insert("coefficients".into(), coefficients);
     root.insert(
         "fit".into(),
-        json!({ "estimation": run.fit_estimation, "validation": run.fit_validation }),
+        json!({
+            "estimation": run.fit_estimation,
+            "validation": run.fit_validation,
+            "simulation": if run.noise_path.loop_controller.is_some() { "closed_loop" } else { "open_loop" },
+            "open_loop_estimation": run.fit_open_loop,
+        }),
     );
     let band = [
         d.bins[0] as f64 / (run.t.len() as f64 * run.ts),

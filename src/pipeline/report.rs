@@ -136,10 +136,21 @@ fn coefficients(s: &mut String, run: &RunOutput) {
 fn fits(s: &mut String, run: &RunOutput) {
     match run.fit_estimation {
         Some(fit) => {
+            let how = if run.noise_path.loop_controller.is_some() {
+                "closed-loop simulation through the controller"
+            } else {
+                "open-loop simulation"
+            };
             let _ = writeln!(
                 s,
-                "\n## Fit (paper's eq. 21, on the band)\n\n- estimation record: {fit:.4}"
+                "\n## Fit (paper's eq. 21, on the band; {how}, docs/method.md)\n\n- estimation record: {fit:.4}"
             );
+            if let Some(open) = run.fit_open_loop {
+                let _ = writeln!(
+                    s,
+                    "- open-loop simulation of the estimation record, for comparison: {open:.4} (ill-conditioned where the frozen plant is marginal or unstable: a small equation error is amplified by 1/A there)"
+                );
+            }
         }
         None if run.simulated.1.is_empty() => {
             let _ = writeln!(

@@ -62,6 +62,9 @@ pub struct RunOutput {
     pub fit_estimation: Option<f64>,
     /// Fit on the validation record.
     pub fit_validation: Option<f64>,
+    /// When the fits are those of the closed-loop simulation: the open-loop simulation's
+    /// fit on the estimation record, for comparison.
+    pub fit_open_loop: Option<f64>,
     /// Band-passed measured output and simulated output (estimation record).
     pub simulated: (Vec<f64>, Vec<f64>),
     /// Errors against the truth.
@@ -326,8 +329,14 @@ pub fn run_experiment(
 
     stage("simulate");
     if let Some(experiment) = &config.simulate {
+        // Only a record the simulator accepts: its own checks name a bad rate or band.
         let (samples, ts) = experiment.record_size();
-        if samples >= 2 && ts.is_finite() && ts > 0.0 {
+        if samples >= 2
+            && ts.is_finite()
+            && ts > 0.0
+            && ltvid_signals::check_band(config.estimator.band_hz, ts).is_ok()
+            && ltvid_signals::check_band(experiment.multisine().band_hz, ts).is_ok()
+        {
             check_memory(config, samples, ts)?;
         }
     }
@@ -356,8 +365,16 @@ pub fn run_experiment(
 
     stage("analyse");
     let grid = output_grid(config, n, &mut warnings);
-    let mut analysed = analyse(config, &estimate, (&u_used, &y_used), grid, ts)
-        .map_err(|e| with_cause(e, &warnings))?;
+    let loop_controller = noise_path.loop_controller.as_ref();
+    let mut analysed = analyse(
+        config,
+        &estimate,
+        (&u_used, &y_used),
+        grid,
+        ts,
+        loop_controller,
+    )
+    .map_err(|e| with_cause(e, &warnings))?;
     warnings.append(&mut analysed.warnings);
     let errors = loaded
         .truth
@@ -398,6 +415,7 @@ pub fn run_experiment(
         zeros: analysed.zeros,
         fit_estimation: analysed.fit_estimation,
         fit_validation: analysed.fit_validation,
+        fit_open_loop: analysed.fit_open_loop,
         simulated: analysed.simulated,
         errors,
         lpv,

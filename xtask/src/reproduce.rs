@@ -211,8 +211,12 @@ fn pendulum_rows(row: &mut Row, p: &RunOutput) {
         "agree",
     );
     row(
-        "pendulum: fit (estimation / validation record)",
-        fits(p, 2),
+        "pendulum: fit through the PID, estimation / validation record (open-loop simulation)",
+        format!(
+            "{} ({:.2})",
+            fits(p, 3),
+            p.fit_open_loop.unwrap_or(f64::NAN)
+        ),
         "-",
     );
 }
@@ -220,8 +224,12 @@ fn pendulum_rows(row: &mut Row, p: &RunOutput) {
 /// The joint stand-in's rows.
 fn joint_rows(row: &mut Row, j: &RunOutput) {
     row(
-        "joint stand-in: fit (estimation / validation)",
-        fits(j, 3),
+        "joint stand-in: fit through the PID, estimation / validation (open-loop simulation)",
+        format!(
+            "{} ({:.2})",
+            fits(j, 3),
+            j.fit_open_loop.unwrap_or(f64::NAN)
+        ),
         "about 0.5 (real robot)",
     );
     row(

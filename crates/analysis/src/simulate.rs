@@ -19,6 +19,11 @@
 //! preconditioner) or by a dense LU with partial pivoting (faer); see [`Method`]. It stays bounded where the frozen model is unstable,
 //! unlike a time-domain simulation.
 //!
+//! In closed loop `u = C (r - y)` with `C` known, [`Simulator::closed_loop`] solves
+//! `A{y_hat} + B{C y_hat} = B{w} - T` with `w = u + C y` (`C r` for the right controller):
+//! the error `(A + B C)^-1 E` stays bounded where the open loop's `A^-1 E` does not (a
+//! frozen integrator, an unstable segment). See `docs/method.md`, "The fit".
+//!
 //! The fit (the paper's eq. 21) is `1 - RMS(y - y_hat) / RMS(y)` on the band, by Parseval
 //! on the band bins.
 
@@ -26,7 +31,9 @@ use faer::Mat;
 use faer::linalg::solvers::Solve;
 use num_complex::Complex64;
 
-use ltvid_estimator::{LtvEstimate, Side};
+use std::f64::consts::PI;
+
+use ltvid_estimator::{Controller, LtvEstimate, Side};
 use ltvid_signals::RealDft;
 
 use crate::error::{AnalysisError, Result, check_finite};
@@ -124,10 +131,15 @@ impl Default for Method {
 
 /// The simulation operator of one estimate, prepared once (assembled and factored, or its
 /// preconditioner factored) and applied to any number of inputs (estimation and validation
-/// records share it).
+/// records share it). In closed loop ([`Simulator::closed_loop`]) the operator is
+/// `A + B C`, with the controller `C` acting on the simulated output.
 pub struct Simulator<'a> {
     estimate: &'a LtvEstimate,
     terms: Vec<Term>,
+    /// Closed loop: the input side's terms and `C(j w_k)` on the band bins.
+    loop_terms: Vec<Term>,
+    loop_gain: Vec<Complex64>,
+    controller: Option<Controller>,
     plan: RealDft,
     method: Method,
     solver: Solver,
@@ -141,10 +153,48 @@ impl<'a> Simulator<'a> {
 
     /// Prepare with an explicit method.
     pub fn with_method(estimate: &'a LtvEstimate, method: Method) -> Result<Self> {
+        Self::build(estimate, method, None)
+    }
+
+    /// Prepare the closed loop `u = C (r - y)` with the default method: simulate with
+    /// [`Simulator::simulate_loop`]. Well-conditioned where the open-loop model is not
+    /// (a frozen integrator, an unstable segment), since the loop is stable.
+    pub fn closed_loop(estimate: &'a LtvEstimate, controller: &Controller) -> Result<Self> {
+        Self::closed_loop_with_method(estimate, controller, Method::default())
+    }
+
+    /// [`Simulator::closed_loop`] with an explicit method.
+    pub fn closed_loop_with_method(
+        estimate: &'a LtvEstimate,
+        controller: &Controller,
+        method: Method,
+    ) -> Result<Self> {
+        Self::build(estimate, method, Some(controller.clone()))
+    }
+
+    fn build(
+        estimate: &'a LtvEstimate,
+        method: Method,
+        controller: Option<Controller>,
+    ) -> Result<Self> {
         let plan = RealDft::cached(estimate.samples());
-        let terms = operator_terms(estimate, &plan)?;
+        let terms = operator_terms(estimate, &plan, Side::Output)?;
+        let ts = estimate.sample_time_s();
+        let (loop_terms, loop_gain) = match &controller {
+            Some(c) => (
+                operator_terms(estimate, &plan, Side::Input)?,
+                estimate
+                    .band_jw()
+                    .iter()
+                    .map(|s| c.response(s.im, ts))
+                    .collect(),
+            ),
+            None => (Vec::new(), Vec::new()),
+        };
         let system = BandSystem {
             terms: &terms,
+            loop_terms: &loop_terms,
+            loop_gain: &loop_gain,
             bins: &estimate.diagnostics.bins,
             n: estimate.samples(),
         };
@@ -158,53 +208,121 @@ impl<'a> Simulator<'a> {
         Ok(Self {
             estimate,
             terms,
+            loop_terms,
+            loop_gain,
+            controller,
             plan,
             method,
             solver,
         })
     }
 
-    /// `A{y_hat}` on the band for the interleaved real vector `(Re Y_0, Im Y_0, ...)`,
-    /// matrix-free: one inverse FFT and one FFT per term.
+    /// `A{y_hat}` (closed loop: `A{y_hat} + B{C y_hat}`) on the band for the interleaved
+    /// real vector `(Re Y_0, Im Y_0, ...)`, matrix-free: FFTs per term.
     fn apply(&self, v: &[f64]) -> Vec<f64> {
         let bins = &self.estimate.diagnostics.bins;
-        let mut half = vec![Complex64::new(0.0, 0.0); self.plan.bins()];
-        for (j, k) in bins.iter().enumerate() {
-            half[*k] = Complex64::new(v[2 * j], v[2 * j + 1]);
-        }
-        let y = self.plan.inverse(&half);
-        let mut out = vec![0.0; 2 * bins.len()];
-        for t in &self.terms {
-            let product: Vec<f64> = t.g.iter().zip(&y).map(|(a, b)| a * b).collect();
-            let spectrum = self.plan.forward(&product);
+        let signal = |gain: Option<&[Complex64]>| {
+            let mut half = vec![Complex64::new(0.0, 0.0); self.plan.bins()];
             for (j, k) in bins.iter().enumerate() {
-                let value = t.factor[j] * spectrum[*k];
-                out[2 * j] += value.re;
-                out[2 * j + 1] += value.im;
+                let value = Complex64::new(v[2 * j], v[2 * j + 1]);
+                half[*k] = gain.map_or(value, |g| value * g[j]);
             }
+            self.plan.inverse(&half)
+        };
+        let mut out = vec![0.0; 2 * bins.len()];
+        let mut add = |terms: &[Term], x: &[f64]| {
+            for t in terms {
+                let product: Vec<f64> = t.g.iter().zip(x).map(|(a, b)| a * b).collect();
+                let spectrum = self.plan.forward(&product);
+                for (j, k) in bins.iter().enumerate() {
+                    let value = t.factor[j] * spectrum[*k];
+                    out[2 * j] += value.re;
+                    out[2 * j + 1] += value.im;
+                }
+            }
+        };
+        add(&self.terms, &signal(None));
+        if !self.loop_terms.is_empty() {
+            add(&self.loop_terms, &signal(Some(&self.loop_gain)));
         }
         out
     }
 
-    /// Simulate the model for the input `u` (same length as the estimation record).
+    /// Simulate the open-loop model for the input `u` (same length as the estimation
+    /// record). Panics on a closed-loop simulator (use [`Simulator::simulate_loop`]).
     pub fn simulate(&self, u: &[f64], boundary: Boundary<'_>) -> Result<Simulation> {
-        let estimate = self.estimate;
-        let n = estimate.samples();
-        check_finite("input", u)?;
-        if u.len() != n {
+        assert!(
+            self.controller.is_none(),
+            "a closed-loop simulator simulates with simulate_loop"
+        );
+        self.check_length("input", u)?;
+        let input_side = self.estimate.apply_operator(Side::Input, u)?;
+        self.solve(input_side, self.transient(u, boundary)?)
+    }
+
+    /// Simulate the closed loop on the record `(u, y)`: the loop's external input is
+    /// `w = u + C y` (`C r` when `u = C (r - y)`), and `y_hat` solves
+    /// `A{y_hat} + B{C y_hat} = B{w} - T` on the band, which `y_hat = y` satisfies exactly
+    /// when the model is exact. Panics on an open-loop simulator.
+    pub fn simulate_loop(
+        &self,
+        u: &[f64],
+        y: &[f64],
+        boundary: Boundary<'_>,
+    ) -> Result<Simulation> {
+        let controller = self
+            .controller
+            .as_ref()
+            .expect("an open-loop simulator simulates with simulate");
+        self.check_length("input", u)?;
+        self.check_length("output", y)?;
+        // w = u + C y, C applied bin by bin on the whole spectrum (C(0) left out: the
+        // record's mean carries no loop dynamics and an integrator is infinite there).
+        let ts = self.estimate.sample_time_s();
+        let n = self.estimate.samples();
+        let mut spectrum = self.plan.forward(y);
+        spectrum[0] = Complex64::new(0.0, 0.0);
+        for (k, value) in spectrum.iter_mut().enumerate().skip(1) {
+            *value *= controller.response(2.0 * PI * k as f64 / (n as f64 * ts), ts);
+        }
+        let w: Vec<f64> = u
+            .iter()
+            .zip(self.plan.inverse(&spectrum))
+            .map(|(a, b)| a + b)
+            .collect();
+        let input_side = self.estimate.apply_operator(Side::Input, &w)?;
+        self.solve(input_side, self.transient(u, boundary)?)
+    }
+
+    fn check_length(&self, what: &'static str, x: &[f64]) -> Result<()> {
+        check_finite(what, x)?;
+        let n = self.estimate.samples();
+        if x.len() != n {
             return Err(AnalysisError::LengthMismatch {
-                what: "input and estimation record",
-                left: u.len(),
+                what: if what == "input" {
+                    "input and estimation record"
+                } else {
+                    "output and estimation record"
+                },
+                left: x.len(),
                 right: n,
             });
         }
-        let bins = estimate.diagnostics.bins.clone();
+        Ok(())
+    }
+
+    /// `T` on the band: the estimate's, or fitted on the record `(u, y)`.
+    fn transient(&self, u: &[f64], boundary: Boundary<'_>) -> Result<Vec<Complex64>> {
+        match boundary {
+            Boundary::FromEstimate => Ok(self.estimate.boundary_and_smooth()),
+            Boundary::FitOn(y) => fit_boundary(self.estimate, u, y),
+        }
+    }
+
+    /// Solve the band system for `rhs = input_side - transient`.
+    fn solve(&self, input_side: Vec<Complex64>, transient: Vec<Complex64>) -> Result<Simulation> {
+        let bins = self.estimate.diagnostics.bins.clone();
         let f = bins.len();
-        let input_side = estimate.apply_operator(Side::Input, u)?;
-        let transient = match boundary {
-            Boundary::FromEstimate => estimate.boundary_and_smooth(),
-            Boundary::FitOn(y) => fit_boundary(estimate, u, y)?,
-        };
         let rhs: Vec<f64> = input_side
             .iter()
             .zip(&transient)
@@ -249,7 +367,12 @@ impl<'a> Simulator<'a> {
                     return Err(too_large(f, report.iterations, report.relative_residual));
                 } else {
                     // Fall back to the dense solve (correct, slower).
-                    return Simulator::with_method(estimate, Method::Dense)?.simulate(u, boundary);
+                    return Simulator::build(
+                        self.estimate,
+                        Method::Dense,
+                        self.controller.clone(),
+                    )?
+                    .solve(input_side, transient);
                 }
             }
             (Solver::Iterative { .. }, Method::Dense) => unreachable!("solver matches method"),

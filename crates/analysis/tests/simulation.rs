@@ -262,3 +262,77 @@ fn a_band_system_above_the_dense_bound_is_refused_not_allocated() {
     assert!(sim.iterations.is_some());
     assert!(fit_on_band(&estimate, &y, &sim).unwrap() > 0.99);
 }
+
+#[test]
+fn the_closed_loop_simulation_reproduces_exact_closed_loop_data() {
+    // The pendulum-like closed loop of the test above (frozen plant unstable half the
+    // time, a frozen integrator where a0 crosses zero), exact LTV data: the estimate
+    // simulated through its PID reproduces the record, by GMRES as by the dense oracle.
+    let a1 = |_t: f64| 1.0;
+    let a0 = |t: f64| 98.1 * (2.0 * PI * t / 200.0 - 0.75 * PI).cos();
+    let pid = [300.0, 20.0, 10.0];
+    let ode = LtvOde {
+        a2: 10.0,
+        a1: &a1,
+        a0: &a0,
+        pid: Some(pid),
+    };
+    let (n, ts) = (20_000, 0.01);
+    let signal = multisine(
+        50.0,
+        [0.02, 4.0],
+        PI / 50.0,
+        LineSelection::Random,
+        Some(100),
+        1,
+    );
+    let (u, y) = simulate_ltv(&ode, &signal, n, ts, 4).unwrap();
+    let estimate = LtvEstimator::builder()
+        .orders(2, 0)
+        .varying(["a0"])
+        .band_hz(0.005, 4.0)
+        .length_scale_s(40.0)
+        .iwls(3)
+        .build()
+        .unwrap()
+        .fit(&u, &y, ts)
+        .unwrap();
+    let controller = ltvid_estimator::Controller::ContinuousPid {
+        p: pid[0],
+        i: pid[1],
+        d: pid[2],
+        derivative_filter_hz: None,
+    };
+    let closed = Simulator::closed_loop(&estimate, &controller).unwrap();
+    let sim = closed
+        .simulate_loop(&u, &y, Boundary::FromEstimate)
+        .unwrap();
+    assert!(sim.iterations.is_some(), "GMRES converged");
+    let fit = fit_on_band(&estimate, &y, &sim).unwrap();
+    assert!(fit > 0.999, "closed-loop fit {fit}");
+    // The dense LU of A + B C: the same spectrum.
+    let dense = Simulator::closed_loop_with_method(&estimate, &controller, Method::Dense)
+        .unwrap()
+        .simulate_loop(&u, &y, Boundary::FromEstimate)
+        .unwrap();
+    let gap = sim
+        .spectrum
+        .iter()
+        .zip(&dense.spectrum)
+        .map(|(a, b)| (a - b).norm_sqr())
+        .sum::<f64>()
+        .sqrt();
+    let size = dense
+        .spectrum
+        .iter()
+        .map(|a| a.norm_sqr())
+        .sum::<f64>()
+        .sqrt();
+    assert!(gap <= 1e-8 * size, "iterative vs dense: {gap} of {size}");
+    let open = Simulator::new(&estimate)
+        .unwrap()
+        .simulate(&u, Boundary::FromEstimate)
+        .unwrap();
+    let open_fit = fit_on_band(&estimate, &y, &open).unwrap();
+    println!("closed-loop fit {fit:.5}, open-loop fit {open_fit:.5}");
+}

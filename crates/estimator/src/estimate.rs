@@ -292,6 +292,13 @@ impl LtvEstimate {
         &self.spectra.jw
     }
 
+    /// The input's intersample factor `F(j w_k)` on the band bins (1 band-limited,
+    /// `(1 - exp(-j w Ts)) / (j w Ts)` held), by which the input side of the equation is
+    /// multiplied.
+    pub fn input_factor(&self) -> &[Complex64] {
+        &self.spectra.input_factor
+    }
+
     /// The estimated operator of one side applied to a signal `x` of the record's length:
     /// on the band bins, `DFT{ sum_n a_n(t) x^(n) }` (side `Output`) or
     /// `DFT{ sum_m b_m(t) x^(m) }` (side `Input`, with the input's intersample factor), the

@@ -1,11 +1,11 @@
-//! The band system of the frequency-domain simulation: the estimated operator `A` as FFT
-//! terms, and the real `2F x 2F` system on the band's bins, dense or banded (the
-//! preconditioner), from those terms (see the parent module's docs).
+//! The band system of the frequency-domain simulation: the estimated operator `A` (and in
+//! closed loop `A + B C`) as FFT terms, and the real `2F x 2F` system on the band's bins,
+//! dense or banded (the preconditioner), from those terms (see the parent module's docs).
 
 use faer::Mat;
 use num_complex::Complex64;
 
-use ltvid_estimator::{LtvEstimate, adjoint_leibniz_weights};
+use ltvid_estimator::{LtvEstimate, Side, adjoint_leibniz_weights};
 use ltvid_signals::RealDft;
 
 use crate::error::{AnalysisError, Result};
@@ -26,20 +26,35 @@ pub(super) enum Solver {
     },
 }
 
-/// The estimator's own output operator, `g y^(n) = sum_i w_i(j w) DFT{g^(i) y}`, as terms:
-/// each sampled `g^(i)` of a coefficient `a_n`, its full-length DFT and its bin weights.
-pub(super) fn operator_terms(estimate: &LtvEstimate, plan: &RealDft) -> Result<Vec<Term>> {
+/// One side of the estimator's own operator as terms, `g x^(n) = sum_i w_i(j w)
+/// DFT{g^(i) x}`: each sampled `g^(i)` of a coefficient (`a_n` for the output side, `b_m`
+/// for the input side), its full-length DFT and its bin weights (times the input's
+/// intersample factor on the input side).
+pub(super) fn operator_terms(
+    estimate: &LtvEstimate,
+    plan: &RealDft,
+    side: Side,
+) -> Result<Vec<Term>> {
     let n = estimate.samples();
     let jw = estimate.band_jw();
-    let (na, _) = estimate.orders();
+    let (na, nb) = estimate.orders();
+    let (prefix, top) = match side {
+        Side::Output => ("a", na),
+        Side::Input => ("b", nb),
+    };
     let mut terms = Vec::new();
-    for order in 0..=na {
-        let name = format!("a{order}");
+    for order in 0..=top {
+        let name = format!("{prefix}{order}");
         let weights = adjoint_leibniz_weights(order, jw);
-        for (i, factor) in weights.into_iter().enumerate() {
+        for (i, mut factor) in weights.into_iter().enumerate() {
             let g = estimate.sampled_coefficient(&name, i)?;
             if g.iter().all(|v| *v == 0.0) {
                 continue;
+            }
+            if side == Side::Input {
+                for (w, f) in factor.iter_mut().zip(estimate.input_factor()) {
+                    *w *= f;
+                }
             }
             let half = plan.forward(&g);
             let full: Vec<Complex64> = (0..n)
@@ -60,6 +75,10 @@ pub(super) fn operator_terms(estimate: &LtvEstimate, plan: &RealDft) -> Result<V
 /// The real band system `A{y_hat} = rhs` of the operator's terms, entry by entry.
 pub(super) struct BandSystem<'t> {
     pub(super) terms: &'t [Term],
+    /// Closed loop: the input side's terms, applied to `C y` (empty in open loop).
+    pub(super) loop_terms: &'t [Term],
+    /// Closed loop: the controller `C(j w_k)` on the band bins (the column's factor).
+    pub(super) loop_gain: &'t [Complex64],
     pub(super) bins: &'t [usize],
     pub(super) n: usize,
 }
@@ -79,6 +98,17 @@ impl BandSystem<'_> {
             }
             if with_d {
                 dd += t.factor[j] * t.full[(k + k2) % n] * inv_n;
+            }
+        }
+        // Closed loop: + B{C y}, the column bin's controller gain (conjugated on the
+        // mirrored terms, the negative frequency of a real signal).
+        for t in self.loop_terms {
+            let gain = self.loop_gain[j2];
+            if with_c {
+                cc += t.factor[j] * t.full[(k + n - k2) % n] * inv_n * gain;
+            }
+            if with_d {
+                dd += t.factor[j] * t.full[(k + k2) % n] * inv_n * gain.conj();
             }
         }
         let a = cc + dd;
