@@ -203,6 +203,7 @@ fn the_result_rules_fire_on_their_conditions() {
             zeros: &[],
             fits: [run.fit_estimation, run.fit_validation],
             detrend_terms: run.detrend_terms,
+            residual_tests: run.residual_tests.as_ref(),
         })
     };
     assert!(view(&run, &run.poles).is_empty());
@@ -224,6 +225,43 @@ fn the_result_rules_fire_on_their_conditions() {
     }
     let codes: Vec<_> = view(&run, &undamped).iter().map(|w| w.code).collect();
     assert_eq!(codes, ["imaginary_axis"]);
+    // IWLS stopped: the advice follows the residual tests.
+    let mut unconverged = run_experiment(&config, &mut |_| {}).unwrap();
+    unconverged.estimate.diagnostics.converged = false;
+    let advice = |run: &RunOutput| -> Vec<(&'static str, String)> {
+        view(run, &run.poles)
+            .into_iter()
+            .map(|w| (w.code, w.message))
+            .collect()
+    };
+    let found = advice(&unconverged);
+    assert_eq!(found.len(), 1);
+    assert!(found[0].1.ends_with(": raise iwls_iterations"), "{found:?}");
+    let tests = unconverged.residual_tests.as_mut().unwrap();
+    tests.input_correlation = 2.0 * tests.input_correlation_bound;
+    tests.input_correlation_lag = 3;
+    let found = advice(&unconverged);
+    let codes: Vec<_> = found.iter().map(|f| f.0).collect();
+    assert_eq!(
+        codes,
+        ["residual_correlates_with_input", "iwls_not_converged"]
+    );
+    assert!(
+        found[0]
+            .1
+            .starts_with("the residual correlates with the input 3 samples"),
+        "{found:?}"
+    );
+    assert!(
+        found[1].1.contains("more iterations will not fix it"),
+        "{found:?}"
+    );
+    // An outlier.
+    let tests = unconverged.residual_tests.as_mut().unwrap();
+    tests.input_correlation = 0.0;
+    tests.peak_factor = 45.0;
+    let codes: Vec<_> = advice(&unconverged).iter().map(|f| f.0).collect();
+    assert_eq!(codes, ["residual_outlier", "iwls_not_converged"]);
 }
 
 #[test]

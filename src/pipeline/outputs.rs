@@ -239,6 +239,21 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
         *d.bins.last().unwrap_or(&0) as f64 / (run.t.len() as f64 * run.ts),
     ];
     root.insert("band_hz".into(), json!(band));
+    if let Some(tests) = &run.residual_tests {
+        root.insert(
+            "residual_tests".into(),
+            json!({
+                "input_correlation_max": tests.input_correlation,
+                "input_correlation_lag_samples": tests.input_correlation_lag,
+                "input_correlation_bound_99": tests.input_correlation_bound,
+                "lags": tests.lags,
+                "correlates_with_input": tests.correlates_with_input(),
+                "peak_factor": tests.peak_factor,
+                "peak_time_s": tests.peak_time_s,
+                "outlier_bound": ltvid_analysis::residual::OUTLIER_PEAK_FACTOR,
+            }),
+        );
+    }
     root.insert(
         "hyperparameters".into(),
         json!({

@@ -30,6 +30,7 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
     record(&mut s, run);
     coefficients(&mut s, run);
     fits(&mut s, run);
+    residual_tests(&mut s, run);
     truth_errors(&mut s, run);
     impedance_errors(&mut s, run);
     next_to_the_paper(&mut s, run);
@@ -171,6 +172,27 @@ fn fits(s: &mut String, run: &RunOutput) {
             "- validation record (another multisine realisation): {v:.4}"
         );
     }
+}
+
+/// The model-validation tests of the residual.
+fn residual_tests(s: &mut String, run: &RunOutput) {
+    let Some(t) = &run.residual_tests else {
+        return;
+    };
+    let verdict = |bad: bool| if bad { "FAILS" } else { "passes" };
+    let _ = writeln!(
+        s,
+        "\n## Residual tests (docs/method.md)\n\n- cross-correlation with past inputs: max |rho| = {:.2} at lag {} samples, 99 % bound {:.2} over {} lags: {}\n- outliers: peak factor {:.1} at t = {:.2} s, bound {}: {}",
+        t.input_correlation,
+        t.input_correlation_lag,
+        t.input_correlation_bound,
+        t.lags,
+        verdict(t.correlates_with_input()),
+        t.peak_factor,
+        t.peak_time_s,
+        ltvid_analysis::residual::OUTLIER_PEAK_FACTOR,
+        verdict(t.has_outlier())
+    );
 }
 
 /// Errors against the truth (simulations).

@@ -80,6 +80,8 @@ pub struct RunOutput {
     pub inputs: Vec<PathBuf>,
     /// Warnings on doubtful results (`docs/experiment.md`).
     pub warnings: Vec<Warning>,
+    /// The residual tests of the estimation record (`ltvid_analysis::residual`).
+    pub residual_tests: Option<ltvid_analysis::ResidualTests>,
     /// The frozen response at 7 times and 30 frequencies (`[analysis] impedance`).
     pub impedance: Vec<ltvid_analysis::FrozenValue>,
     /// Per point of `impedance`: the model misfit's std per real component, from the
@@ -384,6 +386,7 @@ pub fn run_experiment(
         .map_err(|e| with_cause(e, &warnings))?;
     let frozen = frozen_responses(config, &estimate, &y_used, loaded.battery.as_ref())
         .map_err(|e| with_cause(e, &warnings))?;
+    let residual_tests = ltvid_analysis::residual_tests(&estimate, &u_used).ok();
     warnings.extend(warnings::on_result(&ResultView {
         config,
         estimate: &estimate,
@@ -391,6 +394,7 @@ pub fn run_experiment(
         zeros: &analysed.zeros,
         fits: [analysed.fit_estimation, analysed.fit_validation],
         detrend_terms,
+        residual_tests: residual_tests.as_ref(),
     }));
     lap("analyse");
 
@@ -423,6 +427,7 @@ pub fn run_experiment(
         noise_path,
         inputs: config.inputs(),
         warnings,
+        residual_tests,
         impedance: frozen.values,
         impedance_misfit_std: frozen.misfit_std,
         impedance_truth: frozen.truth,

@@ -222,15 +222,42 @@ pub struct ResultView<'a> {
     pub fits: [Option<f64>; 2],
     /// Detrending terms used.
     pub detrend_terms: Option<usize>,
+    /// The residual tests of the estimation record.
+    pub residual_tests: Option<&'a ltvid_analysis::ResidualTests>,
 }
 
 /// Warnings on the result.
 pub fn on_result(view: &ResultView) -> Vec<Warning> {
     let mut out = fit_warnings(view);
+    out.extend(residual_warnings(view));
     out.extend(non_finite_warnings(view));
     out.extend(problem_warnings(view));
     out.extend(convergence_warnings(view));
     out.extend(pole_zero_warnings(view.poles, view.zeros));
+    out
+}
+
+/// `residual_correlates_with_input`, `residual_outlier`: the model-validation tests.
+fn residual_warnings(view: &ResultView) -> Vec<Warning> {
+    let mut out = Vec::new();
+    let Some(tests) = view.residual_tests else {
+        return out;
+    };
+    if tests.correlates_with_input() {
+        let ts = view.estimate.sample_time_s();
+        out.push(Warning::new(
+            "residual_correlates_with_input",
+            format!("the residual correlates with the input {} samples ({:.3} s) earlier: |rho| = {:.2}, above the 99 % bound {:.2} over {} lags; the model does not hold. Likely causes: a time skew between the logged input and output (shift one column), a held input read as band-limited (set input_intersample = \"zoh\"), or dynamics the orders miss (a sensor filter or resonance: raise na, nb); the coefficients and their bands are not to be trusted",
+                tests.input_correlation_lag, tests.input_correlation_lag as f64 * ts, tests.input_correlation, tests.input_correlation_bound, tests.lags),
+        ));
+    }
+    if tests.has_outlier() {
+        out.push(Warning::new(
+            "residual_outlier",
+            format!("the residual peaks at {:.1} times its RMS near t = {:.2} s (above {}): an outlier in the data (a spike, a dropout); remove or repair those samples",
+                tests.peak_factor, tests.peak_time_s, ltvid_analysis::residual::OUTLIER_PEAK_FACTOR),
+        ));
+    }
     out
 }
 
@@ -320,9 +347,17 @@ fn convergence_warnings(view: &ResultView) -> Vec<Warning> {
     let d = &view.estimate.diagnostics;
     let config = view.config;
     if config.estimator.iwls_iterations > 0 && !d.converged {
+        let failing = view
+            .residual_tests
+            .is_some_and(|t| t.correlates_with_input() || t.has_outlier());
+        let advice = if failing {
+            "the residual tests fail (see their warnings): the model or the data is wrong, and more iterations will not fix it"
+        } else {
+            "raise iwls_iterations"
+        };
         out.push(Warning::new(
             "iwls_not_converged",
-            format!("IWLS stopped after {} passes with the coefficients still moving by {:.2e} (relative): raise iwls_iterations",
+            format!("IWLS stopped after {} passes with the coefficients still moving by {:.2e} (relative): {advice}",
                 d.iwls_iterations, d.last_relative_change),
         ));
     }

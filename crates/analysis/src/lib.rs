@@ -42,6 +42,7 @@ pub mod krylov;
 pub mod lpv;
 pub mod misfit;
 pub mod poles;
+pub mod residual;
 pub mod response;
 pub mod simulate;
 
@@ -50,6 +51,7 @@ pub use figures::{Figure, Heatmap, Panel, Series, Style, write_figure};
 pub use lpv::{LpvFit, LpvKind, fit_fourier, fit_polynomial, scatter};
 pub use misfit::{MisfitMap, misfit_map};
 pub use poles::{PoleTracks, frozen_poles, frozen_zeros, polynomial_roots, root_std, track_roots};
+pub use residual::{ResidualTests, residual_tests};
 pub use response::{FrozenValue, frozen_response};
 pub use simulate::{
     Boundary, MAX_DENSE_BINS, Method, Simulation, Simulator, band_pass, fit_boundary, fit_on_band,

@@ -336,3 +336,58 @@ fn the_closed_loop_simulation_reproduces_exact_closed_loop_data() {
     let open_fit = fit_on_band(&estimate, &y, &open).unwrap();
     println!("closed-loop fit {fit:.5}, open-loop fit {open_fit:.5}");
 }
+
+#[test]
+fn the_residual_tests_pass_a_model_that_holds_and_fail_a_skewed_record() {
+    // Exact open-loop LTV data with white output noise, then the same output read two
+    // samples late (a skewed logger).
+    use rand::SeedableRng;
+    use rand_distr::Distribution;
+    let a1 = |_t: f64| 3.0;
+    let a0 = |t: f64| 40.0 + 20.0 * (2.0 * PI * t / 60.0).cos();
+    let ode = LtvOde {
+        a2: 1.0,
+        a1: &a1,
+        a0: &a0,
+        pid: None,
+    };
+    let (n, ts) = (2400, 0.05);
+    let signal = multisine(40.0, [0.05, 4.0], 1.0, LineSelection::All, None, 1);
+    let (u, y) = simulate_ltv(&ode, &signal, n, ts, 4).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let normal = rand_distr::Normal::new(0.0, 1e-4).unwrap();
+    let noisy: Vec<f64> = y.iter().map(|v| v + normal.sample(&mut rng)).collect();
+    let skewed: Vec<f64> = (0..n).map(|i| noisy[i.saturating_sub(2)]).collect();
+    let fit = |y: &[f64]| {
+        LtvEstimator::builder()
+            .orders(2, 0)
+            .varying(["a0"])
+            .band_hz(0.05, 4.0)
+            .length_scale_s(20.0)
+            .method(ltvid_estimator::Method::Ls)
+            .build()
+            .unwrap()
+            .fit(&u, y, ts)
+            .unwrap()
+    };
+    let holds = ltvid_analysis::residual_tests(&fit(&noisy), &u).unwrap();
+    assert!(
+        !holds.correlates_with_input() && !holds.has_outlier(),
+        "{holds:?}"
+    );
+    // The false-alarm rate over 40 noise realisations: the bound is a 1 % test (a union
+    // bound, so conservative); 3 or more alarms in 40 would have probability 0.8 % at 1 %.
+    let alarms = (0..40u64)
+        .filter(|seed| {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(100 + seed);
+            let y: Vec<f64> = y.iter().map(|v| v + normal.sample(&mut rng)).collect();
+            let tests = ltvid_analysis::residual_tests(&fit(&y), &u).unwrap();
+            tests.correlates_with_input() || tests.has_outlier()
+        })
+        .count();
+    println!("false alarms: {alarms} of 40");
+    assert!(alarms <= 2, "{alarms} false alarms in 40");
+    let skew = ltvid_analysis::residual_tests(&fit(&skewed), &u).unwrap();
+    assert!(skew.correlates_with_input(), "{skew:?}");
+    println!("holds: {holds:?}\nskewed: {skew:?}");
+}

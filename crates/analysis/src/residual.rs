@@ -1,0 +1,165 @@
+//! Model-validation tests on the estimation residual, in the frequency domain (the
+//! residual tests of system identification, as Ljung's `resid`).
+//!
+//! The residual is the equation error `E_k` on the band bins, whitened by the estimate's
+//! noise model: `z_k = E_k / sigma_k` with `sigma_k^2` the per-bin variance of
+//! [`ltvid_estimator::Diagnostics::noise_variance`]. For a model that holds, `z_k` is close
+//! to independent unit complex Gaussians, uncorrelated with the input.
+//!
+//! - **Cross-correlation with past inputs.** With the input whitened alike,
+//!   `a_k = U_k / sigma_k`,
+//!
+//!   ```text
+//!   rho(tau) = sum_k z_k conj(a_k) exp(j w_k tau Ts) / (|a| rms(z)),   tau = 1..M samples,
+//!   ```
+//!
+//!   the normalised cross-correlation of the residual with the input `tau` samples earlier.
+//!   Under the null hypothesis each `rho(tau)` is a unit complex Gaussian, `|rho|^2 ~
+//!   Exp(1)`, so `max_tau |rho(tau)| > sqrt(ln(M / alpha))` has probability `alpha` at most
+//!   (a union bound over the `M` lags). A delay between the logged input and output, a held
+//!   input read as band-limited, or missing dynamics (a sensor filter or resonance) leave a
+//!   residual that is a filtered copy of the input: `|rho|` of 7 to 20 where a model that
+//!   holds gives 0.3 to 1.3 (`docs/method.md`, "Residual tests").
+//! - **Outliers.** The whitened residual in time, `z(t)` (inverse DFT of `z_k` on the band),
+//!   has a peak factor `max |z(t)| / rms(z)` of about `sqrt(2 ln N)` for Gaussian noise; a
+//!   spike in the output leaves a band-limited pulse far above it. The first and last
+//!   [`EDGE_FRACTION`] of the record are left out: the band-limited residual wraps around
+//!   there, where the transient terms model the record's discontinuity approximately.
+//!
+//! Past inputs only: in closed loop the residual feeds back into later inputs, so
+//! correlation with future inputs is expected there.
+
+use num_complex::Complex64;
+
+use ltvid_estimator::LtvEstimate;
+use ltvid_signals::RealDft;
+
+use crate::error::{AnalysisError, Result, check_finite};
+
+/// The test level `alpha` of the cross-correlation test.
+pub const RESIDUAL_TEST_LEVEL: f64 = 0.01;
+
+/// The most lags tested (samples).
+pub const MAX_LAGS: usize = 200;
+
+/// A peak factor of the whitened residual above this is an outlier (Gaussian noise of
+/// 10^6 samples peaks at 5.3; the noiseless pendulum's linearisation error at 8.7).
+pub const OUTLIER_PEAK_FACTOR: f64 = 20.0;
+
+/// The fraction of the record left out at each end by the outlier test.
+pub const EDGE_FRACTION: f64 = 0.02;
+
+/// What [`residual_tests`] found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResidualTests {
+    /// `max |rho(tau)|` over the lags tested.
+    pub input_correlation: f64,
+    /// The lag (samples) of that maximum.
+    pub input_correlation_lag: usize,
+    /// Lags tested, `1..=lags`.
+    pub lags: usize,
+    /// `sqrt(ln(lags / alpha))`: the bound the maximum stays under with probability
+    /// `1 - alpha` when the model holds.
+    pub input_correlation_bound: f64,
+    /// `max |z(t)| / rms(z)` of the whitened residual in time.
+    pub peak_factor: f64,
+    /// The time (s from the record's start) of that peak.
+    pub peak_time_s: f64,
+}
+
+impl ResidualTests {
+    /// True when the residual correlates with past inputs beyond the bound.
+    pub fn correlates_with_input(&self) -> bool {
+        self.input_correlation > self.input_correlation_bound
+    }
+
+    /// True when the residual holds an outlier.
+    pub fn has_outlier(&self) -> bool {
+        self.peak_factor > OUTLIER_PEAK_FACTOR
+    }
+}
+
+/// The residual tests of `estimate` on its estimation record, whose input (as given to
+/// the estimator) is `u`.
+pub fn residual_tests(estimate: &LtvEstimate, u: &[f64]) -> Result<ResidualTests> {
+    check_finite("input", u)?;
+    let n = estimate.samples();
+    if u.len() != n {
+        return Err(AnalysisError::LengthMismatch {
+            what: "input and estimation record",
+            left: u.len(),
+            right: n,
+        });
+    }
+    let bins = &estimate.diagnostics.bins;
+    let variance = &estimate.diagnostics.noise_variance;
+    let plan = RealDft::cached(n);
+    let input = plan.forward(u);
+    let scale = |v: f64| {
+        if v > 0.0 && v.is_finite() {
+            1.0 / v.sqrt()
+        } else {
+            0.0
+        }
+    };
+    let z: Vec<Complex64> = estimate
+        .residual()
+        .iter()
+        .zip(variance)
+        .map(|(e, v)| e * scale(*v))
+        .collect();
+    let a: Vec<Complex64> = bins
+        .iter()
+        .zip(variance)
+        .map(|(k, v)| input[*k] * scale(*v))
+        .collect();
+    let a_norm = a.iter().map(|x| x.norm_sqr()).sum::<f64>().sqrt();
+    let z_rms = (z.iter().map(|x| x.norm_sqr()).sum::<f64>() / z.len().max(1) as f64).sqrt();
+    if !(a_norm > 0.0 && z_rms > 0.0) {
+        return Err(AnalysisError::NoPowerInBand);
+    }
+    let lags = MAX_LAGS.min(n / 4).max(1);
+    let (mut best, mut best_lag) = (0.0, 1);
+    for lag in 1..=lags {
+        let rho: Complex64 = bins
+            .iter()
+            .zip(&z)
+            .zip(&a)
+            .map(|((k, z), a)| {
+                let phase = 2.0 * std::f64::consts::PI * (*k * lag % n) as f64 / n as f64;
+                z * a.conj() * Complex64::from_polar(1.0, phase)
+            })
+            .sum();
+        let rho = rho.norm() / (a_norm * z_rms);
+        if rho > best {
+            (best, best_lag) = (rho, lag);
+        }
+    }
+    let mut half = vec![Complex64::new(0.0, 0.0); plan.bins()];
+    for (k, v) in bins.iter().zip(&z) {
+        half[*k] = *v;
+    }
+    // The interior only: the band-limited residual wraps around the record's ends, where
+    // the transient terms model the discontinuity approximately (an exact large-signal
+    // record peaks at 44 times its RMS in its last sample).
+    let in_time = plan.inverse(&half);
+    let edge = (n as f64 * EDGE_FRACTION) as usize;
+    let interior = &in_time[edge..n - edge];
+    let rms = (interior.iter().map(|v| v * v).sum::<f64>() / interior.len() as f64).sqrt();
+    let (peak_index, peak) = interior
+        .iter()
+        .enumerate()
+        .fold(
+            (0, 0.0f64),
+            |(i, m), (j, v)| if v.abs() > m { (j, v.abs()) } else { (i, m) },
+        );
+    let peak_index = peak_index + edge;
+    Ok(ResidualTests {
+        input_correlation: best,
+        input_correlation_lag: best_lag,
+        lags,
+        input_correlation_bound: (lags as f64 / RESIDUAL_TEST_LEVEL).ln().sqrt(),
+        peak_factor: if rms > 0.0 { peak / rms } else { 0.0 },
+        peak_time_s: peak_index as f64 * estimate.sample_time_s(),
+    })
+}
