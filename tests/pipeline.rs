@@ -62,6 +62,26 @@ fn pendulum_meets_the_accuracy_goals_and_poles_csv_matches_coefficients_csv() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert!(summary["timings_ms"]["estimate"].as_f64().unwrap() > 0.0);
     assert!(summary["errors"]["a2_relative"].as_f64().unwrap().abs() <= 5e-5);
+    // The bands' coverage of a0's truth, recounted from the files (coefficients.csv's a0
+    // and a0_std against truth.csv's a0 at the same times, middle 80 %).
+    let (th, truth) = read_csv(&dir.join("truth.csv"));
+    let n = truth.len();
+    let ts = truth[1][col(&th, "t")] - truth[0][col(&th, "t")];
+    let (mut held, mut points) = (0, 0);
+    for c in &coefficients {
+        let i = (c[col(&ch, "t")] / ts).round() as usize;
+        if i < n / 10 || i >= n - n / 10 {
+            continue;
+        }
+        points += 1;
+        let gap = (c[col(&ch, "a0")] - truth[i][col(&th, "a0")]).abs();
+        held += usize::from(gap <= 2.0 * c[col(&ch, "a0_std")]);
+    }
+    let recount = held as f64 / points as f64;
+    let reported = summary["errors"]["a0_coverage_2sigma"].as_f64().unwrap();
+    assert!((recount - reported).abs() < 0.01, "{recount} vs {reported}");
+    // The linearisation error is not in the band: it holds the truth well below 95 %.
+    assert!(reported > 0.5 && reported < 0.9, "{reported}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

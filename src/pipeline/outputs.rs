@@ -363,6 +363,9 @@ fn errors_json(errors: &super::run::TruthErrors) -> serde_json::Value {
     for (name, z) in &errors.z_scores {
         e.insert(format!("{name}_error_in_posterior_std"), json!(z));
     }
+    for (name, fraction) in &errors.coverage {
+        e.insert(format!("{name}_coverage_2sigma"), json!(fraction));
+    }
     Value::Object(e)
 }
 

@@ -109,7 +109,7 @@ fn record(s: &mut String, run: &RunOutput) {
 fn coefficients(s: &mut String, run: &RunOutput) {
     let _ = writeln!(
         s,
-        "## Coefficients\n\n| coefficient | estimate | posterior std |\n|---|---|---|"
+        "## Coefficients\n\nThe posterior std and the ±2σ bands hold the sensor noise's effect (calibrated: docs/benchmarks.md), not the model's misfit (a nonlinear plant's linearisation error, friction's describing function, unmodelled dynamics): on the shipped simulations the band of a varying coefficient holds its truth at 0 to 73 % of the times (docs/benchmarks.md); when simulated, this run's share is in the errors below.\n\n| coefficient | estimate | posterior std |\n|---|---|---|"
     );
     for (name, values, stds) in &run.coefficients {
         if run.estimate.is_varying(name).unwrap_or(false) {
@@ -221,6 +221,13 @@ fn truth_errors(s: &mut String, run: &RunOutput) {
         );
         for (name, z) in &errors.z_scores {
             let _ = writeln!(s, "| {name}, error in posterior std | {z:+.2} |");
+        }
+        for (name, fraction) in &errors.coverage {
+            let _ = writeln!(
+                s,
+                "| {name}(t), share of the grid where ±2σ holds the truth | {:.0} % |",
+                100.0 * fraction
+            );
         }
     }
 }

@@ -33,6 +33,9 @@ pub struct TruthErrors {
     pub pole_scale: f64,
     /// Per constant coefficient `(name, (estimate - truth) / posterior std)`.
     pub z_scores: Vec<(String, f64)>,
+    /// Per varying coefficient `(name, fraction)`: the share of the output grid's points in
+    /// the middle 80 % where the ±2σ posterior band holds the truth.
+    pub coverage: Vec<(String, f64)>,
 }
 
 pub(crate) fn truth_errors(
@@ -47,6 +50,7 @@ pub(crate) fn truth_errors(
     let (lo, hi) = (n / 10, n - n / 10);
     let mut coefficients = Vec::new();
     let mut z_scores = Vec::new();
+    let mut coverage = Vec::new();
     let (na, _) = estimate.orders();
     for order in 0..=na.min(2) {
         let name = format!("a{order}");
@@ -63,6 +67,18 @@ pub(crate) fn truth_errors(
                         .powi(2)
                 })
                 .sum();
+            let inside: Vec<bool> = grid
+                .iter()
+                .filter(|i| (lo..hi).contains(*i))
+                .map(|i| {
+                    let t = *i as f64 * ts;
+                    let value = estimate.coefficient(&name, t).unwrap_or(f64::NAN);
+                    let std = estimate.coefficient_std(&name, t).unwrap_or(f64::NAN);
+                    (value - series[*i]).abs() <= 2.0 * std
+                })
+                .collect();
+            let held = inside.iter().filter(|b| **b).count();
+            coverage.push((name.clone(), held as f64 / inside.len().max(1) as f64));
             coefficients.push((name, (se / (hi - lo) as f64).sqrt() / scale, true));
         } else {
             let mean = series[lo..hi].iter().sum::<f64>() / (hi - lo) as f64;
@@ -100,5 +116,6 @@ pub(crate) fn truth_errors(
             .unwrap_or(f64::NAN),
         pole_scale,
         z_scores,
+        coverage,
     }
 }
