@@ -278,3 +278,26 @@ fn the_shipped_experiments_give_no_warning() {
         assert!(run.warnings.is_empty(), "{file}: {:?}", run.warnings);
     }
 }
+
+#[test]
+fn fixing_a_small_term_is_named_when_the_residual_fails() {
+    // The pendulum with a1 = 1 fixed (its true value): the linearisation error shrinks
+    // a2 and b0 together by 22 % (a2 / b0 stays 10), and the residual test says so.
+    let mut config = ExperimentConfig::read(&root().join("configs/pendulum.toml")).unwrap();
+    config.analysis.figures = false;
+    config.analysis.validation = false;
+    config.model.fixed = Some("a1".into());
+    let run = run_experiment(&config, &mut |_| {}).unwrap();
+    let warning = run
+        .warnings
+        .iter()
+        .find(|w| w.code == "residual_correlates_with_input")
+        .unwrap_or_else(|| panic!("{:?}", run.warnings));
+    assert!(
+        warning
+            .message
+            .contains("the normalisation (fixed = \"a1\""),
+        "{}",
+        warning.message
+    );
+}

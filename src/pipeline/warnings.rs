@@ -245,9 +245,18 @@ fn residual_warnings(view: &ResultView) -> Vec<Warning> {
     };
     if tests.correlates_with_input() {
         let ts = view.estimate.sample_time_s();
+        let (na, _) = view.estimate.orders();
+        let fixed = view.estimate.fixed().to_string();
+        let normalisation = if fixed != "b0" && fixed != format!("a{na}") {
+            format!(
+                ", or the normalisation (fixed = \"{fixed}\": when the model does not hold exactly, fixing a coefficient whose term is small lets the equation error shrink the others; fix b0 or a{na})"
+            )
+        } else {
+            String::new()
+        };
         out.push(Warning::new(
             "residual_correlates_with_input",
-            format!("the residual correlates with the input {} samples ({:.3} s) earlier: |rho| = {:.2}, above the 99 % bound {:.2} over {} lags; the model does not hold. Likely causes: a time skew between the logged input and output (shift one column), a held input read as band-limited (set input_intersample = \"zoh\"), or dynamics the orders miss (a sensor filter or resonance: raise na, nb); the coefficients and their bands are not to be trusted",
+            format!("the residual correlates with the input {} samples ({:.3} s) earlier: |rho| = {:.2}, above the 99 % bound {:.2} over {} lags; the model does not hold. Likely causes: a time skew between the logged input and output (shift one column), a held input read as band-limited (set input_intersample = \"zoh\"), or dynamics the orders miss (a sensor filter or resonance: raise na, nb){normalisation}; the coefficients and their bands are not to be trusted",
                 tests.input_correlation_lag, tests.input_correlation_lag as f64 * ts, tests.input_correlation, tests.input_correlation_bound, tests.lags),
         ));
     }
