@@ -10,6 +10,7 @@ pub mod figures;
 pub mod impedance;
 mod impedance_figures;
 mod locate;
+mod manifest;
 pub mod noise;
 pub mod outputs;
 pub mod report;

@@ -25,6 +25,27 @@ fn multisine(
     spec.design().unwrap()
 }
 
+/// The iterative simulation agrees with the dense LU oracle to 1e-8 relative.
+fn assert_same_spectrum(
+    iterative: &ltvid_analysis::Simulation,
+    dense: &ltvid_analysis::Simulation,
+) {
+    let gap = iterative
+        .spectrum
+        .iter()
+        .zip(&dense.spectrum)
+        .map(|(a, b)| (a - b).norm_sqr())
+        .sum::<f64>()
+        .sqrt();
+    let size = dense
+        .spectrum
+        .iter()
+        .map(|a| a.norm_sqr())
+        .sum::<f64>()
+        .sqrt();
+    assert!(gap <= 1e-8 * size, "iterative vs dense: {gap} of {size}");
+}
+
 #[allow(clippy::too_many_arguments)] // a test helper: one call per scenario, all visible
 fn check_fit(
     ode: &LtvOde<'_>,
@@ -74,20 +95,7 @@ fn check_fit(
         .unwrap()
         .simulate(&u, Boundary::FromEstimate)
         .unwrap();
-    let gap = sim
-        .spectrum
-        .iter()
-        .zip(&dense.spectrum)
-        .map(|(a, b)| (a - b).norm_sqr())
-        .sum::<f64>()
-        .sqrt();
-    let size = dense
-        .spectrum
-        .iter()
-        .map(|a| a.norm_sqr())
-        .sum::<f64>()
-        .sqrt();
-    assert!(gap <= 1e-8 * size, "iterative vs dense: {gap} of {size}");
+    assert_same_spectrum(&sim, &dense);
     let iterations = sim
         .iterations
         .expect("GMRES converged without the dense fallback");
@@ -315,20 +323,7 @@ fn the_closed_loop_simulation_reproduces_exact_closed_loop_data() {
         .unwrap()
         .simulate_loop(&u, &y, Boundary::FromEstimate)
         .unwrap();
-    let gap = sim
-        .spectrum
-        .iter()
-        .zip(&dense.spectrum)
-        .map(|(a, b)| (a - b).norm_sqr())
-        .sum::<f64>()
-        .sqrt();
-    let size = dense
-        .spectrum
-        .iter()
-        .map(|a| a.norm_sqr())
-        .sum::<f64>()
-        .sqrt();
-    assert!(gap <= 1e-8 * size, "iterative vs dense: {gap} of {size}");
+    assert_same_spectrum(&sim, &dense);
     let open = Simulator::new(&estimate)
         .unwrap()
         .simulate(&u, Boundary::FromEstimate)
