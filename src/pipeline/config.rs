@@ -4,11 +4,14 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Deserializer};
 
-use ltvid_estimator::{BinWeighting, Controller, Intersample, Method, NoiseCheck};
+use ltvid_estimator::{BinWeighting, Intersample, Method, NoiseCheck};
 use ltvid_sim::Experiment;
 
 use super::PipelineError;
+pub use super::data_config::{ControllerConfig, DataConfig};
 use super::locate::{describe, key_line, simulate_error};
+pub use super::staging::MAX_NAME_BYTES;
+use super::staging::check_name;
 
 /// A number or the word `"auto"`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,84 +38,6 @@ impl<'de, T: Deserialize<'de>> Deserialize<'de> for AutoOr<T> {
             ))),
         }
     }
-}
-
-/// `[data]`: measured data from a CSV file.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DataConfig {
-    /// CSV path, relative to the experiment file.
-    pub csv: PathBuf,
-    /// Time column (default `t`).
-    #[serde(default = "default_time")]
-    pub time: String,
-    /// Input column (default `u`).
-    #[serde(default = "default_input")]
-    pub input: String,
-    /// Output column (default `y`).
-    #[serde(default = "default_output")]
-    pub output: String,
-    /// Column to scatter the coefficients against (default: the output).
-    #[serde(default)]
-    pub scheduling: Option<String>,
-    /// Relative tolerance on the uniformity of the time column (default 1e-6).
-    #[serde(default = "default_time_tolerance")]
-    pub time_tolerance: f64,
-    /// The field delimiter, one ASCII character (default `,`; `;` or a tab for files
-    /// written with a decimal comma or by spreadsheets).
-    #[serde(default = "default_delimiter")]
-    pub delimiter: char,
-    /// Column of the recorded reference of a closed loop `u = C (r - y)` (default none:
-    /// the loop is taken as open for the noise model).
-    #[serde(default)]
-    pub reference: Option<String>,
-    /// The controller of a closed loop: `"estimate"` (fitted from the reference, input
-    /// and output; the default when `reference` is given) or a table
-    /// `{ kind = "digital_pid" | "continuous_pid", p, i, d, derivative_filter_hz, ... }`.
-    #[serde(default)]
-    pub controller: Option<ControllerConfig>,
-}
-
-/// `[data] controller`: the word `"estimate"` or a controller table.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ControllerConfig {
-    /// `"estimate"`.
-    Word(String),
-    /// A given controller.
-    Given(Controller),
-}
-
-impl<'de> Deserialize<'de> for ControllerConfig {
-    /// A string is the word; a table is read as a [`Controller`], so that its own error
-    /// (a missing or unknown field, an unknown `kind`) reaches the user.
-    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
-        use serde::de::Error;
-        match toml::Value::deserialize(deserializer)? {
-            toml::Value::String(word) => Ok(Self::Word(word)),
-            table @ toml::Value::Table(_) => Controller::deserialize(table)
-                .map(Self::Given)
-                .map_err(|e| D::Error::custom(format!("controller: {}", e.message()))),
-            other => Err(D::Error::custom(format!(
-                "controller: expected \"estimate\" or a table {{ kind = \"digital_pid\" | \"continuous_pid\", p, i, d, ... }}, got `{other}`"
-            ))),
-        }
-    }
-}
-
-fn default_time() -> String {
-    "t".into()
-}
-fn default_input() -> String {
-    "u".into()
-}
-fn default_output() -> String {
-    "y".into()
-}
-fn default_time_tolerance() -> f64 {
-    1e-6
-}
-fn default_delimiter() -> char {
-    ','
 }
 
 /// Detrending mode.
@@ -324,36 +249,6 @@ impl Default for AnalysisConfig {
 
 /// The largest `[analysis] lpv_max_harmonics` accepted.
 pub const MAX_LPV_HARMONICS: usize = 20;
-
-/// The longest experiment `name` (bytes): it names the default output directory, and the
-/// staging names derived from that need room.
-pub const MAX_NAME_BYTES: usize = 200;
-
-/// An experiment name usable as a directory name on any system: not empty, no path
-/// separator or control character, not `.` or `..`, at most [`MAX_NAME_BYTES`].
-fn check_name(name: &str) -> Result<(), String> {
-    if name.trim().is_empty() {
-        return Err("is empty: give the experiment a name (it names the default output directory out/<name>)".into());
-    }
-    if let Some(c) = name.chars().find(|c| {
-        matches!(c, '/' | '\\' | ':' | '*' | '?' | '"' | '<' | '>' | '|') || c.is_control()
-    }) {
-        return Err(format!(
-            "`{}` holds {c:?}, which a directory name cannot hold portably (use letters, digits, `-`, `_`, `.`)",
-            name.escape_debug()
-        ));
-    }
-    if name == "." || name == ".." || name != name.trim() {
-        return Err(format!("`{name}` is not usable as a directory name"));
-    }
-    if name.len() > MAX_NAME_BYTES {
-        return Err(format!(
-            "is {} bytes long, above the limit {MAX_NAME_BYTES}",
-            name.len()
-        ));
-    }
-    Ok(())
-}
 
 /// `[output]`.
 #[derive(Debug, Clone, Deserialize)]

@@ -5,6 +5,7 @@
 pub mod analyse;
 pub mod config;
 pub mod data;
+mod data_config;
 pub mod detrend;
 pub mod figures;
 pub mod impedance;

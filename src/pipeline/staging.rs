@@ -133,6 +133,36 @@ pub fn check_target(
     check_owned(&absolute, target, kind).map(|_| ())
 }
 
+/// The longest experiment `name` (bytes): it names the default output directory, and the
+/// staging names derived from that need room.
+pub const MAX_NAME_BYTES: usize = 200;
+
+/// An experiment name usable as a directory name on any system: not empty, no path
+/// separator or control character, not `.` or `..`, at most [`MAX_NAME_BYTES`].
+pub(crate) fn check_name(name: &str) -> Result<(), String> {
+    if name.trim().is_empty() {
+        return Err("is empty: give the experiment a name (it names the default output directory out/<name>)".into());
+    }
+    if let Some(c) = name.chars().find(|c| {
+        matches!(c, '/' | '\\' | ':' | '*' | '?' | '"' | '<' | '>' | '|') || c.is_control()
+    }) {
+        return Err(format!(
+            "`{}` holds {c:?}, which a directory name cannot hold portably (use letters, digits, `-`, `_`, `.`)",
+            name.escape_debug()
+        ));
+    }
+    if name == "." || name == ".." || name != name.trim() {
+        return Err(format!("`{name}` is not usable as a directory name"));
+    }
+    if name.len() > MAX_NAME_BYTES {
+        return Err(format!(
+            "is {} bytes long, above the limit {MAX_NAME_BYTES}",
+            name.len()
+        ));
+    }
+    Ok(())
+}
+
 /// Lock `path` (created when missing), making sure the file locked is the one at `path`
 /// (a run that ends removes its lock file; a second run may have opened it just before).
 fn lock_file(path: &Path, target: &Path) -> Result<File, PipelineError> {

@@ -38,8 +38,10 @@ use ltvid_signals::RealDft;
 
 use crate::error::{AnalysisError, Result, check_finite};
 
+mod fit;
 mod system;
 
+pub use fit::{fit_boundary, fit_on_band};
 use system::{BandSystem, Solver, Term, operator_terms};
 
 /// Where the transient and smooth terms of the simulation come from.
@@ -407,73 +409,4 @@ pub fn simulate_output(
     boundary: Boundary<'_>,
 ) -> Result<Simulation> {
     Simulator::new(estimate)?.simulate(u, boundary)
-}
-
-/// Least-squares transient and smooth term of a record `(u, y)` with the estimated
-/// coefficients frozen: minimise `|A{y} - B{u} + T|^2` over `T` in the span of the
-/// estimate's transient and smooth columns. Returns `T` on the band.
-pub fn fit_boundary(estimate: &LtvEstimate, u: &[f64], y: &[f64]) -> Result<Vec<Complex64>> {
-    check_finite("output", y)?;
-    if y.len() != u.len() {
-        return Err(AnalysisError::LengthMismatch {
-            what: "input and output",
-            left: u.len(),
-            right: y.len(),
-        });
-    }
-    let a = estimate.apply_operator(Side::Output, y)?;
-    let b = estimate.apply_operator(Side::Input, u)?;
-    let target: Vec<Complex64> = a.iter().zip(&b).map(|(a, b)| b - a).collect();
-    let columns = estimate.boundary_and_smooth_columns();
-    let p = columns.len();
-    if p == 0 {
-        return Ok(vec![Complex64::new(0.0, 0.0); target.len()]);
-    }
-    let gram = |x: &[Complex64], y: &[Complex64]| -> f64 {
-        x.iter()
-            .zip(y)
-            .map(|(a, b)| a.re * b.re + a.im * b.im)
-            .sum()
-    };
-    let diag: Vec<f64> = columns
-        .iter()
-        .map(|c| gram(c, c).sqrt().max(f64::MIN_POSITIVE))
-        .collect();
-    // Jacobi-scaled normal equations with a 1e-10 ridge (the smooth and transient columns
-    // are nearly collinear at the low bins).
-    let h = Mat::from_fn(p, p, |i, j| {
-        gram(&columns[i], &columns[j]) / (diag[i] * diag[j]) + if i == j { 1e-10 } else { 0.0 }
-    });
-    let rhs = Mat::from_fn(p, 1, |i, _| gram(&columns[i], &target) / diag[i]);
-    let z = h
-        .llt(faer::Side::Lower)
-        .map_err(|_| AnalysisError::TransientSingular)?
-        .solve(&rhs);
-    Ok((0..target.len())
-        .map(|k| (0..p).map(|i| columns[i][k] * (z[(i, 0)] / diag[i])).sum())
-        .collect())
-}
-
-/// The fit `1 - RMS(y - y_hat) / RMS(y)` on the band bins (a fraction; 1 is perfect).
-pub fn fit_on_band(estimate: &LtvEstimate, y: &[f64], simulation: &Simulation) -> Result<f64> {
-    check_finite("output", y)?;
-    let n = estimate.samples();
-    if y.len() != n {
-        return Err(AnalysisError::LengthMismatch {
-            what: "output and estimation record",
-            left: y.len(),
-            right: n,
-        });
-    }
-    let full = RealDft::cached(n).forward(y);
-    let mut err = 0.0;
-    let mut power = 0.0;
-    for (k, v) in simulation.bins.iter().zip(&simulation.spectrum) {
-        err += (full[*k] - v).norm_sqr();
-        power += full[*k].norm_sqr();
-    }
-    if power == 0.0 {
-        return Err(AnalysisError::NoPowerInBand);
-    }
-    Ok(1.0 - (err / power).sqrt())
 }

@@ -91,6 +91,7 @@
 pub mod basis;
 mod builder;
 pub mod controller;
+mod controller_check;
 mod dense;
 pub mod error;
 pub mod estimate;
@@ -110,7 +111,8 @@ pub use builder::{
 pub use builder::{
     HYPER_RANGE, MAX_IWLS_ITERATIONS, MAX_ORDER, MAX_TRANSIENT_TERMS, NOISE_FLOOR_RATIO,
 };
-pub use controller::{Controller, ControllerEstimate, controller_residual, estimate_digital_pid};
+pub use controller::{Controller, ControllerEstimate, estimate_digital_pid};
+pub use controller_check::controller_residual;
 pub use error::{EstimatorError, Result};
 pub use estimate::{Diagnostics, LtvEstimate};
 pub use estimator::ProblemSize;

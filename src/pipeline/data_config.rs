@@ -1,0 +1,86 @@
+//! `[data]` of an experiment file: the CSV, its columns, and the loop's controller (see
+//! `docs/experiment.md`).
+
+use std::path::PathBuf;
+
+use serde::Deserialize;
+
+use ltvid_estimator::Controller;
+
+/// `[data]`: measured data from a CSV file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DataConfig {
+    /// CSV path, relative to the experiment file.
+    pub csv: PathBuf,
+    /// Time column (default `t`).
+    #[serde(default = "default_time")]
+    pub time: String,
+    /// Input column (default `u`).
+    #[serde(default = "default_input")]
+    pub input: String,
+    /// Output column (default `y`).
+    #[serde(default = "default_output")]
+    pub output: String,
+    /// Column to scatter the coefficients against (default: the output).
+    #[serde(default)]
+    pub scheduling: Option<String>,
+    /// Relative tolerance on the uniformity of the time column (default 1e-6).
+    #[serde(default = "default_time_tolerance")]
+    pub time_tolerance: f64,
+    /// The field delimiter, one ASCII character (default `,`; `;` or a tab for files
+    /// written with a decimal comma or by spreadsheets).
+    #[serde(default = "default_delimiter")]
+    pub delimiter: char,
+    /// Column of the recorded reference of a closed loop `u = C (r - y)` (default none:
+    /// the loop is taken as open for the noise model).
+    #[serde(default)]
+    pub reference: Option<String>,
+    /// The controller of a closed loop: `"estimate"` (fitted from the reference, input
+    /// and output; the default when `reference` is given) or a table
+    /// `{ kind = "digital_pid" | "continuous_pid", p, i, d, derivative_filter_hz, ... }`.
+    #[serde(default)]
+    pub controller: Option<ControllerConfig>,
+}
+
+/// `[data] controller`: the word `"estimate"` or a controller table.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ControllerConfig {
+    /// `"estimate"`.
+    Word(String),
+    /// A given controller.
+    Given(Controller),
+}
+
+impl<'de> Deserialize<'de> for ControllerConfig {
+    /// A string is the word; a table is read as a [`Controller`], so that its own error
+    /// (a missing or unknown field, an unknown `kind`) reaches the user.
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        match toml::Value::deserialize(deserializer)? {
+            toml::Value::String(word) => Ok(Self::Word(word)),
+            table @ toml::Value::Table(_) => Controller::deserialize(table)
+                .map(Self::Given)
+                .map_err(|e| D::Error::custom(format!("controller: {}", e.message()))),
+            other => Err(D::Error::custom(format!(
+                "controller: expected \"estimate\" or a table {{ kind = \"digital_pid\" | \"continuous_pid\", p, i, d, ... }}, got `{other}`"
+            ))),
+        }
+    }
+}
+
+fn default_time() -> String {
+    "t".into()
+}
+fn default_input() -> String {
+    "u".into()
+}
+fn default_output() -> String {
+    "y".into()
+}
+fn default_time_tolerance() -> f64 {
+    1e-6
+}
+fn default_delimiter() -> char {
+    ','
+}
