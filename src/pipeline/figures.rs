@@ -413,5 +413,11 @@ pub fn paper_figures(run: &RunOutput) -> Vec<(String, Figure)> {
     if let Some(map) = &run.bode_map {
         figures.push(("fig_bode_map".to_string(), impedance_figures::bode_map(map)));
     }
+    if let Some(tests) = &run.residual_tests {
+        figures.push((
+            "fig_residual_tests".to_string(),
+            super::residual_figure::residual_figure(tests, run.ts),
+        ));
+    }
     figures
 }

@@ -15,6 +15,7 @@ mod manifest;
 pub mod noise;
 pub mod outputs;
 pub mod report;
+mod residual_figure;
 pub mod run;
 pub mod staging;
 pub mod truth;

@@ -185,7 +185,7 @@ fn measured_noise_path(
             Ok(path)
         }
         (None, None) => Ok(NoisePath::open(
-            "open loop (no [data] reference given): sensor noise is not fed back",
+            "the loop was taken as open (no [data] reference given): sensor noise is not fed back; if the record is closed-loop and the output noisy, name the reference column (the open-loop noise model biases the coefficients there: a2 off by -2.5 posterior std at 10 dB)",
         )),
     }
 }

@@ -65,7 +65,15 @@ pub struct ResidualTests {
     pub peak_factor: f64,
     /// The time (s from the record's start) of that peak.
     pub peak_time_s: f64,
+    /// `|rho(tau)|` for `tau = 1..=lags` samples (for a figure with the bound).
+    pub correlation: Vec<f64>,
+    /// `(t, max |z| / rms z)` over blocks of the record's interior, at most
+    /// [`ENVELOPE_POINTS`] of them (for a figure with the outlier bound).
+    pub envelope: Vec<(f64, f64)>,
 }
+
+/// The most points of [`ResidualTests::envelope`].
+pub const ENVELOPE_POINTS: usize = 2000;
 
 impl ResidualTests {
     /// True when the residual correlates with past inputs beyond the bound.
@@ -120,6 +128,7 @@ pub fn residual_tests(estimate: &LtvEstimate, u: &[f64]) -> Result<ResidualTests
     }
     let lags = MAX_LAGS.min(n / 4).max(1);
     let (mut best, mut best_lag) = (0.0, 1);
+    let mut correlation = Vec::with_capacity(lags);
     for lag in 1..=lags {
         let rho: Complex64 = bins
             .iter()
@@ -131,6 +140,7 @@ pub fn residual_tests(estimate: &LtvEstimate, u: &[f64]) -> Result<ResidualTests
             })
             .sum();
         let rho = rho.norm() / (a_norm * z_rms);
+        correlation.push(rho);
         if rho > best {
             (best, best_lag) = (rho, lag);
         }
@@ -154,12 +164,27 @@ pub fn residual_tests(estimate: &LtvEstimate, u: &[f64]) -> Result<ResidualTests
             |(i, m), (j, v)| if v.abs() > m { (j, v.abs()) } else { (i, m) },
         );
     let peak_index = peak_index + edge;
+    let ts = estimate.sample_time_s();
+    let block = interior.len().div_ceil(ENVELOPE_POINTS).max(1);
+    let envelope = interior
+        .chunks(block)
+        .enumerate()
+        .map(|(b, chunk)| {
+            let top = chunk.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            (
+                (edge + b * block) as f64 * ts,
+                if rms > 0.0 { top / rms } else { 0.0 },
+            )
+        })
+        .collect();
     Ok(ResidualTests {
         input_correlation: best,
         input_correlation_lag: best_lag,
         lags,
         input_correlation_bound: (lags as f64 / RESIDUAL_TEST_LEVEL).ln().sqrt(),
         peak_factor: if rms > 0.0 { peak / rms } else { 0.0 },
-        peak_time_s: peak_index as f64 * estimate.sample_time_s(),
+        peak_time_s: peak_index as f64 * ts,
+        correlation,
+        envelope,
     })
 }
