@@ -404,6 +404,7 @@ fn noise_json(run: &RunOutput) -> serde_json::Value {
         "sensor_noise_std_estimated": d.sensor_noise_variance.map(f64::sqrt),
         "sensor_noise_std_true": noise.true_sensor_std,
         "sensor_noise_std_out_of_band": d.out_of_band_noise_variance.map(f64::sqrt),
+        "out_of_band_floor_spread": d.out_of_band_floor_spread,
         "gtls_skipped": d.gtls_skipped,
         "gtls_passes": d.gtls_passes,
         "gtls_converged": d.gtls_converged,

@@ -50,6 +50,9 @@ pub struct Diagnostics {
     /// The white-noise variance of the measured output read above the band
     /// ([`crate::NoiseCheck::OutOfBand`]; `None` when not checked or too few bins there).
     pub out_of_band_noise_variance: Option<f64>,
+    /// The largest sub-window floor above the band over the smallest: near 1 for white
+    /// sensor noise, large where a filter on the output removes the noise above the band.
+    pub out_of_band_floor_spread: Option<f64>,
     /// True when the GTLS noise level exceeded [`crate::NOISE_FLOOR_RATIO`] times the
     /// out-of-band floor, so that the least-squares estimate was kept (the residual is
     /// model error, not sensor noise); `sensor_noise_variance` is then the floor.

@@ -104,8 +104,10 @@ fn largest_difference(a: &LtvEstimate, b: &LtvEstimate) -> f64 {
 fn noiseless_nonlinear_records_keep_the_least_squares_estimate() {
     // Without sensor noise the residual of the nonlinear pendulum is linearisation error;
     // GTLS alone reads it as noise (sigma^ ~ 7e-5 rad) and moves the estimate in the 5th
-    // digit. Above the band the output holds no noise (floor ~ 1e-12 rad), so the check
-    // keeps least squares.
+    // digit. Above the band the output holds no noise: its floor, read where it is highest
+    // (just above the band, where the loop's response still leaks: ~1.4e-6 rad), is 46
+    // times below sigma^ (2 100 in variance, above the check's 100), so the check keeps
+    // least squares.
     let record = pendulum(0, 0.0);
     let ls = fit(&record, Method::Ls, NoiseCheck::OutOfBand);
     let (checked, unchecked, floor) = checked_and_unchecked(&record);
@@ -118,7 +120,8 @@ fn noiseless_nonlinear_records_keep_the_least_squares_estimate() {
         unchecked.diagnostics.sensor_noise_variance.unwrap().sqrt()
     );
     assert!(checked.diagnostics.gtls_skipped);
-    assert!(floor < 1e-9, "floor {floor}");
+    let sigma = unchecked.diagnostics.sensor_noise_variance.unwrap().sqrt();
+    assert!(floor < sigma / 20.0, "floor {floor} against sigma^ {sigma}");
     assert!(kept <= 1e-8, "checked GTLS moved LS by {kept}");
     // The check is what keeps it (this fails if the unchecked fit already equals LS).
     assert!(moved > 1e-6, "unchecked GTLS moved LS by only {moved}");
