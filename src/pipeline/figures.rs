@@ -320,6 +320,9 @@ impl<'a> Context<'a> {
         let mut fig5 = vec![
             Panel {
                 title: match run.fit_estimation {
+                    Some(fit) if run.noise_path.loop_controller.is_some() => format!(
+                        "Detrended output: measured and simulated through the loop's controller (fit {fit:.3})"
+                    ),
                     Some(fit) => format!("Detrended output: measured and simulated (fit {fit:.3})"),
                     None if simulated.is_empty() => {
                         "Detrended output: measured (the simulation was not computed)".into()

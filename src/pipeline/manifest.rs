@@ -89,7 +89,7 @@ pub(super) fn read_manifest(dir: &Path) -> Result<Option<Manifest>, PipelineErro
     serde_json::from_str(&text).map(Some).map_err(|_| {
         refuse(
             dir,
-            format!("its {MARKER} is not an ltvid manifest (an older ltvid wrote it, or it was edited), so what it holds cannot be told from a user's files")
+            format!("its {MARKER} is not an ltvid manifest (an older ltvid wrote it, or it was edited), so what it holds cannot be told from a user's files; if it is an old ltvid output, remove it yourself")
         )
     })
 }
