@@ -152,11 +152,21 @@ impl LtvEstimator {
             ((bins / (4 * ltvid_signals::MIN_NOISE_BINS) as f64) as usize).clamp(1, FLOOR_WINDOWS);
         let ratio = (window[1] / window[0]).powf(1.0 / count as f64);
         let edges = |i: usize| window[0] * ratio.powi(i as i32);
+        if y.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let spectrum = ltvid_signals::RealDft::cached(y.len()).forward(y);
+        let n = y.len();
         let floors: Vec<(usize, f64)> = (0..count)
             .filter_map(|i| {
-                ltvid_signals::white_noise_floor(y, ts, [edges(i), edges(i + 1)])
-                    .ok()
-                    .map(|floor| (i, floor.variance))
+                ltvid_signals::white_noise_floor_of_spectrum(
+                    &spectrum,
+                    n,
+                    ts,
+                    [edges(i), edges(i + 1)],
+                )
+                .ok()
+                .map(|floor| (i, floor.variance))
             })
             .collect();
         let largest = floors.iter().map(|f| f.1).fold(f64::NAN, f64::max);
@@ -175,8 +185,13 @@ impl LtvEstimator {
         while hi + 1 < count && near(hi + 1) {
             hi += 1;
         }
-        let floor = ltvid_signals::white_noise_floor(y, ts, [edges(lo), edges(hi + 1)])
-            .map_or(largest, |f| f.variance);
+        let floor = ltvid_signals::white_noise_floor_of_spectrum(
+            &spectrum,
+            n,
+            ts,
+            [edges(lo), edges(hi + 1)],
+        )
+        .map_or(largest, |f| f.variance);
         Some((floor, largest / smallest))
     }
 

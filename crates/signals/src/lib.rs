@@ -54,4 +54,6 @@ pub use multisine::{
     Line, LineSelection, Multisine, MultisineSpec, PhaseMethod, crest_factor, schroeder_phases,
     select_lines,
 };
-pub use noise_floor::{MIN_NOISE_BINS, NoiseFloor, white_noise_floor};
+pub use noise_floor::{
+    MIN_NOISE_BINS, NoiseFloor, white_noise_floor, white_noise_floor_of_spectrum,
+};

@@ -20,6 +20,8 @@
 //! first-order case of the local polynomial method's noise estimate (Pintelon, Schoukens,
 //! "System Identification: A Frequency Domain Approach", 2nd ed., Wiley 2012, ch. 7).
 
+use num_complex::Complex64;
+
 use crate::dft::{RealDft, band_bins};
 use crate::error::{Result, SignalsError, check_finite};
 
@@ -62,7 +64,18 @@ pub fn white_noise_floor(x: &[f64], ts: f64, band_hz: [f64; 2]) -> Result<NoiseF
         return Err(SignalsError::Empty { what: "signal" });
     }
     check_finite("signal", x)?;
-    let n = x.len();
+    let spectrum = RealDft::cached(x.len()).forward(x);
+    white_noise_floor_of_spectrum(&spectrum, x.len(), ts, band_hz)
+}
+
+/// [`white_noise_floor`] from the signal's half spectrum (`RealDft::forward` of its `n`
+/// samples), for reading several bands of one signal with one FFT.
+pub fn white_noise_floor_of_spectrum(
+    spectrum: &[Complex64],
+    n: usize,
+    ts: f64,
+    band_hz: [f64; 2],
+) -> Result<NoiseFloor> {
     // Bins 0 and N/2 are real: they do not carry the complex noise of the others.
     let band = band_bins(n, ts, band_hz)?;
     let (lo, hi) = (band.start.max(1), band.end.min(n.div_ceil(2)));
@@ -75,7 +88,6 @@ pub fn white_noise_floor(x: &[f64], ts: f64, band_hz: [f64; 2]) -> Result<NoiseF
             needed: MIN_NOISE_BINS,
         });
     }
-    let spectrum = RealDft::cached(n).forward(x);
     let mut power: Vec<f64> = (lo..lo + differences)
         .map(|k| (spectrum[k] - 2.0 * spectrum[k + 1] + spectrum[k + 2]).norm_sqr())
         .collect();
