@@ -5,26 +5,13 @@
 
 mod common;
 
-use ltvid::estimator::Controller;
-use ltvid::pipeline::config::{ControllerConfig, DataConfig};
-use ltvid::pipeline::{ExperimentConfig, run_experiment};
-use ltvid::sim::{Experiment, Simulated};
+use ltvid::pipeline::run_experiment;
+use ltvid::sim::Simulated;
 use num_complex::Complex64;
 
 #[test]
 fn an_output_filtered_above_the_band_keeps_the_errors_in_variables_estimate() {
-    let config =
-        ExperimentConfig::read(&common::root().join("configs/pendulum_noisy.toml")).unwrap();
-    let Some(Experiment::Pendulum(e)) = config.simulate.as_ref() else {
-        unreachable!("the noisy pendulum")
-    };
-    let controller = Controller::DigitalPid {
-        p: e.controller.p,
-        i: e.controller.i,
-        d: e.controller.d,
-        derivative_filter_hz: e.controller.derivative_filter_hz,
-        delay_samples: e.controller.delay_samples,
-    };
+    let (config, controller) = common::shipped("pendulum_noisy.toml");
     let Simulated::Loop(record) = config.simulate.as_ref().unwrap().simulate().unwrap() else {
         unreachable!("a loop")
     };
@@ -45,22 +32,7 @@ fn an_output_filtered_above_the_band_keeps_the_errors_in_variables_estimate() {
             .collect();
         let csv = dir.join("filtered.csv");
         common::write_rows(&csv, &rows);
-        let mut measured = config.clone();
-        measured.simulate = None;
-        measured.base_dir = dir.clone();
-        measured.source = None;
-        measured.analysis.figures = false;
-        measured.data = Some(DataConfig {
-            csv,
-            time: "t".into(),
-            input: "u".into(),
-            output: "y".into(),
-            scheduling: None,
-            time_tolerance: 1e-6,
-            delimiter: ',',
-            reference: Some("r".into()),
-            controller: Some(ControllerConfig::Given(controller.clone())),
-        });
+        let measured = common::measured(&config, &csv, &controller, &dir);
         let run = run_experiment(&measured, &mut |_| {}).unwrap();
         let d = &run.estimate.diagnostics;
         assert!(!d.gtls_skipped, "{cut_hz} Hz: the check kept least squares");

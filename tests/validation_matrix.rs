@@ -11,46 +11,11 @@ mod common;
 use std::path::Path;
 
 use ltvid::estimator::Controller;
-use ltvid::pipeline::config::{ControllerConfig, DataConfig, SchedulingKind};
+use ltvid::pipeline::config::SchedulingKind;
 use ltvid::pipeline::{ExperimentConfig, run_experiment};
-use ltvid::sim::{Experiment, PidKind, Record, Simulated};
+use ltvid::sim::{Experiment, Record, Simulated};
 use rand::SeedableRng;
 use rand_distr::Distribution;
-
-/// The shipped experiment `file` and its loop's controller.
-fn shipped(file: &str) -> (ExperimentConfig, Controller) {
-    let mut config = ExperimentConfig::read(&common::root().join("configs").join(file)).unwrap();
-    // The joint as in `reproduce --quick` (60 s of its 200 s ramp): the matrix runs in CI.
-    if let Some(Experiment::RrrJoint(e)) = config.simulate.as_mut() {
-        e.duration_s = 60.0;
-    }
-    let controller = match config.simulate.as_ref().unwrap() {
-        Experiment::Pendulum(e) if e.controller.kind == PidKind::Digital => {
-            Controller::DigitalPid {
-                p: e.controller.p,
-                i: e.controller.i,
-                d: e.controller.d,
-                derivative_filter_hz: e.controller.derivative_filter_hz,
-                delay_samples: e.controller.delay_samples,
-            }
-        }
-        Experiment::Pendulum(e) => Controller::ContinuousPid {
-            p: e.controller.p,
-            i: e.controller.i,
-            d: e.controller.d,
-            derivative_filter_hz: None,
-        },
-        Experiment::RrrJoint(e) => Controller::DigitalPid {
-            p: e.controller.kp,
-            i: e.controller.ki,
-            d: e.controller.kd,
-            derivative_filter_hz: e.controller.derivative_filter_hz,
-            delay_samples: 1,
-        },
-        Experiment::Battery(_) => unreachable!("closed loops only"),
-    };
-    (config, controller)
-}
 
 fn simulate(config: &ExperimentConfig, seed_offset: u64) -> Record {
     let mut experiment = config.simulate.clone().unwrap();
@@ -185,23 +150,8 @@ fn run_case(
         .collect();
     let csv = dir.join("record.csv");
     common::write_rows(&csv, &rows);
-    let mut measured = config.clone();
-    measured.simulate = None;
-    measured.base_dir = dir.to_path_buf();
-    measured.source = None;
-    measured.analysis.figures = false;
+    let mut measured = common::measured(config, &csv, controller, dir);
     measured.analysis.scheduling_kind = Some(SchedulingKind::Angle);
-    measured.data = Some(DataConfig {
-        csv: csv.clone(),
-        time: "t".into(),
-        input: "u".into(),
-        output: "y".into(),
-        scheduling: None,
-        time_tolerance: 1e-6,
-        delimiter: ',',
-        reference: Some("r".into()),
-        controller: Some(ControllerConfig::Given(controller.clone())),
-    });
     let run = run_experiment(&measured, &mut |_| {}).map_err(|e| e.to_string())?;
     let z = truths
         .iter()
@@ -215,7 +165,11 @@ fn run_case(
 
 /// The matrix of one system: `(caught, missed, false alarms, clean records)`, printed.
 fn matrix(file: &str) -> (usize, Vec<String>, Vec<String>) {
-    let (config, controller) = shipped(file);
+    let (mut config, controller) = common::shipped(file);
+    // The joint as in `reproduce --quick` (60 s of its 200 s ramp): the matrix runs in CI.
+    if let Some(Experiment::RrrJoint(e)) = config.simulate.as_mut() {
+        e.duration_s = 60.0;
+    }
     let f_max = config.estimator.band_hz[1];
     let dir = common::temp_dir(&format!("matrix-{file}"));
     let mut records = vec![simulate(&config, 0)];

@@ -120,3 +120,65 @@ pub fn names_in(dir: &Path) -> Vec<String> {
     names.sort();
     names
 }
+
+/// The shipped experiment `file` and its loop's controller.
+pub fn shipped(file: &str) -> (ExperimentConfig, ltvid::estimator::Controller) {
+    let config = ExperimentConfig::read(&root().join("configs").join(file)).unwrap();
+    let controller = match config.simulate.as_ref().unwrap() {
+        ltvid::sim::Experiment::Pendulum(e)
+            if e.controller.kind == ltvid::sim::PidKind::Digital =>
+        {
+            ltvid::estimator::Controller::DigitalPid {
+                p: e.controller.p,
+                i: e.controller.i,
+                d: e.controller.d,
+                derivative_filter_hz: e.controller.derivative_filter_hz,
+                delay_samples: e.controller.delay_samples,
+            }
+        }
+        ltvid::sim::Experiment::Pendulum(e) => ltvid::estimator::Controller::ContinuousPid {
+            p: e.controller.p,
+            i: e.controller.i,
+            d: e.controller.d,
+            derivative_filter_hz: None,
+        },
+        ltvid::sim::Experiment::RrrJoint(e) => ltvid::estimator::Controller::DigitalPid {
+            p: e.controller.kp,
+            i: e.controller.ki,
+            d: e.controller.kd,
+            derivative_filter_hz: e.controller.derivative_filter_hz,
+            delay_samples: 1,
+        },
+        ltvid::sim::Experiment::Battery(_) => unreachable!("closed loops only"),
+    };
+    (config, controller)
+}
+
+/// `config`'s settings on the measured record `csv` (`t,u,y,r`) with its reference and the
+/// given `controller`, figures off, relative paths from `dir`.
+pub fn measured(
+    config: &ExperimentConfig,
+    csv: &Path,
+    controller: &ltvid::estimator::Controller,
+    dir: &Path,
+) -> ExperimentConfig {
+    let mut measured = config.clone();
+    measured.simulate = None;
+    measured.base_dir = dir.to_path_buf();
+    measured.source = None;
+    measured.analysis.figures = false;
+    measured.data = Some(ltvid::pipeline::config::DataConfig {
+        csv: csv.to_path_buf(),
+        time: "t".into(),
+        input: "u".into(),
+        output: "y".into(),
+        scheduling: None,
+        time_tolerance: 1e-6,
+        delimiter: ',',
+        reference: Some("r".into()),
+        controller: Some(ltvid::pipeline::config::ControllerConfig::Given(
+            controller.clone(),
+        )),
+    });
+    measured
+}
