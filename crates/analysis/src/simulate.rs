@@ -41,7 +41,7 @@ use crate::error::{AnalysisError, Result, check_finite};
 mod fit;
 mod system;
 
-pub use fit::{fit_boundary, fit_on_band};
+pub use fit::{Simulation, fit_boundary, fit_on_band};
 use system::{BandSystem, Solver, Term, operator_terms};
 
 /// Where the transient and smooth terms of the simulation come from.
@@ -52,19 +52,6 @@ pub enum Boundary<'a> {
     /// Fitted by least squares on this measured output with the coefficients frozen
     /// (validation records, or a model that was not estimated on this record).
     FitOn(&'a [f64]),
-}
-
-/// A simulated output on the band.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Simulation {
-    /// The band bins.
-    pub bins: Vec<usize>,
-    /// `Y_hat(k)` on the band bins (DFT normalisation of `ltvid_signals::dft`).
-    pub spectrum: Vec<Complex64>,
-    /// The band-limited `y_hat(t)` at the sample times.
-    pub output: Vec<f64>,
-    /// GMRES operator applications (`None`: solved densely, by choice or as a fallback).
-    pub iterations: Option<usize>,
 }
 
 /// The band-pass of `x` on the estimate's band (the measured counterpart of `y_hat`).

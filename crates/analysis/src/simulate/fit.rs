@@ -1,4 +1,5 @@
-//! The transient of another record, and the fit metric (see the parent module's docs).
+//! A simulated output, the transient of another record, and the fit metric (see the
+//! parent module's docs).
 
 use faer::Mat;
 use faer::linalg::solvers::Solve;
@@ -7,8 +8,20 @@ use num_complex::Complex64;
 use ltvid_estimator::{LtvEstimate, Side};
 use ltvid_signals::RealDft;
 
-use super::Simulation;
 use crate::error::{AnalysisError, Result, check_finite};
+
+/// A simulated output on the band.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Simulation {
+    /// The band bins.
+    pub bins: Vec<usize>,
+    /// `Y_hat(k)` on the band bins (DFT normalisation of `ltvid_signals::dft`).
+    pub spectrum: Vec<Complex64>,
+    /// The band-limited `y_hat(t)` at the sample times.
+    pub output: Vec<f64>,
+    /// GMRES operator applications (`None`: solved densely, by choice or as a fallback).
+    pub iterations: Option<usize>,
+}
 
 /// Least-squares transient and smooth term of a record `(u, y)` with the estimated
 /// coefficients frozen: minimise `|A{y} - B{u} + T|^2` over `T` in the span of the
