@@ -386,3 +386,48 @@ fn the_residual_tests_pass_a_model_that_holds_and_fail_a_skewed_record() {
     assert!(skew.correlates_with_input(), "{skew:?}");
     println!("holds: {holds:?}\nskewed: {skew:?}");
 }
+
+#[test]
+fn the_closed_loop_simulation_with_a_varying_input_gain_matches_the_dense_oracle() {
+    // a1 y' + a0(t) y = b0(t) u + b1 u' (a1 = 1 fixed), open-loop exact data: simulated
+    // through any controller with w = u + C y, the exact model gives y back, and the
+    // varying b0 exercises the input side's mirrored (D) terms of the band system.
+    let a0 = |t: f64| 2.0 + 0.5 * (2.0 * PI * t / 400.0).cos();
+    let b0 = |t: f64| 1.5 + 0.4 * (2.0 * PI * t / 400.0).sin();
+    let ode = ltvid_sim::GeneralLtv {
+        a: vec![Box::new(a0), Box::new(|_| 1.0)],
+        b: vec![Box::new(b0), Box::new(|_| 0.5)],
+    };
+    let (n, ts) = (8000, 0.05);
+    let mut spec = MultisineSpec::new(100.0, [0.02, 4.0], 1.0);
+    spec.sample_rate_hz = 20.0;
+    let (u, y) = ltvid_sim::simulate_general_ltv(&ode, &spec.design().unwrap(), n, ts, 4).unwrap();
+    let estimate = LtvEstimator::builder()
+        .orders(1, 1)
+        .fixed("a1")
+        .varying(["a0", "b0"])
+        .band_hz(0.005, 4.0)
+        .length_scale_s(100.0)
+        .method(ltvid_estimator::Method::Ls)
+        .build()
+        .unwrap()
+        .fit(&u, &y, ts)
+        .unwrap();
+    let controller = ltvid_estimator::Controller::ContinuousPid {
+        p: 2.0,
+        i: 0.5,
+        d: 0.1,
+        derivative_filter_hz: Some(5.0),
+    };
+    let sim = Simulator::closed_loop(&estimate, &controller)
+        .unwrap()
+        .simulate_loop(&u, &y, Boundary::FromEstimate)
+        .unwrap();
+    let dense = Simulator::closed_loop_with_method(&estimate, &controller, Method::Dense)
+        .unwrap()
+        .simulate_loop(&u, &y, Boundary::FromEstimate)
+        .unwrap();
+    assert_same_spectrum(&sim, &dense);
+    let fit = fit_on_band(&estimate, &y, &sim).unwrap();
+    assert!(fit > 0.999, "closed-loop fit {fit}");
+}
