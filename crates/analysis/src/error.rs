@@ -125,3 +125,22 @@ pub(crate) fn check_finite(what: &'static str, x: &[f64]) -> Result<()> {
         None => Ok(()),
     }
 }
+
+/// `x` is finite and as long as the estimation record (`samples`); `pair` names the two in
+/// a length mismatch ("input and estimation record").
+pub(crate) fn check_record_signal(
+    what: &'static str,
+    pair: &'static str,
+    x: &[f64],
+    samples: usize,
+) -> Result<()> {
+    check_finite(what, x)?;
+    if x.len() != samples {
+        return Err(AnalysisError::LengthMismatch {
+            what: pair,
+            left: x.len(),
+            right: samples,
+        });
+    }
+    Ok(())
+}

@@ -34,7 +34,7 @@ use num_complex::Complex64;
 use ltvid_estimator::LtvEstimate;
 use ltvid_signals::RealDft;
 
-use crate::error::{AnalysisError, Result, check_finite};
+use crate::error::{AnalysisError, Result, check_record_signal};
 
 /// The test level `alpha` of the cross-correlation test.
 pub const RESIDUAL_TEST_LEVEL: f64 = 0.01;
@@ -90,15 +90,8 @@ impl ResidualTests {
 /// The residual tests of `estimate` on its estimation record, whose input (as given to
 /// the estimator) is `u`.
 pub fn residual_tests(estimate: &LtvEstimate, u: &[f64]) -> Result<ResidualTests> {
-    check_finite("input", u)?;
     let n = estimate.samples();
-    if u.len() != n {
-        return Err(AnalysisError::LengthMismatch {
-            what: "input and estimation record",
-            left: u.len(),
-            right: n,
-        });
-    }
+    check_record_signal("input", "input and estimation record", u, n)?;
     let bins = &estimate.diagnostics.bins;
     let variance = &estimate.diagnostics.noise_variance;
     let plan = RealDft::cached(n);

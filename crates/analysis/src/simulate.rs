@@ -36,7 +36,7 @@ use std::f64::consts::PI;
 use ltvid_estimator::{Controller, LtvEstimate, Side};
 use ltvid_signals::RealDft;
 
-use crate::error::{AnalysisError, Result, check_finite};
+use crate::error::{AnalysisError, Result, check_record_signal};
 
 mod fit;
 mod system;
@@ -244,7 +244,8 @@ impl<'a> Simulator<'a> {
             self.controller.is_none(),
             "a closed-loop simulator simulates with simulate_loop"
         );
-        self.check_length("input", u)?;
+        let n = self.estimate.samples();
+        check_record_signal("input", "input and estimation record", u, n)?;
         let input_side = self.estimate.apply_operator(Side::Input, u)?;
         self.solve(input_side, self.transient(u, boundary)?)
     }
@@ -263,12 +264,12 @@ impl<'a> Simulator<'a> {
             .controller
             .as_ref()
             .expect("an open-loop simulator simulates with simulate");
-        self.check_length("input", u)?;
-        self.check_length("output", y)?;
+        let n = self.estimate.samples();
+        check_record_signal("input", "input and estimation record", u, n)?;
+        check_record_signal("output", "output and estimation record", y, n)?;
         // w = u + C y, C applied bin by bin on the whole spectrum (C(0) left out: the
         // record's mean carries no loop dynamics and an integrator is infinite there).
         let ts = self.estimate.sample_time_s();
-        let n = self.estimate.samples();
         let mut spectrum = self.plan.forward(y);
         spectrum[0] = Complex64::new(0.0, 0.0);
         for (k, value) in spectrum.iter_mut().enumerate().skip(1) {
@@ -281,23 +282,6 @@ impl<'a> Simulator<'a> {
             .collect();
         let input_side = self.estimate.apply_operator(Side::Input, &w)?;
         self.solve(input_side, self.transient(u, boundary)?)
-    }
-
-    fn check_length(&self, what: &'static str, x: &[f64]) -> Result<()> {
-        check_finite(what, x)?;
-        let n = self.estimate.samples();
-        if x.len() != n {
-            return Err(AnalysisError::LengthMismatch {
-                what: if what == "input" {
-                    "input and estimation record"
-                } else {
-                    "output and estimation record"
-                },
-                left: x.len(),
-                right: n,
-            });
-        }
-        Ok(())
     }
 
     /// `T` on the band: the estimate's, or fitted on the record `(u, y)`.

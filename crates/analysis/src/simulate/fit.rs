@@ -8,7 +8,7 @@ use num_complex::Complex64;
 use ltvid_estimator::{LtvEstimate, Side};
 use ltvid_signals::RealDft;
 
-use crate::error::{AnalysisError, Result, check_finite};
+use crate::error::{AnalysisError, Result, check_finite, check_record_signal};
 
 /// A simulated output on the band.
 #[derive(Debug, Clone, PartialEq)]
@@ -70,15 +70,8 @@ pub fn fit_boundary(estimate: &LtvEstimate, u: &[f64], y: &[f64]) -> Result<Vec<
 
 /// The fit `1 - RMS(y - y_hat) / RMS(y)` on the band bins (a fraction; 1 is perfect).
 pub fn fit_on_band(estimate: &LtvEstimate, y: &[f64], simulation: &Simulation) -> Result<f64> {
-    check_finite("output", y)?;
     let n = estimate.samples();
-    if y.len() != n {
-        return Err(AnalysisError::LengthMismatch {
-            what: "output and estimation record",
-            left: y.len(),
-            right: n,
-        });
-    }
+    check_record_signal("output", "output and estimation record", y, n)?;
     let full = RealDft::cached(n).forward(y);
     let mut err = 0.0;
     let mut power = 0.0;
