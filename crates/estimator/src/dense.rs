@@ -82,12 +82,12 @@ impl Cholesky {
     }
 }
 
-/// `a b`.
 /// `out += a' b` (faer's product, accumulated into `out`).
 pub(crate) fn add_transposed_product(out: &mut Mat<f64>, a: MatRef<'_, f64>, b: MatRef<'_, f64>) {
     faer::linalg::matmul::matmul(out.as_mut(), Accum::Add, a.transpose(), b, 1.0, PAR);
 }
 
+/// `a b`.
 pub(crate) fn product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
     let mut out = Mat::<f64>::zeros(a.nrows(), b.ncols());
     faer::linalg::matmul::matmul(out.as_mut(), Accum::Replace, a, b, 1.0, PAR);

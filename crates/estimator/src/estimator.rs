@@ -132,11 +132,11 @@ impl LtvEstimator {
     }
 
     /// The white-noise variance of `y` above the band, on `[1.25 f_max, 0.8 f_Nyquist]`,
-    /// where the model has no signal, for [`NoiseCheck::OutOfBand`]: the largest of the
-    /// floors of up to [`FLOOR_WINDOWS`] log-spaced sub-windows, so that a low-pass filter
-    /// on the output (an anti-alias filter above the band) cannot hide the noise where it
-    /// still passes; with the ratio of the largest floor to the smallest (a filtered
-    /// output's floor falls across the window). `None` when not asked for, not GTLS, or
+    /// where the model has no signal, for [`NoiseCheck::OutOfBand`]: read where it is
+    /// highest over up to [`FLOOR_WINDOWS`] sub-windows
+    /// ([`ltvid_signals::highest_white_noise_floor`]), so that a low-pass filter on the
+    /// output cannot hide the noise where it still passes; with the spread of the
+    /// sub-windows' floors. `None` when not asked for, not GTLS, or
     /// too few bins lie there.
     fn out_of_band_floor(&self, y: &[f64], ts: f64) -> Option<(f64, f64)> {
         if self.method != Method::Gtls || self.noise_check != NoiseCheck::OutOfBand {
@@ -146,53 +146,9 @@ impl LtvEstimator {
         if window[0] >= window[1] {
             return None;
         }
-        // Sub-windows of at least 4 times the estimate's fewest bins.
-        let bins = (window[1] - window[0]) * y.len() as f64 * ts;
-        let count =
-            ((bins / (4 * ltvid_signals::MIN_NOISE_BINS) as f64) as usize).clamp(1, FLOOR_WINDOWS);
-        let ratio = (window[1] / window[0]).powf(1.0 / count as f64);
-        let edges = |i: usize| window[0] * ratio.powi(i as i32);
-        if y.iter().any(|v| !v.is_finite()) {
-            return None;
-        }
-        let spectrum = ltvid_signals::RealDft::cached(y.len()).forward(y);
-        let n = y.len();
-        let floors: Vec<(usize, f64)> = (0..count)
-            .filter_map(|i| {
-                ltvid_signals::white_noise_floor_of_spectrum(
-                    &spectrum,
-                    n,
-                    ts,
-                    [edges(i), edges(i + 1)],
-                )
-                .ok()
-                .map(|floor| (i, floor.variance))
-            })
-            .collect();
-        let largest = floors.iter().map(|f| f.1).fold(f64::NAN, f64::max);
-        let smallest = floors.iter().map(|f| f.1).fold(f64::NAN, f64::min);
-        if !largest.is_finite() {
-            return None;
-        }
-        // Read again over the run of sub-windows within a factor 3 of the largest that
-        // holds it (all of them for white noise): the maximum alone is biased upwards.
-        let top = floors.iter().find(|f| f.1 == largest).map_or(0, |f| f.0);
-        let near = |i: usize| floors.iter().any(|f| f.0 == i && f.1 * 3.0 >= largest);
-        let (mut lo, mut hi) = (top, top);
-        while lo > 0 && near(lo - 1) {
-            lo -= 1;
-        }
-        while hi + 1 < count && near(hi + 1) {
-            hi += 1;
-        }
-        let floor = ltvid_signals::white_noise_floor_of_spectrum(
-            &spectrum,
-            n,
-            ts,
-            [edges(lo), edges(hi + 1)],
-        )
-        .map_or(largest, |f| f.variance);
-        Some((floor, largest / smallest))
+        ltvid_signals::highest_white_noise_floor(y, ts, window, FLOOR_WINDOWS)
+            .ok()
+            .map(|floor| (floor.variance, floor.spread))
     }
 
     /// The least-squares stage, then the method's refinement; assemble the estimate.

@@ -49,9 +49,8 @@ impl Normal {
         let p = columns.len();
         let f = w0.len();
         // Real rows (Re, Im of each bin) scaled by sqrt(w0): G0 = A' A and g0 = A' b by
-        // faer's matrix products.
-        // Accumulated over blocks of bins, so that the real matrix (2F x P, as large as
-        // the columns themselves) is never built whole.
+        // faer's matrix products, accumulated over blocks of bins so that the real matrix
+        // (2F x P, as large as the columns themselves) is never built whole.
         let root: Vec<f64> = w0.iter().map(|w| w.sqrt()).collect();
         let mut g0 = Mat::<f64>::zeros(p, p);
         let mut g = Mat::<f64>::zeros(p, 1);

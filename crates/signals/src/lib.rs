@@ -55,5 +55,5 @@ pub use multisine::{
     select_lines,
 };
 pub use noise_floor::{
-    MIN_NOISE_BINS, NoiseFloor, white_noise_floor, white_noise_floor_of_spectrum,
+    HighestFloor, MIN_NOISE_BINS, NoiseFloor, highest_white_noise_floor, white_noise_floor,
 };

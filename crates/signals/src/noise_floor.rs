@@ -70,7 +70,7 @@ pub fn white_noise_floor(x: &[f64], ts: f64, band_hz: [f64; 2]) -> Result<NoiseF
 
 /// [`white_noise_floor`] from the signal's half spectrum (`RealDft::forward` of its `n`
 /// samples), for reading several bands of one signal with one FFT.
-pub fn white_noise_floor_of_spectrum(
+fn white_noise_floor_of_spectrum(
     spectrum: &[Complex64],
     n: usize,
     ts: f64,
@@ -96,6 +96,72 @@ pub fn white_noise_floor_of_spectrum(
     Ok(NoiseFloor {
         variance: *median / (6.0 * n as f64 * std::f64::consts::LN_2),
         differences,
+    })
+}
+
+/// The white-noise floor of `x` over `window_hz` read where it is highest, and how much it
+/// falls across the window.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HighestFloor {
+    /// The variance per sample, read over the run of sub-windows within a factor 3 of the
+    /// highest sub-window floor (the whole window for white noise).
+    pub variance: f64,
+    /// The highest sub-window floor over the lowest: near 1 for white noise, large where a
+    /// filter removed the noise in part of the window.
+    pub spread: f64,
+}
+
+/// The white-noise floor of `x` (sampled at `ts` s) over `window_hz`, read where the noise
+/// still passes: the window is cut into up to `max_windows` log-spaced sub-windows of at
+/// least `4 MIN_NOISE_BINS` bins, each read by [`white_noise_floor`] from one FFT, and the
+/// floor read again over the run of sub-windows within a factor 3 of the highest (the
+/// maximum alone is biased upwards). A low-pass filter in the window (an anti-aliasing
+/// filter) cannot hide the noise below its corner. Errors: those of [`white_noise_floor`]
+/// (the first sub-window's when none has enough bins).
+pub fn highest_white_noise_floor(
+    x: &[f64],
+    ts: f64,
+    window_hz: [f64; 2],
+    max_windows: usize,
+) -> Result<HighestFloor> {
+    if x.is_empty() {
+        return Err(SignalsError::Empty { what: "signal" });
+    }
+    check_finite("signal", x)?;
+    let n = x.len();
+    let bins = (window_hz[1] - window_hz[0]) * n as f64 * ts;
+    let count = ((bins / (4 * MIN_NOISE_BINS) as f64) as usize).clamp(1, max_windows.max(1));
+    let ratio = (window_hz[1] / window_hz[0]).powf(1.0 / count as f64);
+    let edges = |i: usize| window_hz[0] * ratio.powi(i as i32);
+    let spectrum = RealDft::cached(n).forward(x);
+    let read = |lo: usize, hi: usize| {
+        white_noise_floor_of_spectrum(&spectrum, n, ts, [edges(lo), edges(hi)])
+    };
+    let mut floors: Vec<(usize, f64)> = Vec::with_capacity(count);
+    let mut first_error = None;
+    for i in 0..count {
+        match read(i, i + 1) {
+            Ok(floor) => floors.push((i, floor.variance)),
+            Err(e) => {
+                first_error.get_or_insert(e);
+            }
+        }
+    }
+    let Some(&(top, largest)) = floors.iter().max_by(|a, b| a.1.total_cmp(&b.1)) else {
+        return Err(first_error.expect("at least one sub-window"));
+    };
+    let smallest = floors.iter().map(|f| f.1).fold(f64::INFINITY, f64::min);
+    let near = |i: usize| floors.iter().any(|f| f.0 == i && f.1 * 3.0 >= largest);
+    let (mut lo, mut hi) = (top, top);
+    while lo > 0 && near(lo - 1) {
+        lo -= 1;
+    }
+    while hi + 1 < count && near(hi + 1) {
+        hi += 1;
+    }
+    Ok(HighestFloor {
+        variance: read(lo, hi + 1).map_or(largest, |floor| floor.variance),
+        spread: largest / smallest,
     })
 }
 
@@ -179,5 +245,37 @@ mod tests {
         let err = white_noise_floor(&y, 0.01, [1.0, 40.0]).unwrap_err();
         assert!(err.to_string().contains("index 3"), "{err}");
         assert!(white_noise_floor(&x, 0.01, [1.0, 60.0]).is_err());
+    }
+
+    #[test]
+    fn the_highest_floor_sees_the_noise_a_low_pass_filter_leaves() {
+        // White noise of std 1e-2 at 100 Hz, low-passed at 6 Hz by zeroing its DFT above:
+        // on [5, 40] Hz the whole window's median reads the emptied part, the highest
+        // sub-window the noise below 6 Hz.
+        let (n, ts, sigma) = (40_000, 0.01, 1e-2);
+        let plan = RealDft::cached(n);
+        let mut spectrum = plan.forward(&gaussian(n, 11));
+        for (k, v) in spectrum.iter_mut().enumerate() {
+            if k as f64 / (n as f64 * ts) > 6.0 {
+                *v = Complex64::new(0.0, 0.0);
+            }
+        }
+        let x: Vec<f64> = plan.inverse(&spectrum).iter().map(|v| sigma * v).collect();
+        let whole = white_noise_floor(&x, ts, [5.0, 40.0]).unwrap();
+        assert!(
+            whole.variance.sqrt() < 1e-3 * sigma,
+            "{}",
+            whole.variance.sqrt()
+        );
+        let highest = highest_white_noise_floor(&x, ts, [5.0, 40.0], 24).unwrap();
+        let ratio = highest.variance.sqrt() / sigma;
+        assert!((ratio - 1.0).abs() < 0.1, "std ratio {ratio}");
+        assert!(highest.spread > 1e6, "spread {}", highest.spread);
+        // Unfiltered, every sub-window agrees and the whole window is read.
+        let white: Vec<f64> = gaussian(n, 11).iter().map(|v| sigma * v).collect();
+        let highest = highest_white_noise_floor(&white, ts, [5.0, 40.0], 24).unwrap();
+        let whole = white_noise_floor(&white, ts, [5.0, 40.0]).unwrap();
+        assert_eq!(highest.variance, whole.variance);
+        assert!(highest.spread < 3.0, "spread {}", highest.spread);
     }
 }

@@ -5,15 +5,15 @@ use faer::Mat;
 use num_complex::Complex64;
 use rayon::prelude::*;
 
-/// Quadrature nodes summed per parallel block of the Gram matrix.
-const NODES_PER_BLOCK: usize = 64;
-
 use crate::basis::HilbertSe;
 use crate::model::{ModelStructure, Side};
 use crate::problem::{Problem, Unknown};
 use crate::spectra::binomial;
 
 use super::{Feedback, Gtls};
+
+/// Quadrature nodes summed per parallel block of the Gram matrix.
+const NODES_PER_BLOCK: usize = 64;
 
 /// Symbol of one column of `Phi` (the fixed coefficient's column last).
 #[derive(Debug, Clone, Copy)]
