@@ -104,16 +104,12 @@ pub(super) fn sorted_entries(dir: &Path) -> Result<Vec<std::fs::DirEntry>, Pipel
     Ok(entries)
 }
 
-/// Check that the existing directory `dir` holds exactly what its manifest lists,
-/// unchanged, written by `kind`; returns the manifest (`None` for an empty directory).
-pub(super) fn check_owned(
-    dir: &Path,
-    shown: &Path,
-    kind: OutputKind,
-) -> Result<Option<Manifest>, PipelineError> {
+/// Check that the existing directory `dir` is empty or holds exactly what its manifest
+/// lists, unchanged, written by `kind`.
+pub(super) fn check_owned(dir: &Path, shown: &Path, kind: OutputKind) -> Result<(), PipelineError> {
     let entries = sorted_entries(dir)?;
     if entries.is_empty() {
-        return Ok(None);
+        return Ok(());
     }
     let Some(manifest) = read_manifest(dir)? else {
         let first = entries[0].file_name().to_string_lossy().to_string();
@@ -161,27 +157,21 @@ pub(super) fn check_owned(
             ));
         }
     }
-    Ok(Some(manifest))
+    Ok(())
 }
 
 /// Remove an output directory of ltvid's file by file from its manifest, the manifest
 /// last, then the directory itself; what is not in the manifest stays, and is named.
 pub(super) fn remove_run(dir: &Path) -> Result<(), PipelineError> {
+    let remove = |path: std::path::PathBuf| match std::fs::remove_file(&path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(io("remove", &path, e)),
+        _ => Ok(()),
+    };
     let files = read_manifest(dir)?.map(|m| m.files).unwrap_or_default();
     for file in &files {
-        let path = dir.join(&file.name);
-        match std::fs::remove_file(&path) {
-            Ok(()) => {}
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-            Err(e) => return Err(io("remove", &path, e)),
-        }
+        remove(dir.join(&file.name))?;
     }
-    let marker = dir.join(MARKER);
-    match std::fs::remove_file(&marker) {
-        Ok(()) => {}
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-        Err(e) => return Err(io("remove", &marker, e)),
-    }
+    remove(dir.join(MARKER))?;
     std::fs::remove_dir(dir).map_err(|_| {
         PipelineError::Io(format!(
             "{} holds files that appeared while ltvid wrote the new run; they were kept there",

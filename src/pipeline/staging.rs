@@ -130,7 +130,7 @@ pub fn check_target(
             target.display()
         )));
     }
-    check_owned(&absolute, target, kind).map(|_| ())
+    check_owned(&absolute, target, kind)
 }
 
 /// The longest experiment `name` (bytes): it names the default output directory, and the
