@@ -174,12 +174,11 @@ fn measured_noise_path(
                     fit.controller, fit.relative_residual
                 ),
             );
+            let open = open_loop_residual(r, u, y, ts)?;
             path.controller_fit_residual = Some(fit.relative_residual);
-            path.open_loop_residual = Some(open_loop_residual(r, u, y, ts)?);
-            let open = path.open_loop_residual.unwrap_or(f64::INFINITY);
-            if fit.relative_residual > super::warnings::CONTROLLER_MISMATCH
-                || open < super::warnings::OPEN_LOOP_RATIO * fit.relative_residual
-            {
+            path.open_loop_residual = Some(open);
+            // A fitted controller the check doubts does not drive the closed-loop fit.
+            if super::warnings::loop_doubt(fit.relative_residual, Some(open)).is_some() {
                 path.loop_controller = None;
             }
             Ok(path)
