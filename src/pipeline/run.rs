@@ -381,7 +381,7 @@ pub fn run_experiment(
     let errors = loaded
         .truth
         .as_ref()
-        .map(|truth| truth_errors(&estimate, truth, &analysed.poles, &analysed.grid, ts));
+        .map(|truth| truth_errors(&estimate, truth, &analysed, ts));
     let lpv = lpv_fits(config, &estimate, &trends, &loaded.scheduling)
         .map_err(|e| with_cause(e, &warnings))?;
     let frozen = frozen_responses(config, &estimate, &y_used, loaded.battery.as_ref())

@@ -3,9 +3,10 @@
 
 use num_complex::Complex64;
 
-use ltvid_analysis::PoleTracks;
 use ltvid_estimator::LtvEstimate;
 use ltvid_sim::{Diagnostics as SimDiagnostics, Truth};
+
+use super::analyse::Analysed;
 
 /// The truth of a simulated experiment, on the record.
 #[derive(Debug, Clone)]
@@ -41,10 +42,10 @@ pub struct TruthErrors {
 pub(crate) fn truth_errors(
     estimate: &LtvEstimate,
     truth: &SimulatedTruth,
-    poles: &PoleTracks,
-    grid: &[usize],
+    analysed: &Analysed,
     ts: f64,
 ) -> TruthErrors {
+    let (poles, grid) = (&analysed.poles, &analysed.grid);
     let truth = &truth.truth;
     let n = truth.y_slow.len();
     let (lo, hi) = (n / 10, n - n / 10);
@@ -67,18 +68,20 @@ pub(crate) fn truth_errors(
                         .powi(2)
                 })
                 .sum();
-            let inside: Vec<bool> = grid
+            // The band on the output grid, as the analysis stage evaluated it.
+            let (_, values, stds) = analysed
+                .coefficients
                 .iter()
-                .filter(|i| (lo..hi).contains(*i))
-                .map(|i| {
-                    let t = *i as f64 * ts;
-                    let value = estimate.coefficient(&name, t).unwrap_or(f64::NAN);
-                    let std = estimate.coefficient_std(&name, t).unwrap_or(f64::NAN);
-                    (value - series[*i]).abs() <= 2.0 * std
-                })
+                .find(|c| c.0 == name)
+                .expect("every coefficient is on the grid");
+            let middle: Vec<usize> = (0..grid.len())
+                .filter(|g| (lo..hi).contains(&grid[*g]))
                 .collect();
-            let held = inside.iter().filter(|b| **b).count();
-            coverage.push((name.clone(), held as f64 / inside.len().max(1) as f64));
+            let held = middle
+                .iter()
+                .filter(|g| (values[**g] - series[grid[**g]]).abs() <= 2.0 * stds[**g])
+                .count();
+            coverage.push((name.clone(), held as f64 / middle.len().max(1) as f64));
             coefficients.push((name, (se / (hi - lo) as f64).sqrt() / scale, true));
         } else {
             let mean = series[lo..hi].iter().sum::<f64>() / (hi - lo) as f64;
