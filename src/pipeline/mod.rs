@@ -10,6 +10,7 @@ pub mod detrend;
 pub mod figures;
 pub mod impedance;
 mod impedance_figures;
+mod limits;
 mod locate;
 mod manifest;
 pub mod noise;

@@ -14,6 +14,8 @@ use super::config::{AutoOr, ExperimentConfig};
 use super::data::read_csv;
 use super::detrend::detrend_pair;
 use super::impedance::{BodeMap, ImpedanceErrors, frozen_responses};
+use super::limits::check_peak_memory;
+pub use super::limits::{MAX_PEAK_MEMORY_BYTES, estimated_peak_bytes};
 use super::noise::{NoisePath, noise_path};
 use super::truth::truth_errors;
 pub use super::truth::{SimulatedTruth, TruthErrors};
@@ -218,33 +220,12 @@ fn check_record(config: &ExperimentConfig, samples: usize, ts: f64) -> Result<()
     Ok(())
 }
 
-/// The most memory a run may take, estimated before the work ([`estimated_peak_bytes`]).
-pub const MAX_PEAK_MEMORY_BYTES: f64 = 4.0 * (1u64 << 30) as f64;
-
-/// The peak resident memory of a run of `samples` samples whose problem has `size`:
-/// `100 MB + 200 B x samples + 80 B x bins x unknowns`, the pendulum's measured peaks
-/// (GNU `time -v`: 158 MB, 292 MB and 780 MB at 2e5, 10^6 and 10^6 samples with 8 000 x 47,
-/// 4 000 x 32 and 40 000 x 175 bins x unknowns; docs/benchmarks.md) rounded up.
-pub fn estimated_peak_bytes(samples: usize, size: ltvid_estimator::ProblemSize) -> f64 {
-    100e6 + 200.0 * samples as f64 + 80.0 * size.bins as f64 * size.unknowns as f64
-}
-
 /// Refuse, before the work, a record whose estimated peak memory is above the limit.
 fn check_memory(config: &ExperimentConfig, samples: usize, ts: f64) -> Result<(), PipelineError> {
     let size = estimator(config, Feedback::Open)?
         .problem_size(samples, ts)
         .map_err(|e| PipelineError::Config(format!("[estimator] band_hz: {e}")))?;
-    let peak = estimated_peak_bytes(samples, size);
-    if peak > MAX_PEAK_MEMORY_BYTES {
-        return Err(PipelineError::Config(format!(
-            "the record ({samples} samples, {} bins in the band, up to {} unknowns) would take about {:.1} GiB of memory, above the limit {:.0} GiB: shorten the record, narrow the band, or lengthen length_scale_s (fewer basis functions)",
-            size.bins,
-            size.unknowns,
-            peak / (1u64 << 30) as f64,
-            MAX_PEAK_MEMORY_BYTES / (1u64 << 30) as f64
-        )));
-    }
-    Ok(())
+    check_peak_memory(samples, size)
 }
 
 /// An error after the signal checks, led by the warnings that explain it (data that cannot
@@ -317,6 +298,87 @@ fn estimate_stage(
         })
 }
 
+/// A simulated record's size checked against the memory limit before it is simulated, when
+/// the simulator will accept it (its own checks name a bad rate or band); a measured record
+/// is checked once read.
+fn check_simulated_memory(config: &ExperimentConfig) -> Result<(), PipelineError> {
+    let Some(experiment) = &config.simulate else {
+        return Ok(());
+    };
+    let (samples, ts) = experiment.record_size();
+    if samples >= 2
+        && ts.is_finite()
+        && ts > 0.0
+        && ltvid_signals::check_band(config.estimator.band_hz, ts).is_ok()
+        && ltvid_signals::check_band(experiment.multisine().band_hz, ts).is_ok()
+    {
+        check_memory(config, samples, ts)?;
+    }
+    Ok(())
+}
+
+/// The slow trends of the input and output (small-signal mode).
+type Trends = Option<(Vec<f64>, Vec<f64>)>;
+
+/// What the analysis stage gives besides the estimate.
+struct Results {
+    analysed: super::analyse::Analysed,
+    errors: Option<TruthErrors>,
+    lpv: Vec<(String, LpvFit)>,
+    frozen: super::impedance::FrozenResponses,
+    residual_tests: Option<ltvid_analysis::ResidualTests>,
+}
+
+/// The analysis stage: grid, simulation and fits, errors against the truth, LPV fits,
+/// frozen responses, residual tests, and the warnings on the result; a failure led by the
+/// warnings that explain it.
+fn analyse_stage(
+    config: &ExperimentConfig,
+    (loaded, estimate, noise_path): (&Loaded, &LtvEstimate, &NoisePath),
+    (u_used, y_used): (&[f64], &[f64]),
+    (trends, detrend_terms): (&Trends, Option<usize>),
+    warnings: &mut Vec<Warning>,
+) -> Result<Results, PipelineError> {
+    let ts = loaded.ts;
+    let grid = output_grid(config, loaded.t.len(), warnings);
+    let loop_controller = noise_path.loop_controller.as_ref();
+    let mut analysed = analyse(
+        config,
+        estimate,
+        (u_used, y_used),
+        grid,
+        ts,
+        loop_controller,
+    )
+    .map_err(|e| with_cause(e, warnings))?;
+    warnings.append(&mut analysed.warnings);
+    let errors = loaded
+        .truth
+        .as_ref()
+        .map(|truth| truth_errors(estimate, truth, &analysed, ts));
+    let lpv = lpv_fits(config, estimate, trends, &loaded.scheduling)
+        .map_err(|e| with_cause(e, warnings))?;
+    let frozen = frozen_responses(config, estimate, y_used, loaded.battery.as_ref())
+        .map_err(|e| with_cause(e, warnings))?;
+    let residual_tests = ltvid_analysis::residual_tests(estimate, u_used).ok();
+    warnings.extend(warnings::on_result(&ResultView {
+        config,
+        estimate,
+        poles: &analysed.poles,
+        zeros: &analysed.zeros,
+        fits: [analysed.fit_estimation, analysed.fit_validation],
+        detrend_terms,
+        residual_tests: residual_tests.as_ref(),
+    }));
+    Ok(Results {
+        analysed,
+        errors,
+        lpv,
+        frozen,
+        residual_tests,
+    })
+}
+
 /// Run one experiment; `stage` is called with each stage's name as it starts.
 pub fn run_experiment(
     config: &ExperimentConfig,
@@ -330,23 +392,14 @@ pub fn run_experiment(
     };
 
     stage("simulate");
-    if let Some(experiment) = &config.simulate {
-        // Only a record the simulator accepts: its own checks name a bad rate or band.
-        let (samples, ts) = experiment.record_size();
-        if samples >= 2
-            && ts.is_finite()
-            && ts > 0.0
-            && ltvid_signals::check_band(config.estimator.band_hz, ts).is_ok()
-            && ltvid_signals::check_band(experiment.multisine().band_hz, ts).is_ok()
-        {
-            check_memory(config, samples, ts)?;
-        }
-    }
+    check_simulated_memory(config)?;
     let loaded = load(config)?;
     lap("simulate");
     let (ts, n) = (loaded.ts, loaded.t.len());
     check_record(config, n, ts)?;
-    check_memory(config, n, ts)?;
+    if config.data.is_some() {
+        check_memory(config, n, ts)?;
+    }
     let mut warnings = warnings::on_settings(config);
     let reference = loaded.reference.as_deref();
     let noise_path = noise_path(config, reference, &loaded.u, &loaded.y, ts)?;
@@ -366,36 +419,19 @@ pub fn run_experiment(
     lap("estimate");
 
     stage("analyse");
-    let grid = output_grid(config, n, &mut warnings);
-    let loop_controller = noise_path.loop_controller.as_ref();
-    let mut analysed = analyse(
+    let Results {
+        analysed,
+        errors,
+        lpv,
+        frozen,
+        residual_tests,
+    } = analyse_stage(
         config,
-        &estimate,
+        (&loaded, &estimate, &noise_path),
         (&u_used, &y_used),
-        grid,
-        ts,
-        loop_controller,
-    )
-    .map_err(|e| with_cause(e, &warnings))?;
-    warnings.append(&mut analysed.warnings);
-    let errors = loaded
-        .truth
-        .as_ref()
-        .map(|truth| truth_errors(&estimate, truth, &analysed, ts));
-    let lpv = lpv_fits(config, &estimate, &trends, &loaded.scheduling)
-        .map_err(|e| with_cause(e, &warnings))?;
-    let frozen = frozen_responses(config, &estimate, &y_used, loaded.battery.as_ref())
-        .map_err(|e| with_cause(e, &warnings))?;
-    let residual_tests = ltvid_analysis::residual_tests(&estimate, &u_used).ok();
-    warnings.extend(warnings::on_result(&ResultView {
-        config,
-        estimate: &estimate,
-        poles: &analysed.poles,
-        zeros: &analysed.zeros,
-        fits: [analysed.fit_estimation, analysed.fit_validation],
-        detrend_terms,
-        residual_tests: residual_tests.as_ref(),
-    }));
+        (&trends, detrend_terms),
+        &mut warnings,
+    )?;
     lap("analyse");
 
     Ok(RunOutput {

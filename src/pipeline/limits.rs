@@ -1,0 +1,33 @@
+//! The memory a run may take, estimated before the work from the record's size and its
+//! problem's (`docs/experiment.md`, "Limits").
+
+use ltvid_estimator::ProblemSize;
+
+use super::PipelineError;
+
+/// The most memory a run may take, estimated before the work ([`estimated_peak_bytes`]).
+pub const MAX_PEAK_MEMORY_BYTES: f64 = 4.0 * (1u64 << 30) as f64;
+
+/// The peak resident memory of a run of `samples` samples whose problem has `size`:
+/// `100 MB + 200 B x samples + 80 B x bins x unknowns`, the pendulum's measured peaks
+/// (GNU `time -v`: 158 MB, 292 MB and 780 MB at 2e5, 10^6 and 10^6 samples with 8 000 x 47,
+/// 4 000 x 32 and 40 000 x 175 bins x unknowns; docs/benchmarks.md) rounded up.
+pub fn estimated_peak_bytes(samples: usize, size: ProblemSize) -> f64 {
+    100e6 + 200.0 * samples as f64 + 80.0 * size.bins as f64 * size.unknowns as f64
+}
+
+/// Refuse a record of `samples` samples whose problem has `size` when its estimated peak
+/// memory is above [`MAX_PEAK_MEMORY_BYTES`], naming the numbers.
+pub(crate) fn check_peak_memory(samples: usize, size: ProblemSize) -> Result<(), PipelineError> {
+    let peak = estimated_peak_bytes(samples, size);
+    if peak > MAX_PEAK_MEMORY_BYTES {
+        return Err(PipelineError::Config(format!(
+            "the record ({samples} samples, {} bins in the band, up to {} unknowns) would take about {:.1} GiB of memory, above the limit {:.0} GiB: shorten the record, narrow the band, or lengthen length_scale_s (fewer basis functions)",
+            size.bins,
+            size.unknowns,
+            peak / (1u64 << 30) as f64,
+            MAX_PEAK_MEMORY_BYTES / (1u64 << 30) as f64
+        )));
+    }
+    Ok(())
+}
