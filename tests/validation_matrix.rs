@@ -4,7 +4,8 @@
 //! more than 3 posterior std ends with a warning (or an error), and no clean record does.
 //!
 //! Each record is the shipped experiment's simulation written as a CSV with its reference
-//! and read back with the shipped settings and the loop's controller.
+//! and read back with the shipped settings, the loop's controller and the multisine's
+//! period (`[data] period_s`, which a user who designed the excitation knows).
 
 mod common;
 
@@ -233,25 +234,14 @@ fn corrupted_records_of_the_shipped_loops_warn_and_clean_ones_do_not() {
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     });
-    // Known misses: dropped samples with the time column rebuilt. The record is then a
-    // 1 % (or 0.1 %) clock-rate error, which scales every derivative alike and so fits a
-    // model with scaled coefficients exactly, plus one-sample glitches that the residual
-    // tests do not single out. Any other miss, or any false alarm, fails.
-    let known = |line: &str| line.contains("samples dropped");
     let mut failures = Vec::new();
     for (file, (caught, missed, false_alarms)) in files.iter().zip(results) {
         println!(
-            "{file}: caught {caught}, missed {} ({} known), false alarms {}",
+            "{file}: caught {caught}, missed {}, false alarms {}",
             missed.len(),
-            missed.iter().filter(|m| known(m)).count(),
             false_alarms.len()
         );
-        failures.extend(
-            missed
-                .into_iter()
-                .filter(|m| !known(m))
-                .map(|m| format!("missed: {m}")),
-        );
+        failures.extend(missed.into_iter().map(|m| format!("missed: {m}")));
         failures.extend(
             false_alarms
                 .into_iter()

@@ -22,6 +22,8 @@ pub(crate) struct Analysed {
     pub(crate) zeros: Vec<Vec<Complex64>>,
     pub(crate) fit_estimation: Option<f64>,
     pub(crate) fit_validation: Option<f64>,
+    /// The residual tests on the validation record (simulations).
+    pub(crate) validation_residual_tests: Option<ltvid_analysis::ResidualTests>,
     /// Closed loop: the open-loop simulation's fit on the estimation record.
     pub(crate) fit_open_loop: Option<f64>,
     /// Band-passed measured output and simulated output (empty when not simulated).
@@ -91,6 +93,7 @@ pub(crate) fn analyse(
             SimulationFits {
                 estimation: None,
                 validation: None,
+                validation_tests: None,
                 open_loop_estimation: None,
                 output: Vec::new(),
             },
@@ -109,6 +112,7 @@ pub(crate) fn analyse(
         fit_estimation: fits.estimation,
         fit_open_loop: fits.open_loop_estimation,
         fit_validation: fits.validation,
+        validation_residual_tests: fits.validation_tests,
         simulated: (measured_band, fits.output),
         warnings: warning.into_iter().collect(),
     })
@@ -118,6 +122,8 @@ pub(crate) fn analyse(
 struct SimulationFits {
     estimation: Option<f64>,
     validation: Option<f64>,
+    /// The residual tests on the validation record.
+    validation_tests: Option<ltvid_analysis::ResidualTests>,
     /// Closed loop: the open-loop simulation's fit on the estimation record, for
     /// comparison (it is ill-conditioned where the frozen plant is marginal).
     open_loop_estimation: Option<f64>,
@@ -161,30 +167,51 @@ fn simulation_fits(
         )?),
         _ => None,
     };
-    let validation = match (&config.simulate, config.analysis.validation && small_signal) {
-        (Some(experiment), true) => {
-            let mut other = experiment.clone();
-            let spec = other.multisine_mut();
-            spec.seed = spec.seed.wrapping_add(1000);
-            let record = other
-                .simulate()
-                .map_err(|source| PipelineError::Simulation {
-                    context: "validation record",
-                    source,
-                })?;
-            let (uv, yv, _, _) =
-                detrend_pair(config, record.input(), record.output(), record.ts())?;
+    let (validation, validation_tests) = match validation_record(config)? {
+        Some((uv, yv)) => {
             let sim = simulate(&uv, &yv, Boundary::FitOn(&yv)).map_err(analysis_err)?;
-            Some(fit(&yv, &sim)?)
+            let tests =
+                ltvid_analysis::residual_tests_on(estimate, &uv, &yv).map_err(analysis_err)?;
+            (Some(fit(&yv, &sim)?), Some(tests))
         }
-        _ => None,
+        None => (None, None),
     };
     Ok(SimulationFits {
         estimation,
         validation,
+        validation_tests,
         open_loop_estimation,
         output: simulation.output,
     })
+}
+
+/// A detrended record `(u, y)`.
+pub(crate) type Record = (Vec<f64>, Vec<f64>);
+
+/// The detrended validation record `(u, y)` of a simulated experiment in small-signal mode
+/// with `[analysis] validation` (another multisine realisation, seed + 1000), else `None`.
+pub(crate) fn validation_record(
+    config: &ExperimentConfig,
+) -> Result<Option<Record>, PipelineError> {
+    let small_signal = config.detrend.mode == DetrendMode::SmallSignal;
+    let Some(experiment) = config
+        .simulate
+        .as_ref()
+        .filter(|_| config.analysis.validation && small_signal)
+    else {
+        return Ok(None);
+    };
+    let mut other = experiment.clone();
+    let spec = other.multisine_mut();
+    spec.seed = spec.seed.wrapping_add(1000);
+    let record = other
+        .simulate()
+        .map_err(|source| PipelineError::Simulation {
+            context: "validation record",
+            source,
+        })?;
+    let (uv, yv, _, _) = detrend_pair(config, record.input(), record.output(), record.ts())?;
+    Ok(Some((uv, yv)))
 }
 
 /// LPV Fourier fits of the varying coefficients against the scheduling signal: its slow

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Deserializer};
 
-use ltvid_estimator::{BinWeighting, Intersample, Method, NoiseCheck};
+use ltvid_estimator::{BinWeighting, Method, NoiseCheck};
 use ltvid_sim::Experiment;
 
 use super::PipelineError;
@@ -12,6 +12,7 @@ pub use super::data_config::{ControllerConfig, DataConfig};
 use super::locate::{describe, key_line, simulate_error};
 pub use super::staging::MAX_NAME_BYTES;
 use super::staging::check_name;
+pub use super::structure::{IntersampleSetting, ModelCandidates, Structure};
 
 /// A number or the word `"auto"`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -83,27 +84,36 @@ impl Default for DetrendConfig {
     }
 }
 
-/// `[model]`.
+/// `[model]`: the structure, or candidates to choose from (`super::structure`).
 #[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(try_from = "ModelCandidates")]
 pub struct ModelConfig {
     /// Output order (default 2).
-    #[serde(default = "default_na")]
     pub na: usize,
     /// Input order (default 0).
-    #[serde(default)]
     pub nb: usize,
     /// Time-varying coefficients (default none).
-    #[serde(default)]
     pub varying: Vec<String>,
     /// The coefficient fixed to 1 (default `b0` for `nb = 0`, the leading `a<na>` for
     /// `nb >= 1`; report.md names the one used).
-    #[serde(default)]
     pub fixed: Option<String>,
+    /// The keys as written: one value each, or the candidates of a structure search (the
+    /// fields above then hold the first candidate until one is chosen).
+    pub candidates: ModelCandidates,
 }
 
-fn default_na() -> usize {
-    2
+impl TryFrom<ModelCandidates> for ModelConfig {
+    type Error = String;
+    fn try_from(candidates: ModelCandidates) -> Result<Self, String> {
+        let (na, nb, fixed, varying) = candidates.first();
+        Ok(Self {
+            na,
+            nb,
+            varying,
+            fixed,
+            candidates,
+        })
+    }
 }
 
 /// `[estimator]`.
@@ -123,9 +133,10 @@ pub struct EstimatorConfig {
     /// coefficient trajectories move by less than 1e-5 relative).
     #[serde(default = "default_iwls")]
     pub iwls_iterations: usize,
-    /// `band_limited` (default) or `zoh`.
+    /// `band_limited` (default), `zoh`, or `auto` (both are candidates of the structure
+    /// search).
     #[serde(default)]
-    pub input_intersample: Intersample,
+    pub input_intersample: IntersampleSetting,
     /// Transient terms (default `max(na, nb) + 2`).
     #[serde(default)]
     pub transient_terms: Option<usize>,

@@ -41,6 +41,10 @@ pub struct DataConfig {
     /// `{ kind = "digital_pid" | "continuous_pid", p, i, d, derivative_filter_hz, ... }`.
     #[serde(default)]
     pub controller: Option<ControllerConfig>,
+    /// The excitation's period in seconds, when it is periodic (default none: not
+    /// checked). The reference (or an open loop's input) is checked to repeat with it.
+    #[serde(default)]
+    pub period_s: Option<f64>,
 }
 
 /// `[data] controller`: the word `"estimate"` or a controller table.

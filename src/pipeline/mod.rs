@@ -15,10 +15,13 @@ mod locate;
 mod manifest;
 pub mod noise;
 pub mod outputs;
+pub mod period;
 pub mod report;
 mod residual_figure;
 pub mod run;
+pub mod search;
 pub mod staging;
+pub mod structure;
 pub mod truth;
 pub mod warnings;
 

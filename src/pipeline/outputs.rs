@@ -239,9 +239,31 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
         *d.bins.last().unwrap_or(&0) as f64 / (run.t.len() as f64 * run.ts),
     ];
     root.insert("band_hz".into(), json!(band));
-    if let Some(tests) = &run.residual_tests {
+    if let Some(search) = &run.structure_search {
+        root.insert("structure_search".into(), super::search::to_json(search));
+    }
+    if let Some(check) = &run.excitation_period {
+        let reading = check.reading.as_ref().ok();
         root.insert(
-            "residual_tests".into(),
+            "excitation_period".into(),
+            json!({
+                "signal": check.signal,
+                "declared_s": check.period_s,
+                "measured_s": reading.map(|r| r.measured_samples * run.ts),
+                "time_scale": reading.map(|r| r.measured_samples / r.declared_samples),
+                "correlation": reading.map(|r| r.correlation),
+                "correlation_at_declared": reading.map(|r| r.correlation_at_declared),
+                "not_checked": check.reading.as_ref().err(),
+            }),
+        );
+    }
+    for (key, tests) in [
+        ("residual_tests", &run.residual_tests),
+        ("residual_tests_validation", &run.validation_residual_tests),
+    ] {
+        let Some(tests) = tests else { continue };
+        root.insert(
+            key.into(),
             json!({
                 "input_correlation_max": tests.input_correlation,
                 "input_correlation_lag_samples": tests.input_correlation_lag,

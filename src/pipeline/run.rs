@@ -10,13 +10,15 @@ use ltvid_estimator::{Feedback, Hyper, LtvEstimate, LtvEstimator};
 
 use super::PipelineError;
 use super::analyse::{analyse, lpv_fits, output_grid};
-use super::config::{AutoOr, ExperimentConfig};
+use super::config::{AutoOr, ExperimentConfig, IntersampleSetting};
 use super::data::read_csv;
 use super::detrend::detrend_pair;
 use super::impedance::{BodeMap, ImpedanceErrors, frozen_responses};
 use super::limits::check_peak_memory;
 pub use super::limits::{MAX_PEAK_MEMORY_BYTES, estimated_peak_bytes};
 use super::noise::{NoisePath, noise_path};
+use super::period::{on_period, period_check};
+use super::search::{on_search, structure_search};
 use super::truth::truth_errors;
 pub use super::truth::{SimulatedTruth, TruthErrors};
 use super::warnings::{self, ResultView, Warning};
@@ -82,8 +84,14 @@ pub struct RunOutput {
     pub inputs: Vec<PathBuf>,
     /// Warnings on doubtful results (`docs/experiment.md`).
     pub warnings: Vec<Warning>,
+    /// The excitation's period read against the declared one (`super::period`).
+    pub excitation_period: Option<super::period::PeriodCheck>,
+    /// The structure search, when `[model]` lists candidates (`super::search`).
+    pub structure_search: Option<super::search::StructureSearch>,
     /// The residual tests of the estimation record (`ltvid_analysis::residual`).
     pub residual_tests: Option<ltvid_analysis::ResidualTests>,
+    /// The residual tests on the validation record (simulations).
+    pub validation_residual_tests: Option<ltvid_analysis::ResidualTests>,
     /// The frozen response at 7 times and 30 frequencies (`[analysis] impedance`).
     pub impedance: Vec<ltvid_analysis::FrozenValue>,
     /// Per point of `impedance`: the model misfit's std per real component, from the
@@ -104,7 +112,12 @@ fn to_hyper(v: AutoOr<f64>) -> Hyper {
     }
 }
 
-fn estimator(config: &ExperimentConfig, feedback: Feedback) -> Result<LtvEstimator, PipelineError> {
+/// The estimator of `config`'s structure and settings (`auto` intersample: band-limited;
+/// the structure search resolves it first).
+pub(crate) fn estimator(
+    config: &ExperimentConfig,
+    feedback: Feedback,
+) -> Result<LtvEstimator, PipelineError> {
     let e = &config.estimator;
     let mut builder = LtvEstimator::builder()
         .method(e.method)
@@ -118,7 +131,10 @@ fn estimator(config: &ExperimentConfig, feedback: Feedback) -> Result<LtvEstimat
         .length_scale(to_hyper(e.length_scale_s))
         .prior(to_hyper(e.prior_std))
         .iwls(e.iwls_iterations)
-        .intersample(e.input_intersample)
+        .intersample(match e.input_intersample {
+            IntersampleSetting::Given(i) => i,
+            IntersampleSetting::Auto => ltvid_estimator::Intersample::BandLimited,
+        })
         .smooth_term(e.smooth_term);
     if let Some(r) = e.transient_terms {
         builder = builder.transient_terms(r);
@@ -400,14 +416,34 @@ pub fn run_experiment(
     if config.data.is_some() {
         check_memory(config, n, ts)?;
     }
-    let mut warnings = warnings::on_settings(config);
+    let mut warnings = Vec::new();
     let reference = loaded.reference.as_deref();
     let noise_path = noise_path(config, reference, &loaded.u, &loaded.y, ts)?;
     warnings.extend(warnings::on_noise_path(&noise_path));
+    let excitation_period = period_check(config, (reference, &loaded.u), &noise_path.feedback, ts)?;
+    warnings.extend(excitation_period.as_ref().and_then(|c| on_period(c, ts)));
 
     stage("detrend");
     let (u_used, y_used, trends, detrend_terms) = detrend_pair(config, &loaded.u, &loaded.y, ts)?;
     lap("detrend");
+
+    if config.searches_structure() {
+        stage("search");
+    }
+    let search = structure_search(config, (&u_used, &y_used, ts), &noise_path)?;
+    let chosen_config;
+    let config = match &search {
+        Some(search) => {
+            lap("search");
+            warnings.extend(on_search(search));
+            chosen_config = config.with_structure(&search.chosen().structure);
+            &chosen_config
+        }
+        None => config,
+    };
+    let mut settings = warnings::on_settings(config);
+    settings.append(&mut warnings);
+    let mut warnings = settings;
 
     stage("estimate");
     let estimate = estimate_stage(
@@ -463,7 +499,10 @@ pub fn run_experiment(
         noise_path,
         inputs: config.inputs(),
         warnings,
+        excitation_period,
+        structure_search: search,
         residual_tests,
+        validation_residual_tests: analysed.validation_residual_tests.clone(),
         impedance: frozen.values,
         impedance_misfit_std: frozen.misfit_std,
         impedance_truth: frozen.truth,

@@ -261,12 +261,24 @@ pub fn on_result(view: &ResultView) -> Vec<Warning> {
     out
 }
 
-/// `residual_correlates_with_input`, `residual_outlier`: the model-validation tests.
+/// `residual_correlates_with_input`, `residual_outlier`: the model-validation tests of the
+/// estimation record. The validation record's reading (`ltvid_analysis::residual_tests_on`)
+/// is reported, not warned on: its refitted boundary terms read high on the battery's own
+/// record (5.1 against 2.3), so the bound is not yet its calibrated level.
 fn residual_warnings(view: &ResultView) -> Vec<Warning> {
+    match view.residual_tests {
+        Some(tests) => record_residual_warnings(view, tests, ""),
+        None => Vec::new(),
+    }
+}
+
+/// The residual warnings of one record (`record`: "" or " on the validation record").
+fn record_residual_warnings(
+    view: &ResultView,
+    tests: &ltvid_analysis::ResidualTests,
+    record: &str,
+) -> Vec<Warning> {
     let mut out = Vec::new();
-    let Some(tests) = view.residual_tests else {
-        return out;
-    };
     if tests.correlates_with_input() {
         let ts = view.estimate.sample_time_s();
         let (na, _) = view.estimate.orders();
@@ -280,14 +292,14 @@ fn residual_warnings(view: &ResultView) -> Vec<Warning> {
         };
         out.push(Warning::new(
             "residual_correlates_with_input",
-            format!("the residual correlates with the input {} samples ({:.3} s) earlier: |rho| = {:.2}, above the 99 % bound {:.2} over {} lags; the model does not hold. Likely causes: a time skew between the logged input and output (shift one column), a held input read as band-limited (set input_intersample = \"zoh\"), or dynamics the orders miss (a sensor filter or resonance: raise na, nb){normalisation}; the coefficients and their bands are not to be trusted",
+            format!("the residual{record} correlates with the input {} samples ({:.3} s) earlier: |rho| = {:.2}, above the 99 % bound {:.2} over {} lags; the model does not hold. Likely causes: a time skew between the logged input and output (shift one column), a held input read as band-limited (set input_intersample = \"zoh\"), or dynamics the orders miss (a sensor filter or resonance: raise na, nb){normalisation}; the coefficients and their bands are not to be trusted",
                 tests.input_correlation_lag, tests.input_correlation_lag as f64 * ts, tests.input_correlation, tests.input_correlation_bound, tests.lags),
         ));
     }
     if tests.has_outlier() {
         out.push(Warning::new(
             "residual_outlier",
-            format!("the residual peaks at {:.1} times its RMS near t = {:.2} s (above {}): an outlier in the data (a spike, a dropout); remove or repair those samples",
+            format!("the residual{record} peaks at {:.1} times its RMS near t = {:.2} s (above {}): an outlier in the data (a spike, a dropout); remove or repair those samples",
                 tests.peak_factor, tests.peak_time_s, ltvid_analysis::residual::OUTLIER_PEAK_FACTOR),
         ));
     }

@@ -179,6 +179,7 @@ pub fn measured(
         controller: Some(ltvid::pipeline::config::ControllerConfig::Given(
             controller.clone(),
         )),
+        period_s: config.simulate.as_ref().map(|e| e.multisine().period_s),
     });
     measured
 }

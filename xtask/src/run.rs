@@ -44,6 +44,17 @@ pub(crate) fn spinner(multi: &MultiProgress, name: &str) -> ProgressBar {
 
 pub(crate) fn print_summary(run: &RunOutput) {
     println!("== {} ==", run.name);
+    if let Some(search) = &run.structure_search {
+        let margin = search
+            .margin()
+            .map(|m| format!(", criterion margin {m:.1} to the runner-up"))
+            .unwrap_or_default();
+        println!(
+            "  structure {} (chosen among {} candidates{margin})",
+            search.chosen().structure.label(),
+            search.candidates.len()
+        );
+    }
     for (name, values, stds) in &run.coefficients {
         if run.estimate.is_varying(name).unwrap_or(false) {
             let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);

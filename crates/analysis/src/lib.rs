@@ -51,9 +51,9 @@ pub use figures::{Figure, Heatmap, Panel, Series, Style, write_figure};
 pub use lpv::{LpvFit, LpvKind, fit_fourier, fit_polynomial, scatter};
 pub use misfit::{MisfitMap, misfit_map};
 pub use poles::{PoleTracks, frozen_poles, frozen_zeros, polynomial_roots, root_std, track_roots};
-pub use residual::{ResidualTests, residual_tests};
+pub use residual::{ResidualTests, residual_tests, residual_tests_on};
 pub use response::{FrozenValue, frozen_response};
 pub use simulate::{
-    Boundary, MAX_DENSE_BINS, Method, Simulation, Simulator, band_pass, fit_boundary, fit_on_band,
-    simulate_output,
+    Boundary, MAX_DENSE_BINS, Method, Simulation, Simulator, band_pass, fit_boundary,
+    fit_boundary_weighted, fit_on_band, simulate_output,
 };

@@ -90,10 +90,65 @@ impl ResidualTests {
 /// The residual tests of `estimate` on its estimation record, whose input (as given to
 /// the estimator) is `u`.
 pub fn residual_tests(estimate: &LtvEstimate, u: &[f64]) -> Result<ResidualTests> {
+    check_record_signal(
+        "input",
+        "input and estimation record",
+        u,
+        estimate.samples(),
+    )?;
+    tests_of(
+        estimate,
+        (estimate.residual(), &estimate.diagnostics.noise_variance),
+        u,
+    )
+}
+
+/// The residual tests of `estimate` on another record `(u, y)` of the same length (a
+/// validation record): the residual `E_k = A{y} - B{u} + T` with the coefficients frozen
+/// and the transient and smooth terms `T` fitted by least squares
+/// ([`crate::fit_boundary_weighted`], weighted as the estimator weighs the bins), whitened
+/// by the estimation record's noise model.
+///
+/// A reading, not yet a calibrated test: the refitted terms are not regularised as the
+/// estimator's smooth term is, so on the estimation record itself this reads 0.33 where
+/// [`residual_tests`] reads 0.33 (the pendulum), but 5.1 where it reads 2.3 (the battery
+/// stand-in, seven varying coefficients).
+pub fn residual_tests_on(estimate: &LtvEstimate, u: &[f64], y: &[f64]) -> Result<ResidualTests> {
     let n = estimate.samples();
     check_record_signal("input", "input and estimation record", u, n)?;
-    let bins = &estimate.diagnostics.bins;
+    check_record_signal("output", "output and estimation record", y, n)?;
+    let a = estimate.apply_operator(ltvid_estimator::Side::Output, y)?;
+    let b = estimate.apply_operator(ltvid_estimator::Side::Input, u)?;
     let variance = &estimate.diagnostics.noise_variance;
+    let weights: Vec<f64> = variance
+        .iter()
+        .map(|v| {
+            if *v > 0.0 && v.is_finite() {
+                1.0 / v
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let boundary = crate::fit_boundary_weighted(estimate, u, y, Some(&weights))?;
+    let residual: Vec<Complex64> = a
+        .iter()
+        .zip(&b)
+        .zip(&boundary)
+        .map(|((a, b), t)| a - b + t)
+        .collect();
+    tests_of(estimate, (&residual, variance), u)
+}
+
+/// The tests of the band residual `residual`, of per-bin variance `variance`, of a record
+/// whose input is `u`.
+fn tests_of(
+    estimate: &LtvEstimate,
+    (residual, variance): (&[Complex64], &[f64]),
+    u: &[f64],
+) -> Result<ResidualTests> {
+    let n = estimate.samples();
+    let bins = &estimate.diagnostics.bins;
     let plan = RealDft::cached(n);
     let input = plan.forward(u);
     let scale = |v: f64| {
@@ -103,8 +158,7 @@ pub fn residual_tests(estimate: &LtvEstimate, u: &[f64]) -> Result<ResidualTests
             0.0
         }
     };
-    let z: Vec<Complex64> = estimate
-        .residual()
+    let z: Vec<Complex64> = residual
         .iter()
         .zip(variance)
         .map(|(e, v)| e * scale(*v))

@@ -41,7 +41,7 @@ use crate::error::{AnalysisError, Result, check_record_signal};
 mod fit;
 mod system;
 
-pub use fit::{Simulation, fit_boundary, fit_on_band};
+pub use fit::{Simulation, fit_boundary, fit_boundary_weighted, fit_on_band};
 use system::{BandSystem, Solver, Term, operator_terms};
 
 /// Where the transient and smooth terms of the simulation come from.

@@ -431,3 +431,64 @@ fn the_closed_loop_simulation_with_a_varying_input_gain_matches_the_dense_oracle
     let fit = fit_on_band(&estimate, &y, &sim).unwrap();
     assert!(fit > 0.999, "closed-loop fit {fit}");
 }
+
+#[test]
+fn the_residual_tests_on_a_validation_record_pass_the_same_system_and_fail_another() {
+    // Estimated on one multisine realisation; tested on another of the same LTV system
+    // (passes), of a system with twice the damping (fails), and of the same system read two
+    // samples late (fails).
+    use rand::SeedableRng;
+    use rand_distr::Distribution;
+    let a0 = |t: f64| 40.0 + 20.0 * (2.0 * PI * t / 60.0).cos();
+    let record = |damping: f64, seed: u64| {
+        let a1 = move |_t: f64| damping;
+        let ode = LtvOde {
+            a2: 1.0,
+            a1: &a1,
+            a0: &a0,
+            pid: None,
+        };
+        let signal = multisine(40.0, [0.05, 4.0], 1.0, LineSelection::All, None, seed);
+        let (u, y) = simulate_ltv(&ode, &signal, 2400, 0.05, 4).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed + 50);
+        let normal = rand_distr::Normal::new(0.0, 1e-4).unwrap();
+        let y: Vec<f64> = y.iter().map(|v| v + normal.sample(&mut rng)).collect();
+        (u, y)
+    };
+    let (u, y) = record(3.0, 1);
+    let estimate = LtvEstimator::builder()
+        .orders(2, 0)
+        .varying(["a0"])
+        .band_hz(0.05, 4.0)
+        .length_scale_s(20.0)
+        .method(ltvid_estimator::Method::Ls)
+        .build()
+        .unwrap()
+        .fit(&u, &y, 0.05)
+        .unwrap();
+    let (uv, yv) = record(3.0, 2);
+    let same = ltvid_analysis::residual_tests_on(&estimate, &uv, &yv).unwrap();
+    assert!(
+        !same.correlates_with_input() && !same.has_outlier(),
+        "{same:?}"
+    );
+    let (uo, yo) = record(6.0, 2);
+    let other = ltvid_analysis::residual_tests_on(&estimate, &uo, &yo).unwrap();
+    assert!(other.correlates_with_input(), "{other:?}");
+    let skewed: Vec<f64> = (0..yv.len()).map(|i| yv[i.saturating_sub(2)]).collect();
+    let skew = ltvid_analysis::residual_tests_on(&estimate, &uv, &skewed).unwrap();
+    assert!(skew.correlates_with_input(), "{skew:?}");
+    // On its own record it reads as the estimation residual does, up to the smooth term
+    // fitted without its prior.
+    let own = ltvid_analysis::residual_tests_on(&estimate, &u, &y).unwrap();
+    let reference = ltvid_analysis::residual_tests(&estimate, &u).unwrap();
+    println!(
+        "same {:.2}, other {:.2}, skewed {:.2}, own {:.2} vs {:.2}",
+        same.input_correlation,
+        other.input_correlation,
+        skew.input_correlation,
+        own.input_correlation,
+        reference.input_correlation
+    );
+    assert!((own.input_correlation - reference.input_correlation).abs() < 0.5);
+}

@@ -119,6 +119,26 @@ pub enum SignalsError {
         /// Number of columns.
         columns: usize,
     },
+    /// A record too short to read the excitation's period from.
+    #[error(
+        "the record ({samples} samples) is too short to check the period of {period_s} s: it needs {needed} samples (two periods and the search range)"
+    )]
+    TooShortForPeriod {
+        /// Samples in the record.
+        samples: usize,
+        /// Samples needed.
+        needed: usize,
+        /// The declared period in seconds.
+        period_s: f64,
+    },
+    /// A signal without power in the band where it was to be read.
+    #[error("the signal has no power in the band [{f_min}, {f_max}] Hz")]
+    NoPowerInBand {
+        /// Lower edge in Hz.
+        f_min: f64,
+        /// Upper edge in Hz.
+        f_max: f64,
+    },
 }
 
 /// Result alias of this crate.

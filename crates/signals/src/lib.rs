@@ -12,6 +12,8 @@
 //!   excited and non-excited bins of a periodic multisine.
 //! - [`noise_floor`]: the level of white noise in a signal, from second differences of its
 //!   DFT over a band where the signal has no content of its own.
+//! - [`period`]: the lag at which an excitation repeats, against its declared period (a
+//!   clock-rate error or dropped samples).
 //!
 //! The crate depends on no other crate of the workspace and reads no file.
 //!
@@ -44,6 +46,7 @@ pub mod dft;
 pub mod error;
 pub mod multisine;
 pub mod noise_floor;
+pub mod period;
 pub mod phases;
 
 pub use crest::{CrestOptions, CrestResult, optimise_phases};
@@ -57,3 +60,4 @@ pub use multisine::{
 pub use noise_floor::{
     HighestFloor, MIN_NOISE_BINS, NoiseFloor, highest_white_noise_floor, white_noise_floor,
 };
+pub use period::{PERIOD_TOLERANCE, PeriodReading, read_period};

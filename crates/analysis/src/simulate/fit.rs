@@ -27,6 +27,17 @@ pub struct Simulation {
 /// coefficients frozen: minimise `|A{y} - B{u} + T|^2` over `T` in the span of the
 /// estimate's transient and smooth columns. Returns `T` on the band.
 pub fn fit_boundary(estimate: &LtvEstimate, u: &[f64], y: &[f64]) -> Result<Vec<Complex64>> {
+    fit_boundary_weighted(estimate, u, y, None)
+}
+
+/// [`fit_boundary`] with per-bin weights `w_k` (minimise `sum_k w_k |A{y} - B{u} + T|_k^2`;
+/// `None`: all 1), as the estimator weighs the bins (`1 / sigma_k^2`).
+pub fn fit_boundary_weighted(
+    estimate: &LtvEstimate,
+    u: &[f64],
+    y: &[f64],
+    weights: Option<&[f64]>,
+) -> Result<Vec<Complex64>> {
     check_finite("output", y)?;
     if y.len() != u.len() {
         return Err(AnalysisError::LengthMismatch {
@@ -43,10 +54,12 @@ pub fn fit_boundary(estimate: &LtvEstimate, u: &[f64], y: &[f64]) -> Result<Vec<
     if p == 0 {
         return Ok(vec![Complex64::new(0.0, 0.0); target.len()]);
     }
+    let weight = |k: usize| weights.map_or(1.0, |w| w[k]);
     let gram = |x: &[Complex64], y: &[Complex64]| -> f64 {
         x.iter()
             .zip(y)
-            .map(|(a, b)| a.re * b.re + a.im * b.im)
+            .enumerate()
+            .map(|(k, (a, b))| weight(k) * (a.re * b.re + a.im * b.im))
             .sum()
     };
     let diag: Vec<f64> = columns

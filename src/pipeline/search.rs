@@ -1,0 +1,328 @@
+//! Choosing the structure from the data (`docs/method.md`, "Choosing the structure"): every
+//! candidate of `[model]` and `input_intersample` is fitted to the same detrended record and
+//! scored by a criterion that does not depend on the parameterisation.
+//!
+//! The criterion is the Bayesian information criterion of the **output error** on the band:
+//! the measured output `Y_k` against the output `Yhat_k` the candidate simulates from the
+//! input (through the loop when its controller is known), on the `F` band bins,
+//!
+//! ```text
+//! C = 2F ln(RSS / 2F) + p ln(2F),     RSS = sum_k |Y_k - Yhat_k|^2,
+//! ```
+//!
+//! with `p` the candidate's real unknowns. The simulated output is that of the frozen
+//! transfer functions, the same whichever coefficient is fixed to 1, so `C` compares orders
+//! and normalisations alike (the equation error `E_k` does not: it scales with the fixed
+//! coefficient). Since every candidate sees the same `Y_k`, `2F ln(RSS / 2F)` is
+//! `4F ln(1 - fit)` plus a constant, `fit` the run's fit metric. Candidates whose residual
+//! tests fail (`ltvid_analysis::residual`) rank after every candidate whose tests pass: a
+//! held input read as band-limited fits the output nearly as well as the held model, but
+//! its residual correlates with the input.
+
+use std::time::Instant;
+
+use ltvid_analysis::{Boundary, Simulator, fit_on_band, residual_tests};
+use ltvid_estimator::Controller;
+
+use super::PipelineError;
+use super::config::{DetrendMode, ExperimentConfig};
+use super::noise::NoisePath;
+use super::run::estimator;
+use super::structure::{Structure, expand};
+
+/// `structure_undecided` when the runner-up's criterion is within this of the chosen one's
+/// (a difference of 10 in BIC is "very strong" evidence on Kass and Raftery's scale).
+pub const UNDECIDED_MARGIN: f64 = 10.0;
+
+/// `structure_undecided` is not raised when the runner-up's prediction differs from the
+/// chosen one's by less than this share of the chosen one's misfit.
+pub const EQUIVALENT_SHARE: f64 = 0.1;
+
+/// One candidate's scores.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Candidate {
+    /// The structure.
+    pub structure: Structure,
+    /// Real unknowns `p`.
+    pub unknowns: usize,
+    /// The fit on the estimation record.
+    pub fit_estimation: f64,
+    /// The fit on the validation record (simulated experiments).
+    pub fit_validation: Option<f64>,
+    /// `max |rho|` of the residual's cross-correlation with past inputs, and its bound.
+    pub input_correlation: (f64, f64),
+    /// True when both residual tests pass.
+    pub residual_passes: bool,
+    /// `2F ln(RSS / 2F)` (up to the constant shared by the candidates).
+    pub misfit_term: f64,
+    /// `p ln(2F)`.
+    pub penalty_term: f64,
+    /// Fit and simulation time, ms.
+    pub time_ms: f64,
+    /// The simulated output `Yhat_k` on the band bins (to compare candidates' predictions).
+    pub simulated_spectrum: Vec<num_complex::Complex64>,
+}
+
+impl Candidate {
+    /// `C = misfit + penalty`.
+    pub fn criterion(&self) -> f64 {
+        self.misfit_term + self.penalty_term
+    }
+}
+
+/// The candidates, scored or failed, and the choice.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StructureSearch {
+    /// Every candidate in the order written: its scores, or why it failed.
+    pub candidates: Vec<Result<Candidate, (Structure, String)>>,
+    /// Index of the chosen candidate.
+    pub chosen: usize,
+    /// Index of the runner-up (the next in rank), if any scored.
+    pub runner_up: Option<usize>,
+}
+
+impl StructureSearch {
+    /// The chosen candidate's scores.
+    pub fn chosen(&self) -> &Candidate {
+        self.candidates[self.chosen]
+            .as_ref()
+            .expect("the chosen candidate scored")
+    }
+
+    /// `||Yhat_runner - Yhat_chosen|| / ||Yhat_chosen||` over `1 - fit` of the chosen: the
+    /// two candidates' predictions differ by this share of the chosen one's misfit (below
+    /// [`EQUIVALENT_SHARE`] they are the same model for the data, as `a2` or `b0` fixed
+    /// with both constant).
+    pub fn runner_up_difference(&self) -> Option<f64> {
+        let runner = self.candidates[self.runner_up?].as_ref().ok()?;
+        let chosen = self.chosen();
+        let (mut diff, mut power) = (0.0, 0.0);
+        for (a, b) in chosen
+            .simulated_spectrum
+            .iter()
+            .zip(&runner.simulated_spectrum)
+        {
+            diff += (a - b).norm_sqr();
+            power += a.norm_sqr();
+        }
+        (power > 0.0).then(|| (diff / power).sqrt() / (1.0 - chosen.fit_estimation))
+    }
+
+    /// The runner-up's criterion minus the chosen one's (negative when parsimony chose a
+    /// smaller candidate within [`UNDECIDED_MARGIN`]), when both passed or failed the
+    /// residual tests alike (otherwise the residual tests decided).
+    pub fn margin(&self) -> Option<f64> {
+        let runner = self.candidates[self.runner_up?].as_ref().ok()?;
+        let chosen = self.chosen();
+        (runner.residual_passes == chosen.residual_passes)
+            .then(|| runner.criterion() - chosen.criterion())
+    }
+}
+
+/// The choice among the scored candidates `(index, scores)`: `(chosen, runner-up)`.
+///
+/// Candidates whose residual tests pass form the group chosen from (all candidates when
+/// none pass). In it, every candidate within [`UNDECIDED_MARGIN`] of the lowest criterion
+/// explains the data as well; the one with the fewest unknowns is chosen (then the lowest
+/// criterion): parsimony, because a coefficient the data cannot tell from zero still
+/// lowers the output error of a deterministic misfit a little (the pendulum's `a3`, 8.5e-6
+/// +- 3.1e-5, lowers the criterion by 3.7). The runner-up is the best other candidate of
+/// the group (or the best outside it when the group holds one).
+fn choose(scored: &[(usize, &Candidate)]) -> Option<(usize, Option<usize>)> {
+    let any_pass = scored.iter().any(|(_, c)| c.residual_passes);
+    let group: Vec<&(usize, &Candidate)> = scored
+        .iter()
+        .filter(|(_, c)| c.residual_passes || !any_pass)
+        .collect();
+    let best = group
+        .iter()
+        .map(|(_, c)| c.criterion())
+        .fold(f64::INFINITY, f64::min);
+    let chosen = group
+        .iter()
+        .filter(|(_, c)| c.criterion() <= best + UNDECIDED_MARGIN)
+        .min_by(|a, b| {
+            (a.1.unknowns, a.1.criterion())
+                .partial_cmp(&(b.1.unknowns, b.1.criterion()))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        })?
+        .0;
+    let by_criterion = |list: Vec<&(usize, &Candidate)>| {
+        list.into_iter()
+            .filter(|(i, _)| *i != chosen)
+            .min_by(|a, b| {
+                a.1.criterion()
+                    .partial_cmp(&b.1.criterion())
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            })
+            .map(|(i, _)| *i)
+    };
+    let runner_up = by_criterion(group.clone()).or_else(|| by_criterion(scored.iter().collect()));
+    Some((chosen, runner_up))
+}
+
+/// Score `structure` on the detrended record.
+fn score(
+    config: &ExperimentConfig,
+    structure: &Structure,
+    (u, y, ts): (&[f64], &[f64], f64),
+    noise_path: &NoisePath,
+    validation: Option<&super::analyse::Record>,
+) -> Result<Candidate, String> {
+    let started = Instant::now();
+    let candidate_config = config.with_structure(structure);
+    let estimate = estimator(&candidate_config, noise_path.feedback.clone())
+        .map_err(|e| e.to_string())?
+        .fit(u, y, ts)
+        .map_err(|e| e.to_string())?;
+    let controller: Option<&Controller> = noise_path.loop_controller.as_ref();
+    let simulator = match controller {
+        Some(c) => Simulator::closed_loop(&estimate, c),
+        None => Simulator::new(&estimate),
+    }
+    .map_err(|e| e.to_string())?;
+    let simulate = |u: &[f64], y: &[f64], boundary: Boundary<'_>| match controller {
+        Some(_) => simulator.simulate_loop(u, y, boundary),
+        None => simulator.simulate(u, boundary),
+    };
+    let simulation = simulate(u, y, Boundary::FromEstimate).map_err(|e| e.to_string())?;
+    let fit_estimation = fit_on_band(&estimate, y, &simulation).map_err(|e| e.to_string())?;
+    let fit_validation = match validation {
+        Some((uv, yv)) => {
+            let sim = simulate(uv, yv, Boundary::FitOn(yv)).map_err(|e| e.to_string())?;
+            Some(fit_on_band(&estimate, yv, &sim).map_err(|e| e.to_string())?)
+        }
+        None => None,
+    };
+    let tests = residual_tests(&estimate, u).map_err(|e| e.to_string())?;
+    let equations = 2.0 * estimate.diagnostics.bins.len() as f64;
+    let unknowns = estimate.diagnostics.unknowns;
+    let relative_error = 1.0 - fit_estimation;
+    if !(relative_error > 0.0 && relative_error.is_finite()) {
+        return Err(format!("the fit {fit_estimation} gives no criterion"));
+    }
+    Ok(Candidate {
+        structure: structure.clone(),
+        unknowns,
+        fit_estimation,
+        fit_validation,
+        input_correlation: (tests.input_correlation, tests.input_correlation_bound),
+        residual_passes: !tests.correlates_with_input() && !tests.has_outlier(),
+        misfit_term: 2.0 * equations * relative_error.ln(),
+        penalty_term: unknowns as f64 * equations.ln(),
+        time_ms: started.elapsed().as_secs_f64() * 1e3,
+        simulated_spectrum: simulation.spectrum,
+    })
+}
+
+/// The structure search of `config` on the detrended record, `None` when `[model]` and
+/// `input_intersample` give one structure. Errors: a search in large-signal mode (no fit to
+/// score), a list that expands to no or too many candidates, and no candidate that scores
+/// (the first failure named).
+pub(crate) fn structure_search(
+    config: &ExperimentConfig,
+    (u, y, ts): (&[f64], &[f64], f64),
+    noise_path: &NoisePath,
+) -> Result<Option<StructureSearch>, PipelineError> {
+    let structures = expand(&config.model.candidates, config.estimator.input_intersample)
+        .map_err(PipelineError::Config)?;
+    if structures.len() == 1 {
+        return Ok(None);
+    }
+    if config.detrend.mode != DetrendMode::SmallSignal {
+        return Err(PipelineError::Config(
+            "[model] lists candidate structures, but the search scores the fit of the small signal: set [detrend] mode = \"small_signal\" or give one structure".into(),
+        ));
+    }
+    let validation = super::analyse::validation_record(config)?;
+    let candidates: Vec<_> = structures
+        .iter()
+        .map(|s| {
+            score(config, s, (u, y, ts), noise_path, validation.as_ref())
+                .map_err(|e| (s.clone(), e))
+        })
+        .collect();
+    let scored: Vec<(usize, &Candidate)> = candidates
+        .iter()
+        .enumerate()
+        .filter_map(|(i, c)| c.as_ref().ok().map(|c| (i, c)))
+        .collect();
+    let Some((chosen, runner_up)) = choose(&scored) else {
+        let (structure, why) = candidates[0].as_ref().unwrap_err();
+        return Err(PipelineError::Config(format!(
+            "no candidate structure could be fitted; the first, {}, failed: {why}",
+            structure.label()
+        )));
+    };
+    Ok(Some(StructureSearch {
+        chosen,
+        runner_up,
+        candidates,
+    }))
+}
+
+/// `structure_undecided`: a runner-up with no more unknowns than the chosen candidate within
+/// [`UNDECIDED_MARGIN`] of it (a larger one there lost to parsimony, by design).
+pub(crate) fn on_search(search: &StructureSearch) -> Option<super::warnings::Warning> {
+    let margin = search.margin()?;
+    let runner = search.candidates[search.runner_up?].as_ref().ok()?;
+    let equivalent = search
+        .runner_up_difference()
+        .is_some_and(|share| share < EQUIVALENT_SHARE);
+    let undecided = margin.abs() < UNDECIDED_MARGIN
+        && runner.unknowns <= search.chosen().unknowns
+        && !equivalent;
+    undecided.then(|| super::warnings::Warning {
+        code: "structure_undecided",
+        message: format!(
+            "the data cannot decide the structure: {} (chosen) and {} differ by {:.1} in the criterion, below {UNDECIDED_MARGIN}, with {} and {} unknowns; a longer record, more periods or a wider band would decide",
+            search.chosen().structure.label(),
+            runner.structure.label(),
+            margin.abs(),
+            search.chosen().unknowns,
+            runner.unknowns
+        ),
+    })
+}
+
+/// The search as summary.json's `structure_search`: every candidate with its criterion and
+/// parts, fits and residual test, the chosen one and the runner-up with the margin.
+pub(crate) fn to_json(search: &StructureSearch) -> serde_json::Value {
+    let rows: Vec<serde_json::Value> = search
+        .candidates
+        .iter()
+        .map(|row| match row {
+            Ok(c) => serde_json::json!({
+                "structure": c.structure.label(),
+                "na": c.structure.na,
+                "nb": c.structure.nb,
+                "fixed": c.structure.fixed_name(),
+                "varying": c.structure.varying,
+                "intersample": super::structure::intersample_name(c.structure.intersample),
+                "unknowns": c.unknowns,
+                "criterion": c.criterion(),
+                "misfit_term": c.misfit_term,
+                "penalty_term": c.penalty_term,
+                "fit_estimation": c.fit_estimation,
+                "fit_validation": c.fit_validation,
+                "input_correlation_max": c.input_correlation.0,
+                "input_correlation_bound": c.input_correlation.1,
+                "residual_tests_pass": c.residual_passes,
+                "time_ms": c.time_ms,
+            }),
+            Err((structure, why)) => serde_json::json!({
+                "structure": structure.label(),
+                "error": why,
+            }),
+        })
+        .collect();
+    serde_json::json!({
+        "criterion": "2F ln(RSS_output_error / 2F) + p ln(2F); failing residual tests rank last",
+        "candidates": rows,
+        "chosen": search.chosen,
+        "runner_up": search.runner_up,
+        "margin": search.margin(),
+        "runner_up_prediction_difference_over_misfit": search.runner_up_difference(),
+        "undecided_below": UNDECIDED_MARGIN,
+    })
+}

@@ -1,0 +1,476 @@
+//! `[model]` and `[estimator] input_intersample` as candidates: the structures a run
+//! chooses from (`docs/experiment.md`, "Choosing the structure"). A single value of each
+//! key is one structure, as before.
+
+use serde::{Deserialize, Deserializer};
+
+use ltvid_estimator::Intersample;
+
+/// The most candidate structures of one run (orders x normalisations x varying sets x
+/// intersample behaviours): each is a fit and a simulation.
+pub const MAX_CANDIDATES: usize = 64;
+
+/// One model structure: orders, the coefficient fixed to 1, the varying set, and how the
+/// input behaves between samples.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Structure {
+    /// Output order.
+    pub na: usize,
+    /// Input order.
+    pub nb: usize,
+    /// The coefficient fixed to 1 (`None`: the estimator's default, `b0` for `nb = 0`,
+    /// `a<na>` otherwise).
+    pub fixed: Option<String>,
+    /// The time-varying coefficients.
+    pub varying: Vec<String>,
+    /// The input's intersample behaviour.
+    pub intersample: Intersample,
+}
+
+impl Structure {
+    /// The coefficient fixed to 1, the default resolved.
+    pub fn fixed_name(&self) -> String {
+        match &self.fixed {
+            Some(f) => f.clone(),
+            None if self.nb == 0 => "b0".into(),
+            None => format!("a{}", self.na),
+        }
+    }
+
+    /// One line: `na=2 nb=0 fixed=b0 varying={a0} band_limited`.
+    pub fn label(&self) -> String {
+        format!(
+            "na={} nb={} fixed={} varying={{{}}} {}",
+            self.na,
+            self.nb,
+            self.fixed_name(),
+            self.varying.join(","),
+            intersample_name(self.intersample)
+        )
+    }
+}
+
+impl super::config::ExperimentConfig {
+    /// True when `[model]` or `input_intersample = "auto"` give candidates to choose from.
+    pub fn searches_structure(&self) -> bool {
+        !self.model.candidates.is_single()
+            || self.estimator.input_intersample == IntersampleSetting::Auto
+    }
+
+    /// This experiment with `structure` as its only one.
+    pub fn with_structure(&self, structure: &Structure) -> Self {
+        let mut config = self.clone();
+        let model = &mut config.model;
+        model.na = structure.na;
+        model.nb = structure.nb;
+        model.fixed = structure.fixed.clone();
+        model.varying = structure.varying.clone();
+        model.candidates = ModelCandidates {
+            na: vec![structure.na],
+            nb: InputOrders::Given(vec![structure.nb]),
+            fixed: vec![structure.fixed.clone()],
+            varying: VaryingSets::Given(vec![structure.varying.clone()]),
+        };
+        config.estimator.input_intersample = IntersampleSetting::Given(structure.intersample);
+        config
+    }
+}
+
+/// `band_limited` or `zoh`.
+pub fn intersample_name(intersample: Intersample) -> &'static str {
+    match intersample {
+        Intersample::BandLimited => "band_limited",
+        Intersample::Zoh => "zoh",
+    }
+}
+
+/// One value or a list of them.
+#[derive(Debug, Clone, PartialEq)]
+enum OneOrMany<T> {
+    One(T),
+    Many(Vec<T>),
+}
+
+impl<'de, T: serde::de::DeserializeOwned> Deserialize<'de> for OneOrMany<T> {
+    /// A list is read as a list of `T`, anything else as one `T`, so that the error is
+    /// that of the element ("invalid type: string \"two\", expected usize").
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        match toml::Value::deserialize(deserializer)? {
+            toml::Value::Array(items) => items
+                .into_iter()
+                .map(|v| T::deserialize(v).map_err(D::Error::custom))
+                .collect::<Result<Vec<T>, _>>()
+                .map(OneOrMany::Many),
+            value => T::deserialize(value)
+                .map(OneOrMany::One)
+                .map_err(D::Error::custom),
+        }
+    }
+}
+
+impl<T: Clone> OneOrMany<T> {
+    fn values(&self) -> Vec<T> {
+        match self {
+            OneOrMany::One(v) => vec![v.clone()],
+            OneOrMany::Many(v) => v.clone(),
+        }
+    }
+}
+
+/// `nb`: a number, a list, or `"na"` (the output order of each candidate).
+#[derive(Debug, Clone, PartialEq)]
+pub enum InputOrders {
+    /// These orders.
+    Given(Vec<usize>),
+    /// `nb = na`.
+    SameAsNa,
+}
+
+/// `varying`: one set, a list of sets, `"search"` (every subset of the free coefficients)
+/// or `"all"` (every free coefficient).
+#[derive(Debug, Clone, PartialEq)]
+pub enum VaryingSets {
+    /// These sets.
+    Given(Vec<Vec<String>>),
+    /// Every subset of the coefficients that are not fixed.
+    Search,
+    /// Every coefficient that is not fixed varies.
+    AllFree,
+}
+
+/// `[model]` as written: each key one value or a list of candidates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelCandidates {
+    /// Output orders.
+    pub na: Vec<usize>,
+    /// Input orders.
+    pub nb: InputOrders,
+    /// Fixed coefficients, `a<na>` standing for the leading one of each order (`None`: the
+    /// estimator's default).
+    pub fixed: Vec<Option<String>>,
+    /// Varying sets.
+    pub varying: VaryingSets,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawModel {
+    #[serde(default = "default_na")]
+    na: OneOrMany<usize>,
+    #[serde(default)]
+    nb: Option<toml::Value>,
+    #[serde(default)]
+    varying: Option<toml::Value>,
+    #[serde(default)]
+    fixed: Option<OneOrMany<String>>,
+}
+
+fn default_na() -> OneOrMany<usize> {
+    OneOrMany::One(2)
+}
+
+impl<'de> Deserialize<'de> for ModelCandidates {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let raw = RawModel::deserialize(deserializer)?;
+        let na = raw.na.values();
+        if na.is_empty() {
+            return Err(D::Error::custom("na: an empty list"));
+        }
+        let nb = match raw.nb {
+            None => InputOrders::Given(vec![0]),
+            Some(toml::Value::String(w)) if w == "na" => InputOrders::SameAsNa,
+            Some(value) => {
+                let orders = OneOrMany::<usize>::deserialize(value)
+                    .map_err(|e| D::Error::custom(format!("nb: {e}; or \"na\"")))?
+                    .values();
+                if orders.is_empty() {
+                    return Err(D::Error::custom("nb: an empty list"));
+                }
+                InputOrders::Given(orders)
+            }
+        };
+        let varying = match raw.varying {
+            None => VaryingSets::Given(vec![Vec::new()]),
+            Some(toml::Value::String(w)) if w == "search" => VaryingSets::Search,
+            Some(toml::Value::String(w)) if w == "all" => VaryingSets::AllFree,
+            // `[]`: no coefficient varies.
+            Some(toml::Value::Array(items)) if items.is_empty() => {
+                VaryingSets::Given(vec![Vec::new()])
+            }
+            Some(toml::Value::Array(items)) if items.iter().all(|v| v.is_array()) => {
+                let sets = items
+                    .into_iter()
+                    .map(Vec::<String>::deserialize)
+                    .collect::<Result<Vec<_>, _>>()
+                    .map_err(|e| D::Error::custom(format!("varying: {e}")))?;
+                VaryingSets::Given(sets)
+            }
+            Some(value) => {
+                let set = Vec::<String>::deserialize(value).map_err(|_| {
+                    D::Error::custom(
+                        "varying: expected a list of coefficients ([\"a0\"]), a list of such lists, \"search\" or \"all\"",
+                    )
+                })?;
+                VaryingSets::Given(vec![set])
+            }
+        };
+        let fixed = match raw.fixed {
+            None => vec![None],
+            Some(list) if list.values().is_empty() => {
+                return Err(D::Error::custom("fixed: an empty list"));
+            }
+            Some(list) => list.values().into_iter().map(Some).collect(),
+        };
+        Ok(Self {
+            na,
+            nb,
+            fixed,
+            varying,
+        })
+    }
+}
+
+/// `input_intersample`: `band_limited` (default), `zoh`, or `auto` (both tried).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IntersampleSetting {
+    /// This behaviour.
+    Given(Intersample),
+    /// Band-limited and held: the criterion decides.
+    Auto,
+}
+
+impl Default for IntersampleSetting {
+    fn default() -> Self {
+        IntersampleSetting::Given(Intersample::BandLimited)
+    }
+}
+
+impl IntersampleSetting {
+    fn candidates(self) -> Vec<Intersample> {
+        match self {
+            IntersampleSetting::Given(i) => vec![i],
+            IntersampleSetting::Auto => vec![Intersample::BandLimited, Intersample::Zoh],
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for IntersampleSetting {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let word = String::deserialize(deserializer)?;
+        match word.as_str() {
+            "auto" => Ok(IntersampleSetting::Auto),
+            "band_limited" => Ok(IntersampleSetting::Given(Intersample::BandLimited)),
+            "zoh" => Ok(IntersampleSetting::Given(Intersample::Zoh)),
+            other => Err(D::Error::custom(format!(
+                "expected \"band_limited\", \"zoh\" or \"auto\", got \"{other}\""
+            ))),
+        }
+    }
+}
+
+/// Every subset of `free`, the empty set first, smaller sets before larger ones.
+fn subsets(free: &[String]) -> Vec<Vec<String>> {
+    let mut out: Vec<Vec<String>> = (0..1usize << free.len())
+        .map(|mask| {
+            free.iter()
+                .enumerate()
+                .filter(|(i, _)| mask >> i & 1 == 1)
+                .map(|(_, c)| c.clone())
+                .collect()
+        })
+        .collect();
+    out.sort_by_key(|set| set.len());
+    out
+}
+
+impl ModelCandidates {
+    /// True when every key holds one value (no search).
+    pub fn is_single(&self) -> bool {
+        self.na.len() == 1
+            && matches!(&self.nb, InputOrders::Given(v) if v.len() == 1)
+            && self.fixed.len() == 1
+            && matches!(&self.varying, VaryingSets::Given(v) if v.len() == 1)
+    }
+
+    /// The first candidate as written (the only one when [`Self::is_single`]).
+    pub fn first(&self) -> (usize, usize, Option<String>, Vec<String>) {
+        let na = self.na[0];
+        let nb = match &self.nb {
+            InputOrders::Given(v) => v[0],
+            InputOrders::SameAsNa => na,
+        };
+        let varying = match &self.varying {
+            VaryingSets::Given(v) => v[0].clone(),
+            VaryingSets::Search | VaryingSets::AllFree => Vec::new(),
+        };
+        let fixed = self.fixed[0]
+            .as_ref()
+            .map(|f| f.replace("a<na>", &format!("a{na}")));
+        (na, nb, fixed, varying)
+    }
+}
+
+/// The candidate structures, in the order written (orders, then normalisations, then
+/// varying sets, then intersample). One value per key is one structure, passed on as
+/// written (the estimator checks it). Errors: more than [`MAX_CANDIDATES`], or no
+/// candidate left (every normalisation or varying set names a coefficient the orders lack).
+pub fn expand(
+    model: &ModelCandidates,
+    intersample: IntersampleSetting,
+) -> Result<Vec<Structure>, String> {
+    if model.is_single() {
+        let (na, nb, fixed, varying) = model.first();
+        return Ok(intersample
+            .candidates()
+            .into_iter()
+            .map(|intersample| Structure {
+                na,
+                nb,
+                fixed: fixed.clone(),
+                varying: varying.clone(),
+                intersample,
+            })
+            .collect());
+    }
+    let mut out = Vec::new();
+    for &na in &model.na {
+        let nbs = match &model.nb {
+            InputOrders::Given(v) => v.clone(),
+            InputOrders::SameAsNa => vec![na],
+        };
+        for nb in nbs {
+            for fixed in &model.fixed {
+                let fixed = fixed
+                    .as_ref()
+                    .map(|f| f.replace("a<na>", &format!("a{na}")));
+                let structure = Structure {
+                    na,
+                    nb,
+                    fixed,
+                    varying: Vec::new(),
+                    intersample: Intersample::BandLimited,
+                };
+                let fixed_name = structure.fixed_name();
+                let coefficients: Vec<String> = (0..=na)
+                    .map(|n| format!("a{n}"))
+                    .chain((0..=nb).map(|m| format!("b{m}")))
+                    .collect();
+                if !coefficients.contains(&fixed_name) {
+                    // A normalisation this order lacks (b1 with nb = 0): not a candidate
+                    // of this order, unless no order has it (checked below).
+                    continue;
+                }
+                let free: Vec<String> = coefficients
+                    .into_iter()
+                    .filter(|c| *c != fixed_name)
+                    .collect();
+                let sets = match &model.varying {
+                    VaryingSets::Given(sets) => sets.clone(),
+                    VaryingSets::Search => subsets(&free),
+                    VaryingSets::AllFree => vec![free.clone()],
+                };
+                for set in sets {
+                    if set.contains(&fixed_name) {
+                        continue;
+                    }
+                    if set.iter().any(|c| !free.contains(c)) {
+                        continue;
+                    }
+                    for &intersample in &intersample.candidates() {
+                        out.push(Structure {
+                            varying: set.clone(),
+                            intersample,
+                            ..structure.clone()
+                        });
+                        if out.len() > MAX_CANDIDATES {
+                            return Err(format!(
+                                "[model] gives more than {MAX_CANDIDATES} candidate structures; list fewer orders, normalisations or varying sets (varying = \"search\" tries every subset of the free coefficients)"
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    if out.is_empty() {
+        return Err(
+            "[model] gives no candidate structure: every fixed coefficient or varying set names a coefficient the orders lack, or a varying set holds the fixed coefficient".into(),
+        );
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> ModelCandidates {
+        toml::from_str(text).unwrap()
+    }
+
+    #[test]
+    fn a_single_structure_is_one_candidate() {
+        let model = parse("na = 2\nvarying = [\"a0\"]\n");
+        let all = expand(&model, IntersampleSetting::default()).unwrap();
+        assert_eq!(all.len(), 1);
+        assert_eq!(
+            all[0].label(),
+            "na=2 nb=0 fixed=b0 varying={a0} band_limited"
+        );
+    }
+
+    #[test]
+    fn lists_and_search_multiply_out() {
+        // nb = na: na = 1 has 3 free coefficients (8 subsets), na = 2 has 5 (32), each for
+        // two fixed choices: 80, over the limit.
+        let model =
+            parse("na = [1, 2]\nnb = \"na\"\nfixed = [\"a<na>\", \"b0\"]\nvarying = \"search\"\n");
+        let all = expand(&model, IntersampleSetting::Given(Intersample::BandLimited));
+        assert!(all.unwrap_err().contains("more than 64"));
+        let model = parse("na = [1, 2]\nfixed = [\"a<na>\", \"b0\"]\nvarying = \"search\"\n");
+        let all = expand(&model, IntersampleSetting::Auto).unwrap();
+        // na = 1 (a0, a1, b0): 2 free -> 4 subsets per fixed coefficient; na = 2 (a0, a1,
+        // a2, b0): 3 free -> 8; two fixed choices each, two intersamples.
+        assert_eq!(all.len(), (2 * 4 + 2 * 8) * 2);
+        assert!(all.iter().all(|s| !s.varying.contains(&s.fixed_name())));
+        assert_eq!(all[0].label(), "na=1 nb=0 fixed=a1 varying={} band_limited");
+        assert_eq!(all[1].label(), "na=1 nb=0 fixed=a1 varying={} zoh");
+    }
+
+    #[test]
+    fn a_search_without_a_usable_candidate_is_refused() {
+        let model = parse("na = [1, 2]\nfixed = \"b1\"\n");
+        assert!(
+            expand(&model, IntersampleSetting::default())
+                .unwrap_err()
+                .contains("no candidate")
+        );
+    }
+
+    #[test]
+    fn a_bad_key_names_the_key_and_what_it_takes() {
+        let err = |text: &str| {
+            toml::from_str::<ModelCandidates>(text)
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(
+            err("na = \"two\"").contains("invalid type: string \"two\""),
+            "{}",
+            err("na = \"two\"")
+        );
+        assert!(
+            err("nb = \"many\"").contains("nb: "),
+            "{}",
+            err("nb = \"many\"")
+        );
+        assert!(err("varying = 3").contains("varying: expected a list of coefficients"));
+        assert!(err("varying = \"some\"").contains("\"search\" or \"all\""));
+        assert!(err("fixed = []").contains("fixed: an empty list"));
+        let empty = toml::from_str::<ModelCandidates>("varying = []").unwrap();
+        assert!(empty.is_single());
+    }
+}
