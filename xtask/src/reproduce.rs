@@ -297,8 +297,19 @@ fn battery_rows(row: &mut Row, b: &RunOutput) {
         .fold((f64::INFINITY, 0.0f64), |(lo, hi), e| {
             (lo.min(e.max), hi.max(e.max))
         });
+    if let Some(search) = &b.structure_search {
+        row(
+            "battery stand-in: structure chosen from the data (candidates)",
+            format!(
+                "{} ({})",
+                search.chosen().structure.label(),
+                search.candidates.len()
+            ),
+            "-",
+        );
+    }
     row(
-        "battery stand-in, order 3: frozen impedance error, median / max over 7 SOCs and the band",
+        "battery stand-in: frozen impedance error, median / max over 7 SOCs and the band",
         format!(
             "{:.2} % / {:.1} %",
             100.0 * errors.median,

@@ -1,0 +1,148 @@
+//! The structure search on a cell nobody here modelled (PyBaMM DFN, `Marquis2019`;
+//! `tests/data/pybamm_marquis2019/README.md`): orders 1-4 x two normalisations, every free
+//! coefficient varying, the chosen structure's frozen impedance against the cell's
+//! operando truth at 7 states of charge x 60 frequencies.
+
+mod common;
+
+use num_complex::Complex64;
+use rand::SeedableRng;
+use rand_distr::Distribution;
+
+fn data_dir() -> std::path::PathBuf {
+    common::root().join("tests/data/pybamm_marquis2019")
+}
+
+/// `(t, f, Z)` of the operando truth.
+fn truth() -> Vec<(f64, f64, Complex64)> {
+    std::fs::read_to_string(data_dir().join("truth_operando.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|line| {
+            let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+            (v[2], v[3], Complex64::new(v[4], v[5]))
+        })
+        .collect()
+}
+
+/// The search on `csv`, as a user would write it for a cell of unknown order.
+fn search(csv: &std::path::Path) -> ltvid::pipeline::RunOutput {
+    let text = format!(
+        r#"name = "pybamm_cell"
+[data]
+csv = "{}"
+period_s = 200.0
+[model]
+na = [1, 2, 3, 4]
+nb = "na"
+fixed = ["a<na>", "b0"]
+varying = "all"
+[estimator]
+band_hz = [0.005, 2.0]
+length_scale_s = 260.0
+[analysis]
+impedance = "minus_b_over_a"
+scheduling_kind = "linear"
+figures = false
+"#,
+        csv.display()
+    );
+    common::run_text(&text).unwrap()
+}
+
+/// The worst state of charge's median and the largest relative error of `-B/A` against
+/// the truth.
+fn errors(run: &ltvid::pipeline::RunOutput) -> (f64, f64) {
+    let truth = truth();
+    let mut times: Vec<f64> = truth.iter().map(|p| p.0).collect();
+    times.dedup();
+    let (mut worst_median, mut worst_max) = (0.0f64, 0.0f64);
+    for t in times {
+        let points: Vec<_> = truth.iter().filter(|p| p.0 == t).collect();
+        let frequencies: Vec<f64> = points.iter().map(|p| p.1).collect();
+        let estimated =
+            ltvid_analysis::frozen_response(&run.estimate, &[t], &frequencies, -1.0).unwrap();
+        let mut relative: Vec<f64> = estimated
+            .iter()
+            .zip(&points)
+            .map(|(e, p)| (e.value - p.2).norm() / p.2.norm())
+            .collect();
+        relative.sort_by(|a, b| a.total_cmp(b));
+        worst_median = worst_median.max(relative[relative.len() / 2]);
+        worst_max = worst_max.max(relative[relative.len() - 1]);
+    }
+    (worst_median, worst_max)
+}
+
+fn report(label: &str, run: &ltvid::pipeline::RunOutput) -> (f64, f64) {
+    let search = run.structure_search.as_ref().unwrap();
+    let (median, max) = errors(run);
+    println!(
+        "{label}: chosen {} (criterion margin {:?}): worst-SOC median {:.2} %, max {:.2} %; warnings {:?}",
+        search.chosen().structure.label(),
+        search.margin(),
+        100.0 * median,
+        100.0 * max,
+        common::codes(run)
+    );
+    for row in &search.candidates {
+        match row {
+            Ok(c) => println!(
+                "  {}: C {:.1}, fit {:.4}, max rho {:.2}",
+                c.structure.label(),
+                c.criterion(),
+                c.fit_estimation,
+                c.input_correlation.0
+            ),
+            Err((s, why)) => println!("  {}: {why}", s.label()),
+        }
+    }
+    (median, max)
+}
+
+#[test]
+fn noiseless_the_search_gives_the_pybamm_cell_a_structure_within_2_and_8_percent() {
+    let run = search(&data_dir().join("record.csv"));
+    let (median, max) = report("noiseless", &run);
+    assert!(median <= 0.02 && max <= 0.08, "{median} {max}");
+}
+
+/// The goal of the structure issue under noise, not met yet: seeds 0 and 1 choose orders 4
+/// and 2 (worst-SOC median 0.65 % / 0.24 %, max 4.7 % / 4.7 %), seed 2 chooses order 3
+/// (median 0.43 %, max 9.1 %, above 8 %). `cargo test --release --test pybamm_cell --
+/// --ignored` runs it (2 minutes).
+#[test]
+#[ignore = "fails at seed 2 (max 9.1 % > 8 %): the criterion's choice under noise is open"]
+fn with_40_db_voltage_noise_the_choice_holds_over_3_seeds() {
+    let text = std::fs::read_to_string(data_dir().join("record.csv")).unwrap();
+    let rows: Vec<[f64; 3]> = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            [v[0], v[1], v[2]]
+        })
+        .collect();
+    // 40 dB against the RMS of the voltage's small signal (the record's detrended output).
+    let clean = search(&data_dir().join("record.csv"));
+    let rms = (clean.y_used.iter().map(|v| v * v).sum::<f64>() / clean.y_used.len() as f64).sqrt();
+    let normal = rand_distr::Normal::new(0.0, rms * 1e-2).unwrap();
+    let dir = common::temp_dir("pybamm-noise");
+    for seed in 0..3u64 {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(40 + seed);
+        let noisy: Vec<[f64; 3]> = rows
+            .iter()
+            .map(|r| [r[0], r[1], r[2] + normal.sample(&mut rng)])
+            .collect();
+        let csv = dir.join(format!("noisy-{seed}.csv"));
+        let body: Vec<String> = noisy
+            .iter()
+            .map(|r| format!("{:.2},{},{}", r[0], r[1], r[2]))
+            .collect();
+        std::fs::write(&csv, format!("t,u,y\n{}\n", body.join("\n"))).unwrap();
+        let run = search(&csv);
+        let (median, max) = report(&format!("40 dB, seed {seed}"), &run);
+        assert!(median <= 0.02 && max <= 0.08, "seed {seed}: {median} {max}");
+    }
+}
