@@ -83,3 +83,127 @@ fn a_search_in_large_signal_mode_is_refused_by_name() {
         "{err}"
     );
 }
+
+/// Exact open-loop data of `ode` (8000 samples at 20 Hz, a 100-s multisine on all lines of
+/// [0.02, 4] Hz, white output noise 60 dB below the output), searched over 36 candidates:
+/// orders 1-2 x input orders 0-1 x every varying subset of the free coefficients.
+fn search_exact(
+    ode: &ltvid::sim::GeneralLtv<'_>,
+    name: &str,
+) -> ltvid::pipeline::search::StructureSearch {
+    use rand::SeedableRng;
+    use rand_distr::Distribution;
+    let (n, ts) = (8000, 0.05);
+    let mut spec = ltvid::signals::MultisineSpec::new(100.0, [0.02, 4.0], 1.0);
+    spec.sample_rate_hz = 20.0;
+    let (u, y) = ltvid::sim::simulate_general_ltv(ode, &spec.design().unwrap(), n, ts, 4).unwrap();
+    let rms = (y.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
+    let normal = rand_distr::Normal::new(0.0, 1e-3 * rms).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(19);
+    let dir = common::temp_dir(&format!("exact-{name}"));
+    let csv = dir.join("record.csv");
+    let rows: Vec<[f64; 4]> = (0..n)
+        .map(|i| [i as f64 * ts, u[i], y[i] + normal.sample(&mut rng), 0.0])
+        .collect();
+    common::write_rows(&csv, &rows);
+    let text = format!(
+        r#"name = "{name}"
+[data]
+csv = "{}"
+[detrend]
+mode = "small_signal"
+[model]
+na = [1, 2]
+nb = [0, 1]
+varying = "search"
+[estimator]
+band_hz = [0.02, 4.0]
+length_scale_s = 100.0
+[analysis]
+figures = false
+"#,
+        csv.display()
+    );
+    let run = run_text(&text).unwrap();
+    run.structure_search.unwrap()
+}
+
+#[test]
+fn exact_ltv_data_of_three_structures_get_their_orders_and_varying_sets() {
+    use std::f64::consts::PI;
+    let slow = |t: f64| (2.0 * PI * t / 400.0).cos();
+    let cases: Vec<(&str, ltvid::sim::GeneralLtv<'_>, &str)> = vec![
+        (
+            "a0",
+            ltvid::sim::GeneralLtv {
+                a: vec![
+                    Box::new(move |t| 4.0 + 2.0 * slow(t)),
+                    Box::new(|_| 0.6),
+                    Box::new(|_| 1.0),
+                ],
+                b: vec![Box::new(|_| 1.0)],
+            },
+            "na=2 nb=0 fixed=b0 varying={a0} band_limited",
+        ),
+        (
+            "a0a1",
+            ltvid::sim::GeneralLtv {
+                a: vec![
+                    Box::new(move |t| 4.0 + 2.0 * slow(t)),
+                    Box::new(move |t| 0.6 + 0.3 * (2.0 * PI * t / 400.0).sin()),
+                    Box::new(|_| 1.0),
+                ],
+                b: vec![Box::new(|_| 1.0)],
+            },
+            "na=2 nb=0 fixed=b0 varying={a0,a1} band_limited",
+        ),
+        (
+            "a0b0",
+            ltvid::sim::GeneralLtv {
+                a: vec![Box::new(move |t| 2.0 + 0.5 * slow(t)), Box::new(|_| 1.0)],
+                b: vec![
+                    Box::new(move |t| 1.5 + 0.4 * (2.0 * PI * t / 400.0).sin()),
+                    Box::new(|_| 0.5),
+                ],
+            },
+            "na=1 nb=1 fixed=a1 varying={a0,b0} band_limited",
+        ),
+    ];
+    for (name, ode, truth) in &cases {
+        let search = search_exact(ode, name);
+        assert_eq!(search.candidates.len(), 36, "{name}");
+        let chosen = &search.chosen().structure;
+        println!(
+            "{name}: chosen {} among {}",
+            chosen.label(),
+            search.candidates.len()
+        );
+        for row in search.candidates.iter().flatten() {
+            println!(
+                "  {}: C {:.1}, fit {:.5}, rho {:.2}, p {}",
+                row.structure.label(),
+                row.criterion(),
+                row.fit_estimation,
+                row.input_correlation.0,
+                row.unknowns
+            );
+        }
+        assert_eq!(chosen.label(), *truth, "{name}");
+    }
+}
+
+#[test]
+fn the_joint_gets_its_varying_set_among_all_subsets() {
+    // 60 s of the joint's 200 s ramp, as `reproduce --quick`: a0 and a1 vary (gravity and
+    // friction along the angle), a2 (the inertia) does not.
+    let run = run_edited("rrr_arm.toml", |t| {
+        t.replace("duration_s = 200.0", "duration_s = 60.0")
+            .replace("varying = [\"a0\", \"a1\"]", "varying = \"search\"")
+    });
+    let search = run.structure_search.as_ref().unwrap();
+    assert_eq!(search.candidates.len(), 8);
+    assert_eq!(
+        search.chosen().structure.label(),
+        "na=2 nb=0 fixed=b0 varying={a0,a1} zoh"
+    );
+}

@@ -19,15 +19,54 @@ pub fn estimated_peak_bytes(samples: usize, size: ProblemSize) -> f64 {
 /// Refuse a record of `samples` samples whose problem has `size` when its estimated peak
 /// memory is above [`MAX_PEAK_MEMORY_BYTES`], naming the numbers.
 pub(crate) fn check_peak_memory(samples: usize, size: ProblemSize) -> Result<(), PipelineError> {
-    let peak = estimated_peak_bytes(samples, size);
+    check_parallel_peak_memory(samples, size, 1)
+}
+
+/// [`check_peak_memory`] for `parallel` fits of problems up to `size` at once (a structure
+/// search): the problem's part of the estimate counts `parallel` times.
+pub(crate) fn check_parallel_peak_memory(
+    samples: usize,
+    size: ProblemSize,
+    parallel: usize,
+) -> Result<(), PipelineError> {
+    let single = estimated_peak_bytes(samples, size);
+    let problem = single - estimated_peak_bytes(samples, ProblemSize { bins: 0, ..size });
+    let peak = single + problem * (parallel.max(1) - 1) as f64;
     if peak > MAX_PEAK_MEMORY_BYTES {
         return Err(PipelineError::Config(format!(
-            "the record ({samples} samples, {} bins in the band, up to {} unknowns) would take about {:.1} GiB of memory, above the limit {:.0} GiB: shorten the record, narrow the band, or lengthen length_scale_s (fewer basis functions)",
+            "the record ({samples} samples, {} bins in the band, up to {} unknowns{}) would take about {:.1} GiB of memory, above the limit {:.0} GiB: shorten the record, narrow the band, or lengthen length_scale_s (fewer basis functions)",
             size.bins,
             size.unknowns,
+            if parallel > 1 {
+                format!(", {parallel} candidate structures fitted at once")
+            } else {
+                String::new()
+            },
             peak / (1u64 << 30) as f64,
             MAX_PEAK_MEMORY_BYTES / (1u64 << 30) as f64
         )));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parallel_fits_count_the_problem_once_each() {
+        // 10^6 samples and 25 000 bins x 1 000 unknowns: 0.3 GB + 2 GB for one fit, 4.3 GB
+        // for two at once.
+        let size = ProblemSize {
+            bins: 25_000,
+            unknowns: 1_000,
+        };
+        assert!(check_peak_memory(1_000_000, size).is_ok());
+        let err = check_parallel_peak_memory(1_000_000, size, 2).unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("2 candidate structures fitted at once) would take about 4.0 GiB"),
+            "{err}"
+        );
+    }
 }

@@ -182,7 +182,7 @@ fn structure_search(s: &mut String, run: &RunOutput) {
     };
     let _ = writeln!(
         s,
-        "\n## Structure (chosen among {} candidates, docs/method.md \"Choosing the structure\")\n\nCriterion `C = 2F ln(RSS/2F) + p ln(2F)` of the output error on the band (lower is better); candidates whose residual tests fail rank last; among those within {} of the lowest, the fewest unknowns.\n\n| structure | unknowns | C | misfit | penalty | fit (estimation) | fit (validation) | max rho (bound) | time (ms) |\n|---|---|---|---|---|---|---|---|---|",
+        "\n## Structure (chosen among {} candidates, docs/method.md \"Choosing the structure\")\n\nCriterion `C = 2F ln(RSS/2F) + p ln(2F)` of the output error on the band (lower is better); among the candidates within {} of the lowest, the fewest unknowns. The residual test is shown, not ranked on.\n\n| structure | unknowns | C | misfit | penalty | fit (estimation) | fit (validation) | max rho (bound) | time (ms) |\n|---|---|---|---|---|---|---|---|---|",
         search.candidates.len(),
         super::search::UNDECIDED_MARGIN
     );

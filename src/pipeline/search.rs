@@ -14,12 +14,14 @@
 //! transfer functions, the same whichever coefficient is fixed to 1, so `C` compares orders
 //! and normalisations alike (the equation error `E_k` does not: it scales with the fixed
 //! coefficient). Since every candidate sees the same `Y_k`, `2F ln(RSS / 2F)` is
-//! `4F ln(1 - fit)` plus a constant, `fit` the run's fit metric. Candidates whose residual
-//! tests fail (`ltvid_analysis::residual`) rank after every candidate whose tests pass: a
-//! held input read as band-limited fits the output nearly as well as the held model, but
-//! its residual correlates with the input.
+//! `4F ln(1 - fit)` plus a constant, `fit` the run's fit metric. Each candidate's residual
+//! tests (`ltvid_analysis::residual`) are reported beside it, not used to rank: under the
+//! output-error weighting they read above their bound on exact data of the true structure
+//! (4.9 for `na = 1, nb = 1`), so a gate on them chose a wrong, larger structure.
 
 use std::time::Instant;
+
+use rayon::prelude::*;
 
 use ltvid_analysis::{Boundary, Simulator, fit_on_band, residual_tests};
 use ltvid_estimator::Controller;
@@ -109,36 +111,26 @@ impl StructureSearch {
     }
 
     /// The runner-up's criterion minus the chosen one's (negative when parsimony chose a
-    /// smaller candidate within [`UNDECIDED_MARGIN`]), when both passed or failed the
-    /// residual tests alike (otherwise the residual tests decided).
+    /// smaller candidate within [`UNDECIDED_MARGIN`]).
     pub fn margin(&self) -> Option<f64> {
         let runner = self.candidates[self.runner_up?].as_ref().ok()?;
-        let chosen = self.chosen();
-        (runner.residual_passes == chosen.residual_passes)
-            .then(|| runner.criterion() - chosen.criterion())
+        Some(runner.criterion() - self.chosen().criterion())
     }
 }
 
 /// The choice among the scored candidates `(index, scores)`: `(chosen, runner-up)`.
 ///
-/// Candidates whose residual tests pass form the group chosen from (all candidates when
-/// none pass). In it, every candidate within [`UNDECIDED_MARGIN`] of the lowest criterion
-/// explains the data as well; the one with the fewest unknowns is chosen (then the lowest
-/// criterion): parsimony, because a coefficient the data cannot tell from zero still
-/// lowers the output error of a deterministic misfit a little (the pendulum's `a3`, 8.5e-6
-/// +- 3.1e-5, lowers the criterion by 3.7). The runner-up is the best other candidate of
-/// the group (or the best outside it when the group holds one).
+/// Every candidate within [`UNDECIDED_MARGIN`] of the lowest criterion explains the data
+/// as well; the one with the fewest unknowns is chosen (then the lowest criterion):
+/// parsimony, because a coefficient the data cannot tell from zero still lowers the output
+/// error of a deterministic misfit a little (the pendulum's `a3`, 8.5e-6 +- 3.1e-5, lowers
+/// the criterion by 3.7). The runner-up is the best other candidate by the criterion.
 fn choose(scored: &[(usize, &Candidate)]) -> Option<(usize, Option<usize>)> {
-    let any_pass = scored.iter().any(|(_, c)| c.residual_passes);
-    let group: Vec<&(usize, &Candidate)> = scored
-        .iter()
-        .filter(|(_, c)| c.residual_passes || !any_pass)
-        .collect();
-    let best = group
+    let best = scored
         .iter()
         .map(|(_, c)| c.criterion())
         .fold(f64::INFINITY, f64::min);
-    let chosen = group
+    let chosen = scored
         .iter()
         .filter(|(_, c)| c.criterion() <= best + UNDECIDED_MARGIN)
         .min_by(|a, b| {
@@ -147,17 +139,15 @@ fn choose(scored: &[(usize, &Candidate)]) -> Option<(usize, Option<usize>)> {
                 .unwrap_or(std::cmp::Ordering::Equal)
         })?
         .0;
-    let by_criterion = |list: Vec<&(usize, &Candidate)>| {
-        list.into_iter()
-            .filter(|(i, _)| *i != chosen)
-            .min_by(|a, b| {
-                a.1.criterion()
-                    .partial_cmp(&b.1.criterion())
-                    .unwrap_or(std::cmp::Ordering::Equal)
-            })
-            .map(|(i, _)| *i)
-    };
-    let runner_up = by_criterion(group.clone()).or_else(|| by_criterion(scored.iter().collect()));
+    let runner_up = scored
+        .iter()
+        .filter(|(i, _)| *i != chosen)
+        .min_by(|a, b| {
+            a.1.criterion()
+                .partial_cmp(&b.1.criterion())
+                .unwrap_or(std::cmp::Ordering::Equal)
+        })
+        .map(|(i, _)| *i);
     Some((chosen, runner_up))
 }
 
@@ -215,6 +205,35 @@ fn score(
     })
 }
 
+/// Refuse a search whose largest candidate, fitted on as many threads at once as rayon
+/// runs, would take more memory than the limit.
+fn check_search_memory(
+    config: &ExperimentConfig,
+    structures: &[Structure],
+    (samples, ts): (usize, f64),
+) -> Result<(), PipelineError> {
+    let mut largest: Option<ltvid_estimator::ProblemSize> = None;
+    for structure in structures {
+        let size = estimator(
+            &config.with_structure(structure),
+            ltvid_estimator::Feedback::Open,
+        )?
+        .problem_size(samples, ts)
+        .map_err(|e| PipelineError::Config(format!("[estimator] band_hz: {e}")))?;
+        if largest.is_none_or(|l| size.unknowns > l.unknowns) {
+            largest = Some(size);
+        }
+    }
+    match largest {
+        Some(size) => super::limits::check_parallel_peak_memory(
+            samples,
+            size,
+            rayon::current_num_threads().min(structures.len()),
+        ),
+        None => Ok(()),
+    }
+}
+
 /// The structure search of `config` on the detrended record, `None` when `[model]` and
 /// `input_intersample` give one structure. Errors: a search in large-signal mode (no fit to
 /// score), a list that expands to no or too many candidates, and no candidate that scores
@@ -234,9 +253,11 @@ pub(crate) fn structure_search(
             "[model] lists candidate structures, but the search scores the fit of the small signal: set [detrend] mode = \"small_signal\" or give one structure".into(),
         ));
     }
+    check_search_memory(config, &structures, (u.len(), ts))?;
     let validation = super::analyse::validation_record(config)?;
+    // The candidates in parallel (rayon's pool: one per core); each fit is mostly serial.
     let candidates: Vec<_> = structures
-        .iter()
+        .par_iter()
         .map(|s| {
             score(config, s, (u, y, ts), noise_path, validation.as_ref())
                 .map_err(|e| (s.clone(), e))
@@ -317,7 +338,7 @@ pub(crate) fn to_json(search: &StructureSearch) -> serde_json::Value {
         })
         .collect();
     serde_json::json!({
-        "criterion": "2F ln(RSS_output_error / 2F) + p ln(2F); failing residual tests rank last",
+        "criterion": "2F ln(RSS_output_error / 2F) + p ln(2F); the fewest unknowns within undecided_below of the lowest",
         "candidates": rows,
         "chosen": search.chosen,
         "runner_up": search.runner_up,
