@@ -1,5 +1,6 @@
 //! The stages: load or simulate, detrend, estimate, analyse.
 
+use std::borrow::Cow;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -18,7 +19,7 @@ use super::limits::check_peak_memory;
 pub use super::limits::{MAX_PEAK_MEMORY_BYTES, estimated_peak_bytes};
 use super::noise::{NoisePath, noise_path};
 use super::period::{on_period, period_check};
-use super::search::{on_search, structure_search};
+use super::search::{StructureSearch, on_search, structure_search};
 use super::truth::truth_errors;
 pub use super::truth::{SimulatedTruth, TruthErrors};
 use super::warnings::{self, ResultView, Warning};
@@ -395,6 +396,22 @@ fn analyse_stage(
     })
 }
 
+/// The structure search (when `[model]` lists candidates) and the experiment with the
+/// chosen structure (`config` itself otherwise).
+fn search_stage<'a>(
+    config: &'a ExperimentConfig,
+    record: (&[f64], &[f64], f64),
+    noise_path: &NoisePath,
+) -> Result<(Option<StructureSearch>, Cow<'a, ExperimentConfig>), PipelineError> {
+    Ok(match structure_search(config, record, noise_path)? {
+        Some(search) => {
+            let chosen = config.with_structure(&search.chosen().structure);
+            (Some(search), Cow::Owned(chosen))
+        }
+        None => (None, Cow::Borrowed(config)),
+    })
+}
+
 /// Run one experiment; `stage` is called with each stage's name as it starts.
 pub fn run_experiment(
     config: &ExperimentConfig,
@@ -430,20 +447,17 @@ pub fn run_experiment(
     if config.searches_structure() {
         stage("search");
     }
-    let search = structure_search(config, (&u_used, &y_used, ts), &noise_path)?;
-    let chosen_config;
-    let config = match &search {
-        Some(search) => {
-            lap("search");
-            warnings.extend(on_search(search));
-            chosen_config = config.with_structure(&search.chosen().structure);
-            &chosen_config
-        }
-        None => config,
-    };
-    let mut settings = warnings::on_settings(config);
-    settings.append(&mut warnings);
-    let mut warnings = settings;
+    let (search, config) = search_stage(config, (&u_used, &y_used, ts), &noise_path)?;
+    let config = config.as_ref();
+    if search.is_some() {
+        lap("search");
+    }
+    let mut warnings = [
+        warnings::on_settings(config),
+        warnings,
+        search.iter().filter_map(on_search).collect(),
+    ]
+    .concat();
 
     stage("estimate");
     let estimate = estimate_stage(

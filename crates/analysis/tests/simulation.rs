@@ -332,6 +332,20 @@ fn the_closed_loop_simulation_reproduces_exact_closed_loop_data() {
     println!("closed-loop fit {fit:.5}, open-loop fit {open_fit:.5}");
 }
 
+/// Least squares of `a2 y'' + a1 y' + a0(t) y = u` on [0.05, 4] Hz, length scale 20 s.
+fn fit_a0_varying(u: &[f64], y: &[f64], ts: f64) -> ltvid_estimator::LtvEstimate {
+    LtvEstimator::builder()
+        .orders(2, 0)
+        .varying(["a0"])
+        .band_hz(0.05, 4.0)
+        .length_scale_s(20.0)
+        .method(ltvid_estimator::Method::Ls)
+        .build()
+        .unwrap()
+        .fit(u, y, ts)
+        .unwrap()
+}
+
 #[test]
 fn the_residual_tests_pass_a_model_that_holds_and_fail_a_skewed_record() {
     // Exact open-loop LTV data with white output noise, then the same output read two
@@ -353,18 +367,7 @@ fn the_residual_tests_pass_a_model_that_holds_and_fail_a_skewed_record() {
     let normal = rand_distr::Normal::new(0.0, 1e-4).unwrap();
     let noisy: Vec<f64> = y.iter().map(|v| v + normal.sample(&mut rng)).collect();
     let skewed: Vec<f64> = (0..n).map(|i| noisy[i.saturating_sub(2)]).collect();
-    let fit = |y: &[f64]| {
-        LtvEstimator::builder()
-            .orders(2, 0)
-            .varying(["a0"])
-            .band_hz(0.05, 4.0)
-            .length_scale_s(20.0)
-            .method(ltvid_estimator::Method::Ls)
-            .build()
-            .unwrap()
-            .fit(&u, y, ts)
-            .unwrap()
-    };
+    let fit = |y: &[f64]| fit_a0_varying(&u, y, ts);
     let holds = ltvid_analysis::residual_tests(&fit(&noisy), &u).unwrap();
     assert!(
         !holds.correlates_with_input() && !holds.has_outlier(),
@@ -456,16 +459,7 @@ fn the_residual_tests_on_a_validation_record_pass_the_same_system_and_fail_anoth
         (u, y)
     };
     let (u, y) = record(3.0, 1);
-    let estimate = LtvEstimator::builder()
-        .orders(2, 0)
-        .varying(["a0"])
-        .band_hz(0.05, 4.0)
-        .length_scale_s(20.0)
-        .method(ltvid_estimator::Method::Ls)
-        .build()
-        .unwrap()
-        .fit(&u, &y, 0.05)
-        .unwrap();
+    let estimate = fit_a0_varying(&u, &y, 0.05);
     let (uv, yv) = record(3.0, 2);
     let same = ltvid_analysis::residual_tests_on(&estimate, &uv, &yv).unwrap();
     assert!(
