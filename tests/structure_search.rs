@@ -85,11 +85,12 @@ fn a_search_in_large_signal_mode_is_refused_by_name() {
 }
 
 /// Exact open-loop data of `ode` (8000 samples at 20 Hz, a 100-s multisine on all lines of
-/// [0.02, 4] Hz, white output noise 60 dB below the output), searched over 36 candidates:
-/// orders 1-2 x input orders 0-1 x every varying subset of the free coefficients.
+/// [0.02, 4] Hz, white output noise 60 dB below the output), searched with `model` as the
+/// `[model]` table.
 fn search_exact(
     ode: &ltvid::sim::GeneralLtv<'_>,
     name: &str,
+    model: &str,
 ) -> ltvid::pipeline::search::StructureSearch {
     use rand::SeedableRng;
     use rand_distr::Distribution;
@@ -113,9 +114,7 @@ csv = "{}"
 [detrend]
 mode = "small_signal"
 [model]
-na = [1, 2]
-nb = [0, 1]
-varying = "search"
+{model}
 [estimator]
 band_hz = [0.02, 4.0]
 length_scale_s = 100.0
@@ -170,7 +169,7 @@ fn exact_ltv_data_of_three_structures_get_their_orders_and_varying_sets() {
         ),
     ];
     for (name, ode, truth) in &cases {
-        let search = search_exact(ode, name);
+        let search = search_exact(ode, name, "na = [1, 2]\nnb = [0, 1]\nvarying = \"search\"");
         assert_eq!(search.candidates.len(), 36, "{name}");
         let chosen = &search.chosen().structure;
         println!(
@@ -205,5 +204,32 @@ fn the_joint_gets_its_varying_set_among_all_subsets() {
     assert_eq!(
         search.chosen().structure.label(),
         "na=2 nb=0 fixed=b0 varying={a0,a1} zoh"
+    );
+}
+
+#[test]
+fn beyond_64_subsets_the_search_goes_stepwise_and_still_finds_the_truth() {
+    // Orders 1-3 x input orders 0-1: 2^2 + 2^3 + 2^3 + 2^4 + 2^4 + 2^5 = 84 subsets, so
+    // the varying set is searched stepwise from each of the 6 orders.
+    use std::f64::consts::PI;
+    let ode = ltvid::sim::GeneralLtv {
+        a: vec![
+            Box::new(|t| 2.0 + 0.5 * (2.0 * PI * t / 400.0).cos()),
+            Box::new(|_| 1.0),
+        ],
+        b: vec![
+            Box::new(|t| 1.5 + 0.4 * (2.0 * PI * t / 400.0).sin()),
+            Box::new(|_| 0.5),
+        ],
+    };
+    let search = search_exact(
+        &ode,
+        "stepwise",
+        "na = [1, 2, 3]\nnb = [0, 1]\nvarying = \"search\"",
+    );
+    assert!(search.candidates.len() < 84, "{}", search.candidates.len());
+    assert_eq!(
+        search.chosen().structure.label(),
+        "na=1 nb=1 fixed=a1 varying={a0,b0} band_limited"
     );
 }

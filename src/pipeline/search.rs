@@ -30,7 +30,7 @@ use super::PipelineError;
 use super::config::{DetrendMode, ExperimentConfig};
 use super::noise::NoisePath;
 use super::run::estimator;
-use super::structure::{Structure, expand};
+use super::structure::{Structure, expand, stepwise_starts};
 
 /// `structure_undecided` when the runner-up's criterion is within this of the chosen one's
 /// (a difference of 10 in BIC is "very strong" evidence on Kass and Raftery's scale).
@@ -39,6 +39,9 @@ pub const UNDECIDED_MARGIN: f64 = 10.0;
 /// `structure_undecided` is not raised when the runner-up's prediction differs from the
 /// chosen one's by less than this share of the chosen one's misfit.
 pub const EQUIVALENT_SHARE: f64 = 0.1;
+
+/// A candidate's scores, or its structure and why it failed.
+pub type Scored = Result<Candidate, (Structure, String)>;
 
 /// One candidate's scores.
 #[derive(Debug, Clone, PartialEq)]
@@ -76,7 +79,7 @@ impl Candidate {
 #[derive(Debug, Clone, PartialEq)]
 pub struct StructureSearch {
     /// Every candidate in the order written: its scores, or why it failed.
-    pub candidates: Vec<Result<Candidate, (Structure, String)>>,
+    pub candidates: Vec<Scored>,
     /// Index of the chosen candidate.
     pub chosen: usize,
     /// Index of the runner-up (the next in rank), if any scored.
@@ -205,6 +208,69 @@ fn score(
     })
 }
 
+/// The forward stepwise search over the varying sets (`varying = "search"` beyond
+/// [`super::structure::MAX_CANDIDATES`] subsets): from each start (an order, normalisation
+/// and intersample with nothing varying), the free coefficient whose variation lowers the
+/// criterion most is added while it lowers it by more than [`UNDECIDED_MARGIN`]; then each
+/// start with every free coefficient varying. Every candidate scored is returned.
+fn stepwise(
+    starts: &[(Structure, Vec<String>)],
+    score_all: &dyn Fn(&[Structure]) -> Vec<Scored>,
+) -> Vec<Scored> {
+    let mut all = Vec::new();
+    let first: Vec<Structure> = starts.iter().map(|(s, _)| s.clone()).collect();
+    let scored = score_all(&first);
+    for ((_, free), start) in starts.iter().zip(scored) {
+        let mut current = start.as_ref().ok().cloned();
+        all.push(start);
+        while let Some(best) = current.take() {
+            let additions: Vec<Structure> = free
+                .iter()
+                .filter(|c| !best.structure.varying.contains(c))
+                .map(|c| {
+                    let mut varying = best.structure.varying.clone();
+                    varying.push(c.clone());
+                    varying.sort();
+                    Structure {
+                        varying,
+                        ..best.structure.clone()
+                    }
+                })
+                .collect();
+            let step = score_all(&additions);
+            let next = step
+                .iter()
+                .filter_map(|c| c.as_ref().ok())
+                .min_by(|a, b| a.criterion().total_cmp(&b.criterion()))
+                .filter(|c| c.criterion() < best.criterion() - UNDECIDED_MARGIN)
+                .cloned();
+            all.extend(step);
+            current = next;
+        }
+    }
+    // Every free coefficient varying, from each start, when the steps did not get there: a
+    // greedy path stops where adding one coefficient does not pay, adding several may.
+    let full: Vec<Structure> = starts
+        .iter()
+        .map(|(s, free)| {
+            let mut varying = free.clone();
+            varying.sort();
+            Structure {
+                varying,
+                ..s.clone()
+            }
+        })
+        .filter(|s| {
+            !all.iter().any(|c| match c {
+                Ok(c) => c.structure == *s,
+                Err((t, _)) => t == s,
+            })
+        })
+        .collect();
+    all.extend(score_all(&full));
+    all
+}
+
 /// Refuse a search whose largest candidate, fitted on as many threads at once as rayon
 /// runs, would take more memory than the limit.
 fn check_search_memory(
@@ -243,9 +309,24 @@ pub(crate) fn structure_search(
     (u, y, ts): (&[f64], &[f64], f64),
     noise_path: &NoisePath,
 ) -> Result<Option<StructureSearch>, PipelineError> {
-    let structures = expand(&config.model.candidates, config.estimator.input_intersample)
-        .map_err(PipelineError::Config)?;
-    if structures.len() == 1 {
+    let intersample = config.estimator.input_intersample;
+    let (structures, starts) = match expand(&config.model.candidates, intersample) {
+        Ok(structures) => (structures, None),
+        Err(too_many) => match stepwise_starts(&config.model.candidates, intersample) {
+            Some(starts) => {
+                let largest: Vec<Structure> = starts
+                    .iter()
+                    .map(|(s, free)| Structure {
+                        varying: free.clone(),
+                        ..s.clone()
+                    })
+                    .collect();
+                (largest, Some(starts))
+            }
+            None => return Err(PipelineError::Config(too_many)),
+        },
+    };
+    if structures.len() == 1 && starts.is_none() {
         return Ok(None);
     }
     if config.detrend.mode != DetrendMode::SmallSignal {
@@ -255,14 +336,19 @@ pub(crate) fn structure_search(
     }
     check_search_memory(config, &structures, (u.len(), ts))?;
     let validation = super::analyse::validation_record(config)?;
-    // The candidates in parallel (rayon's pool: one per core); each fit is mostly serial.
-    let candidates: Vec<_> = structures
-        .par_iter()
-        .map(|s| {
-            score(config, s, (u, y, ts), noise_path, validation.as_ref())
-                .map_err(|e| (s.clone(), e))
-        })
-        .collect();
+    let score_all = |list: &[Structure]| -> Vec<Scored> {
+        // In parallel (rayon's pool: one per core); each fit is mostly serial.
+        list.par_iter()
+            .map(|s| {
+                score(config, s, (u, y, ts), noise_path, validation.as_ref())
+                    .map_err(|e| (s.clone(), e))
+            })
+            .collect()
+    };
+    let candidates = match starts {
+        None => score_all(&structures),
+        Some(starts) => stepwise(&starts, &score_all),
+    };
     let scored: Vec<(usize, &Candidate)> = candidates
         .iter()
         .enumerate()

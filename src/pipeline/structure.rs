@@ -313,6 +313,74 @@ impl ModelCandidates {
     }
 }
 
+/// The orders and normalisations of `model` with their free coefficients (the varying set
+/// empty, band-limited): a normalisation an order lacks (`b1` with `nb = 0`) is skipped.
+fn bases(model: &ModelCandidates) -> Vec<(Structure, Vec<String>)> {
+    let mut out = Vec::new();
+    for &na in &model.na {
+        let nbs = match &model.nb {
+            InputOrders::Given(v) => v.clone(),
+            InputOrders::SameAsNa => vec![na],
+        };
+        for nb in nbs {
+            for fixed in &model.fixed {
+                let structure = Structure {
+                    na,
+                    nb,
+                    fixed: fixed
+                        .as_ref()
+                        .map(|f| f.replace("a<na>", &format!("a{na}"))),
+                    varying: Vec::new(),
+                    intersample: Intersample::BandLimited,
+                };
+                let fixed_name = structure.fixed_name();
+                let coefficients: Vec<String> = (0..=na)
+                    .map(|n| format!("a{n}"))
+                    .chain((0..=nb).map(|m| format!("b{m}")))
+                    .collect();
+                if coefficients.contains(&fixed_name) {
+                    let free = coefficients
+                        .into_iter()
+                        .filter(|c| *c != fixed_name)
+                        .collect();
+                    out.push((structure, free));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// `varying = "search"` with more subsets than [`MAX_CANDIDATES`]: the starting structures
+/// of a stepwise search, each with the free coefficients it may let vary (every order,
+/// normalisation and intersample, the varying set empty). `None` otherwise.
+pub fn stepwise_starts(
+    model: &ModelCandidates,
+    intersample: IntersampleSetting,
+) -> Option<Vec<(Structure, Vec<String>)>> {
+    if model.varying != VaryingSets::Search || expand(model, intersample).is_ok() {
+        return None;
+    }
+    let starts: Vec<_> = bases(model)
+        .into_iter()
+        .flat_map(|(structure, free)| {
+            intersample
+                .candidates()
+                .into_iter()
+                .map(move |intersample| {
+                    (
+                        Structure {
+                            intersample,
+                            ..structure.clone()
+                        },
+                        free.clone(),
+                    )
+                })
+        })
+        .collect();
+    (!starts.is_empty()).then_some(starts)
+}
+
 /// The candidate structures, in the order written (orders, then normalisations, then
 /// varying sets, then intersample). One value per key is one structure, passed on as
 /// written (the estimator checks it). Errors: more than [`MAX_CANDIDATES`], or no
@@ -336,61 +404,27 @@ pub fn expand(
             .collect());
     }
     let mut out = Vec::new();
-    for &na in &model.na {
-        let nbs = match &model.nb {
-            InputOrders::Given(v) => v.clone(),
-            InputOrders::SameAsNa => vec![na],
+    for (structure, free) in bases(model) {
+        let fixed_name = structure.fixed_name();
+        let sets = match &model.varying {
+            VaryingSets::Given(sets) => sets.clone(),
+            VaryingSets::Search => subsets(&free),
+            VaryingSets::AllFree => vec![free.clone()],
         };
-        for nb in nbs {
-            for fixed in &model.fixed {
-                let fixed = fixed
-                    .as_ref()
-                    .map(|f| f.replace("a<na>", &format!("a{na}")));
-                let structure = Structure {
-                    na,
-                    nb,
-                    fixed,
-                    varying: Vec::new(),
-                    intersample: Intersample::BandLimited,
-                };
-                let fixed_name = structure.fixed_name();
-                let coefficients: Vec<String> = (0..=na)
-                    .map(|n| format!("a{n}"))
-                    .chain((0..=nb).map(|m| format!("b{m}")))
-                    .collect();
-                if !coefficients.contains(&fixed_name) {
-                    // A normalisation this order lacks (b1 with nb = 0): not a candidate
-                    // of this order, unless no order has it (checked below).
-                    continue;
-                }
-                let free: Vec<String> = coefficients
-                    .into_iter()
-                    .filter(|c| *c != fixed_name)
-                    .collect();
-                let sets = match &model.varying {
-                    VaryingSets::Given(sets) => sets.clone(),
-                    VaryingSets::Search => subsets(&free),
-                    VaryingSets::AllFree => vec![free.clone()],
-                };
-                for set in sets {
-                    if set.contains(&fixed_name) {
-                        continue;
-                    }
-                    if set.iter().any(|c| !free.contains(c)) {
-                        continue;
-                    }
-                    for &intersample in &intersample.candidates() {
-                        out.push(Structure {
-                            varying: set.clone(),
-                            intersample,
-                            ..structure.clone()
-                        });
-                        if out.len() > MAX_CANDIDATES {
-                            return Err(format!(
-                                "[model] gives more than {MAX_CANDIDATES} candidate structures; list fewer orders, normalisations or varying sets (varying = \"search\" tries every subset of the free coefficients)"
-                            ));
-                        }
-                    }
+        for set in sets {
+            if set.contains(&fixed_name) || set.iter().any(|c| !free.contains(c)) {
+                continue;
+            }
+            for &intersample in &intersample.candidates() {
+                out.push(Structure {
+                    varying: set.clone(),
+                    intersample,
+                    ..structure.clone()
+                });
+                if out.len() > MAX_CANDIDATES {
+                    return Err(format!(
+                        "[model] gives more than {MAX_CANDIDATES} candidate structures; list fewer orders, normalisations or varying sets (varying = \"search\" tries every subset of the free coefficients, and goes stepwise beyond {MAX_CANDIDATES})"
+                    ));
                 }
             }
         }
@@ -472,5 +506,19 @@ mod tests {
         assert!(err("fixed = []").contains("fixed: an empty list"));
         let empty = toml::from_str::<ModelCandidates>("varying = []").unwrap();
         assert!(empty.is_single());
+    }
+
+    #[test]
+    fn a_search_beyond_the_limit_starts_stepwise_from_every_order() {
+        let model = parse("na = [1, 2, 3]\nnb = [0, 1]\nvarying = \"search\"\n");
+        assert!(expand(&model, IntersampleSetting::default()).is_err());
+        let starts = stepwise_starts(&model, IntersampleSetting::Auto).unwrap();
+        assert_eq!(starts.len(), 6 * 2);
+        let (first, free) = &starts[0];
+        assert_eq!(first.label(), "na=1 nb=0 fixed=b0 varying={} band_limited");
+        assert_eq!(free, &["a0", "a1"]);
+        // Lists of sets never go stepwise: they are the user's candidates.
+        let listed = parse("na = [1, 2, 3]\nvarying = [[], [\"a0\"]]\n");
+        assert!(stepwise_starts(&listed, IntersampleSetting::default()).is_none());
     }
 }
