@@ -1,7 +1,8 @@
 //! The structure search on a cell nobody here modelled (PyBaMM DFN, `Marquis2019`;
 //! `tests/data/pybamm_marquis2019/README.md`): orders 1-4 x two normalisations, every free
 //! coefficient varying, the chosen structure's frozen impedance against the cell's
-//! operando truth at 7 states of charge x 60 frequencies.
+//! operando truth at 7 states of charge x 60 frequencies, and the share of the truth its
+//! ±2σ bands of noise and misfit hold.
 
 mod common;
 
@@ -75,6 +76,47 @@ fn errors(run: &ltvid::pipeline::RunOutput) -> (f64, f64) {
     (worst_median, worst_max)
 }
 
+/// The share of the truth's real and imaginary parts inside `-B/A ± 2 sqrt(std^2 +
+/// misfit^2)`: the posterior std and the misfit's std per part, the latter from
+/// `ltvid_analysis::misfit_map` on windows of the length scale with the estimate's sensor
+/// noise removed, as `impedance.csv`'s `misfit_std`.
+fn coverage(run: &ltvid::pipeline::RunOutput) -> f64 {
+    let truth = truth();
+    let estimate = &run.estimate;
+    let d = &estimate.diagnostics;
+    let mut frequencies: Vec<f64> = truth.iter().map(|p| p.1).collect();
+    frequencies.sort_by(|a, b| a.total_cmp(b));
+    frequencies.dedup();
+    let window = d.length_scale_s.clamp(
+        ltvid_analysis::misfit::MIN_WINDOW_SAMPLES as f64 * estimate.sample_time_s(),
+        0.5 * estimate.duration_s(),
+    );
+    let map = ltvid_analysis::misfit_map(
+        estimate,
+        &run.y_used,
+        d.sensor_noise_variance.unwrap_or(0.0),
+        window,
+        &frequencies,
+    )
+    .unwrap();
+    let (mut inside, mut total) = (0usize, 0usize);
+    for (t, f, z) in &truth {
+        let index = frequencies.iter().position(|g| g == f).unwrap();
+        let value = ltvid_analysis::frozen_response(estimate, &[*t], &[*f], -1.0).unwrap()[0];
+        let misfit = map.relative_at(*t, index) * value.value.norm() / 2f64.sqrt();
+        for (error, std) in [
+            ((value.value.re - z.re).abs(), value.std_re),
+            ((value.value.im - z.im).abs(), value.std_im),
+        ] {
+            total += 1;
+            if error <= 2.0 * (std * std + misfit * misfit).sqrt() {
+                inside += 1;
+            }
+        }
+    }
+    inside as f64 / total as f64
+}
+
 fn report(label: &str, run: &ltvid::pipeline::RunOutput) -> (f64, f64) {
     let search = run.structure_search.as_ref().unwrap();
     let (median, max) = errors(run);
@@ -106,6 +148,14 @@ fn noiseless_the_search_gives_the_pybamm_cell_a_structure_within_2_and_8_percent
     let run = search(&data_dir().join("record.csv"));
     let (median, max) = report("noiseless", &run);
     assert!(median <= 0.02 && max <= 0.08, "{median} {max}");
+    // The bands of noise and misfit hold the truth (the noise bands alone would not: the
+    // residual is the model's misfit here).
+    let covered = coverage(&run);
+    println!(
+        "noiseless: ±2σ bands of noise and misfit cover {:.1} % of the truth",
+        100.0 * covered
+    );
+    assert!(covered >= 0.9, "{covered}");
 }
 
 /// The goal of the structure issue under noise, not met yet: seeds 0 and 1 choose orders 4
