@@ -130,6 +130,43 @@ struct SimulationFits {
     output: Vec<f64>,
 }
 
+/// The frequency-domain simulation of an estimate through the loop when its controller is
+/// known (`docs/method.md`, "The fit"), else in open loop.
+pub(crate) struct LoopSimulator<'a> {
+    simulator: Simulator<'a>,
+    closed: bool,
+}
+
+impl<'a> LoopSimulator<'a> {
+    /// The simulator of `estimate`, closed through `controller` when given.
+    pub(crate) fn new(
+        estimate: &'a LtvEstimate,
+        controller: Option<&Controller>,
+    ) -> Result<Self, AnalysisError> {
+        Ok(Self {
+            simulator: match controller {
+                Some(c) => Simulator::closed_loop(estimate, c)?,
+                None => Simulator::new(estimate)?,
+            },
+            closed: controller.is_some(),
+        })
+    }
+
+    /// The simulated output of the record `(u, y)` (`y` enters only through the loop).
+    pub(crate) fn simulate(
+        &self,
+        u: &[f64],
+        y: &[f64],
+        boundary: Boundary<'_>,
+    ) -> Result<ltvid_analysis::Simulation, AnalysisError> {
+        if self.closed {
+            self.simulator.simulate_loop(u, y, boundary)
+        } else {
+            self.simulator.simulate(u, boundary)
+        }
+    }
+}
+
 /// Simulate the estimation record (and, simulated experiments, a validation record with
 /// another multisine realisation) and measure the fits: through the loop when its
 /// controller is known (`docs/method.md`, "The fit"), else in open loop.
@@ -139,16 +176,10 @@ fn simulation_fits(
     (u_used, y_used): (&[f64], &[f64]),
     loop_controller: Option<&Controller>,
 ) -> Result<SimulationFits, PipelineError> {
-    let simulator = match loop_controller {
-        Some(c) => Simulator::closed_loop(estimate, c),
-        None => Simulator::new(estimate),
-    }
-    .map_err(analysis_err)?;
-    let simulate = |u: &[f64], y: &[f64], boundary: Boundary<'_>| match loop_controller {
-        Some(_) => simulator.simulate_loop(u, y, boundary),
-        None => simulator.simulate(u, boundary),
-    };
-    let simulation = simulate(u_used, y_used, Boundary::FromEstimate).map_err(analysis_err)?;
+    let simulator = LoopSimulator::new(estimate, loop_controller).map_err(analysis_err)?;
+    let simulation = simulator
+        .simulate(u_used, y_used, Boundary::FromEstimate)
+        .map_err(analysis_err)?;
     let small_signal = config.detrend.mode == DetrendMode::SmallSignal;
     let fit = |y: &[f64], simulation: &ltvid_analysis::Simulation| {
         fit_on_band(estimate, y, simulation).map_err(analysis_err)
@@ -169,7 +200,9 @@ fn simulation_fits(
     };
     let (validation, validation_tests) = match validation_record(config)? {
         Some((uv, yv)) => {
-            let sim = simulate(&uv, &yv, Boundary::FitOn(&yv)).map_err(analysis_err)?;
+            let sim = simulator
+                .simulate(&uv, &yv, Boundary::FitOn(&yv))
+                .map_err(analysis_err)?;
             let tests =
                 ltvid_analysis::residual_tests_on(estimate, &uv, &yv).map_err(analysis_err)?;
             (Some(fit(&yv, &sim)?), Some(tests))

@@ -23,10 +23,10 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use ltvid_analysis::{Boundary, Simulator, fit_on_band, residual_tests};
-use ltvid_estimator::Controller;
+use ltvid_analysis::{Boundary, fit_on_band, residual_tests};
 
 use super::PipelineError;
+use super::analyse::LoopSimulator;
 use super::config::{DetrendMode, ExperimentConfig};
 use super::noise::NoisePath;
 use super::run::estimator;
@@ -168,21 +168,17 @@ fn score(
         .map_err(|e| e.to_string())?
         .fit(u, y, ts)
         .map_err(|e| e.to_string())?;
-    let controller: Option<&Controller> = noise_path.loop_controller.as_ref();
-    let simulator = match controller {
-        Some(c) => Simulator::closed_loop(&estimate, c),
-        None => Simulator::new(&estimate),
-    }
-    .map_err(|e| e.to_string())?;
-    let simulate = |u: &[f64], y: &[f64], boundary: Boundary<'_>| match controller {
-        Some(_) => simulator.simulate_loop(u, y, boundary),
-        None => simulator.simulate(u, boundary),
-    };
-    let simulation = simulate(u, y, Boundary::FromEstimate).map_err(|e| e.to_string())?;
+    let simulator = LoopSimulator::new(&estimate, noise_path.loop_controller.as_ref())
+        .map_err(|e| e.to_string())?;
+    let simulation = simulator
+        .simulate(u, y, Boundary::FromEstimate)
+        .map_err(|e| e.to_string())?;
     let fit_estimation = fit_on_band(&estimate, y, &simulation).map_err(|e| e.to_string())?;
     let fit_validation = match validation {
         Some((uv, yv)) => {
-            let sim = simulate(uv, yv, Boundary::FitOn(yv)).map_err(|e| e.to_string())?;
+            let sim = simulator
+                .simulate(uv, yv, Boundary::FitOn(yv))
+                .map_err(|e| e.to_string())?;
             Some(fit_on_band(&estimate, yv, &sim).map_err(|e| e.to_string())?)
         }
         None => None,

@@ -351,14 +351,15 @@ fn bases(model: &ModelCandidates) -> Vec<(Structure, Vec<String>)> {
     out
 }
 
-/// `varying = "search"` with more subsets than [`MAX_CANDIDATES`]: the starting structures
-/// of a stepwise search, each with the free coefficients it may let vary (every order,
-/// normalisation and intersample, the varying set empty). `None` otherwise.
+/// `varying = "search"`, for when [`expand`] gives more subsets than [`MAX_CANDIDATES`]:
+/// the starting structures of a stepwise search, each with the free coefficients it may let
+/// vary (every order, normalisation and intersample, the varying set empty). `None` for
+/// listed sets, or when no order has the normalisation.
 pub fn stepwise_starts(
     model: &ModelCandidates,
     intersample: IntersampleSetting,
 ) -> Option<Vec<(Structure, Vec<String>)>> {
-    if model.varying != VaryingSets::Search || expand(model, intersample).is_ok() {
+    if model.varying != VaryingSets::Search {
         return None;
     }
     let starts: Vec<_> = bases(model)

@@ -117,27 +117,22 @@ pub fn residual_tests_on(estimate: &LtvEstimate, u: &[f64], y: &[f64]) -> Result
     let n = estimate.samples();
     check_record_signal("input", "input and estimation record", u, n)?;
     check_record_signal("output", "output and estimation record", y, n)?;
-    let a = estimate.apply_operator(ltvid_estimator::Side::Output, y)?;
-    let b = estimate.apply_operator(ltvid_estimator::Side::Input, u)?;
     let variance = &estimate.diagnostics.noise_variance;
-    let weights: Vec<f64> = variance
-        .iter()
-        .map(|v| {
-            if *v > 0.0 && v.is_finite() {
-                1.0 / v
-            } else {
-                0.0
-            }
-        })
-        .collect();
-    let boundary = crate::fit_boundary_weighted(estimate, u, y, Some(&weights))?;
-    let residual: Vec<Complex64> = a
-        .iter()
-        .zip(&b)
-        .zip(&boundary)
-        .map(|((a, b), t)| a - b + t)
-        .collect();
+    let weights: Vec<f64> = variance.iter().map(|v| precision(*v)).collect();
+    let (error, boundary) =
+        crate::simulate::equation_error_and_boundary(estimate, u, y, Some(&weights))?;
+    let residual: Vec<Complex64> = error.iter().zip(&boundary).map(|(e, t)| e + t).collect();
     tests_of(estimate, (&residual, variance), u)
+}
+
+/// `1 / v` for a usable variance `v`, else 0 (a bin without a noise level carries no
+/// weight).
+fn precision(v: f64) -> f64 {
+    if v > 0.0 && v.is_finite() {
+        1.0 / v
+    } else {
+        0.0
+    }
 }
 
 /// The tests of the band residual `residual`, of per-bin variance `variance`, of a record
@@ -151,13 +146,7 @@ fn tests_of(
     let bins = &estimate.diagnostics.bins;
     let plan = RealDft::cached(n);
     let input = plan.forward(u);
-    let scale = |v: f64| {
-        if v > 0.0 && v.is_finite() {
-            1.0 / v.sqrt()
-        } else {
-            0.0
-        }
-    };
+    let scale = |v: f64| precision(v).sqrt();
     let z: Vec<Complex64> = residual
         .iter()
         .zip(variance)

@@ -41,6 +41,7 @@ use crate::error::{AnalysisError, Result, check_record_signal};
 mod fit;
 mod system;
 
+pub(crate) use fit::equation_error_and_boundary;
 pub use fit::{Simulation, fit_boundary, fit_boundary_weighted, fit_on_band};
 use system::{BandSystem, Solver, Term, operator_terms};
 

@@ -38,6 +38,17 @@ pub fn fit_boundary_weighted(
     y: &[f64],
     weights: Option<&[f64]>,
 ) -> Result<Vec<Complex64>> {
+    equation_error_and_boundary(estimate, u, y, weights).map(|(_, boundary)| boundary)
+}
+
+/// `A{y} - B{u}` of the record `(u, y)` with the coefficients frozen, and the terms `T` of
+/// [`fit_boundary_weighted`]: the record's residual is their sum.
+pub(crate) fn equation_error_and_boundary(
+    estimate: &LtvEstimate,
+    u: &[f64],
+    y: &[f64],
+    weights: Option<&[f64]>,
+) -> Result<(Vec<Complex64>, Vec<Complex64>)> {
     check_finite("output", y)?;
     if y.len() != u.len() {
         return Err(AnalysisError::LengthMismatch {
@@ -48,11 +59,13 @@ pub fn fit_boundary_weighted(
     }
     let a = estimate.apply_operator(Side::Output, y)?;
     let b = estimate.apply_operator(Side::Input, u)?;
-    let target: Vec<Complex64> = a.iter().zip(&b).map(|(a, b)| b - a).collect();
+    let error: Vec<Complex64> = a.iter().zip(&b).map(|(a, b)| a - b).collect();
+    let target: Vec<Complex64> = error.iter().map(|e| -e).collect();
     let columns = estimate.boundary_and_smooth_columns();
     let p = columns.len();
     if p == 0 {
-        return Ok(vec![Complex64::new(0.0, 0.0); target.len()]);
+        let zero = vec![Complex64::new(0.0, 0.0); target.len()];
+        return Ok((error, zero));
     }
     let weight = |k: usize| weights.map_or(1.0, |w| w[k]);
     let gram = |x: &[Complex64], y: &[Complex64]| -> f64 {
@@ -76,9 +89,10 @@ pub fn fit_boundary_weighted(
         .llt(faer::Side::Lower)
         .map_err(|_| AnalysisError::TransientSingular)?
         .solve(&rhs);
-    Ok((0..target.len())
+    let boundary = (0..target.len())
         .map(|k| (0..p).map(|i| columns[i][k] * (z[(i, 0)] / diag[i])).sum())
-        .collect())
+        .collect();
+    Ok((error, boundary))
 }
 
 /// The fit `1 - RMS(y - y_hat) / RMS(y)` on the band bins (a fraction; 1 is perfect).
