@@ -23,6 +23,11 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 
 /// Solve `A x = b` with `A = apply`, right preconditioner `precondition` (`~A^-1`), from
 /// `x = 0`; restart every `restart` steps, at most `max_iterations` products.
+///
+/// Stops early, not converged, when a whole restart cycle reduced the residual at a rate
+/// that would not reach `tolerance` within the products left (restarted GMRES that
+/// stagnates: an ill-conditioned operator, a frozen model near instability), instead of
+/// spending the remaining products for nothing.
 pub fn gmres(
     apply: &dyn Fn(&[f64]) -> Vec<f64>,
     precondition: &dyn Fn(&[f64]) -> Vec<f64>,
@@ -94,7 +99,15 @@ pub fn gmres(
         let ax = apply(&x);
         iterations += 1;
         residual = b.iter().zip(&ax).map(|(a, c)| a - c).collect();
+        let before = rel;
         rel = norm(&residual) / b_norm;
+        if steps == restart && rel > tolerance {
+            let cycles_left = (max_iterations.saturating_sub(iterations) / (restart + 1)) as f64;
+            let rate = (rel / before).min(1.0);
+            if rel * rate.powf(cycles_left) > tolerance {
+                break;
+            }
+        }
     }
     (
         x,
@@ -147,5 +160,24 @@ mod tests {
         for i in 0..n {
             assert!((x[i] - exact[(i, 0)]).abs() < 1e-10);
         }
+    }
+
+    #[test]
+    fn gives_up_on_a_stagnating_system_after_one_cycle() {
+        // The cyclic shift: the Krylov space of e_1 of dimension m < n holds no better
+        // approximation than 0, so restarted GMRES makes no progress in any cycle.
+        let n = 100;
+        let shift = |x: &[f64]| -> Vec<f64> { (0..n).map(|i| x[(i + n - 1) % n]).collect() };
+        let identity = |x: &[f64]| -> Vec<f64> { x.to_vec() };
+        let mut b = vec![0.0; n];
+        b[0] = 1.0;
+        let (_, report) = gmres(&shift, &identity, &b, 1e-10, 20, 1000);
+        assert!(!report.converged);
+        assert!((report.relative_residual - 1.0).abs() < 1e-12, "{report:?}");
+        assert_eq!(report.iterations, 21, "one cycle, not the 1000 allowed");
+        // With a restart as long as the system it converges (n products).
+        let (x, report) = gmres(&shift, &identity, &b, 1e-10, n, 1000);
+        assert!(report.converged, "{report:?}");
+        assert!((x[n - 1] - 1.0).abs() < 1e-10);
     }
 }

@@ -98,7 +98,8 @@ pub enum Method {
     Dense,
     /// Matrix-free GMRES (operator by FFTs) preconditioned by a sparse LU of the part of
     /// the operator within `bandwidth` bins of the diagonal; falls back to dense when it
-    /// does not converge to `tolerance` within `max_iterations`.
+    /// does not converge to `tolerance` within `max_iterations` (or stagnates: a restart
+    /// cycle's rate would not get there, see [`crate::krylov::gmres`]).
     Iterative {
         /// Half-width in bins of the banded preconditioner.
         bandwidth: usize,
@@ -112,7 +113,7 @@ pub enum Method {
 impl Default for Method {
     fn default() -> Self {
         Method::Iterative {
-            bandwidth: 24,
+            bandwidth: 8,
             tolerance: 1e-10,
             max_iterations: 300,
         }

@@ -233,10 +233,31 @@ impl LtvEstimate {
     }
 
     /// The coefficient's `order`-th derivative at every sample time `n Ts`.
+    /// Equal to [`LtvEstimate::coefficient_derivative`] at each sample time, computed from
+    /// the basis functions' sampled form ([`HilbertSe::sample`]) in `O(N J)` products.
     pub fn sampled_coefficient(&self, name: &str, order: usize) -> Result<Vec<f64>> {
-        (0..self.spectra.n)
-            .map(|i| self.coefficient_derivative(name, i as f64 * self.spectra.ts, order))
-            .collect()
+        let c = self.parse(name)?;
+        let n = self.spectra.n;
+        let Some(index) = self.free_index(c) else {
+            // The fixed coefficient: 1, its derivatives 0.
+            return Ok(vec![if order == 0 { 1.0 } else { 0.0 }; n]);
+        };
+        let mut out = vec![0.0; n];
+        for (unknown, value) in self.unknowns.iter().zip(&self.x) {
+            match *unknown {
+                Unknown::Constant(i) if i == index && order == 0 => {
+                    out.iter_mut().for_each(|o| *o += value);
+                }
+                Unknown::Deviation(i, j) if i == index => {
+                    let sampled = self.basis.sample(j, order, n, self.spectra.ts);
+                    for (o, s) in out.iter_mut().zip(sampled) {
+                        *o += value * s;
+                    }
+                }
+                _ => {}
+            }
+        }
+        Ok(out)
     }
 
     /// The posterior standard deviation of the coefficient at `t` (0 for the fixed one).

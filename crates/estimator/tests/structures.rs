@@ -96,6 +96,25 @@ fn an_impedance_like_first_order_model_with_a_varying_input_coefficient() {
         errors[0] < 2e-5 && errors[1] < 2e-4 && errors[2] < 2e-4,
         "{errors:?}"
     );
+    // The sampled coefficients (the simulation's operator) equal the pointwise ones: varying
+    // a0 and b0, constant a1, fixed b1, up to the second derivative.
+    for name in estimate.names() {
+        for order in 0..3 {
+            let sampled = estimate.sampled_coefficient(&name, order).unwrap();
+            assert_eq!(sampled.len(), N);
+            let scale = sampled.iter().fold(1e-300f64, |m, v| m.max(v.abs()));
+            for i in (0..N).step_by(397) {
+                let pointwise = estimate
+                    .coefficient_derivative(&name, i as f64 * TS, order)
+                    .unwrap();
+                assert!(
+                    (sampled[i] - pointwise).abs() <= 1e-12 * scale.max(1.0),
+                    "{name}^({order}) at sample {i}: {} against {pointwise}",
+                    sampled[i]
+                );
+            }
+        }
+    }
 }
 
 #[test]
