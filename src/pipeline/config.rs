@@ -261,6 +261,32 @@ impl Default for AnalysisConfig {
 /// The largest `[analysis] lpv_max_harmonics` accepted.
 pub const MAX_LPV_HARMONICS: usize = 20;
 
+/// `[baseline]`: what a user would fit instead, beside the LTV estimate
+/// (`docs/method.md`, "Baselines").
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BaselineConfig {
+    /// Fit frozen LTI models on windows of the record (default false).
+    #[serde(default)]
+    pub windows: bool,
+    /// The window lengths as divisors of the record: `T/d` (default `[4, 8, 16, 32]`).
+    #[serde(default = "default_divisors")]
+    pub window_divisors: Vec<usize>,
+}
+
+fn default_divisors() -> Vec<usize> {
+    vec![4, 8, 16, 32]
+}
+
+impl Default for BaselineConfig {
+    fn default() -> Self {
+        Self {
+            windows: false,
+            window_divisors: default_divisors(),
+        }
+    }
+}
+
 /// `[output]`.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -289,6 +315,9 @@ pub struct ExperimentConfig {
     /// Analysis settings.
     #[serde(default)]
     pub analysis: AnalysisConfig,
+    /// Baselines.
+    #[serde(default)]
+    pub baseline: BaselineConfig,
     /// Output directory.
     pub output: Option<OutputConfig>,
     /// Directory of the experiment file (for relative paths); not a key.

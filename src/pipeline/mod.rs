@@ -3,6 +3,7 @@
 //! `docs/experiment.md` atomically.
 
 pub mod analyse;
+pub mod baseline;
 pub mod config;
 pub mod data;
 mod data_config;

@@ -33,6 +33,12 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
     fits(&mut s, run);
     residual_tests(&mut s, run);
     truth_errors(&mut s, run);
+    if let Some(baseline) = &run.baseline {
+        s.push_str(&super::baseline::report_section(
+            baseline,
+            run.errors.as_ref().map(|e| e.coefficients.as_slice()),
+        ));
+    }
     impedance_errors(&mut s, run);
     next_to_the_paper(&mut s, run);
     lpv_timings_and_figures(&mut s, run, figures);

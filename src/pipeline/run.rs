@@ -104,6 +104,8 @@ pub struct RunOutput {
     pub impedance_errors: Option<ImpedanceErrors>,
     /// The Bode-magnitude map (`[analysis] impedance`).
     pub bode_map: Option<BodeMap>,
+    /// Frozen LTI models on windows (`[baseline] windows`, `super::baseline`).
+    pub baseline: Option<super::baseline::WindowBaseline>,
 }
 
 fn to_hyper(v: AutoOr<f64>) -> Hyper {
@@ -484,6 +486,19 @@ pub fn run_experiment(
     )?;
     lap("analyse");
 
+    if config.baseline.windows {
+        stage("baseline");
+    }
+    let baseline = super::baseline::window_baseline(
+        config,
+        (&u_used, &y_used, ts),
+        &noise_path.feedback,
+        loaded.truth.as_ref().map(|t| &t.truth),
+    )?;
+    if baseline.is_some() {
+        lap("baseline");
+    }
+
     Ok(RunOutput {
         name: config.name.clone(),
         ts,
@@ -522,5 +537,6 @@ pub fn run_experiment(
         impedance_truth: frozen.truth,
         impedance_errors: frozen.errors,
         bode_map: frozen.bode_map,
+        baseline,
     })
 }

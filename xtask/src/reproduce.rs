@@ -187,6 +187,34 @@ pub fn results_table(runs: &[RunOutput]) -> String {
     s
 }
 
+/// `system`'s row of the LTV errors against the best window length's
+/// (`[baseline] windows`), when the run has the baseline.
+fn baseline_row(row: &mut Row, system: &str, run: &RunOutput) {
+    let Some(baseline) = &run.baseline else {
+        return;
+    };
+    let cells: Vec<String> = ["a0", "a1", "a2"]
+        .iter()
+        .filter_map(|name| {
+            let (divisor, best) = baseline.best(name)?;
+            Some(format!(
+                "{name} {:.3} % / {:.3} % (T/{divisor})",
+                100.0 * error(run, name).abs(),
+                100.0 * best
+            ))
+        })
+        .collect();
+    if !cells.is_empty() {
+        row(
+            &format!(
+                "{system}: LTV error / best frozen-LTI window's (docs/method.md \"Baselines\")"
+            ),
+            cells.join(", "),
+            "-",
+        );
+    }
+}
+
 /// The pendulum's rows.
 fn pendulum_rows(row: &mut Row, p: &RunOutput) {
     row(
@@ -210,6 +238,7 @@ fn pendulum_rows(row: &mut Row, p: &RunOutput) {
         format!("{:.2} %", 100.0 * poles),
         "agree",
     );
+    baseline_row(row, "pendulum", p);
     row(
         "pendulum: fit through the PID, estimation / validation record (open-loop simulation)",
         format!(
@@ -248,6 +277,7 @@ fn joint_rows(row: &mut Row, j: &RunOutput) {
         format!("{largest:.2} 1/s{kind}"),
         "unstable up",
     );
+    baseline_row(row, "joint stand-in", j);
 }
 
 /// The noisy pendulum's rows.

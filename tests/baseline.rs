@@ -1,0 +1,105 @@
+//! The frozen-LTI-on-windows baseline (`[baseline] windows`; `docs/method.md`,
+//! "Baselines"): exact where its assumption holds (an LTI record), and what the LTV
+//! estimate gains over it on the pendulum.
+
+mod common;
+
+use ltvid_signals::{LineSelection, MultisineSpec, PhaseMethod};
+use ltvid_sim::{CoefficientFn, GeneralLtv, simulate_general_ltv};
+use rand::SeedableRng;
+use rand_distr::Distribution;
+
+#[test]
+fn on_an_lti_record_every_window_holds_the_truth_within_its_band() {
+    // y'' + 0.8 y' + 4 y = u, 400 s at 20 Hz, output noise at about 40 dB.
+    let (n, ts) = (8000, 0.05);
+    let mut spec = MultisineSpec::new(100.0, [0.02, 4.0], 1.0);
+    spec.selection = LineSelection::Random;
+    spec.lines = Some(150);
+    spec.phases = PhaseMethod::Random;
+    spec.seed = 11;
+    spec.sample_rate_hz = 20.0;
+    let ms = spec.design().unwrap();
+    let constant = |v: f64| -> CoefficientFn<'static> { Box::new(move |_| v) };
+    let ode = GeneralLtv {
+        a: vec![constant(4.0), constant(0.8), constant(1.0)],
+        b: vec![constant(1.0)],
+    };
+    let (u, y) = simulate_general_ltv(&ode, &ms, n, ts, 4).unwrap();
+    let rms = (y.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
+    let noise = rand_distr::Normal::new(0.0, 0.01 * rms).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let dir = common::temp_dir("baseline-lti");
+    let csv = dir.join("lti.csv");
+    let mut text = String::from("t,u,y\n");
+    for i in 0..n {
+        let noisy = y[i] + noise.sample(&mut rng);
+        text.push_str(&format!("{:?},{:?},{noisy:?}\n", i as f64 * ts, u[i]));
+    }
+    std::fs::write(&csv, text).unwrap();
+    let experiment = common::csv_experiment(&csv, &dir.join("out"), |t| {
+        t.replace("varying = [\"a0\"]", "varying = []")
+            .replace("[analysis]", "[baseline]\nwindows = true\n\n[analysis]")
+    });
+    let run = common::run_text(&experiment).unwrap();
+    let baseline = run.baseline.as_ref().unwrap();
+    let truth = [("a0", 4.0), ("a1", 0.8), ("a2", 1.0)];
+    let (mut held, mut total) = (0usize, 0usize);
+    for length in &baseline.lengths {
+        assert!(
+            length.failed.is_empty(),
+            "T/{}: {:?}",
+            length.divisor,
+            length.failed
+        );
+        assert_eq!(length.fits.len(), 2 * length.divisor - 1);
+        for fit in &length.fits {
+            for (name, value) in truth {
+                let (_, estimate, std) = fit.coefficients.iter().find(|c| c.0 == name).unwrap();
+                total += 1;
+                if (estimate - value).abs() <= 2.0 * std {
+                    held += 1;
+                }
+                // No window is far off either.
+                assert!(
+                    (estimate - value).abs() <= 5.0 * std,
+                    "T/{} at {:.1} s: {name} {estimate} +- {std}",
+                    length.divisor,
+                    fit.t_center_s
+                );
+            }
+        }
+    }
+    let share = held as f64 / total as f64;
+    println!(
+        "LTI record: ±2σ of the windows hold the truth at {:.1} % of {total}",
+        100.0 * share
+    );
+    assert!(share >= 0.9, "{share}");
+}
+
+#[test]
+fn on_the_pendulum_the_ltv_estimate_beats_every_window_length() {
+    let (config, _) = common::shipped("pendulum.toml");
+    assert!(
+        config.baseline.windows,
+        "the shipped pendulum runs the baseline"
+    );
+    let run = ltvid::pipeline::run_experiment(&config, &mut |_| {}).unwrap();
+    let baseline = run.baseline.as_ref().unwrap();
+    let ltv = &run.errors.as_ref().unwrap().coefficients;
+    let ltv_error = |name: &str| ltv.iter().find(|c| c.0 == name).unwrap().1.abs();
+    for (name, gain) in [("a0", 3.0), ("a1", 10.0), ("a2", 10.0)] {
+        let (divisor, best) = baseline.best(name).unwrap();
+        println!(
+            "{name}: LTV {:.3e}, best window T/{divisor} {best:.3e} ({:.1} x)",
+            ltv_error(name),
+            best / ltv_error(name)
+        );
+        assert!(
+            best >= gain * ltv_error(name),
+            "{name}: {best} against {}",
+            ltv_error(name)
+        );
+    }
+}
