@@ -103,3 +103,39 @@ fn on_the_pendulum_the_ltv_estimate_beats_every_window_length() {
         );
     }
 }
+
+#[test]
+fn on_the_battery_the_ltv_response_has_a_smaller_worst_error_than_the_nonparametric_one() {
+    let config =
+        ltvid::pipeline::ExperimentConfig::read(&common::root().join("configs/battery.toml"))
+            .unwrap();
+    assert!(config.baseline.nonparametric, "the shipped battery runs it");
+    let run = ltvid::pipeline::run_experiment(&config, &mut |_| {}).unwrap();
+    let np = run.nonparametric.as_ref().unwrap();
+    assert_eq!(np.periods, 12); // 13 periods of 200 s, the first dropped
+    assert_eq!(np.points.len(), 7 * 400); // every line of [0.005, 2] Hz is excited
+    assert_eq!(np.errors.len(), 7);
+    for e in &np.errors {
+        println!(
+            "t {:.0} s: nonparametric {:.3} % / {:.2} %, LTV {:.3} % / {:.2} %",
+            e.t_s,
+            100.0 * e.nonparametric[0],
+            100.0 * e.nonparametric[1],
+            100.0 * e.ltv[0],
+            100.0 * e.ltv[1]
+        );
+        // The per-period ratio leaks the drift at the lowest lines; the LTV model does not.
+        assert!(e.ltv[1] < e.nonparametric[1], "{e:?}");
+    }
+    let mean = |f: &dyn Fn(&ltvid::pipeline::nonparametric::NonparametricErrors) -> f64| {
+        np.errors.iter().map(f).sum::<f64>() / np.errors.len() as f64
+    };
+    assert!(mean(&|e| e.ltv[0]) < mean(&|e| e.nonparametric[0]));
+    // baseline.csv has both baselines' rows.
+    let dir = common::temp_dir("baseline-battery");
+    ltvid::pipeline::outputs::write_outputs(&run, &dir, false).unwrap();
+    let csv = std::fs::read_to_string(dir.join("baseline.csv")).unwrap();
+    assert!(csv.starts_with("method,window,t,quantity,f_hz,value,std\n"));
+    assert!(csv.contains("\nnonparametric,degree 3,"));
+    assert!(csv.contains("\nwindows,T/32,"));
+}

@@ -201,24 +201,48 @@ pub(crate) fn window_baseline(
     Ok(Some(WindowBaseline { lengths }))
 }
 
-/// `baseline.csv`: `method,window,t,coefficient,value,std` in long format.
-pub(crate) fn baseline_csv(baseline: &WindowBaseline) -> Result<Vec<u8>, PipelineError> {
+/// `baseline.csv`: `method,window,t,quantity,f_hz,value,std` in long format: a window's
+/// coefficient (`f_hz` empty), or the real or imaginary part (`re`, `im`) of the
+/// nonparametric response at a line.
+pub(crate) fn baseline_csv(
+    windows: Option<&WindowBaseline>,
+    nonparametric: Option<&super::nonparametric::NonparametricBaseline>,
+) -> Result<Vec<u8>, PipelineError> {
     let mut writer = csv::Writer::from_writer(Vec::new());
     let io = |e: csv::Error| PipelineError::Io(format!("CSV: {e}"));
     writer
-        .write_record(["method", "window", "t", "coefficient", "value", "std"])
+        .write_record(["method", "window", "t", "quantity", "f_hz", "value", "std"])
         .map_err(io)?;
-    for length in &baseline.lengths {
+    let number = |v: f64| format!("{v:.12e}");
+    for length in windows.iter().flat_map(|w| &w.lengths) {
         for fit in &length.fits {
             for (name, value, std) in &fit.coefficients {
                 writer
                     .write_record([
                         "windows".to_string(),
                         format!("T/{}", length.divisor),
-                        format!("{:.12e}", fit.t_center_s),
+                        number(fit.t_center_s),
                         name.clone(),
-                        format!("{value:.12e}"),
-                        format!("{std:.12e}"),
+                        String::new(),
+                        number(*value),
+                        number(*std),
+                    ])
+                    .map_err(io)?;
+            }
+        }
+    }
+    if let Some(np) = nonparametric {
+        for p in &np.points {
+            for (part, value, std) in [("re", p.value.re, p.std_re), ("im", p.value.im, p.std_im)] {
+                writer
+                    .write_record([
+                        "nonparametric".to_string(),
+                        format!("degree {}", np.degree),
+                        number(p.t_s),
+                        part.to_string(),
+                        number(p.f_hz),
+                        number(value),
+                        number(std),
                     ])
                     .map_err(io)?;
             }
@@ -229,11 +253,15 @@ pub(crate) fn baseline_csv(baseline: &WindowBaseline) -> Result<Vec<u8>, Pipelin
         .map_err(|e| PipelineError::Io(format!("CSV: {e}")))
 }
 
-/// summary.json's `baseline`: per window length its count, failures and errors.
-pub(crate) fn to_json(baseline: &WindowBaseline) -> serde_json::Value {
-    let rows: Vec<serde_json::Value> = baseline
-        .lengths
+/// summary.json's `baseline`: per window length its count, failures and errors; the
+/// nonparametric response's degree, periods, coverage and errors next to the LTV ones.
+pub(crate) fn to_json(
+    windows: Option<&WindowBaseline>,
+    nonparametric: Option<&super::nonparametric::NonparametricBaseline>,
+) -> serde_json::Value {
+    let rows: Vec<serde_json::Value> = windows
         .iter()
+        .flat_map(|w| &w.lengths)
         .map(|l| {
             let errors: serde_json::Map<String, serde_json::Value> = l
                 .errors
@@ -250,7 +278,29 @@ pub(crate) fn to_json(baseline: &WindowBaseline) -> serde_json::Value {
             })
         })
         .collect();
-    serde_json::json!({ "windows": rows })
+    let nonparametric = nonparametric.map(|np| {
+        let errors: Vec<serde_json::Value> = np
+            .errors
+            .iter()
+            .map(|e| {
+                serde_json::json!({
+                    "t": e.t_s,
+                    "nonparametric_median": e.nonparametric[0],
+                    "nonparametric_max": e.nonparametric[1],
+                    "ltv_median": e.ltv[0],
+                    "ltv_max": e.ltv[1],
+                })
+            })
+            .collect();
+        serde_json::json!({
+            "degree": np.degree,
+            "periods": np.periods,
+            "points": np.points.len(),
+            "coverage_2sigma": np.coverage,
+            "errors": errors,
+        })
+    });
+    serde_json::json!({ "windows": rows, "nonparametric": nonparametric })
 }
 
 /// report.md's section: per window length the windows fitted and, on a simulation, each

@@ -272,6 +272,17 @@ pub struct BaselineConfig {
     /// The window lengths as divisors of the record: `T/d` (default `[4, 8, 16, 32]`).
     #[serde(default = "default_divisors")]
     pub window_divisors: Vec<usize>,
+    /// The nonparametric response at the excited lines per period of the excitation,
+    /// smoothed in time (default false; needs the period: simulated, or `[data] period_s`).
+    #[serde(default)]
+    pub nonparametric: bool,
+    /// Degree of the nonparametric response's polynomials in time (default 3).
+    #[serde(default = "default_degree")]
+    pub nonparametric_degree: usize,
+}
+
+fn default_degree() -> usize {
+    3
 }
 
 fn default_divisors() -> Vec<usize> {
@@ -283,6 +294,8 @@ impl Default for BaselineConfig {
         Self {
             windows: false,
             window_divisors: default_divisors(),
+            nonparametric: false,
+            nonparametric_degree: default_degree(),
         }
     }
 }

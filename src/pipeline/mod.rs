@@ -15,6 +15,7 @@ mod limits;
 mod locate;
 mod manifest;
 pub mod noise;
+pub mod nonparametric;
 pub mod outputs;
 pub mod period;
 pub mod report;

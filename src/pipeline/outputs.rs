@@ -80,8 +80,11 @@ pub fn write_outputs(
     if !run.impedance.is_empty() {
         staging.write("impedance.csv", &impedance_csv(run)?)?;
     }
-    if let Some(baseline) = &run.baseline {
-        staging.write("baseline.csv", &super::baseline::baseline_csv(baseline)?)?;
+    if run.baseline.is_some() || run.nonparametric.is_some() {
+        staging.write(
+            "baseline.csv",
+            &super::baseline::baseline_csv(run.baseline.as_ref(), run.nonparametric.as_ref())?,
+        )?;
     }
     let figure_start = std::time::Instant::now();
     let mut figure_names = Vec::new();
@@ -242,8 +245,11 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
         *d.bins.last().unwrap_or(&0) as f64 / (run.t.len() as f64 * run.ts),
     ];
     root.insert("band_hz".into(), json!(band));
-    if let Some(baseline) = &run.baseline {
-        root.insert("baseline".into(), super::baseline::to_json(baseline));
+    if run.baseline.is_some() || run.nonparametric.is_some() {
+        root.insert(
+            "baseline".into(),
+            super::baseline::to_json(run.baseline.as_ref(), run.nonparametric.as_ref()),
+        );
     }
     if let Some(search) = &run.structure_search {
         root.insert("structure_search".into(), super::search::to_json(search));

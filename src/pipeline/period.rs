@@ -27,7 +27,7 @@ pub struct PeriodCheck {
 }
 
 /// The declared period: the simulated multisine's, else `[data] period_s`.
-fn declared_period(config: &ExperimentConfig) -> Option<f64> {
+pub(crate) fn declared_period(config: &ExperimentConfig) -> Option<f64> {
     match (&config.simulate, &config.data) {
         (Some(experiment), _) => Some(experiment.multisine().period_s),
         (None, Some(data)) => data.period_s,

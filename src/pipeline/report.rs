@@ -39,6 +39,9 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
             run.errors.as_ref().map(|e| e.coefficients.as_slice()),
         ));
     }
+    if let Some(np) = &run.nonparametric {
+        s.push_str(&super::nonparametric::report_section(np));
+    }
     impedance_errors(&mut s, run);
     next_to_the_paper(&mut s, run);
     lpv_timings_and_figures(&mut s, run, figures);

@@ -106,6 +106,8 @@ pub struct RunOutput {
     pub bode_map: Option<BodeMap>,
     /// Frozen LTI models on windows (`[baseline] windows`, `super::baseline`).
     pub baseline: Option<super::baseline::WindowBaseline>,
+    /// The nonparametric response (`[baseline] nonparametric`, `super::nonparametric`).
+    pub nonparametric: Option<super::nonparametric::NonparametricBaseline>,
 }
 
 fn to_hyper(v: AutoOr<f64>) -> Hyper {
@@ -486,7 +488,8 @@ pub fn run_experiment(
     )?;
     lap("analyse");
 
-    if config.baseline.windows {
+    let baselines = config.baseline.windows || config.baseline.nonparametric;
+    if baselines {
         stage("baseline");
     }
     let baseline = super::baseline::window_baseline(
@@ -495,7 +498,13 @@ pub fn run_experiment(
         &noise_path.feedback,
         loaded.truth.as_ref().map(|t| &t.truth),
     )?;
-    if baseline.is_some() {
+    let nonparametric = super::nonparametric::nonparametric_baseline(
+        config,
+        (&u_used, &y_used, ts),
+        &estimate,
+        loaded.battery.as_ref(),
+    )?;
+    if baselines {
         lap("baseline");
     }
 
@@ -538,5 +547,6 @@ pub fn run_experiment(
         impedance_errors: frozen.errors,
         bode_map: frozen.bode_map,
         baseline,
+        nonparametric,
     })
 }

@@ -361,4 +361,23 @@ fn battery_rows(row: &mut Row, b: &RunOutput) {
         ),
         "-",
     );
+    if let Some(np) = b.nonparametric.as_ref().filter(|np| !np.errors.is_empty()) {
+        let mean = |f: &dyn Fn(&ltvid::pipeline::nonparametric::NonparametricErrors) -> f64| {
+            np.errors.iter().map(f).sum::<f64>() / np.errors.len() as f64
+        };
+        let worst = |f: &dyn Fn(&ltvid::pipeline::nonparametric::NonparametricErrors) -> f64| {
+            np.errors.iter().map(f).fold(0.0f64, f64::max)
+        };
+        row(
+            "battery stand-in: frozen response at the 400 lines, mean of the 7 SOCs' medians / worst max: LTV vs nonparametric (docs/method.md \"Baselines\")",
+            format!(
+                "{:.2} % / {:.1} % vs {:.2} % / {:.1} %",
+                100.0 * mean(&|e| e.ltv[0]),
+                100.0 * worst(&|e| e.ltv[1]),
+                100.0 * mean(&|e| e.nonparametric[0]),
+                100.0 * worst(&|e| e.nonparametric[1])
+            ),
+            "-",
+        );
+    }
 }

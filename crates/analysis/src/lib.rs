@@ -13,6 +13,9 @@
 //! - [`misfit`]: the model's own misfit from its residual, beyond the sensor noise, as a
 //!   relative error of the frozen response over time and frequency (bands of noise and
 //!   misfit).
+//! - [`nonparametric`]: the baseline an operando-impedance user computes: the response at
+//!   each excited line per period of a periodic excitation, smoothed in time by a
+//!   polynomial per line.
 //! - [`figures`]: multi-panel SVG and PNG figures from plain data.
 //!
 //! # Example
@@ -41,6 +44,7 @@ pub mod figures;
 pub mod krylov;
 pub mod lpv;
 pub mod misfit;
+pub mod nonparametric;
 pub mod poles;
 pub mod residual;
 pub mod response;
@@ -50,6 +54,7 @@ pub use error::{AnalysisError, Result};
 pub use figures::{Figure, Heatmap, Panel, Series, Style, write_figure};
 pub use lpv::{LpvFit, LpvKind, fit_fourier, fit_polynomial, scatter};
 pub use misfit::{MisfitMap, misfit_map};
+pub use nonparametric::{NonparametricResponse, nonparametric_response};
 pub use poles::{PoleTracks, frozen_poles, frozen_zeros, polynomial_roots, root_std, track_roots};
 pub use residual::{ResidualTests, residual_tests, residual_tests_on};
 pub use response::{FrozenValue, frozen_response};
