@@ -416,6 +416,9 @@ pub fn paper_figures(run: &RunOutput) -> Vec<(String, Figure)> {
     if let Some(map) = &run.bode_map {
         figures.push(("fig_bode_map".to_string(), impedance_figures::bode_map(map)));
     }
+    if let Some(figure) = super::baseline_figure::baseline_figure(run) {
+        figures.push(("fig_baseline".to_string(), figure));
+    }
     if let Some(tests) = &run.residual_tests {
         figures.push((
             "fig_residual_tests".to_string(),

@@ -4,6 +4,7 @@
 
 pub mod analyse;
 pub mod baseline;
+mod baseline_figure;
 pub mod config;
 pub mod data;
 mod data_config;

@@ -46,6 +46,8 @@ pub struct NonparametricBaseline {
     pub degree: usize,
     /// Periods used.
     pub periods: usize,
+    /// The sign of the values (`[analysis] impedance`, `+1` without it).
+    pub sign: f64,
     /// The points, time-major (the times of `impedance.csv`, every excited line).
     pub points: Vec<NonparametricPoint>,
     /// Share of the truth's real and imaginary parts inside the nonparametric ±2σ bands
@@ -148,6 +150,7 @@ pub(crate) fn nonparametric_baseline(
     Ok(Some(NonparametricBaseline {
         degree: response.degree,
         periods: response.period_times_s.len(),
+        sign,
         points,
         coverage,
         errors,
