@@ -131,6 +131,22 @@ fn on_the_battery_the_ltv_response_has_a_smaller_worst_error_than_the_nonparamet
         np.errors.iter().map(f).sum::<f64>() / np.errors.len() as f64
     };
     assert!(mean(&|e| e.ltv[0]) < mean(&|e| e.nonparametric[0]));
+    // The windows' frozen response at the points of impedance.csv: the LTV median is
+    // smaller than every window length's (0.10 % against 0.22-0.58 %).
+    let ltv = run.impedance_errors.as_ref().unwrap();
+    let windows = run.baseline.as_ref().unwrap();
+    for length in &windows.lengths {
+        let [median, max] = length.impedance_errors.unwrap();
+        println!(
+            "T/{}: windows {:.3} % / {:.2} %, LTV {:.3} % / {:.2} %",
+            length.divisor,
+            100.0 * median,
+            100.0 * max,
+            100.0 * ltv.median,
+            100.0 * ltv.max
+        );
+        assert!(ltv.median < median, "T/{}", length.divisor);
+    }
     // baseline.csv has both baselines' rows.
     let dir = common::temp_dir("baseline-battery");
     ltvid::pipeline::outputs::write_outputs(&run, &dir, false).unwrap();

@@ -39,6 +39,9 @@ pub struct WindowLength {
     pub failed: Vec<(f64, String)>,
     /// Simulations: `(name, error)` against the truth, as the LTV estimate's errors.
     pub errors: Vec<(String, f64)>,
+    /// A simulated battery: the median and max over the points of `impedance.csv` of the
+    /// relative error of the frozen response of the window centred nearest each time.
+    pub impedance_errors: Option<[f64; 2]>,
 }
 
 /// The frozen-LTI-on-windows baseline of a run.
@@ -196,9 +199,59 @@ pub(crate) fn window_baseline(
             fits,
             failed,
             errors,
+            impedance_errors: None,
         });
     }
     Ok(Some(WindowBaseline { lengths }))
+}
+
+/// `sign B(jw) / A(jw)` of one window's constant coefficients.
+fn window_response(fit: &WindowFit, f_hz: f64, sign: f64) -> num_complex::Complex64 {
+    let s = num_complex::Complex64::new(0.0, 2.0 * std::f64::consts::PI * f_hz);
+    let polynomial = |side: char| -> num_complex::Complex64 {
+        fit.coefficients
+            .iter()
+            .filter_map(|(name, value, _)| {
+                let order: i32 = name.strip_prefix(side)?.parse().ok()?;
+                Some(value * s.powi(order))
+            })
+            .sum()
+    };
+    sign * polynomial('b') / polynomial('a')
+}
+
+impl WindowBaseline {
+    /// Measure each window length's frozen response against a battery's truth `(t, f,
+    /// value)` in the sign `sign` (the points of `impedance.csv`): at each time, the window
+    /// whose centre is nearest.
+    pub(crate) fn measure_impedance(
+        &mut self,
+        truth: &[(f64, f64, num_complex::Complex64)],
+        sign: f64,
+    ) {
+        if truth.is_empty() {
+            return;
+        }
+        for length in &mut self.lengths {
+            let mut relative: Vec<f64> = truth
+                .iter()
+                .filter_map(|(t, f, z)| {
+                    let nearest = length.fits.iter().min_by(|a, b| {
+                        (a.t_center_s - t)
+                            .abs()
+                            .total_cmp(&(b.t_center_s - t).abs())
+                    })?;
+                    Some((window_response(nearest, *f, sign) - z).norm() / z.norm())
+                })
+                .collect();
+            if relative.is_empty() {
+                continue;
+            }
+            relative.sort_by(f64::total_cmp);
+            length.impedance_errors =
+                Some([relative[relative.len() / 2], relative[relative.len() - 1]]);
+        }
+    }
 }
 
 /// `baseline.csv`: `method,window,t,quantity,f_hz,value,std` in long format: a window's
@@ -275,6 +328,8 @@ pub(crate) fn to_json(
                 "windows_failed": l.failed.len(),
                 "first_failure": l.failed.first().map(|f| f.1.clone()),
                 "errors": errors,
+                "impedance_error_median": l.impedance_errors.map(|e| e[0]),
+                "impedance_error_max": l.impedance_errors.map(|e| e[1]),
             })
         })
         .collect();
@@ -308,6 +363,7 @@ pub(crate) fn to_json(
 pub(crate) fn report_section(
     baseline: &WindowBaseline,
     ltv_errors: Option<&[(String, f64, bool)]>,
+    ltv_impedance: Option<[f64; 2]>,
 ) -> String {
     use std::fmt::Write;
     let mut s = String::new();
@@ -325,12 +381,24 @@ pub(crate) fn report_section(
         s,
         "\n## Baseline: frozen LTI models on windows (`baseline.csv`, docs/method.md \"Baselines\")\n\nEach window (half overlap) fitted by the same estimator with no varying coefficient; its coefficients taken at the window's centre. Errors as for the LTV estimate: a varying coefficient's RMS over the middle 80 % relative to max |truth|, a constant's relative error.\n"
     );
-    let header: String = names.iter().map(|n| format!(" {n} error |")).collect();
+    let impedance = baseline
+        .lengths
+        .iter()
+        .any(|l| l.impedance_errors.is_some());
+    let mut header: String = names.iter().map(|n| format!(" {n} error |")).collect();
+    if impedance {
+        header.push_str(" frozen response error, median / max |");
+    }
+    let columns = names.len() + usize::from(impedance);
     let _ = writeln!(
         s,
         "| model | windows fitted (failed) |{header}\n|---|---|{}",
-        "---|".repeat(names.len())
+        "---|".repeat(columns)
     );
+    let impedance_cell = |e: Option<[f64; 2]>| match e {
+        Some([median, max]) => format!(" {:.3} % / {:.2} % |", 100.0 * median, 100.0 * max),
+        None => " - |".to_string(),
+    };
     if let Some(ltv) = ltv_errors {
         let cells: String = names
             .iter()
@@ -339,7 +407,19 @@ pub(crate) fn report_section(
                 None => " - |".to_string(),
             })
             .collect();
-        let _ = writeln!(s, "| **LTV (this run)** | 1 record |{cells}");
+        let extra = if impedance {
+            impedance_cell(ltv_impedance)
+        } else {
+            String::new()
+        };
+        let _ = writeln!(s, "| **LTV (this run)** | 1 record |{cells}{extra}");
+    } else if impedance {
+        let blanks = " - |".repeat(names.len());
+        let _ = writeln!(
+            s,
+            "| **LTV (this run)** | 1 record |{blanks}{}",
+            impedance_cell(ltv_impedance)
+        );
     }
     for l in &baseline.lengths {
         let cells: String = names
@@ -349,9 +429,14 @@ pub(crate) fn report_section(
                 None => " - |".to_string(),
             })
             .collect();
+        let extra = if impedance {
+            impedance_cell(l.impedance_errors)
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             s,
-            "| LTI on T/{} ({:.1} s) | {} ({}) |{cells}",
+            "| LTI on T/{} ({:.1} s) | {} ({}) |{cells}{extra}",
             l.divisor,
             l.length_s,
             l.fits.len(),

@@ -37,6 +37,7 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
         s.push_str(&super::baseline::report_section(
             baseline,
             run.errors.as_ref().map(|e| e.coefficients.as_slice()),
+            run.impedance_errors.as_ref().map(|e| [e.median, e.max]),
         ));
     }
     if let Some(np) = &run.nonparametric {

@@ -492,12 +492,15 @@ pub fn run_experiment(
     if baselines {
         stage("baseline");
     }
-    let baseline = super::baseline::window_baseline(
+    let mut baseline = super::baseline::window_baseline(
         config,
         (&u_used, &y_used, ts),
         &noise_path.feedback,
         loaded.truth.as_ref().map(|t| &t.truth),
     )?;
+    if let (Some(windows), Some(sign)) = (baseline.as_mut(), config.analysis.impedance) {
+        windows.measure_impedance(&frozen.truth, sign.sign());
+    }
     let nonparametric = super::nonparametric::nonparametric_baseline(
         config,
         (&u_used, &y_used, ts),

@@ -361,6 +361,25 @@ fn battery_rows(row: &mut Row, b: &RunOutput) {
         ),
         "-",
     );
+    let best_window = b.baseline.as_ref().and_then(|w| {
+        w.lengths
+            .iter()
+            .filter_map(|l| l.impedance_errors.map(|e| (l.divisor, e)))
+            .min_by(|a, b| a.1[0].total_cmp(&b.1[0]))
+    });
+    if let (Some((divisor, [median, max])), Some(ltv)) = (best_window, &b.impedance_errors) {
+        row(
+            "battery stand-in: frozen impedance error, median / max: LTV vs the best frozen-LTI window length (docs/method.md \"Baselines\")",
+            format!(
+                "{:.2} % / {:.1} % vs {:.2} % / {:.1} % (T/{divisor})",
+                100.0 * ltv.median,
+                100.0 * ltv.max,
+                100.0 * median,
+                100.0 * max
+            ),
+            "-",
+        );
+    }
     if let Some(np) = b.nonparametric.as_ref().filter(|np| !np.errors.is_empty()) {
         let mean = |f: &dyn Fn(&ltvid::pipeline::nonparametric::NonparametricErrors) -> f64| {
             np.errors.iter().map(f).sum::<f64>() / np.errors.len() as f64
