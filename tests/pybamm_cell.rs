@@ -143,6 +143,74 @@ fn report(label: &str, run: &ltvid::pipeline::RunOutput) -> (f64, f64) {
     (median, max)
 }
 
+/// The nonparametric baseline (`ltvid_analysis::nonparametric`, degree 3, the record's
+/// 200 s periods) on the run's detrended record, at the truth's points: linearly
+/// interpolated in frequency between the two excited lines around each truth frequency.
+/// Returns the worst state of charge's median and max of it and of the LTV response, and
+/// the interpolation's own error (the LTV response interpolated the same way against its
+/// exact value: median, max).
+fn against_nonparametric(run: &ltvid::pipeline::RunOutput) -> ([f64; 2], [f64; 2], [f64; 2]) {
+    let np = ltvid_analysis::nonparametric_response(
+        &run.u_used,
+        &run.y_used,
+        run.ts,
+        200.0,
+        [0.005, 2.0],
+        3,
+        -1.0,
+    )
+    .unwrap();
+    let truth = truth();
+    let mut times: Vec<f64> = truth.iter().map(|p| p.0).collect();
+    times.dedup();
+    let (mut worst_np, mut worst_ltv) = ([0.0f64; 2], [0.0f64; 2]);
+    let mut interpolation = Vec::new();
+    for t in times {
+        let points: Vec<_> = truth.iter().filter(|p| p.0 == t).collect();
+        let (mut e_np, mut e_ltv) = (Vec::new(), Vec::new());
+        for p in &points {
+            let upper = np
+                .lines_hz
+                .partition_point(|f| *f < p.1)
+                .min(np.lines_hz.len() - 1);
+            let lower = upper.saturating_sub(1);
+            let (f0, f1) = (np.lines_hz[lower], np.lines_hz[upper]);
+            let w = if f1 > f0 {
+                ((p.1 - f0) / (f1 - f0)).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let value = np.at(lower, t).0 * (1.0 - w) + np.at(upper, t).0 * w;
+            e_np.push((value - p.2).norm() / p.2.norm());
+            let exact =
+                ltvid_analysis::frozen_response(&run.estimate, &[t], &[p.1, f0, f1], -1.0).unwrap();
+            let interpolated = exact[1].value * (1.0 - w) + exact[2].value * w;
+            interpolation.push((interpolated - exact[0].value).norm() / exact[0].value.norm());
+            e_ltv.push((exact[0].value - p.2).norm() / p.2.norm());
+        }
+        for (errors, worst) in [(&mut e_np, &mut worst_np), (&mut e_ltv, &mut worst_ltv)] {
+            errors.sort_by(f64::total_cmp);
+            worst[0] = worst[0].max(errors[errors.len() / 2]);
+            worst[1] = worst[1].max(errors[errors.len() - 1]);
+        }
+    }
+    interpolation.sort_by(f64::total_cmp);
+    let spread = [
+        interpolation[interpolation.len() / 2],
+        interpolation[interpolation.len() - 1],
+    ];
+    println!(
+        "  nonparametric: worst-SOC median {:.2} %, max {:.2} %; LTV {:.2} % / {:.2} %; interpolation between lines {:.3} % / {:.2} %",
+        100.0 * worst_np[0],
+        100.0 * worst_np[1],
+        100.0 * worst_ltv[0],
+        100.0 * worst_ltv[1],
+        100.0 * spread[0],
+        100.0 * spread[1]
+    );
+    (worst_np, worst_ltv, spread)
+}
+
 #[test]
 fn noiseless_the_search_gives_the_pybamm_cell_a_structure_within_2_and_8_percent() {
     let run = search(&data_dir().join("record.csv"));
@@ -156,12 +224,25 @@ fn noiseless_the_search_gives_the_pybamm_cell_a_structure_within_2_and_8_percent
         100.0 * covered
     );
     assert!(covered >= 0.9, "{covered}");
+    // Beside the nonparametric baseline on the same record.
+    let (np, ltv, _) = against_nonparametric(&run);
+    assert!(
+        ltv[1] < np[1],
+        "LTV worst {} against nonparametric {}",
+        ltv[1],
+        np[1]
+    );
 }
 
 /// The goal of the structure issue under noise, not met yet: seeds 0 and 1 choose orders 4
 /// and 2 (worst-SOC median 0.65 % / 0.24 %, max 4.7 % / 4.7 %), seed 2 chooses order 3
-/// (median 0.43 %, max 9.1 %, above 8 %). `cargo test --release --test pybamm_cell --
-/// --ignored` runs it (2 minutes).
+/// (median 0.43 %, max 9.1 %, above 8 %). The miss is the errors-in-variables estimate, not
+/// the choice: every candidate of orders 2-4 reaches 6.5-9.1 % at some seed under GTLS,
+/// always at the lowest line (0.005 Hz; order 3 at seed 2 is 5 posterior std off there,
+/// its GTLS noise level 12 times the out-of-band floor, the misfit taken for noise), while
+/// with `method = "ls"` orders 2-4 stay within 3.3-6.3 % at every seed. The nonparametric
+/// baseline on the same records: worst-SOC median 2.4 %, max 58 % at every seed.
+/// `cargo test --release --test pybamm_cell -- --ignored` runs it (1 minute).
 #[test]
 #[ignore = "fails at seed 2 (max 9.1 % > 8 %): the criterion's choice under noise is open"]
 fn with_40_db_voltage_noise_the_choice_holds_over_3_seeds() {
@@ -193,6 +274,7 @@ fn with_40_db_voltage_noise_the_choice_holds_over_3_seeds() {
         std::fs::write(&csv, format!("t,u,y\n{}\n", body.join("\n"))).unwrap();
         let run = search(&csv);
         let (median, max) = report(&format!("40 dB, seed {seed}"), &run);
+        against_nonparametric(&run);
         assert!(median <= 0.02 && max <= 0.08, "seed {seed}: {median} {max}");
     }
 }
