@@ -1,4 +1,4 @@
-//! `cargo xtask run FILE.toml`, and what `reproduce` shares with it.
+//! `ltvid run FILE.toml` (`cargo xtask run`), and what `reproduce` shares with it.
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -106,12 +106,13 @@ pub(crate) fn print_summary(run: &RunOutput) {
     println!("  timings (ms): {}", timings.join(", "));
 }
 
-/// The exit code of `cargo xtask run --strict` when the run gave warnings.
+/// The exit code of `ltvid run --strict` (and `cargo xtask run --strict`) when the run gave
+/// warnings.
 pub const STRICT_EXIT: i32 = 3;
 
-/// `cargo xtask run FILE`; with `strict`, warnings end the process with [`STRICT_EXIT`]
-/// (after the outputs are written).
-pub fn run(path: &Path, out: Option<&Path>, strict: bool) -> Result<()> {
+/// `ltvid run FILE`: the exit code, 0, or with `strict` [`STRICT_EXIT`] when the run gave
+/// warnings (after the outputs are written).
+pub fn run(path: &Path, out: Option<&Path>, strict: bool) -> Result<i32> {
     let config = ExperimentConfig::read(path)?;
     let dir = out.map_or_else(|| config.output_dir(), Path::to_path_buf);
     // Refused before the work, not after it (the check creates nothing).
@@ -134,7 +135,7 @@ pub fn run(path: &Path, out: Option<&Path>, strict: bool) -> Result<()> {
                 .collect::<Vec<_>>()
                 .join(", ")
         );
-        std::process::exit(STRICT_EXIT);
+        return Ok(STRICT_EXIT);
     }
-    Ok(())
+    Ok(0)
 }

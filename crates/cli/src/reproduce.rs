@@ -1,4 +1,4 @@
-//! `cargo xtask reproduce`: the paper's experiments, run concurrently, and the table of
+//! `ltvid reproduce` (`cargo xtask reproduce`): the paper's experiments, run concurrently, and the table of
 //! this project's numbers next to the paper's, printed and written to `results.md` (the
 //! README's table is that file, checked by `xtask/tests/cli.rs`).
 
@@ -13,14 +13,31 @@ use ltvid::pipeline::{ExperimentConfig, RunOutput};
 
 use crate::run::{print_summary, run_config, spinner};
 
-/// The repository (the xtask's parent directory).
-fn repository() -> PathBuf {
-    let xtask = Path::new(env!("CARGO_MANIFEST_DIR"));
-    xtask.parent().unwrap_or(xtask).to_path_buf()
+/// True when `dir` holds ltvid's shipped experiments.
+fn is_repository(dir: &Path) -> bool {
+    dir.join("configs/pendulum.toml").is_file() && dir.join("configs/battery.toml").is_file()
 }
 
-fn configs_dir() -> PathBuf {
-    repository().join("configs")
+/// The repository whose `configs/` reproduce runs: the current directory or one above it
+/// (a clone), else the clone this binary was built from; an error saying what to do when
+/// neither holds them (an installed binary run elsewhere).
+fn repository() -> Result<PathBuf> {
+    let cwd = std::env::current_dir().unwrap_or_default();
+    if let Some(found) = cwd.ancestors().find(|d| is_repository(d)) {
+        return Ok(found.to_path_buf());
+    }
+    let crate_dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    if let Some(built) = crate_dir.ancestors().find(|d| is_repository(d)) {
+        return Ok(built.to_path_buf());
+    }
+    anyhow::bail!(
+        "reproduce runs the shipped experiments in a clone's configs/, and none is here or above {}: run it inside a clone of the ltvid repository, or run your own experiment with `ltvid run FILE.toml`",
+        cwd.display()
+    )
+}
+
+fn configs_dir() -> Result<PathBuf> {
+    Ok(repository()?.join("configs"))
 }
 
 /// The experiments: the shipped pendulum, joint, noisy pendulum and battery cell, and the
@@ -33,7 +50,7 @@ fn cases(quick: bool) -> Result<Vec<ExperimentConfig>> {
         "pendulum_noisy.toml",
         "battery.toml",
     ] {
-        cases.push(ExperimentConfig::read(&configs_dir().join(file))?);
+        cases.push(ExperimentConfig::read(&configs_dir()?.join(file))?);
     }
     let mut large = cases[0].clone();
     large.name = "pendulum_large_signal".into();
@@ -56,25 +73,25 @@ fn cases(quick: bool) -> Result<Vec<ExperimentConfig>> {
     Ok(cases)
 }
 
-/// `out/` of the repository, where the shipped configs write.
-fn default_out() -> PathBuf {
-    repository().join("out")
-}
-
-/// The output directory of a case: `<out>/<name>`, or its config's `[output] dir`.
-fn output_dir(config: &ExperimentConfig, out: Option<&Path>) -> PathBuf {
+/// The output directory of a case: `<out>/<name>`, or its config's `[output] dir`
+/// (`default_out`, the repository's `out/`, for the variant that has no file).
+fn output_dir(config: &ExperimentConfig, out: Option<&Path>, default_out: &Path) -> PathBuf {
     match out {
         Some(o) => o.join(&config.name),
-        None if config.name == "pendulum_large_signal" => default_out().join(&config.name),
+        None if config.name == "pendulum_large_signal" => default_out.join(&config.name),
         None => config.output_dir(),
     }
 }
 
-/// `cargo xtask reproduce`.
+/// `ltvid reproduce` (`cargo xtask reproduce`).
 pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
     let start = Instant::now();
+    let default_out = repository()?.join("out");
     let cases = cases(quick)?;
-    let dirs: Vec<PathBuf> = cases.iter().map(|c| output_dir(c, out)).collect();
+    let dirs: Vec<PathBuf> = cases
+        .iter()
+        .map(|c| output_dir(c, out, &default_out))
+        .collect();
     for (config, dir) in cases.iter().zip(&dirs) {
         ltvid::pipeline::staging::check_target(
             dir,
@@ -112,7 +129,7 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
         "\n## This project vs the paper (reproduce took {:.1} s)\n\n{table}",
         start.elapsed().as_secs_f64()
     );
-    let base = out.map_or_else(default_out, Path::to_path_buf);
+    let base = out.map_or(default_out, Path::to_path_buf);
     write_replacing(&base.join("results.md"), &table)?;
     println!("wrote {}", base.join("results.md").display());
     Ok(())

@@ -1,0 +1,53 @@
+//! The installed `ltvid` binary: version, help, and the same exit codes and messages as
+//! `cargo xtask` (both call `ltvid_cli::run_with_args`).
+
+use std::process::Command;
+
+fn ltvid() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_ltvid"))
+}
+
+#[test]
+fn version_and_help_name_the_binary() {
+    let version = ltvid().arg("--version").output().unwrap();
+    assert!(version.status.success());
+    let text = String::from_utf8(version.stdout).unwrap();
+    assert_eq!(text.trim(), format!("ltvid {}", env!("CARGO_PKG_VERSION")));
+    let help = ltvid().args(["help", "run"]).output().unwrap();
+    assert!(help.status.success());
+    let text = String::from_utf8(help.stdout).unwrap();
+    assert!(text.contains("Usage: ltvid run"), "{text}");
+    assert!(text.contains("--strict"), "{text}");
+}
+
+#[test]
+fn errors_exit_1_with_the_message_and_usage_errors_exit_2() {
+    let missing = ltvid()
+        .args(["run", "no-such-experiment.toml"])
+        .output()
+        .unwrap();
+    assert_eq!(missing.status.code(), Some(1));
+    let stderr = String::from_utf8(missing.stderr).unwrap();
+    assert!(stderr.starts_with("error: "), "{stderr}");
+    assert!(stderr.contains("no-such-experiment.toml"), "{stderr}");
+    let usage = ltvid().arg("frobnicate").output().unwrap();
+    assert_eq!(usage.status.code(), Some(2));
+    assert!(
+        String::from_utf8(usage.stderr)
+            .unwrap()
+            .contains("Usage: ltvid")
+    );
+}
+
+#[test]
+fn the_library_entry_takes_the_program_name_for_cargo_xtask() {
+    // `cargo xtask` is the same parser under another name.
+    assert_eq!(
+        ltvid_cli::run_with_args("cargo xtask", ["cargo xtask", "--version"]),
+        0
+    );
+    assert_eq!(
+        ltvid_cli::run_with_args("cargo xtask", ["cargo xtask", "run"]),
+        2
+    );
+}
