@@ -76,6 +76,15 @@ fn on_an_lti_record_every_window_holds_the_truth_within_its_band() {
         100.0 * share
     );
     assert!(share >= 0.9, "{share}");
+    // The two methods agree where the system is LTI (the agreement that measured data get).
+    for length in &baseline.lengths {
+        println!("T/{}: agreement {:?}", length.divisor, length.agreement);
+        assert_eq!(length.agreement.len(), 3);
+        let bound = if length.divisor == 4 { 0.002 } else { 0.01 };
+        for (name, d) in &length.agreement {
+            assert!(*d < bound, "T/{} {name}: {d}", length.divisor);
+        }
+    }
 }
 
 #[test]
@@ -102,6 +111,19 @@ fn on_the_pendulum_the_ltv_estimate_beats_every_window_length() {
             ltv_error(name)
         );
     }
+    // Frozen poles: the best window length is 2.4 times farther from the truth (0.41 %
+    // against 0.17 % of sqrt(g/l)).
+    let ltv_poles = run.errors.as_ref().unwrap().poles_median;
+    let best_poles = baseline
+        .lengths
+        .iter()
+        .filter_map(|l| l.poles_median)
+        .fold(f64::INFINITY, f64::min);
+    println!("frozen poles: LTV {ltv_poles:.2e}, best window {best_poles:.2e}");
+    assert!(
+        best_poles >= 2.0 * ltv_poles,
+        "{best_poles} against {ltv_poles}"
+    );
 }
 
 #[test]

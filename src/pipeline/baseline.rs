@@ -42,6 +42,14 @@ pub struct WindowLength {
     /// A simulated battery: the median and max over the points of `impedance.csv` of the
     /// relative error of the frozen response of the window centred nearest each time.
     pub impedance_errors: Option<[f64; 2]>,
+    /// Simulations with `na = 2`: the median distance of the windows' frozen poles to the
+    /// truth's at their centres (middle 80 %), relative to the truth's pole scale
+    /// `sqrt(max |a0| / a2)`, as the LTV estimate's.
+    pub poles_median: Option<f64>,
+    /// Every run: `(name, difference)`, the RMS over the centres in the middle 80 % of the
+    /// window's value minus the LTV estimate's there, relative to the largest `|LTV|`: how
+    /// far the two methods agree on measured data.
+    pub agreement: Vec<(String, f64)>,
 }
 
 /// The frozen-LTI-on-windows baseline of a run.
@@ -146,12 +154,81 @@ fn errors_against(
     errors
 }
 
+/// The windows' frozen poles against the truth's (`na = 2` truths): the median distance
+/// over the centres in the middle 80 %, relative to `sqrt(max |a0| / mean a2)`.
+fn poles_against(fits: &[WindowFit], truth: &ltvid_sim::Truth, ts: f64) -> Option<f64> {
+    let n = truth.y_slow.len();
+    let (lo, hi) = (n / 10, n - n / 10);
+    let a0_max = truth.coefficients[0]
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    let a2_mean = truth.coefficients[2].iter().sum::<f64>() / n as f64;
+    let scale = (a0_max / a2_mean).sqrt();
+    let mut distances = Vec::new();
+    for fit in fits {
+        let i = (fit.t_center_s / ts).round() as usize;
+        if !(lo..hi).contains(&i) {
+            continue;
+        }
+        let ascending: Vec<f64> = (0..)
+            .map_while(|order| {
+                let name = format!("a{order}");
+                fit.coefficients.iter().find(|c| c.0 == name).map(|c| c.1)
+            })
+            .collect();
+        let Ok(roots) = ltvid_analysis::polynomial_roots(&ascending) else {
+            continue;
+        };
+        for root in roots {
+            let d = truth.poles[i]
+                .iter()
+                .map(|q| (root - q).norm())
+                .fold(f64::INFINITY, f64::min);
+            distances.push(d / scale);
+        }
+    }
+    distances.sort_by(f64::total_cmp);
+    distances.get(distances.len() / 2).copied()
+}
+
+/// The windows' agreement with the LTV estimate per coefficient (see
+/// [`WindowLength::agreement`]).
+fn agreement(fits: &[WindowFit], estimate: &LtvEstimate, n: usize, ts: f64) -> Vec<(String, f64)> {
+    let (lo, hi) = ((n / 10) as f64 * ts, (n - n / 10) as f64 * ts);
+    let mut out = Vec::new();
+    for name in estimate.names() {
+        if estimate.coefficient_std(&name, 0.0).is_ok_and(|s| s == 0.0)
+            && !estimate.is_varying(&name).unwrap_or(false)
+        {
+            continue; // the fixed coefficient
+        }
+        let Ok(series) = estimate.sampled_coefficient(&name, 0) else {
+            continue;
+        };
+        let scale = series.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let squares: Vec<f64> = fits
+            .iter()
+            .filter(|f| (lo..hi).contains(&f.t_center_s))
+            .filter_map(|f| {
+                let (_, value, _) = f.coefficients.iter().find(|c| c.0 == name)?;
+                let i = ((f.t_center_s / ts).round() as usize).min(n - 1);
+                Some((value - series[i]).powi(2))
+            })
+            .collect();
+        if !squares.is_empty() && scale > 0.0 {
+            let rms = (squares.iter().sum::<f64>() / squares.len() as f64).sqrt();
+            out.push((name, rms / scale));
+        }
+    }
+    out
+}
+
 /// The baseline of `config` on the detrended record, `None` when `[baseline] windows` is
 /// off. Errors: a divisor of 0 or one that leaves windows shorter than 4 samples.
 pub(crate) fn window_baseline(
     config: &ExperimentConfig,
     (u, y, ts): (&[f64], &[f64], f64),
-    feedback: &Feedback,
+    (feedback, estimate): (&Feedback, &LtvEstimate),
     truth: Option<&ltvid_sim::Truth>,
 ) -> Result<Option<WindowBaseline>, PipelineError> {
     if !config.baseline.windows {
@@ -193,6 +270,10 @@ pub(crate) fn window_baseline(
         let errors = truth
             .map(|t| errors_against(&fits, t, &config.model.varying, ts))
             .unwrap_or_default();
+        let poles_median = truth
+            .filter(|_| config.model.na == 2)
+            .and_then(|t| poles_against(&fits, t, ts));
+        let agreement = agreement(&fits, estimate, n, ts);
         lengths.push(WindowLength {
             divisor,
             length_s: len as f64 * ts,
@@ -200,6 +281,8 @@ pub(crate) fn window_baseline(
             failed,
             errors,
             impedance_errors: None,
+            poles_median,
+            agreement,
         });
     }
     Ok(Some(WindowBaseline { lengths }))
@@ -252,203 +335,4 @@ impl WindowBaseline {
                 Some([relative[relative.len() / 2], relative[relative.len() - 1]]);
         }
     }
-}
-
-/// `baseline.csv`: `method,window,t,quantity,f_hz,value,std` in long format: a window's
-/// coefficient (`f_hz` empty), or the real or imaginary part (`re`, `im`) of the
-/// nonparametric response at a line.
-pub(crate) fn baseline_csv(
-    windows: Option<&WindowBaseline>,
-    nonparametric: Option<&super::nonparametric::NonparametricBaseline>,
-) -> Result<Vec<u8>, PipelineError> {
-    let mut writer = csv::Writer::from_writer(Vec::new());
-    let io = |e: csv::Error| PipelineError::Io(format!("CSV: {e}"));
-    writer
-        .write_record(["method", "window", "t", "quantity", "f_hz", "value", "std"])
-        .map_err(io)?;
-    let number = |v: f64| format!("{v:.12e}");
-    for length in windows.iter().flat_map(|w| &w.lengths) {
-        for fit in &length.fits {
-            for (name, value, std) in &fit.coefficients {
-                writer
-                    .write_record([
-                        "windows".to_string(),
-                        format!("T/{}", length.divisor),
-                        number(fit.t_center_s),
-                        name.clone(),
-                        String::new(),
-                        number(*value),
-                        number(*std),
-                    ])
-                    .map_err(io)?;
-            }
-        }
-    }
-    if let Some(np) = nonparametric {
-        for p in &np.points {
-            for (part, value, std) in [("re", p.value.re, p.std_re), ("im", p.value.im, p.std_im)] {
-                writer
-                    .write_record([
-                        "nonparametric".to_string(),
-                        format!("degree {}", np.degree),
-                        number(p.t_s),
-                        part.to_string(),
-                        number(p.f_hz),
-                        number(value),
-                        number(std),
-                    ])
-                    .map_err(io)?;
-            }
-        }
-    }
-    writer
-        .into_inner()
-        .map_err(|e| PipelineError::Io(format!("CSV: {e}")))
-}
-
-/// summary.json's `baseline`: per window length its count, failures and errors; the
-/// nonparametric response's degree, periods, coverage and errors next to the LTV ones.
-pub(crate) fn to_json(
-    windows: Option<&WindowBaseline>,
-    nonparametric: Option<&super::nonparametric::NonparametricBaseline>,
-) -> serde_json::Value {
-    let rows: Vec<serde_json::Value> = windows
-        .iter()
-        .flat_map(|w| &w.lengths)
-        .map(|l| {
-            let errors: serde_json::Map<String, serde_json::Value> = l
-                .errors
-                .iter()
-                .map(|(name, e)| (name.clone(), serde_json::json!(e)))
-                .collect();
-            serde_json::json!({
-                "window": format!("T/{}", l.divisor),
-                "length_s": l.length_s,
-                "windows_fitted": l.fits.len(),
-                "windows_failed": l.failed.len(),
-                "first_failure": l.failed.first().map(|f| f.1.clone()),
-                "errors": errors,
-                "impedance_error_median": l.impedance_errors.map(|e| e[0]),
-                "impedance_error_max": l.impedance_errors.map(|e| e[1]),
-            })
-        })
-        .collect();
-    let nonparametric = nonparametric.map(|np| {
-        let errors: Vec<serde_json::Value> = np
-            .errors
-            .iter()
-            .map(|e| {
-                serde_json::json!({
-                    "t": e.t_s,
-                    "nonparametric_median": e.nonparametric[0],
-                    "nonparametric_max": e.nonparametric[1],
-                    "ltv_median": e.ltv[0],
-                    "ltv_max": e.ltv[1],
-                })
-            })
-            .collect();
-        serde_json::json!({
-            "degree": np.degree,
-            "periods": np.periods,
-            "points": np.points.len(),
-            "coverage_2sigma": np.coverage,
-            "errors": errors,
-        })
-    });
-    serde_json::json!({ "windows": rows, "nonparametric": nonparametric })
-}
-
-/// report.md's section: per window length the windows fitted and, on a simulation, each
-/// coefficient's error next to the LTV estimate's (`ltv_errors`: `(name, error, varying)`).
-pub(crate) fn report_section(
-    baseline: &WindowBaseline,
-    ltv_errors: Option<&[(String, f64, bool)]>,
-    ltv_impedance: Option<[f64; 2]>,
-) -> String {
-    use std::fmt::Write;
-    let mut s = String::new();
-    let names: Vec<String> = baseline
-        .lengths
-        .iter()
-        .flat_map(|l| l.errors.iter().map(|(n, _)| n.clone()))
-        .fold(Vec::new(), |mut acc, n| {
-            if !acc.contains(&n) {
-                acc.push(n);
-            }
-            acc
-        });
-    let _ = writeln!(
-        s,
-        "\n## Baseline: frozen LTI models on windows (`baseline.csv`, docs/method.md \"Baselines\")\n\nEach window (half overlap) fitted by the same estimator with no varying coefficient; its coefficients taken at the window's centre. Errors as for the LTV estimate: a varying coefficient's RMS over the middle 80 % relative to max |truth|, a constant's relative error.\n"
-    );
-    let impedance = baseline
-        .lengths
-        .iter()
-        .any(|l| l.impedance_errors.is_some());
-    let mut header: String = names.iter().map(|n| format!(" {n} error |")).collect();
-    if impedance {
-        header.push_str(" frozen response error, median / max |");
-    }
-    let columns = names.len() + usize::from(impedance);
-    let _ = writeln!(
-        s,
-        "| model | windows fitted (failed) |{header}\n|---|---|{}",
-        "---|".repeat(columns)
-    );
-    let impedance_cell = |e: Option<[f64; 2]>| match e {
-        Some([median, max]) => format!(" {:.3} % / {:.2} % |", 100.0 * median, 100.0 * max),
-        None => " - |".to_string(),
-    };
-    if let Some(ltv) = ltv_errors {
-        let cells: String = names
-            .iter()
-            .map(|n| match ltv.iter().find(|e| &e.0 == n) {
-                Some((_, e, _)) => format!(" {:.3} % |", 100.0 * e.abs()),
-                None => " - |".to_string(),
-            })
-            .collect();
-        let extra = if impedance {
-            impedance_cell(ltv_impedance)
-        } else {
-            String::new()
-        };
-        let _ = writeln!(s, "| **LTV (this run)** | 1 record |{cells}{extra}");
-    } else if impedance {
-        let blanks = " - |".repeat(names.len());
-        let _ = writeln!(
-            s,
-            "| **LTV (this run)** | 1 record |{blanks}{}",
-            impedance_cell(ltv_impedance)
-        );
-    }
-    for l in &baseline.lengths {
-        let cells: String = names
-            .iter()
-            .map(|n| match l.errors.iter().find(|e| &e.0 == n) {
-                Some((_, e)) => format!(" {:.3} % |", 100.0 * e),
-                None => " - |".to_string(),
-            })
-            .collect();
-        let extra = if impedance {
-            impedance_cell(l.impedance_errors)
-        } else {
-            String::new()
-        };
-        let _ = writeln!(
-            s,
-            "| LTI on T/{} ({:.1} s) | {} ({}) |{cells}{extra}",
-            l.divisor,
-            l.length_s,
-            l.fits.len(),
-            l.failed.len()
-        );
-    }
-    if let Some(first) = baseline.lengths.iter().find_map(|l| l.failed.first()) {
-        let _ = writeln!(
-            s,
-            "\nFirst failed window (centre {:.1} s): {}",
-            first.0, first.1
-        );
-    }
-    s
 }

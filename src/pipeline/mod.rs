@@ -5,6 +5,7 @@
 pub mod analyse;
 pub mod baseline;
 mod baseline_figure;
+mod baseline_outputs;
 pub mod config;
 pub mod data;
 mod data_config;

@@ -83,7 +83,10 @@ pub fn write_outputs(
     if run.baseline.is_some() || run.nonparametric.is_some() {
         staging.write(
             "baseline.csv",
-            &super::baseline::baseline_csv(run.baseline.as_ref(), run.nonparametric.as_ref())?,
+            &super::baseline_outputs::baseline_csv(
+                run.baseline.as_ref(),
+                run.nonparametric.as_ref(),
+            )?,
         )?;
     }
     let figure_start = std::time::Instant::now();
@@ -248,7 +251,7 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
     if run.baseline.is_some() || run.nonparametric.is_some() {
         root.insert(
             "baseline".into(),
-            super::baseline::to_json(run.baseline.as_ref(), run.nonparametric.as_ref()),
+            super::baseline_outputs::to_json(run.baseline.as_ref(), run.nonparametric.as_ref()),
         );
     }
     if let Some(search) = &run.structure_search {

@@ -34,10 +34,14 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
     residual_tests(&mut s, run);
     truth_errors(&mut s, run);
     if let Some(baseline) = &run.baseline {
-        s.push_str(&super::baseline::report_section(
+        s.push_str(&super::baseline_outputs::report_section(
             baseline,
             run.errors.as_ref().map(|e| e.coefficients.as_slice()),
             run.impedance_errors.as_ref().map(|e| [e.median, e.max]),
+            run.errors
+                .as_ref()
+                .map(|e| e.poles_median)
+                .filter(|p| p.is_finite()),
         ));
     }
     if let Some(np) = &run.nonparametric {

@@ -495,7 +495,7 @@ pub fn run_experiment(
     let mut baseline = super::baseline::window_baseline(
         config,
         (&u_used, &y_used, ts),
-        &noise_path.feedback,
+        (&noise_path.feedback, &estimate),
         loaded.truth.as_ref().map(|t| &t.truth),
     )?;
     if let (Some(windows), Some(sign)) = (baseline.as_mut(), config.analysis.impedance) {
