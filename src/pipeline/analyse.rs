@@ -247,31 +247,48 @@ pub(crate) fn validation_record(
     Ok(Some((uv, yv)))
 }
 
-/// LPV Fourier fits of the varying coefficients against the scheduling signal: its slow
-/// part when it is the output and was detrended (the coefficients are functions of the
-/// setpoint, and the small signal on the raw angle would bias the fit: errors in the
-/// regressor).
+/// The scheduling signal of the LPV fits, decimated to at most 4000 points: `(p, step,
+/// definition)` with `p[k]` at sample `k * step`. It is the output's slow part when the
+/// scheduling variable is the output and was detrended (the coefficients are functions of
+/// the setpoint, and the small signal on the raw angle would bias the fit: errors in the
+/// regressor), else the scheduling signal itself; `definition` says which
+/// (`"output_trend"`, `"output"` or `"column <name>"`).
+pub(crate) fn lpv_points(
+    config: &ExperimentConfig,
+    trends: &Option<(Vec<f64>, Vec<f64>)>,
+    scheduling: &[f64],
+) -> (Vec<f64>, usize, String) {
+    let column = config
+        .data
+        .as_ref()
+        .and_then(|d| d.scheduling.as_ref().filter(|s| **s != d.output).cloned());
+    let (signal, definition) = match (trends, &column) {
+        (_, Some(name)) => (scheduling, format!("column {name}")),
+        (Some((_, y_trend)), None) => (y_trend.as_slice(), "output_trend".to_string()),
+        (None, None) => (scheduling, "output".to_string()),
+    };
+    let step = (scheduling.len() / 4000).max(1);
+    (
+        signal.iter().step_by(step).copied().collect(),
+        step,
+        definition,
+    )
+}
+
+/// LPV Fourier (angle) or polynomial fits of the varying coefficients against the
+/// scheduling signal of [`lpv_points`].
 pub(crate) fn lpv_fits(
     config: &ExperimentConfig,
     estimate: &LtvEstimate,
     trends: &Option<(Vec<f64>, Vec<f64>)>,
     scheduling: &[f64],
 ) -> Result<Vec<(String, LpvFit)>, PipelineError> {
-    let own_output = config
-        .data
-        .as_ref()
-        .is_none_or(|d| d.scheduling.as_ref().is_none_or(|s| *s == d.output));
-    let lpv_signal = match (trends, own_output) {
-        (Some((_, y_trend)), true) => y_trend,
-        _ => scheduling,
-    };
-    let step = (scheduling.len() / 4000).max(1);
+    let (p, step, _) = lpv_points(config, trends, scheduling);
     let mut lpv = Vec::new();
     for name in &config.model.varying {
         let series = estimate
             .sampled_coefficient(name, 0)
             .map_err(analysis_err)?;
-        let p: Vec<f64> = lpv_signal.iter().step_by(step).copied().collect();
         let a: Vec<f64> = series.iter().step_by(step).copied().collect();
         let max = config.analysis.lpv_max_harmonics;
         let fit = match config.scheduling_kind() {

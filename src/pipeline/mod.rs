@@ -15,6 +15,7 @@ pub mod impedance;
 mod impedance_figures;
 mod limits;
 mod locate;
+pub mod lpv_model;
 mod manifest;
 pub mod noise;
 pub mod nonparametric;

@@ -80,6 +80,9 @@ pub fn write_outputs(
     if !run.impedance.is_empty() {
         staging.write("impedance.csv", &impedance_csv(run)?)?;
     }
+    if let Some(model) = &run.lpv_model {
+        staging.write("lpv.json", model.to_json().as_bytes())?;
+    }
     if run.baseline.is_some() || run.nonparametric.is_some() {
         staging.write(
             "baseline.csv",

@@ -77,6 +77,9 @@ pub struct RunOutput {
     /// LPV fits (Fourier in an angle, or polynomial) of the varying coefficients against
     /// the scheduling signal.
     pub lpv: Vec<(String, LpvFit)>,
+    /// The LPV model that predicts (`lpv.json`, `super::lpv_model`), with varying
+    /// coefficients.
+    pub lpv_model: Option<super::lpv_model::LpvModel>,
     /// Stage timings in ms.
     pub timings_ms: Vec<(&'static str, f64)>,
     /// The noise model.
@@ -339,13 +342,14 @@ fn check_simulated_memory(config: &ExperimentConfig) -> Result<(), PipelineError
 }
 
 /// The slow trends of the input and output (small-signal mode).
-type Trends = Option<(Vec<f64>, Vec<f64>)>;
+pub(crate) type Trends = Option<(Vec<f64>, Vec<f64>)>;
 
 /// What the analysis stage gives besides the estimate.
 struct Results {
     analysed: super::analyse::Analysed,
     errors: Option<TruthErrors>,
     lpv: Vec<(String, LpvFit)>,
+    lpv_model: Option<super::lpv_model::LpvModel>,
     frozen: super::impedance::FrozenResponses,
     residual_tests: Option<ltvid_analysis::ResidualTests>,
 }
@@ -379,6 +383,9 @@ fn analyse_stage(
         .map(|truth| truth_errors(estimate, truth, &analysed, ts));
     let lpv = lpv_fits(config, estimate, trends, &loaded.scheduling)
         .map_err(|e| with_cause(e, warnings))?;
+    let lpv_model =
+        super::lpv_model::lpv_model(config, estimate, &lpv, (trends, &loaded.scheduling, ts))
+            .map_err(|e| with_cause(e, warnings))?;
     let frozen = frozen_responses(config, estimate, y_used, loaded.battery.as_ref())
         .map_err(|e| with_cause(e, warnings))?;
     let residual_tests = ltvid_analysis::residual_tests(estimate, u_used).ok();
@@ -395,6 +402,7 @@ fn analyse_stage(
         analysed,
         errors,
         lpv,
+        lpv_model,
         frozen,
         residual_tests,
     })
@@ -477,6 +485,7 @@ pub fn run_experiment(
         analysed,
         errors,
         lpv,
+        lpv_model,
         frozen,
         residual_tests,
     } = analyse_stage(
@@ -536,6 +545,7 @@ pub fn run_experiment(
         simulated: analysed.simulated,
         errors,
         lpv,
+        lpv_model,
         timings_ms: timings,
         noise_path,
         inputs: config.inputs(),

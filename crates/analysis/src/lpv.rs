@@ -71,6 +71,48 @@ impl LpvFit {
             .sum()
     }
 
+    /// The basis functions at `p` (the row of the design matrix): `g(p) = features . c`.
+    pub fn features(&self, p: f64) -> Vec<f64> {
+        features(self.kind, self.order, p)
+    }
+
+    /// The least-squares map from the fitted points to the weights, `(F'F)^-1 F'` (`k`
+    /// rows of `p.len()` weights) for the scheduling values `p` the fit was made on:
+    /// `coefficients = projection a`, so the weights' covariance follows from that of the
+    /// points (`ltvid_estimator::LtvEstimate::projected_covariance`).
+    pub fn projection(&self, p: &[f64]) -> Result<Vec<Vec<f64>>> {
+        let rows: Vec<Vec<f64>> = p.iter().map(|v| self.features(*v)).collect();
+        let k = self.coefficients.len();
+        let gram = Mat::from_fn(k, k, |i, j| rows.iter().map(|r| r[i] * r[j]).sum::<f64>());
+        let inverse = gram
+            .llt(faer::Side::Lower)
+            .map_err(|_| AnalysisError::LpvSingular)?
+            .solve(Mat::<f64>::identity(k, k));
+        Ok((0..k)
+            .map(|i| {
+                rows.iter()
+                    .map(|r| (0..k).map(|j| inverse[(i, j)] * r[j]).sum::<f64>())
+                    .collect()
+            })
+            .collect())
+    }
+
+    /// The std of `g(p)` for a covariance `covariance` of the weights: `sqrt(f' C f)`.
+    pub fn std_at(&self, p: f64, covariance: &[Vec<f64>]) -> f64 {
+        let f = self.features(p);
+        f.iter()
+            .enumerate()
+            .map(|(i, a)| {
+                f.iter()
+                    .enumerate()
+                    .map(|(j, b)| a * covariance[i][j] * b)
+                    .sum::<f64>()
+            })
+            .sum::<f64>()
+            .max(0.0)
+            .sqrt()
+    }
+
     /// Fourier: `(cos coefficient, sin coefficient)` of harmonic `h` (0 when absent).
     pub fn harmonic(&self, h: usize) -> (f64, f64) {
         if self.kind != LpvKind::Fourier || h == 0 || h > self.order {
@@ -203,6 +245,29 @@ mod tests {
         assert!((fit.harmonic(2).1 + 2.0).abs() < 1e-2);
         assert!(fit.residual_rms < 0.01);
         assert!((fit.eval(0.3) - (3.0 + 98.1 * 0.3f64.cos() - 2.0 * 0.6f64.sin())).abs() < 0.02);
+    }
+
+    #[test]
+    fn the_projection_reproduces_the_weights_of_the_fit() {
+        let p: Vec<f64> = (0..300).map(|i| -3.0 + 6.0 * i as f64 / 300.0).collect();
+        let a: Vec<f64> = p
+            .iter()
+            .map(|x| 2.0 + 5.0 * x.cos() + 0.3 * x.sin())
+            .collect();
+        let fit = fit_fourier(&p, &a, 3).unwrap();
+        let projection = fit.projection(&p).unwrap();
+        for (row, c) in projection.iter().zip(&fit.coefficients) {
+            let weight: f64 = row.iter().zip(&a).map(|(w, v)| w * v).sum();
+            assert!((weight - c).abs() < 1e-9, "{weight} against {c}");
+        }
+        // The std of g(p) for a diagonal covariance of the weights.
+        let k = fit.coefficients.len();
+        let diagonal: Vec<Vec<f64>> = (0..k)
+            .map(|i| (0..k).map(|j| if i == j { 4.0 } else { 0.0 }).collect())
+            .collect();
+        let f = fit.features(0.7);
+        let expected = (4.0 * f.iter().map(|v| v * v).sum::<f64>()).sqrt();
+        assert!((fit.std_at(0.7, &diagonal) - expected).abs() < 1e-12);
     }
 
     #[test]

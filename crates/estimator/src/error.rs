@@ -14,6 +14,16 @@ pub enum EstimatorError {
         /// Samples in `y`.
         y: usize,
     },
+    /// Two lists that must be as long as each other are not.
+    #[error("{what}: lengths differ ({left} vs {right})")]
+    LengthsDiffer {
+        /// Which two.
+        what: &'static str,
+        /// The first's length.
+        left: usize,
+        /// The second's.
+        right: usize,
+    },
     /// A sample is NaN or infinite.
     #[error("{signal} holds a non-finite value ({value}) at sample {index}")]
     NonFinite {

@@ -269,6 +269,46 @@ impl LtvEstimate {
         })
     }
 
+    /// The posterior covariance of `k` linear functionals of one coefficient's trajectory,
+    /// `q_r = sum_i projection[r][i] * coefficient(times[i])` (for example the weights of a
+    /// least-squares fit of the trajectory, an LPV fit's basis weights): `M Cov M'` with
+    /// `M = projection V`, `V` the sensitivity rows at `times`, so the correlation of the
+    /// posterior in time is kept (not independent points). All zero for the fixed
+    /// coefficient. Errors: an unknown name, a projection row of another length than
+    /// `times`.
+    pub fn projected_covariance(
+        &self,
+        name: &str,
+        times: &[f64],
+        projection: &[Vec<f64>],
+    ) -> Result<Vec<Vec<f64>>> {
+        let c = self.parse(name)?;
+        let k = projection.len();
+        if let Some(bad) = projection.iter().find(|r| r.len() != times.len()) {
+            return Err(EstimatorError::LengthsDiffer {
+                what: "projection row and times",
+                left: bad.len(),
+                right: times.len(),
+            });
+        }
+        let p = self.unknowns.len();
+        let mut m = vec![vec![0.0; p]; k];
+        for (i, t) in times.iter().enumerate() {
+            let Some(v) = self.row(c, *t) else {
+                return Ok(vec![vec![0.0; k]; k]);
+            };
+            for (row, weights) in m.iter_mut().zip(projection) {
+                let w = weights[i];
+                if w != 0.0 {
+                    row.iter_mut().zip(&v).for_each(|(a, b)| *a += w * b);
+                }
+            }
+        }
+        Ok((0..k)
+            .map(|r| (0..k).map(|s| self.bilinear(&m[r], &m[s])).collect())
+            .collect())
+    }
+
     /// Posterior covariance at time `t` of all coefficients, in the order of
     /// [`LtvEstimate::names`] (rows and columns of the fixed coefficient are zero).
     pub fn coefficient_covariance(&self, t: f64) -> Vec<Vec<f64>> {

@@ -210,3 +210,54 @@ fn with_input_dynamics_the_default_normalisation_is_a_monic_output() {
         );
     }
 }
+
+#[test]
+fn projected_covariance_agrees_with_the_pointwise_std() {
+    // a1 y' + a0(t) y = u with a0 varying: the covariance of linear functionals of the
+    // trajectory against the pointwise posterior std (a naive oracle).
+    let a0 = slow(2.0, 0.5, 0.5);
+    let data = record(vec![Box::new(a0), constant(0.5)], vec![constant(1.0)]);
+    let estimate = fit((1, 0), "b0", &["a0"], &data);
+    let times = [40.0, 200.0, 360.0];
+    let identity: Vec<Vec<f64>> = (0..3)
+        .map(|i| (0..3).map(|j| if i == j { 1.0 } else { 0.0 }).collect())
+        .collect();
+    let cov = estimate
+        .projected_covariance("a0", &times, &identity)
+        .unwrap();
+    for (i, t) in times.iter().enumerate() {
+        let std = estimate.coefficient_std("a0", *t).unwrap();
+        assert!((cov[i][i] - std * std).abs() <= 1e-12 * std * std, "{i}");
+        for j in 0..3 {
+            let scale = (cov[i][i] * cov[j][j]).sqrt();
+            assert!(
+                (cov[i][j] - cov[j][i]).abs() <= 1e-6 * scale,
+                "{i} {j}: {} {} {scale}",
+                cov[i][j],
+                cov[j][i]
+            );
+        }
+    }
+    // Linear: the variance of 2 a0(t1) - a0(t2) from the same covariance.
+    let combined = estimate
+        .projected_covariance("a0", &times, &[vec![2.0, -1.0, 0.0]])
+        .unwrap()[0][0];
+    // (the posterior covariance of a noiseless fit is symmetric to about 1e-7 only)
+    let expected = 4.0 * cov[0][0] + cov[1][1] - 2.0 * (cov[0][1] + cov[1][0]);
+    assert!(
+        (combined - expected).abs() <= 1e-6 * expected.abs(),
+        "{combined} {expected}"
+    );
+    // The fixed coefficient has none; a row of the wrong length is an error.
+    assert_eq!(
+        estimate
+            .projected_covariance("b0", &times, &identity)
+            .unwrap(),
+        vec![vec![0.0; 3]; 3]
+    );
+    assert!(
+        estimate
+            .projected_covariance("a0", &times, &[vec![1.0]])
+            .is_err()
+    );
+}
