@@ -159,11 +159,7 @@ fn errors_against(
 fn poles_against(fits: &[WindowFit], truth: &ltvid_sim::Truth, ts: f64) -> Option<f64> {
     let n = truth.y_slow.len();
     let (lo, hi) = (n / 10, n - n / 10);
-    let a0_max = truth.coefficients[0]
-        .iter()
-        .fold(0.0f64, |m, v| m.max(v.abs()));
-    let a2_mean = truth.coefficients[2].iter().sum::<f64>() / n as f64;
-    let scale = (a0_max / a2_mean).sqrt();
+    let scale = super::truth::pole_scale(truth);
     let mut distances = Vec::new();
     for fit in fits {
         let i = (fit.t_center_s / ts).round() as usize;
@@ -180,11 +176,7 @@ fn poles_against(fits: &[WindowFit], truth: &ltvid_sim::Truth, ts: f64) -> Optio
             continue;
         };
         for root in roots {
-            let d = truth.poles[i]
-                .iter()
-                .map(|q| (root - q).norm())
-                .fold(f64::INFINITY, f64::min);
-            distances.push(d / scale);
+            distances.push(super::truth::pole_distance(root, truth, i) / scale);
         }
     }
     distances.sort_by(f64::total_cmp);

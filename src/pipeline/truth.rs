@@ -39,6 +39,25 @@ pub struct TruthErrors {
     pub coverage: Vec<(String, f64)>,
 }
 
+/// `sqrt(max |a0| / mean a2)` of a second-order truth (the pendulum's `sqrt(g / l)`): the
+/// scale the frozen poles' errors are relative to.
+pub(crate) fn pole_scale(truth: &Truth) -> f64 {
+    let n = truth.y_slow.len();
+    let a0_max = truth.coefficients[0]
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    let a2_mean = truth.coefficients[2].iter().sum::<f64>() / n as f64;
+    (a0_max / a2_mean).sqrt()
+}
+
+/// The distance of the pole `p` to the nearest true frozen pole at sample `i`.
+pub(crate) fn pole_distance(p: Complex64, truth: &Truth, i: usize) -> f64 {
+    truth.poles[i]
+        .iter()
+        .map(|q| (p - q).norm())
+        .fold(f64::INFINITY, f64::min)
+}
+
 pub(crate) fn truth_errors(
     estimate: &LtvEstimate,
     truth: &SimulatedTruth,
@@ -91,23 +110,14 @@ pub(crate) fn truth_errors(
             coefficients.push((name, (value - mean) / mean, false));
         }
     }
-    let a0_max = truth.coefficients[0]
-        .iter()
-        .fold(0.0f64, |m, v| m.max(v.abs()));
-    let a2_mean = truth.coefficients[2].iter().sum::<f64>() / n as f64;
-    let pole_scale = (a0_max / a2_mean).sqrt();
+    let pole_scale = pole_scale(truth);
     let mut distances = Vec::new();
     for (g, i) in grid.iter().enumerate() {
         if *i < lo || *i >= hi {
             continue;
         }
         for branch in &poles.branches {
-            let p: Complex64 = branch[g];
-            let d = truth.poles[*i]
-                .iter()
-                .map(|q| (p - q).norm())
-                .fold(f64::INFINITY, f64::min);
-            distances.push(d / pole_scale);
+            distances.push(pole_distance(branch[g], truth, *i) / pole_scale);
         }
     }
     distances.sort_by(f64::total_cmp);
