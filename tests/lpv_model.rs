@@ -60,3 +60,55 @@ fn a_file_of_another_format_is_refused_by_name() {
     let err = LpvModel::read(&path).unwrap_err().to_string();
     assert!(err.contains("lpv.json"), "{err}");
 }
+
+/// The shipped pendulum with the setpoint `0.3 + amplitude sin(2 pi t / 300)`, another
+/// multisine realisation (seed 2) and the detrending's terms by BIC (the shipped 4 are
+/// the ramp's: on the sine they leave the trend 0.02 rad from the slow trajectory, and the
+/// predicted a0 1.4 % off), as experiment text.
+fn pendulum_on_a_sine(amplitude: f64) -> String {
+    let text = std::fs::read_to_string(common::root().join("configs/pendulum.toml")).unwrap();
+    let start = text.find("[simulate.setpoint]").unwrap();
+    let end = start + text[start..].find("[simulate.multisine]").unwrap();
+    let setpoint = format!(
+        "[simulate.setpoint]\nkind = \"sine\"\nmean_rad = 0.3\namplitude_rad = {amplitude}\nperiod_s = 300.0\n\n"
+    );
+    let edited = format!("{}{setpoint}{}", &text[..start], &text[end..])
+        .replace("terms = 4\n", "terms = \"auto\"\n");
+    let seed = edited.rfind("seed = 1").unwrap();
+    format!("{}seed = 2{}", &edited[..seed], &edited[seed + 8..])
+}
+
+#[test]
+fn the_pendulum_model_predicts_a0_along_another_setpoint_and_refuses_outside_its_range() {
+    let (config, _) = common::shipped("pendulum.toml");
+    let run = ltvid::pipeline::run_experiment(&config, &mut |_| {}).unwrap();
+    let model = run.lpv_model.as_ref().unwrap();
+    let other = common::parse(&pendulum_on_a_sine(1.2)).unwrap();
+    let prediction = ltvid::pipeline::predict::predict(model, &other, false).unwrap();
+    assert_eq!(prediction.extrapolated, 0.0);
+    let a0 = prediction.errors.iter().find(|e| e.0 == "a0").unwrap().1;
+    let a2 = prediction.errors.iter().find(|e| e.0 == "a2").unwrap().1;
+    println!(
+        "predicted along the sine: a0 RMS {:.3} % of max |truth|, a2 {a2:.2e}",
+        100.0 * a0
+    );
+    // The goal: 0.6 % of m g (measured 0.36 %; g itself is 0.28 % from m g cos
+    // along the true slow trajectory, the rest is the new record's trend).
+    assert!(a0 < 0.006, "{a0}");
+    assert!(a2.abs() < 1e-4, "{a2}");
+    // Directly identified on that record, for comparison.
+    let direct = ltvid::pipeline::run_experiment(&other, &mut |_| {}).unwrap();
+    let direct_a0 = direct.errors.as_ref().unwrap().coefficients[0].1;
+    println!(
+        "identified directly on it: a0 RMS {:.3} %",
+        100.0 * direct_a0
+    );
+    // A wider sine leaves the ramp's range [-2.29, 3.97]: refused, naming it.
+    let wide = common::parse(&pendulum_on_a_sine(2.8)).unwrap();
+    let err = ltvid::pipeline::predict::predict(model, &wide, false)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("outside the range"), "{err}");
+    let allowed = ltvid::pipeline::predict::predict(model, &wide, true).unwrap();
+    assert!(allowed.extrapolated > 0.0);
+}

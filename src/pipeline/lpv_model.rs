@@ -138,7 +138,7 @@ impl LpvModel {
         let inside = p >= lo - margin && p <= hi + margin;
         if !(allow_extrapolation || inside) {
             return Err(PipelineError::Config(format!(
-                "the scheduling variable {p} is outside the range [{lo}, {hi}] the LPV model of {} was identified on (set allow_extrapolation to predict there anyway)",
+                "the scheduling variable {p} is outside the range [{lo}, {hi}] the LPV model of {} was identified on (`predict --allow-extrapolation` predicts there anyway, marked)",
                 self.experiment
             )));
         }

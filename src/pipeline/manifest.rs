@@ -22,6 +22,8 @@ pub enum OutputKind {
     Simulate,
     /// `multisine`: a designed multisine.
     Multisine,
+    /// `predict`: an LPV model's coefficients along another record.
+    Predict,
 }
 
 impl OutputKind {
@@ -30,6 +32,7 @@ impl OutputKind {
             Self::Run => "run",
             Self::Simulate => "simulate",
             Self::Multisine => "multisine",
+            Self::Predict => "predict",
         }
     }
 }

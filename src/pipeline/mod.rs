@@ -21,6 +21,7 @@ pub mod noise;
 pub mod nonparametric;
 pub mod outputs;
 pub mod period;
+pub mod predict;
 pub mod report;
 mod residual_figure;
 pub mod run;

@@ -153,21 +153,21 @@ pub(crate) fn estimator(
 }
 
 /// The record of a run, simulated or read.
-struct Loaded {
-    ts: f64,
-    t: Vec<f64>,
-    time_origin_s: f64,
-    u: Vec<f64>,
-    y: Vec<f64>,
-    scheduling: Vec<f64>,
-    truth: Option<SimulatedTruth>,
-    reference: Option<Vec<f64>>,
+pub(crate) struct Loaded {
+    pub(crate) ts: f64,
+    pub(crate) t: Vec<f64>,
+    pub(crate) time_origin_s: f64,
+    pub(crate) u: Vec<f64>,
+    pub(crate) y: Vec<f64>,
+    pub(crate) scheduling: Vec<f64>,
+    pub(crate) truth: Option<SimulatedTruth>,
+    pub(crate) reference: Option<Vec<f64>>,
     /// A simulated battery: its frozen impedance is the truth.
-    battery: Option<ltvid_sim::BatteryRecord>,
+    pub(crate) battery: Option<ltvid_sim::BatteryRecord>,
 }
 
 /// Simulate `[simulate]` or read `[data]`.
-fn load(config: &ExperimentConfig) -> Result<Loaded, PipelineError> {
+pub(crate) fn load(config: &ExperimentConfig) -> Result<Loaded, PipelineError> {
     if let Some(experiment) = &config.simulate {
         let simulated = experiment
             .simulate()

@@ -15,6 +15,7 @@
 //! ```
 
 mod multisine;
+mod predict;
 mod reproduce;
 mod run;
 mod simulate;
@@ -82,6 +83,21 @@ enum Command {
     /// Print the crest factors of random, Schroeder and optimised phases for the paper's
     /// multisines.
     CrestFactors,
+    /// Apply a run's LPV model (its lpv.json) along another experiment's slow trajectory;
+    /// write prediction.csv and prediction.json.
+    Predict {
+        /// The lpv.json of an earlier run.
+        model: PathBuf,
+        /// The experiment file whose record gives the trajectory.
+        file: PathBuf,
+        /// Output directory (default: beside the file's `[output] dir`, `<dir>-predicted`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Predict where the scheduling variable leaves the identified range (marked in
+        /// prediction.json) instead of refusing.
+        #[arg(long)]
+        allow_extrapolation: bool,
+    },
 }
 
 /// Parse `args` (the first is the program's name) as the command line of `program` (`"ltvid"`
@@ -119,6 +135,17 @@ where
         Command::Simulate { file, out } => done(simulate::run(&file, out.as_deref())),
         Command::Multisine { spec, out, periods } => done(multisine::run(&spec, &out, periods)),
         Command::CrestFactors => done(multisine::crest_factors()),
+        Command::Predict {
+            model,
+            file,
+            out,
+            allow_extrapolation,
+        } => done(predict::run(
+            &model,
+            &file,
+            out.as_deref(),
+            allow_extrapolation,
+        )),
     };
     match result {
         Ok(code) => code,

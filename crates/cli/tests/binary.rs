@@ -51,3 +51,14 @@ fn the_library_entry_takes_the_program_name_for_cargo_xtask() {
         2
     );
 }
+
+#[test]
+fn predict_names_a_missing_model_file() {
+    let out = ltvid()
+        .args(["predict", "no-such-lpv.json", "no-such-experiment.toml"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert!(stderr.contains("no-such-lpv.json"), "{stderr}");
+}
