@@ -112,46 +112,28 @@ fn fit_window(
     })
 }
 
-/// The windows' errors against the truth's coefficient series `truth[order]` (sampled on
-/// the record), for `a0` up to `a2` as `truth.rs` measures the LTV estimate.
+/// The windows' errors against the truth, their values at their centres
+/// ([`super::truth::errors_at`]).
 fn errors_against(
     fits: &[WindowFit],
     truth: &ltvid_sim::Truth,
     varying: &[String],
     ts: f64,
 ) -> Vec<(String, f64)> {
-    let n = truth.y_slow.len();
-    let (lo, hi) = (n / 10, n - n / 10);
-    let mut errors = Vec::new();
-    for (order, series) in truth.coefficients.iter().enumerate().take(3) {
-        let name = format!("a{order}");
-        let mut squares = Vec::new();
-        let scale = if varying.contains(&name) {
-            series.iter().fold(0.0f64, |m, v| m.max(v.abs()))
-        } else {
-            (series[lo..hi].iter().sum::<f64>() / (hi - lo) as f64).abs()
-        };
-        for fit in fits {
-            let i = (fit.t_center_s / ts).round() as usize;
-            if !(lo..hi).contains(&i) {
-                continue;
-            }
-            let Some((_, value, _)) = fit.coefficients.iter().find(|c| c.0 == name) else {
-                continue;
-            };
-            let reference = if varying.contains(&name) {
-                series[i]
-            } else {
-                series[lo..hi].iter().sum::<f64>() / (hi - lo) as f64
-            };
-            squares.push((value - reference).powi(2));
-        }
-        if !squares.is_empty() {
-            let rms = (squares.iter().sum::<f64>() / squares.len() as f64).sqrt();
-            errors.push((name, rms / scale));
-        }
-    }
-    errors
+    let points: Vec<(String, Vec<(usize, f64)>)> = (0..3)
+        .map(|order| {
+            let name = format!("a{order}");
+            let values = fits
+                .iter()
+                .filter_map(|f| {
+                    let (_, value, _) = f.coefficients.iter().find(|c| c.0 == name)?;
+                    Some(((f.t_center_s / ts).round() as usize, *value))
+                })
+                .collect();
+            (name, values)
+        })
+        .collect();
+    super::truth::errors_at(&points, truth, &|name| varying.iter().any(|v| v == name))
 }
 
 /// The windows' frozen poles against the truth's (`na = 2` truths): the median distance

@@ -483,22 +483,22 @@ impl ExperimentConfig {
     /// Where `predict` writes without `--out`: the output directory's sibling
     /// `<dir>-predicted`, so a prediction never replaces a run's results.
     pub fn prediction_dir(&self) -> PathBuf {
-        let dir = self.output_dir();
-        let name = dir
-            .file_name()
-            .map(|n| n.to_string_lossy().to_string())
-            .unwrap_or_else(|| self.name.clone());
-        dir.with_file_name(format!("{name}-predicted"))
+        self.sibling_dir("predicted")
     }
 
     /// Where `simulate` writes without `--out`: the output directory's sibling
     /// `<dir>-simulated`, so a simulation never replaces a run's results.
     pub fn simulation_dir(&self) -> PathBuf {
+        self.sibling_dir("simulated")
+    }
+
+    /// The output directory's sibling `<dir>-<suffix>`.
+    fn sibling_dir(&self, suffix: &str) -> PathBuf {
         let dir = self.output_dir();
         let name = dir
             .file_name()
             .map(|n| n.to_string_lossy().to_string())
             .unwrap_or_else(|| self.name.clone());
-        dir.with_file_name(format!("{name}-simulated"))
+        dir.with_file_name(format!("{name}-{suffix}"))
     }
 }

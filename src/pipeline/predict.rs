@@ -25,7 +25,7 @@ pub struct Prediction {
     pub extrapolated: f64,
     /// Simulations: `(name, error)` against the truth for `a0`..`a2`: a varying
     /// coefficient's RMS over the middle 80 % relative to `max |truth|`, a constant's
-    /// relative error.
+    /// relative error (unsigned).
     pub errors: Vec<(String, f64)>,
 }
 
@@ -107,45 +107,26 @@ pub fn predict(
     })
 }
 
-/// The predicted coefficients' errors against the truth (see [`Prediction::errors`]).
+/// The predicted coefficients' errors against the truth on the grid
+/// ([`super::truth::errors_at`]).
 fn errors_against(
     coefficients: &[(String, Vec<f64>, Vec<f64>)],
     grid: &[usize],
     truth: &ltvid_sim::Truth,
     model: &LpvModel,
 ) -> Vec<(String, f64)> {
-    let n = truth.y_slow.len();
-    let (lo, hi) = (n / 10, n - n / 10);
-    let mut errors = Vec::new();
-    for (order, series) in truth.coefficients.iter().enumerate().take(3) {
-        let name = format!("a{order}");
-        let Some((_, values, _)) = coefficients.iter().find(|c| c.0 == name) else {
-            continue;
-        };
-        let varying = model.varying.iter().any(|v| v.name == name);
-        let middle: Vec<(usize, usize)> = grid
-            .iter()
-            .enumerate()
-            .filter(|(_, i)| (lo..hi).contains(*i))
-            .map(|(g, i)| (g, *i))
-            .collect();
-        if middle.is_empty() {
-            continue;
-        }
-        let error = if varying {
-            let scale = series.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let se: f64 = middle
-                .iter()
-                .map(|(g, i)| (values[*g] - series[*i]).powi(2))
-                .sum();
-            (se / middle.len() as f64).sqrt() / scale
-        } else {
-            let mean = series[lo..hi].iter().sum::<f64>() / (hi - lo) as f64;
-            (values[0] - mean) / mean
-        };
-        errors.push((name, error));
-    }
-    errors
+    let points: Vec<(String, Vec<(usize, f64)>)> = coefficients
+        .iter()
+        .map(|(name, values, _)| {
+            (
+                name.clone(),
+                grid.iter().copied().zip(values.iter().copied()).collect(),
+            )
+        })
+        .collect();
+    super::truth::errors_at(&points, truth, &|name| {
+        model.varying.iter().any(|v| v.name == name)
+    })
 }
 
 /// `prediction.csv`: `t`, `p`, every coefficient, then `<name>_std`.

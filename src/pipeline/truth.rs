@@ -58,6 +58,44 @@ pub(crate) fn pole_distance(p: Complex64, truth: &Truth, i: usize) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// Errors of values of `a0`..`a2` at sample indices against the truth, as the LTV
+/// estimate's are measured: for each `(name, points)` with `points` `(sample, value)`, the
+/// RMS over the points in the middle 80 % of `value - truth`, relative to `max |truth|`
+/// when `varying(name)`, else of `value - mean truth` relative to the mean (the windows'
+/// values at their centres, a prediction on its grid).
+pub(crate) fn errors_at(
+    points: &[(String, Vec<(usize, f64)>)],
+    truth: &Truth,
+    varying: &dyn Fn(&str) -> bool,
+) -> Vec<(String, f64)> {
+    let n = truth.y_slow.len();
+    let (lo, hi) = (n / 10, n - n / 10);
+    let mut errors = Vec::new();
+    for (order, series) in truth.coefficients.iter().enumerate().take(3) {
+        let name = format!("a{order}");
+        let Some((_, values)) = points.iter().find(|p| p.0 == name) else {
+            continue;
+        };
+        let mean = series[lo..hi].iter().sum::<f64>() / (hi - lo) as f64;
+        let is_varying = varying(&name);
+        let scale = if is_varying {
+            series.iter().fold(0.0f64, |m, v| m.max(v.abs()))
+        } else {
+            mean.abs()
+        };
+        let squares: Vec<f64> = values
+            .iter()
+            .filter(|(i, _)| (lo..hi).contains(i))
+            .map(|(i, v)| (v - if is_varying { series[*i] } else { mean }).powi(2))
+            .collect();
+        if !squares.is_empty() {
+            let rms = (squares.iter().sum::<f64>() / squares.len() as f64).sqrt();
+            errors.push((name, rms / scale));
+        }
+    }
+    errors
+}
+
 pub(crate) fn truth_errors(
     estimate: &LtvEstimate,
     truth: &SimulatedTruth,
