@@ -15,6 +15,7 @@ use rayon::prelude::*;
 
 use super::PipelineError;
 use super::config::ExperimentConfig;
+use super::nonparametric::NonparametricBaseline;
 use super::run::estimator;
 
 /// One window's frozen LTI fit.
@@ -199,7 +200,7 @@ fn agreement(fits: &[WindowFit], estimate: &LtvEstimate, n: usize, ts: f64) -> V
 
 /// The baseline of `config` on the detrended record, `None` when `[baseline] windows` is
 /// off. Errors: a divisor of 0 or one that leaves windows shorter than 4 samples.
-pub(crate) fn window_baseline(
+fn window_baseline(
     config: &ExperimentConfig,
     (u, y, ts): (&[f64], &[f64], f64),
     (feedback, estimate): (&Feedback, &LtvEstimate),
@@ -262,6 +263,32 @@ pub(crate) fn window_baseline(
     Ok(Some(WindowBaseline { lengths }))
 }
 
+/// What a simulation knows: the loop's truth, a battery's record, and the battery's
+/// frozen-impedance truth at the points of `impedance.csv` `(t, f, value)`.
+pub(crate) type Truths<'a> = (
+    Option<&'a ltvid_sim::Truth>,
+    Option<&'a ltvid_sim::BatteryRecord>,
+    &'a [(f64, f64, num_complex::Complex64)],
+);
+
+/// The baselines of a run (`[baseline]`): the windows, measured against a battery's
+/// frozen-impedance truth `impedance_truth` (the points of `impedance.csv`) when there is
+/// one, and the nonparametric response.
+pub(crate) fn baselines(
+    config: &ExperimentConfig,
+    record: (&[f64], &[f64], f64),
+    (feedback, estimate): (&Feedback, &LtvEstimate),
+    (truth, battery, impedance_truth): Truths<'_>,
+) -> Result<(Option<WindowBaseline>, Option<NonparametricBaseline>), PipelineError> {
+    let mut windows = window_baseline(config, record, (feedback, estimate), truth)?;
+    if let (Some(windows), Some(sign)) = (windows.as_mut(), config.analysis.impedance) {
+        windows.measure_impedance(impedance_truth, sign.sign());
+    }
+    let nonparametric =
+        super::nonparametric::nonparametric_baseline(config, record, estimate, battery)?;
+    Ok((windows, nonparametric))
+}
+
 /// `sign B(jw) / A(jw)` of one window's constant coefficients.
 fn window_response(fit: &WindowFit, f_hz: f64, sign: f64) -> num_complex::Complex64 {
     let s = num_complex::Complex64::new(0.0, 2.0 * std::f64::consts::PI * f_hz);
@@ -281,11 +308,7 @@ impl WindowBaseline {
     /// Measure each window length's frozen response against a battery's truth `(t, f,
     /// value)` in the sign `sign` (the points of `impedance.csv`): at each time, the window
     /// whose centre is nearest.
-    pub(crate) fn measure_impedance(
-        &mut self,
-        truth: &[(f64, f64, num_complex::Complex64)],
-        sign: f64,
-    ) {
+    fn measure_impedance(&mut self, truth: &[(f64, f64, num_complex::Complex64)], sign: f64) {
         if truth.is_empty() {
             return;
         }

@@ -501,20 +501,15 @@ pub fn run_experiment(
     if baselines {
         stage("baseline");
     }
-    let mut baseline = super::baseline::window_baseline(
+    let (baseline, nonparametric) = super::baseline::baselines(
         config,
         (&u_used, &y_used, ts),
         (&noise_path.feedback, &estimate),
-        loaded.truth.as_ref().map(|t| &t.truth),
-    )?;
-    if let (Some(windows), Some(sign)) = (baseline.as_mut(), config.analysis.impedance) {
-        windows.measure_impedance(&frozen.truth, sign.sign());
-    }
-    let nonparametric = super::nonparametric::nonparametric_baseline(
-        config,
-        (&u_used, &y_used, ts),
-        &estimate,
-        loaded.battery.as_ref(),
+        (
+            loaded.truth.as_ref().map(|t| &t.truth),
+            loaded.battery.as_ref(),
+            &frozen.truth,
+        ),
     )?;
     if baselines {
         lap("baseline");
