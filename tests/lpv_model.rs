@@ -83,7 +83,7 @@ fn the_pendulum_model_predicts_a0_along_another_setpoint_and_refuses_outside_its
     let (config, _) = common::shipped("pendulum.toml");
     let run = ltvid::pipeline::run_experiment(&config, &mut |_| {}).unwrap();
     let model = run.lpv_model.as_ref().unwrap();
-    let other = common::parse(&pendulum_on_a_sine(1.2)).unwrap();
+    let (other, _) = common::shipped("pendulum_sine.toml");
     let prediction = ltvid::pipeline::predict::predict(model, &other, false).unwrap();
     assert_eq!(prediction.extrapolated, 0.0);
     let a0 = prediction.errors.iter().find(|e| e.0 == "a0").unwrap().1;
@@ -96,12 +96,37 @@ fn the_pendulum_model_predicts_a0_along_another_setpoint_and_refuses_outside_its
     // along the true slow trajectory, the rest is the new record's trend).
     assert!(a0 < 0.006, "{a0}");
     assert!(a2.abs() < 1e-4, "{a2}");
-    // Directly identified on that record, for comparison.
-    let direct = ltvid::pipeline::run_experiment(&other, &mut |_| {}).unwrap();
-    let direct_a0 = direct.errors.as_ref().unwrap().coefficients[0].1;
+    // The predicted model's output against the one identified directly on that record
+    // (the same structure, estimated there): the goal is a fit ratio >= 0.9.
+    let output = prediction.output.as_ref().unwrap();
+    let direct_a0 = output.direct_errors.iter().find(|e| e.0 == "a0").unwrap().1;
     println!(
-        "identified directly on it: a0 RMS {:.3} %",
-        100.0 * direct_a0
+        "fit: predicted {:.4}, direct {:.4} (ratio {:.4}); direct a0 RMS {:.3} %; basis representation {:.1e}",
+        output.fit,
+        output.direct_fit,
+        output.fit / output.direct_fit,
+        100.0 * direct_a0,
+        output.representation_error
+    );
+    assert!(
+        output.fit >= 0.9 * output.direct_fit,
+        "{} vs {}",
+        output.fit,
+        output.direct_fit
+    );
+    assert!(output.fit > 0.9, "{}", output.fit);
+    // The direct identification is the run's own estimate of that record.
+    let direct = ltvid::pipeline::run_experiment(&other, &mut |_| {}).unwrap();
+    let run_a0 = direct.errors.as_ref().unwrap().coefficients[0].1;
+    assert!(
+        (run_a0 - direct_a0).abs() < 0.1 * run_a0,
+        "{run_a0} vs {direct_a0}"
+    );
+    assert!(
+        (direct.fit_estimation.unwrap() - output.direct_fit).abs() < 1e-9,
+        "{:?} vs {}",
+        direct.fit_estimation,
+        output.direct_fit
     );
     // A wider sine leaves the ramp's range [-2.29, 3.97]: refused, naming it.
     let wide = common::parse(&pendulum_on_a_sine(2.8)).unwrap();
@@ -111,4 +136,150 @@ fn the_pendulum_model_predicts_a0_along_another_setpoint_and_refuses_outside_its
     assert!(err.contains("outside the range"), "{err}");
     let allowed = ltvid::pipeline::predict::predict(model, &wide, true).unwrap();
     assert!(allowed.extrapolated > 0.0);
+}
+
+/// An independent check of the prediction's simulation: the LPV model of the pendulum's
+/// linearisation written by hand (`a0 = m g l cos p`, `a1`, `a2` the truth's), predicted
+/// along the sine setpoint, simulates the record as closely as the linearisation allows:
+/// its fit is above the one identified directly there, and a wrong sign of `a0` ruins it.
+#[test]
+fn the_linearisation_as_an_lpv_model_predicts_the_output_of_another_record() {
+    use ltvid::pipeline::lpv_model::{ConstantCoefficient, LPV_FORMAT, VaryingCoefficient};
+    let (other, _) = common::shipped("pendulum_sine.toml");
+    let simulated = other.simulate.as_ref().unwrap().simulate().unwrap();
+    let ltvid_sim::Simulated::Loop(record) = simulated else {
+        panic!("the pendulum is a loop")
+    };
+    let truth = record.truth;
+    let mean = |s: &[f64]| s.iter().sum::<f64>() / s.len() as f64;
+    let model = |sign: f64| LpvModel {
+        format: LPV_FORMAT.into(),
+        experiment: "the linearisation".into(),
+        scheduling: "output_trend".into(),
+        scheduling_kind: "angle".into(),
+        range: [-4.0, 4.0],
+        orders: [2, 0],
+        fixed: "b0".into(),
+        constants: vec![
+            ConstantCoefficient {
+                name: "a1".into(),
+                value: mean(&truth.coefficients[1]),
+                std: 0.0,
+            },
+            ConstantCoefficient {
+                name: "a2".into(),
+                value: mean(&truth.coefficients[2]),
+                std: 0.0,
+            },
+            ConstantCoefficient {
+                name: "b0".into(),
+                value: 1.0,
+                std: 0.0,
+            },
+        ],
+        varying: vec![VaryingCoefficient {
+            name: "a0".into(),
+            basis: "fourier".into(),
+            order: 1,
+            centre: None,
+            half_range: None,
+            weights: vec![0.0, sign * 10.0 * 9.81 * 1.0, 0.0],
+            covariance: vec![vec![0.0; 3]; 3],
+            residual_rms: 0.0,
+        }],
+    };
+    let right = ltvid::pipeline::predict::predict(&model(1.0), &other, false).unwrap();
+    let output = right.output.as_ref().unwrap();
+    let a0 = right.errors.iter().find(|e| e.0 == "a0").unwrap().1;
+    println!(
+        "the linearisation: a0 {:.3} %, fit {:.5} (direct {:.5})",
+        100.0 * a0,
+        output.fit,
+        output.direct_fit
+    );
+    assert!(
+        output.fit > output.direct_fit,
+        "{} {}",
+        output.fit,
+        output.direct_fit
+    );
+    // 0.982: the small-signal linearisation's own limit on this record (the multisine
+    // is not infinitesimal).
+    assert!(output.fit > 0.975, "{}", output.fit);
+    let wrong = ltvid::pipeline::predict::predict(&model(-1.0), &other, false).unwrap();
+    let fit = wrong.output.as_ref().unwrap().fit;
+    println!("a wrong sign of a0: fit {fit:.3}");
+    assert!(fit < 0.5, "{fit}");
+}
+
+/// The shipped joint stand-in with its setpoint replaced (`setpoint`: the TOML lines of
+/// `[simulate.setpoint]`) and the multisine's seed, as experiment text.
+fn joint_with(setpoint: &str, seed: u64) -> String {
+    let text = std::fs::read_to_string(common::root().join("configs/rrr_arm.toml")).unwrap();
+    let start = text.find("[simulate.setpoint]").unwrap();
+    let end = start + text[start..].find("[simulate.multisine]").unwrap();
+    let edited = format!(
+        "{}[simulate.setpoint]\n{setpoint}\n\n{}",
+        &text[..start],
+        &text[end..]
+    );
+    let multisine = edited.find("[simulate.multisine]").unwrap();
+    let at = multisine + edited[multisine..].find("seed = 1").unwrap();
+    format!("{}seed = {seed}{}", &edited[..at], &edited[at + 8..])
+}
+
+/// The joint stand-in identified on half a turn (`0 .. pi` in 200 s), predicted on a sine
+/// inside that range with another multisine: the predicted fit against the one identified
+/// directly there; a sine that leaves the range is refused, naming it.
+#[test]
+fn the_joint_model_of_a_partial_sweep_predicts_inside_its_range_and_refuses_outside() {
+    let (identification, _) = common::shipped("rrr_arm_half.toml");
+    let run = ltvid::pipeline::run_experiment(&identification, &mut |_| {}).unwrap();
+    let model = run.lpv_model.as_ref().unwrap();
+    println!("identified range {:?}", model.range);
+    assert!(
+        model.range[0] < 0.1 && model.range[1] > 3.0,
+        "{:?}",
+        model.range
+    );
+    let (inside, _) = common::shipped("rrr_arm_half_sine.toml");
+    let prediction = ltvid::pipeline::predict::predict(model, &inside, false).unwrap();
+    let output = prediction.output.as_ref().unwrap();
+    for (name, e) in &prediction.errors {
+        let direct = output
+            .direct_errors
+            .iter()
+            .find(|d| &d.0 == name)
+            .unwrap()
+            .1;
+        println!(
+            "{name}: predicted {:.3} %, direct {:.3} %",
+            100.0 * e,
+            100.0 * direct
+        );
+    }
+    println!(
+        "fit: predicted {:.4}, direct {:.4} (ratio {:.4})",
+        output.fit,
+        output.direct_fit,
+        output.fit / output.direct_fit
+    );
+    assert!(
+        output.fit >= 0.9 * output.direct_fit,
+        "{} vs {}",
+        output.fit,
+        output.direct_fit
+    );
+    let a0 = prediction.errors.iter().find(|e| e.0 == "a0").unwrap().1;
+    assert!(a0 < 0.02, "{a0}");
+    let outside = common::parse(&joint_with(
+        "kind = \"sine\"\nmean_rad = 1.57\namplitude_rad = 2.5\nperiod_s = 200.0",
+        2,
+    ))
+    .unwrap();
+    let err = ltvid::pipeline::predict::predict(model, &outside, false)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("outside the range"), "{err}");
+    assert!(err.contains(&format!("{}", model.range[0])), "{err}");
 }

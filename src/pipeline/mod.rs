@@ -22,6 +22,7 @@ pub mod nonparametric;
 pub mod outputs;
 pub mod period;
 pub mod predict;
+pub mod predict_figure;
 pub mod report;
 mod residual_figure;
 pub mod run;

@@ -1,6 +1,8 @@
 //! `ltvid predict LPV_JSON EXPERIMENT.toml` (`cargo xtask predict`): the LPV model's
-//! coefficients along another experiment's slow trajectory, written to `prediction.csv` and
-//! `prediction.json` (`docs/experiment.md`).
+//! coefficients along another experiment's slow trajectory and, in small-signal mode, the
+//! output of the LTV model they make beside a model identified directly on that record,
+//! written to `prediction.csv`, `predicted_output.csv`, `prediction.json` and
+//! `fig_prediction` (`docs/experiment.md`).
 
 use std::path::Path;
 
@@ -8,7 +10,8 @@ use anyhow::Result;
 use ltvid::pipeline::ExperimentConfig;
 use ltvid::pipeline::lpv_model::LpvModel;
 use ltvid::pipeline::outputs::{OutputKind, Staging};
-use ltvid::pipeline::predict::{predict, prediction_csv};
+use ltvid::pipeline::predict::{Prediction, predict, predicted_output_csv, prediction_csv};
+use ltvid::pipeline::predict_figure::prediction_figure;
 
 /// Predict, write into `out` (default: beside the experiment's output directory,
 /// `<dir>-predicted`) and print the errors against the truth when simulated.
@@ -16,30 +19,7 @@ pub fn run(model_path: &Path, path: &Path, out: Option<&Path>, allow: bool) -> R
     let model = LpvModel::read(model_path)?;
     let config = ExperimentConfig::read(path)?;
     let dir = out.map_or_else(|| config.prediction_dir(), Path::to_path_buf);
-    let mut inputs = config.inputs();
-    inputs.push(model_path.to_path_buf());
-    ltvid::pipeline::staging::check_target(&dir, &inputs, OutputKind::Predict)?;
-    let prediction = predict(&model, &config, allow)?;
-    let mut staged = Staging::new(&dir, &inputs, OutputKind::Predict)?;
-    staged.write("prediction.csv", &prediction_csv(&prediction)?)?;
-    let errors: serde_json::Map<String, serde_json::Value> = prediction
-        .errors
-        .iter()
-        .map(|(name, e)| (name.clone(), serde_json::json!(e)))
-        .collect();
-    let summary = serde_json::json!({
-        "model": model_path.display().to_string(),
-        "identified_on": model.experiment,
-        "range": model.range,
-        "experiment": config.name,
-        "extrapolated_share": prediction.extrapolated,
-        "errors": errors,
-    });
-    staged.write(
-        "prediction.json",
-        serde_json::to_string_pretty(&summary)?.as_bytes(),
-    )?;
-    staged.commit()?;
+    let prediction = predict_into(&model, model_path, &config, &dir, allow)?;
     println!(
         "{}: the LPV model of {} along {} ({} points, {:.1} % extrapolated)",
         config.name,
@@ -48,9 +28,89 @@ pub fn run(model_path: &Path, path: &Path, out: Option<&Path>, allow: bool) -> R
         prediction.t.len(),
         100.0 * prediction.extrapolated
     );
-    for (name, e) in &prediction.errors {
-        println!("  error {name}: {:.3} %", 100.0 * e);
+    for line in summary_lines(&prediction) {
+        println!("  {line}");
     }
     println!("wrote {}", dir.join("prediction.csv").display());
     Ok(())
+}
+
+/// The prediction's errors and fits in words.
+pub fn summary_lines(prediction: &Prediction) -> Vec<String> {
+    let mut lines = Vec::new();
+    for (name, e) in &prediction.errors {
+        let direct = prediction
+            .output
+            .as_ref()
+            .and_then(|o| o.direct_errors.iter().find(|d| &d.0 == name))
+            .map_or(String::new(), |d| {
+                format!(
+                    " (identified directly on this record: {:.3} %)",
+                    100.0 * d.1
+                )
+            });
+        lines.push(format!("error {name}: {:.3} %{direct}", 100.0 * e));
+    }
+    if let Some(o) = &prediction.output {
+        lines.push(format!(
+            "fit: predicted {:.4}, identified directly on this record {:.4} (ratio {:.3})",
+            o.fit,
+            o.direct_fit,
+            o.fit / o.direct_fit
+        ));
+    }
+    lines
+}
+
+/// Predict `model` (read from `model_path`) along `config`'s record and write the outputs
+/// into `dir`, staged: all of them or none.
+pub fn predict_into(
+    model: &LpvModel,
+    model_path: &Path,
+    config: &ExperimentConfig,
+    dir: &Path,
+    allow: bool,
+) -> Result<Prediction> {
+    let mut inputs = config.inputs();
+    inputs.push(model_path.to_path_buf());
+    ltvid::pipeline::staging::check_target(dir, &inputs, OutputKind::Predict)?;
+    let prediction = predict(model, config, allow)?;
+    let mut staged = Staging::new(dir, &inputs, OutputKind::Predict)?;
+    staged.write("prediction.csv", &prediction_csv(&prediction)?)?;
+    if let Some(output) = &prediction.output {
+        staged.write(
+            "predicted_output.csv",
+            &predicted_output_csv(output, prediction.ts)?,
+        )?;
+    }
+    let named = |pairs: &[(String, f64)]| -> serde_json::Map<String, serde_json::Value> {
+        pairs
+            .iter()
+            .map(|(name, e)| (name.clone(), serde_json::json!(e)))
+            .collect()
+    };
+    let summary = serde_json::json!({
+        "model": model_path.display().to_string(),
+        "identified_on": model.experiment,
+        "range": model.range,
+        "experiment": config.name,
+        "extrapolated_share": prediction.extrapolated,
+        "errors": named(&prediction.errors),
+        "output": prediction.output.as_ref().map(|o| serde_json::json!({
+            "fit": o.fit,
+            "direct_fit": o.direct_fit,
+            "fit_ratio": o.fit / o.direct_fit,
+            "direct_errors": named(&o.direct_errors),
+            "representation_error": o.representation_error,
+        })),
+    });
+    staged.write(
+        "prediction.json",
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    if let Some(figure) = prediction_figure(&prediction, model) {
+        ltvid::analysis::write_figure(&staged.dir().join("fig_prediction"), &figure)?;
+    }
+    staged.commit()?;
+    Ok(prediction)
 }

@@ -9,6 +9,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use indicatif::{MultiProgress, ProgressBar};
 use ltvid::pipeline::config::DetrendMode;
+use ltvid::pipeline::predict::Prediction;
 use ltvid::pipeline::{ExperimentConfig, RunOutput};
 
 use crate::run::{print_summary, run_config, spinner};
@@ -40,8 +41,9 @@ fn configs_dir() -> Result<PathBuf> {
     Ok(repository()?.join("configs"))
 }
 
-/// The experiments: the shipped pendulum, joint, noisy pendulum and battery cell, and the
-/// pendulum without detrending; shortened with `quick` (same experiments, fewer periods).
+/// The experiments: the shipped pendulum, joint, noisy pendulum and battery cell, the joint
+/// on half a turn, and the pendulum without detrending; shortened with `quick` (same
+/// experiments, fewer periods).
 fn cases(quick: bool) -> Result<Vec<ExperimentConfig>> {
     let mut cases = Vec::new();
     for file in [
@@ -49,6 +51,7 @@ fn cases(quick: bool) -> Result<Vec<ExperimentConfig>> {
         "rrr_arm.toml",
         "pendulum_noisy.toml",
         "battery.toml",
+        "rrr_arm_half.toml",
     ] {
         cases.push(ExperimentConfig::read(&configs_dir()?.join(file))?);
     }
@@ -124,7 +127,12 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
         print_summary(&run);
         runs.push(run);
     }
-    let table = results_table(&runs);
+    let predictions = if quick {
+        Vec::new()
+    } else {
+        predictions(&runs, &dirs, out)?
+    };
+    let table = results_table(&runs, &predictions);
     println!(
         "\n## This project vs the paper (reproduce took {:.1} s)\n\n{table}",
         start.elapsed().as_secs_f64()
@@ -133,6 +141,68 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
     write_replacing(&base.join("results.md"), &table)?;
     println!("wrote {}", base.join("results.md").display());
     Ok(())
+}
+
+/// The LPV predictions: `(identified run, target experiment)`.
+const PREDICTIONS: [(&str, &str); 2] = [
+    ("pendulum", "pendulum_sine.toml"),
+    ("rrr_arm_half", "rrr_arm_half_sine.toml"),
+];
+
+/// Each run's LPV model (its `lpv.json`) predicted along its target experiment, into
+/// `<out>/<target>-predicted` or the target's own prediction directory, concurrently:
+/// `(target name, prediction)`.
+fn predictions(
+    runs: &[RunOutput],
+    dirs: &[PathBuf],
+    out: Option<&Path>,
+) -> Result<Vec<(String, Prediction)>> {
+    let mut jobs = Vec::new();
+    for (identified, target) in PREDICTIONS {
+        let Some(k) = runs.iter().position(|r| r.name == identified) else {
+            continue;
+        };
+        let Some(model) = runs[k].lpv_model.as_ref() else {
+            anyhow::bail!("{identified} has no LPV model to predict with");
+        };
+        let config = ExperimentConfig::read(&configs_dir()?.join(target))?;
+        let dir = match out {
+            Some(o) => o.join(format!("{}-predicted", config.name)),
+            None => config.prediction_dir(),
+        };
+        jobs.push((model, dirs[k].join("lpv.json"), config, dir));
+    }
+    let results: Vec<Result<(String, Prediction)>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = jobs
+            .iter()
+            .map(|(model, path, config, dir)| {
+                scope.spawn(move || {
+                    crate::predict::predict_into(model, path, config, dir, false)
+                        .map(|p| (config.name.clone(), p))
+                        .with_context(|| format!("predicting along {}", config.name))
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("a prediction panicked")))
+            })
+            .collect()
+    });
+    let predictions = results.into_iter().collect::<Result<Vec<_>>>()?;
+    for ((name, prediction), (model, _, _, dir)) in predictions.iter().zip(&jobs) {
+        println!(
+            "\n## {name}: the LPV model of {} predicted",
+            model.experiment
+        );
+        for line in crate::predict::summary_lines(prediction) {
+            println!("{line}");
+        }
+        println!("wrote {}", dir.display());
+    }
+    Ok(predictions)
 }
 
 /// Write `text` to `path` through a temporary file and a rename (never half written).
@@ -182,8 +252,8 @@ type Row<'a> = dyn FnMut(&str, String, &str) + 'a;
 /// The rows of one experiment.
 type Section = fn(&mut Row, &RunOutput);
 
-/// The README's table (Markdown) from the runs of [`cases`].
-pub fn results_table(runs: &[RunOutput]) -> String {
+/// The README's table (Markdown) from the runs of [`cases`] and the [`PREDICTIONS`].
+pub fn results_table(runs: &[RunOutput], predictions: &[(String, Prediction)]) -> String {
     let find = |name: &str| runs.iter().find(|r| r.name == name);
     let mut s = String::from("| quantity | this project | paper |\n|---|---|---|\n");
     let mut row = |q: &str, ours: String, paper: &str| {
@@ -201,7 +271,43 @@ pub fn results_table(runs: &[RunOutput]) -> String {
             rows(&mut row, run);
         }
     }
+    for (name, prediction) in predictions {
+        prediction_rows(&mut row, name, prediction);
+    }
     s
+}
+
+/// A prediction's rows: the varying coefficients' errors and the fit, each against the
+/// model identified directly on the same record.
+fn prediction_rows(row: &mut Row, name: &str, prediction: &Prediction) {
+    let Some(output) = &prediction.output else {
+        return;
+    };
+    let errors: Vec<String> = prediction
+        .errors
+        .iter()
+        .filter(|(n, _)| n != "a2")
+        .map(|(n, e)| {
+            let direct = output
+                .direct_errors
+                .iter()
+                .find(|d| &d.0 == n)
+                .map_or(f64::NAN, |d| d.1);
+            format!("{n} {:.2} % vs {:.2} %", 100.0 * e, 100.0 * direct)
+        })
+        .collect();
+    row(
+        &format!(
+            "{name}: LPV model predicted along another setpoint vs identified directly there, RMS error / max truth"
+        ),
+        errors.join(", "),
+        "-",
+    );
+    row(
+        &format!("{name}: fit of the prediction vs of the model identified directly there"),
+        format!("{:.3} vs {:.3}", output.fit, output.direct_fit),
+        "-",
+    );
 }
 
 /// `system`'s row of the LTV errors against the best window length's

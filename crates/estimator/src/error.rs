@@ -131,6 +131,12 @@ pub enum EstimatorError {
     /// The fixed coefficient was also declared time-varying.
     #[error("coefficient `{0}` is fixed to 1 and cannot also be time-varying")]
     FixedAndVarying(String),
+    /// A value given for the fixed coefficient of a prescribed model.
+    #[error("coefficient `{0}` is fixed to 1: a prescribed model takes no value for it")]
+    FixedGiven(String),
+    /// A free coefficient of a prescribed model without a value.
+    #[error("coefficient `{0}` has no value: a prescribed model needs every free coefficient")]
+    MissingValue(String),
     /// The linear system is singular or numerically rank deficient.
     #[error(
         "the least-squares problem is singular or numerically rank deficient (condition number {condition:.3e}): {hint}"

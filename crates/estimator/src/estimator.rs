@@ -31,7 +31,7 @@ pub struct ProblemSize {
 pub const FLOOR_WINDOWS: usize = 24;
 
 impl LtvEstimator {
-    fn validate(&self, u: &[f64], y: &[f64], ts: f64) -> Result<()> {
+    pub(crate) fn validate(&self, u: &[f64], y: &[f64], ts: f64) -> Result<()> {
         if u.len() != y.len() {
             return Err(EstimatorError::LengthMismatch {
                 u: u.len(),
