@@ -1,0 +1,278 @@
+"""ltvid from Python: identify a nonlinear SISO system as a linear time-varying (LTV) model
+along a slowly varying setpoint,
+
+    sum_n a_n(t) y~^(n)(t) = sum_m b_m(t) u~^(m)(t) + f~(t),
+
+by the same Rust code as the ``ltvid`` command line (no second implementation). The method
+and every option are documented in the repository's ``docs/method.md`` and
+``docs/experiment.md``; the options here carry the names of the experiment file's keys.
+
+Arrays are ``float64`` NumPy arrays, read in place when contiguous; the work releases the
+GIL; every error of the Rust code is a :class:`LtvidError` (a ``ValueError``).
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Iterable, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from . import _ltvid
+from ._ltvid import LtvidError
+
+__all__ = [
+    "Estimate",
+    "LtvidError",
+    "detrend",
+    "fit",
+    "fit_many",
+    "multisine",
+    "run",
+]
+__version__ = _ltvid.__version__
+
+
+def _signal(name: str, x: Any) -> np.ndarray:
+    """``x`` as a contiguous 1-D float64 array (the same object when it already is one)."""
+    if isinstance(x, np.ndarray) and x.dtype.kind == "c":
+        raise LtvidError(f"{name} is complex ({x.dtype}): ltvid takes real signals")
+    try:
+        array = np.ascontiguousarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise LtvidError(f"{name} is not an array of numbers: {error}") from None
+    if array.ndim != 1:
+        raise LtvidError(f"{name} must be one-dimensional, got shape {array.shape}")
+    return array
+
+
+def _options(
+    band_hz: Sequence[float],
+    na: int,
+    nb: int,
+    varying: Iterable[str],
+    fixed: Optional[str],
+    length_scale_s: Union[float, str],
+    prior_std: Union[float, str],
+    method: str,
+    input_intersample: str,
+    iwls_iterations: int,
+    transient_terms: Optional[int],
+    smooth_term: bool,
+) -> dict:
+    if band_hz is None or len(band_hz) != 2:
+        raise LtvidError(f"band_hz must be (f_min, f_max) in Hz, got {band_hz!r}")
+    if isinstance(varying, str):
+        varying = (varying,)
+
+    def hyper(key: str, value: Union[float, str]) -> Optional[float]:
+        if value == "auto":
+            return None
+        if isinstance(value, str):
+            raise LtvidError(f'{key} must be a number or "auto", got {value!r}')
+        return float(value)
+
+    return dict(
+        band_hz=(float(band_hz[0]), float(band_hz[1])),
+        na=int(na),
+        nb=int(nb),
+        varying=[str(v) for v in varying],
+        fixed=fixed,
+        length_scale_s=hyper("length_scale_s", length_scale_s),
+        prior_std=hyper("prior_std", prior_std),
+        method=str(method),
+        input_intersample=str(input_intersample),
+        iwls_iterations=int(iwls_iterations),
+        transient_terms=None if transient_terms is None else int(transient_terms),
+        smooth_term=bool(smooth_term),
+    )
+
+
+class Estimate:
+    """A fitted LTV model.
+
+    Attributes:
+        t: sample times of the record, s.
+        coefficients: name -> the coefficient at every sample (``a0`` .. ``b<nb>``).
+        std: name -> its posterior std at every sample.
+        constants: name -> ``(value, std)`` of the coefficients that do not vary.
+        diagnostics: what the fit reports (IWLS passes, condition number, evidence, ...).
+        options: the options it was fitted with.
+
+    ``coefficients`` and ``std`` are evaluated at every sample on first use. ``poles`` and
+    ``frozen_response`` ask the Rust model. A pickled estimate carries its arrays and its
+    record; unpickled, those two methods fit the record again first (deterministic: the
+    same numbers).
+    """
+
+    def __init__(self, fitted: Any, record: Tuple, options: dict) -> None:
+        self._fitted = fitted
+        self._record = record
+        self.options = options
+        self.t = np.arange(fitted.samples) * fitted.ts
+        self.constants = {
+            name: fitted.at(name, 0.0) for name in fitted.names() if not fitted.is_varying(name)
+        }
+        self.diagnostics = fitted.diagnostics()
+        self._series: Optional[Tuple[dict, dict]] = None
+
+    def __repr__(self) -> str:
+        names = ", ".join(self.options["varying"])
+        return (
+            f"Estimate(na={self.options['na']}, nb={self.options['nb']}, varying=({names}), "
+            f"samples={len(self.t)}, constants={self.constants})"
+        )
+
+    def _evaluated(self) -> Tuple[dict, dict]:
+        if self._series is None:
+            model = self._model()
+            values, stds = {}, {}
+            for name in model.names():
+                values[name], stds[name] = model.series(name)
+            self._series = (values, stds)
+        return self._series
+
+    @property
+    def coefficients(self) -> dict:
+        return self._evaluated()[0]
+
+    @property
+    def std(self) -> dict:
+        return self._evaluated()[1]
+
+    def _model(self) -> Any:
+        if self._fitted is None:
+            u, y, ts = self._record
+            self._fitted = _ltvid.fit(u, y, ts, **self.options)
+        return self._fitted
+
+    def poles(self, t: Union[float, Sequence[float]]) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Frozen poles at times ``t`` (s): ``(poles, std_re, std_im)``, each ``[branch, time]``."""
+        return self._model().poles(_signal("t", np.atleast_1d(t)))
+
+    def frozen_response(
+        self, t: Union[float, Sequence[float]], f_hz: Union[float, Sequence[float]], sign: float = 1.0
+    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``sign B(t, j w) / A(t, j w)`` at every time and frequency: ``(values, std_re,
+        std_im)``, each ``[time, frequency]`` (``sign = -1``: a cell's impedance)."""
+        return self._model().frozen_response(
+            _signal("t", np.atleast_1d(t)), _signal("f_hz", np.atleast_1d(f_hz)), float(sign)
+        )
+
+    def to_pandas(self):
+        """The coefficients and their std as a ``pandas.DataFrame`` indexed by ``t``."""
+        import pandas as pd
+
+        columns = dict(self.coefficients)
+        columns.update({f"{name}_std": s for name, s in self.std.items()})
+        return pd.DataFrame(columns, index=pd.Index(self.t, name="t"))
+
+    def __getstate__(self) -> dict:
+        self._evaluated()
+        state = dict(self.__dict__)
+        state["_fitted"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+
+
+def fit(
+    u: Any,
+    y: Any,
+    ts: float,
+    *,
+    band_hz: Sequence[float],
+    na: int = 2,
+    nb: int = 0,
+    varying: Iterable[str] = ("a0",),
+    fixed: Optional[str] = None,
+    length_scale_s: Union[float, str] = "auto",
+    prior_std: Union[float, str] = "auto",
+    method: str = "gtls",
+    input_intersample: str = "band_limited",
+    iwls_iterations: int = 10,
+    transient_terms: Optional[int] = None,
+    smooth_term: bool = True,
+) -> Estimate:
+    """Fit the LTV model to the small-signal input ``u`` and output ``y`` sampled every
+    ``ts`` seconds (detrend them first, :func:`detrend`), on the band ``band_hz``.
+
+    Keyword options are the ``[model]`` and ``[estimator]`` keys of an experiment file:
+    orders ``na``, ``nb``; the coefficients that vary in time; the one fixed to 1 (default
+    ``b0`` for ``nb = 0``, else ``a<na>``); the prior's length scale and std (``"auto"``:
+    by evidence); ``method`` ``"gtls"`` (errors in variables) or ``"ls"``;
+    ``input_intersample`` ``"band_limited"`` or ``"zoh"``. Open loop (a closed loop's
+    controller is not taken here yet: run an experiment file with :func:`run`).
+    """
+    u, y = _signal("u", u), _signal("y", y)
+    options = _options(
+        band_hz, na, nb, varying, fixed, length_scale_s, prior_std, method,
+        input_intersample, iwls_iterations, transient_terms, smooth_term,
+    )
+    fitted = _ltvid.fit(u, y, float(ts), **options)
+    return Estimate(fitted, (u, y, float(ts)), options)
+
+
+def fit_many(records: Iterable[Tuple[Any, Any, float]], **options: Any) -> list:
+    """Fit many records ``(u, y, ts)`` with the same options (those of :func:`fit`) in
+    parallel on this machine's cores: a list with one :class:`Estimate` or one
+    :class:`LtvidError` per record, in order; one failure never fails the others."""
+    records = [(_signal("u", u), _signal("y", y), float(ts)) for u, y, ts in records]
+    band_hz = options.pop("band_hz", None)
+    defaults = dict(
+        na=2, nb=0, varying=("a0",), fixed=None, length_scale_s="auto", prior_std="auto",
+        method="gtls", input_intersample="band_limited", iwls_iterations=10,
+        transient_terms=None, smooth_term=True,
+    )
+    unknown = set(options) - set(defaults)
+    if unknown:
+        raise LtvidError(f"unknown options {sorted(unknown)}: fit_many takes those of fit")
+    defaults.update(options)
+    resolved = _options(band_hz, **defaults)
+    results = _ltvid.fit_many(records, **resolved)
+    return [
+        r if isinstance(r, LtvidError) else Estimate(r, record, resolved)
+        for r, record in zip(results, records)
+    ]
+
+
+def multisine(
+    period_s: float,
+    band_hz: Sequence[float],
+    rms: float,
+    *,
+    samples: int,
+    sample_rate_hz: float,
+    lines: Optional[int] = None,
+    selection: str = "random",
+    phases: str = "optimised",
+    seed: int = 1,
+) -> Tuple[np.ndarray, np.ndarray]:
+    """A periodic multisine of low crest factor (the ``[simulate.multisine]`` keys):
+    ``(t, u)`` with ``samples`` samples at ``sample_rate_hz``."""
+    return _ltvid.multisine(
+        float(period_s), (float(band_hz[0]), float(band_hz[1])), float(rms), int(samples),
+        float(sample_rate_hz), lines, selection, phases, int(seed),
+    )
+
+
+def detrend(
+    x: Any,
+    ts: float,
+    *,
+    terms: Union[int, str] = "auto",
+    max_terms: int = 10,
+    lowest_excited_hz: Optional[float] = None,
+) -> Tuple[np.ndarray, np.ndarray, int]:
+    """Remove a linear trend plus ``K`` (co)sines from ``x`` (``terms``: ``K``, or
+    ``"auto"`` for BIC up to ``max_terms``): ``(detrended, trend, K)``."""
+    k = None if terms == "auto" else int(terms)
+    return _ltvid.detrend(_signal("x", x), float(ts), k, int(max_terms), lowest_excited_hz)
+
+
+def run(path: str, out: Optional[str] = None) -> Tuple[Mapping[str, Any], str]:
+    """Run an experiment file as ``ltvid run`` does: ``(summary, output directory)``, the
+    summary being ``summary.json`` as a dict."""
+    text, directory = _ltvid.run(str(path), None if out is None else str(out))
+    return json.loads(text), directory

@@ -1,0 +1,448 @@
+//! Python bindings of ltvid (`import ltvid`; the pure-Python layer is `ltvid/__init__.py`).
+//!
+//! Every function calls the same Rust code as the `ltvid` binary and the crates: no second
+//! implementation. Arrays come in as `float64` NumPy arrays (read in place when contiguous:
+//! the Python layer converts and checks dtype and shape first) and go out as new NumPy
+//! arrays that own the Rust vectors (no copy). The GIL is released while Rust works, and
+//! every Rust error becomes `ltvid.LtvidError` (a `ValueError`) with the same message.
+
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
+use pyo3::create_exception;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use rayon::prelude::*;
+
+use ltvid::analysis::{frozen_poles, frozen_response};
+use ltvid::estimator::{Hyper, Intersample, LtvEstimate, LtvEstimator, Method};
+use ltvid::signals::{MultisineSpec, TrendTerms};
+
+create_exception!(
+    _ltvid,
+    LtvidError,
+    PyValueError,
+    "An error of ltvid's Rust code (bad input, an unidentifiable model, a failed run), with its message."
+);
+
+/// A float64 vector out.
+type Vector<'py> = Bound<'py, PyArray1<f64>>;
+/// Two float64 vectors out.
+type Vectors<'py> = (Vector<'py>, Vector<'py>);
+/// A complex table with the std of its real and imaginary parts, `[row, column]` each.
+type ComplexTable<'py> = (
+    Bound<'py, PyArray2<numpy::Complex64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+);
+
+/// A Rust error as `LtvidError`.
+fn err(e: impl std::fmt::Display) -> PyErr {
+    LtvidError::new_err(e.to_string())
+}
+
+/// The estimator's options, as the TOML keys name them.
+#[derive(Clone)]
+struct Options {
+    na: usize,
+    nb: usize,
+    varying: Vec<String>,
+    fixed: Option<String>,
+    band_hz: [f64; 2],
+    length_scale_s: Option<f64>,
+    prior_std: Option<f64>,
+    method: String,
+    input_intersample: String,
+    iwls_iterations: usize,
+    transient_terms: Option<usize>,
+    smooth_term: bool,
+}
+
+/// A TOML enum value (`"gtls"`, `"zoh"`) through the crates' own serde names.
+fn parse_enum<T: for<'de> serde::Deserialize<'de>>(key: &str, value: &str) -> Result<T, String> {
+    serde_json::from_value(serde_json::Value::String(value.into()))
+        .map_err(|e| format!("{key} = {value:?}: {e}"))
+}
+
+impl Options {
+    fn estimator(&self) -> Result<LtvEstimator, String> {
+        let method: Method = parse_enum("method", &self.method)?;
+        let intersample: Intersample = parse_enum("input_intersample", &self.input_intersample)?;
+        let hyper = |v: Option<f64>| v.map_or(Hyper::Auto, Hyper::Fixed);
+        let mut builder = LtvEstimator::builder()
+            .orders(self.na, self.nb)
+            .varying(self.varying.iter())
+            .fixed_if(self.fixed.as_deref())
+            .band_hz(self.band_hz[0], self.band_hz[1])
+            .length_scale(hyper(self.length_scale_s))
+            .prior(hyper(self.prior_std))
+            .method(method)
+            .intersample(intersample)
+            .iwls(self.iwls_iterations)
+            .smooth_term(self.smooth_term);
+        if let Some(r) = self.transient_terms {
+            builder = builder.transient_terms(r);
+        }
+        builder.build().map_err(|e| e.to_string())
+    }
+}
+
+/// A fitted LTV model (wrapped by `ltvid.Estimate` on the Python side).
+#[pyclass(module = "ltvid._ltvid", frozen)]
+struct Fitted {
+    estimate: LtvEstimate,
+}
+
+#[pymethods]
+impl Fitted {
+    /// Sample time, s.
+    #[getter]
+    fn ts(&self) -> f64 {
+        self.estimate.sample_time_s()
+    }
+
+    /// Number of samples of the record.
+    #[getter]
+    fn samples(&self) -> usize {
+        self.estimate.samples()
+    }
+
+    /// Names of all coefficients `a0..a_na, b0..b_nb`.
+    fn names(&self) -> Vec<String> {
+        self.estimate.names()
+    }
+
+    /// Whether `name` varies in time.
+    fn is_varying(&self, name: &str) -> PyResult<bool> {
+        self.estimate.is_varying(name).map_err(err)
+    }
+
+    /// `(values, stds)` of coefficient `name` at every sample.
+    fn series<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Vectors<'py>> {
+        let (values, stds) = py
+            .detach(|| self.estimate.coefficient_series(name))
+            .map_err(err)?;
+        Ok((values.into_pyarray(py), stds.into_pyarray(py)))
+    }
+
+    /// `(value, std)` of coefficient `name` at time `t`.
+    fn at(&self, name: &str, t: f64) -> PyResult<(f64, f64)> {
+        Ok((
+            self.estimate.coefficient(name, t).map_err(err)?,
+            self.estimate.coefficient_std(name, t).map_err(err)?,
+        ))
+    }
+
+    /// Frozen poles at `times`: `(poles, std_re, std_im)`, each `[branch, time]`.
+    fn poles<'py>(
+        &self,
+        py: Python<'py>,
+        times: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<ComplexTable<'py>> {
+        let times = times.as_slice()?.to_vec();
+        let tracks = py
+            .detach(|| frozen_poles(&self.estimate, &times))
+            .map_err(err)?;
+        let to2 = |rows: Vec<Vec<f64>>| PyArray2::from_vec2(py, &rows).map_err(err);
+        let poles: Vec<Vec<numpy::Complex64>> = tracks
+            .branches
+            .iter()
+            .map(|b| {
+                b.iter()
+                    .map(|p| numpy::Complex64::new(p.re, p.im))
+                    .collect()
+            })
+            .collect();
+        Ok((
+            PyArray2::from_vec2(py, &poles).map_err(err)?,
+            to2(tracks.std_re)?,
+            to2(tracks.std_im)?,
+        ))
+    }
+
+    /// The frozen response `sign B(t, jw) / A(t, jw)` at every pair of `times` and
+    /// `f_hz` (time-major): `(values, std_re, std_im)`, each `[time, frequency]`.
+    #[pyo3(signature = (times, f_hz, sign = 1.0))]
+    fn frozen_response<'py>(
+        &self,
+        py: Python<'py>,
+        times: PyReadonlyArray1<'py, f64>,
+        f_hz: PyReadonlyArray1<'py, f64>,
+        sign: f64,
+    ) -> PyResult<ComplexTable<'py>> {
+        let (times, f_hz) = (times.as_slice()?.to_vec(), f_hz.as_slice()?.to_vec());
+        let values = py
+            .detach(|| frozen_response(&self.estimate, &times, &f_hz, sign))
+            .map_err(err)?;
+        let rows = |pick: &dyn Fn(&ltvid::analysis::FrozenValue) -> f64| -> Vec<Vec<f64>> {
+            values
+                .chunks(f_hz.len())
+                .map(|r| r.iter().map(pick).collect())
+                .collect()
+        };
+        let complex: Vec<Vec<numpy::Complex64>> = values
+            .chunks(f_hz.len())
+            .map(|r| {
+                r.iter()
+                    .map(|v| numpy::Complex64::new(v.value.re, v.value.im))
+                    .collect()
+            })
+            .collect();
+        Ok((
+            PyArray2::from_vec2(py, &complex).map_err(err)?,
+            PyArray2::from_vec2(py, &rows(&|v| v.std_re)).map_err(err)?,
+            PyArray2::from_vec2(py, &rows(&|v| v.std_im)).map_err(err)?,
+        ))
+    }
+
+    /// What the fit reports, as a dict.
+    fn diagnostics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = &self.estimate.diagnostics;
+        let out = PyDict::new(py);
+        out.set_item("iwls_iterations", d.iwls_iterations)?;
+        out.set_item("converged", d.converged)?;
+        out.set_item("cost", d.cost)?;
+        out.set_item("condition_number", d.condition_number)?;
+        out.set_item("log_evidence", d.log_evidence)?;
+        out.set_item("length_scale_s", d.length_scale_s)?;
+        out.set_item("prior_std", d.prior_std.clone())?;
+        out.set_item("basis_count", d.basis_count)?;
+        out.set_item("bins", d.bins.len())?;
+        out.set_item("unknowns", d.unknowns)?;
+        out.set_item("sensor_noise_variance", d.sensor_noise_variance)?;
+        out.set_item("out_of_band_noise_variance", d.out_of_band_noise_variance)?;
+        out.set_item("gtls_skipped", d.gtls_skipped)?;
+        out.set_item("gtls_passes", d.gtls_passes)?;
+        out.set_item("noise_variance", d.noise_variance.clone().into_pyarray(py))?;
+        Ok(out)
+    }
+}
+
+/// `options` from the keyword arguments the Python layer passes.
+#[allow(clippy::too_many_arguments)]
+fn options(
+    na: usize,
+    nb: usize,
+    varying: Vec<String>,
+    fixed: Option<String>,
+    band_hz: (f64, f64),
+    length_scale_s: Option<f64>,
+    prior_std: Option<f64>,
+    method: String,
+    input_intersample: String,
+    iwls_iterations: usize,
+    transient_terms: Option<usize>,
+    smooth_term: bool,
+) -> Options {
+    Options {
+        na,
+        nb,
+        varying,
+        fixed,
+        band_hz: [band_hz.0, band_hz.1],
+        length_scale_s,
+        prior_std,
+        method,
+        input_intersample,
+        iwls_iterations,
+        transient_terms,
+        smooth_term,
+    }
+}
+
+/// Fit one record (`u`, `y` float64, one dimension, equal lengths; checked by the Python
+/// layer, NaN and lengths here).
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (u, y, ts, band_hz, na, nb, varying, fixed, length_scale_s, prior_std, method, input_intersample, iwls_iterations, transient_terms, smooth_term))]
+fn fit(
+    py: Python<'_>,
+    u: PyReadonlyArray1<'_, f64>,
+    y: PyReadonlyArray1<'_, f64>,
+    ts: f64,
+    band_hz: (f64, f64),
+    na: usize,
+    nb: usize,
+    varying: Vec<String>,
+    fixed: Option<String>,
+    length_scale_s: Option<f64>,
+    prior_std: Option<f64>,
+    method: String,
+    input_intersample: String,
+    iwls_iterations: usize,
+    transient_terms: Option<usize>,
+    smooth_term: bool,
+) -> PyResult<Fitted> {
+    let o = options(
+        na,
+        nb,
+        varying,
+        fixed,
+        band_hz,
+        length_scale_s,
+        prior_std,
+        method,
+        input_intersample,
+        iwls_iterations,
+        transient_terms,
+        smooth_term,
+    );
+    let (u, y) = (u.as_slice()?, y.as_slice()?);
+    let estimate = py
+        .detach(|| {
+            o.estimator()
+                .and_then(|e| e.fit(u, y, ts).map_err(|e| e.to_string()))
+        })
+        .map_err(err)?;
+    Ok(Fitted { estimate })
+}
+
+/// Fit many records `(u, y, ts)` in parallel on the machine's cores (rayon): one `Fitted`
+/// or one `LtvidError` per record, in order.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (records, band_hz, na, nb, varying, fixed, length_scale_s, prior_std, method, input_intersample, iwls_iterations, transient_terms, smooth_term))]
+fn fit_many(
+    py: Python<'_>,
+    records: Vec<(PyReadonlyArray1<'_, f64>, PyReadonlyArray1<'_, f64>, f64)>,
+    band_hz: (f64, f64),
+    na: usize,
+    nb: usize,
+    varying: Vec<String>,
+    fixed: Option<String>,
+    length_scale_s: Option<f64>,
+    prior_std: Option<f64>,
+    method: String,
+    input_intersample: String,
+    iwls_iterations: usize,
+    transient_terms: Option<usize>,
+    smooth_term: bool,
+) -> PyResult<Vec<Py<PyAny>>> {
+    let o = options(
+        na,
+        nb,
+        varying,
+        fixed,
+        band_hz,
+        length_scale_s,
+        prior_std,
+        method,
+        input_intersample,
+        iwls_iterations,
+        transient_terms,
+        smooth_term,
+    );
+    let slices: Vec<(&[f64], &[f64], f64)> = records
+        .iter()
+        .map(|(u, y, ts)| Ok((u.as_slice()?, y.as_slice()?, *ts)))
+        .collect::<PyResult<_>>()?;
+    let results: Vec<Result<LtvEstimate, String>> = py.detach(|| {
+        slices
+            .par_iter()
+            .map(|(u, y, ts)| {
+                o.estimator()
+                    .and_then(|e| e.fit(u, y, *ts).map_err(|e| e.to_string()))
+            })
+            .collect()
+    });
+    results
+        .into_iter()
+        .map(|r| match r {
+            Ok(estimate) => Ok(Py::new(py, Fitted { estimate })?.into_any()),
+            Err(message) => Ok(LtvidError::new_err(message).into_value(py).into_any()),
+        })
+        .collect()
+}
+
+/// A multisine sampled at `sample_rate_hz` for `samples` samples (low crest factor by the
+/// crates' optimisation): `(t, u)`.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (period_s, band_hz, rms, samples, sample_rate_hz, lines, selection, phases, seed))]
+fn multisine<'py>(
+    py: Python<'py>,
+    period_s: f64,
+    band_hz: (f64, f64),
+    rms: f64,
+    samples: usize,
+    sample_rate_hz: f64,
+    lines: Option<usize>,
+    selection: String,
+    phases: String,
+    seed: u64,
+) -> PyResult<Vectors<'py>> {
+    let mut spec = MultisineSpec::new(period_s, [band_hz.0, band_hz.1], rms);
+    spec.lines = lines;
+    spec.selection = parse_enum("selection", &selection).map_err(err)?;
+    spec.phases = parse_enum("phases", &phases).map_err(err)?;
+    spec.seed = seed;
+    spec.sample_rate_hz = sample_rate_hz;
+    let u = py
+        .detach(|| spec.design().map(|m| m.sample(sample_rate_hz, samples)))
+        .map_err(err)?;
+    let t: Vec<f64> = (0..samples).map(|k| k as f64 / sample_rate_hz).collect();
+    Ok((t.into_pyarray(py), u.into_pyarray(py)))
+}
+
+/// Linear plus `K` (co)sines removed from `x` (`terms`: a number, or `None` for BIC up to
+/// `max_terms`): `(detrended, trend, K)`.
+#[pyfunction]
+#[pyo3(signature = (x, ts, terms, max_terms, lowest_excited_hz))]
+fn detrend<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray1<'py, f64>,
+    ts: f64,
+    terms: Option<usize>,
+    max_terms: usize,
+    lowest_excited_hz: Option<f64>,
+) -> PyResult<(Vector<'py>, Vector<'py>, usize)> {
+    let x = x.as_slice()?;
+    let terms = terms.map_or(TrendTerms::Auto { max: max_terms }, TrendTerms::Fixed);
+    let d = py
+        .detach(|| ltvid::signals::detrend(x, ts, terms, lowest_excited_hz))
+        .map_err(err)?;
+    Ok((
+        d.detrended.into_pyarray(py),
+        d.trend.into_pyarray(py),
+        d.terms,
+    ))
+}
+
+/// Run an experiment file as `ltvid run` does (outputs staged into its `[output] dir`, or
+/// `out`): `(summary.json's text, output directory)`.
+#[pyfunction]
+#[pyo3(signature = (path, out = None))]
+fn run(
+    py: Python<'_>,
+    path: std::path::PathBuf,
+    out: Option<std::path::PathBuf>,
+) -> PyResult<(String, String)> {
+    py.detach(|| {
+        let config = ltvid::pipeline::ExperimentConfig::read(&path).map_err(err)?;
+        let dir = out.unwrap_or_else(|| config.output_dir());
+        ltvid::pipeline::staging::check_target(
+            &dir,
+            &config.inputs(),
+            ltvid::pipeline::staging::OutputKind::Run,
+        )
+        .map_err(err)?;
+        let result = ltvid::pipeline::run_experiment(&config, &mut |_| {}).map_err(err)?;
+        ltvid::pipeline::outputs::write_outputs(&result, &dir, config.analysis.figures)
+            .map_err(err)?;
+        let summary = std::fs::read_to_string(dir.join("summary.json")).map_err(err)?;
+        Ok((summary, dir.display().to_string()))
+    })
+}
+
+/// The compiled part of the `ltvid` package.
+#[pymodule]
+fn _ltvid(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("LtvidError", m.py().get_type::<LtvidError>())?;
+    m.add_class::<Fitted>()?;
+    m.add_function(wrap_pyfunction!(fit, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_many, m)?)?;
+    m.add_function(wrap_pyfunction!(multisine, m)?)?;
+    m.add_function(wrap_pyfunction!(detrend, m)?)?;
+    m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

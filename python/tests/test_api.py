@@ -1,0 +1,164 @@
+"""The Python API against the Rust code: the same numbers, clear errors, pickling, zero-copy
+inputs, fit_many in parallel."""
+
+import pickle
+import textwrap
+
+import numpy as np
+import pytest
+
+import ltvid
+from ltvid import _signal
+
+OPTIONS = dict(band_hz=(0.01, 4.0), varying=("a0",), length_scale_s=80.0)
+
+
+def test_fit_gives_the_rust_runs_numbers_to_the_bit(pendulum, tmp_path):
+    """The record written exactly (repr) and run by the Rust pipeline as measured data,
+    against ltvid.fit on the same arrays."""
+    u, y, ts, _ = pendulum
+    t = np.arange(len(u)) * ts
+    with open(tmp_path / "record.csv", "w") as f:
+        f.write("t,u,y\n")
+        for row in zip(t, u, y):
+            f.write(",".join(repr(float(v)) for v in row) + "\n")
+    (tmp_path / "record.toml").write_text(
+        textwrap.dedent(
+            """
+            name = "record"
+            [data]
+            csv = "record.csv"
+            time = "t"
+            input = "u"
+            output = "y"
+            [detrend]
+            mode = "large_signal"
+            [model]
+            na = 2
+            nb = 0
+            varying = ["a0"]
+            [estimator]
+            band_hz = [0.01, 4.0]
+            length_scale_s = 80.0
+            [analysis]
+            figures = false
+            [output]
+            dir = "out"
+            """
+        )
+    )
+    summary, _ = ltvid.run(tmp_path / "record.toml")
+    ts_rust = (t[-1] - t[0]) / (len(t) - 1)
+    estimate = ltvid.fit(u, y, ts_rust, **OPTIONS)
+    for name in ("a1", "a2"):
+        assert estimate.constants[name][0] == summary["coefficients"][name]["value"], name
+        assert estimate.constants[name][1] == summary["coefficients"][name]["std"], name
+    # a0's summary is over the output grid, not every sample: the constants, which depend
+    # on the whole solve, are the check.
+
+
+def test_the_pendulum_estimate_is_the_linearisation(pendulum):
+    """a2 = m l^2 = 10, a1 = c l^2 = 1, a0(t) between -m g l and m g l."""
+    u, y, ts, _ = pendulum
+    estimate = ltvid.fit(u, y, ts, **OPTIONS)
+    assert abs(estimate.constants["a2"][0] - 10.0) < 1e-3
+    assert abs(estimate.constants["a1"][0] - 1.0) < 1e-2
+    assert 95.0 < estimate.coefficients["a0"].max() < 99.0
+    poles, std_re, _ = estimate.poles([100.0, 200.0])
+    assert poles.shape == (2, 2) and std_re.shape == (2, 2)
+    # Frozen poles of 10 s^2 + s + a0(t): their product is a0 / 10.
+    a0 = estimate.coefficients["a0"][int(200.0 / ts)]
+    assert abs((poles[0, 1] * poles[1, 1]).real - a0 / 10.0) < 0.05 * abs(a0 / 10.0)
+    response, std_re, std_im = estimate.frozen_response([200.0], [0.1, 1.0])
+    s = 2j * np.pi * np.array([0.1, 1.0])
+    expected = 1.0 / (10.0 * s**2 + s + a0)
+    assert np.allclose(response[0], expected, rtol=0.02)
+    assert std_re.shape == std_im.shape == (1, 2)
+    frame = pytest.importorskip("pandas") and estimate.to_pandas()
+    assert list(frame.columns[:4]) == ["a0", "a1", "a2", "b0"]
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (dict(y=np.zeros(5)), "lengths differ"),
+        (dict(y="nan"), "non-finite value (NaN) at sample 7"),
+        (dict(u=np.zeros((2, 3))), "one-dimensional"),
+        (dict(u=["a", "b"]), "not an array of numbers"),
+        (dict(u="complex"), "complex"),
+        (dict(band_hz=(4.0, 0.01)), "lower edge must be below"),
+        (dict(method="lsq"), 'method = "lsq"'),
+        (dict(varying=("a7",)), "unknown coefficient `a7`"),
+        (dict(length_scale_s="long"), 'a number or "auto"'),
+    ],
+)
+def test_bad_input_is_named(pendulum, change, message):
+    u, y, ts, _ = pendulum
+    args = dict(u=u, y=y, **OPTIONS)
+    args.update(change)
+    if isinstance(args["y"], str):
+        args["y"] = y.copy()
+        args["y"][7] = np.nan
+    if isinstance(args["u"], str):
+        args["u"] = u.astype(complex)
+    with pytest.raises(ltvid.LtvidError) as error:
+        ltvid.fit(args.pop("u"), args.pop("y"), ts, **args)
+    assert message in str(error.value)
+    assert isinstance(error.value, ValueError)
+
+
+def test_contiguous_float64_input_is_read_in_place(pendulum):
+    u, _, _, _ = pendulum
+    assert _signal("u", u) is u
+    strided = np.repeat(u, 2)[::2]
+    copied = _signal("u", strided)
+    assert copied.flags.c_contiguous and np.array_equal(copied, strided)
+
+
+def test_an_estimate_pickles_and_answers_the_same_after(pendulum):
+    u, y, ts, _ = pendulum
+    estimate = ltvid.fit(u, y, ts, **OPTIONS)
+    back = pickle.loads(pickle.dumps(estimate))
+    assert back._fitted is None
+    for name in estimate.coefficients:
+        assert np.array_equal(back.coefficients[name], estimate.coefficients[name])
+        assert np.array_equal(back.std[name], estimate.std[name])
+    assert back.constants == estimate.constants
+    assert np.array_equal(back.poles([150.0])[0], estimate.poles([150.0])[0])
+
+
+def test_fit_many_gives_the_serial_results_and_one_error_per_bad_record(pendulum):
+    u, y, ts, _ = pendulum
+    rng = np.random.default_rng(7)
+    records = [(u, y + 1e-3 * rng.standard_normal(len(y)), ts) for _ in range(3)]
+    bad = y.copy()
+    bad[3] = np.inf
+    records.insert(1, (u, bad, ts))
+    results = ltvid.fit_many(records, **OPTIONS)
+    assert isinstance(results[1], ltvid.LtvidError)
+    assert "non-finite value (inf) at sample 3" in str(results[1])
+    for record, result in zip(records, results):
+        if isinstance(result, ltvid.LtvidError):
+            continue
+        serial = ltvid.fit(*record, **OPTIONS)
+        assert result.constants == serial.constants
+        assert np.array_equal(result.coefficients["a0"], serial.coefficients["a0"])
+    with pytest.raises(ltvid.LtvidError, match="unknown options"):
+        ltvid.fit_many(records, band_hz=(0.01, 4.0), lenght_scale_s=80.0)
+
+
+def test_multisine_and_detrend():
+    t, u = ltvid.multisine(100.0, (0.02, 4.0), 0.5, samples=4000, sample_rate_hz=20.0, lines=150)
+    assert len(t) == len(u) == 4000
+    assert abs(np.sqrt(np.mean(u**2)) - 0.5) < 1e-9
+    # A trend in the basis (line, cos/sin(pi k t / T)) is recovered to rounding alone.
+    trend = 0.3 + 0.01 * t + 0.2 * np.sin(2 * np.pi * t / 200.0)
+    _, fitted, terms = ltvid.detrend(trend, 0.05, terms=4, lowest_excited_hz=0.02)
+    assert terms == 4
+    assert np.max(np.abs(fitted - trend)) < 1e-9
+    # Under the multisine: BIC's K, and the two parts add up to the signal.
+    detrended, fitted, terms = ltvid.detrend(u + trend, 0.05, lowest_excited_hz=0.02)
+    assert 0 <= terms <= 10
+    assert np.allclose(detrended + fitted, u + trend, rtol=0, atol=1e-12)
+    with pytest.raises(ltvid.LtvidError, match="lowest"):
+        ltvid.detrend(u, 0.05, terms=40, lowest_excited_hz=0.02)
