@@ -59,6 +59,7 @@ def _options(
     iwls_iterations: int,
     transient_terms: Optional[int],
     smooth_term: bool,
+    controller: Optional[Mapping[str, Any]] = None,
 ) -> dict:
     if band_hz is None or len(band_hz) != 2:
         raise LtvidError(f"band_hz must be (f_min, f_max) in Hz, got {band_hz!r}")
@@ -85,6 +86,7 @@ def _options(
         iwls_iterations=int(iwls_iterations),
         transient_terms=None if transient_terms is None else int(transient_terms),
         smooth_term=bool(smooth_term),
+        controller=None if controller is None else json.dumps(dict(controller)),
     )
 
 
@@ -194,6 +196,7 @@ def fit(
     iwls_iterations: int = 10,
     transient_terms: Optional[int] = None,
     smooth_term: bool = True,
+    controller: Optional[Mapping[str, Any]] = None,
 ) -> Estimate:
     """Fit the LTV model to the small-signal input ``u`` and output ``y`` sampled every
     ``ts`` seconds (detrend them first, :func:`detrend`), on the band ``band_hz``.
@@ -202,13 +205,17 @@ def fit(
     orders ``na``, ``nb``; the coefficients that vary in time; the one fixed to 1 (default
     ``b0`` for ``nb = 0``, else ``a<na>``); the prior's length scale and std (``"auto"``:
     by evidence); ``method`` ``"gtls"`` (errors in variables) or ``"ls"``;
-    ``input_intersample`` ``"band_limited"`` or ``"zoh"``. Open loop (a closed loop's
-    controller is not taken here yet: run an experiment file with :func:`run`).
+    ``input_intersample`` ``"band_limited"`` or ``"zoh"``; in closed loop
+    ``u = C (r - y)``, the known ``controller`` through which the output's noise is fed
+    back (errors in variables), e.g. ``{"kind": "continuous_pid", "p": 300, "i": 20,
+    "d": 10, "derivative_filter_hz": None}`` or ``{"kind": "digital_pid", "p": ..., "i":
+    ..., "d": ..., "derivative_filter_hz": 20.0, "delay_samples": 1}`` (the
+    ``[data] controller`` tables of ``docs/experiment.md``); open loop without it.
     """
     u, y = _signal("u", u), _signal("y", y)
     options = _options(
         band_hz, na, nb, varying, fixed, length_scale_s, prior_std, method,
-        input_intersample, iwls_iterations, transient_terms, smooth_term,
+        input_intersample, iwls_iterations, transient_terms, smooth_term, controller,
     )
     fitted = _ltvid.fit(u, y, float(ts), **options)
     return Estimate(fitted, (u, y, float(ts)), options)
@@ -223,7 +230,7 @@ def fit_many(records: Iterable[Tuple[Any, Any, float]], **options: Any) -> list:
     defaults = dict(
         na=2, nb=0, varying=("a0",), fixed=None, length_scale_s="auto", prior_std="auto",
         method="gtls", input_intersample="band_limited", iwls_iterations=10,
-        transient_terms=None, smooth_term=True,
+        transient_terms=None, smooth_term=True, controller=None,
     )
     unknown = set(options) - set(defaults)
     if unknown:

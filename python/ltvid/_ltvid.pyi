@@ -43,6 +43,7 @@ def fit(
     iwls_iterations: int,
     transient_terms: Optional[int],
     smooth_term: bool,
+    controller: Optional[str],
 ) -> Fitted: ...
 def fit_many(
     records: Sequence[Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], float]],
@@ -58,6 +59,7 @@ def fit_many(
     iwls_iterations: int,
     transient_terms: Optional[int],
     smooth_term: bool,
+    controller: Optional[str],
 ) -> list[Union[Fitted, LtvidError]]: ...
 def multisine(
     period_s: float,

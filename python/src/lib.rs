@@ -14,7 +14,9 @@ use pyo3::types::PyDict;
 use rayon::prelude::*;
 
 use ltvid::analysis::{frozen_poles, frozen_response};
-use ltvid::estimator::{Hyper, Intersample, LtvEstimate, LtvEstimator, Method};
+use ltvid::estimator::{
+    Controller, Feedback, Hyper, Intersample, LtvEstimate, LtvEstimator, Method,
+};
 use ltvid::signals::{MultisineSpec, TrendTerms};
 
 create_exception!(
@@ -55,6 +57,9 @@ struct Options {
     iwls_iterations: usize,
     transient_terms: Option<usize>,
     smooth_term: bool,
+    /// The loop's controller `u = C (r - y)` as JSON (`ltvid_estimator::Controller`'s
+    /// serde form), or open loop.
+    controller: Option<String>,
 }
 
 /// A TOML enum value (`"gtls"`, `"zoh"`) through the crates' own serde names.
@@ -68,6 +73,13 @@ impl Options {
         let method: Method = parse_enum("method", &self.method)?;
         let intersample: Intersample = parse_enum("input_intersample", &self.input_intersample)?;
         let hyper = |v: Option<f64>| v.map_or(Hyper::Auto, Hyper::Fixed);
+        let feedback = match &self.controller {
+            None => Feedback::Open,
+            Some(json) => Feedback::Closed(
+                serde_json::from_str::<Controller>(json)
+                    .map_err(|e| format!("controller {json}: {e}"))?,
+            ),
+        };
         let mut builder = LtvEstimator::builder()
             .orders(self.na, self.nb)
             .varying(self.varying.iter())
@@ -78,7 +90,8 @@ impl Options {
             .method(method)
             .intersample(intersample)
             .iwls(self.iwls_iterations)
-            .smooth_term(self.smooth_term);
+            .smooth_term(self.smooth_term)
+            .feedback(feedback);
         if let Some(r) = self.transient_terms {
             builder = builder.transient_terms(r);
         }
@@ -232,6 +245,7 @@ fn options(
     iwls_iterations: usize,
     transient_terms: Option<usize>,
     smooth_term: bool,
+    controller: Option<String>,
 ) -> Options {
     Options {
         na,
@@ -246,6 +260,7 @@ fn options(
         iwls_iterations,
         transient_terms,
         smooth_term,
+        controller,
     }
 }
 
@@ -253,7 +268,7 @@ fn options(
 /// layer, NaN and lengths here).
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (u, y, ts, band_hz, na, nb, varying, fixed, length_scale_s, prior_std, method, input_intersample, iwls_iterations, transient_terms, smooth_term))]
+#[pyo3(signature = (u, y, ts, band_hz, na, nb, varying, fixed, length_scale_s, prior_std, method, input_intersample, iwls_iterations, transient_terms, smooth_term, controller))]
 fn fit(
     py: Python<'_>,
     u: PyReadonlyArray1<'_, f64>,
@@ -271,6 +286,7 @@ fn fit(
     iwls_iterations: usize,
     transient_terms: Option<usize>,
     smooth_term: bool,
+    controller: Option<String>,
 ) -> PyResult<Fitted> {
     let o = options(
         na,
@@ -285,6 +301,7 @@ fn fit(
         iwls_iterations,
         transient_terms,
         smooth_term,
+        controller,
     );
     let (u, y) = (u.as_slice()?, y.as_slice()?);
     let estimate = py
@@ -300,7 +317,7 @@ fn fit(
 /// or one `LtvidError` per record, in order.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (records, band_hz, na, nb, varying, fixed, length_scale_s, prior_std, method, input_intersample, iwls_iterations, transient_terms, smooth_term))]
+#[pyo3(signature = (records, band_hz, na, nb, varying, fixed, length_scale_s, prior_std, method, input_intersample, iwls_iterations, transient_terms, smooth_term, controller))]
 fn fit_many(
     py: Python<'_>,
     records: Vec<(PyReadonlyArray1<'_, f64>, PyReadonlyArray1<'_, f64>, f64)>,
@@ -316,6 +333,7 @@ fn fit_many(
     iwls_iterations: usize,
     transient_terms: Option<usize>,
     smooth_term: bool,
+    controller: Option<String>,
 ) -> PyResult<Vec<Py<PyAny>>> {
     let o = options(
         na,
@@ -330,6 +348,7 @@ fn fit_many(
         iwls_iterations,
         transient_terms,
         smooth_term,
+        controller,
     );
     let slices: Vec<(&[f64], &[f64], f64)> = records
         .iter()

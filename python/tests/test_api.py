@@ -162,3 +162,35 @@ def test_multisine_and_detrend():
     assert np.allclose(detrended + fitted, u + trend, rtol=0, atol=1e-12)
     with pytest.raises(ltvid.LtvidError, match="lowest"):
         ltvid.detrend(u, 0.05, terms=40, lowest_excited_hz=0.02)
+
+
+def test_a_known_controller_makes_the_closed_loop_estimate_the_runs(tmp_path):
+    """The noisy pendulum (20 dB sensor noise fed back through its digital PID): with the
+    controller, ltvid.fit is the run's errors-in-variables estimate (to the CSV's 13
+    digits); taken as open loop, a2 moves by more than a posterior std."""
+    tomllib = pytest.importorskip("tomllib")
+    from pathlib import Path
+
+    config_path = Path(__file__).resolve().parents[2] / "configs" / "pendulum_noisy.toml"
+    config = tomllib.loads(config_path.read_text())
+    gains = config["simulate"]["controller"]
+    summary, out = ltvid.run(config_path, out=tmp_path / "noisy")
+    data = np.genfromtxt(Path(out) / "data.csv", delimiter=",", names=True)
+    u, y, t = data["u"] - data["u_trend"], data["y"] - data["y_trend"], data["t"]
+    ts = (t[-1] - t[0]) / (len(t) - 1)
+    options = dict(OPTIONS, input_intersample="zoh")
+    controller = {
+        "kind": "digital_pid",
+        "p": gains["p"],
+        "i": gains["i"],
+        "d": gains["d"],
+        "derivative_filter_hz": gains["derivative_filter_hz"],
+        "delay_samples": gains["delay_samples"],
+    }
+    closed = ltvid.fit(u, y, ts, controller=controller, **options)
+    opened = ltvid.fit(u, y, ts, **options)
+    run_a2 = summary["coefficients"]["a2"]
+    assert abs(closed.constants["a2"][0] - run_a2["value"]) < 1e-3 * run_a2["std"]
+    assert abs(opened.constants["a2"][0] - run_a2["value"]) > run_a2["std"]
+    with pytest.raises(ltvid.LtvidError, match="controller"):
+        ltvid.fit(u, y, ts, controller={"kind": "pid"}, **options)
