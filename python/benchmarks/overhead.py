@@ -34,7 +34,7 @@ def main() -> None:
     compiled, python = [], []
     for _ in range(41):
         start = time.perf_counter()
-        _ltvid.fit(u, y, ts, **resolved)
+        _ltvid.fit(u, y, ts, resolved)
         compiled.append(time.perf_counter() - start)
         start = time.perf_counter()
         ltvid.fit(u, y, ts, **OPTIONS)

@@ -145,7 +145,7 @@ class Estimate:
     def _model(self) -> Any:
         if self._fitted is None:
             u, y, ts = self._record
-            self._fitted = _ltvid.fit(u, y, ts, **self.options)
+            self._fitted = _ltvid.fit(u, y, ts, self.options)
         return self._fitted
 
     def poles(self, t: Union[float, Sequence[float]]) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -217,7 +217,7 @@ def fit(
         band_hz, na, nb, varying, fixed, length_scale_s, prior_std, method,
         input_intersample, iwls_iterations, transient_terms, smooth_term, controller,
     )
-    fitted = _ltvid.fit(u, y, float(ts), **options)
+    fitted = _ltvid.fit(u, y, float(ts), options)
     return Estimate(fitted, (u, y, float(ts)), options)
 
 
@@ -237,7 +237,7 @@ def fit_many(records: Iterable[Tuple[Any, Any, float]], **options: Any) -> list:
         raise LtvidError(f"unknown options {sorted(unknown)}: fit_many takes those of fit")
     defaults.update(options)
     resolved = _options(band_hz, **defaults)
-    results = _ltvid.fit_many(records, **resolved)
+    results = _ltvid.fit_many(records, resolved)
     return [
         r if isinstance(r, LtvidError) else Estimate(r, record, resolved)
         for r, record in zip(results, records)

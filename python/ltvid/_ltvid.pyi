@@ -1,7 +1,7 @@
 """The compiled part of ltvid (PyO3). Use the functions of ``ltvid`` itself: they check and
 convert their arguments and name the keys; these take them positionally, resolved."""
 
-from typing import Optional, Sequence, Tuple, Union
+from typing import Optional, Sequence, Tuple, TypedDict, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -27,39 +27,30 @@ class Fitted:
     ) -> Tuple[npt.NDArray[np.complex128], npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
     def diagnostics(self) -> dict: ...
 
+class _Options(TypedDict):
+    """The resolved options (``ltvid._options``): the TOML keys, "auto" as None, the
+    controller as JSON."""
+
+    band_hz: Tuple[float, float]
+    na: int
+    nb: int
+    varying: Sequence[str]
+    fixed: Optional[str]
+    length_scale_s: Optional[float]
+    prior_std: Optional[float]
+    method: str
+    input_intersample: str
+    iwls_iterations: int
+    transient_terms: Optional[int]
+    smooth_term: bool
+    controller: Optional[str]
+
 def fit(
-    u: npt.NDArray[np.float64],
-    y: npt.NDArray[np.float64],
-    ts: float,
-    band_hz: Tuple[float, float],
-    na: int,
-    nb: int,
-    varying: Sequence[str],
-    fixed: Optional[str],
-    length_scale_s: Optional[float],
-    prior_std: Optional[float],
-    method: str,
-    input_intersample: str,
-    iwls_iterations: int,
-    transient_terms: Optional[int],
-    smooth_term: bool,
-    controller: Optional[str],
+    u: npt.NDArray[np.float64], y: npt.NDArray[np.float64], ts: float, options: _Options
 ) -> Fitted: ...
 def fit_many(
     records: Sequence[Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], float]],
-    band_hz: Tuple[float, float],
-    na: int,
-    nb: int,
-    varying: Sequence[str],
-    fixed: Optional[str],
-    length_scale_s: Optional[float],
-    prior_std: Optional[float],
-    method: str,
-    input_intersample: str,
-    iwls_iterations: int,
-    transient_terms: Optional[int],
-    smooth_term: bool,
-    controller: Optional[str],
+    options: _Options,
 ) -> list[Union[Fitted, LtvidError]]: ...
 def multisine(
     period_s: float,

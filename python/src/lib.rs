@@ -42,14 +42,16 @@ fn err(e: impl std::fmt::Display) -> PyErr {
     LtvidError::new_err(e.to_string())
 }
 
-/// The estimator's options, as the TOML keys name them.
-#[derive(Clone)]
+/// The estimator's options, as the TOML keys name them: the dict the Python layer resolves
+/// (`ltvid._options`), read item by item.
+#[derive(Clone, FromPyObject)]
+#[pyo3(from_item_all)]
 struct Options {
     na: usize,
     nb: usize,
     varying: Vec<String>,
     fixed: Option<String>,
-    band_hz: [f64; 2],
+    band_hz: (f64, f64),
     length_scale_s: Option<f64>,
     prior_std: Option<f64>,
     method: String,
@@ -84,7 +86,7 @@ impl Options {
             .orders(self.na, self.nb)
             .varying(self.varying.iter())
             .fixed_if(self.fixed.as_deref())
-            .band_hz(self.band_hz[0], self.band_hz[1])
+            .band_hz(self.band_hz.0, self.band_hz.1)
             .length_scale(hyper(self.length_scale_s))
             .prior(hyper(self.prior_std))
             .method(method)
@@ -230,83 +232,21 @@ impl Fitted {
     }
 }
 
-/// `options` from the keyword arguments the Python layer passes.
-#[allow(clippy::too_many_arguments)]
-fn options(
-    na: usize,
-    nb: usize,
-    varying: Vec<String>,
-    fixed: Option<String>,
-    band_hz: (f64, f64),
-    length_scale_s: Option<f64>,
-    prior_std: Option<f64>,
-    method: String,
-    input_intersample: String,
-    iwls_iterations: usize,
-    transient_terms: Option<usize>,
-    smooth_term: bool,
-    controller: Option<String>,
-) -> Options {
-    Options {
-        na,
-        nb,
-        varying,
-        fixed,
-        band_hz: [band_hz.0, band_hz.1],
-        length_scale_s,
-        prior_std,
-        method,
-        input_intersample,
-        iwls_iterations,
-        transient_terms,
-        smooth_term,
-        controller,
-    }
-}
-
 /// Fit one record (`u`, `y` float64, one dimension, equal lengths; checked by the Python
-/// layer, NaN and lengths here).
+/// layer, NaN and lengths here) with the resolved `options`.
 #[pyfunction]
-#[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (u, y, ts, band_hz, na, nb, varying, fixed, length_scale_s, prior_std, method, input_intersample, iwls_iterations, transient_terms, smooth_term, controller))]
 fn fit(
     py: Python<'_>,
     u: PyReadonlyArray1<'_, f64>,
     y: PyReadonlyArray1<'_, f64>,
     ts: f64,
-    band_hz: (f64, f64),
-    na: usize,
-    nb: usize,
-    varying: Vec<String>,
-    fixed: Option<String>,
-    length_scale_s: Option<f64>,
-    prior_std: Option<f64>,
-    method: String,
-    input_intersample: String,
-    iwls_iterations: usize,
-    transient_terms: Option<usize>,
-    smooth_term: bool,
-    controller: Option<String>,
+    options: Options,
 ) -> PyResult<Fitted> {
-    let o = options(
-        na,
-        nb,
-        varying,
-        fixed,
-        band_hz,
-        length_scale_s,
-        prior_std,
-        method,
-        input_intersample,
-        iwls_iterations,
-        transient_terms,
-        smooth_term,
-        controller,
-    );
     let (u, y) = (u.as_slice()?, y.as_slice()?);
     let estimate = py
         .detach(|| {
-            o.estimator()
+            options
+                .estimator()
                 .and_then(|e| e.fit(u, y, ts).map_err(|e| e.to_string()))
         })
         .map_err(err)?;
@@ -316,40 +256,12 @@ fn fit(
 /// Fit many records `(u, y, ts)` in parallel on the machine's cores (rayon): one `Fitted`
 /// or one `LtvidError` per record, in order.
 #[pyfunction]
-#[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (records, band_hz, na, nb, varying, fixed, length_scale_s, prior_std, method, input_intersample, iwls_iterations, transient_terms, smooth_term, controller))]
 fn fit_many(
     py: Python<'_>,
     records: Vec<(PyReadonlyArray1<'_, f64>, PyReadonlyArray1<'_, f64>, f64)>,
-    band_hz: (f64, f64),
-    na: usize,
-    nb: usize,
-    varying: Vec<String>,
-    fixed: Option<String>,
-    length_scale_s: Option<f64>,
-    prior_std: Option<f64>,
-    method: String,
-    input_intersample: String,
-    iwls_iterations: usize,
-    transient_terms: Option<usize>,
-    smooth_term: bool,
-    controller: Option<String>,
+    options: Options,
 ) -> PyResult<Vec<Py<PyAny>>> {
-    let o = options(
-        na,
-        nb,
-        varying,
-        fixed,
-        band_hz,
-        length_scale_s,
-        prior_std,
-        method,
-        input_intersample,
-        iwls_iterations,
-        transient_terms,
-        smooth_term,
-        controller,
-    );
+    let o = options;
     let slices: Vec<(&[f64], &[f64], f64)> = records
         .iter()
         .map(|(u, y, ts)| Ok((u.as_slice()?, y.as_slice()?, *ts)))

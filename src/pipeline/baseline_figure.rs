@@ -5,7 +5,7 @@
 
 use ltvid_analysis::{Figure, Panel, Style};
 
-use super::figures::series;
+use super::figures::{series, two_sigma_band};
 use super::run::RunOutput;
 
 /// The coefficient panels (windows' values as points, one colour per length).
@@ -25,13 +25,9 @@ fn coefficient_panels(run: &RunOutput) -> Vec<Panel> {
             y_label: name.clone(),
             ..Panel::default()
         };
-        panel.series.push(series(
-            "",
-            t.clone(),
-            values.iter().zip(stds).map(|(v, s)| v - 2.0 * s).collect(),
-            Style::Band(values.iter().zip(stds).map(|(v, s)| v + 2.0 * s).collect()),
-            0,
-        ));
+        panel
+            .series
+            .push(two_sigma_band(t.clone(), values, stds, 0));
         panel
             .series
             .push(series("LTV", t.clone(), values.clone(), Style::Line, 0));

@@ -20,6 +20,17 @@ pub(crate) fn series(label: &str, x: Vec<f64>, y: Vec<f64>, style: Style, color:
     }
 }
 
+/// The shaded `values ± 2 stds` band over `x`, unlabelled.
+pub(crate) fn two_sigma_band(x: Vec<f64>, values: &[f64], stds: &[f64], color: usize) -> Series {
+    series(
+        "",
+        x,
+        values.iter().zip(stds).map(|(v, s)| v - 2.0 * s).collect(),
+        Style::Band(values.iter().zip(stds).map(|(v, s)| v + 2.0 * s).collect()),
+        color,
+    )
+}
+
 /// Grid indices where the slow angle crosses `k pi/2`.
 fn crossings(slow: &[f64], grid: &[usize]) -> Vec<usize> {
     let mut out = Vec::new();

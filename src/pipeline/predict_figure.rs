@@ -8,9 +8,19 @@
 
 use ltvid_analysis::{Figure, Panel, Style};
 
-use super::figures::series;
+use super::figures::{series, two_sigma_band};
 use super::lpv_model::LpvModel;
 use super::predict::Prediction;
+
+/// The directly identified model's `name` on the grid.
+fn direct_of<'a>(prediction: &'a Prediction, name: &str) -> Option<&'a Vec<f64>> {
+    let output = prediction.output.as_ref()?;
+    output
+        .direct_coefficients
+        .iter()
+        .find(|c| c.0 == name)
+        .map(|c| &c.1)
+}
 
 /// Seconds of the record shown in the output panel (centred).
 const OUTPUT_WINDOW_S: f64 = 20.0;
@@ -54,13 +64,9 @@ fn coefficient_panel(prediction: &Prediction, name: &str) -> Option<Panel> {
         y_label: name.into(),
         ..Panel::default()
     };
-    panel.series.push(series(
-        "",
-        t.clone(),
-        values.iter().zip(stds).map(|(v, s)| v - 2.0 * s).collect(),
-        Style::Band(values.iter().zip(stds).map(|(v, s)| v + 2.0 * s).collect()),
-        0,
-    ));
+    panel
+        .series
+        .push(two_sigma_band(t.clone(), values, stds, 0));
     panel.series.push(series(
         "LPV prediction",
         t.clone(),
@@ -68,11 +74,7 @@ fn coefficient_panel(prediction: &Prediction, name: &str) -> Option<Panel> {
         Style::Line,
         0,
     ));
-    if let Some((_, direct, _)) = prediction
-        .output
-        .as_ref()
-        .and_then(|o| o.direct_coefficients.iter().find(|c| c.0 == name))
-    {
+    if let Some(direct) = direct_of(prediction, name) {
         panel.series.push(series(
             "identified directly",
             t.clone(),
@@ -113,19 +115,11 @@ fn scheduling_panel(prediction: &Prediction, model: &LpvModel, name: &str) -> Op
         y_label: name.into(),
         ..Panel::default()
     };
-    panel.series.push(series(
-        "",
-        p.clone(),
-        values.iter().zip(&stds).map(|(v, s)| v - 2.0 * s).collect(),
-        Style::Band(values.iter().zip(&stds).map(|(v, s)| v + 2.0 * s).collect()),
-        0,
-    ));
+    panel
+        .series
+        .push(two_sigma_band(p.clone(), &values, &stds, 0));
     panel.series.push(series("g(p)", p, values, Style::Line, 0));
-    if let Some((_, direct, _)) = prediction
-        .output
-        .as_ref()
-        .and_then(|o| o.direct_coefficients.iter().find(|c| c.0 == name))
-    {
+    if let Some(direct) = direct_of(prediction, name) {
         panel.series.push(series(
             "identified directly, a(t) at p(t)",
             prediction.p.clone(),
@@ -174,11 +168,7 @@ fn error_panel(prediction: &Prediction, name: &str) -> Option<Panel> {
         Style::Line,
         0,
     ));
-    if let Some((_, direct, _)) = prediction
-        .output
-        .as_ref()
-        .and_then(|o| o.direct_coefficients.iter().find(|c| c.0 == name))
-    {
+    if let Some(direct) = direct_of(prediction, name) {
         panel.series.push(series(
             "identified directly",
             prediction.t.clone(),

@@ -234,6 +234,16 @@ mod tests {
     use super::*;
     use std::f64::consts::PI;
 
+    /// `a2 y'' + a1 y' + a0(t) y = u` on [0.1, 2] Hz.
+    fn second_order_with_a0_varying() -> LtvEstimator {
+        LtvEstimator::builder()
+            .orders(2, 0)
+            .varying(["a0"])
+            .band_hz(0.1, 2.0)
+            .build()
+            .unwrap()
+    }
+
     /// A slow trajectory is represented to the tolerance and read back at the samples.
     #[test]
     fn represents_a_slow_trajectory_and_reads_it_back() {
@@ -245,12 +255,7 @@ mod tests {
             .iter()
             .map(|t| 9.81 * (0.3 + 1.2 * (2.0 * PI * t / 300.0).sin()).cos())
             .collect();
-        let estimator = LtvEstimator::builder()
-            .orders(2, 0)
-            .varying(["a0"])
-            .band_hz(0.1, 2.0)
-            .build()
-            .unwrap();
+        let estimator = second_order_with_a0_varying();
         let model = estimator
             .prescribed((&u, &y, ts), &[("a0", &a0), ("a1", &[0.5]), ("a2", &[2.0])])
             .unwrap();
@@ -275,12 +280,7 @@ mod tests {
     fn names_a_missing_or_misshaped_coefficient() {
         let (n, ts) = (400, 0.1);
         let u: Vec<f64> = (0..n).map(|k| (k as f64 * 0.3).sin()).collect();
-        let estimator = LtvEstimator::builder()
-            .orders(2, 0)
-            .varying(["a0"])
-            .band_hz(0.1, 2.0)
-            .build()
-            .unwrap();
+        let estimator = second_order_with_a0_varying();
         let missing = estimator
             .prescribed((&u, &u, ts), &[("a0", &u), ("a1", &[0.5])])
             .unwrap_err();
