@@ -29,6 +29,7 @@ __all__ = [
     "fit_many",
     "multisine",
     "run",
+    "run_record",
 ]
 __version__ = _ltvid.__version__
 
@@ -283,3 +284,52 @@ def run(path: str, out: Optional[str] = None) -> Tuple[Mapping[str, Any], str]:
     summary being ``summary.json`` as a dict."""
     text, directory = _ltvid.run(str(path), None if out is None else str(out))
     return json.loads(text), directory
+
+
+def _without_none(value: Any) -> Any:
+    """``value`` with the ``None`` entries of its dicts dropped (TOML has no null: a key
+    left out takes its default)."""
+    if isinstance(value, Mapping):
+        return {str(k): _without_none(v) for k, v in value.items() if v is not None}
+    if isinstance(value, (list, tuple)):
+        return [_without_none(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def run_record(
+    u: Any,
+    y: Any,
+    ts: float,
+    experiment: Mapping[str, Any],
+    *,
+    reference: Any = None,
+    scheduling: Any = None,
+) -> Mapping[str, Any]:
+    """Run a whole experiment on a record in memory, as ``ltvid run`` on a CSV, writing
+    nothing: detrending, the structure search, estimation, the fits and residual tests,
+    the LPV fits, the baselines and the warnings, as ``summary.json``'s dict (its
+    ``warnings``: a list of ``{code, message}``).
+
+    ``experiment`` holds the experiment file's tables as dicts (``docs/experiment.md``):
+    ``{"name": ..., "model": {...}, "estimator": {...}, "detrend": {...}, ...}``; its
+    ``data`` table is filled in (``u``, ``y``, and ``reference`` / ``scheduling`` when
+    given here) and may add ``controller`` and ``period_s``. ``u`` and ``y`` are the
+    record as measured (the experiment's ``[detrend]`` applies)."""
+    u, y = _signal("u", u), _signal("y", y)
+    tables = dict(experiment)
+    data = dict(tables.get("data", {}))
+    data.update(csv="(in memory)", time="t", input="u", output="y")
+    if reference is not None:
+        reference = _signal("reference", reference)
+        data["reference"] = "r"
+    if scheduling is not None:
+        scheduling = _signal("scheduling", scheduling)
+        data["scheduling"] = "p"
+    tables["data"] = data
+    tables.setdefault("name", "record")
+    text = _ltvid.run_record(
+        u, y, float(ts), json.dumps(_without_none(tables)), reference, scheduling
+    )
+    return json.loads(text)

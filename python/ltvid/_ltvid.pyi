@@ -71,3 +71,11 @@ def detrend(
     lowest_excited_hz: Optional[float],
 ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], int]: ...
 def run(path: str, out: Optional[str] = None) -> Tuple[str, str]: ...
+def run_record(
+    u: npt.NDArray[np.float64],
+    y: npt.NDArray[np.float64],
+    ts: float,
+    experiment_json: str,
+    reference: Optional[npt.NDArray[np.float64]] = None,
+    scheduling: Optional[npt.NDArray[np.float64]] = None,
+) -> str: ...

@@ -364,6 +364,43 @@ fn run(
     })
 }
 
+/// Run an experiment (`experiment_json`: its TOML tables as JSON, `[data]` naming the
+/// columns) on a record from memory, as `ltvid run` on a CSV but writing nothing:
+/// summary.json's text (warnings, fits, the structure search, baselines, ...).
+#[pyfunction]
+#[pyo3(signature = (u, y, ts, experiment_json, reference = None, scheduling = None))]
+fn run_record(
+    py: Python<'_>,
+    u: PyReadonlyArray1<'_, f64>,
+    y: PyReadonlyArray1<'_, f64>,
+    ts: f64,
+    experiment_json: &str,
+    reference: Option<PyReadonlyArray1<'_, f64>>,
+    scheduling: Option<PyReadonlyArray1<'_, f64>>,
+) -> PyResult<String> {
+    let value: toml::Value = serde_json::from_str(experiment_json).map_err(err)?;
+    let text = toml::to_string(&value).map_err(err)?;
+    let record = ltvid::pipeline::memory::MemoryRecord {
+        ts,
+        u: u.as_slice()?.to_vec(),
+        y: y.as_slice()?.to_vec(),
+        reference: reference
+            .map(|r| r.as_slice().map(<[f64]>::to_vec))
+            .transpose()?,
+        scheduling: scheduling
+            .map(|s| s.as_slice().map(<[f64]>::to_vec))
+            .transpose()?,
+    };
+    py.detach(|| {
+        let cwd = std::env::current_dir().unwrap_or_default();
+        let config = ltvid::pipeline::ExperimentConfig::from_toml(&text, "the experiment", &cwd)
+            .map_err(err)?;
+        let result =
+            ltvid::pipeline::memory::run_record(&config, record, &mut |_| {}).map_err(err)?;
+        Ok(ltvid::pipeline::outputs::summary_json(&result, 0.0))
+    })
+}
+
 /// The compiled part of the `ltvid` package.
 #[pymodule]
 fn _ltvid(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -374,6 +411,7 @@ fn _ltvid(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(multisine, m)?)?;
     m.add_function(wrap_pyfunction!(detrend, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(run_record, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -194,3 +194,31 @@ def test_a_known_controller_makes_the_closed_loop_estimate_the_runs(tmp_path):
     assert abs(opened.constants["a2"][0] - run_a2["value"]) > run_a2["std"]
     with pytest.raises(ltvid.LtvidError, match="controller"):
         ltvid.fit(u, y, ts, controller={"kind": "pid"}, **options)
+
+
+def test_run_record_is_the_run_of_the_same_csv():
+    """configs/example_csv.toml run on its CSV by ltvid.run, and its tables with the CSV's
+    columns in memory by ltvid.run_record: the same summary (coefficients, fit, warnings)."""
+    tomllib = pytest.importorskip("tomllib")
+    import tempfile
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    path = root / "configs" / "example_csv.toml"
+    tables = tomllib.loads(path.read_text())
+    data = np.genfromtxt(root / "configs" / tables["data"]["csv"], delimiter=",", names=True)
+    t = data["t"]
+    ts = (t[-1] - t[0]) / (len(t) - 1)
+    with tempfile.TemporaryDirectory() as directory:
+        from_file, _ = ltvid.run(path, out=Path(directory) / "run")
+    del tables["output"]
+    tables["data"] = {}
+    # The file schedules on its output column (so on the output's trend): no separate
+    # scheduling signal here either.
+    from_memory = ltvid.run_record(data["u"], data["y"], ts, tables)
+    for key in ("coefficients", "fit", "warnings", "detrend_terms", "lpv"):
+        assert from_memory[key] == from_file[key], key
+    with pytest.raises(ltvid.LtvidError, match="scheduling"):
+        ltvid.run_record(data["u"], data["y"], ts, dict(tables, data={"scheduling": "y"}))
+    with pytest.raises(ltvid.LtvidError, match="unknown field `modle`"):
+        ltvid.run_record(data["u"], data["y"], ts, dict(tables, modle={}))

@@ -17,6 +17,7 @@ mod limits;
 mod locate;
 pub mod lpv_model;
 mod manifest;
+pub mod memory;
 pub mod noise;
 pub mod nonparametric;
 pub mod outputs;

@@ -429,17 +429,27 @@ pub fn run_experiment(
     config: &ExperimentConfig,
     stage: &mut dyn FnMut(&'static str),
 ) -> Result<RunOutput, PipelineError> {
-    let mut timings = Vec::new();
-    let mut clock = Instant::now();
+    let clock = Instant::now();
+    stage("simulate");
+    check_simulated_memory(config)?;
+    let loaded = load(config)?;
+    let timings = vec![("simulate", clock.elapsed().as_secs_f64() * 1e3)];
+    run_loaded(config, loaded, (timings, Instant::now()), stage)
+}
+
+/// The run from its record on: what [`run_experiment`] does after simulating or reading,
+/// and [`super::memory::run_record`] after taking a record from memory. `lap`'s state
+/// (the timings so far and the clock) carries over.
+pub(crate) fn run_loaded(
+    config: &ExperimentConfig,
+    loaded: Loaded,
+    (mut timings, mut clock): (Vec<(&'static str, f64)>, Instant),
+    stage: &mut dyn FnMut(&'static str),
+) -> Result<RunOutput, PipelineError> {
     let mut lap = |name: &'static str| {
         timings.push((name, clock.elapsed().as_secs_f64() * 1e3));
         clock = Instant::now();
     };
-
-    stage("simulate");
-    check_simulated_memory(config)?;
-    let loaded = load(config)?;
-    lap("simulate");
     let (ts, n) = (loaded.ts, loaded.t.len());
     check_record(config, n, ts)?;
     if config.data.is_some() {
