@@ -242,14 +242,7 @@ fn noise_per_bin<'a>(
     Ok(move |s: Complex64| {
         let mean: f64 = nodes
             .iter()
-            .map(|(h2, a)| {
-                let value: Complex64 = a
-                    .iter()
-                    .enumerate()
-                    .map(|(order, c)| s.powu(order as u32) * c)
-                    .sum();
-                h2 * value.norm_sqr()
-            })
+            .map(|(h2, a)| h2 * ltvid_estimator::polynomial_at(a, s).norm_sqr())
             .sum::<f64>()
             / weight;
         noise_variance * power_sum * mean

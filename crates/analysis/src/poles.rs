@@ -30,24 +30,7 @@ pub fn polynomial_roots(ascending: &[f64]) -> Result<Vec<Complex64>> {
     }
     Ok(match degree {
         1 => vec![Complex64::new(-ascending[0] / lead, 0.0)],
-        2 => {
-            let (a2, a1, a0) = (lead, ascending[1], ascending[0]);
-            let disc = a1 * a1 - 4.0 * a2 * a0;
-            if disc >= 0.0 {
-                let q = -0.5 * (a1 + a1.signum() * disc.sqrt());
-                let (r1, r2) = if q == 0.0 {
-                    (0.0, 0.0)
-                } else {
-                    (q / a2, a0 / q)
-                };
-                let (hi, lo) = if r1 >= r2 { (r1, r2) } else { (r2, r1) };
-                vec![Complex64::new(hi, 0.0), Complex64::new(lo, 0.0)]
-            } else {
-                let re = -a1 / (2.0 * a2);
-                let im = (-disc).sqrt() / (2.0 * a2).abs();
-                vec![Complex64::new(re, im), Complex64::new(re, -im)]
-            }
-        }
+        2 => ltvid_signals::quadratic_roots(lead, ascending[1], ascending[0]).to_vec(),
         _ => {
             // Companion matrix of the monic polynomial.
             let n = degree;

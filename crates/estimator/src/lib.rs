@@ -117,6 +117,6 @@ pub use controller_check::controller_residual;
 pub use error::{EstimatorError, Result};
 pub use estimate::{Diagnostics, LtvEstimate};
 pub use estimator::ProblemSize;
-pub use model::{Coefficient, ModelStructure, Side};
+pub use model::{Coefficient, ModelStructure, Side, polynomial_at};
 pub use prescribed::PrescribedModel;
 pub use spectra::adjoint_leibniz_weights;

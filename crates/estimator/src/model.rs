@@ -2,7 +2,18 @@
 
 use std::fmt;
 
+use num_complex::Complex64;
+
 use crate::error::{EstimatorError, Result};
+
+/// `sum_n c[n] s^n` (`c` in ascending powers) by Horner's rule: a frozen polynomial
+/// `A(t, s)` or `B(t, s)` at `s = j w` (the one home of the formula; 0 for no `c`).
+pub fn polynomial_at(ascending: &[f64], s: Complex64) -> Complex64 {
+    ascending
+        .iter()
+        .rev()
+        .fold(Complex64::new(0.0, 0.0), |acc, c| acc * s + c)
+}
 
 /// Which side of the ODE a coefficient multiplies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -129,5 +140,23 @@ impl ModelStructure {
     /// True when some coefficient varies.
     pub fn has_varying(&self) -> bool {
         self.free.iter().any(|(_, v)| *v)
+    }
+}
+
+#[cfg(test)]
+mod polynomial_tests {
+    use super::*;
+
+    #[test]
+    fn horner_is_the_sum_of_powers() {
+        let s = Complex64::new(0.3, 2.0);
+        let c = [98.1, 1.0, 10.0, -0.5];
+        let direct: Complex64 = c
+            .iter()
+            .enumerate()
+            .map(|(n, v)| s.powu(n as u32) * v)
+            .sum();
+        assert!((polynomial_at(&c, s) - direct).norm() < 1e-12 * direct.norm());
+        assert_eq!(polynomial_at(&[], s), Complex64::new(0.0, 0.0));
     }
 }

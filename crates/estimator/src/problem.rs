@@ -240,18 +240,17 @@ pub(crate) fn output_error_weights(
             if fixed.side == Side::Output {
                 a[fixed.order] = vec![1.0; times.len()];
             }
+            // A(t_q, s) of each time, ascending in s.
+            let frozen: Vec<Vec<f64>> = (0..times.len())
+                .map(|q| (0..=na).map(|n| a[n][q]).collect())
+                .collect();
             spectra
                 .jw
                 .par_iter()
                 .map(|s| {
-                    let powers: Vec<Complex64> = (0..=na).map(|n| s.powu(n as u32)).collect();
-                    (0..times.len())
-                        .map(|q| {
-                            (0..=na)
-                                .map(|n| powers[n] * a[n][q])
-                                .sum::<Complex64>()
-                                .norm_sqr()
-                        })
+                    frozen
+                        .iter()
+                        .map(|a_q| crate::model::polynomial_at(a_q, *s).norm_sqr())
                         .sum::<f64>()
                         / times.len() as f64
                 })

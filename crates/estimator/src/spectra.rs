@@ -104,6 +104,14 @@ pub(crate) fn binomial(n: usize, k: usize) -> f64 {
     (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
 }
 
+/// The adjoint-Leibniz weight `(-1)^i C(n, i)` of `g^(i) x` in `g x^(n) = sum_i (-1)^i
+/// C(n, i) (g^(i) x)^(n - i)` (Leibniz's rule turned inside out); the one home of the sign,
+/// used by the columns ([`adjoint_leibniz_weights`]) and by GTLS's frozen symbols.
+pub(crate) fn adjoint_leibniz_weight(order: usize, i: usize) -> f64 {
+    let sign = if i.is_multiple_of(2) { 1.0 } else { -1.0 };
+    sign * binomial(order, i)
+}
+
 /// The adjoint-Leibniz operator of one order: `g x^(n) = sum_i w_i(jw) * DFT{g^(i) x}` on
 /// the band (transients aside) with `w_i(jw) = (-1)^i C(n, i) (jw)^(n-i)`, for `i = 0..=n`.
 /// Returns `w_i` at each `jw` (`[i][bin]`). The estimator's varying columns and the
@@ -111,8 +119,7 @@ pub(crate) fn binomial(n: usize, k: usize) -> f64 {
 pub fn adjoint_leibniz_weights(order: usize, jw: &[Complex64]) -> Vec<Vec<Complex64>> {
     (0..=order)
         .map(|i| {
-            let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
-            let weight = sign * binomial(order, i);
+            let weight = adjoint_leibniz_weight(order, i);
             jw.iter()
                 .map(|s| s.powu((order - i) as u32) * weight)
                 .collect()

@@ -48,6 +48,7 @@ pub mod multisine;
 pub mod noise_floor;
 pub mod period;
 pub mod phases;
+pub mod roots;
 
 pub use crest::{CrestOptions, CrestResult, optimise_phases};
 pub use detrend::{Detrended, TrendTerms, detrend};
@@ -61,3 +62,4 @@ pub use noise_floor::{
     HighestFloor, MIN_NOISE_BINS, NoiseFloor, highest_white_noise_floor, white_noise_floor,
 };
 pub use period::{PERIOD_TOLERANCE, PeriodReading, read_period};
+pub use roots::quadratic_roots;

@@ -63,8 +63,9 @@ pub use error::{Result, SimError};
 pub use general::{CoefficientFn, GeneralLtv, input_derivative, simulate_general_ltv};
 pub use joint::{DigitalPid, JointExperiment, JointPlant, joint_frozen_loop_poles};
 pub use ltv::{DigitalLoop, LoopRecord, LtvOde, simulate_ltv, simulate_ltv_digital};
+pub use ltvid_signals::quadratic_roots;
 pub use pendulum::{PendulumExperiment, PendulumPid, PendulumPlant, PidKind};
-pub use record::{Diagnostics, Record, Truth, quadratic_roots};
+pub use record::{Diagnostics, Record, Truth};
 pub use setpoint::Setpoint;
 
 /// Measurement noise (`[simulate.noise]`): white Gaussian, standard deviations in the

@@ -1,29 +1,7 @@
 //! Simulated records and their ground truth.
 
-use ltvid_signals::Multisine;
+use ltvid_signals::{Multisine, quadratic_roots};
 use num_complex::Complex64;
-
-/// Roots of `a2 s^2 + a1 s + a0` in closed form: for a complex pair the root with positive
-/// imaginary part first; for real roots the larger one first.
-pub fn quadratic_roots(a2: f64, a1: f64, a0: f64) -> [Complex64; 2] {
-    let disc = a1 * a1 - 4.0 * a2 * a0;
-    if disc >= 0.0 {
-        // Numerically stable form: q = -(a1 + sign(a1) sqrt(disc)) / 2.
-        let sq = disc.sqrt();
-        let q = -0.5 * (a1 + a1.signum() * sq);
-        let (r1, r2) = if q == 0.0 {
-            (0.0, 0.0)
-        } else {
-            (q / a2, a0 / q)
-        };
-        let (hi, lo) = if r1 >= r2 { (r1, r2) } else { (r2, r1) };
-        [Complex64::new(hi, 0.0), Complex64::new(lo, 0.0)]
-    } else {
-        let re = -a1 / (2.0 * a2);
-        let im = (-disc).sqrt() / (2.0 * a2).abs();
-        [Complex64::new(re, im), Complex64::new(re, -im)]
-    }
-}
 
 /// The true linearisation of a simulated experiment.
 ///

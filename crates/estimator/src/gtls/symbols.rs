@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use crate::basis::HilbertSe;
 use crate::model::{ModelStructure, Side};
 use crate::problem::{Problem, Unknown};
-use crate::spectra::binomial;
+use crate::spectra::adjoint_leibniz_weight;
 
 use super::{Feedback, Gtls};
 
@@ -128,9 +128,11 @@ pub(super) fn symbol_terms(
             basis: Some(j),
         } => (0..=order)
             .map(|i| {
-                let alternating = if i % 2 == 0 { 1.0 } else { -1.0 };
-                let coefficient = sign * alternating * binomial(order, i) * basis.eval(j, t, i);
-                (pair(side, order - i, na), coefficient)
+                let weight = adjoint_leibniz_weight(order, i);
+                (
+                    pair(side, order - i, na),
+                    sign * weight * basis.eval(j, t, i),
+                )
             })
             .collect(),
     }
@@ -267,5 +269,42 @@ impl Gtls<'_> {
             let (lo, hi) = if i <= j { (i, j) } else { (j, i) };
             total[lo * size + hi]
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The column of a varying `a1` (basis function `phi`) is `DFT{phi y'}`, and by the
+    /// product rule `phi y' = (phi y)' - phi' y`: its frozen symbol at `t` is `phi(t) s -
+    /// phi'(t)`. For `a2` (`phi y''` = `(phi y)'' - 2 (phi' y)' + phi'' y`): `phi s^2 -
+    /// 2 phi' s + phi''`.
+    #[test]
+    fn the_frozen_symbol_of_a_varying_coefficient_follows_the_product_rule() {
+        let basis = HilbertSe::new(100.0, 20.0, 2.0, 4.0);
+        let (t, j, na) = (37.0, 2, 2);
+        let column = |order| ColumnSymbol::Signal {
+            side: Side::Output,
+            sign: 1.0,
+            order,
+            basis: Some(j),
+        };
+        let phi = |d| basis.eval(j, t, d);
+        let first = symbol_terms(column(1), t, &basis, na);
+        assert_eq!(first, vec![(1, phi(0)), (0, -phi(1))]);
+        let second = symbol_terms(column(2), t, &basis, na);
+        assert_eq!(second, vec![(2, phi(0)), (1, -2.0 * phi(1)), (0, phi(2))]);
+        // The input side with the column's sign: pairs after the output's na + 1.
+        let input = ColumnSymbol::Signal {
+            side: Side::Input,
+            sign: -1.0,
+            order: 1,
+            basis: Some(j),
+        };
+        assert_eq!(
+            symbol_terms(input, t, &basis, na),
+            vec![(na + 2, -phi(0)), (na + 1, phi(1))]
+        );
     }
 }
