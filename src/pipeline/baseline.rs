@@ -15,8 +15,8 @@ use rayon::prelude::*;
 
 use super::PipelineError;
 use super::config::ExperimentConfig;
+use super::load::estimator;
 use super::nonparametric::NonparametricBaseline;
-use super::run::estimator;
 
 /// One window's frozen LTI fit.
 #[derive(Debug, Clone, PartialEq)]

@@ -5,7 +5,7 @@
 
 use ltvid_analysis::{Figure, Panel, Style};
 
-use super::figures::{series, two_sigma_band};
+use super::figure_parts::{series, two_sigma_band};
 use super::run::RunOutput;
 
 /// The coefficient panels (windows' values as points, one colour per length).

@@ -5,31 +5,12 @@
 
 use std::f64::consts::FRAC_PI_2;
 
-use ltvid_analysis::{Figure, Panel, Series, Style};
+use ltvid_analysis::{Figure, Panel, Style};
+
+use super::figure_parts::series;
 
 use super::impedance_figures;
 use super::run::RunOutput;
-
-pub(crate) fn series(label: &str, x: Vec<f64>, y: Vec<f64>, style: Style, color: usize) -> Series {
-    Series {
-        label: label.into(),
-        x,
-        y,
-        style,
-        color,
-    }
-}
-
-/// The shaded `values ± 2 stds` band over `x`, unlabelled.
-pub(crate) fn two_sigma_band(x: Vec<f64>, values: &[f64], stds: &[f64], color: usize) -> Series {
-    series(
-        "",
-        x,
-        values.iter().zip(stds).map(|(v, s)| v - 2.0 * s).collect(),
-        Style::Band(values.iter().zip(stds).map(|(v, s)| v + 2.0 * s).collect()),
-        color,
-    )
-}
 
 /// Grid indices where the slow angle crosses `k pi/2`.
 fn crossings(slow: &[f64], grid: &[usize]) -> Vec<usize> {

@@ -3,7 +3,7 @@
 
 use ltvid_analysis::{Figure, Panel, Style};
 
-use super::figures::series;
+use super::figure_parts::series;
 use super::impedance::{BodeMap, by_time};
 use super::run::RunOutput;
 

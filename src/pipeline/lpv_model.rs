@@ -161,7 +161,7 @@ pub(crate) fn lpv_model(
     config: &ExperimentConfig,
     estimate: &LtvEstimate,
     lpv: &[(String, LpvFit)],
-    (trends, scheduling, ts): (&super::run::Trends, &[f64], f64),
+    (trends, scheduling, ts): (&super::load::Trends, &[f64], f64),
 ) -> Result<Option<LpvModel>, PipelineError> {
     if lpv.is_empty() {
         return Ok(None);

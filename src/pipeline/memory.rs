@@ -6,7 +6,8 @@
 
 use super::PipelineError;
 use super::config::ExperimentConfig;
-use super::run::{Loaded, RunOutput, run_loaded};
+use super::load::Loaded;
+use super::run::{RunOutput, run_loaded};
 
 /// A record held in memory: equal-length signals sampled every `ts` seconds from `t = 0`.
 #[derive(Debug, Clone, PartialEq)]

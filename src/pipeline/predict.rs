@@ -11,9 +11,9 @@ use super::PipelineError;
 use super::analyse::{LoopSimulator, analysis_err};
 use super::config::{DetrendMode, ExperimentConfig};
 use super::detrend::detrend_pair;
+use super::load::{Loaded, estimator, load};
 use super::lpv_model::LpvModel;
 use super::noise::noise_path;
-use super::run::{estimator, load};
 
 /// The coefficients predicted along a record.
 #[derive(Debug, Clone, PartialEq)]
@@ -75,7 +75,7 @@ pub struct PredictedOutput {
 fn scheduling_signal(
     model: &LpvModel,
     config: &ExperimentConfig,
-    loaded: &super::run::Loaded,
+    loaded: &Loaded,
     trend: Option<&Vec<f64>>,
 ) -> Result<Vec<f64>, PipelineError> {
     match model.scheduling.as_str() {
@@ -197,7 +197,7 @@ fn with_model_structure(model: &LpvModel, config: &ExperimentConfig) -> Experime
 fn predicted_output(
     model: &LpvModel,
     config: &ExperimentConfig,
-    (loaded, u_used, y_used): (&super::run::Loaded, &[f64], &[f64]),
+    (loaded, u_used, y_used): (&Loaded, &[f64], &[f64]),
     per_sample: &[(String, Vec<f64>, Vec<f64>)],
     grid: &[usize],
 ) -> Result<PredictedOutput, PipelineError> {

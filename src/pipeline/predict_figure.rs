@@ -8,7 +8,7 @@
 
 use ltvid_analysis::{Figure, Panel, Style};
 
-use super::figures::{series, two_sigma_band};
+use super::figure_parts::{series, two_sigma_band};
 use super::lpv_model::LpvModel;
 use super::predict::Prediction;
 

@@ -28,8 +28,8 @@ use ltvid_analysis::{Boundary, fit_on_band, residual_tests};
 use super::PipelineError;
 use super::analyse::LoopSimulator;
 use super::config::{DetrendMode, ExperimentConfig};
+use super::load::estimator;
 use super::noise::NoisePath;
-use super::run::estimator;
 use super::structure::{Structure, expand, stepwise_starts};
 
 /// `structure_undecided` when the runner-up's criterion is within this of the chosen one's

@@ -21,7 +21,7 @@ pub struct Warning {
 }
 
 impl Warning {
-    fn new(code: &'static str, message: String) -> Self {
+    pub(crate) fn new(code: &'static str, message: String) -> Self {
         Self { code, message }
     }
 }
@@ -74,59 +74,6 @@ pub fn on_settings(config: &ExperimentConfig) -> Vec<Warning> {
         ));
     }
     out
-}
-
-/// `controller_mismatch` above this relative residual of the controller against the record.
-pub const CONTROLLER_MISMATCH: f64 = 0.1;
-/// `loop_looks_open` when `r` alone explains `u` with a residual below this fraction of
-/// the closed-loop controller's.
-pub const OPEN_LOOP_RATIO: f64 = 0.5;
-
-/// What the controller check says against a loop taken as closed.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum LoopDoubt {
-    /// `r` alone explains `u` (relative residual `open`) better than the controller
-    /// (`residual`): the output does not enter the loop.
-    LooksOpen { open: f64, residual: f64 },
-    /// The controller leaves `residual` of the input's norm, above [`CONTROLLER_MISMATCH`].
-    Mismatch { residual: f64 },
-}
-
-/// The doubt, if any, of a controller whose relative residual is `residual` when a PID
-/// fitted from `r` alone leaves `open`.
-pub(crate) fn loop_doubt(residual: f64, open: Option<f64>) -> Option<LoopDoubt> {
-    match open {
-        Some(open) if open < OPEN_LOOP_RATIO * residual => {
-            Some(LoopDoubt::LooksOpen { open, residual })
-        }
-        _ if residual > CONTROLLER_MISMATCH => Some(LoopDoubt::Mismatch { residual }),
-        _ => None,
-    }
-}
-
-/// Warnings on the noise path of measured data with a reference column: a controller that
-/// does not explain `u`, and a loop that looks open.
-pub fn on_noise_path(path: &super::noise::NoisePath) -> Vec<Warning> {
-    let Some(residual) = path.controller_fit_residual else {
-        return Vec::new();
-    };
-    match loop_doubt(residual, path.open_loop_residual) {
-        Some(LoopDoubt::LooksOpen { open, residual }) => vec![Warning::new(
-            "loop_looks_open",
-            format!(
-                "the reference alone explains the input better (relative residual {open:.2e}) than a controller acting on r - y ({residual:.2e}): the output does not enter the loop; if the experiment is open loop, remove [data] reference (the noise model then takes it as open)"
-            ),
-        )],
-        Some(LoopDoubt::Mismatch { residual }) => vec![Warning::new(
-            "controller_mismatch",
-            format!(
-                "the controller explains the input poorly: u - C (r - y) keeps {:.0} % of the input's norm (above {:.0} %), so the noise model's feedback path is doubtful; give the controller in [data] controller (a continuous PID is not a digital one), or check the reference column",
-                100.0 * residual,
-                100.0 * CONTROLLER_MISMATCH
-            ),
-        )],
-        None => Vec::new(),
-    }
 }
 
 /// `length_scale_short` for the length scale `length_scale_s`, with some coefficient varying

@@ -102,40 +102,12 @@ impl LtvEstimator {
             ));
         }
         let given: Vec<&[f64]> = given.into_iter().flatten().collect();
-        let record_s = n as f64 * ts;
-        let candidates: Vec<f64> = match self.length_scale {
-            Hyper::Fixed(l) => std::iter::once(l)
-                .chain(
-                    LENGTH_SCALE_DIVISORS
-                        .iter()
-                        .map(|d| record_s / d)
-                        .filter(|c| *c < l),
-                )
-                .collect(),
-            Hyper::Auto => LENGTH_SCALE_DIVISORS.iter().map(|d| record_s / d).collect(),
-        };
         let varying: Vec<usize> = (0..given.len())
             .filter(|i| self.structure.free[*i].1)
             .collect();
-        let mut chosen = None;
-        for l in candidates {
-            let basis = self.basis_for(record_s, l);
-            let mut worst = 0.0_f64;
-            let mut weights = Vec::new();
-            for &i in &varying {
-                let (w, error) = represent(given[i], &basis, ts);
-                worst = worst.max(error);
-                weights.push(w);
-            }
-            let good = worst <= PRESCRIBED_TOLERANCE;
-            if chosen.as_ref().is_none_or(|c: &(_, _, f64)| worst < c.2) {
-                chosen = Some((basis, weights, worst));
-            }
-            if good {
-                break;
-            }
-        }
-        let (basis, weights, representation_error) = chosen.expect("at least one length scale");
+        let trajectories: Vec<&[f64]> = varying.iter().map(|i| given[*i]).collect();
+        let (basis, weights, representation_error) =
+            self.representation(&trajectories, n as f64 * ts, ts);
         let spectra = Spectra::new(n, ts, self.band_hz, self.intersample)?;
         let problem = self.problem(&spectra, u, y, &basis);
         let x: Vec<f64> = problem
@@ -155,7 +127,70 @@ impl LtvEstimator {
             .collect();
         let residual = residuals(&problem, &x);
         let p = x.len();
-        let diagnostics = Diagnostics {
+        let diagnostics = self.prescribed_diagnostics(&spectra, &basis, p);
+        Ok(PrescribedModel {
+            estimate: LtvEstimate::new(
+                self.clone(),
+                spectra,
+                basis,
+                problem.unknowns,
+                x,
+                Mat::zeros(p, p),
+                residual,
+                diagnostics,
+            ),
+            representation_error,
+        })
+    }
+}
+
+impl LtvEstimator {
+    /// The basis of the first length scale (the fixed one, then `T/2 .. T/32` below it)
+    /// that represents every trajectory within [`PRESCRIBED_TOLERANCE`], else the closest:
+    /// `(basis, [alpha, theta..] per trajectory, worst error)`.
+    fn representation(
+        &self,
+        trajectories: &[&[f64]],
+        record_s: f64,
+        ts: f64,
+    ) -> (crate::basis::HilbertSe, Vec<Vec<f64>>, f64) {
+        let candidates: Vec<f64> = match self.length_scale {
+            Hyper::Fixed(l) => std::iter::once(l)
+                .chain(
+                    LENGTH_SCALE_DIVISORS
+                        .iter()
+                        .map(|d| record_s / d)
+                        .filter(|c| *c < l),
+                )
+                .collect(),
+            Hyper::Auto => LENGTH_SCALE_DIVISORS.iter().map(|d| record_s / d).collect(),
+        };
+        let mut chosen: Option<(crate::basis::HilbertSe, Vec<Vec<f64>>, f64)> = None;
+        for l in candidates {
+            let basis = self.basis_for(record_s, l);
+            let (weights, errors): (Vec<Vec<f64>>, Vec<f64>) = trajectories
+                .iter()
+                .map(|target| represent(target, &basis, ts))
+                .unzip();
+            let worst = errors.into_iter().fold(0.0_f64, f64::max);
+            if chosen.as_ref().is_none_or(|c| worst < c.2) {
+                chosen = Some((basis, weights, worst));
+            }
+            if worst <= PRESCRIBED_TOLERANCE {
+                break;
+            }
+        }
+        chosen.expect("at least one length scale")
+    }
+
+    /// A prescribed model's diagnostics: no fit, so no cost, evidence or noise.
+    fn prescribed_diagnostics(
+        &self,
+        spectra: &Spectra,
+        basis: &crate::basis::HilbertSe,
+        p: usize,
+    ) -> Diagnostics {
+        Diagnostics {
             method: self.method,
             weighting: self.weighting,
             iwls_iterations: 0,
@@ -178,20 +213,7 @@ impl LtvEstimator {
             gtls_passes: 0,
             gtls_converged: false,
             gtls_last_change: f64::NAN,
-        };
-        Ok(PrescribedModel {
-            estimate: LtvEstimate::new(
-                self.clone(),
-                spectra,
-                basis,
-                problem.unknowns,
-                x,
-                Mat::zeros(p, p),
-                residual,
-                diagnostics,
-            ),
-            representation_error,
-        })
+        }
     }
 }
 
