@@ -13,20 +13,14 @@ const MAX_FILE_LINES: usize = 450;
 const MAX_FUNCTION_LINES: usize = 80;
 
 /// Files over the limit today, with their line counts.
-const LONG_FILES: [(&str, usize); 6] = [
-    ("src/pipeline/outputs.rs", 460),
-    ("src/pipeline/report.rs", 477),
-    ("src/pipeline/config.rs", 504),
-    ("crates/cli/src/reproduce.rs", 525),
+const LONG_FILES: [(&str, usize); 2] = [
     ("src/pipeline/structure.rs", 525),
     ("crates/sim/src/joint.rs", 535),
 ];
 
 /// Functions over the limit today, `(file, name, lines)`.
-const LONG_FUNCTIONS: [(&str, &str, usize); 8] = [
-    ("src/pipeline/baseline_outputs.rs", "report_section", 128),
+const LONG_FUNCTIONS: [(&str, &str, usize); 5] = [
     ("src/pipeline/run.rs", "run_loaded", 119),
-    ("src/pipeline/outputs.rs", "summary_json", 105),
     (
         "src/pipeline/nonparametric.rs",
         "nonparametric_baseline",
@@ -34,7 +28,6 @@ const LONG_FUNCTIONS: [(&str, &str, usize); 8] = [
     ),
     ("crates/analysis/src/krylov.rs", "gmres", 90),
     ("crates/analysis/src/residual.rs", "tests_of", 87),
-    ("crates/cli/src/reproduce.rs", "battery_rows", 83),
     ("crates/sim/src/joint.rs", "run", 82),
 ];
 

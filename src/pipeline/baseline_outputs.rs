@@ -138,6 +138,20 @@ pub(crate) fn report_section(
         s,
         "\n## Baseline: frozen LTI models on windows (`baseline.csv`, docs/method.md \"Baselines\")\n\nEach window (half overlap) fitted by the same estimator with no varying coefficient; its coefficients taken at the window's centre. Errors as for the LTV estimate: a varying coefficient's RMS over the middle 80 % relative to max |truth|, a constant's relative error.\n"
     );
+    s.push_str(&errors_table(baseline, &names, ltv_errors, ltv_impedance));
+    s.push_str(&report_notes(baseline, ltv_poles));
+    s
+}
+
+/// The report's table of the windows' errors (and frozen-response errors) beside the LTV's.
+fn errors_table(
+    baseline: &WindowBaseline,
+    names: &[String],
+    ltv_errors: Option<&[(String, f64, bool)]>,
+    ltv_impedance: Option<[f64; 2]>,
+) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
     let impedance = baseline
         .lengths
         .iter()
@@ -200,6 +214,14 @@ pub(crate) fn report_section(
             l.failed.len()
         );
     }
+    s
+}
+
+/// The report's lines on the frozen poles, the agreement with the LTV estimate and the
+/// first failed window.
+fn report_notes(baseline: &WindowBaseline, ltv_poles: Option<f64>) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
     if let Some(ltv) = ltv_poles {
         let cells: Vec<String> = baseline
             .lengths

@@ -3,6 +3,7 @@
 //! `docs/experiment.md` atomically.
 
 pub mod analyse;
+mod analysis_config;
 pub mod baseline;
 mod baseline_figure;
 mod baseline_outputs;
@@ -27,12 +28,14 @@ pub mod period;
 pub mod predict;
 pub mod predict_figure;
 pub mod report;
+mod report_checks;
 mod residual_figure;
 pub mod run;
 mod run_output;
 pub mod search;
 pub mod staging;
 pub mod structure;
+mod summary;
 pub mod truth;
 pub mod warnings;
 

@@ -19,6 +19,7 @@ mod predict;
 mod reproduce;
 mod run;
 mod simulate;
+mod table;
 
 pub use run::STRICT_EXIT;
 
