@@ -3,25 +3,21 @@
 //! the band's top than at its bottom), least squares stays unbiased, but the equal weights
 //! of the first solve let the noisy top bins dominate. The IWLS weights `1 / sigma_k^2`
 //! (the residual's local mean) should cut the spread of the estimates: measured over 24
-//! seeds against the same estimator stopped after the first solve (`iwls(0)`).
+//! seeds against the same estimator stopped after the first solve (`iwls(0)`), on the
+//! noise tests' record (`common::open_loop_record`).
 
 mod common;
 
-use std::f64::consts::PI;
-
-use common::{LtvOde, multisine, simulate};
 use ltvid_estimator::{LtvEstimator, Method};
-use ltvid_signals::LineSelection;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 
-const TS: f64 = 0.02;
-const N: usize = 5000;
+const TS: f64 = common::OPEN_LOOP_TS;
 
 fn a0_true(t: f64) -> f64 {
-    100.0 + 30.0 * (2.0 * PI * t / 80.0).cos()
+    common::open_loop_a0(t)
 }
 
 /// `u` plus the first difference of white noise of std `std` (ChaCha8, `seed`).
@@ -49,20 +45,7 @@ fn estimator(passes: usize) -> LtvEstimator {
 
 #[test]
 fn iwls_cuts_the_spread_under_coloured_noise() {
-    let ms = multisine(100.0, [0.05, 10.0], 1.0, LineSelection::All, None, 21);
-    let a1 = |_t: f64| 2.0;
-    let (u, y) = simulate(
-        LtvOde {
-            a2: 1.0,
-            a1: &a1,
-            a0: &a0_true,
-            pid: None,
-        },
-        &ms,
-        N,
-        TS,
-        8,
-    );
+    let (u, y) = common::open_loop_record();
     let times: Vec<f64> = (0..20).map(|i| 10.0 + 4.0 * i as f64).collect();
     // Squared errors of a2, a1 and a0(t) (RMS over the times) per seed, per estimator.
     let errors = |passes: usize| -> [f64; 3] {

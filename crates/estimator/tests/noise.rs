@@ -4,39 +4,20 @@
 
 mod common;
 
-use std::f64::consts::PI;
-
-use common::{LtvOde, multisine, simulate};
 use ltvid_estimator::{LtvEstimator, Method};
-use ltvid_signals::LineSelection;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 
-const TS: f64 = 0.02;
-const N: usize = 5000;
+const TS: f64 = common::OPEN_LOOP_TS;
 
 fn a0_true(t: f64) -> f64 {
-    100.0 + 30.0 * (2.0 * PI * t / 80.0).cos()
+    common::open_loop_a0(t)
 }
 
 fn record() -> (Vec<f64>, Vec<f64>) {
-    let ms = multisine(100.0, [0.05, 10.0], 1.0, LineSelection::All, None, 21);
-    let steps = 8;
-    let a1 = |_t: f64| 2.0;
-    simulate(
-        LtvOde {
-            a2: 1.0,
-            a1: &a1,
-            a0: &a0_true,
-            pid: None,
-        },
-        &ms,
-        N,
-        TS,
-        steps,
-    )
+    common::open_loop_record()
 }
 
 fn rms(x: &[f64]) -> f64 {

@@ -35,6 +35,35 @@ pub fn simulate(
     simulate_ltv(&ode, ms, n, ts, steps).unwrap()
 }
 
+/// Sample time and length of [`open_loop_record`].
+pub const OPEN_LOOP_TS: f64 = 0.02;
+/// See [`OPEN_LOOP_TS`].
+pub const OPEN_LOOP_N: usize = 5000;
+
+/// The true `a0(t)` of [`open_loop_record`].
+pub fn open_loop_a0(t: f64) -> f64 {
+    100.0 + 30.0 * (2.0 * PI * t / 80.0).cos()
+}
+
+/// `y'' + 2 y' + a0(t) y = u` in open loop, 100 s of every line of [0.05, 10] Hz (seed 21),
+/// sampled at 50 Hz for 100 s: the record of the noise tests (`noise.rs`, `iwls.rs`).
+pub fn open_loop_record() -> (Vec<f64>, Vec<f64>) {
+    let ms = multisine(100.0, [0.05, 10.0], 1.0, LineSelection::All, None, 21);
+    let a1 = |_t: f64| 2.0;
+    simulate(
+        LtvOde {
+            a2: 1.0,
+            a1: &a1,
+            a0: &open_loop_a0,
+            pid: None,
+        },
+        &ms,
+        OPEN_LOOP_N,
+        OPEN_LOOP_TS,
+        8,
+    )
+}
+
 /// The paper-like closed loop's multisine: 150 random lines in [0.01, 4] Hz, period 100 s,
 /// RMS pi/50.
 pub fn closed_loop_multisine(seed: u64) -> Multisine {
