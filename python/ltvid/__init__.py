@@ -13,6 +13,7 @@ GIL; every error of the Rust code is a :class:`LtvidError` (a ``ValueError``).
 
 from __future__ import annotations
 
+import inspect
 import json
 from typing import Any, Iterable, Mapping, Optional, Sequence, Tuple, Union
 
@@ -228,11 +229,12 @@ def fit_many(records: Iterable[Tuple[Any, Any, float]], **options: Any) -> list:
     :class:`LtvidError` per record, in order; one failure never fails the others."""
     records = [(_signal("u", u), _signal("y", y), float(ts)) for u, y, ts in records]
     band_hz = options.pop("band_hz", None)
-    defaults = dict(
-        na=2, nb=0, varying=("a0",), fixed=None, length_scale_s="auto", prior_std="auto",
-        method="gtls", input_intersample="band_limited", iwls_iterations=10,
-        transient_terms=None, smooth_term=True, controller=None,
-    )
+    # fit's keyword defaults, the one place they are written.
+    defaults = {
+        name: parameter.default
+        for name, parameter in inspect.signature(fit).parameters.items()
+        if parameter.kind is inspect.Parameter.KEYWORD_ONLY and name != "band_hz"
+    }
     unknown = set(options) - set(defaults)
     if unknown:
         raise LtvidError(f"unknown options {sorted(unknown)}: fit_many takes those of fit")

@@ -266,12 +266,14 @@ fn fit_many(
         .iter()
         .map(|(u, y, ts)| Ok((u.as_slice()?, y.as_slice()?, *ts)))
         .collect::<PyResult<_>>()?;
+    // Built once: a bad option is every record's error.
+    let estimator = o.estimator();
     let results: Vec<Result<LtvEstimate, String>> = py.detach(|| {
         slices
             .par_iter()
-            .map(|(u, y, ts)| {
-                o.estimator()
-                    .and_then(|e| e.fit(u, y, *ts).map_err(|e| e.to_string()))
+            .map(|(u, y, ts)| match &estimator {
+                Ok(e) => e.fit(u, y, *ts).map_err(|e| e.to_string()),
+                Err(message) => Err(message.clone()),
             })
             .collect()
     });

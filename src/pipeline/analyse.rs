@@ -52,6 +52,30 @@ pub(crate) fn output_grid(
     (0..points).map(|i| i * (n - 1) / (points - 1)).collect()
 }
 
+/// `(name, values, stds)` of each coefficient at the times of a grid.
+pub(crate) type CoefficientSeries = Vec<(String, Vec<f64>, Vec<f64>)>;
+
+/// The [`CoefficientSeries`] of every coefficient of `estimate` at `times` (s).
+pub(crate) fn coefficients_at(
+    estimate: &LtvEstimate,
+    times: &[f64],
+) -> Result<CoefficientSeries, PipelineError> {
+    let mut coefficients = Vec::new();
+    for name in estimate.names() {
+        let values = times
+            .iter()
+            .map(|s| estimate.coefficient(&name, *s))
+            .collect::<Result<Vec<_>, _>>();
+        let stds = times
+            .iter()
+            .map(|s| estimate.coefficient_std(&name, *s))
+            .collect::<Result<Vec<_>, _>>();
+        let (values, stds) = (values.map_err(analysis_err)?, stds.map_err(analysis_err)?);
+        coefficients.push((name, values, stds));
+    }
+    Ok(coefficients)
+}
+
 /// Coefficients, frozen poles and zeros on the grid; the frequency-domain simulation and
 /// its fits on the estimation record and (simulations) on a validation record.
 pub(crate) fn analyse(
@@ -63,19 +87,7 @@ pub(crate) fn analyse(
     loop_controller: Option<&Controller>,
 ) -> Result<Analysed, PipelineError> {
     let grid_t: Vec<f64> = grid.iter().map(|i| *i as f64 * ts).collect();
-    let mut coefficients = Vec::new();
-    for name in estimate.names() {
-        let values = grid_t
-            .iter()
-            .map(|s| estimate.coefficient(&name, *s))
-            .collect::<Result<Vec<_>, _>>();
-        let stds = grid_t
-            .iter()
-            .map(|s| estimate.coefficient_std(&name, *s))
-            .collect::<Result<Vec<_>, _>>();
-        let (values, stds) = (values.map_err(analysis_err)?, stds.map_err(analysis_err)?);
-        coefficients.push((name, values, stds));
-    }
+    let coefficients = coefficients_at(estimate, &grid_t)?;
     let poles = frozen_poles(estimate, &grid_t).map_err(analysis_err)?;
     let zeros = if config.model.nb > 0 {
         frozen_zeros(estimate, &grid_t).map_err(analysis_err)?

@@ -8,7 +8,7 @@
 use ltvid_analysis::{Boundary, band_pass, fit_on_band};
 
 use super::PipelineError;
-use super::analyse::{LoopSimulator, analysis_err};
+use super::analyse::{LoopSimulator, analysis_err, coefficients_at, output_grid};
 use super::config::{DetrendMode, ExperimentConfig};
 use super::detrend::detrend_pair;
 use super::load::{Loaded, estimator, load};
@@ -134,8 +134,8 @@ pub fn predict(
             s.push(std);
         }
     }
-    let points = config.analysis.output_points.clamp(2, n.max(2));
-    let grid: Vec<usize> = (0..points).map(|i| i * (n - 1) / (points - 1)).collect();
+    // The run's grid; a clamped request is not a prediction's warning.
+    let grid = output_grid(config, n, &mut Vec::new());
     let on_grid = |series: &[f64]| grid.iter().map(|i| series[*i]).collect::<Vec<f64>>();
     let coefficients: Vec<(String, Vec<f64>, Vec<f64>)> = per_sample
         .iter()
@@ -237,17 +237,8 @@ fn predicted_output(
     };
     let (predicted, fit) = simulate(&prescribed.estimate, Boundary::FitOn(y_used))?;
     let (direct_output, direct_fit) = simulate(&direct, Boundary::FromEstimate)?;
-    let mut direct_coefficients = Vec::new();
-    for name in direct.names() {
-        let mut values = Vec::with_capacity(grid.len());
-        let mut stds = Vec::with_capacity(grid.len());
-        for i in grid {
-            let t = *i as f64 * ts;
-            values.push(direct.coefficient(&name, t).map_err(analysis_err)?);
-            stds.push(direct.coefficient_std(&name, t).map_err(analysis_err)?);
-        }
-        direct_coefficients.push((name, values, stds));
-    }
+    let grid_t: Vec<f64> = grid.iter().map(|i| *i as f64 * ts).collect();
+    let direct_coefficients = coefficients_at(&direct, &grid_t)?;
     let direct_errors = match &loaded.truth {
         Some(truth) => errors_against(&direct_coefficients, grid, &truth.truth, &|name| {
             varying_in(model, name)

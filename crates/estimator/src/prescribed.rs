@@ -168,11 +168,7 @@ impl LtvEstimator {
         let mut chosen: Option<(crate::basis::HilbertSe, Vec<Vec<f64>>, f64)> = None;
         for l in candidates {
             let basis = self.basis_for(record_s, l);
-            let (weights, errors): (Vec<Vec<f64>>, Vec<f64>) = trajectories
-                .iter()
-                .map(|target| represent(target, &basis, ts))
-                .unzip();
-            let worst = errors.into_iter().fold(0.0_f64, f64::max);
+            let (weights, worst) = represent(trajectories, &basis, ts);
             if chosen.as_ref().is_none_or(|c| worst < c.2) {
                 chosen = Some((basis, weights, worst));
             }
@@ -222,10 +218,13 @@ impl LtvEstimator {
 /// `ceil(N / FIT_POINTS)`-th sample determines the weights as well as all of them.
 const FIT_POINTS: usize = 4096;
 
-/// `[alpha, theta_1..theta_J]` of `target` by least squares (QR) on evenly spaced samples
-/// (at most [`FIT_POINTS`]), and the RMS misfit there relative to `max |target|`.
-fn represent(target: &[f64], basis: &crate::basis::HilbertSe, ts: f64) -> (Vec<f64>, f64) {
-    let n = target.len();
+/// `[alpha, theta_1..theta_J]` of each of `targets` by least squares on evenly spaced
+/// samples (at most [`FIT_POINTS`]; one QR of the design for all of them), and the
+/// largest RMS misfit there relative to its target's `max |target|`.
+fn represent(targets: &[&[f64]], basis: &crate::basis::HilbertSe, ts: f64) -> (Vec<Vec<f64>>, f64) {
+    let Some(n) = targets.first().map(|t| t.len()) else {
+        return (Vec::new(), 0.0);
+    };
     let step = n.div_ceil(FIT_POINTS).max(1);
     let rows: Vec<usize> = (0..n).step_by(step).collect();
     let design = Mat::from_fn(rows.len(), basis.len() + 1, |r, c| {
@@ -235,20 +234,25 @@ fn represent(target: &[f64], basis: &crate::basis::HilbertSe, ts: f64) -> (Vec<f
             basis.eval(c - 1, rows[r] as f64 * ts, 0)
         }
     });
-    let rhs = Mat::from_fn(rows.len(), 1, |r, _| target[rows[r]]);
+    let rhs = Mat::from_fn(rows.len(), targets.len(), |r, k| targets[k][rows[r]]);
     let solution = design.qr().solve_lstsq(&rhs);
-    let weights: Vec<f64> = (0..=basis.len()).map(|c| solution[(c, 0)]).collect();
     let fitted = &design * &solution;
-    let scale = target
-        .iter()
-        .fold(0.0_f64, |m, v| m.max(v.abs()))
-        .max(1e-300);
-    let rms = ((0..rows.len())
-        .map(|r| (fitted[(r, 0)] - rhs[(r, 0)]).powi(2))
-        .sum::<f64>()
-        / rows.len() as f64)
-        .sqrt();
-    (weights, rms / scale)
+    let mut worst = 0.0_f64;
+    let mut weights = Vec::with_capacity(targets.len());
+    for (k, target) in targets.iter().enumerate() {
+        weights.push((0..=basis.len()).map(|c| solution[(c, k)]).collect());
+        let scale = target
+            .iter()
+            .fold(0.0_f64, |m, v| m.max(v.abs()))
+            .max(1e-300);
+        let rms = ((0..rows.len())
+            .map(|r| (fitted[(r, k)] - rhs[(r, k)]).powi(2))
+            .sum::<f64>()
+            / rows.len() as f64)
+            .sqrt();
+        worst = worst.max(rms / scale);
+    }
+    (weights, worst)
 }
 
 #[cfg(test)]
