@@ -7,7 +7,7 @@ mod common;
 use std::path::PathBuf;
 
 use common::{csv_experiment, names_in, root, run_text, snapshot, temp_dir};
-use ltvid::pipeline::staging::{MARKER, OutputKind, Staging};
+use ltvid::pipeline::staging::{MARKER, OutputKind, Staging, replace_owned_file};
 use ltvid::pipeline::{ExperimentConfig, run_experiment, write_outputs};
 
 fn example() -> PathBuf {
@@ -143,5 +143,36 @@ fn a_directory_ltvid_did_not_write_is_not_replaced() {
     let err = write_outputs(&run, &dir, false).unwrap_err().to_string();
     assert!(err.contains("holds `notes.txt`"), "{err}");
     assert_eq!(std::fs::read(dir.join("notes.txt")).unwrap(), b"mine");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_single_owned_file_replaces_only_what_ltvid_wrote_and_never_leaves_a_temporary() {
+    let dir = temp_dir("owned-file");
+    let path = dir.join("results.md");
+    let header = "| quantity | this project | paper |\n";
+    // A user's file of the same name is refused, untouched, and named.
+    std::fs::write(&path, b"my own notes\n").unwrap();
+    let err = replace_owned_file(&path, format!("{header}| a | 1 | 2 |\n").as_bytes(), header)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("was not written by ltvid") && err.contains("results.md"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&path).unwrap(), b"my own notes\n");
+    // A file ltvid wrote (or none) is replaced whole.
+    std::fs::remove_file(&path).unwrap();
+    replace_owned_file(&path, format!("{header}first\n").as_bytes(), header).unwrap();
+    replace_owned_file(&path, format!("{header}second\n").as_bytes(), header).unwrap();
+    assert_eq!(
+        std::fs::read_to_string(&path).unwrap(),
+        format!("{header}second\n")
+    );
+    assert_eq!(names_in(&dir), vec!["results.md"], "no temporary left");
+    // A directory of that name is refused.
+    std::fs::remove_file(&path).unwrap();
+    std::fs::create_dir(&path).unwrap();
+    assert!(replace_owned_file(&path, header.as_bytes(), header).is_err());
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -345,3 +345,43 @@ impl Drop for Staging {
         let _ = std::fs::remove_file(&self.lock_path);
     }
 }
+
+/// Write one file that ltvid owns, never half written and never over a file ltvid did not
+/// write: `bytes` go to `<dir>/.<name>.staging-<pid>` and are renamed onto `path`. An
+/// existing `path` is replaced only when it begins with `header` (the line every version
+/// of this file begins with, and with which `bytes` must begin); otherwise it is refused,
+/// untouched, naming it. For the single files that sit beside run directories (the
+/// reproduce table); a run's own files go through [`Staging`].
+pub fn replace_owned_file(path: &Path, bytes: &[u8], header: &str) -> Result<(), PipelineError> {
+    assert!(
+        bytes.starts_with(header.as_bytes()),
+        "replace_owned_file: the new text must begin with its header"
+    );
+    let (absolute, parent, name) = locate(path)?;
+    if absolute.is_dir() {
+        return Err(PipelineError::Io(format!(
+            "{} is a directory, not a file ltvid wrote; not replaced",
+            absolute.display()
+        )));
+    }
+    if absolute.exists() {
+        let existing = std::fs::read(&absolute).map_err(|e| io("read", &absolute, e))?;
+        if !existing.starts_with(header.as_bytes()) {
+            return Err(PipelineError::Io(format!(
+                "{} was not written by ltvid (it does not begin with `{}`); not replaced: move it or choose another output directory",
+                absolute.display(),
+                header.trim_end()
+            )));
+        }
+    }
+    std::fs::create_dir_all(&parent).map_err(|e| io("create", &parent, e))?;
+    let temporary = parent.join(format!(".{name}.staging-{}", std::process::id()));
+    std::fs::write(&temporary, bytes).map_err(|e| {
+        let _ = std::fs::remove_file(&temporary);
+        io("write", &temporary, e)
+    })?;
+    std::fs::rename(&temporary, &absolute).map_err(|e| {
+        let _ = std::fs::remove_file(&temporary);
+        io("move into place", &absolute, e)
+    })
+}

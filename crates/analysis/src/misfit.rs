@@ -213,12 +213,8 @@ fn half_octave_ratio(bins: &[(f64, f64, f64)], omega: f64) -> f64 {
 
 /// The real signal whose DFT is `spectrum` on the estimate's band bins and 0 elsewhere.
 fn band_limited(estimate: &LtvEstimate, spectrum: &[Complex64]) -> Vec<f64> {
-    let plan = RealDft::cached(estimate.samples());
-    let mut full = vec![Complex64::new(0.0, 0.0); plan.bins()];
-    for (k, v) in estimate.diagnostics.bins.iter().zip(spectrum) {
-        full[*k] = *v;
-    }
-    plan.inverse(&full)
+    RealDft::cached(estimate.samples())
+        .inverse_on_bins(&estimate.diagnostics.bins, spectrum.iter().copied())
 }
 
 /// `lambda sum_t h(t)^2 |A(t, s)|^2` over the window starting at sample `start`, with `A`

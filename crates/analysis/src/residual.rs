@@ -181,14 +181,10 @@ fn tests_of(
             (best, best_lag) = (rho, lag);
         }
     }
-    let mut half = vec![Complex64::new(0.0, 0.0); plan.bins()];
-    for (k, v) in bins.iter().zip(&z) {
-        half[*k] = *v;
-    }
     // The interior only: the band-limited residual wraps around the record's ends, where
     // the transient terms model the discontinuity approximately (an exact large-signal
     // record peaks at 44 times its RMS in its last sample).
-    let in_time = plan.inverse(&half);
+    let in_time = plan.inverse_on_bins(bins, z.iter().copied());
     let edge = (n as f64 * EDGE_FRACTION) as usize;
     let interior = &in_time[edge..n - edge];
     let rms = (interior.iter().map(|v| v * v).sum::<f64>() / interior.len() as f64).sqrt();

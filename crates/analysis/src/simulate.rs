@@ -67,11 +67,8 @@ pub fn band_pass(estimate: &LtvEstimate, x: &[f64]) -> Result<Vec<f64>> {
     }
     let plan = RealDft::cached(n);
     let full = plan.forward(x);
-    let mut band = vec![Complex64::new(0.0, 0.0); plan.bins()];
-    for k in &estimate.diagnostics.bins {
-        band[*k] = full[*k];
-    }
-    Ok(plan.inverse(&band))
+    let bins = &estimate.diagnostics.bins;
+    Ok(plan.inverse_on_bins(bins, bins.iter().map(|k| full[*k])))
 }
 
 /// The most bins of a dense simulation system (`2F x 2F` reals: 128 MiB at this bound,
@@ -213,12 +210,11 @@ impl<'a> Simulator<'a> {
     fn apply(&self, v: &[f64]) -> Vec<f64> {
         let bins = &self.estimate.diagnostics.bins;
         let signal = |gain: Option<&[Complex64]>| {
-            let mut half = vec![Complex64::new(0.0, 0.0); self.plan.bins()];
-            for (j, k) in bins.iter().enumerate() {
+            let values = (0..bins.len()).map(|j| {
                 let value = Complex64::new(v[2 * j], v[2 * j + 1]);
-                half[*k] = gain.map_or(value, |g| value * g[j]);
-            }
-            self.plan.inverse(&half)
+                gain.map_or(value, |g| value * g[j])
+            });
+            self.plan.inverse_on_bins(bins, values)
         };
         let mut out = vec![0.0; 2 * bins.len()];
         let mut add = |terms: &[Term], x: &[f64]| {
@@ -361,13 +357,9 @@ impl<'a> Simulator<'a> {
         {
             return Err(AnalysisError::SimulationSingular);
         }
-        let mut half = vec![Complex64::new(0.0, 0.0); self.plan.bins()];
-        for (k, v) in bins.iter().zip(&spectrum) {
-            half[*k] = *v;
-        }
         Ok(Simulation {
+            output: self.plan.inverse_on_bins(&bins, spectrum.iter().copied()),
             bins,
-            output: self.plan.inverse(&half),
             spectrum,
             iterations,
         })

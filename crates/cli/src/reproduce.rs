@@ -138,7 +138,11 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
         start.elapsed().as_secs_f64()
     );
     let base = out.map_or(default_out, Path::to_path_buf);
-    write_replacing(&base.join("results.md"), &table)?;
+    ltvid::pipeline::staging::replace_owned_file(
+        &base.join("results.md"),
+        table.as_bytes(),
+        crate::table::HEADER,
+    )?;
     println!("wrote {}", base.join("results.md").display());
     Ok(())
 }
@@ -203,15 +207,4 @@ fn predictions(
         println!("wrote {}", dir.display());
     }
     Ok(predictions)
-}
-
-/// Write `text` to `path` through a temporary file and a rename (never half written).
-fn write_replacing(path: &Path, text: &str) -> Result<()> {
-    if let Some(parent) = path.parent() {
-        std::fs::create_dir_all(parent)?;
-    }
-    let temporary = path.with_extension(format!("md.{}", std::process::id()));
-    std::fs::write(&temporary, text)?;
-    std::fs::rename(&temporary, path)
-        .with_context(|| format!("cannot move {} into place", path.display()))
 }

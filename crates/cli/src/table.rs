@@ -6,8 +6,11 @@ use std::fmt::Write as _;
 use ltvid::pipeline::RunOutput;
 use ltvid::pipeline::predict::Prediction;
 
-/// The README's table (Markdown) from the runs of `reproduce` and its LPV predictions
-/// `(target experiment, prediction)`.
+/// The first line of every results table (and of `results.md`, by which a rerun knows the
+/// file is its own).
+pub const HEADER: &str = "| quantity | this project | paper |\n";
+
+/// The relative error of coefficient `name` against the truth (NaN without one).
 fn error(run: &RunOutput, name: &str) -> f64 {
     run.errors
         .as_ref()
@@ -15,6 +18,7 @@ fn error(run: &RunOutput, name: &str) -> f64 {
         .unwrap_or(f64::NAN)
 }
 
+/// The first value of coefficient `name`.
 fn value(run: &RunOutput, name: &str) -> f64 {
     run.coefficients
         .iter()
@@ -22,6 +26,7 @@ fn value(run: &RunOutput, name: &str) -> f64 {
         .map_or(f64::NAN, |c| c.1[0])
 }
 
+/// The z-score of coefficient `name` against the truth (NaN without one).
 fn z_score(run: &RunOutput, name: &str) -> f64 {
     run.errors
         .as_ref()
@@ -29,6 +34,7 @@ fn z_score(run: &RunOutput, name: &str) -> f64 {
         .unwrap_or(f64::NAN)
 }
 
+/// `fit on estimation / fit on validation`, `-` where there is none.
 fn fits(run: &RunOutput, digits: usize) -> String {
     let show = |f: Option<f64>| f.map_or("-".into(), |v| format!("{v:.digits$}"));
     format!(
@@ -44,9 +50,11 @@ type Row<'a> = dyn FnMut(&str, String, &str) + 'a;
 /// The rows of one experiment.
 type Section = fn(&mut Row, &RunOutput);
 
+/// The README's table (Markdown) from the runs of `reproduce` and its LPV predictions
+/// `(target experiment, prediction)`.
 pub fn results_table(runs: &[RunOutput], predictions: &[(String, Prediction)]) -> String {
     let find = |name: &str| runs.iter().find(|r| r.name == name);
-    let mut s = String::from("| quantity | this project | paper |\n|---|---|---|\n");
+    let mut s = format!("{HEADER}|---|---|---|\n");
     let mut row = |q: &str, ours: String, paper: &str| {
         let _ = writeln!(s, "| {q} | {ours} | {paper} |");
     };

@@ -66,17 +66,10 @@ impl Normal {
         }
         let rhs: Vec<f64> = (0..p).map(|i| g[(i, 0)]).collect();
         let b0 = b.iter().zip(w0).map(|(y, w)| w * y.norm_sqr()).sum();
-        let mut scale = Vec::with_capacity(p);
-        for c in 0..p {
-            let diag = g0[(c, c)];
-            if !(diag > 0.0 && diag.is_finite()) {
-                return Err(EstimatorError::Singular {
-                    condition: f64::INFINITY,
-                    hint: "a regressor column is zero on the band (no excitation, or a coefficient the data cannot see)",
-                });
-            }
-            scale.push(1.0 / diag.sqrt());
-        }
+        let scale = jacobi_scale(
+            (0..p).map(|c| g0[(c, c)]),
+            "a regressor column is zero on the band (no excitation, or a coefficient the data cannot see)",
+        )?;
         Ok(Self {
             g0,
             rhs,
@@ -104,12 +97,11 @@ pub(crate) struct Solution {
 
 impl Normal {
     pub(crate) fn solve(&self, relative_precision: &[f64]) -> Result<Solution> {
-        let (d, h) = self.scaled(relative_precision);
+        let (d, factor) = scaled_cholesky(
+            &self.regularised(relative_precision),
+            "the normal matrix is not positive definite (collinear regressors)",
+        )?;
         let p = d.len();
-        let factor = Cholesky::new(h.as_ref()).ok_or(EstimatorError::Singular {
-            condition: f64::INFINITY,
-            hint: "the normal matrix is not positive definite (collinear regressors)",
-        })?;
         let rhs = Mat::from_fn(p, 1, |i, _| d[i] * self.rhs[i]);
         let z = factor.solve(&rhs);
         let x: Vec<f64> = (0..p).map(|i| d[i] * z[(i, 0)]).collect();
@@ -168,20 +160,6 @@ impl Normal {
         let d = &solution.scale;
         let p = d.len();
         Mat::from_fn(p, p, |i, j| d[i] * inv[(i, j)] * d[j] / omega)
-    }
-
-    /// `G0 + diag r` scaled symmetrically to a unit diagonal (Jacobi scaling: a column
-    /// strongly held by its prior is as well conditioned as one held by data), and the scale.
-    fn scaled(&self, relative_precision: &[f64]) -> (Vec<f64>, Mat<f64>) {
-        let p = self.scale.len();
-        let d: Vec<f64> = (0..p)
-            .map(|i| 1.0 / (self.g0[(i, i)] + relative_precision[i]).sqrt())
-            .collect();
-        let h = Mat::from_fn(p, p, |i, j| {
-            let extra = if i == j { relative_precision[i] } else { 0.0 };
-            d[i] * (self.g0[(i, j)] + extra) * d[j]
-        });
-        (d, h)
     }
 
     /// `G0 + diag r`: the regularised normal matrix (unscaled).
@@ -269,22 +247,33 @@ fn scaled_cholesky(h: &Mat<f64>, hint: &'static str) -> Result<(Vec<f64>, Choles
 }
 
 /// `D H D` with `D = diag(H)^-1/2` (unit diagonal), and `D`; an error when a diagonal entry
-/// is not positive.
+/// is not positive. Jacobi scaling: a column strongly held by its prior is then as well
+/// conditioned as one held by data.
 fn jacobi(h: &Mat<f64>) -> Result<(Vec<f64>, Mat<f64>)> {
     let p = h.nrows();
-    let mut d = Vec::with_capacity(p);
-    for i in 0..p {
-        let v = h[(i, i)];
-        if !(v > 0.0 && v.is_finite()) {
-            return Err(EstimatorError::Singular {
-                condition: f64::INFINITY,
-                hint: "a diagonal entry of the normal matrix is not positive",
-            });
-        }
-        d.push(1.0 / v.sqrt());
-    }
+    let d = jacobi_scale(
+        (0..p).map(|i| h[(i, i)]),
+        "a diagonal entry of the normal matrix is not positive",
+    )?;
     let scaled = Mat::from_fn(p, p, |i, j| d[i] * h[(i, j)] * d[j]);
     Ok((d, scaled))
+}
+
+/// The Jacobi scale `1 / sqrt(h_ii)` of a diagonal; [`EstimatorError::Singular`] with
+/// `hint` when an entry is not positive and finite.
+fn jacobi_scale(diagonal: impl Iterator<Item = f64>, hint: &'static str) -> Result<Vec<f64>> {
+    diagonal
+        .map(|v| {
+            if v > 0.0 && v.is_finite() {
+                Ok(1.0 / v.sqrt())
+            } else {
+                Err(EstimatorError::Singular {
+                    condition: f64::INFINITY,
+                    hint,
+                })
+            }
+        })
+        .collect()
 }
 
 /// Condition number of the Jacobi-scaled `H` (infinite when not positive definite).

@@ -133,6 +133,25 @@ impl RealDft {
         out.iter_mut().for_each(|v| *v *= scale);
         out
     }
+
+    /// The real signal whose DFT is `values[j]` at bin `bins[j]` and zero at every other
+    /// bin: the inverse DFT of the sparse half spectrum (a band-limited signal from its
+    /// band's bins).
+    ///
+    /// # Panics
+    /// If a bin is at or beyond [`Self::bins`] (pairs beyond the shorter of `bins` and
+    /// `values` are ignored).
+    pub fn inverse_on_bins(
+        &self,
+        bins: &[usize],
+        values: impl IntoIterator<Item = Complex64>,
+    ) -> Vec<f64> {
+        let mut half = vec![Complex64::new(0.0, 0.0); self.bins()];
+        for (k, v) in bins.iter().zip(values) {
+            half[*k] = v;
+        }
+        self.inverse(&half)
+    }
 }
 
 /// Unnormalised forward DFT of `x` (plans a transform for this one call).
@@ -290,6 +309,32 @@ mod tests {
             for (a, b) in back.iter().zip(&x) {
                 assert!((a - b).abs() < 1e-12, "n = {n}");
             }
+        }
+    }
+
+    #[test]
+    fn inverse_on_bins_is_the_sum_of_its_cosines() {
+        // Bin k with value c in a real signal of N samples: (2/N) |c| cos(2 pi k i/N + arg c),
+        // and (1/N) Re c at bin 0.
+        let n = 24;
+        let bins = [0usize, 3, 5];
+        let values = [
+            Complex64::new(6.0, 0.0),
+            Complex64::new(1.0, -2.0),
+            Complex64::new(-0.5, 0.25),
+        ];
+        let x = RealDft::new(n).inverse_on_bins(&bins, values);
+        for (i, xi) in x.iter().enumerate() {
+            let oracle: f64 = bins
+                .iter()
+                .zip(&values)
+                .map(|(k, c)| {
+                    let weight = if *k == 0 { 1.0 } else { 2.0 };
+                    let angle = 2.0 * std::f64::consts::PI * (k * i) as f64 / n as f64;
+                    weight * c.norm() * (angle + c.arg()).cos() / n as f64
+                })
+                .sum();
+            assert!((xi - oracle).abs() < 1e-14, "sample {i}: {xi} vs {oracle}");
         }
     }
 

@@ -389,11 +389,17 @@ impl Multisine {
 
     /// First derivative `r'(t)` at any time `t`.
     pub fn derivative(&self, t: f64) -> f64 {
+        self.derivative_of_order(1, t)
+    }
+
+    /// The derivative of order `m` at any time `t`, in closed form from the lines:
+    /// `r^(m)(t) = sum_k A_k w_k^m cos(w_k t + phi_k + m pi/2)` (`m = 0` is [`Self::value`]).
+    pub fn derivative_of_order(&self, m: usize, t: f64) -> f64 {
         self.lines
             .iter()
             .map(|l| {
                 let w = 2.0 * PI * l.f_hz;
-                -w * l.amplitude * (w * t + l.phase_rad).sin()
+                l.amplitude * w.powi(m as i32) * (w * t + l.phase_rad + m as f64 * PI / 2.0).cos()
             })
             .sum()
     }

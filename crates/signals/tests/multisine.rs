@@ -127,6 +127,33 @@ fn analytic_derivative_matches_central_differences() {
 }
 
 #[test]
+fn derivatives_of_every_order_match_central_differences_of_the_order_below() {
+    let ms = spec(LineSelection::Random, PhaseMethod::Random)
+        .design()
+        .unwrap();
+    let h = 1e-5;
+    for t in [0.0, 3.3, 57.123] {
+        assert!((ms.derivative_of_order(0, t) - ms.value(t)).abs() < 1e-14);
+        assert!((ms.derivative_of_order(1, t) - ms.derivative(t)).abs() < 1e-14);
+        for m in 1..=3 {
+            let below = |s: f64| ms.derivative_of_order(m - 1, s);
+            let fd = (below(t + h) - below(t - h)) / (2.0 * h);
+            let exact = ms.derivative_of_order(m, t);
+            // The scale of order m: sum_k A_k w_k^m.
+            let scale: f64 = ms
+                .lines()
+                .iter()
+                .map(|l| l.amplitude * (2.0 * PI * l.f_hz).powi(m as i32))
+                .sum();
+            assert!(
+                (fd - exact).abs() < 1e-6 * scale,
+                "order {m}, t = {t}: {fd} vs {exact}"
+            );
+        }
+    }
+}
+
+#[test]
 fn the_signal_repeats_over_periods() {
     let ms = spec(LineSelection::Odd, PhaseMethod::Schroeder)
         .design()

@@ -10,8 +10,6 @@
 //! whatever `nb`. The state `(y, y', ..., y^(na-1))` starts at rest at `t = 0` (the record
 //! holds a transient) and is integrated by the fixed-step RK4 of `ode_solvers`.
 
-use std::f64::consts::PI;
-
 use nalgebra::DVector;
 use ode_solvers::{Rk4, System};
 
@@ -42,7 +40,7 @@ impl Right<'_> {
             .b
             .iter()
             .enumerate()
-            .map(|(m, b)| b(t) * input_derivative(self.multisine, m, t))
+            .map(|(m, b)| b(t) * self.multisine.derivative_of_order(m, t))
             .sum()
     }
 }
@@ -56,18 +54,6 @@ impl System<f64, DVector<f64>> for Right<'_> {
         let lower: f64 = (0..na).map(|n| (self.ode.a[n])(t) * s[n]).sum();
         ds[na - 1] = (self.forcing(t) - lower) / (self.ode.a[na])(t);
     }
-}
-
-/// `u^(m)(t)` of the multisine, in closed form from its lines.
-pub fn input_derivative(multisine: &Multisine, m: usize, t: f64) -> f64 {
-    multisine
-        .lines()
-        .iter()
-        .map(|l| {
-            let w = 2.0 * PI * l.f_hz;
-            l.amplitude * w.powi(m as i32) * (w * t + l.phase_rad + m as f64 * PI / 2.0).cos()
-        })
-        .sum()
 }
 
 /// Simulate `ode` driven by `multisine` from rest over `n` samples at `ts`, with `steps`
@@ -124,7 +110,7 @@ pub fn simulate_general_ltv(
         if !s.iter().all(|v| v.is_finite()) {
             return Err(SimError::Diverged { t_s: i as f64 * ts });
         }
-        u.push(input_derivative(multisine, 0, i as f64 * ts));
+        u.push(multisine.value(i as f64 * ts));
         y.push(s[0]);
     }
     Ok((u, y))

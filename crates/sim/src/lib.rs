@@ -60,7 +60,7 @@ use serde::{Deserialize, Serialize};
 
 pub use battery::{BatteryCell, BatteryExperiment, BatteryRecord};
 pub use error::{Result, SimError};
-pub use general::{CoefficientFn, GeneralLtv, input_derivative, simulate_general_ltv};
+pub use general::{CoefficientFn, GeneralLtv, simulate_general_ltv};
 pub use joint::{DigitalPid, JointExperiment, JointPlant, joint_frozen_loop_poles};
 pub use ltv::{DigitalLoop, LoopRecord, LtvOde, simulate_ltv, simulate_ltv_digital};
 pub use ltvid_signals::quadratic_roots;
