@@ -44,6 +44,7 @@ pub mod crest;
 pub mod detrend;
 pub mod dft;
 pub mod error;
+mod lines;
 pub mod multisine;
 pub mod noise_floor;
 pub mod period;
