@@ -1,7 +1,7 @@
 //! The battery stand-in through the estimator: frozen impedance `-B/A` against the truth
 //! at 7 states of charge. Run: `cargo run --release --example battery_impedance`.
 
-use ltvid::estimator::{BinWeighting, LtvEstimate, LtvEstimator, Method};
+use ltvid::estimator::{BinWeighting, Coefficient, LtvEstimate, LtvEstimator, Method};
 use ltvid::signals::MultisineSpec;
 use ltvid::sim::{BatteryExperiment, BatteryRecord};
 
@@ -18,19 +18,15 @@ fn experiment() -> BatteryExperiment {
 fn fit(
     record: &BatteryRecord,
     na: usize,
-    fixed: &str,
+    fixed: Coefficient,
     weighting: BinWeighting,
     method: Method,
 ) -> Result<LtvEstimate, Box<dyn std::error::Error>> {
-    let varying: Vec<String> = (0..=na)
-        .map(|n| format!("a{n}"))
-        .chain((0..=na).map(|m| format!("b{m}")))
-        .filter(|c| c != fixed)
-        .collect();
+    let varying: Vec<Coefficient> = Coefficient::all(na, na).filter(|c| *c != fixed).collect();
     Ok(LtvEstimator::builder()
         .orders(na, na)
         .fixed(fixed)
-        .varying(varying.iter())
+        .varying(varying)
         .band_hz(0.005, 2.0)
         .length_scale_s(260.0)
         .weighting(weighting)
@@ -59,7 +55,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return monte_carlo(runs, method, noise_std, na);
     }
     let na: usize = args.get(1).map_or(2, |a| a.parse().unwrap());
-    let fixed = args.get(2).cloned().unwrap_or("a2".into());
+    let fixed = Coefficient::try_from(args.get(2).map_or("a2", String::as_str))?;
     let weighting = match args.get(3).map(String::as_str) {
         Some("residual") => BinWeighting::Residual,
         _ => BinWeighting::OutputError,
@@ -76,7 +72,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         start.elapsed().as_secs_f64()
     );
     let start = std::time::Instant::now();
-    let estimate = fit(&record, na, &fixed, weighting, method)?;
+    let estimate = fit(&record, na, fixed, weighting, method)?;
     println!("estimated in {:.2} s", start.elapsed().as_secs_f64());
     let freqs = frequencies();
     for soc in [0.85, 0.75, 0.65, 0.55, 0.45, 0.35, 0.25] {
@@ -117,7 +113,7 @@ fn monte_carlo(
     noise_std: f64,
     na: usize,
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let fixed = format!("a{na}");
+    let fixed = Coefficient::a(na);
     let freqs = frequencies();
     let times: Vec<f64> = (0..7)
         .map(|k| 2600.0 * (0.1 + 0.8 * k as f64 / 6.0))
@@ -129,12 +125,12 @@ fn monte_carlo(
         experiment.seed = 100 + seed;
         experiment.voltage_noise_std = noise_std;
         let record = experiment.simulate()?;
-        let estimate = fit(&record, na, &fixed, BinWeighting::OutputError, method)?;
+        let estimate = fit(&record, na, fixed, BinWeighting::OutputError, method)?;
         experiment.voltage_noise_std = 0.0;
         let twin = fit(
             &experiment.simulate()?,
             na,
-            &fixed,
+            fixed,
             BinWeighting::OutputError,
             method,
         )?;

@@ -1,7 +1,7 @@
 //! Estimate an LTV model from two vectors: the README's library example (a test checks
 //! that the README shows this file). Run: `cargo run --release --example from_vectors`.
 
-use ltvid::estimator::LtvEstimator;
+use ltvid::estimator::{Coefficient, LtvEstimator};
 use ltvid::signals::MultisineSpec;
 use ltvid::sim::{GeneralLtv, simulate_general_ltv};
 
@@ -22,19 +22,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // The model: a2 y'' + a1 y' + a0(t) y = u (b0 = 1 fixed), on the excited band.
     let estimate = LtvEstimator::builder()
         .orders(2, 0)
-        .varying(["a0"])
+        .varying([Coefficient::a(0)])
         .band_hz(0.02, 4.0)
         .build()?
         .fit(&u, &y, ts)?;
     println!(
         "a2 = {:.4} +- {:.1e}",
-        estimate.coefficient("a2", 0.0)?,
-        estimate.coefficient_std("a2", 0.0)?
+        estimate.coefficient(Coefficient::a(2), 0.0)?,
+        estimate.coefficient_std(Coefficient::a(2), 0.0)?
     );
     for t in [100.0, 200.0, 300.0] {
         let (value, std) = (
-            estimate.coefficient("a0", t)?,
-            estimate.coefficient_std("a0", t)?,
+            estimate.coefficient(Coefficient::a(0), t)?,
+            estimate.coefficient_std(Coefficient::a(0), t)?,
         );
         println!("a0({t} s) = {value:.3} +- {std:.3} (truth {:.3})", a0(t));
     }

@@ -6,7 +6,7 @@
 use std::f64::consts::PI;
 
 use ltvid::analysis::{Boundary, Simulator, fit_fourier, fit_on_band};
-use ltvid::estimator::LtvEstimator;
+use ltvid::estimator::{Coefficient, LtvEstimator};
 use ltvid::signals::MultisineSpec;
 use ltvid::sim::{GeneralLtv, simulate_general_ltv};
 
@@ -37,7 +37,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let time = |k: usize| k as f64 * ts;
     let estimator = LtvEstimator::builder()
         .orders(2, 0)
-        .varying(["a0"])
+        .varying([Coefficient::a(0)])
         .band_hz(0.02, 4.0)
         .build()?;
 
@@ -48,7 +48,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (mut p, mut a0) = (Vec::new(), Vec::new());
     for k in (0..n).step_by(20) {
         p.push(ramp(time(k)));
-        a0.push(estimate.coefficient("a0", time(k))?);
+        a0.push(estimate.coefficient(Coefficient::a(0), time(k))?);
     }
     let g = fit_fourier(&p, &a0, 4)?;
     println!("g(p) = a0 against p: {} harmonics", g.order);
@@ -60,12 +60,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // 3. The LTV model g(p(t)) on that record, simulated against its measured output.
     let predicted: Vec<f64> = (0..n).map(|k| g.eval(sine(time(k)))).collect();
     let (a1, a2) = (
-        estimate.coefficient("a1", 0.0)?,
-        estimate.coefficient("a2", 0.0)?,
+        estimate.coefficient(Coefficient::a(1), 0.0)?,
+        estimate.coefficient(Coefficient::a(2), 0.0)?,
     );
     let model = estimator.prescribed(
         (&u2, &y2, ts),
-        &[("a0", &predicted), ("a1", &[a1]), ("a2", &[a2])],
+        &[
+            (Coefficient::a(0), &predicted),
+            (Coefficient::a(1), &[a1]),
+            (Coefficient::a(2), &[a2]),
+        ],
     )?;
     let simulation = Simulator::new(&model.estimate)?.simulate(&u2, Boundary::FitOn(&y2))?;
     let fit = fit_on_band(&model.estimate, &y2, &simulation)?;

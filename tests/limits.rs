@@ -4,6 +4,7 @@
 mod common;
 
 use common::root;
+use ltvid::estimator::Coefficient;
 use ltvid::pipeline::ExperimentConfig;
 
 #[test]
@@ -41,9 +42,9 @@ fn the_problem_size_known_before_the_fit_is_the_fits_own() {
     for transients in [0, 4] {
         let estimator = ltvid::estimator::LtvEstimator::builder()
             .orders(2, 0)
-            .varying(["a0"])
+            .varying([Coefficient::a(0)])
             .band_hz(0.02, 4.0)
-            .length_scale(ltvid::estimator::Hyper::Fixed(40.0))
+            .length_scale_s(ltvid::estimator::Hyper::Fixed(40.0))
             .transient_terms(transients)
             .build()
             .unwrap();

@@ -1,4 +1,4 @@
-//! Monte Carlo coverage of the LPV model's bands (issue "An LPV model that predicts"):
+//! Monte Carlo coverage of the LPV model's bands (goal: 90 % of the truth within ±2σ):
 //! the noisy pendulum (20 dB sensor noise fed back, errors-in-variables estimator)
 //! identified at 20 noise seeds; each time, the share of the identified range where
 //! `g(p) ± 2σ` holds the linearisation `m g l cos p`, and the share of the sine record's
@@ -114,7 +114,7 @@ fn the_bands_of_g_and_of_the_prediction_cover_the_truth_over_20_noise_seeds() {
             .collect::<Vec<_>>()
     );
     // Measured: 91.3 % over the range (RMS z 1.23); along the sine 87.7 % over the middle
-    // 80 % (83.5 % on the whole grid, 89.1 % with the misfit band): the issue's 90 % is
+    // 80 % (83.5 % on the whole grid, 89.1 % with the misfit band): the 90 % goal is
     // not met there. The predicted a0 sits on average 0.9 posterior std below the truth
     // (mean z per seed -0.5 .. -1.3 but for one): the noiseless prediction's own 0.36 %
     // error (g against m g l cos p, and the new record's trend against its true slow

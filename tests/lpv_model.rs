@@ -92,12 +92,12 @@ fn the_pendulum_model_predicts_a0_along_another_setpoint_and_refuses_outside_its
         "predicted along the sine: a0 RMS {:.3} % of max |truth|, a2 {a2:.2e}",
         100.0 * a0
     );
-    // The goal: 0.6 % of m g (measured 0.36 %; g itself is 0.28 % from m g cos
+    // The goal: 0.6 % of m g (measured 0.36 %; g itself is 0.28 % from m g cos
     // along the true slow trajectory, the rest is the new record's trend).
     assert!(a0 < 0.006, "{a0}");
     assert!(a2.abs() < 1e-4, "{a2}");
     // The predicted model's output against the one identified directly on that record
-    // (the same structure, estimated there): the goal is a fit ratio >= 0.9.
+    // (the same structure, estimated there): the goal is a fit ratio >= 0.9.
     let output = prediction.output.as_ref().unwrap();
     let direct_a0 = output.direct_errors.iter().find(|e| e.0 == "a0").unwrap().1;
     println!(

@@ -139,3 +139,43 @@ fn a_short_length_scale_that_makes_the_problem_singular_is_named() {
         "{err}"
     );
 }
+
+/// The errors of files keep what the system, the CSV reader and the TOML parser said, as
+/// their `source`, for a caller that handles them (a missing file, not a message).
+#[test]
+fn file_errors_keep_their_sources() {
+    use ltvid::pipeline::{ExperimentConfig, PipelineError};
+    use std::error::Error as _;
+    let dir = temp_dir("sources");
+    let missing = dir.join("missing.toml");
+    match ExperimentConfig::read(&missing).unwrap_err() {
+        PipelineError::File {
+            action,
+            path,
+            source,
+        } => {
+            assert_eq!(action, "read experiment file");
+            assert_eq!(path, missing);
+            assert_eq!(source.kind(), std::io::ErrorKind::NotFound);
+        }
+        other => panic!("{other:?}"),
+    }
+    let err = ExperimentConfig::from_toml("name = \"x\"\n[oops\n", "bad.toml", &dir).unwrap_err();
+    assert!(matches!(err, PipelineError::Toml { .. }), "{err:?}");
+    assert!(err.source().is_some_and(|s| s.is::<toml::de::Error>()));
+    assert!(err.to_string().contains("bad.toml"), "{err}");
+    // A CSV whose row breaks the format (unequal field counts) keeps the reader's error.
+    let mut lines = example_lines();
+    lines[5] = format!("{},1", lines[5]);
+    let csv = dir.join("ragged.csv");
+    std::fs::write(&csv, joined(&lines)).unwrap();
+    let text = csv_experiment(&csv, &dir.join("out"), |t| t);
+    let config = ExperimentConfig::from_toml(&text, "ragged.toml", &dir).unwrap();
+    let Err(err) = ltvid::pipeline::run_experiment(&config, &mut |_| {}) else {
+        panic!("a ragged CSV ran");
+    };
+    assert!(matches!(err, PipelineError::Csv { .. }), "{err:?}");
+    assert!(err.source().is_some_and(|s| s.is::<csv::Error>()), "{err}");
+    assert!(err.to_string().contains("line 6"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -16,7 +16,8 @@ fn example() -> PathBuf {
 
 #[test]
 fn an_output_directory_holding_the_input_is_refused_and_the_input_is_untouched() {
-    // The case: `[data] csv = "data.csv"` with `[output] dir = "."`.
+    // The case that once moved a user's data: `[data] csv = "data.csv"` with
+    // `[output] dir = "."`.
     let dir = temp_dir("input-in-output");
     std::fs::copy(example(), dir.join("data.csv")).unwrap();
     let text = csv_experiment(&PathBuf::from("data.csv"), &PathBuf::from("."), |t| t);
@@ -51,7 +52,7 @@ fn a_failure_while_staging_leaves_the_previous_run_intact_and_no_staging_folder(
     let before = snapshot(&out);
     assert!(before.iter().any(|(n, _)| n == MARKER));
     {
-        // A run that fails after staging four files (the "failure on the fifth").
+        // A run that fails after staging four files (a failure on the fifth).
         let mut staging = Staging::new(&out, &[], OutputKind::Run).unwrap();
         for name in ["data.csv", "coefficients.csv", "poles.csv", "summary.json"] {
             staging.write(name, b"new and partial").unwrap();

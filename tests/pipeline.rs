@@ -4,6 +4,7 @@
 mod common;
 
 use common::{read_csv, root, temp_dir};
+use ltvid::estimator::Coefficient;
 use ltvid::pipeline::{ExperimentConfig, run_experiment, write_outputs};
 
 #[test]
@@ -104,7 +105,7 @@ fn shipped_csv_example_recovers_its_truth() {
     let mut count = 0;
     for (i, row) in truth.iter().enumerate().take(n - n / 10).skip(n / 10) {
         let t = i as f64 * run.ts;
-        se += (run.estimate.coefficient("a0", t).unwrap() - row[a0]).powi(2);
+        se += (run.estimate.coefficient(Coefficient::a(0), t).unwrap() - row[a0]).powi(2);
         count += 1;
     }
     let rms = (se / count as f64).sqrt() / 98.1;

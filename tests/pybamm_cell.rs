@@ -234,7 +234,8 @@ fn noiseless_the_search_gives_the_pybamm_cell_a_structure_within_2_and_8_percent
     );
 }
 
-/// The goal of the structure issue under noise, not met yet: seeds 0 and 1 choose orders 4
+/// The goal under noise (40 dB, 3 seeds: median <= 2 %, max <= 8 % at every SOC), not met
+/// yet: seeds 0 and 1 choose orders 4
 /// and 2 (worst-SOC median 0.65 % / 0.24 %, max 4.7 % / 4.7 %), seed 2 chooses order 3
 /// (median 0.43 %, max 9.1 %, above 8 %). The miss is the errors-in-variables estimate, not
 /// the choice: every candidate of orders 2-4 reaches 6.5-9.1 % at some seed under GTLS,

@@ -4,6 +4,7 @@
 mod common;
 
 use common::{codes, run_text};
+use ltvid::estimator::Coefficient;
 
 /// The shipped experiment `file` with `edit` applied to its text, run (no files written).
 fn run_edited(file: &str, edit: impl Fn(String) -> String) -> ltvid::pipeline::RunOutput {
@@ -29,7 +30,15 @@ fn the_pendulum_gets_its_orders_and_varying_set_among_18_candidates() {
         "na=2 nb=0 fixed=b0 varying={a0} band_limited"
     );
     // The run goes on with the chosen structure.
-    assert_eq!(run.estimate.names(), ["a0", "a1", "a2", "b0"]);
+    assert_eq!(
+        run.estimate.coefficients(),
+        [
+            Coefficient::a(0),
+            Coefficient::a(1),
+            Coefficient::a(2),
+            Coefficient::b(0)
+        ]
+    );
     // na = 3 explains the output as well (a3 cannot be told from 0): parsimony, no warning.
     assert!(codes(&run).is_empty(), "{:?}", codes(&run));
     let runner = search.candidates[search.runner_up.unwrap()]

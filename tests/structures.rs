@@ -281,7 +281,8 @@ fn the_battery_impedance_reaches_impedance_csv_and_a_nyquist_figure() {
 fn the_simulated_battery_writes_its_impedance_truth_errors_and_bode_map() {
     // configs/battery.toml through [simulate] (validation off to keep the test short): the
     // truth file is the cell's Jacobian impedance at the points of impedance.csv, computed
-    // here again from the simulator, and the errors per SOC meet the goals.
+    // here again from the simulator, and the errors per SOC meet the goals (1 % median and
+    // 5 % max at every SOC).
     let dir = temp_dir("battery_simulated");
     let text = std::fs::read_to_string(common::root().join("configs/battery.toml"))
         .unwrap()

@@ -1,4 +1,5 @@
-//! Warnings on doubtful results: each is triggered by a case the issue saw (or built to
+//! Warnings on doubtful results: each is triggered by a case that passed silently before the
+//! warning existed (or built to
 //! cross its documented threshold), and the shipped experiments give none.
 
 mod common;

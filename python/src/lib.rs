@@ -15,7 +15,7 @@ use rayon::prelude::*;
 
 use ltvid::analysis::{frozen_poles, frozen_response};
 use ltvid::estimator::{
-    Controller, Feedback, Hyper, Intersample, LtvEstimate, LtvEstimator, Method,
+    Coefficient, Controller, Feedback, Hyper, Intersample, LtvEstimate, LtvEstimator, Method,
 };
 use ltvid::signals::{MultisineSpec, TrendTerms};
 
@@ -84,11 +84,23 @@ impl Options {
         };
         let mut builder = LtvEstimator::builder()
             .orders(self.na, self.nb)
-            .varying(self.varying.iter())
-            .fixed_if(self.fixed.as_deref())
+            .varying(
+                self.varying
+                    .iter()
+                    .map(Coefficient::try_from)
+                    .collect::<Result<Vec<_>, _>>()
+                    .map_err(|e| e.to_string())?,
+            )
+            .fixed(
+                self.fixed
+                    .as_deref()
+                    .map(Coefficient::try_from)
+                    .transpose()
+                    .map_err(|e| e.to_string())?,
+            )
             .band_hz(self.band_hz.0, self.band_hz.1)
-            .length_scale(hyper(self.length_scale_s))
-            .prior(hyper(self.prior_std))
+            .length_scale_s(hyper(self.length_scale_s))
+            .prior_std(hyper(self.prior_std))
             .method(method)
             .intersample(intersample)
             .iwls(self.iwls_iterations)
@@ -99,6 +111,11 @@ impl Options {
         }
         builder.build().map_err(|e| e.to_string())
     }
+}
+
+/// The coefficient `name` stands for (`"a0"`, `"b1"`), or `LtvidError` naming it.
+fn coefficient(name: &str) -> PyResult<Coefficient> {
+    Coefficient::try_from(name).map_err(err)
 }
 
 /// A fitted LTV model (wrapped by `ltvid.Estimate` on the Python side).
@@ -123,18 +140,23 @@ impl Fitted {
 
     /// Names of all coefficients `a0..a_na, b0..b_nb`.
     fn names(&self) -> Vec<String> {
-        self.estimate.names()
+        self.estimate
+            .coefficients()
+            .iter()
+            .map(|c| c.to_string())
+            .collect()
     }
 
     /// Whether `name` varies in time.
     fn is_varying(&self, name: &str) -> PyResult<bool> {
-        self.estimate.is_varying(name).map_err(err)
+        self.estimate.is_varying(coefficient(name)?).map_err(err)
     }
 
     /// `(values, stds)` of coefficient `name` at every sample.
     fn series<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Vectors<'py>> {
+        let c = coefficient(name)?;
         let (values, stds) = py
-            .detach(|| self.estimate.coefficient_series(name))
+            .detach(|| self.estimate.coefficient_series(c))
             .map_err(err)?;
         Ok((values.into_pyarray(py), stds.into_pyarray(py)))
     }
@@ -142,8 +164,12 @@ impl Fitted {
     /// `(value, std)` of coefficient `name` at time `t`.
     fn at(&self, name: &str, t: f64) -> PyResult<(f64, f64)> {
         Ok((
-            self.estimate.coefficient(name, t).map_err(err)?,
-            self.estimate.coefficient_std(name, t).map_err(err)?,
+            self.estimate
+                .coefficient(coefficient(name)?, t)
+                .map_err(err)?,
+            self.estimate
+                .coefficient_std(coefficient(name)?, t)
+                .map_err(err)?,
         ))
     }
 

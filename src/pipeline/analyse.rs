@@ -10,7 +10,7 @@ use ltvid_analysis::{
 use ltvid_estimator::{Controller, LtvEstimate};
 
 use super::PipelineError;
-use super::config::{DetrendMode, ExperimentConfig, SchedulingKind};
+use super::config::{DetrendMode, ExperimentConfig, SchedulingKind, coefficient_named};
 use super::detrend::detrend_pair;
 use super::warnings::Warning;
 
@@ -61,14 +61,15 @@ pub(crate) fn coefficients_at(
     times: &[f64],
 ) -> Result<CoefficientSeries, PipelineError> {
     let mut coefficients = Vec::new();
-    for name in estimate.names() {
+    for coefficient in estimate.coefficients() {
+        let name = coefficient.to_string();
         let values = times
             .iter()
-            .map(|s| estimate.coefficient(&name, *s))
+            .map(|s| estimate.coefficient(coefficient, *s))
             .collect::<Result<Vec<_>, _>>();
         let stds = times
             .iter()
-            .map(|s| estimate.coefficient_std(&name, *s))
+            .map(|s| estimate.coefficient_std(coefficient, *s))
             .collect::<Result<Vec<_>, _>>();
         let (values, stds) = (values.map_err(analysis_err)?, stds.map_err(analysis_err)?);
         coefficients.push((name, values, stds));
@@ -299,7 +300,7 @@ pub(crate) fn lpv_fits(
     let mut lpv = Vec::new();
     for name in &config.model.varying {
         let series = estimate
-            .sampled_coefficient(name, 0)
+            .sampled_coefficient(coefficient_named(name)?, 0)
             .map_err(analysis_err)?;
         let a: Vec<f64> = series.iter().step_by(step).copied().collect();
         let max = config.analysis.lpv_max_harmonics;

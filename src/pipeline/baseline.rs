@@ -10,7 +10,7 @@
 //! (`truth.rs`): a varying coefficient's RMS error over the centres in the middle 80 %
 //! relative to `max |truth|`, a constant's RMS relative error.
 
-use ltvid_estimator::{Feedback, LtvEstimate};
+use ltvid_estimator::{Coefficient, Feedback, LtvEstimate};
 use rayon::prelude::*;
 
 use super::PipelineError;
@@ -95,16 +95,14 @@ fn fit_window(
         .fit(&u[start..start + len], &y[start..start + len], ts)
         .map_err(|e| e.to_string())?;
     let coefficients = estimate
-        .names()
+        .coefficients()
         .into_iter()
-        .map(|name| {
-            let value = estimate
-                .coefficient(&name, 0.0)
-                .map_err(|e| e.to_string())?;
+        .map(|c| {
+            let value = estimate.coefficient(c, 0.0).map_err(|e| e.to_string())?;
             let std = estimate
-                .coefficient_std(&name, 0.0)
+                .coefficient_std(c, 0.0)
                 .map_err(|e| e.to_string())?;
-            Ok((name, value, std))
+            Ok((c.to_string(), value, std))
         })
         .collect::<Result<Vec<_>, String>>()?;
     Ok(WindowFit {
@@ -123,7 +121,7 @@ fn errors_against(
 ) -> Vec<(String, f64)> {
     let points: Vec<(String, Vec<(usize, f64)>)> = (0..3)
         .map(|order| {
-            let name = format!("a{order}");
+            let name = Coefficient::a(order).to_string();
             let values = fits
                 .iter()
                 .filter_map(|f| {
@@ -151,7 +149,7 @@ fn poles_against(fits: &[WindowFit], truth: &ltvid_sim::Truth, ts: f64) -> Optio
         }
         let ascending: Vec<f64> = (0..)
             .map_while(|order| {
-                let name = format!("a{order}");
+                let name = Coefficient::a(order).to_string();
                 fit.coefficients.iter().find(|c| c.0 == name).map(|c| c.1)
             })
             .collect();
@@ -171,13 +169,12 @@ fn poles_against(fits: &[WindowFit], truth: &ltvid_sim::Truth, ts: f64) -> Optio
 fn agreement(fits: &[WindowFit], estimate: &LtvEstimate, n: usize, ts: f64) -> Vec<(String, f64)> {
     let (lo, hi) = ((n / 10) as f64 * ts, (n - n / 10) as f64 * ts);
     let mut out = Vec::new();
-    for name in estimate.names() {
-        if estimate.coefficient_std(&name, 0.0).is_ok_and(|s| s == 0.0)
-            && !estimate.is_varying(&name).unwrap_or(false)
-        {
-            continue; // the fixed coefficient
+    for c in estimate.coefficients() {
+        let name = c.to_string();
+        if c == estimate.fixed() {
+            continue;
         }
-        let Ok(series) = estimate.sampled_coefficient(&name, 0) else {
+        let Ok(series) = estimate.sampled_coefficient(c, 0) else {
             continue;
         };
         let scale = series.iter().fold(0.0f64, |m, v| m.max(v.abs()));

@@ -12,7 +12,10 @@ pub(crate) fn baseline_csv(
     nonparametric: Option<&super::nonparametric::NonparametricBaseline>,
 ) -> Result<Vec<u8>, PipelineError> {
     let mut writer = csv::Writer::from_writer(Vec::new());
-    let io = |e: csv::Error| PipelineError::Io(format!("CSV: {e}"));
+    let io = |source: csv::Error| PipelineError::Csv {
+        context: "writing a table".into(),
+        source,
+    };
     writer
         .write_record(["method", "window", "t", "quantity", "f_hz", "value", "std"])
         .map_err(io)?;
@@ -51,9 +54,7 @@ pub(crate) fn baseline_csv(
             }
         }
     }
-    writer
-        .into_inner()
-        .map_err(|e| PipelineError::Io(format!("CSV: {e}")))
+    writer.into_inner().map_err(|e| io(e.into_error().into()))
 }
 
 /// summary.json's `baseline`: per window length its count, failures and errors; the

@@ -220,14 +220,30 @@ pub struct ExperimentConfig {
     pub source: Option<PathBuf>,
 }
 
+/// The coefficient a `[model]` name (`"a0"`, `"b1"`) stands for; an error naming it.
+pub(crate) fn coefficient_named(name: &str) -> Result<ltvid_estimator::Coefficient, PipelineError> {
+    ltvid_estimator::Coefficient::try_from(name)
+        .map_err(|e| PipelineError::Config(format!("[model]: {e}")))
+}
+
+/// [`coefficient_named`] of every name.
+pub(crate) fn coefficients_named(
+    names: &[String],
+) -> Result<Vec<ltvid_estimator::Coefficient>, PipelineError> {
+    names.iter().map(|n| coefficient_named(n)).collect()
+}
+
 impl ExperimentConfig {
     /// Parse TOML text; `origin` names the file in messages.
     pub fn from_toml(text: &str, origin: &str, base_dir: &Path) -> Result<Self, PipelineError> {
         let mut config: Self = toml::from_str(text).map_err(|e| {
             // `[simulate]` is read through its `system` tag, which loses the key's
             // position: read it again untagged to point at the offending key.
-            let e = simulate_error(text).unwrap_or(e);
-            PipelineError::Config(describe(&e, text, origin))
+            let source = simulate_error(text).unwrap_or(e);
+            PipelineError::Toml {
+                message: describe(&source, text, origin),
+                source,
+            }
         })?;
         match (&config.simulate, &config.data) {
             (Some(_), Some(_)) => {
@@ -316,11 +332,10 @@ impl ExperimentConfig {
 
     /// Read and parse a file.
     pub fn read(path: &Path) -> Result<Self, PipelineError> {
-        let text = std::fs::read_to_string(path).map_err(|e| {
-            PipelineError::Io(format!(
-                "cannot read experiment file {}: {e}",
-                path.display()
-            ))
+        let text = std::fs::read_to_string(path).map_err(|source| PipelineError::File {
+            action: "read experiment file",
+            path: path.to_path_buf(),
+            source,
         })?;
         let base = path.parent().unwrap_or(Path::new("."));
         let mut config = Self::from_toml(&text, &path.display().to_string(), base)?;

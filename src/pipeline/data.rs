@@ -27,6 +27,11 @@ pub struct Measured {
 /// The separators a misread header may hold, named in the message.
 const OTHER_DELIMITERS: [(char, &str); 3] = [(';', ";"), ('\t', "\\t"), ('|', "|")];
 
+/// [`PipelineError::Csv`] of the reader's error, at `context` (the file and where in it).
+fn csv_error(context: String) -> impl FnOnce(csv::Error) -> PipelineError {
+    move |source| PipelineError::Csv { context, source }
+}
+
 /// Read `[data]` from `base_dir`.
 pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, PipelineError> {
     let path = base_dir.join(&config.csv);
@@ -34,12 +39,12 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
     let mut reader = csv::ReaderBuilder::new()
         .delimiter(config.delimiter as u8)
         .from_path(&path)
-        .map_err(|e| PipelineError::Data(format!("{shown}: cannot open: {e}")))?;
+        .map_err(csv_error(format!("{shown}: cannot open")))?;
     // Bytes, not text: a column ltvid does not read may hold any encoding (a Latin-1
     // comment); the columns it reads are numbers, checked field by field.
     let headers: Vec<String> = reader
         .byte_headers()
-        .map_err(|e| PipelineError::Data(format!("{shown}: cannot read the header: {e}")))?
+        .map_err(csv_error(format!("{shown}: cannot read the header")))?
         .iter()
         .map(|h| String::from_utf8_lossy(h).trim().to_string())
         .collect();
@@ -177,8 +182,10 @@ fn read_columns(
     let mut columns: Vec<Vec<f64>> = vec![Vec::new(); indices.len()];
     for (row, record) in reader.byte_records().enumerate() {
         let line = row + 2; // 1-based, after the header
-        let record =
-            record.map_err(|e| PipelineError::Data(format!("{shown}: line {line}: {e}")))?;
+        let record = record.map_err(|source| PipelineError::Csv {
+            context: format!("{shown}: line {line}"),
+            source,
+        })?;
         for (k, c) in indices.iter().enumerate() {
             let field = String::from_utf8_lossy(record.get(*c).unwrap_or(b""));
             let value: f64 = field.trim().parse().map_err(|_| {

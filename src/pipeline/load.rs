@@ -6,7 +6,9 @@
 use ltvid_estimator::{Feedback, Hyper, LtvEstimator};
 
 use super::PipelineError;
-use super::config::{AutoOr, ExperimentConfig, IntersampleSetting};
+use super::config::{
+    AutoOr, ExperimentConfig, IntersampleSetting, coefficient_named, coefficients_named,
+};
 use super::data::read_csv;
 use super::truth::SimulatedTruth;
 
@@ -33,11 +35,18 @@ pub(crate) fn estimator(
         .noise_check(e.noise_check)
         .feedback(feedback)
         .orders(config.model.na, config.model.nb)
-        .varying(config.model.varying.iter())
-        .fixed_if(config.model.fixed.as_deref())
+        .varying(coefficients_named(&config.model.varying)?)
+        .fixed(
+            config
+                .model
+                .fixed
+                .as_deref()
+                .map(coefficient_named)
+                .transpose()?,
+        )
         .band_hz(e.band_hz[0], e.band_hz[1])
-        .length_scale(to_hyper(e.length_scale_s))
-        .prior(to_hyper(e.prior_std))
+        .length_scale_s(to_hyper(e.length_scale_s))
+        .prior_std(to_hyper(e.prior_std))
         .iwls(e.iwls_iterations)
         .intersample(match e.input_intersample {
             IntersampleSetting::Given(i) => i,

@@ -20,7 +20,7 @@ use ltvid_estimator::LtvEstimate;
 
 use super::PipelineError;
 use super::analyse::{analysis_err, lpv_points};
-use super::config::{ExperimentConfig, SchedulingKind};
+use super::config::{ExperimentConfig, SchedulingKind, coefficient_named};
 
 /// The `format` of `lpv.json` this version writes and reads.
 pub const LPV_FORMAT: &str = "ltvid-lpv-1";
@@ -107,10 +107,15 @@ pub struct LpvModel {
 impl LpvModel {
     /// Read `lpv.json`; errors name the file and what is wrong in it.
     pub fn read(path: &Path) -> Result<Self, PipelineError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| PipelineError::Io(format!("{}: {e}", path.display())))?;
-        let model: Self = serde_json::from_str(&text)
-            .map_err(|e| PipelineError::Config(format!("{}: {e}", path.display())))?;
+        let text = std::fs::read_to_string(path).map_err(|source| PipelineError::File {
+            action: "read",
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let model: Self = serde_json::from_str(&text).map_err(|source| PipelineError::Json {
+            path: path.to_path_buf(),
+            source,
+        })?;
         if model.format != LPV_FORMAT {
             return Err(PipelineError::Config(format!(
                 "{}: format {:?}, this version reads {LPV_FORMAT:?}",
@@ -172,7 +177,7 @@ pub(crate) fn lpv_model(
     for (name, fit) in lpv {
         let projection = fit.projection(&p).map_err(analysis_err)?;
         let covariance = estimate
-            .projected_covariance(name, &times, &projection)
+            .projected_covariance(coefficient_named(name)?, &times, &projection)
             .map_err(analysis_err)?;
         let (basis, centre, half_range) = match fit.kind {
             LpvKind::Fourier => ("fourier", None, None),
@@ -197,14 +202,14 @@ pub(crate) fn lpv_model(
         });
     }
     let mut constants = Vec::new();
-    for name in estimate.names() {
-        if estimate.is_varying(&name).map_err(analysis_err)? {
+    for c in estimate.coefficients() {
+        if estimate.is_varying(c).map_err(analysis_err)? {
             continue;
         }
         constants.push(ConstantCoefficient {
-            value: estimate.coefficient(&name, 0.0).map_err(analysis_err)?,
-            std: estimate.coefficient_std(&name, 0.0).map_err(analysis_err)?,
-            name,
+            value: estimate.coefficient(c, 0.0).map_err(analysis_err)?,
+            std: estimate.coefficient_std(c, 0.0).map_err(analysis_err)?,
+            name: c.to_string(),
         });
     }
     let lo = p.iter().copied().fold(f64::INFINITY, f64::min);
@@ -220,11 +225,7 @@ pub(crate) fn lpv_model(
         },
         range: [lo, hi],
         orders: [na, nb],
-        fixed: match &config.model.fixed {
-            Some(f) => f.clone(),
-            None if nb == 0 => "b0".into(),
-            None => format!("a{na}"),
-        },
+        fixed: estimate.fixed().to_string(),
         constants,
         varying,
     }))

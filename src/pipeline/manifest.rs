@@ -60,8 +60,12 @@ pub struct Manifest {
     pub files: Vec<ManifestEntry>,
 }
 
-pub(super) fn io(what: &str, path: &Path, e: std::io::Error) -> PipelineError {
-    PipelineError::Io(format!("cannot {what} {}: {e}", path.display()))
+pub(super) fn io(action: &'static str, path: &Path, source: std::io::Error) -> PipelineError {
+    PipelineError::File {
+        action,
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 pub(super) fn refuse(target: &Path, why: String) -> PipelineError {

@@ -46,6 +46,7 @@ pub use run::{RunOutput, run_experiment};
 /// What can go wrong in the pipeline; every message is one line naming the problem. The
 /// failures of the layered crates keep their typed error as the `source`.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum PipelineError {
     /// The experiment file (syntax, unknown key, wrong type, inconsistent settings).
     #[error("{0}")]
@@ -83,9 +84,57 @@ pub enum PipelineError {
         #[source]
         source: ltvid_analysis::AnalysisError,
     },
-    /// Files.
+    /// Files: a refusal to write (a directory ltvid does not own, a second run at once),
+    /// with what to do.
     #[error("{0}")]
     Io(String),
+    /// A file that could not be read, written, moved or removed, with the system's error.
+    #[error("cannot {action} {}: {source}", .path.display())]
+    File {
+        /// What was being done (`"read"`, `"move into place"`, ...).
+        action: &'static str,
+        /// The file or directory.
+        path: std::path::PathBuf,
+        /// What the system said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A CSV file that could not be read or written.
+    #[error("{context}: {source}")]
+    Csv {
+        /// The file and where in it (`"data.csv: line 12"`), or the table being written.
+        context: String,
+        /// What the CSV reader or writer said.
+        #[source]
+        source: csv::Error,
+    },
+    /// An experiment file that is not TOML of the documented keys.
+    #[error("{message}")]
+    Toml {
+        /// The message, pointing at the offending key or line of the file.
+        message: String,
+        /// What the TOML parser said.
+        #[source]
+        source: toml::de::Error,
+    },
+    /// A JSON file ltvid wrote (`lpv.json`) that does not read back.
+    #[error("{}: {source}", .path.display())]
+    Json {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What the JSON parser said.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// A figure that could not be drawn or written.
+    #[error("figure {}: {source}", .path.display())]
+    Figure {
+        /// The figure's path without its extension.
+        path: std::path::PathBuf,
+        /// What the plotting said.
+        #[source]
+        source: ltvid_analysis::AnalysisError,
+    },
 }
 
 /// `cause (source)` when there is a cause, else `source`.

@@ -16,16 +16,17 @@ pub fn csv(
     rows: impl Iterator<Item = Vec<f64>>,
 ) -> Result<Vec<u8>, PipelineError> {
     let mut writer = csv::Writer::from_writer(Vec::new());
-    let io = |e: csv::Error| PipelineError::Io(format!("CSV: {e}"));
+    let io = |source: csv::Error| PipelineError::Csv {
+        context: "writing a table".into(),
+        source,
+    };
     writer.write_record(header).map_err(io)?;
     for row in rows {
         writer
             .write_record(row.iter().map(|v| format!("{v:.12e}")))
             .map_err(io)?;
     }
-    writer
-        .into_inner()
-        .map_err(|e| PipelineError::Io(format!("CSV: {e}")))
+    writer.into_inner().map_err(|e| io(e.into_error().into()))
 }
 
 /// Column names from string literals.
@@ -96,8 +97,9 @@ pub fn write_outputs(
     let mut figure_names = Vec::new();
     if with_figures {
         for (stem, figure) in figures::paper_figures(run) {
-            ltvid_analysis::write_figure(&staging.dir().join(&stem), &figure)
-                .map_err(|e| PipelineError::Io(e.to_string()))?;
+            let path = staging.dir().join(&stem);
+            ltvid_analysis::write_figure(&path, &figure)
+                .map_err(|source| PipelineError::Figure { path, source })?;
             figure_names.push(stem);
         }
     }

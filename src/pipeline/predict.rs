@@ -9,11 +9,12 @@ use ltvid_analysis::{Boundary, band_pass, fit_on_band};
 
 use super::PipelineError;
 use super::analyse::{LoopSimulator, analysis_err, coefficients_at, output_grid};
-use super::config::{DetrendMode, ExperimentConfig};
+use super::config::{DetrendMode, ExperimentConfig, coefficient_named};
 use super::detrend::detrend_pair;
 use super::load::{Loaded, estimator, load};
 use super::lpv_model::LpvModel;
 use super::noise::noise_path;
+use ltvid_estimator::Coefficient;
 
 /// The coefficients predicted along a record.
 #[derive(Debug, Clone, PartialEq)]
@@ -152,7 +153,7 @@ pub fn predict(
             .iter()
             .take(3)
             .enumerate()
-            .map(|(order, series)| (format!("a{order}"), on_grid(series)))
+            .map(|(order, series)| (Coefficient::a(order).to_string(), on_grid(series)))
             .collect()
     });
     let output = match config.detrend.mode {
@@ -215,14 +216,14 @@ fn predicted_output(
         cause: None,
         source,
     };
-    let values: Vec<(&str, &[f64])> = per_sample
+    let values: Vec<(ltvid_estimator::Coefficient, &[f64])> = per_sample
         .iter()
         .filter(|(name, _, _)| *name != model.fixed)
         .map(|(name, v, _)| {
             let value: &[f64] = if varying_in(model, name) { v } else { &v[..1] };
-            (name.as_str(), value)
+            Ok((coefficient_named(name)?, value))
         })
-        .collect();
+        .collect::<Result<_, PipelineError>>()?;
     let prescribed = estimator
         .prescribed((u_used, y_used, ts), &values)
         .map_err(estimation)?;

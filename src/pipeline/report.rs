@@ -128,7 +128,7 @@ fn coefficients(s: &mut String, run: &RunOutput) {
         "## Coefficients\n\nThe posterior std and the ±2σ bands hold the sensor noise's effect (calibrated: docs/benchmarks.md), not the model's misfit (a nonlinear plant's linearisation error, friction's describing function, unmodelled dynamics): on the shipped simulations the band of a varying coefficient holds its truth at 0 to 73 % of the times (docs/benchmarks.md); when simulated, this run's share is in the errors below.\n\n| coefficient | estimate | posterior std |\n|---|---|---|"
     );
     for (name, values, stds) in &run.coefficients {
-        if run.estimate.is_varying(name).unwrap_or(false) {
+        if run.is_varying(name) {
             let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);
             let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
             let _ = writeln!(
@@ -340,6 +340,7 @@ fn noise_line(run: &RunOutput) -> String {
             ) + &floor
         }
         ltvid_estimator::Method::Ls => "least squares (biased when the output is noisy)".into(),
+        other => format!("{other:?}"),
     };
     let weighting = match d.weighting {
         ltvid_estimator::BinWeighting::OutputError => {

@@ -101,3 +101,11 @@ pub struct RunOutput {
     /// The nonparametric response (`[baseline] nonparametric`, `super::nonparametric`).
     pub nonparametric: Option<super::nonparametric::NonparametricBaseline>,
 }
+
+impl RunOutput {
+    /// True when the coefficient named `name` (as in [`RunOutput::coefficients`]) varies.
+    pub fn is_varying(&self, name: &str) -> bool {
+        ltvid_estimator::Coefficient::try_from(name)
+            .is_ok_and(|c| self.estimate.is_varying(c).unwrap_or(false))
+    }
+}

@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Deserializer};
 
-use ltvid_estimator::Intersample;
+use ltvid_estimator::{Coefficient, Intersample};
 
 /// The most candidate structures of one run (orders x normalisations x varying sets x
 /// intersample behaviours): each is a fit and a simulation.
@@ -32,8 +32,8 @@ impl Structure {
     pub fn fixed_name(&self) -> String {
         match &self.fixed {
             Some(f) => f.clone(),
-            None if self.nb == 0 => "b0".into(),
-            None => format!("a{}", self.na),
+            None if self.nb == 0 => Coefficient::b(0).to_string(),
+            None => Coefficient::a(self.na).to_string(),
         }
     }
 
@@ -78,10 +78,7 @@ impl super::config::ExperimentConfig {
 
 /// `band_limited` or `zoh`.
 pub fn intersample_name(intersample: Intersample) -> &'static str {
-    match intersample {
-        Intersample::BandLimited => "band_limited",
-        Intersample::Zoh => "zoh",
-    }
+    intersample.name()
 }
 
 /// One value or a list of them.
@@ -308,7 +305,7 @@ impl ModelCandidates {
         };
         let fixed = self.fixed[0]
             .as_ref()
-            .map(|f| f.replace("a<na>", &format!("a{na}")));
+            .map(|f| f.replace("a<na>", &Coefficient::a(na).to_string()));
         (na, nb, fixed, varying)
     }
 }
@@ -329,15 +326,13 @@ fn bases(model: &ModelCandidates) -> Vec<(Structure, Vec<String>)> {
                     nb,
                     fixed: fixed
                         .as_ref()
-                        .map(|f| f.replace("a<na>", &format!("a{na}"))),
+                        .map(|f| f.replace("a<na>", &Coefficient::a(na).to_string())),
                     varying: Vec::new(),
                     intersample: Intersample::BandLimited,
                 };
                 let fixed_name = structure.fixed_name();
-                let coefficients: Vec<String> = (0..=na)
-                    .map(|n| format!("a{n}"))
-                    .chain((0..=nb).map(|m| format!("b{m}")))
-                    .collect();
+                let coefficients: Vec<String> =
+                    Coefficient::all(na, nb).map(|c| c.to_string()).collect();
                 if coefficients.contains(&fixed_name) {
                     let free = coefficients
                         .into_iter()

@@ -84,7 +84,7 @@ fn coefficients_json(run: &RunOutput) -> serde_json::Value {
     use serde_json::{Map, Value, json};
     let mut coefficients = Map::new();
     for (name, values, stds) in &run.coefficients {
-        let varying = run.estimate.is_varying(name).unwrap_or(false);
+        let varying = run.is_varying(name);
         let mean = values.iter().sum::<f64>() / values.len() as f64;
         let std = stds.iter().sum::<f64>() / stds.len() as f64;
         let mut entry = Map::new();

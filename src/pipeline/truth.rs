@@ -3,7 +3,7 @@
 
 use num_complex::Complex64;
 
-use ltvid_estimator::LtvEstimate;
+use ltvid_estimator::{Coefficient, LtvEstimate};
 use ltvid_sim::{Diagnostics as SimDiagnostics, Truth};
 
 use super::analyse::Analysed;
@@ -72,7 +72,7 @@ pub(crate) fn errors_at(
     let (lo, hi) = (n / 10, n - n / 10);
     let mut errors = Vec::new();
     for (order, series) in truth.coefficients.iter().enumerate().take(3) {
-        let name = format!("a{order}");
+        let name = Coefficient::a(order).to_string();
         let Some((_, values)) = points.iter().find(|p| p.0 == name) else {
             continue;
         };
@@ -111,15 +111,16 @@ pub(crate) fn truth_errors(
     let mut coverage = Vec::new();
     let (na, _) = estimate.orders();
     for order in 0..=na.min(2) {
-        let name = format!("a{order}");
+        let coefficient = Coefficient::a(order);
+        let name = coefficient.to_string();
         let series = &truth.coefficients[order];
-        let varying = estimate.is_varying(&name).unwrap_or(false);
+        let varying = estimate.is_varying(coefficient).unwrap_or(false);
         if varying {
             let scale = series.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let se: f64 = (lo..hi)
                 .map(|i| {
                     (estimate
-                        .coefficient(&name, i as f64 * ts)
+                        .coefficient(coefficient, i as f64 * ts)
                         .unwrap_or(f64::NAN)
                         - series[i])
                         .powi(2)
@@ -142,8 +143,10 @@ pub(crate) fn truth_errors(
             coefficients.push((name, (se / (hi - lo) as f64).sqrt() / scale, true));
         } else {
             let mean = series[lo..hi].iter().sum::<f64>() / (hi - lo) as f64;
-            let value = estimate.coefficient(&name, 0.0).unwrap_or(f64::NAN);
-            let std = estimate.coefficient_std(&name, 0.0).unwrap_or(f64::NAN);
+            let value = estimate.coefficient(coefficient, 0.0).unwrap_or(f64::NAN);
+            let std = estimate
+                .coefficient_std(coefficient, 0.0)
+                .unwrap_or(f64::NAN);
             z_scores.push((name.clone(), (value - mean) / std));
             coefficients.push((name, (value - mean) / mean, false));
         }

@@ -6,7 +6,7 @@ use num_complex::Complex64;
 use serde::Serialize;
 
 use ltvid_analysis::PoleTracks;
-use ltvid_estimator::LtvEstimate;
+use ltvid_estimator::{Coefficient, LtvEstimate};
 use ltvid_signals::{RealDft, band_bins};
 
 use super::config::{AutoOr, DetrendMode, ExperimentConfig};
@@ -229,8 +229,8 @@ fn record_residual_warnings(
     if tests.correlates_with_input() {
         let ts = view.estimate.sample_time_s();
         let (na, _) = view.estimate.orders();
-        let fixed = view.estimate.fixed().to_string();
-        let normalisation = if fixed != "b0" && fixed != format!("a{na}") {
+        let fixed = view.estimate.fixed();
+        let normalisation = if fixed != Coefficient::b(0) && fixed != Coefficient::a(na) {
             format!(
                 ", or the normalisation (fixed = \"{fixed}\": when the model does not hold exactly, fixing a coefficient whose term is small lets the equation error shrink the others; fix b0 or a{na})"
             )
@@ -287,10 +287,10 @@ fn non_finite_warnings(view: &ResultView) -> Vec<Warning> {
             non_finite.push(format!("{name} = {value}"));
         }
     }
-    for name in view.estimate.names() {
-        let series = view.estimate.sampled_coefficient(&name, 0);
+    for c in view.estimate.coefficients() {
+        let series = view.estimate.sampled_coefficient(c, 0);
         if series.is_err() || series.is_ok_and(|s| s.iter().any(|v| !v.is_finite())) {
-            non_finite.push(format!("coefficient {name}"));
+            non_finite.push(format!("coefficient {c}"));
         }
     }
     if view

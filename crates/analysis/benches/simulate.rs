@@ -5,7 +5,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use ltvid_analysis::{Boundary, Method, Simulator};
-use ltvid_estimator::LtvEstimator;
+use ltvid_estimator::{Coefficient, LtvEstimator};
 use ltvid_signals::{PhaseMethod, TrendTerms, detrend};
 use ltvid_sim::PendulumExperiment;
 
@@ -21,7 +21,7 @@ fn bench(c: &mut Criterion) {
         .detrended;
     let fit = LtvEstimator::builder()
         .orders(2, 0)
-        .varying(["a0"])
+        .varying([Coefficient::a(0)])
         .band_hz(0.01, 4.0)
         .length_scale_s(80.0)
         .iwls(3)

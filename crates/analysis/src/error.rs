@@ -5,6 +5,7 @@ use thiserror::Error;
 
 /// Everything that can go wrong in `ltvid-analysis`.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum AnalysisError {
     /// An empty time grid or data set.
     #[error("{0} is empty")]

@@ -51,7 +51,9 @@ pub mod response;
 pub mod simulate;
 
 pub use error::{AnalysisError, Result};
-pub use figures::{Figure, Heatmap, Panel, Series, Style, write_figure};
+#[cfg(feature = "figures")]
+pub use figures::write_figure;
+pub use figures::{Figure, Heatmap, Panel, Series, Style};
 pub use lpv::{LpvFit, LpvKind, fit_fourier, fit_polynomial, scatter};
 pub use misfit::{MisfitMap, misfit_map};
 pub use nonparametric::{NonparametricResponse, nonparametric_response};

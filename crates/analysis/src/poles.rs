@@ -12,7 +12,7 @@
 use faer::Mat;
 use num_complex::Complex64;
 
-use ltvid_estimator::LtvEstimate;
+use ltvid_estimator::{Coefficient, LtvEstimate};
 
 use crate::error::{AnalysisError, Result, check_finite};
 
@@ -202,7 +202,7 @@ impl PoleTracks {
 pub fn output_polynomial(estimate: &LtvEstimate, t: f64) -> Result<Vec<f64>> {
     let (na, _) = estimate.orders();
     (0..=na)
-        .map(|n| Ok(estimate.coefficient(&format!("a{n}"), t)?))
+        .map(|n| Ok(estimate.coefficient(Coefficient::a(n), t)?))
         .collect()
 }
 
@@ -210,7 +210,7 @@ pub fn output_polynomial(estimate: &LtvEstimate, t: f64) -> Result<Vec<f64>> {
 pub fn input_polynomial(estimate: &LtvEstimate, t: f64) -> Result<Vec<f64>> {
     let (_, nb) = estimate.orders();
     (0..=nb)
-        .map(|m| Ok(estimate.coefficient(&format!("b{m}"), t)?))
+        .map(|m| Ok(estimate.coefficient(Coefficient::b(m), t)?))
         .collect()
 }
 

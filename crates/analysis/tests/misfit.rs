@@ -5,7 +5,7 @@
 use std::f64::consts::PI;
 
 use ltvid_analysis::{AnalysisError, frozen_response, misfit_map};
-use ltvid_estimator::{LtvEstimate, LtvEstimator, Method};
+use ltvid_estimator::{Coefficient, LtvEstimate, LtvEstimator, Method};
 use ltvid_signals::MultisineSpec;
 use ltvid_sim::{GeneralLtv, simulate_general_ltv};
 use num_complex::Complex64;
@@ -25,8 +25,8 @@ fn record(ode: &GeneralLtv<'_>) -> (Vec<f64>, Vec<f64>) {
 fn fit(u: &[f64], y: &[f64], na: usize, method: Method) -> LtvEstimate {
     LtvEstimator::builder()
         .orders(na, 0)
-        .fixed("b0")
-        .varying(["a0"])
+        .fixed(Coefficient::b(0))
+        .varying([Coefficient::a(0)])
         .band_hz(0.02, 4.0)
         .length_scale_s(160.0)
         .method(method)
@@ -53,7 +53,7 @@ fn the_map_of_an_under_modelled_system_is_its_relative_error() {
     // so the map is the RMS of the relative error over the half octave around f, weighted
     // by `|A^ Z|^2` (a flat multisine).
     let a_hat: Vec<f64> = (0..=1)
-        .map(|n| estimate.coefficient(&format!("a{n}"), 400.0).unwrap())
+        .map(|n| estimate.coefficient(Coefficient::a(n), 400.0).unwrap())
         .collect();
     let response = |f: f64| -> (Complex64, Complex64) {
         let s = Complex64::new(0.0, 2.0 * PI * f);
@@ -161,8 +161,16 @@ fn the_battery_bands_of_noise_and_misfit_cover_its_impedance() {
         let record = experiment.simulate().unwrap();
         let estimate = LtvEstimator::builder()
             .orders(3, 3)
-            .fixed("a3")
-            .varying(["a0", "a1", "a2", "b0", "b1", "b2", "b3"])
+            .fixed(Coefficient::a(3))
+            .varying([
+                Coefficient::a(0),
+                Coefficient::a(1),
+                Coefficient::a(2),
+                Coefficient::b(0),
+                Coefficient::b(1),
+                Coefficient::b(2),
+                Coefficient::b(3),
+            ])
             .band_hz(0.005, 2.0)
             .length_scale_s(260.0)
             .build()

@@ -3,7 +3,7 @@
 use std::f64::consts::PI;
 
 use ltvid_analysis::frozen_response;
-use ltvid_estimator::LtvEstimator;
+use ltvid_estimator::{Coefficient, LtvEstimator};
 use ltvid_signals::MultisineSpec;
 use ltvid_sim::{GeneralLtv, simulate_general_ltv};
 use num_complex::Complex64;
@@ -24,8 +24,8 @@ fn the_frozen_response_is_b_over_a_of_the_truth_with_small_std() {
     let (u, y) = simulate_general_ltv(&ode, &spec.design().unwrap(), n, ts, 4).unwrap();
     let estimate = LtvEstimator::builder()
         .orders(1, 1)
-        .fixed("b1")
-        .varying(["a0", "b0"])
+        .fixed(Coefficient::b(1))
+        .varying([Coefficient::a(0), Coefficient::b(0)])
         .band_hz(0.02, 4.0)
         .length_scale_s(80.0)
         .build()

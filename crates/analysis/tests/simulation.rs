@@ -4,7 +4,7 @@
 use std::f64::consts::PI;
 
 use ltvid_analysis::{Boundary, Method, Simulator, fit_on_band, frozen_poles, simulate_output};
-use ltvid_estimator::LtvEstimator;
+use ltvid_estimator::{Coefficient, LtvEstimator};
 use ltvid_signals::{LineSelection, MultisineSpec, PhaseMethod};
 use ltvid_sim::{LtvOde, simulate_ltv};
 
@@ -81,7 +81,7 @@ fn check_fit(
     .unwrap();
     let estimate = LtvEstimator::builder()
         .orders(2, 0)
-        .varying(["a0"])
+        .varying([Coefficient::a(0)])
         .band_hz(band[0], band[1])
         .length_scale_s(length)
         .iwls(3)
@@ -174,7 +174,7 @@ fn frozen_poles_of_the_pendulum_estimate_follow_the_truth() {
     .unwrap();
     let estimate = LtvEstimator::builder()
         .orders(2, 0)
-        .varying(["a0"])
+        .varying([Coefficient::a(0)])
         .band_hz(0.01, 4.0)
         .length_scale_s(80.0)
         .iwls(3)
@@ -230,7 +230,7 @@ fn a_band_system_above_the_dense_bound_is_refused_not_allocated() {
     let (u, y) = simulate_ltv(&ode, &signal, n, ts, 4).unwrap();
     let estimate = LtvEstimator::builder()
         .orders(2, 0)
-        .varying(["a0"])
+        .varying([Coefficient::a(0)])
         .band_hz(0.05, 4.0)
         .length_scale_s(100.0)
         .iwls(1)
@@ -297,7 +297,7 @@ fn the_closed_loop_simulation_reproduces_exact_closed_loop_data() {
     let (u, y) = simulate_ltv(&ode, &signal, n, ts, 4).unwrap();
     let estimate = LtvEstimator::builder()
         .orders(2, 0)
-        .varying(["a0"])
+        .varying([Coefficient::a(0)])
         .band_hz(0.005, 4.0)
         .length_scale_s(40.0)
         .iwls(3)
@@ -336,7 +336,7 @@ fn the_closed_loop_simulation_reproduces_exact_closed_loop_data() {
 fn fit_a0_varying(u: &[f64], y: &[f64], ts: f64) -> ltvid_estimator::LtvEstimate {
     LtvEstimator::builder()
         .orders(2, 0)
-        .varying(["a0"])
+        .varying([Coefficient::a(0)])
         .band_hz(0.05, 4.0)
         .length_scale_s(20.0)
         .method(ltvid_estimator::Method::Ls)
@@ -407,8 +407,8 @@ fn the_closed_loop_simulation_with_a_varying_input_gain_matches_the_dense_oracle
     let (u, y) = ltvid_sim::simulate_general_ltv(&ode, &spec.design().unwrap(), n, ts, 4).unwrap();
     let estimate = LtvEstimator::builder()
         .orders(1, 1)
-        .fixed("a1")
-        .varying(["a0", "b0"])
+        .fixed(Coefficient::a(1))
+        .varying([Coefficient::a(0), Coefficient::b(0)])
         .band_hz(0.005, 4.0)
         .length_scale_s(100.0)
         .method(ltvid_estimator::Method::Ls)

@@ -56,7 +56,7 @@ pub(crate) fn print_summary(run: &RunOutput) {
         );
     }
     for (name, values, stds) in &run.coefficients {
-        if run.estimate.is_varying(name).unwrap_or(false) {
+        if run.is_varying(name) {
             let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);
             let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
             println!(

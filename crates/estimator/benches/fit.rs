@@ -16,7 +16,9 @@
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use ltvid_estimator::{Controller, Feedback, Hyper, Intersample, LtvEstimator, Method};
+use ltvid_estimator::{
+    Coefficient, Controller, Feedback, Hyper, Intersample, LtvEstimator, Method,
+};
 use ltvid_signals::{PhaseMethod, TrendTerms, detrend};
 use ltvid_sim::PendulumExperiment;
 
@@ -57,7 +59,7 @@ fn closed_loop_estimator(method: Method) -> LtvEstimator {
     LtvEstimator::builder()
         .method(method)
         .orders(2, 0)
-        .varying(["a0"])
+        .varying([Coefficient::a(0)])
         .band_hz(0.01, 4.0)
         .length_scale_s(80.0)
         .intersample(Intersample::Zoh)
@@ -76,9 +78,9 @@ fn estimator(length_scale: Hyper, method: Method) -> LtvEstimator {
     LtvEstimator::builder()
         .method(method)
         .orders(2, 0)
-        .varying(["a0"])
+        .varying([Coefficient::a(0)])
         .band_hz(0.01, 4.0)
-        .length_scale(length_scale)
+        .length_scale_s(length_scale)
         .iwls(3)
         .build()
         .unwrap()
@@ -103,8 +105,16 @@ fn battery(c: &mut Criterion) {
     let (u, y, ts) = battery_record();
     let estimator = LtvEstimator::builder()
         .orders(3, 3)
-        .fixed("a3")
-        .varying(["a0", "a1", "a2", "b0", "b1", "b2", "b3"])
+        .fixed(Coefficient::a(3))
+        .varying([
+            Coefficient::a(0),
+            Coefficient::a(1),
+            Coefficient::a(2),
+            Coefficient::b(0),
+            Coefficient::b(1),
+            Coefficient::b(2),
+            Coefficient::b(3),
+        ])
         .band_hz(0.005, 2.0)
         .length_scale_s(260.0)
         .build()

@@ -189,7 +189,8 @@ mod tests {
 
     #[test]
     fn reduced_rank_kernel_approximates_the_se_kernel_on_the_record() {
-        // Goal of the design note: max |phi^T S phi - k| / s^2 <= 1e-3 over the record.
+        // The reduced-rank basis is accurate enough when max |phi^T S phi - k| / s^2 <= 1e-3
+        // over the record (docs/method.md, section 3).
         for (record, l) in [(400.0, 80.0), (200.0, 44.0), (200.0, 20.0)] {
             let b = HilbertSe::new(record, l, 2.0, 4.0);
             let mut worst = 0.0f64;

@@ -5,6 +5,7 @@ use thiserror::Error;
 
 /// Everything that can go wrong in `ltvid-estimator`. Messages name the offending value.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum EstimatorError {
     /// `u` and `y` differ in length.
     #[error("input and output lengths differ: u has {u} samples, y has {y}")]
@@ -116,6 +117,11 @@ pub enum EstimatorError {
         /// Unknowns of the model.
         unknowns: usize,
     },
+    /// A name that is not `a<n>` or `b<m>`.
+    #[error(
+        "`{0}` is not a coefficient name: write a<n> for the output's (a0, a1, ...) or b<m> for the input's (b0, ...)"
+    )]
+    BadCoefficientName(String),
     /// A coefficient name that the model does not have.
     #[error("unknown coefficient `{name}`: the model (na = {na}, nb = {nb}) has {valid}")]
     UnknownCoefficient {

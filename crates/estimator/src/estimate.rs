@@ -5,21 +5,22 @@ use faer::Mat;
 use num_complex::Complex64;
 
 use crate::basis::HilbertSe;
-use crate::builder::{LtvEstimator, Method};
 use crate::error::{EstimatorError, Result, check_finite};
 use crate::model::{Coefficient, Side};
 use crate::problem::Unknown;
+use crate::settings::{Method, Settings};
 use crate::spectra::{Spectra, smooth_column, transient_column};
 
 mod posterior;
 
 /// What the fit reports besides the coefficients.
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct Diagnostics {
     /// The solution method.
     pub method: Method,
     /// The bin weighting used (`Auto` resolved).
-    pub weighting: crate::builder::BinWeighting,
+    pub weighting: crate::settings::BinWeighting,
     /// IWLS reweighted solves done after the first.
     pub iwls_iterations: usize,
     /// True when IWLS stopped on the tolerance (or none was asked for).
@@ -69,7 +70,7 @@ pub struct Diagnostics {
 
 /// The fitted LTV model.
 pub struct LtvEstimate {
-    estimator: LtvEstimator,
+    estimator: Settings,
     spectra: Spectra,
     basis: HilbertSe,
     unknowns: Vec<Unknown>,
@@ -83,7 +84,7 @@ pub struct LtvEstimate {
 impl std::fmt::Debug for LtvEstimate {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("LtvEstimate")
-            .field("coefficients", &self.names())
+            .field("coefficients", &self.coefficients())
             .field("diagnostics", &self.diagnostics)
             .finish()
     }
@@ -92,7 +93,7 @@ impl std::fmt::Debug for LtvEstimate {
 impl LtvEstimate {
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn new(
-        estimator: LtvEstimator,
+        estimator: Settings,
         spectra: Spectra,
         basis: HilbertSe,
         unknowns: Vec<Unknown>,
@@ -113,13 +114,10 @@ impl LtvEstimate {
         }
     }
 
-    /// Names of all coefficients `a0..a_na, b0..b_nb` (the fixed one included).
-    pub fn names(&self) -> Vec<String> {
-        let s = &self.estimator.structure;
-        (0..=s.na)
-            .map(|n| format!("a{n}"))
-            .chain((0..=s.nb).map(|m| format!("b{m}")))
-            .collect()
+    /// Every coefficient `a0..a_na, b0..b_nb` (the fixed one included).
+    pub fn coefficients(&self) -> Vec<Coefficient> {
+        let (na, nb) = self.orders();
+        Coefficient::all(na, nb).collect()
     }
 
     /// The record's duration `N Ts`, s.
@@ -152,9 +150,9 @@ impl LtvEstimate {
         (self.estimator.structure.na, self.estimator.structure.nb)
     }
 
-    /// True when the named coefficient varies in time.
-    pub fn is_varying(&self, name: &str) -> Result<bool> {
-        let c = self.parse(name)?;
+    /// True when the coefficient varies in time.
+    pub fn is_varying(&self, coefficient: impl Into<Coefficient>) -> Result<bool> {
+        let c = self.within(coefficient)?;
         Ok(self
             .estimator
             .structure
@@ -163,9 +161,10 @@ impl LtvEstimate {
             .any(|(f, v)| *f == c && *v))
     }
 
-    fn parse(&self, name: &str) -> Result<Coefficient> {
+    /// The coefficient when this model has it, else [`EstimatorError::UnknownCoefficient`](crate::EstimatorError::UnknownCoefficient).
+    fn within(&self, coefficient: impl Into<Coefficient>) -> Result<Coefficient> {
         let (na, nb) = self.orders();
-        Coefficient::parse(name, na, nb)
+        coefficient.into().within(na, nb)
     }
 
     fn free_index(&self, c: Coefficient) -> Option<usize> {
@@ -177,8 +176,8 @@ impl LtvEstimate {
     }
 
     /// The coefficient at time `t` (seconds from the record start; 1 for the fixed one).
-    pub fn coefficient(&self, name: &str, t: f64) -> Result<f64> {
-        let c = self.parse(name)?;
+    pub fn coefficient(&self, coefficient: impl Into<Coefficient>, t: f64) -> Result<f64> {
+        let c = self.within(coefficient)?;
         Ok(match self.row(c, t) {
             None => 1.0,
             Some(v) => v.iter().zip(&self.x).map(|(a, b)| a * b).sum(),
@@ -186,11 +185,16 @@ impl LtvEstimate {
     }
 
     /// The `order`-th time derivative of the coefficient at `t` (analytic, from the basis).
-    pub fn coefficient_derivative(&self, name: &str, t: f64, order: usize) -> Result<f64> {
+    pub fn coefficient_derivative(
+        &self,
+        coefficient: impl Into<Coefficient>,
+        t: f64,
+        order: usize,
+    ) -> Result<f64> {
         if order == 0 {
-            return self.coefficient(name, t);
+            return self.coefficient(coefficient, t);
         }
-        let c = self.parse(name)?;
+        let c = self.within(coefficient)?;
         let Some(index) = self.free_index(c) else {
             return Ok(0.0);
         };
@@ -208,8 +212,12 @@ impl LtvEstimate {
     /// The coefficient's `order`-th derivative at every sample time `n Ts`.
     /// Equal to [`LtvEstimate::coefficient_derivative`] at each sample time, computed from
     /// the basis functions' sampled form ([`HilbertSe::sample`]) in `O(N J)` products.
-    pub fn sampled_coefficient(&self, name: &str, order: usize) -> Result<Vec<f64>> {
-        let c = self.parse(name)?;
+    pub fn sampled_coefficient(
+        &self,
+        coefficient: impl Into<Coefficient>,
+        order: usize,
+    ) -> Result<Vec<f64>> {
+        let c = self.within(coefficient)?;
         let n = self.spectra.n;
         let Some(index) = self.free_index(c) else {
             // The fixed coefficient: 1, its derivatives 0.
@@ -234,17 +242,21 @@ impl LtvEstimate {
     }
 
     /// The coefficient and its std at every sample time `n Ts` of the record.
-    pub fn coefficient_series(&self, name: &str) -> Result<(Vec<f64>, Vec<f64>)> {
+    pub fn coefficient_series(
+        &self,
+        coefficient: impl Into<Coefficient>,
+    ) -> Result<(Vec<f64>, Vec<f64>)> {
+        let c = self.within(coefficient)?;
         let times: Vec<f64> = (0..self.spectra.n)
             .map(|i| i as f64 * self.spectra.ts)
             .collect();
         let values = times
             .iter()
-            .map(|t| self.coefficient(name, *t))
+            .map(|t| self.coefficient(c, *t))
             .collect::<Result<Vec<_>>>()?;
         let stds = times
             .iter()
-            .map(|t| self.coefficient_std(name, *t))
+            .map(|t| self.coefficient_std(c, *t))
             .collect::<Result<Vec<_>>>()?;
         Ok((values, stds))
     }
@@ -319,7 +331,10 @@ impl LtvEstimate {
     }
 
     /// The estimated transient polynomial plus smooth term on the band bins, as they
-    /// enter the equation `A{y} - B{u} + transient - f = E` of the estimation record.
+    /// enter the equation `A{y} - B{u} + transient - f = E` of the estimation record:
+    /// one value per band bin (`diagnostics.bins.len()`, in the order of
+    /// `diagnostics.bins`), the sum over [`Self::boundary_and_smooth_columns`] weighted by
+    /// their estimated values.
     pub fn boundary_and_smooth(&self) -> Vec<Complex64> {
         let columns = self.boundary_and_smooth_columns();
         let mut out = vec![Complex64::new(0.0, 0.0); self.spectra.jw.len()];
@@ -331,8 +346,14 @@ impl LtvEstimate {
         out
     }
 
-    /// The columns of the transient terms and the smooth term (for estimating them on
-    /// another record with the coefficients frozen).
+    /// The regressor columns of the transient terms and of the smooth term, for
+    /// estimating them on another record with the coefficients frozen.
+    ///
+    /// Dimensions: `R + S` columns, each of `F` values, where `F = diagnostics.bins.len()`
+    /// (value `k` is at DFT bin `diagnostics.bins[k]`), `R` the transient terms (column
+    /// `r < R` is `(j w_k / w_top)^r`, `w_top` the band's top angular frequency) and `S`
+    /// the smooth term's basis functions (`0` when the smooth term is off; column `R + j` is
+    /// `-DFT{phi_j}` of basis function `j`, the smooth term entering with a minus sign).
     pub fn boundary_and_smooth_columns(&self) -> Vec<Vec<Complex64>> {
         self.unknowns
             .iter()

@@ -57,7 +57,7 @@
 //!
 //! ## Example
 //! ```
-//! use ltvid_estimator::LtvEstimator;
+//! use ltvid_estimator::{Coefficient, LtvEstimator};
 //!
 //! // y'' + 0.8 y' + 4 y = u, simulated in closed form from a multisine (LTI special case).
 //! let (ts, n) = (0.05, 2000);
@@ -74,8 +74,8 @@
 //!     }
 //! }
 //! let fit = LtvEstimator::builder().orders(2, 0).band_hz(0.01, 3.9).iwls(0).build()?.fit(&u, &y, ts)?;
-//! assert!((fit.coefficient("a1", 0.0)? - 0.8).abs() < 1e-6);
-//! assert!((fit.coefficient("a0", 0.0)? - 4.0).abs() < 1e-6);
+//! assert!((fit.coefficient(Coefficient::a(1), 0.0)? - 0.8).abs() < 1e-6);
+//! assert!((fit.coefficient(Coefficient::a(0), 0.0)? - 4.0).abs() < 1e-6);
 //! # Ok::<(), ltvid_estimator::EstimatorError>(())
 //! ```
 //!
@@ -89,7 +89,6 @@
 //!   regression", Statistics and Computing 30, 2020.
 
 pub mod basis;
-mod builder;
 pub mod controller;
 mod controller_check;
 mod dense;
@@ -98,25 +97,22 @@ pub mod estimate;
 pub mod estimator;
 pub mod gtls;
 pub mod model;
-pub mod prescribed;
-mod problem;
+pub mod problem;
+mod settings;
 mod solve;
 mod spectra;
 mod tuning;
 
 pub use basis::HilbertSe;
-pub use builder::{
-    BinWeighting, Feedback, Hyper, Intersample, LtvEstimator, LtvEstimatorBuilder, Method,
-    NoiseCheck,
-};
-pub use builder::{
-    HYPER_RANGE, MAX_IWLS_ITERATIONS, MAX_ORDER, MAX_TRANSIENT_TERMS, NOISE_FLOOR_RATIO,
-};
 pub use controller::{Controller, ControllerEstimate, estimate_digital_pid};
 pub use controller_check::controller_residual;
 pub use error::{EstimatorError, Result};
 pub use estimate::{Diagnostics, LtvEstimate};
-pub use estimator::ProblemSize;
+pub use estimator::{LtvEstimator, LtvEstimatorBuilder, PrescribedModel, ProblemSize};
 pub use model::{Coefficient, ModelStructure, Side, polynomial_at};
-pub use prescribed::PrescribedModel;
+pub use settings::{BinWeighting, Feedback, Hyper, Intersample, Method, NoiseCheck};
+pub use settings::{
+    HYPER_RANGE, MAX_IWLS_ITERATIONS, MAX_NOISE_WINDOW_BINS, MAX_ORDER, MAX_TRANSIENT_TERMS,
+    NOISE_FLOOR_RATIO,
+};
 pub use spectra::adjoint_leibniz_weights;

@@ -50,25 +50,24 @@ impl Coefficient {
         }
     }
 
-    /// Parse `"a2"`, `"b0"`, ... against orders `na`, `nb`.
-    pub fn parse(name: &str, na: usize, nb: usize) -> Result<Self> {
-        let unknown = || EstimatorError::UnknownCoefficient {
-            name: name.to_string(),
-            na,
-            nb,
-            valid: all_names(na, nb).join(", "),
-        };
-        let (side, rest) = match name.split_at_checked(1) {
-            Some(("a", rest)) => (Side::Output, rest),
-            Some(("b", rest)) => (Side::Input, rest),
-            _ => return Err(unknown()),
-        };
-        let order: usize = rest.parse().map_err(|_| unknown())?;
-        let max = if side == Side::Output { na } else { nb };
-        if order > max {
-            return Err(unknown());
+    /// Every coefficient of orders `(na, nb)` in the order `a0..a_na, b0..b_nb`.
+    pub fn all(na: usize, nb: usize) -> impl Iterator<Item = Self> {
+        (0..=na).map(Self::a).chain((0..=nb).map(Self::b))
+    }
+
+    /// This coefficient when the model of orders `(na, nb)` has it, else
+    /// [`EstimatorError::UnknownCoefficient`] listing the model's coefficients.
+    pub fn within(self, na: usize, nb: usize) -> Result<Self> {
+        let max = if self.side == Side::Output { na } else { nb };
+        if self.order > max {
+            return Err(EstimatorError::UnknownCoefficient {
+                name: self.to_string(),
+                na,
+                nb,
+                valid: all_names(na, nb),
+            });
         }
-        Ok(Self { side, order })
+        Ok(self)
     }
 
     /// `+1` for `a` (left-hand side), `-1` for `b` (moved to the left).
@@ -87,11 +86,48 @@ impl fmt::Display for Coefficient {
     }
 }
 
-fn all_names(na: usize, nb: usize) -> Vec<String> {
-    (0..=na)
-        .map(|n| format!("a{n}"))
-        .chain((0..=nb).map(|m| format!("b{m}")))
-        .collect()
+/// `a0, a1, ..., b0, ...`: the coefficients of orders `(na, nb)`, for messages.
+fn all_names(na: usize, nb: usize) -> String {
+    Coefficient::all(na, nb)
+        .map(|c| c.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+impl std::str::FromStr for Coefficient {
+    type Err = EstimatorError;
+
+    /// `"a<n>"` or `"b<m>"` (the names of the experiment file's `[model]` keys); the order
+    /// is checked against a model's by [`Coefficient::within`] (the builder does).
+    fn from_str(name: &str) -> Result<Self> {
+        let bad = || EstimatorError::BadCoefficientName(name.to_string());
+        let (side, rest) = match name.split_at_checked(1) {
+            Some(("a", rest)) => (Side::Output, rest),
+            Some(("b", rest)) => (Side::Input, rest),
+            _ => return Err(bad()),
+        };
+        if rest.is_empty() || !rest.bytes().all(|b| b.is_ascii_digit()) {
+            return Err(bad());
+        }
+        let order = rest.parse().map_err(|_| bad())?;
+        Ok(Self { side, order })
+    }
+}
+
+impl TryFrom<&str> for Coefficient {
+    type Error = EstimatorError;
+
+    fn try_from(name: &str) -> Result<Self> {
+        name.parse()
+    }
+}
+
+impl TryFrom<&String> for Coefficient {
+    type Error = EstimatorError;
+
+    fn try_from(name: &String) -> Result<Self> {
+        name.parse()
+    }
 }
 
 /// The validated model structure.
@@ -109,23 +145,21 @@ pub struct ModelStructure {
 }
 
 impl ModelStructure {
-    /// Validate names and build the structure.
-    pub fn new(na: usize, nb: usize, varying: &[String], fixed: &str) -> Result<Self> {
-        let fixed = Coefficient::parse(fixed, na, nb)?;
+    /// Validate the coefficients against the orders and build the structure.
+    pub fn new(na: usize, nb: usize, varying: &[Coefficient], fixed: Coefficient) -> Result<Self> {
+        let fixed = fixed.within(na, nb)?;
         let mut varying_ids = Vec::new();
-        for name in varying {
-            let c = Coefficient::parse(name, na, nb)?;
+        for c in varying {
+            let c = c.within(na, nb)?;
             if c == fixed {
-                return Err(EstimatorError::FixedAndVarying(name.clone()));
+                return Err(EstimatorError::FixedAndVarying(c.to_string()));
             }
             if varying_ids.contains(&c) {
-                return Err(EstimatorError::DuplicateVarying(name.clone()));
+                return Err(EstimatorError::DuplicateVarying(c.to_string()));
             }
             varying_ids.push(c);
         }
-        let free = (0..=na)
-            .map(Coefficient::a)
-            .chain((0..=nb).map(Coefficient::b))
+        let free = Coefficient::all(na, nb)
             .filter(|c| *c != fixed)
             .map(|c| (c, varying_ids.contains(&c)))
             .collect();

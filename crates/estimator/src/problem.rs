@@ -7,8 +7,8 @@ use num_complex::Complex64;
 use rayon::prelude::*;
 
 use crate::basis::HilbertSe;
-use crate::builder::LtvEstimator;
 use crate::model::{Coefficient, Side};
+use crate::settings::Settings;
 use crate::spectra::{Spectra, smooth_column, transient_column};
 
 /// What one unknown of the linear problem is.
@@ -33,7 +33,7 @@ pub(crate) struct Problem {
     pub unit_variance: Vec<f64>,
 }
 
-impl LtvEstimator {
+impl Settings {
     pub(crate) fn basis_for(&self, record_s: f64, length_scale_s: f64) -> HilbertSe {
         let basis = HilbertSe::new(record_s, length_scale_s, self.padding_factor, self.cutoff);
         match self.basis_count {
@@ -162,7 +162,7 @@ pub(crate) fn local_mean(values: &[f64], window: usize) -> Vec<f64> {
 /// Every free coefficient's trajectory `a(t) = constant + sum_j x_j phi_j(t)` at `times`
 /// (seconds from the record's start).
 pub(crate) fn coefficient_trajectories(
-    estimator: &LtvEstimator,
+    estimator: &Settings,
     problem: &Problem,
     basis: &HilbertSe,
     x: &[f64],
@@ -212,7 +212,7 @@ pub(crate) fn largest_change(old: &[Vec<f64>], new: &[Vec<f64>]) -> f64 {
 /// `c_k / D_k` with `c_k = 1 / f_k` and `D_k = mean_t |A(t, jw_k)|^2` over `times` for the
 /// estimate `x`, or `D_k = |w_k|^(2 na)` before any estimate (`x = None`).
 pub(crate) fn output_error_weights(
-    estimator: &LtvEstimator,
+    estimator: &Settings,
     problem: &Problem,
     basis: &HilbertSe,
     spectra: &Spectra,

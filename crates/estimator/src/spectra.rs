@@ -9,9 +9,9 @@ use rayon::prelude::*;
 use ltvid_signals::{RealDft, band_bins};
 
 use crate::basis::HilbertSe;
-use crate::builder::Intersample;
 use crate::error::Result;
 use crate::model::Side;
+use crate::settings::Intersample;
 
 /// The signals of a record on the band, shared by all columns.
 pub(crate) struct Spectra {

@@ -1,9 +1,9 @@
 //! Hyperparameters: the prior precisions of the unknowns and the evidence search over the
 //! prior std (see `solve.rs` for the evidence).
 
-use crate::builder::{Hyper, LtvEstimator};
 use crate::error::Result;
 use crate::problem::{Problem, Unknown, largest_log_ratio};
+use crate::settings::{Hyper, Settings};
 use crate::solve::{Normal, golden_min};
 
 /// Relative weight of the smooth term's prior: in column-normalised coordinates its
@@ -26,7 +26,7 @@ pub(crate) struct Tuned {
     pub log_evidence: f64,
 }
 
-impl LtvEstimator {
+impl Settings {
     /// Relative prior precisions `r_e` for the given per-coefficient `lambda` (auto) or
     /// fixed prior std and `omega`.
     pub(crate) fn relative_precision(
@@ -285,12 +285,14 @@ mod tests {
     use rand_distr::{Distribution, Normal as Gaussian};
 
     use super::*;
-    use crate::builder::Intersample;
+    use crate::LtvEstimator;
+    use crate::model::Coefficient;
+    use crate::settings::Intersample;
     use crate::spectra::Spectra;
 
     /// `y'' + a1(t) y' + a0(t) y = u` in open loop, 200 s at 20 Hz, with 5 % output noise;
     /// a1 and a0 varying: two groups of prior precisions.
-    fn two_group_problem() -> (LtvEstimator, Problem, Normal) {
+    fn two_group_problem() -> (Settings, Problem, Normal) {
         let (n, ts) = (4000, 0.05);
         let mut spec = ltvid_signals::MultisineSpec::new(50.0, [0.02, 3.0], 1.0);
         spec.sample_rate_hz = 20.0;
@@ -310,10 +312,12 @@ mod tests {
         y.iter_mut().for_each(|v| *v += noise.sample(&mut rng));
         let estimator = LtvEstimator::builder()
             .orders(2, 0)
-            .varying(["a0", "a1"])
+            .varying([Coefficient::a(0), Coefficient::a(1)])
             .band_hz(0.02, 3.0)
             .build()
-            .unwrap();
+            .unwrap()
+            .settings()
+            .clone();
         let spectra = Spectra::new(n, ts, [0.02, 3.0], Intersample::BandLimited).unwrap();
         let basis = estimator.basis_for(n as f64 * ts, 40.0);
         let problem = estimator.problem(&spectra, &u, &y, &basis);
@@ -326,7 +330,7 @@ mod tests {
         (estimator, problem, normal)
     }
 
-    fn evidence(e: &LtvEstimator, problem: &Problem, normal: &Normal, lambda: &[f64]) -> f64 {
+    fn evidence(e: &Settings, problem: &Problem, normal: &Normal, lambda: &[f64]) -> f64 {
         let r = e.relative_precision(problem, normal, lambda);
         let solution = normal.solve(&r).unwrap();
         let omega = normal.profiled_omega(&solution, &r);

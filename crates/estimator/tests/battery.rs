@@ -6,7 +6,9 @@
 
 use std::f64::consts::PI;
 
-use ltvid_estimator::{BinWeighting, LtvEstimate, LtvEstimator, LtvEstimatorBuilder, Method};
+use ltvid_estimator::{
+    BinWeighting, Coefficient, LtvEstimate, LtvEstimator, LtvEstimatorBuilder, Method,
+};
 use ltvid_signals::MultisineSpec;
 use ltvid_sim::{BatteryExperiment, BatteryRecord};
 use num_complex::Complex64;
@@ -14,12 +16,12 @@ use num_complex::Complex64;
 fn impedance(e: &LtvEstimate, t: f64, f: f64) -> Complex64 {
     let s = Complex64::new(0.0, 2.0 * PI * f);
     let (na, nb) = e.orders();
-    let poly = |side: char, order: usize| -> Complex64 {
+    let poly = |coefficient: fn(usize) -> Coefficient, order: usize| -> Complex64 {
         (0..=order)
-            .map(|n| s.powu(n as u32) * e.coefficient(&format!("{side}{n}"), t).unwrap())
+            .map(|n| s.powu(n as u32) * e.coefficient(coefficient(n), t).unwrap())
             .sum()
     };
-    -poly('b', nb) / poly('a', na)
+    -poly(Coefficient::b, nb) / poly(Coefficient::a, na)
 }
 
 /// (median, max) relative impedance error over 40 log-spaced frequencies at each SOC.
@@ -47,8 +49,16 @@ fn errors(record: &BatteryRecord, estimate: &LtvEstimate) -> Vec<(f64, f64)> {
 fn battery_model() -> LtvEstimatorBuilder {
     LtvEstimator::builder()
         .orders(3, 3)
-        .fixed("a3")
-        .varying(["a0", "a1", "a2", "b0", "b1", "b2", "b3"])
+        .fixed(Coefficient::a(3))
+        .varying([
+            Coefficient::a(0),
+            Coefficient::a(1),
+            Coefficient::a(2),
+            Coefficient::b(0),
+            Coefficient::b(1),
+            Coefficient::b(2),
+            Coefficient::b(3),
+        ])
         .band_hz(0.005, 2.0)
         .length_scale_s(260.0)
 }
@@ -79,7 +89,7 @@ fn output_error_weights_fit_the_impedance_over_the_whole_band() {
             100.0 * rm,
             100.0 * rx
         );
-        // The goals: 1 % median and 5 % max at every SOC (measured 0.25 %, 1.35 %).
+        // The goals: 1 % median and 5 % max at every SOC (measured 0.25 %, 1.35 %).
         assert!(*m < 0.01 && *x < 0.05, "SOC index {k}: median {m}, max {x}");
         // The control: residual weights miss the lowest line (measured 20-21 %).
         assert!(*rx > 0.1, "the residual weights reached {rx}");
@@ -103,7 +113,11 @@ fn noise_added_z(method: Method) -> (f64, f64, f64) {
             .unwrap()
     };
     let twin = fit(&BatteryExperiment::new(spec.clone()).simulate().unwrap());
-    let names = ["a0", "a1", "a2", "b0", "b1", "b2", "b3"];
+    let names = [0, 1, 2]
+        .map(Coefficient::a)
+        .into_iter()
+        .chain([0, 1, 2, 3].map(Coefficient::b))
+        .collect::<Vec<_>>();
     let times: Vec<f64> = (0..20).map(|k| 130.0 + 2340.0 * k as f64 / 19.0).collect();
     let seeds = 4;
     let mut z = vec![Vec::new(); names.len()];
@@ -113,7 +127,7 @@ fn noise_added_z(method: Method) -> (f64, f64, f64) {
         experiment.seed = 100 + seed;
         let noisy = fit(&experiment.simulate().unwrap());
         assert!(!noisy.diagnostics.gtls_skipped);
-        for (c, name) in names.iter().enumerate() {
+        for (c, &name) in names.iter().enumerate() {
             for t in &times {
                 let added =
                     noisy.coefficient(name, *t).unwrap() - twin.coefficient(name, *t).unwrap();

@@ -1,6 +1,9 @@
 //! Every reject branch of the estimator, with the message it gives.
 
-use ltvid_estimator::{EstimatorError, LtvEstimator};
+use ltvid_estimator::{
+    Coefficient, EstimatorError, HYPER_RANGE, LtvEstimator, MAX_IWLS_ITERATIONS,
+    MAX_NOISE_WINDOW_BINS, MAX_ORDER, MAX_TRANSIENT_TERMS,
+};
 
 fn data(n: usize) -> (Vec<f64>, Vec<f64>) {
     let u: Vec<f64> = (0..n)
@@ -80,23 +83,15 @@ fn bad_bands() {
         LtvEstimator::builder()
             .band_hz(lo, hi)
             .build()
-            .unwrap()
-            .fit(&u, &y, 0.01)
+            .and_then(|e| e.fit(&u, &y, 0.01))
     };
     let err = fit(0.05, 60.0).unwrap_err();
     assert!(err.to_string().contains("exceeds Nyquist 50 Hz"), "{err}");
-    assert!(
-        fit(4.0, 1.0)
-            .unwrap_err()
-            .to_string()
-            .contains("below the upper edge")
-    );
-    assert!(
-        fit(0.0, 1.0)
-            .unwrap_err()
-            .to_string()
-            .contains("above 0 Hz")
-    );
+    // Refused by the builder, before any record (`a_band_that_is_not_a_band...`).
+    for (lo, hi, reason) in [(4.0, 1.0, "below the upper edge"), (0.0, 1.0, "above 0 Hz")] {
+        let err = fit(lo, hi).unwrap_err().to_string();
+        assert!(err.contains(reason), "{err}");
+    }
     // Empty: between two bins of a 10 s record (spacing 0.1 Hz).
     assert!(
         fit(1.01, 1.09)
@@ -139,7 +134,7 @@ fn fewer_equations_than_unknowns() {
 fn unknown_and_conflicting_coefficient_names() {
     let err = LtvEstimator::builder()
         .orders(2, 0)
-        .varying(["a3"])
+        .varying([Coefficient::a(3)])
         .band_hz(0.1, 1.0)
         .build()
         .unwrap_err();
@@ -148,22 +143,27 @@ fn unknown_and_conflicting_coefficient_names() {
         "{err}"
     );
     assert!(err.to_string().contains("a0, a1, a2, b0"), "{err}");
+    // Names are parsed once, at the boundary (an experiment file, Python): a bad one is
+    // an error naming it, before any builder.
+    for bad in ["x1", "a", "a-1", "b0x", ""] {
+        let err = Coefficient::try_from(bad).unwrap_err().to_string();
+        assert!(
+            err.contains(&format!("`{bad}` is not a coefficient name")),
+            "{err}"
+        );
+    }
+    assert_eq!(Coefficient::try_from("a12").unwrap(), Coefficient::a(12));
+    assert_eq!("b3".parse::<Coefficient>().unwrap(), Coefficient::b(3));
+    assert_eq!(Coefficient::b(3).to_string(), "b3");
     assert!(
         LtvEstimator::builder()
-            .varying(["x1"])
-            .band_hz(0.1, 1.0)
-            .build()
-            .is_err()
-    );
-    assert!(
-        LtvEstimator::builder()
-            .fixed("b1")
+            .fixed(Coefficient::b(1))
             .band_hz(0.1, 1.0)
             .build()
             .is_err()
     );
     let err = LtvEstimator::builder()
-        .varying(["b0"])
+        .varying([Coefficient::b(0)])
         .band_hz(0.1, 1.0)
         .build()
         .unwrap_err();
@@ -179,7 +179,7 @@ fn non_positive_hyperparameters() {
         (10.0, f64::NAN, "prior_std"),
     ] {
         let err = LtvEstimator::builder()
-            .varying(["a0"])
+            .varying([Coefficient::a(0)])
             .band_hz(0.1, 1.0)
             .length_scale_s(l)
             .prior_std(s)
@@ -203,7 +203,7 @@ fn singular_problem_is_an_error_not_nan() {
     let (_, y) = data(1000);
     let err = LtvEstimator::builder()
         .orders(0, 0)
-        .fixed("a0")
+        .fixed(Coefficient::a(0))
         .band_hz(0.05, 4.0)
         .iwls(0)
         .smooth_term(false)
@@ -224,7 +224,7 @@ fn a_tiny_length_scale_is_refused_before_the_columns_are_built() {
     let start = std::time::Instant::now();
     let err = LtvEstimator::builder()
         .band_hz(0.05, 4.0)
-        .varying(["a0"])
+        .varying([Coefficient::a(0)])
         .length_scale_s(0.01)
         .build()
         .unwrap()
@@ -302,7 +302,11 @@ fn builder_limits_name_the_setting() {
         ),
         "{err}"
     );
-    let err = build(LtvEstimator::builder().varying(["a0", "a1", "a0"]));
+    let err = build(LtvEstimator::builder().varying([
+        Coefficient::a(0),
+        Coefficient::a(1),
+        Coefficient::a(0),
+    ]));
     assert_eq!(err, EstimatorError::DuplicateVarying("a0".into()));
     for (what, builder) in [
         ("tolerance", LtvEstimator::builder().tolerance(0.0)),
@@ -316,10 +320,123 @@ fn builder_limits_name_the_setting() {
             LtvEstimator::builder().length_scale_s(f64::NAN),
         ),
         ("prior_std", LtvEstimator::builder().prior_std(-2.0)),
+        (
+            "noise_window_bins",
+            LtvEstimator::builder().noise_window_bins(0),
+        ),
     ] {
         match build(builder) {
             EstimatorError::NotPositive { what: named, .. } => assert_eq!(named, what),
             other => panic!("{what}: {other}"),
         }
     }
+    let err = build(LtvEstimator::builder().noise_window_bins(MAX_NOISE_WINDOW_BINS + 1));
+    assert!(
+        matches!(
+            err,
+            EstimatorError::TooLarge {
+                what: "noise_window_bins",
+                ..
+            }
+        ),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_band_that_is_not_a_band_is_refused_at_build() {
+    for (f_min, f_max, reason) in [
+        (4.0, 1.0, "below the upper edge"),
+        (0.0, 1.0, "above 0 Hz"),
+        (-1.0, 1.0, "above 0 Hz"),
+        (1.0, f64::INFINITY, "finite"),
+        (f64::NAN, 1.0, "finite"),
+        (1.0, 1.0, "below the upper edge"),
+    ] {
+        let err = LtvEstimator::builder()
+            .band_hz(f_min, f_max)
+            .build()
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(reason), "[{f_min}, {f_max}]: {err}");
+    }
+}
+
+/// The accepted side of every limit: each setting at its bound builds, and fits.
+#[test]
+fn every_setting_at_its_limit_builds() {
+    let band = |b: ltvid_estimator::LtvEstimatorBuilder| b.band_hz(0.05, 4.0).build();
+    for (what, builder) in [
+        ("iwls", LtvEstimator::builder().iwls(MAX_IWLS_ITERATIONS)),
+        ("iwls 0", LtvEstimator::builder().iwls(0)),
+        ("na", LtvEstimator::builder().orders(MAX_ORDER, 0)),
+        ("nb", LtvEstimator::builder().orders(2, MAX_ORDER)),
+        (
+            "transient_terms",
+            LtvEstimator::builder().transient_terms(MAX_TRANSIENT_TERMS),
+        ),
+        (
+            "transient_terms 0",
+            LtvEstimator::builder().transient_terms(0),
+        ),
+        (
+            "noise_window_bins 1",
+            LtvEstimator::builder().noise_window_bins(1),
+        ),
+        (
+            "noise_window_bins",
+            LtvEstimator::builder().noise_window_bins(MAX_NOISE_WINDOW_BINS),
+        ),
+        (
+            "length_scale_s low",
+            LtvEstimator::builder().length_scale_s(HYPER_RANGE[0]),
+        ),
+        (
+            "length_scale_s high",
+            LtvEstimator::builder().length_scale_s(HYPER_RANGE[1]),
+        ),
+        (
+            "prior_std low",
+            LtvEstimator::builder().prior_std(HYPER_RANGE[0]),
+        ),
+        (
+            "prior_std high",
+            LtvEstimator::builder().prior_std(HYPER_RANGE[1]),
+        ),
+        ("basis_count 1", LtvEstimator::builder().basis_count(1)),
+        ("fixed default", LtvEstimator::builder().fixed(None)),
+    ] {
+        if let Err(e) = band(builder) {
+            panic!("{what}: {e}");
+        }
+    }
+    // And a narrow but valid band builds.
+    assert!(
+        LtvEstimator::builder()
+            .band_hz(1.0, 1.0 + 1e-9)
+            .build()
+            .is_ok()
+    );
+    // The accepted noise window is used: IWLS with the narrowest one runs (a first-order
+    // low-pass of a broadband input).
+    let u: Vec<f64> = (0..2000)
+        .map(|i| {
+            (0..40)
+                .map(|k| (0.013 * (k * k + 1) as f64 * i as f64).sin())
+                .sum()
+        })
+        .collect();
+    let mut y = vec![0.0; u.len()];
+    for i in 1..u.len() {
+        y[i] = 0.95 * y[i - 1] + 0.05 * u[i - 1];
+    }
+    let fit = LtvEstimator::builder()
+        .orders(1, 0)
+        .band_hz(0.05, 4.0)
+        .iwls(3)
+        .noise_window_bins(1)
+        .build()
+        .unwrap()
+        .fit(&u, &y, 0.01);
+    assert!(fit.is_ok(), "{:?}", fit.err());
 }

@@ -13,7 +13,7 @@ mod common;
 use std::f64::consts::PI;
 
 use common::{LtvOde, closed_loop_a0, digital_closed_loop_record, multisine, simulate};
-use ltvid_estimator::{Controller, Feedback, Intersample, LtvEstimator, Method};
+use ltvid_estimator::{Coefficient, Controller, Feedback, Intersample, LtvEstimator, Method};
 use ltvid_signals::LineSelection;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -77,14 +77,14 @@ fn score(
     times: &[f64],
     noise_std: f64,
 ) -> Run {
-    let z = |name: &str, truth: f64| {
+    let z = |name: Coefficient, truth: f64| {
         (fit.coefficient(name, 0.0).unwrap() - truth) / fit.coefficient_std(name, 0.0).unwrap()
     };
     let covered = times
         .iter()
         .filter(|t| {
-            (fit.coefficient("a0", **t).unwrap() - a0(**t)).abs()
-                <= 2.0 * fit.coefficient_std("a0", **t).unwrap()
+            (fit.coefficient(Coefficient::a(0), **t).unwrap() - a0(**t)).abs()
+                <= 2.0 * fit.coefficient_std(Coefficient::a(0), **t).unwrap()
         })
         .count() as f64
         / times.len() as f64;
@@ -92,17 +92,20 @@ fn score(
     let a0_error2 = mean(
         &times
             .iter()
-            .map(|t| ((fit.coefficient("a0", *t).unwrap() - a0(*t)) / scale).powi(2))
+            .map(|t| ((fit.coefficient(Coefficient::a(0), *t).unwrap() - a0(*t)) / scale).powi(2))
             .collect::<Vec<_>>(),
     );
     let a0_var = mean(
         &times
             .iter()
-            .map(|t| (fit.coefficient_std("a0", *t).unwrap() / scale).powi(2))
+            .map(|t| (fit.coefficient_std(Coefficient::a(0), *t).unwrap() / scale).powi(2))
             .collect::<Vec<_>>(),
     );
     Run {
-        z: [z("a2", truths[0]), z("a1", truths[1])],
+        z: [
+            z(Coefficient::a(2), truths[0]),
+            z(Coefficient::a(1), truths[1]),
+        ],
         covered,
         a0_error2,
         a0_var,
@@ -132,7 +135,7 @@ fn cl_record(noise_std: f64, seed: u64) -> ltvid_sim::LoopRecord {
 fn cl_estimator(method: Method, feedback: Feedback) -> LtvEstimator {
     LtvEstimator::builder()
         .orders(2, 0)
-        .varying(["a0"])
+        .varying([Coefficient::a(0)])
         .band_hz(0.01, 4.0)
         .intersample(Intersample::Zoh)
         .length_scale_s(80.0)
@@ -222,7 +225,11 @@ fn noiseless_records_keep_the_least_squares_estimate() {
     let ol_ls = ol_estimator(Method::Ls).fit(&u, &y, OL_TS).unwrap();
     for (gtls, ls) in [(&closed, &ls), (&ol_gtls, &ol_ls)] {
         // Relative to the coefficient's size (a0 crosses zero).
-        for (name, size) in [("a2", 1.0), ("a1", 1.0), ("a0", 100.0)] {
+        for (name, size) in [
+            (Coefficient::a(2), 1.0),
+            (Coefficient::a(1), 1.0),
+            (Coefficient::a(0), 100.0),
+        ] {
             for t in [50.0, 75.0, 90.0] {
                 let (a, b) = (
                     gtls.coefficient(name, t).unwrap(),
@@ -272,7 +279,7 @@ fn ol_record() -> (Vec<f64>, Vec<f64>) {
 fn ol_estimator(method: Method) -> LtvEstimator {
     LtvEstimator::builder()
         .orders(2, 0)
-        .varying(["a0"])
+        .varying([Coefficient::a(0)])
         .band_hz(0.05, 10.0)
         .length_scale_s(20.0)
         .method(method)
@@ -317,15 +324,20 @@ fn the_same_noisy_record_gives_the_same_numbers_to_the_bit() {
         .map(|_| {
             let fit = estimator.fit(&u, &noisy, OL_TS).unwrap();
             [
-                fit.coefficient("a2", 0.0).unwrap().to_bits(),
-                fit.coefficient_std("a1", 0.0).unwrap().to_bits(),
+                fit.coefficient(Coefficient::a(2), 0.0).unwrap().to_bits(),
+                fit.coefficient_std(Coefficient::a(1), 0.0)
+                    .unwrap()
+                    .to_bits(),
                 fit.diagnostics.sensor_noise_variance.unwrap().to_bits(),
             ]
         })
         .collect();
     let expected = [
-        first.coefficient("a2", 0.0).unwrap().to_bits(),
-        first.coefficient_std("a1", 0.0).unwrap().to_bits(),
+        first.coefficient(Coefficient::a(2), 0.0).unwrap().to_bits(),
+        first
+            .coefficient_std(Coefficient::a(1), 0.0)
+            .unwrap()
+            .to_bits(),
         first.diagnostics.sensor_noise_variance.unwrap().to_bits(),
     ];
     assert!(

@@ -8,7 +8,7 @@
 
 mod common;
 
-use ltvid_estimator::{LtvEstimator, Method};
+use ltvid_estimator::{Coefficient, LtvEstimator, Method};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -34,7 +34,7 @@ fn with_rising_noise(u: &[f64], std: f64, seed: u64) -> Vec<f64> {
 fn estimator(passes: usize) -> LtvEstimator {
     LtvEstimator::builder()
         .orders(2, 0)
-        .varying(["a0"])
+        .varying([Coefficient::a(0)])
         .band_hz(0.05, 10.0)
         .length_scale_s(20.0)
         .iwls(passes)
@@ -56,12 +56,14 @@ fn iwls_cuts_the_spread_under_coloured_noise() {
                 let fit = est.fit(&with_rising_noise(&u, 0.1, seed), &y, TS).unwrap();
                 let a0: f64 = times
                     .iter()
-                    .map(|t| (fit.coefficient("a0", *t).unwrap() - a0_true(*t)).powi(2))
+                    .map(|t| {
+                        (fit.coefficient(Coefficient::a(0), *t).unwrap() - a0_true(*t)).powi(2)
+                    })
                     .sum::<f64>()
                     / times.len() as f64;
                 [
-                    (fit.coefficient("a2", 0.0).unwrap() - 1.0).powi(2),
-                    (fit.coefficient("a1", 0.0).unwrap() - 2.0).powi(2),
+                    (fit.coefficient(Coefficient::a(2), 0.0).unwrap() - 1.0).powi(2),
+                    (fit.coefficient(Coefficient::a(1), 0.0).unwrap() - 2.0).powi(2),
                     a0,
                 ]
             })

@@ -9,7 +9,7 @@ use std::f64::consts::PI;
 use common::{LtvOde, multisine, simulate};
 use faer::linalg::solvers::{DenseSolveCore, Solve};
 use faer::{Mat, Side};
-use ltvid_estimator::LtvEstimator;
+use ltvid_estimator::{Coefficient, LtvEstimator};
 use ltvid_signals::LineSelection;
 
 const TS: f64 = 0.05;
@@ -117,7 +117,7 @@ fn primal_reduced_rank_agrees_with_the_exact_kernel_dual_and_converges() {
     let primal = |padding: f64, extra: usize| {
         let mut builder = LtvEstimator::builder()
             .orders(2, 0)
-            .varying(["a0"])
+            .varying([Coefficient::a(0)])
             .band_hz(BAND[0], BAND[1])
             .length_scale_s(LENGTH)
             .prior_std(PRIOR_STD)
@@ -138,7 +138,7 @@ fn primal_reduced_rank_agrees_with_the_exact_kernel_dual_and_converges() {
         times
             .iter()
             .zip(&dual)
-            .map(|(t, d)| (fit.coefficient("a0", *t).unwrap() - d).abs())
+            .map(|(t, d)| (fit.coefficient(Coefficient::a(0), *t).unwrap() - d).abs())
             .fold(0.0, f64::max)
     };
     let gaps: Vec<(f64, usize, f64)> = [(1.0, 0), (2.0, 0), (2.0, 8), (3.0, 8)]

@@ -4,7 +4,7 @@
 
 mod common;
 
-use ltvid_estimator::{LtvEstimator, Method};
+use ltvid_estimator::{Coefficient, LtvEstimator, Method};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -34,7 +34,7 @@ fn noisy(x: &[f64], snr_db: f64, seed: u64) -> Vec<f64> {
 fn estimator() -> LtvEstimator {
     LtvEstimator::builder()
         .orders(2, 0)
-        .varying(["a0"])
+        .varying([Coefficient::a(0)])
         .band_hz(0.05, 10.0)
         .length_scale_s(20.0)
         .iwls(3)
@@ -57,18 +57,22 @@ fn posterior_is_calibrated_with_input_noise() {
         .into_par_iter()
         .map(|seed| {
             let fit = est.fit(&noisy(&u, 26.0, seed), &y, TS).unwrap();
-            let z = |name: &str, truth: f64| {
+            let z = |name: Coefficient, truth: f64| {
                 (fit.coefficient(name, 0.0).unwrap() - truth)
                     / fit.coefficient_std(name, 0.0).unwrap()
             };
             let covered = times
                 .iter()
                 .filter(|t| {
-                    (fit.coefficient("a0", **t).unwrap() - a0_true(**t)).abs()
-                        <= 2.0 * fit.coefficient_std("a0", **t).unwrap()
+                    (fit.coefficient(Coefficient::a(0), **t).unwrap() - a0_true(**t)).abs()
+                        <= 2.0 * fit.coefficient_std(Coefficient::a(0), **t).unwrap()
                 })
                 .count();
-            (z("a2", 1.0), z("a1", 2.0), covered)
+            (
+                z(Coefficient::a(2), 1.0),
+                z(Coefficient::a(1), 2.0),
+                covered,
+            )
         })
         .collect();
     let z2: Vec<f64> = runs.iter().map(|r| r.0).collect();
@@ -81,7 +85,7 @@ fn posterior_is_calibrated_with_input_noise() {
         std_dev(&z1)
     );
     assert!((0.90..=0.99).contains(&coverage), "coverage {coverage}");
-    for (name, z) in [("a2", &z2), ("a1", &z1)] {
+    for (name, z) in [(Coefficient::a(2), &z2), (Coefficient::a(1), &z1)] {
         let s = std_dev(z);
         assert!((0.8..=1.2).contains(&s), "std of z({name}) = {s}");
     }
@@ -98,9 +102,9 @@ fn output_noise_bias_is_measured() {
             .map(|seed| {
                 let fit = est.fit(&u, &noisy(&y, snr, 1000 + seed), TS).unwrap();
                 (
-                    fit.coefficient("a2", 0.0).unwrap(),
-                    fit.coefficient_std("a2", 0.0).unwrap(),
-                    fit.coefficient("a1", 0.0).unwrap(),
+                    fit.coefficient(Coefficient::a(2), 0.0).unwrap(),
+                    fit.coefficient_std(Coefficient::a(2), 0.0).unwrap(),
+                    fit.coefficient(Coefficient::a(1), 0.0).unwrap(),
                 )
             })
             .collect();

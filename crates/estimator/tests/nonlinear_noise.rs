@@ -9,7 +9,7 @@ mod common;
 
 use common::detrended;
 use ltvid_estimator::{
-    Controller, Feedback, Intersample, LtvEstimate, LtvEstimator, Method, NoiseCheck,
+    Coefficient, Controller, Feedback, Intersample, LtvEstimate, LtvEstimator, Method, NoiseCheck,
 };
 use rayon::prelude::*;
 
@@ -49,7 +49,7 @@ fn pendulum(k: u64, output_std: f64) -> Pendulum {
 fn estimator(method: Method, check: NoiseCheck) -> LtvEstimator {
     LtvEstimator::builder()
         .orders(2, 0)
-        .varying(["a0"])
+        .varying([Coefficient::a(0)])
         .band_hz(0.01, 4.0)
         .length_scale_s(80.0)
         .intersample(Intersample::Zoh)
@@ -88,7 +88,11 @@ fn checked_and_unchecked(record: &Pendulum) -> (LtvEstimate, LtvEstimate, f64) {
 /// size (m g for a0, which crosses zero).
 fn largest_difference(a: &LtvEstimate, b: &LtvEstimate) -> f64 {
     let mut largest: f64 = 0.0;
-    for (name, size) in [("a2", 10.0), ("a1", 1.0), ("a0", MG)] {
+    for (name, size) in [
+        (Coefficient::a(2), 10.0),
+        (Coefficient::a(1), 1.0),
+        (Coefficient::a(0), MG),
+    ] {
         for t in [50.0, 150.0, 250.0, 350.0] {
             let (x, y) = (
                 a.coefficient(name, t).unwrap(),
@@ -156,19 +160,19 @@ fn truth_at(record: &Pendulum, i: usize, t: f64) -> f64 {
 
 fn score(fit: &LtvEstimate, record: &Pendulum) -> Scored {
     let truth = |i: usize, t: f64| truth_at(record, i, t);
-    let z = |name: &str, i: usize| {
+    let z = |name: Coefficient, i: usize| {
         (fit.coefficient(name, 0.0).unwrap() - truth(i, 0.0))
             / fit.coefficient_std(name, 0.0).unwrap()
     };
     Scored {
-        z: [z("a2", 2), z("a1", 1)],
+        z: [z(Coefficient::a(2), 2), z(Coefficient::a(1), 1)],
         a0_error: times()
             .iter()
-            .map(|t| (fit.coefficient("a0", *t).unwrap() - truth(0, *t)) / MG)
+            .map(|t| (fit.coefficient(Coefficient::a(0), *t).unwrap() - truth(0, *t)) / MG)
             .collect(),
         a0_std: times()
             .iter()
-            .map(|t| fit.coefficient_std("a0", *t).unwrap() / MG)
+            .map(|t| fit.coefficient_std(Coefficient::a(0), *t).unwrap() / MG)
             .collect(),
     }
 }

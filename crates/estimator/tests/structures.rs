@@ -8,7 +8,7 @@ mod common;
 use std::f64::consts::PI;
 
 use common::{middle_rms, multisine};
-use ltvid_estimator::{LtvEstimate, LtvEstimator};
+use ltvid_estimator::{Coefficient, LtvEstimate, LtvEstimator};
 use ltvid_signals::LineSelection;
 use ltvid_sim::{CoefficientFn, GeneralLtv, simulate_general_ltv};
 
@@ -40,14 +40,14 @@ fn record(a: Vec<CoefficientFn<'static>>, b: Vec<CoefficientFn<'static>>) -> (Ve
 
 fn fit(
     orders: (usize, usize),
-    fixed: &str,
-    varying: &[&str],
+    fixed: Coefficient,
+    varying: &[Coefficient],
     (u, y): &(Vec<f64>, Vec<f64>),
 ) -> LtvEstimate {
     LtvEstimator::builder()
         .orders(orders.0, orders.1)
         .fixed(fixed)
-        .varying(varying.iter())
+        .varying(varying.iter().copied())
         .band_hz(0.02, 4.0)
         .length_scale_s(80.0)
         .build()
@@ -57,7 +57,7 @@ fn fit(
 }
 
 /// RMS error of a varying coefficient over the middle 80 %, relative to its largest value.
-fn trajectory_error(estimate: &LtvEstimate, name: &str, truth: impl Fn(f64) -> f64) -> f64 {
+fn trajectory_error(estimate: &LtvEstimate, name: Coefficient, truth: impl Fn(f64) -> f64) -> f64 {
     let scale = (0..N)
         .map(|i| truth(i as f64 * TS).abs())
         .fold(0.0, f64::max);
@@ -70,7 +70,7 @@ fn trajectory_error(estimate: &LtvEstimate, name: &str, truth: impl Fn(f64) -> f
     )
 }
 
-fn relative_error(estimate: &LtvEstimate, name: &str, truth: f64) -> f64 {
+fn relative_error(estimate: &LtvEstimate, name: Coefficient, truth: f64) -> f64 {
     (estimate.coefficient(name, 0.0).unwrap() - truth).abs() / truth.abs()
 }
 
@@ -82,11 +82,16 @@ fn an_impedance_like_first_order_model_with_a_varying_input_coefficient() {
         vec![Box::new(a0), constant(0.5)],
         vec![Box::new(b0), constant(1.0)],
     );
-    let estimate = fit((1, 1), "b1", &["a0", "b0"], &data);
+    let estimate = fit(
+        (1, 1),
+        Coefficient::b(1),
+        &[Coefficient::a(0), Coefficient::b(0)],
+        &data,
+    );
     let errors = [
-        relative_error(&estimate, "a1", 0.5),
-        trajectory_error(&estimate, "a0", a0),
-        trajectory_error(&estimate, "b0", b0),
+        relative_error(&estimate, Coefficient::a(1), 0.5),
+        trajectory_error(&estimate, Coefficient::a(0), a0),
+        trajectory_error(&estimate, Coefficient::b(0), b0),
     ];
     println!(
         "nb = 1: a1 {:.2e}, a0(t) {:.2e}, b0(t) {:.2e}",
@@ -98,14 +103,14 @@ fn an_impedance_like_first_order_model_with_a_varying_input_coefficient() {
     );
     // The sampled coefficients (the simulation's operator) equal the pointwise ones: varying
     // a0 and b0, constant a1, fixed b1, up to the second derivative.
-    for name in estimate.names() {
+    for name in estimate.coefficients() {
         for order in 0..3 {
-            let sampled = estimate.sampled_coefficient(&name, order).unwrap();
+            let sampled = estimate.sampled_coefficient(name, order).unwrap();
             assert_eq!(sampled.len(), N);
             let scale = sampled.iter().fold(1e-300f64, |m, v| m.max(v.abs()));
             for i in (0..N).step_by(397) {
                 let pointwise = estimate
-                    .coefficient_derivative(&name, i as f64 * TS, order)
+                    .coefficient_derivative(name, i as f64 * TS, order)
                     .unwrap();
                 assert!(
                     (sampled[i] - pointwise).abs() <= 1e-12 * scale.max(1.0),
@@ -125,11 +130,16 @@ fn a_monic_output_with_a_free_varying_input_gain() {
         vec![Box::new(a0), constant(0.8), constant(1.0)],
         vec![Box::new(b0)],
     );
-    let estimate = fit((2, 0), "a2", &["a0", "b0"], &data);
+    let estimate = fit(
+        (2, 0),
+        Coefficient::a(2),
+        &[Coefficient::a(0), Coefficient::b(0)],
+        &data,
+    );
     let errors = [
-        relative_error(&estimate, "a1", 0.8),
-        trajectory_error(&estimate, "a0", a0),
-        trajectory_error(&estimate, "b0", b0),
+        relative_error(&estimate, Coefficient::a(1), 0.8),
+        trajectory_error(&estimate, Coefficient::a(0), a0),
+        trajectory_error(&estimate, Coefficient::b(0), b0),
     ];
     println!(
         "monic: a1 {:.2e}, a0(t) {:.2e}, b0(t) {:.2e}",
@@ -146,10 +156,10 @@ fn a_first_order_output() {
     // a1 y' + a0(t) y = u.
     let a0 = slow(2.0, 0.5, 0.5);
     let data = record(vec![Box::new(a0), constant(0.5)], vec![constant(1.0)]);
-    let estimate = fit((1, 0), "b0", &["a0"], &data);
+    let estimate = fit((1, 0), Coefficient::b(0), &[Coefficient::a(0)], &data);
     let errors = [
-        relative_error(&estimate, "a1", 0.5),
-        trajectory_error(&estimate, "a0", a0),
+        relative_error(&estimate, Coefficient::a(1), 0.5),
+        trajectory_error(&estimate, Coefficient::a(0), a0),
     ];
     println!("na = 1: a1 {:.2e}, a0(t) {:.2e}", errors[0], errors[1]);
     assert!(errors[0] < 2e-5 && errors[1] < 2e-4, "{errors:?}");
@@ -163,12 +173,12 @@ fn a_third_order_output() {
         vec![Box::new(a0), constant(3.5), constant(3.0), constant(1.0)],
         vec![constant(1.0)],
     );
-    let estimate = fit((3, 0), "b0", &["a0"], &data);
+    let estimate = fit((3, 0), Coefficient::b(0), &[Coefficient::a(0)], &data);
     let errors = [
-        relative_error(&estimate, "a3", 1.0),
-        relative_error(&estimate, "a2", 3.0),
-        relative_error(&estimate, "a1", 3.5),
-        trajectory_error(&estimate, "a0", a0),
+        relative_error(&estimate, Coefficient::a(3), 1.0),
+        relative_error(&estimate, Coefficient::a(2), 3.0),
+        relative_error(&estimate, Coefficient::a(1), 3.5),
+        trajectory_error(&estimate, Coefficient::a(0), a0),
     ];
     println!(
         "na = 3: a3 {:.2e}, a2 {:.2e}, a1 {:.2e}, a0(t) {:.2e}",
@@ -190,19 +200,20 @@ fn with_input_dynamics_the_default_normalisation_is_a_monic_output() {
     );
     let estimate = LtvEstimator::builder()
         .orders(1, 1)
-        .varying(["a0", "b0"])
+        .varying([Coefficient::a(0), Coefficient::b(0)])
         .band_hz(0.02, 4.0)
         .length_scale_s(80.0)
         .build()
         .unwrap()
         .fit(&data.0, &data.1, TS)
         .unwrap();
-    assert_eq!(estimate.fixed().to_string(), "a1");
+    assert_eq!(estimate.fixed(), Coefficient::a(1));
     for t in [100.0, 200.0, 300.0] {
         // B/A at s = j: (j + b0) / (0.5 j + a0).
         let s = num_complex::Complex64::new(0.0, 1.0);
-        let c = |name: &str| estimate.coefficient(name, t).unwrap();
-        let ours = (c("b1") * s + c("b0")) / (c("a1") * s + c("a0"));
+        let c = |name: Coefficient| estimate.coefficient(name, t).unwrap();
+        let ours = (c(Coefficient::b(1)) * s + c(Coefficient::b(0)))
+            / (c(Coefficient::a(1)) * s + c(Coefficient::a(0)));
         let truth = (s + b0(t)) / (0.5 * s + a0(t));
         assert!(
             (ours - truth).norm() < 1e-4 * truth.norm(),
@@ -217,16 +228,16 @@ fn projected_covariance_agrees_with_the_pointwise_std() {
     // trajectory against the pointwise posterior std (a naive oracle).
     let a0 = slow(2.0, 0.5, 0.5);
     let data = record(vec![Box::new(a0), constant(0.5)], vec![constant(1.0)]);
-    let estimate = fit((1, 0), "b0", &["a0"], &data);
+    let estimate = fit((1, 0), Coefficient::b(0), &[Coefficient::a(0)], &data);
     let times = [40.0, 200.0, 360.0];
     let identity: Vec<Vec<f64>> = (0..3)
         .map(|i| (0..3).map(|j| if i == j { 1.0 } else { 0.0 }).collect())
         .collect();
     let cov = estimate
-        .projected_covariance("a0", &times, &identity)
+        .projected_covariance(Coefficient::a(0), &times, &identity)
         .unwrap();
     for (i, t) in times.iter().enumerate() {
-        let std = estimate.coefficient_std("a0", *t).unwrap();
+        let std = estimate.coefficient_std(Coefficient::a(0), *t).unwrap();
         assert!((cov[i][i] - std * std).abs() <= 1e-12 * std * std, "{i}");
         for j in 0..3 {
             let scale = (cov[i][i] * cov[j][j]).sqrt();
@@ -240,7 +251,7 @@ fn projected_covariance_agrees_with_the_pointwise_std() {
     }
     // Linear: the variance of 2 a0(t1) - a0(t2) from the same covariance.
     let combined = estimate
-        .projected_covariance("a0", &times, &[vec![2.0, -1.0, 0.0]])
+        .projected_covariance(Coefficient::a(0), &times, &[vec![2.0, -1.0, 0.0]])
         .unwrap()[0][0];
     // (the posterior covariance of a noiseless fit is symmetric to about 1e-7 only)
     let expected = 4.0 * cov[0][0] + cov[1][1] - 2.0 * (cov[0][1] + cov[1][0]);
@@ -251,13 +262,13 @@ fn projected_covariance_agrees_with_the_pointwise_std() {
     // The fixed coefficient has none; a row of the wrong length is an error.
     assert_eq!(
         estimate
-            .projected_covariance("b0", &times, &identity)
+            .projected_covariance(Coefficient::b(0), &times, &identity)
             .unwrap(),
         vec![vec![0.0; 3]; 3]
     );
     assert!(
         estimate
-            .projected_covariance("a0", &times, &[vec![1.0]])
+            .projected_covariance(Coefficient::a(0), &times, &[vec![1.0]])
             .is_err()
     );
 }

@@ -167,25 +167,35 @@ pub fn bin_frequency_hz(k: usize, n: usize, ts: f64) -> f64 {
     k as f64 / (n as f64 * ts)
 }
 
+/// Validate a band's edges before any record is known: finite, `0 < f_min < f_max`.
+pub fn check_band_edges(band_hz: [f64; 2]) -> Result<()> {
+    let [f_min, f_max] = band_hz;
+    let invalid = |reason: &str| SignalsError::InvalidBand {
+        f_min,
+        f_max,
+        reason: reason.into(),
+    };
+    if !(f_min.is_finite() && f_max.is_finite()) {
+        return Err(invalid("edges must be finite"));
+    }
+    if f_min <= 0.0 {
+        return Err(invalid("the lower edge must be above 0 Hz"));
+    }
+    if f_min >= f_max {
+        return Err(invalid("the lower edge must be below the upper edge"));
+    }
+    Ok(())
+}
+
 /// Validate a band against the Nyquist frequency `1 / (2 ts)`: `0 < f_min < f_max < Nyquist`.
 pub fn check_band(band_hz: [f64; 2], ts: f64) -> Result<()> {
+    check_band_edges(band_hz)?;
     let [f_min, f_max] = band_hz;
     let invalid = |reason: String| SignalsError::InvalidBand {
         f_min,
         f_max,
         reason,
     };
-    if !(f_min.is_finite() && f_max.is_finite()) {
-        return Err(invalid("edges must be finite".into()));
-    }
-    if f_min <= 0.0 {
-        return Err(invalid("the lower edge must be above 0 Hz".into()));
-    }
-    if f_min >= f_max {
-        return Err(invalid(
-            "the lower edge must be below the upper edge".into(),
-        ));
-    }
     let nyquist = 0.5 / ts;
     if f_max > nyquist * (1.0 + 1e-12) {
         return Err(invalid(format!("exceeds Nyquist {nyquist} Hz")));

@@ -4,6 +4,7 @@ use thiserror::Error;
 
 /// Everything that can go wrong in `ltvid-signals`. Messages name the offending value.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum SignalsError {
     /// A size above a documented limit, refused before anything is allocated.
     #[error("{what} would be {count:.3e}, above the limit {limit:.0e}")]

@@ -53,7 +53,9 @@ pub mod roots;
 
 pub use crest::{CrestOptions, CrestResult, optimise_phases};
 pub use detrend::{Detrended, TrendTerms, detrend};
-pub use dft::{BinClasses, RealDft, band_bins, bin_frequency_hz, check_band, classify_bins};
+pub use dft::{
+    BinClasses, RealDft, band_bins, bin_frequency_hz, check_band, check_band_edges, classify_bins,
+};
 pub use error::{Result, SignalsError};
 pub use multisine::{
     Line, LineSelection, Multisine, MultisineSpec, PhaseMethod, crest_factor, schroeder_phases,

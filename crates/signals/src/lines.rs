@@ -6,6 +6,7 @@ use rand::Rng;
 use rand::seq::index::sample;
 use serde::{Deserialize, Serialize};
 
+use crate::dft::check_band_edges;
 use crate::error::{Result, SignalsError, check_positive};
 
 /// Which grid lines of the band carry power.
@@ -33,14 +34,8 @@ pub fn select_lines(
     rng: &mut impl Rng,
 ) -> Result<Vec<usize>> {
     check_positive("multisine period", period_s)?;
+    check_band_edges(band_hz)?;
     let [f_min, f_max] = band_hz;
-    if !(f_min > 0.0 && f_min < f_max && f_max.is_finite()) {
-        return Err(SignalsError::InvalidBand {
-            f_min,
-            f_max,
-            reason: "need 0 < f_min < f_max".into(),
-        });
-    }
     let lo = (f_min * period_s - 1e-9).ceil().max(1.0) as usize;
     let hi = (f_max * period_s + 1e-9).floor() as usize;
     let all: Vec<usize> = (lo..=hi).collect();

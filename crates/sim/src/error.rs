@@ -5,6 +5,7 @@ use thiserror::Error;
 
 /// Everything that can go wrong in `ltvid-sim`.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum SimError {
     /// A duration, rate, mass, length, gain, ... that must be positive is not.
     #[error("{what} must be positive and finite, got {value}")]

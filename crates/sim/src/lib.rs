@@ -41,7 +41,7 @@
 //!
 //! # References
 //! J. Lataire et al., identification of a nonlinear system along a slowly varying setpoint
-//! as an LTV system (summarised in the project's design notes).
+//! as an LTV system (the method is written out in the repository's `docs/method.md`).
 
 pub mod battery;
 mod digital;

@@ -5,7 +5,7 @@
 use faer::Mat;
 use num_complex::Complex64;
 
-use ltvid_estimator::{LtvEstimate, Side, adjoint_leibniz_weights};
+use ltvid_estimator::{Coefficient, LtvEstimate, Side, adjoint_leibniz_weights};
 use ltvid_signals::RealDft;
 
 use crate::error::{AnalysisError, Result};
@@ -38,16 +38,16 @@ pub(super) fn operator_terms(
     let n = estimate.samples();
     let jw = estimate.band_jw();
     let (na, nb) = estimate.orders();
-    let (prefix, top) = match side {
-        Side::Output => ("a", na),
-        Side::Input => ("b", nb),
+    let top = match side {
+        Side::Output => na,
+        Side::Input => nb,
     };
     let mut terms = Vec::new();
     for order in 0..=top {
-        let name = format!("{prefix}{order}");
+        let coefficient = Coefficient { side, order };
         let weights = adjoint_leibniz_weights(order, jw);
         for (i, mut factor) in weights.into_iter().enumerate() {
-            let g = estimate.sampled_coefficient(&name, i)?;
+            let g = estimate.sampled_coefficient(coefficient, i)?;
             if g.iter().all(|v| *v == 0.0) {
                 continue;
             }

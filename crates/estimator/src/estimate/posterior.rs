@@ -38,8 +38,8 @@ impl LtvEstimate {
     }
 
     /// The posterior standard deviation of the coefficient at `t` (0 for the fixed one).
-    pub fn coefficient_std(&self, name: &str, t: f64) -> Result<f64> {
-        let c = self.parse(name)?;
+    pub fn coefficient_std(&self, coefficient: impl Into<Coefficient>, t: f64) -> Result<f64> {
+        let c = self.within(coefficient)?;
         Ok(match self.row(c, t) {
             None => 0.0,
             Some(v) => self.bilinear(&v, &v).max(0.0).sqrt(),
@@ -51,15 +51,15 @@ impl LtvEstimate {
     /// least-squares fit of the trajectory, an LPV fit's basis weights): `M Cov M'` with
     /// `M = projection V`, `V` the sensitivity rows at `times`, so the correlation of the
     /// posterior in time is kept (not independent points). All zero for the fixed
-    /// coefficient. Errors: an unknown name, a projection row of another length than
+    /// coefficient. Errors: a coefficient the model lacks, a projection row of another length than
     /// `times`.
     pub fn projected_covariance(
         &self,
-        name: &str,
+        coefficient: impl Into<Coefficient>,
         times: &[f64],
         projection: &[Vec<f64>],
     ) -> Result<Vec<Vec<f64>>> {
-        let c = self.parse(name)?;
+        let c = self.within(coefficient)?;
         let k = projection.len();
         if let Some(bad) = projection.iter().find(|r| r.len() != times.len()) {
             return Err(EstimatorError::LengthsDiffer {
@@ -87,7 +87,7 @@ impl LtvEstimate {
     }
 
     /// Posterior covariance at time `t` of all coefficients, in the order of
-    /// [`LtvEstimate::names`] (rows and columns of the fixed coefficient are zero).
+    /// [`LtvEstimate::coefficients`] (rows and columns of the fixed coefficient are zero).
     pub fn coefficient_covariance(&self, t: f64) -> Vec<Vec<f64>> {
         let (na, nb) = self.orders();
         let coefficients: Vec<Coefficient> = (0..=na)

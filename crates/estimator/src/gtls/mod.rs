@@ -33,13 +33,13 @@ use faer::{Mat, Par};
 use num_complex::Complex64;
 
 use crate::basis::HilbertSe;
-pub use crate::builder::Feedback;
-use crate::builder::{BinWeighting, LtvEstimator};
 use crate::dense::{Cholesky, product, symmetric_eigenvalues};
 use crate::error::{EstimatorError, Result};
 use crate::problem::{
     Problem, coefficient_trajectories, largest_change, local_mean, output_error_weights, residuals,
 };
+pub use crate::settings::Feedback;
+use crate::settings::{BinWeighting, Settings};
 use crate::solve::{BLOCK_BINS, Normal, scaled_condition, solve_spd, spd_inverse};
 use crate::spectra::Spectra;
 
@@ -75,7 +75,7 @@ pub(crate) struct Refined {
 
 /// The GTLS machinery for one problem.
 pub(crate) struct Gtls<'a> {
-    estimator: &'a LtvEstimator,
+    estimator: &'a Settings,
     spectra: &'a Spectra,
     problem: &'a Problem,
     basis: &'a HilbertSe,
@@ -107,7 +107,7 @@ struct Weighting {
 
 impl<'a> Gtls<'a> {
     pub(crate) fn new(
-        estimator: &'a LtvEstimator,
+        estimator: &'a Settings,
         spectra: &'a Spectra,
         problem: &'a Problem,
         basis: &'a HilbertSe,

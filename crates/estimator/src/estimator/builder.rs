@@ -1,104 +1,21 @@
-//! The builder of an [`LtvEstimator`] and the settings it takes: every setter is checked
-//! by [`LtvEstimatorBuilder::build`].
+//! [`LtvEstimatorBuilder`]: the estimator's settings, each with its default, every one
+//! checked by [`LtvEstimatorBuilder::build`].
 
-use serde::{Deserialize, Serialize};
-
-use crate::controller::Controller;
+use super::LtvEstimator;
 use crate::error::{EstimatorError, Result};
-use crate::model::ModelStructure;
-
-/// The largest output or input order accepted.
-pub const MAX_ORDER: usize = 20;
-
-/// The most IWLS passes accepted (the passes stop earlier when they converge).
-pub const MAX_IWLS_ITERATIONS: usize = 100;
-
-/// The most transient terms accepted.
-pub const MAX_TRANSIENT_TERMS: usize = 50;
-
-/// The range of a fixed length scale or prior std: their squares and inverse squares stay
-/// normal numbers.
-pub const HYPER_RANGE: [f64; 2] = [1e-150, 1e150];
-
-/// How the input behaves between samples.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Intersample {
-    /// Sampled band-limited signal: the DFT is the Fourier coefficient.
-    #[default]
-    BandLimited,
-    /// Zero-order hold: `u[n]` held over `[n Ts, (n+1) Ts)`; the input's DFT is multiplied
-    /// by `(1 - exp(-j w Ts)) / (j w Ts)`.
-    Zoh,
-}
-
-/// How the coefficients are solved for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Method {
-    /// Least squares, then regularised generalised total least squares with the noise Gram
-    /// of the regressors (consistent under sensor noise on the output, in open and closed
-    /// loop; `docs/method.md`, "Noisy measurements").
-    #[default]
-    Gtls,
-    /// Least squares with IWLS only (biased when the measured output is noisy).
-    Ls,
-}
-
-/// How the frequency bins are weighted.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum BinWeighting {
-    /// [`BinWeighting::Residual`] without input dynamics (`nb = 0`, the paper's
-    /// structures), [`BinWeighting::OutputError`] with them (`nb >= 1`: impedances and
-    /// other responses over decades).
-    #[default]
-    Auto,
-    /// IWLS: each bin by the inverse of the local mean of the squared residual (the paper's).
-    Residual,
-    /// The output error (Sanathanan-Koerner): each bin by `c_k / mean_t |A(t, jw_k)|^2`
-    /// from the previous estimate (first `c_k / |w_k|^(2 na)`), with `c_k = 1 / f_k` (a
-    /// uniform density over log-frequency): the equation error divided by `A` is the
-    /// output error, so every decade of the band counts alike (`docs/method.md`).
-    OutputError,
-}
-
-/// Whether [`Method::Gtls`] checks its noise level against the output's noise floor.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum NoiseCheck {
-    /// Read the white-noise floor of the measured output above the band, on
-    /// `[1.25 f_max, 0.8 f_Nyquist]` where the model has no signal
-    /// ([`ltvid_signals::white_noise_floor`]). When the GTLS noise level exceeds
-    /// [`NOISE_FLOOR_RATIO`] times that floor, the residual is model error (a nonlinearity,
-    /// a misfit), not sensor noise, and correcting for it as noise would be wrong: the
-    /// least-squares estimate is kept. Without 32 bins there, no check.
-    #[default]
-    OutOfBand,
-    /// Trust the GTLS noise level as it is.
-    Off,
-}
-
-/// The GTLS noise level may exceed the out-of-band noise floor by this factor (10 in std)
-/// before the residual counts as model error ([`NoiseCheck::OutOfBand`]).
-pub const NOISE_FLOOR_RATIO: f64 = 100.0;
-
-/// A hyperparameter fixed by the user or tuned by the evidence.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Hyper {
-    /// Maximise the log marginal likelihood.
-    Auto,
-    /// This value.
-    Fixed(f64),
-}
+use crate::model::{Coefficient, ModelStructure};
+use crate::settings::{
+    BinWeighting, Feedback, HYPER_RANGE, Hyper, Intersample, MAX_IWLS_ITERATIONS,
+    MAX_NOISE_WINDOW_BINS, MAX_ORDER, MAX_TRANSIENT_TERMS, Method, NoiseCheck, Settings,
+};
 
 /// Builder of an [`LtvEstimator`]; every setter is checked by [`LtvEstimatorBuilder::build`].
 #[derive(Debug, Clone)]
 pub struct LtvEstimatorBuilder {
     na: usize,
     nb: usize,
-    varying: Vec<String>,
-    fixed: Option<String>,
+    varying: Vec<Coefficient>,
+    fixed: Option<Coefficient>,
     band_hz: Option<[f64; 2]>,
     length_scale: Hyper,
     prior_std: Hyper,
@@ -153,49 +70,39 @@ impl LtvEstimatorBuilder {
         self.nb = nb;
         self
     }
-    /// The time-varying coefficients by name (`"a0"`, `"b1"`, ...); the others are constant.
-    pub fn varying<S: AsRef<str>>(mut self, names: impl IntoIterator<Item = S>) -> Self {
-        self.varying = names.into_iter().map(|s| s.as_ref().to_string()).collect();
+    /// The time-varying coefficients (`Coefficient::a(0)`, ...; from names by
+    /// `Coefficient::try_from("a0")`); the others are constant. Default: none.
+    pub fn varying<C: Into<Coefficient>>(
+        mut self,
+        coefficients: impl IntoIterator<Item = C>,
+    ) -> Self {
+        self.varying = coefficients.into_iter().map(Into::into).collect();
         self
     }
-    /// The coefficient fixed to 1. Default: `"b0"` for `nb = 0` (the paper's structures),
-    /// the leading output coefficient `"a<na>"` for `nb >= 1` (a monic `A`: with `b0 = 1`
-    /// a strongly varying leading coefficient distorts the normalisation of a
-    /// wide-dynamic-range response).
-    pub fn fixed(mut self, name: &str) -> Self {
-        self.fixed = Some(name.to_string());
+    /// The coefficient fixed to 1, or `None` for the default: `b0` for `nb = 0` (the
+    /// paper's structures), the leading output coefficient `a<na>` for `nb >= 1` (a monic
+    /// `A`: with `b0 = 1` a strongly varying leading coefficient distorts the normalisation
+    /// of a wide-dynamic-range response).
+    pub fn fixed(mut self, coefficient: impl Into<Option<Coefficient>>) -> Self {
+        self.fixed = coefficient.into();
         self
     }
-    /// The band `[f_min, f_max]` in Hz (required).
+    /// The band `[f_min, f_max]` in Hz (required; `0 < f_min < f_max`, finite, checked by
+    /// [`Self::build`]; against the record's Nyquist frequency by the fit).
     pub fn band_hz(mut self, f_min: f64, f_max: f64) -> Self {
         self.band_hz = Some([f_min, f_max]);
         self
     }
-    /// Fixed SE length scale in seconds (default: tuned by the evidence).
-    pub fn length_scale_s(mut self, length_scale_s: f64) -> Self {
-        self.length_scale = Hyper::Fixed(length_scale_s);
+    /// The SE length scale in seconds: a value (`80.0`) or [`Hyper::Auto`] (the default:
+    /// tuned by the evidence). A value must lie in [`HYPER_RANGE`].
+    pub fn length_scale_s(mut self, length_scale_s: impl Into<Hyper>) -> Self {
+        self.length_scale = length_scale_s.into();
         self
     }
-    /// [`LtvEstimatorBuilder::fixed`] when given, else the default.
-    pub fn fixed_if(self, name: Option<&str>) -> Self {
-        match name {
-            Some(name) => self.fixed(name),
-            None => self,
-        }
-    }
-    /// Length scale fixed or `Hyper::Auto`.
-    pub fn length_scale(mut self, length_scale: Hyper) -> Self {
-        self.length_scale = length_scale;
-        self
-    }
-    /// Fixed prior std of every varying coefficient, in its units (default: evidence).
-    pub fn prior_std(mut self, prior_std: f64) -> Self {
-        self.prior_std = Hyper::Fixed(prior_std);
-        self
-    }
-    /// Prior std fixed or `Hyper::Auto`.
-    pub fn prior(mut self, prior_std: Hyper) -> Self {
-        self.prior_std = prior_std;
+    /// The prior std of every varying coefficient, in its units: a value or [`Hyper::Auto`]
+    /// (the default: tuned by the evidence). A value must lie in [`HYPER_RANGE`].
+    pub fn prior_std(mut self, prior_std: impl Into<Hyper>) -> Self {
+        self.prior_std = prior_std.into();
         self
     }
     /// The most IWLS reweighted solves after the first (default 10, at most
@@ -235,7 +142,8 @@ impl LtvEstimatorBuilder {
         self.basis_count = Some(count);
         self
     }
-    /// Width in bins of the local mean that estimates the noise variance (default 31).
+    /// Width in bins of the local mean that estimates the noise variance (default 31; at
+    /// least 1, at most [`MAX_NOISE_WINDOW_BINS`]).
     pub fn noise_window_bins(mut self, bins: usize) -> Self {
         self.noise_window_bins = bins;
         self
@@ -271,10 +179,21 @@ impl LtvEstimatorBuilder {
         self
     }
 
-    /// The IWLS passes and transient terms within their limits.
+    /// The IWLS passes, the noise window and the transient terms within their limits.
     fn check_passes(&self) -> Result<()> {
+        if self.noise_window_bins == 0 {
+            return Err(EstimatorError::NotPositive {
+                what: "noise_window_bins",
+                value: 0.0,
+            });
+        }
         for (what, value, limit) in [
             ("iwls_iterations", self.iwls_iterations, MAX_IWLS_ITERATIONS),
+            (
+                "noise_window_bins",
+                self.noise_window_bins,
+                MAX_NOISE_WINDOW_BINS,
+            ),
             (
                 "transient_terms",
                 self.transient_terms.unwrap_or(0),
@@ -342,16 +261,17 @@ impl LtvEstimatorBuilder {
                 });
             }
         }
-        let fixed = self.fixed.clone().unwrap_or_else(|| match self.nb {
-            0 => "b0".to_string(),
-            _ => format!("a{}", self.na),
+        let fixed = self.fixed.unwrap_or(match self.nb {
+            0 => Coefficient::b(0),
+            _ => Coefficient::a(self.na),
         });
-        let structure = ModelStructure::new(self.na, self.nb, &self.varying, &fixed)?;
+        let structure = ModelStructure::new(self.na, self.nb, &self.varying, fixed)?;
         self.check_passes()?;
         let band_hz = self.band_hz.ok_or(EstimatorError::MissingBand)?;
+        ltvid_signals::check_band_edges(band_hz)?;
         self.check_values()?;
         let transient_terms = self.transient_terms.unwrap_or(self.na.max(self.nb) + 2);
-        Ok(LtvEstimator {
+        Ok(LtvEstimator::from_settings(Settings {
             structure,
             band_hz,
             length_scale: self.length_scale,
@@ -364,7 +284,7 @@ impl LtvEstimatorBuilder {
             padding_factor: self.padding_factor,
             cutoff: self.cutoff,
             basis_count: self.basis_count,
-            noise_window_bins: self.noise_window_bins.max(1),
+            noise_window_bins: self.noise_window_bins,
             method: self.method,
             feedback: self.feedback,
             sandwich: self.sandwich,
@@ -374,62 +294,6 @@ impl LtvEstimatorBuilder {
                 BinWeighting::Auto => BinWeighting::OutputError,
                 chosen => chosen,
             },
-        })
+        }))
     }
-}
-
-/// A validated estimator; [`LtvEstimator::fit`] runs it on a record.
-#[derive(Debug, Clone)]
-pub struct LtvEstimator {
-    pub(crate) structure: ModelStructure,
-    pub(crate) band_hz: [f64; 2],
-    pub(crate) length_scale: Hyper,
-    pub(crate) prior_std: Hyper,
-    pub(crate) iwls_iterations: usize,
-    pub(crate) tolerance: f64,
-    pub(crate) smooth_term: bool,
-    pub(crate) transient_terms: usize,
-    pub(crate) intersample: Intersample,
-    pub(crate) padding_factor: f64,
-    pub(crate) cutoff: f64,
-    pub(crate) basis_count: Option<usize>,
-    pub(crate) noise_window_bins: usize,
-    pub(crate) method: Method,
-    pub(crate) feedback: Feedback,
-    pub(crate) sandwich: bool,
-    pub(crate) noise_check: NoiseCheck,
-    /// Never `Auto`: resolved by `build`.
-    pub(crate) weighting: BinWeighting,
-}
-
-impl LtvEstimator {
-    /// A builder with the defaults (`na = 2`, `nb = 0`, `b0` fixed, all constant).
-    pub fn builder() -> LtvEstimatorBuilder {
-        LtvEstimatorBuilder::default()
-    }
-
-    /// The solution method.
-    pub fn method(&self) -> Method {
-        self.method
-    }
-
-    /// The bin weighting in use (`Auto` resolved).
-    pub fn weighting(&self) -> BinWeighting {
-        self.weighting
-    }
-
-    /// True when the prior std is tuned (not fixed by the user).
-    pub(crate) fn prior_is_tuned(&self) -> bool {
-        self.prior_std == Hyper::Auto
-    }
-}
-
-/// Where white sensor noise on the measured output goes.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub enum Feedback {
-    /// Open loop: the input is not affected by the output's noise.
-    #[default]
-    Open,
-    /// Closed loop `u = C (r - y_meas)`: the noise is fed back through this controller.
-    Closed(Controller),
 }

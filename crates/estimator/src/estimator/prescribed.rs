@@ -15,7 +15,7 @@
 //! fit, LPV fit, prescribed model along a new `p(t)`, simulation and fit.
 //!
 //! ```
-//! use ltvid_estimator::LtvEstimator;
+//! use ltvid_estimator::{Coefficient, LtvEstimator};
 //! let (n, ts) = (2000, 0.1);
 //! let u: Vec<f64> = (0..n).map(|k| (0.9 * k as f64 * ts).sin()).collect();
 //! let y: Vec<f64> = (0..n).map(|k| (1.3 * k as f64 * ts).cos()).collect();
@@ -24,23 +24,28 @@
 //! let a0: Vec<f64> = (0..n).map(|k| 50.0 + 30.0 * p(k as f64 * ts).cos()).collect();
 //! let estimator = LtvEstimator::builder()
 //!     .orders(2, 0)
-//!     .varying(["a0"])
+//!     .varying([Coefficient::a(0)])
 //!     .band_hz(0.05, 2.0)
 //!     .build()?;
-//! let model = estimator.prescribed((&u, &y, ts), &[("a0", &a0), ("a1", &[1.0]), ("a2", &[10.0])])?;
+//! let values = [
+//!     (Coefficient::a(0), a0.as_slice()),
+//!     (Coefficient::a(1), &[1.0]),
+//!     (Coefficient::a(2), &[10.0]),
+//! ];
+//! let model = estimator.prescribed((&u, &y, ts), &values)?;
 //! assert!(model.representation_error < 1e-4);
-//! assert!((model.estimate.coefficient("a0", 100.0)? - a0[1000]).abs() < 0.05);
+//! assert!((model.estimate.coefficient(Coefficient::a(0), 100.0)? - a0[1000]).abs() < 0.05);
 //! # Ok::<(), ltvid_estimator::EstimatorError>(())
 //! ```
 
 use faer::Mat;
 use faer::linalg::solvers::SolveLstsq;
 
-use crate::builder::{Hyper, LtvEstimator};
 use crate::error::{EstimatorError, Result};
 use crate::estimate::{Diagnostics, LtvEstimate};
 use crate::model::Coefficient;
 use crate::problem::{Unknown, residuals};
+use crate::settings::{Hyper, Settings};
 use crate::spectra::Spectra;
 
 /// The representation error (RMS over the samples relative to the largest `|a(t)|`) that
@@ -51,7 +56,7 @@ pub const PRESCRIBED_TOLERANCE: f64 = 1e-5;
 /// length scale is automatic (largest first).
 const LENGTH_SCALE_DIVISORS: [f64; 8] = [2.0, 3.0, 5.0, 8.0, 12.0, 16.0, 24.0, 32.0];
 
-/// A model with given coefficients on a record ([`LtvEstimator::prescribed`]).
+/// A model with given coefficients on a record ([`LtvEstimator::prescribed`](crate::LtvEstimator::prescribed)).
 #[derive(Debug)]
 pub struct PrescribedModel {
     /// The model, usable wherever an estimate is (simulation, frozen responses, poles).
@@ -61,24 +66,19 @@ pub struct PrescribedModel {
     pub representation_error: f64,
 }
 
-impl LtvEstimator {
-    /// The model of this estimator's structure on the record `(u, y, ts)` with the given
-    /// coefficients: `values` names every free coefficient once, a constant one with one
-    /// value, a varying one with a value at every sample. See the module docs.
-    ///
-    /// Errors: the record errors of [`LtvEstimator::fit`], an unknown, missing, fixed or
-    /// repeated coefficient, a trajectory of the wrong length or with a non-finite value.
-    pub fn prescribed(
+impl Settings {
+    /// See [`LtvEstimator::prescribed`].
+    pub(crate) fn prescribed(
         &self,
         (u, y, ts): (&[f64], &[f64], f64),
-        values: &[(&str, &[f64])],
+        values: &[(Coefficient, &[f64])],
     ) -> Result<PrescribedModel> {
         self.validate(u, y, ts)?;
         let n = u.len();
         let (na, nb) = (self.structure.na, self.structure.nb);
         let mut given: Vec<Option<&[f64]>> = vec![None; self.structure.free.len()];
-        for (name, value) in values {
-            let c = Coefficient::parse(name, na, nb)?;
+        for (coefficient, value) in values {
+            let c = coefficient.within(na, nb)?;
             let Some(i) = self.structure.free.iter().position(|(f, _)| *f == c) else {
                 return Err(EstimatorError::FixedGiven(c.to_string()));
             };
@@ -144,7 +144,7 @@ impl LtvEstimator {
     }
 }
 
-impl LtvEstimator {
+impl Settings {
     /// The basis of the first length scale (the fixed one, then `T/2 .. T/32` below it)
     /// that represents every trajectory within [`PRESCRIBED_TOLERANCE`], else the closest:
     /// `(basis, [alpha, theta..] per trajectory, worst error)`.
@@ -258,13 +258,14 @@ fn represent(targets: &[&[f64]], basis: &crate::basis::HilbertSe, ts: f64) -> (V
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::LtvEstimator;
     use std::f64::consts::PI;
 
     /// `a2 y'' + a1 y' + a0(t) y = u` on [0.1, 2] Hz.
     fn second_order_with_a0_varying() -> LtvEstimator {
         LtvEstimator::builder()
             .orders(2, 0)
-            .varying(["a0"])
+            .varying([Coefficient::a(0)])
             .band_hz(0.1, 2.0)
             .build()
             .unwrap()
@@ -283,23 +284,42 @@ mod tests {
             .collect();
         let estimator = second_order_with_a0_varying();
         let model = estimator
-            .prescribed((&u, &y, ts), &[("a0", &a0), ("a1", &[0.5]), ("a2", &[2.0])])
+            .prescribed(
+                (&u, &y, ts),
+                &[
+                    (Coefficient::a(0), &a0),
+                    (Coefficient::a(1), &[0.5]),
+                    (Coefficient::a(2), &[2.0]),
+                ],
+            )
             .unwrap();
         assert!(
             model.representation_error <= PRESCRIBED_TOLERANCE,
             "{}",
             model.representation_error
         );
-        let back = model.estimate.sampled_coefficient("a0", 0).unwrap();
+        let back = model
+            .estimate
+            .sampled_coefficient(Coefficient::a(0), 0)
+            .unwrap();
         let worst = back
             .iter()
             .zip(&a0)
             .map(|(b, a)| (b - a).abs())
             .fold(0.0, f64::max);
         assert!(worst < 1e-3, "worst {worst}");
-        assert_eq!(model.estimate.coefficient("a1", 10.0).unwrap(), 0.5);
-        assert_eq!(model.estimate.coefficient("a2", 10.0).unwrap(), 2.0);
-        assert_eq!(model.estimate.coefficient("b0", 10.0).unwrap(), 1.0);
+        assert_eq!(
+            model.estimate.coefficient(Coefficient::a(1), 10.0).unwrap(),
+            0.5
+        );
+        assert_eq!(
+            model.estimate.coefficient(Coefficient::a(2), 10.0).unwrap(),
+            2.0
+        );
+        assert_eq!(
+            model.estimate.coefficient(Coefficient::b(0), 10.0).unwrap(),
+            1.0
+        );
     }
 
     #[test]
@@ -308,20 +328,32 @@ mod tests {
         let u: Vec<f64> = (0..n).map(|k| (k as f64 * 0.3).sin()).collect();
         let estimator = second_order_with_a0_varying();
         let missing = estimator
-            .prescribed((&u, &u, ts), &[("a0", &u), ("a1", &[0.5])])
+            .prescribed(
+                (&u, &u, ts),
+                &[(Coefficient::a(0), &u), (Coefficient::a(1), &[0.5])],
+            )
             .unwrap_err();
         assert!(missing.to_string().contains("a2"), "{missing}");
         let short = estimator
             .prescribed(
                 (&u, &u, ts),
-                &[("a0", &[1.0]), ("a1", &[0.5]), ("a2", &[1.0])],
+                &[
+                    (Coefficient::a(0), &[1.0]),
+                    (Coefficient::a(1), &[0.5]),
+                    (Coefficient::a(2), &[1.0]),
+                ],
             )
             .unwrap_err();
         assert!(short.to_string().contains("lengths differ"), "{short}");
         let fixed = estimator
             .prescribed(
                 (&u, &u, ts),
-                &[("a0", &u), ("a1", &[0.5]), ("a2", &[1.0]), ("b0", &[1.0])],
+                &[
+                    (Coefficient::a(0), &u),
+                    (Coefficient::a(1), &[0.5]),
+                    (Coefficient::a(2), &[1.0]),
+                    (Coefficient::b(0), &[1.0]),
+                ],
             )
             .unwrap_err();
         assert!(fixed.to_string().contains("b0"), "{fixed}");

@@ -1,19 +1,27 @@
-//! The fit loop: the length-scale search, the first solve, IWLS, then the method's
-//! refinement (the errors-in-variables passes of `gtls/`), and the estimate.
+//! [`LtvEstimator`], the validated estimator, and its fit: the length-scale search, the
+//! least-squares stage with IWLS (`least_squares.rs`), then the method's refinement (the
+//! errors-in-variables passes of `gtls/`), and the estimate. Built by
+//! [`LtvEstimatorBuilder`].
+
+mod builder;
+mod least_squares;
+pub mod prescribed;
+
+pub use builder::LtvEstimatorBuilder;
+pub use prescribed::PrescribedModel;
 
 use faer::Mat;
 
 use crate::basis::HilbertSe;
-use crate::builder::{BinWeighting, Hyper, LtvEstimator, Method, NOISE_FLOOR_RATIO, NoiseCheck};
 use crate::error::{EstimatorError, Result, check_finite, check_sample_time};
 use crate::estimate::{Diagnostics, LtvEstimate};
-use crate::gtls::{BinVariance, Gtls};
-use crate::problem::{
-    Problem, coefficient_trajectories, largest_change, local_mean, output_error_weights, residuals,
-};
-use crate::solve::{Normal, Solution};
+use crate::gtls::Gtls;
+use crate::model::{Coefficient, ModelStructure};
+use crate::problem::{Problem, residuals};
+use crate::settings::{BinWeighting, Hyper, Method, NOISE_FLOOR_RATIO, NoiseCheck, Settings};
+use crate::solve::Normal;
 use crate::spectra::Spectra;
-use crate::tuning::Tuned;
+use least_squares::LeastSquares;
 
 /// Times at which the IWLS convergence test compares the coefficient trajectories.
 const TRAJECTORY_POINTS: usize = 200;
@@ -30,7 +38,83 @@ pub struct ProblemSize {
 /// The most sub-windows the out-of-band noise floor is read on.
 pub const FLOOR_WINDOWS: usize = 24;
 
+/// A validated estimator, made by [`LtvEstimator::builder`]; [`LtvEstimator::fit`] runs it
+/// on a record, [`LtvEstimator::prescribed`] makes a model of its structure from given
+/// coefficients.
+#[derive(Debug, Clone)]
+pub struct LtvEstimator {
+    settings: Settings,
+}
+
 impl LtvEstimator {
+    /// A builder with the defaults (`na = 2`, `nb = 0`, `b0` fixed, all constant).
+    pub fn builder() -> LtvEstimatorBuilder {
+        LtvEstimatorBuilder::default()
+    }
+
+    /// The estimator of validated settings (by [`LtvEstimatorBuilder::build`]).
+    pub(crate) fn from_settings(settings: Settings) -> Self {
+        Self { settings }
+    }
+
+    /// The solution method.
+    pub fn method(&self) -> Method {
+        self.settings.method
+    }
+
+    /// The bin weighting in use (`Auto` resolved).
+    pub fn weighting(&self) -> BinWeighting {
+        self.settings.weighting
+    }
+
+    /// The validated settings, for the fit's stages and their tests.
+    #[cfg(test)]
+    pub(crate) fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// The model structure: orders, the fixed coefficient, which free ones vary.
+    pub fn structure(&self) -> &ModelStructure {
+        &self.settings.structure
+    }
+
+    /// The size of the problem [`Self::fit`] builds for `samples` samples at `ts`, known
+    /// before any work: the band's bins and the largest number of unknowns over the length
+    /// scales it tries. The regressor columns take `16 x bins x unknowns` bytes.
+    pub fn problem_size(&self, samples: usize, ts: f64) -> Result<ProblemSize> {
+        self.settings.problem_size(samples, ts)
+    }
+
+    /// Estimate the model from `u`, `y` sampled at `ts` seconds.
+    ///
+    /// Errors: unequal lengths, a non-finite sample or sample time, too short a record,
+    /// a band beyond Nyquist or without a bin, more unknowns than equations, a singular
+    /// problem (each [`EstimatorError`] names the value).
+    pub fn fit(&self, u: &[f64], y: &[f64], ts: f64) -> Result<LtvEstimate> {
+        self.settings.fit(u, y, ts)
+    }
+
+    /// The model of this estimator's structure on the record `(u, y, ts)` with the given
+    /// coefficients: `values` names every free coefficient once, a constant one with one
+    /// value, a varying one with a value at every sample. See the [`prescribed`] module's docs.
+    ///
+    /// Errors: the record errors of [`LtvEstimator::fit`], an unknown, missing, fixed or
+    /// repeated coefficient, a trajectory of the wrong length or with a non-finite value.
+    pub fn prescribed(
+        &self,
+        record: (&[f64], &[f64], f64),
+        values: &[(Coefficient, &[f64])],
+    ) -> Result<PrescribedModel> {
+        self.settings.prescribed(record, values)
+    }
+}
+
+impl Settings {
+    /// True when the prior std is tuned (not fixed by the user).
+    pub(crate) fn prior_is_tuned(&self) -> bool {
+        self.prior_std == Hyper::Auto
+    }
+
     pub(crate) fn validate(&self, u: &[f64], y: &[f64], ts: f64) -> Result<()> {
         if u.len() != y.len() {
             return Err(EstimatorError::LengthMismatch {
@@ -67,10 +151,8 @@ impl LtvEstimator {
         }
     }
 
-    /// The size of the problem [`Self::fit`] builds for `samples` samples at `ts`, known
-    /// before any work: the band's bins and the largest number of unknowns over the length
-    /// scales it tries. The regressor columns take `16 x bins x unknowns` bytes.
-    pub fn problem_size(&self, samples: usize, ts: f64) -> Result<ProblemSize> {
+    /// See [`LtvEstimator::problem_size`].
+    pub(crate) fn problem_size(&self, samples: usize, ts: f64) -> Result<ProblemSize> {
         check_sample_time(ts)?;
         let bins = ltvid_signals::band_bins(samples, ts, self.band_hz)?.len();
         let record_s = samples as f64 * ts;
@@ -83,8 +165,8 @@ impl LtvEstimator {
         Ok(ProblemSize { bins, unknowns })
     }
 
-    /// Estimate the model from `u`, `y` sampled at `ts` seconds.
-    pub fn fit(&self, u: &[f64], y: &[f64], ts: f64) -> Result<LtvEstimate> {
+    /// See [`LtvEstimator::fit`].
+    pub(crate) fn fit(&self, u: &[f64], y: &[f64], ts: f64) -> Result<LtvEstimate> {
         self.validate(u, y, ts)?;
         let n = u.len();
         let record_s = n as f64 * ts;
@@ -127,7 +209,7 @@ impl LtvEstimator {
             }
         }
         let (_, basis, problem) = best.expect("at least one length scale");
-        let floor = self.out_of_band_floor(y, ts);
+        let floor = self.out_of_band_floor(y, ts)?;
         self.iterate(spectra, basis, problem, floor)
     }
 
@@ -136,19 +218,25 @@ impl LtvEstimator {
     /// highest over up to [`FLOOR_WINDOWS`] sub-windows
     /// ([`ltvid_signals::highest_white_noise_floor`]), so that a low-pass filter on the
     /// output cannot hide the noise where it still passes; with the spread of the
-    /// sub-windows' floors. `None` when not asked for, not GTLS, or
-    /// too few bins lie there.
-    fn out_of_band_floor(&self, y: &[f64], ts: f64) -> Option<(f64, f64)> {
+    /// sub-windows' floors. `None` when not asked for, not GTLS, or too few bins lie
+    /// there (no room above the band: the check is then not made, and the diagnostics
+    /// carry no floor); any other error of the floor's reading is returned.
+    fn out_of_band_floor(&self, y: &[f64], ts: f64) -> Result<Option<(f64, f64)>> {
         if self.method != Method::Gtls || self.noise_check != NoiseCheck::OutOfBand {
-            return None;
+            return Ok(None);
         }
         let window = [1.25 * self.band_hz[1], 0.8 * 0.5 / ts];
         if window[0] >= window[1] {
-            return None;
+            return Ok(None);
         }
-        ltvid_signals::highest_white_noise_floor(y, ts, window, FLOOR_WINDOWS)
-            .ok()
-            .map(|floor| (floor.variance, floor.spread))
+        match ltvid_signals::highest_white_noise_floor(y, ts, window, FLOOR_WINDOWS) {
+            Ok(floor) => Ok(Some((floor.variance, floor.spread))),
+            Err(
+                ltvid_signals::SignalsError::TooFewNoiseBins { .. }
+                | ltvid_signals::SignalsError::NoLineInBand { .. },
+            ) => Ok(None),
+            Err(e) => Err(EstimatorError::Band(e)),
+        }
     }
 
     /// The least-squares stage, then the method's refinement; assemble the estimate.
@@ -216,117 +304,6 @@ impl LtvEstimator {
         ))
     }
 
-    /// IWLS weights from the residual of `x`: `sigma_k^2` by a local mean of `|E_k|^2`,
-    /// relative weights `1 / sigma_k^2` normalised to mean precision 1, and the absolute
-    /// noise precision scale a fixed prior needs; `None` for an exact fit.
-    fn residual_weights(&self, problem: &Problem, x: &[f64]) -> Option<(Vec<f64>, Option<f64>)> {
-        let residual = residuals(problem, x);
-        let sigma2 = local_mean(
-            &residual.iter().map(|e| e.norm_sqr()).collect::<Vec<_>>(),
-            self.noise_window_bins,
-        );
-        if sigma2.iter().any(|v| !(*v > 0.0 && v.is_finite())) {
-            return None;
-        }
-        let mean_precision = sigma2.iter().map(|v| 1.0 / v).sum::<f64>() / sigma2.len() as f64;
-        let w0 = sigma2.iter().map(|v| 1.0 / (v * mean_precision)).collect();
-        let fixed_omega = match self.prior_std {
-            Hyper::Fixed(_) => Some(2.0 * mean_precision),
-            Hyper::Auto => None,
-        };
-        Some((w0, fixed_omega))
-    }
-
-    /// First solve, then the reweighting passes (IWLS or the output error).
-    fn least_squares(
-        &self,
-        problem: &Problem,
-        basis: &HilbertSe,
-        spectra: &Spectra,
-    ) -> Result<LeastSquares> {
-        let record_s = spectra.n as f64 * spectra.ts;
-        let times: Vec<f64> = (0..TRAJECTORY_POINTS)
-            .map(|i| record_s * i as f64 / (TRAJECTORY_POINTS - 1) as f64)
-            .collect();
-        let mut w0 = match self.weighting {
-            BinWeighting::Residual | BinWeighting::Auto => vec![1.0; problem.rhs.len()],
-            BinWeighting::OutputError => {
-                output_error_weights(self, problem, basis, spectra, None, &times)
-            }
-        };
-        let mut normal = Normal::new(&problem.columns, &problem.rhs, &w0)?;
-        let mut tuned = self.tune(problem, &normal, None, None)?;
-        let mut r = self.relative_precision(problem, &normal, &tuned.lambda);
-        let mut solution: Solution = normal.solve(&r)?;
-        let mut iterations = 0;
-        let mut converged = self.iwls_iterations == 0;
-        let mut last_change = f64::NAN;
-        let mut trajectories = coefficient_trajectories(self, problem, basis, &solution.x, &times);
-        for _ in 0..self.iwls_iterations {
-            let (weights, fixed_omega) = match self.weighting {
-                // (`Auto` is resolved by the builder; taken as residual here.)
-                BinWeighting::Residual | BinWeighting::Auto => {
-                    match self.residual_weights(problem, &solution.x) {
-                        Some(next) => next,
-                        None => break, // an exact fit: nothing to reweight
-                    }
-                }
-                BinWeighting::OutputError => (
-                    output_error_weights(self, problem, basis, spectra, Some(&solution.x), &times),
-                    None,
-                ),
-            };
-            w0 = weights;
-            normal = Normal::new(&problem.columns, &problem.rhs, &w0)?;
-            tuned = self.tune(problem, &normal, fixed_omega, Some(&tuned.lambda))?;
-            r = self.relative_precision(problem, &normal, &tuned.lambda);
-            let next = normal.solve(&r)?;
-            iterations += 1;
-            let next_trajectories = coefficient_trajectories(self, problem, basis, &next.x, &times);
-            let change = largest_change(&trajectories, &next_trajectories);
-            trajectories = next_trajectories;
-            solution = next;
-            last_change = change;
-            if change < self.tolerance {
-                converged = true;
-                break;
-            }
-        }
-        Ok(LeastSquares {
-            w0,
-            normal,
-            tuned,
-            r,
-            solution,
-            iterations,
-            converged,
-            last_change,
-        })
-    }
-
-    /// Least squares under the output-error weights, which are a chosen cost and not
-    /// inverse variances: the sandwich covariance with each bin's variance from the residual
-    /// level through the frozen `A`.
-    fn output_error_ls(
-        &self,
-        ls: LeastSquares,
-        spectra: &Spectra,
-        problem: &Problem,
-        basis: &HilbertSe,
-    ) -> (Vec<f64>, Mat<f64>) {
-        let weights = ls.absolute_weights();
-        let precision: Vec<f64> = ls.r.iter().map(|r| ls.tuned.omega * r).collect();
-        let (x, h_inverse) = ls.estimate();
-        let covariance = Gtls::new(self, spectra, problem, basis).sandwich(
-            &x,
-            &weights,
-            BinVariance::Residual,
-            &precision,
-            &h_inverse,
-        );
-        (x, covariance)
-    }
-
     /// The final estimate and covariance of the method from the least-squares stage.
     fn refine(
         &self,
@@ -377,32 +354,5 @@ impl LtvEstimator {
         diagnostics.gtls_converged = refined.converged;
         diagnostics.gtls_last_change = refined.last_change;
         Ok((refined.x, refined.covariance))
-    }
-}
-
-/// The state the least-squares stage ends in.
-struct LeastSquares {
-    /// Relative weights (mean precision 1).
-    w0: Vec<f64>,
-    normal: Normal,
-    tuned: Tuned,
-    /// Relative prior precisions.
-    r: Vec<f64>,
-    solution: Solution,
-    iterations: usize,
-    converged: bool,
-    last_change: f64,
-}
-
-impl LeastSquares {
-    /// The absolute weights `omega w0_k` (`2 / sigma_k^2` on each real row).
-    fn absolute_weights(&self) -> Vec<f64> {
-        self.w0.iter().map(|w| self.tuned.omega * w).collect()
-    }
-
-    /// The least-squares estimate and its posterior covariance, as the method's result.
-    fn estimate(self) -> (Vec<f64>, Mat<f64>) {
-        let covariance = self.normal.covariance(&self.solution, self.tuned.omega);
-        (self.solution.x, covariance)
     }
 }

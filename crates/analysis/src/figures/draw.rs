@@ -1,9 +1,7 @@
-//! Multi-panel figures (plotters), written as SVG and PNG with an embedded font (DejaVu
-//! Sans, see `assets/DejaVuSans-LICENSE.txt`), so no system font is needed.
-//!
-//! A [`Figure`] is plain data: panels of series (lines, points, shaded bands) and marker
-//! circles; the caller composes the paper's figures from its numbers. Files are written
-//! atomically: each to a temporary name in the same directory, then renamed.
+//! Drawing a [`Figure`] with plotters, as SVG and PNG with an embedded font (DejaVu Sans,
+//! see `assets/DejaVuSans-LICENSE.txt`), so no system font is needed. Files are written
+//! atomically: each to a temporary name in the same directory, then renamed. Compiled
+//! with the `figures` feature (on by default).
 
 use std::path::{Path, PathBuf};
 use std::sync::Once;
@@ -12,88 +10,8 @@ use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
+use super::{Figure, Heatmap, Panel, Series, Style};
 use crate::error::{AnalysisError, Result};
-
-/// How a series is drawn.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Style {
-    /// A line.
-    Line,
-    /// A dashed-looking thin line (drawn thinner and lighter).
-    Thin,
-    /// Small dots.
-    Points,
-    /// A shaded band between `y` (lower) and this upper curve.
-    Band(Vec<f64>),
-}
-
-/// One series of a panel.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Series {
-    /// Legend entry.
-    pub label: String,
-    /// Abscissae.
-    pub x: Vec<f64>,
-    /// Ordinates (the lower curve of a band).
-    pub y: Vec<f64>,
-    /// Drawing style.
-    pub style: Style,
-    /// Palette index (0 = blue, 1 = red, 2 = green, 3 = grey, 4 = orange, 5 = purple).
-    pub color: usize,
-}
-
-/// One panel.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct Panel {
-    /// Title above the panel.
-    pub title: String,
-    /// Horizontal axis label, with units.
-    pub x_label: String,
-    /// Vertical axis label, with units.
-    pub y_label: String,
-    /// The series.
-    pub series: Vec<Series>,
-    /// Points marked with black circles.
-    pub markers: Vec<(f64, f64)>,
-    /// A colour map drawn under the series.
-    pub heatmap: Option<Heatmap>,
-}
-
-/// A colour map over a grid of cells (viridis, from the smallest finite value to the
-/// largest; the caller states the range, e.g. in the title).
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct Heatmap {
-    /// Cell edges along the horizontal axis (columns + 1 values, increasing).
-    pub x_edges: Vec<f64>,
-    /// Cell edges along the vertical axis (rows + 1 values, increasing).
-    pub y_edges: Vec<f64>,
-    /// `values[column][row]`.
-    pub values: Vec<Vec<f64>>,
-}
-
-impl Heatmap {
-    /// Smallest and largest finite value.
-    pub fn value_range(&self) -> (f64, f64) {
-        self.values
-            .iter()
-            .flatten()
-            .filter(|v| v.is_finite())
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-                (a.min(*v), b.max(*v))
-            })
-    }
-}
-
-/// A figure: panels laid out in `columns` columns.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Figure {
-    /// The panels, row by row.
-    pub panels: Vec<Panel>,
-    /// Number of columns.
-    pub columns: usize,
-    /// Size in pixels.
-    pub size: (u32, u32),
-}
 
 /// Series colours by index (the first six as before; eight, so that the seven curves of
 /// a Nyquist figure are told apart).
@@ -112,7 +30,7 @@ static FONT: Once = Once::new();
 
 fn register_font() {
     FONT.call_once(|| {
-        let bytes: &'static [u8] = include_bytes!("../assets/DejaVuSans.ttf");
+        let bytes: &'static [u8] = include_bytes!("../../assets/DejaVuSans.ttf");
         // The font is embedded and valid; failure here would be a build defect.
         plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
             .unwrap_or_else(|_| panic!("embedded DejaVu Sans font is invalid"));
