@@ -12,29 +12,15 @@ mod common;
 const MAX_FILE_LINES: usize = 450;
 const MAX_FUNCTION_LINES: usize = 80;
 
-/// Files over the limit today, with their line counts.
-const LONG_FILES: [(&str, usize); 2] = [
-    ("src/pipeline/structure.rs", 525),
-    ("crates/sim/src/joint.rs", 535),
-];
+/// Files allowed over the limit, with their line counts: none (the list may only shrink;
+/// an entry is a debt with its size).
+const LONG_FILES: [(&str, usize); 0] = [];
 
-/// Functions over the limit today, `(file, name, lines)`.
-const LONG_FUNCTIONS: [(&str, &str, usize); 5] = [
-    ("src/pipeline/run.rs", "run_loaded", 119),
-    (
-        "src/pipeline/nonparametric.rs",
-        "nonparametric_baseline",
-        90,
-    ),
-    ("crates/analysis/src/krylov.rs", "gmres", 90),
-    ("crates/analysis/src/residual.rs", "tests_of", 87),
-    ("crates/sim/src/joint.rs", "run", 82),
-];
+/// Functions allowed over the limit, `(file, name, lines)`: none.
+const LONG_FUNCTIONS: [(&str, &str, usize); 0] = [];
 
-/// Sibling files that import each other today (`a` uses `b` and `b` uses `a`): the
-/// `[model]` candidates are `config.rs`'s types and the config's search methods
-/// (`impl ExperimentConfig` in `structure.rs`) live beside them.
-const IMPORT_CYCLES: [(&str, &str); 1] = [("src/pipeline/config.rs", "src/pipeline/structure.rs")];
+/// Sibling files allowed to import each other (`a` uses `b` and `b` uses `a`): none.
+const IMPORT_CYCLES: [(&str, &str); 0] = [];
 
 /// The workspace's crates from the bottom up: a crate may depend on lower levels only.
 const LEVELS: [(&str, usize); 8] = [

@@ -16,6 +16,7 @@ pub use super::data_config::{ControllerConfig, DataConfig};
 use super::locate::{describe, key_line, simulate_error};
 pub use super::staging::MAX_NAME_BYTES;
 use super::staging::check_name;
+use super::structure::{InputOrders, VaryingSets};
 pub use super::structure::{IntersampleSetting, ModelCandidates, Structure};
 
 /// A number or the word `"auto"`.
@@ -231,6 +232,32 @@ pub(crate) fn coefficients_named(
     names: &[String],
 ) -> Result<Vec<ltvid_estimator::Coefficient>, PipelineError> {
     names.iter().map(|n| coefficient_named(n)).collect()
+}
+
+impl ExperimentConfig {
+    /// True when `[model]` or `input_intersample = "auto"` give candidates to choose from.
+    pub fn searches_structure(&self) -> bool {
+        !self.model.candidates.is_single()
+            || self.estimator.input_intersample == IntersampleSetting::Auto
+    }
+
+    /// This experiment with `structure` as its only one.
+    pub fn with_structure(&self, structure: &Structure) -> Self {
+        let mut config = self.clone();
+        let model = &mut config.model;
+        model.na = structure.na;
+        model.nb = structure.nb;
+        model.fixed = structure.fixed.clone();
+        model.varying = structure.varying.clone();
+        model.candidates = ModelCandidates {
+            na: vec![structure.na],
+            nb: InputOrders::Given(vec![structure.nb]),
+            fixed: vec![structure.fixed.clone()],
+            varying: VaryingSets::Given(vec![structure.varying.clone()]),
+        };
+        config.estimator.input_intersample = IntersampleSetting::Given(structure.intersample);
+        config
+    }
 }
 
 impl ExperimentConfig {

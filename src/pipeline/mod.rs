@@ -7,6 +7,7 @@ mod analysis_config;
 pub mod baseline;
 mod baseline_figure;
 mod baseline_outputs;
+mod candidates;
 pub mod config;
 pub mod data;
 mod data_config;

@@ -110,41 +110,7 @@ pub(crate) fn nonparametric_baseline(
         }
     }
     let (coverage, errors) = match battery {
-        Some(cell) => {
-            let truth = true_response(cell, &grid, sign)?;
-            let ltv =
-                ltvid_analysis::frozen_response(estimate, &grid.times, &grid.frequencies, sign)
-                    .map_err(analysis_err)?;
-            let per = grid.frequencies.len();
-            let mut inside = 0usize;
-            for (p, (_, _, z)) in points.iter().zip(&truth) {
-                let d = p.value - z;
-                inside += usize::from(d.re.abs() <= 2.0 * p.std_re);
-                inside += usize::from(d.im.abs() <= 2.0 * p.std_im);
-            }
-            let errors = grid
-                .times
-                .iter()
-                .enumerate()
-                .map(|(i, t)| {
-                    let range = i * per..(i + 1) * per;
-                    let relative = |value: &dyn Fn(usize) -> Complex64| {
-                        median_max(
-                            range
-                                .clone()
-                                .map(|j| (value(j) - truth[j].2).norm() / truth[j].2.norm())
-                                .collect(),
-                        )
-                    };
-                    NonparametricErrors {
-                        t_s: *t,
-                        nonparametric: relative(&|j| points[j].value),
-                        ltv: relative(&|j| ltv[j].value),
-                    }
-                })
-                .collect();
-            (Some(inside as f64 / (2 * points.len()) as f64), errors)
-        }
+        Some(cell) => against_truth(cell, estimate, &grid, &points, sign)?,
         None => (None, Vec::new()),
     };
     Ok(Some(NonparametricBaseline {
@@ -155,6 +121,49 @@ pub(crate) fn nonparametric_baseline(
         coverage,
         errors,
     }))
+}
+
+/// The nonparametric response's ±2σ coverage of a simulated cell's truth, and both
+/// estimates' median and max relative errors per time against it.
+fn against_truth(
+    cell: &BatteryRecord,
+    estimate: &LtvEstimate,
+    grid: &ImpedanceGrid,
+    points: &[NonparametricPoint],
+    sign: f64,
+) -> Result<(Option<f64>, Vec<NonparametricErrors>), PipelineError> {
+    let truth = true_response(cell, grid, sign)?;
+    let ltv = ltvid_analysis::frozen_response(estimate, &grid.times, &grid.frequencies, sign)
+        .map_err(analysis_err)?;
+    let per = grid.frequencies.len();
+    let mut inside = 0usize;
+    for (p, (_, _, z)) in points.iter().zip(&truth) {
+        let d = p.value - z;
+        inside += usize::from(d.re.abs() <= 2.0 * p.std_re);
+        inside += usize::from(d.im.abs() <= 2.0 * p.std_im);
+    }
+    let errors = grid
+        .times
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let range = i * per..(i + 1) * per;
+            let relative = |value: &dyn Fn(usize) -> Complex64| {
+                median_max(
+                    range
+                        .clone()
+                        .map(|j| (value(j) - truth[j].2).norm() / truth[j].2.norm())
+                        .collect(),
+                )
+            };
+            NonparametricErrors {
+                t_s: *t,
+                nonparametric: relative(&|j| points[j].value),
+                ltv: relative(&|j| ltv[j].value),
+            }
+        })
+        .collect();
+    Ok((Some(inside as f64 / (2 * points.len()) as f64), errors))
 }
 
 /// report.md's section: the periods and degree, and for a simulated battery both

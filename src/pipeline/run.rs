@@ -293,14 +293,7 @@ pub(crate) fn run_loaded(
     lap("estimate");
 
     stage("analyse");
-    let Results {
-        analysed,
-        errors,
-        lpv,
-        lpv_model,
-        frozen,
-        residual_tests,
-    } = analyse_stage(
+    let results = analyse_stage(
         config,
         (&loaded, &estimate, &noise_path),
         (&u_used, &y_used),
@@ -313,23 +306,90 @@ pub(crate) fn run_loaded(
     if baselines {
         stage("baseline");
     }
-    let (baseline, nonparametric) = super::baseline::baselines(
+    let (baseline, nonparametric) = baseline_stage(
         config,
-        (&u_used, &y_used, ts),
-        (&noise_path.feedback, &estimate),
-        (
-            loaded.truth.as_ref().map(|t| &t.truth),
-            loaded.battery.as_ref(),
-            &frozen.truth,
-        ),
+        (&loaded, &u_used, &y_used),
+        (&noise_path, &estimate, &results),
     )?;
     if baselines {
         lap("baseline");
     }
 
-    Ok(RunOutput {
+    Ok(assemble(
+        config,
+        loaded,
+        Made {
+            used: (u_used, y_used, trends, detrend_terms),
+            search,
+            estimate,
+            results,
+            baselines: (baseline, nonparametric),
+            checks: (noise_path, excitation_period, warnings),
+            timings,
+        },
+    ))
+}
+
+/// The baselines of `[baseline]` (frozen LTI windows, the nonparametric response) on the
+/// record used, against the truth when simulated.
+fn baseline_stage(
+    config: &ExperimentConfig,
+    (loaded, u_used, y_used): (&Loaded, &[f64], &[f64]),
+    (noise_path, estimate, results): (&NoisePath, &LtvEstimate, &Results),
+) -> Result<Baselines, PipelineError> {
+    super::baseline::baselines(
+        config,
+        (u_used, y_used, loaded.ts),
+        (&noise_path.feedback, estimate),
+        (
+            loaded.truth.as_ref().map(|t| &t.truth),
+            loaded.battery.as_ref(),
+            &results.frozen.truth,
+        ),
+    )
+}
+
+/// The baselines' results: frozen LTI windows, the nonparametric response.
+type Baselines = (
+    Option<super::baseline::WindowBaseline>,
+    Option<super::nonparametric::NonparametricBaseline>,
+);
+
+/// What the stages made, for [`assemble`].
+struct Made {
+    /// The input and output used (detrended), their trends and the trend's terms.
+    used: super::detrend::Detrended,
+    search: Option<StructureSearch>,
+    estimate: LtvEstimate,
+    results: Results,
+    baselines: Baselines,
+    /// The noise path, the excitation's period check and the warnings.
+    checks: (NoisePath, Option<super::period::PeriodCheck>, Vec<Warning>),
+    timings: Vec<(&'static str, f64)>,
+}
+
+/// The run's output from its record and what the stages made.
+fn assemble(config: &ExperimentConfig, loaded: Loaded, made: Made) -> RunOutput {
+    let Made {
+        used: (u_used, y_used, trends, detrend_terms),
+        search,
+        estimate,
+        results,
+        baselines: (baseline, nonparametric),
+        checks: (noise_path, excitation_period, warnings),
+        timings,
+    } = made;
+    let Results {
+        analysed,
+        errors,
+        lpv,
+        lpv_model,
+        frozen,
+        residual_tests,
+    } = results;
+    RunOutput {
         name: config.name.clone(),
-        ts,
+        ts: loaded.ts,
         t: loaded.t,
         time_origin_s: loaded.time_origin_s,
         u: loaded.u,
@@ -368,5 +428,5 @@ pub(crate) fn run_loaded(
         bode_map: frozen.bode_map,
         baseline,
         nonparametric,
-    })
+    }
 }

@@ -27,10 +27,11 @@ use ltvid_analysis::{Boundary, fit_on_band, residual_tests};
 
 use super::PipelineError;
 use super::analyse::LoopSimulator;
+use super::candidates::{expand, stepwise_starts};
 use super::config::{DetrendMode, ExperimentConfig};
 use super::load::estimator;
 use super::noise::NoisePath;
-use super::structure::{Structure, expand, stepwise_starts};
+use super::structure::Structure;
 
 /// `structure_undecided` when the runner-up's criterion is within this of the chosen one's
 /// (a difference of 10 in BIC is "very strong" evidence on Kass and Raftery's scale).

@@ -50,32 +50,6 @@ impl Structure {
     }
 }
 
-impl super::config::ExperimentConfig {
-    /// True when `[model]` or `input_intersample = "auto"` give candidates to choose from.
-    pub fn searches_structure(&self) -> bool {
-        !self.model.candidates.is_single()
-            || self.estimator.input_intersample == IntersampleSetting::Auto
-    }
-
-    /// This experiment with `structure` as its only one.
-    pub fn with_structure(&self, structure: &Structure) -> Self {
-        let mut config = self.clone();
-        let model = &mut config.model;
-        model.na = structure.na;
-        model.nb = structure.nb;
-        model.fixed = structure.fixed.clone();
-        model.varying = structure.varying.clone();
-        model.candidates = ModelCandidates {
-            na: vec![structure.na],
-            nb: InputOrders::Given(vec![structure.nb]),
-            fixed: vec![structure.fixed.clone()],
-            varying: VaryingSets::Given(vec![structure.varying.clone()]),
-        };
-        config.estimator.input_intersample = IntersampleSetting::Given(structure.intersample);
-        config
-    }
-}
-
 /// `band_limited` or `zoh`.
 pub fn intersample_name(intersample: Intersample) -> &'static str {
     intersample.name()
@@ -245,7 +219,7 @@ impl Default for IntersampleSetting {
 }
 
 impl IntersampleSetting {
-    fn candidates(self) -> Vec<Intersample> {
+    pub(crate) fn candidates(self) -> Vec<Intersample> {
         match self {
             IntersampleSetting::Given(i) => vec![i],
             IntersampleSetting::Auto => vec![Intersample::BandLimited, Intersample::Zoh],
@@ -266,21 +240,6 @@ impl<'de> Deserialize<'de> for IntersampleSetting {
             ))),
         }
     }
-}
-
-/// Every subset of `free`, the empty set first, smaller sets before larger ones.
-fn subsets(free: &[String]) -> Vec<Vec<String>> {
-    let mut out: Vec<Vec<String>> = (0..1usize << free.len())
-        .map(|mask| {
-            free.iter()
-                .enumerate()
-                .filter(|(i, _)| mask >> i & 1 == 1)
-                .map(|(_, c)| c.clone())
-                .collect()
-        })
-        .collect();
-    out.sort_by_key(|set| set.len());
-    out
 }
 
 impl ModelCandidates {
@@ -310,175 +269,9 @@ impl ModelCandidates {
     }
 }
 
-/// The orders and normalisations of `model` with their free coefficients (the varying set
-/// empty, band-limited): a normalisation an order lacks (`b1` with `nb = 0`) is skipped.
-fn bases(model: &ModelCandidates) -> Vec<(Structure, Vec<String>)> {
-    let mut out = Vec::new();
-    for &na in &model.na {
-        let nbs = match &model.nb {
-            InputOrders::Given(v) => v.clone(),
-            InputOrders::SameAsNa => vec![na],
-        };
-        for nb in nbs {
-            for fixed in &model.fixed {
-                let structure = Structure {
-                    na,
-                    nb,
-                    fixed: fixed
-                        .as_ref()
-                        .map(|f| f.replace("a<na>", &Coefficient::a(na).to_string())),
-                    varying: Vec::new(),
-                    intersample: Intersample::BandLimited,
-                };
-                let fixed_name = structure.fixed_name();
-                let coefficients: Vec<String> =
-                    Coefficient::all(na, nb).map(|c| c.to_string()).collect();
-                if coefficients.contains(&fixed_name) {
-                    let free = coefficients
-                        .into_iter()
-                        .filter(|c| *c != fixed_name)
-                        .collect();
-                    out.push((structure, free));
-                }
-            }
-        }
-    }
-    out
-}
-
-/// `varying = "search"`, for when [`expand`] gives more subsets than [`MAX_CANDIDATES`]:
-/// the starting structures of a stepwise search, each with the free coefficients it may let
-/// vary (every order, normalisation and intersample, the varying set empty). `None` for
-/// listed sets, or when no order has the normalisation.
-pub fn stepwise_starts(
-    model: &ModelCandidates,
-    intersample: IntersampleSetting,
-) -> Option<Vec<(Structure, Vec<String>)>> {
-    if model.varying != VaryingSets::Search {
-        return None;
-    }
-    let starts: Vec<_> = bases(model)
-        .into_iter()
-        .flat_map(|(structure, free)| {
-            intersample
-                .candidates()
-                .into_iter()
-                .map(move |intersample| {
-                    (
-                        Structure {
-                            intersample,
-                            ..structure.clone()
-                        },
-                        free.clone(),
-                    )
-                })
-        })
-        .collect();
-    (!starts.is_empty()).then_some(starts)
-}
-
-/// The candidate structures, in the order written (orders, then normalisations, then
-/// varying sets, then intersample). One value per key is one structure, passed on as
-/// written (the estimator checks it). Errors: more than [`MAX_CANDIDATES`], or no
-/// candidate left (every normalisation or varying set names a coefficient the orders lack).
-pub fn expand(
-    model: &ModelCandidates,
-    intersample: IntersampleSetting,
-) -> Result<Vec<Structure>, String> {
-    if model.is_single() {
-        let (na, nb, fixed, varying) = model.first();
-        return Ok(intersample
-            .candidates()
-            .into_iter()
-            .map(|intersample| Structure {
-                na,
-                nb,
-                fixed: fixed.clone(),
-                varying: varying.clone(),
-                intersample,
-            })
-            .collect());
-    }
-    let mut out = Vec::new();
-    for (structure, free) in bases(model) {
-        let fixed_name = structure.fixed_name();
-        let sets = match &model.varying {
-            VaryingSets::Given(sets) => sets.clone(),
-            VaryingSets::Search => subsets(&free),
-            VaryingSets::AllFree => vec![free.clone()],
-        };
-        for set in sets {
-            if set.contains(&fixed_name) || set.iter().any(|c| !free.contains(c)) {
-                continue;
-            }
-            for &intersample in &intersample.candidates() {
-                out.push(Structure {
-                    varying: set.clone(),
-                    intersample,
-                    ..structure.clone()
-                });
-                if out.len() > MAX_CANDIDATES {
-                    return Err(format!(
-                        "[model] gives more than {MAX_CANDIDATES} candidate structures; list fewer orders, normalisations or varying sets (varying = \"search\" tries every subset of the free coefficients, and goes stepwise beyond {MAX_CANDIDATES})"
-                    ));
-                }
-            }
-        }
-    }
-    if out.is_empty() {
-        return Err(
-            "[model] gives no candidate structure: every fixed coefficient or varying set names a coefficient the orders lack, or a varying set holds the fixed coefficient".into(),
-        );
-    }
-    Ok(out)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn parse(text: &str) -> ModelCandidates {
-        toml::from_str(text).unwrap()
-    }
-
-    #[test]
-    fn a_single_structure_is_one_candidate() {
-        let model = parse("na = 2\nvarying = [\"a0\"]\n");
-        let all = expand(&model, IntersampleSetting::default()).unwrap();
-        assert_eq!(all.len(), 1);
-        assert_eq!(
-            all[0].label(),
-            "na=2 nb=0 fixed=b0 varying={a0} band_limited"
-        );
-    }
-
-    #[test]
-    fn lists_and_search_multiply_out() {
-        // nb = na: na = 1 has 3 free coefficients (8 subsets), na = 2 has 5 (32), each for
-        // two fixed choices: 80, over the limit.
-        let model =
-            parse("na = [1, 2]\nnb = \"na\"\nfixed = [\"a<na>\", \"b0\"]\nvarying = \"search\"\n");
-        let all = expand(&model, IntersampleSetting::Given(Intersample::BandLimited));
-        assert!(all.unwrap_err().contains("more than 64"));
-        let model = parse("na = [1, 2]\nfixed = [\"a<na>\", \"b0\"]\nvarying = \"search\"\n");
-        let all = expand(&model, IntersampleSetting::Auto).unwrap();
-        // na = 1 (a0, a1, b0): 2 free -> 4 subsets per fixed coefficient; na = 2 (a0, a1,
-        // a2, b0): 3 free -> 8; two fixed choices each, two intersamples.
-        assert_eq!(all.len(), (2 * 4 + 2 * 8) * 2);
-        assert!(all.iter().all(|s| !s.varying.contains(&s.fixed_name())));
-        assert_eq!(all[0].label(), "na=1 nb=0 fixed=a1 varying={} band_limited");
-        assert_eq!(all[1].label(), "na=1 nb=0 fixed=a1 varying={} zoh");
-    }
-
-    #[test]
-    fn a_search_without_a_usable_candidate_is_refused() {
-        let model = parse("na = [1, 2]\nfixed = \"b1\"\n");
-        assert!(
-            expand(&model, IntersampleSetting::default())
-                .unwrap_err()
-                .contains("no candidate")
-        );
-    }
 
     #[test]
     fn a_bad_key_names_the_key_and_what_it_takes() {
@@ -502,19 +295,5 @@ mod tests {
         assert!(err("fixed = []").contains("fixed: an empty list"));
         let empty = toml::from_str::<ModelCandidates>("varying = []").unwrap();
         assert!(empty.is_single());
-    }
-
-    #[test]
-    fn a_search_beyond_the_limit_starts_stepwise_from_every_order() {
-        let model = parse("na = [1, 2, 3]\nnb = [0, 1]\nvarying = \"search\"\n");
-        assert!(expand(&model, IntersampleSetting::default()).is_err());
-        let starts = stepwise_starts(&model, IntersampleSetting::Auto).unwrap();
-        assert_eq!(starts.len(), 6 * 2);
-        let (first, free) = &starts[0];
-        assert_eq!(first.label(), "na=1 nb=0 fixed=b0 varying={} band_limited");
-        assert_eq!(free, &["a0", "a1"]);
-        // Lists of sets never go stepwise: they are the user's candidates.
-        let listed = parse("na = [1, 2, 3]\nvarying = [[], [\"a0\"]]\n");
-        assert!(stepwise_starts(&listed, IntersampleSetting::default()).is_none());
     }
 }

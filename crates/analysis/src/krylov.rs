@@ -59,19 +59,7 @@ pub fn gmres(
                 w.iter_mut().zip(v).for_each(|(a, b)| *a -= h[i][j] * b);
             }
             h[j + 1][j] = norm(&w);
-            for i in 0..j {
-                let t = cs[i] * h[i][j] + sn[i] * h[i + 1][j];
-                h[i + 1][j] = -sn[i] * h[i][j] + cs[i] * h[i + 1][j];
-                h[i][j] = t;
-            }
-            let r = (h[j][j] * h[j][j] + h[j + 1][j] * h[j + 1][j]).sqrt();
-            (cs[j], sn[j]) = if r == 0.0 {
-                (1.0, 0.0)
-            } else {
-                (h[j][j] / r, h[j + 1][j] / r)
-            };
-            h[j][j] = r;
-            h[j + 1][j] = 0.0;
+            givens_column(&mut h, &mut cs, &mut sn, j);
             g[j + 1] = -sn[j] * g[j];
             g[j] *= cs[j];
             steps = j + 1;
@@ -84,17 +72,8 @@ pub fn gmres(
             }
             basis.push(w.iter().map(|v| v / next_norm).collect());
         }
-        // Back substitution for the Krylov coefficients, then x += M^-1 V y.
-        let mut y = vec![0.0; steps];
-        for i in (0..steps).rev() {
-            let s: f64 = (i + 1..steps).map(|k| h[i][k] * y[k]).sum();
-            y[i] = (g[i] - s) / h[i][i];
-        }
-        let mut update = vec![0.0; n];
-        for (k, v) in basis.iter().take(steps).enumerate() {
-            update.iter_mut().zip(v).for_each(|(u, b)| *u += y[k] * b);
-        }
-        let dx = precondition(&update);
+        // x += M^-1 V y.
+        let dx = precondition(&krylov_update(&h, &g, &basis, steps, n));
         x.iter_mut().zip(&dx).for_each(|(a, b)| *a += b);
         let ax = apply(&x);
         iterations += 1;
@@ -117,6 +96,45 @@ pub fn gmres(
             converged: rel <= tolerance,
         },
     )
+}
+
+/// Column `j` of the Hessenberg matrix `h` rotated by the previous Givens rotations, then
+/// the rotation `(cs[j], sn[j])` that zeroes its subdiagonal entry, applied.
+fn givens_column(h: &mut [Vec<f64>], cs: &mut [f64], sn: &mut [f64], j: usize) {
+    for i in 0..j {
+        let t = cs[i] * h[i][j] + sn[i] * h[i + 1][j];
+        h[i + 1][j] = -sn[i] * h[i][j] + cs[i] * h[i + 1][j];
+        h[i][j] = t;
+    }
+    let r = (h[j][j] * h[j][j] + h[j + 1][j] * h[j + 1][j]).sqrt();
+    (cs[j], sn[j]) = if r == 0.0 {
+        (1.0, 0.0)
+    } else {
+        (h[j][j] / r, h[j + 1][j] / r)
+    };
+    h[j][j] = r;
+    h[j + 1][j] = 0.0;
+}
+
+/// `V y` of length `n` with `y` the Krylov coefficients of the first `steps` basis
+/// vectors, by back substitution in the triangular `h` against the rotated `g`.
+fn krylov_update(
+    h: &[Vec<f64>],
+    g: &[f64],
+    basis: &[Vec<f64>],
+    steps: usize,
+    n: usize,
+) -> Vec<f64> {
+    let mut y = vec![0.0; steps];
+    for i in (0..steps).rev() {
+        let s: f64 = (i + 1..steps).map(|k| h[i][k] * y[k]).sum();
+        y[i] = (g[i] - s) / h[i][i];
+    }
+    let mut update = vec![0.0; n];
+    for (k, v) in basis.iter().take(steps).enumerate() {
+        update.iter_mut().zip(v).for_each(|(u, b)| *u += y[k] * b);
+    }
+    update
 }
 
 #[cfg(test)]

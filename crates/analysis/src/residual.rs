@@ -135,6 +135,48 @@ fn precision(v: f64) -> f64 {
     }
 }
 
+/// `|rho(lag)|` for lags `1..=lags`: the normalised correlation of the scaled residual
+/// `z` with the scaled input `a` shifted by `lag` samples, from their band spectra.
+fn lag_correlations(
+    bins: &[usize],
+    (z, a): (&[Complex64], &[Complex64]),
+    n: usize,
+    lags: usize,
+    normaliser: f64,
+) -> Vec<f64> {
+    (1..=lags)
+        .map(|lag| {
+            let rho: Complex64 = bins
+                .iter()
+                .zip(z)
+                .zip(a)
+                .map(|((k, z), a)| {
+                    let phase = 2.0 * std::f64::consts::PI * (*k * lag % n) as f64 / n as f64;
+                    z * a.conj() * Complex64::from_polar(1.0, phase)
+                })
+                .sum();
+            rho.norm() / normaliser
+        })
+        .collect()
+}
+
+/// The peak of `|interior|` per block of [`ENVELOPE_POINTS`] blocks, over `rms`, at each
+/// block's start time (`edge` samples of `ts` s before the interior).
+fn envelope(interior: &[f64], edge: usize, ts: f64, rms: f64) -> Vec<(f64, f64)> {
+    let block = interior.len().div_ceil(ENVELOPE_POINTS).max(1);
+    interior
+        .chunks(block)
+        .enumerate()
+        .map(|(b, chunk)| {
+            let top = chunk.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            (
+                (edge + b * block) as f64 * ts,
+                if rms > 0.0 { top / rms } else { 0.0 },
+            )
+        })
+        .collect()
+}
+
 /// The tests of the band residual `residual`, of per-bin variance `variance`, of a record
 /// whose input is `u`.
 fn tests_of(
@@ -163,24 +205,12 @@ fn tests_of(
         return Err(AnalysisError::NoPowerInBand);
     }
     let lags = MAX_LAGS.min(n / 4).max(1);
-    let (mut best, mut best_lag) = (0.0, 1);
-    let mut correlation = Vec::with_capacity(lags);
-    for lag in 1..=lags {
-        let rho: Complex64 = bins
-            .iter()
-            .zip(&z)
-            .zip(&a)
-            .map(|((k, z), a)| {
-                let phase = 2.0 * std::f64::consts::PI * (*k * lag % n) as f64 / n as f64;
-                z * a.conj() * Complex64::from_polar(1.0, phase)
-            })
-            .sum();
-        let rho = rho.norm() / (a_norm * z_rms);
-        correlation.push(rho);
-        if rho > best {
-            (best, best_lag) = (rho, lag);
-        }
-    }
+    let correlation = lag_correlations(bins, (&z, &a), n, lags, a_norm * z_rms);
+    let (best_lag, best) =
+        correlation.iter().enumerate().fold(
+            (1, 0.0),
+            |(l, m), (i, r)| if *r > m { (i + 1, *r) } else { (l, m) },
+        );
     // The interior only: the band-limited residual wraps around the record's ends, where
     // the transient terms model the discontinuity approximately (an exact large-signal
     // record peaks at 44 times its RMS in its last sample).
@@ -197,18 +227,7 @@ fn tests_of(
         );
     let peak_index = peak_index + edge;
     let ts = estimate.sample_time_s();
-    let block = interior.len().div_ceil(ENVELOPE_POINTS).max(1);
-    let envelope = interior
-        .chunks(block)
-        .enumerate()
-        .map(|(b, chunk)| {
-            let top = chunk.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            (
-                (edge + b * block) as f64 * ts,
-                if rms > 0.0 { top / rms } else { 0.0 },
-            )
-        })
-        .collect();
+    let envelope = envelope(interior, edge, ts, rms);
     Ok(ResidualTests {
         input_correlation: best,
         input_correlation_lag: best_lag,

@@ -1,6 +1,6 @@
 //! Pieces shared by the digital loops (the joint, the digital pendulum, the digital LTV
-//! loop): the PID law with a filtered derivative and a computation delay, and the RK4
-//! integration of the plant over one hold interval.
+//! loop): the controller's settings (`DigitalPid`), the PID law with a filtered derivative
+//! and a computation delay, and the RK4 integration of the plant over one hold interval.
 
 use std::collections::VecDeque;
 use std::f64::consts::PI;
@@ -8,7 +8,35 @@ use std::f64::consts::PI;
 use nalgebra::Vector2;
 use ode_solvers::{Rk4, System};
 
+use serde::{Deserialize, Serialize};
+
 use crate::error::{Result, SimError};
+
+/// Digital PID (`[simulate.controller]` for the joint). Defaults: Kp = 95 V/rad,
+/// Ki = 180 V/(rad s), Kd = 6.6 V s/rad, derivative filter 100 Hz, 1 kHz.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DigitalPid {
+    /// Proportional gain, V/rad.
+    pub kp: f64,
+    /// Integral gain, V/(rad s).
+    pub ki: f64,
+    /// Derivative gain, V s/rad.
+    pub kd: f64,
+    /// Corner of the first-order derivative filter, Hz.
+    pub derivative_filter_hz: f64,
+}
+
+impl Default for DigitalPid {
+    fn default() -> Self {
+        Self {
+            kp: 95.0,
+            ki: 180.0,
+            kd: 6.6,
+            derivative_filter_hz: 100.0,
+        }
+    }
+}
 
 /// The state of a digital PID at the start of the record (or of the pre-roll).
 pub(crate) struct PidStart {

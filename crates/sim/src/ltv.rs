@@ -22,9 +22,9 @@ use rand_distr::{Distribution, Normal};
 
 use ltvid_signals::Multisine;
 
+use crate::digital::DigitalPid;
 use crate::digital::{PidLaw, PidStart, hold_interval};
 use crate::error::{Result, SimError, check_non_negative, check_positive};
-use crate::joint::DigitalPid;
 use crate::reference::ReferenceTable;
 
 /// The coefficients of the ODE and the optional PID.
