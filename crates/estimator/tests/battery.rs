@@ -50,15 +50,7 @@ fn battery_model() -> LtvEstimatorBuilder {
     LtvEstimator::builder()
         .orders(3, 3)
         .fixed(Coefficient::a(3))
-        .varying([
-            Coefficient::a(0),
-            Coefficient::a(1),
-            Coefficient::a(2),
-            Coefficient::b(0),
-            Coefficient::b(1),
-            Coefficient::b(2),
-            Coefficient::b(3),
-        ])
+        .varying(Coefficient::all(3, 3).filter(|c| *c != Coefficient::a(3)))
         .band_hz(0.005, 2.0)
         .length_scale_s(260.0)
 }

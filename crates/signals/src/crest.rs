@@ -22,6 +22,7 @@ use std::f64::consts::PI;
 
 use num_complex::Complex64;
 use rand::Rng;
+use rayon::prelude::*;
 
 use crate::dft::RealDft;
 use crate::phases::{crest_factor, random_phases, schroeder_phases};
@@ -144,30 +145,22 @@ pub fn optimise_phases(
     };
     let schroeder = schroeder_phases(amplitudes);
     let schroeder_cf = crest_factor(&synth.signal(&schroeder));
-    let mut best = (schroeder_cf, schroeder.clone());
-    let mut starts = vec![schroeder];
+    let mut starts = vec![schroeder.clone()];
     for _ in 0..options.random_starts {
         starts.push(random_phases(harmonics.len(), rng));
     }
-    for start in starts {
-        let mut phases = start;
-        for _ in 0..options.clip_iterations {
-            let before = phases.clone();
-            let cf = synth.clip_step(&mut phases, options.clip_ratio);
-            if cf < best.0 {
-                best = (cf, before);
-            }
-        }
-        let mut p = 4u32;
-        while p <= options.max_p {
-            descend(
-                &synth,
-                &mut phases,
-                p as i32,
-                options.steps_per_p,
-                &mut best,
-            );
-            p *= 2;
+    // The starts are independent (the best iterate is only recorded), so they run in
+    // parallel and the best of each is compared in order: the same result as one after the
+    // other, to the bit.
+    let initial = (schroeder_cf, schroeder);
+    let bests: Vec<(f64, Vec<f64>)> = starts
+        .into_par_iter()
+        .map(|start| optimise_from(&synth, start, options, initial.clone()))
+        .collect();
+    let mut best = initial;
+    for candidate in bests {
+        if candidate.0 < best.0 {
+            best = candidate;
         }
     }
     let (crest_factor, mut phases) = best;
@@ -179,6 +172,30 @@ pub fn optimise_phases(
         crest_factor,
         schroeder_crest_factor: schroeder_cf,
     }
+}
+
+/// Clipping, then the `L_p` descent for each exponent, from `start`: the lowest crest
+/// factor met and its phases (`best` if none is lower).
+fn optimise_from(
+    synth: &Synthesiser<'_>,
+    start: Vec<f64>,
+    options: &CrestOptions,
+    mut best: (f64, Vec<f64>),
+) -> (f64, Vec<f64>) {
+    let mut phases = start;
+    for _ in 0..options.clip_iterations {
+        let before = phases.clone();
+        let cf = synth.clip_step(&mut phases, options.clip_ratio);
+        if cf < best.0 {
+            best = (cf, before);
+        }
+    }
+    let mut p = 4u32;
+    while p <= options.max_p {
+        descend(synth, &mut phases, p as i32, options.steps_per_p, &mut best);
+        p *= 2;
+    }
+    best
 }
 
 /// Barzilai-Borwein gradient descent on `F_p`, with a backtracking safeguard; updates

@@ -231,14 +231,21 @@ impl JointExperiment {
         let preroll = self.preroll_s.unwrap_or(multisine.period_s());
         let pre = (preroll / ts).round() as usize;
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-        let full = self.run(
-            Some(&multisine),
-            n,
-            pre,
-            self.plant.encoder_counts_per_rev,
-            Some(&mut rng),
-        )?;
-        let slow = self.run(None, n, pre, 0, None)?;
+        // The measured loop and the slow one (the truth's trajectory) are independent: one
+        // on each core, the same numbers as one after the other.
+        let (full, slow) = rayon::join(
+            || {
+                self.run(
+                    Some(&multisine),
+                    n,
+                    pre,
+                    self.plant.encoder_counts_per_rev,
+                    Some(&mut rng),
+                )
+            },
+            || self.run(None, n, pre, 0, None),
+        );
+        let (full, slow) = (full?, slow?);
         let km = self.plant.torque_constant_nm_per_v;
         let coefficients = |theta: &[f64], omega: &[f64]| {
             let (damping, stiffness): (Vec<f64>, Vec<f64>) = theta

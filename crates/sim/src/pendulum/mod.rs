@@ -319,15 +319,18 @@ impl PendulumExperiment {
         let (full, slow) = if digital {
             let table = ReferenceTable::new(&multisine, ts)?;
             let pre = (preroll / ts).round() as usize;
-            (
-                self.run_digital(Some(&table), n, pre, Some(&mut rng))?,
-                self.run_digital(None, n, pre, None)?,
-            )
+            // The measured loop and the slow one are independent: one on each core.
+            let (full, slow) = rayon::join(
+                || self.run_digital(Some(&table), n, pre, Some(&mut rng)),
+                || self.run_digital(None, n, pre, None),
+            );
+            (full?, slow?)
         } else {
-            (
-                self.run(Some(&table), n, h, preroll)?,
-                self.run(None, n, h, preroll)?,
-            )
+            let (full, slow) = rayon::join(
+                || self.run(Some(&table), n, h, preroll),
+                || self.run(None, n, h, preroll),
+            );
+            (full?, slow?)
         };
 
         let PendulumPlant {
