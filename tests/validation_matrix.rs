@@ -153,6 +153,10 @@ fn run_case(
     common::write_rows(&csv, &rows);
     let mut measured = common::measured(config, &csv, controller, dir);
     measured.analysis.scheduling_kind = Some(SchedulingKind::Angle);
+    // The baselines (frozen LTI windows) raise no warning and leave the estimate alone:
+    // off, they would be a third of each run.
+    measured.baseline.windows = false;
+    measured.baseline.nonparametric = false;
     let run = run_experiment(&measured, &mut |_| {}).map_err(|e| e.to_string())?;
     let z = truths
         .iter()

@@ -263,6 +263,7 @@ pub(crate) fn run_loaded(
     };
     let ts = loaded.ts;
     let (noise_path, excitation_period, warnings) = record_checks(config, &loaded)?;
+    lap("checks");
 
     stage("detrend");
     let (u_used, y_used, trends, detrend_terms) = detrend_pair(config, &loaded.u, &loaded.y, ts)?;

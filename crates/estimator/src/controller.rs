@@ -11,12 +11,13 @@
 use std::f64::consts::PI;
 
 use faer::Mat;
-use faer::linalg::solvers::Solve;
 use num_complex::Complex64;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use ltvid_signals::RealDft;
 
+use crate::dense::column_scaled_least_squares;
 use crate::error::{EstimatorError, Result, check_finite, check_sample_time};
 
 /// A controller's frequency response `C(j w)`.
@@ -259,14 +260,21 @@ impl LoopSpectra {
             .map(|i| 0.1 * 10f64.powf(i as f64 / CORNERS_PER_DECADE))
             .filter(|f| *f < nyquist)
             .collect();
+        // The grid's fits are independent: in parallel, then compared in order (the same
+        // choice as one after the other, to the bit).
+        let grid: Vec<(usize, f64)> = (0..=2usize)
+            .flat_map(|delay| corners.iter().map(move |c| (delay, *c)))
+            .collect();
+        let residuals: Vec<Option<f64>> = grid
+            .par_iter()
+            .map(|(delay, corner)| self.fit(*corner, *delay).map(|f| f.1))
+            .collect();
         let mut best: Option<(f64, f64, usize)> = None;
-        for delay in 0..=2usize {
-            for &corner in &corners {
-                if let Some((_, residual)) = self.fit(corner, delay)
-                    && best.as_ref().is_none_or(|b| residual < b.0)
-                {
-                    best = Some((residual, corner, delay));
-                }
+        for ((delay, corner), residual) in grid.iter().zip(residuals) {
+            if let Some(residual) = residual
+                && best.as_ref().is_none_or(|b| residual < b.0)
+            {
+                best = Some((residual, *corner, *delay));
             }
         }
         let (_, grid_corner, delay) = best.ok_or(EstimatorError::Singular {
@@ -293,54 +301,37 @@ impl LoopSpectra {
         let (ts, one) = (self.ts, Complex64::new(1.0, 0.0));
         let alpha = (-2.0 * PI * corner_hz * ts).exp();
         let unknowns = 6 + delay;
-        // Per bin: D (the divisor of the residual), D U (left-hand side), the columns.
-        let rows: Vec<(Complex64, Complex64, Vec<Complex64>)> = self
-            .bins
-            .iter()
-            .map(|k| {
-                let z_inv = Complex64::from_polar(1.0, -2.0 * PI * *k as f64 / self.n as f64);
-                let den = (one - z_inv) * (one - alpha * z_inv);
-                let ek = self.error[*k] * z_inv.powu(delay as u32);
-                let mut cols = vec![
-                    den * ek,
-                    ts * (one - alpha * z_inv) * ek,
-                    (1.0 - alpha) / ts * (one - z_inv) * (one - z_inv) * ek,
-                ];
-                cols.extend((0..3 + delay).map(|r| z_inv.powu(r as u32)));
-                (den, self.input[*k] * den, cols)
-            })
-            .collect();
+        // Per bin: D (the divisor of the residual), D U (left-hand side), the columns (one
+        // flat buffer, `unknowns` per bin).
+        let bins = self.bins.len();
+        let (mut dens, mut lhs) = (Vec::with_capacity(bins), Vec::with_capacity(bins));
+        let mut cols = Vec::with_capacity(bins * unknowns);
+        for k in &self.bins {
+            let z_inv = Complex64::from_polar(1.0, -2.0 * PI * *k as f64 / self.n as f64);
+            let den = (one - z_inv) * (one - alpha * z_inv);
+            let ek = self.error[*k] * z_inv.powu(delay as u32);
+            cols.push(den * ek);
+            cols.push(ts * (one - alpha * z_inv) * ek);
+            cols.push((1.0 - alpha) / ts * (one - z_inv) * (one - z_inv) * ek);
+            cols.extend((0..3 + delay).map(|r| z_inv.powu(r as u32)));
+            dens.push(den);
+            lhs.push(self.input[*k] * den);
+        }
         let real = |v: Complex64, r: usize| if r.is_multiple_of(2) { v.re } else { v.im };
-        let a = Mat::from_fn(2 * rows.len(), unknowns, |r, c| real(rows[r / 2].2[c], r));
-        let b = Mat::from_fn(2 * rows.len(), 1, |r, _| real(rows[r / 2].1, r));
+        let a = Mat::from_fn(2 * bins, unknowns, |r, c| {
+            real(cols[(r / 2) * unknowns + c], r)
+        });
+        let b = Mat::from_fn(2 * bins, 1, |r, _| real(lhs[r / 2], r));
         let x = column_scaled_least_squares(&a, &b)?;
-        let squared: f64 = rows
-            .iter()
-            .map(|(den, lhs, cols)| {
-                let model: Complex64 = cols.iter().zip(&x).map(|(c, v)| c * v).sum();
-                ((lhs - model) / den).norm_sqr()
+        let squared: f64 = (0..bins)
+            .map(|i| {
+                let row = &cols[i * unknowns..(i + 1) * unknowns];
+                let model: Complex64 = row.iter().zip(&x).map(|(c, v)| c * v).sum();
+                ((lhs[i] - model) / dens[i]).norm_sqr()
             })
             .sum();
         Some(([x[0], x[1], x[2]], squared.sqrt() / self.input_norm))
     }
-}
-
-/// `argmin ||A x - b||` by the normal equations of the column-normalised `A` (a handful of
-/// unknowns); `None` when the solution is not finite.
-pub(crate) fn column_scaled_least_squares(a: &Mat<f64>, b: &Mat<f64>) -> Option<Vec<f64>> {
-    let (rows, unknowns) = (a.nrows(), a.ncols());
-    let scale: Vec<f64> = (0..unknowns)
-        .map(|c| {
-            let s = (0..rows).map(|r| a[(r, c)].powi(2)).sum::<f64>().sqrt();
-            if s > 0.0 { 1.0 / s } else { 1.0 }
-        })
-        .collect();
-    let a_scaled = Mat::from_fn(rows, unknowns, |r, c| a[(r, c)] * scale[c]);
-    let normal = a_scaled.transpose() * &a_scaled;
-    let rhs = a_scaled.transpose() * b;
-    let z = normal.partial_piv_lu().solve(&rhs);
-    let x: Vec<f64> = (0..unknowns).map(|c| z[(c, 0)] * scale[c]).collect();
-    x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
 #[cfg(test)]

@@ -6,7 +6,8 @@ use std::f64::consts::PI;
 use faer::Mat;
 use num_complex::Complex64;
 
-use crate::controller::{Controller, LoopSpectra, column_scaled_least_squares};
+use crate::controller::{Controller, LoopSpectra};
+use crate::dense::column_scaled_least_squares;
 use crate::error::{EstimatorError, Result};
 
 /// How well a given `controller` explains the record: `||U - C E - boundary|| / ||U||` over

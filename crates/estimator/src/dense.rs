@@ -11,6 +11,7 @@ use faer::diag::Diag;
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt;
 use faer::linalg::evd::{self, ComputeEigenvectors};
+use faer::linalg::solvers::Solve;
 use faer::{Accum, Mat, MatRef, Par};
 
 /// The parallelism of every call here.
@@ -115,6 +116,25 @@ pub(crate) fn symmetric_eigenvalues(m: MatRef<'_, f64>) -> Option<Vec<f64>> {
     )
     .ok()?;
     Some(values.column_vector().iter().copied().collect())
+}
+
+/// `argmin ||A x - b||` by the normal equations of the column-normalised `A` (a handful of
+/// unknowns: the controller's fits, tall and thin); `None` when the solution is not
+/// finite. Its products use faer's operators, so the application's parallelism setting.
+pub(crate) fn column_scaled_least_squares(a: &Mat<f64>, b: &Mat<f64>) -> Option<Vec<f64>> {
+    let (rows, unknowns) = (a.nrows(), a.ncols());
+    let scale: Vec<f64> = (0..unknowns)
+        .map(|c| {
+            let s = (0..rows).map(|r| a[(r, c)].powi(2)).sum::<f64>().sqrt();
+            if s > 0.0 { 1.0 / s } else { 1.0 }
+        })
+        .collect();
+    let a_scaled = Mat::from_fn(rows, unknowns, |r, c| a[(r, c)] * scale[c]);
+    let normal = a_scaled.transpose() * &a_scaled;
+    let rhs = a_scaled.transpose() * b;
+    let z = normal.partial_piv_lu().solve(&rhs);
+    let x: Vec<f64> = (0..unknowns).map(|c| z[(c, 0)] * scale[c]).collect();
+    x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
 #[cfg(test)]
