@@ -32,8 +32,7 @@ impl Structure {
     pub fn fixed_name(&self) -> String {
         match &self.fixed {
             Some(f) => f.clone(),
-            None if self.nb == 0 => Coefficient::b(0).to_string(),
-            None => Coefficient::a(self.na).to_string(),
+            None => Coefficient::default_fixed(self.na, self.nb).to_string(),
         }
     }
 

@@ -50,6 +50,15 @@ impl Coefficient {
         }
     }
 
+    /// The coefficient fixed to 1 when none is given: `b0` for `nb = 0` (the paper's
+    /// structures), the leading output coefficient `a<na>` for `nb >= 1` (a monic `A`).
+    pub fn default_fixed(na: usize, nb: usize) -> Self {
+        match nb {
+            0 => Self::b(0),
+            _ => Self::a(na),
+        }
+    }
+
     /// Every coefficient of orders `(na, nb)` in the order `a0..a_na, b0..b_nb`.
     pub fn all(na: usize, nb: usize) -> impl Iterator<Item = Self> {
         (0..=na).map(Self::a).chain((0..=nb).map(Self::b))

@@ -261,10 +261,9 @@ impl LtvEstimatorBuilder {
                 });
             }
         }
-        let fixed = self.fixed.unwrap_or(match self.nb {
-            0 => Coefficient::b(0),
-            _ => Coefficient::a(self.na),
-        });
+        let fixed = self
+            .fixed
+            .unwrap_or(Coefficient::default_fixed(self.na, self.nb));
         let structure = ModelStructure::new(self.na, self.nb, &self.varying, fixed)?;
         self.check_passes()?;
         let band_hz = self.band_hz.ok_or(EstimatorError::MissingBand)?;
