@@ -1,6 +1,7 @@
 //! The codebase's rules, checked (as rust-analyzer's tidy test): every path that
 //! `docs/ARCHITECTURE.md` names exists; no source file over 450 lines and no function over
-//! 80; no crate depends on a higher one; no two sibling source files import each other.
+//! 80; no crate depends on a higher one; no two sibling source files import each other;
+//! the applications' own builds resolve the test build's features (`crates/feature-pins`).
 //! Today's offenders are listed below with their current size: a new offender, or an
 //! offender that grows, fails the test, naming it (the lists may only shrink).
 
@@ -23,7 +24,8 @@ const LONG_FUNCTIONS: [(&str, &str, usize); 0] = [];
 const IMPORT_CYCLES: [(&str, &str); 0] = [];
 
 /// The workspace's crates from the bottom up: a crate may depend on lower levels only.
-const LEVELS: [(&str, usize); 8] = [
+const LEVELS: [(&str, usize); 9] = [
+    ("ltvid-feature-pins", 0),
     ("ltvid-signals", 0),
     ("ltvid-sim", 1),
     ("ltvid-estimator", 1),
@@ -233,6 +235,59 @@ fn no_crate_depends_on_a_higher_one() {
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The third-party crates of a `cargo tree` selection, each as `name version features`.
+fn resolved_features(selection: &[&str]) -> BTreeSet<String> {
+    let output = std::process::Command::new(env!("CARGO"))
+        .args(["tree", "--prefix", "none", "-f", "{p} {f}"])
+        .args(selection)
+        .current_dir(common::root())
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "cargo tree {selection:?}: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    String::from_utf8(output.stdout)
+        .unwrap()
+        .lines()
+        .filter(|line| !line.contains(" (/") && !line.trim().is_empty())
+        .map(|line| line.trim_end_matches(" (*)").to_string())
+        .collect()
+}
+
+/// `cargo xtask` (`-p xtask`), maturin (`-p ltvid-python`) and the figure-free check of
+/// `.ci/run` resolve every third-party crate with the features of the workspace's test
+/// build, so they reuse its artifacts (`crates/feature-pins/Cargo.toml` says why); a
+/// dependency that brings a new feature into one of them fails here, naming it.
+#[test]
+fn the_applications_builds_resolve_the_test_builds_features() {
+    let workspace = resolved_features(&["--workspace", "-e", "normal,build,dev"]);
+    let selections: [&[&str]; 3] = [
+        &["-p", "xtask", "-e", "normal,build"],
+        &["-p", "ltvid-python", "-e", "normal,build"],
+        &[
+            "-p",
+            "ltvid-analysis",
+            "-p",
+            "ltvid-feature-pins",
+            "--no-default-features",
+            "-e",
+            "normal,build",
+        ],
+    ];
+    for selection in selections {
+        let differing: Vec<String> = resolved_features(selection)
+            .difference(&workspace)
+            .cloned()
+            .collect();
+        assert!(
+            differing.is_empty(),
+            "cargo tree {selection:?} resolves features the test build does not (pin them in crates/feature-pins): {differing:?}"
+        );
+    }
 }
 
 /// The sibling modules `file` imports: `use super::x`, `super::x::`, and in a crate's

@@ -105,18 +105,18 @@ impl HilbertSe {
         let w = self.frequency(j);
         let amplitude = w.powi(derivative as i32) / self.half_width_s.sqrt();
         let offset = w * self.padding_s + derivative as f64 * PI / 2.0;
-        let step = Complex64::from_polar(1.0, w * ts);
-        let mut out = Vec::with_capacity(samples);
-        let mut z = Complex64::new(0.0, 0.0);
-        for n in 0..samples {
-            if n % 256 == 0 {
-                z = Complex64::from_polar(1.0, w * n as f64 * ts + offset);
-            } else {
-                z *= step;
-            }
-            out.push(amplitude * z.im);
-        }
-        out
+        rotating_phasor(w, ts, offset, samples)
+            .map(|z| amplitude * z.im)
+            .collect()
+    }
+
+    /// The phasor `exp(j theta_j(n ts))`, `theta_j(t) = w_j (t + L')`, at the sample times
+    /// `n ts`, `n = 0..samples`, by the rotation of [`Self::sample`]. Every derivative of
+    /// `phi_j` is one of its parts: `phi_j^(d) = w_j^d / sqrt(L) Im(j^d exp(j theta_j))`,
+    /// i.e. `w_j^d / sqrt(L)` times `sin, cos, -sin, -cos` of `theta_j` for `d mod 4 = 0..3`.
+    pub fn sample_phasor(&self, j: usize, samples: usize, ts: f64) -> Vec<Complex64> {
+        let w = self.frequency(j);
+        rotating_phasor(w, ts, w * self.padding_s, samples).collect()
     }
 
     /// The DFT `sum_n phi_j(n ts) exp(-j 2 pi k n / N)` at the given bins, in closed form
@@ -174,6 +174,26 @@ impl HilbertSe {
         }
         out
     }
+}
+
+/// `exp(j (w n ts + offset))` for `n = 0..samples`: a rotation by `exp(j w ts)` per sample,
+/// re-anchored on the exact phase every 256 samples (error ~1e-14).
+fn rotating_phasor(
+    w: f64,
+    ts: f64,
+    offset: f64,
+    samples: usize,
+) -> impl Iterator<Item = Complex64> {
+    let step = Complex64::from_polar(1.0, w * ts);
+    let mut z = Complex64::new(0.0, 0.0);
+    (0..samples).map(move |n| {
+        if n % 256 == 0 {
+            z = Complex64::from_polar(1.0, w * n as f64 * ts + offset);
+        } else {
+            z *= step;
+        }
+        z
+    })
 }
 
 #[cfg(test)]

@@ -9,7 +9,9 @@ use rayon::prelude::*;
 use crate::basis::HilbertSe;
 use crate::model::{Coefficient, Side};
 use crate::settings::Settings;
-use crate::spectra::{Spectra, smooth_column, transient_column};
+use crate::spectra::{
+    ModulatedSpectra, Spectra, adjoint_leibniz_weights, smooth_column, transient_column,
+};
 
 /// What one unknown of the linear problem is.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -51,6 +53,29 @@ impl Settings {
         free + varying * basis.len() + self.transient_terms + smooth
     }
 
+    /// Each side's signal modulated by every basis function, once for all its varying
+    /// coefficients and orders (`spectra.rs`, `ModulatedSpectra`): `(output, input)`,
+    /// `None` for a side with no varying coefficient.
+    fn modulated_sides(
+        &self,
+        spectra: &Spectra,
+        u: &[f64],
+        y: &[f64],
+        basis: &HilbertSe,
+    ) -> (Option<ModulatedSpectra>, Option<ModulatedSpectra>) {
+        let modulated = |side: Side, x: &[f64]| {
+            let highest = self
+                .structure
+                .free
+                .iter()
+                .filter(|(c, varying)| *varying && c.side == side)
+                .map(|(c, _)| c.order)
+                .max()?;
+            Some(spectra.modulated(basis, x, highest, side))
+        };
+        rayon::join(|| modulated(Side::Output, y), || modulated(Side::Input, u))
+    }
+
     /// Build the columns for `basis`.
     pub(crate) fn problem(
         &self,
@@ -59,7 +84,6 @@ impl Settings {
         y: &[f64],
         basis: &HilbertSe,
     ) -> Problem {
-        let signal = |side: Side| if side == Side::Output { y } else { u };
         let mut unknowns = Vec::new();
         let mut columns = Vec::new();
         let mut unit_variance = Vec::new();
@@ -78,17 +102,22 @@ impl Settings {
                 .map(|(v, s)| v * s.powu(c.order as u32) * c.sign())
                 .collect()
         };
+        let (output_modulated, input_modulated) = self.modulated_sides(spectra, u, y, basis);
         for (index, (c, varying)) in self.structure.free.iter().enumerate() {
             unknowns.push(Unknown::Constant(index));
             columns.push(plain(*c));
             unit_variance.push(0.0);
             if *varying {
+                let side = match c.side {
+                    Side::Output => &output_modulated,
+                    Side::Input => &input_modulated,
+                };
+                let side = side.as_ref().expect("a side with a varying coefficient");
+                let weights = adjoint_leibniz_weights(c.order, &spectra.jw);
                 let deviation: Vec<Vec<Complex64>> = (0..basis.len())
                     .into_par_iter()
                     .map(|j| {
-                        let g = |i: usize| basis.sample(j, i, spectra.n, spectra.ts);
-                        spectra
-                            .product_dft(&g, signal(c.side), c.order, c.side)
+                        side.deviation_column(basis, j, &weights)
                             .into_iter()
                             .map(|v| v * c.sign())
                             .collect()

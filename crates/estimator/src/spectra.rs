@@ -99,6 +99,88 @@ impl Spectra {
     }
 }
 
+/// The band DFTs of one signal `x` modulated by every basis function's phase
+/// `theta_j(t) = w_j (t + L')`: `S_j = DFT{x sin theta_j}` and, when a derivative order of 1
+/// or more needs it, `C_j = DFT{x cos theta_j}` (times the input factor on the input side).
+/// Since `phi_j^(i) = w_j^i / sqrt(L) sin(theta_j + i pi / 2)`,
+/// `DFT{phi_j^(i) x} = w_j^i / sqrt(L) [S_j, C_j, -S_j, -C_j][i mod 4]`: one or two FFTs per
+/// basis function serve every derivative order and every varying coefficient of one side,
+/// where [`Spectra::product_dft`] costs one FFT per order and coefficient (it stays the
+/// oracle of the columns, and the operator of a sampled `g`).
+pub(crate) struct ModulatedSpectra {
+    sine: Vec<Vec<Complex64>>,
+    /// Empty when the highest order is 0.
+    cosine: Vec<Vec<Complex64>>,
+}
+
+impl Spectra {
+    /// [`ModulatedSpectra`] of `x` for every function of `basis`, up to derivative order
+    /// `highest_order`.
+    pub(crate) fn modulated(
+        &self,
+        basis: &HilbertSe,
+        x: &[f64],
+        highest_order: usize,
+        side: Side,
+    ) -> ModulatedSpectra {
+        let pairs: Vec<(Vec<Complex64>, Option<Vec<Complex64>>)> = (0..basis.len())
+            .into_par_iter()
+            .map(|j| {
+                let phasor = basis.sample_phasor(j, self.n, self.ts);
+                let part = |pick: fn(&Complex64) -> f64| -> Vec<Complex64> {
+                    let product: Vec<f64> =
+                        phasor.iter().zip(x).map(|(z, v)| pick(z) * v).collect();
+                    self.band_dft(&product, side)
+                };
+                (part(|z| z.im), (highest_order >= 1).then(|| part(|z| z.re)))
+            })
+            .collect();
+        let (sine, cosine): (Vec<_>, Vec<_>) = pairs.into_iter().unzip();
+        ModulatedSpectra {
+            sine,
+            cosine: cosine.into_iter().flatten().collect(),
+        }
+    }
+}
+
+impl ModulatedSpectra {
+    /// `DFT{phi_j x^(n)}` on the band (transients aside) by the adjoint Leibniz identity,
+    /// `sum_i weights[i] DFT{phi_j^(i) x}`, with `weights` the
+    /// [`adjoint_leibniz_weights`] of order `n = weights.len() - 1`.
+    ///
+    /// # Panics
+    /// If `n >= 1` and the cosine parts were not computed (a programmer error).
+    pub(crate) fn deviation_column(
+        &self,
+        basis: &HilbertSe,
+        j: usize,
+        weights: &[Vec<Complex64>],
+    ) -> Vec<Complex64> {
+        let w = basis.frequency(j);
+        let scale = 1.0 / basis.half_width_s.sqrt();
+        let terms: Vec<(&[Complex64], f64)> = (0..weights.len())
+            .map(|i| {
+                let part: &[Complex64] = if i % 2 == 0 {
+                    &self.sine[j]
+                } else {
+                    &self.cosine[j]
+                };
+                let sign = if i % 4 < 2 { 1.0 } else { -1.0 };
+                (part, sign * w.powi(i as i32) * scale)
+            })
+            .collect();
+        (0..self.sine[j].len())
+            .map(|k| {
+                terms
+                    .iter()
+                    .zip(weights)
+                    .map(|((part, factor), weight)| part[k] * (weight[k] * *factor))
+                    .sum()
+            })
+            .collect()
+    }
+}
+
 /// The binomial coefficient `C(n, k)` as a float (the adjoint Leibniz weights).
 pub(crate) fn binomial(n: usize, k: usize) -> f64 {
     (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
@@ -201,6 +283,43 @@ mod tests {
                     "order {order}, bin {}: {a} vs naive {b}",
                     spectra.bins[k]
                 );
+            }
+        }
+    }
+
+    /// The modulated columns (two FFTs per function and side) against the direct ones
+    /// (one FFT of `phi_j^(i) x` per order, [`Spectra::product_dft`]): the same to 1e-12
+    /// of each column's size, orders 0-3, both sides, the held input's factor included.
+    #[test]
+    fn modulated_columns_equal_the_direct_product_dfts() {
+        let (n, ts) = (4000usize, 0.01);
+        let basis = HilbertSe::new(n as f64 * ts, 8.0, 2.0, 4.0);
+        // A broadband signal that is not periodic in the record (a transient-like end).
+        let x: Vec<f64> = (0..n)
+            .map(|i| {
+                let t = i as f64 * ts;
+                (1.3 * t).sin() + 0.4 * (7.1 * t + 0.2).cos() + 0.05 * t
+            })
+            .collect();
+        let spectra = Spectra::new(n, ts, [0.05, 10.0], Intersample::Zoh).unwrap();
+        for side in [Side::Output, Side::Input] {
+            let modulated = spectra.modulated(&basis, &x, 3, side);
+            for order in 0..=3usize {
+                let weights = adjoint_leibniz_weights(order, &spectra.jw);
+                for j in 0..basis.len() {
+                    let g = |i: usize| basis.sample(j, i, n, ts);
+                    let direct = spectra.product_dft(&g, &x, order, side);
+                    let ours = modulated.deviation_column(&basis, j, &weights);
+                    let size = direct.iter().fold(0.0f64, |m, v| m.max(v.norm()));
+                    let gap = direct
+                        .iter()
+                        .zip(&ours)
+                        .fold(0.0f64, |m, (a, b)| m.max((a - b).norm()));
+                    assert!(
+                        gap <= 1e-12 * size,
+                        "{side:?} order {order} function {j}: gap {gap:e} of {size:e}"
+                    );
+                }
             }
         }
     }
