@@ -64,14 +64,16 @@ fn an_input_without_power_in_the_band_is_named() {
 }
 
 #[test]
-fn an_output_equal_to_the_input_and_non_finite_results_are_named() {
+fn an_output_equal_to_the_input_is_named() {
+    // What else such a degenerate record gives (NaN, or finite nonsense that does not
+    // converge) is rounding's accident; the non-finite rule is tested on its conditions in
+    // `the_result_rules_fire_on_their_conditions`.
     let dir = temp_dir("equal");
     let run = run_on(
         &variant(&dir, "equal.csv", |_, [t, _, y, r]| [t, y, y, r]),
         |t| t,
     );
     assert!(has(&run, "input_equals_output"), "{:?}", run.warnings);
-    assert!(has(&run, "non_finite_result"), "{:?}", run.warnings);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -226,6 +228,28 @@ fn the_result_rules_fire_on_their_conditions() {
     }
     let codes: Vec<_> = view(&run, &undamped).iter().map(|w| w.code).collect();
     assert_eq!(codes, ["imaginary_axis"]);
+    // Non-finite results: a pole, the fit, the evidence, each named.
+    let mut nan_pole = run.poles.clone();
+    nan_pole.branches[0][3] = Complex64::new(f64::NAN, 0.0);
+    let found = view(&run, &nan_pole);
+    assert_eq!(found.len(), 1, "{found:?}");
+    assert_eq!(found[0].code, "non_finite_result");
+    assert!(found[0].message.contains("frozen poles"), "{found:?}");
+    let mut nan_fit = run_experiment(&config, &mut |_| {}).unwrap();
+    nan_fit.fit_estimation = Some(f64::NAN);
+    nan_fit.estimate.diagnostics.log_evidence = f64::INFINITY;
+    let found = view(&nan_fit, &nan_fit.poles);
+    let codes: Vec<_> = found.iter().map(|w| w.code).collect();
+    assert_eq!(
+        codes,
+        ["non_finite_result", "non_finite_result"],
+        "{found:?}"
+    );
+    assert!(
+        found[0].message.contains("estimation record is NaN"),
+        "{found:?}"
+    );
+    assert!(found[1].message.contains("log evidence = inf"), "{found:?}");
     // IWLS stopped: the advice follows the residual tests.
     let mut unconverged = run_experiment(&config, &mut |_| {}).unwrap();
     unconverged.estimate.diagnostics.converged = false;
