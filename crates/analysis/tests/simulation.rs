@@ -486,3 +486,42 @@ fn the_residual_tests_on_a_validation_record_pass_the_same_system_and_fail_anoth
     );
     assert!((own.input_correlation - reference.input_correlation).abs() < 0.5);
 }
+
+#[test]
+fn simulating_a_model_with_varying_derivative_coefficients_fits_its_exact_data() {
+    // a2(t) y'' + a1(t) y' + a0(t) y = u with every coefficient varying fast enough that
+    // the adjoint-Leibniz terms of a1' and of a2', a2'' matter: the operator's terms of one
+    // power of j w carry them with their signs (measured: 0.997; with the odd derivatives'
+    // sign dropped, 0.824).
+    let a2 = |t: f64| 1.0 + 0.5 * (2.0 * PI * t / 40.0).sin();
+    let a1 = |t: f64| 2.0 + 1.5 * (2.0 * PI * t / 30.0).cos();
+    let a0 = |t: f64| 40.0 + 15.0 * (2.0 * PI * t / 50.0).sin();
+    let ode = ltvid_sim::GeneralLtv {
+        a: vec![Box::new(a0), Box::new(a1), Box::new(a2)],
+        b: vec![Box::new(|_| 1.0)],
+    };
+    let (n, ts) = (4000, 0.05);
+    let mut spec = MultisineSpec::new(50.0, [0.02, 4.0], 1.0);
+    spec.sample_rate_hz = 20.0;
+    let (u, y) = ltvid_sim::simulate_general_ltv(&ode, &spec.design().unwrap(), n, ts, 4).unwrap();
+    let estimate = LtvEstimator::builder()
+        .orders(2, 0)
+        .fixed(Coefficient::b(0))
+        .varying([Coefficient::a(0), Coefficient::a(1), Coefficient::a(2)])
+        .band_hz(0.02, 4.0)
+        .length_scale_s(10.0)
+        .method(ltvid_estimator::Method::Ls)
+        .build()
+        .unwrap()
+        .fit(&u, &y, ts)
+        .unwrap();
+    let sim = simulate_output(&estimate, &u, Boundary::FromEstimate).unwrap();
+    let dense = Simulator::with_method(&estimate, Method::Dense)
+        .unwrap()
+        .simulate(&u, Boundary::FromEstimate)
+        .unwrap();
+    assert_same_spectrum(&sim, &dense);
+    let fit = fit_on_band(&estimate, &y, &sim).unwrap();
+    println!("varying a2, a1, a0: fit {fit:.5}");
+    assert!(fit > 0.99, "fit {fit}");
+}

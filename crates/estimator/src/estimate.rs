@@ -5,12 +5,13 @@ use faer::Mat;
 use num_complex::Complex64;
 
 use crate::basis::HilbertSe;
-use crate::error::{EstimatorError, Result, check_finite};
-use crate::model::{Coefficient, Side};
+use crate::error::Result;
+use crate::model::Coefficient;
 use crate::problem::Unknown;
 use crate::settings::{Method, Settings};
 use crate::spectra::{Spectra, smooth_column, transient_column};
 
+mod operator;
 mod posterior;
 
 /// What the fit reports besides the coefficients.
@@ -276,58 +277,6 @@ impl LtvEstimate {
     /// multiplied.
     pub fn input_factor(&self) -> &[Complex64] {
         &self.spectra.input_factor
-    }
-
-    /// The estimated operator of one side applied to a signal `x` of the record's length:
-    /// on the band bins, `DFT{ sum_n a_n(t) x^(n) }` (side `Output`) or
-    /// `DFT{ sum_m b_m(t) x^(m) }` (side `Input`, with the input's intersample factor), the
-    /// fixed coefficient included, boundary (transient) terms excluded.
-    pub fn apply_operator(&self, side: Side, x: &[f64]) -> Result<Vec<Complex64>> {
-        if x.len() != self.spectra.n {
-            return Err(EstimatorError::LengthMismatch {
-                u: x.len(),
-                y: self.spectra.n,
-            });
-        }
-        check_finite(if side == Side::Output { "y" } else { "u" }, x)?;
-        let (na, nb) = self.orders();
-        let max = if side == Side::Output { na } else { nb };
-        let dft = self.spectra.band_dft(x, side);
-        let mut out = vec![Complex64::new(0.0, 0.0); dft.len()];
-        for order in 0..=max {
-            let c = Coefficient { side, order };
-            let index = self.free_index(c);
-            let constant = match index {
-                None => 1.0,
-                Some(i) => self.x[self.position(Unknown::Constant(i))],
-            };
-            for k in 0..out.len() {
-                out[k] += dft[k] * self.spectra.jw[k].powu(order as u32) * constant;
-            }
-            if let Some(i) = index
-                && self.estimator.structure.free[i].1
-            {
-                let weights: Vec<f64> = (0..self.basis.len())
-                    .map(|j| self.x[self.position(Unknown::Deviation(i, j))])
-                    .collect();
-                let basis = &self.basis;
-                let (n, ts) = (self.spectra.n, self.spectra.ts);
-                let g = move |d: usize| -> Vec<f64> {
-                    let mut acc = vec![0.0; n];
-                    for (j, w) in weights.iter().enumerate() {
-                        for (a, v) in acc.iter_mut().zip(basis.sample(j, d, n, ts)) {
-                            *a += w * v;
-                        }
-                    }
-                    acc
-                };
-                let part = self.spectra.product_dft(&g, x, order, side);
-                for k in 0..out.len() {
-                    out[k] += part[k];
-                }
-            }
-        }
-        Ok(out)
     }
 
     /// The estimated transient polynomial plus smooth term on the band bins, as they

@@ -269,20 +269,11 @@ pub(crate) fn output_error_weights(
             if fixed.side == Side::Output {
                 a[fixed.order] = vec![1.0; times.len()];
             }
-            // A(t_q, s) of each time, ascending in s.
-            let frozen: Vec<Vec<f64>> = (0..times.len())
-                .map(|q| (0..=na).map(|n| a[n][q]).collect())
-                .collect();
+            let gram = FrozenGram::new(&a);
             spectra
                 .jw
                 .par_iter()
-                .map(|s| {
-                    frozen
-                        .iter()
-                        .map(|a_q| crate::model::polynomial_at(a_q, *s).norm_sqr())
-                        .sum::<f64>()
-                        / times.len() as f64
-                })
+                .map(|s| gram.mean_norm_sqr(s.im))
                 .collect()
         }
     };
@@ -293,4 +284,102 @@ pub(crate) fn output_error_weights(
         .collect();
     let mean = raw.iter().sum::<f64>() / raw.len() as f64;
     raw.iter().map(|w| w / mean).collect()
+}
+
+/// `mean_q |A(t_q, j w)|^2` of a frozen polynomial `A(t, s) = sum_n a_n(t) s^n` over the
+/// times `t_q`, in `O(na^2)` per frequency: on `s = j w`,
+/// `A = sum_{n even} (-1)^(n/2) a_n w^n + j sum_{n odd} (-1)^((n-1)/2) a_n w^n`, so
+/// `mean_q |A|^2 = e^T G_even e + o^T G_odd o` with `e`, `o` the signed powers of `w` and
+/// `G = mean_q a(t_q) a(t_q)^T` over the even (odd) orders: exact algebra, where evaluating
+/// every time at every bin costs `O(times na)` per frequency.
+pub(crate) struct FrozenGram {
+    /// `[parity]`: the orders of that parity and the mean of their products over the times.
+    parts: [(Vec<usize>, Vec<Vec<f64>>); 2],
+}
+
+impl FrozenGram {
+    /// From the coefficients `a[n][q]`, `n = 0..=na`, at the times `q`.
+    pub(crate) fn new(a: &[Vec<f64>]) -> Self {
+        let part = |parity: usize| {
+            let orders: Vec<usize> = (0..a.len()).filter(|n| n % 2 == parity).collect();
+            let gram = orders
+                .iter()
+                .map(|&i| {
+                    orders
+                        .iter()
+                        .map(|&j| {
+                            let sum: f64 = a[i].iter().zip(&a[j]).map(|(x, y)| x * y).sum();
+                            sum / a[i].len().max(1) as f64
+                        })
+                        .collect()
+                })
+                .collect();
+            (orders, gram)
+        };
+        Self {
+            parts: [part(0), part(1)],
+        }
+    }
+
+    /// `mean_q |A(t_q, j w)|^2`.
+    pub(crate) fn mean_norm_sqr(&self, w: f64) -> f64 {
+        self.parts
+            .iter()
+            .map(|(orders, gram)| {
+                let powers: Vec<f64> = orders
+                    .iter()
+                    .map(|&n| {
+                        let sign = if (n / 2) % 2 == 0 { 1.0 } else { -1.0 };
+                        sign * w.powi(n as i32)
+                    })
+                    .collect();
+                gram.iter()
+                    .zip(&powers)
+                    .map(|(row, p)| p * row.iter().zip(&powers).map(|(g, q)| g * q).sum::<f64>())
+                    .sum::<f64>()
+            })
+            .sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use num_complex::Complex64;
+
+    /// The Gram form against Horner's rule at every time (`polynomial_at`), orders 1-4,
+    /// near a lightly damped resonance too: the same to 1e-12 relative.
+    #[test]
+    fn the_frozen_gram_equals_the_mean_over_times_of_the_polynomial() {
+        for na in 1..=4usize {
+            let times = 57;
+            let a: Vec<Vec<f64>> = (0..=na)
+                .map(|n| {
+                    (0..times)
+                        .map(|q| {
+                            let t = q as f64 / times as f64;
+                            (1.0 + n as f64)
+                                * (1.0 + 0.5 * (7.0 * t + n as f64).sin())
+                                * if n == 1 { 0.01 } else { 1.0 }
+                        })
+                        .collect()
+                })
+                .collect();
+            let gram = FrozenGram::new(&a);
+            for w in [0.01, 0.3, 1.0, 1.2, 3.7, 40.0] {
+                let horner: f64 = (0..times)
+                    .map(|q| {
+                        let a_q: Vec<f64> = (0..=na).map(|n| a[n][q]).collect();
+                        crate::model::polynomial_at(&a_q, Complex64::new(0.0, w)).norm_sqr()
+                    })
+                    .sum::<f64>()
+                    / times as f64;
+                let ours = gram.mean_norm_sqr(w);
+                assert!(
+                    (ours - horner).abs() <= 1e-12 * horner,
+                    "na {na}, w {w}: {ours} vs {horner}"
+                );
+            }
+        }
+    }
 }

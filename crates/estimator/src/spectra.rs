@@ -71,7 +71,9 @@ impl Spectra {
 
     /// `DFT{ g(t) x^(n)(t) }` on the band, without its transient, for a smooth `g` given by
     /// its sampled derivatives `g(i)`: the adjoint Leibniz identity
-    /// `g x^(n) = sum_i (-1)^i C(n,i) d^{n-i}/dt^{n-i} [g^(i) x]`.
+    /// `g x^(n) = sum_i (-1)^i C(n,i) d^{n-i}/dt^{n-i} [g^(i) x]`, one FFT per order: the
+    /// direct form, the oracle of the modulated columns and of the grouped operator.
+    #[cfg(test)]
     pub(crate) fn product_dft(
         &self,
         g: &(dyn Fn(usize) -> Vec<f64> + Sync),
@@ -188,8 +190,9 @@ pub(crate) fn binomial(n: usize, k: usize) -> f64 {
 
 /// The adjoint-Leibniz weight `(-1)^i C(n, i)` of `g^(i) x` in `g x^(n) = sum_i (-1)^i
 /// C(n, i) (g^(i) x)^(n - i)` (Leibniz's rule turned inside out); the one home of the sign,
-/// used by the columns ([`adjoint_leibniz_weights`]) and by GTLS's frozen symbols.
-pub(crate) fn adjoint_leibniz_weight(order: usize, i: usize) -> f64 {
+/// used by the columns ([`adjoint_leibniz_weights`]), by GTLS's frozen symbols and by the
+/// frequency-domain simulation of `ltvid-analysis`.
+pub fn adjoint_leibniz_weight(order: usize, i: usize) -> f64 {
     let sign = if i.is_multiple_of(2) { 1.0 } else { -1.0 };
     sign * binomial(order, i)
 }

@@ -5,7 +5,7 @@
 use faer::Mat;
 use num_complex::Complex64;
 
-use ltvid_estimator::{Coefficient, LtvEstimate, Side, adjoint_leibniz_weights};
+use ltvid_estimator::{LtvEstimate, Side};
 use ltvid_signals::RealDft;
 
 use crate::error::{AnalysisError, Result};
@@ -26,10 +26,13 @@ pub(super) enum Solver {
     },
 }
 
-/// One side of the estimator's own operator as terms, `g x^(n) = sum_i w_i(j w)
-/// DFT{g^(i) x}`: each sampled `g^(i)` of a coefficient (`a_n` for the output side, `b_m`
-/// for the input side), its full-length DFT and its bin weights (times the input's
-/// intersample factor on the input side).
+/// One side of the estimator's own operator as terms: by the adjoint Leibniz form grouped
+/// by power of `j w` ([`LtvEstimate::leibniz_groups`]), `sum_n a_n x^(n) = sum_m (j w)^m
+/// DFT{g_m x}` on the band, so each power `m` is one term (`a_n` for the output side, `b_m`
+/// for the input side, times the input's intersample factor there): one FFT per power in
+/// each operator product instead of one per coefficient and derivative (order 3: 4
+/// instead of 10). Each term holds the sampled `g_m`, its full-length DFT and its bin
+/// factor `(j w)^m`.
 pub(super) fn operator_terms(
     estimate: &LtvEstimate,
     plan: &RealDft,
@@ -37,37 +40,34 @@ pub(super) fn operator_terms(
 ) -> Result<Vec<Term>> {
     let n = estimate.samples();
     let jw = estimate.band_jw();
-    let (na, nb) = estimate.orders();
-    let top = match side {
-        Side::Output => na,
-        Side::Input => nb,
-    };
     let mut terms = Vec::new();
-    for order in 0..=top {
-        let coefficient = Coefficient { side, order };
-        let weights = adjoint_leibniz_weights(order, jw);
-        for (i, mut factor) in weights.into_iter().enumerate() {
-            let g = estimate.sampled_coefficient(coefficient, i)?;
-            if g.iter().all(|v| *v == 0.0) {
-                continue;
-            }
-            if side == Side::Input {
-                for (w, f) in factor.iter_mut().zip(estimate.input_factor()) {
-                    *w *= f;
-                }
-            }
-            let half = plan.forward(&g);
-            let full: Vec<Complex64> = (0..n)
-                .map(|m| {
-                    if m <= n / 2 {
-                        half[m]
-                    } else {
-                        half[n - m].conj()
-                    }
-                })
-                .collect();
-            terms.push(Term { g, full, factor });
+    for (power, g) in estimate.leibniz_groups(side).into_iter().enumerate() {
+        if g.iter().all(|v| *v == 0.0) {
+            continue;
         }
+        let factor: Vec<Complex64> = jw
+            .iter()
+            .zip(estimate.input_factor())
+            .map(|(s, f)| {
+                let power = s.powu(power as u32);
+                if side == Side::Input {
+                    power * f
+                } else {
+                    power
+                }
+            })
+            .collect();
+        let half = plan.forward(&g);
+        let full: Vec<Complex64> = (0..n)
+            .map(|m| {
+                if m <= n / 2 {
+                    half[m]
+                } else {
+                    half[n - m].conj()
+                }
+            })
+            .collect();
+        terms.push(Term { g, full, factor });
     }
     Ok(terms)
 }
