@@ -82,7 +82,7 @@ pub(crate) fn coefficients_at(
 pub(crate) fn analyse(
     config: &ExperimentConfig,
     estimate: &LtvEstimate,
-    (u_used, y_used): (&[f64], &[f64]),
+    (u_used, y_used, validation): (&[f64], &[f64], Option<&Record>),
     grid: Vec<usize>,
     ts: f64,
     loop_controller: Option<&Controller>,
@@ -96,8 +96,12 @@ pub(crate) fn analyse(
         Vec::new()
     };
     let measured_band = band_pass(estimate, y_used).map_err(analysis_err)?;
-    let (fits, warning) = match simulation_fits(config, estimate, (u_used, y_used), loop_controller)
-    {
+    let (fits, warning) = match simulation_fits(
+        config,
+        estimate,
+        (u_used, y_used, validation),
+        loop_controller,
+    ) {
         Ok(fits) => (fits, None),
         Err(PipelineError::Analysis {
             source: source @ AnalysisError::SimulationTooLarge { .. },
@@ -186,7 +190,7 @@ impl<'a> LoopSimulator<'a> {
 fn simulation_fits(
     config: &ExperimentConfig,
     estimate: &LtvEstimate,
-    (u_used, y_used): (&[f64], &[f64]),
+    (u_used, y_used, validation): (&[f64], &[f64], Option<&Record>),
     loop_controller: Option<&Controller>,
 ) -> Result<SimulationFits, PipelineError> {
     let simulator = LoopSimulator::new(estimate, loop_controller).map_err(analysis_err)?;
@@ -211,14 +215,14 @@ fn simulation_fits(
         )?),
         _ => None,
     };
-    let (validation, validation_tests) = match validation_record(config)? {
+    let (validation, validation_tests) = match validation {
         Some((uv, yv)) => {
             let sim = simulator
-                .simulate(&uv, &yv, Boundary::FitOn(&yv))
+                .simulate(uv, yv, Boundary::FitOn(yv))
                 .map_err(analysis_err)?;
             let tests =
-                ltvid_analysis::residual_tests_on(estimate, &uv, &yv).map_err(analysis_err)?;
-            (Some(fit(&yv, &sim)?), Some(tests))
+                ltvid_analysis::residual_tests_on(estimate, uv, yv).map_err(analysis_err)?;
+            (Some(fit(yv, &sim)?), Some(tests))
         }
         None => (None, None),
     };

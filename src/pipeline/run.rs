@@ -152,7 +152,7 @@ struct Results {
 fn analyse_stage(
     config: &ExperimentConfig,
     (loaded, estimate, noise_path): (&Loaded, &LtvEstimate, &NoisePath),
-    (u_used, y_used): (&[f64], &[f64]),
+    (u_used, y_used, validation): (&[f64], &[f64], Option<&super::analyse::Record>),
     (trends, detrend_terms): (&Trends, Option<usize>),
     warnings: &mut Vec<Warning>,
 ) -> Result<Results, PipelineError> {
@@ -162,7 +162,7 @@ fn analyse_stage(
     let mut analysed = analyse(
         config,
         estimate,
-        (u_used, y_used),
+        (u_used, y_used, validation),
         grid,
         ts,
         loop_controller,
@@ -200,19 +200,37 @@ fn analyse_stage(
     })
 }
 
-/// The structure search (when `[model]` lists candidates) and the experiment with the
-/// chosen structure (`config` itself otherwise).
+/// What [`search_stage`] gives: the validation record, the search, the chosen experiment.
+type SearchStage<'a> = (
+    Option<super::analyse::Record>,
+    Option<StructureSearch>,
+    Cow<'a, ExperimentConfig>,
+);
+/// The validation record (simulated once, for the search's candidates and the analysis
+/// alike; `lap` "validation"), then the structure search (when `[model]` lists candidates;
+/// `stage` and `lap` "search") and the experiment with the chosen structure (`config`
+/// itself otherwise).
 fn search_stage<'a>(
     config: &'a ExperimentConfig,
     record: (&[f64], &[f64], f64),
     noise_path: &NoisePath,
-) -> Result<(Option<StructureSearch>, Cow<'a, ExperimentConfig>), PipelineError> {
-    Ok(match structure_search(config, record, noise_path)? {
+    (stage, lap): (&mut dyn FnMut(&'static str), &mut dyn FnMut(&'static str)),
+) -> Result<SearchStage<'a>, PipelineError> {
+    let validation = super::analyse::validation_record(config)?;
+    if validation.is_some() {
+        lap("validation");
+    }
+    if config.searches_structure() {
+        stage("search");
+    }
+    let searched = structure_search(config, record, noise_path, validation.as_ref())?;
+    Ok(match searched {
         Some(search) => {
+            lap("search");
             let chosen = config.with_structure(&search.chosen().structure);
-            (Some(search), Cow::Owned(chosen))
+            (validation, Some(search), Cow::Owned(chosen))
         }
-        None => (None, Cow::Borrowed(config)),
+        None => (validation, None, Cow::Borrowed(config)),
     })
 }
 
@@ -269,14 +287,13 @@ pub(crate) fn run_loaded(
     let (u_used, y_used, trends, detrend_terms) = detrend_pair(config, &loaded.u, &loaded.y, ts)?;
     lap("detrend");
 
-    if config.searches_structure() {
-        stage("search");
-    }
-    let (search, config) = search_stage(config, (&u_used, &y_used, ts), &noise_path)?;
+    let (validation, search, config) = search_stage(
+        config,
+        (&u_used, &y_used, ts),
+        &noise_path,
+        (stage, &mut lap),
+    )?;
     let config = config.as_ref();
-    if search.is_some() {
-        lap("search");
-    }
     let mut warnings = [
         warnings::on_settings(config),
         warnings,
@@ -297,7 +314,7 @@ pub(crate) fn run_loaded(
     let results = analyse_stage(
         config,
         (&loaded, &estimate, &noise_path),
-        (&u_used, &y_used),
+        (&u_used, &y_used, validation.as_ref()),
         (&trends, detrend_terms),
         &mut warnings,
     )?;

@@ -305,6 +305,7 @@ pub(crate) fn structure_search(
     config: &ExperimentConfig,
     (u, y, ts): (&[f64], &[f64], f64),
     noise_path: &NoisePath,
+    validation: Option<&super::analyse::Record>,
 ) -> Result<Option<StructureSearch>, PipelineError> {
     let intersample = config.estimator.input_intersample;
     let (structures, starts) = match expand(&config.model.candidates, intersample) {
@@ -332,13 +333,11 @@ pub(crate) fn structure_search(
         ));
     }
     check_search_memory(config, &structures, (u.len(), ts))?;
-    let validation = super::analyse::validation_record(config)?;
     let score_all = |list: &[Structure]| -> Vec<Scored> {
         // In parallel (rayon's pool: one per core); each fit is mostly serial.
         list.par_iter()
             .map(|s| {
-                score(config, s, (u, y, ts), noise_path, validation.as_ref())
-                    .map_err(|e| (s.clone(), e))
+                score(config, s, (u, y, ts), noise_path, validation).map_err(|e| (s.clone(), e))
             })
             .collect()
     };
