@@ -46,6 +46,21 @@ fn assert_same_spectrum(
     assert!(gap <= 1e-8 * size, "iterative vs dense: {gap} of {size}");
 }
 
+/// The open-loop simulation of `u` by the matrix-free GMRES (the default), asserted equal
+/// to the dense LU oracle's.
+fn simulated_as_the_dense_oracle(
+    estimate: &ltvid_estimator::LtvEstimate,
+    u: &[f64],
+) -> ltvid_analysis::Simulation {
+    let sim = simulate_output(estimate, u, Boundary::FromEstimate).unwrap();
+    let dense = Simulator::with_method(estimate, Method::Dense)
+        .unwrap()
+        .simulate(u, Boundary::FromEstimate)
+        .unwrap();
+    assert_same_spectrum(&sim, &dense);
+    sim
+}
+
 #[allow(clippy::too_many_arguments)] // a test helper: one call per scenario, all visible
 fn check_fit(
     ode: &LtvOde<'_>,
@@ -89,13 +104,7 @@ fn check_fit(
         .unwrap()
         .fit(&u, &y, ts)
         .unwrap();
-    let sim = simulate_output(&estimate, &u, Boundary::FromEstimate).unwrap();
-    // The matrix-free GMRES (default) agrees with the dense LU oracle.
-    let dense = Simulator::with_method(&estimate, Method::Dense)
-        .unwrap()
-        .simulate(&u, Boundary::FromEstimate)
-        .unwrap();
-    assert_same_spectrum(&sim, &dense);
+    let sim = simulated_as_the_dense_oracle(&estimate, &u);
     let iterations = sim
         .iterations
         .expect("GMRES converged without the dense fallback");
@@ -515,12 +524,7 @@ fn simulating_a_model_with_varying_derivative_coefficients_fits_its_exact_data()
         .unwrap()
         .fit(&u, &y, ts)
         .unwrap();
-    let sim = simulate_output(&estimate, &u, Boundary::FromEstimate).unwrap();
-    let dense = Simulator::with_method(&estimate, Method::Dense)
-        .unwrap()
-        .simulate(&u, Boundary::FromEstimate)
-        .unwrap();
-    assert_same_spectrum(&sim, &dense);
+    let sim = simulated_as_the_dense_oracle(&estimate, &u);
     let fit = fit_on_band(&estimate, &y, &sim).unwrap();
     println!("varying a2, a1, a0: fit {fit:.5}");
     assert!(fit > 0.99, "fit {fit}");

@@ -196,6 +196,9 @@ pub(crate) struct LoopSpectra {
     pub(crate) ts: f64,
     /// `||U||` over the bins.
     pub(crate) input_norm: f64,
+    /// `z^-r` at each bin for `r = 0..=4` (the boundary terms' `2 + delay`, delay ≤ 2),
+    /// shared by the grid's fits (computed as each fit did: the same to the bit).
+    shifts: Vec<[Complex64; 5]>,
 }
 
 impl LoopSpectra {
@@ -240,6 +243,13 @@ impl LoopSpectra {
                 hint: "the input is zero on the band: no controller to estimate",
             });
         }
+        let shifts = bins
+            .iter()
+            .map(|k| {
+                let z_inv = Complex64::from_polar(1.0, -2.0 * PI * *k as f64 / n as f64);
+                std::array::from_fn(|r| z_inv.powu(r as u32))
+            })
+            .collect();
         Ok(Self {
             bins,
             error,
@@ -247,6 +257,7 @@ impl LoopSpectra {
             n,
             ts,
             input_norm,
+            shifts,
         })
     }
 
@@ -306,14 +317,14 @@ impl LoopSpectra {
         let bins = self.bins.len();
         let (mut dens, mut lhs) = (Vec::with_capacity(bins), Vec::with_capacity(bins));
         let mut cols = Vec::with_capacity(bins * unknowns);
-        for k in &self.bins {
-            let z_inv = Complex64::from_polar(1.0, -2.0 * PI * *k as f64 / self.n as f64);
+        for (k, shift) in self.bins.iter().zip(&self.shifts) {
+            let z_inv = shift[1];
             let den = (one - z_inv) * (one - alpha * z_inv);
-            let ek = self.error[*k] * z_inv.powu(delay as u32);
+            let ek = self.error[*k] * shift[delay];
             cols.push(den * ek);
             cols.push(ts * (one - alpha * z_inv) * ek);
             cols.push((1.0 - alpha) / ts * (one - z_inv) * (one - z_inv) * ek);
-            cols.extend((0..3 + delay).map(|r| z_inv.powu(r as u32)));
+            cols.extend_from_slice(&shift[..3 + delay]);
             dens.push(den);
             lhs.push(self.input[*k] * den);
         }
