@@ -166,11 +166,11 @@ impl<'a> Simulator<'a> {
         controller: Option<Controller>,
     ) -> Result<Self> {
         let plan = RealDft::cached(estimate.samples());
-        let terms = operator_terms(estimate, &plan, Side::Output)?;
+        let terms = operator_terms(estimate, &plan, Side::Output);
         let ts = estimate.sample_time_s();
         let (loop_terms, loop_gain) = match &controller {
             Some(c) => (
-                operator_terms(estimate, &plan, Side::Input)?,
+                operator_terms(estimate, &plan, Side::Input),
                 estimate
                     .band_jw()
                     .iter()

@@ -115,4 +115,4 @@ pub use settings::{
     HYPER_RANGE, MAX_IWLS_ITERATIONS, MAX_NOISE_WINDOW_BINS, MAX_ORDER, MAX_TRANSIENT_TERMS,
     NOISE_FLOOR_RATIO,
 };
-pub use spectra::{adjoint_leibniz_weight, adjoint_leibniz_weights};
+pub use spectra::adjoint_leibniz_weights;

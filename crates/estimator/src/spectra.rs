@@ -191,8 +191,8 @@ pub(crate) fn binomial(n: usize, k: usize) -> f64 {
 /// The adjoint-Leibniz weight `(-1)^i C(n, i)` of `g^(i) x` in `g x^(n) = sum_i (-1)^i
 /// C(n, i) (g^(i) x)^(n - i)` (Leibniz's rule turned inside out); the one home of the sign,
 /// used by the columns ([`adjoint_leibniz_weights`]), by GTLS's frozen symbols and by the
-/// frequency-domain simulation of `ltvid-analysis`.
-pub fn adjoint_leibniz_weight(order: usize, i: usize) -> f64 {
+/// estimate's operator grouped by power (`estimate/operator.rs`).
+pub(crate) fn adjoint_leibniz_weight(order: usize, i: usize) -> f64 {
     let sign = if i.is_multiple_of(2) { 1.0 } else { -1.0 };
     sign * binomial(order, i)
 }

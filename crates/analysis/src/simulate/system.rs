@@ -33,11 +33,7 @@ pub(super) enum Solver {
 /// each operator product instead of one per coefficient and derivative (order 3: 4
 /// instead of 10). Each term holds the sampled `g_m`, its full-length DFT and its bin
 /// factor `(j w)^m`.
-pub(super) fn operator_terms(
-    estimate: &LtvEstimate,
-    plan: &RealDft,
-    side: Side,
-) -> Result<Vec<Term>> {
+pub(super) fn operator_terms(estimate: &LtvEstimate, plan: &RealDft, side: Side) -> Vec<Term> {
     let n = estimate.samples();
     let jw = estimate.band_jw();
     let mut terms = Vec::new();
@@ -69,7 +65,7 @@ pub(super) fn operator_terms(
             .collect();
         terms.push(Term { g, full, factor });
     }
-    Ok(terms)
+    terms
 }
 
 /// The real band system `A{y_hat} = rhs` of the operator's terms, entry by entry.
