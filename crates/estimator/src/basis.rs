@@ -119,6 +119,22 @@ impl HilbertSe {
         rotating_phasor(w, ts, w * self.padding_s, samples).collect()
     }
 
+    /// Which quadrature of `theta_j` the `derivative`-th derivative of `phi_j` is, and its
+    /// factor: `phi_j^(d) = factor * sin(theta_j)` for even `d`, `factor * cos(theta_j)` for
+    /// odd `d`, `factor = +- w_j^d / sqrt(L)` (`+` for `d mod 4` in `{0, 1}`): the one home
+    /// of the parts of [`Self::sample_phasor`] that the modulated columns and the grouped
+    /// operator take.
+    pub(crate) fn derivative_part(&self, j: usize, derivative: usize) -> (Quadrature, f64) {
+        let quadrature = if derivative.is_multiple_of(2) {
+            Quadrature::Sine
+        } else {
+            Quadrature::Cosine
+        };
+        let sign = if derivative % 4 < 2 { 1.0 } else { -1.0 };
+        let factor = sign * self.frequency(j).powi(derivative as i32) / self.half_width_s.sqrt();
+        (quadrature, factor)
+    }
+
     /// The DFT `sum_n phi_j(n ts) exp(-j 2 pi k n / N)` at the given bins, in closed form
     /// (two geometric series), equal to the FFT of the sampled function.
     pub fn sampled_dft(&self, j: usize, bins: &[usize], samples: usize, ts: f64) -> Vec<Complex64> {
@@ -174,6 +190,15 @@ impl HilbertSe {
         }
         out
     }
+}
+
+/// The sine or the cosine of a basis function's phase (see [`HilbertSe::derivative_part`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Quadrature {
+    /// `sin(theta_j)`, the imaginary part of the phasor.
+    Sine,
+    /// `cos(theta_j)`, its real part.
+    Cosine,
 }
 
 /// `exp(j (w n ts + offset))` for `n = 0..samples`: a rotation by `exp(j w ts)` per sample,

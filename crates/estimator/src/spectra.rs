@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use ltvid_signals::{RealDft, band_bins};
 
-use crate::basis::HilbertSe;
+use crate::basis::{HilbertSe, Quadrature};
 use crate::error::Result;
 use crate::model::Side;
 use crate::settings::Intersample;
@@ -158,17 +158,14 @@ impl ModulatedSpectra {
         j: usize,
         weights: &[Vec<Complex64>],
     ) -> Vec<Complex64> {
-        let w = basis.frequency(j);
-        let scale = 1.0 / basis.half_width_s.sqrt();
         let terms: Vec<(&[Complex64], f64)> = (0..weights.len())
             .map(|i| {
-                let part: &[Complex64] = if i % 2 == 0 {
-                    &self.sine[j]
-                } else {
-                    &self.cosine[j]
+                let (quadrature, factor) = basis.derivative_part(j, i);
+                let part: &[Complex64] = match quadrature {
+                    Quadrature::Sine => &self.sine[j],
+                    Quadrature::Cosine => &self.cosine[j],
                 };
-                let sign = if i % 4 < 2 { 1.0 } else { -1.0 };
-                (part, sign * w.powi(i as i32) * scale)
+                (part, factor)
             })
             .collect();
         (0..self.sine[j].len())

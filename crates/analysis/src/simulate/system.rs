@@ -45,11 +45,11 @@ pub(super) fn operator_terms(estimate: &LtvEstimate, plan: &RealDft, side: Side)
             .iter()
             .zip(estimate.input_factor())
             .map(|(s, f)| {
-                let power = s.powu(power as u32);
+                let jw_power = s.powu(power as u32);
                 if side == Side::Input {
-                    power * f
+                    jw_power * f
                 } else {
-                    power
+                    jw_power
                 }
             })
             .collect();

@@ -9,6 +9,7 @@
 use num_complex::Complex64;
 
 use super::LtvEstimate;
+use crate::basis::Quadrature;
 use crate::error::{EstimatorError, Result, check_finite};
 use crate::model::{Coefficient, Side};
 use crate::problem::Unknown;
@@ -47,26 +48,24 @@ impl LtvEstimate {
         if varying.is_empty() {
             return groups;
         }
-        let scale = 1.0 / self.basis.half_width_s.sqrt();
         for j in 0..self.basis.len() {
-            let w = self.basis.frequency(j);
             let phasor = self.basis.sample_phasor(j, n, ts);
             for &(order, index) in &varying {
                 let value = self.x[self.position(Unknown::Deviation(index, j))];
                 for derivative in 0..=order {
-                    let factor = adjoint_leibniz_weight(order, derivative)
-                        * value
-                        * w.powi(derivative as i32)
-                        * scale
-                        * if derivative % 4 < 2 { 1.0 } else { -1.0 };
+                    let (quadrature, part) = self.basis.derivative_part(j, derivative);
+                    let factor = adjoint_leibniz_weight(order, derivative) * value * part;
                     let group = &mut groups[order - derivative];
-                    if derivative % 2 == 0 {
-                        for (g, z) in group.iter_mut().zip(&phasor) {
-                            *g += factor * z.im;
+                    match quadrature {
+                        Quadrature::Sine => {
+                            for (g, z) in group.iter_mut().zip(&phasor) {
+                                *g += factor * z.im;
+                            }
                         }
-                    } else {
-                        for (g, z) in group.iter_mut().zip(&phasor) {
-                            *g += factor * z.re;
+                        Quadrature::Cosine => {
+                            for (g, z) in group.iter_mut().zip(&phasor) {
+                                *g += factor * z.re;
+                            }
                         }
                     }
                 }
