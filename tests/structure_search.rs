@@ -48,6 +48,46 @@ fn the_pendulum_gets_its_orders_and_varying_set_among_18_candidates() {
     assert!(search.margin().unwrap().abs() < ltvid::pipeline::search::UNDECIDED_MARGIN);
 }
 
+/// The chosen candidate's fit, simulation and residual tests serve the rest of the run as
+/// the search scored them; they must be what a run of that structure alone gives, to the
+/// bit (closed loop, GTLS: the noisy pendulum, with its open-loop fit and validation record).
+#[test]
+fn the_chosen_candidate_is_the_run_of_its_structure_alone() {
+    let single = run_text(
+        &std::fs::read_to_string(common::root().join("configs/pendulum_noisy.toml")).unwrap(),
+    )
+    .unwrap();
+    let searched = run_edited("pendulum_noisy.toml", |t| {
+        t.replace(
+            "varying = [\"a0\"]",
+            "varying = [[\"a0\"], [\"a0\", \"a1\"]]",
+        )
+    });
+    let search = searched.structure_search.as_ref().unwrap();
+    assert_eq!(search.chosen().structure.varying, ["a0"]);
+    let times: Vec<f64> = (0..50).map(|i| i as f64 * 7.9).collect();
+    for coefficient in single.estimate.coefficients() {
+        for t in &times {
+            assert_eq!(
+                searched.estimate.coefficient(coefficient, *t).unwrap(),
+                single.estimate.coefficient(coefficient, *t).unwrap(),
+                "{coefficient} at {t} s"
+            );
+        }
+    }
+    assert_eq!(searched.fit_estimation, single.fit_estimation);
+    assert_eq!(searched.fit_validation, single.fit_validation);
+    assert!(single.fit_open_loop.is_some());
+    assert_eq!(searched.fit_open_loop, single.fit_open_loop);
+    assert_eq!(searched.simulated, single.simulated);
+    assert_eq!(searched.residual_tests, single.residual_tests);
+    assert_eq!(
+        searched.validation_residual_tests,
+        single.validation_residual_tests
+    );
+    assert_eq!(searched.coefficients, single.coefficients);
+}
+
 #[test]
 fn auto_intersample_follows_the_controller() {
     // The continuous PID's force is band-limited; the digital PID's is held.

@@ -78,14 +78,15 @@ pub(crate) fn coefficients_at(
 }
 
 /// Coefficients, frozen poles and zeros on the grid; the frequency-domain simulation and
-/// its fits on the estimation record and (simulations) on a validation record.
+/// its fits on the estimation record and (simulations) on a validation record, or those of
+/// the structure search's chosen candidate (`scored`: the same estimate, simulated the same
+/// way).
 pub(crate) fn analyse(
     config: &ExperimentConfig,
     estimate: &LtvEstimate,
     (u_used, y_used, validation): (&[f64], &[f64], Option<&Record>),
-    grid: Vec<usize>,
-    ts: f64,
-    loop_controller: Option<&Controller>,
+    (grid, ts): (Vec<usize>, f64),
+    (loop_controller, scored): (Option<&Controller>, Option<&Scored<'_>>),
 ) -> Result<Analysed, PipelineError> {
     let grid_t: Vec<f64> = grid.iter().map(|i| *i as f64 * ts).collect();
     let coefficients = coefficients_at(estimate, &grid_t)?;
@@ -100,7 +101,7 @@ pub(crate) fn analyse(
         config,
         estimate,
         (u_used, y_used, validation),
-        loop_controller,
+        (loop_controller, scored),
     ) {
         Ok(fits) => (fits, None),
         Err(PipelineError::Analysis {
@@ -191,29 +192,32 @@ fn simulation_fits(
     config: &ExperimentConfig,
     estimate: &LtvEstimate,
     (u_used, y_used, validation): (&[f64], &[f64], Option<&Record>),
-    loop_controller: Option<&Controller>,
+    (loop_controller, scored): (Option<&Controller>, Option<&Scored<'_>>),
 ) -> Result<SimulationFits, PipelineError> {
-    let simulator = LoopSimulator::new(estimate, loop_controller).map_err(analysis_err)?;
-    let simulation = simulator
-        .simulate(u_used, y_used, Boundary::FromEstimate)
-        .map_err(analysis_err)?;
     let small_signal = config.detrend.mode == DetrendMode::SmallSignal;
     let fit = |y: &[f64], simulation: &ltvid_analysis::Simulation| {
         fit_on_band(estimate, y, simulation).map_err(analysis_err)
     };
+    if let Some(candidate) = scored {
+        return scored_fits(
+            estimate,
+            (u_used, y_used, validation),
+            candidate,
+            loop_controller,
+        );
+    }
+    let simulator = LoopSimulator::new(estimate, loop_controller).map_err(analysis_err)?;
+    let simulation = simulator
+        .simulate(u_used, y_used, Boundary::FromEstimate)
+        .map_err(analysis_err)?;
     let estimation = if small_signal {
         Some(fit(y_used, &simulation)?)
     } else {
         None
     };
-    let open_loop_estimation = match (loop_controller, small_signal) {
-        (Some(_), true) => Some(fit(
-            y_used,
-            &Simulator::new(estimate)
-                .and_then(|open| open.simulate(u_used, Boundary::FromEstimate))
-                .map_err(analysis_err)?,
-        )?),
-        _ => None,
+    let open_loop_estimation = match small_signal {
+        true => open_loop_fit(estimate, (u_used, y_used), loop_controller)?,
+        false => None,
     };
     let (validation, validation_tests) = match validation {
         Some((uv, yv)) => {
@@ -233,6 +237,65 @@ fn simulation_fits(
         open_loop_estimation,
         output: simulation.output,
     })
+}
+
+/// Closed loop: the open-loop simulation's fit on the estimation record; `None` in open
+/// loop.
+fn open_loop_fit(
+    estimate: &LtvEstimate,
+    (u_used, y_used): (&[f64], &[f64]),
+    loop_controller: Option<&Controller>,
+) -> Result<Option<f64>, PipelineError> {
+    if loop_controller.is_none() {
+        return Ok(None);
+    }
+    let simulation = Simulator::new(estimate)
+        .and_then(|open| open.simulate(u_used, Boundary::FromEstimate))
+        .map_err(analysis_err)?;
+    Ok(Some(
+        fit_on_band(estimate, y_used, &simulation).map_err(analysis_err)?,
+    ))
+}
+
+/// [`simulation_fits`] of the structure search's chosen candidate: its fits and simulated
+/// spectrum as the search scored them (the search runs in small-signal mode only), the
+/// output from that spectrum, and what the search does not compute (the open-loop fit, the
+/// validation record's residual tests).
+fn scored_fits(
+    estimate: &LtvEstimate,
+    (u_used, y_used, validation): (&[f64], &[f64], Option<&Record>),
+    candidate: &Scored<'_>,
+    loop_controller: Option<&Controller>,
+) -> Result<SimulationFits, PipelineError> {
+    let output = ltvid_signals::RealDft::cached(u_used.len()).inverse_on_bins(
+        &estimate.diagnostics.bins,
+        candidate.spectrum.iter().copied(),
+    );
+    let validation_tests = match validation {
+        Some((uv, yv)) => {
+            Some(ltvid_analysis::residual_tests_on(estimate, uv, yv).map_err(analysis_err)?)
+        }
+        None => None,
+    };
+    Ok(SimulationFits {
+        estimation: Some(candidate.fit_estimation),
+        validation: candidate.fit_validation,
+        validation_tests,
+        open_loop_estimation: open_loop_fit(estimate, (u_used, y_used), loop_controller)?,
+        output,
+    })
+}
+
+/// A structure search's chosen candidate as the search simulated it: the same estimate,
+/// simulated the same way (through the loop when its controller is known), so the analysis
+/// takes these instead of simulating again.
+pub(crate) struct Scored<'a> {
+    /// The simulated output on the band bins of the estimation record.
+    pub(crate) spectrum: &'a [Complex64],
+    /// The fit on the estimation record.
+    pub(crate) fit_estimation: f64,
+    /// The fit on the validation record (simulated experiments).
+    pub(crate) fit_validation: Option<f64>,
 }
 
 /// A detrended record `(u, y)`.

@@ -1,7 +1,7 @@
 //! The candidate structures of a `[model]` search: every combination of the listed
 //! orders, normalisations, varying sets and intersample behaviours (`expand`), or, beyond
-//! [`MAX_CANDIDATES`], the starts of the stepwise search (`stepwise_starts`);
-//! `docs/experiment.md`, "Choosing the structure".
+//! [`MAX_CANDIDATES`], the starts of the stepwise search (`stepwise_starts`) and the search
+//! itself (`stepwise`); `docs/experiment.md`, "Choosing the structure".
 
 use ltvid_estimator::{Coefficient, Intersample};
 
@@ -145,6 +145,70 @@ pub fn expand(
         );
     }
     Ok(out)
+}
+
+/// The forward stepwise search over the varying sets (`varying = "search"` beyond
+/// [`super::structure::MAX_CANDIDATES`] subsets): from each start (an order, normalisation
+/// and intersample with nothing varying), the free coefficient whose variation lowers the
+/// criterion most is added while it lowers it by more than `margin` (the search's
+/// `UNDECIDED_MARGIN`); then each start with every free coefficient varying. `score_all`
+/// scores a list of structures (one result each, in order), `criterion` reads a result's
+/// criterion (`None`: it failed). Every result is returned, in the order scored.
+pub(crate) fn stepwise<T>(
+    starts: &[(Structure, Vec<String>)],
+    score_all: &dyn Fn(&[Structure]) -> Vec<T>,
+    criterion: &dyn Fn(&T) -> Option<f64>,
+    margin: f64,
+) -> Vec<T> {
+    let (mut all, mut tried) = (Vec::new(), Vec::new());
+    let first: Vec<Structure> = starts.iter().map(|(s, _)| s.clone()).collect();
+    let scored = score_all(&first);
+    for (((_, free), structure), start) in starts.iter().zip(first).zip(scored) {
+        let mut current = criterion(&start).map(|c| (structure.clone(), c));
+        tried.push(structure);
+        all.push(start);
+        while let Some((best, best_criterion)) = current.take() {
+            let additions: Vec<Structure> = free
+                .iter()
+                .filter(|c| !best.varying.contains(c))
+                .map(|c| {
+                    let mut varying = best.varying.clone();
+                    varying.push(c.clone());
+                    varying.sort();
+                    Structure {
+                        varying,
+                        ..best.clone()
+                    }
+                })
+                .collect();
+            let step = score_all(&additions);
+            current = additions
+                .iter()
+                .zip(&step)
+                .filter_map(|(s, result)| criterion(result).map(|c| (s, c)))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .filter(|(_, c)| *c < best_criterion - margin)
+                .map(|(s, c)| (s.clone(), c));
+            tried.extend(additions);
+            all.extend(step);
+        }
+    }
+    // Every free coefficient varying, from each start, when the steps did not get there: a
+    // greedy path stops where adding one coefficient does not pay, adding several may.
+    let full: Vec<Structure> = starts
+        .iter()
+        .map(|(s, free)| {
+            let mut varying = free.clone();
+            varying.sort();
+            Structure {
+                varying,
+                ..s.clone()
+            }
+        })
+        .filter(|s| !tried.contains(s))
+        .collect();
+    all.extend(score_all(&full));
+    all
 }
 
 #[cfg(test)]

@@ -4,6 +4,9 @@
 use ltvid_estimator::ProblemSize;
 
 use super::PipelineError;
+use super::config::ExperimentConfig;
+use super::load::estimator;
+use ltvid_estimator::Feedback;
 
 /// The most memory a run may take, estimated before the work ([`estimated_peak_bytes`]).
 pub const MAX_PEAK_MEMORY_BYTES: f64 = 4.0 * (1u64 << 30) as f64;
@@ -45,6 +48,37 @@ pub(crate) fn check_parallel_peak_memory(
             peak / (1u64 << 30) as f64,
             MAX_PEAK_MEMORY_BYTES / (1u64 << 30) as f64
         )));
+    }
+    Ok(())
+}
+
+/// Refuse, before the work, a record whose estimated peak memory is above the limit.
+pub(crate) fn check_memory(
+    config: &ExperimentConfig,
+    samples: usize,
+    ts: f64,
+) -> Result<(), PipelineError> {
+    let size = estimator(config, Feedback::Open)?
+        .problem_size(samples, ts)
+        .map_err(|e| PipelineError::Config(format!("[estimator] band_hz: {e}")))?;
+    check_peak_memory(samples, size)
+}
+
+/// A simulated record's size checked against the memory limit before it is simulated, when
+/// the simulator will accept it (its own checks name a bad rate or band); a measured record
+/// is checked once read.
+pub(crate) fn check_simulated_memory(config: &ExperimentConfig) -> Result<(), PipelineError> {
+    let Some(experiment) = &config.simulate else {
+        return Ok(());
+    };
+    let (samples, ts) = experiment.record_size();
+    if samples >= 2
+        && ts.is_finite()
+        && ts > 0.0
+        && ltvid_signals::check_band(config.estimator.band_hz, ts).is_ok()
+        && ltvid_signals::check_band(experiment.multisine().band_hz, ts).is_ok()
+    {
+        check_memory(config, samples, ts)?;
     }
     Ok(())
 }

@@ -3,20 +3,20 @@
 use std::borrow::Cow;
 use std::time::Instant;
 
-use ltvid_analysis::LpvFit;
-use ltvid_estimator::{Feedback, LtvEstimate};
+use ltvid_analysis::{LpvFit, ResidualTests};
+use ltvid_estimator::LtvEstimate;
 
 use super::PipelineError;
 use super::analyse::{analyse, lpv_fits, output_grid};
 use super::config::ExperimentConfig;
 use super::detrend::detrend_pair;
 use super::impedance::frozen_responses;
-use super::limits::check_peak_memory;
 pub use super::limits::{MAX_PEAK_MEMORY_BYTES, estimated_peak_bytes};
+use super::limits::{check_memory, check_simulated_memory};
 use super::load::{Loaded, Trends, estimator, load};
 use super::noise::{NoisePath, noise_path};
 use super::period::{on_period, period_check};
-use super::search::{StructureSearch, on_search, structure_search};
+use super::search::{CandidateFit, StructureSearch, on_search, structure_search};
 use super::truth::truth_errors;
 pub use super::truth::{SimulatedTruth, TruthErrors};
 use super::warnings::{self, ResultView, Warning};
@@ -37,14 +37,6 @@ fn check_record(config: &ExperimentConfig, samples: usize, ts: f64) -> Result<()
         )));
     }
     Ok(())
-}
-
-/// Refuse, before the work, a record whose estimated peak memory is above the limit.
-fn check_memory(config: &ExperimentConfig, samples: usize, ts: f64) -> Result<(), PipelineError> {
-    let size = estimator(config, Feedback::Open)?
-        .problem_size(samples, ts)
-        .map_err(|e| PipelineError::Config(format!("[estimator] band_hz: {e}")))?;
-    check_peak_memory(samples, size)
 }
 
 /// An error after the signal checks, led by the warnings that explain it (data that cannot
@@ -95,19 +87,23 @@ fn estimation_error(
 }
 
 /// The estimation stage: the warnings on the signals, then the fit of the used (detrended)
-/// signals, its failure led by the warnings that explain it.
+/// signals, its failure led by the warnings that explain it; after a structure search, the
+/// chosen candidate's fit (the same settings on the same record: not fitted again).
 fn estimate_stage(
     config: &ExperimentConfig,
     (loaded, u_used, y_used): (&Loaded, &[f64], &[f64]),
-    noise_path: &NoisePath,
+    (noise_path, chosen): (&NoisePath, Option<CandidateFit>),
     warnings: &mut Vec<Warning>,
-) -> Result<LtvEstimate, PipelineError> {
+) -> Result<(LtvEstimate, Option<ResidualTests>), PipelineError> {
     warnings.extend(warnings::on_signals(
         config,
         (&loaded.u, &loaded.y),
         (u_used, y_used),
         loaded.ts,
     ));
+    if let Some(fit) = chosen {
+        return Ok((fit.estimate, Some(fit.residual_tests)));
+    }
     estimator(config, noise_path.feedback.clone())?
         .fit(u_used, y_used, loaded.ts)
         .map_err(|source| {
@@ -115,25 +111,7 @@ fn estimate_stage(
             causes.extend(warnings::on_estimation_failure(config));
             estimation_error(source, &causes)
         })
-}
-
-/// A simulated record's size checked against the memory limit before it is simulated, when
-/// the simulator will accept it (its own checks name a bad rate or band); a measured record
-/// is checked once read.
-fn check_simulated_memory(config: &ExperimentConfig) -> Result<(), PipelineError> {
-    let Some(experiment) = &config.simulate else {
-        return Ok(());
-    };
-    let (samples, ts) = experiment.record_size();
-    if samples >= 2
-        && ts.is_finite()
-        && ts > 0.0
-        && ltvid_signals::check_band(config.estimator.band_hz, ts).is_ok()
-        && ltvid_signals::check_band(experiment.multisine().band_hz, ts).is_ok()
-    {
-        check_memory(config, samples, ts)?;
-    }
-    Ok(())
+        .map(|estimate| (estimate, None))
 }
 
 /// What the analysis stage gives besides the estimate.
@@ -148,12 +126,14 @@ struct Results {
 
 /// The analysis stage: grid, simulation and fits, errors against the truth, LPV fits,
 /// frozen responses, residual tests, and the warnings on the result; a failure led by the
-/// warnings that explain it.
+/// warnings that explain it. After a structure search, the chosen candidate's simulation
+/// and residual tests are taken as they are.
 fn analyse_stage(
     config: &ExperimentConfig,
     (loaded, estimate, noise_path): (&Loaded, &LtvEstimate, &NoisePath),
     (u_used, y_used, validation): (&[f64], &[f64], Option<&super::analyse::Record>),
     (trends, detrend_terms): (&Trends, Option<usize>),
+    (search, residual_tests): (Option<&StructureSearch>, Option<ResidualTests>),
     warnings: &mut Vec<Warning>,
 ) -> Result<Results, PipelineError> {
     let ts = loaded.ts;
@@ -163,9 +143,11 @@ fn analyse_stage(
         config,
         estimate,
         (u_used, y_used, validation),
-        grid,
-        ts,
-        loop_controller,
+        (grid, ts),
+        (
+            loop_controller,
+            search.map(StructureSearch::scored).as_ref(),
+        ),
     )
     .map_err(|e| with_cause(e, warnings))?;
     warnings.append(&mut analysed.warnings);
@@ -180,7 +162,8 @@ fn analyse_stage(
             .map_err(|e| with_cause(e, warnings))?;
     let frozen = frozen_responses(config, estimate, y_used, loaded.battery.as_ref())
         .map_err(|e| with_cause(e, warnings))?;
-    let residual_tests = ltvid_analysis::residual_tests(estimate, u_used).ok();
+    let residual_tests =
+        residual_tests.or_else(|| ltvid_analysis::residual_tests(estimate, u_used).ok());
     warnings.extend(warnings::on_result(&ResultView {
         config,
         estimate,
@@ -203,7 +186,7 @@ fn analyse_stage(
 /// What [`search_stage`] gives: the validation record, the search, the chosen experiment.
 type SearchStage<'a> = (
     Option<super::analyse::Record>,
-    Option<StructureSearch>,
+    Option<(StructureSearch, CandidateFit)>,
     Cow<'a, ExperimentConfig>,
 );
 /// The validation record (simulated once, for the search's candidates and the analysis
@@ -225,10 +208,10 @@ fn search_stage<'a>(
     }
     let searched = structure_search(config, record, noise_path, validation.as_ref())?;
     Ok(match searched {
-        Some(search) => {
+        Some((search, fit)) => {
             lap("search");
             let chosen = config.with_structure(&search.chosen().structure);
-            (validation, Some(search), Cow::Owned(chosen))
+            (validation, Some((search, fit)), Cow::Owned(chosen))
         }
         None => (validation, None, Cow::Borrowed(config)),
     })
@@ -287,13 +270,14 @@ pub(crate) fn run_loaded(
     let (u_used, y_used, trends, detrend_terms) = detrend_pair(config, &loaded.u, &loaded.y, ts)?;
     lap("detrend");
 
-    let (validation, search, config) = search_stage(
+    let (validation, searched, config) = search_stage(
         config,
         (&u_used, &y_used, ts),
         &noise_path,
         (stage, &mut lap),
     )?;
     let config = config.as_ref();
+    let (search, chosen) = searched.unzip();
     let mut warnings = [
         warnings::on_settings(config),
         warnings,
@@ -302,10 +286,10 @@ pub(crate) fn run_loaded(
     .concat();
 
     stage("estimate");
-    let estimate = estimate_stage(
+    let (estimate, residual_tests) = estimate_stage(
         config,
         (&loaded, &u_used, &y_used),
-        &noise_path,
+        (&noise_path, chosen),
         &mut warnings,
     )?;
     lap("estimate");
@@ -316,6 +300,7 @@ pub(crate) fn run_loaded(
         (&loaded, &estimate, &noise_path),
         (&u_used, &y_used, validation.as_ref()),
         (&trends, detrend_terms),
+        (search.as_ref(), residual_tests),
         &mut warnings,
     )?;
     lap("analyse");

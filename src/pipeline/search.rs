@@ -23,11 +23,12 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use ltvid_analysis::{Boundary, fit_on_band, residual_tests};
+use ltvid_analysis::{Boundary, ResidualTests, fit_on_band, residual_tests};
+use ltvid_estimator::LtvEstimate;
 
 use super::PipelineError;
 use super::analyse::LoopSimulator;
-use super::candidates::{expand, stepwise_starts};
+use super::candidates::{expand, stepwise, stepwise_starts};
 use super::config::{DetrendMode, ExperimentConfig};
 use super::load::estimator;
 use super::noise::NoisePath;
@@ -95,6 +96,16 @@ impl StructureSearch {
             .expect("the chosen candidate scored")
     }
 
+    /// The chosen candidate's simulation and fits, for the analysis.
+    pub(crate) fn scored(&self) -> super::analyse::Scored<'_> {
+        let chosen = self.chosen();
+        super::analyse::Scored {
+            spectrum: &chosen.simulated_spectrum,
+            fit_estimation: chosen.fit_estimation,
+            fit_validation: chosen.fit_validation,
+        }
+    }
+
     /// `||Yhat_runner - Yhat_chosen|| / ||Yhat_chosen||` over `1 - fit` of the chosen: the
     /// two candidates' predictions differ by this share of the chosen one's misfit (below
     /// [`EQUIVALENT_SHARE`] they are the same model for the data, as `a2` or `b0` fixed
@@ -155,6 +166,18 @@ fn choose(scored: &[(usize, &Candidate)]) -> Option<(usize, Option<usize>)> {
     Some((chosen, runner_up))
 }
 
+/// A candidate's estimate and residual tests, kept so that the chosen one serves the rest
+/// of the run as it was scored (it is not fitted again).
+pub(crate) struct CandidateFit {
+    /// The estimate.
+    pub(crate) estimate: LtvEstimate,
+    /// Its residual tests on the estimation record.
+    pub(crate) residual_tests: ResidualTests,
+}
+
+/// A candidate scored (with its fit) or failed.
+type Fitted = (Scored, Option<CandidateFit>);
+
 /// Score `structure` on the detrended record.
 fn score(
     config: &ExperimentConfig,
@@ -162,7 +185,7 @@ fn score(
     (u, y, ts): (&[f64], &[f64], f64),
     noise_path: &NoisePath,
     validation: Option<&super::analyse::Record>,
-) -> Result<Candidate, String> {
+) -> Result<(Candidate, CandidateFit), String> {
     let started = Instant::now();
     let candidate_config = config.with_structure(structure);
     let estimate = estimator(&candidate_config, noise_path.feedback.clone())
@@ -191,7 +214,7 @@ fn score(
     if !(relative_error > 0.0 && relative_error.is_finite()) {
         return Err(format!("the fit {fit_estimation} gives no criterion"));
     }
-    Ok(Candidate {
+    let candidate = Candidate {
         structure: structure.clone(),
         unknowns,
         fit_estimation,
@@ -202,70 +225,14 @@ fn score(
         penalty_term: unknowns as f64 * equations.ln(),
         time_ms: started.elapsed().as_secs_f64() * 1e3,
         simulated_spectrum: simulation.spectrum,
-    })
-}
-
-/// The forward stepwise search over the varying sets (`varying = "search"` beyond
-/// [`super::structure::MAX_CANDIDATES`] subsets): from each start (an order, normalisation
-/// and intersample with nothing varying), the free coefficient whose variation lowers the
-/// criterion most is added while it lowers it by more than [`UNDECIDED_MARGIN`]; then each
-/// start with every free coefficient varying. Every candidate scored is returned.
-fn stepwise(
-    starts: &[(Structure, Vec<String>)],
-    score_all: &dyn Fn(&[Structure]) -> Vec<Scored>,
-) -> Vec<Scored> {
-    let mut all = Vec::new();
-    let first: Vec<Structure> = starts.iter().map(|(s, _)| s.clone()).collect();
-    let scored = score_all(&first);
-    for ((_, free), start) in starts.iter().zip(scored) {
-        let mut current = start.as_ref().ok().cloned();
-        all.push(start);
-        while let Some(best) = current.take() {
-            let additions: Vec<Structure> = free
-                .iter()
-                .filter(|c| !best.structure.varying.contains(c))
-                .map(|c| {
-                    let mut varying = best.structure.varying.clone();
-                    varying.push(c.clone());
-                    varying.sort();
-                    Structure {
-                        varying,
-                        ..best.structure.clone()
-                    }
-                })
-                .collect();
-            let step = score_all(&additions);
-            let next = step
-                .iter()
-                .filter_map(|c| c.as_ref().ok())
-                .min_by(|a, b| a.criterion().total_cmp(&b.criterion()))
-                .filter(|c| c.criterion() < best.criterion() - UNDECIDED_MARGIN)
-                .cloned();
-            all.extend(step);
-            current = next;
-        }
-    }
-    // Every free coefficient varying, from each start, when the steps did not get there: a
-    // greedy path stops where adding one coefficient does not pay, adding several may.
-    let full: Vec<Structure> = starts
-        .iter()
-        .map(|(s, free)| {
-            let mut varying = free.clone();
-            varying.sort();
-            Structure {
-                varying,
-                ..s.clone()
-            }
-        })
-        .filter(|s| {
-            !all.iter().any(|c| match c {
-                Ok(c) => c.structure == *s,
-                Err((t, _)) => t == s,
-            })
-        })
-        .collect();
-    all.extend(score_all(&full));
-    all
+    };
+    Ok((
+        candidate,
+        CandidateFit {
+            estimate,
+            residual_tests: tests,
+        },
+    ))
 }
 
 /// Refuse a search whose largest candidate, fitted on as many threads at once as rayon
@@ -297,8 +264,8 @@ fn check_search_memory(
     }
 }
 
-/// The structure search of `config` on the detrended record, `None` when `[model]` and
-/// `input_intersample` give one structure. Errors: a search in large-signal mode (no fit to
+/// The structure search of `config` on the detrended record, with the chosen candidate's
+/// fit; `None` when `[model]` and `input_intersample` give one structure. Errors: a search in large-signal mode (no fit to
 /// score), a list that expands to no or too many candidates, and no candidate that scores
 /// (the first failure named).
 pub(crate) fn structure_search(
@@ -306,7 +273,7 @@ pub(crate) fn structure_search(
     (u, y, ts): (&[f64], &[f64], f64),
     noise_path: &NoisePath,
     validation: Option<&super::analyse::Record>,
-) -> Result<Option<StructureSearch>, PipelineError> {
+) -> Result<Option<(StructureSearch, CandidateFit)>, PipelineError> {
     let intersample = config.estimator.input_intersample;
     let (structures, starts) = match expand(&config.model.candidates, intersample) {
         Ok(structures) => (structures, None),
@@ -333,18 +300,28 @@ pub(crate) fn structure_search(
         ));
     }
     check_search_memory(config, &structures, (u.len(), ts))?;
-    let score_all = |list: &[Structure]| -> Vec<Scored> {
+    let score_all = |list: &[Structure]| -> Vec<Fitted> {
         // In parallel (rayon's pool: one per core); each fit is mostly serial.
         list.par_iter()
-            .map(|s| {
-                score(config, s, (u, y, ts), noise_path, validation).map_err(|e| (s.clone(), e))
-            })
+            .map(
+                |s| match score(config, s, (u, y, ts), noise_path, validation) {
+                    Ok((candidate, fit)) => (Ok(candidate), Some(fit)),
+                    Err(e) => (Err((s.clone(), e)), None),
+                },
+            )
             .collect()
     };
-    let candidates = match starts {
+    let (candidates, mut fits): (Vec<Scored>, Vec<Option<CandidateFit>>) = match starts {
         None => score_all(&structures),
-        Some(starts) => stepwise(&starts, &score_all),
-    };
+        Some(starts) => stepwise(
+            &starts,
+            &score_all,
+            &|(scored, _): &Fitted| scored.as_ref().ok().map(Candidate::criterion),
+            UNDECIDED_MARGIN,
+        ),
+    }
+    .into_iter()
+    .unzip();
     let scored: Vec<(usize, &Candidate)> = candidates
         .iter()
         .enumerate()
@@ -357,11 +334,15 @@ pub(crate) fn structure_search(
             structure.label()
         )));
     };
-    Ok(Some(StructureSearch {
-        chosen,
-        runner_up,
-        candidates,
-    }))
+    let fit = fits[chosen].take().expect("a scored candidate has its fit");
+    Ok(Some((
+        StructureSearch {
+            chosen,
+            runner_up,
+            candidates,
+        },
+        fit,
+    )))
 }
 
 /// `structure_undecided`: a runner-up with no more unknowns than the chosen candidate within
