@@ -27,6 +27,12 @@ fn truth() -> Vec<(f64, f64, Complex64)> {
         .collect()
 }
 
+/// The search on the noiseless record, run once for both tests.
+fn clean() -> &'static ltvid::pipeline::RunOutput {
+    static CLEAN: std::sync::OnceLock<ltvid::pipeline::RunOutput> = std::sync::OnceLock::new();
+    CLEAN.get_or_init(|| search(&data_dir().join("record.csv")))
+}
+
 /// The search on `csv`, as a user would write it for a cell of unknown order.
 fn search(csv: &std::path::Path) -> ltvid::pipeline::RunOutput {
     let text = format!(
@@ -213,19 +219,19 @@ fn against_nonparametric(run: &ltvid::pipeline::RunOutput) -> ([f64; 2], [f64; 2
 
 #[test]
 fn noiseless_the_search_gives_the_pybamm_cell_a_structure_within_2_and_8_percent() {
-    let run = search(&data_dir().join("record.csv"));
-    let (median, max) = report("noiseless", &run);
+    let run = clean();
+    let (median, max) = report("noiseless", run);
     assert!(median <= 0.02 && max <= 0.08, "{median} {max}");
     // The bands of noise and misfit hold the truth (the noise bands alone would not: the
     // residual is the model's misfit here).
-    let covered = coverage(&run);
+    let covered = coverage(run);
     println!(
         "noiseless: ±2σ bands of noise and misfit cover {:.1} % of the truth",
         100.0 * covered
     );
     assert!(covered >= 0.9, "{covered}");
     // Beside the nonparametric baseline on the same record.
-    let (np, ltv, _) = against_nonparametric(&run);
+    let (np, ltv, _) = against_nonparametric(run);
     assert!(
         ltv[1] < np[1],
         "LTV worst {} against nonparametric {}",
@@ -234,18 +240,13 @@ fn noiseless_the_search_gives_the_pybamm_cell_a_structure_within_2_and_8_percent
     );
 }
 
-/// The goal under noise (40 dB, 3 seeds: median <= 2 %, max <= 8 % at every SOC), not met
-/// yet: seeds 0 and 1 choose orders 4
-/// and 2 (worst-SOC median 0.65 % / 0.24 %, max 4.7 % / 4.7 %), seed 2 chooses order 3
-/// (median 0.43 %, max 9.1 %, above 8 %). The miss is the errors-in-variables estimate, not
-/// the choice: every candidate of orders 2-4 reaches 6.5-9.1 % at some seed under GTLS,
-/// always at the lowest line (0.005 Hz; order 3 at seed 2 is 5 posterior std off there,
-/// its GTLS noise level 12 times the out-of-band floor, the misfit taken for noise), while
-/// with `method = "ls"` orders 2-4 stay within 3.3-6.3 % at every seed. The nonparametric
-/// baseline on the same records: worst-SOC median 2.4 %, max 58 % at every seed.
-/// `cargo test --release --test pybamm_cell -- --ignored` runs it (1 minute).
+/// The goal under noise (40 dB against the RMS of the voltage's small signal, 3 seeds):
+/// median <= 2 % and max <= 8 % at every state of charge. Measured 2026-12-22: seeds 0, 1
+/// and 2 choose orders 4, 3 and 4 with the `a<na>` normalisation (worst-SOC median 0.65 %,
+/// 0.74 %, 0.63 %; max 4.79 %, 7.86 %, 3.68 %); seed 1's max is within 0.14 % of the
+/// bound, at the lowest line (0.005 Hz). The nonparametric baseline on the same records:
+/// worst-SOC median 2.4 %, max 58 % at every seed.
 #[test]
-#[ignore = "fails at seed 2 (max 9.1 % > 8 %): the criterion's choice under noise is open"]
 fn with_40_db_voltage_noise_the_choice_holds_over_3_seeds() {
     let text = std::fs::read_to_string(data_dir().join("record.csv")).unwrap();
     let rows: Vec<[f64; 3]> = text
@@ -257,7 +258,7 @@ fn with_40_db_voltage_noise_the_choice_holds_over_3_seeds() {
         })
         .collect();
     // 40 dB against the RMS of the voltage's small signal (the record's detrended output).
-    let clean = search(&data_dir().join("record.csv"));
+    let clean = clean();
     let rms = (clean.y_used.iter().map(|v| v * v).sum::<f64>() / clean.y_used.len() as f64).sqrt();
     let normal = rand_distr::Normal::new(0.0, rms * 1e-2).unwrap();
     let dir = common::temp_dir("pybamm-noise");
