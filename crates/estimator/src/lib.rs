@@ -95,6 +95,7 @@ mod dense;
 pub mod error;
 pub mod estimate;
 pub mod estimator;
+mod evidence_line;
 pub mod gtls;
 pub mod model;
 pub mod problem;

@@ -131,6 +131,23 @@ impl Normal {
         relative_precision: &[f64],
         omega: f64,
     ) -> f64 {
+        self.log_evidence_of(
+            solution.log_det,
+            solution.penalised_cost,
+            relative_precision,
+            omega,
+        )
+    }
+
+    /// [`Self::log_evidence`] from a solution's `ln det (G0 + diag r)` and penalised cost
+    /// `b0 - g0' x`.
+    pub(crate) fn log_evidence_of(
+        &self,
+        log_det: f64,
+        penalised_cost: f64,
+        relative_precision: &[f64],
+        omega: f64,
+    ) -> f64 {
         let p = self.scale.len();
         let regularised: Vec<f64> = relative_precision
             .iter()
@@ -142,16 +159,21 @@ impl Normal {
             - 2.0 * self.log_weights
             - regularised.iter().map(|r| (omega * r).ln()).sum::<f64>()
             + p as f64 * omega.ln()
-            + solution.log_det
-            + omega * solution.penalised_cost
+            + log_det
+            + omega * penalised_cost
             + (self.rows - flat) as f64 * (2.0 * std::f64::consts::PI).ln();
         -0.5 * minus_two
     }
 
     /// The `omega` maximising the evidence when the prior precisions scale with it.
     pub(crate) fn profiled_omega(&self, solution: &Solution, relative_precision: &[f64]) -> f64 {
+        self.profiled_omega_of(solution.penalised_cost, relative_precision)
+    }
+
+    /// [`Self::profiled_omega`] from a solution's penalised cost `b0 - g0' x`.
+    pub(crate) fn profiled_omega_of(&self, penalised_cost: f64, relative_precision: &[f64]) -> f64 {
         let flat = relative_precision.iter().filter(|r| **r == 0.0).count();
-        (self.rows - flat) as f64 / solution.penalised_cost.max(f64::MIN_POSITIVE)
+        (self.rows - flat) as f64 / penalised_cost.max(f64::MIN_POSITIVE)
     }
 
     /// Posterior covariance `(omega (G0 + diag r))^{-1}` (unscaled).

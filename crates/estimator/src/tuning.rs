@@ -2,6 +2,7 @@
 //! prior std (see `solve.rs` for the evidence).
 
 use crate::error::Result;
+use crate::evidence_line::GroupLine;
 use crate::problem::{Problem, Unknown, largest_log_ratio};
 use crate::settings::{Hyper, Settings};
 use crate::solve::{Normal, golden_min};
@@ -218,6 +219,41 @@ impl Settings {
             ),
             None => (cold, 12, 1.0),
         };
+        let sweeps = if groups > 1 { 3 } else { 1 };
+        for sweep in 0..sweeps {
+            // The later sweeps only follow the coupling between groups: 3 decades around
+            // the first sweep's optimum.
+            let half_width = if sweep == 0 {
+                half_width
+            } else {
+                half_width.min(3)
+            };
+            for g in 0..groups {
+                log_lambda[g] =
+                    self.coordinate(problem, normal, (&log_lambda, g), (half_width, step));
+            }
+        }
+        log_lambda
+    }
+
+    /// One coordinate step of [`Self::search_prior`] along group `g`'s `log10 lambda`
+    /// through `log_lambda`: on the group's line (one factorisation of the rest, then
+    /// `m x m` per point), or by the whole solve at each point when the rest does not factor.
+    fn coordinate(
+        &self,
+        problem: &Problem,
+        normal: &Normal,
+        (log_lambda, g): (&[f64], usize),
+        (half_width, step): (i32, f64),
+    ) -> f64 {
+        let centre = log_lambda[g];
+        if let Some(line) = self.group_line(problem, normal, log_lambda, g) {
+            let along = |x: f64| {
+                line.log_evidence(10f64.powf(x))
+                    .map_or(f64::INFINITY, |v| -v)
+            };
+            return coordinate_step(&along, centre, half_width, step);
+        }
         let objective = |ll: &[f64]| -> f64 {
             let lambda: Vec<f64> = ll.iter().map(|v| 10f64.powf(*v)).collect();
             let r = self.relative_precision(problem, normal, &lambda);
@@ -229,53 +265,50 @@ impl Settings {
                 Err(_) => f64::INFINITY,
             }
         };
-        let sweeps = if groups > 1 { 3 } else { 1 };
-        for sweep in 0..sweeps {
-            // The later sweeps only follow the coupling between groups: 3 decades around
-            // the first sweep's optimum.
-            let half_width = if sweep == 0 {
-                half_width
-            } else {
-                half_width.min(3)
-            };
-            for g in 0..groups {
-                log_lambda[g] = coordinate_step(&objective, &log_lambda, g, half_width, step);
-            }
-        }
-        log_lambda
-    }
-}
-
-/// One coordinate of the evidence search: `log_lambda[g]` scanned over `centre + step k`,
-/// `|k| <= half_width`, then 16 golden-section steps around the best point; the argument
-/// of the smallest `objective` (the negative log evidence).
-fn coordinate_step(
-    objective: &dyn Fn(&[f64]) -> f64,
-    log_lambda: &[f64],
-    g: usize,
-    half_width: i32,
-    step: f64,
-) -> f64 {
-    let centre = log_lambda[g];
-    let mut best = (centre, f64::INFINITY);
-    for offset in -half_width..=half_width {
-        let mut trial = log_lambda.to_vec();
-        trial[g] = centre + step * offset as f64;
-        let v = objective(&trial);
-        if v < best.1 {
-            best = (trial[g], v);
-        }
-    }
-    let (arg, _) = golden_min(
-        |x| {
+        let whole = |x: f64| {
             let mut trial = log_lambda.to_vec();
             trial[g] = x;
             objective(&trial)
-        },
-        best.0 - step,
-        best.0 + step,
-        16,
-    );
+        };
+        coordinate_step(&whole, centre, half_width, step)
+    }
+
+    /// The evidence along group `g`'s precision through `log_lambda` (the others held):
+    /// the group's unknowns with their unit-std precisions `1 / u_e`; `None` when the rest
+    /// of the matrix does not factor.
+    fn group_line<'a>(
+        &self,
+        problem: &Problem,
+        normal: &'a Normal,
+        log_lambda: &[f64],
+        g: usize,
+    ) -> Option<GroupLine<'a>> {
+        let lambda: Vec<f64> = log_lambda.iter().map(|v| 10f64.powf(*v)).collect();
+        let r = self.relative_precision(problem, normal, &lambda);
+        let (group, unit_precision): (Vec<usize>, Vec<f64>) = problem
+            .unknowns
+            .iter()
+            .enumerate()
+            .filter(|(_, u)| matches!(u, Unknown::Deviation(c, _) if self.group(*c) == g))
+            .map(|(e, _)| (e, 1.0 / problem.unit_variance[e]))
+            .unzip();
+        GroupLine::new(normal, &r, &group, &unit_precision)
+    }
+}
+
+/// One coordinate of the evidence search: one group's `log10 lambda` scanned over
+/// `centre + step k`, `|k| <= half_width`, then 16 golden-section steps around the best
+/// point; the argument of the smallest `objective` (the negative log evidence along it).
+fn coordinate_step(objective: &dyn Fn(f64) -> f64, centre: f64, half_width: i32, step: f64) -> f64 {
+    let mut best = (centre, f64::INFINITY);
+    for offset in -half_width..=half_width {
+        let x = centre + step * offset as f64;
+        let v = objective(x);
+        if v < best.1 {
+            best = (x, v);
+        }
+    }
+    let (arg, _) = golden_min(objective, best.0 - step, best.0 + step, 16);
     arg
 }
 
@@ -335,6 +368,39 @@ mod tests {
         let solution = normal.solve(&r).unwrap();
         let omega = normal.profiled_omega(&solution, &r);
         normal.log_evidence(&solution, &r, omega)
+    }
+
+    /// The oracle of `evidence_line.rs`: along each group's precision, over 24 decades
+    /// around the search's optimum, the line's evidence is the direct solve's: to 1e-12
+    /// within 6 decades, and to 1e-8 at the far, weak-prior end (a decade of prior less is
+    /// a decade more of condition number, 1e12 there, for both computations).
+    #[test]
+    fn the_line_equals_the_direct_evidence() {
+        let (estimator, problem, normal) = two_group_problem();
+        let searched = estimator.tune(&problem, &normal, None, None).unwrap();
+        let log_lambda: Vec<f64> = searched.lambda.iter().map(|l| l.log10()).collect();
+        let (mut near, mut far) = (0.0f64, 0.0f64);
+        for g in 0..log_lambda.len() {
+            let line = estimator
+                .group_line(&problem, &normal, &log_lambda, g)
+                .expect("the rest factors");
+            for k in -48i32..=48 {
+                let x = log_lambda[g] + 0.25 * k as f64;
+                let mut lambda = searched.lambda.clone();
+                lambda[g] = 10f64.powf(x);
+                let direct = evidence(&estimator, &problem, &normal, &lambda);
+                let along = line.log_evidence(lambda[g]).unwrap();
+                let relative = (along - direct).abs() / direct.abs();
+                match k.abs() <= 24 {
+                    true => near = near.max(relative),
+                    false => far = far.max(relative),
+                }
+            }
+        }
+        println!(
+            "log evidence, line against direct: {near:.1e} within 6 decades, {far:.1e} beyond"
+        );
+        assert!(near < 1e-12 && far < 1e-8, "{near} {far}");
     }
 
     #[test]
