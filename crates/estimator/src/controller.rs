@@ -10,15 +10,17 @@
 
 use std::f64::consts::PI;
 
-use faer::Mat;
 use num_complex::Complex64;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use ltvid_signals::RealDft;
 
-use crate::dense::column_scaled_least_squares;
 use crate::error::{EstimatorError, Result, check_finite, check_sample_time};
+
+mod pid_fit;
+
+use pid_fit::PidGrams;
 
 /// A controller's frequency response `C(j w)`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -166,12 +168,15 @@ pub fn estimate_digital_pid(
     f_max_hz: f64,
 ) -> Result<ControllerEstimate> {
     let spectra = LoopSpectra::new(r, u, y, ts, f_max_hz)?;
-    let (corner, delay) = spectra.corner_and_delay()?;
+    let grams = PidGrams::new(&spectra);
+    let (corner, delay) = spectra.corner_and_delay(&grams)?;
     let ([p, i, d], relative_residual) =
-        spectra.fit(corner, delay).ok_or(EstimatorError::Singular {
-            condition: f64::INFINITY,
-            hint: "the controller's least-squares problem is singular",
-        })?;
+        grams
+            .fit(&spectra, corner, delay)
+            .ok_or(EstimatorError::Singular {
+                condition: f64::INFINITY,
+                hint: "the controller's least-squares problem is singular",
+            })?;
     Ok(ControllerEstimate {
         controller: Controller::DigitalPid {
             p,
@@ -264,7 +269,7 @@ impl LoopSpectra {
     /// The filter corner and the delay with the smallest residual: a grid of
     /// [`CORNERS_PER_DECADE`] from 0.1 Hz to Nyquist for delays 0-2, then the corner
     /// refined between its grid neighbours by golden section on its logarithm.
-    fn corner_and_delay(&self) -> Result<(f64, usize)> {
+    fn corner_and_delay(&self, grams: &PidGrams) -> Result<(f64, usize)> {
         let nyquist = 0.5 / self.ts;
         let decades = (nyquist / 0.1).log10().max(0.1);
         let corners: Vec<f64> = (0..=(CORNERS_PER_DECADE * decades).ceil() as usize)
@@ -278,7 +283,7 @@ impl LoopSpectra {
             .collect();
         let residuals: Vec<Option<f64>> = grid
             .par_iter()
-            .map(|(delay, corner)| self.fit(*corner, *delay).map(|f| f.1))
+            .map(|(delay, corner)| grams.fit(self, *corner, *delay).map(|f| f.1))
             .collect();
         let mut best: Option<(f64, f64, usize)> = None;
         for ((delay, corner), residual) in grid.iter().zip(residuals) {
@@ -295,7 +300,8 @@ impl LoopSpectra {
         let step = 1.0 / CORNERS_PER_DECADE;
         let (log_corner, _) = crate::solve::golden_min(
             |log_corner| {
-                self.fit(10f64.powf(log_corner), delay)
+                grams
+                    .fit(self, 10f64.powf(log_corner), delay)
                     .map_or(f64::INFINITY, |f| f.1)
             },
             grid_corner.log10() - step,
@@ -303,45 +309,6 @@ impl LoopSpectra {
             40,
         );
         Ok((10f64.powf(log_corner), delay))
-    }
-
-    /// Least squares of the PID's difference equation for one filter corner and delay:
-    /// the gains and the relative residual `||U - C E - boundary / D|| / ||U||`, which is
-    /// the equation's residual divided by `D = (1 - z^-1)(1 - alpha z^-1)` bin by bin.
-    fn fit(&self, corner_hz: f64, delay: usize) -> Option<([f64; 3], f64)> {
-        let (ts, one) = (self.ts, Complex64::new(1.0, 0.0));
-        let alpha = (-2.0 * PI * corner_hz * ts).exp();
-        let unknowns = 6 + delay;
-        // Per bin: D (the divisor of the residual), D U (left-hand side), the columns (one
-        // flat buffer, `unknowns` per bin).
-        let bins = self.bins.len();
-        let (mut dens, mut lhs) = (Vec::with_capacity(bins), Vec::with_capacity(bins));
-        let mut cols = Vec::with_capacity(bins * unknowns);
-        for (k, shift) in self.bins.iter().zip(&self.shifts) {
-            let z_inv = shift[1];
-            let den = (one - z_inv) * (one - alpha * z_inv);
-            let ek = self.error[*k] * shift[delay];
-            cols.push(den * ek);
-            cols.push(ts * (one - alpha * z_inv) * ek);
-            cols.push((1.0 - alpha) / ts * (one - z_inv) * (one - z_inv) * ek);
-            cols.extend_from_slice(&shift[..3 + delay]);
-            dens.push(den);
-            lhs.push(self.input[*k] * den);
-        }
-        let real = |v: Complex64, r: usize| if r.is_multiple_of(2) { v.re } else { v.im };
-        let a = Mat::from_fn(2 * bins, unknowns, |r, c| {
-            real(cols[(r / 2) * unknowns + c], r)
-        });
-        let b = Mat::from_fn(2 * bins, 1, |r, _| real(lhs[r / 2], r));
-        let x = column_scaled_least_squares(&a, &b)?;
-        let squared: f64 = (0..bins)
-            .map(|i| {
-                let row = &cols[i * unknowns..(i + 1) * unknowns];
-                let model: Complex64 = row.iter().zip(&x).map(|(c, v)| c * v).sum();
-                ((lhs[i] - model) / dens[i]).norm_sqr()
-            })
-            .sum();
-        Some(([x[0], x[1], x[2]], squared.sqrt() / self.input_norm))
     }
 }
 
