@@ -88,6 +88,32 @@ pub(crate) fn add_transposed_product(out: &mut Mat<f64>, a: MatRef<'_, f64>, b: 
     faer::linalg::matmul::matmul(out.as_mut(), Accum::Add, a.transpose(), b, 1.0, PAR);
 }
 
+/// `out += a' a` on the lower triangle only (the upper is left as it is: copy it over with
+/// [`mirror_lower`] once the sums are done); half the products of a full `a' a`.
+pub(crate) fn add_lower_gram(out: &mut Mat<f64>, a: MatRef<'_, f64>) {
+    use faer::linalg::matmul::triangular::{BlockStructure, matmul};
+    matmul(
+        out.as_mut(),
+        BlockStructure::TriangularLower,
+        Accum::Add,
+        a.transpose(),
+        BlockStructure::Rectangular,
+        a,
+        BlockStructure::Rectangular,
+        1.0,
+        PAR,
+    );
+}
+
+/// The symmetric matrix from its lower triangle.
+pub(crate) fn mirror_lower(m: &mut Mat<f64>) {
+    for j in 1..m.ncols() {
+        for i in 0..j {
+            m[(i, j)] = m[(j, i)];
+        }
+    }
+}
+
 /// `a b`.
 pub(crate) fn product(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
     let mut out = Mat::<f64>::zeros(a.nrows(), b.ncols());
@@ -166,6 +192,13 @@ mod tests {
         assert!(gap(&ours.solve(&rhs), &reference.solve(&rhs)) < 1e-10);
         assert!(gap(&ours.inverse(), &reference.inverse()) < 1e-10);
         assert!(gap(&product(h.as_ref(), rhs.as_ref()), &(&h * &rhs)) < 1e-14);
+        // The lower-triangle Gram, accumulated twice and mirrored, is the full 2 a' a.
+        let tall = Mat::from_fn(300, 40, |i, j| ((i * 5 + j * 11) % 23) as f64 - 11.0);
+        let mut gram = Mat::<f64>::zeros(40, 40);
+        add_lower_gram(&mut gram, tall.as_ref());
+        add_lower_gram(&mut gram, tall.as_ref());
+        mirror_lower(&mut gram);
+        assert!(gap(&gram, &(tall.transpose() * &tall * 2.0)) < 1e-14);
         let values = symmetric_eigenvalues(h.as_ref()).unwrap();
         let expected = h.self_adjoint_eigenvalues(faer::Side::Lower).unwrap();
         for (a, b) in values.iter().zip(&expected) {

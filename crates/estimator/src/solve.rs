@@ -21,7 +21,9 @@
 use faer::Mat;
 use num_complex::Complex64;
 
-use crate::dense::{Cholesky, add_transposed_product, symmetric_eigenvalues};
+use crate::dense::{
+    Cholesky, add_lower_gram, add_transposed_product, mirror_lower, symmetric_eigenvalues,
+};
 use crate::error::{EstimatorError, Result};
 
 /// Bins per block of the real regressor matrix built on the fly (2 x 1024 rows: 2.6 MB at
@@ -61,9 +63,10 @@ impl Normal {
             };
             let a = Mat::from_fn(rows, p, |r, c| part(r, columns[c][start + r / 2]));
             let bw = Mat::from_fn(rows, 1, |r, _| part(r, b[start + r / 2]));
-            add_transposed_product(&mut g0, a.as_ref(), a.as_ref());
+            add_lower_gram(&mut g0, a.as_ref());
             add_transposed_product(&mut g, a.as_ref(), bw.as_ref());
         }
+        mirror_lower(&mut g0);
         let rhs: Vec<f64> = (0..p).map(|i| g[(i, 0)]).collect();
         let b0 = b.iter().zip(w0).map(|(y, w)| w * y.norm_sqr()).sum();
         let scale = jacobi_scale(
