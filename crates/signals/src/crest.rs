@@ -65,6 +65,16 @@ pub struct CrestResult {
     pub schroeder_crest_factor: f64,
 }
 
+/// `F_p` at one point: its value, the sampled crest factor, the peak `max |x|`, the mean of
+/// `(x / peak)^p` and the signal `x`.
+struct LpPoint {
+    value: f64,
+    crest_factor: f64,
+    peak: f64,
+    mean: f64,
+    signal: Vec<f64>,
+}
+
 struct Synthesiser<'a> {
     plan: RealDft,
     harmonics: &'a [usize],
@@ -83,24 +93,43 @@ impl Synthesiser<'_> {
 
     /// `F_p` and its gradient at `phases`, plus the sampled crest factor there.
     fn lp_objective(&self, phases: &[f64], p: i32) -> (f64, Vec<f64>, f64, Vec<f64>) {
+        let point = self.lp_value(phases, p);
+        let grad = self.lp_gradient(&point, phases, p);
+        (point.value, grad, point.crest_factor, point.signal)
+    }
+
+    /// `F_p` and the sampled crest factor at `phases`, with what its gradient needs
+    /// ([`Self::lp_gradient`]): a backtracking trial that is rejected needs no gradient.
+    fn lp_value(&self, phases: &[f64], p: i32) -> LpPoint {
         let x = self.signal(phases);
         let c = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let n = x.len() as f64;
         let mean: f64 = x.iter().map(|v| (v / c).powi(p)).sum::<f64>() / n;
         let value = mean.ln() / p as f64 + c.ln();
+        let cf = crest_factor(&x);
+        LpPoint {
+            value,
+            crest_factor: cf,
+            peak: c,
+            mean,
+            signal: x,
+        }
+    }
+
+    /// The gradient of `F_p` over the phases at `point` (the value at `phases`).
+    fn lp_gradient(&self, point: &LpPoint, phases: &[f64], p: i32) -> Vec<f64> {
+        let (x, c, mean) = (&point.signal, point.peak, point.mean);
+        let n = x.len() as f64;
         let g: Vec<f64> = x.iter().map(|v| (v / c).powi(p - 1) / (c * mean)).collect();
         let big_g = self.plan.forward(&g);
-        let grad = self
-            .harmonics
+        self.harmonics
             .iter()
             .zip(self.amplitudes)
             .zip(phases)
             .map(|((k, a), phi)| {
                 -(a / n) * (Complex64::from_polar(1.0, *phi) * big_g[*k].conj()).im
             })
-            .collect();
-        let cf = crest_factor(&x);
-        (value, grad, cf, x)
+            .collect()
     }
 
     fn clip_step(&self, phases: &mut [f64], ratio: f64) -> f64 {
@@ -226,13 +255,14 @@ fn descend(
                 .zip(&grad)
                 .map(|(phi, g)| phi - step * g)
                 .collect();
-            let (v, g, cf, _) = synth.lp_objective(&trial, p);
-            if cf < best.0 {
-                *best = (cf, trial.clone());
+            let point = synth.lp_value(&trial, p);
+            if point.crest_factor < best.0 {
+                *best = (point.crest_factor, trial.clone());
             }
             let decrease: f64 = grad.iter().map(|g| g * g).sum::<f64>() * step * 1e-4;
-            if v <= value - decrease {
-                accepted = Some((trial, v, g));
+            if point.value <= value - decrease {
+                let g = synth.lp_gradient(&point, &trial, p);
+                accepted = Some((trial, point.value, g));
                 break;
             }
             step *= 0.5;
