@@ -65,6 +65,26 @@ pub struct CrestResult {
     pub schroeder_crest_factor: f64,
 }
 
+/// `t^b` for every `t` of `values` (`b >= 0`), by the square-and-multiply sequence of the
+/// runtime's `__powidf2`, which `f64::powi` calls for an exponent not known at compile
+/// time: the same products in the same order, so the same bits as `powi`, but a pass over
+/// all values per bit of `b` (loops that vectorise) instead of one call per value.
+fn powers(values: &[f64], b: i32) -> Vec<f64> {
+    assert!(b >= 0, "powers: a negative exponent");
+    let (mut result, mut base, mut bits) = (vec![1.0; values.len()], values.to_vec(), b as u32);
+    loop {
+        if bits & 1 != 0 {
+            result.iter_mut().zip(&base).for_each(|(r, a)| *r *= a);
+        }
+        bits >>= 1;
+        if bits == 0 {
+            break;
+        }
+        base.iter_mut().for_each(|a| *a *= *a);
+    }
+    result
+}
+
 /// `F_p` at one point: its value, the sampled crest factor, the peak `max |x|`, the mean of
 /// `(x / peak)^p` and the signal `x`.
 struct LpPoint {
@@ -104,7 +124,8 @@ impl Synthesiser<'_> {
         let x = self.signal(phases);
         let c = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let n = x.len() as f64;
-        let mean: f64 = x.iter().map(|v| (v / c).powi(p)).sum::<f64>() / n;
+        let ratios: Vec<f64> = x.iter().map(|v| v / c).collect();
+        let mean: f64 = powers(&ratios, p).iter().sum::<f64>() / n;
         let value = mean.ln() / p as f64 + c.ln();
         let cf = crest_factor(&x);
         LpPoint {
@@ -120,7 +141,11 @@ impl Synthesiser<'_> {
     fn lp_gradient(&self, point: &LpPoint, phases: &[f64], p: i32) -> Vec<f64> {
         let (x, c, mean) = (&point.signal, point.peak, point.mean);
         let n = x.len() as f64;
-        let g: Vec<f64> = x.iter().map(|v| (v / c).powi(p - 1) / (c * mean)).collect();
+        let ratios: Vec<f64> = x.iter().map(|v| v / c).collect();
+        let g: Vec<f64> = powers(&ratios, p - 1)
+            .iter()
+            .map(|t| t / (c * mean))
+            .collect();
         let big_g = self.plan.forward(&g);
         self.harmonics
             .iter()
@@ -288,6 +313,22 @@ fn descend(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The vectorised powers are `powi`'s to the bit, for the descent's exponents and others.
+    #[test]
+    fn powers_are_powi_to_the_bit() {
+        let values: Vec<f64> = (0..2000)
+            .map(|i| ((i as f64 * 0.7361).sin() * 1.3).clamp(-1.0, 1.0))
+            .collect();
+        for b in [
+            0, 1, 2, 3, 4, 7, 8, 15, 16, 31, 63, 64, 127, 128, 255, 256, 1000,
+        ] {
+            let ours = powers(&values, b);
+            for (v, o) in values.iter().zip(&ours) {
+                assert_eq!(v.powi(b).to_bits(), o.to_bits(), "{v}^{b}");
+            }
+        }
+    }
 
     /// The analytic gradient of `F_p` against central finite differences of `F_p` itself,
     /// on a 20-line multisine at 256 samples per period.
