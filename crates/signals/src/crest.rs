@@ -86,13 +86,15 @@ fn powers(values: &[f64], b: i32) -> Vec<f64> {
 }
 
 /// `F_p` at one point: its value, the sampled crest factor, the peak `max |x|`, the mean of
-/// `(x / peak)^p` and the signal `x`.
+/// `(x / peak)^p`, the signal `x` and its ratios to the peak.
 struct LpPoint {
     value: f64,
     crest_factor: f64,
     peak: f64,
     mean: f64,
     signal: Vec<f64>,
+    /// `x / peak`.
+    ratios: Vec<f64>,
 }
 
 struct Synthesiser<'a> {
@@ -134,15 +136,15 @@ impl Synthesiser<'_> {
             peak: c,
             mean,
             signal: x,
+            ratios,
         }
     }
 
     /// The gradient of `F_p` over the phases at `point` (the value at `phases`).
     fn lp_gradient(&self, point: &LpPoint, phases: &[f64], p: i32) -> Vec<f64> {
-        let (x, c, mean) = (&point.signal, point.peak, point.mean);
-        let n = x.len() as f64;
-        let ratios: Vec<f64> = x.iter().map(|v| v / c).collect();
-        let g: Vec<f64> = powers(&ratios, p - 1)
+        let (c, mean) = (point.peak, point.mean);
+        let n = point.signal.len() as f64;
+        let g: Vec<f64> = powers(&point.ratios, p - 1)
             .iter()
             .map(|t| t / (c * mean))
             .collect();
