@@ -182,7 +182,8 @@ impl Gtls<'_> {
                     let big_b: Complex64 = b.iter().zip(&powers).map(|(c, p)| c * p).sum();
                     let fc = self.loop_gain_factor[k];
                     let den = big_a + big_b * fc;
-                    if den.norm() == 0.0 || !den.is_finite() {
+                    // Exactly zero (what `norm() == 0` tests, without its hypot).
+                    if (den.re == 0.0 && den.im == 0.0) || !den.is_finite() {
                         continue;
                     }
                     let s = big_a / den;
