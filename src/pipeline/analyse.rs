@@ -86,7 +86,7 @@ pub(crate) fn analyse(
     estimate: &LtvEstimate,
     (u_used, y_used, validation): (&[f64], &[f64], Option<&Record>),
     (grid, ts): (Vec<usize>, f64),
-    (loop_controller, scored): (Option<&Controller>, Option<&Scored<'_>>),
+    (loop_controller, scored): (Option<&Controller>, Option<&ScoredSimulation<'_>>),
 ) -> Result<Analysed, PipelineError> {
     let grid_t: Vec<f64> = grid.iter().map(|i| *i as f64 * ts).collect();
     let coefficients = coefficients_at(estimate, &grid_t)?;
@@ -192,12 +192,8 @@ fn simulation_fits(
     config: &ExperimentConfig,
     estimate: &LtvEstimate,
     (u_used, y_used, validation): (&[f64], &[f64], Option<&Record>),
-    (loop_controller, scored): (Option<&Controller>, Option<&Scored<'_>>),
+    (loop_controller, scored): (Option<&Controller>, Option<&ScoredSimulation<'_>>),
 ) -> Result<SimulationFits, PipelineError> {
-    let small_signal = config.detrend.mode == DetrendMode::SmallSignal;
-    let fit = |y: &[f64], simulation: &ltvid_analysis::Simulation| {
-        fit_on_band(estimate, y, simulation).map_err(analysis_err)
-    };
     if let Some(candidate) = scored {
         return scored_fits(
             estimate,
@@ -206,6 +202,10 @@ fn simulation_fits(
             loop_controller,
         );
     }
+    let small_signal = config.detrend.mode == DetrendMode::SmallSignal;
+    let fit = |y: &[f64], simulation: &ltvid_analysis::Simulation| {
+        fit_on_band(estimate, y, simulation).map_err(analysis_err)
+    };
     let simulator = LoopSimulator::new(estimate, loop_controller).map_err(analysis_err)?;
     let simulation = simulator
         .simulate(u_used, y_used, Boundary::FromEstimate)
@@ -264,7 +264,7 @@ fn open_loop_fit(
 fn scored_fits(
     estimate: &LtvEstimate,
     (u_used, y_used, validation): (&[f64], &[f64], Option<&Record>),
-    candidate: &Scored<'_>,
+    candidate: &ScoredSimulation<'_>,
     loop_controller: Option<&Controller>,
 ) -> Result<SimulationFits, PipelineError> {
     let output = ltvid_signals::RealDft::cached(u_used.len()).inverse_on_bins(
@@ -289,7 +289,7 @@ fn scored_fits(
 /// A structure search's chosen candidate as the search simulated it: the same estimate,
 /// simulated the same way (through the loop when its controller is known), so the analysis
 /// takes these instead of simulating again.
-pub(crate) struct Scored<'a> {
+pub(crate) struct ScoredSimulation<'a> {
     /// The simulated output on the band bins of the estimation record.
     pub(crate) spectrum: &'a [Complex64],
     /// The fit on the estimation record.

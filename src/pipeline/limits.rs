@@ -1,12 +1,11 @@
 //! The memory a run may take, estimated before the work from the record's size and its
 //! problem's (`docs/experiment.md`, "Limits").
 
-use ltvid_estimator::ProblemSize;
+use ltvid_estimator::{Feedback, ProblemSize};
 
 use super::PipelineError;
 use super::config::ExperimentConfig;
 use super::load::estimator;
-use ltvid_estimator::Feedback;
 
 /// The most memory a run may take, estimated before the work ([`estimated_peak_bytes`]).
 pub const MAX_PEAK_MEMORY_BYTES: f64 = 4.0 * (1u64 << 30) as f64;

@@ -97,9 +97,9 @@ impl StructureSearch {
     }
 
     /// The chosen candidate's simulation and fits, for the analysis.
-    pub(crate) fn scored(&self) -> super::analyse::Scored<'_> {
+    pub(crate) fn scored(&self) -> super::analyse::ScoredSimulation<'_> {
         let chosen = self.chosen();
-        super::analyse::Scored {
+        super::analyse::ScoredSimulation {
             spectrum: &chosen.simulated_spectrum,
             fit_estimation: chosen.fit_estimation,
             fit_validation: chosen.fit_validation,
@@ -265,9 +265,9 @@ fn check_search_memory(
 }
 
 /// The structure search of `config` on the detrended record, with the chosen candidate's
-/// fit; `None` when `[model]` and `input_intersample` give one structure. Errors: a search in large-signal mode (no fit to
-/// score), a list that expands to no or too many candidates, and no candidate that scores
-/// (the first failure named).
+/// fit; `None` when `[model]` and `input_intersample` give one structure. Errors: a search
+/// in large-signal mode (no fit to score), a list that expands to no or too many
+/// candidates, and no candidate that scores (the first failure named).
 pub(crate) fn structure_search(
     config: &ExperimentConfig,
     (u, y, ts): (&[f64], &[f64], f64),

@@ -254,8 +254,9 @@ impl Settings {
             };
             return coordinate_step(&along, centre, half_width, step);
         }
-        let objective = |ll: &[f64]| -> f64 {
-            let lambda: Vec<f64> = ll.iter().map(|v| 10f64.powf(*v)).collect();
+        let whole = |x: f64| {
+            let mut lambda: Vec<f64> = log_lambda.iter().map(|v| 10f64.powf(*v)).collect();
+            lambda[g] = 10f64.powf(x);
             let r = self.relative_precision(problem, normal, &lambda);
             match normal.solve(&r) {
                 Ok(sol) => {
@@ -264,11 +265,6 @@ impl Settings {
                 }
                 Err(_) => f64::INFINITY,
             }
-        };
-        let whole = |x: f64| {
-            let mut trial = log_lambda.to_vec();
-            trial[g] = x;
-            objective(&trial)
         };
         coordinate_step(&whole, centre, half_width, step)
     }
