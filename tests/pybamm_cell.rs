@@ -100,7 +100,7 @@ fn coverage(run: &ltvid::pipeline::RunOutput) -> f64 {
     let map = ltvid_analysis::misfit_map(
         estimate,
         &run.y_used,
-        d.sensor_noise_variance.unwrap_or(0.0),
+        ltvid_analysis::misfit_noise_variance(estimate),
         window,
         &frequencies,
     )
@@ -241,21 +241,17 @@ fn noiseless_the_search_gives_the_pybamm_cell_a_structure_within_2_and_8_percent
 }
 
 /// The goal under noise (40 dB against the RMS of the voltage's small signal, 3 seeds):
-/// median <= 2 % and max <= 8 % at every state of charge. Not met reliably: the largest
-/// error moves across the 8 % bound with changes at the level of rounding. Measured on
-/// 2026-12-22 before and after the evidence search's coordinate steps went onto their line
-/// (`evidence_line.rs`; log evidences equal to 2.6e-13): the worst-SOC max was 4.79 %,
-/// 7.86 % and 3.68 % at seeds 0-2, then 7.19 %, 7.37 % and 9.68 % (order 4 at seed 2, where
-/// it was 3.68 %). The chosen candidates end with `iwls_not_converged` or
-/// `gtls_not_converged` (order 4 at seed 2: 20 GTLS passes, still moving by 0.57 %), so the
-/// estimate is wherever the passes stopped; its GTLS noise level is 3.2 times the
-/// out-of-band floor in std (the misfit taken for noise). Capping the noise level at the
-/// floor gave 4.57 %, 7.83 %, 7.74 % before the change and 12.4 % at seed 1 after it: no
-/// more robust. The nonparametric baseline on the same records: worst-SOC median 2.4 %,
-/// max 58 % at every seed. `cargo test --release --test pybamm_cell -- --ignored` runs it
-/// (30 s).
+/// median <= 2 % and max <= 8 % at every state of charge, and the ±2σ bands of noise and
+/// misfit hold >= 90 % of the truth. Measured on 2026-12-22: order 2 (`a2 = 1`) at every
+/// seed, worst-SOC max 3.26 %, 3.64 %, 4.95 %; bands 98.9 %, 99.2 %, 96.8 %. The orders 3
+/// and 4 fit the record better but their reweighting passes do not settle (at seed 1,
+/// order 4's GTLS passes still moved by 470 % at the 20th), and their errors went from
+/// 3.7 % to 9.7 % with rounding-level changes: the search ranks them only when no candidate
+/// settled. The bands take away the smaller of GTLS's noise level and the out-of-band floor
+/// (`ltvid_analysis::misfit_noise_variance`): GTLS's level holds the misfit as well (3.4
+/// times the true noise std here), and with it the bands held 62 %. The nonparametric
+/// baseline on the same records: worst-SOC median 2.4 %, max 58 % at every seed.
 #[test]
-#[ignore = "the 8 % bound is crossed or not with rounding-level changes: the chosen candidates' passes do not converge"]
 fn with_40_db_voltage_noise_the_choice_holds_over_3_seeds() {
     let text = std::fs::read_to_string(data_dir().join("record.csv")).unwrap();
     let rows: Vec<[f64; 3]> = text
@@ -286,6 +282,12 @@ fn with_40_db_voltage_noise_the_choice_holds_over_3_seeds() {
         let run = search(&csv);
         let (median, max) = report(&format!("40 dB, seed {seed}"), &run);
         against_nonparametric(&run);
+        let covered = coverage(&run);
+        println!(
+            "40 dB, seed {seed}: ±2σ bands of noise and misfit cover {:.1} % of the truth",
+            100.0 * covered
+        );
         assert!(median <= 0.02 && max <= 0.08, "seed {seed}: {median} {max}");
+        assert!(covered >= 0.9, "seed {seed}: {covered}");
     }
 }

@@ -313,7 +313,7 @@ fn misfit_std(
     values: &[FrozenValue],
 ) -> Result<Vec<f64>, PipelineError> {
     let d = &estimate.diagnostics;
-    let noise = d.sensor_noise_variance.unwrap_or(0.0);
+    let noise = ltvid_analysis::misfit_noise_variance(estimate);
     let shortest = ltvid_analysis::misfit::MIN_WINDOW_SAMPLES as f64 * estimate.sample_time_s();
     let window = d
         .length_scale_s

@@ -60,6 +60,10 @@ pub struct Candidate {
     pub input_correlation: (f64, f64),
     /// True when both residual tests pass.
     pub residual_passes: bool,
+    /// True when the estimator's reweighting passes converged (IWLS, and GTLS when it
+    /// ran): the criterion is that of the estimator's fixed point, not of wherever the
+    /// passes stopped. Unsettled candidates are ranked only when none settled.
+    pub settled: bool,
     /// `2F ln(RSS / 2F)` (up to the constant shared by the candidates).
     pub misfit_term: f64,
     /// `p ln(2F)`.
@@ -133,7 +137,16 @@ impl StructureSearch {
     }
 }
 
-/// The choice among the scored candidates `(index, scores)`: `(chosen, runner-up)`.
+/// The choice among the scored candidates `(index, scores)`: `(chosen, runner-up)`, both
+/// among the settled candidates when any settled ([`Candidate::settled`]; the runner-up is
+/// then an unsettled one only when no other settled).
+///
+/// An unsettled candidate's estimate is the last of passes that were still moving, and
+/// rounding-level changes move it (on the PyBaMM cell at 40 dB an order-4 candidate's
+/// worst-SOC error went from 3.7 % to 9.7 % with a change that left the log evidences
+/// equal to 1e-13), so ranking it would make the choice a matter of rounding. Passes that
+/// do not settle are themselves a sign of an ill-determined structure (a near pole-zero
+/// cancellation, a coefficient group the evidence keeps switching on and off).
 ///
 /// Every candidate within [`UNDECIDED_MARGIN`] of the lowest criterion explains the data
 /// as well; the one with the fewest unknowns is chosen (then the lowest criterion):
@@ -141,6 +154,10 @@ impl StructureSearch {
 /// error of a deterministic misfit a little (the pendulum's `a3`, 8.5e-6 +- 3.1e-5, lowers
 /// the criterion by 3.7). The runner-up is the best other candidate by the criterion.
 fn choose(scored: &[(usize, &Candidate)]) -> Option<(usize, Option<usize>)> {
+    let settled: Vec<(usize, &Candidate)> =
+        scored.iter().filter(|(_, c)| c.settled).copied().collect();
+    let all = scored;
+    let scored = if settled.is_empty() { all } else { &settled };
     let best = scored
         .iter()
         .map(|(_, c)| c.criterion())
@@ -154,15 +171,18 @@ fn choose(scored: &[(usize, &Candidate)]) -> Option<(usize, Option<usize>)> {
                 .unwrap_or(std::cmp::Ordering::Equal)
         })?
         .0;
-    let runner_up = scored
-        .iter()
-        .filter(|(i, _)| *i != chosen)
-        .min_by(|a, b| {
-            a.1.criterion()
-                .partial_cmp(&b.1.criterion())
-                .unwrap_or(std::cmp::Ordering::Equal)
-        })
-        .map(|(i, _)| *i);
+    let next_best = |pool: &[(usize, &Candidate)]| {
+        pool.iter()
+            .filter(|(i, _)| *i != chosen)
+            .min_by(|a, b| {
+                a.1.criterion()
+                    .partial_cmp(&b.1.criterion())
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            })
+            .map(|(i, _)| *i)
+    };
+    // The next in rank: the best other settled candidate, else the best other of all.
+    let runner_up = next_best(scored).or_else(|| next_best(all));
     Some((chosen, runner_up))
 }
 
@@ -221,6 +241,7 @@ fn score(
         fit_validation,
         input_correlation: (tests.input_correlation, tests.input_correlation_bound),
         residual_passes: !tests.correlates_with_input() && !tests.has_outlier(),
+        settled: passes_settled(&estimate),
         misfit_term: 2.0 * equations * relative_error.ln(),
         penalty_term: unknowns as f64 * equations.ln(),
         time_ms: started.elapsed().as_secs_f64() * 1e3,
@@ -233,6 +254,14 @@ fn score(
             residual_tests: tests,
         },
     ))
+}
+
+/// True when the estimate's IWLS passes converged (or none were asked for) and, when the
+/// errors-in-variables passes ran, they converged too.
+fn passes_settled(estimate: &LtvEstimate) -> bool {
+    let d = &estimate.diagnostics;
+    let gtls = d.method != ltvid_estimator::Method::Gtls || d.gtls_passes == 0 || d.gtls_converged;
+    d.converged && gtls
 }
 
 /// Refuse a search whose largest candidate, fitted on as many threads at once as rayon
@@ -392,6 +421,7 @@ pub(crate) fn to_json(search: &StructureSearch) -> serde_json::Value {
                 "input_correlation_max": c.input_correlation.0,
                 "input_correlation_bound": c.input_correlation.1,
                 "residual_tests_pass": c.residual_passes,
+                "settled": c.settled,
                 "time_ms": c.time_ms,
             }),
             Err((structure, why)) => serde_json::json!({
@@ -401,7 +431,7 @@ pub(crate) fn to_json(search: &StructureSearch) -> serde_json::Value {
         })
         .collect();
     serde_json::json!({
-        "criterion": "2F ln(RSS_output_error / 2F) + p ln(2F); the fewest unknowns within undecided_below of the lowest",
+        "criterion": "2F ln(RSS_output_error / 2F) + p ln(2F); among the settled candidates (all when none settled), the fewest unknowns within undecided_below of the lowest",
         "candidates": rows,
         "chosen": search.chosen,
         "runner_up": search.runner_up,

@@ -257,13 +257,24 @@ impl ModelCandidates {
             InputOrders::Given(v) => v[0],
             InputOrders::SameAsNa => na,
         };
-        let varying = match &self.varying {
-            VaryingSets::Given(v) => v[0].clone(),
-            VaryingSets::Search | VaryingSets::AllFree => Vec::new(),
-        };
         let fixed = self.fixed[0]
             .as_ref()
             .map(|f| f.replace("a<na>", &Coefficient::a(na).to_string()));
+        let varying = match &self.varying {
+            VaryingSets::Given(v) => v[0].clone(),
+            // The search's first subset is the empty one.
+            VaryingSets::Search => Vec::new(),
+            // Every coefficient but the fixed one (as the search's `expand` gives it).
+            VaryingSets::AllFree => {
+                let fixed_name = fixed
+                    .clone()
+                    .unwrap_or_else(|| Coefficient::default_fixed(na, nb).to_string());
+                Coefficient::all(na, nb)
+                    .map(|c| c.to_string())
+                    .filter(|c| *c != fixed_name)
+                    .collect()
+            }
+        };
         (na, nb, fixed, varying)
     }
 }
@@ -294,5 +305,27 @@ mod tests {
         assert!(err("fixed = []").contains("fixed: an empty list"));
         let empty = toml::from_str::<ModelCandidates>("varying = []").unwrap();
         assert!(empty.is_single());
+    }
+
+    /// `varying = "all"` with one value per key is one structure in which every
+    /// coefficient but the fixed one varies (it once gave no varying coefficient at all:
+    /// an LTI fit, silently).
+    #[test]
+    fn varying_all_with_one_structure_lets_every_free_coefficient_vary() {
+        let first = |text: &str| toml::from_str::<ModelCandidates>(text).unwrap().first();
+        let names = |v: &[&str]| v.iter().map(|c| c.to_string()).collect::<Vec<_>>();
+        // The default normalisation of nb >= 1 is the leading a<na>.
+        assert_eq!(
+            first("na = 2\nnb = 1\nvarying = \"all\""),
+            (2, 1, None, names(&["a0", "a1", "b0", "b1"]))
+        );
+        assert_eq!(
+            first("na = 2\nnb = 1\nfixed = \"b0\"\nvarying = \"all\"").3,
+            names(&["a0", "a1", "a2", "b1"])
+        );
+        assert_eq!(
+            first("na = 3\nnb = \"na\"\nfixed = \"a<na>\"\nvarying = \"all\"").3,
+            names(&["a0", "a1", "a2", "b0", "b1", "b2", "b3"])
+        );
     }
 }

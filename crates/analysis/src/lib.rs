@@ -55,7 +55,7 @@ pub use error::{AnalysisError, Result};
 pub use figures::write_figure;
 pub use figures::{Figure, Heatmap, Panel, Series, Style};
 pub use lpv::{LpvFit, LpvKind, fit_fourier, fit_polynomial, scatter};
-pub use misfit::{MisfitMap, misfit_map};
+pub use misfit::{MisfitMap, misfit_map, misfit_noise_variance};
 pub use nonparametric::{NonparametricResponse, nonparametric_response};
 pub use poles::{PoleTracks, frozen_poles, frozen_zeros, polynomial_roots, root_std, track_roots};
 pub use residual::{ResidualTests, residual_tests, residual_tests_on};

@@ -62,6 +62,26 @@ impl MisfitMap {
     }
 }
 
+/// The sensor-noise variance a misfit map of `estimate` should take away: the smaller of
+/// the estimate's own noise level (GTLS's `lambda`, or the floor when the noise check kept
+/// least squares) and the white-noise floor read above the band, 0 when neither is known.
+///
+/// GTLS's `lambda` is the smallest generalised eigenvalue of the regressors against their
+/// noise Gram, so a model's misfit raises it as well as the noise: on the PyBaMM cell at
+/// 40 dB, order 2's `lambda` is 11 times the true noise variance (3.4 times in std), and
+/// taking it all away left the ±2σ bands of noise and misfit holding 62 % of the truth.
+/// The floor above the band holds no misfit. Where a filter on the sensor lowers the floor
+/// below the noise on the band, the smaller reading takes away too little, and the misfit
+/// bands are wide (conservative), not narrow.
+pub fn misfit_noise_variance(estimate: &LtvEstimate) -> f64 {
+    let d = &estimate.diagnostics;
+    match (d.sensor_noise_variance, d.out_of_band_noise_variance) {
+        (Some(level), Some(floor)) => level.min(floor),
+        (Some(level), None) => level,
+        (None, _) => 0.0,
+    }
+}
+
 /// The misfit map of `estimate` (fitted on output `y`) at `frequencies_hz`, on windows of
 /// `window_s`, with white sensor noise of variance `noise_variance` on `y` (0 when none is
 /// known: the map then holds the noise as well).

@@ -169,7 +169,7 @@ fn the_battery_bands_of_noise_and_misfit_cover_its_impedance() {
             .unwrap()
             .fit(&record.current, &record.voltage, record.ts)
             .unwrap();
-        let lambda = estimate.diagnostics.sensor_noise_variance.unwrap();
+        let lambda = ltvid_analysis::misfit_noise_variance(&estimate);
         let map = misfit_map(&estimate, &record.voltage, lambda, 260.0, &freqs).unwrap();
         let values = frozen_response(&estimate, &times, &freqs, -1.0).unwrap();
         for (i, v) in values.iter().enumerate() {

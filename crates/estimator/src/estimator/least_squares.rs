@@ -70,7 +70,11 @@ impl Settings {
                 BinWeighting::Residual | BinWeighting::Auto => {
                     match self.residual_weights(problem, &solution.x) {
                         Some(next) => next,
-                        None => break, // an exact fit: nothing to reweight
+                        // An exact fit: nothing to reweight, so it is a fixed point.
+                        None => {
+                            converged = true;
+                            break;
+                        }
                     }
                 }
                 BinWeighting::OutputError => (
