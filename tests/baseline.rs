@@ -2,7 +2,7 @@
 //! "Baselines"): exact where its assumption holds (an LTI record), and what the LTV
 //! estimate gains over it on the pendulum.
 
-mod common;
+use crate::common;
 
 use ltvid_signals::{LineSelection, MultisineSpec, PhaseMethod};
 use ltvid_sim::{CoefficientFn, GeneralLtv, simulate_general_ltv};

@@ -3,11 +3,9 @@
 //! refused, a fitted one that explains the input poorly warns, and a reference column on
 //! open-loop data is said to look open.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 
-use common::{codes, csv_experiment, example_rows, root, run_text, temp_dir, write_rows};
+use crate::common::{codes, csv_experiment, example_rows, root, run_text, temp_dir, write_rows};
 
 /// An experiment on `csv` with `[data] reference = "r"` and the `controller` line, if any.
 fn closed_loop(csv: &Path, controller: Option<&str>) -> String {

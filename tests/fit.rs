@@ -2,9 +2,9 @@
 //! than its printed digit. Through the loop's controller the simulation is well-conditioned
 //! where the open-loop one is not (a0 crossing zero: a frozen integrator).
 
-mod common;
+use crate::common;
 
-use common::root;
+use crate::common::root;
 use ltvid::pipeline::{ExperimentConfig, RunOutput, run_experiment};
 
 fn pendulum(edit: impl Fn(&mut ExperimentConfig)) -> RunOutput {

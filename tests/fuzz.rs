@@ -1,9 +1,7 @@
 //! Fuzzing the two readers of user files: any text into the experiment parser and any
 //! bytes into the CSV reader give `Ok` or one clean one-line error, never a panic.
 
-mod common;
-
-use common::root;
+use crate::common::root;
 use ltvid::pipeline::ExperimentConfig;
 use ltvid::pipeline::config::DataConfig;
 use ltvid::pipeline::data::read_csv;

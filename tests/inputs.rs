@@ -1,11 +1,11 @@
 //! Hostile but realistic inputs: each is refused with one clear line naming the problem,
 //! before any large allocation, or accepted and handled correctly. Never a panic.
 
-mod common;
-
 use std::path::PathBuf;
 
-use common::{codes, csv_experiment, example_rows, parse, root, run_text, temp_dir, write_rows};
+use crate::common::{
+    codes, csv_experiment, example_rows, parse, root, run_text, temp_dir, write_rows,
+};
 use ltvid::pipeline::write_outputs;
 
 fn example() -> PathBuf {

@@ -1,9 +1,9 @@
 //! Sizes bounded before the work: a record whose estimated peak memory is above the limit
 //! is refused at once, naming the number and the limit.
 
-mod common;
+use crate::common;
 
-use common::root;
+use crate::common::root;
 use ltvid::estimator::Coefficient;
 use ltvid::pipeline::ExperimentConfig;
 

@@ -5,7 +5,7 @@
 //! grid where the predicted `a0(t) ± 2σ` holds the true `a0(t)` (the middle 80 %, as every
 //! error against the truth in this project).
 
-mod common;
+use crate::common;
 
 const SEEDS: u64 = 20;
 

@@ -2,7 +2,7 @@
 //! run, read back to the same predictions, refused outside its range, its weights'
 //! covariance that of the posterior trajectory, and `a0(p)` against `m g cos p`.
 
-mod common;
+use crate::common;
 
 use ltvid::pipeline::lpv_model::LpvModel;
 

@@ -1,7 +1,7 @@
 //! A record from memory (`ltvid::pipeline::memory::run_record`, the Python package's
 //! `run_record`): the same run as from the CSV it came from, and its refusals.
 
-mod common;
+use crate::common;
 
 use ltvid::pipeline::memory::{MemoryRecord, run_record};
 

@@ -1,11 +1,11 @@
 //! The messages a user meets on bad input, each checked whole: it names the problem, the
 //! key or the column, and what to do, once.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 
-use common::{csv_experiment, run_text, temp_dir};
+use crate::common::{csv_experiment, run_text, temp_dir};
 
 /// The shipped example's lines (header first).
 fn example_lines() -> Vec<String> {

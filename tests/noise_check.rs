@@ -3,7 +3,7 @@
 //! estimate (the old floor, a median over the whole window above the band, read ~1e-10
 //! and kept the biased least squares: a2 -6 posterior std).
 
-mod common;
+use crate::common;
 
 use ltvid::pipeline::run_experiment;
 use ltvid::sim::Simulated;

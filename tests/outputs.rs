@@ -2,11 +2,9 @@
 //! as a whole or not at all, leaves none of the old files behind, recovers from a killed
 //! run, and refuses a second run into the same directory while the first writes.
 
-mod common;
-
 use std::path::PathBuf;
 
-use common::{csv_experiment, names_in, root, run_text, snapshot, temp_dir};
+use crate::common::{csv_experiment, names_in, root, run_text, snapshot, temp_dir};
 use ltvid::pipeline::staging::{MARKER, OutputKind, Staging, replace_owned_file};
 use ltvid::pipeline::{ExperimentConfig, run_experiment, write_outputs};
 

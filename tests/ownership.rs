@@ -2,11 +2,11 @@
 //! previous run's manifest, unchanged, and refuses, naming the first foreign entry and
 //! before any work, a directory holding anything else.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 
-use common::{csv_experiment, parse, root, run_text, snapshot, temp_dir};
+use crate::common::{csv_experiment, parse, root, run_text, snapshot, temp_dir};
 use ltvid::pipeline::staging::{MARKER, Manifest, OutputKind, Staging, check_target};
 use ltvid::pipeline::{RunOutput, write_outputs};
 

@@ -2,9 +2,9 @@
 //! (`docs/method.md`, "The excitation's period"), on the shipped example CSV (a simulated
 //! closed loop with its reference, multisine period 50 s, `configs/data/example_source.toml`).
 
-mod common;
+use crate::common;
 
-use common::{codes, csv_experiment, run_text, temp_dir};
+use crate::common::{codes, csv_experiment, run_text, temp_dir};
 
 /// The shipped example with `reference = "r"` and `period_s = period`, read from `csv`.
 fn run_with_period(

@@ -1,9 +1,9 @@
 //! End to end through the library pipeline: the paper's pendulum against its accuracy
 //! goals, the shipped CSV example against its truth, bad inputs, determinism.
 
-mod common;
+use crate::common;
 
-use common::{read_csv, root, temp_dir};
+use crate::common::{read_csv, root, temp_dir};
 use ltvid::estimator::Coefficient;
 use ltvid::pipeline::{ExperimentConfig, run_experiment, write_outputs};
 

@@ -4,7 +4,7 @@
 //! operando truth at 7 states of charge x 60 frequencies, and the share of the truth its
 //! ±2σ bands of noise and misfit hold.
 
-mod common;
+use crate::common;
 
 use num_complex::Complex64;
 use rand::SeedableRng;

@@ -1,7 +1,7 @@
 //! The README shows what the code does: its library example is `examples/from_vectors.rs`
 //! (compiled and run by `cargo test`'s example build and by `cargo run --example`).
 
-mod common;
+use crate::common;
 
 fn between<'a>(text: &'a str, start: &str, end: &str) -> &'a str {
     let a = text.find(start).unwrap_or_else(|| panic!("no `{start}`")) + start.len();

@@ -1,9 +1,9 @@
 //! The structure search (`[model]` lists, `input_intersample = "auto"`; `docs/method.md`,
 //! "Choosing the structure") picks the truth's structure on the shipped simulations.
 
-mod common;
+use crate::common;
 
-use common::{codes, run_text};
+use crate::common::{codes, run_text};
 use ltvid::estimator::Coefficient;
 
 /// The shipped experiment `file` with `edit` applied to its text, run (no files written).

@@ -3,12 +3,12 @@
 //! truth of `ltvid_sim::simulate_general_ltv` without any root finder (a root `p` of the
 //! true polynomial `A` is within `|A(p)| / |A'(p)|` of the estimate, to first order).
 
-mod common;
+use crate::common;
 
 use std::f64::consts::PI;
 use std::path::Path;
 
-use common::{csv_experiment, read_csv, run_text, temp_dir, write_rows};
+use crate::common::{csv_experiment, read_csv, run_text, temp_dir, write_rows};
 use ltvid::pipeline::write_outputs;
 use ltvid::signals::MultisineSpec;
 use ltvid::sim::{CoefficientFn, GeneralLtv, simulate_general_ltv};

@@ -8,7 +8,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-mod common;
+use crate::common;
 
 const MAX_FILE_LINES: usize = 450;
 const MAX_FUNCTION_LINES: usize = 80;

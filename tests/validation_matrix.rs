@@ -7,7 +7,7 @@
 //! and read back with the shipped settings, the loop's controller and the multisine's
 //! period (`[data] period_s`, which a user who designed the excitation knows).
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 

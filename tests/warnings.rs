@@ -2,11 +2,9 @@
 //! warning existed (or built to
 //! cross its documented threshold), and the shipped experiments give none.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 
-use common::{codes, csv_experiment, example_rows, root, run_text, temp_dir, write_rows};
+use crate::common::{codes, csv_experiment, example_rows, root, run_text, temp_dir, write_rows};
 use ltvid::pipeline::warnings::{ResultView, on_result};
 use ltvid::pipeline::{ExperimentConfig, RunOutput, run_experiment};
 use ltvid::signals::MultisineSpec;

@@ -2,11 +2,9 @@
 //! as the truth): LTI, the paper-like closed loop, an open loop with two varying coefficients,
 //! IWLS on noiseless data, the ZOH input, and the nonlinear pendulum.
 
-mod common;
-
 use std::f64::consts::PI;
 
-use common::{
+use crate::common::{
     LtvOde, closed_loop_a0, closed_loop_record, detrended, middle_rms, multisine, simulate,
 };
 use ltvid_estimator::{Coefficient, Intersample, LtvEstimator};

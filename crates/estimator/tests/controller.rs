@@ -1,9 +1,7 @@
 //! The controller's estimate from a closed-loop record (`estimate_digital_pid`), against
 //! the digital PID that made the record (`ltvid_sim::simulate_ltv_digital`).
 
-mod common;
-
-use common::digital_closed_loop_record;
+use crate::common::digital_closed_loop_record;
 use ltvid_estimator::{Controller, estimate_digital_pid};
 
 #[test]

@@ -8,11 +8,9 @@
 //! spread of the z-scores 0.8-1.25; and the controls that show what each part does
 //! (least squares, and GTLS told the loop is open, are biased at 10 dB).
 
-mod common;
-
 use std::f64::consts::PI;
 
-use common::{LtvOde, closed_loop_a0, digital_closed_loop_record, multisine, simulate};
+use crate::common::{LtvOde, closed_loop_a0, digital_closed_loop_record, multisine, simulate};
 use ltvid_estimator::{Coefficient, Controller, Feedback, Intersample, LtvEstimator, Method};
 use ltvid_signals::LineSelection;
 use rand::SeedableRng;

@@ -6,7 +6,7 @@
 //! seeds against the same estimator stopped after the first solve (`iwls(0)`), on the
 //! noise tests' record (`common::open_loop_record`).
 
-mod common;
+use crate::common;
 
 use ltvid_estimator::{Coefficient, LtvEstimator, Method};
 use rand::SeedableRng;

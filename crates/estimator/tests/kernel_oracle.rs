@@ -2,11 +2,9 @@
 //! theorem: Gram matrix of the linear functionals applied to the SE kernel), on a small
 //! problem, and convergence of the primal as the basis and the padding grow.
 
-mod common;
-
 use std::f64::consts::PI;
 
-use common::{LtvOde, multisine, simulate};
+use crate::common::{LtvOde, multisine, simulate};
 use faer::linalg::solvers::{DenseSolveCore, Solve};
 use faer::{Mat, Side};
 use ltvid_estimator::{Coefficient, LtvEstimator};

@@ -2,7 +2,7 @@
 //! noise (unbiased case), and the measured bias with output noise (the regressors are noisy
 //! there; `errors_in_variables.rs` tests the GTLS that removes it).
 
-mod common;
+use crate::common;
 
 use ltvid_estimator::{Coefficient, LtvEstimator, Method};
 use rand::SeedableRng;

@@ -5,9 +5,7 @@
 //! linearisation error of the nonlinear plant. Also the noise check: noiseless records
 //! keep least squares, noisy ones are left alone. Numbers in docs/benchmarks.md.
 
-mod common;
-
-use common::detrended;
+use crate::common::detrended;
 use ltvid_estimator::{
     Coefficient, Controller, Feedback, Intersample, LtvEstimate, LtvEstimator, Method, NoiseCheck,
 };

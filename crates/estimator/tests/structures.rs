@@ -3,11 +3,9 @@
 //! 20 Hz, a 150-line multisine in [0.02, 4] Hz). The goals are in `docs/benchmarks.md`
 //! next to the measured values.
 
-mod common;
-
 use std::f64::consts::PI;
 
-use common::{middle_rms, multisine};
+use crate::common::{middle_rms, multisine};
 use ltvid_estimator::{Coefficient, LtvEstimate, LtvEstimator};
 use ltvid_signals::LineSelection;
 use ltvid_sim::{CoefficientFn, GeneralLtv, simulate_general_ltv};

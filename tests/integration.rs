@@ -1,0 +1,28 @@
+//! The end-to-end tests of the pipeline and the codebase's rules, in one binary: one link instead of one per
+//! file, and the files' tests run in parallel with each other. Each file is a module
+//! (`cargo test --release --test integration <file>::` runs one file's tests).
+
+mod common;
+
+mod baseline;
+mod controller_checks;
+mod fit;
+mod fuzz;
+mod inputs;
+mod limits;
+mod lpv_coverage;
+mod lpv_model;
+mod memory_record;
+mod messages;
+mod noise_check;
+mod outputs;
+mod ownership;
+mod period;
+mod pipeline;
+mod pybamm_cell;
+mod readme;
+mod structure_search;
+mod structures;
+mod tidy;
+mod validation_matrix;
+mod warnings;
