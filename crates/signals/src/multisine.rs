@@ -43,6 +43,14 @@ pub use crate::phases::{crest_factor, random_phases, schroeder_phases};
 /// tabulates a period and takes its FFT in every crest-factor iteration).
 pub const MAX_PERIOD_SAMPLES: f64 = 1e7;
 
+/// How many designs [`MultisineSpec::design`] remembers (the oldest is forgotten first).
+pub const REMEMBERED_DESIGNS: usize = 16;
+
+/// The designs remembered, oldest first; a slot is filled once, by the first caller.
+type DesignSlot = std::sync::Arc<std::sync::OnceLock<Option<Multisine>>>;
+static DESIGNS: std::sync::Mutex<Vec<(MultisineSpec, DesignSlot)>> =
+    std::sync::Mutex::new(Vec::new());
+
 /// How the phases are chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -117,8 +125,33 @@ impl MultisineSpec {
     }
 
     /// Build the multisine: select lines, choose phases, scale to the RMS.
+    ///
+    /// The design is a pure function of the spec, and the crest-factor optimisation costs
+    /// about 0.1 s for 10 000 samples a period; so the last [`REMEMBERED_DESIGNS`] specs
+    /// designed in this process are remembered (their lines only: a few kB each), and a
+    /// spec designed again, or at the same time on another thread, is designed once. The
+    /// result is the same to the bit as [`MultisineSpec::design_with`] with the default
+    /// options.
     pub fn design(&self) -> Result<Multisine> {
-        self.design_with(&CrestOptions::default())
+        let slot = {
+            let mut designs = DESIGNS.lock().unwrap_or_else(|e| e.into_inner());
+            match designs.iter().find(|(spec, _)| spec == self) {
+                Some((_, slot)) => std::sync::Arc::clone(slot),
+                None => {
+                    if designs.len() == REMEMBERED_DESIGNS {
+                        designs.remove(0);
+                    }
+                    let slot = std::sync::Arc::new(std::sync::OnceLock::new());
+                    designs.push((self.clone(), std::sync::Arc::clone(&slot)));
+                    slot
+                }
+            }
+        };
+        // An error is not remembered: it is computed again (a spec's checks are cheap).
+        match slot.get_or_init(|| self.design_with(&CrestOptions::default()).ok()) {
+            Some(multisine) => Ok(multisine.clone()),
+            None => self.design_with(&CrestOptions::default()),
+        }
     }
 
     /// As [`MultisineSpec::design`], with explicit crest-factor optimisation options.

@@ -264,3 +264,46 @@ proptest! {
         }
     }
 }
+
+/// `design()` remembers its designs: what it returns, the first time, again, on several
+/// threads at once and after the memory has been filled past its size, is
+/// `design_with(&CrestOptions::default())` of the same spec, to the bit; specs that differ
+/// in one field only get their own designs.
+#[test]
+fn remembered_designs_are_the_designs_of_their_own_spec() {
+    use ltvid_signals::{CrestOptions, MultisineSpec};
+    let spec = |seed: u64, rms: f64| {
+        let mut s = MultisineSpec::new(20.0, [0.05, 10.0], rms);
+        s.selection = ltvid_signals::LineSelection::Random;
+        s.lines = Some(40);
+        s.seed = seed;
+        s
+    };
+    let direct = |s: &MultisineSpec| s.design_with(&CrestOptions::default()).unwrap();
+    let first = spec(7, 0.1);
+    let expected = direct(&first);
+    assert_eq!(first.design().unwrap(), expected);
+    assert_eq!(first.design().unwrap(), expected);
+    let at_once: Vec<_> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..4)
+            .map(|_| scope.spawn(|| first.design().unwrap()))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    assert!(at_once.iter().all(|m| *m == expected));
+    // One field changed: another design (the seed moves the lines and phases; the RMS
+    // scales the amplitudes).
+    for other in [spec(8, 0.1), spec(7, 0.2)] {
+        let designed = other.design().unwrap();
+        assert_eq!(designed, direct(&other));
+        assert_ne!(designed, expected);
+    }
+    for seed in 100..100 + ltvid_signals::multisine::REMEMBERED_DESIGNS as u64 {
+        let s = spec(seed, 0.1);
+        assert_eq!(s.design().unwrap(), direct(&s));
+    }
+    assert_eq!(first.design().unwrap(), expected);
+    // A spec that fails still fails, each time.
+    let bad = spec(7, -1.0);
+    assert!(bad.design().is_err() && bad.design().is_err());
+}
