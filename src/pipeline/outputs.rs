@@ -10,7 +10,8 @@ use super::report::report;
 use super::run::RunOutput;
 pub use super::staging::{OutputKind, Staging};
 
-/// A CSV document from a header and rows of numbers (12 significant digits after the point).
+/// A CSV document from a header and rows of numbers, each the shortest decimal that reads
+/// back to the same `f64` (`ryu`; `NaN`, `inf` and `-inf` for the non-finite).
 pub fn csv(
     header: &[String],
     rows: impl Iterator<Item = Vec<f64>>,
@@ -21,10 +22,12 @@ pub fn csv(
         source,
     };
     writer.write_record(header).map_err(io)?;
+    let mut buffer = ryu::Buffer::new();
     for row in rows {
-        writer
-            .write_record(row.iter().map(|v| format!("{v:.12e}")))
-            .map_err(io)?;
+        for v in &row {
+            writer.write_field(buffer.format(*v)).map_err(io)?;
+        }
+        writer.write_record(None::<&[u8]>).map_err(io)?;
     }
     writer.into_inner().map_err(|e| io(e.into_error().into()))
 }
