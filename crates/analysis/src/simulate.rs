@@ -129,6 +129,9 @@ pub struct Simulator<'a> {
     loop_gain: Vec<Complex64>,
     controller: Option<Controller>,
     plan: RealDft,
+    /// The forward transforms' buffers, reused by every operator product (on a long record
+    /// a buffer allocated per product costs its page faults every time).
+    buffers: std::sync::Mutex<ltvid_signals::DftBuffers>,
     method: Method,
     solver: Solver,
 }
@@ -199,6 +202,7 @@ impl<'a> Simulator<'a> {
             loop_terms,
             loop_gain,
             controller,
+            buffers: std::sync::Mutex::new(plan.buffers()),
             plan,
             method,
             solver,
@@ -217,10 +221,17 @@ impl<'a> Simulator<'a> {
             self.plan.inverse_on_bins(bins, values)
         };
         let mut out = vec![0.0; 2 * bins.len()];
+        let mut buffers = self
+            .buffers
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
         let mut add = |terms: &[Term], x: &[f64]| {
             for t in terms {
-                let product: Vec<f64> = t.g.iter().zip(x).map(|(a, b)| a * b).collect();
-                let spectrum = self.plan.forward(&product);
+                for ((slot, a), b) in buffers.input.iter_mut().zip(&t.g).zip(x) {
+                    *slot = a * b;
+                }
+                self.plan.forward_in_place(&mut buffers);
+                let spectrum = &buffers.spectrum;
                 for (j, k) in bins.iter().enumerate() {
                     let value = t.factor[j] * spectrum[*k];
                     out[2 * j] += value.re;

@@ -102,12 +102,21 @@ impl HilbertSe {
     /// `phi_j^(derivative)` at the sample times `n ts`, `n = 0..samples`, by phasor
     /// rotation re-anchored on the exact value every 256 samples (error ~1e-14).
     pub fn sample(&self, j: usize, derivative: usize, samples: usize, ts: f64) -> Vec<f64> {
+        self.samples_of(j, derivative, samples, ts).collect()
+    }
+
+    /// The values of [`Self::sample`] one by one, without the vector.
+    pub(crate) fn samples_of(
+        &self,
+        j: usize,
+        derivative: usize,
+        samples: usize,
+        ts: f64,
+    ) -> impl Iterator<Item = f64> {
         let w = self.frequency(j);
         let amplitude = w.powi(derivative as i32) / self.half_width_s.sqrt();
         let offset = w * self.padding_s + derivative as f64 * PI / 2.0;
-        rotating_phasor(w, ts, offset, samples)
-            .map(|z| amplitude * z.im)
-            .collect()
+        rotating_phasor(w, ts, offset, samples).map(move |z| amplitude * z.im)
     }
 
     /// The phasor `exp(j theta_j(n ts))`, `theta_j(t) = w_j (t + L')`, at the sample times
@@ -115,8 +124,18 @@ impl HilbertSe {
     /// `phi_j` is one of its parts: `phi_j^(d) = w_j^d / sqrt(L) Im(j^d exp(j theta_j))`,
     /// i.e. `w_j^d / sqrt(L)` times `sin, cos, -sin, -cos` of `theta_j` for `d mod 4 = 0..3`.
     pub fn sample_phasor(&self, j: usize, samples: usize, ts: f64) -> Vec<Complex64> {
+        self.phasor_samples(j, samples, ts).collect()
+    }
+
+    /// The samples of [`Self::sample_phasor`] one by one, without the vector.
+    pub(crate) fn phasor_samples(
+        &self,
+        j: usize,
+        samples: usize,
+        ts: f64,
+    ) -> impl Iterator<Item = Complex64> {
         let w = self.frequency(j);
-        rotating_phasor(w, ts, w * self.padding_s, samples).collect()
+        rotating_phasor(w, ts, w * self.padding_s, samples)
     }
 
     /// Which quadrature of `theta_j` the `derivative`-th derivative of `phi_j` is, and its

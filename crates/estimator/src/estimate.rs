@@ -231,7 +231,7 @@ impl LtvEstimate {
                     out.iter_mut().for_each(|o| *o += value);
                 }
                 Unknown::Deviation(i, j) if i == index => {
-                    let sampled = self.basis.sample(j, order, n, self.spectra.ts);
+                    let sampled = self.basis.samples_of(j, order, n, self.spectra.ts);
                     for (o, s) in out.iter_mut().zip(sampled) {
                         *o += value * s;
                     }

@@ -58,7 +58,12 @@ impl Spectra {
 
     /// DFT of `x` on the band, times the input factor for the input side.
     pub(crate) fn band_dft(&self, x: &[f64], side: Side) -> Vec<Complex64> {
-        let full = self.plan.forward(x);
+        self.band_of(&self.plan.forward(x), side)
+    }
+
+    /// The band's bins of a full half spectrum `full` (times the input factor on the input
+    /// side).
+    fn band_of(&self, full: &[Complex64], side: Side) -> Vec<Complex64> {
         self.bins
             .iter()
             .enumerate()
@@ -125,17 +130,42 @@ impl Spectra {
         highest_order: usize,
         side: Side,
     ) -> ModulatedSpectra {
+        let with_cosine = highest_order >= 1;
+        // Each worker's two transforms reuse their buffers (on a long record a buffer
+        // allocated per transform costs its page faults every time); the products and the
+        // FFTs are those of `band_dft` of the sampled product, to the bit.
         let pairs: Vec<(Vec<Complex64>, Option<Vec<Complex64>>)> = (0..basis.len())
             .into_par_iter()
-            .map(|j| {
-                let phasor = basis.sample_phasor(j, self.n, self.ts);
-                let part = |pick: fn(&Complex64) -> f64| -> Vec<Complex64> {
-                    let product: Vec<f64> =
-                        phasor.iter().zip(x).map(|(z, v)| pick(z) * v).collect();
-                    self.band_dft(&product, side)
-                };
-                (part(|z| z.im), (highest_order >= 1).then(|| part(|z| z.re)))
-            })
+            .map_init(
+                || {
+                    let cosine = with_cosine.then(|| self.plan.buffers());
+                    (self.plan.buffers(), cosine)
+                },
+                |(sine, cosine), j| {
+                    let phasor = basis.phasor_samples(j, self.n, self.ts).zip(x);
+                    match cosine.as_mut() {
+                        Some(cosine) => {
+                            let inputs = sine.input.iter_mut().zip(cosine.input.iter_mut());
+                            for ((z, v), (s, c)) in phasor.zip(inputs) {
+                                *s = z.im * v;
+                                *c = z.re * v;
+                            }
+                        }
+                        None => {
+                            for ((z, v), s) in phasor.zip(sine.input.iter_mut()) {
+                                *s = z.im * v;
+                            }
+                        }
+                    }
+                    self.plan.forward_in_place(sine);
+                    let sine_part = self.band_of(&sine.spectrum, side);
+                    let cosine_part = cosine.as_mut().map(|cosine| {
+                        self.plan.forward_in_place(cosine);
+                        self.band_of(&cosine.spectrum, side)
+                    });
+                    (sine_part, cosine_part)
+                },
+            )
             .collect();
         let (sine, cosine): (Vec<_>, Vec<_>) = pairs.into_iter().unzip();
         ModulatedSpectra {

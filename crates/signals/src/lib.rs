@@ -54,7 +54,8 @@ pub mod roots;
 pub use crest::{CrestOptions, CrestResult, optimise_phases};
 pub use detrend::{Detrended, TrendTerms, detrend};
 pub use dft::{
-    BinClasses, RealDft, band_bins, bin_frequency_hz, check_band, check_band_edges, classify_bins,
+    BinClasses, DftBuffers, RealDft, band_bins, bin_frequency_hz, check_band, check_band_edges,
+    classify_bins,
 };
 pub use error::{Result, SignalsError};
 pub use multisine::{

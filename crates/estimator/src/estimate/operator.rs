@@ -48,8 +48,13 @@ impl LtvEstimate {
         if varying.is_empty() {
             return groups;
         }
+        // One buffer for every function's phasor (a long record's buffer allocated per
+        // function costs its page faults every time).
+        let mut phasor = vec![Complex64::new(0.0, 0.0); n];
         for j in 0..self.basis.len() {
-            let phasor = self.basis.sample_phasor(j, n, ts);
+            for (slot, z) in phasor.iter_mut().zip(self.basis.phasor_samples(j, n, ts)) {
+                *slot = z;
+            }
             for &(order, index) in &varying {
                 let value = self.x[self.position(Unknown::Deviation(index, j))];
                 for derivative in 0..=order {
