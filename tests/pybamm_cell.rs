@@ -137,11 +137,12 @@ fn report(label: &str, run: &ltvid::pipeline::RunOutput) -> (f64, f64) {
     for row in &search.candidates {
         match row {
             Ok(c) => println!(
-                "  {}: C {:.1}, fit {:.4}, max rho {:.2}",
+                "  {}: C {:.1}, fit {:.4}, max rho {:.2}, settled {}",
                 c.structure.label(),
                 c.criterion(),
                 c.fit_estimation,
-                c.input_correlation.0
+                c.input_correlation.0,
+                c.settled
             ),
             Err((s, why)) => println!("  {}: {why}", s.label()),
         }

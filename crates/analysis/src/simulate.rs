@@ -129,9 +129,10 @@ pub struct Simulator<'a> {
     loop_gain: Vec<Complex64>,
     controller: Option<Controller>,
     plan: RealDft,
-    /// The forward transforms' buffers, reused by every operator product (on a long record
-    /// a buffer allocated per product costs its page faults every time).
-    buffers: std::sync::Mutex<ltvid_signals::DftBuffers>,
+    /// The buffers of the operator product's inverse (the signal) and forward transforms,
+    /// reused by every product (on a long record a buffer allocated per product costs its
+    /// page faults every time).
+    buffers: std::sync::Mutex<[ltvid_signals::DftBuffers; 2]>,
     method: Method,
     solver: Solver,
 }
@@ -202,7 +203,7 @@ impl<'a> Simulator<'a> {
             loop_terms,
             loop_gain,
             controller,
-            buffers: std::sync::Mutex::new(plan.buffers()),
+            buffers: std::sync::Mutex::new([plan.buffers(), plan.buffers()]),
             plan,
             method,
             solver,
@@ -213,35 +214,36 @@ impl<'a> Simulator<'a> {
     /// real vector `(Re Y_0, Im Y_0, ...)`, matrix-free: FFTs per term.
     fn apply(&self, v: &[f64]) -> Vec<f64> {
         let bins = &self.estimate.diagnostics.bins;
-        let signal = |gain: Option<&[Complex64]>| {
+        let mut out = vec![0.0; 2 * bins.len()];
+        let mut guard = self
+            .buffers
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        let [signal, product] = &mut *guard;
+        let sides: [(&[Term], Option<&[Complex64]>); 2] = [
+            (&self.terms, None),
+            (&self.loop_terms, Some(&self.loop_gain)),
+        ];
+        for (terms, gain) in sides {
+            if terms.is_empty() {
+                continue;
+            }
             let values = (0..bins.len()).map(|j| {
                 let value = Complex64::new(v[2 * j], v[2 * j + 1]);
                 gain.map_or(value, |g| value * g[j])
             });
-            self.plan.inverse_on_bins(bins, values)
-        };
-        let mut out = vec![0.0; 2 * bins.len()];
-        let mut buffers = self
-            .buffers
-            .lock()
-            .unwrap_or_else(|poisoned| poisoned.into_inner());
-        let mut add = |terms: &[Term], x: &[f64]| {
+            self.plan.inverse_on_bins_in_place(bins, values, signal);
             for t in terms {
-                for ((slot, a), b) in buffers.input.iter_mut().zip(&t.g).zip(x) {
+                for ((slot, a), b) in product.input.iter_mut().zip(&t.g).zip(&signal.input) {
                     *slot = a * b;
                 }
-                self.plan.forward_in_place(&mut buffers);
-                let spectrum = &buffers.spectrum;
+                self.plan.forward_in_place(product);
                 for (j, k) in bins.iter().enumerate() {
-                    let value = t.factor[j] * spectrum[*k];
+                    let value = t.factor[j] * product.spectrum[*k];
                     out[2 * j] += value.re;
                     out[2 * j + 1] += value.im;
                 }
             }
-        };
-        add(&self.terms, &signal(None));
-        if !self.loop_terms.is_empty() {
-            add(&self.loop_terms, &signal(Some(&self.loop_gain)));
         }
         out
     }

@@ -22,22 +22,15 @@ use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 
 use crate::error::{Result, SignalsError};
 
+mod buffers;
+pub use buffers::DftBuffers;
+
 /// A planned real DFT of one length, forward and inverse. Cheap to share between threads.
 #[derive(Clone)]
 pub struct RealDft {
     len: usize,
     forward: Arc<dyn RealToComplex<f64>>,
     inverse: Arc<dyn ComplexToReal<f64>>,
-}
-
-/// Reusable buffers of one [`RealDft`] length ([`RealDft::buffers`]).
-#[derive(Debug, Clone)]
-pub struct DftBuffers {
-    /// The real input of `N` samples (overwritten by the transform).
-    pub input: Vec<f64>,
-    /// The `N/2 + 1` bins of the last transform.
-    pub spectrum: Vec<Complex64>,
-    scratch: Vec<Complex64>,
 }
 
 impl std::fmt::Debug for RealDft {
@@ -115,33 +108,6 @@ impl RealDft {
         self.forward
             .process(&mut input, spectrum)
             .expect("buffer lengths were checked above");
-    }
-
-    /// Buffers for [`RealDft::forward_in_place`] of this plan's lengths.
-    pub fn buffers(&self) -> DftBuffers {
-        DftBuffers {
-            input: vec![0.0; self.len],
-            spectrum: vec![Complex64::new(0.0, 0.0); self.bins()],
-            scratch: vec![Complex64::new(0.0, 0.0); self.forward.get_scratch_len()],
-        }
-    }
-
-    /// The forward DFT of `buffers.input` into `buffers.spectrum`, allocating nothing: the
-    /// same numbers as [`RealDft::forward`] of the input, which is used as workspace and
-    /// left unspecified. For many transforms of one length (a buffer of a long record
-    /// allocated per transform costs its page faults every time).
-    ///
-    /// # Panics
-    /// If the buffers were made for another length.
-    pub fn forward_in_place(&self, buffers: &mut DftBuffers) {
-        assert_eq!(buffers.input.len(), self.len, "RealDft: buffers' length");
-        self.forward
-            .process_with_scratch(
-                &mut buffers.input,
-                &mut buffers.spectrum,
-                &mut buffers.scratch,
-            )
-            .expect("the buffers were made for this plan");
     }
 
     /// Inverse DFT (with the `1/N`) of a half spectrum of `N/2 + 1` bins.
@@ -409,38 +375,5 @@ mod tests {
         assert_eq!(classes.band, 4..21);
         assert_eq!(classes.non_excited.len(), 17 - 3);
         assert!(classify_bins(40_050, 0.01, [0.01, 0.05], 100.0, &[1]).is_err());
-    }
-
-    /// The in-place transform with reused buffers is `forward` to the bit, call after call
-    /// (odd and even lengths), and `forward` is the naive DFT.
-    #[test]
-    fn the_in_place_transform_is_forward_to_the_bit() {
-        for n in [17usize, 64, 1000] {
-            let plan = RealDft::new(n);
-            let mut buffers = plan.buffers();
-            for shift in 0..3 {
-                let x: Vec<f64> = (0..n)
-                    .map(|i| ((i * 7 + shift * 3) % 11) as f64 - 5.0 + 0.1 * shift as f64)
-                    .collect();
-                buffers.input.copy_from_slice(&x);
-                plan.forward_in_place(&mut buffers);
-                let direct = plan.forward(&x);
-                assert!(
-                    buffers
-                        .spectrum
-                        .iter()
-                        .zip(&direct)
-                        .all(|(a, b)| a.re.to_bits() == b.re.to_bits()
-                            && a.im.to_bits() == b.im.to_bits())
-                );
-                let naive = naive_dft(&x);
-                assert!(
-                    direct
-                        .iter()
-                        .zip(&naive)
-                        .all(|(a, b)| (a - b).norm() < 1e-9)
-                );
-            }
-        }
     }
 }
