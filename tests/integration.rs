@@ -1,6 +1,6 @@
-//! The end-to-end tests of the pipeline and the codebase's rules, in one binary: one link instead of one per
-//! file, and the files' tests run in parallel with each other. Each file is a module
-//! (`cargo test --release --test integration <file>::` runs one file's tests).
+//! The end-to-end tests of the pipeline and the codebase's rules, in one binary: one link
+//! instead of one per file, and the files' tests run in parallel with each other. Each file
+//! is a module (`cargo test --release --test integration <file>::` runs one file's tests).
 
 mod common;
 

@@ -7,6 +7,7 @@ use ltvid_estimator::{Coefficient, Intersample};
 
 use super::structure::{
     InputOrders, IntersampleSetting, MAX_CANDIDATES, ModelCandidates, Structure, VaryingSets,
+    free_coefficients,
 };
 
 /// Every subset of `free`, the empty set first, smaller sets before larger ones.
@@ -45,14 +46,8 @@ fn bases(model: &ModelCandidates) -> Vec<(Structure, Vec<String>)> {
                     intersample: Intersample::BandLimited,
                 };
                 let fixed_name = structure.fixed_name();
-                let coefficients: Vec<String> =
-                    Coefficient::all(na, nb).map(|c| c.to_string()).collect();
-                if coefficients.contains(&fixed_name) {
-                    let free = coefficients
-                        .into_iter()
-                        .filter(|c| *c != fixed_name)
-                        .collect();
-                    out.push((structure, free));
+                if Coefficient::all(na, nb).any(|c| c.to_string() == fixed_name) {
+                    out.push((structure, free_coefficients(na, nb, &fixed_name)));
                 }
             }
         }

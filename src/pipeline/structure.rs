@@ -27,13 +27,27 @@ pub struct Structure {
     pub intersample: Intersample,
 }
 
+/// The coefficient fixed to 1 of orders `(na, nb)`: `fixed`, or the estimator's default.
+fn fixed_or_default(na: usize, nb: usize, fixed: Option<&str>) -> String {
+    match fixed {
+        Some(f) => f.to_string(),
+        None => Coefficient::default_fixed(na, nb).to_string(),
+    }
+}
+
+/// Every coefficient of orders `(na, nb)` but `fixed_name`, in order: the set that
+/// `varying = "all"` lets vary.
+pub(crate) fn free_coefficients(na: usize, nb: usize, fixed_name: &str) -> Vec<String> {
+    Coefficient::all(na, nb)
+        .map(|c| c.to_string())
+        .filter(|c| c != fixed_name)
+        .collect()
+}
+
 impl Structure {
     /// The coefficient fixed to 1, the default resolved.
     pub fn fixed_name(&self) -> String {
-        match &self.fixed {
-            Some(f) => f.clone(),
-            None => Coefficient::default_fixed(self.na, self.nb).to_string(),
-        }
+        fixed_or_default(self.na, self.nb, self.fixed.as_deref())
     }
 
     /// One line: `na=2 nb=0 fixed=b0 varying={a0} band_limited`.
@@ -266,13 +280,7 @@ impl ModelCandidates {
             VaryingSets::Search => Vec::new(),
             // Every coefficient but the fixed one (as the search's `expand` gives it).
             VaryingSets::AllFree => {
-                let fixed_name = fixed
-                    .clone()
-                    .unwrap_or_else(|| Coefficient::default_fixed(na, nb).to_string());
-                Coefficient::all(na, nb)
-                    .map(|c| c.to_string())
-                    .filter(|c| *c != fixed_name)
-                    .collect()
+                free_coefficients(na, nb, &fixed_or_default(na, nb, fixed.as_deref()))
             }
         };
         (na, nb, fixed, varying)
