@@ -17,6 +17,7 @@
 //! regression", Statistics and Computing 30, 2020.
 
 use std::f64::consts::PI;
+use std::ops::Range;
 
 use num_complex::Complex64;
 
@@ -102,21 +103,23 @@ impl HilbertSe {
     /// `phi_j^(derivative)` at the sample times `n ts`, `n = 0..samples`, by phasor
     /// rotation re-anchored on the exact value every 256 samples (error ~1e-14).
     pub fn sample(&self, j: usize, derivative: usize, samples: usize, ts: f64) -> Vec<f64> {
-        self.samples_of(j, derivative, samples, ts).collect()
+        self.samples_of(j, derivative, 0..samples, ts).collect()
     }
 
-    /// The values of [`Self::sample`] one by one, without the vector.
+    /// The values of [`Self::sample`] at the samples `range`, one by one, without the
+    /// vector: the same numbers as the whole record's at those indices (the phasor is
+    /// anchored on absolute indices), so a record can be evaluated block by block.
     pub(crate) fn samples_of(
         &self,
         j: usize,
         derivative: usize,
-        samples: usize,
+        range: Range<usize>,
         ts: f64,
     ) -> impl Iterator<Item = f64> {
         let w = self.frequency(j);
         let amplitude = w.powi(derivative as i32) / self.half_width_s.sqrt();
         let offset = w * self.padding_s + derivative as f64 * PI / 2.0;
-        rotating_phasor(w, ts, offset, samples).map(move |z| amplitude * z.im)
+        rotating_phasor(w, ts, offset, range).map(move |z| amplitude * z.im)
     }
 
     /// The phasor `exp(j theta_j(n ts))`, `theta_j(t) = w_j (t + L')`, at the sample times
@@ -124,18 +127,19 @@ impl HilbertSe {
     /// `phi_j` is one of its parts: `phi_j^(d) = w_j^d / sqrt(L) Im(j^d exp(j theta_j))`,
     /// i.e. `w_j^d / sqrt(L)` times `sin, cos, -sin, -cos` of `theta_j` for `d mod 4 = 0..3`.
     pub fn sample_phasor(&self, j: usize, samples: usize, ts: f64) -> Vec<Complex64> {
-        self.phasor_samples(j, samples, ts).collect()
+        self.phasor_samples(j, 0..samples, ts).collect()
     }
 
-    /// The samples of [`Self::sample_phasor`] one by one, without the vector.
+    /// The samples of [`Self::sample_phasor`] at the samples `range`, one by one (the same
+    /// numbers as the whole record's, as in [`Self::samples_of`]).
     pub(crate) fn phasor_samples(
         &self,
         j: usize,
-        samples: usize,
+        range: Range<usize>,
         ts: f64,
     ) -> impl Iterator<Item = Complex64> {
         let w = self.frequency(j);
-        rotating_phasor(w, ts, w * self.padding_s, samples)
+        rotating_phasor(w, ts, w * self.padding_s, range)
     }
 
     /// Which quadrature of `theta_j` the `derivative`-th derivative of `phi_j` is, and its
@@ -221,24 +225,37 @@ pub(crate) enum Quadrature {
 }
 
 /// `exp(j (w n ts + offset))` for `n = 0..samples`: a rotation by `exp(j w ts)` per sample,
-/// re-anchored on the exact phase every 256 samples (error ~1e-14).
+/// re-anchored on the exact phase every [`PHASOR_ANCHOR`] samples (error ~1e-14), at the
+/// samples `range`: a range that starts between anchors rolls on from the anchor before
+/// it, so any range gives the whole record's numbers at its indices.
 fn rotating_phasor(
     w: f64,
     ts: f64,
     offset: f64,
-    samples: usize,
+    range: Range<usize>,
 ) -> impl Iterator<Item = Complex64> {
     let step = Complex64::from_polar(1.0, w * ts);
     let mut z = Complex64::new(0.0, 0.0);
-    (0..samples).map(move |n| {
-        if n % 256 == 0 {
-            z = Complex64::from_polar(1.0, w * n as f64 * ts + offset);
-        } else {
-            z *= step;
-        }
-        z
-    })
+    let anchor = range.start - range.start % PHASOR_ANCHOR;
+    (anchor..range.end)
+        .map(move |n| {
+            if n % PHASOR_ANCHOR == 0 {
+                z = Complex64::from_polar(1.0, w * n as f64 * ts + offset);
+            } else {
+                z *= step;
+            }
+            z
+        })
+        .skip(range.start - anchor)
 }
+
+/// The samples between two exact anchors of a rotating phasor (`rotating_phasor`); a block
+/// of a record that starts at a multiple of it starts on an anchor.
+pub(crate) const PHASOR_ANCHOR: usize = 256;
+
+/// The samples of one block when a record's basis sums are evaluated block by block (in
+/// parallel, each block's sums in cache): a multiple of [`PHASOR_ANCHOR`].
+pub(crate) const SAMPLE_BLOCK: usize = 16 * PHASOR_ANCHOR;
 
 #[cfg(test)]
 mod tests {
@@ -305,6 +322,25 @@ mod tests {
             for d in 0..3 {
                 let fd = (b.eval(j, 37.0 + h, d) - b.eval(j, 37.0 - h, d)) / (2.0 * h);
                 assert!((fd - b.eval(j, 37.0, d + 1)).abs() < 1e-7);
+            }
+        }
+    }
+
+    /// A range of samples gives the whole record's numbers at its indices, to the bit, from
+    /// an anchor, between anchors and up to the end: what evaluating a record block by block
+    /// rests on.
+    #[test]
+    fn a_range_of_samples_is_the_records_samples_to_the_bit() {
+        let basis = HilbertSe::new(100.0, 20.0, 2.0, 4.0);
+        let (n, ts) = (10_000, 0.01);
+        for j in [0, 3] {
+            let whole = basis.sample(j, 1, n, ts);
+            let phasor = basis.sample_phasor(j, n, ts);
+            for range in [0..n, 256..4352, 300..1000, 9_999..n, 5_000..5_000] {
+                let part: Vec<f64> = basis.samples_of(j, 1, range.clone(), ts).collect();
+                assert_eq!(part, whole[range.clone()], "function {j}, {range:?}");
+                let part: Vec<Complex64> = basis.phasor_samples(j, range.clone(), ts).collect();
+                assert_eq!(part, phasor[range.clone()], "function {j}, {range:?}");
             }
         }
     }

@@ -4,7 +4,9 @@
 use faer::Mat;
 use num_complex::Complex64;
 
-use crate::basis::HilbertSe;
+use rayon::prelude::*;
+
+use crate::basis::{HilbertSe, SAMPLE_BLOCK};
 use crate::error::Result;
 use crate::model::Coefficient;
 use crate::problem::Unknown;
@@ -225,20 +227,29 @@ impl LtvEstimate {
             return Ok(vec![if order == 0 { 1.0 } else { 0.0 }; n]);
         };
         let mut out = vec![0.0; n];
-        for (unknown, value) in self.unknowns.iter().zip(&self.x) {
-            match *unknown {
-                Unknown::Constant(i) if i == index && order == 0 => {
-                    out.iter_mut().for_each(|o| *o += value);
-                }
-                Unknown::Deviation(i, j) if i == index => {
-                    let sampled = self.basis.samples_of(j, order, n, self.spectra.ts);
-                    for (o, s) in out.iter_mut().zip(sampled) {
-                        *o += value * s;
+        // Block by block (each block's sums stay in cache while every function is added,
+        // where a pass per function streamed the whole record), the same sums in the same
+        // order as function by function over the record.
+        out.par_chunks_mut(SAMPLE_BLOCK)
+            .enumerate()
+            .for_each(|(block, chunk)| {
+                let start = block * SAMPLE_BLOCK;
+                for (unknown, value) in self.unknowns.iter().zip(&self.x) {
+                    match *unknown {
+                        Unknown::Constant(i) if i == index && order == 0 => {
+                            chunk.iter_mut().for_each(|o| *o += value);
+                        }
+                        Unknown::Deviation(i, j) if i == index => {
+                            let range = start..start + chunk.len();
+                            let sampled = self.basis.samples_of(j, order, range, self.spectra.ts);
+                            for (o, s) in chunk.iter_mut().zip(sampled) {
+                                *o += value * s;
+                            }
+                        }
+                        _ => {}
                     }
                 }
-                _ => {}
-            }
-        }
+            });
         Ok(out)
     }
 

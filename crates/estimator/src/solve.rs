@@ -48,23 +48,28 @@ pub(crate) struct Normal {
 
 impl Normal {
     pub(crate) fn new(columns: &[Vec<Complex64>], b: &[Complex64], w0: &[f64]) -> Result<Self> {
-        let p = columns.len();
-        let f = w0.len();
+        let (p, f) = (columns.len(), w0.len());
         // Real rows (Re, Im of each bin) scaled by sqrt(w0): G0 = A' A and g0 = A' b by
         // faer's matrix products, accumulated over blocks of bins so that the real matrix
-        // (2F x P, as large as the columns themselves) is never built whole.
+        // (2F x P, as large as the columns) is never built whole: one block is refilled.
         let root: Vec<f64> = w0.iter().map(|w| w.sqrt()).collect();
-        let mut g0 = Mat::<f64>::zeros(p, p);
-        let mut g = Mat::<f64>::zeros(p, 1);
+        let (mut g0, mut g) = (Mat::<f64>::zeros(p, p), Mat::<f64>::zeros(p, 1));
+        let most = 2 * f.min(BLOCK_BINS);
+        let (mut a, mut bw) = (Mat::<f64>::zeros(most, p), Mat::<f64>::zeros(most, 1));
+        let fill = |target: &mut [f64], values: &[Complex64], start: usize| {
+            for (i, (pair, v)) in target.chunks_exact_mut(2).zip(values).enumerate() {
+                (pair[0], pair[1]) = (root[start + i] * v.re, root[start + i] * v.im);
+            }
+        };
         for start in (0..f).step_by(BLOCK_BINS) {
-            let rows = 2 * (f - start).min(BLOCK_BINS);
-            let part = |r: usize, v: Complex64| {
-                root[start + r / 2] * if r.is_multiple_of(2) { v.re } else { v.im }
-            };
-            let a = Mat::from_fn(rows, p, |r, c| part(r, columns[c][start + r / 2]));
-            let bw = Mat::from_fn(rows, 1, |r, _| part(r, b[start + r / 2]));
-            add_lower_gram(&mut g0, a.as_ref());
-            add_transposed_product(&mut g, a.as_ref(), bw.as_ref());
+            let bins = (f - start).min(BLOCK_BINS);
+            for (c, column) in columns.iter().enumerate() {
+                fill(a.col_as_slice_mut(c), &column[start..start + bins], start);
+            }
+            fill(bw.col_as_slice_mut(0), &b[start..start + bins], start);
+            let (a_rows, b_rows) = (a.as_ref().subrows(0, 2 * bins), bw.subrows(0, 2 * bins));
+            add_lower_gram(&mut g0, a_rows);
+            add_transposed_product(&mut g, a_rows, b_rows);
         }
         mirror_lower(&mut g0);
         let rhs: Vec<f64> = (0..p).map(|i| g[(i, 0)]).collect();

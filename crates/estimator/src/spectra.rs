@@ -13,6 +13,10 @@ use crate::error::Result;
 use crate::model::Side;
 use crate::settings::Intersample;
 
+mod shifted;
+
+use shifted::Route;
+
 /// The signals of a record on the band, shared by all columns.
 pub(crate) struct Spectra {
     pub n: usize,
@@ -122,7 +126,8 @@ pub(crate) struct ModulatedSpectra {
 
 impl Spectra {
     /// [`ModulatedSpectra`] of `x` for every function of `basis`, up to derivative order
-    /// `highest_order`.
+    /// `highest_order`, by the cheaper of the direct FFTs and the shifted moments
+    /// (`spectra/shifted.rs`; the same columns to 1e-12).
     pub(crate) fn modulated(
         &self,
         basis: &HilbertSe,
@@ -131,6 +136,23 @@ impl Spectra {
         side: Side,
     ) -> ModulatedSpectra {
         let with_cosine = highest_order >= 1;
+        let transforms = if with_cosine { 2 } else { 1 };
+        let route = Route::cheaper(self.n, self.bins.len(), basis.len(), transforms);
+        self.modulated_by(route, basis, x, with_cosine, side)
+    }
+
+    /// [`ModulatedSpectra`] by the given route.
+    fn modulated_by(
+        &self,
+        route: Route,
+        basis: &HilbertSe,
+        x: &[f64],
+        with_cosine: bool,
+        side: Side,
+    ) -> ModulatedSpectra {
+        if route == Route::Shifted {
+            return self.modulated_shifted(basis, x, with_cosine, side);
+        }
         // Each worker's two transforms reuse their buffers (on a long record a buffer
         // allocated per transform costs its page faults every time); the products and the
         // FFTs are those of `band_dft` of the sampled product, to the bit.
@@ -142,7 +164,7 @@ impl Spectra {
                     (self.plan.buffers(), cosine)
                 },
                 |(sine, cosine), j| {
-                    let phasor = basis.phasor_samples(j, self.n, self.ts).zip(x);
+                    let phasor = basis.phasor_samples(j, 0..self.n, self.ts).zip(x);
                     match cosine.as_mut() {
                         Some(cosine) => {
                             let inputs = sine.input.iter_mut().zip(cosine.input.iter_mut());

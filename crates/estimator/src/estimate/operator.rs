@@ -7,9 +7,10 @@
 //! (`phi_j^(d) = w_j^d / sqrt(L) [sin, cos, -sin, -cos](theta_j)` for `d mod 4 = 0..3`).
 
 use num_complex::Complex64;
+use rayon::prelude::*;
 
 use super::LtvEstimate;
-use crate::basis::Quadrature;
+use crate::basis::{Quadrature, SAMPLE_BLOCK};
 use crate::error::{EstimatorError, Result, check_finite};
 use crate::model::{Coefficient, Side};
 use crate::problem::Unknown;
@@ -23,7 +24,7 @@ impl LtvEstimate {
     pub fn leibniz_groups(&self, side: Side) -> Vec<Vec<f64>> {
         let (na, nb) = self.orders();
         let top = if side == Side::Output { na } else { nb };
-        let (n, ts) = (self.spectra.n, self.spectra.ts);
+        let n = self.spectra.n;
         let mut groups = vec![vec![0.0; n]; top + 1];
         // The constants: c_m's own value at m (derivative 0, weight 1).
         for (order, group) in groups.iter_mut().enumerate() {
@@ -48,19 +49,56 @@ impl LtvEstimate {
         if varying.is_empty() {
             return groups;
         }
-        // One buffer for every function's phasor (a long record's buffer allocated per
-        // function costs its page faults every time).
-        let mut phasor = vec![Complex64::new(0.0, 0.0); n];
-        for j in 0..self.basis.len() {
-            for (slot, z) in phasor.iter_mut().zip(self.basis.phasor_samples(j, n, ts)) {
+        // Block by block (in parallel; each block's phasor and group sums stay in cache
+        // while every function is added, where a pass per function streamed the record):
+        // the same sums in the same order as function by function over the record.
+        let values: Vec<Vec<f64>> = (0..self.basis.len())
+            .map(|j| {
+                varying
+                    .iter()
+                    .map(|&(_, index)| self.x[self.position(Unknown::Deviation(index, j))])
+                    .collect()
+            })
+            .collect();
+        let mut chunks: Vec<_> = groups
+            .iter_mut()
+            .map(|g| g.chunks_mut(SAMPLE_BLOCK))
+            .collect();
+        let blocks: Vec<Vec<&mut [f64]>> = (0..n.div_ceil(SAMPLE_BLOCK))
+            .map(|_| chunks.iter_mut().filter_map(|c| c.next()).collect())
+            .collect();
+        blocks
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(block, mut group_chunks)| {
+                self.add_deviations(block * SAMPLE_BLOCK, &mut group_chunks, &varying, &values);
+            });
+        groups
+    }
+
+    /// Add every basis function's deviation terms to one block of the groups (samples
+    /// `start..`), function by function: `varying` holds each varying coefficient's
+    /// `(order, free index)`, `values[j]` its weight of function `j`.
+    fn add_deviations(
+        &self,
+        start: usize,
+        group_chunks: &mut [&mut [f64]],
+        varying: &[(usize, usize)],
+        values: &[Vec<f64>],
+    ) {
+        let ts = self.spectra.ts;
+        let len = group_chunks.first().map_or(0, |c| c.len());
+        let mut phasor = vec![Complex64::new(0.0, 0.0); len];
+        for (j, values) in values.iter().enumerate() {
+            let samples = self.basis.phasor_samples(j, start..start + len, ts);
+            for (slot, z) in phasor.iter_mut().zip(samples) {
                 *slot = z;
             }
-            for &(order, index) in &varying {
-                let value = self.x[self.position(Unknown::Deviation(index, j))];
+            for (&(order, _), value) in varying.iter().zip(values) {
                 for derivative in 0..=order {
                     let (quadrature, part) = self.basis.derivative_part(j, derivative);
                     let factor = adjoint_leibniz_weight(order, derivative) * value * part;
-                    let group = &mut groups[order - derivative];
+                    let group = &mut *group_chunks[order - derivative];
                     match quadrature {
                         Quadrature::Sine => {
                             for (g, z) in group.iter_mut().zip(&phasor) {
@@ -76,7 +114,6 @@ impl LtvEstimate {
                 }
             }
         }
-        groups
     }
 
     /// The estimated operator of one side applied to a signal `x` of the record's length:

@@ -5,6 +5,7 @@ use std::f64::consts::PI;
 
 use faer::Mat;
 use num_complex::Complex64;
+use rayon::prelude::*;
 
 use super::symbols::{Quadrature, polynomials, symbol_terms};
 use super::{Gtls, augmented};
@@ -136,23 +137,38 @@ impl Gtls<'_> {
             }
         };
         // Y = C_E Psi (banded).
-        let mut y_re = Mat::<f64>::zeros(bins, p);
-        let mut y_im = Mat::<f64>::zeros(bins, p);
-        for k in 0..bins {
-            for (di, r) in rho[k].iter().enumerate() {
-                let k2 = k as i64 + di as i64 - half_width as i64;
-                if k2 < 0 || k2 >= bins as i64 || r.norm() == 0.0 {
-                    continue;
-                }
-                let k2 = k2 as usize;
-                let ckk = r * (sd[k] * sd[k2]);
-                for c in 0..p {
-                    let v = ckk * psi(k2, c);
-                    y_re[(k, c)] += v.re;
-                    y_im[(k, c)] += v.im;
-                }
-            }
-        }
+        // Each bin's neighbours `k2` and their weights, then `Y = C Psi` column by column
+        // (contiguous in both), each entry summed over the neighbours in the same order.
+        let neighbours: Vec<Vec<(usize, Complex64)>> = (0..bins)
+            .map(|k| {
+                rho[k]
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(di, r)| {
+                        let k2 = k as i64 + di as i64 - half_width as i64;
+                        (k2 >= 0 && k2 < bins as i64 && r.norm() != 0.0)
+                            .then(|| (k2 as usize, r * (sd[k] * sd[k2 as usize])))
+                    })
+                    .collect()
+            })
+            .collect();
+        let y: Vec<Vec<Complex64>> = (0..p)
+            .into_par_iter()
+            .map(|c| {
+                let column = &self.problem.columns[c];
+                (0..bins)
+                    .map(|k| {
+                        let mut sum = Complex64::new(0.0, 0.0);
+                        for (k2, ckk) in &neighbours[k] {
+                            sum += ckk * (column[*k2] * weights[*k2]);
+                        }
+                        sum
+                    })
+                    .collect()
+            })
+            .collect();
+        let y_re = Mat::from_fn(bins, p, |k, c| y[c][k].re);
+        let y_im = Mat::from_fn(bins, p, |k, c| y[c][k].im);
         let z_re = Mat::from_fn(bins, p, |k, c| psi(k, c).re);
         let z_im = Mat::from_fn(bins, p, |k, c| psi(k, c).im);
         let fisher = (product(z_re.transpose(), y_re.as_ref())

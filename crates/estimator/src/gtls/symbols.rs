@@ -1,19 +1,10 @@
-//! Frozen symbols of the columns, the quadrature over the record, and the noise Gram
-//! (see the parent module's docs).
-
-use faer::Mat;
-use num_complex::Complex64;
-use rayon::prelude::*;
+//! Frozen symbols of the columns and the quadrature over the record (see the parent
+//! module's docs; the noise Gram they make is `gram.rs`).
 
 use crate::basis::HilbertSe;
 use crate::model::{ModelStructure, Side};
 use crate::problem::{Problem, Unknown};
 use crate::spectra::adjoint_leibniz_weight;
-
-use super::{Feedback, Gtls};
-
-/// Quadrature nodes summed per parallel block of the Gram matrix.
-const NODES_PER_BLOCK: usize = 64;
 
 /// Symbol of one column of `Phi` (the fixed coefficient's column last).
 #[derive(Debug, Clone, Copy)]
@@ -159,118 +150,6 @@ pub(super) fn polynomials(
         }
     }
     (a, b)
-}
-
-impl Gtls<'_> {
-    /// Moments `m[s][s'] = sum_k w_k conj(T_s (j w_k)^p) T_s' (j w_k)^p'` at node `q`.
-    fn moments(&self, x_aug: &[f64], weights: &[f64], q: Option<usize>) -> Vec<Complex64> {
-        let (na, nb) = (self.estimator.structure.na, self.estimator.structure.nb);
-        let pairs = self.pairs;
-        let polynomials = q.map(|q| polynomials(&self.terms[q], x_aug, na, nb));
-        let mut m = vec![Complex64::new(0.0, 0.0); pairs * pairs];
-        let mut v = vec![Complex64::new(0.0, 0.0); pairs];
-        let max_order = na.max(nb);
-        let mut powers = vec![Complex64::new(1.0, 0.0); max_order + 1];
-        for (k, jw) in self.spectra.jw.iter().enumerate() {
-            for p in 1..=max_order {
-                powers[p] = powers[p - 1] * jw;
-            }
-            let (t_y, t_u) = match &polynomials {
-                None => (Complex64::new(1.0, 0.0), Complex64::new(0.0, 0.0)),
-                Some((a, b)) => {
-                    let big_a: Complex64 = a.iter().zip(&powers).map(|(c, p)| c * p).sum();
-                    let big_b: Complex64 = b.iter().zip(&powers).map(|(c, p)| c * p).sum();
-                    let fc = self.loop_gain_factor[k];
-                    let den = big_a + big_b * fc;
-                    // Exactly zero (what `norm() == 0` tests, without its hypot).
-                    if (den.re == 0.0 && den.im == 0.0) || !den.is_finite() {
-                        continue;
-                    }
-                    let s = big_a / den;
-                    (s, -fc * s)
-                }
-            };
-            for p in 0..=na {
-                v[p] = t_y * powers[p];
-            }
-            for p in 0..=nb {
-                v[na + 1 + p] = t_u * powers[p];
-            }
-            let w = weights[k];
-            for i in 0..pairs {
-                let ci = v[i].conj() * w;
-                for j in i..pairs {
-                    m[i * pairs + j] += ci * v[j];
-                }
-            }
-        }
-        for i in 0..pairs {
-            for j in 0..i {
-                m[i * pairs + j] = m[j * pairs + i].conj();
-            }
-        }
-        m
-    }
-
-    /// The unit noise Gram `G` ((P+1) x (P+1), the fixed column last).
-    pub(super) fn gram(&self, x_aug: &[f64], weights: &[f64]) -> Mat<f64> {
-        let size = self.symbols.len();
-        let pairs = self.pairs;
-        let open = matches!(self.feedback, Feedback::Open);
-        let shared = open.then(|| self.moments(x_aug, weights, None));
-        let contribution = |q: usize| -> Vec<f64> {
-            let local;
-            let m = match &shared {
-                Some(m) => m,
-                None => {
-                    local = self.moments(x_aug, weights, Some(q));
-                    &local
-                }
-            };
-            let mut g = vec![0.0; size * size];
-            let terms = &self.terms[q];
-            for c in 0..size {
-                for d in c..size {
-                    let mut acc = 0.0;
-                    for (pc, ac) in &terms[c] {
-                        for (pd, ad) in &terms[d] {
-                            acc += ac * ad * m[pc * pairs + pd].re;
-                        }
-                    }
-                    g[c * size + d] = acc * self.nodes.weights[q];
-                }
-            }
-            g
-        };
-        // Blocks of nodes in parallel, each summed in its order, then the blocks in theirs:
-        // a parallel reduce would add them in an order that depends on the scheduling, and
-        // the same record would not give the same numbers to the last bit. One matrix per
-        // node, kept until the sum, took 1.2 GB on a 10^6-sample record (5 000 nodes).
-        let add = |total: &mut [f64], part: &[f64]| {
-            for (x, y) in total.iter_mut().zip(part) {
-                *x += y;
-            }
-        };
-        let nodes: Vec<usize> = (0..self.nodes.times.len()).collect();
-        let blocks: Vec<Vec<f64>> = nodes
-            .par_chunks(NODES_PER_BLOCK)
-            .map(|block| {
-                let mut sum = vec![0.0; size * size];
-                for q in block {
-                    add(&mut sum, &contribution(*q));
-                }
-                sum
-            })
-            .collect();
-        let mut total = vec![0.0; size * size];
-        for block in &blocks {
-            add(&mut total, block);
-        }
-        Mat::from_fn(size, size, |i, j| {
-            let (lo, hi) = if i <= j { (i, j) } else { (j, i) };
-            total[lo * size + hi]
-        })
-    }
 }
 
 #[cfg(test)]
