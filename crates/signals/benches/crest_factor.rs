@@ -4,7 +4,7 @@
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use ltvid_signals::{LineSelection, MultisineSpec};
+use ltvid_signals::{CrestOptions, LineSelection, MultisineSpec};
 
 fn pendulum_multisine(c: &mut Criterion) {
     let mut spec = MultisineSpec::new(100.0, [0.01, 4.0], std::f64::consts::PI / 50.0);
@@ -13,7 +13,12 @@ fn pendulum_multisine(c: &mut Criterion) {
     let mut group = c.benchmark_group("crest_factor");
     group.sample_size(10);
     group.bench_function("optimise_pendulum_150_lines", |b| {
-        b.iter(|| spec.design().expect("valid spec"))
+        // `design_with`, not `design`: `design` remembers its last designs, so every
+        // iteration after the first would time the memory, not the optimisation.
+        b.iter(|| {
+            spec.design_with(&CrestOptions::default())
+                .expect("valid spec")
+        })
     });
     group.finish();
 }

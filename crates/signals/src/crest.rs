@@ -24,8 +24,8 @@ use num_complex::Complex64;
 use rand::Rng;
 use rayon::prelude::*;
 
-use crate::dft::RealDft;
-use crate::phases::{crest_factor, random_phases, schroeder_phases};
+use crate::dft::{DftBuffers, RealDft};
+use crate::phases::{crest_factor, crest_factor_of, peak, random_phases, schroeder_phases};
 
 /// Options of [`optimise_phases`]. The defaults reach crest factor 1.4 on dense grids.
 #[derive(Debug, Clone, PartialEq)]
@@ -65,16 +65,24 @@ pub struct CrestResult {
     pub schroeder_crest_factor: f64,
 }
 
-/// `t^b` for every `t` of `values` (`b >= 0`), by the square-and-multiply sequence of the
-/// runtime's `__powidf2`, which `f64::powi` calls for an exponent not known at compile
-/// time: the same products in the same order, so the same bits as `powi`, but a pass over
-/// all values per bit of `b` (loops that vectorise) instead of one call per value.
-fn powers(values: &[f64], b: i32) -> Vec<f64> {
+/// `t^b` for every `t` of `values` (`b >= 0`) into `result`, by the square-and-multiply
+/// sequence of the runtime's `__powidf2`, which `f64::powi` calls for an exponent not known
+/// at compile time: the same products in the same order, so the same bits as `powi`, but a
+/// pass over all values per bit of `b` (loops that vectorise) instead of one call per
+/// value. `base` is workspace.
+fn powers_into(values: &[f64], b: i32, result: &mut Vec<f64>, base: &mut Vec<f64>) {
     assert!(b >= 0, "powers: a negative exponent");
-    let (mut result, mut base, mut bits) = (vec![1.0; values.len()], values.to_vec(), b as u32);
+    result.clear();
+    result.resize(values.len(), 1.0);
+    base.clear();
+    base.extend_from_slice(values);
+    let mut bits = b as u32;
     loop {
         if bits & 1 != 0 {
-            result.iter_mut().zip(&base).for_each(|(r, a)| *r *= a);
+            result
+                .iter_mut()
+                .zip(base.iter())
+                .for_each(|(r, a)| *r *= a);
         }
         bits >>= 1;
         if bits == 0 {
@@ -82,19 +90,25 @@ fn powers(values: &[f64], b: i32) -> Vec<f64> {
         }
         base.iter_mut().for_each(|a| *a *= *a);
     }
-    result
 }
 
-/// `F_p` at one point: its value, the sampled crest factor, the peak `max |x|`, the mean of
-/// `(x / peak)^p`, the signal `x` and its ratios to the peak.
+/// `F_p` at one point: its value, the sampled crest factor, the peak `max |x|` and the mean
+/// of `(x / peak)^p`; the ratios `x / peak` are in the [`Workspace`] that computed it.
 struct LpPoint {
     value: f64,
     crest_factor: f64,
     peak: f64,
     mean: f64,
-    signal: Vec<f64>,
-    /// `x / peak`.
+}
+
+/// One start's buffers, reused by every step (a buffer allocated per step cost the
+/// optimisation's page faults): the transforms', the ratios `x / peak` of the last
+/// [`Synthesiser::lp_value`], and the powers'.
+struct Workspace {
+    transform: DftBuffers,
     ratios: Vec<f64>,
+    power: Vec<f64>,
+    base: Vec<f64>,
 }
 
 struct Synthesiser<'a> {
@@ -104,51 +118,103 @@ struct Synthesiser<'a> {
 }
 
 impl Synthesiser<'_> {
-    fn signal(&self, phases: &[f64]) -> Vec<f64> {
-        let mut spectrum = vec![Complex64::new(0.0, 0.0); self.plan.bins()];
-        let half = self.plan.len() as f64 / 2.0;
-        for ((k, a), phi) in self.harmonics.iter().zip(self.amplitudes).zip(phases) {
-            spectrum[*k] = Complex64::from_polar(half * a, *phi);
+    fn workspace(&self) -> Workspace {
+        Workspace {
+            transform: self.plan.buffers(),
+            ratios: Vec::new(),
+            power: Vec::new(),
+            base: Vec::new(),
         }
-        self.plan.inverse(&spectrum)
+    }
+
+    /// The line values `X(k_l) = (N/2) A_l exp(j phi_l)`.
+    fn lines<'b>(&'b self, phases: &'b [f64]) -> impl Iterator<Item = Complex64> + 'b {
+        let half = self.plan.len() as f64 / 2.0;
+        self.amplitudes
+            .iter()
+            .zip(phases)
+            .map(move |(a, phi)| Complex64::from_polar(half * a, *phi))
+    }
+
+    fn signal(&self, phases: &[f64]) -> Vec<f64> {
+        self.plan
+            .inverse_on_bins(self.harmonics, self.lines(phases))
+    }
+
+    /// The signal into `workspace.transform.input` (the same numbers as [`Self::signal`]).
+    fn signal_into(&self, phases: &[f64], workspace: &mut Workspace) {
+        let lines = self.lines(phases);
+        self.plan
+            .inverse_on_bins_in_place(self.harmonics, lines, &mut workspace.transform);
     }
 
     /// `F_p` and its gradient at `phases`, plus the sampled crest factor there.
-    fn lp_objective(&self, phases: &[f64], p: i32) -> (f64, Vec<f64>, f64, Vec<f64>) {
-        let point = self.lp_value(phases, p);
-        let grad = self.lp_gradient(&point, phases, p);
-        (point.value, grad, point.crest_factor, point.signal)
+    #[cfg(test)]
+    fn lp_objective(&self, phases: &[f64], p: i32) -> (f64, Vec<f64>, f64) {
+        let mut workspace = self.workspace();
+        let point = self.lp_value(phases, p, &mut workspace);
+        let grad = self.lp_gradient(&point, phases, p, &mut workspace);
+        (point.value, grad, point.crest_factor)
     }
 
     /// `F_p` and the sampled crest factor at `phases`, with what its gradient needs
-    /// ([`Self::lp_gradient`]): a backtracking trial that is rejected needs no gradient.
-    fn lp_value(&self, phases: &[f64], p: i32) -> LpPoint {
-        let x = self.signal(phases);
-        let c = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    /// ([`Self::lp_gradient`], right after, with the same workspace): a backtracking trial
+    /// that is rejected needs no gradient.
+    fn lp_value(&self, phases: &[f64], p: i32, workspace: &mut Workspace) -> LpPoint {
+        self.signal_into(phases, workspace);
+        let x = &workspace.transform.input;
+        let c = peak(x);
         let n = x.len() as f64;
-        let ratios: Vec<f64> = x.iter().map(|v| v / c).collect();
-        let mean: f64 = powers(&ratios, p).iter().sum::<f64>() / n;
+        workspace.ratios.clear();
+        workspace.ratios.extend(x.iter().map(|v| v / c));
+        powers_into(
+            &workspace.ratios,
+            p,
+            &mut workspace.power,
+            &mut workspace.base,
+        );
+        // The sum of the powers and the sum of squares (the crest factor's) in one pass:
+        // two independent chains of additions, each in its own order (the same bits as
+        // summing them one after the other).
+        let (power_sum, square_sum) = workspace
+            .power
+            .iter()
+            .zip(x)
+            .fold((-0.0f64, -0.0f64), |(a, b), (t, v)| (a + t, b + v * v));
+        let mean = power_sum / n;
         let value = mean.ln() / p as f64 + c.ln();
-        let cf = crest_factor(&x);
+        let cf = crest_factor_of(c, square_sum, x.len());
         LpPoint {
             value,
             crest_factor: cf,
             peak: c,
             mean,
-            signal: x,
-            ratios,
         }
     }
 
-    /// The gradient of `F_p` over the phases at `point` (the value at `phases`).
-    fn lp_gradient(&self, point: &LpPoint, phases: &[f64], p: i32) -> Vec<f64> {
+    /// The gradient of `F_p` over the phases at `point` (the value at `phases`, computed
+    /// last with this workspace).
+    fn lp_gradient(
+        &self,
+        point: &LpPoint,
+        phases: &[f64],
+        p: i32,
+        workspace: &mut Workspace,
+    ) -> Vec<f64> {
         let (c, mean) = (point.peak, point.mean);
-        let n = point.signal.len() as f64;
-        let g: Vec<f64> = powers(&point.ratios, p - 1)
-            .iter()
-            .map(|t| t / (c * mean))
-            .collect();
-        let big_g = self.plan.forward(&g);
+        let n = workspace.ratios.len() as f64;
+        powers_into(
+            &workspace.ratios,
+            p - 1,
+            &mut workspace.power,
+            &mut workspace.base,
+        );
+        let g = &mut workspace.transform.input;
+        for (slot, t) in g.iter_mut().zip(&workspace.power) {
+            *slot = t / (c * mean);
+        }
+        self.plan.forward_in_place(&mut workspace.transform);
+        let big_g = &workspace.transform.spectrum;
         self.harmonics
             .iter()
             .zip(self.amplitudes)
@@ -159,12 +225,14 @@ impl Synthesiser<'_> {
             .collect()
     }
 
-    fn clip_step(&self, phases: &mut [f64], ratio: f64) -> f64 {
-        let x = self.signal(phases);
-        let cf = crest_factor(&x);
-        let level = ratio * x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let clipped: Vec<f64> = x.iter().map(|v| v.clamp(-level, level)).collect();
-        let spectrum = self.plan.forward(&clipped);
+    fn clip_step(&self, phases: &mut [f64], ratio: f64, workspace: &mut Workspace) -> f64 {
+        self.signal_into(phases, workspace);
+        let x = &mut workspace.transform.input;
+        let cf = crest_factor(x);
+        let level = ratio * peak(x);
+        x.iter_mut().for_each(|v| *v = v.clamp(-level, level));
+        self.plan.forward_in_place(&mut workspace.transform);
+        let spectrum = &workspace.transform.spectrum;
         for (phi, k) in phases.iter_mut().zip(self.harmonics) {
             *phi = spectrum[*k].arg();
         }
@@ -239,16 +307,25 @@ fn optimise_from(
     mut best: (f64, Vec<f64>),
 ) -> (f64, Vec<f64>) {
     let mut phases = start;
+    let mut workspace = synth.workspace();
     for _ in 0..options.clip_iterations {
         let before = phases.clone();
-        let cf = synth.clip_step(&mut phases, options.clip_ratio);
+        let cf = synth.clip_step(&mut phases, options.clip_ratio, &mut workspace);
         if cf < best.0 {
             best = (cf, before);
         }
     }
     let mut p = 4u32;
     while p <= options.max_p {
-        descend(synth, &mut phases, p as i32, options.steps_per_p, &mut best);
+        let exponent = p as i32;
+        descend(
+            synth,
+            &mut phases,
+            exponent,
+            options.steps_per_p,
+            &mut best,
+            &mut workspace,
+        );
         p *= 2;
     }
     best
@@ -262,8 +339,11 @@ fn descend(
     p: i32,
     steps: usize,
     best: &mut (f64, Vec<f64>),
+    workspace: &mut Workspace,
 ) {
-    let (mut value, mut grad, cf, _) = synth.lp_objective(phases, p);
+    let point = synth.lp_value(phases, p, workspace);
+    let (mut value, cf) = (point.value, point.crest_factor);
+    let mut grad = synth.lp_gradient(&point, phases, p, workspace);
     if cf < best.0 {
         *best = (cf, phases.clone());
     }
@@ -282,13 +362,13 @@ fn descend(
                 .zip(&grad)
                 .map(|(phi, g)| phi - step * g)
                 .collect();
-            let point = synth.lp_value(&trial, p);
+            let point = synth.lp_value(&trial, p, workspace);
             if point.crest_factor < best.0 {
                 *best = (point.crest_factor, trial.clone());
             }
             let decrease: f64 = grad.iter().map(|g| g * g).sum::<f64>() * step * 1e-4;
             if point.value <= value - decrease {
-                let g = synth.lp_gradient(&point, &trial, p);
+                let g = synth.lp_gradient(&point, &trial, p, workspace);
                 accepted = Some((trial, point.value, g));
                 break;
             }
@@ -325,7 +405,8 @@ mod tests {
         for b in [
             0, 1, 2, 3, 4, 7, 8, 15, 16, 31, 63, 64, 127, 128, 255, 256, 1000,
         ] {
-            let ours = powers(&values, b);
+            let (mut ours, mut base) = (Vec::new(), Vec::new());
+            powers_into(&values, b, &mut ours, &mut base);
             for (v, o) in values.iter().zip(&ours) {
                 assert_eq!(v.powi(b).to_bits(), o.to_bits(), "{v}^{b}");
             }
@@ -347,7 +428,7 @@ mod tests {
             .map(|l| ((l as f64 * 12.9898).sin() * 43758.5453).fract() * 2.0 * PI)
             .collect();
         for p in [4, 16] {
-            let (_, gradient, _, _) = synthesiser.lp_objective(&phases, p);
+            let (_, gradient, _) = synthesiser.lp_objective(&phases, p);
             let scale = gradient.iter().fold(0.0f64, |m, g| m.max(g.abs()));
             let h = 1e-5;
             for l in 0..20 {
