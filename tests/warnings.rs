@@ -324,3 +324,56 @@ fn fixing_a_small_term_is_named_when_the_residual_fails() {
         warning.message
     );
 }
+
+/// A closed loop longer than the dense simulation's limit (the pendulum for 1000 s: 3991
+/// bins, above 2048), whose frozen plant is unstable on part of the turn: the open-loop
+/// comparison's GMRES does not converge, which leaves out that comparison only, and the
+/// fit through the loop stands (it took the loop's fit with it before: `fit_not_computed`
+/// on a loop whose simulation converged). The same record as a CSV without its controller
+/// is simulated in open loop, and the warning then says how to close the loop.
+#[test]
+fn a_long_closed_loop_keeps_its_fit_when_its_open_loop_cannot_be_simulated() {
+    let mut config = ExperimentConfig::read(&root().join("configs/pendulum.toml")).unwrap();
+    config.analysis.figures = false;
+    config.analysis.validation = false;
+    config.baseline.windows = false;
+    match config.simulate.as_mut() {
+        Some(ltvid::sim::Experiment::Pendulum(e)) => e.duration_s = 1000.0,
+        _ => unreachable!("the shipped pendulum is simulated"),
+    }
+    let run = run_experiment(&config, &mut |_| {}).unwrap();
+    assert!(run.estimate.diagnostics.bins.len() > ltvid::analysis::MAX_DENSE_BINS);
+    let fit = run
+        .fit_estimation
+        .unwrap_or_else(|| panic!("no fit: {:?}", run.warnings));
+    assert!(fit > 0.95, "closed-loop fit {fit}");
+    assert_eq!(run.fit_open_loop, None);
+    assert!(!has(&run, "fit_not_computed"), "{:?}", run.warnings);
+    let report = ltvid::pipeline::report::report(&run, &[]);
+    assert!(
+        report.contains("for comparison: not computed (its GMRES did not converge"),
+        "{report}"
+    );
+
+    let dir = temp_dir("long-open-loop");
+    let rows: Vec<[f64; 4]> = (0..run.t.len())
+        .map(|i| [run.t[i], run.u[i], run.y[i], 0.0])
+        .collect();
+    let csv = dir.join("record.csv");
+    write_rows(&csv, &rows);
+    let open = run_on(&csv, |text| {
+        text.replace("band_hz = [0.02, 4.0]", "band_hz = [0.01, 4.0]")
+            .replace("length_scale_s = 40.0", "length_scale_s = 80.0")
+    });
+    let warning = open
+        .warnings
+        .iter()
+        .find(|w| w.code == "fit_not_computed")
+        .unwrap_or_else(|| panic!("{:?}", open.warnings));
+    assert!(
+        warning.message.contains("ran in open loop")
+            && warning.message.contains("[data] reference"),
+        "{}",
+        warning.message
+    );
+}

@@ -77,6 +77,11 @@ pub(crate) fn coefficients_at(
     Ok(coefficients)
 }
 
+/// Said with `fit_not_computed` when the model was simulated in open loop.
+const OPEN_LOOP_HINT: &str = ". The simulation ran in open loop, which is ill-conditioned \
+    where the model is unstable on part of the record; for a closed loop, `[data] reference` \
+    (and `controller`) simulate it through the loop";
+
 /// Coefficients, frozen poles and zeros on the grid; the frequency-domain simulation and
 /// its fits on the estimation record and (simulations) on a validation record, or those of
 /// the structure search's chosen candidate (`scored`: the same estimate, simulated the same
@@ -117,7 +122,14 @@ pub(crate) fn analyse(
             },
             Some(Warning {
                 code: "fit_not_computed",
-                message: format!("{source}; the coefficients and poles are unaffected"),
+                message: format!(
+                    "{source}; the coefficients and poles are unaffected{}",
+                    if loop_controller.is_none() {
+                        OPEN_LOOP_HINT
+                    } else {
+                        ""
+                    }
+                ),
             }),
         ),
         Err(other) => return Err(other),
@@ -249,9 +261,15 @@ fn open_loop_fit(
     if loop_controller.is_none() {
         return Ok(None);
     }
-    let simulation = Simulator::new(estimate)
+    let simulation = match Simulator::new(estimate)
         .and_then(|open| open.simulate(u_used, Boundary::FromEstimate))
-        .map_err(analysis_err)?;
+    {
+        Ok(simulation) => simulation,
+        // Only the comparison: an open loop too ill-conditioned for GMRES, with no dense
+        // fallback, leaves it out and the closed loop's fits stand.
+        Err(AnalysisError::SimulationTooLarge { .. }) => return Ok(None),
+        Err(other) => return Err(analysis_err(other)),
+    };
     Ok(Some(
         fit_on_band(estimate, y_used, &simulation).map_err(analysis_err)?,
     ))

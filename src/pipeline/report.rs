@@ -167,6 +167,11 @@ fn fits(s: &mut String, run: &RunOutput) {
                     s,
                     "- open-loop simulation of the estimation record, for comparison: {open:.4} (ill-conditioned where the frozen plant is marginal or unstable: a small equation error is amplified by 1/A there)"
                 );
+            } else if run.noise_path.loop_controller.is_some() {
+                let _ = writeln!(
+                    s,
+                    "- open-loop simulation of the estimation record, for comparison: not computed (its GMRES did not converge and the band is above the dense limit: the open loop is ill-conditioned where the frozen plant is unstable)"
+                );
             }
         }
         None if run.simulated.1.is_empty() => {

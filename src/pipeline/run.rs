@@ -223,10 +223,16 @@ pub fn run_experiment(
     stage: &mut dyn FnMut(&'static str),
 ) -> Result<RunOutput, PipelineError> {
     let clock = Instant::now();
-    stage("simulate");
+    // A measured record's first stage is its reading (the `[data]` CSV), not a simulation.
+    let first = if config.data.is_some() {
+        "read"
+    } else {
+        "simulate"
+    };
+    stage(first);
     check_simulated_memory(config)?;
     let loaded = load(config)?;
-    let timings = vec![("simulate", clock.elapsed().as_secs_f64() * 1e3)];
+    let timings = vec![(first, clock.elapsed().as_secs_f64() * 1e3)];
     run_loaded(config, loaded, (timings, Instant::now()), stage)
 }
 
