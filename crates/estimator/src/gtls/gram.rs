@@ -16,6 +16,35 @@ use super::{Feedback, Gtls};
 /// Quadrature nodes summed per parallel block of the Gram matrix.
 const NODES_PER_BLOCK: usize = 64;
 
+/// The band's `j w_k` and the loop factors `C(k)` (times the input factor) in real and
+/// imaginary parts, and the frozen `A` and `B` at every bin: [`Gtls::loop_gains`]'s inputs
+/// and scratch, one per block of nodes.
+struct SplitBins {
+    s_re: Vec<f64>,
+    s_im: Vec<f64>,
+    fc_re: Vec<f64>,
+    fc_im: Vec<f64>,
+    a_re: Vec<f64>,
+    a_im: Vec<f64>,
+    b_re: Vec<f64>,
+    b_im: Vec<f64>,
+}
+
+/// `p(s_k) = sum_i c_i s_k^i` at every bin by Horner's rule from the zero polynomial,
+/// `acc = acc * s + c_i` from the highest `i`: `Complex64`'s product and sum, part by part.
+fn horner(c: &[f64], (s_re, s_im): (&[f64], &[f64]), (out_re, out_im): (&mut [f64], &mut [f64])) {
+    out_re.fill(0.0);
+    out_im.fill(0.0);
+    for v in c.iter().rev() {
+        for (((re, im), sr), si) in out_re.iter_mut().zip(out_im.iter_mut()).zip(s_re).zip(s_im) {
+            let next_re = *re * sr - *im * si;
+            let next_im = *re * si + *im * sr;
+            *re = next_re + v;
+            *im = next_im;
+        }
+    }
+}
+
 impl Gtls<'_> {
     /// Moments `m[s][s'] = sum_k w_k conj(T_s (j w_k)^p) T_s' (j w_k)^p'` at node `q`.
     fn moments(&self, x_aug: &[f64], weights: &[f64], q: Option<usize>) -> Vec<Complex64> {
@@ -101,8 +130,41 @@ impl Gtls<'_> {
     }
 
     /// `|S(k)|^2 = |A / (A + B C)|^2` at every bin, frozen at node `q` (0 where the
-    /// denominator is zero or not finite, the bins [`Self::moments`] skips).
-    fn loop_gains(&self, x_aug: &[f64], q: usize, out: &mut [f64]) {
+    /// denominator is zero or not finite, the bins [`Self::moments`] skips). `A` and `B` by
+    /// Horner's rule over the bins at once, on the split parts of [`SplitBins`] so that
+    /// the loop over the bins vectorises: the same operations in the same order as
+    /// `Complex64`'s, so the same numbers to the bit (`loop_gains_horner`, the test oracle).
+    fn loop_gains(&self, x_aug: &[f64], q: usize, split: &mut SplitBins, out: &mut [f64]) {
+        let (na, nb) = (self.estimator.structure.na, self.estimator.structure.nb);
+        let (a, b) = polynomials(&self.terms[q], x_aug, na, nb);
+        let SplitBins {
+            s_re,
+            s_im,
+            fc_re,
+            fc_im,
+            a_re,
+            a_im,
+            b_re,
+            b_im,
+        } = split;
+        horner(&a, (s_re, s_im), (a_re, a_im));
+        horner(&b, (s_re, s_im), (b_re, b_im));
+        for k in 0..out.len() {
+            // `big_b * fc`, then `den = big_a + big_b * fc`.
+            let bc_re = b_re[k] * fc_re[k] - b_im[k] * fc_im[k];
+            let bc_im = b_re[k] * fc_im[k] + b_im[k] * fc_re[k];
+            let (den_re, den_im) = (a_re[k] + bc_re, a_im[k] + bc_im);
+            let zero = den_re == 0.0 && den_im == 0.0;
+            let finite = den_re.is_finite() && den_im.is_finite();
+            let gain =
+                (a_re[k] * a_re[k] + a_im[k] * a_im[k]) / (den_re * den_re + den_im * den_im);
+            out[k] = if zero || !finite { 0.0 } else { gain };
+        }
+    }
+
+    /// The direct form of [`Self::loop_gains`] on `Complex64`: its oracle.
+    #[cfg(test)]
+    fn loop_gains_horner(&self, x_aug: &[f64], q: usize, out: &mut [f64]) {
         let (na, nb) = (self.estimator.structure.na, self.estimator.structure.nb);
         let (a, b) = polynomials(&self.terms[q], x_aug, na, nb);
         let at = |c: &[f64], s: Complex64| -> Complex64 {
@@ -126,6 +188,30 @@ impl Gtls<'_> {
         }
     }
 
+    /// The bins' `j w_k` and loop factors split in parts, with the scratch of
+    /// [`Self::loop_gains`].
+    fn split_bins(&self) -> SplitBins {
+        let bins = self.spectra.jw.len();
+        let parts = |z: &[Complex64]| -> (Vec<f64>, Vec<f64>) {
+            (
+                z.iter().map(|v| v.re).collect(),
+                z.iter().map(|v| v.im).collect(),
+            )
+        };
+        let (s_re, s_im) = parts(&self.spectra.jw);
+        let (fc_re, fc_im) = parts(&self.loop_gain_factor);
+        SplitBins {
+            s_re,
+            s_im,
+            fc_re,
+            fc_im,
+            a_re: vec![0.0; bins],
+            a_im: vec![0.0; bins],
+            b_re: vec![0.0; bins],
+            b_im: vec![0.0; bins],
+        }
+    }
+
     /// The closed loop's moments' real parts (`pairs x pairs`) at each node of `block`:
     /// the nodes' `|S|^2` rows times the node-free part `d` ([`Self::bin_moments`]), one
     /// matrix product per block.
@@ -133,8 +219,9 @@ impl Gtls<'_> {
         let pairs = self.pairs;
         let mut gains = Mat::<f64>::zeros(block.len(), d.nrows());
         let mut row = vec![0.0; d.nrows()];
+        let mut split = self.split_bins();
         for (r, q) in block.iter().enumerate() {
-            self.loop_gains(x_aug, *q, &mut row);
+            self.loop_gains(x_aug, *q, &mut split, &mut row);
             for (k, v) in row.iter().enumerate() {
                 gains[(r, k)] = *v;
             }
@@ -226,56 +313,32 @@ impl Gtls<'_> {
 
 #[cfg(test)]
 mod tests {
-    use super::*;
+    use super::super::fixture::Fixture;
 
     /// The closed loop's moments by the node-free part times each node's `|S|^2`
     /// (`bin_moments`, `loop_gains`) against the direct sum over the bins (`moments`): the
     /// same real parts to 1e-12 of their size, at every node of a record with varying
-    /// `a0` and `a1` under a PID (a loop gain with a real input side).
+    /// `a0` and `a1` under a PID (a loop gain with a real input side); and the split
+    /// Horner rule's gains against `Complex64`'s (`loop_gains_horner`), to the bit.
     #[test]
     fn the_closed_loop_moments_equal_the_direct_ones() {
-        use crate::LtvEstimator;
-        use crate::controller::Controller;
-        use crate::model::Coefficient;
-        use crate::settings::{Feedback, Intersample};
-        use crate::spectra::Spectra;
-        let (n, ts) = (4000, 0.05);
-        let u: Vec<f64> = (0..n)
-            .map(|i| (0.7 * i as f64 * ts).sin() + 0.3 * (2.9 * i as f64 * ts).cos())
-            .collect();
-        let y: Vec<f64> = (0..n)
-            .map(|i| 0.5 * (0.7 * i as f64 * ts - 0.4).sin() + 0.1 * (2.9 * i as f64 * ts).sin())
-            .collect();
-        let estimator = LtvEstimator::builder()
-            .orders(2, 0)
-            .varying([Coefficient::a(0), Coefficient::a(1)])
-            .band_hz(0.02, 3.0)
-            .feedback(Feedback::Closed(Controller::ContinuousPid {
-                p: 30.0,
-                i: 2.0,
-                d: 1.0,
-                derivative_filter_hz: Some(5.0),
-            }))
-            .build()
-            .unwrap()
-            .settings()
-            .clone();
-        let spectra = Spectra::new(n, ts, [0.02, 3.0], Intersample::BandLimited).unwrap();
-        let basis = estimator.basis_for(n as f64 * ts, 40.0);
-        let problem = estimator.problem(&spectra, &u, &y, &basis);
-        let gtls = Gtls::new(&estimator, &spectra, &problem, &basis);
-        // An augmented estimate with every coefficient's constant and deviations non-zero.
-        let x_aug: Vec<f64> = (0..=problem.columns.len())
-            .map(|c| 1.0 + 0.1 * (c as f64 * 1.7).sin())
-            .collect();
+        let fixture = Fixture::closed_loop();
+        let (spectra, gtls, x_aug) = (&fixture.spectra, fixture.gtls(), fixture.x_aug());
         let weights: Vec<f64> = (0..spectra.bins.len())
             .map(|k| 1.0 + 0.5 * (k as f64 * 0.3).cos())
             .collect();
         let d = gtls.bin_moments(&weights);
         let pairs = gtls.pairs;
         let mut gains = vec![0.0; spectra.bins.len()];
+        let mut horner = vec![0.0; spectra.bins.len()];
+        let mut split = gtls.split_bins();
         for q in 0..gtls.nodes.times.len() {
-            gtls.loop_gains(&x_aug, q, &mut gains);
+            gtls.loop_gains(&x_aug, q, &mut split, &mut gains);
+            gtls.loop_gains_horner(&x_aug, q, &mut horner);
+            // The split Horner rule is `Complex64`'s, to the bit.
+            for (k, (ours, direct)) in gains.iter().zip(&horner).enumerate() {
+                assert_eq!(ours.to_bits(), direct.to_bits(), "node {q}, bin {k}");
+            }
             let direct = gtls.moments(&x_aug, &weights, Some(q));
             let size = direct.iter().fold(0.0f64, |m, v| m.max(v.re.abs()));
             let mut u = 0;

@@ -43,6 +43,8 @@ use crate::settings::{BinWeighting, Settings};
 use crate::solve::{BLOCK_BINS, Normal, scaled_condition, solve_spd, spd_inverse};
 use crate::spectra::Spectra;
 
+#[cfg(test)]
+mod fixture;
 mod gram;
 mod prior;
 mod sandwich;
