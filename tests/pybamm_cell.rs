@@ -268,22 +268,31 @@ fn with_40_db_voltage_noise_the_choice_holds_over_3_seeds() {
     let rms = (clean.y_used.iter().map(|v| v * v).sum::<f64>() / clean.y_used.len() as f64).sqrt();
     let normal = rand_distr::Normal::new(0.0, rms * 1e-2).unwrap();
     let dir = common::temp_dir("pybamm-noise");
-    for seed in 0..3u64 {
+    let write_noisy = |seed: u64| {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(40 + seed);
-        let noisy: Vec<[f64; 3]> = rows
+        let body: Vec<String> = rows
             .iter()
-            .map(|r| [r[0], r[1], r[2] + normal.sample(&mut rng)])
+            .map(|r| format!("{:.2},{},{}", r[0], r[1], r[2] + normal.sample(&mut rng)))
             .collect();
         let csv = dir.join(format!("noisy-{seed}.csv"));
-        let body: Vec<String> = noisy
-            .iter()
-            .map(|r| format!("{:.2},{},{}", r[0], r[1], r[2]))
-            .collect();
         std::fs::write(&csv, format!("t,u,y\n{}\n", body.join("\n"))).unwrap();
-        let run = search(&csv);
-        let (median, max) = report(&format!("40 dB, seed {seed}"), &run);
-        against_nonparametric(&run);
-        let covered = coverage(&run);
+        csv
+    };
+    // The three searches side by side (each seed's noise from its own generator, so the
+    // same records as one after another); their reports in the seeds' order.
+    let runs: Vec<_> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..3u64)
+            .map(|seed| {
+                let csv = write_noisy(seed);
+                scope.spawn(move || search(&csv))
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (seed, run) in runs.iter().enumerate() {
+        let (median, max) = report(&format!("40 dB, seed {seed}"), run);
+        against_nonparametric(run);
+        let covered = coverage(run);
         println!(
             "40 dB, seed {seed}: ±2σ bands of noise and misfit cover {:.1} % of the truth",
             100.0 * covered

@@ -25,6 +25,18 @@ pub(crate) enum BinVariance {
     Residual,
 }
 
+/// `(j w_k)^p` and its conjugate, `p = 0..=na`, at every bin (`na + 1` per bin): the same
+/// `powu` values as evaluated inside the correlation's sum, taken once per bin instead of
+/// once per term.
+fn bin_powers(jw: &[Complex64], na: usize) -> (Vec<Complex64>, Vec<Complex64>) {
+    let powers: Vec<Complex64> = jw
+        .iter()
+        .flat_map(|s| (0..=na).map(move |p| s.powu(p as u32)))
+        .collect();
+    let conjugates = powers.iter().map(|z| z.conj()).collect();
+    (powers, conjugates)
+}
+
 impl Gtls<'_> {
     /// Banded correlation of the equation error across bins from the frozen `A(t, j w)`:
     /// `rho(k, k + d)` for `|d| <= half_width`, from
@@ -70,15 +82,7 @@ impl Gtls<'_> {
             })
             .collect();
         let bins = self.spectra.jw.len();
-        // `(j w_k)^p` and its conjugate, `p = 0..=na`, at every bin: the same `powu` values
-        // as evaluated inside the sum, taken once per bin instead of once per term.
-        let powers: Vec<Complex64> = self
-            .spectra
-            .jw
-            .iter()
-            .flat_map(|s| (0..=na).map(move |p| s.powu(p as u32)))
-            .collect();
-        let conjugates: Vec<Complex64> = powers.iter().map(|z| z.conj()).collect();
+        let (powers, conjugates) = bin_powers(&self.spectra.jw, na);
         let c = |k: usize, d_index: usize| -> Complex64 {
             let k2 = (k as i64 + offsets[d_index]) as usize;
             let s1 = &powers[k * (na + 1)..(k + 1) * (na + 1)];
