@@ -317,9 +317,9 @@ mod tests {
 
     /// The closed loop's moments by the node-free part times each node's `|S|^2`
     /// (`bin_moments`, `loop_gains`) against the direct sum over the bins (`moments`): the
-    /// same real parts to 1e-12 of their size, at every node of a record with varying
-    /// `a0` and `a1` under a PID (a loop gain with a real input side); and the split
-    /// Horner rule's gains against `Complex64`'s (`loop_gains_horner`), to the bit.
+    /// same real parts to 1e-12 of their size, at every node of the closed-loop fixture
+    /// (orders 2 and 1, varying `a0` and `a1`, a PID); and the split Horner rule's gains
+    /// against `Complex64`'s (`loop_gains_horner`), to the bit.
     #[test]
     fn the_closed_loop_moments_equal_the_direct_ones() {
         let fixture = Fixture::closed_loop();
