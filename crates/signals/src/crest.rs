@@ -228,8 +228,9 @@ impl Synthesiser<'_> {
     fn clip_step(&self, phases: &mut [f64], ratio: f64, workspace: &mut Workspace) -> f64 {
         self.signal_into(phases, workspace);
         let x = &mut workspace.transform.input;
-        let cf = crest_factor(x);
-        let level = ratio * peak(x);
+        let top = peak(x);
+        let cf = crest_factor_of(top, x.iter().map(|v| v * v).sum::<f64>(), x.len());
+        let level = ratio * top;
         x.iter_mut().for_each(|v| *v = v.clamp(-level, level));
         self.plan.forward_in_place(&mut workspace.transform);
         let spectrum = &workspace.transform.spectrum;
