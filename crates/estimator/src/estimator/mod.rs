@@ -224,11 +224,11 @@ impl Settings {
         scored: bool,
         side_by_side: bool,
     ) -> Result<Option<(f64, HilbertSe, Problem)>> {
-        let bins = spectra.bins.len();
+        let ones = vec![1.0; spectra.bins.len()];
         let build = |basis: HilbertSe| -> Result<(f64, HilbertSe, Problem)> {
             let problem = self.problem(spectra, u, y, &basis);
             let evidence = if scored {
-                let normal = Normal::new(&problem.columns, &problem.rhs, &vec![1.0; bins])?;
+                let normal = Normal::new(&problem.columns, &problem.rhs, &ones)?;
                 self.tune(&problem, &normal, None, None)?.log_evidence
             } else {
                 0.0
