@@ -38,6 +38,14 @@ fn has(run: &RunOutput, code: &str) -> bool {
     codes(run).contains(&code)
 }
 
+/// The run's warning `code` (the test fails, listing the warnings, when there is none).
+fn warning<'a>(run: &'a RunOutput, code: &str) -> &'a ltvid::pipeline::warnings::Warning {
+    run.warnings
+        .iter()
+        .find(|w| w.code == code)
+        .unwrap_or_else(|| panic!("no {code}: {:?}", run.warnings))
+}
+
 #[test]
 fn an_input_without_power_in_the_band_is_named() {
     let dir = temp_dir("not-exciting");
@@ -311,11 +319,7 @@ fn fixing_a_small_term_is_named_when_the_residual_fails() {
     config.analysis.validation = false;
     config.model.fixed = Some("a1".into());
     let run = run_experiment(&config, &mut |_| {}).unwrap();
-    let warning = run
-        .warnings
-        .iter()
-        .find(|w| w.code == "residual_correlates_with_input")
-        .unwrap_or_else(|| panic!("{:?}", run.warnings));
+    let warning = warning(&run, "residual_correlates_with_input");
     assert!(
         warning
             .message
@@ -365,11 +369,7 @@ fn a_long_closed_loop_keeps_its_fit_when_its_open_loop_cannot_be_simulated() {
         text.replace("band_hz = [0.02, 4.0]", "band_hz = [0.01, 4.0]")
             .replace("length_scale_s = 40.0", "length_scale_s = 80.0")
     });
-    let warning = open
-        .warnings
-        .iter()
-        .find(|w| w.code == "fit_not_computed")
-        .unwrap_or_else(|| panic!("{:?}", open.warnings));
+    let warning = warning(&open, "fit_not_computed");
     assert!(
         warning.message.contains("ran in open loop")
             && warning.message.contains("[data] reference"),
