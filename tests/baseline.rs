@@ -149,9 +149,10 @@ fn on_the_battery_the_ltv_response_has_a_smaller_worst_error_than_the_nonparamet
         // The per-period ratio leaks the drift at the lowest lines; the LTV model does not.
         assert!(e.ltv[1] < e.nonparametric[1], "{e:?}");
     }
-    let mean = |f: &dyn Fn(&ltvid::pipeline::nonparametric::NonparametricErrors) -> f64| {
-        np.errors.iter().map(f).sum::<f64>() / np.errors.len() as f64
-    };
+    let mean =
+        |f: &dyn Fn(&ltvid::pipeline::baselines::nonparametric::NonparametricErrors) -> f64| {
+            np.errors.iter().map(f).sum::<f64>() / np.errors.len() as f64
+        };
     assert!(mean(&|e| e.ltv[0]) < mean(&|e| e.nonparametric[0]));
     // The windows' frozen response at the points of impedance.csv: the LTV median is
     // smaller than every window length's (0.10 % against 0.22-0.58 %).

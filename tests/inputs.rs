@@ -214,13 +214,13 @@ fn the_structure_warnings_name_improper_and_unusual_orders() {
         t.replace("na = 2", "na = 1\nnb = 2")
     }))
     .unwrap();
-    let warnings = ltvid::pipeline::warnings::on_settings(&config);
+    let warnings = ltvid::pipeline::checks::on_settings(&config);
     assert_eq!(warnings[0].code, "improper_structure", "{warnings:?}");
     let config = parse(&csv_experiment(&example(), &PathBuf::from("unused"), |t| {
         t.replace("na = 2", "na = 12")
     }))
     .unwrap();
-    let warnings = ltvid::pipeline::warnings::on_settings(&config);
+    let warnings = ltvid::pipeline::checks::on_settings(&config);
     assert_eq!(warnings[0].code, "unusual_order", "{warnings:?}");
 }
 

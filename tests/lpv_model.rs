@@ -1,10 +1,10 @@
-//! The LPV model that predicts (`lpv.json`, `ltvid::pipeline::lpv_model`): written with a
+//! The LPV model that predicts (`lpv.json`, `ltvid::pipeline::analyse::lpv_model`): written with a
 //! run, read back to the same predictions, refused outside its range, its weights'
 //! covariance that of the posterior trajectory, and `a0(p)` against `m g cos p`.
 
 use crate::common;
 
-use ltvid::pipeline::lpv_model::LpvModel;
+use ltvid::pipeline::analyse::lpv_model::LpvModel;
 
 #[test]
 fn the_pendulum_lpv_model_round_trips_and_predicts_a0_against_m_g_cos_p() {
@@ -144,7 +144,9 @@ fn the_pendulum_model_predicts_a0_along_another_setpoint_and_refuses_outside_its
 /// its fit is above the one identified directly there, and a wrong sign of `a0` ruins it.
 #[test]
 fn the_linearisation_as_an_lpv_model_predicts_the_output_of_another_record() {
-    use ltvid::pipeline::lpv_model::{ConstantCoefficient, LPV_FORMAT, VaryingCoefficient};
+    use ltvid::pipeline::analyse::lpv_model::{
+        ConstantCoefficient, LPV_FORMAT, VaryingCoefficient,
+    };
     let (other, _) = common::shipped("pendulum_sine.toml");
     let simulated = other.simulate.as_ref().unwrap().simulate().unwrap();
     let ltvid_sim::Simulated::Loop(record) = simulated else {

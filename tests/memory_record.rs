@@ -1,9 +1,9 @@
-//! A record from memory (`ltvid::pipeline::memory::run_record`, the Python package's
+//! A record from memory (`ltvid::pipeline::run::memory::run_record`, the Python package's
 //! `run_record`): the same run as from the CSV it came from, and its refusals.
 
 use crate::common;
 
-use ltvid::pipeline::memory::{MemoryRecord, run_record};
+use ltvid::pipeline::run::memory::{MemoryRecord, run_record};
 
 #[test]
 fn the_shipped_csv_in_memory_runs_as_the_csv() {

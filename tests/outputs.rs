@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use crate::common::{csv_experiment, names_in, root, run_text, snapshot, temp_dir};
-use ltvid::pipeline::staging::{MARKER, OutputKind, Staging, replace_owned_file};
+use ltvid::pipeline::outputs::staging::{MARKER, OutputKind, Staging, replace_owned_file};
 use ltvid::pipeline::{ExperimentConfig, run_experiment, write_outputs};
 
 fn example() -> PathBuf {

@@ -7,7 +7,7 @@ use crate::common;
 use std::path::{Path, PathBuf};
 
 use crate::common::{csv_experiment, parse, root, run_text, snapshot, temp_dir};
-use ltvid::pipeline::staging::{MARKER, Manifest, OutputKind, Staging, check_target};
+use ltvid::pipeline::outputs::staging::{MARKER, Manifest, OutputKind, Staging, check_target};
 use ltvid::pipeline::{RunOutput, write_outputs};
 
 fn example() -> PathBuf {

@@ -45,7 +45,7 @@ fn the_pendulum_gets_its_orders_and_varying_set_among_18_candidates() {
         .as_ref()
         .unwrap();
     assert_eq!(runner.structure.na, 3);
-    assert!(search.margin().unwrap().abs() < ltvid::pipeline::search::UNDECIDED_MARGIN);
+    assert!(search.margin().unwrap().abs() < ltvid::pipeline::model::search::UNDECIDED_MARGIN);
 }
 
 /// The chosen candidate's fit, simulation and residual tests serve the rest of the run as
@@ -140,7 +140,7 @@ fn search_exact(
     ode: &ltvid::sim::GeneralLtv<'_>,
     name: &str,
     model: &str,
-) -> ltvid::pipeline::search::StructureSearch {
+) -> ltvid::pipeline::model::search::StructureSearch {
     use rand::SeedableRng;
     use rand_distr::Distribution;
     let (n, ts) = (8000, 0.05);

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::common::{codes, csv_experiment, example_rows, root, run_text, temp_dir, write_rows};
-use ltvid::pipeline::warnings::{ResultView, on_result};
+use ltvid::pipeline::checks::{ResultView, on_result};
 use ltvid::pipeline::{ExperimentConfig, RunOutput, run_experiment};
 use ltvid::signals::MultisineSpec;
 use num_complex::Complex64;
@@ -39,7 +39,7 @@ fn has(run: &RunOutput, code: &str) -> bool {
 }
 
 /// The run's warning `code` (the test fails, listing the warnings, when there is none).
-fn warning<'a>(run: &'a RunOutput, code: &str) -> &'a ltvid::pipeline::warnings::Warning {
+fn warning<'a>(run: &'a RunOutput, code: &str) -> &'a ltvid::pipeline::warning::Warning {
     run.warnings
         .iter()
         .find(|w| w.code == code)
@@ -353,7 +353,7 @@ fn a_long_closed_loop_keeps_its_fit_when_its_open_loop_cannot_be_simulated() {
     assert!(fit > 0.95, "closed-loop fit {fit}");
     assert_eq!(run.fit_open_loop, None);
     assert!(!has(&run, "fit_not_computed"), "{:?}", run.warnings);
-    let report = ltvid::pipeline::report::report(&run, &[]);
+    let report = ltvid::pipeline::outputs::report::report(&run, &[]);
     assert!(
         report.contains("for comparison: not computed (its GMRES did not converge"),
         "{report}"

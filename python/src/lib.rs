@@ -378,10 +378,10 @@ fn run(
     py.detach(|| {
         let config = ltvid::pipeline::ExperimentConfig::read(&path).map_err(err)?;
         let dir = out.unwrap_or_else(|| config.output_dir());
-        ltvid::pipeline::staging::check_target(
+        ltvid::pipeline::outputs::staging::check_target(
             &dir,
             &config.inputs(),
-            ltvid::pipeline::staging::OutputKind::Run,
+            ltvid::pipeline::outputs::staging::OutputKind::Run,
         )
         .map_err(err)?;
         let result = ltvid::pipeline::run_experiment(&config, &mut |_| {}).map_err(err)?;
@@ -408,7 +408,7 @@ fn run_record(
 ) -> PyResult<String> {
     let value: toml::Value = serde_json::from_str(experiment_json).map_err(err)?;
     let text = toml::to_string(&value).map_err(err)?;
-    let record = ltvid::pipeline::memory::MemoryRecord {
+    let record = ltvid::pipeline::run::memory::MemoryRecord {
         ts,
         u: u.as_slice()?.to_vec(),
         y: y.as_slice()?.to_vec(),
@@ -424,7 +424,7 @@ fn run_record(
         let config = ltvid::pipeline::ExperimentConfig::from_toml(&text, "the experiment", &cwd)
             .map_err(err)?;
         let result =
-            ltvid::pipeline::memory::run_record(&config, record, &mut |_| {}).map_err(err)?;
+            ltvid::pipeline::run::memory::run_record(&config, record, &mut |_| {}).map_err(err)?;
         Ok(ltvid::pipeline::outputs::summary_json(&result, 0.0))
     })
 }

@@ -2,43 +2,21 @@
 //! file, simulate or load the data, detrend, estimate, analyse, and write the outputs of
 //! `docs/experiment.md` atomically.
 
+// The stages in the order the data takes through them: a folder may use the folders
+// above it, never one below (`tests/tidy.rs` checks it); `warning.rs` and this file are
+// the vocabulary every stage shares.
 pub mod analyse;
-mod analysis_config;
-pub mod baseline;
-mod baseline_figure;
-mod baseline_outputs;
-mod candidates;
+pub mod baselines;
+pub mod checks;
 pub mod config;
 pub mod data;
-mod data_config;
-pub mod detrend;
-mod figure_parts;
 pub mod figures;
-pub mod impedance;
-mod impedance_figures;
-mod limits;
-mod load;
-mod locate;
-pub mod lpv_model;
-mod manifest;
-pub mod memory;
-pub mod noise;
-pub mod nonparametric;
+pub mod model;
 pub mod outputs;
-pub mod period;
 pub mod predict;
-pub mod predict_figure;
-pub mod report;
-mod report_checks;
-mod residual_figure;
 pub mod run;
-mod run_output;
-pub mod search;
-pub mod staging;
-pub mod structure;
-mod summary;
-pub mod truth;
-pub mod warnings;
+pub mod slow;
+pub mod warning;
 
 pub use config::ExperimentConfig;
 pub use outputs::write_outputs;
@@ -136,6 +114,14 @@ pub enum PipelineError {
         #[source]
         source: ltvid_analysis::AnalysisError,
     },
+}
+
+/// An analysis failure, without a cause yet.
+pub(crate) fn analysis_err(e: impl Into<ltvid_analysis::AnalysisError>) -> PipelineError {
+    PipelineError::Analysis {
+        cause: None,
+        source: e.into(),
+    }
 }
 
 /// `cause (source)` when there is a cause, else `source`.

@@ -8,10 +8,10 @@ use std::path::Path;
 
 use anyhow::Result;
 use ltvid::pipeline::ExperimentConfig;
-use ltvid::pipeline::lpv_model::LpvModel;
+use ltvid::pipeline::analyse::lpv_model::LpvModel;
 use ltvid::pipeline::outputs::{OutputKind, Staging};
+use ltvid::pipeline::predict::figure::prediction_figure;
 use ltvid::pipeline::predict::{Prediction, predict, predicted_output_csv, prediction_csv};
-use ltvid::pipeline::predict_figure::prediction_figure;
 
 /// Predict, write into `out` (default: beside the experiment's output directory,
 /// `<dir>-predicted`) and print the errors against the truth when simulated.
@@ -73,7 +73,7 @@ pub fn predict_into(
 ) -> Result<Prediction> {
     let mut inputs = config.inputs();
     inputs.push(model_path.to_path_buf());
-    ltvid::pipeline::staging::check_target(dir, &inputs, OutputKind::Predict)?;
+    ltvid::pipeline::outputs::staging::check_target(dir, &inputs, OutputKind::Predict)?;
     let prediction = predict(model, config, allow)?;
     let mut staged = Staging::new(dir, &inputs, OutputKind::Predict)?;
     staged.write("prediction.csv", &prediction_csv(&prediction)?)?;

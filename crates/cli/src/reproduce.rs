@@ -96,10 +96,10 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
         .map(|c| output_dir(c, out, &default_out))
         .collect();
     for (config, dir) in cases.iter().zip(&dirs) {
-        ltvid::pipeline::staging::check_target(
+        ltvid::pipeline::outputs::staging::check_target(
             dir,
             &config.inputs(),
-            ltvid::pipeline::staging::OutputKind::Run,
+            ltvid::pipeline::outputs::staging::OutputKind::Run,
         )?;
     }
     // The experiments run concurrently (each also uses rayon inside).
@@ -138,7 +138,7 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
         start.elapsed().as_secs_f64()
     );
     let base = out.map_or(default_out, Path::to_path_buf);
-    ltvid::pipeline::staging::replace_owned_file(
+    ltvid::pipeline::outputs::staging::replace_owned_file(
         &base.join("results.md"),
         table.as_bytes(),
         crate::table::HEADER,

@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
-use ltvid::pipeline::report::significant;
+use ltvid::pipeline::outputs::report::significant;
 use ltvid::pipeline::{ExperimentConfig, RunOutput, run_experiment, write_outputs};
 
 /// Run one experiment, showing its current stage on `bar`; write its outputs.
@@ -116,10 +116,10 @@ pub fn run(path: &Path, out: Option<&Path>, strict: bool) -> Result<i32> {
     let config = ExperimentConfig::read(path)?;
     let dir = out.map_or_else(|| config.output_dir(), Path::to_path_buf);
     // Refused before the work, not after it (the check creates nothing).
-    ltvid::pipeline::staging::check_target(
+    ltvid::pipeline::outputs::staging::check_target(
         &dir,
         &config.inputs(),
-        ltvid::pipeline::staging::OutputKind::Run,
+        ltvid::pipeline::outputs::staging::OutputKind::Run,
     )?;
     let multi = MultiProgress::new();
     let (run, line) = run_config(&config, &dir, &spinner(&multi, &config.name))?;

@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use ltvid::sim::{BatteryRecord, Record, Simulated};
 
 use ltvid::pipeline::ExperimentConfig;
-use ltvid::pipeline::impedance::{ImpedanceGrid, true_response};
+use ltvid::pipeline::analyse::impedance::{ImpedanceGrid, true_response};
 use ltvid::pipeline::outputs::{OutputKind, Staging, csv, names, truth_csv, truth_impedance_csv};
 
 /// Simulate the experiment of `path`, write into `out` (or beside the file's output

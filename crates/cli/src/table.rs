@@ -308,12 +308,14 @@ fn battery_baseline_rows(row: &mut Row, b: &RunOutput) {
         );
     }
     if let Some(np) = b.nonparametric.as_ref().filter(|np| !np.errors.is_empty()) {
-        let mean = |f: &dyn Fn(&ltvid::pipeline::nonparametric::NonparametricErrors) -> f64| {
-            np.errors.iter().map(f).sum::<f64>() / np.errors.len() as f64
-        };
-        let worst = |f: &dyn Fn(&ltvid::pipeline::nonparametric::NonparametricErrors) -> f64| {
-            np.errors.iter().map(f).fold(0.0f64, f64::max)
-        };
+        let mean =
+            |f: &dyn Fn(&ltvid::pipeline::baselines::nonparametric::NonparametricErrors) -> f64| {
+                np.errors.iter().map(f).sum::<f64>() / np.errors.len() as f64
+            };
+        let worst =
+            |f: &dyn Fn(&ltvid::pipeline::baselines::nonparametric::NonparametricErrors) -> f64| {
+                np.errors.iter().map(f).fold(0.0f64, f64::max)
+            };
         row(
             "battery stand-in: frozen response at the 400 lines, mean of the 7 SOCs' medians / worst max: LTV vs nonparametric (docs/method.md \"Baselines\")",
             format!(

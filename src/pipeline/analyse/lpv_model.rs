@@ -1,0 +1,233 @@
+//! The LPV model of a run, `a_n = g_n(p)`, as an object that predicts (`lpv.json`;
+//! `docs/method.md`, "The LPV model"): each varying coefficient's basis (Fourier in an
+//! angle, polynomial otherwise, the order chosen by BIC as the fits of report.md), its
+//! weights with their posterior covariance, the constant coefficients with their std, the
+//! scheduling variable's definition and the range of `p` the identification covered.
+//!
+//! The weights are `c = L a` with `L = (F'F)^-1 F'` the least-squares map of the fit and `a`
+//! the coefficient's trajectory at the fitted points, so `Cov(c) = L Cov(a) L'` with the
+//! posterior covariance of the trajectory, correlated in time
+//! (`ltvid_estimator::LtvEstimate::projected_covariance`), not that of independent points.
+//! `g(p)` has std `sqrt(f(p)' Cov(c) f(p))`; the fit's residual RMS (the part of `a(t)` that
+//! `g` does not follow) is kept beside it.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use ltvid_analysis::{LpvFit, LpvKind};
+use ltvid_estimator::LtvEstimate;
+
+use crate::pipeline::PipelineError;
+use crate::pipeline::analyse::lpv_points;
+use crate::pipeline::analysis_err;
+use crate::pipeline::config::{ExperimentConfig, SchedulingKind, coefficient_named};
+
+/// The `format` of `lpv.json` this version writes and reads.
+pub const LPV_FORMAT: &str = "ltvid-lpv-1";
+
+/// A constant coefficient.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConstantCoefficient {
+    /// `a<n>` or `b<m>`.
+    pub name: String,
+    /// Its estimate (1 for the fixed one).
+    pub value: f64,
+    /// Its posterior std (0 for the fixed one).
+    pub std: f64,
+}
+
+/// A varying coefficient `g(p)`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VaryingCoefficient {
+    /// `a<n>` or `b<m>`.
+    pub name: String,
+    /// `"fourier"` (`[c_0, c_1, s_1, ...]` of `cos h p`, `sin h p`) or `"polynomial"`
+    /// (ascending powers of `(p - centre) / half_range`).
+    pub basis: String,
+    /// Harmonics or degree.
+    pub order: usize,
+    /// Polynomial: the centre of the normalisation.
+    pub centre: Option<f64>,
+    /// Polynomial: the half range of the normalisation.
+    pub half_range: Option<f64>,
+    /// The weights.
+    pub weights: Vec<f64>,
+    /// Their posterior covariance.
+    pub covariance: Vec<Vec<f64>>,
+    /// RMS of the coefficient's trajectory about `g(p)` on the identification record.
+    pub residual_rms: f64,
+}
+
+impl VaryingCoefficient {
+    fn fit(&self) -> LpvFit {
+        let kind = match (self.basis.as_str(), self.centre, self.half_range) {
+            ("polynomial", Some(centre), Some(half)) => LpvKind::Polynomial {
+                centre_bits: centre.to_bits(),
+                half_range_bits: half.to_bits(),
+            },
+            _ => LpvKind::Fourier,
+        };
+        LpvFit {
+            kind,
+            order: self.order,
+            coefficients: self.weights.clone(),
+            residual_rms: self.residual_rms,
+            criterion: Vec::new(),
+        }
+    }
+}
+
+/// The LPV model of a run (the content of `lpv.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LpvModel {
+    /// [`LPV_FORMAT`].
+    pub format: String,
+    /// The experiment it was identified on.
+    pub experiment: String,
+    /// The scheduling variable: `"output_trend"` (the detrended output's slow part),
+    /// `"output"`, or `"column <name>"` of a CSV.
+    pub scheduling: String,
+    /// `"angle"` or `"linear"`.
+    pub scheduling_kind: String,
+    /// The range of `p` the identification record covered.
+    pub range: [f64; 2],
+    /// Output and input orders.
+    pub orders: [usize; 2],
+    /// The fixed coefficient.
+    pub fixed: String,
+    /// The constant coefficients, the fixed one included.
+    pub constants: Vec<ConstantCoefficient>,
+    /// The varying coefficients.
+    pub varying: Vec<VaryingCoefficient>,
+}
+
+impl LpvModel {
+    /// Read `lpv.json`; errors name the file and what is wrong in it.
+    pub fn read(path: &Path) -> Result<Self, PipelineError> {
+        let text = std::fs::read_to_string(path).map_err(|source| PipelineError::File {
+            action: "read",
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let model: Self = serde_json::from_str(&text).map_err(|source| PipelineError::Json {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        if model.format != LPV_FORMAT {
+            return Err(PipelineError::Config(format!(
+                "{}: format {:?}, this version reads {LPV_FORMAT:?}",
+                path.display(),
+                model.format
+            )));
+        }
+        Ok(model)
+    }
+
+    /// `lpv.json`'s text.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("plain numbers and strings serialise")
+    }
+
+    /// Every coefficient at scheduling value `p`: `(name, value, std)`, constants then
+    /// varying. Refused outside the identified range unless `allow_extrapolation`.
+    pub fn coefficients_at(
+        &self,
+        p: f64,
+        allow_extrapolation: bool,
+    ) -> Result<Vec<(String, f64, f64)>, PipelineError> {
+        let [lo, hi] = self.range;
+        let margin = 1e-9 * (hi - lo).abs().max(1.0);
+        let inside = p >= lo - margin && p <= hi + margin;
+        if !(allow_extrapolation || inside) {
+            return Err(PipelineError::Config(format!(
+                "the scheduling variable {p} is outside the range [{lo}, {hi}] the LPV model of {} was identified on (`predict --allow-extrapolation` predicts there anyway, marked)",
+                self.experiment
+            )));
+        }
+        let mut out: Vec<(String, f64, f64)> = self
+            .constants
+            .iter()
+            .map(|c| (c.name.clone(), c.value, c.std))
+            .collect();
+        for v in &self.varying {
+            let fit = v.fit();
+            out.push((v.name.clone(), fit.eval(p), fit.std_at(p, &v.covariance)));
+        }
+        Ok(out)
+    }
+}
+
+/// The LPV model of a run with varying coefficients (`None` without any): the fits of
+/// `lpv` (made on [`lpv_points`]) with their weights' posterior covariance.
+pub(crate) fn lpv_model(
+    config: &ExperimentConfig,
+    estimate: &LtvEstimate,
+    lpv: &[(String, LpvFit)],
+    (trends, scheduling, ts): (&crate::pipeline::data::load::Trends, &[f64], f64),
+) -> Result<Option<LpvModel>, PipelineError> {
+    if lpv.is_empty() {
+        return Ok(None);
+    }
+    let (p, step, definition) = lpv_points(config, trends, scheduling);
+    let times: Vec<f64> = (0..p.len()).map(|k| (k * step) as f64 * ts).collect();
+    let mut varying = Vec::new();
+    for (name, fit) in lpv {
+        let projection = fit.projection(&p).map_err(analysis_err)?;
+        let covariance = estimate
+            .projected_covariance(coefficient_named(name)?, &times, &projection)
+            .map_err(analysis_err)?;
+        let (basis, centre, half_range) = match fit.kind {
+            LpvKind::Fourier => ("fourier", None, None),
+            LpvKind::Polynomial {
+                centre_bits,
+                half_range_bits,
+            } => (
+                "polynomial",
+                Some(f64::from_bits(centre_bits)),
+                Some(f64::from_bits(half_range_bits)),
+            ),
+        };
+        varying.push(VaryingCoefficient {
+            name: name.clone(),
+            basis: basis.into(),
+            order: fit.order,
+            centre,
+            half_range,
+            weights: fit.coefficients.clone(),
+            covariance,
+            residual_rms: fit.residual_rms,
+        });
+    }
+    let mut constants = Vec::new();
+    for c in estimate.coefficients() {
+        if estimate.is_varying(c).map_err(analysis_err)? {
+            continue;
+        }
+        constants.push(ConstantCoefficient {
+            value: estimate.coefficient(c, 0.0).map_err(analysis_err)?,
+            std: estimate.coefficient_std(c, 0.0).map_err(analysis_err)?,
+            name: c.to_string(),
+        });
+    }
+    let lo = p.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = p.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let (na, nb) = estimate.orders();
+    Ok(Some(LpvModel {
+        format: LPV_FORMAT.into(),
+        experiment: config.name.clone(),
+        scheduling: definition,
+        scheduling_kind: match config.scheduling_kind() {
+            SchedulingKind::Angle => "angle".into(),
+            SchedulingKind::Linear => "linear".into(),
+        },
+        range: [lo, hi],
+        orders: [na, nb],
+        fixed: estimate.fixed().to_string(),
+        constants,
+        varying,
+    }))
+}

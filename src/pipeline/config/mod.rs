@@ -1,0 +1,431 @@
+//! The experiment file: every key is in `docs/experiment.md`.
+
+pub(crate) mod analysis;
+pub mod data;
+pub(crate) mod locate;
+pub(crate) mod names;
+pub mod structure;
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Deserializer};
+
+use ltvid_estimator::{BinWeighting, Method, NoiseCheck};
+use ltvid_sim::Experiment;
+
+use crate::pipeline::PipelineError;
+use crate::pipeline::config::analysis::default_true;
+pub use crate::pipeline::config::analysis::{
+    AnalysisConfig, BaselineConfig, ImpedanceSign, MAX_LPV_HARMONICS, SchedulingKind,
+};
+pub use crate::pipeline::config::data::{ControllerConfig, DataConfig};
+use crate::pipeline::config::locate::{describe, key_line, simulate_error};
+pub use crate::pipeline::config::names::MAX_NAME_BYTES;
+use crate::pipeline::config::names::check_name;
+use crate::pipeline::config::structure::{InputOrders, VaryingSets};
+pub use crate::pipeline::config::structure::{IntersampleSetting, ModelCandidates, Structure};
+
+/// A number or the word `"auto"`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AutoOr<T> {
+    /// Chosen by a criterion.
+    Auto,
+    /// This value.
+    Value(T),
+}
+
+impl<'de, T: Deserialize<'de>> Deserialize<'de> for AutoOr<T> {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Raw<T> {
+            Word(String),
+            Value(T),
+        }
+        match Raw::<T>::deserialize(deserializer)? {
+            Raw::Value(v) => Ok(AutoOr::Value(v)),
+            Raw::Word(w) if w == "auto" => Ok(AutoOr::Auto),
+            Raw::Word(w) => Err(serde::de::Error::custom(format!(
+                "expected a number or \"auto\", got \"{w}\""
+            ))),
+        }
+    }
+}
+
+/// Detrending mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DetrendMode {
+    /// Detrend (the paper's Proposition 1).
+    #[default]
+    SmallSignal,
+    /// No detrending; the smooth term absorbs the large signal (Proposition 2).
+    LargeSignal,
+}
+
+/// `[detrend]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DetrendConfig {
+    /// `small_signal` (default) or `large_signal`.
+    #[serde(default)]
+    pub mode: DetrendMode,
+    /// Number of (co)sine functions, or `"auto"` (BIC); default 4.
+    #[serde(default = "default_terms")]
+    pub terms: AutoOr<usize>,
+    /// Largest number tried with `terms = "auto"` (default 10).
+    #[serde(default = "default_max_terms")]
+    pub max_terms: usize,
+}
+
+fn default_terms() -> AutoOr<usize> {
+    AutoOr::Value(4)
+}
+fn default_max_terms() -> usize {
+    10
+}
+
+impl Default for DetrendConfig {
+    fn default() -> Self {
+        Self {
+            mode: DetrendMode::SmallSignal,
+            terms: default_terms(),
+            max_terms: default_max_terms(),
+        }
+    }
+}
+
+/// `[model]`: the structure, or candidates to choose from (`crate::pipeline::config::structure`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(try_from = "ModelCandidates")]
+pub struct ModelConfig {
+    /// Output order (default 2).
+    pub na: usize,
+    /// Input order (default 0).
+    pub nb: usize,
+    /// Time-varying coefficients (default none).
+    pub varying: Vec<String>,
+    /// The coefficient fixed to 1 (default `b0` for `nb = 0`, the leading `a<na>` for
+    /// `nb >= 1`; report.md names the one used).
+    pub fixed: Option<String>,
+    /// The keys as written: one value each, or the candidates of a structure search (the
+    /// fields above then hold the first candidate until one is chosen).
+    pub candidates: ModelCandidates,
+}
+
+impl TryFrom<ModelCandidates> for ModelConfig {
+    type Error = String;
+    fn try_from(candidates: ModelCandidates) -> Result<Self, String> {
+        let (na, nb, fixed, varying) = candidates.first();
+        Ok(Self {
+            na,
+            nb,
+            varying,
+            fixed,
+            candidates,
+        })
+    }
+}
+
+/// `[estimator]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimatorConfig {
+    /// Band `[f_min, f_max]`, Hz (required; exactly two numbers).
+    #[serde(deserialize_with = "two_numbers")]
+    pub band_hz: [f64; 2],
+    /// SE length scale in s, or `"auto"` (default).
+    #[serde(default = "auto")]
+    pub length_scale_s: AutoOr<f64>,
+    /// Prior std in the coefficients' units, or `"auto"` (default).
+    #[serde(default = "auto")]
+    pub prior_std: AutoOr<f64>,
+    /// The most IWLS passes after the first solve (default 10; they stop when the
+    /// coefficient trajectories move by less than 1e-5 relative).
+    #[serde(default = "default_iwls")]
+    pub iwls_iterations: usize,
+    /// `band_limited` (default), `zoh`, or `auto` (both are candidates of the structure
+    /// search).
+    #[serde(default)]
+    pub input_intersample: IntersampleSetting,
+    /// Transient terms (default `max(na, nb) + 2`).
+    #[serde(default)]
+    pub transient_terms: Option<usize>,
+    /// Include the smooth term `f(t)` (default true).
+    #[serde(default = "default_true")]
+    pub smooth_term: bool,
+    /// `gtls` (default: errors-in-variables, consistent under sensor noise) or `ls`.
+    #[serde(default)]
+    pub method: Method,
+    /// `auto` (default: `residual` for `nb = 0`, `output_error` for `nb >= 1`), `residual`
+    /// (IWLS, the paper's) or `output_error` (Sanathanan-Koerner weights over
+    /// log-frequency: for responses spanning decades, such as an impedance).
+    #[serde(default)]
+    pub weighting: BinWeighting,
+    /// `out_of_band` (default: GTLS keeps least squares when its noise level is over 100
+    /// times the output's white-noise floor above the band) or `off`.
+    #[serde(default)]
+    pub noise_check: NoiseCheck,
+}
+
+/// `[f_min, f_max]`: exactly two numbers (a third is an error, not dropped).
+fn two_numbers<'de, D: Deserializer<'de>>(deserializer: D) -> Result<[f64; 2], D::Error> {
+    let values = Vec::<f64>::deserialize(deserializer)?;
+    <[f64; 2]>::try_from(values.as_slice()).map_err(|_| {
+        serde::de::Error::custom(format!(
+            "expected two numbers [f_min, f_max], got {}",
+            values.len()
+        ))
+    })
+}
+
+fn auto<T>() -> AutoOr<T> {
+    AutoOr::Auto
+}
+fn default_iwls() -> usize {
+    10
+}
+
+/// `[output]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputConfig {
+    /// Output directory, relative to the experiment file.
+    pub dir: PathBuf,
+}
+
+/// One experiment file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// Used in output names.
+    pub name: String,
+    /// A simulated experiment (exactly one of `simulate` and `data`).
+    pub simulate: Option<Experiment>,
+    /// Measured data.
+    pub data: Option<DataConfig>,
+    /// Detrending.
+    #[serde(default)]
+    pub detrend: DetrendConfig,
+    /// Model structure.
+    pub model: ModelConfig,
+    /// Estimator settings.
+    pub estimator: EstimatorConfig,
+    /// Analysis settings.
+    #[serde(default)]
+    pub analysis: AnalysisConfig,
+    /// Baselines.
+    #[serde(default)]
+    pub baseline: BaselineConfig,
+    /// Output directory.
+    pub output: Option<OutputConfig>,
+    /// Directory of the experiment file (for relative paths); not a key.
+    #[serde(skip)]
+    pub base_dir: PathBuf,
+    /// The experiment file itself when read from one; not a key.
+    #[serde(skip)]
+    pub source: Option<PathBuf>,
+}
+
+/// The coefficient a `[model]` name (`"a0"`, `"b1"`) stands for; an error naming it.
+pub(crate) fn coefficient_named(name: &str) -> Result<ltvid_estimator::Coefficient, PipelineError> {
+    ltvid_estimator::Coefficient::try_from(name)
+        .map_err(|e| PipelineError::Config(format!("[model]: {e}")))
+}
+
+/// [`coefficient_named`] of every name.
+pub(crate) fn coefficients_named(
+    names: &[String],
+) -> Result<Vec<ltvid_estimator::Coefficient>, PipelineError> {
+    names.iter().map(|n| coefficient_named(n)).collect()
+}
+
+impl ExperimentConfig {
+    /// True when `[model]` or `input_intersample = "auto"` give candidates to choose from.
+    pub fn searches_structure(&self) -> bool {
+        !self.model.candidates.is_single()
+            || self.estimator.input_intersample == IntersampleSetting::Auto
+    }
+
+    /// This experiment with `structure` as its only one.
+    pub fn with_structure(&self, structure: &Structure) -> Self {
+        let mut config = self.clone();
+        let model = &mut config.model;
+        model.na = structure.na;
+        model.nb = structure.nb;
+        model.fixed = structure.fixed.clone();
+        model.varying = structure.varying.clone();
+        model.candidates = ModelCandidates {
+            na: vec![structure.na],
+            nb: InputOrders::Given(vec![structure.nb]),
+            fixed: vec![structure.fixed.clone()],
+            varying: VaryingSets::Given(vec![structure.varying.clone()]),
+        };
+        config.estimator.input_intersample = IntersampleSetting::Given(structure.intersample);
+        config
+    }
+}
+
+impl ExperimentConfig {
+    /// Parse TOML text; `origin` names the file in messages.
+    pub fn from_toml(text: &str, origin: &str, base_dir: &Path) -> Result<Self, PipelineError> {
+        let mut config: Self = toml::from_str(text).map_err(|e| {
+            // `[simulate]` is read through its `system` tag, which loses the key's
+            // position: read it again untagged to point at the offending key.
+            let source = simulate_error(text).unwrap_or(e);
+            PipelineError::Toml {
+                message: describe(&source, text, origin),
+                source,
+            }
+        })?;
+        match (&config.simulate, &config.data) {
+            (Some(_), Some(_)) => {
+                return Err(PipelineError::Config(format!(
+                    "{origin}: give exactly one of [simulate] and [data], not both"
+                )));
+            }
+            (None, None) => {
+                return Err(PipelineError::Config(format!(
+                    "{origin}: give one of [simulate] and [data]"
+                )));
+            }
+            _ => {}
+        }
+        config.base_dir = base_dir.to_path_buf();
+        config.validate().map_err(|(table, key, message)| {
+            let line = key_line(text, table, key)
+                .map(|l| format!("line {l}: "))
+                .unwrap_or_default();
+            let table = if table.is_empty() {
+                String::new()
+            } else {
+                format!("[{table}] ")
+            };
+            PipelineError::Config(format!("{origin}: {line}{table}{key}: {message}"))
+        })?;
+        Ok(config)
+    }
+
+    /// The checks that need no data: `Err((table, key, message))`.
+    fn validate(&self) -> Result<(), (&'static str, &'static str, String)> {
+        check_name(&self.name).map_err(|message| ("", "name", message))?;
+        let [f_min, f_max] = self.estimator.band_hz;
+        if !(f_min.is_finite() && f_max.is_finite() && f_min > 0.0 && f_min < f_max) {
+            return Err((
+                "estimator",
+                "band_hz",
+                format!("[{f_min}, {f_max}] must satisfy 0 < f_min < f_max (finite, Hz)"),
+            ));
+        }
+        if self.analysis.output_points < 2 {
+            return Err((
+                "analysis",
+                "output_points",
+                format!("{} must be at least 2", self.analysis.output_points),
+            ));
+        }
+        if self.analysis.lpv_max_harmonics > MAX_LPV_HARMONICS {
+            return Err((
+                "analysis",
+                "lpv_max_harmonics",
+                format!(
+                    "{} is above the limit {MAX_LPV_HARMONICS}",
+                    self.analysis.lpv_max_harmonics
+                ),
+            ));
+        }
+        if let Some(data) = &self.data
+            && !(data.delimiter.is_ascii()
+                && !data.delimiter.is_ascii_alphanumeric()
+                && !matches!(data.delimiter, '.' | '-' | '+' | '"'))
+        {
+            return Err((
+                "data",
+                "delimiter",
+                format!(
+                    "{:?} must be one ASCII character that is not a letter or digit, such as ',' ';' or '\\t'",
+                    data.delimiter
+                ),
+            ));
+        }
+        if let Some(data) = &self.data
+            && !(data.time_tolerance > 0.0 && data.time_tolerance <= 0.5)
+        {
+            return Err((
+                "data",
+                "time_tolerance",
+                format!(
+                    "{} must lie in (0, 0.5] (a relative tolerance on the time step)",
+                    data.time_tolerance
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Read and parse a file.
+    pub fn read(path: &Path) -> Result<Self, PipelineError> {
+        let text = std::fs::read_to_string(path).map_err(|source| PipelineError::File {
+            action: "read experiment file",
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let mut config = Self::from_toml(&text, &path.display().to_string(), base)?;
+        config.source = Some(path.to_path_buf());
+        Ok(config)
+    }
+
+    /// The files a run reads: the experiment file and the data file. No output directory
+    /// may contain them.
+    pub fn inputs(&self) -> Vec<PathBuf> {
+        let mut inputs: Vec<PathBuf> = self.source.iter().cloned().collect();
+        if let Some(data) = &self.data {
+            inputs.push(self.base_dir.join(&data.csv));
+        }
+        inputs
+    }
+
+    /// The scheduling variable's kind: as declared, else `angle` when simulated (the
+    /// pendulum's and the joint's angle) and `linear` for measured data.
+    pub fn scheduling_kind(&self) -> SchedulingKind {
+        match (self.analysis.scheduling_kind, &self.simulate) {
+            (Some(kind), _) => kind,
+            (None, Some(ltvid_sim::Experiment::Battery(_))) => SchedulingKind::Linear,
+            (None, Some(_)) => SchedulingKind::Angle,
+            (None, None) => SchedulingKind::Linear,
+        }
+    }
+
+    /// The output directory: `[output] dir`, else `out/<name>`, both relative to the
+    /// experiment file's directory.
+    pub fn output_dir(&self) -> PathBuf {
+        match &self.output {
+            Some(o) if o.dir.is_absolute() => o.dir.clone(),
+            Some(o) => self.base_dir.join(&o.dir),
+            None => self.base_dir.join("out").join(&self.name),
+        }
+    }
+
+    /// Where `predict` writes without `--out`: the output directory's sibling
+    /// `<dir>-predicted`, so a prediction never replaces a run's results.
+    pub fn prediction_dir(&self) -> PathBuf {
+        self.sibling_dir("predicted")
+    }
+
+    /// Where `simulate` writes without `--out`: the output directory's sibling
+    /// `<dir>-simulated`, so a simulation never replaces a run's results.
+    pub fn simulation_dir(&self) -> PathBuf {
+        self.sibling_dir("simulated")
+    }
+
+    /// The output directory's sibling `<dir>-<suffix>`.
+    fn sibling_dir(&self, suffix: &str) -> PathBuf {
+        let dir = self.output_dir();
+        let name = dir
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_else(|| self.name.clone());
+        dir.with_file_name(format!("{name}-{suffix}"))
+    }
+}

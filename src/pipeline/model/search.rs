@@ -1,0 +1,442 @@
+//! Choosing the structure from the data (`docs/method.md`, "Choosing the structure"): every
+//! candidate of `[model]` and `input_intersample` is fitted to the same detrended record and
+//! scored by a criterion that does not depend on the parameterisation.
+//!
+//! The criterion is the Bayesian information criterion of the **output error** on the band:
+//! the measured output `Y_k` against the output `Yhat_k` the candidate simulates from the
+//! input (through the loop when its controller is known), on the `F` band bins,
+//!
+//! ```text
+//! C = 2F ln(RSS / 2F) + p ln(2F),     RSS = sum_k |Y_k - Yhat_k|^2,
+//! ```
+//!
+//! with `p` the candidate's real unknowns. The simulated output is that of the frozen
+//! transfer functions, the same whichever coefficient is fixed to 1, so `C` compares orders
+//! and normalisations alike (the equation error `E_k` does not: it scales with the fixed
+//! coefficient). Since every candidate sees the same `Y_k`, `2F ln(RSS / 2F)` is
+//! `4F ln(1 - fit)` plus a constant, `fit` the run's fit metric. Each candidate's residual
+//! tests (`ltvid_analysis::residual`) are reported beside it, not used to rank: under the
+//! output-error weighting they read above their bound on exact data of the true structure
+//! (4.9 for `na = 1, nb = 1`), so a gate on them chose a wrong, larger structure.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use ltvid_analysis::{Boundary, ResidualTests, fit_on_band, residual_tests};
+use ltvid_estimator::LtvEstimate;
+
+use crate::pipeline::PipelineError;
+use crate::pipeline::config::structure::Structure;
+use crate::pipeline::config::{DetrendMode, ExperimentConfig};
+use crate::pipeline::model::candidates::{expand, stepwise, stepwise_starts};
+use crate::pipeline::model::estimator::estimator;
+use crate::pipeline::model::noise::NoisePath;
+use crate::pipeline::model::simulate::LoopSimulator;
+
+/// `structure_undecided` when the runner-up's criterion is within this of the chosen one's
+/// (a difference of 10 in BIC is "very strong" evidence on Kass and Raftery's scale).
+pub const UNDECIDED_MARGIN: f64 = 10.0;
+
+/// `structure_undecided` is not raised when the runner-up's prediction differs from the
+/// chosen one's by less than this share of the chosen one's misfit.
+pub const EQUIVALENT_SHARE: f64 = 0.1;
+
+/// A candidate's scores, or its structure and why it failed.
+pub type Scored = Result<Candidate, (Structure, String)>;
+
+/// One candidate's scores.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Candidate {
+    /// The structure.
+    pub structure: Structure,
+    /// Real unknowns `p`.
+    pub unknowns: usize,
+    /// The fit on the estimation record.
+    pub fit_estimation: f64,
+    /// The fit on the validation record (simulated experiments).
+    pub fit_validation: Option<f64>,
+    /// `max |rho|` of the residual's cross-correlation with past inputs, and its bound.
+    pub input_correlation: (f64, f64),
+    /// True when both residual tests pass.
+    pub residual_passes: bool,
+    /// True when the estimator's reweighting passes converged (IWLS, and GTLS when it
+    /// ran): the criterion is that of the estimator's fixed point, not of wherever the
+    /// passes stopped. Unsettled candidates are ranked only when none settled.
+    pub settled: bool,
+    /// `2F ln(RSS / 2F)` (up to the constant shared by the candidates).
+    pub misfit_term: f64,
+    /// `p ln(2F)`.
+    pub penalty_term: f64,
+    /// Fit and simulation time, ms.
+    pub time_ms: f64,
+    /// The simulated output `Yhat_k` on the band bins (to compare candidates' predictions).
+    pub simulated_spectrum: Vec<num_complex::Complex64>,
+}
+
+impl Candidate {
+    /// `C = misfit + penalty`.
+    pub fn criterion(&self) -> f64 {
+        self.misfit_term + self.penalty_term
+    }
+}
+
+/// The candidates, scored or failed, and the choice.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StructureSearch {
+    /// Every candidate in the order written: its scores, or why it failed.
+    pub candidates: Vec<Scored>,
+    /// Index of the chosen candidate.
+    pub chosen: usize,
+    /// Index of the runner-up (the next in rank), if any scored.
+    pub runner_up: Option<usize>,
+}
+
+impl StructureSearch {
+    /// The chosen candidate's scores.
+    pub fn chosen(&self) -> &Candidate {
+        self.candidates[self.chosen]
+            .as_ref()
+            .expect("the chosen candidate scored")
+    }
+
+    /// The chosen candidate's simulation and fits, for the analysis.
+    pub(crate) fn scored(&self) -> crate::pipeline::model::simulate::ScoredSimulation<'_> {
+        let chosen = self.chosen();
+        crate::pipeline::model::simulate::ScoredSimulation {
+            spectrum: &chosen.simulated_spectrum,
+            fit_estimation: chosen.fit_estimation,
+            fit_validation: chosen.fit_validation,
+        }
+    }
+
+    /// `||Yhat_runner - Yhat_chosen|| / ||Yhat_chosen||` over `1 - fit` of the chosen: the
+    /// two candidates' predictions differ by this share of the chosen one's misfit (below
+    /// [`EQUIVALENT_SHARE`] they are the same model for the data, as `a2` or `b0` fixed
+    /// with both constant).
+    pub fn runner_up_difference(&self) -> Option<f64> {
+        let runner = self.candidates[self.runner_up?].as_ref().ok()?;
+        let chosen = self.chosen();
+        let (mut diff, mut power) = (0.0, 0.0);
+        for (a, b) in chosen
+            .simulated_spectrum
+            .iter()
+            .zip(&runner.simulated_spectrum)
+        {
+            diff += (a - b).norm_sqr();
+            power += a.norm_sqr();
+        }
+        (power > 0.0).then(|| (diff / power).sqrt() / (1.0 - chosen.fit_estimation))
+    }
+
+    /// The runner-up's criterion minus the chosen one's (negative when parsimony chose a
+    /// smaller candidate within [`UNDECIDED_MARGIN`]).
+    pub fn margin(&self) -> Option<f64> {
+        let runner = self.candidates[self.runner_up?].as_ref().ok()?;
+        Some(runner.criterion() - self.chosen().criterion())
+    }
+}
+
+/// The choice among the scored candidates `(index, scores)`: `(chosen, runner-up)`, both
+/// among the settled candidates when any settled ([`Candidate::settled`]; the runner-up is
+/// then an unsettled one only when no other settled).
+///
+/// An unsettled candidate's estimate is the last of passes that were still moving, and
+/// rounding-level changes move it (on the PyBaMM cell at 40 dB an order-4 candidate's
+/// worst-SOC error went from 3.7 % to 9.7 % with a change that left the log evidences
+/// equal to 1e-13), so ranking it would make the choice a matter of rounding. Passes that
+/// do not settle are themselves a sign of an ill-determined structure (a near pole-zero
+/// cancellation, a coefficient group the evidence keeps switching on and off).
+///
+/// Every candidate within [`UNDECIDED_MARGIN`] of the lowest criterion explains the data
+/// as well; the one with the fewest unknowns is chosen (then the lowest criterion):
+/// parsimony, because a coefficient the data cannot tell from zero still lowers the output
+/// error of a deterministic misfit a little (the pendulum's `a3`, 8.5e-6 +- 3.1e-5, lowers
+/// the criterion by 3.7). The runner-up is the best other candidate by the criterion.
+fn choose(scored: &[(usize, &Candidate)]) -> Option<(usize, Option<usize>)> {
+    let settled: Vec<(usize, &Candidate)> =
+        scored.iter().filter(|(_, c)| c.settled).copied().collect();
+    let all = scored;
+    let scored = if settled.is_empty() { all } else { &settled };
+    let best = scored
+        .iter()
+        .map(|(_, c)| c.criterion())
+        .fold(f64::INFINITY, f64::min);
+    let chosen = scored
+        .iter()
+        .filter(|(_, c)| c.criterion() <= best + UNDECIDED_MARGIN)
+        .min_by(|a, b| {
+            (a.1.unknowns, a.1.criterion())
+                .partial_cmp(&(b.1.unknowns, b.1.criterion()))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        })?
+        .0;
+    let next_best = |pool: &[(usize, &Candidate)]| {
+        pool.iter()
+            .filter(|(i, _)| *i != chosen)
+            .min_by(|a, b| {
+                a.1.criterion()
+                    .partial_cmp(&b.1.criterion())
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            })
+            .map(|(i, _)| *i)
+    };
+    // The next in rank: the best other settled candidate, else the best other of all.
+    let runner_up = next_best(scored).or_else(|| next_best(all));
+    Some((chosen, runner_up))
+}
+
+/// A candidate's estimate and residual tests, kept so that the chosen one serves the rest
+/// of the run as it was scored (it is not fitted again).
+pub(crate) struct CandidateFit {
+    /// The estimate.
+    pub(crate) estimate: LtvEstimate,
+    /// Its residual tests on the estimation record.
+    pub(crate) residual_tests: ResidualTests,
+}
+
+/// A candidate scored (with its fit) or failed.
+type Fitted = (Scored, Option<CandidateFit>);
+
+/// Score `structure` on the detrended record.
+fn score(
+    config: &ExperimentConfig,
+    structure: &Structure,
+    (u, y, ts): (&[f64], &[f64], f64),
+    noise_path: &NoisePath,
+    validation: Option<&crate::pipeline::slow::validation::Record>,
+) -> Result<(Candidate, CandidateFit), String> {
+    let started = Instant::now();
+    let candidate_config = config.with_structure(structure);
+    let estimate = estimator(&candidate_config, noise_path.feedback.clone())
+        .map_err(|e| e.to_string())?
+        .fit(u, y, ts)
+        .map_err(|e| e.to_string())?;
+    let simulator = LoopSimulator::new(&estimate, noise_path.loop_controller.as_ref())
+        .map_err(|e| e.to_string())?;
+    let simulation = simulator
+        .simulate(u, y, Boundary::FromEstimate)
+        .map_err(|e| e.to_string())?;
+    let fit_estimation = fit_on_band(&estimate, y, &simulation).map_err(|e| e.to_string())?;
+    let fit_validation = match validation {
+        Some((uv, yv)) => {
+            let sim = simulator
+                .simulate(uv, yv, Boundary::FitOn(yv))
+                .map_err(|e| e.to_string())?;
+            Some(fit_on_band(&estimate, yv, &sim).map_err(|e| e.to_string())?)
+        }
+        None => None,
+    };
+    let tests = residual_tests(&estimate, u).map_err(|e| e.to_string())?;
+    let equations = 2.0 * estimate.diagnostics.bins.len() as f64;
+    let unknowns = estimate.diagnostics.unknowns;
+    let relative_error = 1.0 - fit_estimation;
+    if !(relative_error > 0.0 && relative_error.is_finite()) {
+        return Err(format!("the fit {fit_estimation} gives no criterion"));
+    }
+    let candidate = Candidate {
+        structure: structure.clone(),
+        unknowns,
+        fit_estimation,
+        fit_validation,
+        input_correlation: (tests.input_correlation, tests.input_correlation_bound),
+        residual_passes: !tests.correlates_with_input() && !tests.has_outlier(),
+        settled: passes_settled(&estimate),
+        misfit_term: 2.0 * equations * relative_error.ln(),
+        penalty_term: unknowns as f64 * equations.ln(),
+        time_ms: started.elapsed().as_secs_f64() * 1e3,
+        simulated_spectrum: simulation.spectrum,
+    };
+    Ok((
+        candidate,
+        CandidateFit {
+            estimate,
+            residual_tests: tests,
+        },
+    ))
+}
+
+/// True when the estimate's IWLS passes converged (or none were asked for) and, when the
+/// errors-in-variables passes ran, they converged too.
+fn passes_settled(estimate: &LtvEstimate) -> bool {
+    let d = &estimate.diagnostics;
+    let gtls = d.method != ltvid_estimator::Method::Gtls || d.gtls_passes == 0 || d.gtls_converged;
+    d.converged && gtls
+}
+
+/// Refuse a search whose largest candidate, fitted on as many threads at once as rayon
+/// runs, would take more memory than the limit.
+fn check_search_memory(
+    config: &ExperimentConfig,
+    structures: &[Structure],
+    (samples, ts): (usize, f64),
+) -> Result<(), PipelineError> {
+    let mut largest: Option<ltvid_estimator::ProblemSize> = None;
+    for structure in structures {
+        let size = estimator(
+            &config.with_structure(structure),
+            ltvid_estimator::Feedback::Open,
+        )?
+        .problem_size(samples, ts)
+        .map_err(|e| PipelineError::Config(format!("[estimator] band_hz: {e}")))?;
+        if largest.is_none_or(|l| size.unknowns > l.unknowns) {
+            largest = Some(size);
+        }
+    }
+    match largest {
+        Some(size) => crate::pipeline::model::limits::check_parallel_peak_memory(
+            samples,
+            size,
+            rayon::current_num_threads().min(structures.len()),
+        ),
+        None => Ok(()),
+    }
+}
+
+/// The structure search of `config` on the detrended record, with the chosen candidate's
+/// fit; `None` when `[model]` and `input_intersample` give one structure. Errors: a search
+/// in large-signal mode (no fit to score), a list that expands to no or too many
+/// candidates, and no candidate that scores (the first failure named).
+pub(crate) fn structure_search(
+    config: &ExperimentConfig,
+    (u, y, ts): (&[f64], &[f64], f64),
+    noise_path: &NoisePath,
+    validation: Option<&crate::pipeline::slow::validation::Record>,
+) -> Result<Option<(StructureSearch, CandidateFit)>, PipelineError> {
+    let intersample = config.estimator.input_intersample;
+    let (structures, starts) = match expand(&config.model.candidates, intersample) {
+        Ok(structures) => (structures, None),
+        Err(too_many) => match stepwise_starts(&config.model.candidates, intersample) {
+            Some(starts) => {
+                let largest: Vec<Structure> = starts
+                    .iter()
+                    .map(|(s, free)| Structure {
+                        varying: free.clone(),
+                        ..s.clone()
+                    })
+                    .collect();
+                (largest, Some(starts))
+            }
+            None => return Err(PipelineError::Config(too_many)),
+        },
+    };
+    if structures.len() == 1 && starts.is_none() {
+        return Ok(None);
+    }
+    if config.detrend.mode != DetrendMode::SmallSignal {
+        return Err(PipelineError::Config(
+            "[model] lists candidate structures, but the search scores the fit of the small signal: set [detrend] mode = \"small_signal\" or give one structure".into(),
+        ));
+    }
+    check_search_memory(config, &structures, (u.len(), ts))?;
+    let score_all = |list: &[Structure]| -> Vec<Fitted> {
+        // In parallel (rayon's pool: one per core); each fit is mostly serial.
+        list.par_iter()
+            .map(
+                |s| match score(config, s, (u, y, ts), noise_path, validation) {
+                    Ok((candidate, fit)) => (Ok(candidate), Some(fit)),
+                    Err(e) => (Err((s.clone(), e)), None),
+                },
+            )
+            .collect()
+    };
+    let (candidates, mut fits): (Vec<Scored>, Vec<Option<CandidateFit>>) = match starts {
+        None => score_all(&structures),
+        Some(starts) => stepwise(
+            &starts,
+            &score_all,
+            &|(scored, _): &Fitted| scored.as_ref().ok().map(Candidate::criterion),
+            UNDECIDED_MARGIN,
+        ),
+    }
+    .into_iter()
+    .unzip();
+    let scored: Vec<(usize, &Candidate)> = candidates
+        .iter()
+        .enumerate()
+        .filter_map(|(i, c)| c.as_ref().ok().map(|c| (i, c)))
+        .collect();
+    let Some((chosen, runner_up)) = choose(&scored) else {
+        let (structure, why) = candidates[0].as_ref().unwrap_err();
+        return Err(PipelineError::Config(format!(
+            "no candidate structure could be fitted; the first, {}, failed: {why}",
+            structure.label()
+        )));
+    };
+    let fit = fits[chosen].take().expect("a scored candidate has its fit");
+    Ok(Some((
+        StructureSearch {
+            chosen,
+            runner_up,
+            candidates,
+        },
+        fit,
+    )))
+}
+
+/// `structure_undecided`: a runner-up with no more unknowns than the chosen candidate within
+/// [`UNDECIDED_MARGIN`] of it (a larger one there lost to parsimony, by design).
+pub(crate) fn on_search(search: &StructureSearch) -> Option<crate::pipeline::warning::Warning> {
+    let margin = search.margin()?;
+    let runner = search.candidates[search.runner_up?].as_ref().ok()?;
+    let equivalent = search
+        .runner_up_difference()
+        .is_some_and(|share| share < EQUIVALENT_SHARE);
+    let undecided = margin.abs() < UNDECIDED_MARGIN
+        && runner.unknowns <= search.chosen().unknowns
+        && !equivalent;
+    undecided.then(|| crate::pipeline::warning::Warning {
+        code: "structure_undecided",
+        message: format!(
+            "the data cannot decide the structure: {} (chosen) and {} differ by {:.1} in the criterion, below {UNDECIDED_MARGIN}, with {} and {} unknowns; a longer record, more periods or a wider band would decide",
+            search.chosen().structure.label(),
+            runner.structure.label(),
+            margin.abs(),
+            search.chosen().unknowns,
+            runner.unknowns
+        ),
+    })
+}
+
+/// The search as summary.json's `structure_search`: every candidate with its criterion and
+/// parts, fits and residual test, the chosen one and the runner-up with the margin.
+pub(crate) fn to_json(search: &StructureSearch) -> serde_json::Value {
+    let rows: Vec<serde_json::Value> = search
+        .candidates
+        .iter()
+        .map(|row| match row {
+            Ok(c) => serde_json::json!({
+                "structure": c.structure.label(),
+                "na": c.structure.na,
+                "nb": c.structure.nb,
+                "fixed": c.structure.fixed_name(),
+                "varying": c.structure.varying,
+                "intersample": crate::pipeline::config::structure::intersample_name(c.structure.intersample),
+                "unknowns": c.unknowns,
+                "criterion": c.criterion(),
+                "misfit_term": c.misfit_term,
+                "penalty_term": c.penalty_term,
+                "fit_estimation": c.fit_estimation,
+                "fit_validation": c.fit_validation,
+                "input_correlation_max": c.input_correlation.0,
+                "input_correlation_bound": c.input_correlation.1,
+                "residual_tests_pass": c.residual_passes,
+                "settled": c.settled,
+                "time_ms": c.time_ms,
+            }),
+            Err((structure, why)) => serde_json::json!({
+                "structure": structure.label(),
+                "error": why,
+            }),
+        })
+        .collect();
+    serde_json::json!({
+        "criterion": "2F ln(RSS_output_error / 2F) + p ln(2F); among the settled candidates (all when none settled), the fewest unknowns within undecided_below of the lowest",
+        "candidates": rows,
+        "chosen": search.chosen,
+        "runner_up": search.runner_up,
+        "margin": search.margin(),
+        "runner_up_prediction_difference_over_misfit": search.runner_up_difference(),
+        "undecided_below": UNDECIDED_MARGIN,
+    })
+}

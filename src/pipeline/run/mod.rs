@@ -1,0 +1,467 @@
+//! The stages: load or simulate, detrend, estimate, analyse.
+
+pub mod memory;
+pub(crate) mod output;
+
+use std::borrow::Cow;
+use std::time::Instant;
+
+use ltvid_analysis::{LpvFit, ResidualTests};
+use ltvid_estimator::LtvEstimate;
+
+use crate::pipeline::PipelineError;
+pub use crate::pipeline::analyse::errors::TruthErrors;
+use crate::pipeline::analyse::errors::truth_errors;
+use crate::pipeline::analyse::impedance::frozen_responses;
+use crate::pipeline::analyse::{analyse, lpv_fits, output_grid};
+use crate::pipeline::checks::{self as warnings, ResultView};
+use crate::pipeline::config::ExperimentConfig;
+use crate::pipeline::data::load::{Loaded, Trends, load};
+use crate::pipeline::data::period::{on_period, period_check};
+pub use crate::pipeline::data::truth::SimulatedTruth;
+use crate::pipeline::model::estimator::estimator;
+pub use crate::pipeline::model::limits::{MAX_PEAK_MEMORY_BYTES, estimated_peak_bytes};
+use crate::pipeline::model::limits::{check_memory, check_simulated_memory};
+use crate::pipeline::model::noise::{NoisePath, noise_path};
+use crate::pipeline::model::search::{CandidateFit, StructureSearch, on_search, structure_search};
+use crate::pipeline::slow::detrend::detrend_pair;
+use crate::pipeline::warning::Warning;
+
+pub use crate::pipeline::run::output::RunOutput;
+
+/// The band fits the sampling, and the record resolves its lower edge (a bin spacing of
+/// `1/T` at most `f_min`).
+fn check_record(config: &ExperimentConfig, samples: usize, ts: f64) -> Result<(), PipelineError> {
+    ltvid_signals::check_band(config.estimator.band_hz, ts)
+        .map_err(|e| PipelineError::Config(format!("[estimator] band_hz: {e}")))?;
+    let duration = samples as f64 * ts;
+    let f_min = config.estimator.band_hz[0];
+    if duration * f_min < 1.0 {
+        return Err(PipelineError::Config(format!(
+            "the record ({duration} s, {samples} samples) is too short for the band starting at {f_min} Hz: it needs at least {} s",
+            1.0 / f_min
+        )));
+    }
+    Ok(())
+}
+
+/// An error after the signal checks, led by the warnings that explain it (data that cannot
+/// identify the model fails somewhere downstream with a message about that place).
+fn with_cause(error: PipelineError, warnings: &[Warning]) -> PipelineError {
+    let cause: Vec<&str> = warnings
+        .iter()
+        .filter(|w| {
+            matches!(
+                w.code,
+                "input_not_exciting"
+                    | "input_equals_output"
+                    | "unstable_growth"
+                    | "length_scale_short"
+            )
+        })
+        .map(|w| w.message.as_str())
+        .collect();
+    if cause.is_empty() {
+        return error;
+    }
+    let cause = cause.join("; ");
+    match error {
+        PipelineError::Estimation { source, .. } => PipelineError::Estimation {
+            cause: Some(cause),
+            source,
+        },
+        PipelineError::Analysis { source, .. } => PipelineError::Analysis {
+            cause: Some(cause),
+            source,
+        },
+        other => other,
+    }
+}
+
+/// An estimation failure, led by the warnings that explain it.
+fn estimation_error(
+    source: ltvid_estimator::EstimatorError,
+    warnings: &[Warning],
+) -> PipelineError {
+    with_cause(
+        PipelineError::Estimation {
+            cause: None,
+            source,
+        },
+        warnings,
+    )
+}
+
+/// The estimation stage: the warnings on the signals, then the fit of the used (detrended)
+/// signals, its failure led by the warnings that explain it; after a structure search, the
+/// chosen candidate's fit (the same settings on the same record: not fitted again).
+fn estimate_stage(
+    config: &ExperimentConfig,
+    (loaded, u_used, y_used): (&Loaded, &[f64], &[f64]),
+    (noise_path, chosen): (&NoisePath, Option<CandidateFit>),
+    warnings: &mut Vec<Warning>,
+) -> Result<(LtvEstimate, Option<ResidualTests>), PipelineError> {
+    warnings.extend(warnings::on_signals(
+        config,
+        (&loaded.u, &loaded.y),
+        (u_used, y_used),
+        loaded.ts,
+    ));
+    if let Some(fit) = chosen {
+        return Ok((fit.estimate, Some(fit.residual_tests)));
+    }
+    estimator(config, noise_path.feedback.clone())?
+        .fit(u_used, y_used, loaded.ts)
+        .map_err(|source| {
+            let mut causes = warnings.clone();
+            causes.extend(warnings::on_estimation_failure(config));
+            estimation_error(source, &causes)
+        })
+        .map(|estimate| (estimate, None))
+}
+
+/// What the analysis stage gives besides the estimate.
+struct Results {
+    analysed: crate::pipeline::analyse::Analysed,
+    errors: Option<TruthErrors>,
+    lpv: Vec<(String, LpvFit)>,
+    lpv_model: Option<crate::pipeline::analyse::lpv_model::LpvModel>,
+    frozen: crate::pipeline::analyse::impedance::FrozenResponses,
+    residual_tests: Option<ltvid_analysis::ResidualTests>,
+}
+
+/// The analysis stage: grid, simulation and fits, errors against the truth, LPV fits,
+/// frozen responses, residual tests, and the warnings on the result; a failure led by the
+/// warnings that explain it. After a structure search, the chosen candidate's simulation
+/// and residual tests are taken as they are.
+fn analyse_stage(
+    config: &ExperimentConfig,
+    (loaded, estimate, noise_path): (&Loaded, &LtvEstimate, &NoisePath),
+    (u_used, y_used, validation): (
+        &[f64],
+        &[f64],
+        Option<&crate::pipeline::slow::validation::Record>,
+    ),
+    (trends, detrend_terms): (&Trends, Option<usize>),
+    (search, residual_tests): (Option<&StructureSearch>, Option<ResidualTests>),
+    warnings: &mut Vec<Warning>,
+) -> Result<Results, PipelineError> {
+    let ts = loaded.ts;
+    let grid = output_grid(config, loaded.t.len(), warnings);
+    let loop_controller = noise_path.loop_controller.as_ref();
+    let mut analysed = analyse(
+        config,
+        estimate,
+        (u_used, y_used, validation),
+        (grid, ts),
+        (
+            loop_controller,
+            search.map(StructureSearch::scored).as_ref(),
+        ),
+    )
+    .map_err(|e| with_cause(e, warnings))?;
+    warnings.append(&mut analysed.warnings);
+    let errors = loaded
+        .truth
+        .as_ref()
+        .map(|truth| truth_errors(estimate, truth, &analysed, ts));
+    let lpv = lpv_fits(config, estimate, trends, &loaded.scheduling)
+        .map_err(|e| with_cause(e, warnings))?;
+    let lpv_model = crate::pipeline::analyse::lpv_model::lpv_model(
+        config,
+        estimate,
+        &lpv,
+        (trends, &loaded.scheduling, ts),
+    )
+    .map_err(|e| with_cause(e, warnings))?;
+    let frozen = frozen_responses(config, estimate, y_used, loaded.battery.as_ref())
+        .map_err(|e| with_cause(e, warnings))?;
+    let residual_tests =
+        residual_tests.or_else(|| ltvid_analysis::residual_tests(estimate, u_used).ok());
+    warnings.extend(warnings::on_result(&ResultView {
+        config,
+        estimate,
+        poles: &analysed.poles,
+        zeros: &analysed.zeros,
+        fits: [analysed.fit_estimation, analysed.fit_validation],
+        detrend_terms,
+        residual_tests: residual_tests.as_ref(),
+    }));
+    Ok(Results {
+        analysed,
+        errors,
+        lpv,
+        lpv_model,
+        frozen,
+        residual_tests,
+    })
+}
+
+/// What [`search_stage`] gives: the validation record, the search, the chosen experiment.
+type SearchStage<'a> = (
+    Option<crate::pipeline::slow::validation::Record>,
+    Option<(StructureSearch, CandidateFit)>,
+    Cow<'a, ExperimentConfig>,
+);
+/// The validation record (simulated once, for the search's candidates and the analysis
+/// alike; `lap` "validation"), then the structure search (when `[model]` lists candidates;
+/// `stage` and `lap` "search") and the experiment with the chosen structure (`config`
+/// itself otherwise).
+fn search_stage<'a>(
+    config: &'a ExperimentConfig,
+    record: (&[f64], &[f64], f64),
+    noise_path: &NoisePath,
+    (stage, lap): (&mut dyn FnMut(&'static str), &mut dyn FnMut(&'static str)),
+) -> Result<SearchStage<'a>, PipelineError> {
+    let validation = crate::pipeline::slow::validation::validation_record(config)?;
+    if validation.is_some() {
+        lap("validation");
+    }
+    if config.searches_structure() {
+        stage("search");
+    }
+    let searched = structure_search(config, record, noise_path, validation.as_ref())?;
+    Ok(match searched {
+        Some((search, fit)) => {
+            lap("search");
+            let chosen = config.with_structure(&search.chosen().structure);
+            (validation, Some((search, fit)), Cow::Owned(chosen))
+        }
+        None => (validation, None, Cow::Borrowed(config)),
+    })
+}
+
+/// Run one experiment; `stage` is called with each stage's name as it starts.
+pub fn run_experiment(
+    config: &ExperimentConfig,
+    stage: &mut dyn FnMut(&'static str),
+) -> Result<RunOutput, PipelineError> {
+    let clock = Instant::now();
+    // A measured record's first stage is its reading (the `[data]` CSV), not a simulation.
+    let first = if config.data.is_some() {
+        "read"
+    } else {
+        "simulate"
+    };
+    stage(first);
+    check_simulated_memory(config)?;
+    let loaded = load(config)?;
+    let timings = vec![(first, clock.elapsed().as_secs_f64() * 1e3)];
+    run_loaded(config, loaded, (timings, Instant::now()), stage)
+}
+
+/// The run from its record on: what [`run_experiment`] does after simulating or reading,
+/// and [`crate::pipeline::run::memory::run_record`] after taking a record from memory. `lap`'s state
+/// (the timings so far and the clock) carries over.
+/// The checks of a record before any work on it: its size and memory, its noise path
+/// and its excitation's period, with their warnings.
+fn record_checks(
+    config: &ExperimentConfig,
+    loaded: &Loaded,
+) -> Result<
+    (
+        NoisePath,
+        Option<crate::pipeline::data::period::PeriodCheck>,
+        Vec<Warning>,
+    ),
+    PipelineError,
+> {
+    let (ts, n) = (loaded.ts, loaded.t.len());
+    check_record(config, n, ts)?;
+    if config.data.is_some() {
+        check_memory(config, n, ts)?;
+    }
+    let reference = loaded.reference.as_deref();
+    let noise_path = noise_path(config, reference, &loaded.u, &loaded.y, ts)?;
+    let mut warnings = crate::pipeline::model::noise::on_noise_path(&noise_path);
+    let period = period_check(config, (reference, &loaded.u), &noise_path.feedback, ts)?;
+    warnings.extend(period.as_ref().and_then(|c| on_period(c, ts)));
+    Ok((noise_path, period, warnings))
+}
+
+pub(crate) fn run_loaded(
+    config: &ExperimentConfig,
+    loaded: Loaded,
+    (mut timings, mut clock): (Vec<(&'static str, f64)>, Instant),
+    stage: &mut dyn FnMut(&'static str),
+) -> Result<RunOutput, PipelineError> {
+    let mut lap = |name: &'static str| {
+        timings.push((name, clock.elapsed().as_secs_f64() * 1e3));
+        clock = Instant::now();
+    };
+    let ts = loaded.ts;
+    let (noise_path, excitation_period, warnings) = record_checks(config, &loaded)?;
+    lap("checks");
+
+    stage("detrend");
+    let (u_used, y_used, trends, detrend_terms) = detrend_pair(config, &loaded.u, &loaded.y, ts)?;
+    lap("detrend");
+
+    let (validation, searched, config) = search_stage(
+        config,
+        (&u_used, &y_used, ts),
+        &noise_path,
+        (stage, &mut lap),
+    )?;
+    let config = config.as_ref();
+    let (search, chosen) = searched.unzip();
+    let mut warnings = [
+        warnings::on_settings(config),
+        warnings,
+        search.iter().filter_map(on_search).collect(),
+    ]
+    .concat();
+
+    stage("estimate");
+    let (estimate, residual_tests) = estimate_stage(
+        config,
+        (&loaded, &u_used, &y_used),
+        (&noise_path, chosen),
+        &mut warnings,
+    )?;
+    lap("estimate");
+
+    stage("analyse");
+    let results = analyse_stage(
+        config,
+        (&loaded, &estimate, &noise_path),
+        (&u_used, &y_used, validation.as_ref()),
+        (&trends, detrend_terms),
+        (search.as_ref(), residual_tests),
+        &mut warnings,
+    )?;
+    lap("analyse");
+
+    let baselines = config.baseline.windows || config.baseline.nonparametric;
+    if baselines {
+        stage("baseline");
+    }
+    let (baseline, nonparametric) = baseline_stage(
+        config,
+        (&loaded, &u_used, &y_used),
+        (&noise_path, &estimate, &results),
+    )?;
+    if baselines {
+        lap("baseline");
+    }
+
+    Ok(assemble(
+        config,
+        loaded,
+        Made {
+            used: (u_used, y_used, trends, detrend_terms),
+            search,
+            estimate,
+            results,
+            baselines: (baseline, nonparametric),
+            checks: (noise_path, excitation_period, warnings),
+            timings,
+        },
+    ))
+}
+
+/// The baselines of `[baseline]` (frozen LTI windows, the nonparametric response) on the
+/// record used, against the truth when simulated.
+fn baseline_stage(
+    config: &ExperimentConfig,
+    (loaded, u_used, y_used): (&Loaded, &[f64], &[f64]),
+    (noise_path, estimate, results): (&NoisePath, &LtvEstimate, &Results),
+) -> Result<Baselines, PipelineError> {
+    crate::pipeline::baselines::baselines(
+        config,
+        (u_used, y_used, loaded.ts),
+        (&noise_path.feedback, estimate),
+        (
+            loaded.truth.as_ref().map(|t| &t.truth),
+            loaded.battery.as_ref(),
+            &results.frozen.truth,
+        ),
+    )
+}
+
+/// The baselines' results: frozen LTI windows, the nonparametric response.
+type Baselines = (
+    Option<crate::pipeline::baselines::WindowBaseline>,
+    Option<crate::pipeline::baselines::nonparametric::NonparametricBaseline>,
+);
+
+/// What the stages made, for [`assemble`].
+struct Made {
+    /// The input and output used (detrended), their trends and the trend's terms.
+    used: crate::pipeline::slow::detrend::Detrended,
+    search: Option<StructureSearch>,
+    estimate: LtvEstimate,
+    results: Results,
+    baselines: Baselines,
+    /// The noise path, the excitation's period check and the warnings.
+    checks: (
+        NoisePath,
+        Option<crate::pipeline::data::period::PeriodCheck>,
+        Vec<Warning>,
+    ),
+    timings: Vec<(&'static str, f64)>,
+}
+
+/// The run's output from its record and what the stages made.
+fn assemble(config: &ExperimentConfig, loaded: Loaded, made: Made) -> RunOutput {
+    let Made {
+        used: (u_used, y_used, trends, detrend_terms),
+        search,
+        estimate,
+        results,
+        baselines: (baseline, nonparametric),
+        checks: (noise_path, excitation_period, warnings),
+        timings,
+    } = made;
+    let Results {
+        analysed,
+        errors,
+        lpv,
+        lpv_model,
+        frozen,
+        residual_tests,
+    } = results;
+    RunOutput {
+        name: config.name.clone(),
+        ts: loaded.ts,
+        t: loaded.t,
+        time_origin_s: loaded.time_origin_s,
+        u: loaded.u,
+        y: loaded.y,
+        u_used,
+        y_used,
+        trends,
+        detrend_terms,
+        scheduling: loaded.scheduling,
+        scheduling_is_angle: config.scheduling_kind()
+            == crate::pipeline::config::SchedulingKind::Angle,
+        truth: loaded.truth,
+        estimate,
+        grid: analysed.grid,
+        coefficients: analysed.coefficients,
+        poles: analysed.poles,
+        zeros: analysed.zeros,
+        fit_estimation: analysed.fit_estimation,
+        fit_validation: analysed.fit_validation,
+        fit_open_loop: analysed.fit_open_loop,
+        simulated: analysed.simulated,
+        errors,
+        lpv,
+        lpv_model,
+        timings_ms: timings,
+        noise_path,
+        inputs: config.inputs(),
+        warnings,
+        excitation_period,
+        structure_search: search,
+        residual_tests,
+        validation_residual_tests: analysed.validation_residual_tests.clone(),
+        impedance: frozen.values,
+        impedance_misfit_std: frozen.misfit_std,
+        impedance_truth: frozen.truth,
+        impedance_errors: frozen.errors,
+        bode_map: frozen.bode_map,
+        baseline,
+        nonparametric,
+    }
+}

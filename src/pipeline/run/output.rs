@@ -1,0 +1,112 @@
+//! What a run produced ([`RunOutput`]), what the outputs, figures and report are written
+//! from.
+
+use std::path::PathBuf;
+
+use num_complex::Complex64;
+
+use ltvid_analysis::{LpvFit, PoleTracks};
+use ltvid_estimator::LtvEstimate;
+
+use crate::pipeline::analyse::errors::TruthErrors;
+use crate::pipeline::analyse::impedance::{BodeMap, ImpedanceErrors};
+use crate::pipeline::data::truth::SimulatedTruth;
+use crate::pipeline::model::noise::NoisePath;
+use crate::pipeline::warning::Warning;
+
+/// Everything a run produced.
+pub struct RunOutput {
+    /// Experiment name.
+    pub name: String,
+    /// Sample time.
+    pub ts: f64,
+    /// Times (relative to the first time stamp of a data file).
+    pub t: Vec<f64>,
+    /// The first time stamp of a data file (0 for a simulation).
+    pub time_origin_s: f64,
+    /// Measured input and output.
+    pub u: Vec<f64>,
+    /// Measured output.
+    pub y: Vec<f64>,
+    /// Signals given to the estimator (detrended in small-signal mode).
+    pub u_used: Vec<f64>,
+    /// Output given to the estimator.
+    pub y_used: Vec<f64>,
+    /// Trends (small-signal mode).
+    pub trends: Option<(Vec<f64>, Vec<f64>)>,
+    /// Detrending terms used.
+    pub detrend_terms: Option<usize>,
+    /// Scheduling signal.
+    pub scheduling: Vec<f64>,
+    /// True when the scheduling signal is an angle (`[analysis] scheduling_kind`).
+    pub scheduling_is_angle: bool,
+    /// The simulated truth.
+    pub truth: Option<SimulatedTruth>,
+    /// The estimate.
+    pub estimate: LtvEstimate,
+    /// Sample indices of the output grid.
+    pub grid: Vec<usize>,
+    /// `(name, values, stds)` on the grid for every coefficient.
+    pub coefficients: Vec<(String, Vec<f64>, Vec<f64>)>,
+    /// Frozen poles on the grid.
+    pub poles: PoleTracks,
+    /// Frozen zeros on the grid, tracked, branch-major `[branch][time]` (`nb >= 1`).
+    pub zeros: Vec<Vec<Complex64>>,
+    /// Fit on the estimation record (`None` in large-signal mode: the band-limited
+    /// simulation cannot represent the large non-periodic trend that leaks into the band).
+    pub fit_estimation: Option<f64>,
+    /// Fit on the validation record.
+    pub fit_validation: Option<f64>,
+    /// When the fits are those of the closed-loop simulation: the open-loop simulation's
+    /// fit on the estimation record, for comparison.
+    pub fit_open_loop: Option<f64>,
+    /// Band-passed measured output and simulated output (estimation record).
+    pub simulated: (Vec<f64>, Vec<f64>),
+    /// Errors against the truth.
+    pub errors: Option<TruthErrors>,
+    /// LPV fits (Fourier in an angle, or polynomial) of the varying coefficients against
+    /// the scheduling signal.
+    pub lpv: Vec<(String, LpvFit)>,
+    /// The LPV model that predicts (`lpv.json`, `crate::pipeline::analyse::lpv_model`), with varying
+    /// coefficients.
+    pub lpv_model: Option<crate::pipeline::analyse::lpv_model::LpvModel>,
+    /// Stage timings in ms.
+    pub timings_ms: Vec<(&'static str, f64)>,
+    /// The noise model.
+    pub noise_path: NoisePath,
+    /// The files the run read (no output directory may contain them).
+    pub inputs: Vec<PathBuf>,
+    /// Warnings on doubtful results (`docs/experiment.md`).
+    pub warnings: Vec<Warning>,
+    /// The excitation's period read against the declared one (`crate::pipeline::data::period`).
+    pub excitation_period: Option<crate::pipeline::data::period::PeriodCheck>,
+    /// The structure search, when `[model]` lists candidates (`crate::pipeline::model::search`).
+    pub structure_search: Option<crate::pipeline::model::search::StructureSearch>,
+    /// The residual tests of the estimation record (`ltvid_analysis::residual`).
+    pub residual_tests: Option<ltvid_analysis::ResidualTests>,
+    /// The residual tests on the validation record (simulations).
+    pub validation_residual_tests: Option<ltvid_analysis::ResidualTests>,
+    /// The frozen response at 7 times and 30 frequencies (`[analysis] impedance`).
+    pub impedance: Vec<ltvid_analysis::FrozenValue>,
+    /// Per point of `impedance`: the model misfit's std per real component, from the
+    /// residual beyond the sensor noise (`ltvid_analysis::misfit_map`).
+    pub impedance_misfit_std: Vec<f64>,
+    /// A simulated battery: the true frozen response at the same points `(t, f, value)`.
+    pub impedance_truth: Vec<(f64, f64, Complex64)>,
+    /// A simulated battery: the errors of the frozen response against the truth.
+    pub impedance_errors: Option<ImpedanceErrors>,
+    /// The Bode-magnitude map (`[analysis] impedance`).
+    pub bode_map: Option<BodeMap>,
+    /// Frozen LTI models on windows (`[baseline] windows`, `crate::pipeline::baselines`).
+    pub baseline: Option<crate::pipeline::baselines::WindowBaseline>,
+    /// The nonparametric response (`[baseline] nonparametric`, `crate::pipeline::baselines::nonparametric`).
+    pub nonparametric: Option<crate::pipeline::baselines::nonparametric::NonparametricBaseline>,
+}
+
+impl RunOutput {
+    /// True when the coefficient named `name` (as in [`RunOutput::coefficients`]) varies.
+    pub fn is_varying(&self, name: &str) -> bool {
+        ltvid_estimator::Coefficient::try_from(name)
+            .is_ok_and(|c| self.estimate.is_varying(c).unwrap_or(false))
+    }
+}
