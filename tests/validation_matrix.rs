@@ -165,7 +165,7 @@ fn run_case(
             (values[0] - truth) / stds[0]
         })
         .collect();
-    Ok((z, run.warnings.iter().map(|w| w.code).collect()))
+    Ok((z, run.warnings.iter().map(|w| w.code.as_str()).collect()))
 }
 
 /// The matrix of one system: `(caught, missed, false alarms, clean records)`, printed.

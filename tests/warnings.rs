@@ -262,7 +262,7 @@ fn the_result_rules_fire_on_their_conditions() {
     let advice = |run: &RunOutput| -> Vec<(&'static str, String)> {
         view(run, &run.poles)
             .into_iter()
-            .map(|w| (w.code, w.message))
+            .map(|w| (w.code.as_str(), w.message))
             .collect()
     };
     let found = advice(&unconverged);
@@ -376,4 +376,27 @@ fn a_long_closed_loop_keeps_its_fit_when_its_open_loop_cannot_be_simulated() {
         "{}",
         warning.message
     );
+}
+
+/// `docs/experiment.md` "Warnings" lists exactly the codes of `WarningCode`, in its order:
+/// a code added to the enum without its row, or a row naming a code the program cannot
+/// raise, fails here.
+#[test]
+fn the_docs_table_lists_every_warning_code() {
+    let docs = std::fs::read_to_string(root().join("docs/experiment.md")).unwrap();
+    let section = docs.split("## Warnings").nth(1).unwrap();
+    let table: Vec<&str> = section
+        .lines()
+        .filter_map(|l| l.strip_prefix("| `"))
+        .filter_map(|l| l.split('`').next())
+        .collect();
+    let codes: Vec<&str> = ltvid::pipeline::warning::WarningCode::ALL
+        .iter()
+        .map(|c| c.as_str())
+        .collect();
+    assert_eq!(table, codes);
+    // The names are what summary.json writes.
+    for code in ltvid::pipeline::warning::WarningCode::ALL {
+        assert_eq!(serde_json::to_value(code).unwrap(), code.as_str());
+    }
 }

@@ -16,6 +16,7 @@ pub mod outputs;
 pub mod predict;
 pub mod run;
 pub mod slow;
+pub(crate) mod table;
 pub mod warning;
 
 pub use config::ExperimentConfig;
@@ -115,6 +116,9 @@ pub enum PipelineError {
         source: ltvid_analysis::AnalysisError,
     },
 }
+
+/// A detrended record `(u, y)`.
+pub(crate) type Record = (Vec<f64>, Vec<f64>);
 
 /// An analysis failure, without a cause yet.
 pub(crate) fn analysis_err(e: impl Into<ltvid_analysis::AnalysisError>) -> PipelineError {

@@ -89,7 +89,7 @@ pub fn run_text(text: &str) -> Result<RunOutput, String> {
 
 /// The codes of a run's warnings.
 pub fn codes(run: &RunOutput) -> Vec<&'static str> {
-    run.warnings.iter().map(|w| w.code).collect()
+    run.warnings.iter().map(|w| w.code.as_str()).collect()
 }
 
 /// Every file below `dir` (relative path, bytes), sorted: a snapshot to compare.

@@ -5,5 +5,6 @@
 mod figures;
 mod misfit;
 mod nonparametric;
+mod pole_std;
 mod response;
 mod simulation;

@@ -131,7 +131,7 @@ pub fn run(path: &Path, out: Option<&Path>, strict: bool) -> Result<i32> {
             run.warnings.len(),
             run.warnings
                 .iter()
-                .map(|w| w.code)
+                .map(|w| w.code.as_str())
                 .collect::<Vec<_>>()
                 .join(", ")
         );

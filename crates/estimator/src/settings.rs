@@ -60,6 +60,18 @@ pub enum Method {
     Ls,
 }
 
+impl Method {
+    /// True for the methods that correct the sensor noise on the output (their passes
+    /// report `gtls_passes` and `gtls_converged`): decided by a `match`, so a new method
+    /// must say.
+    pub fn errors_in_variables(self) -> bool {
+        match self {
+            Method::Gtls => true,
+            Method::Ls => false,
+        }
+    }
+}
+
 /// How the frequency bins are weighted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

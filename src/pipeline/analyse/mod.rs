@@ -14,11 +14,11 @@ use ltvid_analysis::{
 use ltvid_estimator::{Controller, LtvEstimate};
 
 use crate::pipeline::PipelineError;
+use crate::pipeline::Record;
 use crate::pipeline::analysis_err;
 use crate::pipeline::config::{DetrendMode, ExperimentConfig, SchedulingKind, coefficient_named};
 use crate::pipeline::model::simulate::{LoopSimulator, ScoredSimulation};
-use crate::pipeline::slow::validation::Record;
-use crate::pipeline::warning::Warning;
+use crate::pipeline::warning::{Warning, WarningCode};
 
 /// What the analysis stage produces.
 pub(crate) struct Analysed {
@@ -48,7 +48,7 @@ pub(crate) fn output_grid(
     let points = config.analysis.output_points.min(n);
     if points < config.analysis.output_points {
         warnings.push(Warning {
-            code: "output_points_clamped",
+            code: WarningCode::OutputPointsClamped,
             message: format!(
                 "[analysis] output_points = {} exceeds the {n} samples: the outputs hold {n} points",
                 config.analysis.output_points
@@ -127,7 +127,7 @@ pub(crate) fn analyse(
                 output: Vec::new(),
             },
             Some(Warning {
-                code: "fit_not_computed",
+                code: WarningCode::FitNotComputed,
                 message: format!(
                     "{source}; the coefficients and poles are unaffected{}",
                     if loop_controller.is_none() {

@@ -19,7 +19,7 @@ pub(crate) fn baseline_csv(
     writer
         .write_record(["method", "window", "t", "quantity", "f_hz", "value", "std"])
         .map_err(io)?;
-    // As `outputs::csv` writes numbers: the shortest decimal that reads back to the value.
+    // As `table::csv` writes numbers: the shortest decimal that reads back to the value.
     let number = |v: f64| ryu::Buffer::new().format(v).to_string();
     for length in windows.iter().flat_map(|w| &w.lengths) {
         for fit in &length.fits {

@@ -9,7 +9,7 @@ use ltvid_estimator::{Coefficient, LtvEstimate};
 use ltvid_signals::{RealDft, band_bins};
 
 use crate::pipeline::config::{AutoOr, DetrendMode, ExperimentConfig};
-use crate::pipeline::warning::Warning;
+use crate::pipeline::warning::{Warning, WarningCode};
 
 /// `input_not_exciting` below this ratio of the input's RMS in the band to its RMS.
 pub const EXCITATION_RATIO: f64 = 1e-6;
@@ -48,13 +48,13 @@ pub fn on_settings(config: &ExperimentConfig) -> Vec<Warning> {
     let (na, nb) = (config.model.na, config.model.nb);
     if nb > na {
         out.push(Warning::new(
-            "improper_structure",
+            WarningCode::ImproperStructure,
             format!("nb = {nb} exceeds na = {na}: the frozen transfer functions are improper (the output reacts to derivatives of the input); check [model]"),
         ));
     }
     if na > USUAL_ORDER {
         out.push(Warning::new(
-            "unusual_order",
+            WarningCode::UnusualOrder,
             format!("na = {na} is above {USUAL_ORDER}: high orders are rarely identifiable from one experiment and their frozen poles are ill-conditioned; compare with a lower order"),
         ));
     }
@@ -67,7 +67,7 @@ fn length_scale_short(config: &ExperimentConfig, length_scale_s: f64) -> Option<
     let varies = !config.model.varying.is_empty() || config.estimator.smooth_term;
     let product = length_scale_s * config.estimator.band_hz[0];
     (varies && product < SHORT_LENGTH_SCALE).then(|| Warning::new(
-        "length_scale_short",
+        WarningCode::LengthScaleShort,
         format!("the length scale {length_scale_s:.4} s times the band's lower edge {} Hz is {product:.3}, below {SHORT_LENGTH_SCALE}: the coefficients can follow the excitation instead of the setpoint; lengthen length_scale_s or raise the band's lower edge",
             config.estimator.band_hz[0]),
     ))
@@ -100,7 +100,7 @@ pub fn on_signals(
     let ratio = in_band / rms(u);
     if ratio.is_nan() || ratio < EXCITATION_RATIO {
         out.push(Warning::new(
-            "input_not_exciting",
+            WarningCode::InputNotExciting,
             format!(
                 "the input has almost no power in the band {:?} Hz (RMS {in_band:.3e} in the band against {:.3e} in all): the coefficients are not identifiable; check the input column and the band",
                 config.estimator.band_hz,
@@ -111,13 +111,13 @@ pub fn on_signals(
     let correlation = correlation(u_used, y_used);
     if correlation.abs() > EQUAL_CORRELATION {
         out.push(Warning::new(
-            "input_equals_output",
+            WarningCode::InputEqualsOutput,
             format!("the output is a multiple of the input (correlation {correlation:.12}): check the [data] input and output columns"),
         ));
     }
     if let Some(growth) = exponential_growth(y) {
         out.push(Warning::new(
-            "unstable_growth",
+            WarningCode::UnstableGrowth,
             format!("the output's spread grows {growth:.3e}-fold over the record, steadily: the system looks unstable in open loop, where a local linear model along a setpoint does not apply; record it under feedback"),
         ));
     }
@@ -225,14 +225,14 @@ fn record_residual_warnings(
             String::new()
         };
         out.push(Warning::new(
-            "residual_correlates_with_input",
+            WarningCode::ResidualCorrelatesWithInput,
             format!("the residual{record} correlates with the input {} samples ({:.3} s) earlier: |rho| = {:.2}, above the 99 % bound {:.2} over {} lags; the model does not hold. Likely causes: a time skew between the logged input and output (shift one column), a held input read as band-limited (set input_intersample = \"zoh\"), or dynamics the orders miss (a sensor filter or resonance: raise na, nb){normalisation}; the coefficients and their bands are not to be trusted",
                 tests.input_correlation_lag, tests.input_correlation_lag as f64 * ts, tests.input_correlation, tests.input_correlation_bound, tests.lags),
         ));
     }
     if tests.has_outlier() {
         out.push(Warning::new(
-            "residual_outlier",
+            WarningCode::ResidualOutlier,
             format!("the residual{record} peaks at {:.1} times its RMS near t = {:.2} s (above {}): an outlier in the data (a spike, a dropout); remove or repair those samples",
                 tests.peak_factor, tests.peak_time_s, ltvid_analysis::residual::OUTLIER_PEAK_FACTOR),
         ));
@@ -246,11 +246,11 @@ fn fit_warnings(view: &ResultView) -> Vec<Warning> {
     for (fit, record) in view.fits.iter().zip(["estimation", "validation"]) {
         match fit {
             Some(f) if !f.is_finite() => out.push(Warning::new(
-                "non_finite_result",
+                WarningCode::NonFiniteResult,
                 format!("the fit on the {record} record is {f}"),
             )),
             Some(f) if *f < POOR_FIT => out.push(Warning::new(
-                "poor_fit",
+                WarningCode::PoorFit,
                 format!("the fit on the {record} record is {f:.3}{}, below {POOR_FIT}: the model explains little of the band-passed output; check the band, the orders and the noise",
                     if *f < 0.0 { " (negative: worse than predicting zero)" } else { "" }),
             )),
@@ -291,7 +291,7 @@ fn non_finite_warnings(view: &ResultView) -> Vec<Warning> {
     }
     if !non_finite.is_empty() {
         out.push(Warning::new(
-            "non_finite_result",
+            WarningCode::NonFiniteResult,
             format!("non-finite results: {}", non_finite.join(", ")),
         ));
     }
@@ -307,13 +307,13 @@ fn problem_warnings(view: &ResultView) -> Vec<Warning> {
     let equations = 2.0 * d.bins.len() as f64;
     if equations < EQUATIONS_PER_UNKNOWN * d.unknowns as f64 {
         out.push(Warning::new(
-            "few_equations",
+            WarningCode::FewEquations,
             format!("the band holds {equations} real equations for {} unknowns (below {EQUATIONS_PER_UNKNOWN} per unknown): widen the band, lengthen the record, or use fewer transient terms", d.unknowns),
         ));
     }
     if d.condition_number > ILL_CONDITIONED {
         out.push(Warning::new(
-            "ill_conditioned",
+            WarningCode::IllConditioned,
             format!("the normal equations have condition number {:.3e} (above {ILL_CONDITIONED:.0e}): coefficients trade off against each other; check the posterior std", d.condition_number),
         ));
     }
@@ -335,14 +335,14 @@ fn convergence_warnings(view: &ResultView) -> Vec<Warning> {
             "raise iwls_iterations"
         };
         out.push(Warning::new(
-            "iwls_not_converged",
+            WarningCode::IwlsNotConverged,
             format!("IWLS stopped after {} passes with the coefficients still moving by {:.2e} (relative): {advice}",
                 d.iwls_iterations, d.last_relative_change),
         ));
     }
-    if d.method == ltvid_estimator::Method::Gtls && d.gtls_passes > 0 && !d.gtls_converged {
+    if d.method.errors_in_variables() && d.gtls_passes > 0 && !d.gtls_converged {
         out.push(Warning::new(
-            "gtls_not_converged",
+            WarningCode::GtlsNotConverged,
             format!("the errors-in-variables passes stopped after {} with the coefficients still moving by {:.2e} (relative)",
                 d.gtls_passes, d.gtls_last_change),
         ));
@@ -354,7 +354,7 @@ fn convergence_warnings(view: &ResultView) -> Vec<Warning> {
     ) && k >= config.detrend.max_terms
     {
         out.push(Warning::new(
-            "detrend_at_limit",
+            WarningCode::DetrendAtLimit,
             format!("the detrending criterion chose the largest number of terms allowed ({k}): the trend may be under-fitted; raise [detrend] max_terms"),
         ));
     }
@@ -389,7 +389,7 @@ fn pole_zero_warnings(poles: &PoleTracks, zeros: &[Vec<Complex64>]) -> Vec<Warni
         && fraction >= CANCELLATION_FRACTION
     {
         out.push(Warning::new(
-            "pole_zero_cancellation",
+            WarningCode::PoleZeroCancellation,
             format!("at {:.0} % of the times (first at t = {t:.2} s) a frozen zero lies within its band of a frozen pole ({z:.4} is {distance:.2e} from {p:.4}): the pair cancels and the order is too high; lower na and nb", 100.0 * fraction),
         ));
     }
@@ -399,7 +399,7 @@ fn pole_zero_warnings(poles: &PoleTracks, zeros: &[Vec<Complex64>]) -> Vec<Warni
             let (sr, si) = (poles.std_re[b][i], poles.std_im[b][i]);
             if p.im.abs() > 2.0 * si && p.re.abs() < 2.0 * sr {
                 out.push(Warning::new(
-                    "imaginary_axis",
+                    WarningCode::ImaginaryAxis,
                     format!("at t = {t:.2} s the frozen pole {p:.4} lies on the imaginary axis within its band (an undamped mode)"),
                 ));
                 break 'axis;

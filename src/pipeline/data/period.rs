@@ -9,7 +9,7 @@ use ltvid_signals::{PeriodReading, SignalsError, read_period};
 
 use crate::pipeline::PipelineError;
 use crate::pipeline::config::ExperimentConfig;
-use crate::pipeline::warning::Warning;
+use crate::pipeline::warning::{Warning, WarningCode};
 
 /// `excitation_not_periodic` when the best correlation within the searched lags is below
 /// this (a periodic excitation under 20 dB of noise keeps 0.99).
@@ -75,14 +75,14 @@ pub(crate) fn on_period(check: &PeriodCheck, ts: f64) -> Option<Warning> {
         Ok(reading) => reading,
         Err(why) => {
             return Some(Warning {
-                code: "period_not_checked",
+                code: WarningCode::PeriodNotChecked,
                 message: format!("the {signal}'s period of {period_s} s was not checked: {why}"),
             });
         }
     };
     if reading.correlation < PERIOD_MIN_CORRELATION {
         return Some(Warning {
-            code: "excitation_not_periodic",
+            code: WarningCode::ExcitationNotPeriodic,
             message: format!(
                 "the {signal} does not repeat with the declared period of {period_s} s: its best correlation within ±{:.0} % of it is {:.2}, below {PERIOD_MIN_CORRELATION}; check the period (`[data] period_s`) and that the {signal} column is the excitation",
                 100.0 * ltvid_signals::period::PERIOD_SEARCH_FRACTION,
@@ -93,7 +93,7 @@ pub(crate) fn on_period(check: &PeriodCheck, ts: f64) -> Option<Warning> {
     reading.differs().then(|| {
         let scale = reading.measured_samples / reading.declared_samples;
         Warning {
-            code: "excitation_period_mismatch",
+            code: WarningCode::ExcitationPeriodMismatch,
             message: format!(
                 "the {signal} repeats every {:.1} samples, not every {:.1}: one period of {period_s} s lasts {:.4} s of the record's time ({:+.3} %), as when samples were dropped and the time column rebuilt, or when the logger's clock differs from the generator's; the coefficient of every n-th derivative is then scaled by {scale:.5}^n; check the logger, or resample the record to the generator's clock",
                 reading.measured_samples,

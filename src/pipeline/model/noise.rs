@@ -5,7 +5,7 @@ use ltvid_estimator::{Controller, Feedback, controller_residual, estimate_digita
 
 use crate::pipeline::PipelineError;
 use crate::pipeline::config::{ControllerConfig, DataConfig, ExperimentConfig};
-use crate::pipeline::warning::Warning;
+use crate::pipeline::warning::{Warning, WarningCode};
 
 /// How the output's sensor noise reaches the regressors, as used by the estimator.
 #[derive(Debug, Clone, PartialEq)]
@@ -89,13 +89,13 @@ pub fn on_noise_path(path: &NoisePath) -> Vec<Warning> {
     };
     match loop_doubt(residual, path.open_loop_residual) {
         Some(LoopDoubt::LooksOpen { open, residual }) => vec![Warning::new(
-            "loop_looks_open",
+            WarningCode::LoopLooksOpen,
             format!(
                 "the reference alone explains the input better (relative residual {open:.2e}) than a controller acting on r - y ({residual:.2e}): the output does not enter the loop; if the experiment is open loop, remove [data] reference (the noise model then takes it as open)"
             ),
         )],
         Some(LoopDoubt::Mismatch { residual }) => vec![Warning::new(
-            "controller_mismatch",
+            WarningCode::ControllerMismatch,
             format!(
                 "the controller explains the input poorly: u - C (r - y) keeps {:.0} % of the input's norm (above {:.0} %), so the noise model's feedback path is doubtful; give the controller in [data] controller (a continuous PID is not a digital one), or check the reference column",
                 100.0 * residual,

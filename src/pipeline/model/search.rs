@@ -33,6 +33,7 @@ use crate::pipeline::model::candidates::{expand, stepwise, stepwise_starts};
 use crate::pipeline::model::estimator::estimator;
 use crate::pipeline::model::noise::NoisePath;
 use crate::pipeline::model::simulate::LoopSimulator;
+use crate::pipeline::warning::{Warning, WarningCode};
 
 /// `structure_undecided` when the runner-up's criterion is within this of the chosen one's
 /// (a difference of 10 in BIC is "very strong" evidence on Kass and Raftery's scale).
@@ -204,7 +205,7 @@ fn score(
     structure: &Structure,
     (u, y, ts): (&[f64], &[f64], f64),
     noise_path: &NoisePath,
-    validation: Option<&crate::pipeline::slow::validation::Record>,
+    validation: Option<&crate::pipeline::Record>,
 ) -> Result<(Candidate, CandidateFit), String> {
     let started = Instant::now();
     let candidate_config = config.with_structure(structure);
@@ -260,7 +261,7 @@ fn score(
 /// errors-in-variables passes ran, they converged too.
 fn passes_settled(estimate: &LtvEstimate) -> bool {
     let d = &estimate.diagnostics;
-    let gtls = d.method != ltvid_estimator::Method::Gtls || d.gtls_passes == 0 || d.gtls_converged;
+    let gtls = !d.method.errors_in_variables() || d.gtls_passes == 0 || d.gtls_converged;
     d.converged && gtls
 }
 
@@ -301,7 +302,7 @@ pub(crate) fn structure_search(
     config: &ExperimentConfig,
     (u, y, ts): (&[f64], &[f64], f64),
     noise_path: &NoisePath,
-    validation: Option<&crate::pipeline::slow::validation::Record>,
+    validation: Option<&crate::pipeline::Record>,
 ) -> Result<Option<(StructureSearch, CandidateFit)>, PipelineError> {
     let intersample = config.estimator.input_intersample;
     let (structures, starts) = match expand(&config.model.candidates, intersample) {
@@ -376,7 +377,7 @@ pub(crate) fn structure_search(
 
 /// `structure_undecided`: a runner-up with no more unknowns than the chosen candidate within
 /// [`UNDECIDED_MARGIN`] of it (a larger one there lost to parsimony, by design).
-pub(crate) fn on_search(search: &StructureSearch) -> Option<crate::pipeline::warning::Warning> {
+pub(crate) fn on_search(search: &StructureSearch) -> Option<Warning> {
     let margin = search.margin()?;
     let runner = search.candidates[search.runner_up?].as_ref().ok()?;
     let equivalent = search
@@ -385,8 +386,8 @@ pub(crate) fn on_search(search: &StructureSearch) -> Option<crate::pipeline::war
     let undecided = margin.abs() < UNDECIDED_MARGIN
         && runner.unknowns <= search.chosen().unknowns
         && !equivalent;
-    undecided.then(|| crate::pipeline::warning::Warning {
-        code: "structure_undecided",
+    undecided.then(|| Warning {
+        code: WarningCode::StructureUndecided,
         message: format!(
             "the data cannot decide the structure: {} (chosen) and {} differ by {:.1} in the criterion, below {UNDECIDED_MARGIN}, with {} and {} unknowns; a longer record, more periods or a wider band would decide",
             search.chosen().structure.label(),

@@ -315,7 +315,7 @@ pub fn prediction_csv(prediction: &Prediction) -> Result<Vec<u8>, PipelineError>
         row.extend(misfit.iter().map(|(std, rms)| std[k].hypot(*rms)));
         row
     });
-    crate::pipeline::outputs::csv(&header, rows)
+    crate::pipeline::table::csv(&header, rows)
 }
 
 /// `predicted_output.csv`: `t`, the band-passed measured output, the predicted model's
@@ -330,5 +330,5 @@ pub fn predicted_output_csv(output: &PredictedOutput, ts: f64) -> Result<Vec<u8>
             output.direct[k],
         ]
     });
-    crate::pipeline::outputs::csv(&header, rows)
+    crate::pipeline::table::csv(&header, rows)
 }

@@ -16,6 +16,7 @@ use crate::pipeline::analyse::impedance::frozen_responses;
 use crate::pipeline::analyse::{analyse, lpv_fits, output_grid};
 use crate::pipeline::checks::{self as warnings, ResultView};
 use crate::pipeline::config::ExperimentConfig;
+use crate::pipeline::data::check_record_length;
 use crate::pipeline::data::load::{Loaded, Trends, load};
 use crate::pipeline::data::period::{on_period, period_check};
 pub use crate::pipeline::data::truth::SimulatedTruth;
@@ -25,58 +26,9 @@ use crate::pipeline::model::limits::{check_memory, check_simulated_memory};
 use crate::pipeline::model::noise::{NoisePath, noise_path};
 use crate::pipeline::model::search::{CandidateFit, StructureSearch, on_search, structure_search};
 use crate::pipeline::slow::detrend::detrend_pair;
-use crate::pipeline::warning::Warning;
+use crate::pipeline::warning::{Warning, with_cause};
 
 pub use crate::pipeline::run::output::RunOutput;
-
-/// The band fits the sampling, and the record resolves its lower edge (a bin spacing of
-/// `1/T` at most `f_min`).
-fn check_record(config: &ExperimentConfig, samples: usize, ts: f64) -> Result<(), PipelineError> {
-    ltvid_signals::check_band(config.estimator.band_hz, ts)
-        .map_err(|e| PipelineError::Config(format!("[estimator] band_hz: {e}")))?;
-    let duration = samples as f64 * ts;
-    let f_min = config.estimator.band_hz[0];
-    if duration * f_min < 1.0 {
-        return Err(PipelineError::Config(format!(
-            "the record ({duration} s, {samples} samples) is too short for the band starting at {f_min} Hz: it needs at least {} s",
-            1.0 / f_min
-        )));
-    }
-    Ok(())
-}
-
-/// An error after the signal checks, led by the warnings that explain it (data that cannot
-/// identify the model fails somewhere downstream with a message about that place).
-fn with_cause(error: PipelineError, warnings: &[Warning]) -> PipelineError {
-    let cause: Vec<&str> = warnings
-        .iter()
-        .filter(|w| {
-            matches!(
-                w.code,
-                "input_not_exciting"
-                    | "input_equals_output"
-                    | "unstable_growth"
-                    | "length_scale_short"
-            )
-        })
-        .map(|w| w.message.as_str())
-        .collect();
-    if cause.is_empty() {
-        return error;
-    }
-    let cause = cause.join("; ");
-    match error {
-        PipelineError::Estimation { source, .. } => PipelineError::Estimation {
-            cause: Some(cause),
-            source,
-        },
-        PipelineError::Analysis { source, .. } => PipelineError::Analysis {
-            cause: Some(cause),
-            source,
-        },
-        other => other,
-    }
-}
 
 /// An estimation failure, led by the warnings that explain it.
 fn estimation_error(
@@ -137,11 +89,7 @@ struct Results {
 fn analyse_stage(
     config: &ExperimentConfig,
     (loaded, estimate, noise_path): (&Loaded, &LtvEstimate, &NoisePath),
-    (u_used, y_used, validation): (
-        &[f64],
-        &[f64],
-        Option<&crate::pipeline::slow::validation::Record>,
-    ),
+    (u_used, y_used, validation): (&[f64], &[f64], Option<&crate::pipeline::Record>),
     (trends, detrend_terms): (&Trends, Option<usize>),
     (search, residual_tests): (Option<&StructureSearch>, Option<ResidualTests>),
     warnings: &mut Vec<Warning>,
@@ -199,7 +147,7 @@ fn analyse_stage(
 
 /// What [`search_stage`] gives: the validation record, the search, the chosen experiment.
 type SearchStage<'a> = (
-    Option<crate::pipeline::slow::validation::Record>,
+    Option<crate::pipeline::Record>,
     Option<(StructureSearch, CandidateFit)>,
     Cow<'a, ExperimentConfig>,
 );
@@ -267,7 +215,7 @@ fn record_checks(
     PipelineError,
 > {
     let (ts, n) = (loaded.ts, loaded.t.len());
-    check_record(config, n, ts)?;
+    check_record_length(config, n, ts)?;
     if config.data.is_some() {
         check_memory(config, n, ts)?;
     }

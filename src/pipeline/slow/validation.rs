@@ -1,11 +1,8 @@
 //! The validation record of a simulated experiment, detrended as the estimation record.
 
-use crate::pipeline::PipelineError;
 use crate::pipeline::config::{DetrendMode, ExperimentConfig};
 use crate::pipeline::slow::detrend::detrend_pair;
-
-/// A detrended record `(u, y)`.
-pub(crate) type Record = (Vec<f64>, Vec<f64>);
+use crate::pipeline::{PipelineError, Record};
 
 /// The detrended validation record `(u, y)` of a simulated experiment in small-signal mode
 /// with `[analysis] validation` (another multisine realisation, seed + 1000), else `None`.

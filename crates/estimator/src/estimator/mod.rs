@@ -286,7 +286,7 @@ impl Settings {
     /// there (no room above the band: the check is then not made, and the diagnostics
     /// carry no floor); any other error of the floor's reading is returned.
     fn out_of_band_floor(&self, y: &[f64], ts: f64) -> Result<Option<(f64, f64)>> {
-        if self.method != Method::Gtls || self.noise_check != NoiseCheck::OutOfBand {
+        if !self.method.errors_in_variables() || self.noise_check != NoiseCheck::OutOfBand {
             return Ok(None);
         }
         let window = [1.25 * self.band_hz[1], 0.8 * 0.5 / ts];
@@ -380,19 +380,21 @@ impl Settings {
         let omega = ls.tuned.omega;
         // An exact fit (zero residual) has infinite weights: no noise to correct.
         let exact_fit = ls.w0.iter().any(|w| !(omega * w).is_finite());
-        if self.method == Method::Ls
-            && !exact_fit
-            && self.sandwich
-            && self.weighting == BinWeighting::OutputError
-        {
-            return Ok(self.output_error_ls(ls, spectra, problem, basis));
-        }
-        if self.method == Method::Ls || exact_fit {
-            if self.method == Method::Gtls {
+        match self.method {
+            Method::Ls => {
+                let output_error =
+                    !exact_fit && self.sandwich && self.weighting == BinWeighting::OutputError;
+                return Ok(match output_error {
+                    true => self.output_error_ls(ls, spectra, problem, basis),
+                    false => ls.estimate(),
+                });
+            }
+            Method::Gtls if exact_fit => {
                 diagnostics.sensor_noise_variance = Some(0.0);
                 diagnostics.gtls_converged = true;
+                return Ok(ls.estimate());
             }
-            return Ok(ls.estimate());
+            Method::Gtls => {}
         }
         // Absolute weights and prior precisions (omega = 1): w_k = 2 / sigma_k^2.
         let weights = ls.absolute_weights();
