@@ -285,3 +285,105 @@ fn the_joint_model_of_a_partial_sweep_predicts_inside_its_range_and_refuses_outs
     assert!(err.contains("outside the range"), "{err}");
     assert!(err.contains(&format!("{}", model.range[0])), "{err}");
 }
+
+/// A polynomial `g(p)` in `x = (p - centre) / half_range` read back from JSON: the centre
+/// and half range in their own roles (swapped, the values below move), the std the
+/// quadratic form of the features.
+#[test]
+fn a_polynomial_lpv_model_reads_back_its_centre_and_half_range() {
+    let json = r#"{
+        "format": "ltvid-lpv-1", "experiment": "hand", "scheduling": "column soc",
+        "scheduling_kind": "linear", "range": [2.5, 3.5], "orders": [1, 1], "fixed": "a1",
+        "constants": [{"name": "a1", "value": 1.0, "std": 0.0}],
+        "varying": [{"name": "a0", "basis": "polynomial", "order": 2, "centre": 3.0,
+                     "half_range": 0.5, "weights": [1.0, 2.0, 3.0],
+                     "covariance": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                     "residual_rms": 0.0}]
+    }"#;
+    let dir = common::temp_dir("lpv-polynomial");
+    let path = dir.join("lpv.json");
+    std::fs::write(&path, json).unwrap();
+    let model = LpvModel::read(&path).unwrap();
+    for p in [2.5, 2.9, 3.0, 3.25, 3.5] {
+        let x: f64 = (p - 3.0) / 0.5;
+        let a = model.coefficients_at(p, false).unwrap();
+        let (_, value, std) = a.iter().find(|c| c.0 == "a0").unwrap();
+        assert!(
+            (value - (1.0 + 2.0 * x + 3.0 * x * x)).abs() < 1e-12,
+            "p {p}: {value}"
+        );
+        let expected_std = (1.0 + x * x + x.powi(4)).sqrt();
+        assert!((std - expected_std).abs() < 1e-12, "p {p}: {std}");
+    }
+    // The shipped battery schedules linearly: its lpv.json evaluates as the run's fits.
+    let config =
+        ltvid::pipeline::ExperimentConfig::read(&common::root().join("configs/battery.toml"))
+            .unwrap();
+    let run = ltvid::pipeline::run_experiment(&config, &mut |_| {}).unwrap();
+    let model = run.lpv_model.as_ref().unwrap();
+    assert_eq!(model.scheduling_kind, "linear");
+    for (name, fit) in &run.lpv {
+        assert!(matches!(
+            fit.kind,
+            ltvid::analysis::LpvKind::Polynomial { .. }
+        ));
+        for k in 0..=10 {
+            let p = model.range[0] + (model.range[1] - model.range[0]) * k as f64 / 10.0;
+            let a = model.coefficients_at(p, false).unwrap();
+            let (_, value, _) = a.iter().find(|c| &c.0 == name).unwrap();
+            assert_eq!(*value, fit.eval(p), "{name} at {p}");
+        }
+    }
+}
+
+/// A hand-edited lpv.json that this version cannot evaluate is refused on reading, naming
+/// the file, the coefficient and what is wrong; never a panic or a silent other model.
+#[test]
+fn a_hand_edited_lpv_model_is_refused_naming_what_is_wrong() {
+    let good = r#""basis": "polynomial", "order": 1, "centre": 0.5, "half_range": 0.5, "weights": [1.0, 2.0], "covariance": [[1.0, 0.0], [0.0, 1.0]]"#;
+    let cases = [
+        (good.replace(r#""polynomial""#, r#""chebyshev""#), "neither"),
+        (
+            good.replace(r#"[[1.0, 0.0], [0.0, 1.0]]"#, "[[1.0]]"),
+            "covariance is not 2 x 2",
+        ),
+        (
+            good.replace(r#"[[1.0, 0.0], [0.0, 1.0]]"#, "[[1.0, 0.0], [0.0]]"),
+            "covariance is not 2 x 2",
+        ),
+        (good.replace("[1.0, 2.0]", "[1.0]"), "1 weights"),
+        (
+            good.replace(r#""half_range": 0.5"#, r#""half_range": 0.0"#),
+            "positive `half_range`",
+        ),
+        (good.replace(r#""centre": 0.5, "#, ""), "finite `centre`"),
+        (
+            good.replace(r#""polynomial""#, r#""fourier""#),
+            "no `centre`",
+        ),
+    ];
+    let dir = common::temp_dir("lpv-hand-edited");
+    let path = dir.join("lpv.json");
+    for (varying, expected) in cases {
+        let json = format!(
+            r#"{{"format": "ltvid-lpv-1", "experiment": "hand", "scheduling": "column soc",
+            "scheduling_kind": "linear", "range": [0.0, 1.0], "orders": [1, 1], "fixed": "a1",
+            "constants": [], "varying": [{{"name": "a0", {varying}, "residual_rms": 0.0}}]}}"#
+        );
+        std::fs::write(&path, json).unwrap();
+        let err = LpvModel::read(&path).unwrap_err().to_string();
+        assert!(
+            err.contains("lpv.json") && err.contains("a0") && err.contains(expected),
+            "{expected}: {err}"
+        );
+    }
+    // A non-finite number written as JSON null does not read as a number.
+    let json = format!(
+        r#"{{"format": "ltvid-lpv-1", "experiment": "hand", "scheduling": "column soc",
+        "scheduling_kind": "linear", "range": [0.0, null], "orders": [1, 1], "fixed": "a1",
+        "constants": [], "varying": [{{"name": "a0", {good}, "residual_rms": 0.0}}]}}"#
+    );
+    std::fs::write(&path, json).unwrap();
+    let err = LpvModel::read(&path).unwrap_err().to_string();
+    assert!(err.contains("lpv.json") && err.contains("null"), "{err}");
+}

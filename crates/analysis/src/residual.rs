@@ -239,3 +239,55 @@ fn tests_of(
         envelope,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A residual that is the input `delay` samples later (`delay > 0`: the residual
+    /// follows past inputs, as a skewed logger gives) or earlier (`delay < 0`: future
+    /// inputs, which closed-loop feedback gives and the test must not count), on 400 bins
+    /// of a 4000-sample record with pseudo-random phases.
+    fn delayed(delay: i64) -> (Vec<usize>, Vec<Complex64>, Vec<Complex64>) {
+        let n = 4000;
+        let bins: Vec<usize> = (20..420).collect();
+        let a: Vec<Complex64> = bins
+            .iter()
+            .map(|k| Complex64::from_polar(1.0, (*k as f64 * 2.399).sin() * 3.0))
+            .collect();
+        // x(t - d) has the spectrum X_k exp(-j 2 pi k d / N).
+        let z = bins
+            .iter()
+            .zip(&a)
+            .map(|(k, a)| {
+                let phase = -2.0 * std::f64::consts::PI * (*k as i64 * delay) as f64 / n as f64;
+                a * Complex64::from_polar(1.0, phase)
+            })
+            .collect();
+        (bins, a, z)
+    }
+
+    #[test]
+    fn the_correlation_peaks_at_a_past_inputs_lag_and_ignores_future_inputs() {
+        let n = 4000;
+        let norm = |a: &[Complex64]| a.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt();
+        let (bins, a, z) = delayed(7);
+        let rho = lag_correlations(&bins, (&z, &a), n, 50, norm(&a) * norm(&z));
+        let (lag, peak) = rho
+            .iter()
+            .enumerate()
+            .max_by(|x, y| x.1.total_cmp(y.1))
+            .map(|(i, v)| (i + 1, *v))
+            .unwrap();
+        // The residual is the input 7 samples earlier: the whole correlation, at lag 7.
+        assert_eq!(lag, 7);
+        assert!((peak - 1.0).abs() < 1e-12, "{peak}");
+        // The input 7 samples later (a future input): nowhere near the peak at any past lag
+        // (what is left is the leakage of 400 contiguous bins, |sin(400 x)/(400 sin x)|
+        // at x = pi (lag + 7) / 4000: 0.23 at lag 1, less beyond).
+        let (bins, a, z) = delayed(-7);
+        let rho = lag_correlations(&bins, (&z, &a), n, 50, norm(&a) * norm(&z));
+        let largest = rho.iter().copied().fold(0.0, f64::max);
+        assert!(largest < 0.3, "{largest}");
+    }
+}

@@ -250,6 +250,22 @@ mod tests {
         }
     }
 
+    /// The parabola through the peak's neighbours reads a period between samples: a
+    /// 20 s multisine sampled so that it repeats every `1000 + f` samples is read within
+    /// 0.1 sample of it for fractions on either side (the whole-sample peak alone is off
+    /// by up to 0.5, and a parabola of the wrong sign by twice the fraction).
+    #[test]
+    fn the_refinement_reads_a_fractional_period_on_either_side_of_the_peak() {
+        let ms = MultisineSpec::new(20.0, [0.05, 5.0], 0.1).design().unwrap();
+        for fraction in [-0.35, -0.2, 0.2, 0.3, 0.45] {
+            let samples_per_period = 1000.0 + fraction;
+            let x = ms.sample(samples_per_period / 20.0, 10_000);
+            let reading = read_period(&x, 0.02, 20.0, [0.05, 5.0]).unwrap();
+            let error = reading.measured_samples - samples_per_period;
+            assert!(error.abs() < 0.1, "{fraction}: {reading:?}");
+        }
+    }
+
     #[test]
     fn white_noise_does_not_repeat() {
         let mut state = 3u64;

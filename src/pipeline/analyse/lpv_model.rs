@@ -62,21 +62,63 @@ pub struct VaryingCoefficient {
 }
 
 impl VaryingCoefficient {
-    fn fit(&self) -> LpvFit {
-        let kind = match (self.basis.as_str(), self.centre, self.half_range) {
-            ("polynomial", Some(centre), Some(half)) => LpvKind::Polynomial {
-                centre_bits: centre.to_bits(),
-                half_range_bits: half.to_bits(),
-            },
-            _ => LpvKind::Fourier,
+    /// The basis of `g(p)`, checked: a known basis with its normalisation (a polynomial's
+    /// centre finite, its half range finite and positive), as many weights as the basis
+    /// has functions, a square covariance of that size, every number finite.
+    fn kind(&self) -> Result<LpvKind, String> {
+        let (kind, functions) = match (self.basis.as_str(), self.centre, self.half_range) {
+            ("fourier", None, None) => (LpvKind::Fourier, 2 * self.order + 1),
+            ("polynomial", Some(centre), Some(half))
+                if centre.is_finite() && half.is_finite() && half > 0.0 =>
+            {
+                let kind = LpvKind::Polynomial {
+                    centre_bits: centre.to_bits(),
+                    half_range_bits: half.to_bits(),
+                };
+                (kind, self.order + 1)
+            }
+            ("polynomial", _, _) => {
+                return Err(
+                    "a polynomial needs a finite `centre` and a positive `half_range`".into(),
+                );
+            }
+            ("fourier", _, _) => {
+                return Err("a Fourier basis has no `centre` or `half_range`".into());
+            }
+            (other, _, _) => {
+                return Err(format!(
+                    "basis {other:?} is neither \"fourier\" nor \"polynomial\""
+                ));
+            }
         };
-        LpvFit {
-            kind,
+        if self.weights.len() != functions {
+            return Err(format!(
+                "{} weights for a {} of order {} ({functions} functions)",
+                self.weights.len(),
+                self.basis,
+                self.order
+            ));
+        }
+        if self.covariance.len() != functions
+            || self.covariance.iter().any(|r| r.len() != functions)
+        {
+            return Err(format!("the covariance is not {functions} x {functions}"));
+        }
+        let numbers = self.weights.iter().chain(self.covariance.iter().flatten());
+        if numbers.chain([&self.residual_rms]).any(|v| !v.is_finite()) {
+            return Err("a weight, covariance or residual_rms is not finite".into());
+        }
+        Ok(kind)
+    }
+
+    fn fit(&self) -> Result<LpvFit, String> {
+        Ok(LpvFit {
+            kind: self.kind()?,
             order: self.order,
             coefficients: self.weights.clone(),
             residual_rms: self.residual_rms,
             criterion: Vec::new(),
-        }
+        })
     }
 }
 
@@ -124,12 +166,50 @@ impl LpvModel {
                 model.format
             )));
         }
+        model
+            .check()
+            .map_err(|why| PipelineError::Config(format!("{}: {why}", path.display())))?;
         Ok(model)
+    }
+
+    /// The model is one this version can evaluate: a known scheduling kind, a finite
+    /// range, finite constants and each varying coefficient's basis checked
+    /// (`VaryingCoefficient::kind`); the message names the coefficient.
+    pub fn check(&self) -> Result<(), String> {
+        if !matches!(self.scheduling_kind.as_str(), "angle" | "linear") {
+            return Err(format!(
+                "scheduling_kind {:?} is neither \"angle\" nor \"linear\"",
+                self.scheduling_kind
+            ));
+        }
+        let [lo, hi] = self.range;
+        if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+            return Err(format!("range [{lo}, {hi}] is not a finite interval"));
+        }
+        for c in &self.constants {
+            if !(c.value.is_finite() && c.std.is_finite()) {
+                return Err(format!("constant {}: value or std not finite", c.name));
+            }
+        }
+        for v in &self.varying {
+            v.kind()
+                .map_err(|why| format!("varying {}: {why}", v.name))?;
+        }
+        Ok(())
     }
 
     /// `lpv.json`'s text.
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("plain numbers and strings serialise")
+    }
+
+    /// `p` lies in the identified range, with a margin of 1e-9 of the range (at least
+    /// 1e-9) for the rounding of a value read back at its edge: the one range test of
+    /// predictions.
+    pub fn covers(&self, p: f64) -> bool {
+        let [lo, hi] = self.range;
+        let margin = 1e-9 * (hi - lo).abs().max(1.0);
+        p >= lo - margin && p <= hi + margin
     }
 
     /// Every coefficient at scheduling value `p`: `(name, value, std)`, constants then
@@ -140,9 +220,7 @@ impl LpvModel {
         allow_extrapolation: bool,
     ) -> Result<Vec<(String, f64, f64)>, PipelineError> {
         let [lo, hi] = self.range;
-        let margin = 1e-9 * (hi - lo).abs().max(1.0);
-        let inside = p >= lo - margin && p <= hi + margin;
-        if !(allow_extrapolation || inside) {
+        if !(allow_extrapolation || self.covers(p)) {
             return Err(PipelineError::Config(format!(
                 "the scheduling variable {p} is outside the range [{lo}, {hi}] the LPV model of {} was identified on (`predict --allow-extrapolation` predicts there anyway, marked)",
                 self.experiment
@@ -154,7 +232,9 @@ impl LpvModel {
             .map(|c| (c.name.clone(), c.value, c.std))
             .collect();
         for v in &self.varying {
-            let fit = v.fit();
+            let fit = v.fit().map_err(|why| {
+                PipelineError::Config(format!("LPV model, varying {}: {why}", v.name))
+            })?;
             out.push((v.name.clone(), fit.eval(p), fit.std_at(p, &v.covariance)));
         }
         Ok(out)

@@ -124,10 +124,9 @@ pub fn predict(
     let signal = scheduling_signal(model, config, &loaded, trends.as_ref().map(|t| &t.1))?;
     let n = signal.len();
     let mut per_sample: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
-    let [lo, hi] = model.range;
     let mut outside = vec![false; n];
     for (i, p) in signal.iter().enumerate() {
-        outside[i] = !(lo..=hi).contains(p);
+        outside[i] = !model.covers(*p);
         let values = model.coefficients_at(*p, allow_extrapolation)?;
         if per_sample.is_empty() {
             per_sample = values
