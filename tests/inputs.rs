@@ -257,3 +257,28 @@ fn epoch_time_stamps_are_accepted_relative_to_the_first() {
     assert!(codes(&epoch).is_empty(), "{:?}", epoch.warnings);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A config built or changed in code, which no file could give, is refused by name before
+/// any work: a reversed band, neither `[simulate]` nor `[data]`. Never a panic.
+#[test]
+fn a_config_changed_in_code_is_checked_before_the_run() {
+    let out = temp_dir("inputs-in-code");
+    let text = csv_experiment(&example(), &out.join("run"), |t| t);
+    let mut config = parse(&text).unwrap();
+    config.estimator.band_hz = [4.0, 0.01];
+    let err = ltvid::pipeline::run_experiment(&config, &mut |_| {})
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        err.contains("[estimator] band_hz") && err.contains("0 < f_min < f_max"),
+        "{err}"
+    );
+    let mut config = parse(&text).unwrap();
+    config.data = None;
+    let err = ltvid::pipeline::run_experiment(&config, &mut |_| {})
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(err.contains("give one of [simulate] and [data]"), "{err}");
+}

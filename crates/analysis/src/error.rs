@@ -117,12 +117,8 @@ pub(crate) fn check_finite(what: &'static str, x: &[f64]) -> Result<()> {
     if x.is_empty() {
         return Err(AnalysisError::Empty(what));
     }
-    match x.iter().position(|v| !v.is_finite()) {
-        Some(index) => Err(AnalysisError::NonFinite {
-            what,
-            index,
-            value: x[index],
-        }),
+    match ltvid_signals::first_non_finite(x) {
+        Some((index, value)) => Err(AnalysisError::NonFinite { what, index, value }),
         None => Ok(()),
     }
 }

@@ -158,13 +158,15 @@ pub enum EstimatorError {
 /// Result alias of this crate.
 pub type Result<T> = std::result::Result<T, EstimatorError>;
 
-/// `Err(NonFinite)` naming the first NaN or infinite sample of `signal`.
+/// `Err(NonFinite)` naming the first NaN or infinite sample of `signal`. An empty signal
+/// passes here: every caller checks the record's length next and names it there
+/// (`TooFewSamples`).
 pub(crate) fn check_finite(signal: &'static str, x: &[f64]) -> Result<()> {
-    match x.iter().position(|v| !v.is_finite()) {
-        Some(index) => Err(EstimatorError::NonFinite {
+    match ltvid_signals::first_non_finite(x) {
+        Some((index, value)) => Err(EstimatorError::NonFinite {
             signal,
             index,
-            value: x[index],
+            value,
         }),
         None => Ok(()),
     }
@@ -172,7 +174,7 @@ pub(crate) fn check_finite(signal: &'static str, x: &[f64]) -> Result<()> {
 
 /// `Err(NotPositive)` unless the sample time is positive and finite.
 pub(crate) fn check_sample_time(ts: f64) -> Result<()> {
-    if ts.is_finite() && ts > 0.0 {
+    if ltvid_signals::is_positive_finite(ts) {
         Ok(())
     } else {
         Err(EstimatorError::NotPositive {

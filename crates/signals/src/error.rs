@@ -145,24 +145,34 @@ pub enum SignalsError {
 /// Result alias of this crate.
 pub type Result<T> = std::result::Result<T, SignalsError>;
 
+/// The first NaN or infinite sample of `x`, `(index, value)`: the one home of the finite
+/// check that every crate's `check_finite` reports in its own error type.
+pub fn first_non_finite(x: &[f64]) -> Option<(usize, f64)> {
+    x.iter()
+        .position(|v| !v.is_finite())
+        .map(|index| (index, x[index]))
+}
+
+/// `value` is finite and strictly positive: the one home of the positive check that every
+/// crate's `check_positive` reports in its own error type.
+pub fn is_positive_finite(value: f64) -> bool {
+    value.is_finite() && value > 0.0
+}
+
 /// Check that `x` is non-empty and finite.
 pub fn check_finite(what: &'static str, x: &[f64]) -> Result<()> {
     if x.is_empty() {
         return Err(SignalsError::Empty { what });
     }
-    match x.iter().position(|v| !v.is_finite()) {
-        Some(index) => Err(SignalsError::NonFinite {
-            what,
-            index,
-            value: x[index],
-        }),
+    match first_non_finite(x) {
+        Some((index, value)) => Err(SignalsError::NonFinite { what, index, value }),
         None => Ok(()),
     }
 }
 
 /// Check that `value` is strictly positive and finite.
 pub fn check_positive(what: &'static str, value: f64) -> Result<()> {
-    if value.is_finite() && value > 0.0 {
+    if is_positive_finite(value) {
         Ok(())
     } else {
         Err(SignalsError::NotPositive { what, value })

@@ -57,7 +57,7 @@ pub use dft::{
     BinClasses, DftBuffers, RealDft, band_bins, bin_frequency_hz, check_band, check_band_edges,
     classify_bins,
 };
-pub use error::{Result, SignalsError};
+pub use error::{Result, SignalsError, first_non_finite, is_positive_finite};
 pub use multisine::{
     Line, LineSelection, Multisine, MultisineSpec, PhaseMethod, crest_factor, schroeder_phases,
     select_lines,

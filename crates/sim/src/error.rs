@@ -156,7 +156,7 @@ pub fn check_sampling(
 
 /// Check that `value` is strictly positive and finite.
 pub fn check_positive(what: &'static str, value: f64) -> Result<()> {
-    if value.is_finite() && value > 0.0 {
+    if ltvid_signals::is_positive_finite(value) {
         Ok(())
     } else {
         Err(SimError::NotPositive { what, value })

@@ -306,6 +306,19 @@ impl ExperimentConfig {
         Ok(config)
     }
 
+    /// The checks of [`ExperimentConfig::from_toml`] that need no data, on a config built
+    /// or changed in code: the run and `predict` make them first, so a config that no file
+    /// could give is refused by name before any work.
+    pub fn check(&self) -> Result<(), PipelineError> {
+        self.validate().map_err(|(table, key, message)| {
+            let table = match table {
+                "" => String::new(),
+                table => format!("[{table}] "),
+            };
+            PipelineError::Config(format!("{}: {table}{key}: {message}", self.name))
+        })
+    }
+
     /// The checks that need no data: `Err((table, key, message))`.
     fn validate(&self) -> Result<(), (&'static str, &'static str, String)> {
         check_name(&self.name).map_err(|message| ("", "name", message))?;

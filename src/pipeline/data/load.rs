@@ -69,7 +69,12 @@ pub(crate) fn load(config: &ExperimentConfig) -> Result<Loaded, PipelineError> {
             battery: None,
         })
     } else {
-        let data = config.data.as_ref().expect("checked when parsed");
+        let Some(data) = config.data.as_ref() else {
+            return Err(PipelineError::Config(format!(
+                "{}: give one of [simulate] and [data]",
+                config.name
+            )));
+        };
         let m = read_csv(data, &config.base_dir)?;
         Ok(Loaded {
             ts: m.ts,

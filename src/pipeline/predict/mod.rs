@@ -119,6 +119,10 @@ pub fn predict(
     config: &ExperimentConfig,
     allow_extrapolation: bool,
 ) -> Result<Prediction, PipelineError> {
+    config.check()?;
+    model.check().map_err(|why| {
+        PipelineError::Config(format!("LPV model of {}: {why}", model.experiment))
+    })?;
     let loaded = load(config)?;
     let (u_used, y_used, trends, _) = detrend_pair(config, &loaded.u, &loaded.y, loaded.ts)?;
     let signal = scheduling_signal(model, config, &loaded, trends.as_ref().map(|t| &t.1))?;

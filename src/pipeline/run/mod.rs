@@ -185,6 +185,7 @@ pub fn run_experiment(
     stage: &mut dyn FnMut(&'static str),
 ) -> Result<RunOutput, PipelineError> {
     let clock = Instant::now();
+    config.check()?;
     // A measured record's first stage is its reading (the `[data]` CSV), not a simulation.
     let first = if config.data.is_some() {
         "read"
