@@ -68,7 +68,7 @@ const MAX_FOLDER_FILES: usize = 10;
 const MAX_IMPORT_CHAIN: usize = 8;
 
 /// Every file and directory of the repository (relative, `/`-separated), without
-/// `target/`, `out/` and dot-directories.
+/// `target/`, `out/` and dot-directories (but `.ci/`, which the codemap names).
 fn tree(root: &Path) -> Vec<String> {
     let mut out = Vec::new();
     let mut stack = vec![root.to_path_buf()];
@@ -76,7 +76,11 @@ fn tree(root: &Path) -> Vec<String> {
         for entry in std::fs::read_dir(&dir).unwrap() {
             let path = entry.unwrap().path();
             let name = path.file_name().unwrap().to_string_lossy().to_string();
-            if name.starts_with('.') || name == "target" || name == "out" || name == "__pycache__" {
+            if (name.starts_with('.') && name != ".ci")
+                || name == "target"
+                || name == "out"
+                || name == "__pycache__"
+            {
                 continue;
             }
             let relative = path
@@ -111,26 +115,30 @@ fn sources(root: &Path) -> Vec<String> {
     files
 }
 
+/// The repository's top-level folders: a path starting with one is from the top.
+const TOP_FOLDERS: [&str; 10] = [
+    "crates/",
+    "src/",
+    "python/",
+    "xtask/",
+    "docs/",
+    "configs/",
+    "tests/",
+    "examples/",
+    "benches/",
+    ".ci/",
+];
+
 /// A path-like token of the codemap: backticked, with an extension or a trailing `/`, or
 /// under a top-level folder.
 fn is_path(token: &str) -> bool {
-    let tops = [
-        "crates/",
-        "src/",
-        "python/",
-        "xtask/",
-        "docs/",
-        "configs/",
-        "tests/",
-        "examples/",
-    ];
     let extension = [".rs", ".md", ".toml", ".py", ".pyi", ".ttf", ".txt"];
     // What a run writes, not what the repository holds.
     let outputs = ["results.md", "report.md"];
     !token.contains(' ')
         && !outputs.contains(&token)
         && !token.starts_with("out/")
-        && (tops.iter().any(|t| token.starts_with(t))
+        && (TOP_FOLDERS.iter().any(|t| token.starts_with(t))
             || extension.iter().any(|e| token.ends_with(e))
             || (token.ends_with('/') && token.len() > 1))
         && token
@@ -160,21 +168,7 @@ pub fn misplaced_paths(doc: &str, tree: &[String]) -> Vec<String> {
             let wanted = token.trim_end_matches('/');
             // A top-level bullet's first path is from the top of the repository.
             let leads = top_level_bullet && k == 0 && line.starts_with(&format!("- `{token}`"));
-            let absolute = leads
-                || [
-                    "crates/",
-                    "src/",
-                    "python/",
-                    "xtask/",
-                    "docs/",
-                    "configs/",
-                    "tests/",
-                    "examples/",
-                    "benches/",
-                    ".ci/",
-                ]
-                .iter()
-                .any(|t| token.starts_with(t));
+            let absolute = leads || TOP_FOLDERS.iter().any(|t| token.starts_with(t));
             if absolute {
                 if !tree.iter().any(|p| p.trim_end_matches('/') == wanted) {
                     out.push(token.to_string());
