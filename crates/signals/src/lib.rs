@@ -50,6 +50,7 @@ pub mod noise_floor;
 pub mod period;
 pub mod phases;
 pub mod roots;
+pub mod smooth;
 
 pub use crest::{CrestOptions, CrestResult, optimise_phases};
 pub use detrend::{Detrended, TrendTerms, detrend};
@@ -67,3 +68,4 @@ pub use noise_floor::{
 };
 pub use period::{PERIOD_TOLERANCE, PeriodReading, read_period};
 pub use roots::quadratic_roots;
+pub use smooth::{MAX_SMOOTH_FUNCTIONS, SmoothTrend, smooth_trend};

@@ -4,3 +4,4 @@
 
 mod detrend;
 mod multisine;
+mod smooth;
