@@ -6,6 +6,7 @@ mod common;
 
 mod baseline;
 mod controller_checks;
+mod delay;
 mod fit;
 mod fuzz;
 mod inputs;
@@ -21,6 +22,7 @@ mod period;
 mod pipeline;
 mod pybamm_cell;
 mod readme;
+mod slow_part;
 mod structure_search;
 mod structures;
 mod tidy;

@@ -175,6 +175,7 @@ pub fn measured(
         scheduling: None,
         time_tolerance: 1e-6,
         delimiter: ',',
+        delay_s: ltvid::pipeline::config::AutoOr::Value(0.0),
         reference: Some("r".into()),
         controller: Some(ltvid::pipeline::config::ControllerConfig::Given(
             controller.clone(),

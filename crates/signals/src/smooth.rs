@@ -1,7 +1,7 @@
 //! The slow part as a smooth function of any shape: Bayesian regression on a reduced-rank
 //! squared-exponential basis below a cut-off, its smoothness chosen by the evidence.
 //!
-//! The paper's trend, a line plus `K` (co)sines of the record ([`crate::detrend`]), follows
+//! The paper's trend, a line plus `K` (co)sines of the record ([`crate::detrend()`]), follows
 //! a trajectory only as well as a few record harmonics can: a sine whose period does not
 //! divide the record, a random smooth path or a ramp with plateaus leave it off by a large
 //! share of the small signal. Here the slow part is

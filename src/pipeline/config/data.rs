@@ -7,6 +7,12 @@ use serde::Deserialize;
 
 use ltvid_estimator::Controller;
 
+use crate::pipeline::config::AutoOr;
+
+fn no_delay() -> AutoOr<f64> {
+    AutoOr::Value(0.0)
+}
+
 /// `[data]`: measured data from a CSV file.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -32,6 +38,10 @@ pub struct DataConfig {
     /// written with a decimal comma or by spreadsheets).
     #[serde(default = "default_delimiter")]
     pub delimiter: char,
+    /// The delay of the output behind the input, s: a number (default 0), or `"auto"`,
+    /// estimated with its std (`crate::pipeline::model::delay`).
+    #[serde(default = "no_delay")]
+    pub delay_s: AutoOr<f64>,
     /// Column of the recorded reference of a closed loop `u = C (r - y)` (default none:
     /// the loop is taken as open for the noise model).
     #[serde(default)]

@@ -2,6 +2,7 @@
 
 pub(crate) mod analysis;
 pub mod data;
+pub mod detrend;
 pub(crate) mod locate;
 pub(crate) mod names;
 pub mod structure;
@@ -19,6 +20,9 @@ pub use crate::pipeline::config::analysis::{
     AnalysisConfig, BaselineConfig, ImpedanceSign, MAX_LPV_HARMONICS, SchedulingKind,
 };
 pub use crate::pipeline::config::data::{ControllerConfig, DataConfig};
+pub use crate::pipeline::config::detrend::{
+    DetrendConfig, DetrendMode, SMOOTH_CUTOFF_SHARE, SlowPartMethod,
+};
 use crate::pipeline::config::locate::{describe, key_line, simulate_error};
 pub use crate::pipeline::config::names::MAX_NAME_BYTES;
 use crate::pipeline::config::names::check_name;
@@ -48,49 +52,6 @@ impl<'de, T: Deserialize<'de>> Deserialize<'de> for AutoOr<T> {
             Raw::Word(w) => Err(serde::de::Error::custom(format!(
                 "expected a number or \"auto\", got \"{w}\""
             ))),
-        }
-    }
-}
-
-/// Detrending mode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum DetrendMode {
-    /// Detrend (the paper's Proposition 1).
-    #[default]
-    SmallSignal,
-    /// No detrending; the smooth term absorbs the large signal (Proposition 2).
-    LargeSignal,
-}
-
-/// `[detrend]`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DetrendConfig {
-    /// `small_signal` (default) or `large_signal`.
-    #[serde(default)]
-    pub mode: DetrendMode,
-    /// Number of (co)sine functions, or `"auto"` (BIC); default 4.
-    #[serde(default = "default_terms")]
-    pub terms: AutoOr<usize>,
-    /// Largest number tried with `terms = "auto"` (default 10).
-    #[serde(default = "default_max_terms")]
-    pub max_terms: usize,
-}
-
-fn default_terms() -> AutoOr<usize> {
-    AutoOr::Value(4)
-}
-fn default_max_terms() -> usize {
-    10
-}
-
-impl Default for DetrendConfig {
-    fn default() -> Self {
-        Self {
-            mode: DetrendMode::SmallSignal,
-            terms: default_terms(),
-            max_terms: default_max_terms(),
         }
     }
 }
@@ -330,6 +291,17 @@ impl ExperimentConfig {
                 format!("[{f_min}, {f_max}] must satisfy 0 < f_min < f_max (finite, Hz)"),
             ));
         }
+        if let Some(cutoff) = self.detrend.cutoff_hz
+            && !(cutoff.is_finite() && cutoff > 0.0 && cutoff < f_min)
+        {
+            return Err((
+                "detrend",
+                "cutoff_hz",
+                format!(
+                    "{cutoff} must lie in (0, f_min = {f_min}) Hz: the slow part stays below the band"
+                ),
+            ));
+        }
         if self.analysis.output_points < 2 {
             return Err((
                 "analysis",
@@ -359,6 +331,16 @@ impl ExperimentConfig {
                     "{:?} must be one ASCII character that is not a letter or digit, such as ',' ';' or '\\t'",
                     data.delimiter
                 ),
+            ));
+        }
+        if let Some(data) = &self.data
+            && let AutoOr::Value(delay) = data.delay_s
+            && !(delay.is_finite() && delay.abs() <= 1e6)
+        {
+            return Err((
+                "data",
+                "delay_s",
+                format!("{delay} must be a finite number of seconds or \"auto\""),
             ));
         }
         if let Some(data) = &self.data

@@ -21,7 +21,7 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
     root.insert("coefficients".into(), coefficients);
     root.insert(
         "fit".into(),
-        json!({
+        serde_json::json!({
             "estimation": run.fit_estimation,
             "validation": run.fit_validation,
             "simulation": if run.noise_path.loop_controller.is_some() { "closed_loop" } else { "open_loop" },
@@ -33,6 +33,25 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
         *d.bins.last().unwrap_or(&0) as f64 / (run.t.len() as f64 * run.ts),
     ];
     root.insert("band_hz".into(), json!(band));
+    let (hyperparameters, iwls) = estimator_json(d);
+    root.insert("hyperparameters".into(), hyperparameters);
+    root.insert("iwls".into(), iwls);
+    root.insert("noise".into(), noise_json(run));
+    root.insert("detrend_terms".into(), json!(run.detrend_terms));
+    root.insert("timings_ms".into(), Value::Object(timings));
+    root.insert(
+        "largest_pole_real_part".into(),
+        json!(finite(run.poles.largest_real_part())),
+    );
+    root.insert("lpv".into(), lpv_json(run));
+    optional_sections(run, &mut root);
+    serde_json::to_string_pretty(&Value::Object(root)).unwrap_or_default()
+}
+
+/// The sections of summary.json that only some runs have (the keys are sorted: where they
+/// are inserted does not change the file).
+fn optional_sections(run: &RunOutput, root: &mut serde_json::Map<String, serde_json::Value>) {
+    use serde_json::json;
     if run.baseline.is_some() || run.nonparametric.is_some() {
         root.insert(
             "baseline".into(),
@@ -59,12 +78,9 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
             root.insert(key.into(), residual_tests_json(tests));
         }
     }
-    let (hyperparameters, iwls) = estimator_json(d);
-    root.insert("hyperparameters".into(), hyperparameters);
-    root.insert("iwls".into(), iwls);
-    root.insert("noise".into(), noise_json(run));
-    root.insert("detrend_terms".into(), json!(run.detrend_terms));
-    root.insert("timings_ms".into(), Value::Object(timings));
+    if let Some(delay) = delay_json(run) {
+        root.insert("delay".into(), delay);
+    }
     if let Some(errors) = &run.errors {
         root.insert("errors".into(), errors_json(errors));
     }
@@ -77,12 +93,6 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
             "max_velocity_deviation_rad_per_s": truth.diagnostics.max_velocity_deviation_rad_per_s,
         }));
     }
-    root.insert(
-        "largest_pole_real_part".into(),
-        json!(finite(run.poles.largest_real_part())),
-    );
-    root.insert("lpv".into(), lpv_json(run));
-    serde_json::to_string_pretty(&Value::Object(root)).unwrap_or_default()
 }
 
 /// summary.json's `coefficients`: each coefficient's value and std, or its range.
@@ -263,4 +273,18 @@ fn estimator_json(d: &ltvid_estimator::Diagnostics) -> (serde_json::Value, serde
             "condition_number": d.condition_number,
         }),
     )
+}
+
+/// summary.json's `delay`, only when a delay was given or estimated (the outputs of runs
+/// without one stay as they were).
+fn delay_json(run: &RunOutput) -> Option<serde_json::Value> {
+    let delay = &run.delay;
+    (delay.delay_s != 0.0 || delay.std_s.is_some()).then(|| {
+        serde_json::json!({
+            "delay_s": delay.delay_s,
+            "std_s": delay.std_s,
+            "samples": delay.delay_s / run.ts,
+            "estimated": delay.std_s.is_some(),
+        })
+    })
 }

@@ -15,11 +15,12 @@ use crate::pipeline::analyse::errors::truth_errors;
 use crate::pipeline::analyse::impedance::frozen_responses;
 use crate::pipeline::analyse::{analyse, lpv_fits, output_grid};
 use crate::pipeline::checks::{self as warnings, ResultView};
-use crate::pipeline::config::ExperimentConfig;
+use crate::pipeline::config::{AutoOr, ExperimentConfig};
 use crate::pipeline::data::check_record_length;
 use crate::pipeline::data::load::{Loaded, Trends, load};
 use crate::pipeline::data::period::{on_period, period_check};
 pub use crate::pipeline::data::truth::SimulatedTruth;
+use crate::pipeline::model::delay::{Delay, delay_of, delayed};
 use crate::pipeline::model::estimator::estimator;
 pub use crate::pipeline::model::limits::{MAX_PEAK_MEMORY_BYTES, estimated_peak_bytes};
 use crate::pipeline::model::limits::{check_memory, check_simulated_memory};
@@ -228,6 +229,25 @@ fn record_checks(
     Ok((noise_path, period, warnings))
 }
 
+/// The delay of `[data] delay_s` (given, or estimated on the used record) and the used
+/// input delayed by it.
+fn delay_stage(
+    config: &ExperimentConfig,
+    (u_used, y_used, ts): (Vec<f64>, &[f64], f64),
+    noise_path: &NoisePath,
+    lap: &mut dyn FnMut(&'static str),
+) -> Result<(Vec<f64>, Delay), PipelineError> {
+    let delay = delay_of(config, (&u_used, y_used, ts), &noise_path.feedback)?;
+    if config
+        .data
+        .as_ref()
+        .is_some_and(|d| d.delay_s == AutoOr::Auto)
+    {
+        lap("delay");
+    }
+    Ok((delayed(&u_used, ts, delay.delay_s), delay))
+}
+
 pub(crate) fn run_loaded(
     config: &ExperimentConfig,
     loaded: Loaded,
@@ -245,6 +265,7 @@ pub(crate) fn run_loaded(
     stage("detrend");
     let (u_used, y_used, trends, detrend_terms) = detrend_pair(config, &loaded.u, &loaded.y, ts)?;
     lap("detrend");
+    let (u_used, delay) = delay_stage(config, (u_used, &y_used, ts), &noise_path, &mut lap)?;
 
     let (validation, searched, config) = search_stage(
         config,
@@ -281,24 +302,19 @@ pub(crate) fn run_loaded(
     )?;
     lap("analyse");
 
-    let baselines = config.baseline.windows || config.baseline.nonparametric;
-    if baselines {
-        stage("baseline");
-    }
     let (baseline, nonparametric) = baseline_stage(
         config,
         (&loaded, &u_used, &y_used),
         (&noise_path, &estimate, &results),
+        (stage, &mut lap),
     )?;
-    if baselines {
-        lap("baseline");
-    }
 
     Ok(assemble(
         config,
         loaded,
         Made {
             used: (u_used, y_used, trends, detrend_terms),
+            delay,
             search,
             estimate,
             results,
@@ -315,8 +331,13 @@ fn baseline_stage(
     config: &ExperimentConfig,
     (loaded, u_used, y_used): (&Loaded, &[f64], &[f64]),
     (noise_path, estimate, results): (&NoisePath, &LtvEstimate, &Results),
+    (stage, lap): (&mut dyn FnMut(&'static str), &mut dyn FnMut(&'static str)),
 ) -> Result<Baselines, PipelineError> {
-    crate::pipeline::baselines::baselines(
+    let any = config.baseline.windows || config.baseline.nonparametric;
+    if any {
+        stage("baseline");
+    }
+    let made = crate::pipeline::baselines::baselines(
         config,
         (u_used, y_used, loaded.ts),
         (&noise_path.feedback, estimate),
@@ -325,7 +346,11 @@ fn baseline_stage(
             loaded.battery.as_ref(),
             &results.frozen.truth,
         ),
-    )
+    )?;
+    if any {
+        lap("baseline");
+    }
+    Ok(made)
 }
 
 /// The baselines' results: frozen LTI windows, the nonparametric response.
@@ -338,6 +363,8 @@ type Baselines = (
 struct Made {
     /// The input and output used (detrended), their trends and the trend's terms.
     used: crate::pipeline::slow::detrend::Detrended,
+    /// The delay applied to the used input.
+    delay: Delay,
     search: Option<StructureSearch>,
     estimate: LtvEstimate,
     results: Results,
@@ -355,6 +382,7 @@ struct Made {
 fn assemble(config: &ExperimentConfig, loaded: Loaded, made: Made) -> RunOutput {
     let Made {
         used: (u_used, y_used, trends, detrend_terms),
+        delay,
         search,
         estimate,
         results,
@@ -381,6 +409,7 @@ fn assemble(config: &ExperimentConfig, loaded: Loaded, made: Made) -> RunOutput 
         y_used,
         trends,
         detrend_terms,
+        delay,
         scheduling: loaded.scheduling,
         scheduling_is_angle: config.scheduling_kind()
             == crate::pipeline::config::SchedulingKind::Angle,

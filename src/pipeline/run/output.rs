@@ -36,6 +36,8 @@ pub struct RunOutput {
     pub trends: Option<(Vec<f64>, Vec<f64>)>,
     /// Detrending terms used.
     pub detrend_terms: Option<usize>,
+    /// The delay of the output behind the input applied to `u_used` (`[data] delay_s`).
+    pub delay: crate::pipeline::model::delay::Delay,
     /// Scheduling signal.
     pub scheduling: Vec<f64>,
     /// True when the scheduling signal is an angle (`[analysis] scheduling_kind`).

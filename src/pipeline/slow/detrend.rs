@@ -1,10 +1,14 @@
-//! The detrending stage: linear plus K (co)sines removed from the input and the output in
-//! small-signal mode (the paper's Proposition 1), nothing in large-signal mode.
+//! The detrending stage: the slow part removed from the input and the output in
+//! small-signal mode (the paper's Proposition 1), nothing in large-signal mode. The slow
+//! part is a line plus K (co)sines (`[detrend] method = "harmonics"`, the paper's) or a
+//! smooth function below a cut-off (`"smooth"`, `ltvid_signals::smooth_trend`).
 
-use ltvid_signals::{TrendTerms, detrend};
+use ltvid_signals::{TrendTerms, detrend, smooth_trend};
 
 use crate::pipeline::PipelineError;
-use crate::pipeline::config::{AutoOr, DetrendMode, ExperimentConfig};
+use crate::pipeline::config::{
+    AutoOr, DetrendMode, ExperimentConfig, SMOOTH_CUTOFF_SHARE, SlowPartMethod,
+};
 
 /// `(u used, y used, trends, terms)`.
 pub(crate) type Detrended = (
@@ -22,6 +26,17 @@ pub(crate) fn detrend_pair(
 ) -> Result<Detrended, PipelineError> {
     match config.detrend.mode {
         DetrendMode::LargeSignal => Ok((u.to_vec(), y.to_vec(), None, None)),
+        DetrendMode::SmallSignal if config.detrend.method == SlowPartMethod::Smooth => {
+            let cutoff = config
+                .detrend
+                .cutoff_hz
+                .unwrap_or(SMOOTH_CUTOFF_SHARE * config.estimator.band_hz[0]);
+            let du = smooth_trend(u, ts, cutoff)
+                .map_err(|e| PipelineError::Config(format!("[detrend] input: {e}")))?;
+            let dy = smooth_trend(y, ts, cutoff)
+                .map_err(|e| PipelineError::Config(format!("[detrend] output: {e}")))?;
+            Ok((du.detrended, dy.detrended, Some((du.trend, dy.trend)), None))
+        }
         DetrendMode::SmallSignal => {
             let terms = match config.detrend.terms {
                 AutoOr::Value(k) => TrendTerms::Fixed(k),

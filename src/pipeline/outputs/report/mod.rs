@@ -104,6 +104,26 @@ fn warnings(s: &mut String, run: &RunOutput) {
 /// The record, the band, the hyperparameters and the method.
 fn record(s: &mut String, run: &RunOutput) {
     let d = &run.estimate.diagnostics;
+    let delay = &run.delay;
+    match delay.std_s {
+        Some(std) => {
+            let _ = writeln!(
+                s,
+                "Delay of the output behind the input, estimated: {:.4} s ({:.3} samples) ± {:.1e} s.\n",
+                delay.delay_s,
+                delay.delay_s / run.ts,
+                std
+            );
+        }
+        None if delay.delay_s != 0.0 => {
+            let _ = writeln!(
+                s,
+                "Delay of the output behind the input, given: {} s.\n",
+                delay.delay_s
+            );
+        }
+        None => {}
+    }
     let _ = writeln!(
         s,
         "Record: {} samples at {} Hz. Band: bins {}..={} ({} bins). Length scale {:.1} s, prior std [{}], J = {}, IWLS passes {} (converged: {}).\n",

@@ -1,0 +1,72 @@
+//! The slow part through the pipeline (`[detrend] method`): the smooth slow part follows a
+//! pendulum's slow trajectory along sine setpoints whose periods do not divide the record
+//! as well as the record harmonics do, and its keys are checked.
+
+use crate::common::{self, parse};
+
+/// The shipped pendulum on `r_L = 0.3 + 1.2 sin(2 pi t / period)` (another multisine
+/// realisation), with the slow part of `method`.
+fn pendulum_on(period: f64, method: &str) -> String {
+    let text = std::fs::read_to_string(common::root().join("configs/pendulum_sine.toml")).unwrap();
+    text.replace("period_s = 300.0", &format!("period_s = {period:.1}"))
+        .replace(
+            "terms = \"auto\"",
+            &format!("terms = \"auto\"\nmethod = \"{method}\""),
+        )
+}
+
+/// RMS over the middle 80 % of the output's slow part against the true slow trajectory.
+fn scheduling_error(text: &str) -> f64 {
+    let config = parse(text).unwrap();
+    let run = ltvid::pipeline::run_experiment(&config, &mut |_| {}).unwrap();
+    let truth = &run.truth.as_ref().unwrap().truth.y_slow;
+    let trend = &run.trends.as_ref().unwrap().1;
+    let n = trend.len();
+    let range = n / 10..n - n / 10;
+    let len = range.len() as f64;
+    (range.map(|k| (trend[k] - truth[k]).powi(2)).sum::<f64>() / len).sqrt()
+}
+
+#[test]
+fn the_smooth_slow_part_follows_a_sine_setpoints_trajectory() {
+    let measured: Vec<(f64, f64, f64)> = [170.0, 230.0, 300.0, 530.0]
+        .into_iter()
+        .map(|period| {
+            let harmonics = scheduling_error(&pendulum_on(period, "harmonics"));
+            let smooth = scheduling_error(&pendulum_on(period, "smooth"));
+            println!("sine of {period} s: slow part's RMS error smooth {smooth:.2e} rad, harmonics {harmonics:.2e} rad");
+            (period, smooth, harmonics)
+        })
+        .collect();
+    for (period, smooth, harmonics) in measured {
+        // Both are off by 4-12 mrad (6-19 % of the small signal's pi/50): what the
+        // output's slow part holds beyond the slow trajectory without excitation (the
+        // small signal's own slow response through cos(theta), the same for any
+        // separator). The smooth part stays within 10 % of the harmonics' error (measured
+        // 0.87-1.06 of it over these four periods).
+        assert!(smooth < 1.2e-2, "{period}: {smooth}");
+        assert!(
+            smooth <= 1.1 * harmonics,
+            "{period}: {smooth} vs {harmonics}"
+        );
+    }
+}
+
+#[test]
+fn a_cutoff_at_or_above_the_band_is_refused_by_name() {
+    let text = pendulum_on(300.0, "smooth").replace(
+        "method = \"smooth\"",
+        "method = \"smooth\"\ncutoff_hz = 0.01",
+    );
+    let err = parse(&text).map(|_| ()).unwrap_err();
+    assert!(
+        err.contains("[detrend] cutoff_hz") && err.contains("(0, f_min = 0.01)"),
+        "{err}"
+    );
+    let text = pendulum_on(300.0, "spline");
+    let err = parse(&text).map(|_| ()).unwrap_err();
+    assert!(
+        err.contains("spline") && err.contains("harmonics") && err.contains("line"),
+        "{err}"
+    );
+}
