@@ -208,10 +208,14 @@ fn the_linearisation_as_an_lpv_model_predicts_the_output_of_another_record() {
     // 0.982: the small-signal linearisation's own limit on this record (the multisine
     // is not infinitesimal).
     assert!(output.fit > 0.975, "{}", output.fit);
+    assert!(right.warnings.is_empty(), "{:?}", right.warnings);
     let wrong = ltvid::pipeline::predict::predict(&model(-1.0), &other, false).unwrap();
     let fit = wrong.output.as_ref().unwrap().fit;
     println!("a wrong sign of a0: fit {fit:.3}");
     assert!(fit < 0.5, "{fit}");
+    // A model that does not describe the record is named (`predict --strict` exits 3).
+    let codes: Vec<&str> = wrong.warnings.iter().map(|w| w.code.as_str()).collect();
+    assert!(codes.contains(&"prediction_poor_fit"), "{codes:?}");
 }
 
 /// The shipped joint stand-in with its setpoint replaced (`setpoint`: the TOML lines of

@@ -400,3 +400,94 @@ fn the_docs_table_lists_every_warning_code() {
         assert_eq!(serde_json::to_value(code).unwrap(), code.as_str());
     }
 }
+
+/// The input's sign flipped makes the pendulum's inertia negative (`a2 = -10`): with
+/// `[model] expect = { a2 = "positive" }` the run says so; the record as logged passes.
+#[test]
+fn a_coefficient_of_the_unexpected_sign_is_named() {
+    let dir = temp_dir("warn-sign");
+    let flipped = variant(&dir, "flipped.csv", |_, [t, u, y, r]| [t, -u, y, r]);
+    let expect = |t: String| {
+        t.replace(
+            "varying = [\"a0\"]",
+            "varying = [\"a0\"]\nexpect = { a2 = \"positive\", a1 = \"positive\" }",
+        )
+    };
+    let run = run_on(&flipped, expect);
+    let messages: Vec<&str> = run
+        .warnings
+        .iter()
+        .filter(|w| w.code == "unexpected_sign")
+        .map(|w| w.message.as_str())
+        .collect();
+    assert_eq!(messages.len(), 2, "{messages:?}");
+    assert!(
+        messages[0].starts_with("a1 is expected positive"),
+        "{messages:?}"
+    );
+    assert!(
+        messages[1].starts_with("a2 is expected positive"),
+        "{messages:?}"
+    );
+    assert!(!has(&run_on(&example(), expect), "unexpected_sign"));
+    // Without the expectation nothing is known about the sign.
+    assert!(!has(&run_on(&flipped, |t| t), "unexpected_sign"));
+    // A name that is no coefficient is refused when the file is read.
+    let text = csv_experiment(&example(), &dir.join("run"), |t| {
+        t.replace(
+            "varying = [\"a0\"]",
+            "varying = [\"a0\"]\nexpect = { mass = \"positive\" }",
+        )
+    });
+    let err = run_text(&text).map(|_| ()).unwrap_err();
+    assert!(err.contains("expect") && err.contains("mass"), "{err}");
+}
+
+/// The battery stand-in through a CSV with the current's sign flipped (charge positive):
+/// the frozen impedance's real part is negative everywhere, which no cell gives; as logged,
+/// none of it is.
+#[test]
+fn an_impedance_with_a_negative_real_part_is_named() {
+    let dir = temp_dir("warn-passive");
+    let mut spec = MultisineSpec::new(200.0, [0.005, 2.0], 0.15);
+    spec.sample_rate_hz = 20.0;
+    let record = ltvid::sim::BatteryExperiment::new(spec).simulate().unwrap();
+    let run_with = |sign: f64, name: &str| {
+        let rows: Vec<[f64; 4]> = (0..record.t.len())
+            .map(|i| {
+                [
+                    record.t[i],
+                    sign * record.current[i],
+                    record.voltage[i],
+                    record.soc_slow[i],
+                ]
+            })
+            .collect();
+        let csv = dir.join(name);
+        write_rows(&csv, &rows);
+        run_on(&csv, |t| {
+            t.replace(
+                "[model]\nna = 2\nvarying = [\"a0\"]",
+                "[model]\nna = 2\nnb = 2\nfixed = \"a2\"\nvarying = [\"a0\", \"b0\"]",
+            )
+            .replace("csv = ", "scheduling = \"r\"\ncsv = ")
+            .replace("band_hz = [0.02, 4.0]", "band_hz = [0.005, 2.0]")
+            .replace(
+                "length_scale_s = 40.0",
+                "length_scale_s = 260.0\nweighting = \"output_error\"",
+            )
+            .replace(
+                "figures = false",
+                "figures = false\nimpedance = \"minus_b_over_a\"",
+            )
+        })
+    };
+    let flipped = run_with(-1.0, "flipped.csv");
+    let found = warning(&flipped, "impedance_not_passive");
+    assert!(
+        found.message.contains("100 % of its points"),
+        "{}",
+        found.message
+    );
+    assert!(!has(&run_with(1.0, "logged.csv"), "impedance_not_passive"));
+}

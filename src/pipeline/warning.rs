@@ -62,11 +62,19 @@ pub enum WarningCode {
     PoleZeroCancellation,
     /// `imaginary_axis`.
     ImaginaryAxis,
+    /// `unexpected_sign`.
+    UnexpectedSign,
+    /// `impedance_not_passive`.
+    ImpedanceNotPassive,
+    /// `prediction_poor_fit`.
+    PredictionPoorFit,
+    /// `prediction_residual_correlates`.
+    PredictionResidualCorrelates,
 }
 
 impl WarningCode {
     /// Every code, in the order of the docs' table.
-    pub const ALL: [WarningCode; 25] = [
+    pub const ALL: [WarningCode; 29] = [
         Self::ImproperStructure,
         Self::UnusualOrder,
         Self::InputNotExciting,
@@ -92,6 +100,10 @@ impl WarningCode {
         Self::IllConditioned,
         Self::PoleZeroCancellation,
         Self::ImaginaryAxis,
+        Self::UnexpectedSign,
+        Self::ImpedanceNotPassive,
+        Self::PredictionPoorFit,
+        Self::PredictionResidualCorrelates,
     ];
 
     /// The code as written (`poor_fit`).
@@ -122,6 +134,10 @@ impl WarningCode {
             Self::IllConditioned => "ill_conditioned",
             Self::PoleZeroCancellation => "pole_zero_cancellation",
             Self::ImaginaryAxis => "imaginary_axis",
+            Self::UnexpectedSign => "unexpected_sign",
+            Self::ImpedanceNotPassive => "impedance_not_passive",
+            Self::PredictionPoorFit => "prediction_poor_fit",
+            Self::PredictionResidualCorrelates => "prediction_residual_correlates",
         }
     }
 

@@ -392,3 +392,65 @@ fn the_readme_table_is_what_reproduce_writes() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `predict --strict` exits 3 when the prediction gives a warning: the example's own LPV
+/// model predicts its record cleanly (0), the same model with `a0(p)` of the other sign
+/// does not describe it (`prediction_poor_fit`, 3), the outputs written either way.
+#[test]
+fn predict_strict_turns_a_prediction_warning_into_exit_code_3() {
+    let dir = scratch("predict-strict");
+    let clean = experiment(
+        &dir,
+        "clean",
+        &dir.join("clean"),
+        "length_scale_s = 40.0",
+        false,
+    );
+    assert_eq!(run(&clean, false).status.code(), Some(0));
+    let model = dir.join("clean/lpv.json");
+    let text = std::fs::read_to_string(&model).unwrap();
+    let weights_at = text.find("\"weights\"").unwrap();
+    let (head, tail) = text.split_at(weights_at);
+    let end = tail.find(']').unwrap();
+    let negated: String = tail[..end]
+        .split(',')
+        .map(|part| match part.trim().parse::<f64>() {
+            Ok(v) => format!("{}", -v),
+            Err(_) => {
+                let (label, number) = part.rsplit_once('[').unwrap();
+                format!("{label}[{}", -number.trim().parse::<f64>().unwrap())
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(",");
+    let wrong = dir.join("wrong.json");
+    std::fs::write(&wrong, format!("{head}{negated}{}", &tail[end..])).unwrap();
+    let predict = |model: &Path, out: &str| {
+        xtask()
+            .args(["predict"])
+            .arg(model)
+            .arg(&clean)
+            .arg("--out")
+            .arg(dir.join(out))
+            .arg("--strict")
+            .output()
+            .unwrap()
+    };
+    let right = predict(&model, "right");
+    assert_eq!(
+        right.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&right.stderr)
+    );
+    let wrong = predict(&wrong, "wrong");
+    assert_eq!(
+        wrong.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&wrong.stderr)
+    );
+    assert!(String::from_utf8_lossy(&wrong.stderr).contains("prediction_poor_fit"));
+    let summary = std::fs::read_to_string(dir.join("wrong/prediction.json")).unwrap();
+    assert!(summary.contains("\"prediction_poor_fit\""), "{summary}");
+}

@@ -98,13 +98,17 @@ enum Command {
         /// prediction.json) instead of refusing.
         #[arg(long)]
         allow_extrapolation: bool,
+        /// Exit with code 3 when the prediction gives any warning (the outputs are still
+        /// written).
+        #[arg(long)]
+        strict: bool,
     },
 }
 
 /// Parse `args` (the first is the program's name) as the command line of `program` (`"ltvid"`
 /// or `"cargo xtask"`: the name in help and errors), run the command and return the exit
 /// code: 0 on success, 1 on an error (its message on stderr), 2 on a usage error (clap's),
-/// 3 for `run --strict` with warnings.
+/// 3 for `run --strict` or `predict --strict` with warnings.
 pub fn run_with_args<I, T>(program: &'static str, args: I) -> i32
 where
     I: IntoIterator<Item = T>,
@@ -141,12 +145,8 @@ where
             file,
             out,
             allow_extrapolation,
-        } => done(predict::run(
-            &model,
-            &file,
-            out.as_deref(),
-            allow_extrapolation,
-        )),
+            strict,
+        } => predict::run(&model, &file, out.as_deref(), (allow_extrapolation, strict)),
     };
     match result {
         Ok(code) => code,

@@ -14,8 +14,14 @@ use ltvid::pipeline::predict::figure::prediction_figure;
 use ltvid::pipeline::predict::{Prediction, predict, predicted_output_csv, prediction_csv};
 
 /// Predict, write into `out` (default: beside the experiment's output directory,
-/// `<dir>-predicted`) and print the errors against the truth when simulated.
-pub fn run(model_path: &Path, path: &Path, out: Option<&Path>, allow: bool) -> Result<()> {
+/// `<dir>-predicted`) and print the errors against the truth when simulated; the exit
+/// code: 0, or with `strict` [`crate::run::STRICT_EXIT`] when the prediction gave warnings.
+pub fn run(
+    model_path: &Path,
+    path: &Path,
+    out: Option<&Path>,
+    (allow, strict): (bool, bool),
+) -> Result<i32> {
     let model = LpvModel::read(model_path)?;
     let config = ExperimentConfig::read(path)?;
     let dir = out.map_or_else(|| config.prediction_dir(), Path::to_path_buf);
@@ -31,8 +37,24 @@ pub fn run(model_path: &Path, path: &Path, out: Option<&Path>, allow: bool) -> R
     for line in summary_lines(&prediction) {
         println!("  {line}");
     }
+    for w in &prediction.warnings {
+        println!("  warning [{}]: {}", w.code, w.message);
+    }
     println!("wrote {}", dir.join("prediction.csv").display());
-    Ok(())
+    if strict && !prediction.warnings.is_empty() {
+        let codes: Vec<&str> = prediction
+            .warnings
+            .iter()
+            .map(|w| w.code.as_str())
+            .collect();
+        eprintln!(
+            "error: --strict: {} warning(s): {}",
+            codes.len(),
+            codes.join(", ")
+        );
+        return Ok(crate::run::STRICT_EXIT);
+    }
+    Ok(0)
 }
 
 /// The prediction's errors and fits in words.
@@ -95,6 +117,7 @@ pub fn predict_into(
         "range": model.range,
         "experiment": config.name,
         "extrapolated_share": prediction.extrapolated,
+        "warnings": prediction.warnings,
         "errors": named(&prediction.errors),
         "output": prediction.output.as_ref().map(|o| serde_json::json!({
             "fit": o.fit,

@@ -8,6 +8,8 @@ use ltvid_analysis::PoleTracks;
 use ltvid_estimator::{Coefficient, LtvEstimate};
 use ltvid_signals::{RealDft, band_bins};
 
+pub mod physics;
+
 use crate::pipeline::config::{AutoOr, DetrendMode, ExperimentConfig};
 use crate::pipeline::warning::{Warning, WarningCode};
 

@@ -221,6 +221,7 @@ impl ExperimentConfig {
             nb: InputOrders::Given(vec![structure.nb]),
             fixed: vec![structure.fixed.clone()],
             varying: VaryingSets::Given(vec![structure.varying.clone()]),
+            expect: self.model.candidates.expect.clone(),
         };
         config.estimator.input_intersample = IntersampleSetting::Given(structure.intersample);
         config

@@ -2,6 +2,8 @@
 //! chooses from (`docs/experiment.md`, "Choosing the structure"). A single value of each
 //! key is one structure, as before.
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Deserializer};
 
 use ltvid_estimator::{Coefficient, Intersample};
@@ -135,6 +137,29 @@ pub struct ModelCandidates {
     pub fixed: Vec<Option<String>>,
     /// Varying sets.
     pub varying: VaryingSets,
+    /// `expect`: the signs the user knows coefficients have (`crate::pipeline::checks`
+    /// warns when the estimate has the other one).
+    pub expect: BTreeMap<String, ExpectedSign>,
+}
+
+/// A sign a coefficient is known to have (`[model] expect`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExpectedSign {
+    /// Above zero (an inertia, a resistance).
+    Positive,
+    /// Below zero.
+    Negative,
+}
+
+impl ExpectedSign {
+    /// `+1` or `-1`.
+    pub fn factor(self) -> f64 {
+        match self {
+            ExpectedSign::Positive => 1.0,
+            ExpectedSign::Negative => -1.0,
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -148,6 +173,8 @@ struct RawModel {
     varying: Option<toml::Value>,
     #[serde(default)]
     fixed: Option<OneOrMany<String>>,
+    #[serde(default)]
+    expect: BTreeMap<String, ExpectedSign>,
 }
 
 fn default_na() -> OneOrMany<usize> {
@@ -207,11 +234,16 @@ impl<'de> Deserialize<'de> for ModelCandidates {
             }
             Some(list) => list.values().into_iter().map(Some).collect(),
         };
+        for name in raw.expect.keys() {
+            ltvid_estimator::Coefficient::try_from(name.as_str())
+                .map_err(|e| D::Error::custom(format!("expect: {e}")))?;
+        }
         Ok(Self {
             na,
             nb,
             fixed,
             varying,
+            expect: raw.expect,
         })
     }
 }

@@ -5,6 +5,7 @@
 //! (unless extrapolation is allowed, then marked), and on a simulation their errors against
 //! the truth, measured as the LTV estimate's (`truth.rs`).
 
+pub mod checks;
 pub mod figure;
 
 use ltvid_analysis::{Boundary, band_pass, fit_on_band};
@@ -48,6 +49,9 @@ pub struct Prediction {
     /// The predicted model's output on the record beside the directly identified model's
     /// (small-signal experiments; `None` in large-signal mode, which has no fit).
     pub output: Option<PredictedOutput>,
+    /// What the prediction's own checks found (`checks`): a fit far below the direct
+    /// identification's, a residual that correlates with the input.
+    pub warnings: Vec<crate::pipeline::warning::Warning>,
 }
 
 /// The output of the predicted LTV model along the new record, and the model identified
@@ -74,6 +78,9 @@ pub struct PredictedOutput {
     /// How closely the estimate's basis on this record follows the predicted trajectories
     /// ([`ltvid_estimator::PrescribedModel::representation_error`]).
     pub representation_error: f64,
+    /// The residual tests of the predicted model on this record (`None` when they cannot
+    /// be read: no power in the band).
+    pub residual_tests: Option<ltvid_analysis::ResidualTests>,
 }
 
 /// The scheduling signal of `config`'s record by `model`'s definition (`trend`: the
@@ -187,6 +194,7 @@ pub fn predict(
             .iter()
             .map(|v| (v.name.clone(), v.residual_rms))
             .collect(),
+        warnings: output.as_ref().map_or_else(Vec::new, checks::on_prediction),
         output,
     })
 }
@@ -263,6 +271,7 @@ fn predicted_output(
         direct_errors,
         direct_coefficients,
         representation_error: prescribed.representation_error,
+        residual_tests: ltvid_analysis::residual_tests(&prescribed.estimate, u_used).ok(),
     })
 }
 

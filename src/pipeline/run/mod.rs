@@ -127,6 +127,9 @@ fn analyse_stage(
         .map_err(|e| with_cause(e, warnings))?;
     let residual_tests =
         residual_tests.or_else(|| ltvid_analysis::residual_tests(estimate, u_used).ok());
+    let times: Vec<f64> = analysed.grid.iter().map(|i| *i as f64 * ts).collect();
+    warnings.extend(warnings::physics::sign_warnings(config, estimate, &times));
+    warnings.extend(warnings::physics::passivity_warning(&frozen.values));
     warnings.extend(warnings::on_result(&ResultView {
         config,
         estimate,
