@@ -13,6 +13,7 @@ mod inputs;
 mod limits;
 mod lpv_coverage;
 mod lpv_model;
+mod measured_cell;
 mod memory_record;
 mod messages;
 mod noise_check;
