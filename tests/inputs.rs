@@ -282,3 +282,16 @@ fn a_config_changed_in_code_is_checked_before_the_run() {
         .to_string();
     assert!(err.contains("give one of [simulate] and [data]"), "{err}");
 }
+
+/// `[output] dir = ""` is named with its line, not "cannot make an empty path absolute".
+#[test]
+fn an_empty_output_dir_is_refused_by_name() {
+    let text = csv_experiment(&example(), &PathBuf::from("x"), |t| {
+        t.replace("dir = \"x\"", "dir = \"\"")
+    });
+    let err = parse(&text).map(|_| ()).unwrap_err();
+    assert!(
+        err.contains("[output] dir: is empty") && err.contains("line"),
+        "{err}"
+    );
+}

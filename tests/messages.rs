@@ -179,3 +179,27 @@ fn file_errors_keep_their_sources() {
     assert!(err.to_string().contains("line 6"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn an_empty_file_and_a_file_without_a_newline_are_named_briefly() {
+    let (err, csv) = error_on("empty", b"", |t| t);
+    assert_eq!(
+        err,
+        format!(
+            "{}: the file is empty or its first line names no column (a CSV with a header line `t,u,...` is expected)",
+            csv.display()
+        )
+    );
+    // 200 kB of names and no newline: the message shows the first 400 characters.
+    let long: Vec<u8> = (0..20_000)
+        .map(|k| format!("c{k},"))
+        .collect::<String>()
+        .into_bytes();
+    let (err, _) = error_on("no-newline", &long, |t| t);
+    assert!(
+        err.contains("no column `t`") && err.contains("characters in all"),
+        "{}",
+        &err[..200]
+    );
+    assert!(err.len() < 1000, "{} bytes", err.len());
+}

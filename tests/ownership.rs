@@ -186,3 +186,37 @@ fn without_an_output_table_the_run_writes_beside_the_experiment_file() {
         root().join("configs/out/case-simulated")
     );
 }
+
+/// An output path that is a symbolic link is refused before any work, naming it and where
+/// it points: replacing the directory by renaming would move the link aside, leave it
+/// under a staging name and fail every later run. The link and its target stay as they
+/// were; writing into the target itself works.
+#[cfg(unix)]
+#[test]
+fn an_output_path_that_is_a_symbolic_link_is_refused() {
+    let dir = temp_dir("symlink-out");
+    let real = dir.join("real");
+    let link = dir.join("link");
+    let run = example_run(&link);
+    write_outputs(&run, &real, false).unwrap();
+    std::os::unix::fs::symlink(&real, &link).unwrap();
+    let before = snapshot(&dir);
+    let message = refused(&run, &link);
+    assert!(
+        message.contains("is a symbolic link") && message.contains(&real.display().to_string()),
+        "{message}"
+    );
+    assert_eq!(snapshot(&dir), before);
+    assert!(
+        std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    write_outputs(&run, &real, false).unwrap();
+    // An empty output path is named as such.
+    let message = check_target(Path::new(""), &[], OutputKind::Run)
+        .unwrap_err()
+        .to_string();
+    assert!(message.contains("output directory is empty"), "{message}");
+}

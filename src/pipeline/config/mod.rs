@@ -303,6 +303,17 @@ impl ExperimentConfig {
                 ),
             ));
         }
+        if self
+            .output
+            .as_ref()
+            .is_some_and(|o| o.dir.as_os_str().is_empty())
+        {
+            return Err((
+                "output",
+                "dir",
+                "is empty: give a directory (relative to the experiment file), or leave [output] out for out/<name>".into(),
+            ));
+        }
         if self.analysis.output_points < 2 {
             return Err((
                 "analysis",

@@ -48,13 +48,19 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
         .iter()
         .map(|h| String::from_utf8_lossy(h).trim().to_string())
         .collect();
+    if headers.iter().all(|h| h.is_empty()) {
+        return Err(PipelineError::Data(format!(
+            "{shown}: the file is empty or its first line names no column (a CSV with a header line `{},{},...` is expected)",
+            config.time, config.input
+        )));
+    }
     let column = |name: &str, key: &str| -> Result<usize, PipelineError> {
         let found: Vec<usize> = (0..headers.len()).filter(|&i| headers[i] == name).collect();
         match found[..] {
             [index] => Ok(index),
             [] => Err(PipelineError::Data(format!(
                 "{shown}: no column `{name}` (data.{key}); the header has: {}{}",
-                headers.join(", "),
+                shown_header(&headers),
                 delimiter_hint(&headers, config.delimiter)
             ))),
             _ => Err(PipelineError::Data(format!(
@@ -204,4 +210,18 @@ fn read_columns(
         }
     }
     Ok(columns)
+}
+
+/// The header's names for a message, at most 400 characters of them (a file without a
+/// newline would otherwise be echoed whole).
+fn shown_header(headers: &[String]) -> String {
+    let joined = headers.join(", ");
+    match joined.char_indices().nth(400) {
+        Some((cut, _)) => format!(
+            "{}... ({} characters in all)",
+            &joined[..cut],
+            joined.chars().count()
+        ),
+        None => joined,
+    }
 }

@@ -43,7 +43,26 @@ pub const MAX_DIR_NAME_BYTES: usize = NAME_MAX - DERIVED_EXTRA;
 
 /// The target as an absolute path, with its parent and its name.
 fn locate(target: &Path) -> Result<(PathBuf, PathBuf, String), PipelineError> {
+    if target.as_os_str().is_empty() {
+        return Err(PipelineError::Io(
+            "the output directory is empty: give [output] dir (or --out) a directory name".into(),
+        ));
+    }
     let absolute = std::path::absolute(target).map_err(|e| io("resolve", target, e))?;
+    // A run replaces its directory by renaming it aside: a link would be moved, not what
+    // it points to, and left behind under a staging name.
+    if absolute
+        .symlink_metadata()
+        .is_ok_and(|m| m.file_type().is_symlink())
+    {
+        let points_to = std::fs::read_link(&absolute)
+            .map(|p| p.display().to_string())
+            .unwrap_or_else(|_| "?".into());
+        return Err(PipelineError::Io(format!(
+            "the output directory {} is a symbolic link (to {points_to}): ltvid replaces its output directory by renaming, which would move the link; give the directory it points to",
+            target.display()
+        )));
+    }
     let name = absolute
         .file_name()
         .and_then(|n| n.to_str())
