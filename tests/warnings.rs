@@ -287,6 +287,18 @@ fn the_result_rules_fire_on_their_conditions() {
         found[1].1.contains("more iterations will not fix it"),
         "{found:?}"
     );
+    assert!(found[0].1.contains("a time skew"), "{found:?}");
+    // The peak at the last lag searched: no skew suggested, slow dynamics instead.
+    let tests = unconverged.residual_tests.as_mut().unwrap();
+    tests.input_correlation_lag = tests.lags;
+    let found = advice(&unconverged);
+    assert!(!found[0].1.contains("a time skew between"), "{found:?}");
+    assert!(
+        found[0]
+            .1
+            .contains("the peak sits at the last lag searched"),
+        "{found:?}"
+    );
     // An outlier.
     let tests = unconverged.residual_tests.as_mut().unwrap();
     tests.input_correlation = 0.0;

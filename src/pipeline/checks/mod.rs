@@ -226,9 +226,20 @@ fn record_residual_warnings(
         } else {
             String::new()
         };
+        // A peak at the search's last lag is no skew (a logger's skew is a sample or
+        // two): the residual follows the input's slow history, which a time constant the
+        // model lacks or a slow part left in the small signal gives.
+        let causes = match tests.input_correlation_lag >= tests.lags {
+            true => format!(
+                "the peak sits at the last lag searched, so not a time skew: slow dynamics the model lacks (a time constant beyond the record's band: lower band_hz's f_min, raise na, nb) or a slow part left in the small signal ([detrend] method = \"smooth\"){normalisation}"
+            ),
+            false => format!(
+                "a time skew between the logged input and output ([data] delay_s = \"auto\" estimates it), a held input read as band-limited (set input_intersample = \"zoh\"), or dynamics the orders miss (a sensor filter or resonance: raise na, nb){normalisation}"
+            ),
+        };
         out.push(Warning::new(
             WarningCode::ResidualCorrelatesWithInput,
-            format!("the residual{record} correlates with the input {} samples ({:.3} s) earlier: |rho| = {:.2}, above the 99 % bound {:.2} over {} lags; the model does not hold. Likely causes: a time skew between the logged input and output (shift one column), a held input read as band-limited (set input_intersample = \"zoh\"), or dynamics the orders miss (a sensor filter or resonance: raise na, nb){normalisation}; the coefficients and their bands are not to be trusted",
+            format!("the residual{record} correlates with the input {} samples ({:.3} s) earlier: |rho| = {:.2}, above the 99 % bound {:.2} over {} lags; the model does not hold. Likely causes: {causes}; the coefficients and their bands are not to be trusted",
                 tests.input_correlation_lag, tests.input_correlation_lag as f64 * ts, tests.input_correlation, tests.input_correlation_bound, tests.lags),
         ));
     }
