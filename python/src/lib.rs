@@ -20,7 +20,7 @@ use ltvid::estimator::{
 use ltvid::signals::{MultisineSpec, TrendTerms};
 
 create_exception!(
-    _ltvid,
+    ltvid,
     LtvidError,
     PyValueError,
     "An error of ltvid's Rust code (bad input, an unidentifiable model, a failed run), with its message."

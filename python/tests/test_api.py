@@ -145,6 +145,11 @@ def test_fit_many_gives_the_serial_results_and_one_error_per_bad_record(pendulum
         assert np.array_equal(result.coefficients["a0"], serial.coefficients["a0"])
     with pytest.raises(ltvid.LtvidError, match="unknown options"):
         ltvid.fit_many(records, band_hz=(0.01, 4.0), lenght_scale_s=80.0)
+    # An error pickles with its type and message (a process pool, a saved result list).
+    back = pickle.loads(pickle.dumps(results))
+    assert isinstance(back[1], ltvid.LtvidError)
+    assert str(back[1]) == str(results[1])
+    assert ltvid.LtvidError.__module__ == "ltvid"
 
 
 def test_multisine_and_detrend():
