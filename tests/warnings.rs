@@ -503,3 +503,53 @@ fn an_impedance_with_a_negative_real_part_is_named() {
     );
     assert!(!has(&run_with(1.0, "logged.csv"), "impedance_not_passive"));
 }
+
+/// The joint stand-in with a coefficient that truly varies declared constant (nothing
+/// varying, or only `a0`: `a1` runs 0.40-0.76), or with a length scale far longer than the
+/// record: the fit through the loop and the residual test pass, but the quarters fitted
+/// alone contradict the estimate (`local_fit_disagrees`, naming the coefficient).
+#[test]
+fn a_coefficient_that_cannot_follow_the_record_is_named() {
+    let text = std::fs::read_to_string(root().join("configs/rrr_arm.toml")).unwrap();
+    let cases = [
+        (
+            "varying = [\"a0\", \"a1\"]",
+            "varying = []",
+            "a0 is",
+            "declared constant",
+        ),
+        (
+            "varying = [\"a0\", \"a1\"]",
+            "varying = [\"a0\"]",
+            "a1 is",
+            "declared constant",
+        ),
+        (
+            "length_scale_s = 44.0",
+            "length_scale_s = 1e6",
+            "a0 is",
+            "cannot follow the record",
+        ),
+    ];
+    for (from, to, coefficient, reason) in cases {
+        assert!(text.contains(from));
+        let edited = text
+            .replace(from, to)
+            .replace("windows = true", "windows = false");
+        let config =
+            ExperimentConfig::from_toml(&edited, "joint.toml", &root().join("configs")).unwrap();
+        let run = run_experiment(&config, &mut |_| {}).unwrap();
+        let found: Vec<&str> = run
+            .warnings
+            .iter()
+            .filter(|w| w.code == "local_fit_disagrees")
+            .map(|w| w.message.as_str())
+            .collect();
+        assert!(
+            found
+                .iter()
+                .any(|m| m.starts_with(coefficient) && m.contains(reason)),
+            "{to}: {found:?}"
+        );
+    }
+}

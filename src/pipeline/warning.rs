@@ -66,6 +66,8 @@ pub enum WarningCode {
     UnexpectedSign,
     /// `impedance_not_passive`.
     ImpedanceNotPassive,
+    /// `local_fit_disagrees`.
+    LocalFitDisagrees,
     /// `prediction_poor_fit`.
     PredictionPoorFit,
     /// `prediction_residual_correlates`.
@@ -74,7 +76,7 @@ pub enum WarningCode {
 
 impl WarningCode {
     /// Every code, in the order of the docs' table.
-    pub const ALL: [WarningCode; 29] = [
+    pub const ALL: [WarningCode; 30] = [
         Self::ImproperStructure,
         Self::UnusualOrder,
         Self::InputNotExciting,
@@ -102,6 +104,7 @@ impl WarningCode {
         Self::ImaginaryAxis,
         Self::UnexpectedSign,
         Self::ImpedanceNotPassive,
+        Self::LocalFitDisagrees,
         Self::PredictionPoorFit,
         Self::PredictionResidualCorrelates,
     ];
@@ -136,6 +139,7 @@ impl WarningCode {
             Self::ImaginaryAxis => "imaginary_axis",
             Self::UnexpectedSign => "unexpected_sign",
             Self::ImpedanceNotPassive => "impedance_not_passive",
+            Self::LocalFitDisagrees => "local_fit_disagrees",
             Self::PredictionPoorFit => "prediction_poor_fit",
             Self::PredictionResidualCorrelates => "prediction_residual_correlates",
         }

@@ -8,6 +8,7 @@ use ltvid_analysis::PoleTracks;
 use ltvid_estimator::{Coefficient, LtvEstimate};
 use ltvid_signals::{RealDft, band_bins};
 
+pub mod local;
 pub mod physics;
 
 use crate::pipeline::config::{AutoOr, DetrendMode, ExperimentConfig};
@@ -184,6 +185,27 @@ pub struct ResultView<'a> {
     pub detrend_terms: Option<usize>,
     /// The residual tests of the estimation record.
     pub residual_tests: Option<&'a ltvid_analysis::ResidualTests>,
+}
+
+/// The checks of the estimate against what it cannot be (`physics`: a sign `[model]
+/// expect` rules out, an impedance that is not passive) and against the record's quarters
+/// fitted alone (`local`); `grid` the output grid's samples, `impedance` the frozen
+/// impedance's points (empty without `[analysis] impedance`).
+pub fn on_estimate(
+    (config, estimate, feedback): (&ExperimentConfig, &LtvEstimate, &ltvid_estimator::Feedback),
+    (u, y, ts): (&[f64], &[f64], f64),
+    (grid, impedance): (&[usize], &[ltvid_analysis::FrozenValue]),
+) -> Vec<Warning> {
+    let times: Vec<f64> = grid.iter().map(|i| *i as f64 * ts).collect();
+    let mut out = physics::sign_warnings(config, estimate, &times);
+    out.extend(physics::passivity_warning(impedance));
+    out.extend(local::local_warnings(
+        config,
+        estimate,
+        (u, y, ts),
+        feedback,
+    ));
+    out
 }
 
 /// Warnings on the result.

@@ -331,41 +331,8 @@ impl ExperimentConfig {
                 ),
             ));
         }
-        if let Some(data) = &self.data
-            && !(data.delimiter.is_ascii()
-                && !data.delimiter.is_ascii_alphanumeric()
-                && !matches!(data.delimiter, '.' | '-' | '+' | '"'))
-        {
-            return Err((
-                "data",
-                "delimiter",
-                format!(
-                    "{:?} must be one ASCII character that is not a letter or digit, such as ',' ';' or '\\t'",
-                    data.delimiter
-                ),
-            ));
-        }
-        if let Some(data) = &self.data
-            && let AutoOr::Value(delay) = data.delay_s
-            && !(delay.is_finite() && delay.abs() <= 1e6)
-        {
-            return Err((
-                "data",
-                "delay_s",
-                format!("{delay} must be a finite number of seconds or \"auto\""),
-            ));
-        }
-        if let Some(data) = &self.data
-            && !(data.time_tolerance > 0.0 && data.time_tolerance <= 0.5)
-        {
-            return Err((
-                "data",
-                "time_tolerance",
-                format!(
-                    "{} must lie in (0, 0.5] (a relative tolerance on the time step)",
-                    data.time_tolerance
-                ),
-            ));
+        if let Some(data) = &self.data {
+            validate_data(data)?;
         }
         Ok(())
     }
@@ -435,4 +402,41 @@ impl ExperimentConfig {
             .unwrap_or_else(|| self.name.clone());
         dir.with_file_name(format!("{name}-{suffix}"))
     }
+}
+
+/// The checks of `[data]` that need no data: `Err((table, key, message))`.
+fn validate_data(data: &DataConfig) -> Result<(), (&'static str, &'static str, String)> {
+    if !(data.delimiter.is_ascii()
+        && !data.delimiter.is_ascii_alphanumeric()
+        && !matches!(data.delimiter, '.' | '-' | '+' | '"'))
+    {
+        return Err((
+            "data",
+            "delimiter",
+            format!(
+                "{:?} must be one ASCII character that is not a letter or digit, such as ',' ';' or '\\t'",
+                data.delimiter
+            ),
+        ));
+    }
+    if let AutoOr::Value(delay) = data.delay_s
+        && !(delay.is_finite() && delay.abs() <= 1e6)
+    {
+        return Err((
+            "data",
+            "delay_s",
+            format!("{delay} must be a finite number of seconds or \"auto\""),
+        ));
+    }
+    if !(data.time_tolerance > 0.0 && data.time_tolerance <= 0.5) {
+        return Err((
+            "data",
+            "time_tolerance",
+            format!(
+                "{} must lie in (0, 0.5] (a relative tolerance on the time step)",
+                data.time_tolerance
+            ),
+        ));
+    }
+    Ok(())
 }

@@ -48,11 +48,8 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
         .iter()
         .map(|h| String::from_utf8_lossy(h).trim().to_string())
         .collect();
-    if headers.iter().all(|h| h.is_empty()) {
-        return Err(PipelineError::Data(format!(
-            "{shown}: the file is empty or its first line names no column (a CSV with a header line `{},{},...` is expected)",
-            config.time, config.input
-        )));
+    if let Some(error) = empty_header(&shown, &headers, config) {
+        return Err(error);
     }
     let column = |name: &str, key: &str| -> Result<usize, PipelineError> {
         let found: Vec<usize> = (0..headers.len()).filter(|&i| headers[i] == name).collect();
@@ -224,4 +221,14 @@ fn shown_header(headers: &[String]) -> String {
         ),
         None => joined,
     }
+}
+
+/// The error of a file whose first line names no column (an empty file).
+fn empty_header(shown: &str, headers: &[String], config: &DataConfig) -> Option<PipelineError> {
+    headers.iter().all(|h| h.is_empty()).then(|| {
+        PipelineError::Data(format!(
+            "{shown}: the file is empty or its first line names no column (a CSV with a header line `{},{},...` is expected)",
+            config.time, config.input
+        ))
+    })
 }

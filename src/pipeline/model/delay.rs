@@ -17,6 +17,7 @@ use num_complex::Complex64;
 use crate::pipeline::PipelineError;
 use crate::pipeline::config::{AutoOr, ExperimentConfig};
 use crate::pipeline::model::estimator::estimator;
+use crate::pipeline::model::noise::NoisePath;
 
 /// The largest delay searched, in samples, either way.
 pub const MAX_DELAY_SAMPLES: f64 = 3.0;
@@ -109,6 +110,25 @@ pub(crate) fn delay_of(
             false => f64::INFINITY,
         }),
     })
+}
+
+/// The delay of `[data] delay_s` (given, or estimated on the used record) and the used
+/// input delayed by it.
+pub(crate) fn delay_stage(
+    config: &ExperimentConfig,
+    (u_used, y_used, ts): (Vec<f64>, &[f64], f64),
+    noise_path: &NoisePath,
+    lap: &mut dyn FnMut(&'static str),
+) -> Result<(Vec<f64>, Delay), PipelineError> {
+    let delay = delay_of(config, (&u_used, y_used, ts), &noise_path.feedback)?;
+    if config
+        .data
+        .as_ref()
+        .is_some_and(|d| d.delay_s == AutoOr::Auto)
+    {
+        lap("delay");
+    }
+    Ok((delayed(&u_used, ts, delay.delay_s), delay))
 }
 
 /// The maximum of `evidence` within `step` of `centre` and its curvature there: a golden

@@ -15,12 +15,12 @@ use crate::pipeline::analyse::errors::truth_errors;
 use crate::pipeline::analyse::impedance::frozen_responses;
 use crate::pipeline::analyse::{analyse, lpv_fits, output_grid};
 use crate::pipeline::checks::{self as warnings, ResultView};
-use crate::pipeline::config::{AutoOr, ExperimentConfig};
+use crate::pipeline::config::ExperimentConfig;
 use crate::pipeline::data::check_record_length;
 use crate::pipeline::data::load::{Loaded, Trends, load};
 use crate::pipeline::data::period::{on_period, period_check};
 pub use crate::pipeline::data::truth::SimulatedTruth;
-use crate::pipeline::model::delay::{Delay, delay_of, delayed};
+use crate::pipeline::model::delay::{Delay, delay_stage};
 use crate::pipeline::model::estimator::estimator;
 pub use crate::pipeline::model::limits::{MAX_PEAK_MEMORY_BYTES, estimated_peak_bytes};
 use crate::pipeline::model::limits::{check_memory, check_simulated_memory};
@@ -127,9 +127,11 @@ fn analyse_stage(
         .map_err(|e| with_cause(e, warnings))?;
     let residual_tests =
         residual_tests.or_else(|| ltvid_analysis::residual_tests(estimate, u_used).ok());
-    let times: Vec<f64> = analysed.grid.iter().map(|i| *i as f64 * ts).collect();
-    warnings.extend(warnings::physics::sign_warnings(config, estimate, &times));
-    warnings.extend(warnings::physics::passivity_warning(&frozen.values));
+    warnings.extend(warnings::on_estimate(
+        (config, estimate, &noise_path.feedback),
+        (u_used, y_used, ts),
+        (&analysed.grid, &frozen.values),
+    ));
     warnings.extend(warnings::on_result(&ResultView {
         config,
         estimate,
@@ -230,25 +232,6 @@ fn record_checks(
     let period = period_check(config, (reference, &loaded.u), &noise_path.feedback, ts)?;
     warnings.extend(period.as_ref().and_then(|c| on_period(c, ts)));
     Ok((noise_path, period, warnings))
-}
-
-/// The delay of `[data] delay_s` (given, or estimated on the used record) and the used
-/// input delayed by it.
-fn delay_stage(
-    config: &ExperimentConfig,
-    (u_used, y_used, ts): (Vec<f64>, &[f64], f64),
-    noise_path: &NoisePath,
-    lap: &mut dyn FnMut(&'static str),
-) -> Result<(Vec<f64>, Delay), PipelineError> {
-    let delay = delay_of(config, (&u_used, y_used, ts), &noise_path.feedback)?;
-    if config
-        .data
-        .as_ref()
-        .is_some_and(|d| d.delay_s == AutoOr::Auto)
-    {
-        lap("delay");
-    }
-    Ok((delayed(&u_used, ts, delay.delay_s), delay))
 }
 
 pub(crate) fn run_loaded(
