@@ -295,3 +295,28 @@ fn an_empty_output_dir_is_refused_by_name() {
         "{err}"
     );
 }
+
+/// A length scale or prior std that is not positive is named with its line.
+#[test]
+fn a_non_positive_length_scale_is_named_with_its_line() {
+    for (key, value) in [
+        ("length_scale_s", "-5.0"),
+        ("length_scale_s", "0.0"),
+        ("prior_std", "-1.0"),
+    ] {
+        let text = csv_experiment(&example(), &PathBuf::from("x"), |t| {
+            t.replace(
+                "length_scale_s = 40.0",
+                &format!("length_scale_s = 40.0\n{key} = {value}"),
+            )
+            .replace("length_scale_s = 40.0\nlength_scale_s", "length_scale_s")
+        });
+        let err = parse(&text).map(|_| ()).unwrap_err();
+        assert!(
+            err.contains("line ")
+                && err.contains(&format!("[estimator] {key}: "))
+                && err.contains("must be positive"),
+            "{err}"
+        );
+    }
+}

@@ -454,3 +454,31 @@ fn predict_strict_turns_a_prediction_warning_into_exit_code_3() {
     let summary = std::fs::read_to_string(dir.join("wrong/prediction.json")).unwrap();
     assert!(summary.contains("\"prediction_poor_fit\""), "{summary}");
 }
+
+/// A key of the wrong type is said once, on one line, with its line and column and in
+/// words (not the parser's snippet and Rust type names again).
+#[test]
+fn a_toml_type_error_is_one_line_said_once() {
+    let dir = scratch("toml-type");
+    let file = experiment(
+        &dir,
+        "typed",
+        &dir.join("out"),
+        "length_scale_s = 40.0\niwls_iterations = -3",
+        false,
+    );
+    let output = run(&file, false);
+    assert_eq!(output.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(
+        stderr.contains(
+            "line 10, column 19: invalid value: integer `-3`, expected a whole number (0 or more)"
+        ),
+        "{stderr}"
+    );
+    assert!(
+        !stderr.contains("usize") && !stderr.contains("TOML parse error"),
+        "{stderr}"
+    );
+}

@@ -163,7 +163,10 @@ fn message(error: &anyhow::Error) -> String {
     let mut line = String::new();
     for cause in error.chain() {
         let text = cause.to_string();
-        if line.contains(&text) {
+        // A cause already said: the TOML parser's own report repeats, under a snippet of
+        // the file, what the pipeline's message says with its line and column.
+        let said = |part: &str| !part.trim().is_empty() && line.contains(part.trim());
+        if line.contains(&text) || text.lines().any(said) || text.starts_with("TOML parse error") {
             continue;
         }
         if !line.is_empty() {

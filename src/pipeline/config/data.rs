@@ -98,3 +98,43 @@ fn default_time_tolerance() -> f64 {
 fn default_delimiter() -> char {
     ','
 }
+
+impl DataConfig {
+    /// The checks of `[data]` that need no data: `Err((table, key, message))`.
+    pub(crate) fn validate(&self) -> Result<(), (&'static str, &'static str, String)> {
+        let data = self;
+        if !(data.delimiter.is_ascii()
+            && !data.delimiter.is_ascii_alphanumeric()
+            && !matches!(data.delimiter, '.' | '-' | '+' | '"'))
+        {
+            return Err((
+                "data",
+                "delimiter",
+                format!(
+                    "{:?} must be one ASCII character that is not a letter or digit, such as ',' ';' or '\\t'",
+                    data.delimiter
+                ),
+            ));
+        }
+        if let AutoOr::Value(delay) = data.delay_s
+            && !(delay.is_finite() && delay.abs() <= 1e6)
+        {
+            return Err((
+                "data",
+                "delay_s",
+                format!("{delay} must be a finite number of seconds or \"auto\""),
+            ));
+        }
+        if !(data.time_tolerance > 0.0 && data.time_tolerance <= 0.5) {
+            return Err((
+                "data",
+                "time_tolerance",
+                format!(
+                    "{} must lie in (0, 0.5] (a relative tolerance on the time step)",
+                    data.time_tolerance
+                ),
+            ));
+        }
+        Ok(())
+    }
+}

@@ -15,8 +15,16 @@ pub(crate) fn describe(e: &toml::de::Error, text: &str, origin: &str) -> String 
     format!(
         "{origin}: {}{}",
         location.unwrap_or_default(),
-        e.message().replace('\n', " ")
+        plain_types(e.message().replace('\n', " ").trim())
     )
+}
+
+/// The parser's Rust type names in words a user knows.
+fn plain_types(message: &str) -> String {
+    message
+        .replace("expected usize", "expected a whole number (0 or more)")
+        .replace("expected u64", "expected a whole number (0 or more)")
+        .replace("expected f64", "expected a number")
 }
 
 /// The error of the `[simulate]` table read as the variant its `system` names, with the

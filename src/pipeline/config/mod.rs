@@ -292,6 +292,20 @@ impl ExperimentConfig {
                 format!("[{f_min}, {f_max}] must satisfy 0 < f_min < f_max (finite, Hz)"),
             ));
         }
+        for (key, value) in [
+            ("length_scale_s", self.estimator.length_scale_s),
+            ("prior_std", self.estimator.prior_std),
+        ] {
+            if let AutoOr::Value(v) = value
+                && !(v.is_finite() && v > 0.0)
+            {
+                return Err((
+                    "estimator",
+                    key,
+                    format!("{v} must be positive and finite, or \"auto\""),
+                ));
+            }
+        }
         if let Some(cutoff) = self.detrend.cutoff_hz
             && !(cutoff.is_finite() && cutoff > 0.0 && cutoff < f_min)
         {
@@ -332,7 +346,7 @@ impl ExperimentConfig {
             ));
         }
         if let Some(data) = &self.data {
-            validate_data(data)?;
+            data.validate()?;
         }
         Ok(())
     }
@@ -402,41 +416,4 @@ impl ExperimentConfig {
             .unwrap_or_else(|| self.name.clone());
         dir.with_file_name(format!("{name}-{suffix}"))
     }
-}
-
-/// The checks of `[data]` that need no data: `Err((table, key, message))`.
-fn validate_data(data: &DataConfig) -> Result<(), (&'static str, &'static str, String)> {
-    if !(data.delimiter.is_ascii()
-        && !data.delimiter.is_ascii_alphanumeric()
-        && !matches!(data.delimiter, '.' | '-' | '+' | '"'))
-    {
-        return Err((
-            "data",
-            "delimiter",
-            format!(
-                "{:?} must be one ASCII character that is not a letter or digit, such as ',' ';' or '\\t'",
-                data.delimiter
-            ),
-        ));
-    }
-    if let AutoOr::Value(delay) = data.delay_s
-        && !(delay.is_finite() && delay.abs() <= 1e6)
-    {
-        return Err((
-            "data",
-            "delay_s",
-            format!("{delay} must be a finite number of seconds or \"auto\""),
-        ));
-    }
-    if !(data.time_tolerance > 0.0 && data.time_tolerance <= 0.5) {
-        return Err((
-            "data",
-            "time_tolerance",
-            format!(
-                "{} must lie in (0, 0.5] (a relative tolerance on the time step)",
-                data.time_tolerance
-            ),
-        ));
-    }
-    Ok(())
 }
