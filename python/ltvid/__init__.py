@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import inspect
 import json
+import warnings as _warnings
 from typing import Any, Iterable, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -25,6 +26,7 @@ from ._ltvid import LtvidError
 __all__ = [
     "Estimate",
     "LtvidError",
+    "LtvidWarning",
     "detrend",
     "fit",
     "fit_many",
@@ -33,6 +35,12 @@ __all__ = [
     "run_record",
 ]
 __version__ = _ltvid.__version__
+
+
+class LtvidWarning(UserWarning):
+    """A doubtful result of ltvid (its ``code`` is the first word of the message, as in
+    ``docs/experiment.md``, "Warnings"): ``warnings.simplefilter("error", LtvidWarning)``
+    makes every one an error, as ``ltvid run --strict`` does."""
 
 
 def _signal(name: str, x: Any) -> np.ndarray:
@@ -101,6 +109,9 @@ class Estimate:
         std: name -> its posterior std at every sample.
         constants: name -> ``(value, std)`` of the coefficients that do not vary.
         diagnostics: what the fit reports (IWLS passes, condition number, evidence, ...).
+        warnings: ``(code, message)`` of what the fit's checks found (the residual tests,
+            convergence, conditioning, the length scale); :func:`fit` also issues each as
+            an :class:`LtvidWarning`.
         options: the options it was fitted with.
 
     ``coefficients`` and ``std`` are evaluated at every sample on first use. ``poles`` and
@@ -118,6 +129,8 @@ class Estimate:
             name: fitted.at(name, 0.0) for name in fitted.names() if not fitted.is_varying(name)
         }
         self.diagnostics = fitted.diagnostics()
+        #: What the fit's checks found: ``(code, message)`` pairs.
+        self.warnings = list(fitted.warnings)
         self._series: Optional[Tuple[dict, dict]] = None
 
     def __repr__(self) -> str:
@@ -220,7 +233,10 @@ def fit(
         input_intersample, iwls_iterations, transient_terms, smooth_term, controller,
     )
     fitted = _ltvid.fit(u, y, float(ts), options)
-    return Estimate(fitted, (u, y, float(ts)), options)
+    estimate = Estimate(fitted, (u, y, float(ts)), options)
+    for code, message in estimate.warnings:
+        _warnings.warn(f"{code}: {message}", LtvidWarning, stacklevel=2)
+    return estimate
 
 
 def fit_many(records: Iterable[Tuple[Any, Any, float]], **options: Any) -> list:

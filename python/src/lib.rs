@@ -14,10 +14,12 @@ use pyo3::types::PyDict;
 use rayon::prelude::*;
 
 use ltvid::analysis::{frozen_poles, frozen_response};
-use ltvid::estimator::{
-    Coefficient, Controller, Feedback, Hyper, Intersample, LtvEstimate, LtvEstimator, Method,
-};
+use ltvid::estimator::{Coefficient, LtvEstimate, LtvEstimator};
 use ltvid::signals::{MultisineSpec, TrendTerms};
+
+mod options;
+
+use options::{Options, parse_enum};
 
 create_exception!(
     ltvid,
@@ -42,77 +44,6 @@ fn err(e: impl std::fmt::Display) -> PyErr {
     LtvidError::new_err(e.to_string())
 }
 
-/// The estimator's options, as the TOML keys name them: the dict the Python layer resolves
-/// (`ltvid._options`), read item by item.
-#[derive(Clone, FromPyObject)]
-#[pyo3(from_item_all)]
-struct Options {
-    na: usize,
-    nb: usize,
-    varying: Vec<String>,
-    fixed: Option<String>,
-    band_hz: (f64, f64),
-    length_scale_s: Option<f64>,
-    prior_std: Option<f64>,
-    method: String,
-    input_intersample: String,
-    iwls_iterations: usize,
-    transient_terms: Option<usize>,
-    smooth_term: bool,
-    /// The loop's controller `u = C (r - y)` as JSON (`ltvid_estimator::Controller`'s
-    /// serde form), or open loop.
-    controller: Option<String>,
-}
-
-/// A TOML enum value (`"gtls"`, `"zoh"`) through the crates' own serde names.
-fn parse_enum<T: for<'de> serde::Deserialize<'de>>(key: &str, value: &str) -> Result<T, String> {
-    serde_json::from_value(serde_json::Value::String(value.into()))
-        .map_err(|e| format!("{key} = {value:?}: {e}"))
-}
-
-impl Options {
-    fn estimator(&self) -> Result<LtvEstimator, String> {
-        let method: Method = parse_enum("method", &self.method)?;
-        let intersample: Intersample = parse_enum("input_intersample", &self.input_intersample)?;
-        let hyper = |v: Option<f64>| v.map_or(Hyper::Auto, Hyper::Fixed);
-        let feedback = match &self.controller {
-            None => Feedback::Open,
-            Some(json) => Feedback::Closed(
-                serde_json::from_str::<Controller>(json)
-                    .map_err(|e| format!("controller {json}: {e}"))?,
-            ),
-        };
-        let mut builder = LtvEstimator::builder()
-            .orders(self.na, self.nb)
-            .varying(
-                self.varying
-                    .iter()
-                    .map(Coefficient::try_from)
-                    .collect::<Result<Vec<_>, _>>()
-                    .map_err(|e| e.to_string())?,
-            )
-            .fixed(
-                self.fixed
-                    .as_deref()
-                    .map(Coefficient::try_from)
-                    .transpose()
-                    .map_err(|e| e.to_string())?,
-            )
-            .band_hz(self.band_hz.0, self.band_hz.1)
-            .length_scale_s(hyper(self.length_scale_s))
-            .prior_std(hyper(self.prior_std))
-            .method(method)
-            .intersample(intersample)
-            .iwls(self.iwls_iterations)
-            .smooth_term(self.smooth_term)
-            .feedback(feedback);
-        if let Some(r) = self.transient_terms {
-            builder = builder.transient_terms(r);
-        }
-        builder.build().map_err(|e| e.to_string())
-    }
-}
-
 /// The coefficient `name` stands for (`"a0"`, `"b1"`), or `LtvidError` naming it.
 fn coefficient(name: &str) -> PyResult<Coefficient> {
     Coefficient::try_from(name).map_err(err)
@@ -122,10 +53,38 @@ fn coefficient(name: &str) -> PyResult<Coefficient> {
 #[pyclass(module = "ltvid._ltvid", frozen)]
 struct Fitted {
     estimate: LtvEstimate,
+    /// What the fit's checks found, `(code, message)` (`ltvid::pipeline::checks::fit`).
+    warnings: Vec<(String, String)>,
+}
+
+/// A fit of `options` to one record with its checks: refused when the input has no power
+/// in the band, else the estimate and its warnings.
+fn checked_fit(
+    estimator: &LtvEstimator,
+    options: &Options,
+    (u, y, ts): (&[f64], &[f64], f64),
+) -> Result<Fitted, String> {
+    let band = [options.band_hz.0, options.band_hz.1];
+    if let Some(why) = ltvid::pipeline::checks::fit::unexciting_input(u, ts, band) {
+        return Err(why);
+    }
+    let estimate = estimator.fit(u, y, ts).map_err(|e| e.to_string())?;
+    let warnings = ltvid::pipeline::checks::fit::on_fit(&estimate, u, options.iwls_iterations > 0)
+        .into_iter()
+        .map(|w| (w.code.as_str().to_string(), w.message))
+        .collect();
+    Ok(Fitted { estimate, warnings })
 }
 
 #[pymethods]
 impl Fitted {
+    /// What the fit's checks found: `(code, message)` pairs (the codes of
+    /// `docs/experiment.md`, "Warnings").
+    #[getter]
+    fn warnings(&self) -> Vec<(String, String)> {
+        self.warnings.clone()
+    }
+
     /// Sample time, s.
     #[getter]
     fn ts(&self) -> f64 {
@@ -269,14 +228,12 @@ fn fit(
     options: Options,
 ) -> PyResult<Fitted> {
     let (u, y) = (u.as_slice()?, y.as_slice()?);
-    let estimate = py
-        .detach(|| {
-            options
-                .estimator()
-                .and_then(|e| e.fit(u, y, ts).map_err(|e| e.to_string()))
-        })
-        .map_err(err)?;
-    Ok(Fitted { estimate })
+    py.detach(|| {
+        options
+            .estimator()
+            .and_then(|e| checked_fit(&e, &options, (u, y, ts)))
+    })
+    .map_err(err)
 }
 
 /// Fit many records `(u, y, ts)` in parallel on the machine's cores (rayon): one `Fitted`
@@ -294,11 +251,11 @@ fn fit_many(
         .collect::<PyResult<_>>()?;
     // Built once: a bad option is every record's error.
     let estimator = o.estimator();
-    let results: Vec<Result<LtvEstimate, String>> = py.detach(|| {
+    let results: Vec<Result<Fitted, String>> = py.detach(|| {
         slices
             .par_iter()
             .map(|(u, y, ts)| match &estimator {
-                Ok(e) => e.fit(u, y, *ts).map_err(|e| e.to_string()),
+                Ok(e) => checked_fit(e, &o, (u, y, *ts)),
                 Err(message) => Err(message.clone()),
             })
             .collect()
@@ -306,7 +263,7 @@ fn fit_many(
     results
         .into_iter()
         .map(|r| match r {
-            Ok(estimate) => Ok(Py::new(py, Fitted { estimate })?.into_any()),
+            Ok(fitted) => Ok(Py::new(py, fitted)?.into_any()),
             Err(message) => Ok(LtvidError::new_err(message).into_value(py).into_any()),
         })
         .collect()

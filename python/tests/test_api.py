@@ -227,3 +227,28 @@ def test_run_record_is_the_run_of_the_same_csv():
         ltvid.run_record(data["u"], data["y"], ts, dict(tables, data={"scheduling": "y"}))
     with pytest.raises(ltvid.LtvidError, match="unknown field `modle`"):
         ltvid.run_record(data["u"], data["y"], ts, dict(tables, modle={}))
+
+
+def test_fit_warns_and_refuses_an_input_without_power(pendulum):
+    import warnings
+
+    u, y, ts, _ = pendulum
+    # A length scale the coefficients can follow the excitation with: an LtvidWarning, and
+    # the same in estimate.warnings; as an error under simplefilter("error").
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        estimate = ltvid.fit(u, y, ts, **{**OPTIONS, "length_scale_s": 5.0})
+    codes = [code for code, _ in estimate.warnings]
+    assert "length_scale_short" in codes, codes
+    assert any(issubclass(w.category, ltvid.LtvidWarning) and "length_scale_short" in str(w.message) for w in caught)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ltvid.LtvidWarning)
+        with pytest.raises(ltvid.LtvidWarning):
+            ltvid.fit(u, y, ts, **{**OPTIONS, "length_scale_s": 5.0})
+    # The clean fit warns of nothing.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ltvid.LtvidWarning)
+        assert ltvid.fit(u, y, ts, **OPTIONS).warnings == []
+    # A zero input is an error naming the band.
+    with pytest.raises(ltvid.LtvidError, match="no power in the band"):
+        ltvid.fit(np.zeros_like(u), y, ts, **OPTIONS)

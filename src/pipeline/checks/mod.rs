@@ -8,6 +8,7 @@ use ltvid_analysis::PoleTracks;
 use ltvid_estimator::{Coefficient, LtvEstimate};
 use ltvid_signals::{RealDft, band_bins};
 
+pub mod fit;
 pub mod local;
 pub mod physics;
 
@@ -68,11 +69,16 @@ pub fn on_settings(config: &ExperimentConfig) -> Vec<Warning> {
 /// or the smooth term on.
 fn length_scale_short(config: &ExperimentConfig, length_scale_s: f64) -> Option<Warning> {
     let varies = !config.model.varying.is_empty() || config.estimator.smooth_term;
-    let product = length_scale_s * config.estimator.band_hz[0];
+    short_length_scale(varies, length_scale_s, config.estimator.band_hz[0])
+}
+
+/// `length_scale_short` when something varies (`varies`) and the length scale times the
+/// band's lower edge `f_min` is below [`SHORT_LENGTH_SCALE`].
+pub(crate) fn short_length_scale(varies: bool, length_scale_s: f64, f_min: f64) -> Option<Warning> {
+    let product = length_scale_s * f_min;
     (varies && product < SHORT_LENGTH_SCALE).then(|| Warning::new(
         WarningCode::LengthScaleShort,
-        format!("the length scale {length_scale_s:.4} s times the band's lower edge {} Hz is {product:.3}, below {SHORT_LENGTH_SCALE}: the coefficients can follow the excitation instead of the setpoint; lengthen length_scale_s or raise the band's lower edge",
-            config.estimator.band_hz[0]),
+        format!("the length scale {length_scale_s:.4} s times the band's lower edge {f_min} Hz is {product:.3}, below {SHORT_LENGTH_SCALE}: the coefficients can follow the excitation instead of the setpoint; lengthen length_scale_s or raise the band's lower edge"),
     ))
 }
 
@@ -128,7 +134,7 @@ pub fn on_signals(
 }
 
 /// RMS of the band's part of `x` (Parseval on the DFT bins of the band).
-fn band_rms(x: &[f64], ts: f64, band_hz: [f64; 2]) -> f64 {
+pub(crate) fn band_rms(x: &[f64], ts: f64, band_hz: [f64; 2]) -> f64 {
     let n = x.len();
     let Ok(bins) = band_bins(n, ts, band_hz) else {
         return f64::NAN;
@@ -225,22 +231,22 @@ pub fn on_result(view: &ResultView) -> Vec<Warning> {
 /// record (5.1 against 2.3), so the bound is not yet its calibrated level.
 fn residual_warnings(view: &ResultView) -> Vec<Warning> {
     match view.residual_tests {
-        Some(tests) => record_residual_warnings(view, tests, ""),
+        Some(tests) => record_residual_warnings(view.estimate, tests, ""),
         None => Vec::new(),
     }
 }
 
 /// The residual warnings of one record (`record`: "" or " on the validation record").
-fn record_residual_warnings(
-    view: &ResultView,
+pub(crate) fn record_residual_warnings(
+    estimate: &LtvEstimate,
     tests: &ltvid_analysis::ResidualTests,
     record: &str,
 ) -> Vec<Warning> {
     let mut out = Vec::new();
     if tests.correlates_with_input() {
-        let ts = view.estimate.sample_time_s();
-        let (na, _) = view.estimate.orders();
-        let fixed = view.estimate.fixed();
+        let ts = estimate.sample_time_s();
+        let (na, _) = estimate.orders();
+        let fixed = estimate.fixed();
         let normalisation = if fixed != Coefficient::b(0) && fixed != Coefficient::a(na) {
             format!(
                 ", or the normalisation (fixed = \"{fixed}\": when the model does not hold exactly, fixing a coefficient whose term is small lets the equation error shrink the others; fix b0 or a{na})"
@@ -339,19 +345,7 @@ fn problem_warnings(view: &ResultView) -> Vec<Warning> {
     let d = &view.estimate.diagnostics;
     let config = view.config;
     out.extend(length_scale_short(config, d.length_scale_s));
-    let equations = 2.0 * d.bins.len() as f64;
-    if equations < EQUATIONS_PER_UNKNOWN * d.unknowns as f64 {
-        out.push(Warning::new(
-            WarningCode::FewEquations,
-            format!("the band holds {equations} real equations for {} unknowns (below {EQUATIONS_PER_UNKNOWN} per unknown): widen the band, lengthen the record, or use fewer transient terms", d.unknowns),
-        ));
-    }
-    if d.condition_number > ILL_CONDITIONED {
-        out.push(Warning::new(
-            WarningCode::IllConditioned,
-            format!("the normal equations have condition number {:.3e} (above {ILL_CONDITIONED:.0e}): coefficients trade off against each other; check the posterior std", d.condition_number),
-        ));
-    }
+    out.extend(fit::problem_size_warnings(d));
     out
 }
 
@@ -360,28 +354,14 @@ fn convergence_warnings(view: &ResultView) -> Vec<Warning> {
     let mut out = Vec::new();
     let d = &view.estimate.diagnostics;
     let config = view.config;
-    if config.estimator.iwls_iterations > 0 && !d.converged {
-        let failing = view
-            .residual_tests
-            .is_some_and(|t| t.correlates_with_input() || t.has_outlier());
-        let advice = if failing {
-            "the residual tests fail (see their warnings): the model or the data is wrong, and more iterations will not fix it"
-        } else {
-            "raise iwls_iterations"
-        };
-        out.push(Warning::new(
-            WarningCode::IwlsNotConverged,
-            format!("IWLS stopped after {} passes with the coefficients still moving by {:.2e} (relative): {advice}",
-                d.iwls_iterations, d.last_relative_change),
-        ));
-    }
-    if d.method.errors_in_variables() && d.gtls_passes > 0 && !d.gtls_converged {
-        out.push(Warning::new(
-            WarningCode::GtlsNotConverged,
-            format!("the errors-in-variables passes stopped after {} with the coefficients still moving by {:.2e} (relative)",
-                d.gtls_passes, d.gtls_last_change),
-        ));
-    }
+    let failing = view
+        .residual_tests
+        .is_some_and(|t| t.correlates_with_input() || t.has_outlier());
+    out.extend(fit::pass_warnings(
+        d,
+        config.estimator.iwls_iterations > 0,
+        failing,
+    ));
     if let (AutoOr::Auto, DetrendMode::SmallSignal, Some(k)) = (
         config.detrend.terms,
         config.detrend.mode,

@@ -1,0 +1,115 @@
+//! The checks a fit needs no experiment for (the Python package's `ltvid.fit`, which
+//! builds its estimator from options): the problem's size, the passes' convergence, the
+//! residual tests, a length scale the coefficients can follow the excitation with, and
+//! non-finite results. The run's warnings (`crate::pipeline::checks::on_result`) use the
+//! same sentences.
+
+use ltvid_estimator::{Diagnostics, LtvEstimate};
+
+use crate::pipeline::checks::{
+    EQUATIONS_PER_UNKNOWN, EXCITATION_RATIO, ILL_CONDITIONED, band_rms, record_residual_warnings,
+    short_length_scale,
+};
+use crate::pipeline::warning::{Warning, WarningCode};
+
+/// `few_equations`, `ill_conditioned`.
+pub(crate) fn problem_size_warnings(d: &Diagnostics) -> Vec<Warning> {
+    let mut out = Vec::new();
+    let equations = 2.0 * d.bins.len() as f64;
+    if equations < EQUATIONS_PER_UNKNOWN * d.unknowns as f64 {
+        out.push(Warning::new(
+            WarningCode::FewEquations,
+            format!("the band holds {equations} real equations for {} unknowns (below {EQUATIONS_PER_UNKNOWN} per unknown): widen the band, lengthen the record, or use fewer transient terms", d.unknowns),
+        ));
+    }
+    if d.condition_number > ILL_CONDITIONED {
+        out.push(Warning::new(
+            WarningCode::IllConditioned,
+            format!("the normal equations have condition number {:.3e} (above {ILL_CONDITIONED:.0e}): coefficients trade off against each other; check the posterior std", d.condition_number),
+        ));
+    }
+    out
+}
+
+/// `iwls_not_converged` (when IWLS passes were asked for; `residual_failing`: the
+/// residual tests fail, so more passes cannot help), `gtls_not_converged`.
+pub(crate) fn pass_warnings(
+    d: &Diagnostics,
+    iwls_asked: bool,
+    residual_failing: bool,
+) -> Vec<Warning> {
+    let mut out = Vec::new();
+    if iwls_asked && !d.converged {
+        let advice = if residual_failing {
+            "the residual tests fail (see their warnings): the model or the data is wrong, and more iterations will not fix it"
+        } else {
+            "raise iwls_iterations"
+        };
+        out.push(Warning::new(
+            WarningCode::IwlsNotConverged,
+            format!("IWLS stopped after {} passes with the coefficients still moving by {:.2e} (relative): {advice}",
+                d.iwls_iterations, d.last_relative_change),
+        ));
+    }
+    if d.method.errors_in_variables() && d.gtls_passes > 0 && !d.gtls_converged {
+        out.push(Warning::new(
+            WarningCode::GtlsNotConverged,
+            format!("the errors-in-variables passes stopped after {} with the coefficients still moving by {:.2e} (relative)",
+                d.gtls_passes, d.gtls_last_change),
+        ));
+    }
+    out
+}
+
+/// The warnings of a fit of `estimate` to the input `u` (as given to the estimator), in
+/// the order of a run's: the residual tests, non-finite results, the length scale, the
+/// problem's size, the passes. `iwls_asked`: IWLS passes were asked for.
+pub fn on_fit(estimate: &LtvEstimate, u: &[f64], iwls_asked: bool) -> Vec<Warning> {
+    let d = &estimate.diagnostics;
+    let tests = ltvid_analysis::residual_tests(estimate, u).ok();
+    let mut out = tests
+        .as_ref()
+        .map_or_else(Vec::new, |t| record_residual_warnings(estimate, t, ""));
+    let non_finite: Vec<String> = [
+        ("log evidence", d.log_evidence),
+        ("cost", d.cost),
+        ("condition number", d.condition_number),
+    ]
+    .iter()
+    .filter(|(_, v)| !v.is_finite())
+    .map(|(name, v)| format!("{name} = {v}"))
+    .collect();
+    if !non_finite.is_empty() {
+        out.push(Warning::new(
+            WarningCode::NonFiniteResult,
+            format!("non-finite results: {}", non_finite.join(", ")),
+        ));
+    }
+    let record = estimate.samples() as f64 * estimate.sample_time_s();
+    let f_min = d.bins.first().map_or(0.0, |k| *k as f64 / record);
+    let varies = estimate
+        .coefficients()
+        .iter()
+        .any(|c| estimate.is_varying(*c).unwrap_or(false));
+    out.extend(short_length_scale(varies, d.length_scale_s, f_min));
+    out.extend(problem_size_warnings(d));
+    let failing = tests
+        .as_ref()
+        .is_some_and(|t| t.correlates_with_input() || t.has_outlier());
+    out.extend(pass_warnings(d, iwls_asked, failing));
+    out
+}
+
+/// The input's RMS on the band over its RMS, below which a fit is refused (a zero or
+/// constant input identifies nothing: `input_not_exciting`'s threshold); `None` when the
+/// input has power in the band.
+pub fn unexciting_input(u: &[f64], ts: f64, band_hz: [f64; 2]) -> Option<String> {
+    let rms = (u.iter().map(|v| v * v).sum::<f64>() / u.len().max(1) as f64).sqrt();
+    let in_band = band_rms(u, ts, band_hz);
+    (!(in_band > EXCITATION_RATIO * rms && in_band > 0.0)).then(|| {
+        format!(
+            "the input has no power in the band [{}, {}] Hz (its RMS there is {in_band:.3e} of {rms:.3e}): a zero or constant input identifies nothing; are u and y in the right order?",
+            band_hz[0], band_hz[1]
+        )
+    })
+}
