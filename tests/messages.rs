@@ -203,3 +203,30 @@ fn an_empty_file_and_a_file_without_a_newline_are_named_briefly() {
     );
     assert!(err.len() < 1000, "{} bytes", err.len());
 }
+
+/// A fixed length scale longer than the record makes the problem singular; the error says
+/// why first (not only "singular").
+#[test]
+fn a_length_scale_longer_than_the_record_leads_the_singular_error() {
+    let text = std::fs::read_to_string(common::root().join("configs/rrr_arm.toml"))
+        .unwrap()
+        .replace("length_scale_s = 44.0", "length_scale_s = 1000.0")
+        .replace("windows = true", "windows = false");
+    let config = ltvid::pipeline::ExperimentConfig::from_toml(
+        &text,
+        "joint.toml",
+        &common::root().join("configs"),
+    )
+    .unwrap();
+    let err = ltvid::pipeline::run_experiment(&config, &mut |_| {})
+        .err()
+        .expect("singular")
+        .to_string();
+    assert!(
+        err.starts_with(
+            "estimation failed: the length scale 1000 s is longer than the record (200.0 s)"
+        ),
+        "{err}"
+    );
+    assert!(err.contains("singular"), "{err}");
+}

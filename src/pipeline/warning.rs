@@ -48,6 +48,8 @@ pub enum WarningCode {
     NonFiniteResult,
     /// `length_scale_short`.
     LengthScaleShort,
+    /// `length_scale_long`.
+    LengthScaleLong,
     /// `few_equations`.
     FewEquations,
     /// `iwls_not_converged`.
@@ -76,7 +78,7 @@ pub enum WarningCode {
 
 impl WarningCode {
     /// Every code, in the order of the docs' table.
-    pub const ALL: [WarningCode; 30] = [
+    pub const ALL: [WarningCode; 31] = [
         Self::ImproperStructure,
         Self::UnusualOrder,
         Self::InputNotExciting,
@@ -95,6 +97,7 @@ impl WarningCode {
         Self::PoorFit,
         Self::NonFiniteResult,
         Self::LengthScaleShort,
+        Self::LengthScaleLong,
         Self::FewEquations,
         Self::IwlsNotConverged,
         Self::GtlsNotConverged,
@@ -130,6 +133,7 @@ impl WarningCode {
             Self::PoorFit => "poor_fit",
             Self::NonFiniteResult => "non_finite_result",
             Self::LengthScaleShort => "length_scale_short",
+            Self::LengthScaleLong => "length_scale_long",
             Self::FewEquations => "few_equations",
             Self::IwlsNotConverged => "iwls_not_converged",
             Self::GtlsNotConverged => "gtls_not_converged",
@@ -154,6 +158,7 @@ impl WarningCode {
                 | Self::InputEqualsOutput
                 | Self::UnstableGrowth
                 | Self::LengthScaleShort
+                | Self::LengthScaleLong
         )
     }
 }

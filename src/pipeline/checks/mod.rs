@@ -84,15 +84,19 @@ pub(crate) fn short_length_scale(varies: bool, length_scale_s: f64, f_min: f64) 
 
 /// The settings that explain a failed estimation: a fixed `length_scale_s` short enough for
 /// the coefficients to follow the excitation (the regressors are then collinear).
-pub fn on_estimation_failure(config: &ExperimentConfig) -> Vec<Warning> {
-    match config.estimator.length_scale_s {
-        crate::pipeline::config::AutoOr::Value(length_scale_s) => {
-            length_scale_short(config, length_scale_s)
-                .into_iter()
-                .collect()
-        }
-        crate::pipeline::config::AutoOr::Auto => Vec::new(),
-    }
+pub fn on_estimation_failure(config: &ExperimentConfig, duration_s: f64) -> Vec<Warning> {
+    let AutoOr::Value(length_scale_s) = config.estimator.length_scale_s else {
+        return Vec::new();
+    };
+    let varies = !config.model.varying.is_empty();
+    let long = (varies && length_scale_s > duration_s).then(|| Warning::new(
+        WarningCode::LengthScaleLong,
+        format!("the length scale {length_scale_s} s is longer than the record ({duration_s:.1} s): a varying coefficient cannot vary over it, and its basis is nearly the constant's; shorten length_scale_s (a fraction of the time the setpoint takes to cross its range, or \"auto\") or declare the coefficient constant"),
+    ));
+    length_scale_short(config, length_scale_s)
+        .into_iter()
+        .chain(long)
+        .collect()
 }
 
 /// Warnings on the signals given to the estimator: `u`, `y` as recorded and as used

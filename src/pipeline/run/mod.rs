@@ -67,7 +67,8 @@ fn estimate_stage(
         .fit(u_used, y_used, loaded.ts)
         .map_err(|source| {
             let mut causes = warnings.clone();
-            causes.extend(warnings::on_estimation_failure(config));
+            let duration_s = loaded.t.len() as f64 * loaded.ts;
+            causes.extend(warnings::on_estimation_failure(config, duration_s));
             estimation_error(source, &causes)
         })
         .map(|estimate| (estimate, None))
