@@ -230,3 +230,23 @@ fn a_length_scale_longer_than_the_record_leads_the_singular_error() {
     );
     assert!(err.contains("singular"), "{err}");
 }
+
+/// A band the input never excited (the example's multisine stops at 4 Hz): the singular
+/// error leads with why. The record's ends leaked into the band as power before the band
+/// RMS was windowed (0.033 against 1.2e-7).
+#[test]
+fn a_band_without_excitation_leads_the_singular_error() {
+    let (err, _) = error_on_example(|t| t.replace("band_hz = [0.02, 4.0]", "band_hz = [6.0, 9.0]"));
+    assert!(
+        err.starts_with(
+            "estimation failed: the input has almost no power in the band [6.0, 9.0] Hz"
+        ),
+        "{err}"
+    );
+}
+
+/// The run's error on the shipped example CSV with the experiment edited by `edit`.
+fn error_on_example(edit: impl Fn(String) -> String) -> (String, PathBuf) {
+    let lines = example_lines();
+    error_on("example-band", &joined(&lines), edit)
+}

@@ -143,9 +143,17 @@ pub(crate) fn band_rms(x: &[f64], ts: f64, band_hz: [f64; 2]) -> f64 {
     let Ok(bins) = band_bins(n, ts, band_hz) else {
         return f64::NAN;
     };
-    let spectrum = RealDft::new(n).forward(x);
+    // A Hann window: the record's ends (a detrended signal's jump across its periodic
+    // extension) leak into every bin as 1/f without it, which reads as power in a band the
+    // input never excited (0.033 of the example's [6, 9] Hz, against 1.2e-7 windowed).
+    let window: Vec<f64> = (0..n)
+        .map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n as f64).cos())
+        .collect();
+    let gain = window.iter().map(|w| w * w).sum::<f64>() / n as f64;
+    let windowed: Vec<f64> = x.iter().zip(&window).map(|(v, w)| v * w).collect();
+    let spectrum = RealDft::new(n).forward(&windowed);
     let power: f64 = bins.map(|k| 2.0 * spectrum[k].norm_sqr()).sum();
-    (power / (n as f64 * n as f64)).sqrt()
+    (power / (n as f64 * n as f64 * gain)).sqrt()
 }
 
 fn correlation(a: &[f64], b: &[f64]) -> f64 {
