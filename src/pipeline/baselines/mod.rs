@@ -80,7 +80,7 @@ impl WindowBaseline {
 }
 
 /// The run's structure with nothing varying.
-fn frozen_config(config: &ExperimentConfig) -> ExperimentConfig {
+pub(crate) fn frozen_config(config: &ExperimentConfig) -> ExperimentConfig {
     let mut frozen = config.clone();
     frozen.model.varying = Vec::new();
     frozen

@@ -7,10 +7,23 @@
 use ltvid_estimator::{Diagnostics, LtvEstimate};
 
 use crate::pipeline::checks::{
-    EQUATIONS_PER_UNKNOWN, EXCITATION_RATIO, ILL_CONDITIONED, band_rms, record_residual_warnings,
+    EQUATIONS_PER_UNKNOWN, ILL_CONDITIONED, lacks_excitation, record_residual_warnings,
     short_length_scale,
 };
 use crate::pipeline::warning::{Warning, WarningCode};
+
+/// The diagnostics that are not finite, `name = value` (`non_finite_result`'s list).
+pub(crate) fn non_finite_diagnostics(d: &Diagnostics) -> Vec<String> {
+    [
+        ("log evidence", d.log_evidence),
+        ("cost", d.cost),
+        ("condition number", d.condition_number),
+    ]
+    .iter()
+    .filter(|(_, v)| !v.is_finite())
+    .map(|(name, v)| format!("{name} = {v}"))
+    .collect()
+}
 
 /// `few_equations`, `ill_conditioned`.
 pub(crate) fn problem_size_warnings(d: &Diagnostics) -> Vec<Warning> {
@@ -70,15 +83,7 @@ pub fn on_fit(estimate: &LtvEstimate, u: &[f64], iwls_asked: bool) -> Vec<Warnin
     let mut out = tests
         .as_ref()
         .map_or_else(Vec::new, |t| record_residual_warnings(estimate, t, ""));
-    let non_finite: Vec<String> = [
-        ("log evidence", d.log_evidence),
-        ("cost", d.cost),
-        ("condition number", d.condition_number),
-    ]
-    .iter()
-    .filter(|(_, v)| !v.is_finite())
-    .map(|(name, v)| format!("{name} = {v}"))
-    .collect();
+    let non_finite = non_finite_diagnostics(d);
     if !non_finite.is_empty() {
         out.push(Warning::new(
             WarningCode::NonFiniteResult,
@@ -100,13 +105,11 @@ pub fn on_fit(estimate: &LtvEstimate, u: &[f64], iwls_asked: bool) -> Vec<Warnin
     out
 }
 
-/// The input's RMS on the band over its RMS, below which a fit is refused (a zero or
-/// constant input identifies nothing: `input_not_exciting`'s threshold); `None` when the
-/// input has power in the band.
+/// Why a fit is refused when the input's RMS on the band is below `input_not_exciting`'s
+/// share of its RMS (a zero or constant input identifies nothing); `None` when the input
+/// has power in the band.
 pub fn unexciting_input(u: &[f64], ts: f64, band_hz: [f64; 2]) -> Option<String> {
-    let rms = (u.iter().map(|v| v * v).sum::<f64>() / u.len().max(1) as f64).sqrt();
-    let in_band = band_rms(u, ts, band_hz);
-    (!(in_band > EXCITATION_RATIO * rms && in_band > 0.0)).then(|| {
+    lacks_excitation(u, u, ts, band_hz).map(|(in_band, rms)| {
         format!(
             "the input has no power in the band [{}, {}] Hz (its RMS there is {in_band:.3e} of {rms:.3e}): a zero or constant input identifies nothing; are u and y in the right order?",
             band_hz[0], band_hz[1]

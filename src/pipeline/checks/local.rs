@@ -14,6 +14,7 @@
 
 use ltvid_estimator::{Coefficient, Feedback, LtvEstimate};
 
+use crate::pipeline::baselines::frozen_config;
 use crate::pipeline::config::ExperimentConfig;
 use crate::pipeline::model::estimator::estimator;
 use crate::pipeline::warning::{Warning, WarningCode};
@@ -125,11 +126,7 @@ fn quarter_fits(
     let frozen;
     let quarter_config = match estimate.diagnostics.length_scale_s > quarter as f64 * ts {
         true => {
-            frozen = {
-                let mut c = config.clone();
-                c.model.varying = Vec::new();
-                c
-            };
+            frozen = frozen_config(config);
             &frozen
         }
         false => config,

@@ -108,16 +108,12 @@ pub fn on_signals(
     ts: f64,
 ) -> Vec<Warning> {
     let mut out = Vec::new();
-    let rms = |x: &[f64]| (x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt();
-    let in_band = band_rms(u_used, ts, config.estimator.band_hz);
-    let ratio = in_band / rms(u);
-    if ratio.is_nan() || ratio < EXCITATION_RATIO {
+    if let Some((in_band, rms)) = lacks_excitation(u, u_used, ts, config.estimator.band_hz) {
         out.push(Warning::new(
             WarningCode::InputNotExciting,
             format!(
-                "the input has almost no power in the band {:?} Hz (RMS {in_band:.3e} in the band against {:.3e} in all): the coefficients are not identifiable; check the input column and the band",
+                "the input has almost no power in the band {:?} Hz (RMS {in_band:.3e} in the band against {rms:.3e} in all): the coefficients are not identifiable; check the input column and the band",
                 config.estimator.band_hz,
-                rms(u)
             ),
         ));
     }
@@ -137,7 +133,21 @@ pub fn on_signals(
     out
 }
 
-/// RMS of the band's part of `x` (Parseval on the DFT bins of the band).
+/// `(RMS of u_used in the band, RMS of u)` when the band holds less than
+/// [`EXCITATION_RATIO`] of the input's RMS (`input_not_exciting`; a zero input too).
+pub(crate) fn lacks_excitation(
+    u: &[f64],
+    u_used: &[f64],
+    ts: f64,
+    band_hz: [f64; 2],
+) -> Option<(f64, f64)> {
+    let rms = (u.iter().map(|v| v * v).sum::<f64>() / u.len() as f64).sqrt();
+    let in_band = band_rms(u_used, ts, band_hz);
+    let ratio = in_band / rms;
+    (ratio.is_nan() || ratio < EXCITATION_RATIO).then_some((in_band, rms))
+}
+
+/// RMS of the band's part of `x` (Parseval on the DFT bins of the band, Hann-windowed).
 pub(crate) fn band_rms(x: &[f64], ts: f64, band_hz: [f64; 2]) -> f64 {
     let n = x.len();
     let Ok(bins) = band_bins(n, ts, band_hz) else {
@@ -316,17 +326,7 @@ fn fit_warnings(view: &ResultView) -> Vec<Warning> {
 /// `non_finite_result`: NaN or infinity anywhere in the results.
 fn non_finite_warnings(view: &ResultView) -> Vec<Warning> {
     let mut out = Vec::new();
-    let d = &view.estimate.diagnostics;
-    let mut non_finite = Vec::new();
-    for (name, value) in [
-        ("log evidence", d.log_evidence),
-        ("cost", d.cost),
-        ("condition number", d.condition_number),
-    ] {
-        if !value.is_finite() {
-            non_finite.push(format!("{name} = {value}"));
-        }
-    }
+    let mut non_finite = fit::non_finite_diagnostics(&view.estimate.diagnostics);
     for c in view.estimate.coefficients() {
         let series = view.estimate.sampled_coefficient(c, 0);
         if series.is_err() || series.is_ok_and(|s| s.iter().any(|v| !v.is_finite())) {

@@ -72,17 +72,8 @@ pub(crate) fn delay_of(
         }
         AutoOr::Auto => {}
     }
-    let single = match config.searches_structure() {
-        true => {
-            let (na, nb, fixed, varying) = config.model.candidates.first();
-            let mut first = config.clone();
-            (first.model.na, first.model.nb) = (na, nb);
-            (first.model.fixed, first.model.varying) = (fixed, varying);
-            first
-        }
-        false => config.clone(),
-    };
-    let fit = estimator(&single, feedback.clone())?;
+    // `[model]`'s fields hold the first candidate until a search chooses one.
+    let fit = estimator(config, feedback.clone())?;
     let mut evidence = |tau: f64| -> Result<f64, PipelineError> {
         let estimate =
             fit.fit(&delayed(u, ts, tau), y, ts)
@@ -127,6 +118,9 @@ pub(crate) fn delay_stage(
         .is_some_and(|d| d.delay_s == AutoOr::Auto)
     {
         lap("delay");
+    }
+    if delay.delay_s == 0.0 {
+        return Ok((u_used, delay));
     }
     Ok((delayed(&u_used, ts, delay.delay_s), delay))
 }

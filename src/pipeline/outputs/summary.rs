@@ -21,7 +21,7 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
     root.insert("coefficients".into(), coefficients);
     root.insert(
         "fit".into(),
-        serde_json::json!({
+        json!({
             "estimation": run.fit_estimation,
             "validation": run.fit_validation,
             "simulation": if run.noise_path.loop_controller.is_some() { "closed_loop" } else { "open_loop" },
