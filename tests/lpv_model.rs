@@ -189,6 +189,9 @@ fn the_linearisation_as_an_lpv_model_predicts_the_output_of_another_record() {
             covariance: vec![vec![0.0; 3]; 3],
             residual_rms: 0.0,
         }],
+        delay_s: None,
+        static_map: None,
+        ecm: None,
     };
     let right = ltvid::pipeline::predict::predict(&model(1.0), &other, false).unwrap();
     let output = right.output.as_ref().unwrap();

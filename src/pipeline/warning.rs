@@ -74,11 +74,15 @@ pub enum WarningCode {
     PredictionPoorFit,
     /// `prediction_residual_correlates`.
     PredictionResidualCorrelates,
+    /// `prediction_comparison_failed`.
+    PredictionComparisonFailed,
+    /// `whole_output_unstable`.
+    WholeOutputUnstable,
 }
 
 impl WarningCode {
     /// Every code, in the order of the docs' table.
-    pub const ALL: [WarningCode; 31] = [
+    pub const ALL: [WarningCode; 33] = [
         Self::ImproperStructure,
         Self::UnusualOrder,
         Self::InputNotExciting,
@@ -110,6 +114,8 @@ impl WarningCode {
         Self::LocalFitDisagrees,
         Self::PredictionPoorFit,
         Self::PredictionResidualCorrelates,
+        Self::PredictionComparisonFailed,
+        Self::WholeOutputUnstable,
     ];
 
     /// The code as written (`poor_fit`).
@@ -146,6 +152,8 @@ impl WarningCode {
             Self::LocalFitDisagrees => "local_fit_disagrees",
             Self::PredictionPoorFit => "prediction_poor_fit",
             Self::PredictionResidualCorrelates => "prediction_residual_correlates",
+            Self::PredictionComparisonFailed => "prediction_comparison_failed",
+            Self::WholeOutputUnstable => "whole_output_unstable",
         }
     }
 

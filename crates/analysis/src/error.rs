@@ -97,6 +97,22 @@ pub enum AnalysisError {
         /// The value given.
         value: f64,
     },
+    /// Orders a time-domain simulation does not take.
+    #[error("the time-domain simulation takes nb <= na <= 4, not na = {na}, nb = {nb}")]
+    UnsupportedOrders {
+        /// Output order.
+        na: usize,
+        /// Input order.
+        nb: usize,
+    },
+    /// A static map or equivalent-circuit fit that could not be made.
+    #[error("{what}: {reason}")]
+    FitFailed {
+        /// Which fit.
+        what: &'static str,
+        /// Why.
+        reason: String,
+    },
     /// From the estimator.
     #[error("estimator: {0}")]
     Estimator(#[from] EstimatorError),

@@ -41,6 +41,7 @@
 
 pub mod error;
 pub mod figures;
+pub mod full_output;
 pub mod krylov;
 pub mod lpv;
 pub mod misfit;

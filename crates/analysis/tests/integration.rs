@@ -2,6 +2,7 @@
 //! and the files' tests run in parallel with each other. Each file is a module (`cargo test
 //! --release --test integration <file>::` runs one file's tests).
 
+mod ecm;
 mod figures;
 mod misfit;
 mod nonparametric;

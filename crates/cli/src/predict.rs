@@ -73,6 +73,19 @@ pub fn summary_lines(prediction: &Prediction) -> Vec<String> {
             });
         lines.push(format!("error {name}: {:.3} %{direct}", 100.0 * e));
     }
+    for e in prediction.whole.iter().flat_map(|w| &w.errors) {
+        lines.push(format!(
+            "whole output, {}: RMS error {:.4}, max {:.4}, bias {:+.4} (output units){}",
+            e.model,
+            e.rms,
+            e.max,
+            e.bias,
+            e.coverage_2std.map_or(String::new(), |c| format!(
+                ", {:.1} % inside +-2 std",
+                100.0 * c
+            ))
+        ));
+    }
     if let Some(o) = &prediction.output {
         lines.push(format!(
             "fit: predicted {:.4}, identified directly on this record {:.4} (ratio {:.3})",
@@ -105,6 +118,12 @@ pub fn predict_into(
             &predicted_output_csv(output, prediction.ts)?,
         )?;
     }
+    if let Some(whole) = &prediction.whole {
+        staged.write(
+            "predicted_full_output.csv",
+            &ltvid::pipeline::predict::whole::whole_prediction_csv(whole, prediction.ts)?,
+        )?;
+    }
     let named = |pairs: &[(String, f64)]| -> serde_json::Map<String, serde_json::Value> {
         pairs
             .iter()
@@ -126,6 +145,7 @@ pub fn predict_into(
             "direct_errors": named(&o.direct_errors),
             "representation_error": o.representation_error,
         })),
+        "whole_output": prediction.whole.as_ref().map(|w| &w.errors),
     });
     staged.write(
         "prediction.json",

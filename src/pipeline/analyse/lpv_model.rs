@@ -145,6 +145,15 @@ pub struct LpvModel {
     pub constants: Vec<ConstantCoefficient>,
     /// The varying coefficients.
     pub varying: Vec<VaryingCoefficient>,
+    /// The delay of the input the model takes, s (`[data] delay_s`; absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub delay_s: Option<f64>,
+    /// The static map `h(p)` of a model of the whole output (`[model] static_map`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub static_map: Option<crate::pipeline::analyse::tables::StaticMapTable>,
+    /// The equivalent-circuit baseline fitted on the same record (`[baseline] ecm`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ecm: Option<crate::pipeline::analyse::tables::EcmTable>,
 }
 
 impl LpvModel {
@@ -194,6 +203,15 @@ impl LpvModel {
         for v in &self.varying {
             v.kind()
                 .map_err(|why| format!("varying {}: {why}", v.name))?;
+        }
+        if let Some(map) = &self.static_map {
+            map.map()?;
+        }
+        if let Some(ecm) = &self.ecm {
+            ecm.check()?;
+        }
+        if self.delay_s.is_some_and(|d| !d.is_finite()) {
+            return Err("delay_s is not finite".into());
         }
         Ok(())
     }
@@ -309,5 +327,8 @@ pub(crate) fn lpv_model(
         fixed: estimate.fixed().to_string(),
         constants,
         varying,
+        delay_s: None,
+        static_map: None,
+        ecm: None,
     }))
 }

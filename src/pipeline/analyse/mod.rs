@@ -2,8 +2,10 @@
 //! the frequency-domain simulation and its fits, and the LPV fits.
 
 pub mod errors;
+pub mod full_output;
 pub mod impedance;
 pub mod lpv_model;
+pub mod tables;
 
 use num_complex::Complex64;
 

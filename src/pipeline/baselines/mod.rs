@@ -10,6 +10,7 @@
 //! (`truth.rs`): a varying coefficient's RMS error over the centres in the middle 80 %
 //! relative to `max |truth|`, a constant's RMS relative error.
 
+pub mod ecm;
 pub mod nonparametric;
 pub(crate) mod outputs;
 

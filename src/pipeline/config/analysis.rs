@@ -109,6 +109,18 @@ pub struct BaselineConfig {
     /// Degree of the nonparametric response's polynomials in time (default 3).
     #[serde(default = "default_degree")]
     pub nonparametric_degree: usize,
+    /// The battery engineer's equivalent circuit `R0 + n RC` (n by BIC, up to
+    /// `ecm_max_stages`), fitted on the whole record along the scheduling column and kept in
+    /// `lpv.json` for `predict` (`crate::pipeline::baselines::ecm`).
+    #[serde(default)]
+    pub ecm: bool,
+    /// The most RC stages the equivalent circuit tries.
+    #[serde(default = "default_ecm_stages")]
+    pub ecm_max_stages: usize,
+}
+
+fn default_ecm_stages() -> usize {
+    3
 }
 
 fn default_degree() -> usize {
@@ -126,6 +138,8 @@ impl Default for BaselineConfig {
             window_divisors: default_divisors(),
             nonparametric: false,
             nonparametric_degree: default_degree(),
+            ecm: false,
+            ecm_max_stages: default_ecm_stages(),
         }
     }
 }

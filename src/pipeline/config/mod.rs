@@ -27,7 +27,9 @@ use crate::pipeline::config::locate::{describe, key_line, simulate_error};
 pub use crate::pipeline::config::names::MAX_NAME_BYTES;
 use crate::pipeline::config::names::check_name;
 use crate::pipeline::config::structure::{InputOrders, VaryingSets};
-pub use crate::pipeline::config::structure::{IntersampleSetting, ModelCandidates, Structure};
+pub use crate::pipeline::config::structure::{
+    IntersampleSetting, ModelCandidates, StaticMapSource, Structure,
+};
 
 /// A number or the word `"auto"`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -222,6 +224,7 @@ impl ExperimentConfig {
             fixed: vec![structure.fixed.clone()],
             varying: VaryingSets::Given(vec![structure.varying.clone()]),
             expect: self.model.candidates.expect.clone(),
+            static_map: self.model.candidates.static_map.clone(),
         };
         config.estimator.input_intersample = IntersampleSetting::Given(structure.intersample);
         config

@@ -140,6 +140,20 @@ pub struct ModelCandidates {
     /// `expect`: the signs the user knows coefficients have (`crate::pipeline::checks`
     /// warns when the estimate has the other one).
     pub expect: BTreeMap<String, ExpectedSign>,
+    /// `static_map`: the output's slow part as a function of the scheduling column, for a
+    /// model of the whole output (`crate::pipeline::analyse::full_output`); `None` without.
+    pub static_map: Option<StaticMapSource>,
+}
+
+/// Where the static map `h(p)` of `[model] static_map` comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StaticMapSource {
+    /// `"estimate"`: fitted to the record's output less the model's response to the whole
+    /// input.
+    Estimate,
+    /// A CSV path (relative to the experiment file) with the scheduling column's name and
+    /// `y`: a curve measured apart (an OCV test).
+    Table(std::path::PathBuf),
 }
 
 /// A sign a coefficient is known to have (`[model] expect`).
@@ -175,6 +189,8 @@ struct RawModel {
     fixed: Option<OneOrMany<String>>,
     #[serde(default)]
     expect: BTreeMap<String, ExpectedSign>,
+    #[serde(default)]
+    static_map: Option<String>,
 }
 
 fn default_na() -> OneOrMany<usize> {
@@ -244,6 +260,16 @@ impl<'de> Deserialize<'de> for ModelCandidates {
             fixed,
             varying,
             expect: raw.expect,
+            static_map: match raw.static_map.as_deref() {
+                None => None,
+                Some("estimate") => Some(StaticMapSource::Estimate),
+                Some("") => {
+                    return Err(D::Error::custom(
+                        "static_map: \"estimate\" or the path of a CSV, not an empty string",
+                    ));
+                }
+                Some(path) => Some(StaticMapSource::Table(path.into())),
+            },
         })
     }
 }

@@ -7,6 +7,7 @@
 
 pub mod checks;
 pub mod figure;
+pub mod whole;
 
 use ltvid_analysis::{Boundary, band_pass, fit_on_band};
 
@@ -20,6 +21,7 @@ use crate::pipeline::model::estimator::estimator;
 use crate::pipeline::model::noise::noise_path;
 use crate::pipeline::model::simulate::LoopSimulator;
 use crate::pipeline::slow::detrend::detrend_pair;
+use crate::pipeline::warning::{Warning, WarningCode};
 use ltvid_estimator::Coefficient;
 
 /// The coefficients predicted along a record.
@@ -49,6 +51,8 @@ pub struct Prediction {
     /// The predicted model's output on the record beside the directly identified model's
     /// (small-signal experiments; `None` in large-signal mode, which has no fit).
     pub output: Option<PredictedOutput>,
+    /// The whole output in its units (a model with a static map or an equivalent circuit).
+    pub whole: Option<whole::WholePrediction>,
     /// What the prediction's own checks found (`checks`): a fit far below the direct
     /// identification's, a residual that correlates with the input.
     pub warnings: Vec<crate::pipeline::warning::Warning>,
@@ -171,16 +175,11 @@ pub fn predict(
             .map(|(order, series)| (Coefficient::a(order).to_string(), on_grid(series)))
             .collect()
     });
-    let output = match config.detrend.mode {
-        DetrendMode::SmallSignal => Some(predicted_output(
-            model,
-            config,
-            (&loaded, &u_used, &y_used),
-            &per_sample,
-            &grid,
-        )?),
-        DetrendMode::LargeSignal => None,
-    };
+    let whole = whole::whole_prediction(model, &loaded, allow_extrapolation)?;
+    let mut warnings: Vec<Warning> = whole.iter().filter_map(|w| w.warning.clone()).collect();
+    let made = (&loaded, &u_used[..], &y_used[..]);
+    let output = comparison(model, config, made, (&per_sample, &grid), &mut warnings)?;
+    warnings.extend(output.as_ref().map_or_else(Vec::new, checks::on_prediction));
     Ok(Prediction {
         ts: loaded.ts,
         t: grid.iter().map(|i| *i as f64 * loaded.ts).collect(),
@@ -194,9 +193,39 @@ pub fn predict(
             .iter()
             .map(|v| (v.name.clone(), v.residual_rms))
             .collect(),
-        warnings: output.as_ref().map_or_else(Vec::new, checks::on_prediction),
+        warnings,
         output,
+        whole,
     })
+}
+
+/// A coefficient's `(name, values, stds)` at each sample.
+type Trajectory = (String, Vec<f64>, Vec<f64>);
+
+/// The small-signal comparison of [`predicted_output`] (`None` in large-signal mode); when
+/// it fails for a model of the whole output, `prediction_comparison_failed` instead.
+fn comparison(
+    model: &LpvModel,
+    config: &ExperimentConfig,
+    made: (&Loaded, &[f64], &[f64]),
+    (per_sample, grid): (&[Trajectory], &[usize]),
+    warnings: &mut Vec<Warning>,
+) -> Result<Option<PredictedOutput>, PipelineError> {
+    if config.detrend.mode == DetrendMode::LargeSignal {
+        return Ok(None);
+    }
+    match predicted_output(model, config, made, per_sample, grid) {
+        Ok(output) => Ok(Some(output)),
+        // A model of the whole output predicts without the comparison.
+        Err(error) if model.static_map.is_some() || model.ecm.is_some() => {
+            warnings.push(Warning::new(
+                WarningCode::PredictionComparisonFailed,
+                format!("the small-signal comparison on this record failed ({error}); the whole output is predicted all the same"),
+            ));
+            Ok(None)
+        }
+        Err(error) => Err(error),
+    }
 }
 
 /// `config` with `model`'s structure (orders, fixed, varying set).

@@ -2,6 +2,7 @@
 
 pub mod memory;
 pub(crate) mod output;
+pub mod whole;
 
 use std::borrow::Cow;
 use std::time::Instant;
@@ -279,7 +280,7 @@ pub(crate) fn run_loaded(
     lap("estimate");
 
     stage("analyse");
-    let results = analyse_stage(
+    let mut results = analyse_stage(
         config,
         (&loaded, &estimate, &noise_path),
         (&u_used, &y_used, validation.as_ref()),
@@ -289,6 +290,8 @@ pub(crate) fn run_loaded(
     )?;
     lap("analyse");
 
+    let model = &mut results.lpv_model;
+    let whole = whole::whole_output_stage(config, (&loaded, &delay), model, &mut warnings)?;
     let (baseline, nonparametric) = baseline_stage(
         config,
         (&loaded, &u_used, &y_used),
@@ -306,6 +309,7 @@ pub(crate) fn run_loaded(
             estimate,
             results,
             baselines: (baseline, nonparametric),
+            whole,
             checks: (noise_path, excitation_period, warnings),
             timings,
         },
@@ -356,6 +360,8 @@ struct Made {
     estimate: LtvEstimate,
     results: Results,
     baselines: Baselines,
+    /// The whole output (`[model] static_map`, `[baseline] ecm`).
+    whole: Option<whole::WholeOutput>,
     /// The noise path, the excitation's period check and the warnings.
     checks: (
         NoisePath,
@@ -374,6 +380,7 @@ fn assemble(config: &ExperimentConfig, loaded: Loaded, made: Made) -> RunOutput 
         estimate,
         results,
         baselines: (baseline, nonparametric),
+        whole: whole_output,
         checks: (noise_path, excitation_period, warnings),
         timings,
     } = made;
@@ -428,5 +435,6 @@ fn assemble(config: &ExperimentConfig, loaded: Loaded, made: Made) -> RunOutput 
         bode_map: frozen.bode_map,
         baseline,
         nonparametric,
+        whole_output,
     }
 }

@@ -103,6 +103,9 @@ pub struct RunOutput {
     pub baseline: Option<crate::pipeline::baselines::WindowBaseline>,
     /// The nonparametric response (`[baseline] nonparametric`, `crate::pipeline::baselines::nonparametric`).
     pub nonparametric: Option<crate::pipeline::baselines::nonparametric::NonparametricBaseline>,
+    /// The whole output of the LPV model and of the equivalent circuit on the record
+    /// (`[model] static_map`, `[baseline] ecm`; `crate::pipeline::run::whole`).
+    pub whole_output: Option<crate::pipeline::run::whole::WholeOutput>,
 }
 
 impl RunOutput {

@@ -1,0 +1,411 @@
+//! The battery engineer's baseline: an equivalent circuit of a series resistance and `n`
+//! RC stages, its parameters smooth in the scheduling variable `p` (the state of charge),
+//!
+//! ```text
+//! v(t_i) = h(p_i) - R0(p_i) i_i - sum_k v_k(t_i),
+//! v_k(t_{i+1}) = alpha_k,i v_k(t_i) + R_k(p_i) (1 - alpha_k,i) i_i,
+//! alpha_k,i = exp(-Ts / tau_k(p_i)),
+//! ```
+//!
+//! (the current `i` discharge positive, held over each sample: the exact discretisation),
+//! with `R0`, `R_k` and `ln tau_k` polynomials of degree `d` in `q = (p - centre) /
+//! half_range` (ascending powers) and the open-circuit voltage `h` a linear spline on
+//! equally spaced knots, penalised by its second differences as the static map
+//! ([`super::static_map`]). `v_hat` is linear in the OCV's knots and the resistances'
+//! polynomials `c`, so the fit of `||v - v_hat||^2 + lambda ||D c||^2` is by variable
+//! projection: Levenberg-Marquardt (the `levenberg-marquardt` crate, MINPACK's algorithm)
+//! over the `ln tau` polynomials alone, `c` solved for each. It starts from time constants
+//! log-spaced over the record, where GCV chooses `lambda`, then held. `n` is chosen by BIC, `N ln(RSS / N) + P ln N`.
+
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
+use nalgebra::{DMatrix, DVector, Dyn, Owned};
+
+use super::static_map::{StaticMap, hat, knots_over, penalised_by_gcv, second_difference_penalty};
+use crate::error::{AnalysisError, Result, check_finite};
+
+/// The structure of an equivalent-circuit fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EcmSettings {
+    /// RC stages.
+    pub stages: usize,
+    /// Degree of each parameter's polynomial in `p`.
+    pub degree: usize,
+    /// Knots of the open-circuit voltage's spline.
+    pub knots: usize,
+}
+
+/// A fitted equivalent circuit (module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ecm {
+    /// Centre of the polynomials' normalisation of `p`.
+    pub centre: f64,
+    /// Half range of that normalisation.
+    pub half_range: f64,
+    /// `R0`'s polynomial, ohm.
+    pub r0: Vec<f64>,
+    /// Each stage's `R_k` polynomial, ohm.
+    pub resistances: Vec<Vec<f64>>,
+    /// Each stage's `ln tau_k` polynomial (`tau` in s).
+    pub log_time_constants: Vec<Vec<f64>>,
+    /// The open-circuit voltage (std 0: not propagated).
+    pub ocv: StaticMap,
+    /// The OCV's smoothing weight.
+    pub lambda: f64,
+    /// RMS of `v - v_hat` on the fitted record, V.
+    pub residual_rms: f64,
+    /// BIC of the fit.
+    pub bic: f64,
+    /// Function evaluations Levenberg-Marquardt took.
+    pub evaluations: usize,
+}
+
+fn polynomial(weights: &[f64], q: f64) -> f64 {
+    weights.iter().rev().fold(0.0, |acc, w| acc * q + w)
+}
+
+impl Ecm {
+    fn q(&self, p: f64) -> f64 {
+        (p - self.centre) / self.half_range
+    }
+
+    /// `R0(p)`.
+    pub fn r0_at(&self, p: f64) -> f64 {
+        polynomial(&self.r0, self.q(p))
+    }
+
+    /// `R_k(p)`.
+    pub fn resistance_at(&self, stage: usize, p: f64) -> f64 {
+        polynomial(&self.resistances[stage], self.q(p))
+    }
+
+    /// `tau_k(p)`, s.
+    pub fn time_constant_at(&self, stage: usize, p: f64) -> f64 {
+        polynomial(&self.log_time_constants[stage], self.q(p)).exp()
+    }
+
+    /// The terminal voltage for current `i` along `p` from rest (module docs). Errors:
+    /// unequal lengths, non-finite values.
+    pub fn simulate(&self, i: &[f64], p: &[f64], ts: f64) -> Result<Vec<f64>> {
+        check_finite("current", i)?;
+        check_finite("scheduling variable", p)?;
+        if i.len() != p.len() {
+            return Err(AnalysisError::LengthMismatch {
+                what: "current and scheduling variable",
+                left: i.len(),
+                right: p.len(),
+            });
+        }
+        let mut v: Vec<f64> = (0..i.len())
+            .map(|k| self.ocv.eval(p[k]) - self.r0_at(p[k]) * i[k])
+            .collect();
+        for stage in 0..self.resistances.len() {
+            let mut state = 0.0;
+            for k in 0..i.len() {
+                v[k] -= state;
+                let alpha = (-ts / self.time_constant_at(stage, p[k])).exp();
+                state = alpha * state + self.resistance_at(stage, p[k]) * (1.0 - alpha) * i[k];
+            }
+        }
+        check_finite("equivalent-circuit voltage", &v)?;
+        Ok(v)
+    }
+}
+
+/// The record and structure of a fit, with the polynomial basis and spline at each sample.
+struct Record<'a> {
+    centre: f64,
+    half_range: f64,
+    i: &'a [f64],
+    v: &'a [f64],
+    ts: f64,
+    settings: EcmSettings,
+    /// `q^j` at each sample: `powers[k * (d + 1) + j]`.
+    powers: Vec<f64>,
+    /// The spline's `(left knot, weight)` at each sample.
+    hats: Vec<(usize, f64)>,
+    knots: Vec<f64>,
+}
+
+impl Record<'_> {
+    fn terms(&self) -> usize {
+        self.settings.degree + 1
+    }
+
+    fn power(&self, k: usize, j: usize) -> f64 {
+        self.powers[k * self.terms() + j]
+    }
+
+    /// The linear parameters: the OCV's knots, `R0`'s and each `R_k`'s polynomial.
+    fn linear(&self) -> usize {
+        self.settings.knots + self.terms() * (1 + self.settings.stages)
+    }
+
+    /// All parameters, the `ln tau_k` polynomials included.
+    fn parameters(&self) -> usize {
+        self.linear() + self.terms() * self.settings.stages
+    }
+
+    /// The design matrix `X(s)` of the linear parameters for the `ln tau` polynomials `s`
+    /// (stage after stage): `v_hat = X c`.
+    fn design(&self, s: &[f64]) -> DMatrix<f64> {
+        let (n, terms, knots) = (self.i.len(), self.terms(), self.settings.knots);
+        let mut x = DMatrix::zeros(n, self.linear());
+        let mut states = vec![0.0; self.settings.stages * terms];
+        for k in 0..n {
+            let (j, w) = self.hats[k];
+            x[(k, j)] = 1.0 - w;
+            x[(k, j + 1)] = w;
+            for t in 0..terms {
+                x[(k, knots + t)] = -self.power(k, t) * self.i[k];
+            }
+            for stage in 0..self.settings.stages {
+                let log_tau: f64 = (0..terms)
+                    .map(|t| s[stage * terms + t] * self.power(k, t))
+                    .sum();
+                let alpha = (-self.ts / log_tau.exp()).exp();
+                for t in 0..terms {
+                    let state = &mut states[stage * terms + t];
+                    x[(k, knots + terms * (1 + stage) + t)] = -*state;
+                    *state = alpha * *state + self.power(k, t) * (1.0 - alpha) * self.i[k];
+                }
+            }
+        }
+        x
+    }
+}
+
+impl<'a> Record<'a> {
+    /// The record with the basis at each sample; errors: a `p` that does not vary, no
+    /// stage, fewer than 20 samples a parameter.
+    fn new(
+        (i, v, p, ts): (&'a [f64], &'a [f64], &[f64], f64),
+        settings: EcmSettings,
+    ) -> Result<Self> {
+        let knots = knots_over(p, settings.knots)?;
+        let (lo, hi) = (knots[0], knots[knots.len() - 1]);
+        let (centre, half_range) = (0.5 * (lo + hi), 0.5 * (hi - lo));
+        let terms = settings.degree + 1;
+        let powers = p
+            .iter()
+            .flat_map(|v| {
+                let q = (v - centre) / half_range;
+                (0..terms).map(move |j| q.powi(j as i32))
+            })
+            .collect();
+        let record = Record {
+            centre,
+            half_range,
+            i,
+            v,
+            ts,
+            settings,
+            powers,
+            hats: p.iter().map(|v| hat(&knots, *v)).collect(),
+            knots,
+        };
+        if settings.stages == 0 || i.len() < 20 * record.parameters() {
+            return Err(AnalysisError::FitFailed {
+                what: "equivalent circuit",
+                reason: format!(
+                    "{} samples for {} stages and {} parameters (at least one stage, 20 samples a parameter)",
+                    i.len(),
+                    settings.stages,
+                    record.parameters()
+                ),
+            });
+        }
+        Ok(record)
+    }
+}
+
+/// The variable-projection problem (Golub and Pereyra 1973): the parameters are the
+/// `ln tau` polynomials `s`; for each `s` the linear ones are the penalised least squares
+/// `c(s) = (X'X + lambda P)^-1 X'v`, and the residuals `[X c - v; sqrt(lambda) D c]`. The
+/// Jacobian is by forward differences (a few nonlinear parameters).
+struct Problem<'a> {
+    record: &'a Record<'a>,
+    penalty: DMatrix<f64>,
+    lambda: f64,
+    s: DVector<f64>,
+}
+
+impl Problem<'_> {
+    /// `c(s)` and the residuals, `None` when singular or not finite.
+    fn solve(&self, s: &[f64]) -> Option<(DVector<f64>, DVector<f64>)> {
+        let record = self.record;
+        let x = record.design(s);
+        let v = DVector::from_column_slice(record.v);
+        let system = x.tr_mul(&x) + &self.penalty * self.lambda;
+        let c = system.cholesky()?.solve(&x.tr_mul(&v));
+        let fitted = &x * &c - v;
+        let root = self.lambda.sqrt();
+        let rows = record.settings.knots - 2;
+        let penalty = (0..rows).map(|j| root * (c[j] - 2.0 * c[j + 1] + c[j + 2]));
+        let residuals =
+            DVector::from_iterator(fitted.len() + rows, fitted.iter().copied().chain(penalty));
+        residuals
+            .iter()
+            .all(|r| r.is_finite())
+            .then_some((c, residuals))
+    }
+}
+
+impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
+    type ResidualStorage = Owned<f64, Dyn>;
+    type JacobianStorage = Owned<f64, Dyn, Dyn>;
+    type ParameterStorage = Owned<f64, Dyn>;
+
+    fn set_params(&mut self, x: &DVector<f64>) {
+        self.s.copy_from(x);
+    }
+
+    fn params(&self) -> DVector<f64> {
+        self.s.clone()
+    }
+
+    fn residuals(&self) -> Option<DVector<f64>> {
+        self.solve(self.s.as_slice()).map(|(_, r)| r)
+    }
+
+    fn jacobian(&self) -> Option<DMatrix<f64>> {
+        let (_, base) = self.solve(self.s.as_slice())?;
+        let mut jacobian = DMatrix::zeros(base.len(), self.s.len());
+        for column in 0..self.s.len() {
+            let step = 1e-6 * (1.0 + self.s[column].abs());
+            let mut moved = self.s.clone();
+            moved[column] += step;
+            let (_, r) = self.solve(moved.as_slice())?;
+            jacobian.set_column(column, &((r - &base) / step));
+        }
+        Some(jacobian)
+    }
+}
+
+/// The start: time constants constant in `p` and log-spaced over `[10 Ts, record / 5]`,
+/// and the OCV's smoothing weight chosen there by GCV.
+fn start(record: &Record, penalty: &DMatrix<f64>) -> Result<(DVector<f64>, f64)> {
+    let (n, terms, stages) = (record.i.len(), record.terms(), record.settings.stages);
+    let (shortest, longest) = (10.0 * record.ts, n as f64 * record.ts / 5.0);
+    let mut s = DVector::zeros(stages * terms);
+    for stage in 0..stages {
+        let share = if stages == 1 {
+            0.5
+        } else {
+            stage as f64 / (stages - 1) as f64
+        };
+        s[stage * terms] = (shortest * (longest / shortest).powf(share)).ln();
+    }
+    let x = record.design(s.as_slice());
+    let v = DVector::from_column_slice(record.v);
+    let fit = penalised_by_gcv(&x.tr_mul(&x), &x.tr_mul(&v), v.dot(&v), n, penalty)?;
+    Ok((s, fit.lambda))
+}
+
+/// Fit an equivalent circuit of `settings`' structure to voltage `v` under current `i`
+/// along `p` (module docs). Errors: unequal lengths, non-finite values, a `p` that does not
+/// vary, a record shorter than 20 samples per parameter, no stage, a fit that fails.
+pub fn fit_ecm(i: &[f64], v: &[f64], p: &[f64], ts: f64, settings: EcmSettings) -> Result<Ecm> {
+    for (what, x) in [("current", i), ("voltage", v), ("scheduling variable", p)] {
+        check_finite(what, x)?;
+        if x.len() != i.len() {
+            return Err(AnalysisError::LengthMismatch {
+                what: "current, voltage and scheduling variable",
+                left: x.len(),
+                right: i.len(),
+            });
+        }
+    }
+    let record = Record::new((i, v, p, ts), settings)?;
+    let (centre, half_range, terms) = (record.centre, record.half_range, record.terms());
+    let penalty = second_difference_penalty(settings.knots, record.linear());
+    let (s0, lambda) = start(&record, &penalty)?;
+    let problem = Problem {
+        record: &record,
+        penalty,
+        lambda,
+        s: s0,
+    };
+    let (problem, report) = LevenbergMarquardt::new()
+        .with_patience(30)
+        .minimize(problem);
+    let failed = |reason: String| AnalysisError::FitFailed {
+        what: "equivalent circuit",
+        reason,
+    };
+    if report.termination.was_usage_issue() {
+        return Err(failed(format!(
+            "Levenberg-Marquardt: {:?}",
+            report.termination
+        )));
+    }
+    let (c, residuals) = problem
+        .solve(problem.s.as_slice())
+        .ok_or_else(|| failed("singular or not finite at the solution".into()))?;
+    let rss: f64 = residuals.rows(0, i.len()).norm_squared();
+    let n = i.len() as f64;
+    let slice = |from: &[f64], offset: usize| from[offset..offset + terms].to_vec();
+    let knots_count = settings.knots;
+    Ok(Ecm {
+        centre,
+        half_range,
+        r0: slice(c.as_slice(), knots_count),
+        resistances: (0..settings.stages)
+            .map(|k| slice(c.as_slice(), knots_count + terms * (1 + k)))
+            .collect(),
+        log_time_constants: (0..settings.stages)
+            .map(|k| slice(problem.s.as_slice(), k * terms))
+            .collect(),
+        ocv: StaticMap::new(
+            record.knots.clone(),
+            c.as_slice()[..knots_count].to_vec(),
+            vec![0.0; knots_count],
+        )?,
+        lambda,
+        residual_rms: (rss / n).sqrt(),
+        bic: n * (rss / n).ln() + record.parameters() as f64 * n.ln(),
+        evaluations: report.number_of_evaluations,
+    })
+}
+
+/// [`fit_ecm`] for `1..=max_stages` stages, the one of least BIC, and each fit's
+/// `(stages, bic)`; a fit that fails is skipped (the error is the first stage count's when
+/// none succeeds).
+pub fn fit_ecm_by_bic(
+    i: &[f64],
+    v: &[f64],
+    p: &[f64],
+    ts: f64,
+    (max_stages, degree, knots): (usize, usize, usize),
+) -> Result<(Ecm, Vec<(usize, f64)>)> {
+    let mut best: Option<Ecm> = None;
+    let mut first_error = None;
+    let mut criteria = Vec::new();
+    for stages in 1..=max_stages.max(1) {
+        match fit_ecm(
+            i,
+            v,
+            p,
+            ts,
+            EcmSettings {
+                stages,
+                degree,
+                knots,
+            },
+        ) {
+            Ok(ecm) => {
+                criteria.push((stages, ecm.bic));
+                if best.as_ref().is_none_or(|b| ecm.bic < b.bic) {
+                    best = Some(ecm);
+                }
+            }
+            Err(error) => {
+                first_error.get_or_insert(error);
+            }
+        }
+    }
+    match (best, first_error) {
+        (Some(ecm), _) => Ok((ecm, criteria)),
+        (None, Some(error)) => Err(error),
+        (None, None) => unreachable!("at least one stage count is tried"),
+    }
+}

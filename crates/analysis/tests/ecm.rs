@@ -1,0 +1,120 @@
+//! The equivalent-circuit baseline against a circuit of known parameters: a drive-cycle-like
+//! current (random steps held for 1-20 s, a discharge mean) through `R0 + 2 RC` whose
+//! resistances and time constants vary with the state of charge, with 0.5 mV of sensor
+//! noise.
+
+use ltvid_analysis::full_output::ecm::{Ecm, fit_ecm_by_bic};
+use ltvid_analysis::full_output::static_map::StaticMap;
+use rand::{Rng, SeedableRng};
+use rand_distr::{Distribution, Normal};
+
+const TS: f64 = 0.1;
+
+fn ocv(p: f64) -> f64 {
+    3.3 + 0.8 * p + 0.04 * (12.0 * (p - 0.5)).tanh()
+}
+
+/// The true circuit as an [`Ecm`] (its polynomials in `q = (p - 0.5) / 0.4`).
+fn truth() -> Ecm {
+    let knots: Vec<f64> = (0..200).map(|j| 0.1 + 0.8 * j as f64 / 199.0).collect();
+    let values = knots.iter().map(|p| ocv(*p)).collect();
+    Ecm {
+        centre: 0.5,
+        half_range: 0.4,
+        r0: vec![0.020, -0.004, 0.003],
+        resistances: vec![vec![0.010, -0.003, 0.002], vec![0.015, -0.006, 0.004]],
+        log_time_constants: vec![
+            vec![(3.0f64).ln(), 0.1, 0.0],
+            vec![(80.0f64).ln(), -0.2, 0.0],
+        ],
+        ocv: StaticMap::new(knots, values, vec![0.0; 200]).unwrap(),
+        lambda: 0.0,
+        residual_rms: 0.0,
+        bic: 0.0,
+        evaluations: 0,
+    }
+}
+
+/// A current of 3 A mean with random steps of +-4 A, and the state of charge it drives
+/// from 0.9 in a 2.9 Ah cell.
+fn drive(n: usize, seed: u64) -> (Vec<f64>, Vec<f64>) {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut i = Vec::with_capacity(n);
+    while i.len() < n {
+        let level = 3.0 + rng.random_range(-4.0..4.0);
+        let hold = rng.random_range(10..200);
+        i.extend(std::iter::repeat_n(level, hold));
+    }
+    i.truncate(n);
+    let mut soc = 0.9;
+    let p = i
+        .iter()
+        .map(|current| {
+            let now = soc;
+            soc -= current * TS / 3600.0 / 2.9;
+            now
+        })
+        .collect();
+    (i, p)
+}
+
+#[test]
+fn a_known_circuit_is_recovered_and_its_stage_count_chosen() {
+    let n = 24_000;
+    let (i, p) = drive(n, 3);
+    let truth = truth();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+    let noise = Normal::new(0.0, 0.0005).unwrap();
+    let v: Vec<f64> = truth
+        .simulate(&i, &p, TS)
+        .unwrap()
+        .iter()
+        .map(|v| v + noise.sample(&mut rng))
+        .collect();
+    let (ecm, criteria) = fit_ecm_by_bic(&i, &v, &p, TS, (3, 2, 30)).unwrap();
+    println!(
+        "criteria {criteria:?}, residual {:.3e} V, {} evaluations",
+        ecm.residual_rms, ecm.evaluations
+    );
+    assert_eq!(ecm.resistances.len(), 2, "{criteria:?}");
+    assert!(
+        (ecm.residual_rms - 0.0005).abs() < 0.00005,
+        "{}",
+        ecm.residual_rms
+    );
+    let (lo, hi) = (p[n - 1], p[0]);
+    for share in [0.1, 0.5, 0.9] {
+        let at = lo + share * (hi - lo);
+        let relative = |a: f64, b: f64| (a - b).abs() / b.abs();
+        assert!(
+            relative(ecm.r0_at(at), truth.r0_at(at)) < 0.01,
+            "R0 at {at}"
+        );
+        for stage in 0..2 {
+            let r = relative(ecm.resistance_at(stage, at), truth.resistance_at(stage, at));
+            let tau = relative(
+                ecm.time_constant_at(stage, at),
+                truth.time_constant_at(stage, at),
+            );
+            assert!(
+                r < 0.05 && tau < 0.05,
+                "stage {stage} at {at}: R {r}, tau {tau}"
+            );
+        }
+        assert!((ecm.ocv.eval(at) - ocv(at)).abs() < 0.002, "OCV at {at}");
+    }
+    // Held out: another current through the same cell.
+    let (i2, p2) = drive(n, 5);
+    let (v2, fit2) = (
+        truth.simulate(&i2, &p2, TS).unwrap(),
+        ecm.simulate(&i2, &p2, TS).unwrap(),
+    );
+    let rms = (v2
+        .iter()
+        .zip(&fit2)
+        .map(|(a, b)| (a - b).powi(2))
+        .sum::<f64>()
+        / n as f64)
+        .sqrt();
+    assert!(rms < 0.002, "held-out RMS {rms}");
+}

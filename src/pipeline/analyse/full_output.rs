@@ -1,0 +1,266 @@
+//! The model of the whole output (`[model] static_map`; `docs/method.md`, "The full-output
+//! model"): `y(t) = h(p(t)) + y_d(t)`, with `y_d` the LPV model's response to the whole
+//! input (delayed by the run's delay) from rest, along the scheduling column `p`, and `h`
+//! the static map, given as a table (an OCV measured apart) or estimated as the P-spline of
+//! `y - y_d` against `p` on the identification record
+//! ([`ltvid_analysis::full_output::static_map`]).
+//!
+//! Beyond the identified range of `p` (with extrapolation allowed) the coefficients are
+//! held at the range's edge, the static map extended linearly.
+//!
+//! The band `y_full_std` propagates the LPV weights' posterior one coefficient at a time
+//! (`lpv.json` keeps each coefficient's weight covariance, not the covariance between
+//! coefficients): along each one-sigma direction `s_j` of a coefficient's covariance the
+//! response moves by `dy_j = y_d(w + s_j) - y_d(w)`, and `var y = var h(p) + sum_j dy_j^2`.
+
+use std::path::Path;
+
+use ltvid_analysis::full_output::static_map::fit_static_map;
+use ltvid_analysis::full_output::{covariance_root, time_domain::simulate_from_rest};
+
+use crate::pipeline::analyse::lpv_model::LpvModel;
+pub use crate::pipeline::analyse::tables::{EcmTable, StaticMapTable};
+use crate::pipeline::config::{ExperimentConfig, StaticMapSource};
+use crate::pipeline::model::delay::delayed;
+use crate::pipeline::{PipelineError, analysis_err};
+
+/// Knots of an estimated static map over the identified range.
+pub const STATIC_MAP_KNOTS: usize = 40;
+
+/// The whole output on a record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FullOutput {
+    /// `h(p(t)) + y_d(t)` at every sample.
+    pub y_full: Vec<f64>,
+    /// Its std.
+    pub y_full_std: Vec<f64>,
+    /// The dynamic part `y_d`.
+    pub dynamic: Vec<f64>,
+    /// Where the frozen model along the record is unstable (a pole with a positive real
+    /// part): `(lowest p, highest p, share of the samples)`; `None` where stable throughout.
+    pub unstable: Option<(f64, f64, f64)>,
+}
+
+/// [`FullOutput::unstable`] of the trajectories `a` along `p` (the frozen `A(s)` at each
+/// sample; a sample whose roots cannot be found counts as unstable).
+fn unstable_span(a: &[Vec<f64>], p: &[f64]) -> Option<(f64, f64, f64)> {
+    let mut span: Option<(f64, f64)> = None;
+    let mut count = 0usize;
+    for (k, value) in p.iter().enumerate() {
+        let ascending: Vec<f64> = a.iter().map(|series| series[k]).collect();
+        let unstable = ltvid_analysis::polynomial_roots(&ascending)
+            .map_or(true, |roots| roots.iter().any(|r| r.re > 0.0));
+        if unstable {
+            count += 1;
+            let (lo, hi) = span.unwrap_or((*value, *value));
+            span = Some((lo.min(*value), hi.max(*value)));
+        }
+    }
+    span.map(|(lo, hi)| (lo, hi, count as f64 / p.len().max(1) as f64))
+}
+
+/// The `whole_output_unstable` warning of `full` (`where`: "the record" or "this record").
+pub fn on_full_output(full: &FullOutput, place: &str) -> Option<crate::pipeline::warning::Warning> {
+    let (lo, hi, share) = full.unstable?;
+    Some(crate::pipeline::warning::Warning::new(
+        crate::pipeline::warning::WarningCode::WholeOutputUnstable,
+        format!(
+            "the LPV model's frozen poles are unstable for the scheduling variable in [{lo:.4}, {hi:.4}] ({:.1} % of {place}): its response to the whole input grows there, and the whole output is not to be trusted (beyond the identified range the dynamics are held at its edge)",
+            100.0 * share
+        ),
+    ))
+}
+
+/// The static map of `config`'s `[model] static_map`, for a record whose measured output
+/// is `y` and whose model response is `dynamic` (`None` without the key). Errors: a table
+/// that cannot be read or lacks its columns, a map that cannot be fitted.
+pub fn static_map_of(
+    config: &ExperimentConfig,
+    (p, y, dynamic): (&[f64], &[f64], &[f64]),
+) -> Result<Option<StaticMapTable>, PipelineError> {
+    let Some(source) = &config.model.candidates.static_map else {
+        return Ok(None);
+    };
+    let table = match source {
+        StaticMapSource::Estimate => {
+            let slow: Vec<f64> = y.iter().zip(dynamic).map(|(a, b)| a - b).collect();
+            let fit = fit_static_map(p, &slow, STATIC_MAP_KNOTS).map_err(analysis_err)?;
+            StaticMapTable::of(&fit.map, "estimated".into())
+        }
+        StaticMapSource::Table(path) => {
+            let column = config.data.as_ref().and_then(|d| d.scheduling.clone());
+            let column = column.ok_or_else(|| {
+                PipelineError::Config(
+                    "[model] static_map needs the scheduling variable as a CSV column ([data] scheduling)".into(),
+                )
+            })?;
+            read_table(&config.base_dir.join(path), &column)?
+        }
+    };
+    Ok(Some(table))
+}
+
+/// A static map from a CSV with columns `column` (the scheduling variable) and `y`,
+/// sorted by `column`.
+fn read_table(path: &Path, column: &str) -> Result<StaticMapTable, PipelineError> {
+    let shown = path.display().to_string();
+    let bad = |why: String| PipelineError::Data(format!("[model] static_map {shown}: {why}"));
+    let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
+    let headers = reader.headers().map_err(|e| bad(e.to_string()))?.clone();
+    let find = |name: &str| {
+        headers
+            .iter()
+            .position(|h| h.trim() == name)
+            .ok_or_else(|| {
+                bad(format!(
+                    "no column `{name}`; the header has: {}",
+                    headers.iter().collect::<Vec<_>>().join(", ")
+                ))
+            })
+    };
+    let (p_at, y_at) = (find(column)?, find("y")?);
+    let mut rows = Vec::new();
+    for (line, record) in reader.records().enumerate() {
+        let record = record.map_err(|e| bad(e.to_string()))?;
+        let number = |at: usize| {
+            record
+                .get(at)
+                .and_then(|v| v.trim().parse::<f64>().ok())
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| {
+                    bad(format!(
+                        "row {}: not a finite number in column {}",
+                        line + 2,
+                        at + 1
+                    ))
+                })
+        };
+        rows.push((number(p_at)?, number(y_at)?));
+    }
+    rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let table = StaticMapTable {
+        source: shown.clone(),
+        p: rows.iter().map(|r| r.0).collect(),
+        y: rows.iter().map(|r| r.1).collect(),
+        std: vec![0.0; rows.len()],
+    };
+    table.map().map_err(bad)?;
+    Ok(table)
+}
+
+/// `(a, b)`: each coefficient's value at each sample, `a[n][k]`, `b[m][k]`.
+type Trajectories = (Vec<Vec<f64>>, Vec<Vec<f64>>);
+
+/// The coefficient trajectories `a[n][k]`, `b[m][k]` of `model` along `p` (extrapolated
+/// beyond the identified range only with `allow_extrapolation`), with `shift` added to the
+/// weights of one varying coefficient (`(index, direction)`) to propagate its std.
+fn trajectories(
+    model: &LpvModel,
+    p: &[f64],
+    allow_extrapolation: bool,
+    shift: Option<(usize, &[f64])>,
+) -> Result<Trajectories, PipelineError> {
+    let [na, nb] = model.orders;
+    let mut a = vec![vec![0.0; p.len()]; na + 1];
+    let mut b = vec![vec![0.0; p.len()]; nb + 1];
+    let mut moved = model.clone();
+    if let Some((index, direction)) = shift {
+        let weights = &mut moved.varying[index].weights;
+        weights.iter_mut().zip(direction).for_each(|(w, d)| *w += d);
+    }
+    let [lo, hi] = model.range;
+    for (k, value) in p.iter().enumerate() {
+        if !(allow_extrapolation || model.covers(*value)) {
+            model.coefficients_at(*value, false)?;
+        }
+        // Beyond the identified range the dynamics are held at its edge: a polynomial
+        // carried outside can turn a pole unstable, and the response diverges.
+        let held = value.clamp(lo, hi);
+        for (name, v, _) in moved.coefficients_at(held, true)? {
+            let order: usize = name[1..].parse().map_err(|_| {
+                PipelineError::Config(format!("LPV model: coefficient name {name:?}"))
+            })?;
+            let series = if name.starts_with('a') {
+                &mut a
+            } else {
+                &mut b
+            };
+            if let Some(s) = series.get_mut(order) {
+                s[k] = v;
+            }
+        }
+    }
+    Ok((a, b))
+}
+
+/// The whole output of `model` (with its static map) for input `u` along `p`, with its
+/// band (module docs). Errors: a model without a static map, a `p` outside the identified
+/// range without `allow_extrapolation`, a response that diverges.
+pub fn full_output(
+    model: &LpvModel,
+    (u, p, ts): (&[f64], &[f64], f64),
+    allow_extrapolation: bool,
+) -> Result<FullOutput, PipelineError> {
+    let table = model.static_map.as_ref().ok_or_else(|| {
+        PipelineError::Config("the LPV model has no static map ([model] static_map)".into())
+    })?;
+    let map = table.map().map_err(PipelineError::Config)?;
+    let input = delayed(u, ts, model.delay_s.unwrap_or(0.0));
+    let response = |shift: Option<(usize, &[f64])>| -> Result<Vec<f64>, PipelineError> {
+        let (a, b) = trajectories(model, p, allow_extrapolation, shift)?;
+        simulate_from_rest(&a, &b, &input, ts).map_err(analysis_err)
+    };
+    let dynamic = response(None)?;
+    let unstable = {
+        let (a, _) = trajectories(model, p, allow_extrapolation, None)?;
+        unstable_span(&a, p)
+    };
+    let mut variance: Vec<f64> = p.iter().map(|v| map.std_at(*v).powi(2)).collect();
+    for (index, coefficient) in model.varying.iter().enumerate() {
+        for direction in covariance_root(&coefficient.covariance) {
+            let moved = response(Some((index, &direction)))?;
+            for (k, value) in moved.iter().enumerate() {
+                variance[k] += (value - dynamic[k]).powi(2);
+            }
+        }
+    }
+    Ok(FullOutput {
+        y_full: p
+            .iter()
+            .zip(&dynamic)
+            .map(|(v, d)| map.eval(*v) + d)
+            .collect(),
+        y_full_std: variance.iter().map(|v| v.sqrt()).collect(),
+        dynamic,
+        unstable,
+    })
+}
+
+/// `model` with the run's static map and delay: the response to the whole input on the
+/// identification record, then `h` from `[model] static_map` (`None` when the key is
+/// absent: the model is left as it is).
+pub fn with_static_map(
+    config: &ExperimentConfig,
+    model: &mut LpvModel,
+    (u, y, p, ts): (&[f64], &[f64], &[f64], f64),
+    delay_s: f64,
+) -> Result<Option<FullOutput>, PipelineError> {
+    if config.model.candidates.static_map.is_none() {
+        return Ok(None);
+    }
+    if !model.scheduling.starts_with("column ") {
+        return Err(PipelineError::Config(
+            "[model] static_map needs the scheduling variable as a CSV column ([data] scheduling): a model of the whole output cannot take its scheduling from the output it predicts".into(),
+        ));
+    }
+    model.delay_s = (delay_s != 0.0).then_some(delay_s);
+    model.static_map = Some(StaticMapTable {
+        source: "zero".into(),
+        p: vec![model.range[0], model.range[1].max(model.range[0] + 1.0)],
+        y: vec![0.0; 2],
+        std: vec![0.0; 2],
+    });
+    let dynamic = full_output(model, (u, p, ts), true)?.dynamic;
+    model.static_map = static_map_of(config, (p, y, &dynamic))?;
+    full_output(model, (u, p, ts), true).map(Some)
+}

@@ -1,0 +1,119 @@
+//! The tables `lpv.json` keeps for a model of the whole output (`[model] static_map`) and
+//! for the equivalent-circuit baseline (`[baseline] ecm`), with their checks on reading.
+
+use serde::{Deserialize, Serialize};
+
+use ltvid_analysis::full_output::ecm::Ecm;
+use ltvid_analysis::full_output::static_map::StaticMap;
+
+/// The static map as `lpv.json` keeps it: a table, linear between its knots.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StaticMapTable {
+    /// `"estimated"` or the CSV it was read from.
+    pub source: String,
+    /// Knots of the scheduling variable, increasing.
+    pub p: Vec<f64>,
+    /// `h` there, in the output's units.
+    pub y: Vec<f64>,
+    /// Its std (0 for a table given without one).
+    pub std: Vec<f64>,
+}
+
+impl StaticMapTable {
+    /// The map, checked (increasing knots, finite values).
+    pub fn map(&self) -> Result<StaticMap, String> {
+        StaticMap::new(self.p.clone(), self.y.clone(), self.std.clone())
+            .map_err(|e| format!("static_map: {e}"))
+    }
+
+    /// The table of `map`, from `source`.
+    pub fn of(map: &StaticMap, source: String) -> Self {
+        Self {
+            source,
+            p: map.p.clone(),
+            y: map.y.clone(),
+            std: map.std.clone(),
+        }
+    }
+}
+
+/// The equivalent circuit as `lpv.json` keeps it (`crate::pipeline::baselines::ecm`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EcmTable {
+    /// Centre of the polynomials' normalisation of `p`.
+    pub centre: f64,
+    /// Half range of the normalisation.
+    pub half_range: f64,
+    /// `R0`'s polynomial (ascending powers of `(p - centre) / half_range`), ohm.
+    pub r0: Vec<f64>,
+    /// Each RC stage's resistance polynomial, ohm.
+    pub resistances: Vec<Vec<f64>>,
+    /// Each stage's `ln tau` polynomial (`tau` in s).
+    pub log_time_constants: Vec<Vec<f64>>,
+    /// The circuit's own open-circuit voltage, fitted with it.
+    pub ocv: StaticMapTable,
+    /// RMS of its voltage error on the identification record.
+    pub residual_rms: f64,
+    /// `(stages, BIC)` of each circuit tried.
+    pub criteria: Vec<(usize, f64)>,
+}
+
+impl EcmTable {
+    /// The circuit, checked: as many time-constant polynomials as resistance ones, each of
+    /// `R0`'s length, a positive half range, finite numbers, a valid OCV table.
+    pub fn circuit(&self) -> Result<Ecm, String> {
+        let terms = self.r0.len();
+        let shapes = self.resistances.len() == self.log_time_constants.len()
+            && !self.resistances.is_empty()
+            && self
+                .resistances
+                .iter()
+                .chain(&self.log_time_constants)
+                .all(|w| w.len() == terms);
+        if !shapes || terms == 0 {
+            return Err("ecm: r0, resistances and log_time_constants do not match".into());
+        }
+        let numbers = self.r0.iter().chain(self.resistances.iter().flatten());
+        let numbers = numbers.chain(self.log_time_constants.iter().flatten());
+        if numbers
+            .chain([&self.centre, &self.half_range])
+            .any(|v| !v.is_finite())
+            || self.half_range <= 0.0
+        {
+            return Err("ecm: a weight is not finite or the half range is not positive".into());
+        }
+        Ok(Ecm {
+            centre: self.centre,
+            half_range: self.half_range,
+            r0: self.r0.clone(),
+            resistances: self.resistances.clone(),
+            log_time_constants: self.log_time_constants.clone(),
+            ocv: self.ocv.map().map_err(|e| format!("ecm {e}"))?,
+            lambda: 0.0,
+            residual_rms: self.residual_rms,
+            bic: 0.0,
+            evaluations: 0,
+        })
+    }
+
+    /// [`Self::circuit`]'s checks.
+    pub fn check(&self) -> Result<(), String> {
+        self.circuit().map(|_| ())
+    }
+
+    /// The table of a fitted circuit and the criteria of those tried.
+    pub fn of(ecm: &Ecm, criteria: Vec<(usize, f64)>) -> Self {
+        Self {
+            centre: ecm.centre,
+            half_range: ecm.half_range,
+            r0: ecm.r0.clone(),
+            resistances: ecm.resistances.clone(),
+            log_time_constants: ecm.log_time_constants.clone(),
+            ocv: StaticMapTable::of(&ecm.ocv, "fitted with the circuit".into()),
+            residual_rms: ecm.residual_rms,
+            criteria,
+        }
+    }
+}

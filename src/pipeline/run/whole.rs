@@ -1,0 +1,65 @@
+//! The whole-output stage (after the baselines): the static map and the delay written into
+//! the LPV model ([`crate::pipeline::analyse::full_output`]), the equivalent circuit beside
+//! it ([`crate::pipeline::baselines::ecm`]), and both models' whole output on the
+//! identification record.
+
+use crate::pipeline::PipelineError;
+use crate::pipeline::analyse::full_output::{FullOutput, on_full_output, with_static_map};
+use crate::pipeline::analyse::lpv_model::LpvModel;
+use crate::pipeline::analysis_err;
+use crate::pipeline::baselines::ecm::ecm_baseline;
+use crate::pipeline::config::ExperimentConfig;
+use crate::pipeline::data::load::Loaded;
+use crate::pipeline::model::delay::{Delay, delayed};
+use crate::pipeline::warning::Warning;
+
+/// The whole output of a run on its record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WholeOutput {
+    /// The LTV model's (`None` without `[model] static_map`).
+    pub model: Option<FullOutput>,
+    /// The equivalent circuit's voltage (`None` without `[baseline] ecm`).
+    pub ecm: Option<Vec<f64>>,
+}
+
+/// The stage (module docs); `None` when neither `[model] static_map` nor `[baseline] ecm`
+/// is set; `whole_output_unstable` into `warnings`. Errors: either without an LPV model (no varying coefficient), and those of the
+/// map and the circuit.
+pub(crate) fn whole_output_stage(
+    config: &ExperimentConfig,
+    (loaded, delay): (&Loaded, &Delay),
+    lpv_model: &mut Option<LpvModel>,
+    warnings: &mut Vec<Warning>,
+) -> Result<Option<WholeOutput>, PipelineError> {
+    let wanted = config.model.candidates.static_map.is_some() || config.baseline.ecm;
+    if !wanted {
+        return Ok(None);
+    }
+    let model = lpv_model.as_mut().ok_or_else(|| {
+        PipelineError::Config(
+            "[model] static_map and [baseline] ecm need an LPV model: a coefficient that varies ([model] varying)".into(),
+        )
+    })?;
+    let record = (
+        &loaded.u[..],
+        &loaded.y[..],
+        &loaded.scheduling[..],
+        loaded.ts,
+    );
+    let full = with_static_map(config, model, record, delay.delay_s)?;
+    warnings.extend(full.as_ref().and_then(|f| on_full_output(f, "the record")));
+    model.ecm = ecm_baseline(config, record, delay.delay_s)?;
+    let ecm = match &model.ecm {
+        Some(table) => {
+            let circuit = table.circuit().map_err(PipelineError::Config)?;
+            let input = delayed(&loaded.u, loaded.ts, delay.delay_s);
+            Some(
+                circuit
+                    .simulate(&input, &loaded.scheduling, loaded.ts)
+                    .map_err(analysis_err)?,
+            )
+        }
+        None => None,
+    };
+    Ok(Some(WholeOutput { model: full, ecm }))
+}
