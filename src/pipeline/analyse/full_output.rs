@@ -6,7 +6,10 @@
 //! ([`ltvid_analysis::full_output::static_map`]).
 //!
 //! Beyond the identified range of `p` (with extrapolation allowed) the coefficients are
-//! held at the range's edge, the static map extended linearly.
+//! held at the range's edge, the static map extended linearly; where the frozen model is
+//! unstable (an LPV polynomial at the range's end turning a pole over), the dynamics of the
+//! nearest point of the range where it is stable are taken, and `whole_output_unstable`
+//! says where.
 //!
 //! The band `y_full_std` propagates the LPV weights' posterior one coefficient at a time
 //! (`lpv.json` keeps each coefficient's weight covariance, not the covariance between
@@ -37,26 +40,10 @@ pub struct FullOutput {
     /// The dynamic part `y_d`.
     pub dynamic: Vec<f64>,
     /// Where the frozen model along the record is unstable (a pole with a positive real
-    /// part): `(lowest p, highest p, share of the samples)`; `None` where stable throughout.
+    /// part), so that the dynamics of the nearest stable point of the range are taken
+    /// instead: `(lowest p, highest p, share of the samples)`; `None` where stable
+    /// throughout.
     pub unstable: Option<(f64, f64, f64)>,
-}
-
-/// [`FullOutput::unstable`] of the trajectories `a` along `p` (the frozen `A(s)` at each
-/// sample; a sample whose roots cannot be found counts as unstable).
-fn unstable_span(a: &[Vec<f64>], p: &[f64]) -> Option<(f64, f64, f64)> {
-    let mut span: Option<(f64, f64)> = None;
-    let mut count = 0usize;
-    for (k, value) in p.iter().enumerate() {
-        let ascending: Vec<f64> = a.iter().map(|series| series[k]).collect();
-        let unstable = ltvid_analysis::polynomial_roots(&ascending)
-            .map_or(true, |roots| roots.iter().any(|r| r.re > 0.0));
-        if unstable {
-            count += 1;
-            let (lo, hi) = span.unwrap_or((*value, *value));
-            span = Some((lo.min(*value), hi.max(*value)));
-        }
-    }
-    span.map(|(lo, hi)| (lo, hi, count as f64 / p.len().max(1) as f64))
 }
 
 /// The `whole_output_unstable` warning of `full` (`where`: "the record" or "this record").
@@ -65,7 +52,7 @@ pub fn on_full_output(full: &FullOutput, place: &str) -> Option<crate::pipeline:
     Some(crate::pipeline::warning::Warning::new(
         crate::pipeline::warning::WarningCode::WholeOutputUnstable,
         format!(
-            "the LPV model's frozen poles are unstable for the scheduling variable in [{lo:.4}, {hi:.4}] ({:.1} % of {place}): its response to the whole input grows there, and the whole output is not to be trusted (beyond the identified range the dynamics are held at its edge)",
+            "the LPV model's frozen poles are unstable for the scheduling variable in [{lo:.4}, {hi:.4}] ({:.1} % of {place}): the whole output takes the dynamics of the nearest point of the identified range where they are stable, and is not to be trusted there",
             100.0 * share
         ),
     ))
@@ -151,44 +138,95 @@ fn read_table(path: &Path, column: &str) -> Result<StaticMapTable, PipelineError
 /// `(a, b)`: each coefficient's value at each sample, `a[n][k]`, `b[m][k]`.
 type Trajectories = (Vec<Vec<f64>>, Vec<Vec<f64>>);
 
-/// The coefficient trajectories `a[n][k]`, `b[m][k]` of `model` along `p` (extrapolated
-/// beyond the identified range only with `allow_extrapolation`), with `shift` added to the
-/// weights of one varying coefficient (`(index, direction)`) to propagate its std.
-fn trajectories(
+/// `(A, B)`'s ascending coefficients of `model` at `p` (extrapolated as the model's bases
+/// are).
+fn polynomials_at(model: &LpvModel, p: f64) -> Result<(Vec<f64>, Vec<f64>), PipelineError> {
+    let [na, nb] = model.orders;
+    let (mut a, mut b) = (vec![0.0; na + 1], vec![0.0; nb + 1]);
+    for (name, v, _) in model.coefficients_at(p, true)? {
+        let order: usize = name[1..].parse().map_err(|_| {
+            PipelineError::Config(format!("LPV model: coefficient name {name:?}"))
+        })?;
+        let side = if name.starts_with('a') { &mut a } else { &mut b };
+        if let Some(slot) = side.get_mut(order) {
+            *slot = v;
+        }
+    }
+    Ok((a, b))
+}
+
+/// The frozen `A(s)` has no root with a positive real part (and its roots were found).
+fn stable(a: &[f64]) -> bool {
+    ltvid_analysis::polynomial_roots(a).is_ok_and(|roots| roots.iter().all(|r| r.re <= 0.0))
+}
+
+/// Points of the identified range where the dynamics are evaluated.
+const STABILITY_GRID: usize = 401;
+
+/// The scheduling value whose dynamics each sample takes: `p` held at the identified
+/// range's edge beyond it (a polynomial carried outside can turn a pole unstable), and
+/// where the frozen model there is unstable, the nearest point of the range where it is
+/// stable; with [`FullOutput::unstable`] of the samples so moved. Errors: a `p` outside the
+/// range without `allow_extrapolation`.
+fn held_points(
     model: &LpvModel,
     p: &[f64],
     allow_extrapolation: bool,
+) -> Result<(Vec<f64>, Option<(f64, f64, f64)>), PipelineError> {
+    let [lo, hi] = model.range;
+    let grid: Vec<f64> = (0..STABILITY_GRID)
+        .map(|g| lo + (hi - lo) * g as f64 / (STABILITY_GRID - 1) as f64)
+        .collect();
+    let stable_grid: Vec<bool> = grid
+        .iter()
+        .map(|v| polynomials_at(model, *v).map(|(a, _)| stable(&a)))
+        .collect::<Result<_, _>>()?;
+    let nearest_stable = |index: usize| {
+        (0..STABILITY_GRID)
+            .filter(|g| stable_grid[*g])
+            .min_by_key(|g| g.abs_diff(index))
+    };
+    let (mut held, mut span, mut moved) = (Vec::with_capacity(p.len()), None, 0usize);
+    for value in p {
+        if !(allow_extrapolation || model.covers(*value)) {
+            model.coefficients_at(*value, false)?;
+        }
+        let mut at = value.clamp(lo, hi);
+        if !stable(&polynomials_at(model, at)?.0) {
+            let index = if hi > lo { ((at - lo) / (hi - lo) * (STABILITY_GRID - 1) as f64).round() as usize } else { 0 };
+            if let Some(g) = nearest_stable(index) {
+                at = grid[g];
+            }
+            moved += 1;
+            let (a, b): (f64, f64) = span.unwrap_or((*value, *value));
+            span = Some((a.min(*value), b.max(*value)));
+        }
+        held.push(at);
+    }
+    let share = moved as f64 / p.len().max(1) as f64;
+    Ok((held, span.map(|(a, b)| (a, b, share))))
+}
+
+/// The coefficient trajectories `a[n][k]`, `b[m][k]` of `model` at the held points, with
+/// `shift` added to the weights of one varying coefficient (`(index, direction)`) to
+/// propagate its std.
+fn trajectories(
+    model: &LpvModel,
+    held: &[f64],
     shift: Option<(usize, &[f64])>,
 ) -> Result<Trajectories, PipelineError> {
     let [na, nb] = model.orders;
-    let mut a = vec![vec![0.0; p.len()]; na + 1];
-    let mut b = vec![vec![0.0; p.len()]; nb + 1];
+    let mut a = vec![vec![0.0; held.len()]; na + 1];
+    let mut b = vec![vec![0.0; held.len()]; nb + 1];
     let mut moved = model.clone();
     if let Some((index, direction)) = shift {
         let weights = &mut moved.varying[index].weights;
         weights.iter_mut().zip(direction).for_each(|(w, d)| *w += d);
     }
-    let [lo, hi] = model.range;
-    for (k, value) in p.iter().enumerate() {
-        if !(allow_extrapolation || model.covers(*value)) {
-            model.coefficients_at(*value, false)?;
-        }
-        // Beyond the identified range the dynamics are held at its edge: a polynomial
-        // carried outside can turn a pole unstable, and the response diverges.
-        let held = value.clamp(lo, hi);
-        for (name, v, _) in moved.coefficients_at(held, true)? {
-            let order: usize = name[1..].parse().map_err(|_| {
-                PipelineError::Config(format!("LPV model: coefficient name {name:?}"))
-            })?;
-            let series = if name.starts_with('a') {
-                &mut a
-            } else {
-                &mut b
-            };
-            if let Some(s) = series.get_mut(order) {
-                s[k] = v;
-            }
-        }
+    for (k, value) in held.iter().enumerate() {
+        let (ak, bk) = polynomials_at(&moved, *value)?;
+        ak.iter().enumerate().for_each(|(n, v)| a[n][k] = *v);
+        bk.iter().enumerate().for_each(|(m, v)| b[m][k] = *v);
     }
     Ok((a, b))
 }
@@ -206,15 +244,12 @@ pub fn full_output(
     })?;
     let map = table.map().map_err(PipelineError::Config)?;
     let input = delayed(u, ts, model.delay_s.unwrap_or(0.0));
+    let (held, unstable) = held_points(model, p, allow_extrapolation)?;
     let response = |shift: Option<(usize, &[f64])>| -> Result<Vec<f64>, PipelineError> {
-        let (a, b) = trajectories(model, p, allow_extrapolation, shift)?;
+        let (a, b) = trajectories(model, &held, shift)?;
         simulate_from_rest(&a, &b, &input, ts).map_err(analysis_err)
     };
     let dynamic = response(None)?;
-    let unstable = {
-        let (a, _) = trajectories(model, p, allow_extrapolation, None)?;
-        unstable_span(&a, p)
-    };
     let mut variance: Vec<f64> = p.iter().map(|v| map.std_at(*v).powi(2)).collect();
     for (index, coefficient) in model.varying.iter().enumerate() {
         for direction in covariance_root(&coefficient.covariance) {
