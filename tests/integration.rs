@@ -5,6 +5,7 @@
 mod common;
 
 mod baseline;
+mod cell_prediction;
 mod controller_checks;
 mod delay;
 mod fit;
@@ -29,3 +30,4 @@ mod structures;
 mod tidy;
 mod validation_matrix;
 mod warnings;
+mod whole_output;

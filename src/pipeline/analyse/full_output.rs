@@ -16,19 +16,15 @@
 //! coefficients): along each one-sigma direction `s_j` of a coefficient's covariance the
 //! response moves by `dy_j = y_d(w + s_j) - y_d(w)`, and `var y = var h(p) + sum_j dy_j^2`.
 
-use std::path::Path;
-
-use ltvid_analysis::full_output::static_map::fit_static_map;
+use ltvid_analysis::full_output::static_map::{StaticMap, fit_static_map};
 use ltvid_analysis::full_output::{covariance_root, time_domain::simulate_from_rest};
 
 use crate::pipeline::analyse::lpv_model::LpvModel;
 pub use crate::pipeline::analyse::tables::{EcmTable, StaticMapTable};
 use crate::pipeline::config::{ExperimentConfig, StaticMapSource};
 use crate::pipeline::model::delay::delayed;
+use crate::pipeline::slow::static_map::{STATIC_MAP_KNOTS, scheduling_column};
 use crate::pipeline::{PipelineError, analysis_err};
-
-/// Knots of an estimated static map over the identified range.
-pub const STATIC_MAP_KNOTS: usize = 40;
 
 /// The whole output on a record.
 #[derive(Debug, Clone, PartialEq)]
@@ -58,83 +54,6 @@ pub fn on_full_output(full: &FullOutput, place: &str) -> Option<crate::pipeline:
     ))
 }
 
-/// The static map of `config`'s `[model] static_map`, for a record whose measured output
-/// is `y` and whose model response is `dynamic` (`None` without the key). Errors: a table
-/// that cannot be read or lacks its columns, a map that cannot be fitted.
-pub fn static_map_of(
-    config: &ExperimentConfig,
-    (p, y, dynamic): (&[f64], &[f64], &[f64]),
-) -> Result<Option<StaticMapTable>, PipelineError> {
-    let Some(source) = &config.model.candidates.static_map else {
-        return Ok(None);
-    };
-    let table = match source {
-        StaticMapSource::Estimate => {
-            let slow: Vec<f64> = y.iter().zip(dynamic).map(|(a, b)| a - b).collect();
-            let fit = fit_static_map(p, &slow, STATIC_MAP_KNOTS).map_err(analysis_err)?;
-            StaticMapTable::of(&fit.map, "estimated".into())
-        }
-        StaticMapSource::Table(path) => {
-            let column = config.data.as_ref().and_then(|d| d.scheduling.clone());
-            let column = column.ok_or_else(|| {
-                PipelineError::Config(
-                    "[model] static_map needs the scheduling variable as a CSV column ([data] scheduling)".into(),
-                )
-            })?;
-            read_table(&config.base_dir.join(path), &column)?
-        }
-    };
-    Ok(Some(table))
-}
-
-/// A static map from a CSV with columns `column` (the scheduling variable) and `y`,
-/// sorted by `column`.
-fn read_table(path: &Path, column: &str) -> Result<StaticMapTable, PipelineError> {
-    let shown = path.display().to_string();
-    let bad = |why: String| PipelineError::Data(format!("[model] static_map {shown}: {why}"));
-    let mut reader = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
-    let headers = reader.headers().map_err(|e| bad(e.to_string()))?.clone();
-    let find = |name: &str| {
-        headers
-            .iter()
-            .position(|h| h.trim() == name)
-            .ok_or_else(|| {
-                bad(format!(
-                    "no column `{name}`; the header has: {}",
-                    headers.iter().collect::<Vec<_>>().join(", ")
-                ))
-            })
-    };
-    let (p_at, y_at) = (find(column)?, find("y")?);
-    let mut rows = Vec::new();
-    for (line, record) in reader.records().enumerate() {
-        let record = record.map_err(|e| bad(e.to_string()))?;
-        let number = |at: usize| {
-            record
-                .get(at)
-                .and_then(|v| v.trim().parse::<f64>().ok())
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| {
-                    bad(format!(
-                        "row {}: not a finite number in column {}",
-                        line + 2,
-                        at + 1
-                    ))
-                })
-        };
-        rows.push((number(p_at)?, number(y_at)?));
-    }
-    rows.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let table = StaticMapTable {
-        source: shown.clone(),
-        p: rows.iter().map(|r| r.0).collect(),
-        y: rows.iter().map(|r| r.1).collect(),
-        std: vec![0.0; rows.len()],
-    };
-    table.map().map_err(bad)?;
-    Ok(table)
-}
-
 /// `(a, b)`: each coefficient's value at each sample, `a[n][k]`, `b[m][k]`.
 type Trajectories = (Vec<Vec<f64>>, Vec<Vec<f64>>);
 
@@ -144,10 +63,14 @@ fn polynomials_at(model: &LpvModel, p: f64) -> Result<(Vec<f64>, Vec<f64>), Pipe
     let [na, nb] = model.orders;
     let (mut a, mut b) = (vec![0.0; na + 1], vec![0.0; nb + 1]);
     for (name, v, _) in model.coefficients_at(p, true)? {
-        let order: usize = name[1..].parse().map_err(|_| {
-            PipelineError::Config(format!("LPV model: coefficient name {name:?}"))
-        })?;
-        let side = if name.starts_with('a') { &mut a } else { &mut b };
+        let order: usize = name[1..]
+            .parse()
+            .map_err(|_| PipelineError::Config(format!("LPV model: coefficient name {name:?}")))?;
+        let side = if name.starts_with('a') {
+            &mut a
+        } else {
+            &mut b
+        };
         if let Some(slot) = side.get_mut(order) {
             *slot = v;
         }
@@ -159,6 +82,9 @@ fn polynomials_at(model: &LpvModel, p: f64) -> Result<(Vec<f64>, Vec<f64>), Pipe
 fn stable(a: &[f64]) -> bool {
     ltvid_analysis::polynomial_roots(a).is_ok_and(|roots| roots.iter().all(|r| r.re <= 0.0))
 }
+
+/// `(lowest p, highest p, share of the samples)` of an unstable stretch.
+type UnstableSpan = (f64, f64, f64);
 
 /// Points of the identified range where the dynamics are evaluated.
 const STABILITY_GRID: usize = 401;
@@ -172,7 +98,7 @@ fn held_points(
     model: &LpvModel,
     p: &[f64],
     allow_extrapolation: bool,
-) -> Result<(Vec<f64>, Option<(f64, f64, f64)>), PipelineError> {
+) -> Result<(Vec<f64>, Option<UnstableSpan>), PipelineError> {
     let [lo, hi] = model.range;
     let grid: Vec<f64> = (0..STABILITY_GRID)
         .map(|g| lo + (hi - lo) * g as f64 / (STABILITY_GRID - 1) as f64)
@@ -193,7 +119,11 @@ fn held_points(
         }
         let mut at = value.clamp(lo, hi);
         if !stable(&polynomials_at(model, at)?.0) {
-            let index = if hi > lo { ((at - lo) / (hi - lo) * (STABILITY_GRID - 1) as f64).round() as usize } else { 0 };
+            let index = if hi > lo {
+                ((at - lo) / (hi - lo) * (STABILITY_GRID - 1) as f64).round() as usize
+            } else {
+                0
+            };
             if let Some(g) = nearest_stable(index) {
                 at = grid[g];
             }
@@ -272,30 +202,26 @@ pub fn full_output(
 }
 
 /// `model` with the run's static map and delay: the response to the whole input on the
-/// identification record, then `h` from `[model] static_map` (`None` when the key is
-/// absent: the model is left as it is).
+/// identification record, then `h` from `[model] static_map`: the table as it is, or the
+/// P-spline of `y - y_d` against `p` (`None` when the key is absent: the model is left as it
+/// is). `first` is the slow stage's map and its source.
 pub fn with_static_map(
     config: &ExperimentConfig,
     model: &mut LpvModel,
     (u, y, p, ts): (&[f64], &[f64], &[f64], f64),
-    delay_s: f64,
+    (first, delay_s): (Option<&(StaticMap, String)>, f64),
 ) -> Result<Option<FullOutput>, PipelineError> {
-    if config.model.candidates.static_map.is_none() {
+    let Some((first, source)) = first else {
         return Ok(None);
-    }
-    if !model.scheduling.starts_with("column ") {
-        return Err(PipelineError::Config(
-            "[model] static_map needs the scheduling variable as a CSV column ([data] scheduling): a model of the whole output cannot take its scheduling from the output it predicts".into(),
-        ));
-    }
+    };
+    scheduling_column(config)?;
     model.delay_s = (delay_s != 0.0).then_some(delay_s);
-    model.static_map = Some(StaticMapTable {
-        source: "zero".into(),
-        p: vec![model.range[0], model.range[1].max(model.range[0] + 1.0)],
-        y: vec![0.0; 2],
-        std: vec![0.0; 2],
-    });
-    let dynamic = full_output(model, (u, p, ts), true)?.dynamic;
-    model.static_map = static_map_of(config, (p, y, &dynamic))?;
+    model.static_map = Some(StaticMapTable::of(first, source.clone()));
+    if config.model.candidates.static_map == Some(StaticMapSource::Estimate) {
+        let dynamic = full_output(model, (u, p, ts), true)?.dynamic;
+        let slow: Vec<f64> = y.iter().zip(&dynamic).map(|(a, b)| a - b).collect();
+        let fit = fit_static_map(p, &slow, STATIC_MAP_KNOTS).map_err(analysis_err)?;
+        model.static_map = Some(StaticMapTable::of(&fit.map, "estimated".into()));
+    }
     full_output(model, (u, p, ts), true).map(Some)
 }

@@ -21,6 +21,7 @@ use crate::pipeline::model::estimator::estimator;
 use crate::pipeline::model::noise::noise_path;
 use crate::pipeline::model::simulate::LoopSimulator;
 use crate::pipeline::slow::detrend::detrend_pair;
+use crate::pipeline::slow::static_map::less_static_map;
 use crate::pipeline::warning::{Warning, WarningCode};
 use ltvid_estimator::Coefficient;
 
@@ -135,7 +136,10 @@ pub fn predict(
         PipelineError::Config(format!("LPV model of {}: {why}", model.experiment))
     })?;
     let loaded = load(config)?;
-    let (u_used, y_used, trends, _) = detrend_pair(config, &loaded.u, &loaded.y, loaded.ts)?;
+    let map = model.static_map.as_ref().map(|m| m.map()).transpose();
+    let map = map.map_err(PipelineError::Config)?;
+    let y_small = less_static_map(&loaded.y, &loaded.scheduling, map.as_ref());
+    let (u_used, y_used, trends, _) = detrend_pair(config, &loaded.u, &y_small, loaded.ts)?;
     let signal = scheduling_signal(model, config, &loaded, trends.as_ref().map(|t| &t.1))?;
     let n = signal.len();
     let mut per_sample: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();

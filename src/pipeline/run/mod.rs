@@ -28,6 +28,7 @@ use crate::pipeline::model::limits::{check_memory, check_simulated_memory};
 use crate::pipeline::model::noise::{NoisePath, noise_path};
 use crate::pipeline::model::search::{CandidateFit, StructureSearch, on_search, structure_search};
 use crate::pipeline::slow::detrend::detrend_pair;
+use crate::pipeline::slow::static_map::small_output;
 use crate::pipeline::warning::{Warning, with_cause};
 
 pub use crate::pipeline::run::output::RunOutput;
@@ -251,7 +252,8 @@ pub(crate) fn run_loaded(
     lap("checks");
 
     stage("detrend");
-    let (u_used, y_used, trends, detrend_terms) = detrend_pair(config, &loaded.u, &loaded.y, ts)?;
+    let (first, y_small) = small_output(config, &loaded.scheduling, &loaded.y)?;
+    let (u_used, y_used, trends, detrend_terms) = detrend_pair(config, &loaded.u, &y_small, ts)?;
     lap("detrend");
     let (u_used, delay) = delay_stage(config, (u_used, &y_used, ts), &noise_path, &mut lap)?;
 
@@ -290,8 +292,8 @@ pub(crate) fn run_loaded(
     )?;
     lap("analyse");
 
-    let model = &mut results.lpv_model;
-    let whole = whole::whole_output_stage(config, (&loaded, &delay), model, &mut warnings)?;
+    let made = (&loaded, &delay, first.as_ref(), &mut results.lpv_model);
+    let whole = whole::whole_output_stage(config, made, (&mut warnings, &mut lap))?;
     let (baseline, nonparametric) = baseline_stage(
         config,
         (&loaded, &u_used, &y_used),

@@ -12,6 +12,7 @@ use crate::pipeline::config::ExperimentConfig;
 use crate::pipeline::data::load::Loaded;
 use crate::pipeline::model::delay::{Delay, delayed};
 use crate::pipeline::warning::Warning;
+use ltvid_analysis::full_output::static_map::StaticMap;
 
 /// The whole output of a run on its record.
 #[derive(Debug, Clone, PartialEq)]
@@ -22,14 +23,22 @@ pub struct WholeOutput {
     pub ecm: Option<Vec<f64>>,
 }
 
+/// What the whole-output stage takes: the record, the delay, the slow stage's static map
+/// and the LPV model it completes.
+pub(crate) type Stage<'a> = (
+    &'a Loaded,
+    &'a Delay,
+    Option<&'a (StaticMap, String)>,
+    &'a mut Option<LpvModel>,
+);
+
 /// The stage (module docs); `None` when neither `[model] static_map` nor `[baseline] ecm`
-/// is set; `whole_output_unstable` into `warnings`. Errors: either without an LPV model (no varying coefficient), and those of the
+/// is set; `first` is the slow stage's static map; `whole_output_unstable` into `warnings`. Errors: either without an LPV model (no varying coefficient), and those of the
 /// map and the circuit.
 pub(crate) fn whole_output_stage(
     config: &ExperimentConfig,
-    (loaded, delay): (&Loaded, &Delay),
-    lpv_model: &mut Option<LpvModel>,
-    warnings: &mut Vec<Warning>,
+    (loaded, delay, first, lpv_model): Stage<'_>,
+    (warnings, lap): (&mut Vec<Warning>, &mut dyn FnMut(&'static str)),
 ) -> Result<Option<WholeOutput>, PipelineError> {
     let wanted = config.model.candidates.static_map.is_some() || config.baseline.ecm;
     if !wanted {
@@ -46,7 +55,7 @@ pub(crate) fn whole_output_stage(
         &loaded.scheduling[..],
         loaded.ts,
     );
-    let full = with_static_map(config, model, record, delay.delay_s)?;
+    let full = with_static_map(config, model, record, (first, delay.delay_s))?;
     warnings.extend(full.as_ref().and_then(|f| on_full_output(f, "the record")));
     model.ecm = ecm_baseline(config, record, delay.delay_s)?;
     let ecm = match &model.ecm {
@@ -61,5 +70,6 @@ pub(crate) fn whole_output_stage(
         }
         None => None,
     };
+    lap("whole_output");
     Ok(Some(WholeOutput { model: full, ecm }))
 }

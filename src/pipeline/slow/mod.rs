@@ -4,4 +4,5 @@
 //! (`validation`).
 
 pub mod detrend;
+pub mod static_map;
 pub(crate) mod validation;

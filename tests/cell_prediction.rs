@@ -1,0 +1,66 @@
+//! The measured cell's whole voltage (`tests/data/pan18650pf_25C/`, Kollmeyer 2018, CC BY
+//! 4.0): `configs/cell_identify.toml` identifies on US06, and the model (its estimated
+//! open-circuit voltage and the LTV dynamics along the state of charge) predicts HWFET,
+//! a record it has not seen, from its current and state of charge alone, beside the
+//! equivalent circuit `R0 + n RC` fitted on the same US06 record.
+
+use ltvid::pipeline::predict::predict;
+use ltvid::pipeline::{ExperimentConfig, run_experiment};
+
+use crate::common;
+
+/// RMS of `measured - predicted` over the samples whose state of charge lies in `[lo, hi]`.
+fn rms_between(measured: &[f64], predicted: &[f64], soc: &[f64], (lo, hi): (f64, f64)) -> f64 {
+    let inside: Vec<f64> = (0..soc.len())
+        .filter(|k| (lo..=hi).contains(&soc[*k]))
+        .map(|k| measured[k] - predicted[k])
+        .collect();
+    (inside.iter().map(|e| e * e).sum::<f64>() / inside.len() as f64).sqrt()
+}
+
+/// Measured: HWFET's terminal voltage predicted with 22.8 mV RMS over the whole record and
+/// 8.6 mV over SOC 0.9-0.2, the equivalent circuit 25.2 and 9.8 mV (its 3 stages chosen by
+/// BIC). The goal (half the circuit's) is not met; the record's end, below the
+/// identified range (SOC 0.07 against US06's 0.11) where the open-circuit voltage falls
+/// steeply, holds most of the whole record's error for both.
+#[test]
+fn us06_predicts_hwfets_voltage_at_least_as_well_as_the_equivalent_circuit() {
+    let configs = common::root().join("configs");
+    let text = std::fs::read_to_string(configs.join("cell_identify.toml")).unwrap();
+    let config = ExperimentConfig::from_toml(&text, "cell_identify.toml", &configs).unwrap();
+    let run = run_experiment(&config, &mut |_| {}).unwrap();
+    let model = run.lpv_model.clone().unwrap();
+    assert!(model.static_map.is_some() && model.ecm.is_some());
+    let delay = model.delay_s.unwrap() / run.ts;
+    // About one sample, as the README's cross-correlation says (1.6 in this structure).
+    assert!((0.8..2.0).contains(&delay), "delay {delay} samples");
+
+    let held_out = text.replace("us06.csv", "hwfet.csv");
+    let held_out = ExperimentConfig::from_toml(&held_out, "hwfet.toml", &configs).unwrap();
+    let whole = predict(&model, &held_out, true).unwrap().whole.unwrap();
+    let soc = ltvid::pipeline::data::read_csv(held_out.data.as_ref().unwrap(), &configs)
+        .unwrap()
+        .scheduling;
+    let (ltvid, _) = whole.y_full.as_ref().unwrap();
+    let ecm = whole.y_ecm.as_ref().unwrap();
+    let y = &whole.y_measured;
+    let middle = (
+        rms_between(y, ltvid, &soc, (0.2, 0.9)),
+        rms_between(y, ecm, &soc, (0.2, 0.9)),
+    );
+    let (all_ltvid, all_ecm) = (whole.errors[0].rms, whole.errors[1].rms);
+    println!(
+        "HWFET: ltvid {:.2} mV (SOC 0.9-0.2: {:.2}), ECM {:.2} mV ({:.2}); ECM stages {}",
+        all_ltvid * 1e3,
+        middle.0 * 1e3,
+        all_ecm * 1e3,
+        middle.1 * 1e3,
+        model.ecm.as_ref().unwrap().resistances.len()
+    );
+    assert!(middle.0 < middle.1, "{middle:?}");
+    assert!(all_ltvid < 1.05 * all_ecm, "{all_ltvid} vs {all_ecm}");
+    assert!(
+        middle.0 < 0.010 && all_ltvid < 0.030,
+        "{middle:?} {all_ltvid}"
+    );
+}
