@@ -42,8 +42,8 @@ fn configs_dir() -> Result<PathBuf> {
 }
 
 /// The experiments: the shipped pendulum, joint, noisy pendulum and battery cell, the joint
-/// on half a turn, and the pendulum without detrending; shortened with `quick` (same
-/// experiments, fewer periods).
+/// on half a turn, the measured cell (not with `quick`), and the pendulum without
+/// detrending; shortened with `quick` (same experiments, fewer periods).
 fn cases(quick: bool) -> Result<Vec<ExperimentConfig>> {
     let mut cases = Vec::new();
     for file in [
@@ -54,6 +54,12 @@ fn cases(quick: bool) -> Result<Vec<ExperimentConfig>> {
         "rrr_arm_half.toml",
     ] {
         cases.push(ExperimentConfig::read(&configs_dir()?.join(file))?);
+    }
+    if !quick {
+        // Measured data (tests/data/pan18650pf_25C/): the whole voltage and its baseline.
+        cases.push(ExperimentConfig::read(
+            &configs_dir()?.join("cell_identify.toml"),
+        )?);
     }
     let mut large = cases[0].clone();
     large.name = "pendulum_large_signal".into();
@@ -147,10 +153,13 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
     Ok(())
 }
 
-/// The LPV predictions: `(identified run, target experiment)`.
-const PREDICTIONS: [(&str, &str); 2] = [
-    ("pendulum", "pendulum_sine.toml"),
-    ("rrr_arm_half", "rrr_arm_half_sine.toml"),
+/// The LPV predictions: `(identified run, target experiment, extrapolation allowed)` (HWFET
+/// ends at a lower state of charge than US06: the record's end is predicted beyond the
+/// identified range, marked).
+const PREDICTIONS: [(&str, &str, bool); 3] = [
+    ("pendulum", "pendulum_sine.toml", false),
+    ("rrr_arm_half", "rrr_arm_half_sine.toml", false),
+    ("cell_us06", "cell_hwfet.toml", true),
 ];
 
 /// Each run's LPV model (its `lpv.json`) predicted along its target experiment, into
@@ -162,7 +171,7 @@ fn predictions(
     out: Option<&Path>,
 ) -> Result<Vec<(String, Prediction)>> {
     let mut jobs = Vec::new();
-    for (identified, target) in PREDICTIONS {
+    for (identified, target, allow) in PREDICTIONS {
         let Some(k) = runs.iter().position(|r| r.name == identified) else {
             continue;
         };
@@ -174,14 +183,14 @@ fn predictions(
             Some(o) => o.join(format!("{}-predicted", config.name)),
             None => config.prediction_dir(),
         };
-        jobs.push((model, dirs[k].join("lpv.json"), config, dir));
+        jobs.push((model, dirs[k].join("lpv.json"), config, dir, allow));
     }
     let results: Vec<Result<(String, Prediction)>> = std::thread::scope(|scope| {
         let handles: Vec<_> = jobs
             .iter()
-            .map(|(model, path, config, dir)| {
+            .map(|(model, path, config, dir, allow)| {
                 scope.spawn(move || {
-                    crate::predict::predict_into(model, path, config, dir, false)
+                    crate::predict::predict_into(model, path, config, dir, *allow)
                         .map(|p| (config.name.clone(), p))
                         .with_context(|| format!("predicting along {}", config.name))
                 })
@@ -196,7 +205,7 @@ fn predictions(
             .collect()
     });
     let predictions = results.into_iter().collect::<Result<Vec<_>>>()?;
-    for ((name, prediction), (model, _, _, dir)) in predictions.iter().zip(&jobs) {
+    for ((name, prediction), (model, _, _, dir, _)) in predictions.iter().zip(&jobs) {
         println!(
             "\n## {name}: the LPV model of {} predicted",
             model.experiment

@@ -5,6 +5,7 @@ use std::fmt::Write as _;
 
 use ltvid::pipeline::RunOutput;
 use ltvid::pipeline::predict::Prediction;
+use ltvid::pipeline::predict::whole::WholePrediction;
 
 /// The first line of every results table (and of `results.md`, by which a rerun knows the
 /// file is its own).
@@ -79,6 +80,9 @@ pub fn results_table(runs: &[RunOutput], predictions: &[(String, Prediction)]) -
 /// A prediction's rows: the varying coefficients' errors and the fit, each against the
 /// model identified directly on the same record.
 fn prediction_rows(row: &mut Row, name: &str, prediction: &Prediction) {
+    if let Some(whole) = &prediction.whole {
+        whole_output_rows(row, name, whole);
+    }
     let Some(output) = &prediction.output else {
         return;
     };
@@ -105,6 +109,28 @@ fn prediction_rows(row: &mut Row, name: &str, prediction: &Prediction) {
     row(
         &format!("{name}: fit of the prediction vs of the model identified directly there"),
         format!("{:.3} vs {:.3}", output.fit, output.direct_fit),
+        "-",
+    );
+}
+
+/// A whole-output prediction's row: the LTV model's RMS error beside the equivalent
+/// circuit's, over the record and where the scheduling variable is in the identified range.
+fn whole_output_rows(row: &mut Row, name: &str, whole: &WholePrediction) {
+    let [ltvid, ecm] = [&whole.errors.first(), &whole.errors.get(1)];
+    let (Some(ltvid), Some(ecm)) = (ltvid, ecm) else {
+        return;
+    };
+    row(
+        &format!(
+            "{name}: whole output predicted from the input and the scheduling column, RMS error over the record (inside the identified range): ltvid vs the equivalent circuit fitted on the same record"
+        ),
+        format!(
+            "{:.1} mV ({:.1} mV) vs {:.1} mV ({:.1} mV)",
+            1e3 * ltvid.rms,
+            1e3 * ltvid.rms_in_range,
+            1e3 * ecm.rms,
+            1e3 * ecm.rms_in_range
+        ),
         "-",
     );
 }

@@ -5,6 +5,7 @@ pub mod errors;
 pub mod full_output;
 pub mod impedance;
 pub mod lpv_model;
+pub mod output_errors;
 pub mod tables;
 
 use num_complex::Complex64;

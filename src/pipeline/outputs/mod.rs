@@ -66,6 +66,9 @@ pub fn write_outputs(
     if let Some(model) = &run.lpv_model {
         staging.write("lpv.json", model.to_json().as_bytes())?;
     }
+    if let Some(whole) = &run.whole_output {
+        staging.write("whole_output.csv", &whole.csv(run.ts, &run.y)?)?;
+    }
     if run.baseline.is_some() || run.nonparametric.is_some() {
         staging.write(
             "baseline.csv",

@@ -61,6 +61,9 @@ fn optional_sections(run: &RunOutput, root: &mut serde_json::Map<String, serde_j
             ),
         );
     }
+    if let Some(whole) = &run.whole_output {
+        root.insert("whole_output".into(), json!(whole.errors));
+    }
     if let Some(search) = &run.structure_search {
         root.insert(
             "structure_search".into(),

@@ -6,6 +6,7 @@
 use crate::pipeline::PipelineError;
 use crate::pipeline::analyse::full_output::{FullOutput, on_full_output, with_static_map};
 use crate::pipeline::analyse::lpv_model::LpvModel;
+use crate::pipeline::analyse::output_errors::{OutputErrors, output_errors, whole_output_csv};
 use crate::pipeline::analysis_err;
 use crate::pipeline::baselines::ecm::ecm_baseline;
 use crate::pipeline::config::ExperimentConfig;
@@ -21,6 +22,33 @@ pub struct WholeOutput {
     pub model: Option<FullOutput>,
     /// The equivalent circuit's voltage (`None` without `[baseline] ecm`).
     pub ecm: Option<Vec<f64>>,
+    /// Their errors against the measured output, the LTV model's first.
+    pub errors: Vec<OutputErrors>,
+}
+
+impl WholeOutput {
+    /// `whole_output.csv`.
+    pub fn csv(&self, ts: f64, measured: &[f64]) -> Result<Vec<u8>, PipelineError> {
+        let full = self
+            .model
+            .as_ref()
+            .map(|f| (&f.y_full[..], &f.y_full_std[..]));
+        whole_output_csv(ts, measured, full, self.ecm.as_deref())
+    }
+
+    /// report.md's section: each model's RMS error over the record and its largest.
+    pub fn report_section(&self) -> String {
+        let mut s = String::from(
+            "\n## The whole output on this record (`whole_output.csv`)\n\n| model | RMS error | max error | bias |\n|---|---|---|---|\n",
+        );
+        for e in &self.errors {
+            s.push_str(&format!(
+                "| {} | {:.4e} | {:.4e} | {:+.3e} |\n",
+                e.model, e.rms, e.max, e.bias
+            ));
+        }
+        s
+    }
 }
 
 /// What the whole-output stage takes: the record, the delay, the slow stage's static map
@@ -71,5 +99,21 @@ pub(crate) fn whole_output_stage(
         None => None,
     };
     lap("whole_output");
-    Ok(Some(WholeOutput { model: full, ecm }))
+    let p = (&loaded.scheduling[..], model.range);
+    let mut errors = Vec::new();
+    if let Some(f) = &full {
+        errors.push(output_errors(
+            "ltvid",
+            (&loaded.y, &f.y_full, Some(&f.y_full_std)),
+            p,
+        ));
+    }
+    if let Some(v) = &ecm {
+        errors.push(output_errors("ecm", (&loaded.y, v, None), p));
+    }
+    Ok(Some(WholeOutput {
+        model: full,
+        ecm,
+        errors,
+    }))
 }

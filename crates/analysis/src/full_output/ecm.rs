@@ -19,6 +19,7 @@
 
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
+use rayon::prelude::*;
 
 use super::static_map::{StaticMap, hat, knots_over, penalised_by_gcv, second_difference_penalty};
 use crate::error::{AnalysisError, Result, check_finite};
@@ -269,13 +270,20 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
 
     fn jacobian(&self) -> Option<DMatrix<f64>> {
         let (_, base) = self.solve(self.s.as_slice())?;
+        // Forward differences, the columns side by side.
+        let columns: Vec<Option<DVector<f64>>> = (0..self.s.len())
+            .into_par_iter()
+            .map(|column| {
+                let step = 1e-6 * (1.0 + self.s[column].abs());
+                let mut moved = self.s.clone();
+                moved[column] += step;
+                let (_, r) = self.solve(moved.as_slice())?;
+                Some((r - &base) / step)
+            })
+            .collect();
         let mut jacobian = DMatrix::zeros(base.len(), self.s.len());
-        for column in 0..self.s.len() {
-            let step = 1e-6 * (1.0 + self.s[column].abs());
-            let mut moved = self.s.clone();
-            moved[column] += step;
-            let (_, r) = self.solve(moved.as_slice())?;
-            jacobian.set_column(column, &((r - &base) / step));
+        for (column, values) in columns.into_iter().enumerate() {
+            jacobian.set_column(column, &values?);
         }
         Some(jacobian)
     }
@@ -377,23 +385,30 @@ pub fn fit_ecm_by_bic(
     ts: f64,
     (max_stages, degree, knots): (usize, usize, usize),
 ) -> Result<(Ecm, Vec<(usize, f64)>)> {
+    // The stage counts are fitted side by side (one per core).
+    let fits: Vec<Result<Ecm>> = (1..=max_stages.max(1))
+        .into_par_iter()
+        .map(|stages| {
+            fit_ecm(
+                i,
+                v,
+                p,
+                ts,
+                EcmSettings {
+                    stages,
+                    degree,
+                    knots,
+                },
+            )
+        })
+        .collect();
     let mut best: Option<Ecm> = None;
     let mut first_error = None;
     let mut criteria = Vec::new();
-    for stages in 1..=max_stages.max(1) {
-        match fit_ecm(
-            i,
-            v,
-            p,
-            ts,
-            EcmSettings {
-                stages,
-                degree,
-                knots,
-            },
-        ) {
+    for (k, fit) in fits.into_iter().enumerate() {
+        match fit {
             Ok(ecm) => {
-                criteria.push((stages, ecm.bic));
+                criteria.push((k + 1, ecm.bic));
                 if best.as_ref().is_none_or(|b| ecm.bic < b.bic) {
                     best = Some(ecm);
                 }

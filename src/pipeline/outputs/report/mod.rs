@@ -52,6 +52,9 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
             np,
         ));
     }
+    if let Some(whole) = &run.whole_output {
+        s.push_str(&whole.report_section());
+    }
     impedance_errors(&mut s, run);
     next_to_the_paper(&mut s, run);
     lpv_timings_and_figures(&mut s, run, figures);
