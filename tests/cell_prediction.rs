@@ -63,4 +63,41 @@ fn us06_predicts_hwfets_voltage_at_least_as_well_as_the_equivalent_circuit() {
         middle.0 < 0.010 && all_ltvid < 0.030,
         "{middle:?} {all_ltvid}"
     );
+    impedance_against_the_eis(&model);
+}
+
+/// The model's frozen impedance `Z = -B/A` against the at-rest EIS (`eis.csv`, measured
+/// five weeks later: a reference to about 10 %) over the band at five states of charge.
+/// Measured: the median of `| |Z| - |Z_eis| | / |Z_eis|` per state of charge 0.07-0.18 (the
+/// README's Welch estimate of the records sits 7-10 % below the EIS).
+fn impedance_against_the_eis(model: &ltvid::pipeline::analyse::lpv_model::LpvModel) {
+    let path = common::root().join("tests/data/pan18650pf_25C/eis.csv");
+    let mut reader = csv::Reader::from_path(path).unwrap();
+    let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
+    let at = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let columns = [at("soc"), at("f_hz"), at("z_re_ohm"), at("z_im_ohm")];
+    let rows: Vec<[f64; 4]> = reader
+        .records()
+        .map(|r| {
+            let r = r.unwrap();
+            columns.map(|k| r[k].parse().unwrap())
+        })
+        .collect();
+    for soc in [0.2, 0.3, 0.5, 0.7, 0.9] {
+        let coefficients = model.coefficients_at(soc, false).unwrap();
+        let value = |name: &str| coefficients.iter().find(|c| c.0 == name).unwrap().1;
+        let mut errors: Vec<f64> = rows
+            .iter()
+            .filter(|r| (r[0] - soc).abs() < 1e-9 && (0.005..=0.5).contains(&r[1]))
+            .map(|r| {
+                let s = num_complex::Complex64::new(0.0, 2.0 * std::f64::consts::PI * r[1]);
+                let z = -(value("b0") + value("b1") * s) / (value("a0") + value("a1") * s);
+                (z.norm() - r[2].hypot(r[3])).abs() / r[2].hypot(r[3])
+            })
+            .collect();
+        errors.sort_by(f64::total_cmp);
+        let median = errors[errors.len() / 2];
+        println!("SOC {soc}: |Z| against the EIS, median relative difference {median:.3}");
+        assert!(errors.len() > 10 && median < 0.25, "SOC {soc}: {median}");
+    }
 }

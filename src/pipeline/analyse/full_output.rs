@@ -57,27 +57,6 @@ pub fn on_full_output(full: &FullOutput, place: &str) -> Option<crate::pipeline:
 /// `(a, b)`: each coefficient's value at each sample, `a[n][k]`, `b[m][k]`.
 type Trajectories = (Vec<Vec<f64>>, Vec<Vec<f64>>);
 
-/// `(A, B)`'s ascending coefficients of `model` at `p` (extrapolated as the model's bases
-/// are).
-fn polynomials_at(model: &LpvModel, p: f64) -> Result<(Vec<f64>, Vec<f64>), PipelineError> {
-    let [na, nb] = model.orders;
-    let (mut a, mut b) = (vec![0.0; na + 1], vec![0.0; nb + 1]);
-    for (name, v, _) in model.coefficients_at(p, true)? {
-        let order: usize = name[1..]
-            .parse()
-            .map_err(|_| PipelineError::Config(format!("LPV model: coefficient name {name:?}")))?;
-        let side = if name.starts_with('a') {
-            &mut a
-        } else {
-            &mut b
-        };
-        if let Some(slot) = side.get_mut(order) {
-            *slot = v;
-        }
-    }
-    Ok((a, b))
-}
-
 /// The frozen `A(s)` has no root with a positive real part (and its roots were found).
 fn stable(a: &[f64]) -> bool {
     ltvid_analysis::polynomial_roots(a).is_ok_and(|roots| roots.iter().all(|r| r.re <= 0.0))
@@ -105,7 +84,7 @@ fn held_points(
         .collect();
     let stable_grid: Vec<bool> = grid
         .iter()
-        .map(|v| polynomials_at(model, *v).map(|(a, _)| stable(&a)))
+        .map(|v| model.polynomials_at(*v).map(|(a, _)| stable(&a)))
         .collect::<Result<_, _>>()?;
     let nearest_stable = |index: usize| {
         (0..STABILITY_GRID)
@@ -118,7 +97,7 @@ fn held_points(
             model.coefficients_at(*value, false)?;
         }
         let mut at = value.clamp(lo, hi);
-        if !stable(&polynomials_at(model, at)?.0) {
+        if !stable(&model.polynomials_at(at)?.0) {
             let index = if hi > lo {
                 ((at - lo) / (hi - lo) * (STABILITY_GRID - 1) as f64).round() as usize
             } else {
@@ -154,7 +133,7 @@ fn trajectories(
         weights.iter_mut().zip(direction).for_each(|(w, d)| *w += d);
     }
     for (k, value) in held.iter().enumerate() {
-        let (ak, bk) = polynomials_at(&moved, *value)?;
+        let (ak, bk) = moved.polynomials_at(*value)?;
         ak.iter().enumerate().for_each(|(n, v)| a[n][k] = *v);
         bk.iter().enumerate().for_each(|(m, v)| b[m][k] = *v);
     }

@@ -257,6 +257,27 @@ impl LpvModel {
         }
         Ok(out)
     }
+
+    /// `(A, B)`'s ascending coefficients at `p` (extrapolated as the bases are): the frozen
+    /// model `sum a_n s^n`, `sum b_m s^m` there.
+    pub fn polynomials_at(&self, p: f64) -> Result<(Vec<f64>, Vec<f64>), PipelineError> {
+        let [na, nb] = self.orders;
+        let (mut a, mut b) = (vec![0.0; na + 1], vec![0.0; nb + 1]);
+        for (name, v, _) in self.coefficients_at(p, true)? {
+            let order: usize = name[1..].parse().map_err(|_| {
+                PipelineError::Config(format!("LPV model: coefficient name {name:?}"))
+            })?;
+            let side = if name.starts_with('a') {
+                &mut a
+            } else {
+                &mut b
+            };
+            if let Some(slot) = side.get_mut(order) {
+                *slot = v;
+            }
+        }
+        Ok((a, b))
+    }
 }
 
 /// The LPV model of a run with varying coefficients (`None` without any): the fits of

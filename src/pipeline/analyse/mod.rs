@@ -1,6 +1,7 @@
 //! The analysis stage: coefficients, frozen poles, zeros and responses on the output grid,
 //! the frequency-domain simulation and its fits, and the LPV fits.
 
+pub mod circuit;
 pub mod errors;
 pub mod full_output;
 pub mod impedance;

@@ -68,6 +68,10 @@ pub fn write_outputs(
     }
     if let Some(whole) = &run.whole_output {
         staging.write("whole_output.csv", &whole.csv(run.ts, &run.y)?)?;
+        if let Some((header, rows, _)) = &whole.circuit {
+            let table = crate::pipeline::analyse::circuit::circuit_csv(header, rows)?;
+            staging.write("ecm_table.csv", &table)?;
+        }
     }
     if run.baseline.is_some() || run.nonparametric.is_some() {
         staging.write(

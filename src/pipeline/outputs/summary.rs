@@ -62,7 +62,7 @@ fn optional_sections(run: &RunOutput, root: &mut serde_json::Map<String, serde_j
         );
     }
     if let Some(whole) = &run.whole_output {
-        root.insert("whole_output".into(), json!(whole.errors));
+        root.insert("whole_output".into(), whole.to_json());
     }
     if let Some(search) = &run.structure_search {
         root.insert(

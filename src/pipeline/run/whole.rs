@@ -4,6 +4,7 @@
 //! identification record.
 
 use crate::pipeline::PipelineError;
+use crate::pipeline::analyse::circuit::{CircuitTable, circuit_table};
 use crate::pipeline::analyse::full_output::{FullOutput, on_full_output, with_static_map};
 use crate::pipeline::analyse::lpv_model::LpvModel;
 use crate::pipeline::analyse::output_errors::{OutputErrors, output_errors, whole_output_csv};
@@ -24,6 +25,9 @@ pub struct WholeOutput {
     pub ecm: Option<Vec<f64>>,
     /// Their errors against the measured output, the LTV model's first.
     pub errors: Vec<OutputErrors>,
+    /// `ecm_table.csv` (`crate::pipeline::analyse::circuit`): header, rows and the points
+    /// left out; `None` without a static map or `[analysis] impedance`.
+    pub circuit: Option<CircuitTable>,
 }
 
 impl WholeOutput {
@@ -34,6 +38,15 @@ impl WholeOutput {
             .as_ref()
             .map(|f| (&f.y_full[..], &f.y_full_std[..]));
         whole_output_csv(ts, measured, full, self.ecm.as_deref())
+    }
+
+    /// summary.json's `whole_output`: the errors and the circuit table's size.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "errors": self.errors,
+            "ecm_table_points": self.circuit.as_ref().map(|c| c.1.len()),
+            "ecm_table_left_out": self.circuit.as_ref().map(|c| c.2),
+        })
     }
 
     /// report.md's section: each model's RMS error over the record and its largest.
@@ -111,9 +124,14 @@ pub(crate) fn whole_output_stage(
     if let Some(v) = &ecm {
         errors.push(output_errors("ecm", (&loaded.y, v, None), p));
     }
+    let circuit = match config.analysis.impedance {
+        Some(sign) => circuit_table(model, sign.sign())?,
+        None => None,
+    };
     Ok(Some(WholeOutput {
         model: full,
         ecm,
         errors,
+        circuit,
     }))
 }

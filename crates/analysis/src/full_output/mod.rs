@@ -12,9 +12,11 @@
 //!   state-space realisation, integrated by the trapezoidal rule).
 //! - [`static_map`]: `h(p)` as a penalised linear spline (P-spline) with its smoothing chosen
 //!   by generalised cross-validation, and its std.
+//! - [`circuit`]: the circuit `R0 + n RC` a frozen impedance is, where its poles allow.
 //! - [`ecm`]: the battery engineer's baseline, an equivalent circuit `R0 + n RC` whose
 //!   parameters are polynomials in `p`, fitted by Levenberg-Marquardt.
 
+pub mod circuit;
 pub mod ecm;
 pub mod static_map;
 pub mod time_domain;

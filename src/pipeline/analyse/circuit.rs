@@ -1,0 +1,57 @@
+//! `ecm_table.csv`: the LTV model of the whole output as the lookup tables of an equivalent
+//! circuit (`docs/method.md`, "The full-output model"): at points of the identified range,
+//! the static map as `Open-circuit voltage [V]` and the frozen impedance `Z = sign B/A` as
+//! `R0 [Ohm]`, `R1 [Ohm]`, `C1 [F]`, ... (PyBaMM's Thevenin parameter names;
+//! [`ltvid_analysis::full_output::circuit::frozen_circuit`]), where its poles are real,
+//! negative and distinct and its resistances positive; other points are left out and
+//! counted.
+
+use ltvid_analysis::full_output::circuit::frozen_circuit;
+
+use crate::pipeline::PipelineError;
+use crate::pipeline::analyse::lpv_model::LpvModel;
+
+/// `ecm_table.csv`'s header, rows and the points left out (no circuit there).
+pub type CircuitTable = (Vec<String>, Vec<Vec<f64>>, usize);
+
+/// Points of the identified range the table is written at.
+pub const CIRCUIT_POINTS: usize = 41;
+
+/// The table: header, rows, and the points left out (no circuit there); `None` without a
+/// static map.
+pub fn circuit_table(model: &LpvModel, sign: f64) -> Result<Option<CircuitTable>, PipelineError> {
+    let Some(table) = &model.static_map else {
+        return Ok(None);
+    };
+    let map = table.map().map_err(PipelineError::Config)?;
+    let column = model.scheduling.strip_prefix("column ").unwrap_or("p");
+    let stages = model.orders[0];
+    let mut header = vec![
+        column.to_string(),
+        "Open-circuit voltage [V]".into(),
+        "R0 [Ohm]".into(),
+    ];
+    for k in 1..=stages {
+        header.extend([format!("R{k} [Ohm]"), format!("C{k} [F]")]);
+    }
+    let [lo, hi] = model.range;
+    let (mut rows, mut skipped) = (Vec::new(), 0);
+    for j in 0..CIRCUIT_POINTS {
+        let p = lo + (hi - lo) * j as f64 / (CIRCUIT_POINTS - 1) as f64;
+        let (a, b) = model.polynomials_at(p)?;
+        match frozen_circuit(&a, &b, sign) {
+            Some((r0, circuit)) if circuit.len() == stages => {
+                let mut row = vec![p, map.eval(p), r0];
+                row.extend(circuit.iter().flat_map(|(r, c)| [*r, *c]));
+                rows.push(row);
+            }
+            _ => skipped += 1,
+        }
+    }
+    Ok(Some((header, rows, skipped)))
+}
+
+/// `ecm_table.csv`'s bytes (module docs).
+pub fn circuit_csv(header: &[String], rows: &[Vec<f64>]) -> Result<Vec<u8>, PipelineError> {
+    crate::pipeline::table::csv(header, rows.iter().cloned())
+}
