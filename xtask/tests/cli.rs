@@ -482,3 +482,41 @@ fn a_toml_type_error_is_one_line_said_once() {
         "{stderr}"
     );
 }
+
+/// The binary alone: `init` writes a template whose run writes beside it, never replaces a
+/// file, and `keys` prints a section from the binary.
+#[test]
+fn init_writes_a_template_that_runs_beside_itself_and_keys_prints_the_docs() {
+    let dir = scratch("init");
+    let run = |args: &[&str]| {
+        xtask()
+            .args(args)
+            .current_dir(&dir)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .output()
+            .unwrap()
+    };
+    let first = run(&["init", "--kind", "pendulum", "mine.toml"]);
+    assert!(first.status.success(), "{first:?}");
+    let written = std::fs::read_to_string(dir.join("mine.toml")).unwrap();
+    assert!(!written.contains("[output]"));
+    let again = run(&["init", "--kind", "csv", "mine.toml"]);
+    assert_eq!(again.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("never replaced"));
+    assert_eq!(
+        std::fs::read_to_string(dir.join("mine.toml")).unwrap(),
+        written
+    );
+    let ran = run(&["run", "mine.toml"]);
+    assert!(ran.status.success(), "{ran:?}");
+    assert!(dir.join("out/pendulum/summary.json").is_file());
+    let keys = run(&["keys", "model"]);
+    let text = String::from_utf8_lossy(&keys.stdout);
+    assert!(
+        keys.status.success() && text.contains("| `static_map` |"),
+        "{text}"
+    );
+    assert_eq!(run(&["keys", "no-such-section"]).status.code(), Some(1));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

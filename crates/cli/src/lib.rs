@@ -1,8 +1,9 @@
 //! # ltvid-cli
 //!
 //! The ltvid command line: `run` an experiment file, `reproduce` the paper's examples,
-//! `simulate`, design a `multisine`, print `crest-factors` (docs/experiment.md has the
-//! experiment keys). The installed binary is `ltvid` (`cargo install --path crates/cli`
+//! `simulate`, design a `multisine`, print `crest-factors`, `predict` along another
+//! record, `init` an experiment file from a template, print the experiment `keys`
+//! (docs/experiment.md, built in). The installed binary is `ltvid` (`cargo install --path crates/cli`
 //! from a clone); `cargo xtask ...` in the repository calls the same [`run_with_args`], so
 //! the two take the same flags and give the same exit codes.
 //!
@@ -14,6 +15,7 @@
 //! assert_eq!(ltvid_cli::run_with_args("ltvid", ["ltvid", "frobnicate"]), 2);
 //! ```
 
+mod init;
 mod multisine;
 mod predict;
 mod reproduce;
@@ -31,7 +33,8 @@ use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 #[command(
     name = "ltvid",
     version,
-    about = "ltvid: identify nonlinear systems as LTV models along a slow setpoint"
+    about = "ltvid: identify nonlinear systems as LTV models along a slow setpoint",
+    after_help = "Start with `ltvid init --kind csv my_experiment.toml` (a commented experiment file), `ltvid keys` for every key.\nExit codes: 0 success, 1 an error (its message on stderr), 2 a usage error, 3 `--strict` with warnings (the outputs are written)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -53,7 +56,7 @@ enum Command {
     },
     /// Run one experiment file: simulate or load, detrend, estimate, analyse, write outputs.
     Run {
-        /// The experiment file (see docs/experiment.md).
+        /// The experiment file (`ltvid keys` lists its keys).
         file: PathBuf,
         /// Output directory (default: the file's `[output] dir`).
         #[arg(long)]
@@ -72,7 +75,7 @@ enum Command {
     },
     /// Design a multisine from a TOML spec; write multisine.csv and lines.csv.
     Multisine {
-        /// The spec (keys of `[simulate.multisine]`, see docs/experiment.md).
+        /// The spec (keys of `[simulate.multisine]`: `ltvid keys multisine`).
         spec: PathBuf,
         /// Output directory.
         #[arg(long, default_value = "out/multisine")]
@@ -85,7 +88,8 @@ enum Command {
     /// multisines.
     CrestFactors,
     /// Apply a run's LPV model (its lpv.json) along another experiment's slow trajectory;
-    /// write prediction.csv and prediction.json.
+    /// write prediction.csv and prediction.json (and the whole output of a model with a
+    /// static map: predicted_full_output.csv).
     Predict {
         /// The lpv.json of an earlier run.
         model: PathBuf,
@@ -102,6 +106,24 @@ enum Command {
         /// written).
         #[arg(long)]
         strict: bool,
+    },
+    /// Write a commented experiment file to start from (never over an existing file); its
+    /// outputs go to out/<name>/ beside it.
+    Init {
+        /// The file to write.
+        #[arg(default_value = "experiment.toml")]
+        file: PathBuf,
+        /// Which shipped experiment to start from: csv (measured data), cell (a measured
+        /// battery's drive cycle), pendulum or battery (simulations).
+        #[arg(long, default_value = "csv", value_parser = ["csv", "cell", "pendulum", "battery"])]
+        kind: String,
+    },
+    /// Print the experiment file's keys, outputs and warnings (docs/experiment.md, built
+    /// in): the sections' titles, or those whose title names SECTION (`model`, `data`,
+    /// `warnings`, `outputs`).
+    Keys {
+        /// A section (`model`, `[estimator]`, `warnings`, ...).
+        section: Option<String>,
     },
 }
 
@@ -147,6 +169,8 @@ where
             allow_extrapolation,
             strict,
         } => predict::run(&model, &file, out.as_deref(), (allow_extrapolation, strict)),
+        Command::Init { file, kind } => done(init::init(&kind, &file)),
+        Command::Keys { section } => done(init::keys(section.as_deref())),
     };
     match result {
         Ok(code) => code,
