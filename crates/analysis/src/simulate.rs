@@ -77,6 +77,12 @@ pub fn band_pass(estimate: &LtvEstimate, x: &[f64]) -> Result<Vec<f64>> {
 /// over [0.01, 4] Hz has 40 000 bins: 51 GB dense).
 pub const MAX_DENSE_BINS: usize = 2048;
 
+/// The relative residual a GMRES solution that missed its tolerance is still taken at when
+/// no dense fallback is allowed (above [`MAX_DENSE_BINS`]): the simulated output is then
+/// accurate to about this share, far below any fit's resolution or a record's noise. Below
+/// the dense bound the dense solve is taken instead, as before.
+pub const ACCEPTED_RESIDUAL: f64 = 1e-6;
+
 /// [`AnalysisError::SimulationTooLarge`] for `bins` bins after GMRES's `report`.
 fn too_large(bins: usize, iterations: usize, residual: f64) -> AnalysisError {
     AnalysisError::SimulationTooLarge {
@@ -344,7 +350,8 @@ impl<'a> Simulator<'a> {
                     40,
                     max_iterations,
                 );
-                if report.converged {
+                let close_enough = report.relative_residual <= ACCEPTED_RESIDUAL;
+                if report.converged || (f > MAX_DENSE_BINS && close_enough) {
                     iterations = Some(report.iterations);
                     x
                 } else if f > MAX_DENSE_BINS {

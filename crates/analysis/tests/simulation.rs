@@ -256,11 +256,12 @@ fn a_band_system_above_the_dense_bound_is_refused_not_allocated() {
         matches!(dense, ltvid_analysis::AnalysisError::SimulationTooLarge { bins: b, .. } if b == bins),
         "{dense}"
     );
-    // GMRES stopped before converging: an error naming the bound, not a dense fallback.
+    // GMRES stopped far from converging (one product, no preconditioner bandwidth): an
+    // error naming the bound, not a dense fallback.
     let starved = Method::Iterative {
-        bandwidth: 2,
+        bandwidth: 0,
         tolerance: 1e-15,
-        max_iterations: 2,
+        max_iterations: 1,
     };
     let err = Simulator::with_method(&estimate, starved)
         .unwrap()
@@ -277,7 +278,21 @@ fn a_band_system_above_the_dense_bound_is_refused_not_allocated() {
     // The default GMRES converges on this well-damped model and fits it.
     let sim = simulate_output(&estimate, &u, Boundary::FromEstimate).unwrap();
     assert!(sim.iterations.is_some());
-    assert!(fit_on_band(&estimate, &y, &sim).unwrap() > 0.99);
+    let fit = fit_on_band(&estimate, &y, &sim).unwrap();
+    assert!(fit > 0.99);
+    // A tolerance out of reach, but a residual below ACCEPTED_RESIDUAL: taken (no dense
+    // fallback is allowed here), and the fit is the converged one's to 1e-6.
+    let strict = Method::Iterative {
+        bandwidth: 8,
+        tolerance: 1e-30,
+        max_iterations: 120,
+    };
+    let close = Simulator::with_method(&estimate, strict)
+        .unwrap()
+        .simulate(&u, Boundary::FromEstimate)
+        .unwrap();
+    let close_fit = fit_on_band(&estimate, &y, &close).unwrap();
+    assert!((close_fit - fit).abs() < 1e-6, "{close_fit} vs {fit}");
 }
 
 #[test]
