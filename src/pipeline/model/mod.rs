@@ -7,6 +7,7 @@
 //! by its simulation through the loop (`simulate`).
 
 pub(crate) mod candidates;
+pub(crate) mod choose;
 pub mod delay;
 pub(crate) mod estimator;
 pub(crate) mod limits;

@@ -30,14 +30,12 @@ use crate::pipeline::PipelineError;
 use crate::pipeline::config::structure::Structure;
 use crate::pipeline::config::{DetrendMode, ExperimentConfig};
 use crate::pipeline::model::candidates::{expand, stepwise, stepwise_starts};
+use crate::pipeline::model::choose::choose;
+pub use crate::pipeline::model::choose::{Candidate, UNDECIDED_MARGIN};
 use crate::pipeline::model::estimator::estimator;
 use crate::pipeline::model::noise::NoisePath;
 use crate::pipeline::model::simulate::LoopSimulator;
 use crate::pipeline::warning::{Warning, WarningCode};
-
-/// `structure_undecided` when the runner-up's criterion is within this of the chosen one's
-/// (a difference of 10 in BIC is "very strong" evidence on Kass and Raftery's scale).
-pub const UNDECIDED_MARGIN: f64 = 10.0;
 
 /// `structure_undecided` is not raised when the runner-up's prediction differs from the
 /// chosen one's by less than this share of the chosen one's misfit.
@@ -45,42 +43,6 @@ pub const EQUIVALENT_SHARE: f64 = 0.1;
 
 /// A candidate's scores, or its structure and why it failed.
 pub type Scored = Result<Candidate, (Structure, String)>;
-
-/// One candidate's scores.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Candidate {
-    /// The structure.
-    pub structure: Structure,
-    /// Real unknowns `p`.
-    pub unknowns: usize,
-    /// The fit on the estimation record.
-    pub fit_estimation: f64,
-    /// The fit on the validation record (simulated experiments).
-    pub fit_validation: Option<f64>,
-    /// `max |rho|` of the residual's cross-correlation with past inputs, and its bound.
-    pub input_correlation: (f64, f64),
-    /// True when both residual tests pass.
-    pub residual_passes: bool,
-    /// True when the estimator's reweighting passes converged (IWLS, and GTLS when it
-    /// ran): the criterion is that of the estimator's fixed point, not of wherever the
-    /// passes stopped. Unsettled candidates are ranked only when none settled.
-    pub settled: bool,
-    /// `2F ln(RSS / 2F)` (up to the constant shared by the candidates).
-    pub misfit_term: f64,
-    /// `p ln(2F)`.
-    pub penalty_term: f64,
-    /// Fit and simulation time, ms.
-    pub time_ms: f64,
-    /// The simulated output `Yhat_k` on the band bins (to compare candidates' predictions).
-    pub simulated_spectrum: Vec<num_complex::Complex64>,
-}
-
-impl Candidate {
-    /// `C = misfit + penalty`.
-    pub fn criterion(&self) -> f64 {
-        self.misfit_term + self.penalty_term
-    }
-}
 
 /// The candidates, scored or failed, and the choice.
 #[derive(Debug, Clone, PartialEq)]
@@ -136,55 +98,6 @@ impl StructureSearch {
         let runner = self.candidates[self.runner_up?].as_ref().ok()?;
         Some(runner.criterion() - self.chosen().criterion())
     }
-}
-
-/// The choice among the scored candidates `(index, scores)`: `(chosen, runner-up)`, both
-/// among the settled candidates when any settled ([`Candidate::settled`]; the runner-up is
-/// then an unsettled one only when no other settled).
-///
-/// An unsettled candidate's estimate is the last of passes that were still moving, and
-/// rounding-level changes move it (on the PyBaMM cell at 40 dB an order-4 candidate's
-/// worst-SOC error went from 3.7 % to 9.7 % with a change that left the log evidences
-/// equal to 1e-13), so ranking it would make the choice a matter of rounding. Passes that
-/// do not settle are themselves a sign of an ill-determined structure (a near pole-zero
-/// cancellation, a coefficient group the evidence keeps switching on and off).
-///
-/// Every candidate within [`UNDECIDED_MARGIN`] of the lowest criterion explains the data
-/// as well; the one with the fewest unknowns is chosen (then the lowest criterion):
-/// parsimony, because a coefficient the data cannot tell from zero still lowers the output
-/// error of a deterministic misfit a little (the pendulum's `a3`, 8.5e-6 +- 3.1e-5, lowers
-/// the criterion by 3.7). The runner-up is the best other candidate by the criterion.
-fn choose(scored: &[(usize, &Candidate)]) -> Option<(usize, Option<usize>)> {
-    let settled: Vec<(usize, &Candidate)> =
-        scored.iter().filter(|(_, c)| c.settled).copied().collect();
-    let all = scored;
-    let scored = if settled.is_empty() { all } else { &settled };
-    let best = scored
-        .iter()
-        .map(|(_, c)| c.criterion())
-        .fold(f64::INFINITY, f64::min);
-    let chosen = scored
-        .iter()
-        .filter(|(_, c)| c.criterion() <= best + UNDECIDED_MARGIN)
-        .min_by(|a, b| {
-            (a.1.unknowns, a.1.criterion())
-                .partial_cmp(&(b.1.unknowns, b.1.criterion()))
-                .unwrap_or(std::cmp::Ordering::Equal)
-        })?
-        .0;
-    let next_best = |pool: &[(usize, &Candidate)]| {
-        pool.iter()
-            .filter(|(i, _)| *i != chosen)
-            .min_by(|a, b| {
-                a.1.criterion()
-                    .partial_cmp(&b.1.criterion())
-                    .unwrap_or(std::cmp::Ordering::Equal)
-            })
-            .map(|(i, _)| *i)
-    };
-    // The next in rank: the best other settled candidate, else the best other of all.
-    let runner_up = next_best(scored).or_else(|| next_best(all));
-    Some((chosen, runner_up))
 }
 
 /// A candidate's estimate and residual tests, kept so that the chosen one serves the rest

@@ -1,0 +1,154 @@
+//! The choice among a structure search's scored candidates (`docs/method.md`, "Choosing
+//! the structure").
+
+use crate::pipeline::config::structure::Structure;
+
+/// `structure_undecided` when the runner-up's criterion is within this of the chosen one's
+/// (a difference of 10 in BIC is "very strong" evidence on Kass and Raftery's scale).
+pub const UNDECIDED_MARGIN: f64 = 10.0;
+
+/// One candidate's scores.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Candidate {
+    /// The structure.
+    pub structure: Structure,
+    /// Real unknowns `p`.
+    pub unknowns: usize,
+    /// The fit on the estimation record.
+    pub fit_estimation: f64,
+    /// The fit on the validation record (simulated experiments).
+    pub fit_validation: Option<f64>,
+    /// `max |rho|` of the residual's cross-correlation with past inputs, and its bound.
+    pub input_correlation: (f64, f64),
+    /// True when both residual tests pass.
+    pub residual_passes: bool,
+    /// True when the estimator's reweighting passes converged (IWLS, and GTLS when it
+    /// ran): the criterion is that of the estimator's fixed point, not of wherever the
+    /// passes stopped. Unsettled candidates are ranked only when none settled.
+    pub settled: bool,
+    /// `2F ln(RSS / 2F)` (up to the constant shared by the candidates).
+    pub misfit_term: f64,
+    /// `p ln(2F)`.
+    pub penalty_term: f64,
+    /// Fit and simulation time, ms.
+    pub time_ms: f64,
+    /// The simulated output `Yhat_k` on the band bins (to compare candidates' predictions).
+    pub simulated_spectrum: Vec<num_complex::Complex64>,
+}
+
+impl Candidate {
+    /// `C = misfit + penalty`.
+    pub fn criterion(&self) -> f64 {
+        self.misfit_term + self.penalty_term
+    }
+}
+
+/// The choice among the scored candidates `(index, scores)`: `(chosen, runner-up)`, both
+/// among those whose simulated output fits the record better than none (`fit > 0`; all
+/// when none does), and there among the settled ones when any settled
+/// ([`Candidate::settled`]; the runner-up is then an unsettled one only when no other
+/// settled).
+///
+/// An unsettled candidate's estimate is the last of passes that were still moving, and
+/// rounding-level changes move it (on the PyBaMM cell at 40 dB an order-4 candidate's
+/// worst-SOC error went from 3.7 % to 9.7 % with a change that left the log evidences
+/// equal to 1e-13), so ranking it would make the choice a matter of rounding. Passes that
+/// do not settle are themselves a sign of an ill-determined structure (a near pole-zero
+/// cancellation, a coefficient group the evidence keeps switching on and off).
+///
+/// Every candidate within [`UNDECIDED_MARGIN`] of the lowest criterion explains the data
+/// as well; the one with the fewest unknowns is chosen (then the lowest criterion):
+/// parsimony, because a coefficient the data cannot tell from zero still lowers the output
+/// error of a deterministic misfit a little (the pendulum's `a3`, 8.5e-6 +- 3.1e-5, lowers
+/// the criterion by 3.7). The runner-up is the best other candidate by the criterion.
+pub(crate) fn choose(scored: &[(usize, &Candidate)]) -> Option<(usize, Option<usize>)> {
+    // A candidate whose simulated output is worse than none (fit <= 0: it diverges) is no
+    // model of the record, whatever its residual test says: left out while any other is.
+    let bounded: Vec<(usize, &Candidate)> = scored
+        .iter()
+        .filter(|(_, c)| c.fit_estimation > 0.0)
+        .copied()
+        .collect();
+    let all = if bounded.is_empty() {
+        scored
+    } else {
+        &bounded[..]
+    };
+    let settled: Vec<(usize, &Candidate)> =
+        all.iter().filter(|(_, c)| c.settled).copied().collect();
+    let scored = if settled.is_empty() { all } else { &settled };
+    let best = scored
+        .iter()
+        .map(|(_, c)| c.criterion())
+        .fold(f64::INFINITY, f64::min);
+    let chosen = scored
+        .iter()
+        .filter(|(_, c)| c.criterion() <= best + UNDECIDED_MARGIN)
+        .min_by(|a, b| {
+            (a.1.unknowns, a.1.criterion())
+                .partial_cmp(&(b.1.unknowns, b.1.criterion()))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        })?
+        .0;
+    let next_best = |pool: &[(usize, &Candidate)]| {
+        pool.iter()
+            .filter(|(i, _)| *i != chosen)
+            .min_by(|a, b| {
+                a.1.criterion()
+                    .partial_cmp(&b.1.criterion())
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            })
+            .map(|(i, _)| *i)
+    };
+    // The next in rank: the best other settled candidate, else the best other of all.
+    let runner_up = next_best(scored).or_else(|| next_best(all));
+    Some((chosen, runner_up))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ltvid_estimator::Intersample;
+
+    fn candidate(na: usize, fit: f64, settled: bool) -> Candidate {
+        Candidate {
+            structure: Structure {
+                na,
+                nb: na,
+                fixed: None,
+                varying: Vec::new(),
+                intersample: Intersample::BandLimited,
+            },
+            unknowns: 4 * na,
+            fit_estimation: fit,
+            fit_validation: None,
+            input_correlation: (0.0, 3.15),
+            residual_passes: true,
+            settled,
+            misfit_term: 4000.0 * (1.0 - fit).abs().ln(),
+            penalty_term: 4.0 * na as f64 * 8.0,
+            time_ms: 0.0,
+            simulated_spectrum: Vec::new(),
+        }
+    }
+
+    /// A diverging candidate (fit below zero) is never chosen while a bounded one exists,
+    /// even when it alone settled; among the bounded, the settled rule holds.
+    #[test]
+    fn a_candidate_whose_simulation_diverges_is_left_out() {
+        let candidates = [
+            candidate(1, -14.6, true),
+            candidate(2, 0.93, false),
+            candidate(3, 0.95, false),
+        ];
+        let scored: Vec<(usize, &Candidate)> = candidates.iter().enumerate().collect();
+        let (chosen, runner_up) = choose(&scored).unwrap();
+        assert_eq!((chosen, runner_up), (2, Some(1)));
+        let settled = [candidate(1, 0.90, true), candidate(2, 0.95, false)];
+        let scored: Vec<(usize, &Candidate)> = settled.iter().enumerate().collect();
+        assert_eq!(choose(&scored).unwrap().0, 0);
+        let diverging = [candidate(1, -3.0, true), candidate(2, -1.0, true)];
+        let scored: Vec<(usize, &Candidate)> = diverging.iter().enumerate().collect();
+        assert_eq!(choose(&scored).unwrap().0, 1);
+    }
+}
