@@ -56,6 +56,42 @@ def _signal(name: str, x: Any) -> np.ndarray:
     return array
 
 
+def _real(name: str, value: Any, *, positive: bool = False) -> float:
+    """``value`` as a float when it is one real number (a Python or NumPy scalar, not a
+    bool, an array or a string), else an :class:`LtvidError` naming ``name``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        shape = getattr(value, "shape", None)
+        kind = f"an array of shape {shape}" if shape is not None else type(value).__name__
+        raise LtvidError(f"{name} must be a real number, got {kind} ({value!r:.60})")
+    number = float(value)
+    if not np.isfinite(number) or (positive and number <= 0.0):
+        what = "a positive finite number" if positive else "a finite number"
+        raise LtvidError(f"{name} must be {what}, got {number!r}")
+    return number
+
+
+def _whole(name: str, value: Any, *, minimum: int = 0) -> int:
+    """``value`` as an int when it is a whole number (an int or NumPy integer, not a bool
+    or a float such as 2.7), at least ``minimum``; else an :class:`LtvidError` naming it."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise LtvidError(
+            f"{name} must be a whole number (an int), got {type(value).__name__} {value!r:.60}"
+        )
+    if int(value) < minimum:
+        raise LtvidError(f"{name} must be at least {minimum}, got {int(value)}")
+    return int(value)
+
+
+def _text(name: str, value: Any, allowed: Optional[Sequence[str]] = None) -> str:
+    """``value`` when it is a string (one of ``allowed`` when given), else an
+    :class:`LtvidError` naming ``name``."""
+    if not isinstance(value, str):
+        raise LtvidError(f"{name} must be a string, got {type(value).__name__} {value!r:.60}")
+    if allowed is not None and value not in allowed:
+        raise LtvidError(f"{name} must be one of {', '.join(map(repr, allowed))}, got {value!r}")
+    return value
+
+
 def _options(
     band_hz: Sequence[float],
     na: int,
@@ -71,30 +107,41 @@ def _options(
     smooth_term: bool,
     controller: Optional[Mapping[str, Any]] = None,
 ) -> dict:
-    if band_hz is None or len(band_hz) != 2:
-        raise LtvidError(f"band_hz must be (f_min, f_max) in Hz, got {band_hz!r}")
+    if isinstance(band_hz, (str, bytes)) or not hasattr(band_hz, "__len__") or len(band_hz) != 2:
+        raise LtvidError(f"band_hz must be two numbers (f_min, f_max) in Hz, got {band_hz!r:.60}")
+    band = (_real("band_hz[0]", band_hz[0], positive=True), _real("band_hz[1]", band_hz[1], positive=True))
     if isinstance(varying, str):
         varying = (varying,)
+    try:
+        varying = [_text("varying's entries", v) for v in varying]
+    except TypeError:
+        raise LtvidError(
+            f'varying must be coefficient names ("a0", ...), got {varying!r:.60}'
+        ) from None
 
     def hyper(key: str, value: Union[float, str]) -> Optional[float]:
-        if value == "auto":
+        if value == "auto" or value is None:
             return None
         if isinstance(value, str):
-            raise LtvidError(f'{key} must be a number or "auto", got {value!r}')
-        return float(value)
+            raise LtvidError(f'{key} must be a positive number or "auto", got {value!r}')
+        return _real(key, value, positive=True)
 
+    if not isinstance(smooth_term, (bool, np.bool_)):
+        raise LtvidError(f"smooth_term must be True or False, got {smooth_term!r:.60}")
+    if controller is not None and not isinstance(controller, Mapping):
+        raise LtvidError(f"controller must be a dict (a [data] controller table), got {type(controller).__name__}")
     return dict(
-        band_hz=(float(band_hz[0]), float(band_hz[1])),
-        na=int(na),
-        nb=int(nb),
-        varying=[str(v) for v in varying],
-        fixed=fixed,
+        band_hz=band,
+        na=_whole("na", na),
+        nb=_whole("nb", nb),
+        varying=varying,
+        fixed=None if fixed is None else _text("fixed", fixed),
         length_scale_s=hyper("length_scale_s", length_scale_s),
         prior_std=hyper("prior_std", prior_std),
-        method=str(method),
-        input_intersample=str(input_intersample),
-        iwls_iterations=int(iwls_iterations),
-        transient_terms=None if transient_terms is None else int(transient_terms),
+        method=_text("method", method, ("gtls", "ls")),
+        input_intersample=_text("input_intersample", input_intersample, ("band_limited", "zoh")),
+        iwls_iterations=_whole("iwls_iterations", iwls_iterations),
+        transient_terms=None if transient_terms is None else _whole("transient_terms", transient_terms),
         smooth_term=bool(smooth_term),
         controller=None if controller is None else json.dumps(dict(controller)),
     )
@@ -232,8 +279,9 @@ def fit(
         band_hz, na, nb, varying, fixed, length_scale_s, prior_std, method,
         input_intersample, iwls_iterations, transient_terms, smooth_term, controller,
     )
-    fitted = _ltvid.fit(u, y, float(ts), options)
-    estimate = Estimate(fitted, (u, y, float(ts)), options)
+    ts = _real("ts", ts, positive=True)
+    fitted = _ltvid.fit(u, y, ts, options)
+    estimate = Estimate(fitted, (u, y, ts), options)
     for code, message in estimate.warnings:
         _warnings.warn(f"{code}: {message}", LtvidWarning, stacklevel=2)
     return estimate
@@ -243,7 +291,10 @@ def fit_many(records: Iterable[Tuple[Any, Any, float]], **options: Any) -> list:
     """Fit many records ``(u, y, ts)`` with the same options (those of :func:`fit`) in
     parallel on this machine's cores: a list with one :class:`Estimate` or one
     :class:`LtvidError` per record, in order; one failure never fails the others."""
-    records = [(_signal("u", u), _signal("y", y), float(ts)) for u, y, ts in records]
+    records = [
+        (_signal(f"records[{k}] u", u), _signal(f"records[{k}] y", y), _real(f"records[{k}] ts", ts, positive=True))
+        for k, (u, y, ts) in enumerate(records)
+    ]
     band_hz = options.pop("band_hz", None)
     # fit's keyword defaults, the one place they are written.
     defaults = {
@@ -294,7 +345,8 @@ def detrend(
     """Remove a linear trend plus ``K`` (co)sines from ``x`` (``terms``: ``K``, or
     ``"auto"`` for BIC up to ``max_terms``): ``(detrended, trend, K)``."""
     k = None if terms == "auto" else int(terms)
-    return _ltvid.detrend(_signal("x", x), float(ts), k, int(max_terms), lowest_excited_hz)
+    ts = _real("ts", ts, positive=True)
+    return _ltvid.detrend(_signal("x", x), ts, k, _whole("max_terms", max_terms), lowest_excited_hz)
 
 
 def run(path: str, out: Optional[str] = None) -> Tuple[Mapping[str, Any], str]:
@@ -348,6 +400,6 @@ def run_record(
     tables["data"] = data
     tables.setdefault("name", "record")
     text = _ltvid.run_record(
-        u, y, float(ts), json.dumps(_without_none(tables)), reference, scheduling
+        u, y, _real("ts", ts, positive=True), json.dumps(_without_none(tables)), reference, scheduling
     )
     return json.loads(text)

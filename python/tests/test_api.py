@@ -87,9 +87,18 @@ def test_the_pendulum_estimate_is_the_linearisation(pendulum):
         (dict(u=["a", "b"]), "not an array of numbers"),
         (dict(u="complex"), "complex"),
         (dict(band_hz=(4.0, 0.01)), "lower edge must be below"),
-        (dict(method="lsq"), 'method = "lsq"'),
+        (dict(method="lsq"), "method must be one of 'gtls', 'ls', got 'lsq'"),
         (dict(varying=("a7",)), "unknown coefficient `a7`"),
-        (dict(length_scale_s="long"), 'a number or "auto"'),
+        (dict(length_scale_s="long"), 'number or "auto"'),
+        # Type mistakes name the argument and what it takes (issue 38, item 3).
+        (dict(ts=np.arange(4.0)), "ts must be a real number, got an array of shape (4,)"),
+        (dict(band_hz=4.0), "band_hz must be two numbers (f_min, f_max)"),
+        (dict(na=2.7), "na must be a whole number (an int), got float 2.7"),
+        (dict(nb=True), "nb must be a whole number"),
+        (dict(iwls_iterations=-1), "iwls_iterations must be at least 0, got -1"),
+        (dict(length_scale_s=-5.0), "length_scale_s must be a positive finite number"),
+        (dict(smooth_term="yes"), "smooth_term must be True or False"),
+        (dict(varying=3), "varying must be coefficient names"),
     ],
 )
 def test_bad_input_is_named(pendulum, change, message):
@@ -101,6 +110,7 @@ def test_bad_input_is_named(pendulum, change, message):
         args["y"][7] = np.nan
     if isinstance(args["u"], str):
         args["u"] = u.astype(complex)
+    ts = args.pop("ts", ts)
     with pytest.raises(ltvid.LtvidError) as error:
         ltvid.fit(args.pop("u"), args.pop("y"), ts, **args)
     assert message in str(error.value)
