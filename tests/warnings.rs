@@ -256,9 +256,14 @@ fn the_result_rules_fire_on_their_conditions() {
         "{found:?}"
     );
     assert!(found[1].message.contains("log evidence = inf"), "{found:?}");
-    // IWLS stopped: the advice follows the residual tests.
+    // IWLS stopped with the coefficients still moving by less than a tenth of their
+    // posterior std: no warning (more passes would change nothing that can be told).
     let mut unconverged = run_experiment(&config, &mut |_| {}).unwrap();
     unconverged.estimate.diagnostics.converged = false;
+    unconverged.estimate.diagnostics.last_relative_change = 1e-12;
+    assert!(view(&unconverged, &unconverged.poles).is_empty());
+    // Moving by half their size: the advice follows the residual tests.
+    unconverged.estimate.diagnostics.last_relative_change = 0.5;
     let advice = |run: &RunOutput| -> Vec<(&'static str, String)> {
         view(run, &run.poles)
             .into_iter()

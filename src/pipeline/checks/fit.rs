@@ -44,15 +44,56 @@ pub(crate) fn problem_size_warnings(d: &Diagnostics) -> Vec<Warning> {
     out
 }
 
-/// `iwls_not_converged` (when IWLS passes were asked for; `residual_failing`: the
+/// The share of a coefficient's smallest posterior std its last IWLS step may reach and
+/// still not count as moving.
+pub const IWLS_STEP_IN_STD: f64 = 0.1;
+
+/// True when the last IWLS pass moved every coefficient by less than
+/// [`IWLS_STEP_IN_STD`] of its smallest posterior std over the record: the step `|da| <=
+/// change * max |a|` (`change` the pass's largest relative change, a bound for every
+/// coefficient) is below what the noise leaves undetermined, so more passes would change
+/// nothing that can be told (the tolerance of 1e-5 of a coefficient's size is far below
+/// its std on a noisy record). Evaluated on 64 points of the record.
+fn moved_within_the_noise(estimate: &LtvEstimate) -> bool {
+    let change = estimate.diagnostics.last_relative_change;
+    if !change.is_finite() {
+        return false;
+    }
+    let duration = estimate.duration_s();
+    let times: Vec<f64> = (0..64)
+        .map(|k| duration * (k as f64 + 0.5) / 64.0)
+        .collect();
+    estimate
+        .coefficients()
+        .into_iter()
+        .filter(|c| *c != estimate.fixed())
+        .all(|c| {
+            let values: Result<Vec<f64>, _> =
+                times.iter().map(|t| estimate.coefficient(c, *t)).collect();
+            let stds: Result<Vec<f64>, _> = times
+                .iter()
+                .map(|t| estimate.coefficient_std(c, *t))
+                .collect();
+            let (Ok(values), Ok(stds)) = (values, stds) else {
+                return false;
+            };
+            let size = values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let floor = stds.iter().copied().fold(f64::INFINITY, f64::min);
+            change * size <= IWLS_STEP_IN_STD * floor
+        })
+}
+
+/// `iwls_not_converged` (when IWLS passes were asked for, and the last one moved some
+/// coefficient by more than [`IWLS_STEP_IN_STD`] of its std; `residual_failing`: the
 /// residual tests fail, so more passes cannot help), `gtls_not_converged`.
 pub(crate) fn pass_warnings(
-    d: &Diagnostics,
+    estimate: &LtvEstimate,
     iwls_asked: bool,
     residual_failing: bool,
 ) -> Vec<Warning> {
+    let d = &estimate.diagnostics;
     let mut out = Vec::new();
-    if iwls_asked && !d.converged {
+    if iwls_asked && !d.converged && !moved_within_the_noise(estimate) {
         let advice = if residual_failing {
             "the residual tests fail (see their warnings): the model or the data is wrong, and more iterations will not fix it"
         } else {
@@ -101,7 +142,7 @@ pub fn on_fit(estimate: &LtvEstimate, u: &[f64], iwls_asked: bool) -> Vec<Warnin
     let failing = tests
         .as_ref()
         .is_some_and(|t| t.correlates_with_input() || t.has_outlier());
-    out.extend(pass_warnings(d, iwls_asked, failing));
+    out.extend(pass_warnings(estimate, iwls_asked, failing));
     out
 }
 

@@ -364,13 +364,12 @@ fn problem_warnings(view: &ResultView) -> Vec<Warning> {
 /// `iwls_not_converged`, `gtls_not_converged`, `detrend_at_limit`.
 fn convergence_warnings(view: &ResultView) -> Vec<Warning> {
     let mut out = Vec::new();
-    let d = &view.estimate.diagnostics;
     let config = view.config;
     let failing = view
         .residual_tests
         .is_some_and(|t| t.correlates_with_input() || t.has_outlier());
     out.extend(fit::pass_warnings(
-        d,
+        view.estimate,
         config.estimator.iwls_iterations > 0,
         failing,
     ));
