@@ -7,8 +7,10 @@ by the same Rust code as the ``ltvid`` command line (no second implementation). 
 and every option are documented in the repository's ``docs/method.md`` and
 ``docs/experiment.md``; the options here carry the names of the experiment file's keys.
 
-Arrays are ``float64`` NumPy arrays, read in place when contiguous; the work releases the
-GIL; every error of the Rust code is a :class:`LtvidError` (a ``ValueError``).
+Arrays are ``float64`` NumPy arrays; :func:`fit` and :func:`fit_many` work on a private
+read-only copy of the signals (the estimate keeps it, so changing yours later changes
+nothing), and the arrays they return are read-only; the work releases the GIL; every error
+of the Rust code is a :class:`LtvidError` (a ``ValueError``).
 """
 
 from __future__ import annotations
@@ -54,6 +56,15 @@ def _signal(name: str, x: Any) -> np.ndarray:
     if array.ndim != 1:
         raise LtvidError(f"{name} must be one-dimensional, got shape {array.shape}")
     return array
+
+
+def _own(x: np.ndarray) -> np.ndarray:
+    """A private read-only copy of ``x``: what the fit reads and the :class:`Estimate`
+    keeps, so that the caller changing its array later (or from another thread while the
+    GIL is released) changes neither the fit nor a refit from the pickled record."""
+    copy = np.array(x, dtype=np.float64, copy=True)
+    copy.flags.writeable = False
+    return copy
 
 
 def _real(name: str, value: Any, *, positive: bool = False) -> float:
@@ -193,6 +204,8 @@ class Estimate:
             values, stds = {}, {}
             for name in model.names():
                 values[name], stds[name] = model.series(name)
+                values[name].flags.writeable = False
+                stds[name].flags.writeable = False
             self._series = (values, stds)
         return self._series
 
@@ -210,17 +223,32 @@ class Estimate:
             self._fitted = _ltvid.fit(u, y, ts, self.options)
         return self._fitted
 
+    def _times(self, t: Any) -> np.ndarray:
+        """``t`` as times of the record: an :class:`LtvidError` for a time outside
+        ``[0, duration]`` (a time-varying model says nothing there)."""
+        times = _signal("t", np.atleast_1d(t))
+        duration = len(self.t) * self._record[2]
+        outside = (times < 0.0) | (times > duration) | ~np.isfinite(times)
+        if outside.any():
+            bad = times[outside][0]
+            raise LtvidError(
+                f"t = {bad!r} is outside the record [0, {duration!r}] s: the model is known on the record only"
+            )
+        return times
+
     def poles(self, t: Union[float, Sequence[float]]) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Frozen poles at times ``t`` (s): ``(poles, std_re, std_im)``, each ``[branch, time]``."""
-        return self._model().poles(_signal("t", np.atleast_1d(t)))
+        """Frozen poles at times ``t`` (s, inside the record): ``(poles, std_re, std_im)``,
+        each ``[branch, time]``."""
+        return self._model().poles(self._times(t))
 
     def frozen_response(
         self, t: Union[float, Sequence[float]], f_hz: Union[float, Sequence[float]], sign: float = 1.0
     ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``sign B(t, j w) / A(t, j w)`` at every time and frequency: ``(values, std_re,
-        std_im)``, each ``[time, frequency]`` (``sign = -1``: a cell's impedance)."""
+        """``sign B(t, j w) / A(t, j w)`` at every time (s, inside the record) and frequency:
+        ``(values, std_re, std_im)``, each ``[time, frequency]`` (``sign = -1``: a cell's
+        impedance)."""
         return self._model().frozen_response(
-            _signal("t", np.atleast_1d(t)), _signal("f_hz", np.atleast_1d(f_hz)), float(sign)
+            self._times(t), _signal("f_hz", np.atleast_1d(f_hz)), _real("sign", sign)
         )
 
     def to_pandas(self):
@@ -280,6 +308,7 @@ def fit(
         input_intersample, iwls_iterations, transient_terms, smooth_term, controller,
     )
     ts = _real("ts", ts, positive=True)
+    u, y = _own(u), _own(y)
     fitted = _ltvid.fit(u, y, ts, options)
     estimate = Estimate(fitted, (u, y, ts), options)
     for code, message in estimate.warnings:
@@ -292,7 +321,11 @@ def fit_many(records: Iterable[Tuple[Any, Any, float]], **options: Any) -> list:
     parallel on this machine's cores: a list with one :class:`Estimate` or one
     :class:`LtvidError` per record, in order; one failure never fails the others."""
     records = [
-        (_signal(f"records[{k}] u", u), _signal(f"records[{k}] y", y), _real(f"records[{k}] ts", ts, positive=True))
+        (
+            _own(_signal(f"records[{k}] u", u)),
+            _own(_signal(f"records[{k}] y", y)),
+            _real(f"records[{k}] ts", ts, positive=True),
+        )
         for k, (u, y, ts) in enumerate(records)
     ]
     band_hz = options.pop("band_hz", None)

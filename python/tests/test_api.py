@@ -262,3 +262,26 @@ def test_fit_warns_and_refuses_an_input_without_power(pendulum):
     # A zero input is an error naming the band.
     with pytest.raises(ltvid.LtvidError, match="no power in the band"):
         ltvid.fit(np.zeros_like(u), y, ts, **OPTIONS)
+
+
+def test_the_estimate_keeps_its_own_record_and_answers_inside_it_only(pendulum):
+    """Issue 38, items 6 and 10: the caller's arrays changed after the fit change nothing
+    (the pickled estimate refits its own copy to the same numbers); the returned arrays are
+    read-only; a time outside the record is refused by name."""
+    u, y, ts, _ = pendulum
+    mine = u.copy()
+    estimate = ltvid.fit(mine, y, ts, **OPTIONS)
+    a0 = estimate.coefficients["a0"].copy()
+    poles = estimate.poles(50.0)[0].copy()
+    mine[:] = 0.0
+    back = pickle.loads(pickle.dumps(estimate))
+    assert np.array_equal(back.coefficients["a0"], a0)
+    assert np.array_equal(back.poles(50.0)[0], poles)
+    with pytest.raises(ValueError):
+        estimate.coefficients["a0"][0] = 1.0
+    duration = len(estimate.t) * ts
+    for t in (-5.0, duration + 1.0, 1e6, float("nan")):
+        with pytest.raises(ltvid.LtvidError, match="outside the record"):
+            estimate.poles(t)
+    with pytest.raises(ltvid.LtvidError, match="outside the record"):
+        estimate.frozen_response([10.0, 1e6], [1.0])
