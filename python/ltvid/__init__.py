@@ -316,18 +316,47 @@ def fit(
     return estimate
 
 
-def fit_many(records: Iterable[Tuple[Any, Any, float]], **options: Any) -> list:
+def fit_many(
+    records: Iterable[Tuple[Any, Any, float]], *, errors: str = "return", **options: Any
+) -> list:
     """Fit many records ``(u, y, ts)`` with the same options (those of :func:`fit`) in
-    parallel on this machine's cores: a list with one :class:`Estimate` or one
-    :class:`LtvidError` per record, in order; one failure never fails the others."""
-    records = [
-        (
-            _own(_signal(f"records[{k}] u", u)),
-            _own(_signal(f"records[{k}] y", y)),
-            _real(f"records[{k}] ts", ts, positive=True),
-        )
-        for k, (u, y, ts) in enumerate(records)
-    ]
+    parallel on this machine's cores.
+
+    Parameters
+    ----------
+    records : iterable of (u, y, ts)
+        The records; each is checked alone (a record that is not one, or whose arrays are
+        not 1-D numbers, is that record's error, not the batch's).
+    errors : {"return", "raise"}
+        ``"return"`` (default): the list holds an :class:`LtvidError` where a record
+        failed, and one failure never fails the others (``isinstance(r, ltvid.Estimate)``
+        tells them apart). ``"raise"``: the first failure is raised after all were tried,
+        naming its record.
+    **options
+        Those of :func:`fit`.
+
+    Returns
+    -------
+    list
+        One :class:`Estimate` (or, with ``errors="return"``, one :class:`LtvidError`) per
+        record, in order.
+    """
+    _text("errors", errors, ("return", "raise"))
+    checked: list = []
+    for k, record in enumerate(records):
+        try:
+            u, y, ts = record
+            checked.append(
+                (
+                    _own(_signal(f"records[{k}] u", u)),
+                    _own(_signal(f"records[{k}] y", y)),
+                    _real(f"records[{k}] ts", ts, positive=True),
+                )
+            )
+        except LtvidError as error:
+            checked.append(error)
+        except (TypeError, ValueError):
+            checked.append(LtvidError(f"records[{k}] must be (u, y, ts), got {type(record).__name__}"))
     band_hz = options.pop("band_hz", None)
     # fit's keyword defaults, the one place they are written.
     defaults = {
@@ -340,11 +369,20 @@ def fit_many(records: Iterable[Tuple[Any, Any, float]], **options: Any) -> list:
         raise LtvidError(f"unknown options {sorted(unknown)}: fit_many takes those of fit")
     defaults.update(options)
     resolved = _options(band_hz, **defaults)
-    results = _ltvid.fit_many(records, resolved)
-    return [
-        r if isinstance(r, LtvidError) else Estimate(r, record, resolved)
-        for r, record in zip(results, records)
-    ]
+    good = [r for r in checked if not isinstance(r, LtvidError)]
+    fitted = iter(_ltvid.fit_many(good, resolved))
+    results = []
+    for record in checked:
+        if isinstance(record, LtvidError):
+            results.append(record)
+            continue
+        r = next(fitted)
+        results.append(r if isinstance(r, LtvidError) else Estimate(r, record, resolved))
+    if errors == "raise":
+        for k, r in enumerate(results):
+            if isinstance(r, LtvidError):
+                raise LtvidError(f"record {k}: {r}") from r
+    return results
 
 
 def multisine(

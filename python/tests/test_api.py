@@ -155,6 +155,16 @@ def test_fit_many_gives_the_serial_results_and_one_error_per_bad_record(pendulum
         assert np.array_equal(result.coefficients["a0"], serial.coefficients["a0"])
     with pytest.raises(ltvid.LtvidError, match="unknown options"):
         ltvid.fit_many(records, band_hz=(0.01, 4.0), lenght_scale_s=80.0)
+    # A record that is not one, or 2-D, is its own error; "raise" names the first.
+    odd = [records[0], (np.zeros((2, 5)), y, ts), "not a record", records[2]]
+    mixed = ltvid.fit_many(odd, **OPTIONS)
+    assert [type(r).__name__ for r in mixed] == ["Estimate", "LtvidError", "LtvidError", "Estimate"]
+    assert "records[1] u must be one-dimensional" in str(mixed[1])
+    assert mixed[3].constants == results[2].constants
+    with pytest.raises(ltvid.LtvidError, match="record 1: records.1. u must be one-dimensional"):
+        ltvid.fit_many(odd, errors="raise", **OPTIONS)
+    with pytest.raises(ltvid.LtvidError, match="errors must be one of"):
+        ltvid.fit_many(odd, errors="ignore", **OPTIONS)
     # An error pickles with its type and message (a process pool, a saved result list).
     back = pickle.loads(pickle.dumps(results))
     assert isinstance(back[1], ltvid.LtvidError)
