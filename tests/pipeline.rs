@@ -243,3 +243,48 @@ fn same_config_same_numbers_on_the_random_noisy_path() {
     let c = run_experiment(&config, &mut |_| {}).unwrap();
     assert_ne!(a.coefficients, c.coefficients);
 }
+
+/// The truth is compared in the estimate's normalisation (issue 37, item 13): with `a2`
+/// fixed to 1 the pendulum's estimate is `a_n / (m l)`, and so is the truth it is measured
+/// against (before, a1 read -1210 std off a truth with `b0 = 1`). Unfixing it back gives the
+/// shipped numbers; the normalisation-free frozen poles agree either way.
+#[test]
+fn the_truth_is_normalised_as_the_estimate_is() {
+    let mut config = ExperimentConfig::read(&common::root().join("configs/pendulum.toml")).unwrap();
+    config.analysis.figures = false;
+    config.analysis.validation = false;
+    let shipped = run_experiment(&config, &mut |_| {}).unwrap();
+    config.model.fixed = Some("a2".into());
+    let run = run_experiment(&config, &mut |_| {}).unwrap();
+    let errors = run.errors.as_ref().unwrap();
+    println!(
+        "fixed a2: {:?}, z {:?}",
+        errors.coefficients, errors.z_scores
+    );
+    assert!(
+        errors
+            .z_scores
+            .iter()
+            .all(|z| z.0 != "a2" && z.1.is_finite()),
+        "{:?}",
+        errors.z_scores
+    );
+    let z_a1 = errors.z_scores.iter().find(|z| z.0 == "a1").unwrap().1;
+    assert!(z_a1.abs() < 5.0, "a1 {z_a1} std");
+    let a0 = errors.coefficients.iter().find(|c| c.0 == "a0").unwrap().1;
+    let a0_shipped = shipped
+        .errors
+        .as_ref()
+        .unwrap()
+        .coefficients
+        .iter()
+        .find(|c| c.0 == "a0")
+        .unwrap()
+        .1;
+    assert!(a0 < 2.0 * a0_shipped + 1e-3, "a0 {a0} against {a0_shipped}");
+    let poles = (
+        errors.poles_median,
+        shipped.errors.as_ref().unwrap().poles_median,
+    );
+    assert!((poles.0 - poles.1).abs() < 0.01, "{poles:?}");
+}

@@ -83,6 +83,24 @@ pub(crate) fn errors_at(
     errors
 }
 
+/// The truth in the estimate's normalisation: the simulators' coefficients have the
+/// input's gain `b0 = 1`; an estimate with `a_k` fixed to 1 (`k <= 2`) has every
+/// coefficient divided by the true `a_k(t)`, and so must the truth before the two are
+/// compared (`None`: no change, `b0` or a coefficient the truth lacks is fixed). The frozen
+/// poles do not depend on it.
+pub(crate) fn normalised_truth(truth: &Truth, fixed: Coefficient) -> Option<Truth> {
+    let order = (0..3).find(|k| Coefficient::a(*k) == fixed)?;
+    let divisor = truth.coefficients[order].clone();
+    if divisor.iter().any(|v| *v == 0.0 || !v.is_finite()) {
+        return None;
+    }
+    let mut out = truth.clone();
+    for series in out.coefficients.iter_mut() {
+        series.iter_mut().zip(&divisor).for_each(|(v, d)| *v /= d);
+    }
+    Some(out)
+}
+
 pub(crate) fn truth_errors(
     estimate: &LtvEstimate,
     truth: &SimulatedTruth,
@@ -90,7 +108,8 @@ pub(crate) fn truth_errors(
     ts: f64,
 ) -> TruthErrors {
     let (poles, grid) = (&analysed.poles, &analysed.grid);
-    let truth = &truth.truth;
+    let normalised = normalised_truth(&truth.truth, estimate.fixed());
+    let truth = normalised.as_ref().unwrap_or(&truth.truth);
     let n = truth.y_slow.len();
     let (lo, hi) = (n / 10, n - n / 10);
     let mut coefficients = Vec::new();
@@ -99,6 +118,10 @@ pub(crate) fn truth_errors(
     let (na, _) = estimate.orders();
     for order in 0..=na.min(2) {
         let coefficient = Coefficient::a(order);
+        if coefficient == estimate.fixed() {
+            // 1 by construction, as its normalised truth: no error to report.
+            continue;
+        }
         let name = coefficient.to_string();
         let series = &truth.coefficients[order];
         let varying = estimate.is_varying(coefficient).unwrap_or(false);
