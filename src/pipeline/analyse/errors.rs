@@ -116,12 +116,9 @@ pub(crate) fn truth_errors(
     let mut z_scores = Vec::new();
     let mut coverage = Vec::new();
     let (na, _) = estimate.orders();
-    for order in 0..=na.min(2) {
+    // The fixed coefficient is 1 by construction, as its normalised truth: no error row.
+    for order in (0..=na.min(2)).filter(|k| Coefficient::a(*k) != estimate.fixed()) {
         let coefficient = Coefficient::a(order);
-        if coefficient == estimate.fixed() {
-            // 1 by construction, as its normalised truth: no error to report.
-            continue;
-        }
         let name = coefficient.to_string();
         let series = &truth.coefficients[order];
         let varying = estimate.is_varying(coefficient).unwrap_or(false);
