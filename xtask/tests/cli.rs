@@ -453,6 +453,21 @@ fn predict_strict_turns_a_prediction_warning_into_exit_code_3() {
     assert!(String::from_utf8_lossy(&wrong.stderr).contains("prediction_poor_fit"));
     let summary = std::fs::read_to_string(dir.join("wrong/prediction.json")).unwrap();
     assert!(summary.contains("\"prediction_poor_fit\""), "{summary}");
+    // Several records: each into `<out>/<name>`; one that fails is named, the others are
+    // written, and the exit code is 1.
+    let several = xtask()
+        .args(["predict"])
+        .arg(&model)
+        .arg(&clean)
+        .arg(dir.join("missing.toml"))
+        .arg("--out")
+        .arg(dir.join("several"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&several.stderr);
+    assert_eq!(several.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("missing.toml"), "{stderr}");
+    assert!(dir.join("several/clean/prediction.json").is_file());
 }
 
 /// A key of the wrong type is said once, on one line, with its line and column and in

@@ -93,9 +93,12 @@ enum Command {
     Predict {
         /// The lpv.json of an earlier run.
         model: PathBuf,
-        /// The experiment file whose record gives the trajectory.
-        file: PathBuf,
-        /// Output directory (default: beside the file's `[output] dir`, `<dir>-predicted`).
+        /// The experiment file(s) whose record gives the trajectory (one or more: each
+        /// is predicted, a failure reported without stopping the others).
+        #[arg(required = true, num_args = 1..)]
+        files: Vec<PathBuf>,
+        /// Output directory (default: beside each file's `[output] dir`,
+        /// `<dir>-predicted`; with several files, `<out>/<name>` each).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Predict where the scheduling variable leaves the identified range (marked in
@@ -164,11 +167,16 @@ where
         Command::CrestFactors => done(multisine::crest_factors()),
         Command::Predict {
             model,
-            file,
+            files,
             out,
             allow_extrapolation,
             strict,
-        } => predict::run(&model, &file, out.as_deref(), (allow_extrapolation, strict)),
+        } => predict::run(
+            &model,
+            &files,
+            out.as_deref(),
+            (allow_extrapolation, strict),
+        ),
         Command::Init { file, kind } => done(init::init(&kind, &file)),
         Command::Keys { section } => done(init::keys(section.as_deref())),
     };
@@ -183,7 +191,7 @@ where
 
 /// The error and its causes as one line, each cause once: the library errors already say
 /// their source in their own sentence, so a cause whose text is in the line is skipped.
-fn message(error: &anyhow::Error) -> String {
+pub(crate) fn message(error: &anyhow::Error) -> String {
     let mut line = String::new();
     for cause in error.chain() {
         let text = cause.to_string();

@@ -13,19 +13,59 @@ use ltvid::pipeline::outputs::{OutputKind, Staging};
 use ltvid::pipeline::predict::figure::prediction_figure;
 use ltvid::pipeline::predict::{Prediction, predict, predicted_output_csv, prediction_csv};
 
-/// Predict, write into `out` (default: beside the experiment's output directory,
-/// `<dir>-predicted`) and print the errors against the truth when simulated; the exit
-/// code: 0, or with `strict` [`crate::run::STRICT_EXIT`] when the prediction gave warnings.
+/// Predict along each of `paths`, write into `out` (default: beside each experiment's
+/// output directory, `<dir>-predicted`; with several records, `<out>/<name>` each) and print
+/// the errors; the exit code: 0, or with `strict` [`crate::run::STRICT_EXIT`] when a
+/// prediction gave warnings. A record that fails is reported and the others predicted; the
+/// run then ends with its error.
 pub fn run(
     model_path: &Path,
-    path: &Path,
+    paths: &[std::path::PathBuf],
     out: Option<&Path>,
     (allow, strict): (bool, bool),
 ) -> Result<i32> {
     let model = LpvModel::read(model_path)?;
+    let mut codes = Vec::new();
+    let mut failed = None;
+    for path in paths {
+        match predict_one(&model, (model_path, path), out, (allow, paths.len() > 1)) {
+            Ok(warnings) => codes.extend(warnings),
+            Err(error) if paths.len() > 1 => {
+                eprintln!("error: {}: {}", path.display(), crate::message(&error));
+                failed.get_or_insert(error);
+            }
+            Err(error) => return Err(error),
+        }
+    }
+    if let Some(error) = failed {
+        return Err(error.context(format!("{} record(s) predicted with an error", paths.len())));
+    }
+    if strict && !codes.is_empty() {
+        eprintln!(
+            "error: --strict: {} warning(s): {}",
+            codes.len(),
+            codes.join(", ")
+        );
+        return Ok(crate::run::STRICT_EXIT);
+    }
+    Ok(0)
+}
+
+/// One record's prediction (`several`: `out` holds a directory per record), printed; its
+/// warning codes.
+fn predict_one(
+    model: &LpvModel,
+    (model_path, path): (&Path, &Path),
+    out: Option<&Path>,
+    (allow, several): (bool, bool),
+) -> Result<Vec<&'static str>> {
     let config = ExperimentConfig::read(path)?;
-    let dir = out.map_or_else(|| config.prediction_dir(), Path::to_path_buf);
-    let prediction = predict_into(&model, model_path, &config, &dir, allow)?;
+    let dir = match out {
+        Some(o) if several => o.join(&config.name),
+        Some(o) => o.to_path_buf(),
+        None => config.prediction_dir(),
+    };
+    let prediction = predict_into(model, model_path, &config, &dir, allow)?;
     println!(
         "{}: the LPV model of {} along {} ({} points, {:.1} % extrapolated)",
         config.name,
@@ -41,20 +81,11 @@ pub fn run(
         println!("  warning [{}]: {}", w.code, w.message);
     }
     println!("wrote {}", dir.join("prediction.csv").display());
-    if strict && !prediction.warnings.is_empty() {
-        let codes: Vec<&str> = prediction
-            .warnings
-            .iter()
-            .map(|w| w.code.as_str())
-            .collect();
-        eprintln!(
-            "error: --strict: {} warning(s): {}",
-            codes.len(),
-            codes.join(", ")
-        );
-        return Ok(crate::run::STRICT_EXIT);
-    }
-    Ok(0)
+    Ok(prediction
+        .warnings
+        .iter()
+        .map(|w| w.code.as_str())
+        .collect())
 }
 
 /// The prediction's errors and fits in words.
