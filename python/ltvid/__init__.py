@@ -117,6 +117,8 @@ def _options(
     transient_terms: Optional[int],
     smooth_term: bool,
     controller: Optional[Mapping[str, Any]] = None,
+    weighting: str = "auto",
+    noise_check: str = "out_of_band",
 ) -> dict:
     if isinstance(band_hz, (str, bytes)) or not hasattr(band_hz, "__len__") or len(band_hz) != 2:
         raise LtvidError(f"band_hz must be two numbers (f_min, f_max) in Hz, got {band_hz!r:.60}")
@@ -150,6 +152,8 @@ def _options(
         length_scale_s=hyper("length_scale_s", length_scale_s),
         prior_std=hyper("prior_std", prior_std),
         method=_text("method", method, ("gtls", "ls")),
+        weighting=_text("weighting", weighting, ("auto", "residual", "output_error")),
+        noise_check=_text("noise_check", noise_check, ("out_of_band", "off")),
         input_intersample=_text("input_intersample", input_intersample, ("band_limited", "zoh")),
         iwls_iterations=_whole("iwls_iterations", iwls_iterations),
         transient_terms=None if transient_terms is None else _whole("transient_terms", transient_terms),
@@ -287,6 +291,8 @@ def fit(
     transient_terms: Optional[int] = None,
     smooth_term: bool = True,
     controller: Optional[Mapping[str, Any]] = None,
+    weighting: str = "auto",
+    noise_check: str = "out_of_band",
 ) -> Estimate:
     """Fit the LTV model to the small-signal input ``u`` and output ``y`` sampled every
     ``ts`` seconds (detrend them first, :func:`detrend`), on the band ``band_hz``.
@@ -295,7 +301,9 @@ def fit(
     orders ``na``, ``nb``; the coefficients that vary in time; the one fixed to 1 (default
     ``b0`` for ``nb = 0``, else ``a<na>``); the prior's length scale and std (``"auto"``:
     by evidence); ``method`` ``"gtls"`` (errors in variables) or ``"ls"``;
-    ``input_intersample`` ``"band_limited"`` or ``"zoh"``; in closed loop
+    ``input_intersample`` ``"band_limited"`` or ``"zoh"``; ``weighting`` ``"auto"``,
+    ``"residual"`` or ``"output_error"`` and ``noise_check`` ``"out_of_band"`` or ``"off"``
+    as the ``[estimator]`` keys; in closed loop
     ``u = C (r - y)``, the known ``controller`` through which the output's noise is fed
     back (errors in variables), e.g. ``{"kind": "continuous_pid", "p": 300, "i": 20,
     "d": 10, "derivative_filter_hz": None}`` or ``{"kind": "digital_pid", "p": ..., "i":
@@ -306,6 +314,7 @@ def fit(
     options = _options(
         band_hz, na, nb, varying, fixed, length_scale_s, prior_std, method,
         input_intersample, iwls_iterations, transient_terms, smooth_term, controller,
+        weighting, noise_check,
     )
     ts = _real("ts", ts, positive=True)
     u, y = _own(u), _own(y)

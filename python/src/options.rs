@@ -4,7 +4,8 @@
 use pyo3::prelude::*;
 
 use ltvid::estimator::{
-    Coefficient, Controller, Feedback, Hyper, Intersample, LtvEstimator, Method,
+    BinWeighting, Coefficient, Controller, Feedback, Hyper, Intersample, LtvEstimator, Method,
+    NoiseCheck,
 };
 
 /// The estimator's options, as the TOML keys name them: the dict the Python layer resolves
@@ -20,6 +21,8 @@ pub(crate) struct Options {
     length_scale_s: Option<f64>,
     prior_std: Option<f64>,
     method: String,
+    weighting: String,
+    noise_check: String,
     input_intersample: String,
     pub(crate) iwls_iterations: usize,
     transient_terms: Option<usize>,
@@ -41,6 +44,8 @@ pub(crate) fn parse_enum<T: for<'de> serde::Deserialize<'de>>(
 impl Options {
     pub(crate) fn estimator(&self) -> Result<LtvEstimator, String> {
         let method: Method = parse_enum("method", &self.method)?;
+        let weighting: BinWeighting = parse_enum("weighting", &self.weighting)?;
+        let noise_check: NoiseCheck = parse_enum("noise_check", &self.noise_check)?;
         let intersample: Intersample = parse_enum("input_intersample", &self.input_intersample)?;
         let hyper = |v: Option<f64>| v.map_or(Hyper::Auto, Hyper::Fixed);
         let feedback = match &self.controller {
@@ -70,6 +75,8 @@ impl Options {
             .length_scale_s(hyper(self.length_scale_s))
             .prior_std(hyper(self.prior_std))
             .method(method)
+            .weighting(weighting)
+            .noise_check(noise_check)
             .intersample(intersample)
             .iwls(self.iwls_iterations)
             .smooth_term(self.smooth_term)

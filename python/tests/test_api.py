@@ -99,6 +99,8 @@ def test_the_pendulum_estimate_is_the_linearisation(pendulum):
         (dict(length_scale_s=-5.0), "length_scale_s must be a positive finite number"),
         (dict(smooth_term="yes"), "smooth_term must be True or False"),
         (dict(varying=3), "varying must be coefficient names"),
+        (dict(weighting="sk"), "weighting must be one of 'auto', 'residual', 'output_error'"),
+        (dict(noise_check=False), "noise_check must be a string"),
     ],
 )
 def test_bad_input_is_named(pendulum, change, message):
@@ -295,3 +297,21 @@ def test_the_estimate_keeps_its_own_record_and_answers_inside_it_only(pendulum):
             estimate.poles(t)
     with pytest.raises(ltvid.LtvidError, match="outside the record"):
         estimate.frozen_response([10.0, 1e6], [1.0])
+
+
+def test_weighting_and_noise_check_are_the_estimator_keys(pendulum):
+    """Issue 38, item 2: the [estimator] keys weighting and noise_check reach fit: "auto"
+    is "residual" for nb = 0 (the same numbers), "output_error" another estimate, and the
+    noise check off is taken."""
+    u, y, ts, _ = pendulum
+    auto = ltvid.fit(u, y, ts, **OPTIONS)
+    residual = ltvid.fit(u, y, ts, weighting="residual", **OPTIONS)
+    assert residual.constants == auto.constants
+    with warnings.catch_warnings():
+        # Output-error weights on this nb = 0 record: its residual test reads 3.37 > 3.15.
+        warnings.simplefilter("ignore", ltvid.LtvidWarning)
+        output_error = ltvid.fit(u, y, ts, weighting="output_error", **OPTIONS)
+    assert output_error.constants != auto.constants
+    assert output_error.options["weighting"] == "output_error"
+    off = ltvid.fit(u, y, ts, noise_check="off", **OPTIONS)
+    assert off.options["noise_check"] == "off"
