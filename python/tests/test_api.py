@@ -1,8 +1,9 @@
-"""The Python API against the Rust code: the same numbers, clear errors, pickling, zero-copy
-inputs, fit_many in parallel."""
+"""The Python API against the Rust code: the same numbers, clear errors, pickling, the
+signals checked without a copy and kept as private copies, fit_many in parallel."""
 
 import pickle
 import textwrap
+import warnings
 
 import numpy as np
 import pytest
