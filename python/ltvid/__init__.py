@@ -123,6 +123,17 @@ def _options(
     if isinstance(band_hz, (str, bytes)) or not hasattr(band_hz, "__len__") or len(band_hz) != 2:
         raise LtvidError(f"band_hz must be two numbers (f_min, f_max) in Hz, got {band_hz!r:.60}")
     band = (_real("band_hz[0]", band_hz[0], positive=True), _real("band_hz[1]", band_hz[1], positive=True))
+    if varying == "search":
+        raise LtvidError(
+            'varying = "search" is a structure search, which fit does not run: use run_record with {"model": {"varying": "search"}, ...}'
+        )
+    if varying == "all":
+        # Every coefficient but the fixed one (default b0 for nb = 0, else a<na>), as the
+        # experiment key means.
+        orders = (_whole("na", na), _whole("nb", nb))
+        default = "b0" if orders[1] == 0 else f"a{orders[0]}"
+        names = [f"a{k}" for k in range(orders[0] + 1)] + [f"b{k}" for k in range(orders[1] + 1)]
+        varying = [n for n in names if n != (default if fixed is None else fixed)]
     if isinstance(varying, str):
         varying = (varying,)
     try:

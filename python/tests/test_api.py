@@ -316,3 +316,14 @@ def test_weighting_and_noise_check_are_the_estimator_keys(pendulum):
     assert output_error.options["weighting"] == "output_error"
     off = ltvid.fit(u, y, ts, noise_check="off", **OPTIONS)
     assert off.options["noise_check"] == "off"
+
+
+def test_varying_all_is_every_coefficient_but_the_fixed_one(pendulum):
+    """Issue 38, item 2: varying="all" means what the experiment key means; "search" is
+    refused with the way to a search."""
+    u, y, ts, _ = pendulum
+    options = dict(OPTIONS, varying="all", na=2, nb=0)
+    estimate = ltvid.fit(u, y, ts, **options)
+    assert estimate.options["varying"] == ["a0", "a1", "a2"]
+    with pytest.raises(ltvid.LtvidError, match="run_record"):
+        ltvid.fit(u, y, ts, **dict(OPTIONS, varying="search"))
