@@ -164,7 +164,7 @@ def _options(
         prior_std=hyper("prior_std", prior_std),
         method=_text("method", method, ("gtls", "ls")),
         weighting=_text("weighting", weighting, ("auto", "residual", "output_error")),
-        noise_check=_text("noise_check", noise_check, ("out_of_band", "off")),
+        noise_check=_text("noise_check", noise_check, ("out_of_band", "given_input", "off")),
         input_intersample=_text("input_intersample", input_intersample, ("band_limited", "zoh")),
         iwls_iterations=_whole("iwls_iterations", iwls_iterations),
         transient_terms=None if transient_terms is None else _whole("transient_terms", transient_terms),
@@ -313,7 +313,7 @@ def fit(
     ``b0`` for ``nb = 0``, else ``a<na>``); the prior's length scale and std (``"auto"``:
     by evidence); ``method`` ``"gtls"`` (errors in variables) or ``"ls"``;
     ``input_intersample`` ``"band_limited"`` or ``"zoh"``; ``weighting`` ``"auto"``,
-    ``"residual"`` or ``"output_error"`` and ``noise_check`` ``"out_of_band"`` or ``"off"``
+    ``"residual"`` or ``"output_error"`` and ``noise_check`` ``"out_of_band"``, ``"given_input"`` or ``"off"``
     as the ``[estimator]`` keys; in closed loop
     ``u = C (r - y)``, the known ``controller`` through which the output's noise is fed
     back (errors in variables), e.g. ``{"kind": "continuous_pid", "p": 300, "i": 20,

@@ -104,6 +104,12 @@ pub enum NoiseCheck {
     /// least-squares estimate is kept. Without 32 bins there, no check.
     #[default]
     OutOfBand,
+    /// [`NoiseCheck::OutOfBand`] on the output less its response to the input there
+    /// ([`ltvid_signals::highest_white_noise_floor_given_input`]): for an open loop whose
+    /// input has power above the band (a drive cycle, a PRBS), where the output's floor is
+    /// its response, not noise. In a closed loop the input carries the output's noise,
+    /// which this would take away: there it reads as [`NoiseCheck::OutOfBand`].
+    GivenInput,
     /// Trust the GTLS noise level as it is.
     Off,
 }

@@ -322,3 +322,69 @@ fn noise_fed_back_adds_no_bias_and_the_rest_is_the_describing_function() {
         "scale {scale} vs {predicted}"
     );
 }
+
+/// `NoiseCheck::GivenInput` (issue 37, item 8): a random-step input (power above the band,
+/// as a drive cycle's) through `y' + 0.5 y = 0.5 u` sampled at 20 Hz with 1e-3 of output
+/// noise. The plain floor above the band reads the response (several times the noise);
+/// given the input it reads the noise within 15 %, in open loop; a closed loop (where the
+/// input carries the output's noise) reads as the plain check.
+#[test]
+fn the_floor_given_the_input_reads_the_noise_under_a_broadband_input() {
+    let (n, ts, sigma): (usize, f64, f64) = (16_000, 0.05, 1e-3);
+    let mut state = 11u64;
+    let mut uniform = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    };
+    let mut u = Vec::with_capacity(n);
+    while u.len() < n {
+        let level = uniform() - 0.5;
+        let hold = 1 + (uniform() * 8.0) as usize;
+        u.extend(std::iter::repeat_n(level, hold));
+    }
+    u.truncate(n);
+    let alpha = (-0.5 * ts).exp();
+    let mut x = 0.0;
+    let y: Vec<f64> = u
+        .iter()
+        .map(|v| {
+            let out = x;
+            x = alpha * x + (1.0 - alpha) * v;
+            out + sigma * 12f64.sqrt() * (uniform() - 0.5)
+        })
+        .collect();
+    let floor = |check: NoiseCheck, feedback: Feedback| {
+        LtvEstimator::builder()
+            .orders(1, 0)
+            .band_hz(0.02, 2.0)
+            .length_scale_s(200.0)
+            .method(Method::Gtls)
+            .noise_check(check)
+            .feedback(feedback)
+            .build()
+            .unwrap()
+            .fit(&u, &y, ts)
+            .unwrap()
+            .diagnostics
+            .out_of_band_noise_variance
+            .unwrap()
+            .sqrt()
+    };
+    let plain = floor(NoiseCheck::OutOfBand, Feedback::Open);
+    let given = floor(NoiseCheck::GivenInput, Feedback::Open);
+    println!("floor: plain {plain:.3e}, given the input {given:.3e} (noise {sigma:.1e})");
+    assert!(plain > 2.0 * sigma, "{plain}");
+    assert!((given / sigma - 1.0).abs() < 0.15, "{given}");
+    let pid = Feedback::Closed(Controller::ContinuousPid {
+        p: 1.0,
+        i: 0.0,
+        d: 0.0,
+        derivative_filter_hz: None,
+    });
+    assert_eq!(
+        floor(NoiseCheck::GivenInput, pid.clone()),
+        floor(NoiseCheck::OutOfBand, pid)
+    );
+}

@@ -64,7 +64,8 @@ pub use multisine::{
     select_lines,
 };
 pub use noise_floor::{
-    HighestFloor, MIN_NOISE_BINS, NoiseFloor, highest_white_noise_floor, white_noise_floor,
+    HighestFloor, MIN_NOISE_BINS, NoiseFloor, highest_white_noise_floor,
+    highest_white_noise_floor_given_input, white_noise_floor,
 };
 pub use period::{PERIOD_TOLERANCE, PeriodReading, read_period};
 pub use roots::quadratic_roots;

@@ -65,13 +65,53 @@ pub fn white_noise_floor(x: &[f64], ts: f64, band_hz: [f64; 2]) -> Result<NoiseF
     }
     check_finite("signal", x)?;
     let spectrum = RealDft::cached(x.len()).forward(x);
-    white_noise_floor_of_spectrum(&spectrum, x.len(), ts, band_hz)
+    white_noise_floor_of_spectrum(&spectrum, None, x.len(), ts, band_hz)
+}
+
+/// Bins of second differences over which the output's response to the input is taken as
+/// one complex gain ([`highest_white_noise_floor_given_input`]).
+pub const INPUT_WINDOW: usize = 16;
+
+/// `|dY_k - g_w dU_k|^2 W / (W - 1)` over consecutive windows `w` of [`INPUT_WINDOW`]
+/// second differences, `g_w` the least-squares gain of the window: the output's power that
+/// the input does not explain, the one complex parameter's degree of freedom restored (a
+/// short last window joins the one before).
+fn less_the_input(dy: &[Complex64], du: &[Complex64]) -> Vec<f64> {
+    let count = (dy.len() / INPUT_WINDOW).max(1);
+    let mut out = Vec::with_capacity(dy.len());
+    for w in 0..count {
+        let start = w * INPUT_WINDOW;
+        let end = if w + 1 == count {
+            dy.len()
+        } else {
+            start + INPUT_WINDOW
+        };
+        let (y, u) = (&dy[start..end], &du[start..end]);
+        let energy: f64 = u.iter().map(|v| v.norm_sqr()).sum();
+        let gain = if energy > 0.0 {
+            u.iter()
+                .zip(y)
+                .map(|(a, b)| a.conj() * b)
+                .sum::<Complex64>()
+                / energy
+        } else {
+            Complex64::new(0.0, 0.0)
+        };
+        let dof = y.len() as f64 / (y.len() as f64 - 1.0).max(1.0);
+        out.extend(
+            y.iter()
+                .zip(u)
+                .map(|(b, a)| (b - gain * a).norm_sqr() * dof),
+        );
+    }
+    out
 }
 
 /// [`white_noise_floor`] from the signal's half spectrum (`RealDft::forward` of its `n`
 /// samples), for reading several bands of one signal with one FFT.
 fn white_noise_floor_of_spectrum(
     spectrum: &[Complex64],
+    input: Option<&[Complex64]>,
     n: usize,
     ts: f64,
     band_hz: [f64; 2],
@@ -88,9 +128,20 @@ fn white_noise_floor_of_spectrum(
             needed: MIN_NOISE_BINS,
         });
     }
-    let mut power: Vec<f64> = (lo..lo + differences)
-        .map(|k| (spectrum[k] - 2.0 * spectrum[k + 1] + spectrum[k + 2]).norm_sqr())
-        .collect();
+    let second = |x: &[Complex64], k: usize| x[k] - 2.0 * x[k + 1] + x[k + 2];
+    let mut power: Vec<f64> = match input {
+        None => (lo..lo + differences)
+            .map(|k| second(spectrum, k).norm_sqr())
+            .collect(),
+        Some(u) => less_the_input(
+            &(lo..lo + differences)
+                .map(|k| second(spectrum, k))
+                .collect::<Vec<_>>(),
+            &(lo..lo + differences)
+                .map(|k| second(u, k))
+                .collect::<Vec<_>>(),
+        ),
+    };
     let middle = power.len() / 2;
     let (_, median, _) = power.select_nth_unstable_by(middle, f64::total_cmp);
     Ok(NoiseFloor {
@@ -124,18 +175,56 @@ pub fn highest_white_noise_floor(
     window_hz: [f64; 2],
     max_windows: usize,
 ) -> Result<HighestFloor> {
+    highest_floor(x, None, ts, (window_hz, max_windows))
+}
+
+/// [`highest_white_noise_floor`] of the output `x` less its response to the input `u`
+/// (open loop): in each run of [`INPUT_WINDOW`] second differences the output's are
+/// regressed on the input's (a gain smooth over the run), and the median is read from what
+/// is left. A drive cycle or a PRBS has power above the band, so the output's floor there
+/// is its response, not noise; an input without power there leaves the reading as it was
+/// (within the one degree of freedom per run). In a closed loop the input carries the
+/// output's noise, which this would remove: not for closed loops. Errors: those of
+/// [`highest_white_noise_floor`], and signals of unequal length.
+pub fn highest_white_noise_floor_given_input(
+    x: &[f64],
+    u: &[f64],
+    ts: f64,
+    window_hz: [f64; 2],
+    max_windows: usize,
+) -> Result<HighestFloor> {
+    if u.len() != x.len() {
+        return Err(SignalsError::LengthMismatch {
+            what: "output and input",
+            left: x.len(),
+            right: u.len(),
+        });
+    }
+    highest_floor(x, Some(u), ts, (window_hz, max_windows))
+}
+
+fn highest_floor(
+    x: &[f64],
+    u: Option<&[f64]>,
+    ts: f64,
+    (window_hz, max_windows): ([f64; 2], usize),
+) -> Result<HighestFloor> {
     if x.is_empty() {
         return Err(SignalsError::Empty { what: "signal" });
     }
     check_finite("signal", x)?;
+    if let Some(u) = u {
+        check_finite("input", u)?;
+    }
     let n = x.len();
     let bins = (window_hz[1] - window_hz[0]) * n as f64 * ts;
     let count = ((bins / (4 * MIN_NOISE_BINS) as f64) as usize).clamp(1, max_windows.max(1));
     let ratio = (window_hz[1] / window_hz[0]).powf(1.0 / count as f64);
     let edges = |i: usize| window_hz[0] * ratio.powi(i as i32);
     let spectrum = RealDft::cached(n).forward(x);
+    let input = u.map(|u| RealDft::cached(n).forward(u));
     let read = |lo: usize, hi: usize| {
-        white_noise_floor_of_spectrum(&spectrum, n, ts, [edges(lo), edges(hi)])
+        white_noise_floor_of_spectrum(&spectrum, input.as_deref(), n, ts, [edges(lo), edges(hi)])
     };
     let mut floors: Vec<(usize, f64)> = Vec::with_capacity(count);
     let mut first_error = None;
@@ -277,5 +366,45 @@ mod tests {
         let whole = white_noise_floor(&white, ts, [5.0, 40.0]).unwrap();
         assert_eq!(highest.variance, whole.variance);
         assert!(highest.spread < 3.0, "spread {}", highest.spread);
+    }
+
+    /// A random-step input (power everywhere, as a drive cycle's) through a first-order
+    /// lag with a feed-through, plus white noise of std 1e-3: the plain floor reads the
+    /// response (many times the noise); less the input's response it reads the noise within
+    /// 10 %. With an input that has no power there, the two readings agree within 10 %.
+    #[test]
+    fn the_response_to_an_input_above_the_band_is_not_read_as_noise() {
+        let (n, ts, sigma) = (40_000, 0.01, 1e-3);
+        let steps = gaussian(n / 20, 5);
+        let u: Vec<f64> = (0..n).map(|i| steps[i / 20]).collect();
+        let noise = gaussian(n, 6);
+        let mut state = 0.0;
+        let y: Vec<f64> = (0..n)
+            .map(|i| {
+                state += 0.05 * (u[i] - state);
+                0.02 * u[i] + 0.03 * state + sigma * noise[i]
+            })
+            .collect();
+        let window = [10.0, 40.0];
+        let plain = highest_white_noise_floor(&y, ts, window, 4)
+            .unwrap()
+            .variance
+            .sqrt();
+        let given = highest_white_noise_floor_given_input(&y, &u, ts, window, 4)
+            .unwrap()
+            .variance
+            .sqrt();
+        assert!(plain > 3.0 * sigma, "plain {plain}");
+        assert!((given / sigma - 1.0).abs() < 0.1, "given the input {given}");
+        // An input with no power in the window (a sine below it): the same reading.
+        let slow: Vec<f64> = (0..n).map(|i| (0.5 * i as f64 * ts).sin()).collect();
+        let only_noise: Vec<f64> = noise.iter().map(|v| sigma * v).collect();
+        let plain = highest_white_noise_floor(&only_noise, ts, window, 4)
+            .unwrap()
+            .variance;
+        let given = highest_white_noise_floor_given_input(&only_noise, &slow, ts, window, 4)
+            .unwrap()
+            .variance;
+        assert!((given / plain - 1.0).abs() < 0.1, "{given} vs {plain}");
     }
 }

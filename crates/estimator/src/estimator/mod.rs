@@ -209,7 +209,7 @@ impl Settings {
             return Err(e);
         }
         let (_, basis, problem) = best.expect("at least one length scale");
-        let floor = self.out_of_band_floor(y, ts)?;
+        let floor = self.out_of_band_floor(u, y, ts)?;
         self.iterate(spectra, basis, problem, floor)
     }
 
@@ -278,22 +278,31 @@ impl Settings {
     }
 
     /// The white-noise variance of `y` above the band, on `[1.25 f_max, 0.8 f_Nyquist]`,
-    /// where the model has no signal, for [`NoiseCheck::OutOfBand`]: read where it is
+    /// where the model has no signal, for [`NoiseCheck::OutOfBand`] (with
+    /// [`NoiseCheck::GivenInput`] in open loop, of `y` less its response to `u` there): read where it is
     /// highest over up to [`FLOOR_WINDOWS`] sub-windows
     /// ([`ltvid_signals::highest_white_noise_floor`]), so that a low-pass filter on the
     /// output cannot hide the noise where it still passes; with the spread of the
     /// sub-windows' floors. `None` when not asked for, not GTLS, or too few bins lie
     /// there (no room above the band: the check is then not made, and the diagnostics
     /// carry no floor); any other error of the floor's reading is returned.
-    fn out_of_band_floor(&self, y: &[f64], ts: f64) -> Result<Option<(f64, f64)>> {
-        if !self.method.errors_in_variables() || self.noise_check != NoiseCheck::OutOfBand {
-            return Ok(None);
-        }
+    fn out_of_band_floor(&self, u: &[f64], y: &[f64], ts: f64) -> Result<Option<(f64, f64)>> {
+        let given_input = match self.noise_check {
+            _ if !self.method.errors_in_variables() => return Ok(None),
+            NoiseCheck::Off => return Ok(None),
+            NoiseCheck::GivenInput => matches!(self.feedback, crate::Feedback::Open),
+            _ => false,
+        };
         let window = [1.25 * self.band_hz[1], 0.8 * 0.5 / ts];
         if window[0] >= window[1] {
             return Ok(None);
         }
-        match ltvid_signals::highest_white_noise_floor(y, ts, window, FLOOR_WINDOWS) {
+        let floor = if given_input {
+            ltvid_signals::highest_white_noise_floor_given_input(y, u, ts, window, FLOOR_WINDOWS)
+        } else {
+            ltvid_signals::highest_white_noise_floor(y, ts, window, FLOOR_WINDOWS)
+        };
+        match floor {
             Ok(floor) => Ok(Some((floor.variance, floor.spread))),
             Err(
                 ltvid_signals::SignalsError::TooFewNoiseBins { .. }
