@@ -62,6 +62,9 @@ def row(u, y, ts, **options) -> dict:
 def fleet_table(client, records, **options) -> list:
     """The rows of ``records`` computed on ``client``'s workers, in order."""
     us, ys, tss = zip(*records)
+    # The arrays go to the workers once, as data, not inside the task graph (which Dask
+    # warns about when it grows large).
+    us, ys = client.scatter(list(us)), client.scatter(list(ys))
     futures = client.map(row, us, ys, tss, **options, pure=False)
     return client.gather(futures)
 
