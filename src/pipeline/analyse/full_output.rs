@@ -22,7 +22,7 @@ use ltvid_analysis::full_output::{covariance_root, time_domain::simulate_from_re
 use crate::pipeline::analyse::lpv_model::LpvModel;
 pub use crate::pipeline::analyse::tables::{EcmTable, StaticMapTable};
 use crate::pipeline::config::{ExperimentConfig, StaticMapSource};
-use crate::pipeline::model::delay::delayed;
+use crate::pipeline::model::delay::delayed_held;
 use crate::pipeline::slow::static_map::{STATIC_MAP_KNOTS, scheduling_column};
 use crate::pipeline::{PipelineError, analysis_err};
 
@@ -152,7 +152,7 @@ pub fn full_output(
         PipelineError::Config("the LPV model has no static map ([model] static_map)".into())
     })?;
     let map = table.map().map_err(PipelineError::Config)?;
-    let input = delayed(u, ts, model.delay_s.unwrap_or(0.0));
+    let input = delayed_held(u, ts, model.delay_s.unwrap_or(0.0));
     let (held, unstable) = held_points(model, p, allow_extrapolation)?;
     let response = |shift: Option<(usize, &[f64])>| -> Result<Vec<f64>, PipelineError> {
         let (a, b) = trajectories(model, &held, shift)?;

@@ -8,7 +8,7 @@ use ltvid_analysis::full_output::ecm::fit_ecm_by_bic;
 
 use crate::pipeline::analyse::tables::EcmTable;
 use crate::pipeline::config::ExperimentConfig;
-use crate::pipeline::model::delay::delayed;
+use crate::pipeline::model::delay::delayed_held;
 use crate::pipeline::{PipelineError, analysis_err};
 
 /// Degree of each circuit parameter's polynomial in the scheduling variable.
@@ -36,7 +36,7 @@ pub fn ecm_baseline(
             "[baseline] ecm needs the scheduling variable (the state of charge) as a CSV column ([data] scheduling)".into(),
         ));
     }
-    let input = delayed(u, ts, delay_s);
+    let input = delayed_held(u, ts, delay_s);
     let (ecm, criteria) = fit_ecm_by_bic(
         &input,
         y,

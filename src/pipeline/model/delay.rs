@@ -52,6 +52,22 @@ pub fn delayed(u: &[f64], ts: f64, delay_s: f64) -> Vec<f64> {
     plan.inverse(&spectrum)
 }
 
+/// `u` delayed by `delay_s` as [`delayed`], the record held at its first and last values
+/// beyond its ends instead of wrapping around: for a whole record simulated from rest (the
+/// full-output model, the equivalent circuit), where the record's end must not leak into
+/// its start.
+pub fn delayed_held(u: &[f64], ts: f64, delay_s: f64) -> Vec<f64> {
+    if delay_s == 0.0 || u.is_empty() {
+        return u.to_vec();
+    }
+    let pad = 2 * (delay_s.abs() / ts).ceil() as usize + 64;
+    let (first, last) = (u[0], u[u.len() - 1]);
+    let mut extended = vec![first; pad];
+    extended.extend_from_slice(u);
+    extended.extend(std::iter::repeat_n(last, pad));
+    delayed(&extended, ts, delay_s)[pad..pad + u.len()].to_vec()
+}
+
 /// The delay of `config`'s `[data] delay_s` on the used record: zero without `[data]` or
 /// when not given, the given one, or the evidence's estimate (module docs).
 pub(crate) fn delay_of(

@@ -4,7 +4,8 @@
 //! coefficient's predicted `a_n(t)` with its ±2σ band beside the direct estimate and the
 //! truth; `g_n(p)` with its band over the identified range, with the direct estimate's
 //! `a_n(t)` against `p(t)` of the new record as points; and on a simulation both
-//! `a_n(t)`'s errors against the truth.
+//! `a_n(t)`'s errors against the truth; for a model of the whole output, the voltage (or
+//! whatever the output is) over the record, the errors and their RMS per scheduling bin.
 
 use ltvid_analysis::{Figure, Panel, Style};
 
@@ -180,9 +181,94 @@ fn error_panel(prediction: &Prediction, name: &str) -> Option<Panel> {
     Some(panel)
 }
 
+/// The most points a panel draws of a whole record (every `step`-th sample).
+const MAX_POINTS: usize = 4000;
+
+/// The whole output's panels (a model with a static map or an equivalent circuit): the
+/// measured output against the LTV model's whole output with its ±2σ band and the
+/// circuit's over the record; both errors over time; their RMS error per bin of the
+/// scheduling variable.
+fn whole_output_panels(prediction: &Prediction) -> Vec<Panel> {
+    let Some(whole) = &prediction.whole else {
+        return Vec::new();
+    };
+    let ts = prediction.ts;
+    let n = whole.y_measured.len();
+    let step = n.div_ceil(MAX_POINTS).max(1);
+    let t: Vec<f64> = (0..n).step_by(step).map(|k| k as f64 * ts).collect();
+    let thin = |y: &[f64]| y.iter().step_by(step).copied().collect::<Vec<f64>>();
+    let mut output = Panel {
+        title: "the whole output predicted from the input and the scheduling variable".into(),
+        x_label: "t (s)".into(),
+        y_label: "y".into(),
+        ..Panel::default()
+    };
+    let mut errors = Panel {
+        title: "error: measured minus predicted".into(),
+        x_label: "t (s)".into(),
+        y_label: "y - y_hat".into(),
+        ..Panel::default()
+    };
+    output.series.push(series(
+        "measured",
+        t.clone(),
+        thin(&whole.y_measured),
+        Style::Line,
+        3,
+    ));
+    if let Some((y, std)) = &whole.y_full {
+        output
+            .series
+            .push(two_sigma_band(t.clone(), &thin(y), &thin(std), 0));
+        output
+            .series
+            .push(series("ltvid", t.clone(), thin(y), Style::Line, 0));
+        let e: Vec<f64> = whole.y_measured.iter().zip(y).map(|(a, b)| a - b).collect();
+        errors
+            .series
+            .push(series("ltvid", t.clone(), thin(&e), Style::Thin, 0));
+    }
+    if let Some(y) = &whole.y_ecm {
+        output.series.push(series(
+            "equivalent circuit (thin)",
+            t.clone(),
+            thin(y),
+            Style::Thin,
+            1,
+        ));
+        let e: Vec<f64> = whole.y_measured.iter().zip(y).map(|(a, b)| a - b).collect();
+        errors.series.push(series(
+            "equivalent circuit",
+            t.clone(),
+            thin(&e),
+            Style::Thin,
+            1,
+        ));
+    }
+    let mut bins = Panel {
+        title: "RMS error per bin of the scheduling variable".into(),
+        x_label: "scheduling variable".into(),
+        y_label: "RMS error".into(),
+        ..Panel::default()
+    };
+    for (k, e) in whole.errors.iter().enumerate() {
+        let centres = e
+            .bins
+            .iter()
+            .filter(|b| b.2 > 0)
+            .map(|b| 0.5 * (b.0 + b.1))
+            .collect();
+        let rms = e.bins.iter().filter(|b| b.2 > 0).map(|b| b.3).collect();
+        bins.series
+            .push(series(&e.model, centres, rms, Style::Points, k));
+    }
+    vec![output, errors, bins]
+}
+
 /// The figure (`None` when there is nothing to draw).
 pub fn prediction_figure(prediction: &Prediction, model: &LpvModel) -> Option<Figure> {
     let mut panels: Vec<Panel> = output_panel(prediction).into_iter().collect();
+    panels.extend(whole_output_panels(prediction));
     for v in &model.varying {
         panels.extend(coefficient_panel(prediction, &v.name));
         panels.extend(scheduling_panel(prediction, model, &v.name));

@@ -7,7 +7,7 @@ use crate::pipeline::analyse::full_output::{full_output, on_full_output};
 use crate::pipeline::analyse::lpv_model::LpvModel;
 pub use crate::pipeline::analyse::output_errors::{OutputErrors, output_errors, whole_output_csv};
 use crate::pipeline::data::load::Loaded;
-use crate::pipeline::model::delay::delayed;
+use crate::pipeline::model::delay::delayed_held;
 use crate::pipeline::{PipelineError, analysis_err};
 
 /// The whole output of the models on a record.
@@ -48,7 +48,7 @@ pub(crate) fn whole_prediction(
     let y_ecm = match &model.ecm {
         Some(table) => {
             let circuit = table.circuit().map_err(PipelineError::Config)?;
-            let input = delayed(u, ts, model.delay_s.unwrap_or(0.0));
+            let input = delayed_held(u, ts, model.delay_s.unwrap_or(0.0));
             Some(circuit.simulate(&input, p, ts).map_err(analysis_err)?)
         }
         None => None,

@@ -12,7 +12,7 @@ use crate::pipeline::analysis_err;
 use crate::pipeline::baselines::ecm::ecm_baseline;
 use crate::pipeline::config::ExperimentConfig;
 use crate::pipeline::data::load::Loaded;
-use crate::pipeline::model::delay::{Delay, delayed};
+use crate::pipeline::model::delay::{Delay, delayed_held};
 use crate::pipeline::warning::Warning;
 use ltvid_analysis::full_output::static_map::StaticMap;
 
@@ -102,7 +102,7 @@ pub(crate) fn whole_output_stage(
     let ecm = match &model.ecm {
         Some(table) => {
             let circuit = table.circuit().map_err(PipelineError::Config)?;
-            let input = delayed(&loaded.u, loaded.ts, delay.delay_s);
+            let input = delayed_held(&loaded.u, loaded.ts, delay.delay_s);
             Some(
                 circuit
                     .simulate(&input, &loaded.scheduling, loaded.ts)
