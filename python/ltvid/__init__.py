@@ -208,9 +208,12 @@ class Estimate:
 
     def __repr__(self) -> str:
         names = ", ".join(self.options["varying"])
+        constants = ", ".join(
+            f"{name}={value:.6g}±{std:.2g}" for name, (value, std) in self.constants.items()
+        )
         return (
             f"Estimate(na={self.options['na']}, nb={self.options['nb']}, varying=({names}), "
-            f"samples={len(self.t)}, constants={self.constants})"
+            f"samples={len(self.t)}, constants=({constants}))"
         )
 
     def _evaluated(self) -> Tuple[dict, dict]:
@@ -308,18 +311,58 @@ def fit(
     """Fit the LTV model to the small-signal input ``u`` and output ``y`` sampled every
     ``ts`` seconds (detrend them first, :func:`detrend`), on the band ``band_hz``.
 
-    Keyword options are the ``[model]`` and ``[estimator]`` keys of an experiment file:
-    orders ``na``, ``nb``; the coefficients that vary in time; the one fixed to 1 (default
-    ``b0`` for ``nb = 0``, else ``a<na>``); the prior's length scale and std (``"auto"``:
-    by evidence); ``method`` ``"gtls"`` (errors in variables) or ``"ls"``;
-    ``input_intersample`` ``"band_limited"`` or ``"zoh"``; ``weighting`` ``"auto"``,
-    ``"residual"`` or ``"output_error"`` and ``noise_check`` ``"out_of_band"``, ``"given_input"`` or ``"off"``
-    as the ``[estimator]`` keys; in closed loop
-    ``u = C (r - y)``, the known ``controller`` through which the output's noise is fed
-    back (errors in variables), e.g. ``{"kind": "continuous_pid", "p": 300, "i": 20,
-    "d": 10, "derivative_filter_hz": None}`` or ``{"kind": "digital_pid", "p": ..., "i":
-    ..., "d": ..., "derivative_filter_hz": 20.0, "delay_samples": 1}`` (the
-    ``[data] controller`` tables of ``docs/experiment.md``); open loop without it.
+    The keyword options are the ``[model]`` and ``[estimator]`` keys of an experiment file
+    (``ltvid keys model``, ``ltvid keys estimator``).
+
+    Parameters
+    ----------
+    u, y : array_like of float, 1-D, equal length
+        The input and output (a private read-only copy is kept).
+    ts : float
+        The sample time, s (positive).
+    band_hz : (float, float)
+        The band ``(f_min, f_max)`` the model is fitted on, Hz.
+    na, nb : int
+        The output and input orders.
+    varying : str or sequence of str
+        The coefficients that vary in time (``"a0"``, ...), or ``"all"``: every one but the
+        fixed one.
+    fixed : str, optional
+        The coefficient fixed to 1 (default ``b0`` for ``nb = 0``, else ``a<na>``).
+    length_scale_s, prior_std : float or "auto"
+        The prior's length scale (s) and std; ``"auto"``: by evidence.
+    method : {"gtls", "ls"}
+        Errors in variables, or least squares with IWLS only.
+    input_intersample : {"band_limited", "zoh"}
+        How the input behaves between samples.
+    iwls_iterations : int
+        The most reweighted solves after the first.
+    transient_terms : int, optional
+        Terms of the transient polynomial (default ``max(na, nb) + 2``).
+    smooth_term : bool
+        Include the smooth term ``f(t)``.
+    controller : dict, optional
+        In closed loop ``u = C (r - y)``, the known controller through which the output's
+        noise is fed back, e.g. ``{"kind": "continuous_pid", "p": 300, "i": 20, "d": 10,
+        "derivative_filter_hz": None}`` or ``{"kind": "digital_pid", "p": ..., "i": ...,
+        "d": ..., "derivative_filter_hz": 20.0, "delay_samples": 1}`` (the ``[data]
+        controller`` tables); open loop without it.
+    weighting : {"auto", "residual", "output_error"}
+        How the bins are weighted.
+    noise_check : {"out_of_band", "given_input", "off"}
+        How the errors-in-variables noise level is checked against the output's floor
+        above the band.
+
+    Returns
+    -------
+    Estimate
+        The fitted model; its ``warnings`` are also issued as :class:`LtvidWarning`.
+
+    Raises
+    ------
+    LtvidError
+        An argument of the wrong kind (named), bad data (NaN, unequal lengths, a band the
+        record cannot hold), an input without power in the band, a singular problem.
     """
     u, y = _signal("u", u), _signal("y", y)
     options = _options(

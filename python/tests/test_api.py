@@ -327,3 +327,17 @@ def test_varying_all_is_every_coefficient_but_the_fixed_one(pendulum):
     assert estimate.options["varying"] == ["a0", "a1", "a2"]
     with pytest.raises(ltvid.LtvidError, match="run_record"):
         ltvid.fit(u, y, ts, **dict(OPTIONS, varying="search"))
+
+
+def test_every_option_of_fit_is_documented_and_the_repr_is_short(pendulum):
+    """Issue 38, item 6: help(ltvid.fit) has a Parameters section naming every argument,
+    and an Estimate's repr rounds its constants."""
+    import inspect
+
+    doc = ltvid.fit.__doc__
+    section = doc[doc.index("Parameters\n") : doc.index("Returns\n")]
+    for name in inspect.signature(ltvid.fit).parameters:
+        assert name in section, name
+    u, y, ts, _ = pendulum
+    text = repr(ltvid.fit(u, y, ts, **OPTIONS))
+    assert "a2=" in text and "±" in text and len(text) < 200, text
