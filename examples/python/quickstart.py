@@ -42,7 +42,7 @@ def main(output: Path) -> None:
     left.plot(estimate.t, a0, label="a0(t)")
     left.set(xlabel="t (s)", ylabel="a0 (N m / rad)", title="a0(t) of the pendulum")
     left.legend()
-    for branch in poles:
+    for branch in poles.T:  # poles is [time, branch]
         right.plot(branch.real, branch.imag, ".", markersize=2)
     right.axvline(0.0, color="grey", linewidth=0.8)
     right.set(xlabel="Re (1/s)", ylabel="Im (1/s)", title="frozen poles over time")

@@ -256,8 +256,15 @@ class Estimate:
 
     def poles(self, t: Union[float, Sequence[float]]) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Frozen poles at times ``t`` (s, inside the record): ``(poles, std_re, std_im)``,
-        each ``[branch, time]``."""
-        return self._model().poles(self._times(t))
+        each ``[time, branch]`` (time first, as :meth:`frozen_response`'s ``[time,
+        frequency]``), read-only."""
+        out = []
+        for part in self._model().poles(self._times(t)):
+            # The Rust model gives [branch, time].
+            array = np.ascontiguousarray(np.asarray(part).T)
+            array.flags.writeable = False
+            out.append(array)
+        return tuple(out)
 
     def frozen_response(
         self, t: Union[float, Sequence[float]], f_hz: Union[float, Sequence[float]], sign: float = 1.0

@@ -67,9 +67,11 @@ def test_the_pendulum_estimate_is_the_linearisation(pendulum):
     assert 95.0 < estimate.coefficients["a0"].max() < 99.0
     poles, std_re, _ = estimate.poles([100.0, 200.0])
     assert poles.shape == (2, 2) and std_re.shape == (2, 2)
-    # Frozen poles of 10 s^2 + s + a0(t): their product is a0 / 10.
+    # Frozen poles of 10 s^2 + s + a0(t) at t = 200 s (time first): their product is a0 / 10.
     a0 = estimate.coefficients["a0"][int(200.0 / ts)]
-    assert abs((poles[0, 1] * poles[1, 1]).real - a0 / 10.0) < 0.05 * abs(a0 / 10.0)
+    assert abs((poles[1, 0] * poles[1, 1]).real - a0 / 10.0) < 0.05 * abs(a0 / 10.0)
+    three = estimate.poles([50.0, 100.0, 200.0])[0]
+    assert three.shape == (3, 2) and np.array_equal(three[1:], poles)
     response, std_re, std_im = estimate.frozen_response([200.0], [0.1, 1.0])
     s = 2j * np.pi * np.array([0.1, 1.0])
     expected = 1.0 / (10.0 * s**2 + s + a0)
