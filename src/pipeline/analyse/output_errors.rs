@@ -79,6 +79,25 @@ pub fn output_errors(
     }
 }
 
+/// The errors of the LTV model's whole output `full` (with its std) and of the circuit's
+/// `ecm` against `y` along `p` (whose identified range is given), in that order, for
+/// those given.
+pub fn whole_errors(
+    y: &[f64],
+    full: Option<(&[f64], &[f64])>,
+    ecm: Option<&[f64]>,
+    p: (&[f64], [f64; 2]),
+) -> Vec<OutputErrors> {
+    let mut errors = Vec::new();
+    if let Some((y_hat, std)) = full {
+        errors.push(output_errors("ltvid", (y, y_hat, Some(std)), p));
+    }
+    if let Some(y_hat) = ecm {
+        errors.push(output_errors("ecm", (y, y_hat, None), p));
+    }
+    errors
+}
+
 /// The whole-output table (`whole_output.csv` of a run, `predicted_full_output.csv` of a
 /// prediction): `t`, `y_measured`, then `y_full`, `y_full_std` and `y_ecm` as given, at
 /// every sample.

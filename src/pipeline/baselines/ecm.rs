@@ -47,3 +47,17 @@ pub fn ecm_baseline(
     .map_err(analysis_err)?;
     Ok(Some(EcmTable::of(&ecm, criteria)))
 }
+
+/// The voltage `table`'s circuit gives for the current `u` along `p` (the run's delay held
+/// at the record's ends, as the full-output model's input): on the identification record
+/// and on a record `predict` is given.
+pub fn ecm_voltage(
+    table: &EcmTable,
+    (u, p, ts): (&[f64], &[f64], f64),
+    delay_s: f64,
+) -> Result<Vec<f64>, PipelineError> {
+    let circuit = table.circuit().map_err(PipelineError::Config)?;
+    circuit
+        .simulate(&delayed_held(u, ts, delay_s), p, ts)
+        .map_err(analysis_err)
+}

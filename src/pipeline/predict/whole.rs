@@ -3,12 +3,14 @@
 //! record's input and scheduling column alone, and their errors against the measured
 //! output over the whole record and per bin of the scheduling variable.
 
+use crate::pipeline::PipelineError;
 use crate::pipeline::analyse::full_output::{full_output, on_full_output};
 use crate::pipeline::analyse::lpv_model::LpvModel;
-pub use crate::pipeline::analyse::output_errors::{OutputErrors, output_errors, whole_output_csv};
+pub use crate::pipeline::analyse::output_errors::{
+    OutputErrors, output_errors, whole_errors, whole_output_csv,
+};
+use crate::pipeline::baselines::ecm::ecm_voltage;
 use crate::pipeline::data::load::Loaded;
-use crate::pipeline::model::delay::delayed_held;
-use crate::pipeline::{PipelineError, analysis_err};
 
 /// The whole output of the models on a record.
 #[derive(Debug, Clone, PartialEq)]
@@ -46,28 +48,15 @@ pub(crate) fn whole_prediction(
         None => None,
     };
     let y_ecm = match &model.ecm {
-        Some(table) => {
-            let circuit = table.circuit().map_err(PipelineError::Config)?;
-            let input = delayed_held(u, ts, model.delay_s.unwrap_or(0.0));
-            Some(circuit.simulate(&input, p, ts).map_err(analysis_err)?)
-        }
+        Some(table) => Some(ecm_voltage(
+            table,
+            (u, p, ts),
+            model.delay_s.unwrap_or(0.0),
+        )?),
         None => None,
     };
-    let mut errors = Vec::new();
-    if let Some((y_hat, std)) = &y_full {
-        errors.push(output_errors(
-            "ltvid",
-            (&loaded.y, y_hat, Some(std)),
-            (p, model.range),
-        ));
-    }
-    if let Some(y_hat) = &y_ecm {
-        errors.push(output_errors(
-            "ecm",
-            (&loaded.y, y_hat, None),
-            (p, model.range),
-        ));
-    }
+    let full = y_full.as_ref().map(|(y, s)| (&y[..], &s[..]));
+    let errors = whole_errors(&loaded.y, full, y_ecm.as_deref(), (p, model.range));
     Ok(Some(WholePrediction {
         y_measured: loaded.y.clone(),
         y_full,

@@ -7,12 +7,11 @@ use crate::pipeline::PipelineError;
 use crate::pipeline::analyse::circuit::{CircuitTable, circuit_table};
 use crate::pipeline::analyse::full_output::{FullOutput, on_full_output, with_static_map};
 use crate::pipeline::analyse::lpv_model::LpvModel;
-use crate::pipeline::analyse::output_errors::{OutputErrors, output_errors, whole_output_csv};
-use crate::pipeline::analysis_err;
-use crate::pipeline::baselines::ecm::ecm_baseline;
+use crate::pipeline::analyse::output_errors::{OutputErrors, whole_errors, whole_output_csv};
+use crate::pipeline::baselines::ecm::{ecm_baseline, ecm_voltage};
 use crate::pipeline::config::ExperimentConfig;
 use crate::pipeline::data::load::Loaded;
-use crate::pipeline::model::delay::{Delay, delayed_held};
+use crate::pipeline::model::delay::Delay;
 use crate::pipeline::warning::Warning;
 use ltvid_analysis::full_output::static_map::StaticMap;
 
@@ -100,30 +99,17 @@ pub(crate) fn whole_output_stage(
     warnings.extend(full.as_ref().and_then(|f| on_full_output(f, "the record")));
     model.ecm = ecm_baseline(config, record, delay.delay_s)?;
     let ecm = match &model.ecm {
-        Some(table) => {
-            let circuit = table.circuit().map_err(PipelineError::Config)?;
-            let input = delayed_held(&loaded.u, loaded.ts, delay.delay_s);
-            Some(
-                circuit
-                    .simulate(&input, &loaded.scheduling, loaded.ts)
-                    .map_err(analysis_err)?,
-            )
-        }
+        Some(table) => Some(ecm_voltage(
+            table,
+            (&loaded.u, &loaded.scheduling, loaded.ts),
+            delay.delay_s,
+        )?),
         None => None,
     };
     lap("whole_output");
+    let y_full = full.as_ref().map(|f| (&f.y_full[..], &f.y_full_std[..]));
     let p = (&loaded.scheduling[..], model.range);
-    let mut errors = Vec::new();
-    if let Some(f) = &full {
-        errors.push(output_errors(
-            "ltvid",
-            (&loaded.y, &f.y_full, Some(&f.y_full_std)),
-            p,
-        ));
-    }
-    if let Some(v) = &ecm {
-        errors.push(output_errors("ecm", (&loaded.y, v, None), p));
-    }
+    let errors = whole_errors(&loaded.y, y_full, ecm.as_deref(), p);
     let circuit = match config.analysis.impedance {
         Some(sign) => circuit_table(model, sign.sign())?,
         None => None,
