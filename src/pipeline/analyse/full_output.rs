@@ -140,67 +140,119 @@ fn trajectories(
     Ok((a, b))
 }
 
+/// The LPV model's responses to the whole input along a record: the delayed input and the
+/// held scheduling points, from which the response `y_d` (the part of the whole output
+/// that does not depend on the static map) and its band are simulated.
+struct Responses<'a> {
+    model: &'a LpvModel,
+    input: Vec<f64>,
+    held: Vec<f64>,
+    unstable: Option<UnstableSpan>,
+    ts: f64,
+}
+
+impl<'a> Responses<'a> {
+    /// `model`'s responses for input `u` along `p`. Errors: a `p` outside the identified
+    /// range without `allow_extrapolation`.
+    fn new(
+        model: &'a LpvModel,
+        (u, p, ts): (&[f64], &[f64], f64),
+        allow_extrapolation: bool,
+    ) -> Result<Self, PipelineError> {
+        let (held, unstable) = held_points(model, p, allow_extrapolation)?;
+        Ok(Self {
+            model,
+            input: delayed_held(u, ts, model.delay_s.unwrap_or(0.0)),
+            held,
+            unstable,
+            ts,
+        })
+    }
+
+    /// The response with `shift` added to one varying coefficient's weights. Errors: a
+    /// response that diverges.
+    fn response(&self, shift: Option<(usize, &[f64])>) -> Result<Vec<f64>, PipelineError> {
+        let (a, b) = trajectories(self.model, &self.held, shift)?;
+        simulate_from_rest(&a, &b, &self.input, self.ts).map_err(analysis_err)
+    }
+
+    /// The whole output: `h(p) + dynamic` and its std, `variance` (the static map's, at
+    /// each sample) plus the weights' posterior along each one-sigma direction.
+    fn whole(
+        &self,
+        (map, p): (&StaticMap, &[f64]),
+        dynamic: Vec<f64>,
+    ) -> Result<FullOutput, PipelineError> {
+        let mut variance: Vec<f64> = p.iter().map(|v| map.std_at(*v).powi(2)).collect();
+        for (index, coefficient) in self.model.varying.iter().enumerate() {
+            for direction in covariance_root(&coefficient.covariance) {
+                let moved = self.response(Some((index, &direction)))?;
+                for (k, value) in moved.iter().enumerate() {
+                    variance[k] += (value - dynamic[k]).powi(2);
+                }
+            }
+        }
+        Ok(FullOutput {
+            y_full: p
+                .iter()
+                .zip(&dynamic)
+                .map(|(v, d)| map.eval(*v) + d)
+                .collect(),
+            y_full_std: variance.iter().map(|v| v.sqrt()).collect(),
+            dynamic,
+            unstable: self.unstable,
+        })
+    }
+}
+
 /// The whole output of `model` (with its static map) for input `u` along `p`, with its
 /// band (module docs). Errors: a model without a static map, a `p` outside the identified
 /// range without `allow_extrapolation`, a response that diverges.
 pub fn full_output(
     model: &LpvModel,
-    (u, p, ts): (&[f64], &[f64], f64),
+    record: (&[f64], &[f64], f64),
     allow_extrapolation: bool,
 ) -> Result<FullOutput, PipelineError> {
     let table = model.static_map.as_ref().ok_or_else(|| {
         PipelineError::Config("the LPV model has no static map ([model] static_map)".into())
     })?;
     let map = table.map().map_err(PipelineError::Config)?;
-    let input = delayed_held(u, ts, model.delay_s.unwrap_or(0.0));
-    let (held, unstable) = held_points(model, p, allow_extrapolation)?;
-    let response = |shift: Option<(usize, &[f64])>| -> Result<Vec<f64>, PipelineError> {
-        let (a, b) = trajectories(model, &held, shift)?;
-        simulate_from_rest(&a, &b, &input, ts).map_err(analysis_err)
-    };
-    let dynamic = response(None)?;
-    let mut variance: Vec<f64> = p.iter().map(|v| map.std_at(*v).powi(2)).collect();
-    for (index, coefficient) in model.varying.iter().enumerate() {
-        for direction in covariance_root(&coefficient.covariance) {
-            let moved = response(Some((index, &direction)))?;
-            for (k, value) in moved.iter().enumerate() {
-                variance[k] += (value - dynamic[k]).powi(2);
-            }
-        }
-    }
-    Ok(FullOutput {
-        y_full: p
-            .iter()
-            .zip(&dynamic)
-            .map(|(v, d)| map.eval(*v) + d)
-            .collect(),
-        y_full_std: variance.iter().map(|v| v.sqrt()).collect(),
-        dynamic,
-        unstable,
-    })
+    let responses = Responses::new(model, record, allow_extrapolation)?;
+    responses.whole((&map, record.1), responses.response(None)?)
 }
 
-/// `model` with the run's static map and delay: the response to the whole input on the
-/// identification record, then `h` from `[model] static_map`: the table as it is, or the
-/// P-spline of `y - y_d` against `p` (`None` when the key is absent: the model is left as it
-/// is). `first` is the slow stage's map and its source.
+/// `model` with the run's static map and delay, and its whole output on the
+/// identification record: the response to the whole input, then `h` from `[model]
+/// static_map`, the slow stage's table (`table`, with its source) as it is, or the P-spline
+/// of `y - y_d` against `p` (`None` when the key is absent: the model is left as it is).
 pub fn with_static_map(
     config: &ExperimentConfig,
     model: &mut LpvModel,
     (u, y, p, ts): (&[f64], &[f64], &[f64], f64),
-    (first, delay_s): (Option<&(StaticMap, String)>, f64),
+    (table, delay_s): (Option<&(StaticMap, String)>, f64),
 ) -> Result<Option<FullOutput>, PipelineError> {
-    let Some((first, source)) = first else {
+    let Some(source) = &config.model.candidates.static_map else {
         return Ok(None);
     };
     scheduling_column(config)?;
     model.delay_s = (delay_s != 0.0).then_some(delay_s);
-    model.static_map = Some(StaticMapTable::of(first, source.clone()));
-    if config.model.candidates.static_map == Some(StaticMapSource::Estimate) {
-        let dynamic = full_output(model, (u, p, ts), true)?.dynamic;
-        let slow: Vec<f64> = y.iter().zip(&dynamic).map(|(a, b)| a - b).collect();
-        let fit = fit_static_map(p, &slow, STATIC_MAP_KNOTS).map_err(analysis_err)?;
-        model.static_map = Some(StaticMapTable::of(&fit.map, "estimated".into()));
-    }
-    full_output(model, (u, p, ts), true).map(Some)
+    let responses = Responses::new(model, (u, p, ts), true)?;
+    let dynamic = responses.response(None)?;
+    let (map, source) = match (source, table) {
+        (StaticMapSource::Table(_), Some((map, source))) => (map.clone(), source.clone()),
+        (StaticMapSource::Table(path), None) => {
+            return Err(PipelineError::Config(format!(
+                "[model] static_map {}: the slow stage read no table",
+                path.display()
+            )));
+        }
+        (StaticMapSource::Estimate, _) => {
+            let slow: Vec<f64> = y.iter().zip(&dynamic).map(|(a, b)| a - b).collect();
+            let fit = fit_static_map(p, &slow, STATIC_MAP_KNOTS).map_err(analysis_err)?;
+            (fit.map, "estimated".to_string())
+        }
+    };
+    let whole = responses.whole((&map, p), dynamic)?;
+    model.static_map = Some(StaticMapTable::of(&map, source));
+    Ok(Some(whole))
 }

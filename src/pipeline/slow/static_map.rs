@@ -9,12 +9,13 @@
 //! the small signal of each from `y` less the last map, lowered it on a cell of known
 //! circuit but raised the measured cell's held-out error, and are not done).
 
+use std::borrow::Cow;
 use std::path::Path;
 
 use ltvid_analysis::full_output::static_map::StaticMap;
 
+use crate::pipeline::PipelineError;
 use crate::pipeline::config::{ExperimentConfig, StaticMapSource};
-use crate::pipeline::{PipelineError, analysis_err};
 
 /// Knots of an estimated static map over the identified range.
 pub const STATIC_MAP_KNOTS: usize = 40;
@@ -32,41 +33,42 @@ pub fn scheduling_column(config: &ExperimentConfig) -> Result<String, PipelineEr
         })
 }
 
-/// The map `h0` of `config`'s `[model] static_map` and its source (`None` without the
-/// key): the table, or for `"estimate"` nothing taken from the output (zero over `p`'s
-/// range) before the map is fitted after the estimate. Errors: no scheduling column, a
-/// table that cannot be read or lacks its columns.
-pub fn first_static_map(config: &ExperimentConfig, p: &[f64]) -> Result<FirstMap, PipelineError> {
+/// The table of `config`'s `[model] static_map = "table.csv"` and its path (`None`
+/// without the key, and for `"estimate"`, whose map is fitted after the estimate with
+/// nothing taken from the output before). Errors: no scheduling column, a table that
+/// cannot be read or lacks its columns.
+pub fn first_static_map(config: &ExperimentConfig) -> Result<FirstMap, PipelineError> {
     let Some(source) = &config.model.candidates.static_map else {
         return Ok(None);
     };
     let column = scheduling_column(config)?;
-    Ok(Some(match source {
-        StaticMapSource::Estimate => {
-            let lo = p.iter().copied().fold(f64::INFINITY, f64::min);
-            let lo = if lo.is_finite() { lo } else { 0.0 };
-            let zero = StaticMap::new(vec![lo, lo + 1.0], vec![0.0; 2], vec![0.0; 2]);
-            (zero.map_err(analysis_err)?, "estimated".to_string())
-        }
+    match source {
+        StaticMapSource::Estimate => Ok(None),
         StaticMapSource::Table(path) => {
             let path = config.base_dir.join(path);
-            (read_table(&path, &column)?, path.display().to_string())
+            Ok(Some((
+                read_table(&path, &column)?,
+                path.display().to_string(),
+            )))
         }
-    }))
+    }
 }
 
-/// The slow stage's static map with its source (`None` without `[model] static_map`).
+/// The slow stage's static map with its source (a table: `None` without one).
 pub type FirstMap = Option<(StaticMap, String)>;
 
-/// [`first_static_map`] of the record's `p`, and `y` less it: the output whose small signal
-/// the run estimates.
-pub fn small_output(
+/// [`first_static_map`], and `y` less it along `p`: the output whose small signal the run
+/// estimates (`y` itself, not copied, without a table).
+pub fn small_output<'a>(
     config: &ExperimentConfig,
     p: &[f64],
-    y: &[f64],
-) -> Result<(FirstMap, Vec<f64>), PipelineError> {
-    let first = first_static_map(config, p)?;
-    let y_small = less_static_map(y, p, first.as_ref().map(|f| &f.0));
+    y: &'a [f64],
+) -> Result<(FirstMap, Cow<'a, [f64]>), PipelineError> {
+    let first = first_static_map(config)?;
+    let y_small = match &first {
+        Some((map, _)) => Cow::Owned(less_static_map(y, p, Some(map))),
+        None => Cow::Borrowed(y),
+    };
     Ok((first, y_small))
 }
 
