@@ -247,3 +247,19 @@ fn a_static_map_without_its_column_or_its_table_is_an_error() {
         .to_string();
     assert!(error.contains("scheduling"), "{error}");
 }
+
+/// `predict` takes the small signal as the run did (an estimated map is not taken from the
+/// output first): on the identification record itself, the model `predict` identifies
+/// directly for comparison is the run's, its fit the same to the bit.
+#[test]
+fn predict_takes_the_small_signal_as_the_run_did() {
+    let dir = common::temp_dir("whole-output-small");
+    record(&dir, "identify", 12_000, 41);
+    let mut config = experiment(&dir, "identify.csv", "\"estimate\"", false);
+    config.detrend.mode = ltvid::pipeline::config::DetrendMode::SmallSignal;
+    let run = run_experiment(&config, &mut |_| {}).unwrap();
+    let model = run.lpv_model.clone().unwrap();
+    assert!(!model.static_map.as_ref().unwrap().taken_from_the_output());
+    let output = predict(&model, &config, true).unwrap().output.unwrap();
+    assert_eq!(output.direct_fit, run.fit_estimation.unwrap());
+}

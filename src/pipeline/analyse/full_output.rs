@@ -249,7 +249,7 @@ pub fn with_static_map(
         (StaticMapSource::Estimate, _) => {
             let slow: Vec<f64> = y.iter().zip(&dynamic).map(|(a, b)| a - b).collect();
             let fit = fit_static_map(p, &slow, STATIC_MAP_KNOTS).map_err(analysis_err)?;
-            (fit.map, "estimated".to_string())
+            (fit.map, StaticMapTable::ESTIMATED.to_string())
         }
     };
     let whole = responses.whole((&map, p), dynamic)?;

@@ -27,6 +27,15 @@ impl StaticMapTable {
             .map_err(|e| format!("static_map: {e}"))
     }
 
+    /// The source of an estimated map (fitted after the estimate to `y - y_d`).
+    pub const ESTIMATED: &'static str = "estimated";
+
+    /// The run took its small signal from `y - h(p)`: a map given as a table (an estimated
+    /// one was fitted after the estimate, with nothing taken from `y` before).
+    pub fn taken_from_the_output(&self) -> bool {
+        self.source != Self::ESTIMATED
+    }
+
     /// The table of `map`, from `source`.
     pub fn of(map: &StaticMap, source: String) -> Self {
         Self {

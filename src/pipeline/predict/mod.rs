@@ -136,7 +136,12 @@ pub fn predict(
         PipelineError::Config(format!("LPV model of {}: {why}", model.experiment))
     })?;
     let loaded = load(config)?;
-    let map = model.static_map.as_ref().map(|m| m.map()).transpose();
+    // As the run did: the small signal from `y - h(p)` only for a map given as a table.
+    let taken = model
+        .static_map
+        .as_ref()
+        .filter(|m| m.taken_from_the_output());
+    let map = taken.map(|m| m.map()).transpose();
     let map = map.map_err(PipelineError::Config)?;
     let y_small = less_static_map(&loaded.y, &loaded.scheduling, map.as_ref());
     let (u_used, y_used, trends, _) = detrend_pair(config, &loaded.u, &y_small, loaded.ts)?;
