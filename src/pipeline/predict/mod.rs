@@ -121,6 +121,23 @@ fn scheduling_signal(
     }
 }
 
+/// The record's small signal as the run took it: from `y - h(p)` only for a static map
+/// given as a table, then `[detrend]`.
+fn small_signal(
+    model: &LpvModel,
+    config: &ExperimentConfig,
+    loaded: &Loaded,
+) -> Result<crate::pipeline::slow::detrend::Detrended, PipelineError> {
+    let taken = model
+        .static_map
+        .as_ref()
+        .filter(|m| m.taken_from_the_output());
+    let map = taken.map(|m| m.map()).transpose();
+    let map = map.map_err(PipelineError::Config)?;
+    let y_small = less_static_map(&loaded.y, &loaded.scheduling, map.as_ref());
+    detrend_pair(config, &loaded.u, &y_small, loaded.ts)
+}
+
 /// Predict `model`'s coefficients along `config`'s record, and in small-signal mode the
 /// output of the LTV model they make, beside a model of the same structure identified
 /// directly on the record. Errors: a record or detrending the run itself would refuse, a
@@ -136,15 +153,7 @@ pub fn predict(
         PipelineError::Config(format!("LPV model of {}: {why}", model.experiment))
     })?;
     let loaded = load(config)?;
-    // As the run did: the small signal from `y - h(p)` only for a map given as a table.
-    let taken = model
-        .static_map
-        .as_ref()
-        .filter(|m| m.taken_from_the_output());
-    let map = taken.map(|m| m.map()).transpose();
-    let map = map.map_err(PipelineError::Config)?;
-    let y_small = less_static_map(&loaded.y, &loaded.scheduling, map.as_ref());
-    let (u_used, y_used, trends, _) = detrend_pair(config, &loaded.u, &y_small, loaded.ts)?;
+    let (u_used, y_used, trends, _) = small_signal(model, config, &loaded)?;
     let signal = scheduling_signal(model, config, &loaded, trends.as_ref().map(|t| &t.1))?;
     let n = signal.len();
     let mut per_sample: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
