@@ -200,17 +200,7 @@ fn the_battery_impedance_reaches_impedance_csv_and_a_nyquist_figure() {
     let mut spec = MultisineSpec::new(200.0, [0.005, 2.0], 0.15);
     spec.sample_rate_hz = 20.0;
     let record = BatteryExperiment::new(spec).simulate().unwrap();
-    let rows: Vec<[f64; 4]> = (0..record.t.len())
-        .map(|i| {
-            [
-                record.t[i],
-                record.current[i],
-                record.voltage[i],
-                record.soc_slow[i],
-            ]
-        })
-        .collect();
-    write_rows(&dir.join("data.csv"), &rows);
+    write_rows(&dir.join("data.csv"), &common::battery_rows(&record, 1.0));
     let out = dir.join("run");
     let text = csv_experiment(&dir.join("data.csv"), &out, |t| {
         t.replace(

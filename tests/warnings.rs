@@ -4,7 +4,9 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::common::{codes, csv_experiment, example_rows, root, run_text, temp_dir, write_rows};
+use crate::common::{
+    battery_rows, codes, csv_experiment, example_rows, root, run_text, temp_dir, write_rows,
+};
 use ltvid::pipeline::checks::{ResultView, on_result};
 use ltvid::pipeline::{ExperimentConfig, RunOutput, run_experiment};
 use ltvid::signals::MultisineSpec;
@@ -470,18 +472,8 @@ fn an_impedance_with_a_negative_real_part_is_named() {
     spec.sample_rate_hz = 20.0;
     let record = ltvid::sim::BatteryExperiment::new(spec).simulate().unwrap();
     let run_with = |sign: f64, name: &str| {
-        let rows: Vec<[f64; 4]> = (0..record.t.len())
-            .map(|i| {
-                [
-                    record.t[i],
-                    sign * record.current[i],
-                    record.voltage[i],
-                    record.soc_slow[i],
-                ]
-            })
-            .collect();
         let csv = dir.join(name);
-        write_rows(&csv, &rows);
+        write_rows(&csv, &battery_rows(&record, sign));
         run_on(&csv, |t| {
             t.replace(
                 "[model]\nna = 2\nvarying = [\"a0\"]",

@@ -184,3 +184,18 @@ pub fn measured(
     });
     measured
 }
+
+/// The rows `t, current, voltage, soc` of a simulated battery record as a CSV writes them,
+/// the current multiplied by `current_sign` (`-1`: the other sign convention).
+pub fn battery_rows(record: &ltvid::sim::BatteryRecord, current_sign: f64) -> Vec<[f64; 4]> {
+    (0..record.t.len())
+        .map(|i| {
+            [
+                record.t[i],
+                current_sign * record.current[i],
+                record.voltage[i],
+                record.soc_slow[i],
+            ]
+        })
+        .collect()
+}
