@@ -70,3 +70,35 @@ fn a_cutoff_at_or_above_the_band_is_refused_by_name() {
         "{err}"
     );
 }
+
+/// A run's `slow_part_not_separated` warnings, its output remainder's share of the
+/// scheduling range and its a0 LPV fit's residual RMS.
+fn separation(text: &str) -> (bool, f64, f64) {
+    let config = parse(text).unwrap();
+    let run = ltvid::pipeline::run_experiment(&config, &mut |_| {}).unwrap();
+    let warned = run
+        .warnings
+        .iter()
+        .any(|w| w.code == "slow_part_not_separated");
+    let share = run.slow_part.unwrap().scheduling_share.unwrap();
+    let lpv = run.lpv.iter().find(|(name, _)| name == "a0").unwrap();
+    (warned, share, lpv.1.residual_rms)
+}
+
+#[test]
+fn a_slow_part_left_in_the_small_signal_is_warned_where_it_bends_the_lpv_map() {
+    // The sine setpoint of period 170 s does not divide the record. The smooth slow part
+    // leaves nothing; the line plus (co)sines by BIC leaves 0.37 % of the scheduling range
+    // (harmless: the LPV map's residual as the smooth part's); four fixed terms leave
+    // 16 %, and the map of a0 against the scheduling variable triples its residual.
+    let smooth = separation(&pendulum_on(170.0, "smooth"));
+    let by_bic = separation(&pendulum_on(170.0, "harmonics"));
+    let four =
+        separation(&pendulum_on(170.0, "harmonics").replace("terms = \"auto\"", "terms = 4"));
+    println!("smooth {smooth:?}, harmonics by BIC {by_bic:?}, four terms {four:?}");
+    assert!(!smooth.0 && smooth.1 < 1e-6, "{smooth:?}");
+    assert!(!by_bic.0 && by_bic.1 < 0.01, "{by_bic:?}");
+    assert!(by_bic.2 < 1.1 * smooth.2, "{by_bic:?} vs {smooth:?}");
+    assert!(four.0 && four.1 > 0.05, "{four:?}");
+    assert!(four.2 > 2.0 * smooth.2, "{four:?} vs {smooth:?}");
+}

@@ -58,6 +58,8 @@ pub enum WarningCode {
     GtlsNotConverged,
     /// `detrend_at_limit`.
     DetrendAtLimit,
+    /// `slow_part_not_separated`.
+    SlowPartNotSeparated,
     /// `ill_conditioned`.
     IllConditioned,
     /// `pole_zero_cancellation`.
@@ -82,7 +84,7 @@ pub enum WarningCode {
 
 impl WarningCode {
     /// Every code, in the order of the docs' table.
-    pub const ALL: [WarningCode; 33] = [
+    pub const ALL: [WarningCode; 34] = [
         Self::ImproperStructure,
         Self::UnusualOrder,
         Self::InputNotExciting,
@@ -106,6 +108,7 @@ impl WarningCode {
         Self::IwlsNotConverged,
         Self::GtlsNotConverged,
         Self::DetrendAtLimit,
+        Self::SlowPartNotSeparated,
         Self::IllConditioned,
         Self::PoleZeroCancellation,
         Self::ImaginaryAxis,
@@ -144,6 +147,7 @@ impl WarningCode {
             Self::IwlsNotConverged => "iwls_not_converged",
             Self::GtlsNotConverged => "gtls_not_converged",
             Self::DetrendAtLimit => "detrend_at_limit",
+            Self::SlowPartNotSeparated => "slow_part_not_separated",
             Self::IllConditioned => "ill_conditioned",
             Self::PoleZeroCancellation => "pole_zero_cancellation",
             Self::ImaginaryAxis => "imaginary_axis",

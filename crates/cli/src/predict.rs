@@ -167,6 +167,7 @@ pub fn predict_into(
         "range": model.range,
         "experiment": config.name,
         "extrapolated_share": prediction.extrapolated,
+        "slow_part": prediction.slow_part,
         "warnings": prediction.warnings,
         "errors": named(&prediction.errors),
         "output": prediction.output.as_ref().map(|o| serde_json::json!({

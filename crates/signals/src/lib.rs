@@ -44,6 +44,7 @@ pub mod crest;
 pub mod detrend;
 pub mod dft;
 pub mod error;
+pub mod leakage;
 mod lines;
 pub mod multisine;
 pub mod noise_floor;
@@ -59,6 +60,7 @@ pub use dft::{
     classify_bins,
 };
 pub use error::{Result, SignalsError, first_non_finite, is_positive_finite};
+pub use leakage::{REMAINDER_CUTOFF_SHARE, SlowLeakage, slow_leakage};
 pub use multisine::{
     Line, LineSelection, Multisine, MultisineSpec, PhaseMethod, crest_factor, schroeder_phases,
     select_lines,

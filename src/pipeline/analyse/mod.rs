@@ -288,10 +288,7 @@ pub(crate) fn lpv_points(
     trends: &Option<(Vec<f64>, Vec<f64>)>,
     scheduling: &[f64],
 ) -> (Vec<f64>, usize, String) {
-    let column = config
-        .data
-        .as_ref()
-        .and_then(|d| d.scheduling.as_ref().filter(|s| **s != d.output).cloned());
+    let column = config.scheduling_column();
     let (signal, definition) = match (trends, &column) {
         (_, Some(name)) => (scheduling, format!("column {name}")),
         (Some((_, y_trend)), None) => (y_trend.as_slice(), "output_trend".to_string()),

@@ -204,6 +204,13 @@ pub(crate) fn coefficients_named(
 }
 
 impl ExperimentConfig {
+    /// The CSV column of `[data] scheduling` when it is not the output (`None`: the
+    /// scheduling variable is the output, or its slow part).
+    pub fn scheduling_column(&self) -> Option<&str> {
+        let data = self.data.as_ref()?;
+        data.scheduling.as_deref().filter(|s| *s != data.output)
+    }
+
     /// True when `[model]` or `input_intersample = "auto"` give candidates to choose from.
     pub fn searches_structure(&self) -> bool {
         !self.model.candidates.is_single()

@@ -38,6 +38,7 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
     root.insert("iwls".into(), iwls);
     root.insert("noise".into(), noise_json(run));
     root.insert("detrend_terms".into(), json!(run.detrend_terms));
+    root.insert("slow_part".into(), json!(run.slow_part));
     root.insert("timings_ms".into(), Value::Object(timings));
     root.insert(
         "largest_pole_real_part".into(),

@@ -20,7 +20,8 @@ use crate::pipeline::data::load::{Loaded, load};
 use crate::pipeline::model::estimator::estimator;
 use crate::pipeline::model::noise::noise_path;
 use crate::pipeline::model::simulate::LoopSimulator;
-use crate::pipeline::slow::detrend::detrend_pair;
+use crate::pipeline::slow::detrend::{Detrended, separate};
+use crate::pipeline::slow::leakage::{SlowPartReading, slow_part_warning};
 use crate::pipeline::slow::static_map::less_static_map;
 use crate::pipeline::warning::{Warning, WarningCode};
 use ltvid_estimator::Coefficient;
@@ -54,6 +55,8 @@ pub struct Prediction {
     pub output: Option<PredictedOutput>,
     /// The whole output in its units (a model with a static map or an equivalent circuit).
     pub whole: Option<whole::WholePrediction>,
+    /// How well the record's slow part was separated (small-signal mode).
+    pub slow_part: Option<crate::pipeline::slow::leakage::SlowPartReading>,
     /// What the prediction's own checks found (`checks`): a fit far below the direct
     /// identification's, a residual that correlates with the input.
     pub warnings: Vec<crate::pipeline::warning::Warning>,
@@ -121,13 +124,13 @@ fn scheduling_signal(
     }
 }
 
-/// The record's small signal as the run took it: from `y - h(p)` only for a static map
-/// given as a table, then `[detrend]`.
+/// The record's small signal as the run took it (from `y - h(p)` only for a static map
+/// given as a table, then `[detrend]`), and how well its slow part was separated.
 fn small_signal(
     model: &LpvModel,
     config: &ExperimentConfig,
     loaded: &Loaded,
-) -> Result<crate::pipeline::slow::detrend::Detrended, PipelineError> {
+) -> Result<(Detrended, Option<SlowPartReading>), PipelineError> {
     let taken = model
         .static_map
         .as_ref()
@@ -135,7 +138,7 @@ fn small_signal(
     let map = taken.map(|m| m.map()).transpose();
     let map = map.map_err(PipelineError::Config)?;
     let y_small = less_static_map(&loaded.y, &loaded.scheduling, map.as_ref());
-    detrend_pair(config, &loaded.u, &y_small, loaded.ts)
+    separate(config, &loaded.u, &y_small, loaded.ts)
 }
 
 /// Predict `model`'s coefficients along `config`'s record, and in small-signal mode the
@@ -153,7 +156,7 @@ pub fn predict(
         PipelineError::Config(format!("LPV model of {}: {why}", model.experiment))
     })?;
     let loaded = load(config)?;
-    let (u_used, y_used, trends, _) = small_signal(model, config, &loaded)?;
+    let ((u_used, y_used, trends, _), slow_part) = small_signal(model, config, &loaded)?;
     let signal = scheduling_signal(model, config, &loaded, trends.as_ref().map(|t| &t.1))?;
     let n = signal.len();
     let mut per_sample: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
@@ -195,6 +198,7 @@ pub fn predict(
     });
     let whole = whole::whole_prediction(model, &loaded, allow_extrapolation)?;
     let mut warnings: Vec<Warning> = whole.iter().filter_map(|w| w.warning.clone()).collect();
+    warnings.extend(slow_part_warning(config, slow_part.as_ref()));
     let made = (&loaded, &u_used[..], &y_used[..]);
     let output = comparison(model, config, made, (&per_sample, &grid), &mut warnings)?;
     warnings.extend(output.as_ref().map_or_else(Vec::new, checks::on_prediction));
@@ -212,6 +216,7 @@ pub fn predict(
             .map(|v| (v.name.clone(), v.residual_rms))
             .collect(),
         warnings,
+        slow_part,
         output,
         whole,
     })

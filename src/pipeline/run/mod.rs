@@ -1,5 +1,6 @@
 //! The stages: load or simulate, detrend, estimate, analyse.
 
+mod baselines;
 pub mod memory;
 pub(crate) mod output;
 pub mod whole;
@@ -27,8 +28,10 @@ pub use crate::pipeline::model::limits::{MAX_PEAK_MEMORY_BYTES, estimated_peak_b
 use crate::pipeline::model::limits::{check_memory, check_simulated_memory};
 use crate::pipeline::model::noise::{NoisePath, noise_path};
 use crate::pipeline::model::search::{CandidateFit, StructureSearch, on_search, structure_search};
-use crate::pipeline::slow::detrend::detrend_pair;
-use crate::pipeline::slow::static_map::small_output;
+use crate::pipeline::run::baselines::{Baselines, baseline_stage};
+use crate::pipeline::slow::detrend::{Detrended, separate};
+use crate::pipeline::slow::leakage::{SlowPartReading, slow_part_warning};
+use crate::pipeline::slow::static_map::{FirstMap, small_output};
 use crate::pipeline::warning::{Warning, with_cause};
 
 pub use crate::pipeline::run::output::RunOutput;
@@ -237,6 +240,32 @@ fn record_checks(
     Ok((noise_path, period, warnings))
 }
 
+/// The slow stage: the output less a table's static map, separated into its small signal
+/// and slow part, and how well.
+fn slow_stage(
+    config: &ExperimentConfig,
+    loaded: &Loaded,
+) -> Result<(FirstMap, Detrended, Option<SlowPartReading>), PipelineError> {
+    let (first, y_small) = small_output(config, &loaded.scheduling, &loaded.y)?;
+    let (detrended, reading) = separate(config, &loaded.u, &y_small, loaded.ts)?;
+    Ok((first, detrended, reading))
+}
+
+/// The warnings before the estimate: the settings', the record's, the slow part's and the
+/// structure search's.
+fn early_warnings(
+    config: &ExperimentConfig,
+    record: Vec<Warning>,
+    slow_part: Option<&SlowPartReading>,
+    search: Option<&StructureSearch>,
+) -> Vec<Warning> {
+    let mut out = warnings::on_settings(config);
+    out.extend(record);
+    out.extend(slow_part_warning(config, slow_part));
+    out.extend(search.and_then(on_search));
+    out
+}
+
 pub(crate) fn run_loaded(
     config: &ExperimentConfig,
     loaded: Loaded,
@@ -252,8 +281,7 @@ pub(crate) fn run_loaded(
     lap("checks");
 
     stage("detrend");
-    let (first, y_small) = small_output(config, &loaded.scheduling, &loaded.y)?;
-    let (u_used, y_used, trends, detrend_terms) = detrend_pair(config, &loaded.u, &y_small, ts)?;
+    let (first, (u_used, y_used, trends, detrend_terms), slow_part) = slow_stage(config, &loaded)?;
     lap("detrend");
     let (u_used, delay) = delay_stage(config, (u_used, &y_used, ts), &noise_path, &mut lap)?;
 
@@ -265,12 +293,7 @@ pub(crate) fn run_loaded(
     )?;
     let config = config.as_ref();
     let (search, chosen) = searched.unzip();
-    let mut warnings = [
-        warnings::on_settings(config),
-        warnings,
-        search.iter().filter_map(on_search).collect(),
-    ]
-    .concat();
+    let mut warnings = early_warnings(config, warnings, slow_part.as_ref(), search.as_ref());
 
     stage("estimate");
     let (estimate, residual_tests) = estimate_stage(
@@ -297,7 +320,7 @@ pub(crate) fn run_loaded(
     let (baseline, nonparametric) = baseline_stage(
         config,
         (&loaded, &u_used, &y_used),
-        (&noise_path, &estimate, &results),
+        (&noise_path, &estimate, &results.frozen.truth),
         (stage, &mut lap),
     )?;
 
@@ -306,6 +329,7 @@ pub(crate) fn run_loaded(
         loaded,
         Made {
             used: (u_used, y_used, trends, detrend_terms),
+            slow_part,
             delay,
             search,
             estimate,
@@ -318,44 +342,12 @@ pub(crate) fn run_loaded(
     ))
 }
 
-/// The baselines of `[baseline]` (frozen LTI windows, the nonparametric response) on the
-/// record used, against the truth when simulated.
-fn baseline_stage(
-    config: &ExperimentConfig,
-    (loaded, u_used, y_used): (&Loaded, &[f64], &[f64]),
-    (noise_path, estimate, results): (&NoisePath, &LtvEstimate, &Results),
-    (stage, lap): (&mut dyn FnMut(&'static str), &mut dyn FnMut(&'static str)),
-) -> Result<Baselines, PipelineError> {
-    let any = config.baseline.windows || config.baseline.nonparametric;
-    if any {
-        stage("baseline");
-    }
-    let made = crate::pipeline::baselines::baselines(
-        config,
-        (u_used, y_used, loaded.ts),
-        (&noise_path.feedback, estimate),
-        (
-            loaded.truth.as_ref().map(|t| &t.truth),
-            loaded.battery.as_ref(),
-            &results.frozen.truth,
-        ),
-    )?;
-    if any {
-        lap("baseline");
-    }
-    Ok(made)
-}
-
-/// The baselines' results: frozen LTI windows, the nonparametric response.
-type Baselines = (
-    Option<crate::pipeline::baselines::WindowBaseline>,
-    Option<crate::pipeline::baselines::nonparametric::NonparametricBaseline>,
-);
-
 /// What the stages made, for [`assemble`].
 struct Made {
     /// The input and output used (detrended), their trends and the trend's terms.
     used: crate::pipeline::slow::detrend::Detrended,
+    /// How well the slow part was separated.
+    slow_part: Option<SlowPartReading>,
     /// The delay applied to the used input.
     delay: Delay,
     search: Option<StructureSearch>,
@@ -377,6 +369,7 @@ struct Made {
 fn assemble(config: &ExperimentConfig, loaded: Loaded, made: Made) -> RunOutput {
     let Made {
         used: (u_used, y_used, trends, detrend_terms),
+        slow_part,
         delay,
         search,
         estimate,
@@ -405,6 +398,7 @@ fn assemble(config: &ExperimentConfig, loaded: Loaded, made: Made) -> RunOutput 
         y_used,
         trends,
         detrend_terms,
+        slow_part,
         delay,
         scheduling: loaded.scheduling,
         scheduling_is_angle: config.scheduling_kind()

@@ -36,6 +36,8 @@ pub struct RunOutput {
     pub trends: Option<(Vec<f64>, Vec<f64>)>,
     /// Detrending terms used.
     pub detrend_terms: Option<usize>,
+    /// How well the slow part was separated (small-signal mode).
+    pub slow_part: Option<crate::pipeline::slow::leakage::SlowPartReading>,
     /// The delay of the output behind the input applied to `u_used` (`[data] delay_s`).
     pub delay: crate::pipeline::model::delay::Delay,
     /// Scheduling signal.

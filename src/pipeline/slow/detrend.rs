@@ -9,6 +9,7 @@ use crate::pipeline::PipelineError;
 use crate::pipeline::config::{
     AutoOr, DetrendMode, ExperimentConfig, SMOOTH_CUTOFF_SHARE, SlowPartMethod,
 };
+use crate::pipeline::slow::leakage::{SlowPartReading, slow_part_reading};
 
 /// `(u used, y used, trends, terms)`.
 pub(crate) type Detrended = (
@@ -58,4 +59,18 @@ pub(crate) fn detrend_pair(
             ))
         }
     }
+}
+
+/// [`detrend_pair`], and how well it separated the slow part
+/// ([`crate::pipeline::slow::leakage`]).
+pub(crate) fn separate(
+    config: &ExperimentConfig,
+    u: &[f64],
+    y: &[f64],
+    ts: f64,
+) -> Result<(Detrended, Option<SlowPartReading>), PipelineError> {
+    let detrended = detrend_pair(config, u, y, ts)?;
+    let output_trend = detrended.2.as_ref().map(|t| t.1.as_slice());
+    let reading = slow_part_reading(config, (&detrended.0, &detrended.1, ts), output_trend);
+    Ok((detrended, reading))
 }

@@ -4,5 +4,6 @@
 //! (`validation`).
 
 pub mod detrend;
+pub mod leakage;
 pub mod static_map;
 pub(crate) mod validation;

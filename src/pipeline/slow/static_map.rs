@@ -23,9 +23,8 @@ pub const STATIC_MAP_KNOTS: usize = 40;
 /// The scheduling column of `[data] scheduling`, which a static map needs.
 pub fn scheduling_column(config: &ExperimentConfig) -> Result<String, PipelineError> {
     config
-        .data
-        .as_ref()
-        .and_then(|d| d.scheduling.clone().filter(|s| *s != d.output))
+        .scheduling_column()
+        .map(str::to_string)
         .ok_or_else(|| {
             PipelineError::Config(
                 "[model] static_map needs the scheduling variable as a CSV column ([data] scheduling): a model of the whole output cannot take its scheduling from the output it predicts".into(),

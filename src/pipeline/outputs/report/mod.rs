@@ -146,6 +146,9 @@ fn record(s: &mut String, run: &RunOutput) {
         d.converged
     );
     let _ = writeln!(s, "{}\n", noise_line(run));
+    if let Some(slow_part) = &run.slow_part {
+        let _ = writeln!(s, "{}\n", slow_part.report_line());
+    }
 }
 
 /// The coefficients with their posterior std.
