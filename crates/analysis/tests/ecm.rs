@@ -3,7 +3,9 @@
 //! resistances and time constants vary with the state of charge, with 0.5 mV of sensor
 //! noise.
 
-use ltvid_analysis::full_output::ecm::{Ecm, fit_ecm_by_bic};
+use ltvid_analysis::full_output::ecm::{
+    Ecm, EcmSettings, fit_ecm, fit_ecm_by_bic, fit_ecm_on_records,
+};
 use ltvid_analysis::full_output::static_map::StaticMap;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
@@ -38,6 +40,11 @@ fn truth() -> Ecm {
 /// A current of 3 A mean with random steps of +-4 A, and the state of charge it drives
 /// from 0.9 in a 2.9 Ah cell.
 fn drive(n: usize, seed: u64) -> (Vec<f64>, Vec<f64>) {
+    drive_from(n, seed, 0.9)
+}
+
+/// [`drive`] from the state of charge `start`.
+fn drive_from(n: usize, seed: u64, start: f64) -> (Vec<f64>, Vec<f64>) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let mut i = Vec::with_capacity(n);
     while i.len() < n {
@@ -46,7 +53,7 @@ fn drive(n: usize, seed: u64) -> (Vec<f64>, Vec<f64>) {
         i.extend(std::iter::repeat_n(level, hold));
     }
     i.truncate(n);
-    let mut soc = 0.9;
+    let mut soc = start;
     let p = i
         .iter()
         .map(|current| {
@@ -117,4 +124,78 @@ fn a_known_circuit_is_recovered_and_its_stage_count_chosen() {
         / n as f64)
         .sqrt();
     assert!(rms < 0.002, "held-out RMS {rms}");
+}
+
+#[test]
+fn one_circuit_is_fitted_on_two_records_each_from_rest() {
+    // Two records of the same cell over SOC 0.9-0.56 and 0.5-0.16, each from rest: jointly
+    // they give one circuit over 0.16-0.9. Joined as one record, the slow stage would
+    // carry the first record's end (tens of mV) into the second's start (measured: 0.71 mV
+    // RMS residual against 0.50 mV).
+    let n = 12_000;
+    let truth = truth();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+    let noise = Normal::new(0.0, 0.0005).unwrap();
+    let records: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = [(6, 0.9), (7, 0.5)]
+        .into_iter()
+        .map(|(seed, start)| {
+            let (i, p) = drive_from(n, seed, start);
+            let v = truth.simulate(&i, &p, TS).unwrap();
+            let v = v.iter().map(|v| v + noise.sample(&mut rng)).collect();
+            (i, v, p)
+        })
+        .collect();
+    let borrowed: Vec<_> = records
+        .iter()
+        .map(|(i, v, p)| (&i[..], &v[..], &p[..]))
+        .collect();
+    let settings = EcmSettings {
+        stages: 2,
+        degree: 2,
+        knots: 30,
+    };
+    let joint = fit_ecm_on_records(&borrowed, TS, settings).unwrap();
+    let joined = |k: usize| -> Vec<f64> {
+        records
+            .iter()
+            .flat_map(|r| [&r.0, &r.1, &r.2][k].clone())
+            .collect()
+    };
+    let as_one = fit_ecm(&joined(0), &joined(1), &joined(2), TS, settings).unwrap();
+    println!(
+        "residual: two records {:.3e} V, joined as one {:.3e} V",
+        joint.residual_rms, as_one.residual_rms
+    );
+    assert!(
+        (joint.residual_rms - 0.0005).abs() < 0.00005,
+        "{}",
+        joint.residual_rms
+    );
+    assert!(
+        as_one.residual_rms > 1.25 * joint.residual_rms,
+        "{}",
+        as_one.residual_rms
+    );
+    for at in [0.2, 0.5, 0.85] {
+        let relative = |a: f64, b: f64| (a - b).abs() / b.abs();
+        assert!(
+            relative(joint.r0_at(at), truth.r0_at(at)) < 0.02,
+            "R0 at {at}"
+        );
+        for stage in 0..2 {
+            let r = relative(
+                joint.resistance_at(stage, at),
+                truth.resistance_at(stage, at),
+            );
+            let tau = relative(
+                joint.time_constant_at(stage, at),
+                truth.time_constant_at(stage, at),
+            );
+            assert!(
+                r < 0.05 && tau < 0.05,
+                "stage {stage} at {at}: R {r}, tau {tau}"
+            );
+        }
+    }
+    assert!(fit_ecm_on_records(&[], TS, settings).is_err());
 }

@@ -17,9 +17,13 @@
 //! over the `ln tau` polynomials alone, `c` solved for each. It starts from time constants
 //! log-spaced over the record, where GCV chooses `lambda`, then held. `n` is chosen by BIC, `N ln(RSS / N) + P ln N`.
 
-use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
-use nalgebra::{DMatrix, DVector, Dyn, Owned};
+mod projection;
+
+use levenberg_marquardt::LevenbergMarquardt;
+use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
+
+use projection::Problem;
 
 use super::static_map::{StaticMap, hat, knots_over, penalised_by_gcv, second_difference_penalty};
 use crate::error::{AnalysisError, Result, check_finite};
@@ -125,6 +129,8 @@ struct Record<'a> {
     /// The spline's `(left knot, weight)` at each sample.
     hats: Vec<(usize, f64)>,
     knots: Vec<f64>,
+    /// The first sample of each record (ascending, from 0), where every stage starts at rest.
+    starts: &'a [usize],
 }
 
 impl Record<'_> {
@@ -153,6 +159,9 @@ impl Record<'_> {
         let mut x = DMatrix::zeros(n, self.linear());
         let mut states = vec![0.0; self.settings.stages * terms];
         for k in 0..n {
+            if self.starts.binary_search(&k).is_ok() {
+                states.fill(0.0);
+            }
             let (j, w) = self.hats[k];
             x[(k, j)] = 1.0 - w;
             x[(k, j + 1)] = w;
@@ -181,6 +190,7 @@ impl<'a> Record<'a> {
     fn new(
         (i, v, p, ts): (&'a [f64], &'a [f64], &[f64], f64),
         settings: EcmSettings,
+        starts: &'a [usize],
     ) -> Result<Self> {
         let knots = knots_over(p, settings.knots)?;
         let (lo, hi) = (knots[0], knots[knots.len() - 1]);
@@ -203,6 +213,7 @@ impl<'a> Record<'a> {
             powers,
             hats: p.iter().map(|v| hat(&knots, *v)).collect(),
             knots,
+            starts,
         };
         if settings.stages == 0 || i.len() < 20 * record.parameters() {
             return Err(AnalysisError::FitFailed {
@@ -216,76 +227,6 @@ impl<'a> Record<'a> {
             });
         }
         Ok(record)
-    }
-}
-
-/// The variable-projection problem (Golub and Pereyra 1973): the parameters are the
-/// `ln tau` polynomials `s`; for each `s` the linear ones are the penalised least squares
-/// `c(s) = (X'X + lambda P)^-1 X'v`, and the residuals `[X c - v; sqrt(lambda) D c]`. The
-/// Jacobian is by forward differences (a few nonlinear parameters).
-struct Problem<'a> {
-    record: &'a Record<'a>,
-    penalty: DMatrix<f64>,
-    lambda: f64,
-    s: DVector<f64>,
-}
-
-impl Problem<'_> {
-    /// `c(s)` and the residuals, `None` when singular or not finite.
-    fn solve(&self, s: &[f64]) -> Option<(DVector<f64>, DVector<f64>)> {
-        let record = self.record;
-        let x = record.design(s);
-        let v = DVector::from_column_slice(record.v);
-        let system = x.tr_mul(&x) + &self.penalty * self.lambda;
-        let c = system.cholesky()?.solve(&x.tr_mul(&v));
-        let fitted = &x * &c - v;
-        let root = self.lambda.sqrt();
-        let rows = record.settings.knots - 2;
-        let penalty = (0..rows).map(|j| root * (c[j] - 2.0 * c[j + 1] + c[j + 2]));
-        let residuals =
-            DVector::from_iterator(fitted.len() + rows, fitted.iter().copied().chain(penalty));
-        residuals
-            .iter()
-            .all(|r| r.is_finite())
-            .then_some((c, residuals))
-    }
-}
-
-impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
-    type ResidualStorage = Owned<f64, Dyn>;
-    type JacobianStorage = Owned<f64, Dyn, Dyn>;
-    type ParameterStorage = Owned<f64, Dyn>;
-
-    fn set_params(&mut self, x: &DVector<f64>) {
-        self.s.copy_from(x);
-    }
-
-    fn params(&self) -> DVector<f64> {
-        self.s.clone()
-    }
-
-    fn residuals(&self) -> Option<DVector<f64>> {
-        self.solve(self.s.as_slice()).map(|(_, r)| r)
-    }
-
-    fn jacobian(&self) -> Option<DMatrix<f64>> {
-        let (_, base) = self.solve(self.s.as_slice())?;
-        // Forward differences, the columns side by side.
-        let columns: Vec<Option<DVector<f64>>> = (0..self.s.len())
-            .into_par_iter()
-            .map(|column| {
-                let step = 1e-6 * (1.0 + self.s[column].abs());
-                let mut moved = self.s.clone();
-                moved[column] += step;
-                let (_, r) = self.solve(moved.as_slice())?;
-                Some((r - &base) / step)
-            })
-            .collect();
-        let mut jacobian = DMatrix::zeros(base.len(), self.s.len());
-        for (column, values) in columns.into_iter().enumerate() {
-            jacobian.set_column(column, &values?);
-        }
-        Some(jacobian)
     }
 }
 
@@ -309,21 +250,58 @@ fn start(record: &Record, penalty: &DMatrix<f64>) -> Result<(DVector<f64>, f64)>
     Ok((s, fit.lambda))
 }
 
+/// One record of a fit: current, voltage and scheduling variable.
+pub type EcmRecord<'a> = (&'a [f64], &'a [f64], &'a [f64]);
+
 /// Fit an equivalent circuit of `settings`' structure to voltage `v` under current `i`
 /// along `p` (module docs). Errors: unequal lengths, non-finite values, a `p` that does not
 /// vary, a record shorter than 20 samples per parameter, no stage, a fit that fails.
 pub fn fit_ecm(i: &[f64], v: &[f64], p: &[f64], ts: f64, settings: EcmSettings) -> Result<Ecm> {
-    for (what, x) in [("current", i), ("voltage", v), ("scheduling variable", p)] {
-        check_finite(what, x)?;
-        if x.len() != i.len() {
-            return Err(AnalysisError::LengthMismatch {
-                what: "current, voltage and scheduling variable",
-                left: x.len(),
-                right: i.len(),
-            });
+    fit_ecm_on_records(&[(i, v, p)], ts, settings)
+}
+
+/// [`fit_ecm`] on several records of one cell at once: one circuit, each record starting
+/// from rest (the stages' voltages reset at its first sample), the residuals of all
+/// records summed. Errors: those of [`fit_ecm`] on the records joined, and no record.
+pub fn fit_ecm_on_records(records: &[EcmRecord], ts: f64, settings: EcmSettings) -> Result<Ecm> {
+    let mut starts = Vec::with_capacity(records.len());
+    let (mut i, mut v, mut p) = (Vec::new(), Vec::new(), Vec::new());
+    for (ri, rv, rp) in records {
+        for (what, x) in [
+            ("current", ri),
+            ("voltage", rv),
+            ("scheduling variable", rp),
+        ] {
+            check_finite(what, x)?;
+            if x.len() != ri.len() {
+                return Err(AnalysisError::LengthMismatch {
+                    what: "current, voltage and scheduling variable",
+                    left: x.len(),
+                    right: ri.len(),
+                });
+            }
         }
+        starts.push(i.len());
+        i.extend_from_slice(ri);
+        v.extend_from_slice(rv);
+        p.extend_from_slice(rp);
     }
-    let record = Record::new((i, v, p, ts), settings)?;
+    if records.is_empty() {
+        return Err(AnalysisError::FitFailed {
+            what: "equivalent circuit",
+            reason: "no record".into(),
+        });
+    }
+    fit_joined((&i, &v, &p, ts), settings, &starts)
+}
+
+/// The fit of the records joined, `starts` their first samples.
+fn fit_joined(
+    (i, v, p, ts): (&[f64], &[f64], &[f64], f64),
+    settings: EcmSettings,
+    starts: &[usize],
+) -> Result<Ecm> {
+    let record = Record::new((i, v, p, ts), settings, starts)?;
     let (centre, half_range, terms) = (record.centre, record.half_range, record.terms());
     let penalty = second_difference_penalty(settings.knots, record.linear());
     let (s0, lambda) = start(&record, &penalty)?;
@@ -383,16 +361,23 @@ pub fn fit_ecm_by_bic(
     v: &[f64],
     p: &[f64],
     ts: f64,
+    structure: (usize, usize, usize),
+) -> Result<(Ecm, Vec<(usize, f64)>)> {
+    fit_ecm_by_bic_on_records(&[(i, v, p)], ts, structure)
+}
+
+/// [`fit_ecm_by_bic`] on several records at once ([`fit_ecm_on_records`]).
+pub fn fit_ecm_by_bic_on_records(
+    records: &[EcmRecord],
+    ts: f64,
     (max_stages, degree, knots): (usize, usize, usize),
 ) -> Result<(Ecm, Vec<(usize, f64)>)> {
     // The stage counts are fitted side by side (one per core).
     let fits: Vec<Result<Ecm>> = (1..=max_stages.max(1))
         .into_par_iter()
         .map(|stages| {
-            fit_ecm(
-                i,
-                v,
-                p,
+            fit_ecm_on_records(
+                records,
                 ts,
                 EcmSettings {
                     stages,
