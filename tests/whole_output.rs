@@ -23,7 +23,7 @@ use ltvid_analysis::full_output::static_map::StaticMap;
 use crate::common;
 
 const TS: f64 = 0.1;
-const NOISE_V: f64 = 0.0005;
+pub(crate) const NOISE_V: f64 = 0.0005;
 
 fn ocv(soc: f64) -> f64 {
     3.3 + 0.8 * soc + 0.04 * (12.0 * (soc - 0.5)).tanh()
@@ -50,6 +50,11 @@ fn cell() -> Ecm {
 /// A record of `n` samples from state of charge 0.9, written to `dir/name.csv` with
 /// columns `t,u,y,soc`.
 fn record(dir: &Path, name: &str, n: usize, seed: u64) {
+    record_from(dir, name, (n, seed), 0.9);
+}
+
+/// [`record`] from the state of charge `start`, the cell at rest.
+pub(crate) fn record_from(dir: &Path, name: &str, (n, seed): (usize, u64), start: f64) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let mut current = Vec::with_capacity(n);
     while current.len() < n {
@@ -57,7 +62,7 @@ fn record(dir: &Path, name: &str, n: usize, seed: u64) {
         current.extend(std::iter::repeat_n(level, rng.random_range(10..200)));
     }
     current.truncate(n);
-    let mut charge = 0.9;
+    let mut charge = start;
     let soc: Vec<f64> = current
         .iter()
         .map(|i| {
@@ -83,11 +88,16 @@ fn record(dir: &Path, name: &str, n: usize, seed: u64) {
 }
 
 /// The experiment on `dir/csv` with `[model] static_map = static_map`.
-fn experiment(dir: &Path, csv: &str, static_map: &str, ecm: bool) -> ExperimentConfig {
+pub(crate) fn experiment(dir: &Path, csv: &str, static_map: &str, ecm: bool) -> ExperimentConfig {
+    // One file name, or a TOML list of them as it is.
+    let csv = match csv.starts_with('[') {
+        true => csv.to_string(),
+        false => format!("{csv:?}"),
+    };
     let text = format!(
         r#"name = "cell"
 [data]
-csv = "{csv}"
+csv = {csv}
 scheduling = "soc"
 [detrend]
 mode = "large_signal"

@@ -13,6 +13,7 @@ pub mod data;
 pub mod figures;
 pub mod model;
 pub mod outputs;
+pub mod pool;
 pub mod predict;
 pub mod run;
 pub mod slow;

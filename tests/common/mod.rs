@@ -168,7 +168,7 @@ pub fn measured(
     measured.source = None;
     measured.analysis.figures = false;
     measured.data = Some(ltvid::pipeline::config::DataConfig {
-        csv: csv.to_path_buf(),
+        csv: csv.to_path_buf().into(),
         time: "t".into(),
         input: "u".into(),
         output: "y".into(),

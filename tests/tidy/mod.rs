@@ -43,7 +43,7 @@ const LEVELS: [(&str, usize); 9] = [
 /// (`docs/ARCHITECTURE.md`): a stage may import from earlier stages only. The pipeline's
 /// own files (`mod.rs`, `warning.rs`) are the vocabulary every stage shares and import no
 /// stage.
-pub const STAGES: [&str; 11] = [
+pub const STAGES: [&str; 12] = [
     "config",
     "data",
     "slow",
@@ -55,6 +55,7 @@ pub const STAGES: [&str; 11] = [
     "figures",
     "outputs",
     "predict",
+    "pool",
 ];
 
 /// The pipeline's own files beside `mod.rs`: the vocabulary every stage shares (the

@@ -115,6 +115,10 @@ pub const STRICT_EXIT: i32 = 3;
 pub fn run(path: &Path, out: Option<&Path>, strict: bool) -> Result<i32> {
     let config = ExperimentConfig::read(path)?;
     let dir = out.map_or_else(|| config.output_dir(), Path::to_path_buf);
+    let records = ltvid::pipeline::pool::record_experiments(&config);
+    if records.len() > 1 {
+        return run_pooled(&config, &records, &dir, strict);
+    }
     // Refused before the work, not after it (the check creates nothing).
     ltvid::pipeline::outputs::staging::check_target(
         &dir,
@@ -125,17 +129,78 @@ pub fn run(path: &Path, out: Option<&Path>, strict: bool) -> Result<i32> {
     let (run, line) = run_config(&config, &dir, &spinner(&multi, &config.name))?;
     println!("{line}");
     print_summary(&run);
-    if strict && !run.warnings.is_empty() {
+    Ok(strict_code(strict, &run.warnings))
+}
+
+/// [`STRICT_EXIT`] with `strict` and some warning (said on stderr), else 0.
+fn strict_code(strict: bool, warnings: &[ltvid::pipeline::warning::Warning]) -> i32 {
+    if strict && !warnings.is_empty() {
         eprintln!(
             "error: --strict: {} warning(s): {}",
-            run.warnings.len(),
-            run.warnings
+            warnings.len(),
+            warnings
                 .iter()
                 .map(|w| w.code.as_str())
                 .collect::<Vec<_>>()
                 .join(", ")
         );
-        return Ok(STRICT_EXIT);
+        return STRICT_EXIT;
     }
-    Ok(0)
+    0
+}
+
+/// `ltvid run` of an experiment with several records (`[data] csv = [...]`): each record's
+/// run into `<dir>_<file stem>`, then one model from all of them into `dir`
+/// (`ltvid::pipeline::pool`). Every directory is checked before any work.
+fn run_pooled(
+    config: &ExperimentConfig,
+    records: &[ExperimentConfig],
+    dir: &Path,
+    strict: bool,
+) -> Result<i32> {
+    use ltvid::pipeline::outputs::staging::{OutputKind, check_target};
+    use ltvid::pipeline::pool::outputs::{record_dir, write_pooled};
+    let dirs: Vec<std::path::PathBuf> = records
+        .iter()
+        .map(|r| record_dir(dir, &r.name, &config.name))
+        .collect();
+    for target in std::iter::once(dir).chain(dirs.iter().map(|d| d.as_path())) {
+        check_target(target, &config.inputs(), OutputKind::Run)?;
+    }
+    let multi = MultiProgress::new();
+    let mut runs = Vec::with_capacity(records.len());
+    for (record, record_dir) in records.iter().zip(&dirs) {
+        let (run, line) = run_config(record, record_dir, &spinner(&multi, &record.name))?;
+        println!("{line}");
+        print_summary(&run);
+        runs.push((record.clone(), run));
+    }
+    let pooled = ltvid::pipeline::pool::pool(config, &runs)
+        .with_context(|| format!("one model from the {} records", runs.len()))?;
+    let refs: Vec<&RunOutput> = runs.iter().map(|(_, run)| run).collect();
+    let written = write_pooled(&pooled, (&refs, &dirs), dir, &config.inputs())
+        .with_context(|| format!("writing outputs to {}", dir.display()))?;
+    println!(
+        "wrote {} files in {} (one model from {} records)",
+        written.len(),
+        dir.display(),
+        runs.len()
+    );
+    for record in &pooled.records {
+        for e in &record.errors {
+            println!(
+                "  {}: {} whole output RMS error {} (in the identified range {})",
+                record.name,
+                e.model,
+                significant(e.rms, 4),
+                significant(e.rms_in_range, 4)
+            );
+        }
+    }
+    for w in &pooled.warnings {
+        println!("  warning [{}]: {}", w.code, w.message);
+    }
+    let mut warnings: Vec<_> = refs.iter().flat_map(|r| r.warnings.clone()).collect();
+    warnings.extend(pooled.warnings.clone());
+    Ok(strict_code(strict, &warnings))
 }

@@ -221,6 +221,9 @@ pub fn full_output(
     responses.whole((&map, record.1), responses.response(None)?)
 }
 
+/// One record of the whole-output fit: input, output, scheduling column, sample time.
+pub type WholeRecord<'a> = (&'a [f64], &'a [f64], &'a [f64], f64);
+
 /// `model` with the run's static map and delay, and its whole output on the
 /// identification record: the response to the whole input, then `h` from `[model]
 /// static_map`, the slow stage's table (`table`, with its source) as it is, or the P-spline
@@ -228,16 +231,32 @@ pub fn full_output(
 pub fn with_static_map(
     config: &ExperimentConfig,
     model: &mut LpvModel,
-    (u, y, p, ts): (&[f64], &[f64], &[f64], f64),
+    record: WholeRecord<'_>,
     (table, delay_s): (Option<&(StaticMap, String)>, f64),
 ) -> Result<Option<FullOutput>, PipelineError> {
+    let whole = with_static_map_on_records(config, model, &[record], (table, delay_s))?;
+    Ok(whole.map(|mut w| w.remove(0)))
+}
+
+/// [`with_static_map`] on several records of one system: the estimated map is the P-spline
+/// of every record's `y - y_d` against `p` at once; the whole output of each record.
+pub fn with_static_map_on_records(
+    config: &ExperimentConfig,
+    model: &mut LpvModel,
+    records: &[WholeRecord<'_>],
+    (table, delay_s): (Option<&(StaticMap, String)>, f64),
+) -> Result<Option<Vec<FullOutput>>, PipelineError> {
     let Some(source) = &config.model.candidates.static_map else {
         return Ok(None);
     };
     scheduling_column(config)?;
     model.delay_s = (delay_s != 0.0).then_some(delay_s);
-    let responses = Responses::new(model, (u, p, ts), true)?;
-    let dynamic = responses.response(None)?;
+    let mut responses = Vec::with_capacity(records.len());
+    for (u, _, p, ts) in records {
+        let response = Responses::new(model, (u, p, *ts), true)?;
+        let dynamic = response.response(None)?;
+        responses.push((response, dynamic));
+    }
     let (map, source) = match (source, table) {
         (StaticMapSource::Table(_), Some((map, source))) => (map.clone(), source.clone()),
         (StaticMapSource::Table(path), None) => {
@@ -247,12 +266,19 @@ pub fn with_static_map(
             )));
         }
         (StaticMapSource::Estimate, _) => {
-            let slow: Vec<f64> = y.iter().zip(&dynamic).map(|(a, b)| a - b).collect();
-            let fit = fit_static_map(p, &slow, STATIC_MAP_KNOTS).map_err(analysis_err)?;
+            let (mut points, mut slow) = (Vec::new(), Vec::new());
+            for ((_, y, p, _), (_, dynamic)) in records.iter().zip(&responses) {
+                points.extend_from_slice(p);
+                slow.extend(y.iter().zip(dynamic).map(|(a, b)| a - b));
+            }
+            let fit = fit_static_map(&points, &slow, STATIC_MAP_KNOTS).map_err(analysis_err)?;
             (fit.map, StaticMapTable::ESTIMATED.to_string())
         }
     };
-    let whole = responses.whole((&map, p), dynamic)?;
+    let mut whole = Vec::with_capacity(records.len());
+    for ((_, _, p, _), (response, dynamic)) in records.iter().zip(responses) {
+        whole.push(response.whole((&map, p), dynamic)?);
+    }
     model.static_map = Some(StaticMapTable::of(&map, source));
     Ok(Some(whole))
 }

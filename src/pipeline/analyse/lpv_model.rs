@@ -299,27 +299,7 @@ pub(crate) fn lpv_model(
         let covariance = estimate
             .projected_covariance(coefficient_named(name)?, &times, &projection)
             .map_err(analysis_err)?;
-        let (basis, centre, half_range) = match fit.kind {
-            LpvKind::Fourier => ("fourier", None, None),
-            LpvKind::Polynomial {
-                centre_bits,
-                half_range_bits,
-            } => (
-                "polynomial",
-                Some(f64::from_bits(centre_bits)),
-                Some(f64::from_bits(half_range_bits)),
-            ),
-        };
-        varying.push(VaryingCoefficient {
-            name: name.clone(),
-            basis: basis.into(),
-            order: fit.order,
-            centre,
-            half_range,
-            weights: fit.coefficients.clone(),
-            covariance,
-            residual_rms: fit.residual_rms,
-        });
+        varying.push(VaryingCoefficient::of(name, fit, covariance));
     }
     let mut constants = Vec::new();
     for c in estimate.coefficients() {
@@ -352,4 +332,31 @@ pub(crate) fn lpv_model(
         static_map: None,
         ecm: None,
     }))
+}
+
+impl VaryingCoefficient {
+    /// The coefficient `name` of the LPV fit `fit`, its weights' posterior `covariance`.
+    pub(crate) fn of(name: &str, fit: &LpvFit, covariance: Vec<Vec<f64>>) -> Self {
+        let (basis, centre, half_range) = match fit.kind {
+            LpvKind::Fourier => ("fourier", None, None),
+            LpvKind::Polynomial {
+                centre_bits,
+                half_range_bits,
+            } => (
+                "polynomial",
+                Some(f64::from_bits(centre_bits)),
+                Some(f64::from_bits(half_range_bits)),
+            ),
+        };
+        Self {
+            name: name.to_string(),
+            basis: basis.into(),
+            order: fit.order,
+            centre,
+            half_range,
+            weights: fit.coefficients.clone(),
+            covariance,
+            residual_rms: fit.residual_rms,
+        }
+    }
 }

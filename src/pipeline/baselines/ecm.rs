@@ -4,12 +4,15 @@
 //! (input delayed by the run's delay) by [`ltvid_analysis::full_output::ecm`]. It is kept in
 //! `lpv.json` so that `predict` runs it beside the LTV model on another record.
 
-use ltvid_analysis::full_output::ecm::fit_ecm_by_bic;
+use ltvid_analysis::full_output::ecm::fit_ecm_by_bic_on_records;
 
 use crate::pipeline::analyse::tables::EcmTable;
 use crate::pipeline::config::ExperimentConfig;
 use crate::pipeline::model::delay::delayed_held;
 use crate::pipeline::{PipelineError, analysis_err};
+
+/// One record of the circuit's fit: current, voltage, scheduling column, sample time.
+pub type EcmRecord<'a> = (&'a [f64], &'a [f64], &'a [f64], f64);
 
 /// Degree of each circuit parameter's polynomial in the scheduling variable.
 pub const ECM_DEGREE: usize = 2;
@@ -21,6 +24,16 @@ pub const ECM_KNOTS: usize = 30;
 pub fn ecm_baseline(
     config: &ExperimentConfig,
     (u, y, p, ts): (&[f64], &[f64], &[f64], f64),
+    delay_s: f64,
+) -> Result<Option<EcmTable>, PipelineError> {
+    ecm_baseline_on_records(config, &[(u, y, p, ts)], delay_s)
+}
+
+/// [`ecm_baseline`] on several records of one cell at once (each from rest; the sample time
+/// is the first record's, the runs checked the others equal).
+pub fn ecm_baseline_on_records(
+    config: &ExperimentConfig,
+    records: &[EcmRecord<'_>],
     delay_s: f64,
 ) -> Result<Option<EcmTable>, PipelineError> {
     if !config.baseline.ecm {
@@ -36,11 +49,18 @@ pub fn ecm_baseline(
             "[baseline] ecm needs the scheduling variable (the state of charge) as a CSV column ([data] scheduling)".into(),
         ));
     }
-    let input = delayed_held(u, ts, delay_s);
-    let (ecm, criteria) = fit_ecm_by_bic(
-        &input,
-        y,
-        p,
+    let ts = records.first().map_or(1.0, |r| r.3);
+    let inputs: Vec<Vec<f64>> = records
+        .iter()
+        .map(|(u, _, _, ts)| delayed_held(u, *ts, delay_s))
+        .collect();
+    let joined: Vec<_> = records
+        .iter()
+        .zip(&inputs)
+        .map(|((_, y, p, _), input)| (&input[..], *y, *p))
+        .collect();
+    let (ecm, criteria) = fit_ecm_by_bic_on_records(
+        &joined,
         ts,
         (config.baseline.ecm_max_stages, ECM_DEGREE, ECM_KNOTS),
     )

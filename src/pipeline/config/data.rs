@@ -1,9 +1,9 @@
 //! `[data]` of an experiment file: the CSV, its columns, and the loop's controller (see
 //! `docs/experiment.md`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
+use serde::{Deserialize, Deserializer};
 
 use ltvid_estimator::Controller;
 
@@ -13,12 +13,56 @@ fn no_delay() -> AutoOr<f64> {
     AutoOr::Value(0.0)
 }
 
+/// `[data] csv`: one CSV path or a non-empty list of them (the first is the record a run
+/// of one record reads).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CsvFiles(Vec<PathBuf>);
+
+impl CsvFiles {
+    /// The first file (the only one of a run of one record).
+    pub fn first(&self) -> &Path {
+        &self.0[0]
+    }
+
+    /// Every file, in the order given.
+    pub fn all(&self) -> &[PathBuf] {
+        &self.0
+    }
+}
+
+impl From<PathBuf> for CsvFiles {
+    fn from(path: PathBuf) -> Self {
+        Self(vec![path])
+    }
+}
+
+impl<'de> Deserialize<'de> for CsvFiles {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum OneOrMany {
+            One(PathBuf),
+            Many(Vec<PathBuf>),
+        }
+        match OneOrMany::deserialize(deserializer)
+            .map_err(|_| serde::de::Error::custom("expected a file name or a list of file names"))?
+        {
+            OneOrMany::One(path) => Ok(Self(vec![path])),
+            OneOrMany::Many(paths) if paths.is_empty() => Err(serde::de::Error::custom(
+                "the list of CSV files is empty: give at least one",
+            )),
+            OneOrMany::Many(paths) => Ok(Self(paths)),
+        }
+    }
+}
+
 /// `[data]`: measured data from a CSV file.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DataConfig {
-    /// CSV path, relative to the experiment file.
-    pub csv: PathBuf,
+    /// CSV path, relative to the experiment file; or several (`csv = ["a.csv", "b.csv"]`:
+    /// records of one system, one model from all, docs/method.md "Several records").
+    pub csv: CsvFiles,
     /// Time column (default `t`).
     #[serde(default = "default_time")]
     pub time: String,

@@ -5,6 +5,7 @@ pub mod data;
 pub mod detrend;
 pub(crate) mod locate;
 pub(crate) mod names;
+mod records;
 pub mod structure;
 
 use std::path::{Path, PathBuf};
@@ -379,7 +380,7 @@ impl ExperimentConfig {
     pub fn inputs(&self) -> Vec<PathBuf> {
         let mut inputs: Vec<PathBuf> = self.source.iter().cloned().collect();
         if let Some(data) = &self.data {
-            inputs.push(self.base_dir.join(&data.csv));
+            inputs.extend(data.csv.all().iter().map(|csv| self.base_dir.join(csv)));
         }
         inputs
     }

@@ -34,7 +34,7 @@ fn csv_error(context: String) -> impl FnOnce(csv::Error) -> PipelineError {
 
 /// Read `[data]` from `base_dir`.
 pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, PipelineError> {
-    let path = base_dir.join(&config.csv);
+    let path = base_dir.join(config.csv.first());
     let shown = path.display().to_string();
     let mut reader = csv::ReaderBuilder::new()
         .delimiter(config.delimiter as u8)

@@ -152,6 +152,7 @@ pub fn predict(
     allow_extrapolation: bool,
 ) -> Result<Prediction, PipelineError> {
     config.check()?;
+    config.one_record("predict (give each record as its own experiment file)")?;
     model.check().map_err(|why| {
         PipelineError::Config(format!("LPV model of {}: {why}", model.experiment))
     })?;

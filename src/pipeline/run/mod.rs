@@ -198,6 +198,7 @@ pub fn run_experiment(
 ) -> Result<RunOutput, PipelineError> {
     let clock = Instant::now();
     config.check()?;
+    config.one_record("run_experiment")?;
     // A measured record's first stage is its reading (the `[data]` CSV), not a simulation.
     let first = if config.data.is_some() {
         "read"

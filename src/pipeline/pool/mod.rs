@@ -1,0 +1,292 @@
+//! **Stage 12, several records, one model** (`[data] csv = ["a.csv", "b.csv"]`;
+//! docs/method.md "Several records, one model"). Takes each record's run (one structure for
+//! all); gives one LPV model from all of them and its whole output on each record:
+//!
+//! - each varying coefficient's map `g(p)` is fitted to every record's `(p, a(t))` points at
+//!   once, the order by BIC; the weights' covariance is the sum of each record's
+//!   `L_r Cov(a_r) L_r'` (the records' estimates are independent, so the points' covariance
+//!   is block-diagonal);
+//! - each constant is the precision-weighted mean of the records' estimates;
+//! - the delay, when estimated, is the precision-weighted mean of the records' delays;
+//! - the static map `h(p)` is the P-spline of every record's `y - y_d` at once, and the
+//!   equivalent circuit one circuit over every record, each from rest.
+//!
+//! `outputs` writes the pooled model's files.
+
+pub mod outputs;
+
+use crate::pipeline::analyse::full_output::{
+    FullOutput, WholeRecord, on_full_output, with_static_map_on_records,
+};
+use crate::pipeline::analyse::lpv_model::{
+    ConstantCoefficient, LPV_FORMAT, LpvModel, VaryingCoefficient,
+};
+use crate::pipeline::analyse::lpv_points;
+use crate::pipeline::analyse::output_errors::{OutputErrors, whole_errors};
+use crate::pipeline::baselines::ecm::{ecm_baseline_on_records, ecm_voltage};
+use crate::pipeline::config::{ExperimentConfig, SchedulingKind, coefficient_named};
+use crate::pipeline::run::RunOutput;
+use crate::pipeline::slow::static_map::first_static_map;
+use crate::pipeline::warning::Warning;
+use crate::pipeline::{PipelineError, analysis_err};
+
+/// The pooled model's whole output on one record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PooledRecord {
+    /// The record's experiment name (`<name>_<file stem>`).
+    pub name: String,
+    /// The LTV model's whole output (`None` without `[model] static_map`).
+    pub full: Option<FullOutput>,
+    /// The circuit's voltage (`None` without `[baseline] ecm`).
+    pub ecm: Option<Vec<f64>>,
+    /// Their errors against the measured output.
+    pub errors: Vec<OutputErrors>,
+}
+
+/// One model from several records.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pooled {
+    /// The model (`lpv.json`).
+    pub model: LpvModel,
+    /// Its whole output on each record, in the order of `[data] csv`.
+    pub records: Vec<PooledRecord>,
+    /// `whole_output_unstable` per record.
+    pub warnings: Vec<Warning>,
+}
+
+/// The runs' common structure `(orders, fixed, varying)`, or an error naming the record
+/// whose structure differs.
+fn common_structure(runs: &[&RunOutput]) -> Result<(), PipelineError> {
+    let structure = |run: &RunOutput| {
+        let varying: Vec<String> = run.lpv.iter().map(|(name, _)| name.clone()).collect();
+        (run.estimate.orders(), run.estimate.fixed(), varying)
+    };
+    let first = structure(runs[0]);
+    for run in &runs[1..] {
+        if structure(run) != first {
+            return Err(PipelineError::Config(format!(
+                "several records need one structure: {} has orders {:?}, fixed {}, varying {:?}, {} has {:?}, {}, {:?}; give [model] na, nb, fixed and varying (no structure search)",
+                runs[0].name,
+                first.0,
+                first.1,
+                first.2,
+                run.name,
+                structure(run).0,
+                structure(run).1,
+                structure(run).2
+            )));
+        }
+        if (run.ts - runs[0].ts).abs() > 1e-9 * runs[0].ts {
+            return Err(PipelineError::Config(format!(
+                "several records need one sample time: {} has {} s, {} has {} s",
+                runs[0].name, runs[0].ts, run.name, run.ts
+            )));
+        }
+    }
+    if runs[0].lpv.is_empty() {
+        return Err(PipelineError::Config(
+            "several records make one LPV model: some coefficient must vary ([model] varying)"
+                .into(),
+        ));
+    }
+    Ok(())
+}
+
+/// One varying coefficient's map from every record's points, with the weights' covariance.
+fn pooled_varying(
+    config: &ExperimentConfig,
+    records: &[(ExperimentConfig, RunOutput)],
+    name: &str,
+) -> Result<(VaryingCoefficient, String, [f64; 2]), PipelineError> {
+    let coefficient = coefficient_named(name)?;
+    let (mut p, mut a, mut parts) = (Vec::new(), Vec::new(), Vec::new());
+    let mut definition = String::new();
+    for (record, run) in records {
+        let (points, step, defined) = lpv_points(record, &run.trends, &run.scheduling);
+        let series = run
+            .estimate
+            .sampled_coefficient(coefficient, 0)
+            .map_err(analysis_err)?;
+        a.extend(series.iter().step_by(step).take(points.len()).copied());
+        parts.push((p.len(), points.len(), step));
+        p.extend(points);
+        definition = defined;
+    }
+    let max = config.analysis.lpv_max_harmonics;
+    let fit = match config.scheduling_kind() {
+        SchedulingKind::Angle => ltvid_analysis::fit_fourier(&p, &a, max),
+        SchedulingKind::Linear => ltvid_analysis::fit_polynomial(&p, &a, max),
+    }
+    .map_err(analysis_err)?;
+    let projection = fit.projection(&p).map_err(analysis_err)?;
+    let k = projection.len();
+    let mut covariance = vec![vec![0.0; k]; k];
+    for ((_, run), (offset, len, step)) in records.iter().zip(&parts) {
+        let times: Vec<f64> = (0..*len).map(|j| (j * step) as f64 * run.ts).collect();
+        let rows: Vec<Vec<f64>> = projection
+            .iter()
+            .map(|row| row[*offset..offset + len].to_vec())
+            .collect();
+        let part = run
+            .estimate
+            .projected_covariance(coefficient, &times, &rows)
+            .map_err(analysis_err)?;
+        for (total, add) in covariance.iter_mut().zip(&part) {
+            total.iter_mut().zip(add).for_each(|(t, v)| *t += v);
+        }
+    }
+    let lo = p.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = p.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    Ok((
+        VaryingCoefficient::of(name, &fit, covariance),
+        definition,
+        [lo, hi],
+    ))
+}
+
+/// `(value, std)` of the precision-weighted mean of `(value, std)` pairs (a std of 0, a
+/// fixed coefficient or a given delay, gives the first value as it is).
+fn precision_weighted(values: &[(f64, f64)]) -> (f64, f64) {
+    if values
+        .iter()
+        .any(|(_, std)| !std.is_finite() || *std <= 0.0)
+    {
+        return (values[0].0, 0.0);
+    }
+    let precision: f64 = values.iter().map(|(_, s)| 1.0 / (s * s)).sum();
+    let mean = values.iter().map(|(v, s)| v / (s * s)).sum::<f64>() / precision;
+    (mean, precision.sqrt().recip())
+}
+
+/// The constants of the model, each the precision-weighted mean of the records'.
+fn pooled_constants(runs: &[&RunOutput]) -> Result<Vec<ConstantCoefficient>, PipelineError> {
+    let mut constants = Vec::new();
+    for c in runs[0].estimate.coefficients() {
+        if runs[0].estimate.is_varying(c).map_err(analysis_err)? {
+            continue;
+        }
+        let values = runs
+            .iter()
+            .map(|run| {
+                let value = run.estimate.coefficient(c, 0.0)?;
+                Ok((value, run.estimate.coefficient_std(c, 0.0)?))
+            })
+            .collect::<Result<Vec<(f64, f64)>, ltvid_estimator::EstimatorError>>()
+            .map_err(analysis_err)?;
+        let (value, std) = precision_weighted(&values);
+        constants.push(ConstantCoefficient {
+            name: c.to_string(),
+            value,
+            std,
+        });
+    }
+    Ok(constants)
+}
+
+/// One model from the runs of `records` (each `(its experiment, its run)`, in the order of
+/// `config`'s `[data] csv`), and its whole output on each (module docs). Errors: records of
+/// other structures or sample times, no varying coefficient, and those of the fits.
+pub fn pool(
+    config: &ExperimentConfig,
+    records: &[(ExperimentConfig, RunOutput)],
+) -> Result<Pooled, PipelineError> {
+    let runs: Vec<&RunOutput> = records.iter().map(|(_, run)| run).collect();
+    common_structure(&runs)?;
+    let mut varying = Vec::new();
+    let (mut definition, mut range) = (String::new(), [f64::INFINITY, f64::NEG_INFINITY]);
+    for (name, _) in &runs[0].lpv {
+        let (coefficient, defined, span) = pooled_varying(config, records, name)?;
+        varying.push(coefficient);
+        definition = defined;
+        range = [range[0].min(span[0]), range[1].max(span[1])];
+    }
+    let (na, nb) = runs[0].estimate.orders();
+    let mut model = LpvModel {
+        format: LPV_FORMAT.into(),
+        experiment: config.name.clone(),
+        scheduling: definition,
+        scheduling_kind: match config.scheduling_kind() {
+            SchedulingKind::Angle => "angle".into(),
+            SchedulingKind::Linear => "linear".into(),
+        },
+        range,
+        orders: [na, nb],
+        fixed: runs[0].estimate.fixed().to_string(),
+        constants: pooled_constants(&runs)?,
+        varying,
+        delay_s: None,
+        static_map: None,
+        ecm: None,
+    };
+    let delays: Vec<(f64, f64)> = runs
+        .iter()
+        .map(|r| (r.delay.delay_s, r.delay.std_s.unwrap_or(0.0)))
+        .collect();
+    let delay_s = precision_weighted(&delays).0;
+    model.delay_s = (delay_s != 0.0).then_some(delay_s);
+    whole_outputs(config, &runs, model, delay_s)
+}
+
+/// The static map and the circuit from every record, and the whole output on each.
+fn whole_outputs(
+    config: &ExperimentConfig,
+    runs: &[&RunOutput],
+    mut model: LpvModel,
+    delay_s: f64,
+) -> Result<Pooled, PipelineError> {
+    let whole: Vec<WholeRecord> = runs
+        .iter()
+        .map(|r| (&r.u[..], &r.y[..], &r.scheduling[..], r.ts))
+        .collect();
+    let first = first_static_map(config)?;
+    let full = with_static_map_on_records(config, &mut model, &whole, (first.as_ref(), delay_s))?;
+    model.ecm = ecm_baseline_on_records(config, &whole, delay_s)?;
+    let mut out = Vec::with_capacity(runs.len());
+    let mut warnings = Vec::new();
+    for (k, run) in runs.iter().enumerate() {
+        let full = full.as_ref().map(|f| f[k].clone());
+        let ecm = match &model.ecm {
+            Some(table) => Some(ecm_voltage(
+                table,
+                (&run.u, &run.scheduling, run.ts),
+                delay_s,
+            )?),
+            None => None,
+        };
+        let y_full = full.as_ref().map(|f| (&f.y_full[..], &f.y_full_std[..]));
+        let errors = whole_errors(
+            &run.y,
+            y_full,
+            ecm.as_deref(),
+            (&run.scheduling, model.range),
+        );
+        warnings.extend(
+            full.as_ref()
+                .and_then(|f| on_full_output(f, &format!("record {}", run.name))),
+        );
+        out.push(PooledRecord {
+            name: run.name.clone(),
+            full,
+            ecm,
+            errors,
+        });
+    }
+    Ok(Pooled {
+        model,
+        records: out,
+        warnings,
+    })
+}
+
+/// The experiment each record runs as: `config`'s records ([`ExperimentConfig::records`])
+/// without the circuit (fitted once, on all of them, by [`pool`]).
+pub fn record_experiments(config: &ExperimentConfig) -> Vec<ExperimentConfig> {
+    config
+        .records()
+        .into_iter()
+        .map(|mut record| {
+            record.baseline.ecm = false;
+            record
+        })
+        .collect()
+}
