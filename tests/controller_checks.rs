@@ -124,3 +124,38 @@ fn a_digital_loop_recorded_with_its_reference_gives_no_controller_warning() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// One set of controller names: `p, i, d` or `kp, ki, kd`, and `kind = "continuous"` or
+/// `"continuous_pid"` (`"digital"` or `"digital_pid"`), in `[data] controller`, the
+/// pendulum's and the joint's `[simulate.controller]` alike (issue 38, item 2).
+#[test]
+fn every_controller_takes_either_spelling_of_its_gains_and_kind() {
+    use ltvid::estimator::Controller;
+    use ltvid::sim::{DigitalPid, PendulumPid};
+    let data = |text: &str| toml::from_str::<Controller>(text).unwrap();
+    for (one, other) in [
+        (
+            "kind = \"continuous_pid\"\np = 300.0\ni = 20.0\nd = 10.0",
+            "kind = \"continuous\"\nkp = 300.0\nki = 20.0\nkd = 10.0",
+        ),
+        (
+            "kind = \"digital_pid\"\np = 95.0\ni = 180.0\nd = 6.6\nderivative_filter_hz = 100.0\ndelay_samples = 1",
+            "kind = \"digital\"\nkp = 95.0\nki = 180.0\nkd = 6.6\nderivative_filter_hz = 100.0\ndelay_samples = 1",
+        ),
+    ] {
+        assert_eq!(data(one), data(other), "{one} / {other}");
+    }
+    let pendulum = |text: &str| toml::from_str::<PendulumPid>(text).unwrap();
+    assert_eq!(
+        pendulum("kind = \"digital\"\np = 300.0\ni = 20.0\nd = 10.0"),
+        pendulum("kind = \"digital_pid\"\nkp = 300.0\nki = 20.0\nkd = 10.0")
+    );
+    assert_ne!(pendulum("kp = 301.0"), pendulum("kp = 300.0"));
+    let joint = |text: &str| toml::from_str::<DigitalPid>(text).unwrap();
+    assert_eq!(
+        joint("kp = 90.0\nki = 100.0\nkd = 5.0"),
+        joint("p = 90.0\ni = 100.0\nd = 5.0")
+    );
+    // Both spellings of one gain at once are refused, not silently merged.
+    assert!(toml::from_str::<DigitalPid>("kp = 90.0\np = 91.0").is_err());
+}

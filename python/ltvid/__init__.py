@@ -84,6 +84,12 @@ def _real(name: str, value: Any, *, positive: bool = False) -> float:
 def _whole(name: str, value: Any, *, minimum: int = 0) -> int:
     """``value`` as an int when it is a whole number (an int or NumPy integer, not a bool
     or a float such as 2.7), at least ``minimum``; else an :class:`LtvidError` naming it."""
+    if name in ("na", "nb") and isinstance(value, (list, tuple)):
+        raise LtvidError(
+            f'{name} = {value!r:.60} is a structure search, which fit does not run: use '
+            f'run_record(u, y, ts, {{"model": {{"{name}": {list(value)!r:.40}, ...}}, ...}}), '
+            "whose summary's structure_search ranks the candidates"
+        )
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
         raise LtvidError(
             f"{name} must be a whole number (an int), got {type(value).__name__} {value!r:.60}"
@@ -353,7 +359,8 @@ def fit(
         noise is fed back, e.g. ``{"kind": "continuous_pid", "p": 300, "i": 20, "d": 10,
         "derivative_filter_hz": None}`` or ``{"kind": "digital_pid", "p": ..., "i": ...,
         "d": ..., "derivative_filter_hz": 20.0, "delay_samples": 1}`` (the ``[data]
-        controller`` tables); open loop without it.
+        controller`` tables; ``"continuous"`` / ``"digital"`` and ``kp``, ``ki``, ``kd``
+        are the same, as in every controller of an experiment file); open loop without it.
     weighting : {"auto", "residual", "output_error"}
         How the bins are weighted.
     noise_check : {"out_of_band", "given_input", "off"}

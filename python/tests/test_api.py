@@ -343,3 +343,40 @@ def test_every_option_of_fit_is_documented_and_the_repr_is_short(pendulum):
     u, y, ts, _ = pendulum
     text = repr(ltvid.fit(u, y, ts, **OPTIONS))
     assert "a2=" in text and "±" in text and len(text) < 200, text
+
+
+def test_fits_options_are_the_documented_keys_and_the_search_runs_from_python(pendulum):
+    """Issue 38, item 2: every keyword option of fit is a key of docs/experiment.md's
+    [model] or [estimator] table (one set of names); a controller takes either spelling of
+    its gains; order lists are the structure search, named, and run_record runs it."""
+    import inspect
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    docs = (root / "docs" / "experiment.md").read_text()
+
+    def keys(section):
+        start = docs.index(f"## `[{section}]`")
+        end = docs.index("\n## ", start + 1)
+        rows = [line for line in docs[start:end].splitlines() if line.startswith("| `")]
+        return {name for row in rows for name in re.findall(r"`([a-z_0-9]+)`", row.split("|")[1])}
+
+    documented = keys("model") | keys("estimator")
+    own = {"u", "y", "ts", "controller"}  # the record, and [data] controller
+    for name in inspect.signature(ltvid.fit).parameters:
+        if name not in own:
+            assert name in documented, name
+    assert "controller" in keys("data")
+    u, y, ts, _ = pendulum
+    with pytest.raises(ltvid.LtvidError, match="structure search.*run_record"):
+        ltvid.fit(u, y, ts, **dict(OPTIONS, na=[1, 2]))
+    # The search from Python: run_record with an order list ranks both candidates.
+    tables = {
+        "model": {"na": [1, 2], "nb": 0, "varying": ["a0"]},
+        "estimator": {"band_hz": list(OPTIONS["band_hz"]), "length_scale_s": 80.0},
+        "detrend": {"terms": 4},
+        "analysis": {"figures": False},
+    }
+    summary = ltvid.run_record(u, y, ts, tables)
+    assert len(summary["structure_search"]["candidates"]) == 2

@@ -92,6 +92,16 @@ fn output_dir(config: &ExperimentConfig, out: Option<&Path>, default_out: &Path)
     }
 }
 
+/// The bar of the experiments done, with the time elapsed and the time left at the rate so
+/// far (on a terminal).
+fn overall_bar(multi: &MultiProgress, count: usize) -> ProgressBar {
+    let style = indicatif::ProgressStyle::with_template(
+        "{bar:24} {pos}/{len} experiments done, {elapsed} elapsed, about {eta} left",
+    )
+    .expect("valid template");
+    multi.add(ProgressBar::new(count as u64).with_style(style))
+}
+
 /// `ltvid reproduce` (`cargo xtask reproduce`).
 pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
     let start = Instant::now();
@@ -110,13 +120,21 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
     }
     // The experiments run concurrently (each also uses rayon inside).
     let multi = MultiProgress::new();
+    let overall = overall_bar(&multi, cases.len());
     let bars: Vec<ProgressBar> = cases.iter().map(|c| spinner(&multi, &c.name)).collect();
     let results: Vec<Result<(RunOutput, String)>> = std::thread::scope(|scope| {
         let handles: Vec<_> = cases
             .iter()
             .zip(&dirs)
             .zip(&bars)
-            .map(|((config, dir), bar)| scope.spawn(move || run_config(config, dir, bar)))
+            .map(|((config, dir), bar)| {
+                let overall = &overall;
+                scope.spawn(move || {
+                    let result = run_config(config, dir, bar);
+                    overall.inc(1);
+                    result
+                })
+            })
             .collect();
         handles
             .into_iter()
@@ -126,6 +144,7 @@ pub fn reproduce(out: Option<&Path>, quick: bool) -> Result<()> {
             })
             .collect()
     });
+    overall.finish_and_clear();
     let mut runs = Vec::new();
     for (config, result) in cases.iter().zip(results) {
         let (run, line) = result.with_context(|| format!("experiment {}", config.name))?;

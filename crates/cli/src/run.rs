@@ -8,21 +8,34 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use ltvid::pipeline::outputs::report::significant;
 use ltvid::pipeline::{ExperimentConfig, RunOutput, run_experiment, write_outputs};
 
-/// Run one experiment, showing its current stage on `bar`; write its outputs.
+/// Run one experiment, showing its current stage on `bar` (on a terminal; elsewhere, as a
+/// log, one line per stage on stderr); write its outputs. The bar is cleared when done, and
+/// the returned line says the time (a finished bar's line, left on the terminal, would run
+/// into the next output).
 pub fn run_config(
     config: &ExperimentConfig,
     out: &Path,
     bar: &ProgressBar,
 ) -> Result<(RunOutput, String)> {
     let start = Instant::now();
-    let mut on_stage = |name: &'static str| bar.set_message(format!("{name}..."));
+    let mut on_stage = |name: &'static str| {
+        if bar.is_hidden() {
+            eprintln!(
+                "{}: {name}... ({:.1} s)",
+                config.name,
+                start.elapsed().as_secs_f64()
+            );
+        }
+        bar.set_message(format!("{name}..."));
+    };
     let run = run_experiment(config, &mut on_stage)?;
-    bar.set_message("writing outputs and figures...");
+    on_stage("writing outputs and figures");
     let (written, figures_ms) = write_outputs(&run, out, config.analysis.figures)
         .with_context(|| format!("writing outputs to {}", out.display()))?;
-    bar.finish_with_message(format!("done in {:.1} s", start.elapsed().as_secs_f64()));
+    bar.finish_and_clear();
     let line = format!(
-        "wrote {} files in {} (figures {:.0} ms)",
+        "done in {:.1} s: wrote {} files in {} (figures {:.0} ms)",
+        start.elapsed().as_secs_f64(),
         written.len(),
         out.display(),
         figures_ms

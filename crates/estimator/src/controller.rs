@@ -27,13 +27,18 @@ use pid_fit::PidGrams;
 #[serde(rename_all = "snake_case", tag = "kind", deny_unknown_fields)]
 pub enum Controller {
     /// Continuous PID `C(s) = p + i / s + d s / (1 + s / (2 pi f_d))` (no filter when
-    /// `derivative_filter_hz` is `None`).
+    /// `derivative_filter_hz` is `None`). Also spelled `kind = "continuous"`, and the gains
+    /// `kp`, `ki`, `kd`, as the simulator's controllers.
+    #[serde(alias = "continuous")]
     ContinuousPid {
         /// Proportional gain.
+        #[serde(alias = "kp")]
         p: f64,
         /// Integral gain, per second.
+        #[serde(alias = "ki")]
         i: f64,
         /// Derivative gain, seconds.
+        #[serde(alias = "kd")]
         d: f64,
         /// Corner of the first-order derivative filter, Hz.
         derivative_filter_hz: Option<f64>,
@@ -48,12 +53,17 @@ pub enum Controller {
     /// the backward-Euler integrator and the first-order filtered difference of
     /// `ltvid-sim`'s digital loops (`alpha = 0`, a plain difference, when
     /// `derivative_filter_hz` is infinite). `u[k]` is the value held over `[k Ts, (k+1) Ts)`.
+    /// Also spelled `kind = "digital"`, and the gains `kp`, `ki`, `kd`.
+    #[serde(alias = "digital")]
     DigitalPid {
         /// Proportional gain.
+        #[serde(alias = "kp")]
         p: f64,
         /// Integral gain, per second.
+        #[serde(alias = "ki")]
         i: f64,
         /// Derivative gain, seconds.
+        #[serde(alias = "kd")]
         d: f64,
         /// Corner of the derivative filter, Hz.
         derivative_filter_hz: f64,

@@ -17,11 +17,15 @@ use crate::error::{Result, SimError};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DigitalPid {
-    /// Proportional gain, V/rad.
+    /// Proportional gain, V/rad (also spelled `p`, as the pendulum's and `[data]
+    /// controller`'s).
+    #[serde(alias = "p")]
     pub kp: f64,
-    /// Integral gain, V/(rad s).
+    /// Integral gain, V/(rad s) (also `i`).
+    #[serde(alias = "i")]
     pub ki: f64,
-    /// Derivative gain, V s/rad.
+    /// Derivative gain, V s/rad (also `d`).
+    #[serde(alias = "d")]
     pub kd: f64,
     /// Corner of the first-order derivative filter, Hz.
     pub derivative_filter_hz: f64,

@@ -76,11 +76,13 @@ pub enum PidKind {
     /// The paper's continuous PID on the exact state (`e' = r' - theta'`); output noise is
     /// added to the recorded angle after the loop.
     #[default]
+    #[serde(alias = "continuous_pid")]
     Continuous,
     /// A digital PID at the sample rate on the measured angle (sensor noise
     /// `noise.output_std` included, so it is fed back), with a filtered derivative, a
     /// computation delay and a zero-order-held force: the law of
     /// [`crate::ltv::DigitalLoop`].
+    #[serde(alias = "digital_pid")]
     Digital,
 }
 
@@ -88,11 +90,14 @@ pub enum PidKind {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PendulumPid {
-    /// Proportional gain `P`, N/rad.
+    /// Proportional gain `P`, N/rad (also spelled `kp`, as the joint's).
+    #[serde(alias = "kp")]
     pub p: f64,
-    /// Integral gain `I`, N/(s rad).
+    /// Integral gain `I`, N/(s rad) (also `ki`).
+    #[serde(alias = "ki")]
     pub i: f64,
-    /// Derivative gain `D`, N s/rad.
+    /// Derivative gain `D`, N s/rad (also `kd`).
+    #[serde(alias = "kd")]
     pub d: f64,
     /// `continuous` (default, the paper's) or `digital`.
     pub kind: PidKind,
