@@ -261,9 +261,18 @@ class Estimate:
         return times
 
     def poles(self, t: Union[float, Sequence[float]]) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Frozen poles at times ``t`` (s, inside the record): ``(poles, std_re, std_im)``,
-        each ``[time, branch]`` (time first, as :meth:`frozen_response`'s ``[time,
-        frequency]``), read-only."""
+        """Frozen poles at times ``t``.
+
+        Parameters
+        ----------
+        t : float or sequence of float
+            Times inside the record, s.
+
+        Returns
+        -------
+        (poles, std_re, std_im) : tuple of ndarray
+            Each ``[time, branch]`` (time first, as :meth:`frozen_response`), read-only.
+        """
         out = []
         for part in self._model().poles(self._times(t)):
             # The Rust model gives [branch, time].
@@ -275,9 +284,22 @@ class Estimate:
     def frozen_response(
         self, t: Union[float, Sequence[float]], f_hz: Union[float, Sequence[float]], sign: float = 1.0
     ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``sign B(t, j w) / A(t, j w)`` at every time (s, inside the record) and frequency:
-        ``(values, std_re, std_im)``, each ``[time, frequency]`` (``sign = -1``: a cell's
-        impedance)."""
+        """The frozen response ``sign B(t, j w) / A(t, j w)``.
+
+        Parameters
+        ----------
+        t : float or sequence of float
+            Times inside the record, s.
+        f_hz : float or sequence of float
+            Frequencies, Hz.
+        sign : float
+            ``1`` or ``-1`` (a cell's impedance, its current positive on discharge).
+
+        Returns
+        -------
+        (values, std_re, std_im) : tuple of ndarray
+            Each ``[time, frequency]``.
+        """
         return self._model().frozen_response(
             self._times(t), _signal("f_hz", np.atleast_1d(f_hz)), _real("sign", sign)
         )
@@ -474,8 +496,34 @@ def multisine(
     phases: str = "optimised",
     seed: int = 1,
 ) -> Tuple[np.ndarray, np.ndarray]:
-    """A periodic multisine of low crest factor (the ``[simulate.multisine]`` keys):
-    ``(t, u)`` with ``samples`` samples at ``sample_rate_hz``."""
+    """A periodic multisine of low crest factor (the ``[simulate.multisine]`` keys).
+
+    Parameters
+    ----------
+    period_s : float
+        The period, s.
+    band_hz : (float, float)
+        The excited band ``(f_min, f_max)``, Hz.
+    rms : float
+        The RMS of the signal.
+    samples : int
+        Samples returned.
+    sample_rate_hz : float
+        Their rate, Hz.
+    lines : int, optional
+        How many lines of the band ``selection = "random"`` excites.
+    selection : {"random", "all", "odd", "random_odd"}
+        Which harmonics of ``1 / period_s`` in the band carry power.
+    phases : {"optimised", "schroeder", "random"}
+        The phases (``"optimised"``: crest-factor descent).
+    seed : int
+        The random selection's and phases' seed.
+
+    Returns
+    -------
+    (t, u) : tuple of ndarray
+        The times, s, and the multisine at them.
+    """
     return _ltvid.multisine(
         float(period_s), (float(band_hz[0]), float(band_hz[1])), float(rms), int(samples),
         float(sample_rate_hz), lines, selection, phases, int(seed),
@@ -490,16 +538,53 @@ def detrend(
     max_terms: int = 10,
     lowest_excited_hz: Optional[float] = None,
 ) -> Tuple[np.ndarray, np.ndarray, int]:
-    """Remove a linear trend plus ``K`` (co)sines from ``x`` (``terms``: ``K``, or
-    ``"auto"`` for BIC up to ``max_terms``): ``(detrended, trend, K)``."""
+    """Remove a linear trend plus ``K`` (co)sines of the record from ``x`` (the
+    ``[detrend]`` keys, ``method = "harmonics"``).
+
+    Parameters
+    ----------
+    x : array_like of float, 1-D
+        The signal.
+    ts : float
+        Its sample time, s.
+    terms : int or "auto"
+        ``K``, or ``"auto"``: by BIC up to ``max_terms``.
+    max_terms : int
+        The largest ``K`` tried with ``"auto"``.
+    lowest_excited_hz : float, optional
+        The excitation's lowest frequency: the trend stays below it.
+
+    Returns
+    -------
+    (detrended, trend, K) : tuple
+        ``x`` less its trend, the trend, and the ``K`` used.
+    """
     k = None if terms == "auto" else int(terms)
     ts = _real("ts", ts, positive=True)
     return _ltvid.detrend(_signal("x", x), ts, k, _whole("max_terms", max_terms), lowest_excited_hz)
 
 
 def run(path: str, out: Optional[str] = None) -> Tuple[Mapping[str, Any], str]:
-    """Run an experiment file as ``ltvid run`` does: ``(summary, output directory)``, the
-    summary being ``summary.json`` as a dict."""
+    """Run an experiment file as ``ltvid run`` does, writing its outputs.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The experiment file (``docs/experiment.md``).
+    out : str or path-like, optional
+        The output directory (default: the file's ``[output] dir``).
+
+    Returns
+    -------
+    (summary, directory) : tuple
+        ``summary.json`` as a dict, and the directory written.
+
+    Raises
+    ------
+    LtvidError
+        A bad experiment or record (named), a directory that holds files ltvid did not
+        write; ``FileNotFoundError`` for a missing file.
+    """
     text, directory = _ltvid.run(str(path), None if out is None else str(out))
     return json.loads(text), directory
 
@@ -534,7 +619,32 @@ def run_record(
     ``{"name": ..., "model": {...}, "estimator": {...}, "detrend": {...}, ...}``; its
     ``data`` table is filled in (``u``, ``y``, and ``reference`` / ``scheduling`` when
     given here) and may add ``controller`` and ``period_s``. ``u`` and ``y`` are the
-    record as measured (the experiment's ``[detrend]`` applies)."""
+    record as measured (the experiment's ``[detrend]`` applies).
+
+    Parameters
+    ----------
+    u, y : array_like of float, 1-D, equal length
+        The record's input and output.
+    ts : float
+        The sample time, s.
+    experiment : dict
+        The experiment file's tables (lists for a structure search: ``{"model": {"na":
+        [1, 2]}}``).
+    reference : array_like of float, optional
+        The loop's reference (``[data] reference``).
+    scheduling : array_like of float, optional
+        The scheduling column (``[data] scheduling``).
+
+    Returns
+    -------
+    dict
+        ``summary.json``'s content.
+
+    Raises
+    ------
+    LtvidError
+        An unknown key (by its path in ``experiment``), bad data, a failed estimation.
+    """
     u, y = _signal("u", u), _signal("y", y)
     tables = dict(experiment)
     data = dict(tables.get("data", {}))

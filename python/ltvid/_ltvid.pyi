@@ -46,6 +46,8 @@ class _Options(TypedDict):
     transient_terms: Optional[int]
     smooth_term: bool
     controller: Optional[str]
+    weighting: str
+    noise_check: str
 
 def fit(
     u: npt.NDArray[np.float64], y: npt.NDArray[np.float64], ts: float, options: _Options

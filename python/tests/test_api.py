@@ -380,3 +380,37 @@ def test_fits_options_are_the_documented_keys_and_the_search_runs_from_python(pe
     }
     summary = ltvid.run_record(u, y, ts, tables)
     assert len(summary["structure_search"]["candidates"]) == 2
+
+
+def test_the_stubs_match_the_compiled_module_and_every_function_has_numpydoc():
+    """Issue 38, item 6: _ltvid.pyi names every compiled function with the compiled
+    signature's parameters, its _Options the keys ltvid._options gives; every public
+    function and Estimate method documents each parameter (numpydoc Parameters/Returns)."""
+    import ast
+    import inspect
+    from pathlib import Path
+
+    from ltvid import _ltvid
+
+    tree = ast.parse((Path(ltvid.__file__).parent / "_ltvid.pyi").read_text())
+    functions = {n.name: n for n in tree.body if isinstance(n, ast.FunctionDef)}
+    for name, node in functions.items():
+        compiled = getattr(_ltvid, name)
+        stub = [a.arg for a in node.args.args]
+        actual = list(inspect.signature(compiled).parameters)
+        assert stub == actual, (name, stub, actual)
+    classes = {n.name: n for n in tree.body if isinstance(n, ast.ClassDef)}
+    fitted = {n.name for n in classes["Fitted"].body if isinstance(n, ast.FunctionDef)}
+    assert fitted == {n for n in dir(_ltvid.Fitted) if not n.startswith("_")}
+    keys = {n.target.id for n in classes["_Options"].body if isinstance(n, ast.AnnAssign)}
+    assert keys == set(ltvid._options((0.1, 1.0), 2, 0, ("a0",), None, "auto", "auto",
+                                      "gtls", "band_limited", 10, None, True))
+    public = [ltvid.fit, ltvid.fit_many, ltvid.multisine, ltvid.detrend, ltvid.run,
+              ltvid.run_record, ltvid.Estimate.poles, ltvid.Estimate.frozen_response]
+    for function in public:
+        doc = function.__doc__
+        assert "Parameters\n" in doc and "Returns\n" in doc, function.__name__
+        section = doc[doc.index("Parameters\n"): doc.index("Returns\n")]
+        for name in inspect.signature(function).parameters:
+            if name not in ("self", "options"):
+                assert name in section, (function.__name__, name)
