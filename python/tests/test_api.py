@@ -414,3 +414,15 @@ def test_the_stubs_match_the_compiled_module_and_every_function_has_numpydoc():
         for name in inspect.signature(function).parameters:
             if name not in ("self", "options"):
                 assert name in section, (function.__name__, name)
+
+
+def test_run_record_names_the_dict_key_of_a_bad_value():
+    """Issue 38, item 9: run_record's errors name the key path in the user's dict, not a
+    line of a TOML text the user never wrote."""
+    u = np.random.default_rng(1).normal(size=2000)
+    y = np.convolve(u, [0.5, 0.3], "same")
+    with pytest.raises(ltvid.LtvidError) as caught:
+        ltvid.run_record(u, y, 0.01, {"model": {"na": 2.5}, "estimator": {"band_hz": [0.1, 10.0]}})
+    message = str(caught.value)
+    assert 'experiment["model"]["na"]' in message and "line" not in message, message
+    assert "whole number" in message, message
