@@ -426,3 +426,27 @@ def test_run_record_names_the_dict_key_of_a_bad_value():
     message = str(caught.value)
     assert 'experiment["model"]["na"]' in message and "line" not in message, message
     assert "whole number" in message, message
+
+
+def test_an_error_and_an_estimate_unpickle_in_another_process(pendulum):
+    """Issue 38, item 4: an LtvidError and an Estimate pickled here load in a fresh Python
+    process (what a process pool does with a result) with their message and numbers."""
+    import subprocess
+    import sys
+
+    u, y, ts, _ = pendulum
+    estimate = ltvid.fit(u, y, ts, **OPTIONS)
+    error = ltvid.fit_many([(u, y[:-1], ts)], **OPTIONS)[0]
+    assert isinstance(error, ltvid.LtvidError)
+    payload = pickle.dumps((estimate, error))
+    script = (
+        "import pickle, sys, ltvid\n"
+        "estimate, error = pickle.loads(sys.stdin.buffer.read())\n"
+        "assert isinstance(error, ltvid.LtvidError)\n"
+        "print(repr(estimate.constants['a2'][0]))\n"
+        "print(error)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], input=payload, capture_output=True, check=True)
+    value, message = done.stdout.decode().splitlines()[:2]
+    assert float(value) == estimate.constants["a2"][0]
+    assert message == str(error) and message

@@ -62,3 +62,55 @@ fn predict_names_a_missing_model_file() {
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert!(stderr.contains("no-such-lpv.json"), "{stderr}");
 }
+
+/// A user with only the binary and an empty folder: `ltvid init` writes an experiment,
+/// `ltvid run` runs it, and the outputs are beside it in `out/<name>/` (issue 38's goal).
+#[test]
+fn init_then_run_in_an_empty_folder_writes_the_outputs_beside_the_file() {
+    let dir = std::env::temp_dir().join(format!("ltvid-binary-init-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let init = ltvid()
+        .current_dir(&dir)
+        .args(["init", "--kind", "pendulum", "mine.toml"])
+        .output()
+        .unwrap();
+    assert!(
+        init.status.success(),
+        "{}",
+        String::from_utf8_lossy(&init.stderr)
+    );
+    let again = ltvid()
+        .current_dir(&dir)
+        .args(["init", "--kind", "pendulum", "mine.toml"])
+        .output()
+        .unwrap();
+    assert_eq!(
+        again.status.code(),
+        Some(1),
+        "init never writes over a file"
+    );
+    let run = ltvid()
+        .current_dir(&dir)
+        .args(["run", "mine.toml"])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let outputs: Vec<_> = std::fs::read_dir(dir.join("out"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(outputs.len(), 1, "{outputs:?}");
+    for file in ["summary.json", "report.md", "coefficients.csv", "lpv.json"] {
+        assert!(
+            outputs[0].join(file).is_file(),
+            "{file} in {:?}",
+            outputs[0]
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
