@@ -15,8 +15,10 @@ of the Rust code is a :class:`LtvidError` (a ``ValueError``).
 
 from __future__ import annotations
 
+import errno
 import inspect
 import json
+import os
 import warnings as _warnings
 from typing import Any, Iterable, Mapping, Optional, Sequence, Tuple, Union
 
@@ -585,6 +587,8 @@ def run(path: str, out: Optional[str] = None) -> Tuple[Mapping[str, Any], str]:
         A bad experiment or record (named), a directory that holds files ltvid did not
         write; ``FileNotFoundError`` for a missing file.
     """
+    if not os.path.isfile(path):
+        raise FileNotFoundError(errno.ENOENT, "no experiment file", str(path))
     text, directory = _ltvid.run(str(path), None if out is None else str(out))
     return json.loads(text), directory
 

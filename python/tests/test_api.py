@@ -450,3 +450,31 @@ def test_an_error_and_an_estimate_unpickle_in_another_process(pendulum):
     value, message = done.stdout.decode().splitlines()[:2]
     assert float(value) == estimate.constants["a2"][0]
     assert message == str(error) and message
+
+
+def test_a_missing_file_is_file_not_found_and_a_fit_releases_the_gil(pendulum, tmp_path):
+    """Issue 38, item 10: a missing experiment file is FileNotFoundError (an OSError); while
+    a fit runs in Rust, another Python thread progresses (the GIL is released)."""
+    import threading
+
+    with pytest.raises(FileNotFoundError):
+        ltvid.run(tmp_path / "no-such.toml")
+    u, y, ts, _ = pendulum
+    count = [0]
+    stop = threading.Event()
+
+    def spin():
+        while not stop.is_set():
+            count[0] += 1
+
+    thread = threading.Thread(target=spin)
+    thread.start()
+    try:
+        before = count[0]
+        ltvid.fit_many([(u, y, ts)] * 4, **OPTIONS)
+        during = count[0] - before
+    finally:
+        stop.set()
+        thread.join()
+    # Holding the GIL for the whole call, the spinning thread would count a handful.
+    assert during > 10_000, during
