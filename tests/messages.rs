@@ -99,11 +99,11 @@ fn a_bad_controller_table_names_the_field() {
         ),
         (
             "{ kind = \"digital_pid\", p = 1.0, i = 2.0, d = 0.1, derivative_filter_hz = 5.0, delay_samples = 0, gain = 3 }",
-            "controller: unknown field `gain`, expected one of `p`, `i`, `d`, `derivative_filter_hz`, `delay_samples`",
+            "controller: unknown field `gain`, expected one of `kp`, `p`, `i`, `ki`, `d`, `kd`, `derivative_filter_hz`, `delay_samples`",
         ),
         (
             "{ kind = \"pid\", p = 1.0 }",
-            "controller: unknown variant `pid`, expected `continuous_pid` or `digital_pid`",
+            "controller: unknown variant `pid`, expected one of `continuous`, `continuous_pid`, `digital`, `digital_pid`",
         ),
         (
             "3",

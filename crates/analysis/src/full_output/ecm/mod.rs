@@ -147,6 +147,20 @@ impl Record<'_> {
         self.settings.knots + self.terms() * (1 + self.settings.stages)
     }
 
+    /// The time constants a record tells apart from `R0` and the OCV's slope: `[2 Ts, T /
+    /// 3]`, `T` the longest record's duration.
+    fn time_constant_bounds(&self) -> (f64, f64) {
+        let ends = self.starts.iter().skip(1).copied().chain([self.i.len()]);
+        let longest = self
+            .starts
+            .iter()
+            .zip(ends)
+            .map(|(a, b)| b - a)
+            .max()
+            .unwrap_or(self.i.len());
+        (2.0 * self.ts, longest as f64 * self.ts / 3.0)
+    }
+
     /// All parameters, the `ln tau_k` polynomials included.
     fn parameters(&self) -> usize {
         self.linear() + self.terms() * self.settings.stages
@@ -329,8 +343,20 @@ fn fit_joined(
         .ok_or_else(|| failed("singular or not finite at the solution".into()))?;
     let rss: f64 = residuals.rows(0, i.len()).norm_squared();
     let n = i.len() as f64;
-    let slice = |from: &[f64], offset: usize| from[offset..offset + terms].to_vec();
+    // A stage of negative resistance somewhere in the range is no circuit: two such stages
+    // cancel each other to follow the noise (measured on US06), and predict nothing.
     let knots_count = settings.knots;
+    let negative = (0..settings.stages).find(|k| {
+        let weights = &c.as_slice()[knots_count + terms * (1 + k)..knots_count + terms * (2 + k)];
+        (0..=20).any(|j| polynomial(weights, -1.0 + 0.1 * j as f64) < 0.0)
+    });
+    if let Some(stage) = negative {
+        return Err(failed(format!(
+            "stage {} has a negative resistance in the range of the scheduling variable",
+            stage + 1
+        )));
+    }
+    let slice = |from: &[f64], offset: usize| from[offset..offset + terms].to_vec();
     Ok(Ecm {
         centre,
         half_range,

@@ -9,7 +9,9 @@ use super::Record;
 
 /// The variable-projection problem (Golub and Pereyra 1973): the parameters are the
 /// `ln tau` polynomials `s`; for each `s` the linear ones are the penalised least squares
-/// `c(s) = (X'X + lambda P)^-1 X'v`, and the residuals `[X c - v; sqrt(lambda) D c]`. The
+/// `c(s) = (X'X + lambda P)^-1 X'v`, and the residuals `[X c - v; sqrt(lambda) D c; b(s)]`,
+/// `b` the barrier that keeps each `tau_k(p)` in the range a record can tell apart
+/// ([`Record::time_constant_bounds`]) at the ends and the centre of `p`'s range. The
 /// Jacobian is by forward differences (a few nonlinear parameters).
 pub(super) struct Problem<'a> {
     pub(super) record: &'a Record<'a>,
@@ -30,13 +32,43 @@ impl Problem<'_> {
         let root = self.lambda.sqrt();
         let rows = record.settings.knots - 2;
         let penalty = (0..rows).map(|j| root * (c[j] - 2.0 * c[j + 1] + c[j + 2]));
-        let residuals =
-            DVector::from_iterator(fitted.len() + rows, fitted.iter().copied().chain(penalty));
+        let barrier = barrier(record, s);
+        let residuals = DVector::from_iterator(
+            fitted.len() + rows + barrier.len(),
+            fitted.iter().copied().chain(penalty).chain(barrier),
+        );
         residuals
             .iter()
             .all(|r| r.is_finite())
             .then_some((c, residuals))
     }
+}
+
+/// A stage whose `tau` leaves the range a record can tell apart is not a stage: below a
+/// few samples it is part of `R0`, beyond a share of the record part of the OCV's slope
+/// (measured on US06: without the barrier the third stage went to 3e11 s or 0.7 s, and
+/// the held-out error moved between 5.6 and 10.9 mV with the delay's fourth decimal).
+/// Each stage's `ln tau` at `q = -1, 0, 1` beyond the bounds costs `BARRIER_V sqrt(N)` per
+/// unit: as much as `BARRIER_V` of RMS voltage error over the record.
+const BARRIER_V: f64 = 1e-3;
+
+/// The barrier's residuals (zero inside the bounds).
+fn barrier(record: &Record, s: &[f64]) -> Vec<f64> {
+    let (low, high) = record.time_constant_bounds();
+    let (low, high) = (low.ln(), high.ln());
+    let terms = record.terms();
+    let weight = BARRIER_V * (record.i.len() as f64).sqrt();
+    let mut out = Vec::with_capacity(record.settings.stages * 6);
+    for stage in 0..record.settings.stages {
+        for q in [-1.0f64, 0.0, 1.0] {
+            let log_tau: f64 = (0..terms)
+                .map(|t| s[stage * terms + t] * q.powi(t as i32))
+                .sum();
+            out.push(weight * (log_tau - high).max(0.0));
+            out.push(weight * (low - log_tau).max(0.0));
+        }
+    }
+    out
 }
 
 impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
