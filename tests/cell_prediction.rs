@@ -19,8 +19,8 @@ fn rms_between(measured: &[f64], predicted: &[f64], soc: &[f64], (lo, hi): (f64,
 }
 
 /// Measured: HWFET's terminal voltage predicted with 22.9 mV RMS over the whole record and
-/// 8.6 mV over SOC 0.9-0.2, the equivalent circuit 24.2 and 5.6 mV (its stages chosen by
-/// BIC). ltvid is at parity over the record and behind the circuit over SOC 0.9-0.2; the
+/// 8.6 mV over SOC 0.9-0.2, the equivalent circuit 24.8 and 5.8 mV (2 stages chosen by
+/// BIC among the fits that are circuits). ltvid is at parity over the record and behind the circuit over SOC 0.9-0.2; the
 /// issue's goal (half the circuit's) is not met. The record's end, below the identified
 /// range (SOC 0.07 against US06's 0.11) where the open-circuit voltage falls steeply,
 /// holds most of the whole record's error for both.
