@@ -314,24 +314,12 @@ pub(crate) fn lpv_model(
     }
     let lo = p.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = p.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let (na, nb) = estimate.orders();
-    Ok(Some(LpvModel {
-        format: LPV_FORMAT.into(),
-        experiment: config.name.clone(),
-        scheduling: definition,
-        scheduling_kind: match config.scheduling_kind() {
-            SchedulingKind::Angle => "angle".into(),
-            SchedulingKind::Linear => "linear".into(),
-        },
-        range: [lo, hi],
-        orders: [na, nb],
-        fixed: estimate.fixed().to_string(),
-        constants,
-        varying,
-        delay_s: None,
-        static_map: None,
-        ecm: None,
-    }))
+    Ok(Some(LpvModel::of(
+        config,
+        estimate,
+        (definition, [lo, hi]),
+        (constants, varying),
+    )))
 }
 
 impl VaryingCoefficient {
@@ -357,6 +345,36 @@ impl VaryingCoefficient {
             weights: fit.coefficients.clone(),
             covariance,
             residual_rms: fit.residual_rms,
+        }
+    }
+}
+
+impl LpvModel {
+    /// The model of `config`'s experiment with `estimate`'s structure, scheduled on
+    /// `definition` over `range`, of these coefficients; no delay, map or circuit yet.
+    pub(crate) fn of(
+        config: &ExperimentConfig,
+        estimate: &LtvEstimate,
+        (definition, range): (String, [f64; 2]),
+        (constants, varying): (Vec<ConstantCoefficient>, Vec<VaryingCoefficient>),
+    ) -> Self {
+        let (na, nb) = estimate.orders();
+        LpvModel {
+            format: LPV_FORMAT.into(),
+            experiment: config.name.clone(),
+            scheduling: definition,
+            scheduling_kind: match config.scheduling_kind() {
+                SchedulingKind::Angle => "angle".into(),
+                SchedulingKind::Linear => "linear".into(),
+            },
+            range,
+            orders: [na, nb],
+            fixed: estimate.fixed().to_string(),
+            constants,
+            varying,
+            delay_s: None,
+            static_map: None,
+            ecm: None,
         }
     }
 }

@@ -18,9 +18,7 @@ pub mod outputs;
 use crate::pipeline::analyse::full_output::{
     FullOutput, WholeRecord, on_full_output, with_static_map_on_records,
 };
-use crate::pipeline::analyse::lpv_model::{
-    ConstantCoefficient, LPV_FORMAT, LpvModel, VaryingCoefficient,
-};
+use crate::pipeline::analyse::lpv_model::{ConstantCoefficient, LpvModel, VaryingCoefficient};
 use crate::pipeline::analyse::lpv_points;
 use crate::pipeline::analyse::output_errors::{OutputErrors, whole_errors};
 use crate::pipeline::baselines::ecm::{ecm_baseline_on_records, ecm_voltage};
@@ -200,24 +198,13 @@ pub fn pool(
         definition = defined;
         range = [range[0].min(span[0]), range[1].max(span[1])];
     }
-    let (na, nb) = runs[0].estimate.orders();
-    let mut model = LpvModel {
-        format: LPV_FORMAT.into(),
-        experiment: config.name.clone(),
-        scheduling: definition,
-        scheduling_kind: match config.scheduling_kind() {
-            SchedulingKind::Angle => "angle".into(),
-            SchedulingKind::Linear => "linear".into(),
-        },
-        range,
-        orders: [na, nb],
-        fixed: runs[0].estimate.fixed().to_string(),
-        constants: pooled_constants(&runs)?,
-        varying,
-        delay_s: None,
-        static_map: None,
-        ecm: None,
-    };
+    let constants = pooled_constants(&runs)?;
+    let mut model = LpvModel::of(
+        config,
+        &runs[0].estimate,
+        (definition, range),
+        (constants, varying),
+    );
     let delays: Vec<(f64, f64)> = runs
         .iter()
         .map(|r| (r.delay.delay_s, r.delay.std_s.unwrap_or(0.0)))
