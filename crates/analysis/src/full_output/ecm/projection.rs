@@ -26,7 +26,7 @@ impl Problem<'_> {
         let record = self.record;
         let x = record.design(s);
         let v = DVector::from_column_slice(record.v);
-        let system = x.tr_mul(&x) + &self.penalty * self.lambda;
+        let system = gram(&x) + &self.penalty * self.lambda;
         let c = system.cholesky()?.solve(&x.tr_mul(&v));
         let fitted = &x * &c - v;
         let root = self.lambda.sqrt();
@@ -42,6 +42,31 @@ impl Problem<'_> {
             .all(|r| r.is_finite())
             .then_some((c, residuals))
     }
+}
+
+/// `x' x` by faer's blocked product on the lower triangle, mirrored (the tall design's
+/// Gram is most of a fit's time: nalgebra's product took 64 % of the measured cell's run).
+fn gram(x: &DMatrix<f64>) -> DMatrix<f64> {
+    use faer::linalg::matmul::triangular::{BlockStructure, matmul};
+    let (rows, cols) = x.shape();
+    let view = faer::MatRef::from_column_major_slice(x.as_slice(), rows, cols);
+    let mut out = faer::Mat::<f64>::zeros(cols, cols);
+    matmul(
+        out.as_mut(),
+        BlockStructure::TriangularLower,
+        faer::Accum::Replace,
+        view.transpose(),
+        BlockStructure::Rectangular,
+        view,
+        BlockStructure::Rectangular,
+        1.0,
+        faer::Par::Seq,
+    );
+    DMatrix::from_fn(
+        cols,
+        cols,
+        |i, j| if i >= j { out[(i, j)] } else { out[(j, i)] },
+    )
 }
 
 /// A stage whose `tau` leaves the range a record can tell apart is not a stage: below a
