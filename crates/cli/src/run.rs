@@ -9,7 +9,7 @@ use ltvid::pipeline::outputs::report::significant;
 use ltvid::pipeline::{ExperimentConfig, RunOutput, run_experiment, write_outputs};
 
 /// Run one experiment, showing its current stage on `bar` (on a terminal; elsewhere, as a
-/// log, one line per stage on stderr); write its outputs. The bar is cleared when done, and
+/// log, one line per stage on stdout); write its outputs. The bar is cleared when done, and
 /// the returned line says the time (a finished bar's line, left on the terminal, would run
 /// into the next output).
 pub fn run_config(
@@ -20,7 +20,8 @@ pub fn run_config(
     let start = Instant::now();
     let mut on_stage = |name: &'static str| {
         if bar.is_hidden() {
-            eprintln!(
+            // stdout, the run's log: stderr holds errors alone (one line for scripts).
+            println!(
                 "{}: {name}... ({:.1} s)",
                 config.name,
                 start.elapsed().as_secs_f64()
