@@ -23,7 +23,7 @@ fn two_records_over_two_ranges_give_one_model_over_both() {
         .unwrap_err();
     assert!(err.to_string().contains("names 2 records"), "{err}");
 
-    let records = record_experiments(&config);
+    let records = record_experiments(&config).unwrap();
     assert_eq!(records.len(), 2);
     assert_eq!(records[1].name, "cell_lower");
     assert!(records.iter().all(|r| !r.baseline.ecm));

@@ -535,3 +535,71 @@ fn init_writes_a_template_that_runs_beside_itself_and_keys_prints_the_docs() {
     assert_eq!(run(&["keys", "no-such-section"]).status.code(), Some(1));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// An experiment of two records (the example CSV's halves): each record's run beside the
+/// output directory, one model from both in it, and a list refused where one record is read.
+#[test]
+fn two_records_run_each_beside_and_pool_into_one_model() {
+    let dir = scratch("pooled");
+    let text = std::fs::read_to_string(repository().join("configs/data/example.csv")).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    let rows: Vec<&str> = lines.collect();
+    let (first, second) = rows.split_at(rows.len() / 2);
+    for (name, part) in [("first", first), ("second", second)] {
+        let body = std::iter::once(header).chain(part.iter().copied());
+        std::fs::write(
+            dir.join(format!("{name}.csv")),
+            body.collect::<Vec<_>>().join("\n"),
+        )
+        .unwrap();
+    }
+    let out = dir.join("both");
+    let file = dir.join("both.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "name = \"both\"\n[data]\ncsv = [\"first.csv\", \"second.csv\"]\n[model]\nna = 2\nvarying = [\"a0\"]\n[estimator]\nband_hz = [0.02, 4.0]\nlength_scale_s = 40.0\n[analysis]\nfigures = false\nscheduling_kind = \"angle\"\n[output]\ndir = \"{}\"\n",
+            out.display()
+        ),
+    )
+    .unwrap();
+    let output = run(&file, false);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(stdout.contains("one model from 2 records"), "{stdout}");
+    for record in ["both_first", "both_second"] {
+        assert!(dir.join(record).join("summary.json").is_file(), "{record}");
+    }
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(
+        summary.contains("\"both_first\"") && summary.contains("\"both_second\""),
+        "{summary}"
+    );
+    let model = ltvid::pipeline::analyse::lpv_model::LpvModel::read(&out.join("lpv.json")).unwrap();
+    assert_eq!(model.varying[0].name, "a0");
+    // The pooled range holds both halves' (the record's whole swing).
+    assert!(model.range[1] - model.range[0] > 1.0, "{:?}", model.range);
+    // A structure search cannot be pooled (each record could choose its own): named.
+    let search = dir.join("search.toml");
+    std::fs::write(
+        &search,
+        std::fs::read_to_string(&file)
+            .unwrap()
+            .replace("na = 2", "na = [1, 2]")
+            .replace(
+                &out.display().to_string(),
+                &dir.join("s").display().to_string(),
+            ),
+    )
+    .unwrap();
+    let refused = run(&search, false);
+    assert_eq!(refused.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(stderr.contains("one structure"), "{stderr}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

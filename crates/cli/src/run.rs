@@ -129,7 +129,7 @@ pub const STRICT_EXIT: i32 = 3;
 pub fn run(path: &Path, out: Option<&Path>, strict: bool) -> Result<i32> {
     let config = ExperimentConfig::read(path)?;
     let dir = out.map_or_else(|| config.output_dir(), Path::to_path_buf);
-    let records = ltvid::pipeline::pool::record_experiments(&config);
+    let records = ltvid::pipeline::pool::record_experiments(&config)?;
     if records.len() > 1 {
         return run_pooled(&config, &records, &dir, strict);
     }

@@ -322,6 +322,19 @@ impl ModelCandidates {
             && matches!(&self.varying, VaryingSets::Given(v) if v.len() == 1)
     }
 
+    /// One structure: one value per key, `varying = "all"` included (which
+    /// [`Self::is_single`] leaves to the search's expansion).
+    pub fn is_one_structure(&self) -> bool {
+        self.na.len() == 1
+            && matches!(&self.nb, InputOrders::Given(v) if v.len() == 1)
+            && self.fixed.len() == 1
+            && match &self.varying {
+                VaryingSets::Given(v) => v.len() == 1,
+                VaryingSets::AllFree => true,
+                VaryingSets::Search => false,
+            }
+    }
+
     /// The first candidate as written (the only one when [`Self::is_single`]).
     pub fn first(&self) -> (usize, usize, Option<String>, Vec<String>) {
         let na = self.na[0];

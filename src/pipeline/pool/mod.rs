@@ -266,14 +266,26 @@ fn whole_outputs(
 }
 
 /// The experiment each record runs as: `config`'s records ([`ExperimentConfig::records`])
-/// without the circuit (fitted once, on all of them, by [`pool`]).
-pub fn record_experiments(config: &ExperimentConfig) -> Vec<ExperimentConfig> {
-    config
-        .records()
+/// without the circuit (fitted once, on all of them, by [`pool`]). Errors: several records
+/// with a structure search (each record could choose another structure, and one model
+/// needs one), before any work.
+pub fn record_experiments(
+    config: &ExperimentConfig,
+) -> Result<Vec<ExperimentConfig>, PipelineError> {
+    let records = config.records();
+    let searches = !config.model.candidates.is_one_structure()
+        || config.estimator.input_intersample == crate::pipeline::config::IntersampleSetting::Auto;
+    if records.len() > 1 && searches {
+        return Err(PipelineError::Config(format!(
+            "[data] csv names {} records, which make one model of one structure: give [model] na, nb, fixed and varying as single values and input_intersample as one (no structure search); search on one record first",
+            records.len()
+        )));
+    }
+    Ok(records
         .into_iter()
         .map(|mut record| {
             record.baseline.ecm = false;
             record
         })
-        .collect()
+        .collect())
 }

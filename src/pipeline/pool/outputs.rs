@@ -71,13 +71,25 @@ fn summary_json(pooled: &Pooled, runs: &[&RunOutput], dirs: &[PathBuf]) -> Strin
 fn report(pooled: &Pooled, dirs: &[PathBuf]) -> String {
     let model = &pooled.model;
     let mut s = format!(
-        "# {}: one model from {} records\n\nScheduling range [{:.4}, {:.4}] ({}). Each record's own run is in its directory; `lpv.json` here is the model of all of them (docs/method.md \"Several records, one model\").\n\n| record | model | RMS error | in the identified range | max error | bias | own run |\n|---|---|---|---|---|---|---|\n",
+        "# {}: one model from {} records\n\nScheduling range [{:.4}, {:.4}] ({}). Each record's own run is in its directory; `lpv.json` here is the model of all of them (docs/method.md \"Several records, one model\").\n\n| coefficient | basis | order | residual RMS of the records' a(t) about g(p) |\n|---|---|---|---|\n",
         model.experiment,
         pooled.records.len(),
         model.range[0],
         model.range[1],
         model.scheduling
     );
+    for v in &model.varying {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.4e} |",
+            v.name, v.basis, v.order, v.residual_rms
+        );
+    }
+    if pooled.records.iter().all(|r| r.errors.is_empty()) {
+        s.push_str("\nNo whole output: `[model] static_map` or `[baseline] ecm` makes one.\n");
+    } else {
+        s.push_str("\n| record | model | RMS error | in the identified range | max error | bias | own run |\n|---|---|---|---|---|---|---|\n");
+    }
     for (record, dir) in pooled.records.iter().zip(dirs) {
         for e in &record.errors {
             let _ = writeln!(
