@@ -335,6 +335,25 @@ fn run(
     py.detach(|| {
         let config = ltvid::pipeline::ExperimentConfig::read(&path).map_err(err)?;
         let dir = out.unwrap_or_else(|| config.output_dir());
+        if config.records().len() > 1 {
+            // Several records: each run beside `dir`, one model from all in it.
+            ltvid::pipeline::pool::outputs::run_records(
+                &config,
+                &dir,
+                &mut |record: &ltvid::pipeline::ExperimentConfig, record_dir: &std::path::Path| {
+                    let run = ltvid::pipeline::run_experiment(record, &mut |_| {})?;
+                    ltvid::pipeline::outputs::write_outputs(
+                        &run,
+                        record_dir,
+                        record.analysis.figures,
+                    )?;
+                    Ok::<_, ltvid::pipeline::PipelineError>(run)
+                },
+            )
+            .map_err(err)?;
+            let summary = std::fs::read_to_string(dir.join("summary.json")).map_err(err)?;
+            return Ok((summary, dir.display().to_string()));
+        }
         ltvid::pipeline::outputs::staging::check_target(
             &dir,
             &config.inputs(),

@@ -478,3 +478,24 @@ def test_a_missing_file_is_file_not_found_and_a_fit_releases_the_gil(pendulum, t
         thread.join()
     # Holding the GIL for the whole call, the spinning thread would count a handful.
     assert during > 10_000, during
+
+
+def test_run_of_several_records_makes_one_model(tmp_path):
+    """Issue 36, item 4, from Python: an experiment whose csv lists two records runs each
+    beside the output directory and returns the pooled summary."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    lines = (root / "configs" / "data" / "example.csv").read_text().splitlines()
+    half = (len(lines) - 1) // 2
+    (tmp_path / "first.csv").write_text("\n".join([lines[0]] + lines[1 : 1 + half]))
+    (tmp_path / "second.csv").write_text("\n".join([lines[0]] + lines[1 + half :]))
+    (tmp_path / "both.toml").write_text(
+        'name = "both"\n[data]\ncsv = ["first.csv", "second.csv"]\n[model]\nna = 2\n'
+        'varying = ["a0"]\n[estimator]\nband_hz = [0.02, 4.0]\nlength_scale_s = 40.0\n'
+        '[analysis]\nfigures = false\nscheduling_kind = "angle"\n'
+    )
+    summary, directory = ltvid.run(tmp_path / "both.toml", out=tmp_path / "out" / "both")
+    assert [r["name"] for r in summary["records"]] == ["both_first", "both_second"]
+    assert (tmp_path / "out" / "both_first" / "summary.json").is_file()
+    assert Path(directory, "lpv.json").is_file()

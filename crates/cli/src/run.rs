@@ -129,9 +129,8 @@ pub const STRICT_EXIT: i32 = 3;
 pub fn run(path: &Path, out: Option<&Path>, strict: bool) -> Result<i32> {
     let config = ExperimentConfig::read(path)?;
     let dir = out.map_or_else(|| config.output_dir(), Path::to_path_buf);
-    let records = ltvid::pipeline::pool::record_experiments(&config)?;
-    if records.len() > 1 {
-        return run_pooled(&config, &records, &dir, strict);
+    if config.records().len() > 1 {
+        return run_pooled(&config, &dir, strict);
     }
     // Refused before the work, not after it (the check creates nothing).
     ltvid::pipeline::outputs::staging::check_target(
@@ -165,40 +164,27 @@ fn strict_code(strict: bool, warnings: &[ltvid::pipeline::warning::Warning]) -> 
 
 /// `ltvid run` of an experiment with several records (`[data] csv = [...]`): each record's
 /// run into `<dir>_<file stem>`, then one model from all of them into `dir`
-/// (`ltvid::pipeline::pool`). Every directory is checked before any work.
-fn run_pooled(
-    config: &ExperimentConfig,
-    records: &[ExperimentConfig],
-    dir: &Path,
-    strict: bool,
-) -> Result<i32> {
-    use ltvid::pipeline::outputs::staging::{OutputKind, check_target};
-    use ltvid::pipeline::pool::outputs::{record_dir, write_pooled};
-    let dirs: Vec<std::path::PathBuf> = records
-        .iter()
-        .map(|r| record_dir(dir, &r.name, &config.name))
-        .collect();
-    for target in std::iter::once(dir).chain(dirs.iter().map(|d| d.as_path())) {
-        check_target(target, &config.inputs(), OutputKind::Run)?;
-    }
+/// (`ltvid::pipeline::pool::outputs::run_records`). Every directory is checked before any
+/// work.
+fn run_pooled(config: &ExperimentConfig, dir: &Path, strict: bool) -> Result<i32> {
     let multi = MultiProgress::new();
-    let mut runs = Vec::with_capacity(records.len());
-    for (record, record_dir) in records.iter().zip(&dirs) {
-        let (run, line) = run_config(record, record_dir, &spinner(&multi, &record.name))?;
-        println!("{line}");
-        print_summary(&run);
-        runs.push((record.clone(), run));
-    }
-    let pooled = ltvid::pipeline::pool::pool(config, &runs)
-        .with_context(|| format!("one model from the {} records", runs.len()))?;
-    let refs: Vec<&RunOutput> = runs.iter().map(|(_, run)| run).collect();
-    let written = write_pooled(&pooled, (&refs, &dirs), dir, &config.inputs())
-        .with_context(|| format!("writing outputs to {}", dir.display()))?;
+    let made = ltvid::pipeline::pool::outputs::run_records(
+        config,
+        dir,
+        &mut |record: &ExperimentConfig, record_dir: &Path| -> Result<RunOutput> {
+            let (run, line) = run_config(record, record_dir, &spinner(&multi, &record.name))?;
+            println!("{line}");
+            print_summary(&run);
+            Ok(run)
+        },
+    )
+    .with_context(|| format!("one model from the records of {}", config.name))?;
+    let pooled = &made.pooled;
     println!(
         "wrote {} files in {} (one model from {} records)",
-        written.len(),
+        made.written.len(),
         dir.display(),
-        runs.len()
+        made.runs.len()
     );
     for record in &pooled.records {
         for e in &record.errors {
@@ -214,6 +200,7 @@ fn run_pooled(
     for w in &pooled.warnings {
         println!("  warning [{}]: {}", w.code, w.message);
     }
+    let refs: Vec<&RunOutput> = made.runs.iter().map(|(_, run)| run).collect();
     let mut warnings: Vec<_> = refs.iter().flat_map(|r| r.warnings.clone()).collect();
     warnings.extend(pooled.warnings.clone());
     Ok(strict_code(strict, &warnings))

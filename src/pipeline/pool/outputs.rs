@@ -136,3 +136,49 @@ pub fn write_pooled(
     staging.write("report.md", report(pooled, dirs).as_bytes())?;
     staging.commit()
 }
+
+/// What [`run_records`] made: the one model, each record's experiment and run, their
+/// directories, and the pooled files written.
+pub struct PooledRun {
+    /// The one model and its whole output on each record.
+    pub pooled: Pooled,
+    /// Each record's experiment and run, in the order of `[data] csv`.
+    pub runs: Vec<(crate::pipeline::ExperimentConfig, RunOutput)>,
+    /// Each record's output directory.
+    pub dirs: Vec<PathBuf>,
+    /// The pooled model's files in `dir`.
+    pub written: Vec<PathBuf>,
+}
+
+/// An experiment of several records run whole: every output directory checked first,
+/// each record run and written by `run_one` into [`record_dir`] (the command line shows
+/// its progress there; `run_experiment` and `write_outputs` otherwise), then one model
+/// from all of them ([`crate::pipeline::pool::pool`]) written into `dir`.
+pub fn run_records<E: From<PipelineError>>(
+    config: &crate::pipeline::ExperimentConfig,
+    dir: &Path,
+    run_one: &mut dyn FnMut(&crate::pipeline::ExperimentConfig, &Path) -> Result<RunOutput, E>,
+) -> Result<PooledRun, E> {
+    let records = crate::pipeline::pool::record_experiments(config)?;
+    let dirs: Vec<PathBuf> = records
+        .iter()
+        .map(|r| record_dir(dir, &r.name, &config.name))
+        .collect();
+    for target in std::iter::once(dir).chain(dirs.iter().map(|d| d.as_path())) {
+        crate::pipeline::outputs::staging::check_target(target, &config.inputs(), OutputKind::Run)?;
+    }
+    let mut runs = Vec::with_capacity(records.len());
+    for (record, record_dir) in records.into_iter().zip(&dirs) {
+        let run = run_one(&record, record_dir)?;
+        runs.push((record, run));
+    }
+    let pooled = crate::pipeline::pool::pool(config, &runs)?;
+    let refs: Vec<&RunOutput> = runs.iter().map(|(_, run)| run).collect();
+    let written = write_pooled(&pooled, (&refs, &dirs), dir, &config.inputs())?;
+    Ok(PooledRun {
+        pooled,
+        runs,
+        dirs,
+        written,
+    })
+}
