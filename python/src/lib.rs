@@ -17,6 +17,7 @@ use ltvid::analysis::{frozen_poles, frozen_response};
 use ltvid::estimator::{Coefficient, LtvEstimate, LtvEstimator};
 use ltvid::signals::{MultisineSpec, TrendTerms};
 
+mod key_path;
 mod options;
 
 use options::{Options, parse_enum};
@@ -398,57 +399,11 @@ fn run_record(
     py.detach(|| {
         let cwd = std::env::current_dir().unwrap_or_default();
         let config = ltvid::pipeline::ExperimentConfig::from_toml(&text, "the experiment", &cwd)
-            .map_err(|e| err(with_key_path(&e.to_string(), &text)))?;
+            .map_err(|e| err(key_path::with_key_path(&e.to_string(), &text)))?;
         let result =
             ltvid::pipeline::run::memory::run_record(&config, record, &mut |_| {}).map_err(err)?;
         Ok(ltvid::pipeline::outputs::summary_json(&result, 0.0))
     })
-}
-
-/// `message` with its place in the TOML text made from the user's dict (`the experiment:
-/// line L, column C`) said as the dict's key path (`experiment["model"]["na"]`): the user
-/// never saw that text.
-fn with_key_path(message: &str, text: &str) -> String {
-    let place = "the experiment: line ";
-    let Some(start) = message.find(place) else {
-        return message.to_string();
-    };
-    let rest = &message[start + place.len()..];
-    let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
-    let Ok(line) = digits.parse::<usize>() else {
-        return message.to_string();
-    };
-    let after_column = rest.find(": ").map_or(rest.len(), |i| i + 2);
-    let mut table = Vec::new();
-    for row in text.lines().take(line.saturating_sub(1)) {
-        let row = row.trim();
-        if let Some(header) = row.strip_prefix('[').and_then(|r| r.strip_suffix(']')) {
-            table = header
-                .split('.')
-                .map(|s| s.trim().trim_matches('"').to_string())
-                .collect();
-        }
-    }
-    let row = text
-        .lines()
-        .nth(line.saturating_sub(1))
-        .unwrap_or("")
-        .trim();
-    let mut path = table;
-    if let Some((key, _)) = row.split_once('=') {
-        path.push(key.trim().trim_matches('"').to_string());
-    } else if let Some(header) = row.strip_prefix('[').and_then(|r| r.strip_suffix(']')) {
-        path = header
-            .split('.')
-            .map(|s| s.trim().trim_matches('"').to_string())
-            .collect();
-    }
-    let keys: String = path.iter().map(|k| format!("[{k:?}]")).collect();
-    format!(
-        "{}experiment{keys}: {}",
-        &message[..start],
-        &rest[after_column..]
-    )
 }
 
 /// The compiled part of the `ltvid` package.
