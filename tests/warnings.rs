@@ -295,6 +295,17 @@ fn the_result_rules_fire_on_their_conditions() {
         "{found:?}"
     );
     assert!(found[0].1.contains("a time skew"), "{found:?}");
+    // The peak beyond a logger's skew but inside the search: dynamics at that time scale.
+    let tests = unconverged.residual_tests.as_mut().unwrap();
+    tests.input_correlation_lag = 40;
+    let found = advice(&unconverged);
+    assert!(!found[0].1.contains("a time skew between"), "{found:?}");
+    assert!(
+        found[0]
+            .1
+            .contains("40 samples back, beyond a logger's skew"),
+        "{found:?}"
+    );
     // The peak at the last lag searched: no skew suggested, slow dynamics instead.
     let tests = unconverged.residual_tests.as_mut().unwrap();
     tests.input_correlation_lag = tests.lags;

@@ -247,6 +247,10 @@ pub fn on_result(view: &ResultView) -> Vec<Warning> {
     out
 }
 
+/// The largest lag (samples) at which a residual's correlation with the input is advised
+/// as a time skew between the logged signals: a logger's skew is a sample or two.
+pub const SKEW_LAGS: usize = 5;
+
 /// `residual_correlates_with_input`, `residual_outlier`: the model-validation tests of the
 /// estimation record. The validation record's reading (`ltvid_analysis::residual_tests_on`)
 /// is reported, not warned on: its refitted boundary terms read high on the battery's own
@@ -279,11 +283,15 @@ pub(crate) fn record_residual_warnings(
         // A peak at the search's last lag is no skew (a logger's skew is a sample or
         // two): the residual follows the input's slow history, which a time constant the
         // model lacks or a slow part left in the small signal gives.
-        let causes = match tests.input_correlation_lag >= tests.lags {
-            true => format!(
+        let lag = tests.input_correlation_lag;
+        let causes = match (lag >= tests.lags, lag > SKEW_LAGS) {
+            (true, _) => format!(
                 "the peak sits at the last lag searched, so not a time skew: slow dynamics the model lacks (a time constant beyond the record's band: lower band_hz's f_min, raise na, nb) or a slow part left in the small signal ([detrend] method = \"smooth\"){normalisation}"
             ),
-            false => format!(
+            (false, true) => format!(
+                "the peak is {lag} samples back, beyond a logger's skew (a sample or two): dynamics the model lacks at about that time scale (a time constant: raise na, nb) or a slow part left in the small signal ([detrend] method = \"smooth\"){normalisation}"
+            ),
+            (false, false) => format!(
                 "a time skew between the logged input and output ([data] delay_s = \"auto\" estimates it), a held input read as band-limited (set input_intersample = \"zoh\"), or dynamics the orders miss (a sensor filter or resonance: raise na, nb){normalisation}"
             ),
         };
