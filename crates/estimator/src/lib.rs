@@ -109,7 +109,10 @@ pub use controller::{Controller, ControllerEstimate, estimate_digital_pid};
 pub use controller_check::controller_residual;
 pub use error::{EstimatorError, Result};
 pub use estimate::{Diagnostics, LtvEstimate};
-pub use estimator::{LtvEstimator, LtvEstimatorBuilder, PrescribedModel, ProblemSize};
+pub use estimator::{
+    FLOOR_WINDOWS, LtvEstimator, LtvEstimatorBuilder, PrescribedModel, ProblemSize,
+    out_of_band_window,
+};
 pub use model::{Coefficient, ModelStructure, Side, polynomial_at};
 pub use settings::{BinWeighting, Feedback, Hyper, Intersample, Method, NoiseCheck};
 pub use settings::{

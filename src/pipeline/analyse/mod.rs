@@ -317,12 +317,22 @@ pub(crate) fn lpv_fits(
             .sampled_coefficient(coefficient_named(name)?, 0)
             .map_err(analysis_err)?;
         let a: Vec<f64> = series.iter().step_by(step).copied().collect();
-        let max = config.analysis.lpv_max_harmonics;
-        let fit = match config.scheduling_kind() {
-            SchedulingKind::Angle => fit_fourier(&p, &a, max),
-            SchedulingKind::Linear => fit_polynomial(&p, &a, max),
-        };
-        lpv.push((name.clone(), fit.map_err(analysis_err)?));
+        lpv.push((name.clone(), lpv_fit(config, &p, &a)?));
     }
     Ok(lpv)
+}
+
+/// The LPV fit of `a` against `p` of `config`'s scheduling kind: Fourier in an angle,
+/// polynomial otherwise, the order by BIC up to `lpv_max_harmonics`.
+pub(crate) fn lpv_fit(
+    config: &ExperimentConfig,
+    p: &[f64],
+    a: &[f64],
+) -> Result<LpvFit, PipelineError> {
+    let max = config.analysis.lpv_max_harmonics;
+    match config.scheduling_kind() {
+        SchedulingKind::Angle => fit_fourier(p, a, max),
+        SchedulingKind::Linear => fit_polynomial(p, a, max),
+    }
+    .map_err(analysis_err)
 }

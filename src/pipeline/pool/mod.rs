@@ -19,10 +19,10 @@ use crate::pipeline::analyse::full_output::{
     FullOutput, WholeRecord, on_full_output, with_static_map_on_records,
 };
 use crate::pipeline::analyse::lpv_model::{ConstantCoefficient, LpvModel, VaryingCoefficient};
-use crate::pipeline::analyse::lpv_points;
 use crate::pipeline::analyse::output_errors::{OutputErrors, whole_errors};
+use crate::pipeline::analyse::{lpv_fit, lpv_points};
 use crate::pipeline::baselines::ecm::{ecm_baseline_on_records, ecm_voltage};
-use crate::pipeline::config::{ExperimentConfig, SchedulingKind, coefficient_named};
+use crate::pipeline::config::{ExperimentConfig, coefficient_named};
 use crate::pipeline::run::RunOutput;
 use crate::pipeline::slow::static_map::first_static_map;
 use crate::pipeline::warning::Warning;
@@ -61,17 +61,11 @@ fn common_structure(runs: &[&RunOutput]) -> Result<(), PipelineError> {
     };
     let first = structure(runs[0]);
     for run in &runs[1..] {
-        if structure(run) != first {
+        let (orders, fixed, varying) = structure(run);
+        if (orders, fixed, &varying) != (first.0, first.1, &first.2) {
             return Err(PipelineError::Config(format!(
-                "several records need one structure: {} has orders {:?}, fixed {}, varying {:?}, {} has {:?}, {}, {:?}; give [model] na, nb, fixed and varying (no structure search)",
-                runs[0].name,
-                first.0,
-                first.1,
-                first.2,
-                run.name,
-                structure(run).0,
-                structure(run).1,
-                structure(run).2
+                "several records need one structure: {} has orders {:?}, fixed {}, varying {:?}, {} has {orders:?}, {fixed}, {varying:?}; give [model] na, nb, fixed and varying (no structure search)",
+                runs[0].name, first.0, first.1, first.2, run.name
             )));
         }
         if (run.ts - runs[0].ts).abs() > 1e-9 * runs[0].ts {
@@ -90,36 +84,60 @@ fn common_structure(runs: &[&RunOutput]) -> Result<(), PipelineError> {
     Ok(())
 }
 
+/// Every record's fitted points of the scheduling variable, at once: `p` of all records
+/// in order, each record's `(offset in p, points, sample step)`, and the variable's
+/// definition (every record's the same: one experiment).
+struct PooledPoints {
+    p: Vec<f64>,
+    parts: Vec<(usize, usize, usize)>,
+    definition: String,
+}
+
+impl PooledPoints {
+    fn of(records: &[(ExperimentConfig, RunOutput)]) -> Self {
+        let (mut p, mut parts, mut definition) = (Vec::new(), Vec::new(), String::new());
+        for (record, run) in records {
+            let (points, step, defined) = lpv_points(record, &run.trends, &run.scheduling);
+            parts.push((p.len(), points.len(), step));
+            p.extend(points);
+            definition = defined;
+        }
+        Self {
+            p,
+            parts,
+            definition,
+        }
+    }
+
+    /// The range of `p` over every record.
+    fn range(&self) -> [f64; 2] {
+        let lo = self.p.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = self.p.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        [lo, hi]
+    }
+}
+
 /// One varying coefficient's map from every record's points, with the weights' covariance.
 fn pooled_varying(
     config: &ExperimentConfig,
     records: &[(ExperimentConfig, RunOutput)],
+    points: &PooledPoints,
     name: &str,
-) -> Result<(VaryingCoefficient, String, [f64; 2]), PipelineError> {
+) -> Result<VaryingCoefficient, PipelineError> {
     let coefficient = coefficient_named(name)?;
-    let (mut p, mut a, mut parts) = (Vec::new(), Vec::new(), Vec::new());
-    let mut definition = String::new();
-    for (record, run) in records {
-        let (points, step, defined) = lpv_points(record, &run.trends, &run.scheduling);
+    let mut a = Vec::with_capacity(points.p.len());
+    for ((_, run), (_, len, step)) in records.iter().zip(&points.parts) {
         let series = run
             .estimate
             .sampled_coefficient(coefficient, 0)
             .map_err(analysis_err)?;
-        a.extend(series.iter().step_by(step).take(points.len()).copied());
-        parts.push((p.len(), points.len(), step));
-        p.extend(points);
-        definition = defined;
+        a.extend(series.iter().step_by(*step).take(*len).copied());
     }
-    let max = config.analysis.lpv_max_harmonics;
-    let fit = match config.scheduling_kind() {
-        SchedulingKind::Angle => ltvid_analysis::fit_fourier(&p, &a, max),
-        SchedulingKind::Linear => ltvid_analysis::fit_polynomial(&p, &a, max),
-    }
-    .map_err(analysis_err)?;
-    let projection = fit.projection(&p).map_err(analysis_err)?;
+    let fit = lpv_fit(config, &points.p, &a)?;
+    let projection = fit.projection(&points.p).map_err(analysis_err)?;
     let k = projection.len();
     let mut covariance = vec![vec![0.0; k]; k];
-    for ((_, run), (offset, len, step)) in records.iter().zip(&parts) {
+    for ((_, run), (offset, len, step)) in records.iter().zip(&points.parts) {
         let times: Vec<f64> = (0..*len).map(|j| (j * step) as f64 * run.ts).collect();
         let rows: Vec<Vec<f64>> = projection
             .iter()
@@ -133,13 +151,7 @@ fn pooled_varying(
             total.iter_mut().zip(add).for_each(|(t, v)| *t += v);
         }
     }
-    let lo = p.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = p.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    Ok((
-        VaryingCoefficient::of(name, &fit, covariance),
-        definition,
-        [lo, hi],
-    ))
+    Ok(VaryingCoefficient::of(name, &fit, covariance))
 }
 
 /// `(value, std)` of the precision-weighted mean of `(value, std)` pairs (a std of 0, a
@@ -190,19 +202,18 @@ pub fn pool(
 ) -> Result<Pooled, PipelineError> {
     let runs: Vec<&RunOutput> = records.iter().map(|(_, run)| run).collect();
     common_structure(&runs)?;
-    let mut varying = Vec::new();
-    let (mut definition, mut range) = (String::new(), [f64::INFINITY, f64::NEG_INFINITY]);
-    for (name, _) in &runs[0].lpv {
-        let (coefficient, defined, span) = pooled_varying(config, records, name)?;
-        varying.push(coefficient);
-        definition = defined;
-        range = [range[0].min(span[0]), range[1].max(span[1])];
-    }
+    let points = PooledPoints::of(records);
+    let varying = runs[0]
+        .lpv
+        .iter()
+        .map(|(name, _)| pooled_varying(config, records, &points, name))
+        .collect::<Result<Vec<_>, _>>()?;
+    let range = points.range();
     let constants = pooled_constants(&runs)?;
     let mut model = LpvModel::of(
         config,
         &runs[0].estimate,
-        (definition, range),
+        (points.definition, range),
         (constants, varying),
     );
     let delays: Vec<(f64, f64)> = runs

@@ -11,15 +11,12 @@
 //! term); what no term absorbs is the scheduling variable off by the remainder, and every
 //! coefficient read against it.
 
+use ltvid_estimator::{FLOOR_WINDOWS, out_of_band_window};
 use ltvid_signals::{SlowLeakage, highest_white_noise_floor, slow_leakage};
 use serde::Serialize;
 
 use crate::pipeline::config::{DetrendMode, ExperimentConfig, SlowPartMethod};
 use crate::pipeline::warning::{Warning, WarningCode};
-
-/// Sub-windows over which the floor above the band is read where highest (the
-/// estimator's noise check reads the same way).
-const FLOOR_WINDOWS: usize = 24;
 
 /// The remainder's share of the scheduling range above which `slow_part_not_separated` is
 /// raised. Measured on the pendulum along a sine setpoint of period 170 s (which does not
@@ -71,10 +68,8 @@ pub struct SlowPartReading {
 /// read (the floor's window is empty or has too few bins, the remainder's basis is too
 /// large for the record).
 fn read_signal(small: &[f64], ts: f64, band_hz: [f64; 2]) -> Option<SignalLeakage> {
-    let window = [1.25 * band_hz[1], 0.8 * 0.5 / ts];
-    if window[0] >= window[1] {
-        return None;
-    }
+    // Read where and as the estimator's noise check reads it.
+    let window = out_of_band_window(band_hz, ts)?;
     let floor = highest_white_noise_floor(small, ts, window, FLOOR_WINDOWS).ok()?;
     // A zero or non-finite floor (a noiseless simulation reads its rounding) has no ratio.
     let variance = Some(floor.variance).filter(|v| v.is_finite() && *v > 0.0)?;

@@ -47,6 +47,13 @@ const PARALLEL_CANDIDATE_ENTRIES: usize = 1 << 22;
 /// The most sub-windows the out-of-band noise floor is read on.
 pub const FLOOR_WINDOWS: usize = 24;
 
+/// The window above the band where the output's white-noise floor is read,
+/// `[1.25 f_max, 0.8 f_Nyquist]`, `None` when it is empty (no room above the band).
+pub fn out_of_band_window(band_hz: [f64; 2], ts: f64) -> Option<[f64; 2]> {
+    let window = [1.25 * band_hz[1], 0.8 * 0.5 / ts];
+    (window[0] < window[1]).then_some(window)
+}
+
 /// A validated estimator, made by [`LtvEstimator::builder`]; [`LtvEstimator::fit`] runs it
 /// on a record, [`LtvEstimator::prescribed`] makes a model of its structure from given
 /// coefficients.
@@ -293,10 +300,9 @@ impl Settings {
             NoiseCheck::GivenInput => matches!(self.feedback, crate::Feedback::Open),
             _ => false,
         };
-        let window = [1.25 * self.band_hz[1], 0.8 * 0.5 / ts];
-        if window[0] >= window[1] {
+        let Some(window) = out_of_band_window(self.band_hz, ts) else {
             return Ok(None);
-        }
+        };
         let floor = if given_input {
             ltvid_signals::highest_white_noise_floor_given_input(y, u, ts, window, FLOOR_WINDOWS)
         } else {
