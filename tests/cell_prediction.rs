@@ -85,7 +85,7 @@ fn impedance_against_the_eis(model: &ltvid::pipeline::analyse::lpv_model::LpvMod
         })
         .collect();
     for soc in [0.2, 0.3, 0.5, 0.7, 0.9] {
-        let coefficients = model.coefficients_at(soc, false).unwrap();
+        let coefficients = model.coefficients_at((soc, None), false).unwrap();
         let value = |name: &str| coefficients.iter().find(|c| c.0 == name).unwrap().1;
         let mut errors: Vec<f64> = rows
             .iter()

@@ -31,7 +31,7 @@ fn the_bands_of_g_and_of_the_prediction_cover_the_truth_over_20_noise_seeds() {
         for k in 0..=200 {
             let p = lo + (hi - lo) * k as f64 / 200.0;
             let (_, g, std) = model
-                .coefficients_at(p, false)
+                .coefficients_at((p, None), false)
                 .unwrap()
                 .into_iter()
                 .find(|c| c.0 == "a0")

@@ -29,8 +29,8 @@ fn the_pendulum_lpv_model_round_trips_and_predicts_a0_against_m_g_cos_p() {
     let mut worst = 0.0f64;
     for k in 0..=50 {
         let p = model.range[0] + (model.range[1] - model.range[0]) * k as f64 / 50.0;
-        let a = model.coefficients_at(p, false).unwrap();
-        assert_eq!(a, read.coefficients_at(p, false).unwrap());
+        let a = model.coefficients_at((p, None), false).unwrap();
+        assert_eq!(a, read.coefficients_at((p, None), false).unwrap());
         let (_, a0, std) = a.iter().find(|c| c.0 == "a0").unwrap();
         assert!(*std > 0.0 && std.is_finite());
         worst = worst.max((a0 - mg * p.cos()).abs() / mg);
@@ -44,12 +44,12 @@ fn the_pendulum_lpv_model_round_trips_and_predicts_a0_against_m_g_cos_p() {
     // Outside the range: refused, naming the range; allowed when asked.
     let beyond = model.range[1] + 0.5;
     let err = model
-        .coefficients_at(beyond, false)
+        .coefficients_at((beyond, None), false)
         .unwrap_err()
         .to_string();
     assert!(err.contains("outside the range"), "{err}");
     assert!(err.contains(&format!("{}", model.range[1])), "{err}");
-    assert!(model.coefficients_at(beyond, true).is_ok());
+    assert!(model.coefficients_at((beyond, None), true).is_ok());
 }
 
 #[test]
@@ -160,6 +160,7 @@ fn the_linearisation_as_an_lpv_model_predicts_the_output_of_another_record() {
         scheduling: "output_trend".into(),
         scheduling_kind: "angle".into(),
         range: [-4.0, 4.0],
+        second_scheduling: None,
         orders: [2, 0],
         fixed: "b0".into(),
         constants: vec![
@@ -188,6 +189,7 @@ fn the_linearisation_as_an_lpv_model_predicts_the_output_of_another_record() {
             weights: vec![0.0, sign * 10.0 * 9.81 * 1.0, 0.0],
             covariance: vec![vec![0.0; 3]; 3],
             residual_rms: 0.0,
+            second: None,
         }],
         delay_s: None,
         static_map: None,
@@ -313,7 +315,7 @@ fn a_polynomial_lpv_model_reads_back_its_centre_and_half_range() {
     let model = LpvModel::read(&path).unwrap();
     for p in [2.5, 2.9, 3.0, 3.25, 3.5] {
         let x: f64 = (p - 3.0) / 0.5;
-        let a = model.coefficients_at(p, false).unwrap();
+        let a = model.coefficients_at((p, None), false).unwrap();
         let (_, value, std) = a.iter().find(|c| c.0 == "a0").unwrap();
         assert!(
             (value - (1.0 + 2.0 * x + 3.0 * x * x)).abs() < 1e-12,
@@ -336,7 +338,7 @@ fn a_polynomial_lpv_model_reads_back_its_centre_and_half_range() {
         ));
         for k in 0..=10 {
             let p = model.range[0] + (model.range[1] - model.range[0]) * k as f64 / 10.0;
-            let a = model.coefficients_at(p, false).unwrap();
+            let a = model.coefficients_at((p, None), false).unwrap();
             let (_, value, _) = a.iter().find(|c| &c.0 == name).unwrap();
             assert_eq!(*value, fit.eval(p), "{name} at {p}");
         }

@@ -55,7 +55,10 @@ pub use error::{AnalysisError, Result};
 #[cfg(feature = "figures")]
 pub use figures::write_figure;
 pub use figures::{Figure, Heatmap, Panel, Series, Style};
-pub use lpv::{LpvFit, LpvKind, fit_fourier, fit_polynomial, scatter};
+pub use lpv::{
+    LpvFit, LpvKind, SecondBases, SecondBasis, fit_fourier, fit_polynomial, fit_with_second,
+    scatter,
+};
 pub use misfit::{MisfitMap, misfit_map, misfit_noise_variance};
 pub use nonparametric::{NonparametricResponse, nonparametric_response};
 pub use poles::{PoleTracks, frozen_poles, frozen_zeros, polynomial_roots, root_std, track_roots};

@@ -6,6 +6,14 @@
 //! `x = (p - centre) / half_range` otherwise; the order minimises BIC,
 //! `N ln(RSS / N) + (order terms) ln N`, over `0..=max_order`. This is the paper's announced
 //! next step: an LPV model `a_n = g_n(p)` from one LTV experiment.
+//!
+//! A second scheduling variable `q` (a temperature beside a state of charge) enters in
+//! powers of `z = (q - centre) / half_range` ([`SecondBasis`]): added,
+//! `g(p, q) = g_1(p) + sum_{j=1}^{E} d_j z^j`, or as a tensor product,
+//! `g(p, q) = sum_i sum_{j=0}^{E} c_ij f_i(p) z^j` with `f_i` the basis in `p`; the basis in
+//! `p`, its order, `E` and added or tensor are chosen together by the same BIC
+//! ([`fit_with_second`]). At `q = centre` (`z = 0`) either is `g(p)` of its first part: the
+//! value a fit evaluated without `q` takes.
 
 use faer::Mat;
 use faer::linalg::solvers::Solve;
@@ -56,15 +64,74 @@ pub struct LpvFit {
     pub coefficients: Vec<f64>,
     /// RMS of the residual `a - g(p)`.
     pub residual_rms: f64,
-    /// `(order, BIC)` for every order tried.
+    /// `(order, BIC)` for every order tried (with the chosen second basis).
     pub criterion: Vec<(usize, f64)>,
+    /// The second scheduling variable's basis (`None`: `g` is of `p` alone).
+    pub second: Option<SecondBasis>,
+}
+
+/// A second scheduling variable's part of an LPV fit (module docs): powers `z^j`,
+/// `j = 1..=degree` (added) or `j = 0..=degree` times each function of `p` (tensor), with
+/// `z = (q - centre) / half_range`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SecondBasis {
+    /// Centre of the normalisation of `q`.
+    pub centre: f64,
+    /// Half range of that normalisation.
+    pub half_range: f64,
+    /// The highest power of `z` (at least 1).
+    pub degree: usize,
+    /// Products with every function of `p` (`true`) or added powers (`false`).
+    pub tensor: bool,
+}
+
+impl SecondBasis {
+    /// The basis of `q`'s powers up to `degree`, normalised to the range of `q`.
+    pub fn over(q: &[f64], degree: usize, tensor: bool) -> Self {
+        let lo = q.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        Self {
+            centre: 0.5 * (hi + lo),
+            half_range: (0.5 * (hi - lo)).max(f64::MIN_POSITIVE),
+            degree,
+            tensor,
+        }
+    }
+
+    /// Functions of a fit whose basis in `p` has `first` of them.
+    pub fn functions(&self, first: usize) -> usize {
+        if self.tensor {
+            first * (self.degree + 1)
+        } else {
+            first + self.degree
+        }
+    }
+
+    /// The features at `q` (`None`: at the centre) given those of `p`.
+    fn extend(&self, first: Vec<f64>, q: Option<f64>) -> Vec<f64> {
+        let z = q.map_or(0.0, |q| (q - self.centre) / self.half_range);
+        let powers = (0..=self.degree).map(|j| z.powi(j as i32));
+        if self.tensor {
+            let powers: Vec<f64> = powers.collect();
+            first
+                .iter()
+                .flat_map(|f| powers.iter().map(move |w| f * w))
+                .collect()
+        } else {
+            first.into_iter().chain(powers.skip(1)).collect()
+        }
+    }
 }
 
 impl LpvFit {
-    /// `g(p)`.
+    /// `g(p)` (with a second variable: at its centre).
     pub fn eval(&self, p: f64) -> f64 {
-        let features = features(self.kind, self.order, p);
-        features
+        self.eval_at(p, None)
+    }
+
+    /// `g(p, q)` (`q` of `None`: the second variable's centre, or a fit of `p` alone).
+    pub fn eval_at(&self, p: f64, q: Option<f64>) -> f64 {
+        self.features_at(p, q)
             .iter()
             .zip(&self.coefficients)
             .map(|(f, c)| f * c)
@@ -73,7 +140,16 @@ impl LpvFit {
 
     /// The basis functions at `p` (the row of the design matrix): `g(p) = features . c`.
     pub fn features(&self, p: f64) -> Vec<f64> {
-        features(self.kind, self.order, p)
+        self.features_at(p, None)
+    }
+
+    /// The basis functions at `(p, q)` (`q` as [`Self::eval_at`]).
+    pub fn features_at(&self, p: f64, q: Option<f64>) -> Vec<f64> {
+        let first = features(self.kind, self.order, p);
+        match &self.second {
+            Some(second) => second.extend(first, q),
+            None => first,
+        }
     }
 
     /// The least-squares map from the fitted points to the weights, `(F'F)^-1 F'` (`k`
@@ -81,7 +157,16 @@ impl LpvFit {
     /// `coefficients = projection a`, so the weights' covariance follows from that of the
     /// points (`ltvid_estimator::LtvEstimate::projected_covariance`).
     pub fn projection(&self, p: &[f64]) -> Result<Vec<Vec<f64>>> {
-        let rows: Vec<Vec<f64>> = p.iter().map(|v| self.features(*v)).collect();
+        self.projection_at(p, None)
+    }
+
+    /// [`Self::projection`] for a fit of two variables made at the points `(p_i, q_i)`.
+    pub fn projection_at(&self, p: &[f64], q: Option<&[f64]>) -> Result<Vec<Vec<f64>>> {
+        let rows: Vec<Vec<f64>> = p
+            .iter()
+            .enumerate()
+            .map(|(i, v)| self.features_at(*v, q.map(|q| q[i])))
+            .collect();
         let k = self.coefficients.len();
         let gram = Mat::from_fn(k, k, |i, j| rows.iter().map(|r| r[i] * r[j]).sum::<f64>());
         let inverse = gram
@@ -99,7 +184,12 @@ impl LpvFit {
 
     /// The std of `g(p)` for a covariance `covariance` of the weights: `sqrt(f' C f)`.
     pub fn std_at(&self, p: f64, covariance: &[Vec<f64>]) -> f64 {
-        let f = self.features(p);
+        self.std_at_point(p, None, covariance)
+    }
+
+    /// [`Self::std_at`] at `(p, q)` (`q` as [`Self::eval_at`]).
+    pub fn std_at_point(&self, p: f64, q: Option<f64>, covariance: &[Vec<f64>]) -> f64 {
+        let f = self.features_at(p, q);
         f.iter()
             .enumerate()
             .map(|(i, a)| {
@@ -142,12 +232,11 @@ fn features(kind: LpvKind, order: usize, p: f64) -> Vec<f64> {
     }
 }
 
-fn least_squares(kind: LpvKind, order: usize, p: &[f64], a: &[f64]) -> Result<(Vec<f64>, f64)> {
-    let rows: Vec<Vec<f64>> = p.iter().map(|v| features(kind, order, *v)).collect();
+fn least_squares(rows: &[Vec<f64>], a: &[f64]) -> Result<(Vec<f64>, f64)> {
     let k = rows[0].len();
-    if p.len() <= k {
+    if rows.len() <= k {
         return Err(AnalysisError::LpvTooFewPoints {
-            points: p.len(),
+            points: rows.len(),
             terms: k,
         });
     }
@@ -170,9 +259,20 @@ fn least_squares(kind: LpvKind, order: usize, p: &[f64], a: &[f64]) -> Result<(V
     Ok((c, rss))
 }
 
-fn fit(kind: LpvKind, p: &[f64], a: &[f64], max_order: usize) -> Result<LpvFit> {
+/// The points of a fit, checked: finite, of equal lengths.
+fn check_points(p: &[f64], q: Option<&[f64]>, a: &[f64]) -> Result<()> {
     check_finite("scheduling signal", p)?;
     check_finite("coefficient", a)?;
+    if let Some(q) = q {
+        check_finite("second scheduling signal", q)?;
+        if q.len() != p.len() {
+            return Err(AnalysisError::LengthMismatch {
+                what: "scheduling signal and second scheduling signal",
+                left: p.len(),
+                right: q.len(),
+            });
+        }
+    }
     if p.len() != a.len() {
         return Err(AnalysisError::LengthMismatch {
             what: "scheduling signal and coefficient",
@@ -180,47 +280,133 @@ fn fit(kind: LpvKind, p: &[f64], a: &[f64], max_order: usize) -> Result<LpvFit> 
             right: a.len(),
         });
     }
+    Ok(())
+}
+
+/// The fit of least BIC over the orders `0..=max_order` of `kind` and the second bases
+/// `seconds` (`None`: `p` alone), at the points `(p_i, q_i)`.
+fn fit(
+    kind: LpvKind,
+    (p, q): (&[f64], Option<&[f64]>),
+    a: &[f64],
+    (max_order, seconds): (usize, &[Option<SecondBasis>]),
+) -> Result<LpvFit> {
+    check_points(p, q, a)?;
     let n = p.len() as f64;
     let scale = a.iter().map(|v| v * v).sum::<f64>().max(f64::MIN_POSITIVE);
-    let mut best: Option<(f64, usize, Vec<f64>, f64)> = None;
-    let mut criterion = Vec::new();
-    for order in 0..=max_order {
-        let Ok((c, rss)) = least_squares(kind, order, p, a) else {
-            break;
+    let mut best: Option<(f64, LpvFit)> = None;
+    for second in seconds {
+        let mut criterion = Vec::new();
+        let mut chosen: Option<(f64, usize, Vec<f64>, f64)> = None;
+        for order in 0..=max_order {
+            let shape = LpvFit {
+                kind,
+                order,
+                coefficients: Vec::new(),
+                residual_rms: 0.0,
+                criterion: Vec::new(),
+                second: *second,
+            };
+            let rows: Vec<Vec<f64>> = (0..p.len())
+                .map(|i| shape.features_at(p[i], q.map(|q| q[i])))
+                .collect();
+            let Ok((c, rss)) = least_squares(&rows, a) else {
+                break;
+            };
+            let terms = c.len() as f64;
+            let bic = n * (rss.max(scale * 1e-30) / n).ln() + terms * n.ln();
+            criterion.push((order, bic));
+            if chosen.as_ref().is_none_or(|b| bic < b.0) {
+                chosen = Some((bic, order, c, rss));
+            }
+        }
+        let Some((bic, order, coefficients, rss)) = chosen else {
+            continue;
         };
-        let terms = c.len() as f64;
-        let bic = n * (rss.max(scale * 1e-30) / n).ln() + terms * n.ln();
-        criterion.push((order, bic));
         if best.as_ref().is_none_or(|b| bic < b.0) {
-            best = Some((bic, order, c, rss));
+            let fit = LpvFit {
+                kind,
+                order,
+                coefficients,
+                residual_rms: (rss / n).sqrt(),
+                criterion,
+                second: *second,
+            };
+            best = Some((bic, fit));
         }
     }
-    let (_, order, coefficients, rss) = best.ok_or(AnalysisError::LpvNoOrder)?;
-    Ok(LpvFit {
-        kind,
-        order,
-        coefficients,
-        residual_rms: (rss / n).sqrt(),
-        criterion,
+    best.map(|(_, fit)| fit).ok_or(AnalysisError::LpvNoOrder)
+}
+
+/// Which second bases [`fit_with_second`] chooses among.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SecondBases {
+    /// Added powers only.
+    Additive,
+    /// Tensor products only.
+    Tensor,
+    /// Both, the criterion choosing.
+    Either,
+}
+
+/// `None` (of `p` alone), then every second basis over `q` up to `max_degree` of `bases`.
+fn second_bases(q: &[f64], max_degree: usize, bases: SecondBases) -> Vec<Option<SecondBasis>> {
+    let tensors: &[bool] = match bases {
+        SecondBases::Additive => &[false],
+        SecondBases::Tensor => &[true],
+        SecondBases::Either => &[false, true],
+    };
+    let mut seconds = vec![None];
+    if !q.is_empty() {
+        for degree in 1..=max_degree {
+            for tensor in tensors {
+                seconds.push(Some(SecondBasis::over(q, degree, *tensor)));
+            }
+        }
+    }
+    seconds
+}
+
+/// The polynomial kind normalised to the range of `p`.
+fn polynomial_over(p: &[f64]) -> Result<LpvKind> {
+    check_finite("scheduling signal", p)?;
+    let lo = p.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = p.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let half = (0.5 * (hi - lo)).max(f64::MIN_POSITIVE);
+    Ok(LpvKind::Polynomial {
+        centre_bits: (0.5 * (hi + lo)).to_bits(),
+        half_range_bits: half.to_bits(),
     })
 }
 
 /// Fourier-series LPV fit of `a` against an angle `p` (rad), `H` by BIC over `0..=max_harmonics`.
 pub fn fit_fourier(p: &[f64], a: &[f64], max_harmonics: usize) -> Result<LpvFit> {
-    fit(LpvKind::Fourier, p, a, max_harmonics)
+    fit(LpvKind::Fourier, (p, None), a, (max_harmonics, &[None]))
 }
 
 /// Polynomial LPV fit of `a` against `p`, degree by BIC over `0..=max_degree`.
 pub fn fit_polynomial(p: &[f64], a: &[f64], max_degree: usize) -> Result<LpvFit> {
-    check_finite("scheduling signal", p)?;
-    let lo = p.iter().cloned().fold(f64::INFINITY, f64::min);
-    let hi = p.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    let half = (0.5 * (hi - lo)).max(f64::MIN_POSITIVE);
-    let kind = LpvKind::Polynomial {
-        centre_bits: (0.5 * (hi + lo)).to_bits(),
-        half_range_bits: half.to_bits(),
+    fit(polynomial_over(p)?, (p, None), a, (max_degree, &[None]))
+}
+
+/// LPV fit of `a` against `p` and a second scheduling variable `q` (module docs): the
+/// basis in `p` (Fourier in an angle when `angle`, else a polynomial) up to `max_order`,
+/// `q` absent or in powers up to `max_second_degree` of `bases`, all chosen together by
+/// BIC.
+pub fn fit_with_second(
+    (p, q): (&[f64], &[f64]),
+    a: &[f64],
+    (angle, bases): (bool, SecondBases),
+    (max_order, max_second_degree): (usize, usize),
+) -> Result<LpvFit> {
+    let kind = if angle {
+        LpvKind::Fourier
+    } else {
+        polynomial_over(p)?
     };
-    fit(kind, p, a, max_degree)
+    check_finite("second scheduling signal", q)?;
+    let seconds = second_bases(q, max_second_degree, bases);
+    fit(kind, (p, Some(q)), a, (max_order, &seconds))
 }
 
 #[cfg(test)]
@@ -268,6 +454,43 @@ mod tests {
         let f = fit.features(0.7);
         let expected = (4.0 * f.iter().map(|v| v * v).sum::<f64>()).sqrt();
         assert!((fit.std_at(0.7, &diagonal) - expected).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_second_variable_is_found_added_or_as_a_product() {
+        // p and q correlated as a state of charge and a temperature in one discharge.
+        let p: Vec<f64> = (0..1500).map(|i| 0.9 - 0.7 * i as f64 / 1500.0).collect();
+        let q: Vec<f64> = (0..1500)
+            .map(|i| 25.0 + 4.0 * (i as f64 / 1500.0).sqrt() + 0.5 * (i as f64 / 40.0).sin())
+            .collect();
+        let added = |p: f64, q: f64| 0.02 + 0.01 * p - 0.0008 * (q - 27.0);
+        let a: Vec<f64> = p.iter().zip(&q).map(|(p, q)| added(*p, *q)).collect();
+        let fit = fit_with_second((&p, &q), &a, (false, SecondBases::Either), (4, 2)).unwrap();
+        let second = fit.second.expect("a second variable");
+        assert!(!second.tensor, "{second:?}");
+        assert_eq!((fit.order, second.degree), (1, 1));
+        assert!((fit.eval_at(0.5, Some(28.0)) - added(0.5, 28.0)).abs() < 1e-12);
+        // Without q, the fit of p alone cannot follow it.
+        let alone = fit_polynomial(&p, &a, 4).unwrap();
+        assert!(alone.residual_rms > 1e3 * fit.residual_rms.max(1e-15));
+        // A product of the two is taken as one.
+        let product = |p: f64, q: f64| (1.0 + p) * (1.0 + 0.05 * (q - 27.0));
+        let a: Vec<f64> = p.iter().zip(&q).map(|(p, q)| product(*p, *q)).collect();
+        let fit = fit_with_second((&p, &q), &a, (false, SecondBases::Either), (4, 2)).unwrap();
+        assert!(fit.second.unwrap().tensor);
+        let added = fit_with_second((&p, &q), &a, (false, SecondBases::Additive), (4, 2));
+        assert!(!added.unwrap().second.unwrap().tensor);
+        assert!((fit.eval_at(0.3, Some(26.0)) - product(0.3, 26.0)).abs() < 1e-10);
+        // The projection of a two-variable fit reproduces its weights.
+        let projection = fit.projection_at(&p, Some(&q)).unwrap();
+        for (row, c) in projection.iter().zip(&fit.coefficients) {
+            let weight: f64 = row.iter().zip(&a).map(|(w, v)| w * v).sum();
+            assert!((weight - c).abs() < 1e-8 * (1.0 + c.abs()), "{weight} against {c}");
+        }
+        // A q that does not matter is left out.
+        let a: Vec<f64> = p.iter().map(|p| 1.0 + p * p).collect();
+        assert!(fit_with_second((&p, &q), &a, (false, SecondBases::Either), (4, 2)).unwrap().second.is_none());
+        assert!(fit_with_second((&p, &q[..10]), &a, (false, SecondBases::Either), (4, 2)).is_err());
     }
 
     #[test]

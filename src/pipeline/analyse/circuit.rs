@@ -38,7 +38,7 @@ pub fn circuit_table(model: &LpvModel, sign: f64) -> Result<Option<CircuitTable>
     let (mut rows, mut skipped) = (Vec::new(), 0);
     for j in 0..CIRCUIT_POINTS {
         let p = lo + (hi - lo) * j as f64 / (CIRCUIT_POINTS - 1) as f64;
-        let (a, b) = model.polynomials_at(p)?;
+        let (a, b) = model.polynomials_at((p, None))?;
         match frozen_circuit(&a, &b, sign) {
             Some((r0, circuit)) if circuit.len() == stages => {
                 let mut row = vec![p, map.eval(p), r0];

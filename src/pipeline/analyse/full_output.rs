@@ -19,7 +19,7 @@
 use ltvid_analysis::full_output::static_map::{StaticMap, fit_static_map};
 use ltvid_analysis::full_output::{covariance_root, time_domain::simulate_from_rest};
 
-use crate::pipeline::analyse::lpv_model::LpvModel;
+use crate::pipeline::analyse::lpv_model::{LpvModel, Scheduling};
 pub use crate::pipeline::analyse::tables::{EcmTable, StaticMapTable};
 use crate::pipeline::config::{ExperimentConfig, StaticMapSource};
 use crate::pipeline::model::delay::delayed_held;
@@ -68,49 +68,66 @@ type UnstableSpan = (f64, f64, f64);
 /// Points of the identified range where the dynamics are evaluated.
 const STABILITY_GRID: usize = 401;
 
-/// The scheduling value whose dynamics each sample takes: `p` held at the identified
-/// range's edge beyond it (a polynomial carried outside can turn a pole unstable), and
-/// where the frozen model there is unstable, the nearest point of the range where it is
-/// stable; with [`FullOutput::unstable`] of the samples so moved. Errors: a `p` outside the
-/// range without `allow_extrapolation`.
+/// A scheduling point: `p` and the second variable's `q`, when the model has one.
+type Point = (f64, Option<f64>);
+
+/// The scheduling value whose dynamics each sample takes: `p` (and `q`) held at the
+/// identified range's edge beyond it (a polynomial carried outside can turn a pole
+/// unstable), and where the frozen model there is unstable, the nearest point of the range
+/// of `p` (at that `q`) where it is stable; with [`FullOutput::unstable`] of the samples so
+/// moved. Errors: a point outside the ranges without `allow_extrapolation`.
 fn held_points(
     model: &LpvModel,
-    p: &[f64],
+    (p, q): Scheduling<'_>,
     allow_extrapolation: bool,
-) -> Result<(Vec<f64>, Option<UnstableSpan>), PipelineError> {
+) -> Result<(Vec<Point>, Option<UnstableSpan>), PipelineError> {
     let [lo, hi] = model.range;
     let grid: Vec<f64> = (0..STABILITY_GRID)
         .map(|g| lo + (hi - lo) * g as f64 / (STABILITY_GRID - 1) as f64)
         .collect();
+    let stable_at = |point: Point| model.polynomials_at(point).map(|(a, _)| stable(&a));
     let stable_grid: Vec<bool> = grid
         .iter()
-        .map(|v| model.polynomials_at(*v).map(|(a, _)| stable(&a)))
+        .map(|v| stable_at((*v, None)))
         .collect::<Result<_, _>>()?;
-    let nearest_stable = |index: usize| {
-        (0..STABILITY_GRID)
-            .filter(|g| stable_grid[*g])
-            .min_by_key(|g| g.abs_diff(index))
-    };
-    let (mut held, mut span, mut moved) = (Vec::with_capacity(p.len()), None, 0usize);
-    for value in p {
-        if !(allow_extrapolation || model.covers(*value)) {
-            model.coefficients_at(*value, false)?;
+    // The nearest stable grid point to `index`, at `q` (the grid above at the centre).
+    let nearest_stable = |index: usize, q: Option<f64>| -> Result<Option<usize>, PipelineError> {
+        let mut order: Vec<usize> = (0..STABILITY_GRID).collect();
+        order.sort_by_key(|g| g.abs_diff(index));
+        for g in order {
+            let stable = match q {
+                None => stable_grid[g],
+                Some(_) => stable_at((grid[g], q))?,
+            };
+            if stable {
+                return Ok(Some(g));
+            }
         }
+        Ok(None)
+    };
+    let q_range = model.second_scheduling.as_ref().map(|s| s.range);
+    let (mut held, mut span, mut moved) = (Vec::with_capacity(p.len()), None, 0usize);
+    for (k, value) in p.iter().enumerate() {
+        let q_value = q.zip(q_range).map(|(q, _)| q[k]);
+        if !(allow_extrapolation || model.covers_point(*value, q_value)) {
+            model.coefficients_at((*value, q_value), false)?;
+        }
+        let q_held = q_value.zip(q_range).map(|(v, [a, b])| v.clamp(a, b));
         let mut at = value.clamp(lo, hi);
-        if !stable(&model.polynomials_at(at)?.0) {
+        if !stable_at((at, q_held))? {
             let index = if hi > lo {
                 ((at - lo) / (hi - lo) * (STABILITY_GRID - 1) as f64).round() as usize
             } else {
                 0
             };
-            if let Some(g) = nearest_stable(index) {
+            if let Some(g) = nearest_stable(index, q_held)? {
                 at = grid[g];
             }
             moved += 1;
             let (a, b): (f64, f64) = span.unwrap_or((*value, *value));
             span = Some((a.min(*value), b.max(*value)));
         }
-        held.push(at);
+        held.push((at, q_held));
     }
     let share = moved as f64 / p.len().max(1) as f64;
     Ok((held, span.map(|(a, b)| (a, b, share))))
@@ -121,7 +138,7 @@ fn held_points(
 /// propagate its std.
 fn trajectories(
     model: &LpvModel,
-    held: &[f64],
+    held: &[Point],
     shift: Option<(usize, &[f64])>,
 ) -> Result<Trajectories, PipelineError> {
     let [na, nb] = model.orders;
@@ -132,8 +149,8 @@ fn trajectories(
         let weights = &mut moved.varying[index].weights;
         weights.iter_mut().zip(direction).for_each(|(w, d)| *w += d);
     }
-    for (k, value) in held.iter().enumerate() {
-        let (ak, bk) = moved.polynomials_at(*value)?;
+    for (k, point) in held.iter().enumerate() {
+        let (ak, bk) = moved.polynomials_at(*point)?;
         ak.iter().enumerate().for_each(|(n, v)| a[n][k] = *v);
         bk.iter().enumerate().for_each(|(m, v)| b[m][k] = *v);
     }
@@ -146,20 +163,20 @@ fn trajectories(
 struct Responses<'a> {
     model: &'a LpvModel,
     input: Vec<f64>,
-    held: Vec<f64>,
+    held: Vec<Point>,
     unstable: Option<UnstableSpan>,
     ts: f64,
 }
 
 impl<'a> Responses<'a> {
-    /// `model`'s responses for input `u` along `p`. Errors: a `p` outside the identified
-    /// range without `allow_extrapolation`.
+    /// `model`'s responses for input `u` along `p` (and `q`). Errors: a point outside the
+    /// identified ranges without `allow_extrapolation`.
     fn new(
         model: &'a LpvModel,
-        (u, p, ts): (&[f64], &[f64], f64),
+        (u, scheduling, ts): (&[f64], Scheduling<'_>, f64),
         allow_extrapolation: bool,
     ) -> Result<Self, PipelineError> {
-        let (held, unstable) = held_points(model, p, allow_extrapolation)?;
+        let (held, unstable) = held_points(model, scheduling, allow_extrapolation)?;
         Ok(Self {
             model,
             input: delayed_held(u, ts, model.delay_s.unwrap_or(0.0)),
@@ -205,12 +222,12 @@ impl<'a> Responses<'a> {
     }
 }
 
-/// The whole output of `model` (with its static map) for input `u` along `p`, with its
-/// band (module docs). Errors: a model without a static map, a `p` outside the identified
-/// range without `allow_extrapolation`, a response that diverges.
+/// The whole output of `model` (with its static map) for input `u` along `p` (and `q`),
+/// with its band (module docs). Errors: a model without a static map, a point outside the
+/// identified ranges without `allow_extrapolation`, a response that diverges.
 pub fn full_output(
     model: &LpvModel,
-    record: (&[f64], &[f64], f64),
+    record: (&[f64], Scheduling<'_>, f64),
     allow_extrapolation: bool,
 ) -> Result<FullOutput, PipelineError> {
     let table = model.static_map.as_ref().ok_or_else(|| {
@@ -218,11 +235,11 @@ pub fn full_output(
     })?;
     let map = table.map().map_err(PipelineError::Config)?;
     let responses = Responses::new(model, record, allow_extrapolation)?;
-    responses.whole((&map, record.1), responses.response(None)?)
+    responses.whole((&map, record.1.0), responses.response(None)?)
 }
 
-/// One record of the whole-output fit: input, output, scheduling column, sample time.
-pub type WholeRecord<'a> = (&'a [f64], &'a [f64], &'a [f64], f64);
+/// One record of the whole-output fit: input, output, scheduling columns, sample time.
+pub type WholeRecord<'a> = (&'a [f64], &'a [f64], Scheduling<'a>, f64);
 
 /// `model` with the run's static map and delay, and its whole output on the
 /// identification record: the response to the whole input, then `h` from `[model]
@@ -253,7 +270,7 @@ pub fn with_static_map_on_records(
     model.delay_s = (delay_s != 0.0).then_some(delay_s);
     let mut responses = Vec::with_capacity(records.len());
     for (u, _, p, ts) in records {
-        let response = Responses::new(model, (u, p, *ts), true)?;
+        let response = Responses::new(model, (u, *p, *ts), true)?;
         let dynamic = response.response(None)?;
         responses.push((response, dynamic));
     }
@@ -267,7 +284,7 @@ pub fn with_static_map_on_records(
         }
         (StaticMapSource::Estimate, _) => {
             let (mut points, mut slow) = (Vec::new(), Vec::new());
-            for ((_, y, p, _), (_, dynamic)) in records.iter().zip(&responses) {
+            for ((_, y, (p, _), _), (_, dynamic)) in records.iter().zip(&responses) {
                 points.extend_from_slice(p);
                 slow.extend(y.iter().zip(dynamic).map(|(a, b)| a - b));
             }
@@ -276,7 +293,7 @@ pub fn with_static_map_on_records(
         }
     };
     let mut whole = Vec::with_capacity(records.len());
-    for ((_, _, p, _), (response, dynamic)) in records.iter().zip(responses) {
+    for ((_, _, (p, _), _), (response, dynamic)) in records.iter().zip(responses) {
         whole.push(response.whole((&map, p), dynamic)?);
     }
     model.static_map = Some(StaticMapTable::of(&map, source));

@@ -15,7 +15,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use ltvid_analysis::{LpvFit, LpvKind};
+use ltvid_analysis::{LpvFit, LpvKind, SecondBasis};
 use ltvid_estimator::LtvEstimate;
 
 use crate::pipeline::PipelineError;
@@ -59,6 +59,55 @@ pub struct VaryingCoefficient {
     pub covariance: Vec<Vec<f64>>,
     /// RMS of the coefficient's trajectory about `g(p)` on the identification record.
     pub residual_rms: f64,
+    /// The second scheduling variable's powers (absent: `g` is of `p` alone).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub second: Option<SecondTerms>,
+}
+
+/// A varying coefficient's terms in the second scheduling variable `q`
+/// (`ltvid_analysis::SecondBasis`): powers `1..=degree` of `z = (q - centre) / half_range`
+/// added to the basis in `p`, or (`tensor`) powers `0..=degree` times each function of `p`,
+/// the weights ordered function of `p` first.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SecondTerms {
+    /// Centre of the normalisation of `q`.
+    pub centre: f64,
+    /// Half range of that normalisation.
+    pub half_range: f64,
+    /// The highest power of `z`.
+    pub degree: usize,
+    /// Products with every function of `p` (`true`) or added powers.
+    pub tensor: bool,
+}
+
+impl SecondTerms {
+    fn basis(&self) -> Result<SecondBasis, String> {
+        if !(self.centre.is_finite() && self.half_range.is_finite() && self.half_range > 0.0)
+            || self.degree == 0
+        {
+            return Err(
+                "second: a finite `centre`, a positive `half_range` and a `degree` of at least 1"
+                    .into(),
+            );
+        }
+        Ok(SecondBasis {
+            centre: self.centre,
+            half_range: self.half_range,
+            degree: self.degree,
+            tensor: self.tensor,
+        })
+    }
+}
+
+/// The second scheduling variable of a model (`[data] scheduling = [first, second]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SecondScheduling {
+    /// `"column <name>"` of a CSV.
+    pub scheduling: String,
+    /// The range of `q` the identification record covered.
+    pub range: [f64; 2],
 }
 
 impl VaryingCoefficient {
@@ -91,6 +140,8 @@ impl VaryingCoefficient {
                 ));
             }
         };
+        let second = self.second.as_ref().map(SecondTerms::basis).transpose()?;
+        let functions = second.map_or(functions, |s| s.functions(functions));
         if self.weights.len() != functions {
             return Err(format!(
                 "{} weights for a {} of order {} ({functions} functions)",
@@ -118,6 +169,7 @@ impl VaryingCoefficient {
             coefficients: self.weights.clone(),
             residual_rms: self.residual_rms,
             criterion: Vec::new(),
+            second: self.second.as_ref().map(SecondTerms::basis).transpose()?,
         })
     }
 }
@@ -137,6 +189,9 @@ pub struct LpvModel {
     pub scheduling_kind: String,
     /// The range of `p` the identification record covered.
     pub range: [f64; 2],
+    /// The second scheduling variable `q` (absent: one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub second_scheduling: Option<SecondScheduling>,
     /// Output and input orders.
     pub orders: [usize; 2],
     /// The fixed coefficient.
@@ -195,6 +250,21 @@ impl LpvModel {
         if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
             return Err(format!("range [{lo}, {hi}] is not a finite interval"));
         }
+        if let Some(SecondScheduling { range: [lo, hi], .. }) = &self.second_scheduling
+            && !(lo.is_finite() && hi.is_finite() && lo <= hi)
+        {
+            return Err(format!(
+                "second_scheduling: range [{lo}, {hi}] is not a finite interval"
+            ));
+        }
+        if self.second_scheduling.is_none()
+            && let Some(v) = self.varying.iter().find(|v| v.second.is_some())
+        {
+            return Err(format!(
+                "varying {} has terms in a second scheduling variable, but the model names none (second_scheduling)",
+                v.name
+            ));
+        }
         for c in &self.constants {
             if !(c.value.is_finite() && c.std.is_finite()) {
                 return Err(format!("constant {}: value or std not finite", c.name));
@@ -225,22 +295,36 @@ impl LpvModel {
     /// 1e-9) for the rounding of a value read back at its edge: the one range test of
     /// predictions.
     pub fn covers(&self, p: f64) -> bool {
-        let [lo, hi] = self.range;
-        let margin = 1e-9 * (hi - lo).abs().max(1.0);
-        p >= lo - margin && p <= hi + margin
+        within(self.range, p)
     }
 
-    /// Every coefficient at scheduling value `p`: `(name, value, std)`, constants then
-    /// varying. Refused outside the identified range unless `allow_extrapolation`.
+    /// `(p, q)` lies in the identified ranges (`q` of `None`, or a model of one variable:
+    /// `p` alone is tested, as [`Self::covers`]).
+    pub fn covers_point(&self, p: f64, q: Option<f64>) -> bool {
+        let second = match (&self.second_scheduling, q) {
+            (Some(second), Some(q)) => within(second.range, q),
+            _ => true,
+        };
+        self.covers(p) && second
+    }
+
+    /// Every coefficient at scheduling value `p` (and `q` of a second variable; `None`:
+    /// at the centre of its range): `(name, value, std)`, constants then varying. Refused
+    /// outside the identified range unless `allow_extrapolation`.
     pub fn coefficients_at(
         &self,
-        p: f64,
+        (p, q): (f64, Option<f64>),
         allow_extrapolation: bool,
     ) -> Result<Vec<(String, f64, f64)>, PipelineError> {
-        let [lo, hi] = self.range;
-        if !(allow_extrapolation || self.covers(p)) {
+        if !(allow_extrapolation || self.covers_point(p, q)) {
+            let (name, value, [lo, hi]) = match &self.second_scheduling {
+                Some(second) if self.covers(p) => {
+                    (second.scheduling.as_str(), q.unwrap_or(0.0), second.range)
+                }
+                _ => ("the scheduling variable", p, self.range),
+            };
             return Err(PipelineError::Config(format!(
-                "the scheduling variable {p} is outside the range [{lo}, {hi}] the LPV model of {} was identified on (`predict --allow-extrapolation` predicts there anyway, marked)",
+                "{name} {value} is outside the range [{lo}, {hi}] the LPV model of {} was identified on (`predict --allow-extrapolation` predicts there anyway, marked)",
                 self.experiment
             )));
         }
@@ -253,17 +337,21 @@ impl LpvModel {
             let fit = v.fit().map_err(|why| {
                 PipelineError::Config(format!("LPV model, varying {}: {why}", v.name))
             })?;
-            out.push((v.name.clone(), fit.eval(p), fit.std_at(p, &v.covariance)));
+            let (value, std) = (fit.eval_at(p, q), fit.std_at_point(p, q, &v.covariance));
+            out.push((v.name.clone(), value, std));
         }
         Ok(out)
     }
 
-    /// `(A, B)`'s ascending coefficients at `p` (extrapolated as the bases are): the frozen
-    /// model `sum a_n s^n`, `sum b_m s^m` there.
-    pub fn polynomials_at(&self, p: f64) -> Result<(Vec<f64>, Vec<f64>), PipelineError> {
+    /// `(A, B)`'s ascending coefficients at `(p, q)` (extrapolated as the bases are): the
+    /// frozen model `sum a_n s^n`, `sum b_m s^m` there.
+    pub fn polynomials_at(
+        &self,
+        point: (f64, Option<f64>),
+    ) -> Result<(Vec<f64>, Vec<f64>), PipelineError> {
         let [na, nb] = self.orders;
         let (mut a, mut b) = (vec![0.0; na + 1], vec![0.0; nb + 1]);
-        for (name, v, _) in self.coefficients_at(p, true)? {
+        for (name, v, _) in self.coefficients_at(point, true)? {
             let order: usize = name[1..].parse().map_err(|_| {
                 PipelineError::Config(format!("LPV model: coefficient name {name:?}"))
             })?;
@@ -280,22 +368,31 @@ impl LpvModel {
     }
 }
 
+/// `value` lies in `range` with the margin of [`LpvModel::covers`].
+fn within([lo, hi]: [f64; 2], value: f64) -> bool {
+    let margin = 1e-9 * (hi - lo).abs().max(1.0);
+    value >= lo - margin && value <= hi + margin
+}
+
 /// The LPV model of a run with varying coefficients (`None` without any): the fits of
 /// `lpv` (made on [`lpv_points`]) with their weights' posterior covariance.
 pub(crate) fn lpv_model(
     config: &ExperimentConfig,
     estimate: &LtvEstimate,
     lpv: &[(String, LpvFit)],
-    (trends, scheduling, ts): (&crate::pipeline::data::load::Trends, &[f64], f64),
+    (trends, scheduling, ts): (&crate::pipeline::data::load::Trends, Scheduling<'_>, f64),
 ) -> Result<Option<LpvModel>, PipelineError> {
     if lpv.is_empty() {
         return Ok(None);
     }
-    let (p, step, definition) = lpv_points(config, trends, scheduling);
+    let points = lpv_points(config, trends, scheduling);
+    let (p, step) = (&points.p, points.step);
     let times: Vec<f64> = (0..p.len()).map(|k| (k * step) as f64 * ts).collect();
     let mut varying = Vec::new();
     for (name, fit) in lpv {
-        let projection = fit.projection(&p).map_err(analysis_err)?;
+        let projection = fit
+            .projection_at(p, points.q.as_deref())
+            .map_err(analysis_err)?;
         let covariance = estimate
             .projected_covariance(coefficient_named(name)?, &times, &projection)
             .map_err(analysis_err)?;
@@ -312,14 +409,37 @@ pub(crate) fn lpv_model(
             name: c.to_string(),
         });
     }
-    let lo = p.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = p.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    Ok(Some(LpvModel::of(
+    let mut model = LpvModel::of(
         config,
         estimate,
-        (definition, [lo, hi]),
+        (points.definition.clone(), range_of(p)),
         (constants, varying),
-    )))
+    );
+    model.second_scheduling = second_scheduling(config, points.q.as_deref());
+    Ok(Some(model))
+}
+
+/// The scheduling signal of a run: the first and, when given, the second.
+pub(crate) type Scheduling<'a> = (&'a [f64], Option<&'a [f64]>);
+
+/// `[min, max]` of `values`.
+pub(crate) fn range_of(values: &[f64]) -> [f64; 2] {
+    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    [lo, hi]
+}
+
+/// The model's second scheduling variable: `config`'s second column over the range of
+/// its fitted points `q`.
+pub(crate) fn second_scheduling(
+    config: &ExperimentConfig,
+    q: Option<&[f64]>,
+) -> Option<SecondScheduling> {
+    let (name, q) = (config.second_scheduling_column()?, q?);
+    Some(SecondScheduling {
+        scheduling: format!("column {name}"),
+        range: range_of(q),
+    })
 }
 
 impl VaryingCoefficient {
@@ -345,6 +465,12 @@ impl VaryingCoefficient {
             weights: fit.coefficients.clone(),
             covariance,
             residual_rms: fit.residual_rms,
+            second: fit.second.map(|s| SecondTerms {
+                centre: s.centre,
+                half_range: s.half_range,
+                degree: s.degree,
+                tensor: s.tensor,
+            }),
         }
     }
 }
@@ -368,6 +494,7 @@ impl LpvModel {
                 SchedulingKind::Linear => "linear".into(),
             },
             range,
+            second_scheduling: None,
             orders: [na, nb],
             fixed: estimate.fixed().to_string(),
             constants,

@@ -13,7 +13,7 @@ use num_complex::Complex64;
 
 use ltvid_analysis::{
     AnalysisError, Boundary, LpvFit, PoleTracks, Simulator, band_pass, fit_fourier, fit_on_band,
-    fit_polynomial, frozen_poles, frozen_zeros,
+    fit_polynomial, fit_with_second, frozen_poles, frozen_zeros,
 };
 use ltvid_estimator::{Controller, LtvEstimate};
 
@@ -277,17 +277,33 @@ fn scored_fits(
     })
 }
 
-/// The scheduling signal of the LPV fits, decimated to at most 4000 points: `(p, step,
-/// definition)` with `p[k]` at sample `k * step`. It is the output's slow part when the
-/// scheduling variable is the output and was detrended (the coefficients are functions of
-/// the setpoint, and the small signal on the raw angle would bias the fit: errors in the
-/// regressor), else the scheduling signal itself; `definition` says which
-/// (`"output_trend"`, `"output"` or `"column <name>"`).
+/// The points an LPV fit is made on ([`lpv_points`]).
+pub(crate) struct LpvPoints {
+    /// The scheduling signal at every `step`-th sample.
+    pub(crate) p: Vec<f64>,
+    /// The second scheduling signal there (`[data] scheduling = [first, second]`).
+    pub(crate) q: Option<Vec<f64>>,
+    /// The decimation.
+    pub(crate) step: usize,
+    /// `"output_trend"`, `"output"` or `"column <name>"`.
+    pub(crate) definition: String,
+}
+
+/// The highest power of a second scheduling variable in an LPV map
+/// (`ltvid_analysis::fit_with_second`).
+pub(crate) const SECOND_MAX_DEGREE: usize = 2;
+
+/// The scheduling signal of the LPV fits, decimated to at most 4000 points, with `p[k]`
+/// at sample `k * step`. It is the output's slow part when the scheduling variable is the
+/// output and was detrended (the coefficients are functions of the setpoint, and the small
+/// signal on the raw angle would bias the fit: errors in the regressor), else the
+/// scheduling signal itself; `definition` says which. A second scheduling signal is
+/// decimated beside it.
 pub(crate) fn lpv_points(
     config: &ExperimentConfig,
     trends: &Option<(Vec<f64>, Vec<f64>)>,
-    scheduling: &[f64],
-) -> (Vec<f64>, usize, String) {
+    (scheduling, second): (&[f64], Option<&[f64]>),
+) -> LpvPoints {
     let column = config.scheduling_column();
     let (signal, definition) = match (trends, &column) {
         (_, Some(name)) => (scheduling, format!("column {name}")),
@@ -295,44 +311,52 @@ pub(crate) fn lpv_points(
         (None, None) => (scheduling, "output".to_string()),
     };
     let step = (scheduling.len() / 4000).max(1);
-    (
-        signal.iter().step_by(step).copied().collect(),
+    LpvPoints {
+        p: signal.iter().step_by(step).copied().collect(),
+        q: second.map(|q| q.iter().step_by(step).copied().collect()),
         step,
         definition,
-    )
+    }
 }
 
 /// LPV Fourier (angle) or polynomial fits of the varying coefficients against the
-/// scheduling signal of [`lpv_points`].
+/// scheduling signal of [`lpv_points`] (and the second one, when given).
 pub(crate) fn lpv_fits(
     config: &ExperimentConfig,
     estimate: &LtvEstimate,
     trends: &Option<(Vec<f64>, Vec<f64>)>,
-    scheduling: &[f64],
+    scheduling: (&[f64], Option<&[f64]>),
 ) -> Result<Vec<(String, LpvFit)>, PipelineError> {
-    let (p, step, _) = lpv_points(config, trends, scheduling);
+    let points = lpv_points(config, trends, scheduling);
     let mut lpv = Vec::new();
     for name in &config.model.varying {
         let series = estimate
             .sampled_coefficient(coefficient_named(name)?, 0)
             .map_err(analysis_err)?;
-        let a: Vec<f64> = series.iter().step_by(step).copied().collect();
-        lpv.push((name.clone(), lpv_fit(config, &p, &a)?));
+        let a: Vec<f64> = series.iter().step_by(points.step).copied().collect();
+        let fit = lpv_fit(config, (&points.p, points.q.as_deref()), &a)?;
+        lpv.push((name.clone(), fit));
     }
     Ok(lpv)
 }
 
-/// The LPV fit of `a` against `p` of `config`'s scheduling kind: Fourier in an angle,
-/// polynomial otherwise, the order by BIC up to `lpv_max_harmonics`.
+/// The LPV fit of `a` against `p` (and `q`) of `config`'s scheduling kind: Fourier in an
+/// angle, polynomial otherwise, the order by BIC up to `lpv_max_harmonics`; a second
+/// variable's powers up to [`SECOND_MAX_DEGREE`], added or tensor, by the same BIC.
 pub(crate) fn lpv_fit(
     config: &ExperimentConfig,
-    p: &[f64],
+    (p, q): (&[f64], Option<&[f64]>),
     a: &[f64],
 ) -> Result<LpvFit, PipelineError> {
     let max = config.analysis.lpv_max_harmonics;
-    match config.scheduling_kind() {
-        SchedulingKind::Angle => fit_fourier(p, a, max),
-        SchedulingKind::Linear => fit_polynomial(p, a, max),
+    let angle = config.scheduling_kind() == SchedulingKind::Angle;
+    match (q, angle) {
+        (Some(q), _) => {
+            let bases = config.analysis.second_basis.bases();
+            fit_with_second((p, q), a, (angle, bases), (max, SECOND_MAX_DEGREE))
+        }
+        (None, true) => fit_fourier(p, a, max),
+        (None, false) => fit_polynomial(p, a, max),
     }
     .map_err(analysis_err)
 }

@@ -23,6 +23,11 @@ pub struct AnalysisConfig {
     /// (default 4).
     #[serde(default = "default_harmonics")]
     pub lpv_max_harmonics: usize,
+    /// How a second scheduling variable enters the LPV maps (`[data] scheduling = [first,
+    /// second]`): `"additive"` (default: its powers added to the map of the first),
+    /// `"tensor"` (products with every function of the first) or `"either"` (BIC chooses).
+    #[serde(default)]
+    pub second_basis: SecondBasisKind,
     /// Write the frozen response as `impedance.csv` and a Nyquist figure: `"b_over_a"`
     /// (`B/A`) or `"minus_b_over_a"` (`-B/A`: the impedance of a cell whose current is
     /// positive on discharge); default none.
@@ -81,9 +86,34 @@ impl Default for AnalysisConfig {
             validation: true,
             output_points: default_points(),
             lpv_max_harmonics: default_harmonics(),
+            second_basis: SecondBasisKind::default(),
             scheduling_kind: None,
             impedance: None,
             figures: true,
+        }
+    }
+}
+
+/// `[analysis] second_basis`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SecondBasisKind {
+    /// Powers of the second variable added to the map of the first.
+    #[default]
+    Additive,
+    /// Products with every function of the first.
+    Tensor,
+    /// Both, chosen by BIC.
+    Either,
+}
+
+impl SecondBasisKind {
+    /// The analysis crate's choice.
+    pub fn bases(self) -> ltvid_analysis::SecondBases {
+        match self {
+            Self::Additive => ltvid_analysis::SecondBases::Additive,
+            Self::Tensor => ltvid_analysis::SecondBases::Tensor,
+            Self::Either => ltvid_analysis::SecondBases::Either,
         }
     }
 }

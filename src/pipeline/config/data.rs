@@ -56,6 +56,70 @@ impl<'de> Deserialize<'de> for CsvFiles {
     }
 }
 
+/// `[data] scheduling`: one column, or a list of two (`["soc", "temp_c"]`: the LPV maps
+/// `g_n(p, q)` of both, `docs/method.md` "A second scheduling variable"); the first is the
+/// variable of the ranges, the static map and the figures.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SchedulingColumns {
+    first: String,
+    second: Option<String>,
+}
+
+impl SchedulingColumns {
+    /// The first (or only) column.
+    pub fn first(&self) -> &str {
+        &self.first
+    }
+
+    /// The second column, when two are given.
+    pub fn second(&self) -> Option<&str> {
+        self.second.as_deref()
+    }
+}
+
+impl From<&str> for SchedulingColumns {
+    fn from(name: &str) -> Self {
+        Self {
+            first: name.to_string(),
+            second: None,
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for SchedulingColumns {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum OneOrMany {
+            One(String),
+            Many(Vec<String>),
+        }
+        let names = match OneOrMany::deserialize(deserializer).map_err(|_| {
+            serde::de::Error::custom("expected a column name or a list of two column names")
+        })? {
+            OneOrMany::One(name) => vec![name],
+            OneOrMany::Many(names) => names,
+        };
+        match names.as_slice() {
+            [first] => Ok(Self::from(first.as_str())),
+            [first, second] if first == second => Err(serde::de::Error::custom(format!(
+                "the two scheduling columns are both {first:?}: give two different columns"
+            ))),
+            [first, second] => Ok(Self {
+                first: first.clone(),
+                second: Some(second.clone()),
+            }),
+            [] => Err(serde::de::Error::custom(
+                "the list of scheduling columns is empty: give one or two",
+            )),
+            more => Err(serde::de::Error::custom(format!(
+                "{} scheduling columns: this version schedules on one or two",
+                more.len()
+            ))),
+        }
+    }
+}
+
 /// `[data]`: measured data from a CSV file.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -72,9 +136,10 @@ pub struct DataConfig {
     /// Output column (default `y`).
     #[serde(default = "default_output")]
     pub output: String,
-    /// Column to scatter the coefficients against (default: the output).
+    /// Column to scatter the coefficients against (default: the output), or two
+    /// ([`SchedulingColumns`]).
     #[serde(default)]
-    pub scheduling: Option<String>,
+    pub scheduling: Option<SchedulingColumns>,
     /// Relative tolerance on the uniformity of the time column (default 1e-6).
     #[serde(default = "default_time_tolerance")]
     pub time_tolerance: f64,

@@ -20,7 +20,7 @@ use crate::pipeline::config::analysis::default_true;
 pub use crate::pipeline::config::analysis::{
     AnalysisConfig, BaselineConfig, ImpedanceSign, MAX_LPV_HARMONICS, SchedulingKind,
 };
-pub use crate::pipeline::config::data::{ControllerConfig, DataConfig};
+pub use crate::pipeline::config::data::{ControllerConfig, DataConfig, SchedulingColumns};
 pub use crate::pipeline::config::detrend::{
     DetrendConfig, DetrendMode, SMOOTH_CUTOFF_SHARE, SlowPartMethod,
 };
@@ -209,7 +209,15 @@ impl ExperimentConfig {
     /// scheduling variable is the output, or its slow part).
     pub fn scheduling_column(&self) -> Option<&str> {
         let data = self.data.as_ref()?;
-        data.scheduling.as_deref().filter(|s| *s != data.output)
+        data.scheduling
+            .as_ref()
+            .map(SchedulingColumns::first)
+            .filter(|s| *s != data.output)
+    }
+
+    /// The second scheduling column of `[data] scheduling = [first, second]`, when given.
+    pub fn second_scheduling_column(&self) -> Option<&str> {
+        self.data.as_ref()?.scheduling.as_ref()?.second()
     }
 
     /// True when `[model]` or `input_intersample = "auto"` give candidates to choose from.

@@ -20,6 +20,8 @@ pub struct Measured {
     pub y: Vec<f64>,
     /// Scheduling signal (the output unless configured).
     pub scheduling: Vec<f64>,
+    /// The second scheduling signal (`[data] scheduling = [first, second]`).
+    pub scheduling_second: Option<Vec<f64>>,
     /// The recorded reference (`[data] reference`).
     pub reference: Option<Vec<f64>>,
 }
@@ -77,12 +79,19 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
         (&config.input, "input"),
         (&config.output, "output"),
         (
-            config.scheduling.as_deref().unwrap_or(&config.output),
+            config
+                .scheduling
+                .as_ref()
+                .map_or(&config.output[..], |s| s.first()),
             "scheduling",
         ),
     ];
     if let Some(reference) = &config.reference {
         wanted.push((reference, "reference"));
+    }
+    let second = config.scheduling.as_ref().and_then(|s| s.second());
+    if let Some(second) = second {
+        wanted.push((second, "scheduling"));
     }
     let indices = wanted
         .iter()
@@ -94,6 +103,7 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
     let mut next = || columns.next().unwrap_or_default();
     let (t, u, y, scheduling) = (next(), next(), next(), next());
     let reference = config.reference.as_ref().map(|_| next());
+    let scheduling_second = second.map(|_| next());
     if t.len() < 2 {
         return Err(PipelineError::Data(format!(
             "{shown}: fewer than two data rows"
@@ -110,6 +120,7 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
         u,
         y,
         scheduling,
+        scheduling_second,
         reference,
     })
 }

@@ -17,6 +17,8 @@ pub(crate) struct Loaded {
     pub(crate) u: Vec<f64>,
     pub(crate) y: Vec<f64>,
     pub(crate) scheduling: Vec<f64>,
+    /// The second scheduling signal (`[data] scheduling = [first, second]`).
+    pub(crate) scheduling_second: Option<Vec<f64>>,
     pub(crate) truth: Option<SimulatedTruth>,
     pub(crate) reference: Option<Vec<f64>>,
     /// A simulated battery: its frozen impedance is the truth.
@@ -42,6 +44,7 @@ pub(crate) fn load(config: &ExperimentConfig) -> Result<Loaded, PipelineError> {
                     u: cell.current.clone(),
                     y: cell.voltage.clone(),
                     scheduling: cell.soc_slow.clone(),
+                    scheduling_second: None,
                     truth: None,
                     reference: None,
                     battery: Some(cell),
@@ -63,6 +66,7 @@ pub(crate) fn load(config: &ExperimentConfig) -> Result<Loaded, PipelineError> {
             time_origin_s: 0.0,
             u: record.u,
             scheduling: record.y.clone(),
+            scheduling_second: None,
             y: record.y,
             truth: Some(truth),
             reference: Some(record.r),
@@ -83,6 +87,7 @@ pub(crate) fn load(config: &ExperimentConfig) -> Result<Loaded, PipelineError> {
             u: m.u,
             y: m.y,
             scheduling: m.scheduling,
+            scheduling_second: m.scheduling_second,
             truth: None,
             reference: m.reference,
             battery: None,

@@ -18,7 +18,9 @@ pub mod outputs;
 use crate::pipeline::analyse::full_output::{
     FullOutput, WholeRecord, on_full_output, with_static_map_on_records,
 };
-use crate::pipeline::analyse::lpv_model::{ConstantCoefficient, LpvModel, VaryingCoefficient};
+use crate::pipeline::analyse::lpv_model::{
+    ConstantCoefficient, LpvModel, VaryingCoefficient, range_of, second_scheduling,
+};
 use crate::pipeline::analyse::output_errors::{OutputErrors, whole_errors};
 use crate::pipeline::analyse::{lpv_fit, lpv_points};
 use crate::pipeline::baselines::ecm::{ecm_baseline_on_records, ecm_voltage};
@@ -89,31 +91,32 @@ fn common_structure(runs: &[&RunOutput]) -> Result<(), PipelineError> {
 /// definition (every record's the same: one experiment).
 struct PooledPoints {
     p: Vec<f64>,
+    /// The second scheduling variable's points beside `p` (when the experiment has one).
+    q: Option<Vec<f64>>,
     parts: Vec<(usize, usize, usize)>,
     definition: String,
 }
 
 impl PooledPoints {
     fn of(records: &[(ExperimentConfig, RunOutput)]) -> Self {
-        let (mut p, mut parts, mut definition) = (Vec::new(), Vec::new(), String::new());
+        let (mut p, mut q, mut parts) = (Vec::new(), None::<Vec<f64>>, Vec::new());
+        let mut definition = String::new();
         for (record, run) in records {
-            let (points, step, defined) = lpv_points(record, &run.trends, &run.scheduling);
-            parts.push((p.len(), points.len(), step));
-            p.extend(points);
-            definition = defined;
+            let scheduling = (&run.scheduling[..], run.scheduling_second.as_deref());
+            let points = lpv_points(record, &run.trends, scheduling);
+            parts.push((p.len(), points.p.len(), points.step));
+            p.extend(points.p);
+            if let Some(points_q) = points.q {
+                q.get_or_insert_with(Vec::new).extend(points_q);
+            }
+            definition = points.definition;
         }
         Self {
             p,
+            q,
             parts,
             definition,
         }
-    }
-
-    /// The range of `p` over every record.
-    fn range(&self) -> [f64; 2] {
-        let lo = self.p.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = self.p.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        [lo, hi]
     }
 }
 
@@ -133,8 +136,9 @@ fn pooled_varying(
             .map_err(analysis_err)?;
         a.extend(series.iter().step_by(*step).take(*len).copied());
     }
-    let fit = lpv_fit(config, &points.p, &a)?;
-    let projection = fit.projection(&points.p).map_err(analysis_err)?;
+    let at = (&points.p[..], points.q.as_deref());
+    let fit = lpv_fit(config, at, &a)?;
+    let projection = fit.projection_at(at.0, at.1).map_err(analysis_err)?;
     let k = projection.len();
     let mut covariance = vec![vec![0.0; k]; k];
     for ((_, run), (offset, len, step)) in records.iter().zip(&points.parts) {
@@ -208,14 +212,14 @@ pub fn pool(
         .iter()
         .map(|(name, _)| pooled_varying(config, records, &points, name))
         .collect::<Result<Vec<_>, _>>()?;
-    let range = points.range();
     let constants = pooled_constants(&runs)?;
     let mut model = LpvModel::of(
         config,
         &runs[0].estimate,
-        (points.definition, range),
+        (points.definition.clone(), range_of(&points.p)),
         (constants, varying),
     );
+    model.second_scheduling = second_scheduling(config, points.q.as_deref());
     let delays: Vec<(f64, f64)> = runs
         .iter()
         .map(|r| (r.delay.delay_s, r.delay.std_s.unwrap_or(0.0)))
@@ -234,11 +238,15 @@ fn whole_outputs(
 ) -> Result<Pooled, PipelineError> {
     let whole: Vec<WholeRecord> = runs
         .iter()
-        .map(|r| (&r.u[..], &r.y[..], &r.scheduling[..], r.ts))
+        .map(|r| {
+            let scheduling = (&r.scheduling[..], r.scheduling_second.as_deref());
+            (&r.u[..], &r.y[..], scheduling, r.ts)
+        })
         .collect();
     let first = first_static_map(config)?;
     let full = with_static_map_on_records(config, &mut model, &whole, (first.as_ref(), delay_s))?;
-    model.ecm = ecm_baseline_on_records(config, &whole, delay_s)?;
+    let circuit: Vec<_> = whole.iter().map(|(u, y, (p, _), ts)| (*u, *y, *p, *ts)).collect();
+    model.ecm = ecm_baseline_on_records(config, &circuit, delay_s)?;
     let mut out = Vec::with_capacity(runs.len());
     let mut warnings = Vec::new();
     for (k, run) in runs.iter().enumerate() {

@@ -105,7 +105,7 @@ fn scheduling_panel(prediction: &Prediction, model: &LpvModel, name: &str) -> Op
     let mut values = Vec::new();
     let mut stds = Vec::new();
     for x in &p {
-        let all = model.coefficients_at(*x, false).ok()?;
+        let all = model.coefficients_at((*x, None), false).ok()?;
         let (_, v, s) = all.into_iter().find(|c| c.0 == name)?;
         values.push(v);
         stds.push(s);

@@ -113,7 +113,7 @@ fn scheduling_signal(
         "output" => Ok(loaded.y.clone()),
         column => {
             let name = column.strip_prefix("column ").unwrap_or(column);
-            let given = config.data.as_ref().and_then(|d| d.scheduling.as_deref());
+            let given = config.data.as_ref().and_then(|d| d.scheduling.as_ref()).map(|s| s.first());
             if given != Some(name) {
                 return Err(PipelineError::Config(format!(
                     "the LPV model is scheduled on the CSV column {name:?}: give it as [data] scheduling"
@@ -159,12 +159,14 @@ pub fn predict(
     let loaded = load(config)?;
     let ((u_used, y_used, trends, _), slow_part) = small_signal(model, config, &loaded)?;
     let signal = scheduling_signal(model, config, &loaded, trends.as_ref().map(|t| &t.1))?;
+    let second = whole::second_signal(model, &loaded)?;
     let n = signal.len();
     let mut per_sample: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
     let mut outside = vec![false; n];
     for (i, p) in signal.iter().enumerate() {
-        outside[i] = !model.covers(*p);
-        let values = model.coefficients_at(*p, allow_extrapolation)?;
+        let point = (*p, second.map(|q| q[i]));
+        outside[i] = !model.covers_point(point.0, point.1);
+        let values = model.coefficients_at(point, allow_extrapolation)?;
         if per_sample.is_empty() {
             per_sample = values
                 .iter()

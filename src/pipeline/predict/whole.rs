@@ -41,7 +41,8 @@ pub(crate) fn whole_prediction(
     let mut warning = None;
     let y_full = match &model.static_map {
         Some(_) => {
-            let full = full_output(model, (u, p, ts), allow_extrapolation)?;
+            let second = second_signal(model, loaded)?;
+            let full = full_output(model, (u, (p, second), ts), allow_extrapolation)?;
             warning = on_full_output(&full, "this record");
             Some((full.y_full, full.y_full_std))
         }
@@ -64,6 +65,24 @@ pub(crate) fn whole_prediction(
         errors,
         warning,
     }))
+}
+
+/// The record's second scheduling signal when `model` has one (`None` without).
+/// Errors: a model with a second variable on a record whose experiment does not give that
+/// column as its second `[data] scheduling`.
+pub(crate) fn second_signal<'a>(
+    model: &LpvModel,
+    loaded: &'a Loaded,
+) -> Result<Option<&'a [f64]>, PipelineError> {
+    let Some(second) = &model.second_scheduling else {
+        return Ok(None);
+    };
+    let name = second.scheduling.strip_prefix("column ").unwrap_or(&second.scheduling);
+    loaded.scheduling_second.as_deref().map(Some).ok_or_else(|| {
+        PipelineError::Config(format!(
+            "the LPV model is scheduled also on the CSV column {name:?}: give it as the second [data] scheduling (scheduling = [first, {name:?}])"
+        ))
+    })
 }
 
 /// `predicted_full_output.csv` ([`whole_output_csv`] of the prediction).

@@ -80,11 +80,17 @@ pub fn run_record(
             )));
         }
     }
+    if let Some(second) = config.second_scheduling_column() {
+        return Err(PipelineError::Config(format!(
+            "[data] scheduling names a second column {second:?}: a record from memory carries one scheduling signal; run the CSV (ltvid.run) for two"
+        )));
+    }
     let loaded = Loaded {
         ts: record.ts,
         t: (0..n).map(|k| k as f64 * record.ts).collect(),
         time_origin_s: 0.0,
         scheduling: record.scheduling.unwrap_or_else(|| record.y.clone()),
+        scheduling_second: None,
         u: record.u,
         y: record.y,
         truth: None,

@@ -120,13 +120,14 @@ fn analyse_stage(
         .truth
         .as_ref()
         .map(|truth| truth_errors(estimate, truth, &analysed, ts));
-    let lpv = lpv_fits(config, estimate, trends, &loaded.scheduling)
+    let scheduling = (&loaded.scheduling[..], loaded.scheduling_second.as_deref());
+    let lpv = lpv_fits(config, estimate, trends, scheduling)
         .map_err(|e| with_cause(e, warnings))?;
     let lpv_model = crate::pipeline::analyse::lpv_model::lpv_model(
         config,
         estimate,
         &lpv,
-        (trends, &loaded.scheduling, ts),
+        (trends, scheduling, ts),
     )
     .map_err(|e| with_cause(e, warnings))?;
     let frozen = frozen_responses(config, estimate, y_used, loaded.battery.as_ref())
@@ -402,6 +403,7 @@ fn assemble(config: &ExperimentConfig, loaded: Loaded, made: Made) -> RunOutput 
         slow_part,
         delay,
         scheduling: loaded.scheduling,
+        scheduling_second: loaded.scheduling_second,
         scheduling_is_angle: config.scheduling_kind()
             == crate::pipeline::config::SchedulingKind::Angle,
         truth: loaded.truth,

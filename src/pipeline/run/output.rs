@@ -42,6 +42,8 @@ pub struct RunOutput {
     pub delay: crate::pipeline::model::delay::Delay,
     /// Scheduling signal.
     pub scheduling: Vec<f64>,
+    /// The second scheduling signal (`[data] scheduling = [first, second]`).
+    pub scheduling_second: Option<Vec<f64>>,
     /// True when the scheduling signal is an angle (`[analysis] scheduling_kind`).
     pub scheduling_is_angle: bool,
     /// The simulated truth.

@@ -89,15 +89,12 @@ pub(crate) fn whole_output_stage(
             "[model] static_map and [baseline] ecm need an LPV model: a coefficient that varies ([model] varying)".into(),
         )
     })?;
-    let record = (
-        &loaded.u[..],
-        &loaded.y[..],
-        &loaded.scheduling[..],
-        loaded.ts,
-    );
+    let scheduling = (&loaded.scheduling[..], loaded.scheduling_second.as_deref());
+    let record = (&loaded.u[..], &loaded.y[..], scheduling, loaded.ts);
     let full = with_static_map(config, model, record, (first, delay.delay_s))?;
     warnings.extend(full.as_ref().and_then(|f| on_full_output(f, "the record")));
-    model.ecm = ecm_baseline(config, record, delay.delay_s)?;
+    let circuit_record = (record.0, record.1, scheduling.0, record.3);
+    model.ecm = ecm_baseline(config, circuit_record, delay.delay_s)?;
     let ecm = match &model.ecm {
         Some(table) => Some(ecm_voltage(
             table,
