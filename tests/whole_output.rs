@@ -44,6 +44,7 @@ fn cell() -> Ecm {
         residual_rms: 0.0,
         bic: 0.0,
         evaluations: 0,
+        second: None,
     }
 }
 
@@ -72,7 +73,7 @@ pub(crate) fn record_from(dir: &Path, name: &str, (n, seed): (usize, u64), start
         })
         .collect();
     let noise = Normal::new(0.0, NOISE_V).unwrap();
-    let v = cell().simulate(&current, &soc, TS).unwrap();
+    let v = cell().simulate(&current, (&soc, None), TS).unwrap();
     let mut text = String::from("t,u,y,soc\n");
     for k in 0..n {
         let y = v[k] + noise.sample(&mut rng);

@@ -4,7 +4,8 @@
 //! noise.
 
 use ltvid_analysis::full_output::ecm::{
-    Ecm, EcmSettings, fit_ecm, fit_ecm_by_bic, fit_ecm_on_records,
+    Ecm, EcmSecond, EcmSettings, fit_ecm, fit_ecm_by_bic, fit_ecm_by_bic_on_records,
+    fit_ecm_on_records,
 };
 use ltvid_analysis::full_output::static_map::StaticMap;
 use rand::{Rng, SeedableRng};
@@ -34,6 +35,7 @@ fn truth() -> Ecm {
         residual_rms: 0.0,
         bic: 0.0,
         evaluations: 0,
+        second: None,
     }
 }
 
@@ -73,7 +75,7 @@ fn a_known_circuit_is_recovered_and_its_stage_count_chosen() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
     let noise = Normal::new(0.0, 0.0005).unwrap();
     let v: Vec<f64> = truth
-        .simulate(&i, &p, TS)
+        .simulate(&i, (&p, None), TS)
         .unwrap()
         .iter()
         .map(|v| v + noise.sample(&mut rng))
@@ -94,14 +96,17 @@ fn a_known_circuit_is_recovered_and_its_stage_count_chosen() {
         let at = lo + share * (hi - lo);
         let relative = |a: f64, b: f64| (a - b).abs() / b.abs();
         assert!(
-            relative(ecm.r0_at(at), truth.r0_at(at)) < 0.01,
+            relative(ecm.r0_at(at, None), truth.r0_at(at, None)) < 0.01,
             "R0 at {at}"
         );
         for stage in 0..2 {
-            let r = relative(ecm.resistance_at(stage, at), truth.resistance_at(stage, at));
+            let r = relative(
+                ecm.resistance_at(stage, at, None),
+                truth.resistance_at(stage, at, None),
+            );
             let tau = relative(
-                ecm.time_constant_at(stage, at),
-                truth.time_constant_at(stage, at),
+                ecm.time_constant_at(stage, at, None),
+                truth.time_constant_at(stage, at, None),
             );
             assert!(
                 r < 0.05 && tau < 0.05,
@@ -113,8 +118,8 @@ fn a_known_circuit_is_recovered_and_its_stage_count_chosen() {
     // Held out: another current through the same cell.
     let (i2, p2) = drive(n, 5);
     let (v2, fit2) = (
-        truth.simulate(&i2, &p2, TS).unwrap(),
-        ecm.simulate(&i2, &p2, TS).unwrap(),
+        truth.simulate(&i2, (&p2, None), TS).unwrap(),
+        ecm.simulate(&i2, (&p2, None), TS).unwrap(),
     );
     let rms = (v2
         .iter()
@@ -140,14 +145,14 @@ fn one_circuit_is_fitted_on_two_records_each_from_rest() {
         .into_iter()
         .map(|(seed, start)| {
             let (i, p) = drive_from(n, seed, start);
-            let v = truth.simulate(&i, &p, TS).unwrap();
+            let v = truth.simulate(&i, (&p, None), TS).unwrap();
             let v = v.iter().map(|v| v + noise.sample(&mut rng)).collect();
             (i, v, p)
         })
         .collect();
     let borrowed: Vec<_> = records
         .iter()
-        .map(|(i, v, p)| (&i[..], &v[..], &p[..]))
+        .map(|(i, v, p)| (&i[..], &v[..], &p[..], None))
         .collect();
     let settings = EcmSettings {
         stages: 2,
@@ -179,17 +184,17 @@ fn one_circuit_is_fitted_on_two_records_each_from_rest() {
     for at in [0.2, 0.5, 0.85] {
         let relative = |a: f64, b: f64| (a - b).abs() / b.abs();
         assert!(
-            relative(joint.r0_at(at), truth.r0_at(at)) < 0.02,
+            relative(joint.r0_at(at, None), truth.r0_at(at, None)) < 0.02,
             "R0 at {at}"
         );
         for stage in 0..2 {
             let r = relative(
-                joint.resistance_at(stage, at),
-                truth.resistance_at(stage, at),
+                joint.resistance_at(stage, at, None),
+                truth.resistance_at(stage, at, None),
             );
             let tau = relative(
-                joint.time_constant_at(stage, at),
-                truth.time_constant_at(stage, at),
+                joint.time_constant_at(stage, at, None),
+                truth.time_constant_at(stage, at, None),
             );
             assert!(
                 r < 0.05 && tau < 0.05,
@@ -198,4 +203,81 @@ fn one_circuit_is_fitted_on_two_records_each_from_rest() {
         }
     }
     assert!(fit_ecm_on_records(&[], TS, settings).is_err());
+}
+
+#[test]
+fn a_circuit_of_two_scheduling_variables_is_recovered_from_a_cool_and_a_warm_record() {
+    // The circuit's resistances fall with the temperature T (its last weights, per unit of
+    // z = (T - 26) / 4), its time constants do not; a cool and a warm record over the same
+    // state of charge, each with a slow swing of 1.5 K.
+    let truth = Ecm {
+        r0: vec![0.020, -0.004, 0.003, -0.003],
+        resistances: vec![
+            vec![0.010, -0.003, 0.002, -0.002],
+            vec![0.015, -0.006, 0.004, -0.0025],
+        ],
+        log_time_constants: vec![
+            vec![(3.0f64).ln(), 0.1, 0.0, 0.0],
+            vec![(80.0f64).ln(), -0.2, 0.0, 0.0],
+        ],
+        second: Some(EcmSecond {
+            centre: 26.0,
+            half_range: 4.0,
+        }),
+        ..truth()
+    };
+    let n = 12_000;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    let noise = Normal::new(0.0, 0.0005).unwrap();
+    let records: Vec<[Vec<f64>; 4]> = [(10, 22.0), (11, 30.0)]
+        .into_iter()
+        .map(|(seed, mean)| {
+            let (i, p) = drive(n, seed);
+            let t: Vec<f64> = (0..n)
+                .map(|k| mean + 1.5 * (k as f64 * TS / 700.0 * std::f64::consts::TAU).sin())
+                .collect();
+            let v = truth.simulate(&i, (&p, Some(&t)), TS).unwrap();
+            let v = v.iter().map(|v| v + noise.sample(&mut rng)).collect();
+            [i, v, p, t]
+        })
+        .collect();
+    let borrowed: Vec<_> = records
+        .iter()
+        .map(|[i, v, p, t]| (&i[..], &v[..], &p[..], Some(&t[..])))
+        .collect();
+    let settings = EcmSettings {
+        stages: 2,
+        degree: 2,
+        knots: 30,
+    };
+    let fit = fit_ecm_on_records(&borrowed, TS, settings).unwrap();
+    println!("residual {:.3e} V, {:?}", fit.residual_rms, fit.second);
+    assert!(
+        (fit.residual_rms - 0.0005).abs() < 0.00005,
+        "{}",
+        fit.residual_rms
+    );
+    let relative = |a: f64, b: f64| (a - b).abs() / b.abs();
+    for (at, t) in [(0.5, 22.0), (0.7, 26.0), (0.85, 30.0)] {
+        let r0 = relative(fit.r0_at(at, Some(t)), truth.r0_at(at, Some(t)));
+        assert!(r0 < 0.02, "R0 at ({at}, {t}): {r0}");
+    }
+    // Without the temperature no circuit of 1-3 stages follows the same records to their
+    // noise (a fit that makes a resistance negative is refused).
+    let alone: Vec<_> = borrowed
+        .iter()
+        .map(|(i, v, p, _)| (*i, *v, *p, None))
+        .collect();
+    let soc_only = fit_ecm_by_bic_on_records(&alone, TS, (3, 2, 30));
+    println!(
+        "the state of charge alone: {:?}",
+        soc_only.as_ref().map(|f| f.0.residual_rms)
+    );
+    assert!(
+        !soc_only.is_ok_and(|(f, _)| f.residual_rms < 2.0 * fit.residual_rms),
+        "a circuit of the state of charge alone follows both records"
+    );
+    // Some records with the second variable and some without: refused.
+    let mixed = [borrowed[0], alone[1]];
+    assert!(fit_ecm_on_records(&mixed, TS, settings).is_err());
 }

@@ -19,7 +19,8 @@
 use ltvid_analysis::full_output::static_map::{StaticMap, fit_static_map};
 use ltvid_analysis::full_output::{covariance_root, time_domain::simulate_from_rest};
 
-use crate::pipeline::analyse::lpv_model::{LpvModel, Scheduling};
+use crate::pipeline::analyse::lpv_model::LpvModel;
+use crate::pipeline::analyse::scheduling::Scheduling;
 pub use crate::pipeline::analyse::tables::{EcmTable, StaticMapTable};
 use crate::pipeline::config::{ExperimentConfig, StaticMapSource};
 use crate::pipeline::model::delay::delayed_held;

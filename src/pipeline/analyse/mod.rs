@@ -7,6 +7,7 @@ pub mod full_output;
 pub mod impedance;
 pub mod lpv_model;
 pub mod output_errors;
+pub mod scheduling;
 pub mod tables;
 
 use num_complex::Complex64;
@@ -291,7 +292,7 @@ pub(crate) struct LpvPoints {
 
 /// The highest power of a second scheduling variable in an LPV map
 /// (`ltvid_analysis::fit_with_second`).
-pub(crate) const SECOND_MAX_DEGREE: usize = 2;
+pub(crate) const SECOND_MAX_DEGREE: usize = 1;
 
 /// The scheduling signal of the LPV fits, decimated to at most 4000 points, with `p[k]`
 /// at sample `k * step`. It is the output's slow part when the scheduling variable is the

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use ltvid_analysis::full_output::ecm::Ecm;
+use ltvid_analysis::full_output::ecm::{Ecm, EcmSecond};
 use ltvid_analysis::full_output::static_map::StaticMap;
 
 /// The static map as `lpv.json` keeps it: a table, linear between its knots.
@@ -67,6 +67,20 @@ pub struct EcmTable {
     pub residual_rms: f64,
     /// `(stages, BIC)` of each circuit tried.
     pub criteria: Vec<(usize, f64)>,
+    /// The second scheduling variable's normalisation: each polynomial's last weight
+    /// multiplies `(T - centre) / half_range` (absent: a circuit of `p` alone).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub second: Option<EcmSecondTable>,
+}
+
+/// [`EcmTable::second`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EcmSecondTable {
+    /// Centre of the second variable's range.
+    pub centre: f64,
+    /// Half of that range.
+    pub half_range: f64,
 }
 
 impl EcmTable {
@@ -90,6 +104,10 @@ impl EcmTable {
             .chain([&self.centre, &self.half_range])
             .any(|v| !v.is_finite())
             || self.half_range <= 0.0
+            || self.second.is_some_and(|s| {
+                !(s.centre.is_finite() && s.half_range.is_finite() && s.half_range > 0.0)
+            })
+            || (self.second.is_some() && terms < 2)
         {
             return Err("ecm: a weight is not finite or the half range is not positive".into());
         }
@@ -104,6 +122,10 @@ impl EcmTable {
             residual_rms: self.residual_rms,
             bic: 0.0,
             evaluations: 0,
+            second: self.second.map(|s| EcmSecond {
+                centre: s.centre,
+                half_range: s.half_range,
+            }),
         })
     }
 
@@ -123,6 +145,10 @@ impl EcmTable {
             ocv: StaticMapTable::of(&ecm.ocv, "fitted with the circuit".into()),
             residual_rms: ecm.residual_rms,
             criteria,
+            second: ecm.second.map(|s| EcmSecondTable {
+                centre: s.centre,
+                half_range: s.half_range,
+            }),
         }
     }
 }

@@ -6,13 +6,14 @@
 
 use ltvid_analysis::full_output::ecm::fit_ecm_by_bic_on_records;
 
+use crate::pipeline::analyse::scheduling::Scheduling;
 use crate::pipeline::analyse::tables::EcmTable;
 use crate::pipeline::config::ExperimentConfig;
 use crate::pipeline::model::delay::delayed_held;
 use crate::pipeline::{PipelineError, analysis_err};
 
-/// One record of the circuit's fit: current, voltage, scheduling column, sample time.
-pub type EcmRecord<'a> = (&'a [f64], &'a [f64], &'a [f64], f64);
+/// One record of the circuit's fit: current, voltage, scheduling columns, sample time.
+pub type EcmRecord<'a> = (&'a [f64], &'a [f64], Scheduling<'a>, f64);
 
 /// Degree of each circuit parameter's polynomial in the scheduling variable.
 pub const ECM_DEGREE: usize = 2;
@@ -23,10 +24,10 @@ pub const ECM_KNOTS: usize = 30;
 /// scheduling column, a fit that fails at every stage count.
 pub fn ecm_baseline(
     config: &ExperimentConfig,
-    (u, y, p, ts): (&[f64], &[f64], &[f64], f64),
+    record: EcmRecord<'_>,
     delay_s: f64,
 ) -> Result<Option<EcmTable>, PipelineError> {
-    ecm_baseline_on_records(config, &[(u, y, p, ts)], delay_s)
+    ecm_baseline_on_records(config, &[record], delay_s)
 }
 
 /// [`ecm_baseline`] on several records of one cell at once (each from rest; the sample time
@@ -57,7 +58,7 @@ pub fn ecm_baseline_on_records(
     let joined: Vec<_> = records
         .iter()
         .zip(&inputs)
-        .map(|((_, y, p, _), input)| (&input[..], *y, *p))
+        .map(|((_, y, (p, q), _), input)| (&input[..], *y, *p, *q))
         .collect();
     let (ecm, criteria) = fit_ecm_by_bic_on_records(
         &joined,
@@ -73,11 +74,20 @@ pub fn ecm_baseline_on_records(
 /// and on a record `predict` is given.
 pub fn ecm_voltage(
     table: &EcmTable,
-    (u, p, ts): (&[f64], &[f64], f64),
+    (u, scheduling, ts): (&[f64], Scheduling<'_>, f64),
     delay_s: f64,
 ) -> Result<Vec<f64>, PipelineError> {
     let circuit = table.circuit().map_err(PipelineError::Config)?;
+    if circuit.second.is_some() && scheduling.1.is_none() {
+        return Err(PipelineError::Config(
+            "the equivalent circuit is scheduled also on a second column: give it as the second [data] scheduling".into(),
+        ));
+    }
+    let scheduling = (
+        scheduling.0,
+        scheduling.1.filter(|_| circuit.second.is_some()),
+    );
     circuit
-        .simulate(&delayed_held(u, ts, delay_s), p, ts)
+        .simulate(&delayed_held(u, ts, delay_s), scheduling, ts)
         .map_err(analysis_err)
 }

@@ -73,26 +73,8 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
             ))),
         }
     };
-    // (column name, its [data] key) of every signal read, the reference last when given.
-    let mut wanted: Vec<(&str, &str)> = vec![
-        (&config.time, "time"),
-        (&config.input, "input"),
-        (&config.output, "output"),
-        (
-            config
-                .scheduling
-                .as_ref()
-                .map_or(&config.output[..], |s| s.first()),
-            "scheduling",
-        ),
-    ];
-    if let Some(reference) = &config.reference {
-        wanted.push((reference, "reference"));
-    }
+    let wanted = wanted_columns(config);
     let second = config.scheduling.as_ref().and_then(|s| s.second());
-    if let Some(second) = second {
-        wanted.push((second, "scheduling"));
-    }
     let indices = wanted
         .iter()
         .map(|(name, key)| column(name, key))
@@ -123,6 +105,28 @@ pub fn read_csv(config: &DataConfig, base_dir: &Path) -> Result<Measured, Pipeli
         scheduling_second,
         reference,
     })
+}
+
+/// `(column name, its [data] key)` of every signal read: time, input, output, scheduling,
+/// then the reference and the second scheduling column when given.
+fn wanted_columns(config: &DataConfig) -> Vec<(&str, &'static str)> {
+    let scheduling = config.scheduling.as_ref();
+    let mut wanted: Vec<(&str, &'static str)> = vec![
+        (&config.time, "time"),
+        (&config.input, "input"),
+        (&config.output, "output"),
+        (
+            scheduling.map_or(&config.output[..], |s| s.first()),
+            "scheduling",
+        ),
+    ];
+    wanted.extend(config.reference.as_deref().map(|r| (r, "reference")));
+    wanted.extend(
+        scheduling
+            .and_then(|s| s.second())
+            .map(|s| (s, "scheduling")),
+    );
+    wanted
 }
 
 /// When the header is one field holding another separator: say which, and the key.

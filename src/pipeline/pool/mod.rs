@@ -18,10 +18,9 @@ pub mod outputs;
 use crate::pipeline::analyse::full_output::{
     FullOutput, WholeRecord, on_full_output, with_static_map_on_records,
 };
-use crate::pipeline::analyse::lpv_model::{
-    ConstantCoefficient, LpvModel, VaryingCoefficient, range_of, second_scheduling,
-};
+use crate::pipeline::analyse::lpv_model::{ConstantCoefficient, LpvModel, VaryingCoefficient};
 use crate::pipeline::analyse::output_errors::{OutputErrors, whole_errors};
+use crate::pipeline::analyse::scheduling::{range_of, second_scheduling};
 use crate::pipeline::analyse::{lpv_fit, lpv_points};
 use crate::pipeline::baselines::ecm::{ecm_baseline_on_records, ecm_voltage};
 use crate::pipeline::config::{ExperimentConfig, coefficient_named};
@@ -245,8 +244,7 @@ fn whole_outputs(
         .collect();
     let first = first_static_map(config)?;
     let full = with_static_map_on_records(config, &mut model, &whole, (first.as_ref(), delay_s))?;
-    let circuit: Vec<_> = whole.iter().map(|(u, y, (p, _), ts)| (*u, *y, *p, *ts)).collect();
-    model.ecm = ecm_baseline_on_records(config, &circuit, delay_s)?;
+    model.ecm = ecm_baseline_on_records(config, &whole, delay_s)?;
     let mut out = Vec::with_capacity(runs.len());
     let mut warnings = Vec::new();
     for (k, run) in runs.iter().enumerate() {
@@ -254,7 +252,11 @@ fn whole_outputs(
         let ecm = match &model.ecm {
             Some(table) => Some(ecm_voltage(
                 table,
-                (&run.u, &run.scheduling, run.ts),
+                (
+                    &run.u,
+                    (&run.scheduling, run.scheduling_second.as_deref()),
+                    run.ts,
+                ),
                 delay_s,
             )?),
             None => None,

@@ -51,7 +51,11 @@ fn summary_json(pooled: &Pooled, runs: &[&RunOutput], dirs: &[PathBuf]) -> Strin
         .varying
         .iter()
         .map(|v| {
-            let value = serde_json::json!({"order": v.order, "residual_rms": v.residual_rms});
+            let value = serde_json::json!({
+                "order": v.order,
+                "residual_rms": v.residual_rms,
+                "second": v.second,
+            });
             (v.name.clone(), value)
         })
         .collect();
@@ -79,10 +83,21 @@ fn report(pooled: &Pooled, dirs: &[PathBuf]) -> String {
         model.scheduling
     );
     for v in &model.varying {
+        let second = v.second.map_or(String::new(), |b| {
+            let kind = if b.tensor { "times" } else { "plus" };
+            format!(" {kind} z^1..{} of the second", b.degree)
+        });
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {:.4e} |",
+            "| {} | {}{second} | {} | {:.4e} |",
             v.name, v.basis, v.order, v.residual_rms
+        );
+    }
+    if let Some(second) = &model.second_scheduling {
+        let _ = writeln!(
+            s,
+            "\nSecond scheduling variable: {}, range [{:.4}, {:.4}].",
+            second.scheduling, second.range[0], second.range[1]
         );
     }
     if pooled.records.iter().all(|r| r.errors.is_empty()) {

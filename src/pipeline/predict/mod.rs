@@ -113,7 +113,11 @@ fn scheduling_signal(
         "output" => Ok(loaded.y.clone()),
         column => {
             let name = column.strip_prefix("column ").unwrap_or(column);
-            let given = config.data.as_ref().and_then(|d| d.scheduling.as_ref()).map(|s| s.first());
+            let given = config
+                .data
+                .as_ref()
+                .and_then(|d| d.scheduling.as_ref())
+                .map(|s| s.first());
             if given != Some(name) {
                 return Err(PipelineError::Config(format!(
                     "the LPV model is scheduled on the CSV column {name:?}: give it as [data] scheduling"

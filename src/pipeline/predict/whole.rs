@@ -38,10 +38,10 @@ pub(crate) fn whole_prediction(
         return Ok(None);
     }
     let (u, p, ts) = (&loaded.u[..], &loaded.scheduling[..], loaded.ts);
+    let second = second_signal(model, loaded)?;
     let mut warning = None;
     let y_full = match &model.static_map {
         Some(_) => {
-            let second = second_signal(model, loaded)?;
             let full = full_output(model, (u, (p, second), ts), allow_extrapolation)?;
             warning = on_full_output(&full, "this record");
             Some((full.y_full, full.y_full_std))
@@ -51,7 +51,7 @@ pub(crate) fn whole_prediction(
     let y_ecm = match &model.ecm {
         Some(table) => Some(ecm_voltage(
             table,
-            (u, p, ts),
+            (u, (p, loaded.scheduling_second.as_deref()), ts),
             model.delay_s.unwrap_or(0.0),
         )?),
         None => None,
@@ -77,7 +77,10 @@ pub(crate) fn second_signal<'a>(
     let Some(second) = &model.second_scheduling else {
         return Ok(None);
     };
-    let name = second.scheduling.strip_prefix("column ").unwrap_or(&second.scheduling);
+    let name = second
+        .scheduling
+        .strip_prefix("column ")
+        .unwrap_or(&second.scheduling);
     loaded.scheduling_second.as_deref().map(Some).ok_or_else(|| {
         PipelineError::Config(format!(
             "the LPV model is scheduled also on the CSV column {name:?}: give it as the second [data] scheduling (scheduling = [first, {name:?}])"

@@ -121,8 +121,8 @@ fn analyse_stage(
         .as_ref()
         .map(|truth| truth_errors(estimate, truth, &analysed, ts));
     let scheduling = (&loaded.scheduling[..], loaded.scheduling_second.as_deref());
-    let lpv = lpv_fits(config, estimate, trends, scheduling)
-        .map_err(|e| with_cause(e, warnings))?;
+    let lpv =
+        lpv_fits(config, estimate, trends, scheduling).map_err(|e| with_cause(e, warnings))?;
     let lpv_model = crate::pipeline::analyse::lpv_model::lpv_model(
         config,
         estimate,

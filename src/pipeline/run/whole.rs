@@ -93,12 +93,11 @@ pub(crate) fn whole_output_stage(
     let record = (&loaded.u[..], &loaded.y[..], scheduling, loaded.ts);
     let full = with_static_map(config, model, record, (first, delay.delay_s))?;
     warnings.extend(full.as_ref().and_then(|f| on_full_output(f, "the record")));
-    let circuit_record = (record.0, record.1, scheduling.0, record.3);
-    model.ecm = ecm_baseline(config, circuit_record, delay.delay_s)?;
+    model.ecm = ecm_baseline(config, record, delay.delay_s)?;
     let ecm = match &model.ecm {
         Some(table) => Some(ecm_voltage(
             table,
-            (&loaded.u, &loaded.scheduling, loaded.ts),
+            (&loaded.u, scheduling, loaded.ts),
             delay.delay_s,
         )?),
         None => None,

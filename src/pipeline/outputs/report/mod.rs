@@ -334,7 +334,24 @@ fn lpv_timings_and_figures(s: &mut String, run: &RunOutput, figures: &[String]) 
                     fit.order
                 ),
             };
-            let _ = writeln!(s, "- {line}, residual RMS {:.3e})", fit.residual_rms);
+            let second = fit.second.map_or(String::new(), |b| {
+                format!(
+                    "; and the second scheduling variable q in powers to {} of z = (q - {}) / {}, {}",
+                    b.degree,
+                    significant(b.centre, 5),
+                    significant(b.half_range, 4),
+                    if b.tensor {
+                        "times each term above"
+                    } else {
+                        "added"
+                    }
+                )
+            });
+            let _ = writeln!(
+                s,
+                "- {line}{second}, residual RMS {:.3e})",
+                fit.residual_rms
+            );
         }
     }
     let _ = writeln!(s, "\n## Timings (ms)\n");

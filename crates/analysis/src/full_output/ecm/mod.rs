@@ -16,8 +16,16 @@
 //! projection: Levenberg-Marquardt (the `levenberg-marquardt` crate, MINPACK's algorithm)
 //! over the `ln tau` polynomials alone, `c` solved for each. It starts from time constants
 //! log-spaced over the record, where GCV chooses `lambda`, then held. `n` is chosen by BIC, `N ln(RSS / N) + P ln N`.
+//!
+//! A second scheduling variable `T` (a temperature) adds one term to each parameter: with
+//! `z = (T - centre_T) / half_range_T`, `R0 = sum_j r_j q^j + r_T z`, and so for `R_k` and
+//! `ln tau_k` (the last weight of each polynomial multiplies `z`; [`EcmSecond`]).
 
+mod circuit;
 mod projection;
+
+use circuit::parameter;
+pub use circuit::{Ecm, EcmSecond, Scheduled};
 
 use levenberg_marquardt::LevenbergMarquardt;
 use nalgebra::{DMatrix, DVector};
@@ -39,83 +47,6 @@ pub struct EcmSettings {
     pub knots: usize,
 }
 
-/// A fitted equivalent circuit (module docs).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Ecm {
-    /// Centre of the polynomials' normalisation of `p`.
-    pub centre: f64,
-    /// Half range of that normalisation.
-    pub half_range: f64,
-    /// `R0`'s polynomial, ohm.
-    pub r0: Vec<f64>,
-    /// Each stage's `R_k` polynomial, ohm.
-    pub resistances: Vec<Vec<f64>>,
-    /// Each stage's `ln tau_k` polynomial (`tau` in s).
-    pub log_time_constants: Vec<Vec<f64>>,
-    /// The open-circuit voltage (std 0: not propagated).
-    pub ocv: StaticMap,
-    /// The OCV's smoothing weight.
-    pub lambda: f64,
-    /// RMS of `v - v_hat` on the fitted record, V.
-    pub residual_rms: f64,
-    /// BIC of the fit.
-    pub bic: f64,
-    /// Function evaluations Levenberg-Marquardt took.
-    pub evaluations: usize,
-}
-
-fn polynomial(weights: &[f64], q: f64) -> f64 {
-    weights.iter().rev().fold(0.0, |acc, w| acc * q + w)
-}
-
-impl Ecm {
-    fn q(&self, p: f64) -> f64 {
-        (p - self.centre) / self.half_range
-    }
-
-    /// `R0(p)`.
-    pub fn r0_at(&self, p: f64) -> f64 {
-        polynomial(&self.r0, self.q(p))
-    }
-
-    /// `R_k(p)`.
-    pub fn resistance_at(&self, stage: usize, p: f64) -> f64 {
-        polynomial(&self.resistances[stage], self.q(p))
-    }
-
-    /// `tau_k(p)`, s.
-    pub fn time_constant_at(&self, stage: usize, p: f64) -> f64 {
-        polynomial(&self.log_time_constants[stage], self.q(p)).exp()
-    }
-
-    /// The terminal voltage for current `i` along `p` from rest (module docs). Errors:
-    /// unequal lengths, non-finite values.
-    pub fn simulate(&self, i: &[f64], p: &[f64], ts: f64) -> Result<Vec<f64>> {
-        check_finite("current", i)?;
-        check_finite("scheduling variable", p)?;
-        if i.len() != p.len() {
-            return Err(AnalysisError::LengthMismatch {
-                what: "current and scheduling variable",
-                left: i.len(),
-                right: p.len(),
-            });
-        }
-        let mut v: Vec<f64> = (0..i.len())
-            .map(|k| self.ocv.eval(p[k]) - self.r0_at(p[k]) * i[k])
-            .collect();
-        for stage in 0..self.resistances.len() {
-            let mut state = 0.0;
-            for k in 0..i.len() {
-                v[k] -= state;
-                let alpha = (-ts / self.time_constant_at(stage, p[k])).exp();
-                state = alpha * state + self.resistance_at(stage, p[k]) * (1.0 - alpha) * i[k];
-            }
-        }
-        check_finite("equivalent-circuit voltage", &v)?;
-        Ok(v)
-    }
-}
-
 /// The record and structure of a fit, with the polynomial basis and spline at each sample.
 struct Record<'a> {
     centre: f64,
@@ -131,11 +62,34 @@ struct Record<'a> {
     knots: Vec<f64>,
     /// The first sample of each record (ascending, from 0), where every stage starts at rest.
     starts: &'a [usize],
+    /// The second scheduling variable's normalisation, when given.
+    second: Option<EcmSecond>,
 }
 
 impl Record<'_> {
+    /// Weights of each parameter: the polynomial's, and one for the second variable.
     fn terms(&self) -> usize {
-        self.settings.degree + 1
+        self.settings.degree + 1 + usize::from(self.second.is_some())
+    }
+
+    /// A parameter's basis at the scaled point `(q, z)`.
+    fn features(&self, (q, z): (f64, f64)) -> Vec<f64> {
+        let powers = (0..=self.settings.degree).map(|j| q.powi(j as i32));
+        powers.chain(self.second.map(|_| z)).collect()
+    }
+
+    /// The scaled points where a fit's parameters are checked: the ends and centre of
+    /// `p`'s range (at the ends of the second variable's, when given).
+    fn check_points(&self) -> Vec<(f64, f64)> {
+        let zs: &[f64] = if self.second.is_some() {
+            &[-1.0, 1.0]
+        } else {
+            &[0.0]
+        };
+        [-1.0, 0.0, 1.0]
+            .iter()
+            .flat_map(|q| zs.iter().map(move |z| (*q, *z)))
+            .collect()
     }
 
     fn power(&self, k: usize, j: usize) -> f64 {
@@ -202,33 +156,33 @@ impl<'a> Record<'a> {
     /// The record with the basis at each sample; errors: a `p` that does not vary, no
     /// stage, fewer than 20 samples a parameter.
     fn new(
-        (i, v, p, ts): (&'a [f64], &'a [f64], &[f64], f64),
+        (i, v, (p, t), ts): (&'a [f64], &'a [f64], Scheduled<'_>, f64),
         settings: EcmSettings,
         starts: &'a [usize],
     ) -> Result<Self> {
         let knots = knots_over(p, settings.knots)?;
         let (lo, hi) = (knots[0], knots[knots.len() - 1]);
         let (centre, half_range) = (0.5 * (lo + hi), 0.5 * (hi - lo));
-        let terms = settings.degree + 1;
-        let powers = p
-            .iter()
-            .flat_map(|v| {
-                let q = (v - centre) / half_range;
-                (0..terms).map(move |j| q.powi(j as i32))
-            })
-            .collect();
-        let record = Record {
+        let mut record = Record {
             centre,
             half_range,
             i,
             v,
             ts,
             settings,
-            powers,
+            powers: Vec::new(),
             hats: p.iter().map(|v| hat(&knots, *v)).collect(),
             knots,
             starts,
+            second: t.map(EcmSecond::over),
         };
+        let z = |k: usize| match (record.second, t) {
+            (Some(second), Some(t)) => (t[k] - second.centre) / second.half_range,
+            _ => 0.0,
+        };
+        record.powers = (0..p.len())
+            .flat_map(|k| record.features(((p[k] - centre) / half_range, z(k))))
+            .collect();
         if settings.stages == 0 || i.len() < 20 * record.parameters() {
             return Err(AnalysisError::FitFailed {
                 what: "equivalent circuit",
@@ -264,14 +218,15 @@ fn start(record: &Record, penalty: &DMatrix<f64>) -> Result<(DVector<f64>, f64)>
     Ok((s, fit.lambda))
 }
 
-/// One record of a fit: current, voltage and scheduling variable.
-pub type EcmRecord<'a> = (&'a [f64], &'a [f64], &'a [f64]);
+/// One record of a fit: current, voltage, scheduling variable and the second one (every
+/// record of a fit has one, or none does).
+pub type EcmRecord<'a> = (&'a [f64], &'a [f64], &'a [f64], Option<&'a [f64]>);
 
 /// Fit an equivalent circuit of `settings`' structure to voltage `v` under current `i`
 /// along `p` (module docs). Errors: unequal lengths, non-finite values, a `p` that does not
 /// vary, a record shorter than 20 samples per parameter, no stage, a fit that fails.
 pub fn fit_ecm(i: &[f64], v: &[f64], p: &[f64], ts: f64, settings: EcmSettings) -> Result<Ecm> {
-    fit_ecm_on_records(&[(i, v, p)], ts, settings)
+    fit_ecm_on_records(&[(i, v, p, None)], ts, settings)
 }
 
 /// [`fit_ecm`] on several records of one cell at once: one circuit, each record starting
@@ -279,13 +234,22 @@ pub fn fit_ecm(i: &[f64], v: &[f64], p: &[f64], ts: f64, settings: EcmSettings) 
 /// records summed. Errors: those of [`fit_ecm`] on the records joined, and no record.
 pub fn fit_ecm_on_records(records: &[EcmRecord], ts: f64, settings: EcmSettings) -> Result<Ecm> {
     let mut starts = Vec::with_capacity(records.len());
-    let (mut i, mut v, mut p) = (Vec::new(), Vec::new(), Vec::new());
-    for (ri, rv, rp) in records {
-        for (what, x) in [
+    let (mut i, mut v, mut p, mut t) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let seconds = records.iter().filter(|r| r.3.is_some()).count();
+    if seconds != 0 && seconds != records.len() {
+        return Err(AnalysisError::FitFailed {
+            what: "equivalent circuit",
+            reason: "some records have a second scheduling variable and some do not".into(),
+        });
+    }
+    for (ri, rv, rp, rt) in records {
+        let mut signals = vec![
             ("current", ri),
             ("voltage", rv),
             ("scheduling variable", rp),
-        ] {
+        ];
+        signals.extend(rt.as_ref().map(|t| ("second scheduling variable", t)));
+        for (what, x) in signals {
             check_finite(what, x)?;
             if x.len() != ri.len() {
                 return Err(AnalysisError::LengthMismatch {
@@ -299,6 +263,7 @@ pub fn fit_ecm_on_records(records: &[EcmRecord], ts: f64, settings: EcmSettings)
         i.extend_from_slice(ri);
         v.extend_from_slice(rv);
         p.extend_from_slice(rp);
+        t.extend_from_slice(rt.unwrap_or_default());
     }
     if records.is_empty() {
         return Err(AnalysisError::FitFailed {
@@ -306,16 +271,17 @@ pub fn fit_ecm_on_records(records: &[EcmRecord], ts: f64, settings: EcmSettings)
             reason: "no record".into(),
         });
     }
-    fit_joined((&i, &v, &p, ts), settings, &starts)
+    let t = (seconds > 0).then_some(&t[..]);
+    fit_joined((&i, &v, (&p, t), ts), settings, &starts)
 }
 
 /// The fit of the records joined, `starts` their first samples.
 fn fit_joined(
-    (i, v, p, ts): (&[f64], &[f64], &[f64], f64),
+    (i, v, scheduling, ts): (&[f64], &[f64], Scheduled<'_>, f64),
     settings: EcmSettings,
     starts: &[usize],
 ) -> Result<Ecm> {
-    let record = Record::new((i, v, p, ts), settings, starts)?;
+    let record = Record::new((i, v, scheduling, ts), settings, starts)?;
     let (centre, half_range, terms) = (record.centre, record.half_range, record.terms());
     let penalty = second_difference_penalty(settings.knots, record.linear());
     let (s0, lambda) = start(&record, &penalty)?;
@@ -346,9 +312,18 @@ fn fit_joined(
     // A stage of negative resistance somewhere in the range is no circuit: two such stages
     // cancel each other to follow the noise (measured on US06), and predict nothing.
     let knots_count = settings.knots;
+    let zs: &[f64] = if record.second.is_some() {
+        &[-1.0, 0.0, 1.0]
+    } else {
+        &[0.0]
+    };
     let negative = (0..settings.stages).find(|k| {
         let weights = &c.as_slice()[knots_count + terms * (1 + k)..knots_count + terms * (2 + k)];
-        (0..=20).any(|j| polynomial(weights, -1.0 + 0.1 * j as f64) < 0.0)
+        (0..=20).any(|j| {
+            let q = -1.0 + 0.1 * j as f64;
+            zs.iter()
+                .any(|z| parameter(weights, (q, *z), record.second.is_some()) < 0.0)
+        })
     });
     if let Some(stage) = negative {
         return Err(failed(format!(
@@ -376,6 +351,7 @@ fn fit_joined(
         residual_rms: (rss / n).sqrt(),
         bic: n * (rss / n).ln() + record.parameters() as f64 * n.ln(),
         evaluations: report.number_of_evaluations,
+        second: record.second,
     })
 }
 
@@ -389,7 +365,7 @@ pub fn fit_ecm_by_bic(
     ts: f64,
     structure: (usize, usize, usize),
 ) -> Result<(Ecm, Vec<(usize, f64)>)> {
-    fit_ecm_by_bic_on_records(&[(i, v, p)], ts, structure)
+    fit_ecm_by_bic_on_records(&[(i, v, p, None)], ts, structure)
 }
 
 /// [`fit_ecm_by_bic`] on several records at once ([`fit_ecm_on_records`]).
