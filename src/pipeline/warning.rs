@@ -20,6 +20,8 @@ pub enum WarningCode {
     InputNotExciting,
     /// `input_equals_output`.
     InputEqualsOutput,
+    /// `signal_saturated`.
+    SignalSaturated,
     /// `unstable_growth`.
     UnstableGrowth,
     /// `output_points_clamped`.
@@ -72,6 +74,8 @@ pub enum WarningCode {
     ImpedanceNotPassive,
     /// `local_fit_disagrees`.
     LocalFitDisagrees,
+    /// `intersample_contradicted`.
+    IntersampleContradicted,
     /// `prediction_poor_fit`.
     PredictionPoorFit,
     /// `prediction_residual_correlates`.
@@ -84,11 +88,12 @@ pub enum WarningCode {
 
 impl WarningCode {
     /// Every code, in the order of the docs' table.
-    pub const ALL: [WarningCode; 34] = [
+    pub const ALL: [WarningCode; 36] = [
         Self::ImproperStructure,
         Self::UnusualOrder,
         Self::InputNotExciting,
         Self::InputEqualsOutput,
+        Self::SignalSaturated,
         Self::UnstableGrowth,
         Self::OutputPointsClamped,
         Self::ControllerMismatch,
@@ -115,6 +120,7 @@ impl WarningCode {
         Self::UnexpectedSign,
         Self::ImpedanceNotPassive,
         Self::LocalFitDisagrees,
+        Self::IntersampleContradicted,
         Self::PredictionPoorFit,
         Self::PredictionResidualCorrelates,
         Self::PredictionComparisonFailed,
@@ -128,6 +134,7 @@ impl WarningCode {
             Self::UnusualOrder => "unusual_order",
             Self::InputNotExciting => "input_not_exciting",
             Self::InputEqualsOutput => "input_equals_output",
+            Self::SignalSaturated => "signal_saturated",
             Self::UnstableGrowth => "unstable_growth",
             Self::OutputPointsClamped => "output_points_clamped",
             Self::ControllerMismatch => "controller_mismatch",
@@ -154,6 +161,7 @@ impl WarningCode {
             Self::UnexpectedSign => "unexpected_sign",
             Self::ImpedanceNotPassive => "impedance_not_passive",
             Self::LocalFitDisagrees => "local_fit_disagrees",
+            Self::IntersampleContradicted => "intersample_contradicted",
             Self::PredictionPoorFit => "prediction_poor_fit",
             Self::PredictionResidualCorrelates => "prediction_residual_correlates",
             Self::PredictionComparisonFailed => "prediction_comparison_failed",

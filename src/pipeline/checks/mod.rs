@@ -9,8 +9,10 @@ use ltvid_estimator::{Coefficient, LtvEstimate};
 use ltvid_signals::{RealDft, band_bins};
 
 pub mod fit;
+pub mod intersample;
 pub mod local;
 pub mod physics;
+pub mod saturation;
 
 use crate::pipeline::config::{AutoOr, DetrendMode, ExperimentConfig};
 use crate::pipeline::warning::{Warning, WarningCode};
@@ -124,6 +126,7 @@ pub fn on_signals(
             format!("the output is a multiple of the input (correlation {correlation:.12}): check the [data] input and output columns"),
         ));
     }
+    out.extend(saturation::on_saturation(u, y));
     if let Some(growth) = exponential_growth(y) {
         out.push(Warning::new(
             WarningCode::UnstableGrowth,

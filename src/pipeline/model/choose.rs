@@ -1,6 +1,8 @@
 //! The choice among a structure search's scored candidates (`docs/method.md`, "Choosing
 //! the structure").
 
+use ltvid_estimator::LtvEstimate;
+
 use crate::pipeline::config::structure::Structure;
 
 /// `structure_undecided` when the runner-up's criterion is within this of the chosen one's
@@ -41,6 +43,20 @@ impl Candidate {
     pub fn criterion(&self) -> f64 {
         self.misfit_term + self.penalty_term
     }
+}
+
+/// The criterion `2F ln(RSS / 2F) + p ln(2F)` of `estimate` (`super::search`'s docs), as
+/// `(misfit, penalty)` with the misfit `4F ln(1 - fit)`, for its
+/// simulated output's `fit` on the band (`None` when `1 - fit` is not positive and finite).
+pub(crate) fn criterion_of(estimate: &LtvEstimate, fit: f64) -> Option<(f64, f64)> {
+    let equations = 2.0 * estimate.diagnostics.bins.len() as f64;
+    let relative_error = 1.0 - fit;
+    (relative_error > 0.0 && relative_error.is_finite()).then(|| {
+        (
+            2.0 * equations * relative_error.ln(),
+            estimate.diagnostics.unknowns as f64 * equations.ln(),
+        )
+    })
 }
 
 /// The choice among the scored candidates `(index, scores)`: `(chosen, runner-up)`, both

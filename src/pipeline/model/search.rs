@@ -31,6 +31,7 @@ use crate::pipeline::config::structure::Structure;
 use crate::pipeline::config::{DetrendMode, ExperimentConfig};
 use crate::pipeline::model::candidates::{expand, stepwise, stepwise_starts};
 use crate::pipeline::model::choose::choose;
+use crate::pipeline::model::choose::criterion_of;
 pub use crate::pipeline::model::choose::{Candidate, UNDECIDED_MARGIN};
 use crate::pipeline::model::estimator::estimator;
 use crate::pipeline::model::noise::NoisePath;
@@ -113,7 +114,7 @@ pub(crate) struct CandidateFit {
 type Fitted = (Scored, Option<CandidateFit>);
 
 /// Score `structure` on the detrended record.
-fn score(
+pub(crate) fn score(
     config: &ExperimentConfig,
     structure: &Structure,
     (u, y, ts): (&[f64], &[f64], f64),
@@ -142,12 +143,10 @@ fn score(
         None => None,
     };
     let tests = residual_tests(&estimate, u).map_err(|e| e.to_string())?;
-    let equations = 2.0 * estimate.diagnostics.bins.len() as f64;
     let unknowns = estimate.diagnostics.unknowns;
-    let relative_error = 1.0 - fit_estimation;
-    if !(relative_error > 0.0 && relative_error.is_finite()) {
+    let Some((misfit_term, penalty_term)) = criterion_of(&estimate, fit_estimation) else {
         return Err(format!("the fit {fit_estimation} gives no criterion"));
-    }
+    };
     let candidate = Candidate {
         structure: structure.clone(),
         unknowns,
@@ -156,8 +155,8 @@ fn score(
         input_correlation: (tests.input_correlation, tests.input_correlation_bound),
         residual_passes: !tests.correlates_with_input() && !tests.has_outlier(),
         settled: passes_settled(&estimate),
-        misfit_term: 2.0 * equations * relative_error.ln(),
-        penalty_term: unknowns as f64 * equations.ln(),
+        misfit_term,
+        penalty_term,
         time_ms: started.elapsed().as_secs_f64() * 1e3,
         simulated_spectrum: simulation.spectrum,
     };

@@ -39,6 +39,15 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
     root.insert("noise".into(), noise_json(run));
     root.insert("detrend_terms".into(), json!(run.detrend_terms));
     root.insert("slow_part".into(), json!(run.slow_part));
+    root.insert(
+        "intersample_check".into(),
+        json!(run.intersample_check.map(|c| json!({
+            "declared_criterion": c.declared,
+            "other": crate::pipeline::config::structure::intersample_name(c.other_intersample),
+            "other_criterion": c.other,
+            "other_passes_residual_tests": c.other_passes,
+        }))),
+    );
     root.insert("timings_ms".into(), Value::Object(timings));
     root.insert(
         "largest_pole_real_part".into(),

@@ -8,7 +8,7 @@ pub mod whole;
 use std::borrow::Cow;
 use std::time::Instant;
 
-use ltvid_analysis::{LpvFit, ResidualTests};
+use ltvid_analysis::ResidualTests;
 use ltvid_estimator::LtvEstimate;
 
 use crate::pipeline::PipelineError;
@@ -16,6 +16,7 @@ pub use crate::pipeline::analyse::errors::TruthErrors;
 use crate::pipeline::analyse::errors::truth_errors;
 use crate::pipeline::analyse::impedance::frozen_responses;
 use crate::pipeline::analyse::{analyse, lpv_fits, output_grid};
+use crate::pipeline::checks::intersample::{on_intersample, read_intersample};
 use crate::pipeline::checks::{self as warnings, ResultView};
 use crate::pipeline::config::ExperimentConfig;
 use crate::pipeline::data::check_record_length;
@@ -27,13 +28,16 @@ use crate::pipeline::model::estimator::estimator;
 pub use crate::pipeline::model::limits::{MAX_PEAK_MEMORY_BYTES, estimated_peak_bytes};
 use crate::pipeline::model::limits::{check_memory, check_simulated_memory};
 use crate::pipeline::model::noise::{NoisePath, noise_path};
-use crate::pipeline::model::search::{CandidateFit, StructureSearch, on_search, structure_search};
+use crate::pipeline::model::search::{
+    CandidateFit, StructureSearch, on_search, score, structure_search,
+};
 use crate::pipeline::run::baselines::{Baselines, baseline_stage};
 use crate::pipeline::slow::detrend::{Detrended, separate};
 use crate::pipeline::slow::leakage::{SlowPartReading, slow_part_warning};
 use crate::pipeline::slow::static_map::{FirstMap, small_output};
 use crate::pipeline::warning::{Warning, with_cause};
 
+use crate::pipeline::run::output::Results;
 pub use crate::pipeline::run::output::RunOutput;
 
 /// An estimation failure, led by the warnings that explain it.
@@ -77,16 +81,6 @@ fn estimate_stage(
             estimation_error(source, &causes)
         })
         .map(|estimate| (estimate, None))
-}
-
-/// What the analysis stage gives besides the estimate.
-struct Results {
-    analysed: crate::pipeline::analyse::Analysed,
-    errors: Option<TruthErrors>,
-    lpv: Vec<(String, LpvFit)>,
-    lpv_model: Option<crate::pipeline::analyse::lpv_model::LpvModel>,
-    frozen: crate::pipeline::analyse::impedance::FrozenResponses,
-    residual_tests: Option<ltvid_analysis::ResidualTests>,
 }
 
 /// The analysis stage: grid, simulation and fits, errors against the truth, LPV fits,
@@ -148,6 +142,12 @@ fn analyse_stage(
         detrend_terms,
         residual_tests: residual_tests.as_ref(),
     }));
+    let other = |s: &_| {
+        let scored = score(config, s, (u_used, y_used, ts), noise_path, None);
+        scored.ok().map(|(candidate, _)| candidate)
+    };
+    let intersample = read_intersample(config, (estimate, analysed.fit_estimation), &other);
+    warnings.extend(on_intersample(intersample.as_ref()));
     Ok(Results {
         analysed,
         errors,
@@ -155,6 +155,7 @@ fn analyse_stage(
         lpv_model,
         frozen,
         residual_tests,
+        intersample,
     })
 }
 
@@ -213,22 +214,19 @@ pub fn run_experiment(
     run_loaded(config, loaded, (timings, Instant::now()), stage)
 }
 
-/// The run from its record on: what [`run_experiment`] does after simulating or reading,
-/// and [`crate::pipeline::run::memory::run_record`] after taking a record from memory. `lap`'s state
-/// (the timings so far and the clock) carries over.
+/// What [`record_checks`] gives.
+type RecordChecks = (
+    NoisePath,
+    Option<crate::pipeline::data::period::PeriodCheck>,
+    Vec<Warning>,
+);
+
 /// The checks of a record before any work on it: its size and memory, its noise path
 /// and its excitation's period, with their warnings.
 fn record_checks(
     config: &ExperimentConfig,
     loaded: &Loaded,
-) -> Result<
-    (
-        NoisePath,
-        Option<crate::pipeline::data::period::PeriodCheck>,
-        Vec<Warning>,
-    ),
-    PipelineError,
-> {
+) -> Result<RecordChecks, PipelineError> {
     let (ts, n) = (loaded.ts, loaded.t.len());
     check_record_length(config, n, ts)?;
     if config.data.is_some() {
@@ -268,6 +266,9 @@ fn early_warnings(
     out
 }
 
+/// The run from its record on: what [`run_experiment`] does after simulating or reading,
+/// and [`crate::pipeline::run::memory::run_record`] after taking a record from memory.
+/// `lap`'s state (the timings so far and the clock) carries over.
 pub(crate) fn run_loaded(
     config: &ExperimentConfig,
     loaded: Loaded,
@@ -388,9 +389,11 @@ fn assemble(config: &ExperimentConfig, loaded: Loaded, made: Made) -> RunOutput 
         lpv_model,
         frozen,
         residual_tests,
+        intersample,
     } = results;
     RunOutput {
         name: config.name.clone(),
+        intersample_check: intersample,
         ts: loaded.ts,
         t: loaded.t,
         time_origin_s: loaded.time_origin_s,

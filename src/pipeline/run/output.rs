@@ -42,6 +42,9 @@ pub struct RunOutput {
     pub delay: crate::pipeline::model::delay::Delay,
     /// Scheduling signal.
     pub scheduling: Vec<f64>,
+    /// The declared input intersample against the other (`checks::intersample`; `None`
+    /// when not read: `"auto"`, large-signal mode).
+    pub intersample_check: Option<crate::pipeline::checks::intersample::IntersampleReading>,
     /// The second scheduling signal (`[data] scheduling = [first, second]`).
     pub scheduling_second: Option<Vec<f64>>,
     /// True when the scheduling signal is an angle (`[analysis] scheduling_kind`).
@@ -118,4 +121,15 @@ impl RunOutput {
         ltvid_estimator::Coefficient::try_from(name)
             .is_ok_and(|c| self.estimate.is_varying(c).unwrap_or(false))
     }
+}
+
+/// What the run's analysis stage gives besides the estimate.
+pub(crate) struct Results {
+    pub(crate) analysed: crate::pipeline::analyse::Analysed,
+    pub(crate) errors: Option<TruthErrors>,
+    pub(crate) lpv: Vec<(String, LpvFit)>,
+    pub(crate) lpv_model: Option<crate::pipeline::analyse::lpv_model::LpvModel>,
+    pub(crate) frozen: crate::pipeline::analyse::impedance::FrozenResponses,
+    pub(crate) residual_tests: Option<ltvid_analysis::ResidualTests>,
+    pub(crate) intersample: Option<crate::pipeline::checks::intersample::IntersampleReading>,
 }
