@@ -207,18 +207,14 @@ fn one_circuit_is_fitted_on_two_records_each_from_rest() {
 
 #[test]
 fn a_circuit_of_two_scheduling_variables_is_recovered_from_a_cool_and_a_warm_record() {
-    // The circuit's resistances fall with the temperature T (its last weights, per unit of
-    // z = (T - 26) / 4), its time constants do not; a cool and a warm record over the same
-    // state of charge, each with a slow swing of 1.5 K.
+    // The circuit's resistances fall with the temperature T (their last weights, per unit
+    // of z = (T - 26) / 4), its time constants do not; a cool and a warm record over the
+    // same state of charge, each with a slow swing of 1.5 K.
     let truth = Ecm {
         r0: vec![0.020, -0.004, 0.003, -0.003],
         resistances: vec![
             vec![0.010, -0.003, 0.002, -0.002],
             vec![0.015, -0.006, 0.004, -0.0025],
-        ],
-        log_time_constants: vec![
-            vec![(3.0f64).ln(), 0.1, 0.0, 0.0],
-            vec![(80.0f64).ln(), -0.2, 0.0, 0.0],
         ],
         second: Some(EcmSecond {
             centre: 26.0,

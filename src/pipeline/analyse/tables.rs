@@ -67,8 +67,8 @@ pub struct EcmTable {
     pub residual_rms: f64,
     /// `(stages, BIC)` of each circuit tried.
     pub criteria: Vec<(usize, f64)>,
-    /// The second scheduling variable's normalisation: each polynomial's last weight
-    /// multiplies `(T - centre) / half_range` (absent: a circuit of `p` alone).
+    /// The second scheduling variable's normalisation: each resistance polynomial's last
+    /// weight multiplies `(T - centre) / half_range` (absent: a circuit of `p` alone).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub second: Option<EcmSecondTable>,
 }
@@ -84,18 +84,18 @@ pub struct EcmSecondTable {
 }
 
 impl EcmTable {
-    /// The circuit, checked: as many time-constant polynomials as resistance ones, each of
-    /// `R0`'s length, a positive half range, finite numbers, a valid OCV table.
+    /// The circuit, checked: as many time-constant polynomials as resistance ones, each
+    /// resistance of `R0`'s length and each time constant of one less with a second
+    /// variable (a time constant is of `p` alone), a positive half range, finite numbers, a
+    /// valid OCV table.
     pub fn circuit(&self) -> Result<Ecm, String> {
         let terms = self.r0.len();
+        let tau_terms = terms.saturating_sub(usize::from(self.second.is_some()));
         let shapes = self.resistances.len() == self.log_time_constants.len()
             && !self.resistances.is_empty()
-            && self
-                .resistances
-                .iter()
-                .chain(&self.log_time_constants)
-                .all(|w| w.len() == terms);
-        if !shapes || terms == 0 {
+            && self.resistances.iter().all(|w| w.len() == terms)
+            && self.log_time_constants.iter().all(|w| w.len() == tau_terms);
+        if !shapes || tau_terms == 0 {
             return Err("ecm: r0, resistances and log_time_constants do not match".into());
         }
         let numbers = self.r0.iter().chain(self.resistances.iter().flatten());

@@ -92,10 +92,10 @@ impl Ecm {
         )
     }
 
-    /// `tau_k(p, T)`, s.
+    /// `tau_k(p)`, s (of `p` alone: `t` is not read).
     pub fn time_constant_at(&self, stage: usize, p: f64, t: Option<f64>) -> f64 {
         let weights = &self.log_time_constants[stage];
-        parameter(weights, self.scaled(p, t), self.second.is_some()).exp()
+        parameter(weights, self.scaled(p, t), false).exp()
     }
 
     /// The terminal voltage for current `i` along `p` (and the second variable `t`) from

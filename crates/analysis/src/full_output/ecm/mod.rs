@@ -17,9 +17,11 @@
 //! over the `ln tau` polynomials alone, `c` solved for each. It starts from time constants
 //! log-spaced over the record, where GCV chooses `lambda`, then held. `n` is chosen by BIC, `N ln(RSS / N) + P ln N`.
 //!
-//! A second scheduling variable `T` (a temperature) adds one term to each parameter: with
-//! `z = (T - centre_T) / half_range_T`, `R0 = sum_j r_j q^j + r_T z`, and so for `R_k` and
-//! `ln tau_k` (the last weight of each polynomial multiplies `z`; [`EcmSecond`]).
+//! A second scheduling variable `T` (a temperature) adds one term to each resistance: with
+//! `z = (T - centre_T) / half_range_T`, `R0 = sum_j r_j q^j + r_T z`, and so for `R_k` (the
+//! last weight of each resistance's polynomial multiplies `z`; [`EcmSecond`]); the time
+//! constants stay of `p` alone (a term in `T` there made the fit on the measured cell's two
+//! records 67 s against 45 s, for the nonlinear parameters it adds).
 
 mod circuit;
 mod projection;
@@ -78,25 +80,16 @@ impl Record<'_> {
         powers.chain(self.second.map(|_| z)).collect()
     }
 
-    /// The scaled points where a fit's parameters are checked: the ends and centre of
-    /// `p`'s range (at the ends of the second variable's, when given).
-    fn check_points(&self) -> Vec<(f64, f64)> {
-        let zs: &[f64] = if self.second.is_some() {
-            &[-1.0, 1.0]
-        } else {
-            &[0.0]
-        };
-        [-1.0, 0.0, 1.0]
-            .iter()
-            .flat_map(|q| zs.iter().map(move |z| (*q, *z)))
-            .collect()
-    }
-
     fn power(&self, k: usize, j: usize) -> f64 {
         self.powers[k * self.terms() + j]
     }
 
     /// The linear parameters: the OCV's knots, `R0`'s and each `R_k`'s polynomial.
+    /// Weights of each `ln tau` polynomial: of `p` alone (module docs).
+    fn tau_terms(&self) -> usize {
+        self.settings.degree + 1
+    }
+
     fn linear(&self) -> usize {
         self.settings.knots + self.terms() * (1 + self.settings.stages)
     }
@@ -117,7 +110,7 @@ impl Record<'_> {
 
     /// All parameters, the `ln tau_k` polynomials included.
     fn parameters(&self) -> usize {
-        self.linear() + self.terms() * self.settings.stages
+        self.linear() + self.tau_terms() * self.settings.stages
     }
 
     /// The design matrix `X(s)` of the linear parameters for the `ln tau` polynomials `s`
@@ -137,8 +130,9 @@ impl Record<'_> {
                 x[(k, knots + t)] = -self.power(k, t) * self.i[k];
             }
             for stage in 0..self.settings.stages {
-                let log_tau: f64 = (0..terms)
-                    .map(|t| s[stage * terms + t] * self.power(k, t))
+                let tau_terms = self.tau_terms();
+                let log_tau: f64 = (0..tau_terms)
+                    .map(|t| s[stage * tau_terms + t] * self.power(k, t))
                     .sum();
                 let alpha = (-self.ts / log_tau.exp()).exp();
                 for t in 0..terms {
@@ -201,7 +195,7 @@ impl<'a> Record<'a> {
 /// The start: time constants constant in `p` and log-spaced over `[10 Ts, record / 5]`,
 /// and the OCV's smoothing weight chosen there by GCV.
 fn start(record: &Record, penalty: &DMatrix<f64>) -> Result<(DVector<f64>, f64)> {
-    let (n, terms, stages) = (record.i.len(), record.terms(), record.settings.stages);
+    let (n, terms, stages) = (record.i.len(), record.tau_terms(), record.settings.stages);
     let (shortest, longest) = (10.0 * record.ts, n as f64 * record.ts / 5.0);
     let mut s = DVector::zeros(stages * terms);
     for stage in 0..stages {
@@ -283,6 +277,7 @@ fn fit_joined(
 ) -> Result<Ecm> {
     let record = Record::new((i, v, scheduling, ts), settings, starts)?;
     let (centre, half_range, terms) = (record.centre, record.half_range, record.terms());
+    let tau = record.tau_terms();
     let penalty = second_difference_penalty(settings.knots, record.linear());
     let (s0, lambda) = start(&record, &penalty)?;
     let problem = Problem {
@@ -340,7 +335,7 @@ fn fit_joined(
             .map(|k| slice(c.as_slice(), knots_count + terms * (1 + k)))
             .collect(),
         log_time_constants: (0..settings.stages)
-            .map(|k| slice(problem.s.as_slice(), k * terms))
+            .map(|k| problem.s.as_slice()[k * tau..(k + 1) * tau].to_vec())
             .collect(),
         ocv: StaticMap::new(
             record.knots.clone(),

@@ -73,7 +73,7 @@ fn gram(x: &DMatrix<f64>) -> DMatrix<f64> {
 /// few samples it is part of `R0`, beyond a share of the record part of the OCV's slope
 /// (measured on US06: without the barrier the third stage went to 3e11 s or 0.7 s, and
 /// the held-out error moved between 5.6 and 10.9 mV with the delay's fourth decimal).
-/// Each stage's `ln tau` at `q = -1, 0, 1` (and `z = -1, 1` of a second variable) beyond the bounds costs `BARRIER_V sqrt(N)` per
+/// Each stage's `ln tau` at `q = -1, 0, 1` beyond the bounds costs `BARRIER_V sqrt(N)` per
 /// unit: as much as `BARRIER_V` of RMS voltage error over the record.
 const BARRIER_V: f64 = 1e-3;
 
@@ -81,12 +81,12 @@ const BARRIER_V: f64 = 1e-3;
 fn barrier(record: &Record, s: &[f64]) -> Vec<f64> {
     let (low, high) = record.time_constant_bounds();
     let (low, high) = (low.ln(), high.ln());
-    let terms = record.terms();
+    let terms = record.tau_terms();
     let weight = BARRIER_V * (record.i.len() as f64).sqrt();
     let mut out = Vec::with_capacity(record.settings.stages * 6);
     for stage in 0..record.settings.stages {
-        for point in record.check_points() {
-            let features = record.features(point);
+        for q in [-1.0, 0.0, 1.0] {
+            let features = record.features((q, 0.0));
             let log_tau: f64 = (0..terms).map(|t| s[stage * terms + t] * features[t]).sum();
             out.push(weight * (log_tau - high).max(0.0));
             out.push(weight * (low - log_tau).max(0.0));
