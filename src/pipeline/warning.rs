@@ -22,6 +22,8 @@ pub enum WarningCode {
     InputEqualsOutput,
     /// `signal_saturated`.
     SignalSaturated,
+    /// `signal_frozen`.
+    SignalFrozen,
     /// `unstable_growth`.
     UnstableGrowth,
     /// `output_points_clamped`.
@@ -88,12 +90,13 @@ pub enum WarningCode {
 
 impl WarningCode {
     /// Every code, in the order of the docs' table.
-    pub const ALL: [WarningCode; 36] = [
+    pub const ALL: [WarningCode; 37] = [
         Self::ImproperStructure,
         Self::UnusualOrder,
         Self::InputNotExciting,
         Self::InputEqualsOutput,
         Self::SignalSaturated,
+        Self::SignalFrozen,
         Self::UnstableGrowth,
         Self::OutputPointsClamped,
         Self::ControllerMismatch,
@@ -135,6 +138,7 @@ impl WarningCode {
             Self::InputNotExciting => "input_not_exciting",
             Self::InputEqualsOutput => "input_equals_output",
             Self::SignalSaturated => "signal_saturated",
+            Self::SignalFrozen => "signal_frozen",
             Self::UnstableGrowth => "unstable_growth",
             Self::OutputPointsClamped => "output_points_clamped",
             Self::ControllerMismatch => "controller_mismatch",

@@ -24,7 +24,8 @@ pub struct IntersampleReading {
     pub other: f64,
     /// The other intersample.
     pub other_intersample: Intersample,
-    /// The other's model passes the residual tests (the warning needs it).
+    /// The other's model passes the residual tests and its reweighting settled (the
+    /// warning needs both, as the structure search ranks settled candidates first).
     pub other_passes: bool,
 }
 
@@ -61,17 +62,18 @@ pub(crate) fn read_intersample(
         declared: declared_criterion,
         other: candidate.criterion(),
         other_intersample,
-        other_passes: candidate.residual_passes,
+        other_passes: candidate.residual_passes && candidate.settled,
     })
 }
 
 /// `intersample_contradicted` when the other intersample's criterion is lower than the
 /// declared one's by more than [`UNDECIDED_MARGIN`] and its model passes the residual
-/// tests. The criterion alone is not enough: it compares simulated outputs, and a record
+/// tests with its reweighting settled. The criterion alone is not enough: it compares simulated outputs, and a record
 /// of an unstable plant taken under feedback but read without its reference is simulated
 /// in open loop, where a wrong, over-damped model simulates better (the shipped
 /// `configs/example_csv.toml`: held, its criterion 3506 lower, `a1` 8.9 against the truth's
-/// 1.0 and the band-limited's 1.002, and its residual correlates with the input).
+/// 1.0 and the band-limited's 1.002, its residual correlating with the input and its IWLS
+/// unsettled; `"auto"` chooses band-limited there for the same reason).
 pub(crate) fn on_intersample(reading: Option<&IntersampleReading>) -> Option<Warning> {
     let reading = reading?;
     let lower_by = reading.declared - reading.other;

@@ -126,7 +126,7 @@ pub fn on_signals(
             format!("the output is a multiple of the input (correlation {correlation:.12}): check the [data] input and output columns"),
         ));
     }
-    out.extend(saturation::on_saturation(u, y));
+    out.extend(saturation::on_saturation(u, y, ts));
     if let Some(growth) = exponential_growth(y) {
         out.push(Warning::new(
             WarningCode::UnstableGrowth,

@@ -4,6 +4,12 @@
 //! no other warning). A clip returns to one value again and again: the extreme is held
 //! far more often than any other value, where a held or quantised signal holds every value
 //! alike. A signal of few levels (a PRBS) is left alone.
+//!
+//! `signal_frozen`: a logged signal that repeats one value over a run of samples far longer
+//! than any other run, as a stuck sensor or a logger that stopped updating makes it (the
+//! noisy pendulum's sensor frozen for 2 s put `a2` 3.2 std off with no other warning). A
+//! quantised signal repeats values in runs of every length alike (the measured cell's
+//! voltage: runs of 71, 67, 66 samples), and is left alone.
 
 use crate::pipeline::warning::{Warning, WarningCode};
 
@@ -41,9 +47,41 @@ pub(crate) fn saturated(x: &[f64]) -> Option<(f64, f64)> {
     (clipped(top) || clipped(bottom)).then_some((top as f64 / n as f64, bottom as f64 / n as f64))
 }
 
+/// `signal_frozen` when the longest run of one value is at least this many samples ...
+pub const FROZEN_SAMPLES: usize = 10;
+/// ... and this many times the next longest run.
+pub const FROZEN_RATIO: usize = 5;
+
+/// `(first sample, length)` of the run where `x` is frozen: its longest run of one repeated
+/// value reaches [`FROZEN_SAMPLES`] and [`FROZEN_RATIO`] times the next longest run.
+pub(crate) fn frozen(x: &[f64]) -> Option<(usize, usize)> {
+    let mut runs: Vec<(usize, usize)> = Vec::new();
+    let mut start = 0;
+    for k in 1..=x.len() {
+        if k == x.len() || x[k] != x[start] {
+            runs.push((k - start, start));
+            start = k;
+        }
+    }
+    runs.sort_unstable_by(|a, b| b.cmp(a));
+    let (longest, first) = *runs.first()?;
+    let next = runs.get(1).map_or(1, |r| r.0);
+    (longest >= FROZEN_SAMPLES && longest >= FROZEN_RATIO * next).then_some((first, longest))
+}
+
 /// The warnings of the logged input `u` and output `y`.
-pub(crate) fn on_saturation(u: &[f64], y: &[f64]) -> Vec<Warning> {
-    [("input", u), ("output", y)]
+pub(crate) fn on_saturation(u: &[f64], y: &[f64], ts: f64) -> Vec<Warning> {
+    let frozen = [("input", u), ("output", y)].into_iter().filter_map(|(name, x)| {
+        let (first, length) = frozen(x)?;
+        Some(Warning::new(
+            WarningCode::SignalFrozen,
+            format!(
+                "the {name} repeats one value for {length} samples from t = {:.3} s, {FROZEN_RATIO} times longer than any other run: a stuck sensor or a logger that stopped updating; the coefficients are biased there; check the {name} at that time",
+                first as f64 * ts
+            ),
+        ))
+    });
+    let saturated = [("input", u), ("output", y)]
         .into_iter()
         .filter_map(|(name, x)| {
             let (top, bottom) = saturated(x)?;
@@ -55,13 +93,33 @@ pub(crate) fn on_saturation(u: &[f64], y: &[f64]) -> Vec<Warning> {
                     100.0 * bottom,
                 ),
             ))
-        })
-        .collect()
+        });
+    saturated.chain(frozen).collect()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_stuck_sensor_is_frozen_and_a_held_or_quantised_signal_is_not() {
+        let sine: Vec<f64> = (0..10_000).map(|k| (k as f64 * 0.01).sin()).collect();
+        let mut stuck = sine.clone();
+        (3000..3040).for_each(|k| stuck[k] = sine[3000]);
+        assert_eq!(frozen(&stuck), Some((3000, 40)));
+        assert!(frozen(&sine).is_none());
+        let held: Vec<f64> = (0..10_000).map(|k| sine[k - k % 8]).collect();
+        assert!(frozen(&held).is_none());
+        let quantised: Vec<f64> = sine.iter().map(|v| (v * 20.0).round() / 20.0).collect();
+        assert!(frozen(&quantised).is_none());
+        let warnings = on_saturation(&sine, &stuck, 0.01);
+        assert_eq!(warnings.len(), 1);
+        assert!(
+            warnings[0].message.contains("t = 30.000 s"),
+            "{}",
+            warnings[0].message
+        );
+    }
 
     #[test]
     fn a_clipped_sine_is_saturated_and_a_sine_or_a_binary_signal_is_not() {
@@ -84,6 +142,6 @@ mod tests {
         let grazed: Vec<f64> = sine.iter().map(|v| v.min(0.9999)).collect();
         let (top, _) = saturated(&grazed).unwrap();
         assert!(top < 0.01, "{top}");
-        assert_eq!(on_saturation(&sine, &clipped).len(), 1);
+        assert_eq!(on_saturation(&sine, &clipped, 0.01).len(), 1);
     }
 }
