@@ -9,7 +9,7 @@
 
 use std::path::Path;
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 
 use ltvid::pipeline::ExperimentConfig;
@@ -18,6 +18,7 @@ use ltvid::pipeline::predict::predict;
 use ltvid::pipeline::run_experiment;
 
 use crate::common;
+use crate::whole_output::drive_current;
 
 const TS: f64 = 0.1;
 const NOISE_V: f64 = 0.0005;
@@ -42,12 +43,7 @@ fn circuit(soc: f64, temp_c: f64) -> (f64, f64, f64) {
 /// circuit is simulated exactly for a current held over each sample.
 fn record(dir: &Path, name: &str, (n, seed): (usize, u64), temp_c: f64) {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let mut current = Vec::with_capacity(n);
-    while current.len() < n {
-        let level = 3.0 + rng.random_range(-4.0..4.0);
-        current.extend(std::iter::repeat_n(level, rng.random_range(10..200)));
-    }
-    current.truncate(n);
+    let current = drive_current(n, &mut rng);
     let noise = Normal::new(0.0, NOISE_V).unwrap();
     let (mut soc, mut v1) = (0.9, 0.0);
     let mut text = String::from("t,u,y,soc,temp_c\n");

@@ -54,15 +54,21 @@ fn record(dir: &Path, name: &str, n: usize, seed: u64) {
     record_from(dir, name, (n, seed), 0.9);
 }
 
-/// [`record`] from the state of charge `start`, the cell at rest.
-pub(crate) fn record_from(dir: &Path, name: &str, (n, seed): (usize, u64), start: f64) {
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+/// A drive-cycle-like current of `n` samples: random levels of 3 A +- 4 A held 1-20 s.
+pub(crate) fn drive_current(n: usize, rng: &mut impl Rng) -> Vec<f64> {
     let mut current = Vec::with_capacity(n);
     while current.len() < n {
         let level = 3.0 + rng.random_range(-4.0..4.0);
         current.extend(std::iter::repeat_n(level, rng.random_range(10..200)));
     }
     current.truncate(n);
+    current
+}
+
+/// [`record`] from the state of charge `start`, the cell at rest.
+pub(crate) fn record_from(dir: &Path, name: &str, (n, seed): (usize, u64), start: f64) {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let current = drive_current(n, &mut rng);
     let mut charge = start;
     let soc: Vec<f64> = current
         .iter()
