@@ -584,6 +584,25 @@ fn two_records_run_each_beside_and_pool_into_one_model() {
     assert_eq!(model.varying[0].name, "a0");
     // The pooled range holds both halves' (the record's whole swing).
     assert!(model.range[1] - model.range[0] > 1.0, "{:?}", model.range);
+    // `predict` along the same list predicts each record beside the experiment's output.
+    let predicted = xtask()
+        .arg("predict")
+        .arg(out.join("lpv.json"))
+        .arg(&file)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&predicted.stdout);
+    assert!(
+        predicted.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&predicted.stderr)
+    );
+    for record in ["both-predicted_first", "both-predicted_second"] {
+        assert!(
+            dir.join(record).join("prediction.json").is_file(),
+            "{record}: {stdout}"
+        );
+    }
     // A structure search cannot be pooled (each record could choose its own): named.
     let search = dir.join("search.toml");
     std::fs::write(

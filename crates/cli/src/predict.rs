@@ -10,14 +10,17 @@ use anyhow::Result;
 use ltvid::pipeline::ExperimentConfig;
 use ltvid::pipeline::analyse::lpv_model::LpvModel;
 use ltvid::pipeline::outputs::{OutputKind, Staging};
+use ltvid::pipeline::pool::outputs::record_dir;
 use ltvid::pipeline::predict::figure::prediction_figure;
 use ltvid::pipeline::predict::{Prediction, predict, predicted_output_csv, prediction_csv};
 
-/// Predict along each of `paths`, write into `out` (default: beside each experiment's
-/// output directory, `<dir>-predicted`; with several records, `<out>/<name>` each) and print
-/// the errors; the exit code: 0, or with `strict` [`crate::run::STRICT_EXIT`] when a
-/// prediction gave warnings. A record that fails is reported and the others predicted; the
-/// run then ends with its error.
+/// Predict along each record of `paths` (an experiment with `[data] csv = [...]` gives one
+/// per file, `<name>_<stem>`), write into `out` (default: beside each experiment's output
+/// directory, `<dir>-predicted`, and `<dir>-predicted_<stem>` for each file of a list;
+/// with several records, `<out>/<name>` each) and print the errors; the exit code: 0, or
+/// with `strict` [`crate::run::STRICT_EXIT`] when a prediction gave warnings. An
+/// experiment that fails is reported and the others predicted; the run then ends with its
+/// error.
 pub fn run(
     model_path: &Path,
     paths: &[std::path::PathBuf],
@@ -28,7 +31,25 @@ pub fn run(
     let mut codes = Vec::new();
     let mut failed = None;
     for path in paths {
-        match predict_one(&model, (model_path, path), out, (allow, paths.len() > 1)) {
+        let predicted = ExperimentConfig::read(path)
+            .map_err(anyhow::Error::from)
+            .and_then(|config| {
+                let records = config.records();
+                let several = paths.len() > 1 || records.len() > 1;
+                let mut warnings = Vec::new();
+                for record in &records {
+                    let experiment = (path.as_path(), &config, record);
+                    warnings.extend(predict_one(
+                        &model,
+                        model_path,
+                        experiment,
+                        out,
+                        (allow, several),
+                    )?);
+                }
+                Ok(warnings)
+            });
+        match predicted {
             Ok(warnings) => codes.extend(warnings),
             Err(error) if paths.len() > 1 => {
                 eprintln!("error: {}: {}", path.display(), crate::message(&error));
@@ -51,24 +72,27 @@ pub fn run(
     Ok(0)
 }
 
-/// One record's prediction (`several`: `out` holds a directory per record), printed; its
-/// warning codes.
+/// One record's prediction (`record` of the experiment `config` read from `path`;
+/// `several`: `out` holds a directory per record), printed; its warning codes.
 fn predict_one(
     model: &LpvModel,
-    (model_path, path): (&Path, &Path),
+    model_path: &Path,
+    (path, config, record): (&Path, &ExperimentConfig, &ExperimentConfig),
     out: Option<&Path>,
     (allow, several): (bool, bool),
 ) -> Result<Vec<&'static str>> {
-    let config = ExperimentConfig::read(path)?;
     let dir = match out {
-        Some(o) if several => o.join(&config.name),
+        Some(o) if several => o.join(&record.name),
         Some(o) => o.to_path_buf(),
+        None if record.name != config.name => {
+            record_dir(&config.prediction_dir(), &record.name, &config.name)
+        }
         None => config.prediction_dir(),
     };
-    let prediction = predict_into(model, model_path, &config, &dir, allow)?;
+    let prediction = predict_into(model, model_path, record, &dir, allow)?;
     println!(
         "{}: the LPV model of {} along {} ({} points, {:.1} % extrapolated)",
-        config.name,
+        record.name,
         model.experiment,
         path.display(),
         prediction.t.len(),
