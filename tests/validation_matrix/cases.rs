@@ -4,7 +4,6 @@
 use ltvid::estimator::{Controller, Intersample};
 use ltvid::pipeline::ExperimentConfig;
 use ltvid::pipeline::config::{AutoOr, ControllerConfig, IntersampleSetting};
-use ltvid::sim::Record;
 use rand::SeedableRng;
 use rand_distr::Distribution;
 
@@ -78,10 +77,15 @@ fn hold(x: &[f64], m: usize) -> Vec<f64> {
     (0..x.len()).map(|i| x[i - i % m]).collect()
 }
 
-/// The corrupted versions of `record` at `level` (the clean one first); `seed` draws the
-/// noise.
-pub(crate) fn corruptions(record: &Record, f_max: f64, level: Level, seed: u64) -> Vec<Case> {
-    let (u, y, r, ts) = (&record.u, &record.y, &record.r, record.ts);
+/// The corrupted versions of a record `(u, y, r, ts)` at `level` (the clean one first; `r`
+/// is the reference of a loop, or the scheduling column of an open-loop record); `seed`
+/// draws the noise.
+pub(crate) fn corruptions(
+    (u, y, r, ts): (&Vec<f64>, &Vec<f64>, &Vec<f64>, f64),
+    f_max: f64,
+    level: Level,
+    seed: u64,
+) -> Vec<Case> {
     let n = y.len();
     let scale = small_signal_rms(y, ts, f_max);
     let u_scale = small_signal_rms(u, ts, f_max);

@@ -11,8 +11,9 @@
 //! runs one strength of each corruption on one multisine; the full matrix
 //! (`full_matrix`, ignored: `cargo test --release --test integration full_matrix --
 //! --ignored --nocapture`) runs two other strengths on three multisines, its table in
-//! docs/benchmarks.md.
+//! docs/benchmarks.md; `full_matrix_battery` the battery stand-in's (`battery.rs`).
 
+mod battery;
 mod cases;
 
 use cases::{Case, Level, corruptions};
@@ -99,12 +100,25 @@ fn run_case(
 /// A matrix's counts: records run, records off (a constant beyond 3 std, a varying
 /// coefficient beyond 3 std RMS and 3 times the clean error, or an error), those caught
 /// (warned or refused), and the lines of the missed ones and of the false alarms.
+#[derive(Default)]
 struct Tally {
     records: usize,
     off: usize,
     caught: usize,
     missed: Vec<String>,
     false_alarms: Vec<String>,
+}
+
+impl Tally {
+    /// Both tallies' counts and lines.
+    fn add(mut self, other: Tally) -> Tally {
+        self.records += other.records;
+        self.off += other.off;
+        self.caught += other.caught;
+        self.missed.extend(other.missed);
+        self.false_alarms.extend(other.false_alarms);
+        self
+    }
 }
 
 /// The matrix of one system at `level` on the multisines of `seeds`, every line printed.
@@ -122,7 +136,8 @@ fn matrix(file: &str, level: Level, seeds: &[u64]) -> Tally {
         let record = simulate(&config, *seed);
         let truth = &record.truth.coefficients;
         let mut clean_errors: Vec<f64> = Vec::new();
-        for case in corruptions(&record, f_max, level, *seed) {
+        let signals = (&record.u, &record.y, &record.r, record.ts);
+        for case in corruptions(signals, f_max, level, *seed) {
             let outcome = run_case(&config, &controller, &case, truth, &dir);
             records += 1;
             let clean = case.name == "clean";
@@ -224,5 +239,32 @@ fn full_matrix() {
             t.missed.iter().for_each(|m| println!("MISSED {m}"));
             t.false_alarms.iter().for_each(|m| println!("FALSE {m}"));
         }
+    }
+}
+
+/// The battery stand-in's matrix (`battery.rs`) at the full matrix's strengths and seeds.
+#[test]
+#[ignore = "the battery's matrix, several minutes: run with --ignored"]
+fn full_matrix_battery() {
+    for level in [Level::Weak, Level::Strong] {
+        // One thread a multisine (a run is mostly serial).
+        let parts: Vec<Tally> = std::thread::scope(|scope| {
+            let handles: Vec<_> = [7, 1100, 2300]
+                .map(|seed| scope.spawn(move || battery::matrix(level, &[seed])))
+                .into_iter()
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        let t = parts.into_iter().fold(Tally::default(), Tally::add);
+        println!(
+            "TABLE | battery.toml | {level:?} | {} | {} | {} | {} | {} |",
+            t.records,
+            t.off,
+            t.caught,
+            t.missed.len(),
+            t.false_alarms.len()
+        );
+        t.missed.iter().for_each(|m| println!("MISSED {m}"));
+        t.false_alarms.iter().for_each(|m| println!("FALSE {m}"));
     }
 }
