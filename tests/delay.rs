@@ -35,6 +35,7 @@ fn skewed_record(skew_s: f64, seed: u64) -> MemoryRecord {
         y,
         reference: None,
         scheduling: None,
+        scheduling_second: None,
     }
 }
 

@@ -38,6 +38,7 @@ figures = false
         y: measured.y[..rows].to_vec(),
         reference: None,
         scheduling: Some(measured.scheduling[..rows].to_vec()),
+        scheduling_second: None,
     };
     run_record(&config, record, &mut |_| {}).unwrap()
 }

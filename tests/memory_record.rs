@@ -19,6 +19,7 @@ fn the_shipped_csv_in_memory_runs_as_the_csv() {
         y: measured.y.clone(),
         reference: None,
         scheduling: None,
+        scheduling_second: None,
     };
     let mut memory_config = config.clone();
     memory_config.data.as_mut().unwrap().scheduling = None;

@@ -180,3 +180,46 @@ fn a_temperature_column_separates_what_the_state_of_charge_cannot() {
         "{err}"
     );
 }
+
+/// A record from memory with both scheduling signals (`run_record`, Python's
+/// `ltvid.run_record(..., scheduling=(soc, temp_c))`) is the run of its CSV: the same LPV
+/// model to the bit; with one of the two missing, refused by name.
+#[test]
+fn a_record_from_memory_with_two_scheduling_signals_is_the_run_of_its_csv() {
+    use ltvid::pipeline::run::memory::{MemoryRecord, run_record};
+    let dir = common::temp_dir("second-scheduling-memory");
+    record(&dir, "mild", (6_000, 45), 26.0);
+    let config = experiment(&dir, "\"mild.csv\"", r#"["soc", "temp_c"]"#);
+    let from_file = run_experiment(&config, &mut |_| {}).unwrap();
+    let text = std::fs::read_to_string(dir.join("mild.csv")).unwrap();
+    let columns: Vec<Vec<f64>> = (0..5)
+        .map(|c| {
+            text.lines()
+                .skip(1)
+                .map(|l| l.split(',').nth(c).unwrap().parse().unwrap())
+                .collect()
+        })
+        .collect();
+    // The sample time as the reader derives it from the time column.
+    let t = &columns[0];
+    let memory = MemoryRecord {
+        ts: (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64,
+        u: columns[1].clone(),
+        y: columns[2].clone(),
+        reference: None,
+        scheduling: Some(columns[3].clone()),
+        scheduling_second: Some(columns[4].clone()),
+    };
+    let from_memory = run_record(&config, memory.clone(), &mut |_| {}).unwrap();
+    assert_eq!(from_memory.lpv_model, from_file.lpv_model);
+    assert!(from_file.lpv_model.unwrap().second_scheduling.is_some());
+    let without = MemoryRecord {
+        scheduling_second: None,
+        ..memory
+    };
+    let err = run_record(&config, without, &mut |_| {})
+        .map(|_| ())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("second column"), "{err}");
+}

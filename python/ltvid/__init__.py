@@ -636,8 +636,9 @@ def run_record(
         [1, 2]}}``).
     reference : array_like of float, optional
         The loop's reference (``[data] reference``).
-    scheduling : array_like of float, optional
-        The scheduling column (``[data] scheduling``).
+    scheduling : array_like of float, or a pair of them, optional
+        The scheduling column (``[data] scheduling``), or two, ``(soc, temp_c)``: the
+        LPV maps of both (``docs/method.md``, "A second scheduling variable").
 
     Returns
     -------
@@ -656,12 +657,22 @@ def run_record(
     if reference is not None:
         reference = _signal("reference", reference)
         data["reference"] = "r"
-    if scheduling is not None:
+    second = None
+    if isinstance(scheduling, (tuple, list)) and len(scheduling) == 2:
+        scheduling, second = _signal("scheduling", scheduling[0]), _signal("scheduling", scheduling[1])
+        data["scheduling"] = ["p", "q"]
+    elif scheduling is not None:
         scheduling = _signal("scheduling", scheduling)
         data["scheduling"] = "p"
     tables["data"] = data
     tables.setdefault("name", "record")
     text = _ltvid.run_record(
-        u, y, _real("ts", ts, positive=True), json.dumps(_without_none(tables)), reference, scheduling
+        u,
+        y,
+        _real("ts", ts, positive=True),
+        json.dumps(_without_none(tables)),
+        reference,
+        scheduling,
+        second,
     )
     return json.loads(text)

@@ -82,4 +82,5 @@ def run_record(
     experiment_json: str,
     reference: Optional[npt.NDArray[np.float64]] = None,
     scheduling: Optional[npt.NDArray[np.float64]] = None,
+    scheduling_second: Optional[npt.NDArray[np.float64]] = None,
 ) -> str: ...

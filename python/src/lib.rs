@@ -373,7 +373,8 @@ fn run(
 /// columns) on a record from memory, as `ltvid run` on a CSV but writing nothing:
 /// summary.json's text (warnings, fits, the structure search, baselines, ...).
 #[pyfunction]
-#[pyo3(signature = (u, y, ts, experiment_json, reference = None, scheduling = None))]
+#[pyo3(signature = (u, y, ts, experiment_json, reference = None, scheduling = None, scheduling_second = None))]
+#[allow(clippy::too_many_arguments)]
 fn run_record(
     py: Python<'_>,
     u: PyReadonlyArray1<'_, f64>,
@@ -382,6 +383,7 @@ fn run_record(
     experiment_json: &str,
     reference: Option<PyReadonlyArray1<'_, f64>>,
     scheduling: Option<PyReadonlyArray1<'_, f64>>,
+    scheduling_second: Option<PyReadonlyArray1<'_, f64>>,
 ) -> PyResult<String> {
     let value: toml::Value = serde_json::from_str(experiment_json).map_err(err)?;
     let text = toml::to_string(&value).map_err(err)?;
@@ -393,6 +395,9 @@ fn run_record(
             .map(|r| r.as_slice().map(<[f64]>::to_vec))
             .transpose()?,
         scheduling: scheduling
+            .map(|s| s.as_slice().map(<[f64]>::to_vec))
+            .transpose()?,
+        scheduling_second: scheduling_second
             .map(|s| s.as_slice().map(<[f64]>::to_vec))
             .transpose()?,
     };

@@ -1,9 +1,11 @@
 """The Python API against the Rust code: the same numbers, clear errors, pickling, the
 signals checked without a copy and kept as private copies, fit_many in parallel."""
 
+import json
 import pickle
 import textwrap
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -252,6 +254,39 @@ def test_run_record_is_the_run_of_the_same_csv():
         ltvid.run_record(data["u"], data["y"], ts, dict(tables, data={"scheduling": "y"}))
     with pytest.raises(ltvid.LtvidError, match="unknown field `modle`"):
         ltvid.run_record(data["u"], data["y"], ts, dict(tables, modle={}))
+
+
+def test_run_record_takes_two_scheduling_signals_as_the_csv_run_does(tmp_path):
+    """A second scheduling column (docs/method.md "A second scheduling variable"): the
+    example record with a slow column q beside it, run from a CSV by ltvid.run and from
+    memory by ltvid.run_record(..., scheduling=(p, q)): the same LPV fits to the bit."""
+    tomllib = pytest.importorskip("tomllib")
+    root = Path(__file__).resolve().parents[2]
+    text = (root / "configs" / "example_csv.toml").read_text()
+    tables = tomllib.loads(text)
+    data = np.genfromtxt(root / "configs" / tables["data"]["csv"], delimiter=",", names=True)
+    t = data["t"]
+    ts = (t[-1] - t[0]) / (len(t) - 1)
+    q = 20.0 + 0.01 * t + 0.5 * np.sin(t / 30.0)
+    csv = tmp_path / "two.csv"
+    rows = ["t,u,y,p,q"] + [
+        ",".join(repr(float(v)) for v in row) for row in zip(t, data["u"], data["y"], data["y"], q)
+    ]
+    csv.write_text("\n".join(rows) + "\n")
+    experiment = tmp_path / "two.toml"
+    experiment.write_text(
+        text.replace('csv = "data/example.csv"', f'csv = "{csv}"').replace(
+            'scheduling = "y"', 'scheduling = ["p", "q"]'
+        )
+    )
+    from_file, _ = ltvid.run(experiment, out=tmp_path / "run")
+    del tables["output"]
+    tables["data"] = {}
+    from_memory = ltvid.run_record(data["u"], data["y"], ts, tables, scheduling=(data["y"], q))
+    for key in ("coefficients", "lpv", "warnings"):
+        assert from_memory[key] == from_file[key], key
+    model = json.loads((tmp_path / "run" / "lpv.json").read_text())
+    assert model["second_scheduling"]["scheduling"] == "column q"
 
 
 def test_fit_warns_and_refuses_an_input_without_power(pendulum):

@@ -22,6 +22,8 @@ pub struct MemoryRecord {
     pub reference: Option<Vec<f64>>,
     /// The scheduling variable, for `[data] scheduling` (default: the output).
     pub scheduling: Option<Vec<f64>>,
+    /// The second scheduling variable, for `[data] scheduling = [first, second]`.
+    pub scheduling_second: Option<Vec<f64>>,
 }
 
 /// Run `config` on `record` as on a CSV with these columns. Errors: unequal lengths, a
@@ -43,6 +45,10 @@ pub fn run_record(
         ("y", Some(record.y.len())),
         ("reference", record.reference.as_ref().map(Vec::len)),
         ("scheduling", record.scheduling.as_ref().map(Vec::len)),
+        (
+            "the second scheduling signal",
+            record.scheduling_second.as_ref().map(Vec::len),
+        ),
     ];
     for (name, length) in lengths {
         if let Some(length) = length.filter(|l| *l != n) {
@@ -68,6 +74,11 @@ pub fn run_record(
             data.scheduling.is_some(),
             record.scheduling.is_some(),
         ),
+        (
+            "scheduling's second column",
+            config.second_scheduling_column().is_some(),
+            record.scheduling_second.is_some(),
+        ),
     ] {
         if named != given {
             return Err(PipelineError::Config(format!(
@@ -80,17 +91,12 @@ pub fn run_record(
             )));
         }
     }
-    if let Some(second) = config.second_scheduling_column() {
-        return Err(PipelineError::Config(format!(
-            "[data] scheduling names a second column {second:?}: a record from memory carries one scheduling signal; run the CSV (ltvid.run) for two"
-        )));
-    }
     let loaded = Loaded {
         ts: record.ts,
         t: (0..n).map(|k| k as f64 * record.ts).collect(),
         time_origin_s: 0.0,
         scheduling: record.scheduling.unwrap_or_else(|| record.y.clone()),
-        scheduling_second: None,
+        scheduling_second: record.scheduling_second,
         u: record.u,
         y: record.y,
         truth: None,
