@@ -110,6 +110,21 @@ struct Tally {
 }
 
 impl Tally {
+    /// The table's row of `file` at `level` (docs/benchmarks.md), then the missed records
+    /// and the false alarms.
+    fn print(&self, file: &str, level: Level) {
+        println!(
+            "TABLE | {file} | {level:?} | {} | {} | {} | {} | {} |",
+            self.records,
+            self.off,
+            self.caught,
+            self.missed.len(),
+            self.false_alarms.len()
+        );
+        self.missed.iter().for_each(|m| println!("MISSED {m}"));
+        self.false_alarms.iter().for_each(|m| println!("FALSE {m}"));
+    }
+
     /// Both tallies' counts and lines.
     fn add(mut self, other: Tally) -> Tally {
         self.records += other.records;
@@ -228,16 +243,7 @@ fn corrupted_records_of_the_shipped_loops_warn_and_clean_ones_do_not() {
 fn full_matrix() {
     for level in [Level::Weak, Level::Strong] {
         for (file, t) in matrices(level, &[7, 1100, 2300]) {
-            println!(
-                "TABLE | {file} | {level:?} | {} | {} | {} | {} | {} |",
-                t.records,
-                t.off,
-                t.caught,
-                t.missed.len(),
-                t.false_alarms.len()
-            );
-            t.missed.iter().for_each(|m| println!("MISSED {m}"));
-            t.false_alarms.iter().for_each(|m| println!("FALSE {m}"));
+            t.print(file, level);
         }
     }
 }
@@ -256,15 +262,6 @@ fn full_matrix_battery() {
             handles.into_iter().map(|h| h.join().unwrap()).collect()
         });
         let t = parts.into_iter().fold(Tally::default(), Tally::add);
-        println!(
-            "TABLE | battery.toml | {level:?} | {} | {} | {} | {} | {} |",
-            t.records,
-            t.off,
-            t.caught,
-            t.missed.len(),
-            t.false_alarms.len()
-        );
-        t.missed.iter().for_each(|m| println!("MISSED {m}"));
-        t.false_alarms.iter().for_each(|m| println!("FALSE {m}"));
+        t.print("battery.toml", level);
     }
 }
