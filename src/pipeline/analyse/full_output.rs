@@ -91,17 +91,24 @@ fn held_points(
         .iter()
         .map(|v| stable_at((*v, None)))
         .collect::<Result<_, _>>()?;
-    // The nearest stable grid point to `index`, at `q` (the grid above at the centre).
+    // The nearest stable grid point to `index` (the lower of two as near), at `q` (the
+    // grid above at the centre), searched outward from `index`.
     let nearest_stable = |index: usize, q: Option<f64>| -> Result<Option<usize>, PipelineError> {
-        let mut order: Vec<usize> = (0..STABILITY_GRID).collect();
-        order.sort_by_key(|g| g.abs_diff(index));
-        for g in order {
-            let stable = match q {
-                None => stable_grid[g],
-                Some(_) => stable_at((grid[g], q))?,
-            };
-            if stable {
-                return Ok(Some(g));
+        for distance in 0..STABILITY_GRID {
+            let below = index.checked_sub(distance);
+            let above = (distance > 0).then_some(index + distance);
+            for g in [below, above]
+                .into_iter()
+                .flatten()
+                .filter(|g| *g < STABILITY_GRID)
+            {
+                let stable = match q {
+                    None => stable_grid[g],
+                    Some(_) => stable_at((grid[g], q))?,
+                };
+                if stable {
+                    return Ok(Some(g));
+                }
             }
         }
         Ok(None)

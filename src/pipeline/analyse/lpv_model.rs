@@ -15,7 +15,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use ltvid_analysis::{LpvFit, LpvKind};
+use ltvid_analysis::{LpvFit, LpvKind, SecondBasis};
 use ltvid_estimator::LtvEstimate;
 
 use crate::pipeline::PipelineError;
@@ -67,10 +67,11 @@ pub struct VaryingCoefficient {
 }
 
 impl VaryingCoefficient {
-    /// The basis of `g(p)`, checked: a known basis with its normalisation (a polynomial's
-    /// centre finite, its half range finite and positive), as many weights as the basis
-    /// has functions, a square covariance of that size, every number finite.
-    fn kind(&self) -> Result<LpvKind, String> {
+    /// The basis of `g(p)` and its second variable's terms, checked: a known basis with
+    /// its normalisation (a polynomial's centre finite, its half range finite and
+    /// positive), valid second terms, as many weights as the basis has functions, a square
+    /// covariance of that size, every number finite.
+    fn bases(&self) -> Result<(LpvKind, Option<SecondBasis>), String> {
         let (kind, functions) = match (self.basis.as_str(), self.centre, self.half_range) {
             ("fourier", None, None) => (LpvKind::Fourier, 2 * self.order + 1),
             ("polynomial", Some(centre), Some(half))
@@ -115,17 +116,18 @@ impl VaryingCoefficient {
         if numbers.chain([&self.residual_rms]).any(|v| !v.is_finite()) {
             return Err("a weight, covariance or residual_rms is not finite".into());
         }
-        Ok(kind)
+        Ok((kind, second))
     }
 
     fn fit(&self) -> Result<LpvFit, String> {
+        let (kind, second) = self.bases()?;
         Ok(LpvFit {
-            kind: self.kind()?,
+            kind,
             order: self.order,
             coefficients: self.weights.clone(),
             residual_rms: self.residual_rms,
             criterion: Vec::new(),
-            second: self.second.as_ref().map(SecondTerms::basis).transpose()?,
+            second,
         })
     }
 }
@@ -229,7 +231,7 @@ impl LpvModel {
             }
         }
         for v in &self.varying {
-            v.kind()
+            v.bases()
                 .map_err(|why| format!("varying {}: {why}", v.name))?;
         }
         if let Some(map) = &self.static_map {

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use crate::pipeline::PipelineError;
 use crate::pipeline::analyse::output_errors::whole_output_csv;
+use crate::pipeline::analyse::scheduling::range_of;
 use crate::pipeline::outputs::staging::{OutputKind, Staging};
 use crate::pipeline::pool::Pooled;
 use crate::pipeline::run::RunOutput;
@@ -32,12 +33,7 @@ fn summary_json(pooled: &Pooled, runs: &[&RunOutput], dirs: &[PathBuf]) -> Strin
         .zip(runs)
         .zip(dirs)
         .map(|((record, run), dir)| {
-            let lo = run.scheduling.iter().copied().fold(f64::INFINITY, f64::min);
-            let hi = run
-                .scheduling
-                .iter()
-                .copied()
-                .fold(f64::NEG_INFINITY, f64::max);
+            let [lo, hi] = range_of(&run.scheduling);
             serde_json::json!({
                 "name": record.name,
                 "run_dir": dir.display().to_string(),

@@ -290,14 +290,21 @@ fn fit(
     best.map(|(_, fit)| fit).ok_or(AnalysisError::LpvNoOrder)
 }
 
+/// `(centre, half range)` of `values`' range, the half range at least the smallest
+/// positive number: the normalisation `(v - centre) / half_range` of a polynomial basis
+/// (LPV maps in either variable, the equivalent circuit's second variable).
+pub(crate) fn normalisation(values: &[f64]) -> (f64, f64) {
+    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    (0.5 * (hi + lo), (0.5 * (hi - lo)).max(f64::MIN_POSITIVE))
+}
+
 /// The polynomial kind normalised to the range of `p`.
 fn polynomial_over(p: &[f64]) -> Result<LpvKind> {
     check_finite("scheduling signal", p)?;
-    let lo = p.iter().cloned().fold(f64::INFINITY, f64::min);
-    let hi = p.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    let half = (0.5 * (hi - lo)).max(f64::MIN_POSITIVE);
+    let (centre, half) = normalisation(p);
     Ok(LpvKind::Polynomial {
-        centre_bits: (0.5 * (hi + lo)).to_bits(),
+        centre_bits: centre.to_bits(),
         half_range_bits: half.to_bits(),
     })
 }

@@ -18,11 +18,10 @@ pub struct SecondBasis {
 impl SecondBasis {
     /// The basis of `q`'s powers up to `degree`, normalised to the range of `q`.
     pub fn over(q: &[f64], degree: usize, tensor: bool) -> Self {
-        let lo = q.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let (centre, half_range) = super::normalisation(q);
         Self {
-            centre: 0.5 * (hi + lo),
-            half_range: (0.5 * (hi - lo)).max(f64::MIN_POSITIVE),
+            centre,
+            half_range,
             degree,
             tensor,
         }

@@ -18,12 +18,13 @@ pub struct EcmSecond {
 
 impl EcmSecond {
     pub(super) fn over(values: &[f64]) -> Self {
-        let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        Self {
-            centre: 0.5 * (lo + hi),
-            half_range: (0.5 * (hi - lo)).max(f64::MIN_POSITIVE),
-        }
+        let (centre, half_range) = crate::lpv::normalisation(values);
+        Self { centre, half_range }
+    }
+
+    /// `z = (t - centre) / half_range`.
+    pub(super) fn scaled(&self, t: f64) -> f64 {
+        (t - self.centre) / self.half_range
     }
 }
 
@@ -72,7 +73,7 @@ impl Ecm {
     /// `(q, z)` of a point (`t` of `None`, or a circuit of `p` alone: `z = 0`).
     fn scaled(&self, p: f64, t: Option<f64>) -> (f64, f64) {
         let z = match (self.second, t) {
-            (Some(second), Some(t)) => (t - second.centre) / second.half_range,
+            (Some(second), Some(t)) => second.scaled(t),
             _ => 0.0,
         };
         ((p - self.centre) / self.half_range, z)

@@ -84,12 +84,12 @@ impl Record<'_> {
         self.powers[k * self.terms() + j]
     }
 
-    /// The linear parameters: the OCV's knots, `R0`'s and each `R_k`'s polynomial.
     /// Weights of each `ln tau` polynomial: of `p` alone (module docs).
     fn tau_terms(&self) -> usize {
         self.settings.degree + 1
     }
 
+    /// The linear parameters: the OCV's knots, `R0`'s and each `R_k`'s polynomial.
     fn linear(&self) -> usize {
         self.settings.knots + self.terms() * (1 + self.settings.stages)
     }
@@ -171,7 +171,7 @@ impl<'a> Record<'a> {
             second: t.map(EcmSecond::over),
         };
         let z = |k: usize| match (record.second, t) {
-            (Some(second), Some(t)) => (t[k] - second.centre) / second.half_range,
+            (Some(second), Some(t)) => second.scaled(t[k]),
             _ => 0.0,
         };
         record.powers = (0..p.len())
