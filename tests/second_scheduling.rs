@@ -171,14 +171,16 @@ fn a_temperature_column_separates_what_the_state_of_charge_cannot() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("column temp_c 40"), "{err}");
-    // The held-out experiment without the column: the model names it.
-    let err = predict(&model, &experiment(&dir, "\"mild.csv\"", "\"soc\""), true)
-        .unwrap_err()
-        .to_string();
-    assert!(
-        err.contains("\"temp_c\"") && err.contains("second"),
-        "{err}"
-    );
+    // The held-out experiment without the column, or with another one second: the model
+    // names it.
+    for scheduling in ["\"soc\"", r#"["soc", "t"]"#] {
+        let other = experiment(&dir, "\"mild.csv\"", scheduling);
+        let err = predict(&model, &other, true).unwrap_err().to_string();
+        assert!(
+            err.contains("\"temp_c\"") && err.contains("second"),
+            "{err}"
+        );
+    }
 }
 
 /// A record from memory with both scheduling signals (`run_record`, Python's

@@ -163,7 +163,7 @@ pub fn predict(
     let loaded = load(config)?;
     let ((u_used, y_used, trends, _), slow_part) = small_signal(model, config, &loaded)?;
     let signal = scheduling_signal(model, config, &loaded, trends.as_ref().map(|t| &t.1))?;
-    let second = whole::second_signal(model, &loaded)?;
+    let second = whole::second_signal(model, config, &loaded)?;
     let n = signal.len();
     let mut per_sample: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
     let mut outside = vec![false; n];
@@ -203,7 +203,7 @@ pub fn predict(
             .map(|(order, series)| (Coefficient::a(order).to_string(), on_grid(series)))
             .collect()
     });
-    let whole = whole::whole_prediction(model, &loaded, allow_extrapolation)?;
+    let whole = whole::whole_prediction(model, (&loaded, second), allow_extrapolation)?;
     let mut warnings: Vec<Warning> = whole.iter().filter_map(|w| w.warning.clone()).collect();
     warnings.extend(slow_part_warning(config, slow_part.as_ref()));
     let made = (&loaded, &u_used[..], &y_used[..]);

@@ -10,6 +10,7 @@ pub use crate::pipeline::analyse::output_errors::{
     OutputErrors, output_errors, whole_errors, whole_output_csv,
 };
 use crate::pipeline::baselines::ecm::ecm_voltage;
+use crate::pipeline::config::ExperimentConfig;
 use crate::pipeline::data::load::Loaded;
 
 /// The whole output of the models on a record.
@@ -28,17 +29,17 @@ pub struct WholePrediction {
 }
 
 /// The whole output of `model`'s LTV part (with a static map) and circuit (when it has
-/// one) on `loaded` (`None` when it has neither).
+/// one) on `loaded` (`None` when it has neither), `second` its second scheduling signal
+/// ([`second_signal`]).
 pub(crate) fn whole_prediction(
     model: &LpvModel,
-    loaded: &Loaded,
+    (loaded, second): (&Loaded, Option<&[f64]>),
     allow_extrapolation: bool,
 ) -> Result<Option<WholePrediction>, PipelineError> {
     if model.static_map.is_none() && model.ecm.is_none() {
         return Ok(None);
     }
     let (u, p, ts) = (&loaded.u[..], &loaded.scheduling[..], loaded.ts);
-    let second = second_signal(model, loaded)?;
     let mut warning = None;
     let y_full = match &model.static_map {
         Some(_) => {
@@ -51,7 +52,7 @@ pub(crate) fn whole_prediction(
     let y_ecm = match &model.ecm {
         Some(table) => Some(ecm_voltage(
             table,
-            (u, (p, loaded.scheduling_second.as_deref()), ts),
+            (u, (p, second), ts),
             model.delay_s.unwrap_or(0.0),
         )?),
         None => None,
@@ -68,10 +69,11 @@ pub(crate) fn whole_prediction(
 }
 
 /// The record's second scheduling signal when `model` has one (`None` without).
-/// Errors: a model with a second variable on a record whose experiment does not give that
-/// column as its second `[data] scheduling`.
+/// Errors: a model with a second variable on a record whose experiment (`config`) does not
+/// give that column as its second `[data] scheduling`.
 pub(crate) fn second_signal<'a>(
     model: &LpvModel,
+    config: &ExperimentConfig,
     loaded: &'a Loaded,
 ) -> Result<Option<&'a [f64]>, PipelineError> {
     let Some(second) = &model.second_scheduling else {
@@ -81,11 +83,13 @@ pub(crate) fn second_signal<'a>(
         .scheduling
         .strip_prefix("column ")
         .unwrap_or(&second.scheduling);
-    loaded.scheduling_second.as_deref().map(Some).ok_or_else(|| {
-        PipelineError::Config(format!(
+    let signal = loaded.scheduling_second.as_deref();
+    match signal.filter(|_| config.second_scheduling_column() == Some(name)) {
+        Some(signal) => Ok(Some(signal)),
+        None => Err(PipelineError::Config(format!(
             "the LPV model is scheduled also on the CSV column {name:?}: give it as the second [data] scheduling (scheduling = [first, {name:?}])"
-        ))
-    })
+        ))),
+    }
 }
 
 /// `predicted_full_output.csv` ([`whole_output_csv`] of the prediction).
