@@ -55,17 +55,23 @@ pub const FROZEN_RATIO: usize = 5;
 /// `(first sample, length)` of the run where `x` is frozen: its longest run of one repeated
 /// value reaches [`FROZEN_SAMPLES`] and [`FROZEN_RATIO`] times the next longest run.
 pub(crate) fn frozen(x: &[f64]) -> Option<(usize, usize)> {
-    let mut runs: Vec<(usize, usize)> = Vec::new();
-    let mut start = 0;
+    if x.is_empty() {
+        return None;
+    }
+    // The longest run `(length, first sample)` and the next longest's length, in one pass.
+    let ((mut longest, mut first), mut next, mut start) = ((0, 0), 0, 0);
     for k in 1..=x.len() {
         if k == x.len() || x[k] != x[start] {
-            runs.push((k - start, start));
+            let length = k - start;
+            if length > longest {
+                (next, longest, first) = (longest, length, start);
+            } else {
+                next = next.max(length);
+            }
             start = k;
         }
     }
-    runs.sort_unstable_by(|a, b| b.cmp(a));
-    let (longest, first) = *runs.first()?;
-    let next = runs.get(1).map_or(1, |r| r.0);
+    let next = next.max(1);
     (longest >= FROZEN_SAMPLES && longest >= FROZEN_RATIO * next).then_some((first, longest))
 }
 
