@@ -72,3 +72,79 @@ fn the_measured_voltage_lags_the_current_by_about_one_sample() {
         assert!(std < 0.05 * run.ts, "{std}");
     }
 }
+
+/// The experiment of a small-signal run on `record` (`us06.csv`, `hwfet.csv`) with the
+/// `[model]` table's lines `model` (the issue's band and length scale; the README's
+/// one-sample delay).
+fn small_signal(record: &str, model: &str) -> ExperimentConfig {
+    let dir = common::root().join("tests/data/pan18650pf_25C");
+    let text = format!(
+        r#"name = "search"
+[data]
+csv = "{record}"
+scheduling = "soc"
+delay_s = 0.1
+[detrend]
+method = "smooth"
+[model]
+{model}
+[estimator]
+band_hz = [0.005, 0.5]
+length_scale_s = 300.0
+weighting = "output_error"
+noise_check = "given_input"
+[analysis]
+impedance = "minus_b_over_a"
+scheduling_kind = "linear"
+figures = false
+"#
+    );
+    ExperimentConfig::from_toml(&text, "search.toml", &dir).unwrap()
+}
+
+/// The trust issue's goal on measured data: the structure search on US06 (orders 1-3,
+/// every coefficient varying) chooses a structure whose prediction of HWFET, a record it
+/// has not seen, fits the band-passed voltage within 0.01 of the best candidate's.
+/// Measured: order 2 scores better on US06 (criterion -25 523 against order 1's -24 466),
+/// but the frozen poles and zeros of orders 2 and 3 cancel (a slow pole, unstable over
+/// most of the record, that a zero follows), and their predictions of HWFET fit -3.29 and
+/// -25.1 against order 1's 0.734. Before the search left cancelling candidates out it
+/// chose order 2.
+#[test]
+fn us06s_search_chooses_a_structure_that_predicts_hwfet() {
+    let search = small_signal("us06.csv", "na = [1, 2, 3]\nnb = \"na\"\nvarying = \"all\"");
+    let run = ltvid::pipeline::run_experiment(&search, &mut |_| {}).unwrap();
+    let found = run.structure_search.as_ref().unwrap();
+    let mut fits = Vec::new();
+    for (index, candidate) in found.candidates.iter().enumerate() {
+        let candidate = candidate.as_ref().expect("every candidate is simulated");
+        let order = candidate.structure.na;
+        let one = small_signal(
+            "us06.csv",
+            &format!("na = {order}\nnb = {order}\nvarying = \"all\""),
+        );
+        let model = ltvid::pipeline::run_experiment(&one, &mut |_| {})
+            .unwrap()
+            .lpv_model
+            .unwrap();
+        let held_out = small_signal(
+            "hwfet.csv",
+            &format!("na = {order}\nnb = {order}\nvarying = \"all\""),
+        );
+        let prediction = ltvid::pipeline::predict::predict(&model, &held_out, true).unwrap();
+        let fit = prediction.output.unwrap().fit;
+        println!(
+            "{}: criterion {:.1}, cancels {}, HWFET fit {fit:.3}",
+            candidate.structure.label(),
+            candidate.criterion(),
+            candidate.cancels
+        );
+        fits.push((index, fit));
+    }
+    let best = fits.iter().map(|f| f.1).fold(f64::NEG_INFINITY, f64::max);
+    let chosen = fits.iter().find(|f| f.0 == found.chosen).unwrap().1;
+    assert!(
+        chosen >= best - 0.01,
+        "chosen {chosen}, best {best}: {fits:?}"
+    );
+}

@@ -299,6 +299,22 @@ fn the_simulated_battery_writes_its_impedance_truth_errors_and_bode_map() {
         let z = record.frozen_impedance(index, &[row[1]]).unwrap()[0];
         assert!((Complex64::new(row[2], row[3]) - z).norm() <= 1e-9 * z.norm());
     }
+    // Every candidate of the search is simulated but order 3 with `b0 = 1`, where GMRES
+    // stalls at a relative residual of 5e-3 with either preconditioner and the dense
+    // fallback (5188 bins) is above its bound. Order 4 with `b0 = 1` stalled at 9e-3 with
+    // the 8-bin preconditioner and converges with the wider one.
+    let failed: Vec<String> = run
+        .structure_search
+        .as_ref()
+        .unwrap()
+        .candidates
+        .iter()
+        .filter_map(|c| c.as_ref().err().map(|(s, _)| s.label()))
+        .collect();
+    assert_eq!(
+        failed,
+        ["na=3 nb=3 fixed=b0 varying={a0,a1,a2,a3,b1,b2,b3} band_limited"]
+    );
     let errors = run.impedance_errors.as_ref().unwrap();
     let socs: Vec<f64> = errors.per_time.iter().map(|e| e.soc).collect();
     println!("battery [simulate]: {errors:?}");

@@ -215,6 +215,7 @@ fn the_result_rules_fire_on_their_conditions() {
             fits: [run.fit_estimation, run.fit_validation],
             detrend_terms: run.detrend_terms,
             residual_tests: run.residual_tests.as_ref(),
+            open_loop: true,
         })
     };
     assert!(view(&run, &run.poles).is_empty());
@@ -360,13 +361,14 @@ fn fixing_a_small_term_is_named_when_the_residual_fails() {
 }
 
 /// A closed loop longer than the dense simulation's limit (the pendulum for 1000 s: 3991
-/// bins, above 2048), whose frozen plant is unstable on part of the turn: the open-loop
-/// comparison's GMRES does not converge, which leaves out that comparison only, and the
-/// fit through the loop stands (it took the loop's fit with it before: `fit_not_computed`
-/// on a loop whose simulation converged). The same record as a CSV without its controller
-/// is simulated in open loop, and the warning then says how to close the loop.
+/// bins, above 2048), whose frozen plant is unstable on part of the turn. The open-loop
+/// comparison's GMRES stalls with the 8-bin preconditioner and converges with the wider
+/// one (it was left out before: `ltvid_analysis::simulate::WIDE_BANDWIDTH`): an open-loop
+/// simulation of an unstable plant fits 0.087, and the fit through the loop stands. The
+/// same record as a CSV without its controller is simulated in open loop: `poor_fit`
+/// then says that the model is unstable and how to close the loop.
 #[test]
-fn a_long_closed_loop_keeps_its_fit_when_its_open_loop_cannot_be_simulated() {
+fn a_long_closed_loop_keeps_its_fit_beside_its_open_loop_comparison() {
     let mut config = ExperimentConfig::read(&root().join("configs/pendulum.toml")).unwrap();
     config.analysis.figures = false;
     config.analysis.validation = false;
@@ -381,13 +383,10 @@ fn a_long_closed_loop_keeps_its_fit_when_its_open_loop_cannot_be_simulated() {
         .fit_estimation
         .unwrap_or_else(|| panic!("no fit: {:?}", run.warnings));
     assert!(fit > 0.95, "closed-loop fit {fit}");
-    assert_eq!(run.fit_open_loop, None);
+    let open_loop = run.fit_open_loop.expect("the open loop is simulated");
+    assert!((0.0..0.3).contains(&open_loop), "{open_loop}");
     assert!(!has(&run, "fit_not_computed"), "{:?}", run.warnings);
-    let report = ltvid::pipeline::outputs::report::report(&run, &[]);
-    assert!(
-        report.contains("for comparison: not computed (its GMRES did not converge"),
-        "{report}"
-    );
+    assert!(!has(&run, "poor_fit"), "{:?}", run.warnings);
 
     let dir = temp_dir("long-open-loop");
     let rows: Vec<[f64; 4]> = (0..run.t.len())
@@ -399,9 +398,9 @@ fn a_long_closed_loop_keeps_its_fit_when_its_open_loop_cannot_be_simulated() {
         text.replace("band_hz = [0.02, 4.0]", "band_hz = [0.01, 4.0]")
             .replace("length_scale_s = 40.0", "length_scale_s = 80.0")
     });
-    let warning = warning(&open, "fit_not_computed");
+    let warning = warning(&open, "poor_fit");
     assert!(
-        warning.message.contains("ran in open loop")
+        warning.message.contains("unstable on part of the record")
             && warning.message.contains("[data] reference"),
         "{}",
         warning.message

@@ -61,7 +61,9 @@ pub use lpv::{
 };
 pub use misfit::{MisfitMap, misfit_map, misfit_noise_variance};
 pub use nonparametric::{NonparametricResponse, nonparametric_response};
-pub use poles::{PoleTracks, frozen_poles, frozen_zeros, polynomial_roots, root_std, track_roots};
+pub use poles::{
+    CancellingPair, PoleTracks, frozen_poles, frozen_zeros, polynomial_roots, root_std, track_roots,
+};
 pub use residual::{ResidualTests, residual_tests, residual_tests_on};
 pub use response::{FrozenValue, frozen_response};
 pub use simulate::{

@@ -196,7 +196,43 @@ impl PoleTracks {
             .map(|p| p.re)
             .fold(f64::NEG_INFINITY, f64::max)
     }
+
+    /// The pole-zero pairs that cancel: per time, the first pole with a zero of `zeros`
+    /// (`zeros[branch][time]`, as [`frozen_zeros`] gives them) within `within_std` of the
+    /// pole's posterior std (the root of the sum of its real and imaginary variances) or
+    /// within `within_relative` of its magnitude, as `(t, zero, distance, pole)`; and the
+    /// share of the times that have one.
+    pub fn cancelling(
+        &self,
+        zeros: &[Vec<Complex64>],
+        (within_std, within_relative): (f64, f64),
+    ) -> (Vec<CancellingPair>, f64) {
+        let pairs: Vec<CancellingPair> = self
+            .times
+            .iter()
+            .enumerate()
+            .filter_map(|(i, t)| {
+                (0..self.branches.len()).find_map(|b| {
+                    let pole = self.branches[b][i];
+                    let std = self.std_re[b][i].hypot(self.std_im[b][i]);
+                    let reach = (within_std * std).max(within_relative * pole.norm());
+                    zeros
+                        .iter()
+                        .filter_map(|branch| branch.get(i))
+                        .find_map(|zero| {
+                            let distance = (pole - zero).norm();
+                            (distance <= reach).then_some((*t, *zero, distance, pole))
+                        })
+                })
+            })
+            .collect();
+        let share = pairs.len() as f64 / self.times.len().max(1) as f64;
+        (pairs, share)
+    }
 }
+
+/// A frozen pole and the zero that cancels it: `(t, zero, distance, pole)`.
+pub type CancellingPair = (f64, Complex64, f64, Complex64);
 
 /// The `a` coefficients of an estimate at `t`, ascending.
 pub fn output_polynomial(estimate: &LtvEstimate, t: f64) -> Result<Vec<f64>> {

@@ -83,6 +83,13 @@ pub const MAX_DENSE_BINS: usize = 2048;
 /// the dense bound the dense solve is taken instead, as before.
 pub const ACCEPTED_RESIDUAL: f64 = 1e-6;
 
+/// The banded preconditioner's half-width in bins when GMRES did not converge with the
+/// method's own: a coefficient that moves within a record couples bins as far apart as
+/// its spectrum is wide (a length scale `l` over a record `T` reaches about `3 T / l`
+/// bins), and a preconditioner that leaves those couplings out can stall GMRES. Tried
+/// before the dense fallback, which it spares above [`MAX_DENSE_BINS`].
+pub const WIDE_BANDWIDTH: usize = 64;
+
 /// [`AnalysisError::SimulationTooLarge`] for `bins` bins after GMRES's `report`.
 fn too_large(bins: usize, iterations: usize, residual: f64) -> AnalysisError {
     AnalysisError::SimulationTooLarge {
@@ -309,6 +316,17 @@ impl<'a> Simulator<'a> {
         }
     }
 
+    /// [`Simulator::solve`] by another method.
+    fn again(
+        &self,
+        method: Method,
+        input_side: Vec<Complex64>,
+        transient: Vec<Complex64>,
+    ) -> Result<Simulation> {
+        Simulator::build(self.estimate, method, self.controller.clone())?
+            .solve(input_side, transient)
+    }
+
     /// Solve the band system for `rhs = input_side - transient`.
     fn solve(&self, input_side: Vec<Complex64>, transient: Vec<Complex64>) -> Result<Simulation> {
         let bins = self.estimate.diagnostics.bins.clone();
@@ -331,9 +349,9 @@ impl<'a> Simulator<'a> {
             (
                 Solver::Iterative { preconditioner },
                 Method::Iterative {
+                    bandwidth,
                     tolerance,
                     max_iterations,
-                    ..
                 },
             ) => {
                 let precondition = |v: &[f64]| -> Vec<f64> {
@@ -351,6 +369,15 @@ impl<'a> Simulator<'a> {
                     max_iterations,
                 );
                 let close_enough = report.relative_residual <= ACCEPTED_RESIDUAL;
+                if !report.converged && bandwidth < WIDE_BANDWIDTH && WIDE_BANDWIDTH < f {
+                    // Couplings further from the diagonal than the band: widen it first.
+                    let wider = Method::Iterative {
+                        bandwidth: WIDE_BANDWIDTH,
+                        tolerance,
+                        max_iterations,
+                    };
+                    return self.again(wider, input_side, transient);
+                }
                 if report.converged || (f > MAX_DENSE_BINS && close_enough) {
                     iterations = Some(report.iterations);
                     x
@@ -358,12 +385,7 @@ impl<'a> Simulator<'a> {
                     return Err(too_large(f, report.iterations, report.relative_residual));
                 } else {
                     // Fall back to the dense solve (correct, slower).
-                    return Simulator::build(
-                        self.estimate,
-                        Method::Dense,
-                        self.controller.clone(),
-                    )?
-                    .solve(input_side, transient);
+                    return self.again(Method::Dense, input_side, transient);
                 }
             }
             (Solver::Iterative { .. }, Method::Dense) => unreachable!("solver matches method"),

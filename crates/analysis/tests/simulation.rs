@@ -256,12 +256,28 @@ fn a_band_system_above_the_dense_bound_is_refused_not_allocated() {
         matches!(dense, ltvid_analysis::AnalysisError::SimulationTooLarge { bins: b, .. } if b == bins),
         "{dense}"
     );
-    // GMRES stopped far from converging (one product, no preconditioner bandwidth): an
-    // error naming the bound, not a dense fallback.
-    let starved = Method::Iterative {
+    // One operator product with a diagonal preconditioner (bandwidth 0) stops far from
+    // converging; the retry with the wider preconditioner (WIDE_BANDWIDTH bins) gets within
+    // the accepted residual, and no dense system is built.
+    let one_product = Method::Iterative {
         bandwidth: 0,
         tolerance: 1e-15,
         max_iterations: 1,
+    };
+    let widened = Simulator::with_method(&estimate, one_product)
+        .unwrap()
+        .simulate(&u, Boundary::FromEstimate)
+        .unwrap();
+    assert!(
+        widened.iterations.is_some(),
+        "a GMRES solution, not a dense one"
+    );
+    // GMRES allowed no product at all, with either preconditioner: an error naming the
+    // bound, not a dense fallback.
+    let starved = Method::Iterative {
+        bandwidth: 0,
+        tolerance: 1e-15,
+        max_iterations: 0,
     };
     let err = Simulator::with_method(&estimate, starved)
         .unwrap()

@@ -60,7 +60,7 @@ pub(crate) fn output_grid(
             ),
         });
     }
-    (0..points).map(|i| i * (n - 1) / (points - 1)).collect()
+    config.analysis.grid(n)
 }
 
 /// `(name, values, stds)` of each coefficient at the times of a grid.

@@ -37,16 +37,9 @@ pub const EQUATIONS_PER_UNKNOWN: f64 = 4.0;
 pub const ILL_CONDITIONED: f64 = 1e12;
 /// `unusual_order` above this output order.
 pub const USUAL_ORDER: usize = 4;
-/// `pole_zero_cancellation`: a zero within this many posterior std of a pole (or within
-/// [`CANCELLATION_RELATIVE`] of its magnitude).
-pub const CANCELLATION_STD: f64 = 2.0;
-/// See [`CANCELLATION_STD`].
-pub const CANCELLATION_RELATIVE: f64 = 1e-2;
-/// `pole_zero_cancellation` needs a cancelling pair at this fraction of the grid's times at
-/// least: a pair that meets inside its bands at a few times only (a battery's interlaced
-/// diffusion poles and zeros near the record's ends, where the bands widen) is not an
-/// order too high.
-pub const CANCELLATION_FRACTION: f64 = 0.1;
+pub use crate::pipeline::model::choose::{
+    CANCELLATION_FRACTION, CANCELLATION_RELATIVE, CANCELLATION_STD,
+};
 
 /// Warnings on the structure and settings, before any data is read.
 pub fn on_settings(config: &ExperimentConfig) -> Vec<Warning> {
@@ -216,6 +209,8 @@ pub struct ResultView<'a> {
     pub detrend_terms: Option<usize>,
     /// The residual tests of the estimation record.
     pub residual_tests: Option<&'a ltvid_analysis::ResidualTests>,
+    /// True when the fits are of an open-loop simulation (no loop controller known).
+    pub open_loop: bool,
 }
 
 /// The checks of the estimate against what it cannot be (`physics`: a sign `[model]
@@ -317,6 +312,14 @@ pub(crate) fn record_residual_warnings(
 /// `poor_fit` and a non-finite fit.
 fn fit_warnings(view: &ResultView) -> Vec<Warning> {
     let mut out = Vec::new();
+    let largest = view.poles.largest_real_part();
+    let unstable = if view.open_loop && largest > 0.0 {
+        format!(
+            ". The model is unstable on part of the record (a frozen pole's real part reaches {largest:.3}) and was simulated in open loop, which drifts where a loop held the plant; for a closed loop, `[data] reference` (and `controller`) simulate it through the loop"
+        )
+    } else {
+        String::new()
+    };
     for (fit, record) in view.fits.iter().zip(["estimation", "validation"]) {
         match fit {
             Some(f) if !f.is_finite() => out.push(Warning::new(
@@ -325,7 +328,7 @@ fn fit_warnings(view: &ResultView) -> Vec<Warning> {
             )),
             Some(f) if *f < POOR_FIT => out.push(Warning::new(
                 WarningCode::PoorFit,
-                format!("the fit on the {record} record is {f:.3}{}, below {POOR_FIT}: the model explains little of the band-passed output; check the band, the orders and the noise",
+                format!("the fit on the {record} record is {f:.3}{}, below {POOR_FIT}: the model explains little of the band-passed output; check the band, the orders and the noise{unstable}",
                     if *f < 0.0 { " (negative: worse than predicting zero)" } else { "" }),
             )),
             _ => {}
@@ -401,27 +404,7 @@ fn convergence_warnings(view: &ResultView) -> Vec<Warning> {
 /// `pole_zero_cancellation` and `imaginary_axis`, each reported once at its first time.
 fn pole_zero_warnings(poles: &PoleTracks, zeros: &[Vec<Complex64>]) -> Vec<Warning> {
     let mut out = Vec::new();
-    // Per grid time, the first cancelling pair: (t, zero, distance, pole).
-    let cancelling: Vec<(f64, Complex64, f64, Complex64)> = poles
-        .times
-        .iter()
-        .enumerate()
-        .filter_map(|(i, t)| {
-            (0..poles.branches.len()).find_map(|b| {
-                let p = poles.branches[b][i];
-                let std = poles.std_re[b][i].hypot(poles.std_im[b][i]);
-                zeros
-                    .iter()
-                    .filter_map(|branch| branch.get(i))
-                    .find_map(|z| {
-                        let distance = (p - z).norm();
-                        (distance <= (CANCELLATION_STD * std).max(CANCELLATION_RELATIVE * p.norm()))
-                            .then_some((*t, *z, distance, p))
-                    })
-            })
-        })
-        .collect();
-    let fraction = cancelling.len() as f64 / poles.times.len().max(1) as f64;
+    let (cancelling, fraction) = poles.cancelling(zeros, (CANCELLATION_STD, CANCELLATION_RELATIVE));
     if let Some((t, z, distance, p)) = cancelling.first()
         && fraction >= CANCELLATION_FRACTION
     {

@@ -80,6 +80,17 @@ pub enum SchedulingKind {
     Linear,
 }
 
+impl AnalysisConfig {
+    /// The output grid's sample indices on a record of `n` samples: `output_points` (at
+    /// most `n`), evenly spread from the first sample to the last.
+    pub fn grid(&self, n: usize) -> Vec<usize> {
+        let points = self.output_points.min(n);
+        (0..points)
+            .map(|i| i * (n - 1) / (points - 1).max(1))
+            .collect()
+    }
+}
+
 impl Default for AnalysisConfig {
     fn default() -> Self {
         Self {

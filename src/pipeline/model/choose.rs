@@ -9,6 +9,29 @@ use crate::pipeline::config::structure::Structure;
 /// (a difference of 10 in BIC is "very strong" evidence on Kass and Raftery's scale).
 pub const UNDECIDED_MARGIN: f64 = 10.0;
 
+/// `pole_zero_cancellation`: a zero within this many posterior std of a pole (or within
+/// [`CANCELLATION_RELATIVE`] of its magnitude).
+pub const CANCELLATION_STD: f64 = 2.0;
+/// See [`CANCELLATION_STD`].
+pub const CANCELLATION_RELATIVE: f64 = 1e-2;
+/// `pole_zero_cancellation` needs a cancelling pair at this fraction of the grid's times at
+/// least: a pair that meets inside its bands at a few times only (a battery's interlaced
+/// diffusion poles and zeros near the record's ends, where the bands widen) is not an
+/// order too high.
+pub const CANCELLATION_FRACTION: f64 = 0.1;
+
+/// True when `poles` and `zeros` cancel at [`CANCELLATION_FRACTION`] of the times or more
+/// (what `pole_zero_cancellation` warns of): an order higher than the data supports.
+pub(crate) fn cancels(
+    poles: &ltvid_analysis::PoleTracks,
+    zeros: &[Vec<num_complex::Complex64>],
+) -> bool {
+    poles
+        .cancelling(zeros, (CANCELLATION_STD, CANCELLATION_RELATIVE))
+        .1
+        >= CANCELLATION_FRACTION
+}
+
 /// One candidate's scores.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Candidate {
@@ -32,6 +55,10 @@ pub struct Candidate {
     pub misfit_term: f64,
     /// `p ln(2F)`.
     pub penalty_term: f64,
+    /// True when a frozen pole and zero cancel at a tenth of the output grid's times or
+    /// more (what `pole_zero_cancellation` warns of): the order is higher than the data
+    /// supports. Such a candidate is left out while any other is.
+    pub cancels: bool,
     /// Fit and simulation time, ms.
     pub time_ms: f64,
     /// The simulated output `Yhat_k` on the band bins (to compare candidates' predictions).
@@ -85,10 +112,24 @@ pub(crate) fn choose(scored: &[(usize, &Candidate)]) -> Option<(usize, Option<us
         .filter(|(_, c)| c.fit_estimation > 0.0)
         .copied()
         .collect();
-    let all = if bounded.is_empty() {
+    let bounded = if bounded.is_empty() {
         scored
     } else {
         &bounded[..]
+    };
+    // A candidate whose frozen poles and zeros cancel has an order the data does not
+    // support: its extra pole is free to sit anywhere the zero follows it (on the measured
+    // cell an unstable slow pole that ruins the prediction of another record), left out
+    // while any other is.
+    let whole: Vec<(usize, &Candidate)> = bounded
+        .iter()
+        .filter(|(_, c)| !c.cancels)
+        .copied()
+        .collect();
+    let all = if whole.is_empty() {
+        bounded
+    } else {
+        &whole[..]
     };
     let settled: Vec<(usize, &Candidate)> =
         all.iter().filter(|(_, c)| c.settled).copied().collect();
@@ -145,6 +186,7 @@ mod tests {
             penalty_term: 4.0 * na as f64 * 8.0,
             time_ms: 0.0,
             simulated_spectrum: Vec::new(),
+            cancels: false,
         }
     }
 
@@ -166,5 +208,24 @@ mod tests {
         let diverging = [candidate(1, -3.0, true), candidate(2, -1.0, true)];
         let scored: Vec<(usize, &Candidate)> = diverging.iter().enumerate().collect();
         assert_eq!(choose(&scored).unwrap().0, 1);
+    }
+
+    /// A candidate whose frozen poles and zeros cancel is never chosen while another is,
+    /// even with a far better criterion and alone settled; when all cancel, the rules
+    /// below choose among them.
+    #[test]
+    fn a_candidate_whose_poles_and_zeros_cancel_is_left_out() {
+        let mut candidates = [
+            candidate(1, 0.90, false),
+            candidate(2, 0.99, true),
+            candidate(3, 0.995, true),
+        ];
+        candidates[1].cancels = true;
+        candidates[2].cancels = true;
+        let scored: Vec<(usize, &Candidate)> = candidates.iter().enumerate().collect();
+        assert_eq!(choose(&scored).unwrap(), (0, None));
+        candidates[0].cancels = true;
+        let scored: Vec<(usize, &Candidate)> = candidates.iter().enumerate().collect();
+        assert_eq!(choose(&scored).unwrap().0, 2);
     }
 }

@@ -144,6 +144,7 @@ pub(crate) fn score(
     };
     let tests = residual_tests(&estimate, u).map_err(|e| e.to_string())?;
     let unknowns = estimate.diagnostics.unknowns;
+    let cancels = structure.nb > 0 && cancelling(&candidate_config, &estimate);
     let Some((misfit_term, penalty_term)) = criterion_of(&estimate, fit_estimation) else {
         return Err(format!("the fit {fit_estimation} gives no criterion"));
     };
@@ -159,6 +160,7 @@ pub(crate) fn score(
         penalty_term,
         time_ms: started.elapsed().as_secs_f64() * 1e3,
         simulated_spectrum: simulation.spectrum,
+        cancels,
     };
     Ok((
         candidate,
@@ -167,6 +169,20 @@ pub(crate) fn score(
             residual_tests: tests,
         },
     ))
+}
+
+/// True when the estimate's frozen poles and zeros cancel on the run's output grid
+/// ([`crate::pipeline::model::choose::cancels`]); false when they cannot be computed.
+fn cancelling(config: &ExperimentConfig, estimate: &LtvEstimate) -> bool {
+    let grid = config.analysis.grid(estimate.samples());
+    let ts = estimate.sample_time_s();
+    let times: Vec<f64> = grid.iter().map(|i| *i as f64 * ts).collect();
+    let poles = ltvid_analysis::frozen_poles(estimate, &times);
+    let zeros = ltvid_analysis::frozen_zeros(estimate, &times);
+    poles
+        .ok()
+        .zip(zeros.ok())
+        .is_some_and(|(p, z)| crate::pipeline::model::choose::cancels(&p, &z))
 }
 
 /// True when the estimate's IWLS passes converged (or none were asked for) and, when the
@@ -335,6 +351,7 @@ pub(crate) fn to_json(search: &StructureSearch) -> serde_json::Value {
                 "input_correlation_bound": c.input_correlation.1,
                 "residual_tests_pass": c.residual_passes,
                 "settled": c.settled,
+                "pole_zero_cancellation": c.cancels,
                 "time_ms": c.time_ms,
             }),
             Err((structure, why)) => serde_json::json!({
@@ -344,7 +361,7 @@ pub(crate) fn to_json(search: &StructureSearch) -> serde_json::Value {
         })
         .collect();
     serde_json::json!({
-        "criterion": "2F ln(RSS_output_error / 2F) + p ln(2F); among the settled candidates (all when none settled), the fewest unknowns within undecided_below of the lowest",
+        "criterion": "2F ln(RSS_output_error / 2F) + p ln(2F); among the candidates whose simulated output fits (fit > 0) and whose frozen poles and zeros do not cancel, then the settled ones (each rule only while any candidate is left), the fewest unknowns within undecided_below of the lowest",
         "candidates": rows,
         "chosen": search.chosen,
         "runner_up": search.runner_up,

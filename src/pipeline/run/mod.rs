@@ -141,6 +141,7 @@ fn analyse_stage(
         fits: [analysed.fit_estimation, analysed.fit_validation],
         detrend_terms,
         residual_tests: residual_tests.as_ref(),
+        open_loop: loop_controller.is_none(),
     }));
     let other = |s: &_| {
         let scored = score(config, s, (u_used, y_used, ts), noise_path, None);

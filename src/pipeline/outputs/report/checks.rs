@@ -12,7 +12,7 @@ pub(crate) fn structure_search(s: &mut String, run: &RunOutput) {
     };
     let _ = writeln!(
         s,
-        "\n## Structure (chosen among {} candidates, docs/method.md \"Choosing the structure\")\n\nCriterion `C = 2F ln(RSS/2F) + p ln(2F)` of the output error on the band (lower is better); among the candidates within {} of the lowest, the fewest unknowns; candidates whose reweighting passes did not settle are ranked only when none settled. The residual test is shown, not ranked on.\n\n| structure | unknowns | C | misfit | penalty | fit (estimation) | fit (validation) | max rho (bound) | passes settled | time (ms) |\n|---|---|---|---|---|---|---|---|---|---|",
+        "\n## Structure (chosen among {} candidates, docs/method.md \"Choosing the structure\")\n\nCriterion `C = 2F ln(RSS/2F) + p ln(2F)` of the output error on the band (lower is better); among the candidates within {} of the lowest, the fewest unknowns. Left out while any other is: a candidate whose simulated output does not fit (fit <= 0), then one whose frozen poles and zeros cancel (an order the data does not support), then one whose reweighting passes did not settle. The residual test is shown, not ranked on.\n\n| structure | unknowns | C | misfit | penalty | fit (estimation) | fit (validation) | max rho (bound) | poles and zeros cancel | passes settled | time (ms) |\n|---|---|---|---|---|---|---|---|---|---|---|",
         search.candidates.len(),
         crate::pipeline::model::search::UNDECIDED_MARGIN
     );
@@ -22,7 +22,7 @@ pub(crate) fn structure_search(s: &mut String, run: &RunOutput) {
             Ok(c) => {
                 let _ = writeln!(
                     s,
-                    "| {mark}{}{mark} | {} | {:.1} | {:.1} | {:.1} | {:.4} | {} | {:.2} ({:.2}){} | {} | {:.0} |",
+                    "| {mark}{}{mark} | {} | {:.1} | {:.1} | {:.1} | {:.4} | {} | {:.2} ({:.2}){} | {} | {} | {:.0} |",
                     c.structure.label(),
                     c.unknowns,
                     c.criterion(),
@@ -35,6 +35,7 @@ pub(crate) fn structure_search(s: &mut String, run: &RunOutput) {
                     c.input_correlation.0,
                     c.input_correlation.1,
                     if c.residual_passes { "" } else { " FAILS" },
+                    if c.cancels { "yes" } else { "no" },
                     if c.settled { "yes" } else { "no" },
                     c.time_ms
                 );
@@ -42,7 +43,7 @@ pub(crate) fn structure_search(s: &mut String, run: &RunOutput) {
             Err((structure, why)) => {
                 let _ = writeln!(
                     s,
-                    "| {} | failed: {why} | | | | | | | | |",
+                    "| {} | failed: {why} | | | | | | | | | |",
                     structure.label()
                 );
             }
