@@ -165,6 +165,36 @@ fn a_temperature_column_separates_what_the_state_of_charge_cannot() {
         );
         assert!((b1.1 + r0).abs() < 0.05 * r0, "{b1:?} against {r0}");
     }
+    // ecm_table.csv's 2-D tables: each state of charge at five temperatures, R0 and R1
+    // falling with the temperature as the circuit's do.
+    let (header, rows, _) = ltvid::pipeline::analyse::circuit::circuit_table(&model, -1.0)
+        .unwrap()
+        .unwrap();
+    assert_eq!(
+        header[..4],
+        ["soc", "temp_c", "Open-circuit voltage [V]", "R0 [Ohm]"]
+    );
+    let near = rows
+        .iter()
+        .map(|r| r[0])
+        .min_by(|a, b| (a - 0.7).abs().total_cmp(&(b - 0.7).abs()))
+        .unwrap();
+    let levels: Vec<&Vec<f64>> = rows.iter().filter(|r| r[0] == near).collect();
+    assert_eq!(
+        levels.len(),
+        ltvid::pipeline::analyse::circuit::SECOND_POINTS
+    );
+    let (cool, warm) = (levels[0], levels[levels.len() - 1]);
+    for (column, k) in [(3, K0), (4, K1)] {
+        let slope = (warm[column] - cool[column]) / (warm[1] - cool[1]);
+        println!(
+            "{}: {:.3} mOhm/K (truth {:.3})",
+            header[column],
+            slope * 1e3,
+            -k * 1e3
+        );
+        assert!((slope + k).abs() < 0.25 * k, "{}: {slope}", header[column]);
+    }
     // Beyond the temperatures identified, refused without extrapolation, naming the column.
     let err = model
         .coefficients_at((0.7, Some(40.0)), false)

@@ -126,15 +126,25 @@ fn report(pooled: &Pooled, dirs: &[PathBuf]) -> String {
 }
 
 /// Write the pooled model's files into `dir` (run-atomic, `inputs` the experiment's
-/// files); `runs` and `dirs` are each record's run and its directory.
+/// files); `runs` and `dirs` are each record's run and its directory; `impedance` the
+/// sign of `[analysis] impedance`, which adds `ecm_table.csv` (the one model's circuit
+/// tables, `crate::pipeline::analyse::circuit`).
 pub fn write_pooled(
     pooled: &Pooled,
     (runs, dirs): (&[&RunOutput], &[PathBuf]),
-    dir: &Path,
+    (dir, impedance): (&Path, Option<f64>),
     inputs: &[PathBuf],
 ) -> Result<Vec<PathBuf>, PipelineError> {
     let mut staging = Staging::new(dir, inputs, OutputKind::Run)?;
     staging.write("lpv.json", pooled.model.to_json().as_bytes())?;
+    let table = match impedance {
+        Some(sign) => crate::pipeline::analyse::circuit::circuit_table(&pooled.model, sign)?,
+        None => None,
+    };
+    if let Some((header, rows, _)) = table {
+        let csv = crate::pipeline::analyse::circuit::circuit_csv(&header, &rows)?;
+        staging.write("ecm_table.csv", &csv)?;
+    }
     for (record, run) in pooled.records.iter().zip(runs) {
         let full = record
             .full
@@ -185,7 +195,8 @@ pub fn run_records<E: From<PipelineError>>(
     }
     let pooled = crate::pipeline::pool::pool(config, &runs)?;
     let refs: Vec<&RunOutput> = runs.iter().map(|(_, run)| run).collect();
-    let written = write_pooled(&pooled, (&refs, &dirs), dir, &config.inputs())?;
+    let impedance = config.analysis.impedance.map(|s| s.sign());
+    let written = write_pooled(&pooled, (&refs, &dirs), (dir, impedance), &config.inputs())?;
     Ok(PooledRun {
         pooled,
         runs,
