@@ -24,6 +24,7 @@ mod period;
 mod pipeline;
 mod pybamm_cell;
 mod readme;
+mod scheduling_error;
 mod second_scheduling;
 mod several_records;
 mod slow_part;

@@ -173,6 +173,7 @@ pub fn measured(
         input: "u".into(),
         output: "y".into(),
         scheduling: None,
+        scheduling_std: None,
         time_tolerance: 1e-6,
         delimiter: ',',
         delay_s: ltvid::pipeline::config::AutoOr::Value(0.0),

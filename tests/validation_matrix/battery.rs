@@ -69,6 +69,7 @@ fn run_case(
         input: "u".into(),
         output: "y".into(),
         scheduling: Some(SchedulingColumns::from("r")),
+        scheduling_std: None,
         time_tolerance: 1e-6,
         delimiter: ',',
         delay_s: AutoOr::Value(0.0),

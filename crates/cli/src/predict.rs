@@ -191,6 +191,7 @@ pub fn predict_into(
         "range": model.range,
         "experiment": config.name,
         "extrapolated_share": prediction.extrapolated,
+        "scheduling_std": prediction.scheduling_std,
         "slow_part": prediction.slow_part,
         "warnings": prediction.warnings,
         "errors": named(&prediction.errors),

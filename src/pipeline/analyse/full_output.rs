@@ -246,6 +246,28 @@ pub fn full_output(
     responses.whole((&map, record.1.0), responses.response(None)?)
 }
 
+/// The whole output `h(p) + y_d` of `model` along `p` (and `q`) without its band, the
+/// identified ranges left as extrapolation allows (a scheduling signal shifted by its own
+/// error, `crate::pipeline::predict::scheduling_error`). Errors: a model without a static
+/// map, a response that diverges.
+pub fn whole_output_along(
+    model: &LpvModel,
+    record: (&[f64], Scheduling<'_>, f64),
+) -> Result<Vec<f64>, PipelineError> {
+    let table = model.static_map.as_ref().ok_or_else(|| {
+        PipelineError::Config("the LPV model has no static map ([model] static_map)".into())
+    })?;
+    let map = table.map().map_err(PipelineError::Config)?;
+    let dynamic = Responses::new(model, record, true)?.response(None)?;
+    Ok(record
+        .1
+        .0
+        .iter()
+        .zip(dynamic)
+        .map(|(p, d)| map.eval(*p) + d)
+        .collect())
+}
+
 /// One record of the whole-output fit: input, output, scheduling columns, sample time.
 pub type WholeRecord<'a> = (&'a [f64], &'a [f64], Scheduling<'a>, f64);
 

@@ -120,6 +120,39 @@ impl<'de> Deserialize<'de> for SchedulingColumns {
     }
 }
 
+/// One number or a list of one or two (`[data] scheduling_std`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct OneOrTwo(pub Vec<f64>);
+
+impl<'de> Deserialize<'de> for OneOrTwo {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Given {
+            One(f64),
+            Many(Vec<f64>),
+        }
+        let values = match Given::deserialize(deserializer)
+            .map_err(|_| serde::de::Error::custom("expected a number or a list of two numbers"))?
+        {
+            Given::One(value) => vec![value],
+            Given::Many(values) => values,
+        };
+        if !(1..=2).contains(&values.len()) {
+            return Err(serde::de::Error::custom(format!(
+                "{} numbers: give one per scheduling column (one or two)",
+                values.len()
+            )));
+        }
+        if let Some(bad) = values.iter().find(|v| !(v.is_finite() && **v >= 0.0)) {
+            return Err(serde::de::Error::custom(format!(
+                "{bad} must be a finite std, zero or more"
+            )));
+        }
+        Ok(Self(values))
+    }
+}
+
 /// `[data]`: measured data from a CSV file.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -140,6 +173,12 @@ pub struct DataConfig {
     /// ([`SchedulingColumns`]).
     #[serde(default)]
     pub scheduling: Option<SchedulingColumns>,
+    /// The std of each scheduling column's own error, in its units: one number for the
+    /// first column, or a list with one per column (default none: taken as exact). The
+    /// bands of a prediction on this record widen by it (docs/method.md, "The scheduling
+    /// variable's own error").
+    #[serde(default)]
+    pub scheduling_std: Option<OneOrTwo>,
     /// Relative tolerance on the uniformity of the time column (default 1e-6).
     #[serde(default = "default_time_tolerance")]
     pub time_tolerance: f64,
@@ -241,6 +280,22 @@ impl DataConfig {
                 format!(
                     "{} must lie in (0, 0.5] (a relative tolerance on the time step)",
                     data.time_tolerance
+                ),
+            ));
+        }
+        let columns = data
+            .scheduling
+            .as_ref()
+            .map_or(1, |s| 1 + usize::from(s.second().is_some()));
+        if let Some(std) = &data.scheduling_std
+            && std.0.len() > columns
+        {
+            return Err((
+                "data",
+                "scheduling_std",
+                format!(
+                    "{} numbers for {columns} scheduling column: give one per column",
+                    std.0.len()
                 ),
             ));
         }

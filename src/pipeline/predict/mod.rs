@@ -7,12 +7,14 @@
 
 pub mod checks;
 pub mod figure;
+pub(crate) mod scheduling_error;
 pub mod whole;
 
 use ltvid_analysis::{Boundary, band_pass, fit_on_band};
 
 use crate::pipeline::PipelineError;
 use crate::pipeline::analyse::lpv_model::LpvModel;
+use crate::pipeline::analyse::scheduling::Scheduling;
 use crate::pipeline::analyse::{coefficients_at, output_grid};
 use crate::pipeline::analysis_err;
 use crate::pipeline::config::{DetrendMode, ExperimentConfig, coefficient_named};
@@ -57,6 +59,9 @@ pub struct Prediction {
     pub whole: Option<whole::WholePrediction>,
     /// How well the record's slow part was separated (small-signal mode).
     pub slow_part: Option<crate::pipeline::slow::leakage::SlowPartReading>,
+    /// The std of each scheduling signal's own error that widened the bands, `[p, q]`
+    /// (`scheduling_error`; zero where none is known).
+    pub scheduling_std: [f64; 2],
     /// What the prediction's own checks found (`checks`): a fit far below the direct
     /// identification's, a residual that correlates with the input.
     pub warnings: Vec<crate::pipeline::warning::Warning>,
@@ -165,22 +170,12 @@ pub fn predict(
     let signal = scheduling_signal(model, config, &loaded, trends.as_ref().map(|t| &t.1))?;
     let second = whole::second_signal(model, config, &loaded)?;
     let n = signal.len();
-    let mut per_sample: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
-    let mut outside = vec![false; n];
-    for (i, p) in signal.iter().enumerate() {
-        let point = (*p, second.map(|q| q[i]));
-        outside[i] = !model.covers_point(point.0, point.1);
-        let values = model.coefficients_at(point, allow_extrapolation)?;
-        if per_sample.is_empty() {
-            per_sample = values
-                .iter()
-                .map(|(name, _, _)| (name.clone(), Vec::with_capacity(n), Vec::with_capacity(n)))
-                .collect();
-        }
-        for ((_, v, s), (_, value, std)) in per_sample.iter_mut().zip(values) {
-            v.push(value);
-            s.push(std);
-        }
+    let (mut per_sample, outside) =
+        per_sample_coefficients(model, (&signal, second), allow_extrapolation)?;
+    let sigma = scheduling_error::scheduling_errors(model, config, slow_part.as_ref());
+    if sigma.iter().any(|s| *s > 0.0) {
+        let mut stds: Vec<&mut Vec<f64>> = per_sample.iter_mut().map(|(_, _, s)| s).collect();
+        scheduling_error::widen_coefficients(model, (&signal, second), sigma, &mut stds)?;
     }
     // The run's grid; a clamped request is not a prediction's warning.
     let grid = output_grid(config, n, &mut Vec::new());
@@ -203,7 +198,7 @@ pub fn predict(
             .map(|(order, series)| (Coefficient::a(order).to_string(), on_grid(series)))
             .collect()
     });
-    let whole = whole::whole_prediction(model, (&loaded, second), allow_extrapolation)?;
+    let whole = whole::whole_prediction(model, (&loaded, second, sigma), allow_extrapolation)?;
     let mut warnings: Vec<Warning> = whole.iter().filter_map(|w| w.warning.clone()).collect();
     warnings.extend(slow_part_warning(config, slow_part.as_ref()));
     let made = (&loaded, &u_used[..], &y_used[..]);
@@ -224,6 +219,7 @@ pub fn predict(
             .collect(),
         warnings,
         slow_part,
+        scheduling_std: sigma,
         output,
         whole,
     })
@@ -231,6 +227,34 @@ pub fn predict(
 
 /// A coefficient's `(name, values, stds)` at each sample.
 type Trajectory = (String, Vec<f64>, Vec<f64>);
+
+/// Every coefficient's [`Trajectory`] along `(p, q)`, and where a sample lies outside the
+/// identified ranges. Errors: a point outside them without `allow_extrapolation`.
+fn per_sample_coefficients(
+    model: &LpvModel,
+    (signal, second): Scheduling<'_>,
+    allow_extrapolation: bool,
+) -> Result<(Vec<Trajectory>, Vec<bool>), PipelineError> {
+    let n = signal.len();
+    let mut per_sample: Vec<Trajectory> = Vec::new();
+    let mut outside = vec![false; n];
+    for (i, p) in signal.iter().enumerate() {
+        let point = (*p, second.map(|q| q[i]));
+        outside[i] = !model.covers_point(point.0, point.1);
+        let values = model.coefficients_at(point, allow_extrapolation)?;
+        if per_sample.is_empty() {
+            per_sample = values
+                .iter()
+                .map(|(name, _, _)| (name.clone(), Vec::with_capacity(n), Vec::with_capacity(n)))
+                .collect();
+        }
+        for ((_, v, s), (_, value, std)) in per_sample.iter_mut().zip(values) {
+            v.push(value);
+            s.push(std);
+        }
+    }
+    Ok((per_sample, outside))
+}
 
 /// The small-signal comparison of [`predicted_output`] (`None` in large-signal mode); when
 /// it fails for a model of the whole output, `prediction_comparison_failed` instead.

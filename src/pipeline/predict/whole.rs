@@ -30,10 +30,11 @@ pub struct WholePrediction {
 
 /// The whole output of `model`'s LTV part (with a static map) and circuit (when it has
 /// one) on `loaded` (`None` when it has neither), `second` its second scheduling signal
-/// ([`second_signal`]).
+/// ([`second_signal`]), `sigma` the std of each scheduling signal's own error, which widens
+/// the LTV model's band (`super::scheduling_error`).
 pub(crate) fn whole_prediction(
     model: &LpvModel,
-    (loaded, second): (&Loaded, Option<&[f64]>),
+    (loaded, second, sigma): (&Loaded, Option<&[f64]>, [f64; 2]),
     allow_extrapolation: bool,
 ) -> Result<Option<WholePrediction>, PipelineError> {
     if model.static_map.is_none() && model.ecm.is_none() {
@@ -43,8 +44,10 @@ pub(crate) fn whole_prediction(
     let mut warning = None;
     let y_full = match &model.static_map {
         Some(_) => {
-            let full = full_output(model, (u, (p, second), ts), allow_extrapolation)?;
+            let mut full = full_output(model, (u, (p, second), ts), allow_extrapolation)?;
             warning = on_full_output(&full, "this record");
+            let band = (&full.y_full[..], &mut full.y_full_std[..]);
+            super::scheduling_error::widen_whole(model, (u, (p, second), ts), sigma, band)?;
             Some((full.y_full, full.y_full_std))
         }
         None => None,
