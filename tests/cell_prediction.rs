@@ -102,3 +102,31 @@ fn impedance_against_the_eis(model: &ltvid::pipeline::analyse::lpv_model::LpvMod
         assert!(errors.len() > 10 && median < 0.25, "SOC {soc}: {median}");
     }
 }
+
+/// The promise for a user's next record: `configs/cell_identify.toml` with only
+/// `csv` changed. On HWFET every quadratic circuit has a negative resistance somewhere in
+/// its range (SOC 0.07-1.0); the run fitted none and failed before the circuit fell back
+/// to lower degrees. Measured, predicting US06 from HWFET: ltvid 40.6 mV RMS over the
+/// record (31.5 over SOC 0.9-0.2), the circuit of constant parameters 83.1 (80.6).
+#[test]
+fn a_users_next_record_works_by_changing_only_csv() {
+    let configs = common::root().join("configs");
+    let text = std::fs::read_to_string(configs.join("cell_identify.toml"))
+        .unwrap()
+        .replace("us06.csv", "hwfet.csv");
+    let config = ExperimentConfig::from_toml(&text, "hwfet.toml", &configs).unwrap();
+    let run = run_experiment(&config, &mut |_| {}).unwrap();
+    let model = run.lpv_model.clone().unwrap();
+    let circuit = model.ecm.as_ref().expect("a circuit of a lower degree");
+    assert!(circuit.r0.len() < 3, "{:?}", circuit.r0);
+    let held_out = text.replace("hwfet.csv", "us06.csv");
+    let held_out = ExperimentConfig::from_toml(&held_out, "us06.toml", &configs).unwrap();
+    let whole = predict(&model, &held_out, true).unwrap().whole.unwrap();
+    let (ltvid, ecm) = (whole.errors[0].rms, whole.errors[1].rms);
+    println!(
+        "US06 from HWFET: ltvid {:.2} mV, circuit {:.2} mV",
+        ltvid * 1e3,
+        ecm * 1e3
+    );
+    assert!(ltvid < 0.05 && ltvid < ecm, "{ltvid} against {ecm}");
+}

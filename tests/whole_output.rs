@@ -280,3 +280,42 @@ fn predict_takes_the_small_signal_as_the_run_did() {
     let output = predict(&model, &config, true).unwrap().output.unwrap();
     assert_eq!(output.direct_fit, run.fit_estimation.unwrap());
 }
+
+/// A circuit that cannot be fitted leaves the run standing: the known cell's record with
+/// its current of the other sign makes every resistance negative, at every stage count and
+/// degree. The run warns `circuit_not_fitted`, naming the cause, and writes the LTV model of
+/// the whole output without the circuit (it failed before, taking the run with it).
+#[test]
+fn a_circuit_that_cannot_be_fitted_is_a_warning_not_a_failure() {
+    let dir = common::temp_dir("circuit-not-fitted");
+    record(&dir, "identify", 12_000, 31);
+    let text = std::fs::read_to_string(dir.join("identify.csv")).unwrap();
+    let mut lines = text.lines();
+    let mut negated = format!("{}\n", lines.next().unwrap());
+    for line in lines {
+        let mut fields: Vec<String> = line.split(',').map(String::from).collect();
+        fields[1] = format!("{}", -fields[1].parse::<f64>().unwrap());
+        negated.push_str(&fields.join(","));
+        negated.push('\n');
+    }
+    std::fs::write(dir.join("negated.csv"), negated).unwrap();
+    let run = run_experiment(
+        &experiment(&dir, "negated.csv", "\"estimate\"", true),
+        &mut |_| {},
+    )
+    .unwrap();
+    let warning = run
+        .warnings
+        .iter()
+        .find(|w| w.code.as_str() == "circuit_not_fitted")
+        .unwrap_or_else(|| panic!("{:?}", run.warnings));
+    assert!(
+        warning.message.contains("negative resistance"),
+        "{}",
+        warning.message
+    );
+    let model = run.lpv_model.as_ref().unwrap();
+    assert!(model.ecm.is_none() && model.static_map.is_some());
+    let whole = run.whole_output.as_ref().unwrap();
+    assert!(whole.ecm.is_none() && whole.model.is_some());
+}

@@ -86,11 +86,13 @@ pub enum WarningCode {
     PredictionComparisonFailed,
     /// `whole_output_unstable`.
     WholeOutputUnstable,
+    /// `circuit_not_fitted`.
+    CircuitNotFitted,
 }
 
 impl WarningCode {
     /// Every code, in the order of the docs' table.
-    pub const ALL: [WarningCode; 37] = [
+    pub const ALL: [WarningCode; 38] = [
         Self::ImproperStructure,
         Self::UnusualOrder,
         Self::InputNotExciting,
@@ -128,6 +130,7 @@ impl WarningCode {
         Self::PredictionResidualCorrelates,
         Self::PredictionComparisonFailed,
         Self::WholeOutputUnstable,
+        Self::CircuitNotFitted,
     ];
 
     /// The code as written (`poor_fit`).
@@ -170,6 +173,7 @@ impl WarningCode {
             Self::PredictionResidualCorrelates => "prediction_residual_correlates",
             Self::PredictionComparisonFailed => "prediction_comparison_failed",
             Self::WholeOutputUnstable => "whole_output_unstable",
+            Self::CircuitNotFitted => "circuit_not_fitted",
         }
     }
 

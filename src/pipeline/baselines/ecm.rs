@@ -10,6 +10,7 @@ use crate::pipeline::analyse::scheduling::Scheduling;
 use crate::pipeline::analyse::tables::EcmTable;
 use crate::pipeline::config::ExperimentConfig;
 use crate::pipeline::model::delay::delayed_held;
+use crate::pipeline::warning::{Warning, WarningCode};
 use crate::pipeline::{PipelineError, analysis_err};
 
 /// One record of the circuit's fit: current, voltage, scheduling columns, sample time.
@@ -20,14 +21,16 @@ pub const ECM_DEGREE: usize = 2;
 /// Knots of the circuit's open-circuit-voltage spline.
 pub const ECM_KNOTS: usize = 30;
 
-/// The circuit of `[baseline] ecm` on the record (`None` when not asked for). Errors: no
-/// scheduling column, a fit that fails at every stage count.
+/// The circuit of `[baseline] ecm` on the record (`None` when not asked for, or when no
+/// circuit could be fitted: `circuit_not_fitted` then goes to `warnings`). Errors: no
+/// scheduling column.
 pub fn ecm_baseline(
     config: &ExperimentConfig,
     record: EcmRecord<'_>,
     delay_s: f64,
+    warnings: &mut Vec<Warning>,
 ) -> Result<Option<EcmTable>, PipelineError> {
-    ecm_baseline_on_records(config, &[record], delay_s)
+    ecm_baseline_on_records(config, &[record], delay_s, warnings)
 }
 
 /// [`ecm_baseline`] on several records of one cell at once (each from rest; the sample time
@@ -36,6 +39,7 @@ pub fn ecm_baseline_on_records(
     config: &ExperimentConfig,
     records: &[EcmRecord<'_>],
     delay_s: f64,
+    warnings: &mut Vec<Warning>,
 ) -> Result<Option<EcmTable>, PipelineError> {
     if !config.baseline.ecm {
         return Ok(None);
@@ -60,13 +64,27 @@ pub fn ecm_baseline_on_records(
         .zip(&inputs)
         .map(|((_, y, (p, q), _), input)| (&input[..], *y, *p, *q))
         .collect();
-    let (ecm, criteria) = fit_ecm_by_bic_on_records(
-        &joined,
-        ts,
-        (config.baseline.ecm_max_stages, ECM_DEGREE, ECM_KNOTS),
-    )
-    .map_err(analysis_err)?;
-    Ok(Some(EcmTable::of(&ecm, criteria)))
+    // The quadratic first; a lower degree when no circuit of it is one (a polynomial over a
+    // wide range of the state of charge that turns a resistance negative near an end).
+    let mut first_error = None;
+    for degree in (0..=ECM_DEGREE).rev() {
+        match fit_ecm_by_bic_on_records(
+            &joined,
+            ts,
+            (config.baseline.ecm_max_stages, degree, ECM_KNOTS),
+        ) {
+            Ok((ecm, criteria)) => return Ok(Some(EcmTable::of(&ecm, criteria))),
+            Err(error) => {
+                first_error.get_or_insert(error);
+            }
+        }
+    }
+    let cause = first_error.map_or_else(String::new, |e| e.to_string());
+    warnings.push(Warning::new(
+        WarningCode::CircuitNotFitted,
+        format!("no equivalent circuit could be fitted with its parameters quadratic, linear or constant in the scheduling variable (the quadratic's: {cause}); the run goes on without the circuit baseline"),
+    ));
+    Ok(None)
 }
 
 /// The voltage `table`'s circuit gives for the current `u` along `p` (the run's delay held

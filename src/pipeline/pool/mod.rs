@@ -244,9 +244,9 @@ fn whole_outputs(
         .collect();
     let first = first_static_map(config)?;
     let full = with_static_map_on_records(config, &mut model, &whole, (first.as_ref(), delay_s))?;
-    model.ecm = ecm_baseline_on_records(config, &whole, delay_s)?;
-    let mut out = Vec::with_capacity(runs.len());
     let mut warnings = Vec::new();
+    model.ecm = ecm_baseline_on_records(config, &whole, delay_s, &mut warnings)?;
+    let mut out = Vec::with_capacity(runs.len());
     for (k, run) in runs.iter().enumerate() {
         let full = full.as_ref().map(|f| f[k].clone());
         let ecm = match &model.ecm {

@@ -73,7 +73,7 @@ pub(crate) type Stage<'a> = (
 );
 
 /// The stage (module docs); `None` when neither `[model] static_map` nor `[baseline] ecm`
-/// is set; `first` is the slow stage's static map; `whole_output_unstable` into `warnings`. Errors: either without an LPV model (no varying coefficient), and those of the
+/// is set; `first` is the slow stage's static map; `whole_output_unstable` and `circuit_not_fitted` into `warnings`. Errors: either without an LPV model (no varying coefficient), and those of the
 /// map and the circuit.
 pub(crate) fn whole_output_stage(
     config: &ExperimentConfig,
@@ -93,7 +93,7 @@ pub(crate) fn whole_output_stage(
     let record = (&loaded.u[..], &loaded.y[..], scheduling, loaded.ts);
     let full = with_static_map(config, model, record, (first, delay.delay_s))?;
     warnings.extend(full.as_ref().and_then(|f| on_full_output(f, "the record")));
-    model.ecm = ecm_baseline(config, record, delay.delay_s)?;
+    model.ecm = ecm_baseline(config, record, delay.delay_s, warnings)?;
     let ecm = match &model.ecm {
         Some(table) => Some(ecm_voltage(
             table,
