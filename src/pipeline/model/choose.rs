@@ -21,7 +21,7 @@ pub const CANCELLATION_RELATIVE: f64 = 1e-2;
 pub const CANCELLATION_FRACTION: f64 = 0.1;
 
 /// True when `poles` and `zeros` cancel at [`CANCELLATION_FRACTION`] of the times or more
-/// (what `pole_zero_cancellation` warns of): an order higher than the data supports.
+/// (what `pole_zero_cancellation` warns of).
 pub(crate) fn cancels(
     poles: &ltvid_analysis::PoleTracks,
     zeros: &[Vec<num_complex::Complex64>],
@@ -56,8 +56,8 @@ pub struct Candidate {
     /// `p ln(2F)`.
     pub penalty_term: f64,
     /// True when a frozen pole and zero cancel at a tenth of the output grid's times or
-    /// more (what `pole_zero_cancellation` warns of): the order is higher than the data
-    /// supports. Such a candidate is left out while any other is.
+    /// more ([`cancels`]). With the residual test failing too, the candidate is left out
+    /// while any other is ([`choose`]).
     pub cancels: bool,
     /// Fit and simulation time, ms.
     pub time_ms: f64,
@@ -117,13 +117,15 @@ pub(crate) fn choose(scored: &[(usize, &Candidate)]) -> Option<(usize, Option<us
     } else {
         &bounded[..]
     };
-    // A candidate whose frozen poles and zeros cancel has an order the data does not
-    // support: its extra pole is free to sit anywhere the zero follows it (on the measured
-    // cell an unstable slow pole that ruins the prediction of another record), left out
-    // while any other is.
+    // A candidate whose poles and zeros cancel while its residual still correlates with
+    // the input: its extra order does not buy the dynamics the record lacks, it follows
+    // the misfit (on the measured cell a slow pair that ruins the prediction of HWFET).
+    // Left out while any other is. A candidate that cancels and passes the test is kept:
+    // a distributed system's poles and zeros interlace (the PyBaMM cell's best model,
+    // order 4, has pairs as close as the warning's criterion).
     let whole: Vec<(usize, &Candidate)> = bounded
         .iter()
-        .filter(|(_, c)| !c.cancels)
+        .filter(|(_, c)| !c.cancels || c.residual_passes)
         .copied()
         .collect();
     let all = if whole.is_empty() {
@@ -210,20 +212,29 @@ mod tests {
         assert_eq!(choose(&scored).unwrap().0, 1);
     }
 
-    /// A candidate whose frozen poles and zeros cancel is never chosen while another is,
+    /// A candidate whose poles and zeros cancel and whose residual test fails is never
+    /// chosen while another is,
     /// even with a far better criterion and alone settled; when all cancel, the rules
     /// below choose among them.
     #[test]
-    fn a_candidate_whose_poles_and_zeros_cancel_is_left_out() {
+    fn a_candidate_that_cancels_and_fails_its_residual_test_is_left_out() {
         let mut candidates = [
             candidate(1, 0.90, false),
             candidate(2, 0.99, true),
             candidate(3, 0.995, true),
         ];
+        for c in &mut candidates {
+            c.residual_passes = false;
+        }
         candidates[1].cancels = true;
         candidates[2].cancels = true;
         let scored: Vec<(usize, &Candidate)> = candidates.iter().enumerate().collect();
         assert_eq!(choose(&scored).unwrap(), (0, None));
+        // Cancelling with a residual test that passes: kept (a distributed system).
+        candidates[2].residual_passes = true;
+        let scored: Vec<(usize, &Candidate)> = candidates.iter().enumerate().collect();
+        assert_eq!(choose(&scored).unwrap().0, 2);
+        candidates[2].residual_passes = false;
         candidates[0].cancels = true;
         let scored: Vec<(usize, &Candidate)> = candidates.iter().enumerate().collect();
         assert_eq!(choose(&scored).unwrap().0, 2);

@@ -361,7 +361,7 @@ pub(crate) fn to_json(search: &StructureSearch) -> serde_json::Value {
         })
         .collect();
     serde_json::json!({
-        "criterion": "2F ln(RSS_output_error / 2F) + p ln(2F); among the candidates whose simulated output fits (fit > 0) and whose frozen poles and zeros do not cancel, then the settled ones (each rule only while any candidate is left), the fewest unknowns within undecided_below of the lowest",
+        "criterion": "2F ln(RSS_output_error / 2F) + p ln(2F); among the candidates whose simulated output fits (fit > 0) and that do not both cancel a pole with a zero and fail the residual test, then the settled ones (each rule only while any candidate is left), the fewest unknowns within undecided_below of the lowest",
         "candidates": rows,
         "chosen": search.chosen,
         "runner_up": search.runner_up,

@@ -12,7 +12,7 @@ pub(crate) fn structure_search(s: &mut String, run: &RunOutput) {
     };
     let _ = writeln!(
         s,
-        "\n## Structure (chosen among {} candidates, docs/method.md \"Choosing the structure\")\n\nCriterion `C = 2F ln(RSS/2F) + p ln(2F)` of the output error on the band (lower is better); among the candidates within {} of the lowest, the fewest unknowns. Left out while any other is: a candidate whose simulated output does not fit (fit <= 0), then one whose frozen poles and zeros cancel (an order the data does not support), then one whose reweighting passes did not settle. The residual test is shown, not ranked on.\n\n| structure | unknowns | C | misfit | penalty | fit (estimation) | fit (validation) | max rho (bound) | poles and zeros cancel | passes settled | time (ms) |\n|---|---|---|---|---|---|---|---|---|---|---|",
+        "\n## Structure (chosen among {} candidates, docs/method.md \"Choosing the structure\")\n\nCriterion `C = 2F ln(RSS/2F) + p ln(2F)` of the output error on the band (lower is better); among the candidates within {} of the lowest, the fewest unknowns. Left out while any other is: a candidate whose simulated output does not fit (fit <= 0), then one whose frozen poles and zeros cancel while its residual test fails (an extra order that follows the misfit), then one whose reweighting passes did not settle. The residual test is shown, and ranked on only with a cancelling pair.\n\n| structure | unknowns | C | misfit | penalty | fit (estimation) | fit (validation) | max rho (bound) | poles and zeros cancel | passes settled | time (ms) |\n|---|---|---|---|---|---|---|---|---|---|---|",
         search.candidates.len(),
         crate::pipeline::model::search::UNDECIDED_MARGIN
     );
