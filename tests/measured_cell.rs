@@ -134,7 +134,7 @@ fn us06s_search_chooses_a_structure_that_predicts_hwfet() {
         let prediction = ltvid::pipeline::predict::predict(&model, &held_out, true).unwrap();
         let fit = prediction.output.unwrap().fit;
         println!(
-            "{}: criterion {:.1}, cancels {}, residual test passes {}, HWFET fit {fit:.3}",
+            "{}: criterion {:.1}, cancels {:?}, residual test passes {}, HWFET fit {fit:.3}",
             candidate.structure.label(),
             candidate.criterion(),
             candidate.cancels,

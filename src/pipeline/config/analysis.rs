@@ -84,11 +84,17 @@ impl AnalysisConfig {
     /// The output grid's sample indices on a record of `n` samples: `output_points` (at
     /// most `n`), evenly spread from the first sample to the last.
     pub fn grid(&self, n: usize) -> Vec<usize> {
-        let points = self.output_points.min(n);
-        (0..points)
-            .map(|i| i * (n - 1) / (points - 1).max(1))
-            .collect()
+        evenly_spread(self.output_points, n)
     }
+}
+
+/// `points` sample indices (at most `n`) evenly spread from the first sample of `n` to the
+/// last.
+pub fn evenly_spread(points: usize, n: usize) -> Vec<usize> {
+    let points = points.min(n);
+    (0..points)
+        .map(|i| i * (n - 1) / (points - 1).max(1))
+        .collect()
 }
 
 impl Default for AnalysisConfig {

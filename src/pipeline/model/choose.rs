@@ -55,10 +55,11 @@ pub struct Candidate {
     pub misfit_term: f64,
     /// `p ln(2F)`.
     pub penalty_term: f64,
-    /// True when a frozen pole and zero cancel at a tenth of the output grid's times or
-    /// more ([`cancels`]). With the residual test failing too, the candidate is left out
-    /// while any other is ([`choose`]).
-    pub cancels: bool,
+    /// True when a frozen pole and zero cancel at a tenth of the times or more
+    /// ([`cancels`]); read only when the residual test fails (`None` otherwise). With the
+    /// residual test failing, a cancelling candidate is left out while any other is
+    /// ([`choose`]).
+    pub cancels: Option<bool>,
     /// Fit and simulation time, ms.
     pub time_ms: f64,
     /// The simulated output `Yhat_k` on the band bins (to compare candidates' predictions).
@@ -125,7 +126,7 @@ pub(crate) fn choose(scored: &[(usize, &Candidate)]) -> Option<(usize, Option<us
     // order 4, has pairs as close as the warning's criterion).
     let whole: Vec<(usize, &Candidate)> = bounded
         .iter()
-        .filter(|(_, c)| !c.cancels || c.residual_passes)
+        .filter(|(_, c)| c.residual_passes || c.cancels != Some(true))
         .copied()
         .collect();
     let all = if whole.is_empty() {
@@ -188,7 +189,7 @@ mod tests {
             penalty_term: 4.0 * na as f64 * 8.0,
             time_ms: 0.0,
             simulated_spectrum: Vec::new(),
-            cancels: false,
+            cancels: None,
         }
     }
 
@@ -226,8 +227,8 @@ mod tests {
         for c in &mut candidates {
             c.residual_passes = false;
         }
-        candidates[1].cancels = true;
-        candidates[2].cancels = true;
+        candidates[1].cancels = Some(true);
+        candidates[2].cancels = Some(true);
         let scored: Vec<(usize, &Candidate)> = candidates.iter().enumerate().collect();
         assert_eq!(choose(&scored).unwrap(), (0, None));
         // Cancelling with a residual test that passes: kept (a distributed system).
@@ -235,7 +236,7 @@ mod tests {
         let scored: Vec<(usize, &Candidate)> = candidates.iter().enumerate().collect();
         assert_eq!(choose(&scored).unwrap().0, 2);
         candidates[2].residual_passes = false;
-        candidates[0].cancels = true;
+        candidates[0].cancels = Some(true);
         let scored: Vec<(usize, &Candidate)> = candidates.iter().enumerate().collect();
         assert_eq!(choose(&scored).unwrap().0, 2);
     }

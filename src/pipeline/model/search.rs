@@ -144,7 +144,9 @@ pub(crate) fn score(
     };
     let tests = residual_tests(&estimate, u).map_err(|e| e.to_string())?;
     let unknowns = estimate.diagnostics.unknowns;
-    let cancels = structure.nb > 0 && cancelling(&candidate_config, &estimate);
+    let residual_passes = !tests.correlates_with_input() && !tests.has_outlier();
+    // Read only where the choice needs it (`choose`: a cancelling pair with a failing test).
+    let cancels = (!residual_passes).then(|| structure.nb > 0 && cancelling(&estimate));
     let Some((misfit_term, penalty_term)) = criterion_of(&estimate, fit_estimation) else {
         return Err(format!("the fit {fit_estimation} gives no criterion"));
     };
@@ -154,7 +156,7 @@ pub(crate) fn score(
         fit_estimation,
         fit_validation,
         input_correlation: (tests.input_correlation, tests.input_correlation_bound),
-        residual_passes: !tests.correlates_with_input() && !tests.has_outlier(),
+        residual_passes,
         settled: passes_settled(&estimate),
         misfit_term,
         penalty_term,
@@ -171,10 +173,16 @@ pub(crate) fn score(
     ))
 }
 
-/// True when the estimate's frozen poles and zeros cancel on the run's output grid
-/// ([`crate::pipeline::model::choose::cancels`]); false when they cannot be computed.
-fn cancelling(config: &ExperimentConfig, estimate: &LtvEstimate) -> bool {
-    let grid = config.analysis.grid(estimate.samples());
+/// Times the search reads a candidate's frozen poles and zeros at: a tenth of them with a
+/// cancelling pair is what the rule asks, which this many resolve.
+const CANCELLATION_GRID: usize = 200;
+
+/// True when the estimate's frozen poles and zeros cancel at [`CANCELLATION_GRID`] times
+/// over the record ([`crate::pipeline::model::choose::cancels`]); false when they cannot
+/// be computed.
+fn cancelling(estimate: &LtvEstimate) -> bool {
+    let grid =
+        crate::pipeline::config::analysis::evenly_spread(CANCELLATION_GRID, estimate.samples());
     let ts = estimate.sample_time_s();
     let times: Vec<f64> = grid.iter().map(|i| *i as f64 * ts).collect();
     let poles = ltvid_analysis::frozen_poles(estimate, &times);

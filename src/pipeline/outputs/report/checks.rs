@@ -35,7 +35,11 @@ pub(crate) fn structure_search(s: &mut String, run: &RunOutput) {
                     c.input_correlation.0,
                     c.input_correlation.1,
                     if c.residual_passes { "" } else { " FAILS" },
-                    if c.cancels { "yes" } else { "no" },
+                    match c.cancels {
+                        Some(true) => "yes",
+                        Some(false) => "no",
+                        None => "-",
+                    },
                     if c.settled { "yes" } else { "no" },
                     c.time_ms
                 );
