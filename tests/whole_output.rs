@@ -319,3 +319,44 @@ fn a_circuit_that_cannot_be_fitted_is_a_warning_not_a_failure() {
     let whole = run.whole_output.as_ref().unwrap();
     assert!(whole.ecm.is_none() && whole.model.is_some());
 }
+
+/// `[data] capacity_ah`: the known cell's state of charge is counted over 2.9 Ah. Declared,
+/// the clean record passes and the current read 1.2 times too large, or the voltage in the
+/// current's place, is named (`capacity_mismatch`); undeclared, nothing is read.
+#[test]
+fn a_declared_capacity_names_a_current_that_is_not_the_current() {
+    let dir = common::temp_dir("capacity");
+    record(&dir, "clean", 12_000, 41);
+    let text = std::fs::read_to_string(dir.join("clean.csv")).unwrap();
+    let edit = |name: &str, column: &dyn Fn(&[f64]) -> [f64; 2]| {
+        let mut lines = text.lines();
+        let mut out = format!("{}\n", lines.next().unwrap());
+        for line in lines {
+            let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+            let [u, y] = column(&v);
+            out.push_str(&format!("{},{u},{y},{}\n", v[0], v[3]));
+        }
+        std::fs::write(dir.join(format!("{name}.csv")), out).unwrap();
+    };
+    edit("gained", &|v| [1.2 * v[1], v[2]]);
+    edit("swapped", &|v| [v[2], v[1]]);
+    for (name, declared, expected) in [
+        ("clean", true, false),
+        ("gained", true, true),
+        ("swapped", true, true),
+        ("gained", false, false),
+    ] {
+        let mut config = experiment(&dir, &format!("{name}.csv"), "\"estimate\"", false);
+        config.data.as_mut().unwrap().capacity_ah = declared.then_some(2.9);
+        let run = run_experiment(&config, &mut |_| {}).unwrap();
+        let warned = run
+            .warnings
+            .iter()
+            .any(|w| w.code.as_str() == "capacity_mismatch");
+        assert_eq!(
+            warned, expected,
+            "{name} (declared {declared}): {:?}",
+            run.warnings
+        );
+    }
+}

@@ -88,11 +88,13 @@ pub enum WarningCode {
     WholeOutputUnstable,
     /// `circuit_not_fitted`.
     CircuitNotFitted,
+    /// `capacity_mismatch`.
+    CapacityMismatch,
 }
 
 impl WarningCode {
     /// Every code, in the order of the docs' table.
-    pub const ALL: [WarningCode; 38] = [
+    pub const ALL: [WarningCode; 39] = [
         Self::ImproperStructure,
         Self::UnusualOrder,
         Self::InputNotExciting,
@@ -131,6 +133,7 @@ impl WarningCode {
         Self::PredictionComparisonFailed,
         Self::WholeOutputUnstable,
         Self::CircuitNotFitted,
+        Self::CapacityMismatch,
     ];
 
     /// The code as written (`poor_fit`).
@@ -174,6 +177,7 @@ impl WarningCode {
             Self::PredictionComparisonFailed => "prediction_comparison_failed",
             Self::WholeOutputUnstable => "whole_output_unstable",
             Self::CircuitNotFitted => "circuit_not_fitted",
+            Self::CapacityMismatch => "capacity_mismatch",
         }
     }
 

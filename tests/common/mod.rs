@@ -174,6 +174,7 @@ pub fn measured(
         output: "y".into(),
         scheduling: None,
         scheduling_std: None,
+        capacity_ah: None,
         time_tolerance: 1e-6,
         delimiter: ',',
         delay_s: ltvid::pipeline::config::AutoOr::Value(0.0),

@@ -70,6 +70,11 @@ fn run_case(
         output: "y".into(),
         scheduling: Some(SchedulingColumns::from("r")),
         scheduling_std: None,
+        // A battery engineer knows the cell's capacity (`capacity_mismatch`).
+        capacity_ah: match &config.simulate {
+            Some(Experiment::Battery(e)) => Some(e.cell.capacity_ah),
+            _ => None,
+        },
         time_tolerance: 1e-6,
         delimiter: ',',
         delay_s: AutoOr::Value(0.0),

@@ -8,6 +8,7 @@ use ltvid_analysis::PoleTracks;
 use ltvid_estimator::{Coefficient, LtvEstimate};
 use ltvid_signals::{RealDft, band_bins};
 
+pub mod capacity;
 pub mod fit;
 pub mod intersample;
 pub mod local;

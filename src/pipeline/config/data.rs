@@ -179,6 +179,11 @@ pub struct DataConfig {
     /// variable's own error").
     #[serde(default)]
     pub scheduling_std: Option<OneOrTwo>,
+    /// A cell's capacity in Ah, the first scheduling column its state of charge and the
+    /// input its current (discharge positive): checked against the record's own
+    /// (`crate::pipeline::checks::capacity`; default none: not checked).
+    #[serde(default)]
+    pub capacity_ah: Option<f64>,
     /// Relative tolerance on the uniformity of the time column (default 1e-6).
     #[serde(default = "default_time_tolerance")]
     pub time_tolerance: f64,
@@ -281,6 +286,15 @@ impl DataConfig {
                     "{} must lie in (0, 0.5] (a relative tolerance on the time step)",
                     data.time_tolerance
                 ),
+            ));
+        }
+        if let Some(capacity) = data.capacity_ah
+            && !(capacity.is_finite() && capacity > 0.0)
+        {
+            return Err((
+                "data",
+                "capacity_ah",
+                format!("{capacity} must be a positive finite number of ampere-hours"),
             ));
         }
         let columns = data

@@ -69,6 +69,7 @@ fn estimate_stage(
         (u_used, y_used),
         loaded.ts,
     ));
+    warnings.extend(warnings::capacity::on_record(config, loaded));
     if let Some(fit) = chosen {
         return Ok((fit.estimate, Some(fit.residual_tests)));
     }
