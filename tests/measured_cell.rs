@@ -6,14 +6,15 @@ use crate::common;
 use ltvid::pipeline::ExperimentConfig;
 use ltvid::pipeline::run::memory::{MemoryRecord, run_record};
 
-/// The first `rows` of US06 (from full charge) as a record from memory, with the
-/// experiment of `model` (the `[model]` table's lines) and `[data] delay_s = delay`.
-fn us06(rows: usize, model: &str, delay: &str) -> ltvid::pipeline::RunOutput {
+/// A small-signal experiment on `record` (`us06.csv`, `hwfet.csv`) with the `[model]`
+/// table's lines `model`, `[data] delay_s = delay` and the `[estimator]` lines `estimator`
+/// beside the issue's band and length scale.
+fn experiment(record: &str, model: &str, (delay, estimator): (&str, &str)) -> ExperimentConfig {
     let dir = common::root().join("tests/data/pan18650pf_25C");
     let text = format!(
         r#"name = "us06"
 [data]
-csv = "us06.csv"
+csv = "{record}"
 scheduling = "soc"
 delay_s = {delay}
 [detrend]
@@ -24,13 +25,21 @@ method = "smooth"
 band_hz = [0.005, 0.5]
 length_scale_s = 300.0
 weighting = "output_error"
+{estimator}
 [analysis]
 impedance = "minus_b_over_a"
 scheduling_kind = "linear"
 figures = false
 "#
     );
-    let config = ExperimentConfig::from_toml(&text, "us06.toml", &dir).unwrap();
+    ExperimentConfig::from_toml(&text, "us06.toml", &dir).unwrap()
+}
+
+/// The first `rows` of US06 (from full charge) as a record from memory, with the
+/// experiment of `model` (the `[model]` table's lines) and `[data] delay_s = delay`.
+fn us06(rows: usize, model: &str, delay: &str) -> ltvid::pipeline::RunOutput {
+    let dir = common::root().join("tests/data/pan18650pf_25C");
+    let config = experiment("us06.csv", model, (delay, ""));
     let measured = ltvid::pipeline::data::read_csv(config.data.as_ref().unwrap(), &dir).unwrap();
     let record = MemoryRecord {
         ts: measured.ts,
@@ -73,33 +82,10 @@ fn the_measured_voltage_lags_the_current_by_about_one_sample() {
     }
 }
 
-/// The experiment of a small-signal run on `record` (`us06.csv`, `hwfet.csv`) with the
-/// `[model]` table's lines `model` (the issue's band and length scale; the README's
-/// one-sample delay).
+/// The search's experiment on `record` (`us06.csv`, `hwfet.csv`) with the `[model]`
+/// table's lines `model`: the README's one-sample delay, the noise check given the input.
 fn small_signal(record: &str, model: &str) -> ExperimentConfig {
-    let dir = common::root().join("tests/data/pan18650pf_25C");
-    let text = format!(
-        r#"name = "search"
-[data]
-csv = "{record}"
-scheduling = "soc"
-delay_s = 0.1
-[detrend]
-method = "smooth"
-[model]
-{model}
-[estimator]
-band_hz = [0.005, 0.5]
-length_scale_s = 300.0
-weighting = "output_error"
-noise_check = "given_input"
-[analysis]
-impedance = "minus_b_over_a"
-scheduling_kind = "linear"
-figures = false
-"#
-    );
-    ExperimentConfig::from_toml(&text, "search.toml", &dir).unwrap()
+    experiment(record, model, ("0.1", "noise_check = \"given_input\""))
 }
 
 /// The trust issue's goal on measured data: the structure search on US06 (orders 1-3,
