@@ -56,9 +56,9 @@ pub struct Candidate {
     /// `p ln(2F)`.
     pub penalty_term: f64,
     /// True when a frozen pole and zero cancel at a tenth of the times or more
-    /// ([`cancels`]); read only when the residual test fails (`None` otherwise). With the
+    /// (`cancels`); read only when the residual test fails (`None` otherwise). With the
     /// residual test failing, a cancelling candidate is left out while any other is
-    /// ([`choose`]).
+    /// (`choose`).
     pub cancels: Option<bool>,
     /// Fit and simulation time, ms.
     pub time_ms: f64,
