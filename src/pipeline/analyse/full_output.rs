@@ -230,6 +230,14 @@ impl<'a> Responses<'a> {
     }
 }
 
+/// `model`'s static map. Errors: a model without one, a table that is not a map.
+fn static_map_of(model: &LpvModel) -> Result<StaticMap, PipelineError> {
+    let table = model.static_map.as_ref().ok_or_else(|| {
+        PipelineError::Config("the LPV model has no static map ([model] static_map)".into())
+    })?;
+    table.map().map_err(PipelineError::Config)
+}
+
 /// The whole output of `model` (with its static map) for input `u` along `p` (and `q`),
 /// with its band (module docs). Errors: a model without a static map, a point outside the
 /// identified ranges without `allow_extrapolation`, a response that diverges.
@@ -238,10 +246,7 @@ pub fn full_output(
     record: (&[f64], Scheduling<'_>, f64),
     allow_extrapolation: bool,
 ) -> Result<FullOutput, PipelineError> {
-    let table = model.static_map.as_ref().ok_or_else(|| {
-        PipelineError::Config("the LPV model has no static map ([model] static_map)".into())
-    })?;
-    let map = table.map().map_err(PipelineError::Config)?;
+    let map = static_map_of(model)?;
     let responses = Responses::new(model, record, allow_extrapolation)?;
     responses.whole((&map, record.1.0), responses.response(None)?)
 }
@@ -254,10 +259,7 @@ pub fn whole_output_along(
     model: &LpvModel,
     record: (&[f64], Scheduling<'_>, f64),
 ) -> Result<Vec<f64>, PipelineError> {
-    let table = model.static_map.as_ref().ok_or_else(|| {
-        PipelineError::Config("the LPV model has no static map ([model] static_map)".into())
-    })?;
-    let map = table.map().map_err(PipelineError::Config)?;
+    let map = static_map_of(model)?;
     let dynamic = Responses::new(model, record, true)?.response(None)?;
     Ok(record
         .1

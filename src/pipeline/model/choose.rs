@@ -107,36 +107,17 @@ pub(crate) fn criterion_of(estimate: &LtvEstimate, fit: f64) -> Option<(f64, f64
 /// the criterion by 3.7). The runner-up is the best other candidate by the criterion.
 pub(crate) fn choose(scored: &[(usize, &Candidate)]) -> Option<(usize, Option<usize>)> {
     // A candidate whose simulated output is worse than none (fit <= 0: it diverges) is no
-    // model of the record, whatever its residual test says: left out while any other is.
-    let bounded: Vec<(usize, &Candidate)> = scored
-        .iter()
-        .filter(|(_, c)| c.fit_estimation > 0.0)
-        .copied()
-        .collect();
-    let bounded = if bounded.is_empty() {
-        scored
-    } else {
-        &bounded[..]
-    };
+    // model of the record, whatever its residual test says.
+    let bounded = unless_none_left(scored, |c| c.fit_estimation > 0.0);
     // A candidate whose poles and zeros cancel while its residual still correlates with
     // the input: its extra order does not buy the dynamics the record lacks, it follows
-    // the misfit (on the measured cell a slow pair that ruins the prediction of HWFET).
-    // Left out while any other is. A candidate that cancels and passes the test is kept:
-    // a distributed system's poles and zeros interlace (the PyBaMM cell's best model,
-    // order 4, has pairs as close as the warning's criterion).
-    let whole: Vec<(usize, &Candidate)> = bounded
-        .iter()
-        .filter(|(_, c)| c.residual_passes || c.cancels != Some(true))
-        .copied()
-        .collect();
-    let all = if whole.is_empty() {
-        bounded
-    } else {
-        &whole[..]
-    };
-    let settled: Vec<(usize, &Candidate)> =
-        all.iter().filter(|(_, c)| c.settled).copied().collect();
-    let scored = if settled.is_empty() { all } else { &settled };
+    // the misfit (on the measured cell a slow pair that ruins the prediction of HWFET). A
+    // candidate that cancels and passes the test is kept: a distributed system's poles and
+    // zeros interlace (the PyBaMM cell's best model, order 4, has pairs as close as the
+    // warning's criterion).
+    let all = unless_none_left(&bounded, |c| c.residual_passes || c.cancels != Some(true));
+    let scored = unless_none_left(&all, |c| c.settled);
+    let (all, scored) = (&all[..], &scored[..]);
     let best = scored
         .iter()
         .map(|(_, c)| c.criterion())
@@ -163,6 +144,16 @@ pub(crate) fn choose(scored: &[(usize, &Candidate)]) -> Option<(usize, Option<us
     // The next in rank: the best other settled candidate, else the best other of all.
     let runner_up = next_best(scored).or_else(|| next_best(all));
     Some((chosen, runner_up))
+}
+
+/// The candidates of `pool` that `keep`, or all of `pool` when none does: each rule of
+/// [`choose`] leaves a candidate out while any other is left.
+fn unless_none_left<'a>(
+    pool: &[(usize, &'a Candidate)],
+    keep: impl Fn(&Candidate) -> bool,
+) -> Vec<(usize, &'a Candidate)> {
+    let kept: Vec<(usize, &Candidate)> = pool.iter().filter(|(_, c)| keep(c)).copied().collect();
+    if kept.is_empty() { pool.to_vec() } else { kept }
 }
 
 #[cfg(test)]
@@ -214,9 +205,8 @@ mod tests {
     }
 
     /// A candidate whose poles and zeros cancel and whose residual test fails is never
-    /// chosen while another is,
-    /// even with a far better criterion and alone settled; when all cancel, the rules
-    /// below choose among them.
+    /// chosen while another is, even with a far better criterion and alone settled; when
+    /// all cancel, the rules below choose among them.
     #[test]
     fn a_candidate_that_cancels_and_fails_its_residual_test_is_left_out() {
         let mut candidates = [

@@ -174,8 +174,7 @@ pub fn predict(
         per_sample_coefficients(model, (&signal, second), allow_extrapolation)?;
     let sigma = scheduling_error::scheduling_errors(model, config, slow_part.as_ref());
     if sigma.iter().any(|s| *s > 0.0) {
-        let mut stds: Vec<&mut Vec<f64>> = per_sample.iter_mut().map(|(_, _, s)| s).collect();
-        scheduling_error::widen_coefficients(model, (&signal, second), sigma, &mut stds)?;
+        scheduling_error::widen_coefficients(model, (&signal, second), sigma, &mut per_sample)?;
     }
     // The run's grid; a clamped request is not a prediction's warning.
     let grid = output_grid(config, n, &mut Vec::new());
@@ -226,7 +225,7 @@ pub fn predict(
 }
 
 /// A coefficient's `(name, values, stds)` at each sample.
-type Trajectory = (String, Vec<f64>, Vec<f64>);
+pub(crate) type Trajectory = (String, Vec<f64>, Vec<f64>);
 
 /// Every coefficient's [`Trajectory`] along `(p, q)`, and where a sample lies outside the
 /// identified ranges. Errors: a point outside them without `allow_extrapolation`.

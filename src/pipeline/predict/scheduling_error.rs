@@ -48,26 +48,26 @@ fn shifted(signal: &[f64], sigma: f64) -> Vec<f64> {
     signal.iter().map(|v| v + sigma).collect()
 }
 
-/// Each coefficient's std at each sample (`stds[c][k]`, in the order of
-/// `LpvModel::coefficients_at`) widened by the scheduling errors `sigma` along `(p, q)`.
-/// Errors: those of the model's evaluation.
+/// Each coefficient's std at each sample widened by the scheduling errors `sigma` along
+/// `(p, q)`: `per_sample` the coefficients' `(name, values, stds)` at the record's own
+/// points, in the order of `LpvModel::coefficients_at`. Errors: those of the model's
+/// evaluation.
 pub(crate) fn widen_coefficients(
     model: &LpvModel,
     (p, q): Scheduling<'_>,
     sigma: [f64; 2],
-    stds: &mut [&mut Vec<f64>],
+    per_sample: &mut [super::Trajectory],
 ) -> Result<(), PipelineError> {
     for k in 0..p.len() {
         let at = (p[k], q.map(|q| q[k]));
-        let here = model.coefficients_at(at, true)?;
         let moves = [
             (sigma[0] > 0.0).then(|| (at.0 + sigma[0], at.1)),
             (sigma[1] > 0.0 && at.1.is_some()).then(|| (at.0, at.1.map(|v| v + sigma[1]))),
         ];
         for point in moves.into_iter().flatten() {
             let there = model.coefficients_at(point, true)?;
-            for ((std, a), b) in stds.iter_mut().zip(&here).zip(&there) {
-                std[k] = std[k].hypot(b.1 - a.1);
+            for ((_, values, stds), moved) in per_sample.iter_mut().zip(&there) {
+                stds[k] = stds[k].hypot(moved.1 - values[k]);
             }
         }
     }
