@@ -473,17 +473,18 @@ fn a_coefficient_of_the_unexpected_sign_is_named() {
 }
 
 /// The battery stand-in through a CSV with the current's sign flipped (charge positive):
-/// the frozen impedance's real part is negative everywhere, which no cell gives; as logged,
-/// none of it is.
+/// the frozen impedance's real part is negative everywhere, which no cell gives; with the
+/// voltage averaged over 8 samples (a logger's filter: 0.175 s of lag, past -90 degrees at
+/// the band's top), it is negative at the top frequencies only; as logged, nowhere.
 #[test]
 fn an_impedance_with_a_negative_real_part_is_named() {
     let dir = temp_dir("warn-passive");
     let mut spec = MultisineSpec::new(200.0, [0.005, 2.0], 0.15);
     spec.sample_rate_hz = 20.0;
     let record = ltvid::sim::BatteryExperiment::new(spec).simulate().unwrap();
-    let run_with = |sign: f64, name: &str| {
+    let run_with = |rows: Vec<[f64; 4]>, name: &str| {
         let csv = dir.join(name);
-        write_rows(&csv, &battery_rows(&record, sign));
+        write_rows(&csv, &rows);
         run_on(&csv, |t| {
             t.replace(
                 "[model]\nna = 2\nvarying = [\"a0\"]",
@@ -501,14 +502,33 @@ fn an_impedance_with_a_negative_real_part_is_named() {
             )
         })
     };
-    let flipped = run_with(-1.0, "flipped.csv");
+    let flipped = run_with(battery_rows(&record, -1.0), "flipped.csv");
     let found = warning(&flipped, "impedance_not_passive");
     assert!(
         found.message.contains("100 % of its points"),
         "{}",
         found.message
     );
-    assert!(!has(&run_with(1.0, "logged.csv"), "impedance_not_passive"));
+    let logged = battery_rows(&record, 1.0);
+    let width = 8;
+    let averaged: Vec<[f64; 4]> = (0..logged.len())
+        .map(|i| {
+            let window = &logged[i.saturating_sub(width - 1)..=i];
+            let mean = window.iter().map(|row| row[2]).sum::<f64>() / window.len() as f64;
+            [logged[i][0], logged[i][1], mean, logged[i][3]]
+        })
+        .collect();
+    let averaged = run_with(averaged, "averaged.csv");
+    let found = warning(&averaged, "impedance_not_passive");
+    assert!(
+        found.message.contains("of its frequencies") && found.message.contains("filter"),
+        "{}",
+        found.message
+    );
+    assert!(!has(
+        &run_with(logged, "logged.csv"),
+        "impedance_not_passive"
+    ));
 }
 
 /// The joint stand-in with a coefficient that truly varies declared constant (nothing

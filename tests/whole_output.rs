@@ -193,6 +193,81 @@ fn the_whole_voltage_of_a_known_cell_is_predicted_to_its_noise() {
     );
 }
 
+/// The true OCV on 50 points of SOC 0.5-0.95, as an OCV test would give it, in
+/// `dir/ocv.csv`.
+fn ocv_table(dir: &Path) {
+    let mut table = String::from("soc,y\n");
+    for j in 0..50 {
+        let soc = 0.5 + 0.45 * j as f64 / 49.0;
+        table.push_str(&format!("{soc},{}\n", ocv(soc)));
+    }
+    std::fs::write(dir.join("ocv.csv"), table).unwrap();
+}
+
+/// `dir/name.csv` with its output column `y` times `gain` (a logger's scale error).
+fn scale_output(dir: &Path, name: &str, gain: f64) {
+    let path = dir.join(format!("{name}.csv"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut lines = text.lines();
+    let mut out = format!("{}\n", lines.next().unwrap());
+    for line in lines {
+        let mut fields: Vec<String> = line.split(',').map(str::to_string).collect();
+        fields[2] = (fields[2].parse::<f64>().unwrap() * gain).to_string();
+        out.push_str(&fields.join(","));
+        out.push('\n');
+    }
+    std::fs::write(path, out).unwrap();
+}
+
+/// A voltage logged with a gain, against an OCV given as a table: the voltage less the
+/// model's dynamic response is the gain times the OCV (`static_map_mismatch`), on the
+/// identification record (x1.2) and on a record predicted (x0.9); as logged, the gain
+/// reads 1 within a few per mille and nothing warns.
+#[test]
+fn an_output_off_its_given_static_map_by_a_gain_is_named() {
+    let dir = common::temp_dir("whole-output-gain");
+    record(&dir, "logged", 16_000, 41);
+    record(&dir, "scaled", 16_000, 41);
+    record(&dir, "held_out", 16_000, 42);
+    ocv_table(&dir);
+    scale_output(&dir, "scaled", 1.2);
+    scale_output(&dir, "held_out", 0.9);
+    let codes = |warnings: &[ltvid::pipeline::warning::Warning]| -> Vec<String> {
+        warnings
+            .iter()
+            .map(|w| w.code.as_str().to_string())
+            .collect()
+    };
+    let config = experiment(&dir, "logged.csv", "\"ocv.csv\"", false);
+    let logged = run_experiment(&config, &mut |_| {}).unwrap();
+    let full = logged
+        .whole_output
+        .as_ref()
+        .unwrap()
+        .model
+        .as_ref()
+        .unwrap();
+    let gain = ltvid::pipeline::analyse::full_output::static_map_gain(&logged.y, full).unwrap();
+    println!("as logged: gain {gain:.5}");
+    assert!((gain - 1.0).abs() < 0.01, "{gain}");
+    assert!(!codes(&logged.warnings).contains(&"static_map_mismatch".into()));
+
+    let config = experiment(&dir, "scaled.csv", "\"ocv.csv\"", false);
+    let scaled = run_experiment(&config, &mut |_| {}).unwrap();
+    let found = scaled
+        .warnings
+        .iter()
+        .find(|w| w.code == "static_map_mismatch")
+        .expect("the gain named");
+    println!("{}", found.message);
+    assert!(found.message.contains(" 1.20"), "{}", found.message);
+
+    let model = logged.lpv_model.unwrap();
+    let held_out = experiment(&dir, "held_out.csv", "\"ocv.csv\"", false);
+    let prediction = predict(&model, &held_out, true).unwrap();
+    assert!(codes(&prediction.warnings).contains(&"static_map_mismatch".into()));
+}
+
 /// The static map given as a table (the true OCV on 50 points, as an OCV test would give
 /// it): `lpv.json` names the file, the small signal is taken from `y - h(p)`, and the
 /// held-out voltage is within 3 noise stds RMS (measured 1.31 mV, 2.6 stds).
@@ -201,12 +276,7 @@ fn a_static_map_given_as_a_table_is_used_as_it_is() {
     let dir = common::temp_dir("whole-output-table");
     record(&dir, "identify", 16_000, 21);
     record(&dir, "held_out", 16_000, 22);
-    let mut table = String::from("soc,y\n");
-    for j in 0..50 {
-        let soc = 0.5 + 0.45 * j as f64 / 49.0;
-        table.push_str(&format!("{soc},{}\n", ocv(soc)));
-    }
-    std::fs::write(dir.join("ocv.csv"), table).unwrap();
+    ocv_table(&dir);
     let run = run_experiment(
         &experiment(&dir, "identify.csv", "\"ocv.csv\"", false),
         &mut |_| {},

@@ -90,11 +90,13 @@ pub enum WarningCode {
     CircuitNotFitted,
     /// `capacity_mismatch`.
     CapacityMismatch,
+    /// `static_map_mismatch`.
+    StaticMapMismatch,
 }
 
 impl WarningCode {
     /// Every code, in the order of the docs' table.
-    pub const ALL: [WarningCode; 39] = [
+    pub const ALL: [WarningCode; 40] = [
         Self::ImproperStructure,
         Self::UnusualOrder,
         Self::InputNotExciting,
@@ -134,6 +136,7 @@ impl WarningCode {
         Self::WholeOutputUnstable,
         Self::CircuitNotFitted,
         Self::CapacityMismatch,
+        Self::StaticMapMismatch,
     ];
 
     /// The code as written (`poor_fit`).
@@ -178,6 +181,7 @@ impl WarningCode {
             Self::WholeOutputUnstable => "whole_output_unstable",
             Self::CircuitNotFitted => "circuit_not_fitted",
             Self::CapacityMismatch => "capacity_mismatch",
+            Self::StaticMapMismatch => "static_map_mismatch",
         }
     }
 

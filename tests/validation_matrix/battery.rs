@@ -10,7 +10,7 @@ use std::path::Path;
 use ltvid::estimator::Intersample;
 use ltvid::pipeline::config::structure::Structure;
 use ltvid::pipeline::config::{
-    AutoOr, DataConfig, ExperimentConfig, SchedulingColumns, SchedulingKind,
+    AutoOr, DataConfig, ExperimentConfig, SchedulingColumns, SchedulingKind, StaticMapSource,
 };
 use ltvid::pipeline::run_experiment;
 use ltvid::sim::{BatteryRecord, Experiment, Simulated};
@@ -82,6 +82,8 @@ fn run_case(
         controller: None,
         period_s: config.simulate.as_ref().map(|e| e.multisine().period_s),
     });
+    // And its open-circuit voltage, measured apart (`static_map_mismatch`).
+    measured.model.candidates.static_map = Some(StaticMapSource::Table("ocv.csv".into()));
     if let Some(edit) = &case.edit {
         edit(&mut measured);
     }
@@ -111,6 +113,12 @@ pub(crate) fn matrix(level: Level, seeds: &[u64]) -> Tally {
     };
     let f_max = experiment.multisine.band_hz[1];
     let dir = common::temp_dir(&format!("matrix-battery-{level:?}-{seeds:?}"));
+    let mut table = String::from("r,y\n");
+    for j in 0..=180 {
+        let soc = 0.05 + 0.9 * j as f64 / 180.0;
+        table.push_str(&format!("{soc},{}\n", experiment.cell.ocv(soc).0));
+    }
+    std::fs::write(dir.join("ocv.csv"), table).unwrap();
     let mut tally = Tally {
         records: 0,
         off: 0,

@@ -55,6 +55,47 @@ pub fn on_full_output(full: &FullOutput, place: &str) -> Option<crate::pipeline:
     ))
 }
 
+/// `static_map_mismatch` when the output less the model's dynamic response is further
+/// than this share from the static map.
+pub const STATIC_MAP_GAIN_TOLERANCE: f64 = 0.05;
+
+/// The gain `g` that brings the static map onto the output less the model's dynamic
+/// response, `y - y_d ~ g h(p)` by least squares through zero over the samples of `full`
+/// (`None` when the map is zero there). A logged output with a gain (a sensor's scale, a
+/// unit) reads `g` off 1 by that gain; the slow part the model misses (its response below
+/// the band, a slow polarisation) moves it by that part's share of the map's level only.
+pub fn static_map_gain(y: &[f64], full: &FullOutput) -> Option<f64> {
+    let (mut cross, mut square) = (0.0, 0.0);
+    for ((y, full), dynamic) in y.iter().zip(&full.y_full).zip(&full.dynamic) {
+        let h = full - dynamic;
+        if (y - dynamic).is_finite() && h.is_finite() {
+            cross += (y - dynamic) * h;
+            square += h * h;
+        }
+    }
+    (square > 0.0).then(|| cross / square)
+}
+
+/// `static_map_mismatch` of `full` on the output `y` (`source`: the map's table, or
+/// "estimated"; `place`: "the record" or "this record"), when [`static_map_gain`] is
+/// further than [`STATIC_MAP_GAIN_TOLERANCE`] from 1.
+pub fn static_map_warning(
+    y: &[f64],
+    full: &FullOutput,
+    (source, place): (&str, &str),
+) -> Option<crate::pipeline::warning::Warning> {
+    let gain = static_map_gain(y, full)?;
+    ((gain - 1.0).abs() > STATIC_MAP_GAIN_TOLERANCE).then(|| {
+        crate::pipeline::warning::Warning::new(
+            crate::pipeline::warning::WarningCode::StaticMapMismatch,
+            format!(
+                "{place}'s output less the model's dynamic response is {gain:.4} times the static map ({source}) along the scheduling variable (least squares through zero; more than {:.0} % from 1): a gain on the logged output (its units, a sensor's scale or divider), or a map of another system or in other units; the whole output is not to be trusted",
+                100.0 * STATIC_MAP_GAIN_TOLERANCE
+            ),
+        )
+    })
+}
+
 /// `(a, b)`: each coefficient's value at each sample, `a[n][k]`, `b[m][k]`.
 type Trajectories = (Vec<Vec<f64>>, Vec<Vec<f64>>);
 

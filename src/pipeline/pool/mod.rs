@@ -16,7 +16,7 @@
 pub mod outputs;
 
 use crate::pipeline::analyse::full_output::{
-    FullOutput, WholeRecord, on_full_output, with_static_map_on_records,
+    FullOutput, WholeRecord, on_full_output, static_map_warning, with_static_map_on_records,
 };
 use crate::pipeline::analyse::lpv_model::{ConstantCoefficient, LpvModel, VaryingCoefficient};
 use crate::pipeline::analyse::output_errors::{OutputErrors, whole_errors};
@@ -268,10 +268,11 @@ fn whole_outputs(
             ecm.as_deref(),
             (&run.scheduling, model.range),
         );
-        warnings.extend(
-            full.as_ref()
-                .and_then(|f| on_full_output(f, &format!("record {}", run.name))),
-        );
+        let place = format!("record {}", run.name);
+        warnings.extend(full.as_ref().and_then(|f| on_full_output(f, &place)));
+        if let (Some(full), Some((_, source))) = (&full, &first) {
+            warnings.extend(static_map_warning(&run.y, full, (source, &place)));
+        }
         out.push(PooledRecord {
             name: run.name.clone(),
             full,

@@ -198,7 +198,7 @@ pub fn predict(
             .collect()
     });
     let whole = whole::whole_prediction(model, (&loaded, second, sigma), allow_extrapolation)?;
-    let mut warnings: Vec<Warning> = whole.iter().filter_map(|w| w.warning.clone()).collect();
+    let mut warnings: Vec<Warning> = whole.iter().flat_map(|w| w.warnings.clone()).collect();
     warnings.extend(slow_part_warning(config, slow_part.as_ref()));
     let made = (&loaded, &u_used[..], &y_used[..]);
     let output = comparison(model, config, made, (&per_sample, &grid), &mut warnings)?;

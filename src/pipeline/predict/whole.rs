@@ -4,7 +4,7 @@
 //! output over the whole record and per bin of the scheduling variable.
 
 use crate::pipeline::PipelineError;
-use crate::pipeline::analyse::full_output::{full_output, on_full_output};
+use crate::pipeline::analyse::full_output::{full_output, on_full_output, static_map_warning};
 use crate::pipeline::analyse::lpv_model::LpvModel;
 pub use crate::pipeline::analyse::output_errors::{
     OutputErrors, output_errors, whole_errors, whole_output_csv,
@@ -24,8 +24,9 @@ pub struct WholePrediction {
     pub y_ecm: Option<Vec<f64>>,
     /// Each model's errors, the LTV model's first.
     pub errors: Vec<OutputErrors>,
-    /// `whole_output_unstable` when the model's frozen poles are unstable on the record.
-    pub warning: Option<crate::pipeline::warning::Warning>,
+    /// `whole_output_unstable` when the model's frozen poles are unstable on the record,
+    /// `static_map_mismatch` when its output is off the static map by a gain.
+    pub warnings: Vec<crate::pipeline::warning::Warning>,
 }
 
 /// The whole output of `model`'s LTV part (with a static map) and circuit (when it has
@@ -41,11 +42,13 @@ pub(crate) fn whole_prediction(
         return Ok(None);
     }
     let (u, p, ts) = (&loaded.u[..], &loaded.scheduling[..], loaded.ts);
-    let mut warning = None;
+    let mut warnings = Vec::new();
     let y_full = match &model.static_map {
-        Some(_) => {
+        Some(map) => {
             let mut full = full_output(model, (u, (p, second), ts), allow_extrapolation)?;
-            warning = on_full_output(&full, "this record");
+            warnings.extend(on_full_output(&full, "this record"));
+            let place = (&map.source[..], "this record");
+            warnings.extend(static_map_warning(&loaded.y, &full, place));
             let band = (&full.y_full[..], &mut full.y_full_std[..]);
             super::scheduling_error::widen_whole(model, (u, (p, second), ts), sigma, band)?;
             Some((full.y_full, full.y_full_std))
@@ -67,7 +70,7 @@ pub(crate) fn whole_prediction(
         y_full,
         y_ecm,
         errors,
-        warning,
+        warnings,
     }))
 }
 

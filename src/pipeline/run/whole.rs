@@ -5,7 +5,9 @@
 
 use crate::pipeline::PipelineError;
 use crate::pipeline::analyse::circuit::{CircuitTable, circuit_table};
-use crate::pipeline::analyse::full_output::{FullOutput, on_full_output, with_static_map};
+use crate::pipeline::analyse::full_output::{
+    FullOutput, on_full_output, static_map_warning, with_static_map,
+};
 use crate::pipeline::analyse::lpv_model::LpvModel;
 use crate::pipeline::analyse::output_errors::{OutputErrors, whole_errors, whole_output_csv};
 use crate::pipeline::baselines::ecm::{ecm_baseline, ecm_voltage};
@@ -73,7 +75,7 @@ pub(crate) type Stage<'a> = (
 );
 
 /// The stage (module docs); `None` when neither `[model] static_map` nor `[baseline] ecm`
-/// is set; `first` is the slow stage's static map; `whole_output_unstable` and `circuit_not_fitted` into `warnings`. Errors: either without an LPV model (no varying coefficient), and those of the
+/// is set; `first` is the slow stage's static map; `whole_output_unstable`, `static_map_mismatch` (a given map) and `circuit_not_fitted` into `warnings`. Errors: either without an LPV model (no varying coefficient), and those of the
 /// map and the circuit.
 pub(crate) fn whole_output_stage(
     config: &ExperimentConfig,
@@ -93,6 +95,10 @@ pub(crate) fn whole_output_stage(
     let record = (&loaded.u[..], &loaded.y[..], scheduling, loaded.ts);
     let full = with_static_map(config, model, record, (first, delay.delay_s))?;
     warnings.extend(full.as_ref().and_then(|f| on_full_output(f, "the record")));
+    // An estimated map is fitted to this record's `y - y_d`: only a given one can miss it.
+    if let (Some(full), Some((_, source))) = (&full, first) {
+        warnings.extend(static_map_warning(&loaded.y, full, (source, "the record")));
+    }
     model.ecm = ecm_baseline(config, record, delay.delay_s, warnings)?;
     let ecm = match &model.ecm {
         Some(table) => Some(ecm_voltage(
