@@ -194,6 +194,7 @@ fn the_linearisation_as_an_lpv_model_predicts_the_output_of_another_record() {
         delay_s: None,
         static_map: None,
         ecm: None,
+        scheduling_std: None,
     };
     let right = ltvid::pipeline::predict::predict(&model(1.0), &other, false).unwrap();
     let output = right.output.as_ref().unwrap();

@@ -16,7 +16,12 @@ const SIGMA: f64 = 0.01;
 
 /// `dir/held_out.csv` with its `soc` column moved by `offset`, as `dir/name.csv`.
 fn offset_record(dir: &std::path::Path, name: &str, offset: f64) {
-    let text = std::fs::read_to_string(dir.join("held_out.csv")).unwrap();
+    offset_from(dir, ("held_out", name), offset);
+}
+
+/// `dir/from.csv` with its `soc` column moved by `offset`, as `dir/name.csv`.
+fn offset_from(dir: &std::path::Path, (from, name): (&str, &str), offset: f64) {
+    let text = std::fs::read_to_string(dir.join(format!("{from}.csv"))).unwrap();
     let mut lines = text.lines();
     let mut out = format!("{}\n", lines.next().unwrap());
     for line in lines {
@@ -88,4 +93,53 @@ fn a_state_of_charge_off_by_its_declared_std_stays_inside_the_band() {
     }
     assert!(coverage[0] > 0.9 && coverage[1] > 0.9, "{coverage:?}");
     assert!(coverage[2] < 0.5 && coverage[3] < 0.5, "{coverage:?}");
+}
+
+/// The identification record's state of charge off by one declared std, the predicted
+/// record's exact: `lpv.json` carries the identification's `scheduling_std`, and the
+/// prediction's band takes it (with the predicted record's, in quadrature). Measured:
+/// declared, the share inside ±2 std printed below; undeclared, far fewer.
+#[test]
+fn an_identification_records_declared_scheduling_error_widens_the_prediction() {
+    let dir = common::temp_dir("scheduling-error-identification");
+    record_from(&dir, "identify", (24_000, 11), 0.9);
+    record_from(&dir, "held_out", (24_000, 12), 0.9);
+    offset_from(&dir, ("identify", "identify_off"), SIGMA);
+    let identified = |declared: bool| {
+        let mut config = experiment(&dir, "identify_off.csv", "\"estimate\"", false);
+        if declared {
+            config.data.as_mut().unwrap().scheduling_std = Some(OneOrTwo(vec![SIGMA]));
+        }
+        run_experiment(&config, &mut |_| {})
+            .unwrap()
+            .lpv_model
+            .unwrap()
+    };
+    let held_out = experiment(&dir, "held_out.csv", "\"estimate\"", false);
+    let mut coverage = Vec::new();
+    for declared in [true, false] {
+        let model = identified(declared);
+        let expected = declared.then_some([SIGMA, 0.0]);
+        assert_eq!(model.scheduling_std, expected);
+        let json: serde_json::Value = serde_json::from_str(&model.to_json()).unwrap();
+        assert_eq!(json.get("scheduling_std").is_some(), declared);
+        let prediction = predict(&model, &held_out, true).unwrap();
+        assert_eq!(prediction.scheduling_std, expected.unwrap_or([0.0, 0.0]));
+        let errors = &prediction.whole.as_ref().unwrap().errors[0];
+        let inside = errors.coverage_2std.unwrap();
+        println!(
+            "identified with soc off by {SIGMA} (declared {declared}): RMS {:.2} mV, {:.1} % inside +-2 std",
+            errors.rms * 1e3,
+            100.0 * inside
+        );
+        coverage.push(inside);
+        if declared {
+            let mut both = held_out.clone();
+            both.data.as_mut().unwrap().scheduling_std = Some(OneOrTwo(vec![SIGMA]));
+            let prediction = predict(&model, &both, true).unwrap();
+            let combined = prediction.scheduling_std[0];
+            assert!((combined - SIGMA * 2f64.sqrt()).abs() < 1e-15, "{combined}");
+        }
+    }
+    assert!(coverage[0] > 0.9 && coverage[1] < 0.5, "{coverage:?}");
 }

@@ -167,6 +167,11 @@ pub struct LpvModel {
     /// The equivalent-circuit baseline fitted on the same record (`[baseline] ecm`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ecm: Option<crate::pipeline::analyse::tables::EcmTable>,
+    /// The std of the identification record's own scheduling error, `[p, q]` (its
+    /// `[data] scheduling_std`; absent: none declared): the maps were fitted at points off
+    /// by it, and `predict` adds it to the predicted record's in quadrature.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scheduling_std: Option<[f64; 2]>,
 }
 
 impl LpvModel {
@@ -242,6 +247,9 @@ impl LpvModel {
         }
         if self.delay_s.is_some_and(|d| !d.is_finite()) {
             return Err("delay_s is not finite".into());
+        }
+        if let Some(std) = self.scheduling_std.filter(|s| !s.iter().all(|v| *v >= 0.0)) {
+            return Err(format!("scheduling_std {std:?} is not a pair of stds >= 0"));
         }
         Ok(())
     }
@@ -433,6 +441,7 @@ impl LpvModel {
             delay_s: None,
             static_map: None,
             ecm: None,
+            scheduling_std: config.data.as_ref().and_then(|d| d.scheduling_stds()),
         }
     }
 }

@@ -175,8 +175,8 @@ pub struct DataConfig {
     pub scheduling: Option<SchedulingColumns>,
     /// The std of each scheduling column's own error, in its units: one number for the
     /// first column, or a list with one per column (default none: taken as exact). The
-    /// bands of a prediction on this record widen by it (docs/method.md, "The scheduling
-    /// variable's own error").
+    /// bands of a prediction on this record, or of the model identified on it, widen by it
+    /// (docs/method.md, "The scheduling variable's own error").
     #[serde(default)]
     pub scheduling_std: Option<OneOrTwo>,
     /// A cell's capacity in Ah, the first scheduling column its state of charge and the
@@ -253,6 +253,12 @@ fn default_delimiter() -> char {
 }
 
 impl DataConfig {
+    /// `scheduling_std` as `[p, q]`, the second 0 when one is given (`None`: none).
+    pub fn scheduling_stds(&self) -> Option<[f64; 2]> {
+        let std = &self.scheduling_std.as_ref()?.0;
+        Some([std[0], std.get(1).copied().unwrap_or(0.0)])
+    }
+
     /// The checks of `[data]` that need no data: `Err((table, key, message))`.
     pub(crate) fn validate(&self) -> Result<(), (&'static str, &'static str, String)> {
         let data = self;

@@ -10,7 +10,12 @@
 //!
 //! `sigma_p` is `[data] scheduling_std` when given; for a model scheduled on the output's
 //! slow trend, the output's slow remainder (what the trend left in the small signal,
-//! `crate::pipeline::slow::leakage`) otherwise; zero for a column without a std.
+//! `crate::pipeline::slow::leakage`) otherwise; zero for a column without a std. The
+//! identification record's own declared std (`lpv.json`'s `scheduling_std`) is added in
+//! quadrature: a shift of its `p` moved every point the maps were fitted to, so the maps
+//! are off by their slope times it wherever they are read. (The identification record's
+//! trend remainder is not: along the record it varies, and the maps, fitted through many
+//! points of `p`, average it as noise in `p` rather than carry it as one shift.)
 
 use crate::pipeline::PipelineError;
 use crate::pipeline::analyse::full_output::whole_output_along;
@@ -19,28 +24,22 @@ use crate::pipeline::analyse::scheduling::Scheduling;
 use crate::pipeline::config::ExperimentConfig;
 use crate::pipeline::slow::leakage::SlowPartReading;
 
-/// The std of each scheduling signal's own error on this record (module docs): `[p, q]`,
-/// zero where none is known.
+/// The std of each scheduling signal's own error on this record and on the model's
+/// identification record, in quadrature (module docs): `[p, q]`, zero where none is known.
 pub(crate) fn scheduling_errors(
     model: &LpvModel,
     config: &ExperimentConfig,
     slow_part: Option<&SlowPartReading>,
 ) -> [f64; 2] {
-    let given = config
-        .data
-        .as_ref()
-        .and_then(|d| d.scheduling_std.as_ref())
-        .map(|s| s.0.clone());
+    let given = config.data.as_ref().and_then(|d| d.scheduling_stds());
     let remainder = slow_part
         .and_then(|s| s.output)
         .map(|o| o.remainder_rms)
         .filter(|_| model.scheduling == "output_trend");
-    let first = given.as_ref().map(|s| s[0]).or(remainder).unwrap_or(0.0);
-    let second = given
-        .as_ref()
-        .and_then(|s| s.get(1).copied())
-        .unwrap_or(0.0);
-    [first, second]
+    let first = given.map(|s| s[0]).or(remainder).unwrap_or(0.0);
+    let second = given.map_or(0.0, |s| s[1]);
+    let [model_first, model_second] = model.scheduling_std.unwrap_or([0.0, 0.0]);
+    [first.hypot(model_first), second.hypot(model_second)]
 }
 
 /// The signal `p` (or `q`) shifted by `sigma`.
