@@ -59,10 +59,16 @@ pub(crate) fn spinner(multi: &MultiProgress, name: &str) -> ProgressBar {
 pub(crate) fn print_summary(run: &RunOutput) {
     println!("== {} ==", run.name);
     if let Some(search) = &run.structure_search {
-        let margin = search
-            .margin()
-            .map(|m| format!(", criterion margin {m:.1} to the runner-up"))
-            .unwrap_or_default();
+        let margin = match (search.margin(), search.runner_up_left_out()) {
+            (Some(m), Some(why)) => {
+                format!(
+                    ", the runner-up's criterion {:.1} lower, left out: {why}",
+                    -m
+                )
+            }
+            (Some(m), None) => format!(", criterion margin {m:.1} to the runner-up"),
+            _ => String::new(),
+        };
         println!(
             "  structure {} (chosen among {} candidates{margin})",
             search.chosen().structure.label(),

@@ -94,10 +94,37 @@ impl StructureSearch {
     }
 
     /// The runner-up's criterion minus the chosen one's (negative when parsimony chose a
-    /// smaller candidate within [`UNDECIDED_MARGIN`]).
+    /// smaller candidate within [`UNDECIDED_MARGIN`], or a rule of the choice left the
+    /// runner-up out: [`StructureSearch::runner_up_left_out`]).
     pub fn margin(&self) -> Option<f64> {
         let runner = self.candidates[self.runner_up?].as_ref().ok()?;
         Some(runner.criterion() - self.chosen().criterion())
+    }
+
+    /// Why a runner-up with the lower criterion was not chosen (`None` when its criterion
+    /// is not lower): the rules of the choice (`docs/method.md`, "Choosing the structure")
+    /// it broke and the chosen one kept, or parsimony within [`UNDECIDED_MARGIN`].
+    pub fn runner_up_left_out(&self) -> Option<String> {
+        let runner = self.candidates[self.runner_up?].as_ref().ok()?;
+        let chosen = self.chosen();
+        if self.margin()? >= 0.0 {
+            return None;
+        }
+        let mut why = Vec::new();
+        if runner.fit_estimation <= 0.0 && chosen.fit_estimation > 0.0 {
+            why.push("its simulated output diverges (fit <= 0)");
+        }
+        let cancels = |c: &Candidate| !c.residual_passes && c.cancels == Some(true);
+        if cancels(runner) && !cancels(chosen) {
+            why.push("its poles and zeros cancel while its residual test fails");
+        }
+        if !runner.settled && chosen.settled {
+            why.push("its reweighting did not settle");
+        }
+        if why.is_empty() {
+            why.push("parsimony: it has more unknowns, within the margin");
+        }
+        Some(why.join(", "))
     }
 }
 

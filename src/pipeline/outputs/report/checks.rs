@@ -58,13 +58,17 @@ pub(crate) fn structure_search(s: &mut String, run: &RunOutput) {
     {
         let _ = writeln!(
             s,
-            "\nRunner-up: {} (criterion {:+.1} against the chosen one; its prediction differs by {} of the chosen one's misfit).",
+            "\nRunner-up: {} (criterion {:+.1} against the chosen one; its prediction differs by {} of the chosen one's misfit){}.",
             r.structure.label(),
             margin,
             search
                 .runner_up_difference()
                 .map(|d| format!("{:.1} %", 100.0 * d))
-                .unwrap_or_else(|| "-".into())
+                .unwrap_or_else(|| "-".into()),
+            search
+                .runner_up_left_out()
+                .map(|why| format!("; left out: {why}"))
+                .unwrap_or_default()
         );
     }
 }
