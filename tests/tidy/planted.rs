@@ -147,6 +147,18 @@ fn a_chain_of_nine_files_is_measured() {
     assert_eq!(longest_chain(&graph_of(&borrowed)).len(), 9);
 }
 
+/// A circle of imports ends the chain where it closes (the circle test names it), where the
+/// measure recursed without end and overflowed the test binary's stack.
+#[test]
+fn a_chain_through_a_circle_ends_where_the_circle_closes() {
+    let files = [
+        ("crate::pipeline::m0", "use super::m1::X;\n"),
+        ("crate::pipeline::m1", "use super::m2::X;\n"),
+        ("crate::pipeline::m2", "use super::m0::X;\n"),
+    ];
+    assert_eq!(longest_chain(&graph_of(&files)).len(), 3);
+}
+
 #[test]
 fn a_crowded_folder_and_a_concept_split_in_two_files_are_seen() {
     let mut files: Vec<String> = (0..11)

@@ -408,26 +408,32 @@ pub fn longest_chain(graph: &BTreeMap<String, BTreeSet<String>>) -> Vec<String> 
     fn chain(
         node: &str,
         graph: &BTreeMap<String, BTreeSet<String>>,
-        memo: &mut BTreeMap<String, Vec<String>>,
+        (memo, open): (&mut BTreeMap<String, Vec<String>>, &mut BTreeSet<String>),
     ) -> Vec<String> {
         if let Some(known) = memo.get(node) {
             return known.clone();
         }
+        // A node already on the path closes a circle (the circle test names it): the
+        // chain stops there instead of recursing without end.
+        if !open.insert(node.to_string()) {
+            return Vec::new();
+        }
         let mut best = Vec::new();
         for next in graph.get(node).into_iter().flatten() {
-            let candidate = chain(next, graph, memo);
+            let candidate = chain(next, graph, (&mut *memo, &mut *open));
             if candidate.len() > best.len() {
                 best = candidate;
             }
         }
+        open.remove(node);
         best.insert(0, node.to_string());
         memo.insert(node.to_string(), best.clone());
         best
     }
-    let mut memo = BTreeMap::new();
+    let (mut memo, mut open) = (BTreeMap::new(), BTreeSet::new());
     graph
         .keys()
-        .map(|node| chain(node, graph, &mut memo))
+        .map(|node| chain(node, graph, (&mut memo, &mut open)))
         .max_by_key(|c| c.len())
         .unwrap_or_default()
 }

@@ -157,11 +157,11 @@ fn unless_none_left<'a>(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use ltvid_estimator::Intersample;
 
-    fn candidate(na: usize, fit: f64, settled: bool) -> Candidate {
+    pub(crate) fn candidate(na: usize, fit: f64, settled: bool) -> Candidate {
         Candidate {
             structure: Structure {
                 na,
@@ -229,42 +229,5 @@ mod tests {
         candidates[0].cancels = Some(true);
         let scored: Vec<(usize, &Candidate)> = candidates.iter().enumerate().collect();
         assert_eq!(choose(&scored).unwrap().0, 2);
-    }
-
-    /// The summary says why a runner-up with the lower criterion lost: the rule it broke,
-    /// or parsimony; nothing when the chosen one's criterion is the lower.
-    #[test]
-    fn a_runner_up_with_the_lower_criterion_is_explained() {
-        use crate::pipeline::model::search::StructureSearch;
-        let search = |candidates: Vec<Candidate>| {
-            let scored: Vec<(usize, &Candidate)> = candidates.iter().enumerate().collect();
-            let (chosen, runner_up) = choose(&scored).unwrap();
-            StructureSearch {
-                candidates: candidates.into_iter().map(Ok).collect(),
-                chosen,
-                runner_up,
-            }
-        };
-        let unsettled = search(vec![candidate(1, 0.90, true), candidate(2, 0.99, false)]);
-        assert_eq!(unsettled.chosen, 0);
-        let why = unsettled.runner_up_left_out().unwrap();
-        assert_eq!(why, "its reweighting did not settle");
-        let diverging = search(vec![candidate(1, 0.5, true), candidate(2, -2.0, true)]);
-        assert_eq!(
-            diverging.runner_up_left_out(),
-            None,
-            "the chosen one's is lower"
-        );
-        let mut close = vec![candidate(1, 0.9, true), candidate(2, 0.9, true)];
-        close[1].misfit_term =
-            close[0].misfit_term + close[0].penalty_term - close[1].penalty_term - 1.0;
-        let parsimony = search(close);
-        assert_eq!(parsimony.chosen, 0);
-        assert!(
-            parsimony
-                .runner_up_left_out()
-                .unwrap()
-                .starts_with("parsimony")
-        );
     }
 }
