@@ -100,6 +100,14 @@ pub(crate) fn print_summary(run: &RunOutput) {
     if let Some(v) = run.fit_validation {
         print!(", {v:.4} (validation)");
     }
+    if run.fit_estimation.is_some()
+        && run.noise_path.loop_controller.is_none()
+        && run.poles.largest_real_part() > 0.0
+    {
+        print!(
+            " of an open-loop simulation of a model unstable on part of the record (report.md: a loop's reference simulates it through the loop)"
+        );
+    }
     println!();
     if let Some(errors) = &run.errors {
         for (name, err, varying) in &errors.coefficients {
