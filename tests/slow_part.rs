@@ -102,3 +102,44 @@ fn a_slow_part_left_in_the_small_signal_is_warned_where_it_bends_the_lpv_map() {
     assert!(four.0 && four.1 > 0.05, "{four:?}");
     assert!(four.2 > 2.0 * smooth.2, "{four:?} vs {smooth:?}");
 }
+
+/// The shipped pendulum's LPV model predicted along sine setpoints faster than the
+/// identification's: the setpoint's harmonics reach the band (a 130 s sine's second is at
+/// 0.015 Hz, the band starts at 0.01), the trend misses them, and `a0` read at the trend is
+/// off by up to 1.3 % of `m g`. Read with the output's remainder between the excitation's
+/// lines (`[detrend] scheduling_cutoff_hz`, default 3 `f_min`), it is within the slow-part
+/// issue's goals: 0.6 % of `m g` and 1.2 times the error of the model identified directly
+/// on the record. Measured (printed): 130 s 1.30 % -> 0.46 %, 170 s 0.98 % -> 0.41 %
+/// (identified directly there: 17.7 % and 8.1 %).
+#[test]
+fn a_prediction_along_a_faster_setpoint_reads_its_harmonics_between_the_lines() {
+    let (config, _) = common::shipped("pendulum.toml");
+    let run = ltvid::pipeline::run_experiment(&config, &mut |_| {}).unwrap();
+    let model = run.lpv_model.as_ref().unwrap();
+    for period in [130.0, 170.0] {
+        let a0_error = |cutoff: &str| {
+            let text = pendulum_on(period, "harmonics").replace(
+                "terms = \"auto\"",
+                &format!("terms = \"auto\"\nscheduling_cutoff_hz = {cutoff}"),
+            );
+            let other = parse(&text).unwrap();
+            let prediction = ltvid::pipeline::predict::predict(model, &other, true).unwrap();
+            let error = |errors: &[(String, f64)]| errors.iter().find(|e| e.0 == "a0").unwrap().1;
+            let direct = prediction.output.as_ref().map(|o| error(&o.direct_errors));
+            (error(&prediction.errors), direct.unwrap())
+        };
+        let (between, direct) = a0_error("0.03");
+        let (trend, _) = a0_error("0.0");
+        println!(
+            "sine of {period} s: a0 predicted {:.3} % between the lines, {:.3} % on the trend alone, {:.3} % identified directly",
+            100.0 * between,
+            100.0 * trend,
+            100.0 * direct
+        );
+        assert!(
+            between < 0.006 && between < 1.2 * direct,
+            "{between} {direct}"
+        );
+        assert!(trend > 0.008, "the trend alone: {trend}");
+    }
+}

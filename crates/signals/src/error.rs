@@ -132,6 +132,17 @@ pub enum SignalsError {
         /// The declared period in seconds.
         period_s: f64,
     },
+    /// A record that holds no whole number of excitation periods, where the excitation's
+    /// lines must fall on DFT bins.
+    #[error(
+        "the record of {record_s} s holds no whole number of excitation periods of {period_s} s"
+    )]
+    PeriodNotDividingRecord {
+        /// The record's length in seconds.
+        record_s: f64,
+        /// The excitation's period in seconds.
+        period_s: f64,
+    },
     /// A signal without power in the band where it was to be read.
     #[error("the signal has no power in the band [{f_min}, {f_max}] Hz")]
     NoPowerInBand {

@@ -12,6 +12,8 @@
 //!   excited and non-excited bins of a periodic multisine.
 //! - [`noise_floor`]: the level of white noise in a signal, from second differences of its
 //!   DFT over a band where the signal has no content of its own.
+//! - [`between_lines`]: the slow part's remainder inside the band, read on the DFT bins
+//!   between an excitation's lines (a scheduling signal whose harmonics reach the band).
 //! - [`period`]: the lag at which an excitation repeats, against its declared period (a
 //!   clock-rate error or dropped samples).
 //!
@@ -40,6 +42,7 @@
 //! # Ok::<(), ltvid_signals::SignalsError>(())
 //! ```
 
+pub mod between_lines;
 pub mod crest;
 pub mod detrend;
 pub mod dft;
@@ -53,6 +56,7 @@ pub mod phases;
 pub mod roots;
 pub mod smooth;
 
+pub use between_lines::slow_part_between_lines;
 pub use crest::{CrestOptions, CrestResult, optimise_phases};
 pub use detrend::{Detrended, TrendTerms, detrend};
 pub use dft::{

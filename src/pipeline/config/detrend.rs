@@ -36,6 +36,14 @@ pub struct DetrendConfig {
     /// lower edge.
     #[serde(default)]
     pub cutoff_hz: Option<f64>,
+    /// The output's slow part as a prediction's scheduling variable reads it (a model
+    /// scheduled on the output's trend): the trend plus its remainder on the DFT bins
+    /// between the excitation's lines up to this frequency (Hz;
+    /// `ltvid_signals::slow_part_between_lines`); default [`SCHEDULING_CUTOFF_SHARE`] times
+    /// the band's lower edge, `0` for the trend alone. Needs the excitation's period (the
+    /// simulated multisine's, or `[data] period_s`) and a record of whole periods.
+    #[serde(default)]
+    pub scheduling_cutoff_hz: Option<f64>,
 }
 
 /// `[detrend] method`.
@@ -52,6 +60,11 @@ pub enum SlowPartMethod {
 /// The default cut-off of the smooth slow part, as a share of the band's lower edge.
 pub const SMOOTH_CUTOFF_SHARE: f64 = 0.8;
 
+/// The default cut-off of the scheduling variable's remainder read between the lines, as a
+/// multiple of the band's lower edge (the pendulum along sine setpoints of 130-530 s reads
+/// the same `a0` within 0.02 points for 3 to 8: `docs/benchmarks.md`).
+pub const SCHEDULING_CUTOFF_SHARE: f64 = 3.0;
+
 fn default_terms() -> AutoOr<usize> {
     AutoOr::Value(4)
 }
@@ -67,6 +80,7 @@ impl Default for DetrendConfig {
             max_terms: default_max_terms(),
             method: SlowPartMethod::default(),
             cutoff_hz: None,
+            scheduling_cutoff_hz: None,
         }
     }
 }

@@ -22,7 +22,7 @@ pub use crate::pipeline::config::analysis::{
 };
 pub use crate::pipeline::config::data::{ControllerConfig, DataConfig, SchedulingColumns};
 pub use crate::pipeline::config::detrend::{
-    DetrendConfig, DetrendMode, SMOOTH_CUTOFF_SHARE, SlowPartMethod,
+    DetrendConfig, DetrendMode, SCHEDULING_CUTOFF_SHARE, SMOOTH_CUTOFF_SHARE, SlowPartMethod,
 };
 use crate::pipeline::config::locate::{describe, key_line, simulate_error};
 pub use crate::pipeline::config::names::MAX_NAME_BYTES;
@@ -333,6 +333,18 @@ impl ExperimentConfig {
                 "cutoff_hz",
                 format!(
                     "{cutoff} must lie in (0, f_min = {f_min}) Hz: the slow part stays below the band"
+                ),
+            ));
+        }
+        if let Some(cutoff) = self.detrend.scheduling_cutoff_hz
+            && !(cutoff.is_finite() && cutoff >= 0.0 && cutoff < self.estimator.band_hz[1])
+        {
+            return Err((
+                "detrend",
+                "scheduling_cutoff_hz",
+                format!(
+                    "{cutoff} must lie in [0, f_max = {}) Hz (0: the trend alone)",
+                    self.estimator.band_hz[1]
                 ),
             ));
         }

@@ -22,7 +22,7 @@ use crate::pipeline::data::load::{Loaded, load};
 use crate::pipeline::model::estimator::estimator;
 use crate::pipeline::model::noise::noise_path;
 use crate::pipeline::model::simulate::LoopSimulator;
-use crate::pipeline::slow::detrend::{Detrended, separate};
+use crate::pipeline::slow::detrend::{Detrended, scheduling_trend, separate};
 use crate::pipeline::slow::leakage::{SlowPartReading, slow_part_warning};
 use crate::pipeline::slow::static_map::less_static_map;
 use crate::pipeline::warning::{Warning, WarningCode};
@@ -111,9 +111,10 @@ fn scheduling_signal(
                     "the LPV model is scheduled on the output's slow trend: the experiment needs [detrend] mode = \"small_signal\"".into(),
                 ));
             }
-            trend.cloned().ok_or_else(|| {
+            let trend = trend.cloned().ok_or_else(|| {
                 PipelineError::Config("the experiment's detrending gave no trend".into())
-            })
+            })?;
+            Ok(scheduling_trend(config, &loaded.y, trend, loaded.ts))
         }
         "output" => Ok(loaded.y.clone()),
         column => {
