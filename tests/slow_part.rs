@@ -143,3 +143,39 @@ fn a_prediction_along_a_faster_setpoint_reads_its_harmonics_between_the_lines() 
         assert!(trend > 0.008, "the trend alone: {trend}");
     }
 }
+
+/// The joint stand-in's model of its half sweep (`configs/rrr_arm_half.toml`) predicted
+/// along a sine twice as fast as `configs/rrr_arm_half_sine.toml`'s (100 s): read between
+/// the lines, `a0` is within the goals; on the trend alone it is not. Measured (printed):
+/// 1.24 % -> 0.30 % (identified directly there: 3.18 %).
+#[test]
+fn the_joint_along_a_faster_sine_reads_its_harmonics_between_the_lines() {
+    let (config, _) = common::shipped("rrr_arm_half.toml");
+    let run = ltvid::pipeline::run_experiment(&config, &mut |_| {}).unwrap();
+    let model = run.lpv_model.as_ref().unwrap();
+    let text = std::fs::read_to_string(common::root().join("configs/rrr_arm_half_sine.toml"))
+        .unwrap()
+        .replace("period_s = 200.0", "period_s = 100.0");
+    assert!(text.contains("period_s = 100.0\n\n[simulate.multisine]"));
+    let a0_error = |cutoff: Option<f64>| {
+        let mut other = parse(&text).unwrap();
+        other.detrend.scheduling_cutoff_hz = cutoff;
+        let prediction = ltvid::pipeline::predict::predict(model, &other, true).unwrap();
+        let error = |errors: &[(String, f64)]| errors.iter().find(|e| e.0 == "a0").unwrap().1;
+        let direct = prediction.output.as_ref().map(|o| error(&o.direct_errors));
+        (error(&prediction.errors), direct.unwrap())
+    };
+    let (between, direct) = a0_error(None);
+    let (trend, _) = a0_error(Some(0.0));
+    println!(
+        "joint along a 100 s sine: a0 predicted {:.3} % between the lines, {:.3} % on the trend alone, {:.3} % identified directly",
+        100.0 * between,
+        100.0 * trend,
+        100.0 * direct
+    );
+    assert!(
+        between < 0.006 && between < 1.2 * direct,
+        "{between} {direct}"
+    );
+    assert!(trend > 0.008, "the trend alone: {trend}");
+}
