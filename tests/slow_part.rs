@@ -179,3 +179,40 @@ fn the_joint_along_a_faster_sine_reads_its_harmonics_between_the_lines() {
     );
     assert!(trend > 0.008, "the trend alone: {trend}");
 }
+
+/// The shipped pendulum's model along smooth random paths (`kind = "smooth_random"`: six
+/// sines of periods 130-520 s, RMS 0.6 rad about 0.3, three seeds), none of the record's
+/// periods: `a0` and `a1` within the slow-part issue's goals at every seed (0.6 % of `m g`
+/// for `a0`, and 1.2 times the error of the model identified directly on the record).
+/// Measured (printed): `a0` 0.37, 0.44, 0.36 % (trend alone 0.46, 0.59, 0.37; direct 0.68,
+/// 4.05, 0.64).
+#[test]
+fn predictions_along_smooth_random_paths_meet_the_goals() {
+    let (config, _) = common::shipped("pendulum.toml");
+    let run = ltvid::pipeline::run_experiment(&config, &mut |_| {}).unwrap();
+    let model = run.lpv_model.as_ref().unwrap();
+    let text = std::fs::read_to_string(common::root().join("configs/pendulum_sine.toml")).unwrap();
+    let (start, end) = (
+        text.find("[simulate.setpoint]").unwrap(),
+        text.find("[simulate.multisine]").unwrap(),
+    );
+    for seed in 1..=3 {
+        let path = format!(
+            "[simulate.setpoint]\nkind = \"smooth_random\"\nmean_rad = 0.3\namplitude_rad = 0.6\nshortest_period_s = 130.0\nseed = {seed}\n\n"
+        );
+        let other = parse(&format!("{}{path}{}", &text[..start], &text[end..])).unwrap();
+        let prediction = ltvid::pipeline::predict::predict(model, &other, true).unwrap();
+        let direct = &prediction.output.as_ref().unwrap().direct_errors;
+        for name in ["a0", "a1"] {
+            let error = |errors: &[(String, f64)]| errors.iter().find(|e| e.0 == name).unwrap().1;
+            let (predicted, direct) = (error(&prediction.errors), error(direct));
+            println!(
+                "smooth random path {seed}: {name} predicted {:.3} %, identified directly {:.3} %",
+                100.0 * predicted,
+                100.0 * direct
+            );
+            assert!(predicted < 1.2 * direct, "{name}: {predicted} {direct}");
+            assert!(name != "a0" || predicted < 0.006, "{predicted}");
+        }
+    }
+}

@@ -29,6 +29,46 @@ pub enum Setpoint {
         /// The value.
         value_rad: f64,
     },
+    /// A smooth random path: `r_L(t) = mean_rad + amplitude_rad sum_k w_k sin(2 pi t / P_k
+    /// + phi_k) / sqrt(sum_k w_k^2 / 2)` over [`SMOOTH_RANDOM_COMPONENTS`] components, the
+    /// periods `P_k` log-uniform in `[shortest_period_s, 4 shortest_period_s]`, the phases
+    /// uniform, the weights `w_k` uniform in `[0.5, 1]`, all drawn from `seed`: RMS about
+    /// `amplitude_rad`, no period of the record.
+    SmoothRandom {
+        /// Mean value.
+        mean_rad: f64,
+        /// The RMS of the path about its mean (about: the components are not orthogonal
+        /// over a finite record).
+        amplitude_rad: f64,
+        /// The shortest component period.
+        shortest_period_s: f64,
+        /// The seed of the components.
+        seed: u64,
+    },
+}
+
+/// The number of sines of a [`Setpoint::SmoothRandom`] path.
+pub const SMOOTH_RANDOM_COMPONENTS: usize = 6;
+
+/// A smooth random path's components `(angular frequency, phase, weight)`, the weights
+/// scaled to give the path an RMS of 1 (drawn afresh from `seed` each time: a few
+/// nanoseconds against the simulator's step).
+fn components(shortest_period_s: f64, seed: u64) -> [(f64, f64, f64); SMOOTH_RANDOM_COMPONENTS] {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut out = [(0.0, 0.0, 0.0); SMOOTH_RANDOM_COMPONENTS];
+    for c in &mut out {
+        let period = shortest_period_s * 4f64.powf(rng.random_range(0.0..1.0));
+        let phase = rng.random_range(0.0..std::f64::consts::TAU);
+        *c = (
+            std::f64::consts::TAU / period,
+            phase,
+            rng.random_range(0.5..1.0),
+        );
+    }
+    let norm = (out.iter().map(|c| c.2 * c.2).sum::<f64>() / 2.0).sqrt();
+    out.iter_mut().for_each(|c| c.2 /= norm);
+    out
 }
 
 impl Setpoint {
@@ -63,6 +103,16 @@ impl Setpoint {
                 check_positive("setpoint.period_s", period_s)
             }
             Setpoint::Constant { value_rad } => finite("setpoint.value_rad", value_rad),
+            Setpoint::SmoothRandom {
+                mean_rad,
+                amplitude_rad,
+                shortest_period_s,
+                ..
+            } => {
+                finite("setpoint.mean_rad", mean_rad)?;
+                finite("setpoint.amplitude_rad", amplitude_rad)?;
+                check_positive("setpoint.shortest_period_s", shortest_period_s)
+            }
         }
     }
 
@@ -79,6 +129,18 @@ impl Setpoint {
                 period_s,
             } => mean_rad + amplitude_rad * (2.0 * std::f64::consts::PI * t / period_s).sin(),
             Setpoint::Constant { value_rad } => value_rad,
+            Setpoint::SmoothRandom {
+                mean_rad,
+                amplitude_rad,
+                shortest_period_s,
+                seed,
+            } => {
+                let sum: f64 = components(shortest_period_s, seed)
+                    .iter()
+                    .map(|(w, phase, weight)| weight * (w * t + phase).sin())
+                    .sum();
+                mean_rad + amplitude_rad * sum
+            }
         }
     }
 
@@ -95,6 +157,53 @@ impl Setpoint {
                 amplitude_rad * w * (w * t).cos()
             }
             Setpoint::Constant { .. } => 0.0,
+            Setpoint::SmoothRandom {
+                amplitude_rad,
+                shortest_period_s,
+                seed,
+                ..
+            } => {
+                let sum: f64 = components(shortest_period_s, seed)
+                    .iter()
+                    .map(|(w, phase, weight)| weight * w * (w * t + phase).cos())
+                    .sum();
+                amplitude_rad * sum
+            }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A smooth random path: its derivative is the derivative (central differences), its
+    /// RMS about its mean near `amplitude_rad` over many periods, the same for one seed
+    /// and another for another.
+    #[test]
+    fn a_smooth_random_path_is_smooth_scaled_and_seeded() {
+        let path = |seed| Setpoint::SmoothRandom {
+            mean_rad: 0.3,
+            amplitude_rad: 0.5,
+            shortest_period_s: 100.0,
+            seed,
+        };
+        let p = path(7);
+        p.validate().unwrap();
+        let h = 1e-3;
+        for t in [0.0, 37.0, 512.5] {
+            let numeric = (p.value(t + h) - p.value(t - h)) / (2.0 * h);
+            assert!((numeric - p.derivative(t)).abs() < 1e-8, "{numeric}");
+        }
+        let n = 200_000;
+        let values: Vec<f64> = (0..n).map(|k| p.value(k as f64 * 0.5)).collect();
+        let mean = values.iter().sum::<f64>() / n as f64;
+        let rms = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+        assert!(
+            (mean - 0.3).abs() < 0.05 && (rms - 0.5).abs() < 0.05,
+            "{mean} {rms}"
+        );
+        assert_eq!(p.value(123.0), path(7).value(123.0));
+        assert_ne!(p.value(123.0), path(8).value(123.0));
     }
 }
