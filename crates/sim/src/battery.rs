@@ -58,6 +58,12 @@ pub struct BatteryCell {
     pub diffusion_resistance_ohm: [f64; DIFFUSION_STAGES],
     /// Diffusion time constants `R_k C_k`, s.
     pub diffusion_time_constant_s: [f64; DIFFUSION_STAGES],
+    /// A ripple on the open-circuit voltage, `A sin(2 pi z / dz)` (a graphite electrode's
+    /// staging plateaus), its amplitude `A`, V (default 0: none).
+    pub ocv_ripple_v: f64,
+    /// The ripple's period in state of charge, `dz` (default 0.02: at 1C, 72 s, inside
+    /// a band from 0.005 Hz).
+    pub ocv_ripple_period_soc: f64,
 }
 
 impl Default for BatteryCell {
@@ -69,6 +75,8 @@ impl Default for BatteryCell {
             double_layer_f: 20.0,
             diffusion_resistance_ohm: [0.002, 0.004, 0.008, 0.015],
             diffusion_time_constant_s: [0.1, 2.2, 46.0, 1000.0],
+            ocv_ripple_v: 0.0,
+            ocv_ripple_period_soc: 0.02,
         }
     }
 }
@@ -78,7 +86,12 @@ impl BatteryCell {
     pub fn ocv(&self, z: f64) -> (f64, f64) {
         let value = 3.43 + 0.68 * z - 0.35 * z * z + 0.22 * z.powi(3) + 0.02 * (z / (1.0 - z)).ln();
         let slope = 0.68 - 0.7 * z + 0.66 * z * z + 0.02 / (z * (1.0 - z));
-        (value, slope)
+        let w = std::f64::consts::TAU / self.ocv_ripple_period_soc;
+        let ripple = self.ocv_ripple_v * (w * z).sin();
+        (
+            value + ripple,
+            slope + self.ocv_ripple_v * w * (w * z).cos(),
+        )
     }
 
     /// `i0(z)` and its slope.
@@ -164,6 +177,11 @@ impl BatteryCell {
         )?;
         check_positive("simulate.cell.exchange_current_a", self.exchange_current_a)?;
         check_positive("simulate.cell.double_layer_f", self.double_layer_f)?;
+        check_non_negative("simulate.cell.ocv_ripple_v", self.ocv_ripple_v)?;
+        check_positive(
+            "simulate.cell.ocv_ripple_period_soc",
+            self.ocv_ripple_period_soc,
+        )?;
         for k in 0..DIFFUSION_STAGES {
             check_positive(
                 "simulate.cell.diffusion_resistance_ohm",

@@ -109,3 +109,30 @@ fn the_battery_frozen_impedance_matches_a_small_signal_simulation() {
         );
     }
 }
+
+/// The open-circuit voltage's ripple (`ocv_ripple_v`, `ocv_ripple_period_soc`): the
+/// voltage moves by `A sin(2 pi z / dz)`, and the slope the frozen impedance takes is the
+/// ripple's derivative too (central differences).
+#[test]
+fn the_ocv_ripple_adds_its_sine_and_its_slope() {
+    let plain = ltvid_sim::BatteryCell::default();
+    let rippled = ltvid_sim::BatteryCell {
+        ocv_ripple_v: 2e-4,
+        ocv_ripple_period_soc: 0.02,
+        ..plain
+    };
+    rippled.validate().unwrap();
+    for z in [0.2, 0.505, 0.83] {
+        let added = rippled.ocv(z).0 - plain.ocv(z).0;
+        let expected = 2e-4 * (std::f64::consts::TAU * z / 0.02).sin();
+        assert!((added - expected).abs() < 1e-15, "{added} {expected}");
+        let h = 1e-6;
+        let numeric = (rippled.ocv(z + h).0 - rippled.ocv(z - h).0) / (2.0 * h);
+        assert!((numeric - rippled.ocv(z).1).abs() < 1e-5, "{numeric}");
+    }
+    let negative = ltvid_sim::BatteryCell {
+        ocv_ripple_v: -1e-4,
+        ..plain
+    };
+    assert!(negative.validate().is_err());
+}
