@@ -117,31 +117,40 @@ fn a_prediction_along_a_faster_setpoint_reads_its_harmonics_between_the_lines() 
     let run = ltvid::pipeline::run_experiment(&config, &mut |_| {}).unwrap();
     let model = run.lpv_model.as_ref().unwrap();
     for period in [130.0, 170.0] {
-        let a0_error = |cutoff: &str| {
-            let text = pendulum_on(period, "harmonics").replace(
-                "terms = \"auto\"",
-                &format!("terms = \"auto\"\nscheduling_cutoff_hz = {cutoff}"),
-            );
-            let other = parse(&text).unwrap();
-            let prediction = ltvid::pipeline::predict::predict(model, &other, true).unwrap();
-            let error = |errors: &[(String, f64)]| errors.iter().find(|e| e.0 == "a0").unwrap().1;
-            let direct = prediction.output.as_ref().map(|o| error(&o.direct_errors));
-            (error(&prediction.errors), direct.unwrap())
-        };
-        let (between, direct) = a0_error("0.03");
-        let (trend, _) = a0_error("0.0");
-        println!(
-            "sine of {period} s: a0 predicted {:.3} % between the lines, {:.3} % on the trend alone, {:.3} % identified directly",
-            100.0 * between,
-            100.0 * trend,
-            100.0 * direct
-        );
-        assert!(
-            between < 0.006 && between < 1.2 * direct,
-            "{between} {direct}"
-        );
-        assert!(trend > 0.008, "the trend alone: {trend}");
+        let other = parse(&pendulum_on(period, "harmonics")).unwrap();
+        between_the_lines_meets_the_goals(model, other, &format!("sine of {period} s"));
     }
+}
+
+/// `model`'s `a0` predicted along `other` read between the lines (3 `f_min`) and on the
+/// trend alone: the first within the slow-part issue's goals (0.6 % of the scale, 1.2 times
+/// the direct identification's error), the second not (above 0.8 %).
+fn between_the_lines_meets_the_goals(
+    model: &ltvid::pipeline::analyse::lpv_model::LpvModel,
+    other: ltvid::pipeline::ExperimentConfig,
+    label: &str,
+) {
+    let a0_error = |cutoff: f64| {
+        let mut other = other.clone();
+        other.detrend.scheduling_cutoff_hz = Some(cutoff * other.estimator.band_hz[0]);
+        let prediction = ltvid::pipeline::predict::predict(model, &other, true).unwrap();
+        let error = |errors: &[(String, f64)]| errors.iter().find(|e| e.0 == "a0").unwrap().1;
+        let direct = prediction.output.as_ref().map(|o| error(&o.direct_errors));
+        (error(&prediction.errors), direct.unwrap())
+    };
+    let (between, direct) = a0_error(3.0);
+    let (trend, _) = a0_error(0.0);
+    println!(
+        "{label}: a0 predicted {:.3} % between the lines, {:.3} % on the trend alone, {:.3} % identified directly",
+        100.0 * between,
+        100.0 * trend,
+        100.0 * direct
+    );
+    assert!(
+        between < 0.006 && between < 1.2 * direct,
+        "{between} {direct}"
+    );
+    assert!(trend > 0.008, "the trend alone: {trend}");
 }
 
 /// The joint stand-in's model of its half sweep (`configs/rrr_arm_half.toml`) predicted
@@ -157,27 +166,8 @@ fn the_joint_along_a_faster_sine_reads_its_harmonics_between_the_lines() {
         .unwrap()
         .replace("period_s = 200.0", "period_s = 100.0");
     assert!(text.contains("period_s = 100.0\n\n[simulate.multisine]"));
-    let a0_error = |cutoff: Option<f64>| {
-        let mut other = parse(&text).unwrap();
-        other.detrend.scheduling_cutoff_hz = cutoff;
-        let prediction = ltvid::pipeline::predict::predict(model, &other, true).unwrap();
-        let error = |errors: &[(String, f64)]| errors.iter().find(|e| e.0 == "a0").unwrap().1;
-        let direct = prediction.output.as_ref().map(|o| error(&o.direct_errors));
-        (error(&prediction.errors), direct.unwrap())
-    };
-    let (between, direct) = a0_error(None);
-    let (trend, _) = a0_error(Some(0.0));
-    println!(
-        "joint along a 100 s sine: a0 predicted {:.3} % between the lines, {:.3} % on the trend alone, {:.3} % identified directly",
-        100.0 * between,
-        100.0 * trend,
-        100.0 * direct
-    );
-    assert!(
-        between < 0.006 && between < 1.2 * direct,
-        "{between} {direct}"
-    );
-    assert!(trend > 0.008, "the trend alone: {trend}");
+    let other = parse(&text).unwrap();
+    between_the_lines_meets_the_goals(model, other, "joint along a 100 s sine");
 }
 
 /// The shipped pendulum's model along smooth random paths (`kind = "smooth_random"`: six

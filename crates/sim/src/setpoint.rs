@@ -85,6 +85,11 @@ impl Setpoint {
                 })
             }
         };
+        let periodic = |mean, amplitude, (what, period)| {
+            finite("setpoint.mean_rad", mean)?;
+            finite("setpoint.amplitude_rad", amplitude)?;
+            check_positive(what, period)
+        };
         match *self {
             Setpoint::Ramp {
                 start_rad,
@@ -97,22 +102,18 @@ impl Setpoint {
                 mean_rad,
                 amplitude_rad,
                 period_s,
-            } => {
-                finite("setpoint.mean_rad", mean_rad)?;
-                finite("setpoint.amplitude_rad", amplitude_rad)?;
-                check_positive("setpoint.period_s", period_s)
-            }
+            } => periodic(mean_rad, amplitude_rad, ("setpoint.period_s", period_s)),
             Setpoint::Constant { value_rad } => finite("setpoint.value_rad", value_rad),
             Setpoint::SmoothRandom {
                 mean_rad,
                 amplitude_rad,
                 shortest_period_s,
                 ..
-            } => {
-                finite("setpoint.mean_rad", mean_rad)?;
-                finite("setpoint.amplitude_rad", amplitude_rad)?;
-                check_positive("setpoint.shortest_period_s", shortest_period_s)
-            }
+            } => periodic(
+                mean_rad,
+                amplitude_rad,
+                ("setpoint.shortest_period_s", shortest_period_s),
+            ),
         }
     }
 
