@@ -47,6 +47,14 @@ pub enum Setpoint {
     },
 }
 
+/// `sum_k w_k term(omega_k, phi_k)` over a smooth random path's components.
+fn summed((shortest_period_s, seed): (f64, u64), term: impl Fn(f64, f64) -> f64) -> f64 {
+    components(shortest_period_s, seed)
+        .iter()
+        .map(|(w, phase, weight)| weight * term(*w, *phase))
+        .sum()
+}
+
 /// The number of sines of a [`Setpoint::SmoothRandom`] path.
 pub const SMOOTH_RANDOM_COMPONENTS: usize = 6;
 
@@ -136,10 +144,7 @@ impl Setpoint {
                 shortest_period_s,
                 seed,
             } => {
-                let sum: f64 = components(shortest_period_s, seed)
-                    .iter()
-                    .map(|(w, phase, weight)| weight * (w * t + phase).sin())
-                    .sum();
+                let sum = summed((shortest_period_s, seed), |w, phase| (w * t + phase).sin());
                 mean_rad + amplitude_rad * sum
             }
         }
@@ -164,11 +169,10 @@ impl Setpoint {
                 seed,
                 ..
             } => {
-                let sum: f64 = components(shortest_period_s, seed)
-                    .iter()
-                    .map(|(w, phase, weight)| weight * w * (w * t + phase).cos())
-                    .sum();
-                amplitude_rad * sum
+                amplitude_rad
+                    * summed((shortest_period_s, seed), |w, phase| {
+                        w * (w * t + phase).cos()
+                    })
             }
         }
     }
