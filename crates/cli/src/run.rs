@@ -105,7 +105,7 @@ pub(crate) fn print_summary(run: &RunOutput) {
         && run.poles.largest_real_part() > 0.0
     {
         print!(
-            " of an open-loop simulation of a model unstable on part of the record (report.md: a loop's reference simulates it through the loop)"
+            " of an open-loop simulation of a model unstable on part of the record (report.md says what that means)"
         );
     }
     println!();
