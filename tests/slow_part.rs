@@ -69,6 +69,17 @@ fn a_cutoff_at_or_above_the_band_is_refused_by_name() {
         err.contains("spline") && err.contains("harmonics") && err.contains("line"),
         "{err}"
     );
+    for bad in ["-1.0", "4.0"] {
+        let text = pendulum_on(300.0, "harmonics").replace(
+            "terms = \"auto\"",
+            &format!("terms = \"auto\"\nscheduling_cutoff_hz = {bad}"),
+        );
+        let err = parse(&text).map(|_| ()).unwrap_err();
+        assert!(
+            err.contains("[detrend] scheduling_cutoff_hz") && err.contains("line "),
+            "{err}"
+        );
+    }
 }
 
 /// A run's `slow_part_not_separated` warnings, its output remainder's share of the
