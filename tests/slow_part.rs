@@ -145,6 +145,11 @@ fn between_the_lines_meets_the_goals(
         let mut other = other.clone();
         other.detrend.scheduling_cutoff_hz = Some(cutoff * other.estimator.band_hz[0]);
         let prediction = ltvid::pipeline::predict::predict(model, &other, true).unwrap();
+        let read = prediction.scheduling_between_lines_hz;
+        assert_eq!(
+            read,
+            other.detrend.scheduling_cutoff_hz.filter(|c| *c > 0.0)
+        );
         let error = |errors: &[(String, f64)]| errors.iter().find(|e| e.0 == "a0").unwrap().1;
         let direct = prediction.output.as_ref().map(|o| error(&o.direct_errors));
         (error(&prediction.errors), direct.unwrap())

@@ -115,6 +115,11 @@ fn predict_one(
 /// The prediction's errors and fits in words.
 pub fn summary_lines(prediction: &Prediction) -> Vec<String> {
     let mut lines = Vec::new();
+    if let Some(cutoff) = prediction.scheduling_between_lines_hz {
+        lines.push(format!(
+            "scheduled on the output's trend with its remainder between the excitation's lines up to {cutoff:.4} Hz ([detrend] scheduling_cutoff_hz)"
+        ));
+    }
     for (name, e) in &prediction.errors {
         let direct = prediction
             .output
@@ -192,6 +197,7 @@ pub fn predict_into(
         "experiment": config.name,
         "extrapolated_share": prediction.extrapolated,
         "scheduling_std": prediction.scheduling_std,
+        "scheduling_between_lines_hz": prediction.scheduling_between_lines_hz,
         "slow_part": prediction.slow_part,
         "warnings": prediction.warnings,
         "errors": named(&prediction.errors),

@@ -62,6 +62,9 @@ pub struct Prediction {
     /// The std of each scheduling signal's own error that widened the bands, `[p, q]`
     /// (`scheduling_error`; zero where none is known).
     pub scheduling_std: [f64; 2],
+    /// The cut-off up to which the output's trend was read between the excitation's lines
+    /// (`[detrend] scheduling_cutoff_hz`; `None`: the trend alone, or a scheduling column).
+    pub scheduling_between_lines_hz: Option<f64>,
     /// What the prediction's own checks found (`checks`): a fit far below the direct
     /// identification's, a residual that correlates with the input.
     pub warnings: Vec<crate::pipeline::warning::Warning>,
@@ -97,13 +100,14 @@ pub struct PredictedOutput {
 }
 
 /// The scheduling signal of `config`'s record by `model`'s definition (`trend`: the
-/// output's slow trend of small-signal detrending).
+/// output's slow trend of small-signal detrending), and the cut-off up to which an output
+/// trend was read between the excitation's lines (`None`: the trend alone, or a column).
 fn scheduling_signal(
     model: &LpvModel,
     config: &ExperimentConfig,
     loaded: &Loaded,
     trend: Option<&Vec<f64>>,
-) -> Result<Vec<f64>, PipelineError> {
+) -> Result<(Vec<f64>, Option<f64>), PipelineError> {
     match model.scheduling.as_str() {
         "output_trend" => {
             if config.detrend.mode != DetrendMode::SmallSignal {
@@ -116,7 +120,7 @@ fn scheduling_signal(
             })?;
             Ok(scheduling_trend(config, &loaded.y, trend, loaded.ts))
         }
-        "output" => Ok(loaded.y.clone()),
+        "output" => Ok((loaded.y.clone(), None)),
         column => {
             let name = column.strip_prefix("column ").unwrap_or(column);
             let given = config
@@ -129,7 +133,7 @@ fn scheduling_signal(
                     "the LPV model is scheduled on the CSV column {name:?}: give it as [data] scheduling"
                 )));
             }
-            Ok(loaded.scheduling.clone())
+            Ok((loaded.scheduling.clone(), None))
         }
     }
 }
@@ -168,7 +172,8 @@ pub fn predict(
     })?;
     let loaded = load(config)?;
     let ((u_used, y_used, trends, _), slow_part) = small_signal(model, config, &loaded)?;
-    let signal = scheduling_signal(model, config, &loaded, trends.as_ref().map(|t| &t.1))?;
+    let (signal, between_lines_hz) =
+        scheduling_signal(model, config, &loaded, trends.as_ref().map(|t| &t.1))?;
     let second = whole::second_signal(model, config, &loaded)?;
     let n = signal.len();
     let (mut per_sample, outside) =
@@ -220,6 +225,7 @@ pub fn predict(
         warnings,
         slow_part,
         scheduling_std: sigma,
+        scheduling_between_lines_hz: between_lines_hz,
         output,
         whole,
     })

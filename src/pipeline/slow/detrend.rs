@@ -88,15 +88,16 @@ pub(crate) fn separate(
     Ok((detrended, reading))
 }
 
-/// The output's `trend` with its remainder between the excitation's lines (module docs),
-/// or the trend as it is: without a declared period, with the cut-off 0 or at the band's
-/// lower edge and below, or on a record that holds no whole number of periods.
+/// The output's `trend` with its remainder between the excitation's lines (module docs)
+/// and the cut-off it was read to, or the trend as it is and `None`: without a declared
+/// period, with the cut-off 0 or at the band's lower edge and below, or on a record that
+/// holds no whole number of periods.
 pub(crate) fn scheduling_trend(
     config: &ExperimentConfig,
     y: &[f64],
     trend: Vec<f64>,
     ts: f64,
-) -> Vec<f64> {
+) -> (Vec<f64>, Option<f64>) {
     let f_min = config.estimator.band_hz[0];
     let cutoff = config
         .detrend
@@ -105,8 +106,11 @@ pub(crate) fn scheduling_trend(
         .min(config.estimator.band_hz[1]);
     match declared_period(config) {
         Some(period) if cutoff > f_min => {
-            slow_part_between_lines(y, &trend, ts, (period, cutoff)).unwrap_or(trend)
+            match slow_part_between_lines(y, &trend, ts, (period, cutoff)) {
+                Ok(read) => (read, Some(cutoff)),
+                Err(_) => (trend, None),
+            }
         }
-        _ => trend,
+        _ => (trend, None),
     }
 }
