@@ -100,10 +100,7 @@ pub(crate) fn print_summary(run: &RunOutput) {
     if let Some(v) = run.fit_validation {
         print!(", {v:.4} (validation)");
     }
-    if run.fit_estimation.is_some()
-        && run.noise_path.loop_controller.is_none()
-        && run.poles.largest_real_part() > 0.0
-    {
+    if run.open_loop_unstable().is_some() {
         print!(
             " of an open-loop simulation of a model unstable on part of the record (report.md says what that means)"
         );

@@ -106,17 +106,10 @@ pub(crate) fn criterion_of(estimate: &LtvEstimate, fit: f64) -> Option<(f64, f64
 /// error of a deterministic misfit a little (the pendulum's `a3`, 8.5e-6 +- 3.1e-5, lowers
 /// the criterion by 3.7). The runner-up is the best other candidate by the criterion.
 pub(crate) fn choose(scored: &[(usize, &Candidate)]) -> Option<(usize, Option<usize>)> {
-    // A candidate whose simulated output is worse than none (fit <= 0: it diverges) is no
-    // model of the record, whatever its residual test says.
-    let bounded = unless_none_left(scored, |c| c.fit_estimation > 0.0);
-    // A candidate whose poles and zeros cancel while its residual still correlates with
-    // the input: its extra order does not buy the dynamics the record lacks, it follows
-    // the misfit (on the measured cell a slow pair that ruins the prediction of HWFET). A
-    // candidate that cancels and passes the test is kept: a distributed system's poles and
-    // zeros interlace (the PyBaMM cell's best model, order 4, has pairs as close as the
-    // warning's criterion).
-    let all = unless_none_left(&bounded, |c| c.residual_passes || c.cancels != Some(true));
-    let scored = unless_none_left(&all, |c| c.settled);
+    let [(diverges, _), (cancels_and_fails, _), (unsettled, _)] = LEFT_OUT;
+    let bounded = unless_none_left(scored, |c| !diverges(c));
+    let all = unless_none_left(&bounded, |c| !cancels_and_fails(c));
+    let scored = unless_none_left(&all, |c| !unsettled(c));
     let (all, scored) = (&all[..], &scored[..]);
     let best = scored
         .iter()
@@ -144,6 +137,41 @@ pub(crate) fn choose(scored: &[(usize, &Candidate)]) -> Option<(usize, Option<us
     // The next in rank: the best other settled candidate, else the best other of all.
     let runner_up = next_best(scored).or_else(|| next_best(all));
     Some((chosen, runner_up))
+}
+
+/// A rule of [`choose`]: true for a candidate it leaves out.
+pub(crate) type Rule = fn(&Candidate) -> bool;
+
+/// The rules of [`choose`], in the order it applies them: what leaves a candidate out
+/// while any other is left, and how the search's summary names it
+/// (`StructureSearch::runner_up_left_out`).
+pub(crate) const LEFT_OUT: [(Rule, &str); 3] = [
+    (diverges, "its simulated output diverges (fit <= 0)"),
+    (
+        cancels_and_fails,
+        "its poles and zeros cancel while its residual test fails",
+    ),
+    (unsettled, "its reweighting did not settle"),
+];
+
+/// A simulated output worse than none (fit <= 0, or none): no model of the record,
+/// whatever its residual test says.
+fn diverges(c: &Candidate) -> bool {
+    c.fit_estimation.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+}
+
+/// Poles and zeros that cancel while the residual still correlates with the input: the
+/// extra order does not buy the dynamics the record lacks, it follows the misfit (on the
+/// measured cell a slow pair that ruins the prediction of HWFET). A candidate that cancels
+/// and passes the test is kept: a distributed system's poles and zeros interlace (the
+/// PyBaMM cell's best model, order 4, has pairs as close as the warning's criterion).
+fn cancels_and_fails(c: &Candidate) -> bool {
+    !c.residual_passes && c.cancels == Some(true)
+}
+
+/// Reweighting passes that did not settle (the docs of [`choose`]).
+fn unsettled(c: &Candidate) -> bool {
+    !c.settled
 }
 
 /// The candidates of `pool` that `keep`, or all of `pool` when none does: each rule of

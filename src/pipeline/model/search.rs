@@ -30,9 +30,9 @@ use crate::pipeline::PipelineError;
 use crate::pipeline::config::structure::Structure;
 use crate::pipeline::config::{DetrendMode, ExperimentConfig};
 use crate::pipeline::model::candidates::{expand, stepwise, stepwise_starts};
-use crate::pipeline::model::choose::choose;
 use crate::pipeline::model::choose::criterion_of;
 pub use crate::pipeline::model::choose::{Candidate, UNDECIDED_MARGIN};
+use crate::pipeline::model::choose::{LEFT_OUT, choose};
 use crate::pipeline::model::estimator::estimator;
 use crate::pipeline::model::noise::NoisePath;
 use crate::pipeline::model::simulate::LoopSimulator;
@@ -110,17 +110,11 @@ impl StructureSearch {
         if self.margin()? >= 0.0 {
             return None;
         }
-        let mut why = Vec::new();
-        if runner.fit_estimation <= 0.0 && chosen.fit_estimation > 0.0 {
-            why.push("its simulated output diverges (fit <= 0)");
-        }
-        let cancels = |c: &Candidate| !c.residual_passes && c.cancels == Some(true);
-        if cancels(runner) && !cancels(chosen) {
-            why.push("its poles and zeros cancel while its residual test fails");
-        }
-        if !runner.settled && chosen.settled {
-            why.push("its reweighting did not settle");
-        }
+        let mut why: Vec<&str> = LEFT_OUT
+            .iter()
+            .filter(|(rule, _)| rule(runner) && !rule(chosen))
+            .map(|(_, name)| *name)
+            .collect();
         if why.is_empty() {
             why.push("parsimony: it has more unknowns, within the margin");
         }

@@ -121,6 +121,17 @@ impl RunOutput {
         ltvid_estimator::Coefficient::try_from(name)
             .is_ok_and(|c| self.estimate.is_varying(c).unwrap_or(false))
     }
+
+    /// The largest real part of the frozen poles when the fit is of an open-loop
+    /// simulation (no loop controller) and the model is unstable on part of the record,
+    /// which makes that fit low for the simulation, not only for the model.
+    pub fn open_loop_unstable(&self) -> Option<f64> {
+        let largest = self.poles.largest_real_part();
+        (self.fit_estimation.is_some()
+            && self.noise_path.loop_controller.is_none()
+            && largest > 0.0)
+            .then_some(largest)
+    }
 }
 
 /// What the run's analysis stage gives besides the estimate.

@@ -192,8 +192,7 @@ fn fits(s: &mut String, run: &RunOutput) {
                 s,
                 "\n## Fit (paper's eq. 21, on the band; {how}, docs/method.md)\n\n- estimation record: {fit:.4}"
             );
-            let largest = run.poles.largest_real_part();
-            if run.noise_path.loop_controller.is_none() && largest > 0.0 {
+            if let Some(largest) = run.open_loop_unstable() {
                 let _ = writeln!(
                     s,
                     "- the model is unstable on part of the record (a frozen pole's real part reaches {largest:.3}) and was simulated in open loop, which drifts where a loop held the plant: the fit is low for the simulation, not only for the model; for a closed loop, `[data] reference` (and `controller`) simulate it through the loop"
