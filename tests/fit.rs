@@ -18,6 +18,9 @@ fn pendulum(edit: impl Fn(&mut ExperimentConfig)) -> RunOutput {
 #[test]
 fn a_tiny_change_of_the_band_or_the_record_leaves_the_fit_to_its_printed_digit() {
     let base = pendulum(|_| {});
+    // The shipped pendulum's gaps between lines hold its modulation only, up to 95 times the
+    // same place in the neighbouring gaps, under the tones' threshold of 1000.
+    assert!(base.tones.is_empty(), "{:?}", base.tones);
     let band = pendulum(|c| c.estimator.band_hz[0] = 0.0101);
     let shorter = pendulum(|c| {
         if let Some(ltvid::sim::Experiment::Pendulum(p)) = c.simulate.as_mut() {

@@ -31,6 +31,7 @@ mod slow_part;
 mod structure_search;
 mod structures;
 mod tidy;
+mod tones;
 mod validation_matrix;
 mod warnings;
 mod whole_output;

@@ -282,6 +282,9 @@ fn the_simulated_battery_writes_its_impedance_truth_errors_and_bode_map() {
             &format!("dir = \"{}\"", dir.join("run").display()),
         );
     let run = run_text(&text).unwrap();
+    // No OCV ripple, no tone between the lines (`tests/tones.rs`): the record is fitted as
+    // it was before tones were looked for.
+    assert!(run.tones.is_empty(), "{:?}", run.tones);
     let (written, _) = write_outputs(&run, &dir.join("run"), true).unwrap();
     for figure in ["fig_nyquist.png", "fig_bode_map.png"] {
         assert!(written.iter().any(|p| p.ends_with(figure)), "{figure}");

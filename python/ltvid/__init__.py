@@ -127,6 +127,7 @@ def _options(
     controller: Optional[Mapping[str, Any]] = None,
     weighting: str = "auto",
     noise_check: str = "out_of_band",
+    tones_hz: Sequence[float] = (),
 ) -> dict:
     if isinstance(band_hz, (str, bytes)) or not hasattr(band_hz, "__len__") or len(band_hz) != 2:
         raise LtvidError(f"band_hz must be two numbers (f_min, f_max) in Hz, got {band_hz!r:.60}")
@@ -160,6 +161,11 @@ def _options(
 
     if not isinstance(smooth_term, (bool, np.bool_)):
         raise LtvidError(f"smooth_term must be True or False, got {smooth_term!r:.60}")
+    if isinstance(tones_hz, (str, bytes)) or not hasattr(tones_hz, "__iter__"):
+        raise LtvidError(f"tones_hz must be frequencies in Hz, got {tones_hz!r:.60}")
+    tones = [_real("tones_hz's entries", f, positive=True) for f in tones_hz]
+    if any(not band[0] < f < band[1] for f in tones):
+        raise LtvidError(f"tones_hz {tones} must lie inside the band {band} Hz")
     if controller is not None and not isinstance(controller, Mapping):
         raise LtvidError(f"controller must be a dict (a [data] controller table), got {type(controller).__name__}")
     return dict(
@@ -178,6 +184,7 @@ def _options(
         transient_terms=None if transient_terms is None else _whole("transient_terms", transient_terms),
         smooth_term=bool(smooth_term),
         controller=None if controller is None else json.dumps(dict(controller)),
+        tones_hz=tones,
     )
 
 
@@ -344,6 +351,7 @@ def fit(
     controller: Optional[Mapping[str, Any]] = None,
     weighting: str = "auto",
     noise_check: str = "out_of_band",
+    tones_hz: Sequence[float] = (),
 ) -> Estimate:
     """Fit the LTV model to the small-signal input ``u`` and output ``y`` sampled every
     ``ts`` seconds (detrend them first, :func:`detrend`), on the band ``band_hz``.
@@ -390,6 +398,11 @@ def fit(
     noise_check : {"out_of_band", "given_input", "off"}
         How the errors-in-variables noise level is checked against the output's floor
         above the band.
+    tones_hz : sequence of float
+        Narrowband output the input does not explain (an OCV ripple swept through in
+        time), fitted beside the model as tones whose amplitude drifts slowly; each inside
+        the band (docs/method.md, "Tones between the lines"). An experiment file's
+        ``tones_hz = "auto"`` finds them; here they are given.
 
     Returns
     -------
@@ -406,7 +419,7 @@ def fit(
     options = _options(
         band_hz, na, nb, varying, fixed, length_scale_s, prior_std, method,
         input_intersample, iwls_iterations, transient_terms, smooth_term, controller,
-        weighting, noise_check,
+        weighting, noise_check, tones_hz,
     )
     ts = _real("ts", ts, positive=True)
     u, y = _own(u), _own(y)

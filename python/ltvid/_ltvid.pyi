@@ -48,6 +48,7 @@ class _Options(TypedDict):
     controller: Optional[str]
     weighting: str
     noise_check: str
+    tones_hz: Sequence[float]
 
 def fit(
     u: npt.NDArray[np.float64], y: npt.NDArray[np.float64], ts: float, options: _Options

@@ -30,6 +30,8 @@ pub(crate) struct Options {
     /// The loop's controller `u = C (r - y)` as JSON (`ltvid_estimator::Controller`'s
     /// serde form), or open loop.
     controller: Option<String>,
+    /// Tones between the lines fitted beside the model, Hz.
+    tones_hz: Vec<f64>,
 }
 
 /// A TOML enum value (`"gtls"`, `"zoh"`) through the crates' own serde names.
@@ -80,6 +82,7 @@ impl Options {
             .intersample(intersample)
             .iwls(self.iwls_iterations)
             .smooth_term(self.smooth_term)
+            .tones_hz(self.tones_hz.clone())
             .feedback(feedback);
         if let Some(r) = self.transient_terms {
             builder = builder.transient_terms(r);

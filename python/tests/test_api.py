@@ -106,6 +106,8 @@ def test_the_pendulum_estimate_is_the_linearisation(pendulum):
         (dict(varying=3), "varying must be coefficient names"),
         (dict(weighting="sk"), "weighting must be one of 'auto', 'residual', 'output_error'"),
         (dict(noise_check=False), "noise_check must be a string"),
+        (dict(tones_hz=0.3), "tones_hz must be frequencies in Hz"),
+        (dict(tones_hz=(0.3, 9.0)), "must lie inside the band"),
     ],
 )
 def test_bad_input_is_named(pendulum, change, message):
@@ -353,6 +355,25 @@ def test_weighting_and_noise_check_are_the_estimator_keys(pendulum):
     assert output_error.options["weighting"] == "output_error"
     off = ltvid.fit(u, y, ts, noise_check="off", **OPTIONS)
     assert off.options["noise_check"] == "off"
+
+
+def test_a_given_output_tone_is_fitted_beside_the_model(pendulum):
+    """tones_hz reaches the estimator: an output tone between the record's bins biases the
+    constants when left out, and fitted beside the model leaves them near the clean
+    record's."""
+    u, y, ts, _ = pendulum
+    t = np.arange(len(u)) * ts
+    # Measured: a1 0.99969 clean, 0.98866 with the tone left out, 0.99989 fitted beside.
+    hz = 1.2345
+    y_tone = y + 0.05 * np.sin(2 * np.pi * hz * t + 0.4)
+    clean = ltvid.fit(u, y, ts, **OPTIONS).constants["a1"][0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ltvid.LtvidWarning)
+        without = ltvid.fit(u, y_tone, ts, **OPTIONS).constants["a1"][0]
+        fitted = ltvid.fit(u, y_tone, ts, tones_hz=[hz], **OPTIONS)
+    with_tone = fitted.constants["a1"][0]
+    assert fitted.options["tones_hz"] == [hz]
+    assert abs(with_tone - clean) < 0.2 * abs(without - clean), (clean, without, with_tone)
 
 
 def test_varying_all_is_every_coefficient_but_the_fixed_one(pendulum):

@@ -120,6 +120,12 @@ pub fn summary_lines(prediction: &Prediction) -> Vec<String> {
             "scheduled on the output's trend with its remainder between the excitation's lines up to {cutoff:.4} Hz ([detrend] scheduling_cutoff_hz)"
         ));
     }
+    for tone in &prediction.tones {
+        lines.push(format!(
+            "a tone between the lines at {:.6} Hz fitted beside the model ([estimator] tones_hz)",
+            tone.hz
+        ));
+    }
     for (name, e) in &prediction.errors {
         let direct = prediction
             .output
@@ -198,6 +204,7 @@ pub fn predict_into(
         "extrapolated_share": prediction.extrapolated,
         "scheduling_std": prediction.scheduling_std,
         "scheduling_between_lines_hz": prediction.scheduling_between_lines_hz,
+        "tones": prediction.tones,
         "slow_part": prediction.slow_part,
         "warnings": prediction.warnings,
         "errors": named(&prediction.errors),

@@ -56,6 +56,19 @@ pub(crate) fn spinner(multi: &MultiProgress, name: &str) -> ProgressBar {
     bar
 }
 
+/// The tones between the lines the estimator modelled, one line each.
+fn print_tones(run: &RunOutput) {
+    for tone in &run.tones {
+        let amplitude = tone
+            .amplitude
+            .map_or_else(|| "given".to_string(), |a| format!("amplitude {a:.3e}"));
+        println!(
+            "  tone between the lines at {:.6} Hz ({amplitude}): fitted as a disturbance beside the model",
+            tone.hz
+        );
+    }
+}
+
 pub(crate) fn print_summary(run: &RunOutput) {
     println!("== {} ==", run.name);
     if let Some(search) = &run.structure_search {
@@ -75,6 +88,7 @@ pub(crate) fn print_summary(run: &RunOutput) {
             search.candidates.len()
         );
     }
+    print_tones(run);
     for (name, values, stds) in &run.coefficients {
         if run.is_varying(name) {
             let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);

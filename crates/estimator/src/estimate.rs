@@ -11,7 +11,7 @@ use crate::error::Result;
 use crate::model::Coefficient;
 use crate::problem::Unknown;
 use crate::settings::{Method, Settings};
-use crate::spectra::{Spectra, smooth_column, transient_column};
+use crate::spectra::{Spectra, smooth_column, tone_column, tone_value, transient_column};
 
 mod operator;
 mod posterior;
@@ -320,6 +320,12 @@ impl LtvEstimate {
             .filter_map(|u| match *u {
                 Unknown::Transient(r) => Some(transient_column(&self.spectra, r)),
                 Unknown::Smooth(j) => Some(smooth_column(&self.spectra, &self.basis, j)),
+                Unknown::Tone(i, m, sine) => Some(tone_column(
+                    &self.spectra,
+                    self.estimator.tones.hz[i],
+                    m,
+                    sine,
+                )),
                 _ => None,
             })
             .collect()
@@ -329,7 +335,12 @@ impl LtvEstimate {
         self.unknowns
             .iter()
             .zip(&self.x)
-            .filter(|(u, _)| matches!(u, Unknown::Transient(_) | Unknown::Smooth(_)))
+            .filter(|(u, _)| {
+                matches!(
+                    u,
+                    Unknown::Transient(_) | Unknown::Smooth(_) | Unknown::Tone(..)
+                )
+            })
             .map(|(_, v)| *v)
             .collect()
     }
@@ -341,6 +352,10 @@ impl LtvEstimate {
             .zip(&self.x)
             .map(|(u, v)| match *u {
                 Unknown::Smooth(j) => v * self.basis.eval(j, t, 0),
+                Unknown::Tone(i, m, sine) => {
+                    let record_s = self.spectra.n as f64 * self.spectra.ts;
+                    v * tone_value(t, record_s, self.estimator.tones.hz[i], m, sine)
+                }
                 _ => 0.0,
             })
             .sum()

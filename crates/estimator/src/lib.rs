@@ -25,7 +25,10 @@
 //! error of the DFT, form one polynomial `sum_{r<R} tau_r (j w_k)^r` with real unknowns
 //! (`R = max(na, nb) + 2` by default). A held input ([`Intersample::Zoh`]) has its DFT
 //! multiplied by `(1 - exp(-j w Ts)) / (j w Ts)`. The smooth term `f` is expanded in the
-//! same basis under a very weak prior. One coefficient is fixed to 1 (default `b0`).
+//! same basis under a very weak prior. Narrowband output disturbances at given frequencies
+//! (a tone the input does not explain) enter the same way, each as a tone times
+//! [`TONE_MODULATORS`] Legendre polynomials of `t/T` with flat priors
+//! ([`LtvEstimatorBuilder::tones_hz`]). One coefficient is fixed to 1 (default `b0`).
 //!
 //! ## Regularisation and solve
 //! Squared-exponential Gaussian-process prior on each deviation, through the reduced-rank
@@ -117,6 +120,6 @@ pub use model::{Coefficient, ModelStructure, Side, polynomial_at};
 pub use settings::{BinWeighting, Feedback, Hyper, Intersample, Method, NoiseCheck};
 pub use settings::{
     HYPER_RANGE, MAX_IWLS_ITERATIONS, MAX_NOISE_WINDOW_BINS, MAX_ORDER, MAX_TRANSIENT_TERMS,
-    NOISE_FLOOR_RATIO,
+    NOISE_FLOOR_RATIO, TONE_MODULATORS,
 };
 pub use spectra::adjoint_leibniz_weights;

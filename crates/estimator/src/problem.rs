@@ -10,7 +10,8 @@ use crate::basis::HilbertSe;
 use crate::model::{Coefficient, Side};
 use crate::settings::Settings;
 use crate::spectra::{
-    ModulatedSpectra, Spectra, adjoint_leibniz_weights, smooth_column, transient_column,
+    ModulatedSpectra, Spectra, adjoint_leibniz_weights, smooth_column, tone_column,
+    transient_column,
 };
 
 /// What one unknown of the linear problem is.
@@ -24,6 +25,8 @@ pub(crate) enum Unknown {
     Transient(usize),
     /// Weight `zeta_j` of the smooth term.
     Smooth(usize),
+    /// Weight of tone `i`'s modulator `m`, in cosine (`false`) or sine (`true`).
+    Tone(usize, usize, bool),
 }
 
 /// The columns of the linear problem for one basis.
@@ -50,7 +53,7 @@ impl Settings {
         let free = self.structure.free.len();
         let varying = self.structure.free.iter().filter(|(_, v)| *v).count();
         let smooth = if self.smooth_term { basis.len() } else { 0 };
-        free + varying * basis.len() + self.transient_terms + smooth
+        free + varying * basis.len() + self.transient_terms + smooth + self.tones.columns()
     }
 
     /// Each side's signal modulated by every basis function, once for all its varying
@@ -74,6 +77,40 @@ impl Settings {
             Some(spectra.modulated(basis, x, highest, side))
         };
         rayon::join(|| modulated(Side::Output, y), || modulated(Side::Input, u))
+    }
+
+    /// The transient, smooth and tone columns, after the coefficients'.
+    fn nuisance_columns(
+        &self,
+        spectra: &Spectra,
+        basis: &HilbertSe,
+        (unknowns, columns, unit_variance): (
+            &mut Vec<Unknown>,
+            &mut Vec<Vec<Complex64>>,
+            &mut Vec<f64>,
+        ),
+    ) {
+        for r in 0..self.transient_terms {
+            unknowns.push(Unknown::Transient(r));
+            columns.push(transient_column(spectra, r));
+            unit_variance.push(0.0);
+        }
+        if self.smooth_term {
+            let smooth: Vec<Vec<Complex64>> = (0..basis.len())
+                .into_par_iter()
+                .map(|j| smooth_column(spectra, basis, j))
+                .collect();
+            for (j, col) in smooth.into_iter().enumerate() {
+                unknowns.push(Unknown::Smooth(j));
+                columns.push(col);
+                unit_variance.push(basis.prior_variance(j, 1.0));
+            }
+        }
+        for (unknown, col) in tone_columns(self, spectra) {
+            unknowns.push(unknown);
+            columns.push(col);
+            unit_variance.push(0.0);
+        }
     }
 
     /// Build the columns for `basis`.
@@ -130,22 +167,11 @@ impl Settings {
                 }
             }
         }
-        for r in 0..self.transient_terms {
-            unknowns.push(Unknown::Transient(r));
-            columns.push(transient_column(spectra, r));
-            unit_variance.push(0.0);
-        }
-        if self.smooth_term {
-            let smooth: Vec<Vec<Complex64>> = (0..basis.len())
-                .into_par_iter()
-                .map(|j| smooth_column(spectra, basis, j))
-                .collect();
-            for (j, col) in smooth.into_iter().enumerate() {
-                unknowns.push(Unknown::Smooth(j));
-                columns.push(col);
-                unit_variance.push(basis.prior_variance(j, 1.0));
-            }
-        }
+        self.nuisance_columns(
+            spectra,
+            basis,
+            (&mut unknowns, &mut columns, &mut unit_variance),
+        );
         let fixed = self.structure.fixed;
         let rhs = plain(fixed).into_iter().map(|v| -v).collect();
         Problem {
@@ -155,6 +181,29 @@ impl Settings {
             unit_variance,
         }
     }
+}
+
+/// Every tone unknown with its column.
+pub(crate) fn tone_columns(
+    settings: &Settings,
+    spectra: &Spectra,
+) -> Vec<(Unknown, Vec<Complex64>)> {
+    let mut keys = Vec::new();
+    for i in 0..settings.tones.hz.len() {
+        for m in 0..settings.tones.modulators {
+            for sine in [false, true] {
+                keys.push(Unknown::Tone(i, m, sine));
+            }
+        }
+    }
+    keys.into_par_iter()
+        .map(|u| {
+            let Unknown::Tone(i, m, sine) = u else {
+                unreachable!()
+            };
+            (u, tone_column(spectra, settings.tones.hz[i], m, sine))
+        })
+        .collect()
 }
 
 /// `E_k(x) = sum_c x_c A_c(k) - b(k)`.

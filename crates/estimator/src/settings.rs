@@ -146,6 +146,9 @@ pub(crate) struct Settings {
     pub(crate) iwls_iterations: usize,
     pub(crate) tolerance: f64,
     pub(crate) smooth_term: bool,
+    /// Output tones (Hz) the input does not explain, each entering with a slowly varying
+    /// amplitude (`spectra::tone_column`).
+    pub(crate) tones: Tones,
     pub(crate) transient_terms: usize,
     pub(crate) intersample: Intersample,
     pub(crate) padding_factor: f64,
@@ -169,4 +172,23 @@ pub enum Feedback {
     Open,
     /// Closed loop `u = C (r - y_meas)`: the noise is fed back through this controller.
     Closed(Controller),
+}
+
+/// The amplitude modulators of each tone (Legendre polynomials of degree 0 to 2 in `t/T`):
+/// enough for an amplitude that drifts with slowly varying coefficients, narrow enough
+/// (about `1.5 / T` wide) to leave the neighbouring lines to the model.
+pub const TONE_MODULATORS: usize = 3;
+
+/// Narrowband disturbances between the excitation's lines: their frequencies and how many
+/// amplitude modulators (Legendre polynomials of `t/T`) each carries.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub(crate) struct Tones {
+    pub(crate) hz: Vec<f64>,
+    pub(crate) modulators: usize,
+}
+
+impl Tones {
+    pub(crate) fn columns(&self) -> usize {
+        2 * self.hz.len() * self.modulators
+    }
 }

@@ -281,6 +281,41 @@ pub(crate) fn smooth_column(spectra: &Spectra, basis: &HilbertSe, j: usize) -> V
         .collect()
 }
 
+/// Modulator `m` of a tone at `t` over a record of `record_s`: the Legendre polynomial
+/// `P_m(2 t / T - 1)`, times `cos` or `sin` of `2 pi f t`.
+pub(crate) fn tone_value(t: f64, record_s: f64, hz: f64, m: usize, sine: bool) -> f64 {
+    let x = 2.0 * t / record_s - 1.0;
+    let (mut p0, mut p1) = (1.0, x);
+    let legendre = match m {
+        0 => 1.0,
+        _ => {
+            for k in 1..m {
+                let k = k as f64;
+                let p2 = ((2.0 * k + 1.0) * x * p1 - k * p0) / (k + 1.0);
+                p0 = p1;
+                p1 = p2;
+            }
+            p1
+        }
+    };
+    let phase = 2.0 * PI * hz * t;
+    legendre * if sine { phase.sin() } else { phase.cos() }
+}
+
+/// A tone's column: `-DFT{P_m(2t/T - 1) cos|sin(2 pi f t)}` on the band (it enters the
+/// equation error as the smooth term does).
+pub(crate) fn tone_column(spectra: &Spectra, hz: f64, m: usize, sine: bool) -> Vec<Complex64> {
+    let record_s = spectra.n as f64 * spectra.ts;
+    let g: Vec<f64> = (0..spectra.n)
+        .map(|i| tone_value(i as f64 * spectra.ts, record_s, hz, m, sine))
+        .collect();
+    spectra
+        .band_dft(&g, Side::Output)
+        .into_iter()
+        .map(|v| -v)
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -14,3 +14,4 @@ mod kernel_oracle;
 mod noise;
 mod nonlinear_noise;
 mod structures;
+mod tones;

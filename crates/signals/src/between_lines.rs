@@ -74,11 +74,7 @@ pub fn slow_part_between_lines(
         return Err(SignalsError::Empty { what: "signal" });
     }
     let record_s = x.len() as f64 * ts;
-    let periods = (record_s / period_s).round();
-    if periods < 1.0 || (record_s / period_s - periods).abs() > 1e-3 {
-        return Err(SignalsError::PeriodNotDividingRecord { record_s, period_s });
-    }
-    let every = periods as usize;
+    let every = whole_periods(x.len(), ts, period_s)?;
     let dft = RealDft::cached(x.len());
     let remainder: Vec<f64> = x.iter().zip(trend).map(|(a, b)| a - b).collect();
     let spectrum = dft.forward(&remainder);
@@ -87,6 +83,17 @@ pub fn slow_part_between_lines(
     let values = bins.iter().map(|j| spectrum[*j]);
     let between = dft.inverse_on_bins(&bins, values);
     Ok(trend.iter().zip(&between).map(|(a, b)| a + b).collect())
+}
+
+/// How many whole periods of `period_s` a record of `samples` at `ts` holds (within a
+/// thousandth of one), else [`SignalsError::PeriodNotDividingRecord`].
+pub(crate) fn whole_periods(samples: usize, ts: f64, period_s: f64) -> Result<usize> {
+    let record_s = samples as f64 * ts;
+    let periods = (record_s / period_s).round();
+    if periods < 1.0 || (record_s / period_s - periods).abs() > 1e-3 {
+        return Err(SignalsError::PeriodNotDividingRecord { record_s, period_s });
+    }
+    Ok(periods as usize)
 }
 
 #[cfg(test)]

@@ -55,6 +55,7 @@ pub mod period;
 pub mod phases;
 pub mod roots;
 pub mod smooth;
+pub mod tones;
 
 pub use between_lines::slow_part_between_lines;
 pub use crest::{CrestOptions, CrestResult, optimise_phases};
@@ -76,3 +77,4 @@ pub use noise_floor::{
 pub use period::{PERIOD_TOLERANCE, PeriodReading, read_period};
 pub use roots::quadratic_roots;
 pub use smooth::{MAX_SMOOTH_FUNCTIONS, SmoothTrend, smooth_trend};
+pub use tones::{NarrowbandTone, narrowband_tones};

@@ -3,6 +3,7 @@
 pub(crate) mod analysis;
 pub mod data;
 pub mod detrend;
+mod estimator;
 pub(crate) mod locate;
 pub(crate) mod names;
 mod records;
@@ -12,11 +13,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Deserializer};
 
-use ltvid_estimator::{BinWeighting, Method, NoiseCheck};
 use ltvid_sim::Experiment;
 
 use crate::pipeline::PipelineError;
-use crate::pipeline::config::analysis::default_true;
 pub use crate::pipeline::config::analysis::{
     AnalysisConfig, BaselineConfig, ImpedanceSign, MAX_LPV_HARMONICS, SchedulingKind,
 };
@@ -24,6 +23,7 @@ pub use crate::pipeline::config::data::{ControllerConfig, DataConfig, Scheduling
 pub use crate::pipeline::config::detrend::{
     DetrendConfig, DetrendMode, SCHEDULING_CUTOFF_SHARE, SMOOTH_CUTOFF_SHARE, SlowPartMethod,
 };
+pub use crate::pipeline::config::estimator::EstimatorConfig;
 use crate::pipeline::config::locate::{describe, key_line, simulate_error};
 pub use crate::pipeline::config::names::MAX_NAME_BYTES;
 use crate::pipeline::config::names::check_name;
@@ -89,65 +89,6 @@ impl TryFrom<ModelCandidates> for ModelConfig {
             candidates,
         })
     }
-}
-
-/// `[estimator]`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct EstimatorConfig {
-    /// Band `[f_min, f_max]`, Hz (required; exactly two numbers).
-    #[serde(deserialize_with = "two_numbers")]
-    pub band_hz: [f64; 2],
-    /// SE length scale in s, or `"auto"` (default).
-    #[serde(default = "auto")]
-    pub length_scale_s: AutoOr<f64>,
-    /// Prior std in the coefficients' units, or `"auto"` (default).
-    #[serde(default = "auto")]
-    pub prior_std: AutoOr<f64>,
-    /// The most IWLS passes after the first solve (default 10; they stop when the
-    /// coefficient trajectories move by less than 1e-5 relative).
-    #[serde(default = "default_iwls")]
-    pub iwls_iterations: usize,
-    /// `band_limited` (default), `zoh`, or `auto` (both are candidates of the structure
-    /// search).
-    #[serde(default)]
-    pub input_intersample: IntersampleSetting,
-    /// Transient terms (default `max(na, nb) + 2`).
-    #[serde(default)]
-    pub transient_terms: Option<usize>,
-    /// Include the smooth term `f(t)` (default true).
-    #[serde(default = "default_true")]
-    pub smooth_term: bool,
-    /// `gtls` (default: errors-in-variables, consistent under sensor noise) or `ls`.
-    #[serde(default)]
-    pub method: Method,
-    /// `auto` (default: `residual` for `nb = 0`, `output_error` for `nb >= 1`), `residual`
-    /// (IWLS, the paper's) or `output_error` (Sanathanan-Koerner weights over
-    /// log-frequency: for responses spanning decades, such as an impedance).
-    #[serde(default)]
-    pub weighting: BinWeighting,
-    /// `out_of_band` (default: GTLS keeps least squares when its noise level is over 100
-    /// times the output's white-noise floor above the band) or `off`.
-    #[serde(default)]
-    pub noise_check: NoiseCheck,
-}
-
-/// `[f_min, f_max]`: exactly two numbers (a third is an error, not dropped).
-fn two_numbers<'de, D: Deserializer<'de>>(deserializer: D) -> Result<[f64; 2], D::Error> {
-    let values = Vec::<f64>::deserialize(deserializer)?;
-    <[f64; 2]>::try_from(values.as_slice()).map_err(|_| {
-        serde::de::Error::custom(format!(
-            "expected two numbers [f_min, f_max], got {}",
-            values.len()
-        ))
-    })
-}
-
-fn auto<T>() -> AutoOr<T> {
-    AutoOr::Auto
-}
-fn default_iwls() -> usize {
-    10
 }
 
 /// `[output]`.
@@ -303,28 +244,8 @@ impl ExperimentConfig {
     /// The checks that need no data: `Err((table, key, message))`.
     fn validate(&self) -> Result<(), (&'static str, &'static str, String)> {
         check_name(&self.name).map_err(|message| ("", "name", message))?;
-        let [f_min, f_max] = self.estimator.band_hz;
-        if !(f_min.is_finite() && f_max.is_finite() && f_min > 0.0 && f_min < f_max) {
-            return Err((
-                "estimator",
-                "band_hz",
-                format!("[{f_min}, {f_max}] must satisfy 0 < f_min < f_max (finite, Hz)"),
-            ));
-        }
-        for (key, value) in [
-            ("length_scale_s", self.estimator.length_scale_s),
-            ("prior_std", self.estimator.prior_std),
-        ] {
-            if let AutoOr::Value(v) = value
-                && !(v.is_finite() && v > 0.0)
-            {
-                return Err((
-                    "estimator",
-                    key,
-                    format!("{v} must be positive and finite, or \"auto\""),
-                ));
-            }
-        }
+        self.estimator.validate()?;
+        let f_min = self.estimator.band_hz[0];
         if let Some(cutoff) = self.detrend.cutoff_hz
             && !(cutoff.is_finite() && cutoff > 0.0 && cutoff < f_min)
         {

@@ -184,6 +184,16 @@ fn unless_none_left<'a>(
     if kept.is_empty() { pool.to_vec() } else { kept }
 }
 
+/// True when the estimate's IWLS passes converged (or none were asked for) and, when the
+/// errors-in-variables passes ran, they converged too. A looser line (a last change of
+/// `1e-4`, ten times the tolerance) was measured and not kept: it let the PyBaMM cell's
+/// order 4 at 40 dB, seed 2, back into the ranking (max error 9.7 % against the goal's 8 %).
+pub(crate) fn passes_settled(estimate: &ltvid_estimator::LtvEstimate) -> bool {
+    let d = &estimate.diagnostics;
+    let gtls = !d.method.errors_in_variables() || d.gtls_passes == 0 || d.gtls_converged;
+    d.converged && gtls
+}
+
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;

@@ -15,7 +15,8 @@ fn to_hyper(v: AutoOr<f64>) -> Hyper {
 }
 
 /// The estimator of `config`'s structure and settings (`auto` intersample: band-limited;
-/// the structure search resolves it first).
+/// the structure search resolves it first; `auto` tones: none, `slow::tones` resolves
+/// them first).
 pub(crate) fn estimator(
     config: &ExperimentConfig,
     feedback: Feedback,
@@ -44,7 +45,11 @@ pub(crate) fn estimator(
             IntersampleSetting::Given(i) => i,
             IntersampleSetting::Auto => ltvid_estimator::Intersample::BandLimited,
         })
-        .smooth_term(e.smooth_term);
+        .smooth_term(e.smooth_term)
+        .tones_hz(match &e.tones_hz {
+            AutoOr::Value(tones) => tones.clone(),
+            AutoOr::Auto => Vec::new(),
+        });
     if let Some(r) = e.transient_terms {
         builder = builder.transient_terms(r);
     }

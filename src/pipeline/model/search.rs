@@ -178,7 +178,7 @@ pub(crate) fn score(
         fit_validation,
         input_correlation: (tests.input_correlation, tests.input_correlation_bound),
         residual_passes,
-        settled: passes_settled(&estimate),
+        settled: crate::pipeline::model::choose::passes_settled(&estimate),
         misfit_term,
         penalty_term,
         time_ms: started.elapsed().as_secs_f64() * 1e3,
@@ -212,14 +212,6 @@ fn cancelling(estimate: &LtvEstimate) -> bool {
         .ok()
         .zip(zeros.ok())
         .is_some_and(|(p, z)| crate::pipeline::model::choose::cancels(&p, &z))
-}
-
-/// True when the estimate's IWLS passes converged (or none were asked for) and, when the
-/// errors-in-variables passes ran, they converged too.
-fn passes_settled(estimate: &LtvEstimate) -> bool {
-    let d = &estimate.diagnostics;
-    let gtls = !d.method.errors_in_variables() || d.gtls_passes == 0 || d.gtls_converged;
-    d.converged && gtls
 }
 
 /// Refuse a search whose largest candidate, fitted on as many threads at once as rayon

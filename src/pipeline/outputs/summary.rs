@@ -39,6 +39,7 @@ pub fn summary_json(run: &RunOutput, figures_ms: f64) -> String {
     root.insert("noise".into(), noise_json(run));
     root.insert("detrend_terms".into(), json!(run.detrend_terms));
     root.insert("slow_part".into(), json!(run.slow_part));
+    root.insert("tones".into(), json!(run.tones));
     root.insert(
         "intersample_check".into(),
         json!(run.intersample_check.map(|c| json!({

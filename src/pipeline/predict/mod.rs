@@ -25,6 +25,7 @@ use crate::pipeline::model::simulate::LoopSimulator;
 use crate::pipeline::slow::detrend::{Detrended, scheduling_trend, separate};
 use crate::pipeline::slow::leakage::{SlowPartReading, slow_part_warning};
 use crate::pipeline::slow::static_map::less_static_map;
+use crate::pipeline::slow::tones::{output_tones, with_tones};
 use crate::pipeline::warning::{Warning, WarningCode};
 use ltvid_estimator::Coefficient;
 
@@ -65,6 +66,9 @@ pub struct Prediction {
     /// The cut-off up to which the output's trend was read between the excitation's lines
     /// (`[detrend] scheduling_cutoff_hz`; `None`: the trend alone, or a scheduling column).
     pub scheduling_between_lines_hz: Option<f64>,
+    /// The narrowband tones between the lines fitted beside the model on this record
+    /// (`[estimator] tones_hz`).
+    pub tones: Vec<crate::pipeline::slow::tones::OutputTone>,
     /// What the prediction's own checks found (`checks`): a fit far below the direct
     /// identification's, a residual that correlates with the input.
     pub warnings: Vec<crate::pipeline::warning::Warning>,
@@ -172,6 +176,9 @@ pub fn predict(
     })?;
     let loaded = load(config)?;
     let ((u_used, y_used, trends, _), slow_part) = small_signal(model, config, &loaded)?;
+    let tones = output_tones(config, &y_used, loaded.ts);
+    let resolved = with_tones(config, &tones);
+    let config = resolved.as_ref();
     let (signal, between_lines_hz) =
         scheduling_signal(model, config, &loaded, trends.as_ref().map(|t| &t.1))?;
     let second = whole::second_signal(model, config, &loaded)?;
@@ -226,6 +233,7 @@ pub fn predict(
         slow_part,
         scheduling_std: sigma,
         scheduling_between_lines_hz: between_lines_hz,
+        tones,
         output,
         whole,
     })

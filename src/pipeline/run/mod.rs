@@ -23,7 +23,7 @@ use crate::pipeline::data::check_record_length;
 use crate::pipeline::data::load::{Loaded, Trends, load};
 use crate::pipeline::data::period::{on_period, period_check};
 pub use crate::pipeline::data::truth::SimulatedTruth;
-use crate::pipeline::model::delay::{Delay, delay_stage};
+use crate::pipeline::model::delay::delay_stage;
 use crate::pipeline::model::estimator::estimator;
 pub use crate::pipeline::model::limits::{MAX_PEAK_MEMORY_BYTES, estimated_peak_bytes};
 use crate::pipeline::model::limits::{check_memory, check_simulated_memory};
@@ -31,14 +31,15 @@ use crate::pipeline::model::noise::{NoisePath, noise_path};
 use crate::pipeline::model::search::{
     CandidateFit, StructureSearch, on_search, score, structure_search,
 };
-use crate::pipeline::run::baselines::{Baselines, baseline_stage};
+use crate::pipeline::run::baselines::baseline_stage;
 use crate::pipeline::slow::detrend::{Detrended, separate};
 use crate::pipeline::slow::leakage::{SlowPartReading, slow_part_warning};
 use crate::pipeline::slow::static_map::{FirstMap, small_output};
+use crate::pipeline::slow::tones::{output_tones, with_tones};
 use crate::pipeline::warning::{Warning, with_cause};
 
-use crate::pipeline::run::output::Results;
 pub use crate::pipeline::run::output::RunOutput;
+use crate::pipeline::run::output::{Made, Results, assemble};
 
 /// An estimation failure, led by the warnings that explain it.
 fn estimation_error(
@@ -287,6 +288,9 @@ pub(crate) fn run_loaded(
 
     stage("detrend");
     let (first, (u_used, y_used, trends, detrend_terms), slow_part) = slow_stage(config, &loaded)?;
+    let tones = output_tones(config, &y_used, ts);
+    let config = with_tones(config, &tones);
+    let config = config.as_ref();
     lap("detrend");
     let (u_used, delay) = delay_stage(config, (u_used, &y_used, ts), &noise_path, &mut lap)?;
 
@@ -335,6 +339,7 @@ pub(crate) fn run_loaded(
         Made {
             used: (u_used, y_used, trends, detrend_terms),
             slow_part,
+            tones,
             delay,
             search,
             estimate,
@@ -345,100 +350,4 @@ pub(crate) fn run_loaded(
             timings,
         },
     ))
-}
-
-/// What the stages made, for [`assemble`].
-struct Made {
-    /// The input and output used (detrended), their trends and the trend's terms.
-    used: crate::pipeline::slow::detrend::Detrended,
-    /// How well the slow part was separated.
-    slow_part: Option<SlowPartReading>,
-    /// The delay applied to the used input.
-    delay: Delay,
-    search: Option<StructureSearch>,
-    estimate: LtvEstimate,
-    results: Results,
-    baselines: Baselines,
-    /// The whole output (`[model] static_map`, `[baseline] ecm`).
-    whole: Option<whole::WholeOutput>,
-    /// The noise path, the excitation's period check and the warnings.
-    checks: (
-        NoisePath,
-        Option<crate::pipeline::data::period::PeriodCheck>,
-        Vec<Warning>,
-    ),
-    timings: Vec<(&'static str, f64)>,
-}
-
-/// The run's output from its record and what the stages made.
-fn assemble(config: &ExperimentConfig, loaded: Loaded, made: Made) -> RunOutput {
-    let Made {
-        used: (u_used, y_used, trends, detrend_terms),
-        slow_part,
-        delay,
-        search,
-        estimate,
-        results,
-        baselines: (baseline, nonparametric),
-        whole: whole_output,
-        checks: (noise_path, excitation_period, warnings),
-        timings,
-    } = made;
-    let Results {
-        analysed,
-        errors,
-        lpv,
-        lpv_model,
-        frozen,
-        residual_tests,
-        intersample,
-    } = results;
-    RunOutput {
-        name: config.name.clone(),
-        intersample_check: intersample,
-        ts: loaded.ts,
-        t: loaded.t,
-        time_origin_s: loaded.time_origin_s,
-        u: loaded.u,
-        y: loaded.y,
-        u_used,
-        y_used,
-        trends,
-        detrend_terms,
-        slow_part,
-        delay,
-        scheduling: loaded.scheduling,
-        scheduling_second: loaded.scheduling_second,
-        scheduling_is_angle: config.scheduling_kind()
-            == crate::pipeline::config::SchedulingKind::Angle,
-        truth: loaded.truth,
-        estimate,
-        grid: analysed.grid,
-        coefficients: analysed.coefficients,
-        poles: analysed.poles,
-        zeros: analysed.zeros,
-        fit_estimation: analysed.fit_estimation,
-        fit_validation: analysed.fit_validation,
-        fit_open_loop: analysed.fit_open_loop,
-        simulated: analysed.simulated,
-        errors,
-        lpv,
-        lpv_model,
-        timings_ms: timings,
-        noise_path,
-        inputs: config.inputs(),
-        warnings,
-        excitation_period,
-        structure_search: search,
-        residual_tests,
-        validation_residual_tests: analysed.validation_residual_tests.clone(),
-        impedance: frozen.values,
-        impedance_misfit_std: frozen.misfit_std,
-        impedance_truth: frozen.truth,
-        impedance_errors: frozen.errors,
-        bode_map: frozen.bode_map,
-        baseline,
-        nonparametric,
-        whole_output,
-    }
 }

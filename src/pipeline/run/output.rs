@@ -1,5 +1,5 @@
 //! What a run produced ([`RunOutput`]), what the outputs, figures and report are written
-//! from.
+//! from, and its assembly from what the stages made ([`assemble`]).
 
 use std::path::PathBuf;
 
@@ -10,8 +10,16 @@ use ltvid_estimator::LtvEstimate;
 
 use crate::pipeline::analyse::errors::TruthErrors;
 use crate::pipeline::analyse::impedance::{BodeMap, ImpedanceErrors};
+use crate::pipeline::config::ExperimentConfig;
+use crate::pipeline::data::load::Loaded;
 use crate::pipeline::data::truth::SimulatedTruth;
+use crate::pipeline::model::delay::Delay;
 use crate::pipeline::model::noise::NoisePath;
+use crate::pipeline::model::search::StructureSearch;
+use crate::pipeline::run::baselines::Baselines;
+use crate::pipeline::run::whole;
+use crate::pipeline::slow::leakage::SlowPartReading;
+use crate::pipeline::slow::tones::OutputTone;
 use crate::pipeline::warning::Warning;
 
 /// Everything a run produced.
@@ -38,6 +46,9 @@ pub struct RunOutput {
     pub detrend_terms: Option<usize>,
     /// How well the slow part was separated (small-signal mode).
     pub slow_part: Option<crate::pipeline::slow::leakage::SlowPartReading>,
+    /// The narrowband tones between the excitation's lines the estimator modelled as
+    /// disturbances (`[estimator] tones_hz`).
+    pub tones: Vec<crate::pipeline::slow::tones::OutputTone>,
     /// The delay of the output behind the input applied to `u_used` (`[data] delay_s`).
     pub delay: crate::pipeline::model::delay::Delay,
     /// Scheduling signal.
@@ -143,4 +154,104 @@ pub(crate) struct Results {
     pub(crate) frozen: crate::pipeline::analyse::impedance::FrozenResponses,
     pub(crate) residual_tests: Option<ltvid_analysis::ResidualTests>,
     pub(crate) intersample: Option<crate::pipeline::checks::intersample::IntersampleReading>,
+}
+
+/// What the stages made, for [`assemble`].
+pub(super) struct Made {
+    /// The input and output used (detrended), their trends and the trend's terms.
+    pub(super) used: crate::pipeline::slow::detrend::Detrended,
+    /// How well the slow part was separated.
+    pub(super) slow_part: Option<SlowPartReading>,
+    /// The tones between the lines the estimator modelled.
+    pub(super) tones: Vec<OutputTone>,
+    /// The delay applied to the used input.
+    pub(super) delay: Delay,
+    pub(super) search: Option<StructureSearch>,
+    pub(super) estimate: LtvEstimate,
+    pub(super) results: Results,
+    pub(super) baselines: Baselines,
+    /// The whole output (`[model] static_map`, `[baseline] ecm`).
+    pub(super) whole: Option<whole::WholeOutput>,
+    /// The noise path, the excitation's period check and the warnings.
+    pub(super) checks: (
+        NoisePath,
+        Option<crate::pipeline::data::period::PeriodCheck>,
+        Vec<Warning>,
+    ),
+    pub(super) timings: Vec<(&'static str, f64)>,
+}
+
+/// The run's output from its record and what the stages made.
+pub(super) fn assemble(config: &ExperimentConfig, loaded: Loaded, made: Made) -> RunOutput {
+    let Made {
+        used: (u_used, y_used, trends, detrend_terms),
+        slow_part,
+        tones,
+        delay,
+        search,
+        estimate,
+        results,
+        baselines: (baseline, nonparametric),
+        whole: whole_output,
+        checks: (noise_path, excitation_period, warnings),
+        timings,
+    } = made;
+    let Results {
+        analysed,
+        errors,
+        lpv,
+        lpv_model,
+        frozen,
+        residual_tests,
+        intersample,
+    } = results;
+    RunOutput {
+        name: config.name.clone(),
+        intersample_check: intersample,
+        ts: loaded.ts,
+        t: loaded.t,
+        time_origin_s: loaded.time_origin_s,
+        u: loaded.u,
+        y: loaded.y,
+        u_used,
+        y_used,
+        trends,
+        detrend_terms,
+        slow_part,
+        tones,
+        delay,
+        scheduling: loaded.scheduling,
+        scheduling_second: loaded.scheduling_second,
+        scheduling_is_angle: config.scheduling_kind()
+            == crate::pipeline::config::SchedulingKind::Angle,
+        truth: loaded.truth,
+        estimate,
+        grid: analysed.grid,
+        coefficients: analysed.coefficients,
+        poles: analysed.poles,
+        zeros: analysed.zeros,
+        fit_estimation: analysed.fit_estimation,
+        fit_validation: analysed.fit_validation,
+        fit_open_loop: analysed.fit_open_loop,
+        simulated: analysed.simulated,
+        errors,
+        lpv,
+        lpv_model,
+        timings_ms: timings,
+        noise_path,
+        inputs: config.inputs(),
+        warnings,
+        excitation_period,
+        structure_search: search,
+        residual_tests,
+        validation_residual_tests: analysed.validation_residual_tests.clone(),
+        impedance: frozen.values,
+        impedance_misfit_std: frozen.misfit_std,
+        impedance_truth: frozen.truth,
+        impedance_errors: frozen.errors,
+        bode_map: frozen.bode_map,
+        baseline,
+        nonparametric,
+        whole_output,
+    }
 }

@@ -6,4 +6,5 @@
 pub mod detrend;
 pub mod leakage;
 pub mod static_map;
+pub mod tones;
 pub(crate) mod validation;

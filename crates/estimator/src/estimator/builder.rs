@@ -22,6 +22,7 @@ pub struct LtvEstimatorBuilder {
     iwls_iterations: usize,
     tolerance: f64,
     smooth_term: bool,
+    tones_hz: Vec<f64>,
     transient_terms: Option<usize>,
     intersample: Intersample,
     padding_factor: f64,
@@ -48,6 +49,7 @@ impl Default for LtvEstimatorBuilder {
             iwls_iterations: 10,
             tolerance: 1e-5,
             smooth_term: true,
+            tones_hz: Vec::new(),
             transient_terms: None,
             intersample: Intersample::BandLimited,
             padding_factor: 2.0,
@@ -120,6 +122,16 @@ impl LtvEstimatorBuilder {
     /// Include the smooth term `f(t)` (default true).
     pub fn smooth_term(mut self, on: bool) -> Self {
         self.smooth_term = on;
+        self
+    }
+    /// Narrowband output disturbances at these frequencies (Hz; default none), each
+    /// entering the equation as `sum_m P_m(2t/T - 1) (c_m cos + s_m sin)(2 pi f t)` with
+    /// [`TONE_MODULATORS`](crate::TONE_MODULATORS) Legendre polynomials and flat priors on
+    /// `c_m, s_m`: a tone the input does not explain, whose amplitude drifts slowly (an
+    /// additive output tone passed through slowly varying coefficients). Find them with
+    /// `ltvid_signals::narrowband_tones`.
+    pub fn tones_hz(mut self, tones_hz: Vec<f64>) -> Self {
+        self.tones_hz = tones_hz;
         self
     }
     /// Number of transient terms (default `max(na, nb) + 2`).
@@ -238,6 +250,12 @@ impl LtvEstimatorBuilder {
                 return Err(EstimatorError::NotPositive { what, value: v });
             }
         }
+        if let Some(&value) = self.tones_hz.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+            return Err(EstimatorError::NotPositive {
+                what: "tone frequency",
+                value,
+            });
+        }
         if self.basis_count == Some(0) {
             return Err(EstimatorError::NotPositive {
                 what: "basis_count",
@@ -278,6 +296,10 @@ impl LtvEstimatorBuilder {
             iwls_iterations: self.iwls_iterations,
             tolerance: self.tolerance,
             smooth_term: self.smooth_term,
+            tones: crate::settings::Tones {
+                hz: self.tones_hz,
+                modulators: crate::settings::TONE_MODULATORS,
+            },
             transient_terms,
             intersample: self.intersample,
             padding_factor: self.padding_factor,

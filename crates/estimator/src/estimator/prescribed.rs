@@ -122,7 +122,7 @@ impl Settings {
                     let k = varying.iter().position(|v| *v == i).expect("varying");
                     weights[k][j + 1]
                 }
-                Unknown::Transient(_) | Unknown::Smooth(_) => 0.0,
+                Unknown::Transient(_) | Unknown::Smooth(_) | Unknown::Tone(..) => 0.0,
             })
             .collect();
         let residual = residuals(&problem, &x);

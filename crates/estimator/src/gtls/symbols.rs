@@ -76,7 +76,7 @@ pub(super) fn column_symbols(structure: &ModelStructure, problem: &Problem) -> V
                     },
                 }
             }
-            Unknown::Transient(_) | Unknown::Smooth(_) => ColumnSymbol::Zero,
+            Unknown::Transient(_) | Unknown::Smooth(_) | Unknown::Tone(..) => ColumnSymbol::Zero,
         })
         .collect();
     let fixed = structure.fixed;

@@ -149,6 +149,9 @@ fn record(s: &mut String, run: &RunOutput) {
     if let Some(slow_part) = &run.slow_part {
         let _ = writeln!(s, "{}\n", slow_part.report_line());
     }
+    if let Some(line) = crate::pipeline::slow::tones::tones_line(&run.tones) {
+        let _ = writeln!(s, "{line}\n");
+    }
 }
 
 /// The coefficients with their posterior std.
