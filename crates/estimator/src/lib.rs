@@ -119,7 +119,7 @@ pub use estimator::{
 pub use model::{Coefficient, ModelStructure, Side, polynomial_at};
 pub use settings::{BinWeighting, Feedback, Hyper, Intersample, Method, NoiseCheck};
 pub use settings::{
-    HYPER_RANGE, MAX_IWLS_ITERATIONS, MAX_NOISE_WINDOW_BINS, MAX_ORDER, MAX_TRANSIENT_TERMS,
-    NOISE_FLOOR_RATIO, TONE_MODULATORS,
+    HYPER_RANGE, MAX_IWLS_ITERATIONS, MAX_NOISE_WINDOW_BINS, MAX_ORDER, MAX_TONES,
+    MAX_TRANSIENT_TERMS, NOISE_FLOOR_RATIO, TONE_MODULATORS,
 };
 pub use spectra::adjoint_leibniz_weights;

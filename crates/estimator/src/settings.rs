@@ -179,6 +179,11 @@ pub enum Feedback {
 /// (about `1.5 / T` wide) to leave the neighbouring lines to the model.
 pub const TONE_MODULATORS: usize = 3;
 
+/// The most tones an estimator takes (each adds `2 TONE_MODULATORS` unknowns): a record
+/// with more narrowband output than this is not what the model of a few disturbances beside
+/// the dynamics is for.
+pub const MAX_TONES: usize = 16;
+
 /// Narrowband disturbances between the excitation's lines: their frequencies and how many
 /// amplitude modulators (Legendre polynomials of `t/T`) each carries.
 #[derive(Debug, Clone, Default, PartialEq)]

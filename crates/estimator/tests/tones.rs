@@ -91,3 +91,16 @@ fn a_tone_frequency_that_is_not_positive_is_refused_by_name() {
         assert!(error.to_string().contains("tone frequency"), "{error}");
     }
 }
+
+#[test]
+fn more_tones_than_the_limit_are_refused_by_name() {
+    let many: Vec<f64> = (0..=ltvid_estimator::MAX_TONES)
+        .map(|m| 0.1 + 0.1 * m as f64)
+        .collect();
+    let error = LtvEstimator::builder()
+        .band_hz(0.05, 10.0)
+        .tones_hz(many)
+        .build()
+        .unwrap_err();
+    assert!(error.to_string().contains("tones_hz"), "{error}");
+}

@@ -39,6 +39,8 @@ pub const TONE_REFERENCE_GAPS: usize = 10;
 pub const TONE_LINE_GUARD_BINS: usize = 2;
 /// Peaks this close (in bins) to a stronger tone are its side lobes.
 pub const TONE_SIDELOBE_BINS: usize = 8;
+/// The most tones returned, the strongest (the estimator's `MAX_TONES`).
+pub const MAX_NARROWBAND_TONES: usize = 16;
 
 /// A narrowband tone found between the lines.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -52,7 +54,7 @@ pub struct NarrowbandTone {
 }
 
 /// The tones of `x` between the lines of an excitation of period `period_s`, inside
-/// `band_hz`, by frequency (module docs). Empty when the lines are too close for a bin to
+/// `band_hz`, by frequency (module docs): at most the [`MAX_NARROWBAND_TONES`] strongest. Empty when the lines are too close for a bin to
 /// lie [`TONE_LINE_GUARD_BINS`] from both neighbours.
 ///
 /// Errors: non-finite samples, a sample time or period that is not positive, a bad band,
@@ -121,7 +123,9 @@ pub fn narrowband_tones(
     peaks.sort_by(|a, b| power[b.0].total_cmp(&power[a.0]));
     let mut kept: Vec<(usize, f64)> = Vec::new();
     for (j, ratio) in peaks {
-        if kept.iter().all(|(k, _)| k.abs_diff(j) > TONE_SIDELOBE_BINS) {
+        if kept.len() < MAX_NARROWBAND_TONES
+            && kept.iter().all(|(k, _)| k.abs_diff(j) > TONE_SIDELOBE_BINS)
+        {
             kept.push((j, ratio));
         }
     }
@@ -242,6 +246,22 @@ mod tests {
             narrowband_tones(&x, ts, 100.0, [0.3, 0.6])
                 .unwrap()
                 .is_empty()
+        );
+    }
+
+    /// Forty tones, each in the middle of every fourth gap (so that the same place in most
+    /// neighbouring gaps holds none): the sixteen strongest are kept.
+    #[test]
+    fn at_most_the_strongest_tones_are_kept() {
+        let many: Vec<(f64, f64)> = (0..40)
+            .map(|m| ((12 + 32 * m) as f64 / 800.0, 0.2 + 0.01 * m as f64))
+            .collect();
+        let (x, ts) = record(&many);
+        let tones = narrowband_tones(&x, ts, 100.0, [0.01, 1.7]).unwrap();
+        assert_eq!(tones.len(), MAX_NARROWBAND_TONES, "{tones:?}");
+        assert!(
+            tones.iter().all(|t| t.amplitude > 0.2 + 0.01 * 23.5),
+            "{tones:?}"
         );
     }
 

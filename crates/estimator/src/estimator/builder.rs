@@ -6,7 +6,7 @@ use crate::error::{EstimatorError, Result};
 use crate::model::{Coefficient, ModelStructure};
 use crate::settings::{
     BinWeighting, Feedback, HYPER_RANGE, Hyper, Intersample, MAX_IWLS_ITERATIONS,
-    MAX_NOISE_WINDOW_BINS, MAX_ORDER, MAX_TRANSIENT_TERMS, Method, NoiseCheck, Settings,
+    MAX_NOISE_WINDOW_BINS, MAX_ORDER, MAX_TONES, MAX_TRANSIENT_TERMS, Method, NoiseCheck, Settings,
 };
 
 /// Builder of an [`LtvEstimator`]; every setter is checked by [`LtvEstimatorBuilder::build`].
@@ -211,6 +211,7 @@ impl LtvEstimatorBuilder {
                 self.transient_terms.unwrap_or(0),
                 MAX_TRANSIENT_TERMS,
             ),
+            ("tones_hz", self.tones_hz.len(), MAX_TONES),
         ] {
             if value > limit {
                 return Err(EstimatorError::TooLarge { what, value, limit });
