@@ -290,7 +290,7 @@ impl LtvEstimate {
         &self.spectra.input_factor
     }
 
-    /// The estimated transient polynomial plus smooth term on the band bins, as they
+    /// The estimated transient polynomial plus smooth term (and tones) on the band bins, as they
     /// enter the equation `A{y} - B{u} + transient - f = E` of the estimation record:
     /// one value per band bin (`diagnostics.bins.len()`, in the order of
     /// `diagnostics.bins`), the sum over [`Self::boundary_and_smooth_columns`] weighted by
@@ -306,14 +306,16 @@ impl LtvEstimate {
         out
     }
 
-    /// The regressor columns of the transient terms and of the smooth term, for
-    /// estimating them on another record with the coefficients frozen.
+    /// The regressor columns of the transient terms, of the smooth term and of the tones,
+    /// for estimating them on another record with the coefficients frozen.
     ///
-    /// Dimensions: `R + S` columns, each of `F` values, where `F = diagnostics.bins.len()`
-    /// (value `k` is at DFT bin `diagnostics.bins[k]`), `R` the transient terms (column
-    /// `r < R` is `(j w_k / w_top)^r`, `w_top` the band's top angular frequency) and `S`
-    /// the smooth term's basis functions (`0` when the smooth term is off; column `R + j` is
-    /// `-DFT{phi_j}` of basis function `j`, the smooth term entering with a minus sign).
+    /// Dimensions: `R + S + 6 Q` columns, each of `F` values, where `F =
+    /// diagnostics.bins.len()` (value `k` is at DFT bin `diagnostics.bins[k]`), `R` the
+    /// transient terms (column `r < R` is `(j w_k / w_top)^r`, `w_top` the band's top
+    /// angular frequency), `S` the smooth term's basis functions (`0` when the smooth term
+    /// is off; column `R + j` is `-DFT{phi_j}` of basis function `j`, the smooth term
+    /// entering with a minus sign) and `Q` the tones (each `-DFT{P_m(2t/T - 1) cos}` and
+    /// `-DFT{... sin}` for its [`TONE_MODULATORS`](crate::TONE_MODULATORS) modulators).
     pub fn boundary_and_smooth_columns(&self) -> Vec<Vec<Complex64>> {
         self.unknowns
             .iter()
@@ -345,7 +347,8 @@ impl LtvEstimate {
             .collect()
     }
 
-    /// The smooth term `f(t)` at `t` (0 when disabled).
+    /// The smooth term `f(t)` at `t`, with the tones fitted beside the model (0 when
+    /// neither is on).
     pub fn smooth_term(&self, t: f64) -> f64 {
         self.unknowns
             .iter()

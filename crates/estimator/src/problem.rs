@@ -183,25 +183,17 @@ impl Settings {
     }
 }
 
-/// Every tone unknown with its column.
-pub(crate) fn tone_columns(
-    settings: &Settings,
-    spectra: &Spectra,
-) -> Vec<(Unknown, Vec<Complex64>)> {
-    let mut keys = Vec::new();
-    for i in 0..settings.tones.hz.len() {
-        for m in 0..settings.tones.modulators {
-            for sine in [false, true] {
-                keys.push(Unknown::Tone(i, m, sine));
-            }
-        }
-    }
+/// Every tone unknown with its column, tone by tone, modulator by modulator, cosine first.
+fn tone_columns(settings: &Settings, spectra: &Spectra) -> Vec<(Unknown, Vec<Complex64>)> {
+    let keys: Vec<(usize, usize, bool)> = (0..settings.tones.hz.len())
+        .flat_map(|i| {
+            (0..settings.tones.modulators).flat_map(move |m| [(i, m, false), (i, m, true)])
+        })
+        .collect();
     keys.into_par_iter()
-        .map(|u| {
-            let Unknown::Tone(i, m, sine) = u else {
-                unreachable!()
-            };
-            (u, tone_column(spectra, settings.tones.hz[i], m, sine))
+        .map(|(i, m, sine)| {
+            let column = tone_column(spectra, settings.tones.hz[i], m, sine);
+            (Unknown::Tone(i, m, sine), column)
         })
         .collect()
 }
