@@ -324,7 +324,7 @@ impl LtvEstimate {
                 Unknown::Smooth(j) => Some(smooth_column(&self.spectra, &self.basis, j)),
                 Unknown::Tone(i, m, sine) => Some(tone_column(
                     &self.spectra,
-                    self.estimator.tones.hz[i],
+                    self.estimator.tones_hz[i],
                     m,
                     sine,
                 )),
@@ -357,7 +357,7 @@ impl LtvEstimate {
                 Unknown::Smooth(j) => v * self.basis.eval(j, t, 0),
                 Unknown::Tone(i, m, sine) => {
                     let record_s = self.spectra.n as f64 * self.spectra.ts;
-                    v * tone_value(t, record_s, self.estimator.tones.hz[i], m, sine)
+                    v * tone_value(t, record_s, self.estimator.tones_hz[i], m, sine)
                 }
                 _ => 0.0,
             })

@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use crate::basis::HilbertSe;
 use crate::model::{Coefficient, Side};
-use crate::settings::Settings;
+use crate::settings::{Settings, TONE_MODULATORS};
 use crate::spectra::{
     ModulatedSpectra, Spectra, adjoint_leibniz_weights, smooth_column, tone_column,
     transient_column,
@@ -53,7 +53,8 @@ impl Settings {
         let free = self.structure.free.len();
         let varying = self.structure.free.iter().filter(|(_, v)| *v).count();
         let smooth = if self.smooth_term { basis.len() } else { 0 };
-        free + varying * basis.len() + self.transient_terms + smooth + self.tones.columns()
+        let tones = 2 * TONE_MODULATORS * self.tones_hz.len();
+        free + varying * basis.len() + self.transient_terms + smooth + tones
     }
 
     /// Each side's signal modulated by every basis function, once for all its varying
@@ -185,14 +186,12 @@ impl Settings {
 
 /// Every tone unknown with its column, tone by tone, modulator by modulator, cosine first.
 fn tone_columns(settings: &Settings, spectra: &Spectra) -> Vec<(Unknown, Vec<Complex64>)> {
-    let keys: Vec<(usize, usize, bool)> = (0..settings.tones.hz.len())
-        .flat_map(|i| {
-            (0..settings.tones.modulators).flat_map(move |m| [(i, m, false), (i, m, true)])
-        })
+    let keys: Vec<(usize, usize, bool)> = (0..settings.tones_hz.len())
+        .flat_map(|i| (0..TONE_MODULATORS).flat_map(move |m| [(i, m, false), (i, m, true)]))
         .collect();
     keys.into_par_iter()
         .map(|(i, m, sine)| {
-            let column = tone_column(spectra, settings.tones.hz[i], m, sine);
+            let column = tone_column(spectra, settings.tones_hz[i], m, sine);
             (Unknown::Tone(i, m, sine), column)
         })
         .collect()

@@ -147,8 +147,9 @@ pub(crate) struct Settings {
     pub(crate) tolerance: f64,
     pub(crate) smooth_term: bool,
     /// Output tones (Hz) the input does not explain, each entering with a slowly varying
-    /// amplitude (`spectra::tone_column`).
-    pub(crate) tones: Tones,
+    /// amplitude: [`TONE_MODULATORS`] Legendre polynomials times a cosine and a sine
+    /// (`spectra::tone_column`).
+    pub(crate) tones_hz: Vec<f64>,
     pub(crate) transient_terms: usize,
     pub(crate) intersample: Intersample,
     pub(crate) padding_factor: f64,
@@ -181,19 +182,5 @@ pub const TONE_MODULATORS: usize = 3;
 
 /// The most tones an estimator takes (each adds `2 TONE_MODULATORS` unknowns): a record
 /// with more narrowband output than this is not what the model of a few disturbances beside
-/// the dynamics is for.
-pub const MAX_TONES: usize = 16;
-
-/// Narrowband disturbances between the excitation's lines: their frequencies and how many
-/// amplitude modulators (Legendre polynomials of `t/T`) each carries.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub(crate) struct Tones {
-    pub(crate) hz: Vec<f64>,
-    pub(crate) modulators: usize,
-}
-
-impl Tones {
-    pub(crate) fn columns(&self) -> usize {
-        2 * self.hz.len() * self.modulators
-    }
-}
+/// the dynamics is for. The same bound as the tones `ltvid_signals::narrowband_tones` finds.
+pub const MAX_TONES: usize = ltvid_signals::tones::MAX_NARROWBAND_TONES;

@@ -39,7 +39,7 @@ pub const TONE_REFERENCE_GAPS: usize = 10;
 pub const TONE_LINE_GUARD_BINS: usize = 2;
 /// Peaks this close (in bins) to a stronger tone are its side lobes.
 pub const TONE_SIDELOBE_BINS: usize = 8;
-/// The most tones returned, the strongest (the estimator's `MAX_TONES`).
+/// The most tones returned, the strongest (the estimator's `MAX_TONES` is this bound).
 pub const MAX_NARROWBAND_TONES: usize = 16;
 
 /// A narrowband tone found between the lines.

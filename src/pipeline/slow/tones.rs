@@ -64,7 +64,7 @@ pub(crate) fn with_tones<'a>(
     }
 }
 
-/// report.md's line and the summary's: each tone's frequency and amplitude; `None`
+/// report.md's line: each tone's frequency, amplitude and ratio (or "given"); `None`
 /// without tones.
 pub(crate) fn tones_line(tones: &[OutputTone]) -> Option<String> {
     if tones.is_empty() {

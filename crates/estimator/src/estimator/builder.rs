@@ -297,10 +297,7 @@ impl LtvEstimatorBuilder {
             iwls_iterations: self.iwls_iterations,
             tolerance: self.tolerance,
             smooth_term: self.smooth_term,
-            tones: crate::settings::Tones {
-                hz: self.tones_hz,
-                modulators: crate::settings::TONE_MODULATORS,
-            },
+            tones_hz: self.tones_hz,
             transient_terms,
             intersample: self.intersample,
             padding_factor: self.padding_factor,
