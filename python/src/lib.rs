@@ -341,7 +341,7 @@ fn run(
             ltvid::pipeline::pool::outputs::run_records(
                 &config,
                 &dir,
-                &mut |record: &ltvid::pipeline::ExperimentConfig, record_dir: &std::path::Path| {
+                &|record: &ltvid::pipeline::ExperimentConfig, record_dir: &std::path::Path| {
                     let run = ltvid::pipeline::run_experiment(record, &mut |_| {})?;
                     ltvid::pipeline::outputs::write_outputs(
                         &run,

@@ -193,17 +193,30 @@ fn strict_code(strict: bool, warnings: &[ltvid::pipeline::warning::Warning]) -> 
 /// work.
 fn run_pooled(config: &ExperimentConfig, dir: &Path, strict: bool) -> Result<i32> {
     let multi = MultiProgress::new();
-    let made = ltvid::pipeline::pool::outputs::run_records(
-        config,
-        dir,
-        &mut |record: &ExperimentConfig, record_dir: &Path| -> Result<RunOutput> {
+    // The records run side by side; each one's lines are printed once all are done, in
+    // the records' order.
+    let lines = std::sync::Mutex::new(Vec::new());
+    let made =
+        ltvid::pipeline::pool::outputs::run_records(config, dir, &|record: &ExperimentConfig,
+                                                                   record_dir: &Path|
+         -> Result<RunOutput> {
             let (run, line) = run_config(record, record_dir, &spinner(&multi, &record.name))?;
-            println!("{line}");
-            print_summary(&run);
+            let mut lines = lines
+                .lock()
+                .unwrap_or_else(|poisoned| poisoned.into_inner());
+            lines.push((record_dir.to_path_buf(), line));
             Ok(run)
-        },
-    )
-    .with_context(|| format!("one model from the records of {}", config.name))?;
+        })
+        .with_context(|| format!("one model from the records of {}", config.name))?;
+    let lines = lines
+        .into_inner()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
+    for ((_, run), record_dir) in made.runs.iter().zip(&made.dirs) {
+        if let Some((_, line)) = lines.iter().find(|(d, _)| d == record_dir) {
+            println!("{line}");
+        }
+        print_summary(run);
+    }
     let pooled = &made.pooled;
     println!(
         "wrote {} files in {} (one model from {} records)",

@@ -343,3 +343,33 @@ fn the_same_noisy_record_gives_the_same_numbers_to_the_bit() {
         "{again:?} vs {expected:?}"
     );
 }
+
+/// `LtvEstimator::log_evidence` is the fit's `diagnostics.log_evidence` to the bit, with the
+/// errors-in-variables refinement it skips and with least squares under output-error
+/// weights (its sandwich skipped), and on the closed loop; and it refuses what the fit does.
+#[test]
+fn the_evidence_alone_is_the_fits_to_the_bit() {
+    let (u, y) = ol_record();
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let normal = Normal::new(0.0, 0.05 * rms(&y)).unwrap();
+    let noisy: Vec<f64> = y.iter().map(|v| v + normal.sample(&mut rng)).collect();
+    let output_error = LtvEstimator::builder()
+        .orders(2, 0)
+        .varying([Coefficient::a(0)])
+        .band_hz(0.05, 10.0)
+        .method(Method::Ls)
+        .weighting(ltvid_estimator::BinWeighting::OutputError)
+        .build()
+        .unwrap();
+    for estimator in [ol_estimator(Method::Gtls), output_error] {
+        let fit = estimator.fit(&u, &noisy, OL_TS).unwrap();
+        let evidence = estimator.log_evidence(&u, &noisy, OL_TS).unwrap();
+        assert_eq!(evidence.to_bits(), fit.diagnostics.log_evidence.to_bits());
+        assert!(estimator.log_evidence(&u[1..], &noisy, OL_TS).is_err());
+    }
+    let record = cl_record(0.01, 3);
+    let closed = cl_estimator(Method::Gtls, Feedback::Closed(cl_controller()));
+    let fit = closed.fit(&record.u, &record.y, CL_TS).unwrap();
+    let evidence = closed.log_evidence(&record.u, &record.y, CL_TS).unwrap();
+    assert_eq!(evidence.to_bits(), fit.diagnostics.log_evidence.to_bits());
+}

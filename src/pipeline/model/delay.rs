@@ -5,7 +5,9 @@
 //! DFT grid as the band-limited shift `U_k exp(-j w_k tau)` (the Nyquist bin keeps its real
 //! part). With `"auto"`, `tau` maximises the fit's log evidence `ln p(y | tau)` over
 //! `[-MAX_DELAY_SAMPLES, MAX_DELAY_SAMPLES] Ts`: seven samples of the range, then a golden
-//! section about the best to 0.02 of a sample (about 22 fits in all); its std is
+//! section about the best to 0.02 of a sample (about 22 fits in all, each the evidence of
+//! the least-squares stage alone, `LtvEstimator::log_evidence`; the grid's seven, the
+//! section's first two and the parabola's three side by side); its std is
 //! `1 / sqrt(-d^2 ln p / d tau^2)` from a parabola through the maximum and its neighbours
 //! at `+- Ts / 20`, whose vertex is the estimate (a flat prior on `tau`: the evidence is
 //! its likelihood; it is sharply peaked, and not a parabola over a whole sample). A structure search's delay is that of its first candidate.
@@ -90,26 +92,22 @@ pub(crate) fn delay_of(
     }
     // `[model]`'s fields hold the first candidate until a search chooses one.
     let fit = estimator(config, feedback.clone())?;
-    let mut evidence = |tau: f64| -> Result<f64, PipelineError> {
-        let estimate =
-            fit.fit(&delayed(u, ts, tau), y, ts)
-                .map_err(|source| PipelineError::Estimation {
-                    cause: Some(format!("[data] delay_s = \"auto\" at {tau} s")),
-                    source,
-                })?;
-        Ok(estimate.diagnostics.log_evidence)
+    let evidence = |tau: f64| -> Result<f64, PipelineError> {
+        // The evidence alone: the fit's, without its refinement (`LtvEstimator::log_evidence`).
+        fit.log_evidence(&delayed(u, ts, tau), y, ts)
+            .map_err(|source| PipelineError::Estimation {
+                cause: Some(format!("[data] delay_s = \"auto\" at {tau} s")),
+                source,
+            })
     };
     let grid: Vec<f64> = (0..7)
         .map(|k| (k as f64 - 3.0) * MAX_DELAY_SAMPLES / 3.0 * ts)
         .collect();
-    let mut values = Vec::with_capacity(grid.len());
-    for tau in &grid {
-        values.push(evidence(*tau)?);
-    }
+    let values = side_by_side(&evidence, &grid)?;
     let best = (0..grid.len())
         .max_by(|a, b| values[*a].total_cmp(&values[*b]))
         .expect("seven points");
-    let (tau, curvature) = maximum(&mut evidence, grid[best], MAX_DELAY_SAMPLES / 3.0 * ts, ts)?;
+    let (tau, curvature) = maximum(&evidence, grid[best], MAX_DELAY_SAMPLES / 3.0 * ts, ts)?;
     Ok(Delay {
         delay_s: tau,
         std_s: Some(match curvature < 0.0 {
@@ -141,10 +139,21 @@ pub(crate) fn delay_stage(
     Ok((delayed(&u_used, ts, delay.delay_s), delay))
 }
 
+/// `evidence` at each of `points`, side by side (each fit's numbers are its own alone), in
+/// their order; the error is the first point's.
+fn side_by_side(
+    evidence: &(dyn Fn(f64) -> Result<f64, PipelineError> + Sync),
+    points: &[f64],
+) -> Result<Vec<f64>, PipelineError> {
+    use rayon::prelude::*;
+    let values: Vec<Result<f64, PipelineError>> = points.par_iter().map(|p| evidence(*p)).collect();
+    values.into_iter().collect()
+}
+
 /// The maximum of `evidence` within `step` of `centre` and its curvature there: a golden
 /// section, then a parabola (module docs).
 fn maximum(
-    evidence: &mut dyn FnMut(f64) -> Result<f64, PipelineError>,
+    evidence: &(dyn Fn(f64) -> Result<f64, PipelineError> + Sync),
     centre: f64,
     step: f64,
     ts: f64,
@@ -153,7 +162,10 @@ fn maximum(
     let (mut lo, mut hi) = (centre - step, centre + step);
     let ratio = 0.5 * (5f64.sqrt() - 1.0);
     let (mut a, mut b) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
-    let (mut fa, mut fb) = (evidence(a)?, evidence(b)?);
+    let [fa, fb] = side_by_side(evidence, &[a, b])?[..] else {
+        unreachable!("two points")
+    };
+    let (mut fa, mut fb) = (fa, fb);
     while hi - lo > 0.02 * ts {
         if fa > fb {
             hi = b;
@@ -171,11 +183,10 @@ fn maximum(
     // evidence is sharply peaked: a parabola over a whole sample does not hold).
     let middle = 0.5 * (lo + hi);
     let h = 0.05 * ts;
-    let (left, centre, right) = (
-        evidence(middle - h)?,
-        evidence(middle)?,
-        evidence(middle + h)?,
-    );
+    let [left, centre, right] = side_by_side(evidence, &[middle - h, middle, middle + h])?[..]
+    else {
+        unreachable!("three points")
+    };
     let curvature = (left - 2.0 * centre + right) / (h * h);
     // That parabola's vertex, below the section's tolerance (kept within `h`).
     let tau = match curvature < 0.0 {

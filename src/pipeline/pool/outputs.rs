@@ -5,6 +5,8 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use rayon::prelude::*;
+
 use crate::pipeline::PipelineError;
 use crate::pipeline::analyse::output_errors::whole_output_csv;
 use crate::pipeline::analyse::scheduling::range_of;
@@ -173,12 +175,14 @@ pub struct PooledRun {
 
 /// An experiment of several records run whole: every output directory checked first,
 /// each record run and written by `run_one` into [`record_dir`] (the command line shows
-/// its progress there; `run_experiment` and `write_outputs` otherwise), then one model
-/// from all of them ([`crate::pipeline::pool::pool`]) written into `dir`.
-pub fn run_records<E: From<PipelineError>>(
+/// its progress there; `run_experiment` and `write_outputs` otherwise), the records side
+/// by side (each run's numbers are its own alone: no sum of one depends on another), then
+/// one model from all of them ([`crate::pipeline::pool::pool`]) written into `dir`. The
+/// error is the first record's, in the records' order.
+pub fn run_records<E: From<PipelineError> + Send>(
     config: &crate::pipeline::ExperimentConfig,
     dir: &Path,
-    run_one: &mut dyn FnMut(&crate::pipeline::ExperimentConfig, &Path) -> Result<RunOutput, E>,
+    run_one: &(dyn Fn(&crate::pipeline::ExperimentConfig, &Path) -> Result<RunOutput, E> + Sync),
 ) -> Result<PooledRun, E> {
     let records = crate::pipeline::pool::record_experiments(config)?;
     let dirs: Vec<PathBuf> = records
@@ -188,10 +192,14 @@ pub fn run_records<E: From<PipelineError>>(
     for target in std::iter::once(dir).chain(dirs.iter().map(|d| d.as_path())) {
         crate::pipeline::outputs::staging::check_target(target, &config.inputs(), OutputKind::Run)?;
     }
+    let made: Vec<Result<RunOutput, E>> = records
+        .par_iter()
+        .zip(&dirs)
+        .map(|(record, record_dir)| run_one(record, record_dir))
+        .collect();
     let mut runs = Vec::with_capacity(records.len());
-    for (record, record_dir) in records.into_iter().zip(&dirs) {
-        let run = run_one(&record, record_dir)?;
-        runs.push((record, run));
+    for (record, run) in records.into_iter().zip(made) {
+        runs.push((record, run?));
     }
     let pooled = crate::pipeline::pool::pool(config, &runs)?;
     let refs: Vec<&RunOutput> = runs.iter().map(|(_, run)| run).collect();

@@ -1,10 +1,11 @@
-//! [`LtvEstimator`], the validated estimator, and its fit: the length-scale search, the
-//! least-squares stage with IWLS (`least_squares.rs`), then the method's refinement (the
+//! [`LtvEstimator`], the validated estimator, and its fit: the length-scale search
+//! (`length_scale.rs`), the least-squares stage with IWLS (`least_squares.rs`), then the method's refinement (the
 //! errors-in-variables passes of `gtls/`), and the estimate. Built by
 //! [`LtvEstimatorBuilder`].
 
 mod builder;
 mod least_squares;
+mod length_scale;
 #[cfg(test)]
 mod length_scale_tests;
 pub mod prescribed;
@@ -13,7 +14,6 @@ pub use builder::LtvEstimatorBuilder;
 pub use prescribed::PrescribedModel;
 
 use faer::Mat;
-use rayon::prelude::*;
 
 use crate::basis::HilbertSe;
 use crate::error::{EstimatorError, Result, check_finite, check_sample_time};
@@ -22,7 +22,6 @@ use crate::gtls::Gtls;
 use crate::model::{Coefficient, ModelStructure};
 use crate::problem::{Problem, residuals};
 use crate::settings::{BinWeighting, Hyper, Method, NOISE_FLOOR_RATIO, NoiseCheck, Settings};
-use crate::solve::Normal;
 use crate::spectra::Spectra;
 use least_squares::LeastSquares;
 
@@ -37,12 +36,6 @@ pub struct ProblemSize {
     /// Unknowns (regressor columns), the largest over the length scales tried.
     pub unknowns: usize,
 }
-
-/// The most column entries (bins x unknowns, summed over the length scales) for which
-/// the length scales' problems are built side by side: 2^22 complex entries, 64 MiB; a
-/// larger record builds them one after another, so that its peak memory stays one
-/// problem's.
-const PARALLEL_CANDIDATE_ENTRIES: usize = 1 << 22;
 
 /// The most sub-windows the out-of-band noise floor is read on.
 pub const FLOOR_WINDOWS: usize = 24;
@@ -108,6 +101,18 @@ impl LtvEstimator {
     /// problem (each [`EstimatorError`] names the value).
     pub fn fit(&self, u: &[f64], y: &[f64], ts: f64) -> Result<LtvEstimate> {
         self.settings.fit(u, y, ts)
+    }
+
+    /// The log evidence `ln p(y | u)` of the record under this estimator: the
+    /// least-squares stage's, which is [`LtvEstimate::diagnostics`]'
+    /// `log_evidence` of [`LtvEstimator::fit`] on the same record to the bit, without the
+    /// refinement that follows it (GTLS, the output-error sandwich) or the estimate's
+    /// assembly: for a search that compares evidences only (a delay's, whose fits were
+    /// mostly that refinement).
+    ///
+    /// Errors: those of [`LtvEstimator::fit`] but the out-of-band noise floor's reading.
+    pub fn log_evidence(&self, u: &[f64], y: &[f64], ts: f64) -> Result<f64> {
+        self.settings.log_evidence(u, y, ts)
     }
 
     /// The model of this estimator's structure on the record `(u, y, ts)` with the given
@@ -183,105 +188,17 @@ impl Settings {
 
     /// See [`LtvEstimator::fit`].
     pub(crate) fn fit(&self, u: &[f64], y: &[f64], ts: f64) -> Result<LtvEstimate> {
-        self.validate(u, y, ts)?;
-        let n = u.len();
-        let record_s = n as f64 * ts;
-        let spectra = Spectra::new(n, ts, self.band_hz, self.intersample)?;
-        let bins = spectra.bins.len();
-        let candidates = self.length_scale_candidates(record_s);
-        // Each length scale's size check in order; the candidates before the first that
-        // fails are built (side by side when small), then taken in order, so the error
-        // and the choice are those of one candidate after another.
-        let mut checked = Vec::new();
-        let mut refused = None;
-        for l in candidates.iter().copied() {
-            let basis = self.basis_for(record_s, l);
-            match self.check_basis_size(&basis, l, bins) {
-                Ok(()) => checked.push(basis),
-                Err(e) => {
-                    refused = Some(e);
-                    break;
-                }
-            }
-        }
-        let columns: usize = checked.iter().map(|b| self.unknown_count(b)).sum();
-        let side_by_side = checked.len() > 1 && columns * bins <= PARALLEL_CANDIDATE_ENTRIES;
-        let best = self.best_length_scale(
-            (&spectra, u, y),
-            checked,
-            candidates.len() > 1,
-            side_by_side,
-        )?;
-        if let Some(e) = refused {
-            return Err(e);
-        }
-        let (_, basis, problem) = best.expect("at least one length scale");
+        let (spectra, basis, problem) = self.prepared(u, y, ts)?;
         let floor = self.out_of_band_floor(u, y, ts)?;
         self.iterate(spectra, basis, problem, floor)
     }
 
-    /// The best of the checked bases by the evidence of its least-squares problem (each
-    /// `scored` when there are several length scales), taken in their order (the first of
-    /// equal evidences, and the first error); built `side_by_side` in parallel, else one
-    /// after another, keeping only the best so far. Both give the same numbers.
-    fn best_length_scale(
-        &self,
-        (spectra, u, y): (&Spectra, &[f64], &[f64]),
-        checked: Vec<HilbertSe>,
-        scored: bool,
-        side_by_side: bool,
-    ) -> Result<Option<(f64, HilbertSe, Problem)>> {
-        let ones = vec![1.0; spectra.bins.len()];
-        let build = |basis: HilbertSe| -> Result<(f64, HilbertSe, Problem)> {
-            let problem = self.problem(spectra, u, y, &basis);
-            let evidence = if scored {
-                let normal = Normal::new(&problem.columns, &problem.rhs, &ones)?;
-                self.tune(&problem, &normal, None, None)?.log_evidence
-            } else {
-                0.0
-            };
-            Ok((evidence, basis, problem))
-        };
-        let mut best: Option<(f64, HilbertSe, Problem)> = None;
-        let mut keep = |candidate: Result<(f64, HilbertSe, Problem)>| -> Result<()> {
-            let candidate = candidate?;
-            if best.as_ref().is_none_or(|b| candidate.0 > b.0) {
-                best = Some(candidate);
-            }
-            Ok(())
-        };
-        if side_by_side {
-            let built: Vec<_> = checked.into_par_iter().map(build).collect();
-            built.into_iter().try_for_each(&mut keep)?;
-        } else {
-            checked
-                .into_iter()
-                .try_for_each(|basis| keep(build(basis)))?;
-        }
-        Ok(best)
-    }
-
-    /// A basis of length scale `l` that leaves fewer equations (`2 bins`) than unknowns
-    /// is refused before its columns are built: a tiny length scale means a huge basis
-    /// (5e4 FFTs and > 1 GB for 0.01 s on the pendulum).
-    fn check_basis_size(&self, basis: &HilbertSe, l: f64, bins: usize) -> Result<()> {
-        let p = self.unknown_count(basis);
-        if 2 * bins >= p {
-            return Ok(());
-        }
-        if self.structure.has_varying() || self.smooth_term {
-            return Err(EstimatorError::BasisTooLarge {
-                length_scale_s: l,
-                basis_count: basis.len(),
-                equations: 2 * bins,
-                unknowns: p,
-            });
-        }
-        Err(EstimatorError::TooFewEquations {
-            bins,
-            equations: 2 * bins,
-            unknowns: p,
-        })
+    /// See [`LtvEstimator::log_evidence`].
+    pub(crate) fn log_evidence(&self, u: &[f64], y: &[f64], ts: f64) -> Result<f64> {
+        let (spectra, basis, problem) = self.prepared(u, y, ts)?;
+        let ls = self.least_squares(&problem, &basis, &spectra)?;
+        check_condition(ls.normal.condition(&ls.r))?;
+        Ok(ls.tuned.log_evidence)
     }
 
     /// The white-noise variance of `y` above the band, on `[1.25 f_max, 0.8 f_Nyquist]`,
@@ -328,12 +245,7 @@ impl Settings {
     ) -> Result<LtvEstimate> {
         let ls = self.least_squares(&problem, &basis, &spectra)?;
         let condition = ls.normal.condition(&ls.r);
-        if condition.is_nan() || condition >= 1e14 {
-            return Err(EstimatorError::Singular {
-                condition,
-                hint: "collinear regressors: too few excited bins, an unidentifiable coefficient, or too many transient terms",
-            });
-        }
+        check_condition(condition)?;
         let omega = ls.tuned.omega;
         let mut diagnostics = Diagnostics {
             method: self.method,
@@ -436,4 +348,16 @@ impl Settings {
         diagnostics.gtls_last_change = refined.last_change;
         Ok((refined.x, refined.covariance))
     }
+}
+
+/// A least-squares stage whose normal equations' condition number is `NaN` or ≥ 1e14 is
+/// singular.
+fn check_condition(condition: f64) -> Result<()> {
+    if condition.is_nan() || condition >= 1e14 {
+        return Err(EstimatorError::Singular {
+            condition,
+            hint: "collinear regressors: too few excited bins, an unidentifiable coefficient, or too many transient terms",
+        });
+    }
+    Ok(())
 }

@@ -24,6 +24,8 @@
 //! records 67 s against 45 s, for the nonlinear parameters it adds).
 
 mod circuit;
+mod jacobian;
+mod normal;
 mod projection;
 
 use circuit::parameter;
@@ -114,7 +116,9 @@ impl Record<'_> {
     }
 
     /// The design matrix `X(s)` of the linear parameters for the `ln tau` polynomials `s`
-    /// (stage after stage): `v_hat = X c`.
+    /// (stage after stage): `v_hat = X c`. The fit forms its normal equations by blocks
+    /// ([`normal`]); this whole matrix is their tests' oracle.
+    #[cfg(test)]
     fn design(&self, s: &[f64]) -> DMatrix<f64> {
         let (n, terms, knots) = (self.i.len(), self.terms(), self.settings.knots);
         let mut x = DMatrix::zeros(n, self.linear());
@@ -194,7 +198,11 @@ impl<'a> Record<'a> {
 
 /// The start: time constants constant in `p` and log-spaced over `[10 Ts, record / 5]`,
 /// and the OCV's smoothing weight chosen there by GCV.
-fn start(record: &Record, penalty: &DMatrix<f64>) -> Result<(DVector<f64>, f64)> {
+fn start(
+    record: &Record,
+    fixed: &normal::Fixed,
+    penalty: &DMatrix<f64>,
+) -> Result<(DVector<f64>, f64)> {
     let (n, terms, stages) = (record.i.len(), record.tau_terms(), record.settings.stages);
     let (shortest, longest) = (10.0 * record.ts, n as f64 * record.ts / 5.0);
     let mut s = DVector::zeros(stages * terms);
@@ -206,9 +214,10 @@ fn start(record: &Record, penalty: &DMatrix<f64>) -> Result<(DVector<f64>, f64)>
         };
         s[stage * terms] = (shortest * (longest / shortest).powf(share)).ln();
     }
-    let x = record.design(s.as_slice());
+    let stage_columns = record.stage_columns(s.as_slice());
+    let (gram, projected) = record.normal_equations(fixed, &stage_columns);
     let v = DVector::from_column_slice(record.v);
-    let fit = penalised_by_gcv(&x.tr_mul(&x), &x.tr_mul(&v), v.dot(&v), n, penalty)?;
+    let fit = penalised_by_gcv(&gram, &projected, v.dot(&v), n, penalty)?;
     Ok((s, fit.lambda))
 }
 
@@ -279,9 +288,11 @@ fn fit_joined(
     let (centre, half_range, terms) = (record.centre, record.half_range, record.terms());
     let tau = record.tau_terms();
     let penalty = second_difference_penalty(settings.knots, record.linear());
-    let (s0, lambda) = start(&record, &penalty)?;
+    let fixed = record.fixed();
+    let (s0, lambda) = start(&record, &fixed, &penalty)?;
     let problem = Problem {
         record: &record,
+        fixed,
         penalty,
         lambda,
         s: s0,
@@ -304,28 +315,13 @@ fn fit_joined(
         .ok_or_else(|| failed("singular or not finite at the solution".into()))?;
     let rss: f64 = residuals.rows(0, i.len()).norm_squared();
     let n = i.len() as f64;
-    // A stage of negative resistance somewhere in the range is no circuit: two such stages
-    // cancel each other to follow the noise (measured on US06), and predict nothing.
-    let knots_count = settings.knots;
-    let zs: &[f64] = if record.second.is_some() {
-        &[-1.0, 0.0, 1.0]
-    } else {
-        &[0.0]
-    };
-    let negative = (0..settings.stages).find(|k| {
-        let weights = &c.as_slice()[knots_count + terms * (1 + k)..knots_count + terms * (2 + k)];
-        (0..=20).any(|j| {
-            let q = -1.0 + 0.1 * j as f64;
-            zs.iter()
-                .any(|z| parameter(weights, (q, *z), record.second.is_some()) < 0.0)
-        })
-    });
-    if let Some(stage) = negative {
+    if let Some(stage) = negative_stage(&record, c.as_slice()) {
         return Err(failed(format!(
             "stage {} has a negative resistance in the range of the scheduling variable",
             stage + 1
         )));
     }
+    let knots_count = settings.knots;
     let slice = |from: &[f64], offset: usize| from[offset..offset + terms].to_vec();
     Ok(Ecm {
         centre,
@@ -347,6 +343,27 @@ fn fit_joined(
         bic: n * (rss / n).ln() + record.parameters() as f64 * n.ln(),
         evaluations: report.number_of_evaluations,
         second: record.second,
+    })
+}
+
+/// The first stage whose resistance is negative somewhere in the range (at 21 points of
+/// `q`, and at `z = -1, 0, 1` with a second variable), for the linear parameters `c`. A
+/// stage of negative resistance is no circuit: two such stages cancel each other to follow
+/// the noise (measured on US06), and predict nothing.
+fn negative_stage(record: &Record, c: &[f64]) -> Option<usize> {
+    let (knots, terms) = (record.settings.knots, record.terms());
+    let zs: &[f64] = if record.second.is_some() {
+        &[-1.0, 0.0, 1.0]
+    } else {
+        &[0.0]
+    };
+    (0..record.settings.stages).find(|k| {
+        let weights = &c[knots + terms * (1 + k)..knots + terms * (2 + k)];
+        (0..=20).any(|j| {
+            let q = -1.0 + 0.1 * j as f64;
+            zs.iter()
+                .any(|z| parameter(weights, (q, *z), record.second.is_some()) < 0.0)
+        })
     })
 }
 

@@ -3,9 +3,9 @@
 
 use levenberg_marquardt::LeastSquaresProblem;
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
-use rayon::prelude::*;
 
 use super::Record;
+use super::normal::Fixed;
 
 /// The variable-projection problem (Golub and Pereyra 1973): the parameters are the
 /// `ln tau` polynomials `s`; for each `s` the linear ones are the penalised least squares
@@ -15,6 +15,8 @@ use super::Record;
 /// Jacobian is by forward differences (a few nonlinear parameters).
 pub(super) struct Problem<'a> {
     pub(super) record: &'a Record<'a>,
+    /// The normal equations' blocks that do not move with `s` ([`super::normal`]).
+    pub(super) fixed: Fixed,
     pub(super) penalty: DMatrix<f64>,
     pub(super) lambda: f64,
     pub(super) s: DVector<f64>,
@@ -24,11 +26,11 @@ impl Problem<'_> {
     /// `c(s)` and the residuals, `None` when singular or not finite.
     pub(super) fn solve(&self, s: &[f64]) -> Option<(DVector<f64>, DVector<f64>)> {
         let record = self.record;
-        let x = record.design(s);
-        let v = DVector::from_column_slice(record.v);
-        let system = gram(&x) + &self.penalty * self.lambda;
-        let c = system.cholesky()?.solve(&x.tr_mul(&v));
-        let fitted = &x * &c - v;
+        let stages = record.stage_columns(s);
+        let (gram, projected) = record.normal_equations(&self.fixed, &stages);
+        let system = gram + &self.penalty * self.lambda;
+        let c = system.cholesky()?.solve(&projected);
+        let fitted = record.misfit(&self.fixed, &stages, &c);
         let root = self.lambda.sqrt();
         let rows = record.settings.knots - 2;
         let penalty = (0..rows).map(|j| root * (c[j] - 2.0 * c[j + 1] + c[j + 2]));
@@ -44,31 +46,6 @@ impl Problem<'_> {
     }
 }
 
-/// `x' x` by faer's blocked product on the lower triangle, mirrored (the tall design's
-/// Gram is most of a fit's time: nalgebra's product took 64 % of the measured cell's run).
-fn gram(x: &DMatrix<f64>) -> DMatrix<f64> {
-    use faer::linalg::matmul::triangular::{BlockStructure, matmul};
-    let (rows, cols) = x.shape();
-    let view = faer::MatRef::from_column_major_slice(x.as_slice(), rows, cols);
-    let mut out = faer::Mat::<f64>::zeros(cols, cols);
-    matmul(
-        out.as_mut(),
-        BlockStructure::TriangularLower,
-        faer::Accum::Replace,
-        view.transpose(),
-        BlockStructure::Rectangular,
-        view,
-        BlockStructure::Rectangular,
-        1.0,
-        faer::Par::Seq,
-    );
-    DMatrix::from_fn(
-        cols,
-        cols,
-        |i, j| if i >= j { out[(i, j)] } else { out[(j, i)] },
-    )
-}
-
 /// A stage whose `tau` leaves the range a record can tell apart is not a stage: below a
 /// few samples it is part of `R0`, beyond a share of the record part of the OCV's slope
 /// (measured on US06: without the barrier the third stage went to 3e11 s or 0.7 s, and
@@ -76,6 +53,31 @@ fn gram(x: &DMatrix<f64>) -> DMatrix<f64> {
 /// Each stage's `ln tau` at `q = -1, 0, 1` beyond the bounds costs `BARRIER_V sqrt(N)` per
 /// unit: as much as `BARRIER_V` of RMS voltage error over the record.
 const BARRIER_V: f64 = 1e-3;
+
+/// The barrier's slopes in the `ln tau` weights: a row per [`barrier`] residual.
+pub(super) fn barrier_jacobian(record: &Record, s: &[f64]) -> DMatrix<f64> {
+    let (low, high) = record.time_constant_bounds();
+    let (low, high) = (low.ln(), high.ln());
+    let terms = record.tau_terms();
+    let weight = BARRIER_V * (record.i.len() as f64).sqrt();
+    let mut out = DMatrix::zeros(record.settings.stages * 6, s.len());
+    for stage in 0..record.settings.stages {
+        for (m, q) in [-1.0, 0.0, 1.0].into_iter().enumerate() {
+            let features = record.features((q, 0.0));
+            let log_tau: f64 = (0..terms).map(|t| s[stage * terms + t] * features[t]).sum();
+            let row = stage * 6 + 2 * m;
+            for t in 0..terms {
+                if log_tau > high {
+                    out[(row, stage * terms + t)] = weight * features[t];
+                }
+                if low > log_tau {
+                    out[(row + 1, stage * terms + t)] = -weight * features[t];
+                }
+            }
+        }
+    }
+    out
+}
 
 /// The barrier's residuals (zero inside the bounds).
 fn barrier(record: &Record, s: &[f64]) -> Vec<f64> {
@@ -113,22 +115,89 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
     }
 
     fn jacobian(&self) -> Option<DMatrix<f64>> {
-        let (_, base) = self.solve(self.s.as_slice())?;
-        // Forward differences, the columns side by side.
-        let columns: Vec<Option<DVector<f64>>> = (0..self.s.len())
-            .into_par_iter()
-            .map(|column| {
-                let step = 1e-6 * (1.0 + self.s[column].abs());
-                let mut moved = self.s.clone();
-                moved[column] += step;
-                let (_, r) = self.solve(moved.as_slice())?;
-                Some((r - &base) / step)
-            })
-            .collect();
-        let mut jacobian = DMatrix::zeros(base.len(), self.s.len());
-        for (column, values) in columns.into_iter().enumerate() {
-            jacobian.set_column(column, &values?);
+        self.exact_jacobian()
+    }
+}
+
+impl Problem<'_> {
+    /// The Jacobian by central differences: the oracle of [`Problem::exact_jacobian`] (a
+    /// step of 2e-4: measured on the test's record, the rounding of the solves dominates
+    /// below it and the `h^2` truncation above, both about 1e-6 of a column there).
+    #[cfg(test)]
+    fn central_differences(&self) -> Option<DMatrix<f64>> {
+        let residuals = |s: &DVector<f64>| self.solve(s.as_slice()).map(|(_, r)| r);
+        let size = residuals(&self.s)?.len();
+        let mut jacobian = DMatrix::zeros(size, self.s.len());
+        for column in 0..self.s.len() {
+            let step = 2e-4 * (1.0 + self.s[column].abs());
+            let (mut up, mut down) = (self.s.clone(), self.s.clone());
+            up[column] += step;
+            down[column] -= step;
+            let slope = (residuals(&up)? - residuals(&down)?) / (2.0 * step);
+            jacobian.set_column(column, &slope);
         }
         Some(jacobian)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{EcmSettings, Record};
+    use super::Problem;
+    use crate::full_output::static_map::second_difference_penalty;
+    use nalgebra::DVector;
+
+    /// The exact Jacobian against central differences, on two records (the stages reset
+    /// at the second's start), a second variable, and a stage beyond the barrier's bound.
+    #[test]
+    fn the_exact_jacobian_is_the_central_differences() {
+        let n = 1200;
+        let ts = 0.5;
+        let i: Vec<f64> = (0..n)
+            .map(|k| 2.0 + 3.0 * ((k / 7) as f64 * 0.9).sin())
+            .collect();
+        let v: Vec<f64> = (0..n)
+            .map(|k| 3.7 - 0.01 * i[k] + 1e-4 * k as f64 + 1e-3 * (k as f64 * 0.05).sin())
+            .collect();
+        let p: Vec<f64> = (0..n).map(|k| 0.9 - 0.6 * k as f64 / n as f64).collect();
+        let temperature: Vec<f64> = (0..n).map(|k| 25.0 + (k as f64 * 0.01).cos()).collect();
+        let settings = EcmSettings {
+            stages: 3,
+            degree: 2,
+            knots: 12,
+        };
+        let starts = [0, 500];
+        let record =
+            Record::new((&i, &v, (&p, Some(&temperature)), ts), settings, &starts).unwrap();
+        let linear = record.linear();
+        // Time constants of 3 s, 20 s and (beyond the bound of a third of 700 s) 400 s.
+        let s = DVector::from_vec(vec![
+            3f64.ln(),
+            0.2,
+            -0.1,
+            20f64.ln(),
+            -0.3,
+            0.1,
+            400f64.ln(),
+            0.1,
+            0.05,
+        ]);
+        let problem = Problem {
+            record: &record,
+            fixed: record.fixed(),
+            penalty: second_difference_penalty(settings.knots, linear),
+            lambda: 0.3,
+            s,
+        };
+        let exact = problem.exact_jacobian().unwrap();
+        let naive = problem.central_differences().unwrap();
+        assert_eq!(exact.shape(), naive.shape());
+        for j in 0..exact.ncols() {
+            let scale = naive.column(j).norm();
+            let error = (exact.column(j) - naive.column(j)).norm();
+            assert!(error <= 1e-5 * scale, "column {j}: {error} of {scale}");
+        }
+        let barrier = exact.rows(n + settings.knots - 2, 18);
+        assert!(barrier.amax() > 0.0, "the third stage is beyond the bound");
     }
 }
