@@ -100,10 +100,8 @@ pub(crate) fn delay_of(
                 source,
             })
     };
-    let grid: Vec<f64> = (0..7)
-        .map(|k| (k as f64 - 3.0) * MAX_DELAY_SAMPLES / 3.0 * ts)
-        .collect();
-    let values = side_by_side(&evidence, &grid)?;
+    let grid: [f64; 7] = std::array::from_fn(|k| (k as f64 - 3.0) * MAX_DELAY_SAMPLES / 3.0 * ts);
+    let values = side_by_side(&evidence, grid)?;
     let best = (0..grid.len())
         .max_by(|a, b| values[*a].total_cmp(&values[*b]))
         .expect("seven points");
@@ -141,13 +139,21 @@ pub(crate) fn delay_stage(
 
 /// `evidence` at each of `points`, side by side (each fit's numbers are its own alone), in
 /// their order; the error is the first point's.
-fn side_by_side(
+fn side_by_side<const N: usize>(
     evidence: &(dyn Fn(f64) -> Result<f64, PipelineError> + Sync),
-    points: &[f64],
-) -> Result<Vec<f64>, PipelineError> {
+    points: [f64; N],
+) -> Result<[f64; N], PipelineError> {
     use rayon::prelude::*;
-    let values: Vec<Result<f64, PipelineError>> = points.par_iter().map(|p| evidence(*p)).collect();
-    values.into_iter().collect()
+    let mut values: [Result<f64, PipelineError>; N] = std::array::from_fn(|_| Ok(0.0));
+    values
+        .par_iter_mut()
+        .zip(points)
+        .for_each(|(value, point)| *value = evidence(point));
+    let mut out = [0.0; N];
+    for (o, value) in out.iter_mut().zip(values) {
+        *o = value?;
+    }
+    Ok(out)
 }
 
 /// The maximum of `evidence` within `step` of `centre` and its curvature there: a golden
@@ -162,10 +168,7 @@ fn maximum(
     let (mut lo, mut hi) = (centre - step, centre + step);
     let ratio = 0.5 * (5f64.sqrt() - 1.0);
     let (mut a, mut b) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
-    let [fa, fb] = side_by_side(evidence, &[a, b])?[..] else {
-        unreachable!("two points")
-    };
-    let (mut fa, mut fb) = (fa, fb);
+    let [mut fa, mut fb] = side_by_side(evidence, [a, b])?;
     while hi - lo > 0.02 * ts {
         if fa > fb {
             hi = b;
@@ -183,10 +186,7 @@ fn maximum(
     // evidence is sharply peaked: a parabola over a whole sample does not hold).
     let middle = 0.5 * (lo + hi);
     let h = 0.05 * ts;
-    let [left, centre, right] = side_by_side(evidence, &[middle - h, middle, middle + h])?[..]
-    else {
-        unreachable!("three points")
-    };
+    let [left, centre, right] = side_by_side(evidence, [middle - h, middle, middle + h])?;
     let curvature = (left - 2.0 * centre + right) / (h * h);
     // That parabola's vertex, below the section's tolerance (kept within `h`).
     let tau = match curvature < 0.0 {
