@@ -113,8 +113,8 @@ pub use controller_check::controller_residual;
 pub use error::{EstimatorError, Result};
 pub use estimate::{Diagnostics, LtvEstimate};
 pub use estimator::{
-    FLOOR_WINDOWS, LtvEstimator, LtvEstimatorBuilder, PrescribedModel, ProblemSize,
-    out_of_band_window,
+    EvidenceAgainst, FLOOR_WINDOWS, LtvEstimator, LtvEstimatorBuilder, PrescribedModel,
+    ProblemSize, out_of_band_window,
 };
 pub use model::{Coefficient, ModelStructure, Side, polynomial_at};
 pub use settings::{BinWeighting, Feedback, Hyper, Intersample, Method, NoiseCheck};

@@ -1,18 +1,20 @@
 //! The layout of the linear problem: what each unknown is, the complex columns on the
 //! band (the adjoint-Leibniz product DFTs of the varying coefficients, the transient and
 //! smooth columns of `spectra.rs`), the residual, and the coefficient trajectories that
-//! the passes' convergence tests compare.
+//! the passes' convergence tests compare. The columns are assembled from the problem's two
+//! sides in `problem/assembly.rs`.
+
+mod assembly;
+
+pub(crate) use assembly::OutputSide;
 
 use num_complex::Complex64;
 use rayon::prelude::*;
 
 use crate::basis::HilbertSe;
-use crate::model::{Coefficient, Side};
+use crate::model::Side;
 use crate::settings::{Settings, TONE_MODULATORS};
-use crate::spectra::{
-    ModulatedSpectra, Spectra, adjoint_leibniz_weights, smooth_column, tone_column,
-    transient_column,
-};
+use crate::spectra::Spectra;
 
 /// What one unknown of the linear problem is.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -56,145 +58,6 @@ impl Settings {
         let tones = 2 * TONE_MODULATORS * self.tones_hz.len();
         free + varying * basis.len() + self.transient_terms + smooth + tones
     }
-
-    /// Each side's signal modulated by every basis function, once for all its varying
-    /// coefficients and orders (`spectra.rs`, `ModulatedSpectra`): `(output, input)`,
-    /// `None` for a side with no varying coefficient.
-    fn modulated_sides(
-        &self,
-        spectra: &Spectra,
-        u: &[f64],
-        y: &[f64],
-        basis: &HilbertSe,
-    ) -> (Option<ModulatedSpectra>, Option<ModulatedSpectra>) {
-        let modulated = |side: Side, x: &[f64]| {
-            let highest = self
-                .structure
-                .free
-                .iter()
-                .filter(|(c, varying)| *varying && c.side == side)
-                .map(|(c, _)| c.order)
-                .max()?;
-            Some(spectra.modulated(basis, x, highest, side))
-        };
-        rayon::join(|| modulated(Side::Output, y), || modulated(Side::Input, u))
-    }
-
-    /// The transient, smooth and tone columns, after the coefficients'.
-    fn nuisance_columns(
-        &self,
-        spectra: &Spectra,
-        basis: &HilbertSe,
-        (unknowns, columns, unit_variance): (
-            &mut Vec<Unknown>,
-            &mut Vec<Vec<Complex64>>,
-            &mut Vec<f64>,
-        ),
-    ) {
-        for r in 0..self.transient_terms {
-            unknowns.push(Unknown::Transient(r));
-            columns.push(transient_column(spectra, r));
-            unit_variance.push(0.0);
-        }
-        if self.smooth_term {
-            let smooth: Vec<Vec<Complex64>> = (0..basis.len())
-                .into_par_iter()
-                .map(|j| smooth_column(spectra, basis, j))
-                .collect();
-            for (j, col) in smooth.into_iter().enumerate() {
-                unknowns.push(Unknown::Smooth(j));
-                columns.push(col);
-                unit_variance.push(basis.prior_variance(j, 1.0));
-            }
-        }
-        for (unknown, col) in tone_columns(self, spectra) {
-            unknowns.push(unknown);
-            columns.push(col);
-            unit_variance.push(0.0);
-        }
-    }
-
-    /// Build the columns for `basis`.
-    pub(crate) fn problem(
-        &self,
-        spectra: &Spectra,
-        u: &[f64],
-        y: &[f64],
-        basis: &HilbertSe,
-    ) -> Problem {
-        let mut unknowns = Vec::new();
-        let mut columns = Vec::new();
-        let mut unit_variance = Vec::new();
-        let (y_dft, u_dft) = rayon::join(
-            || spectra.band_dft(y, Side::Output),
-            || spectra.band_dft(u, Side::Input),
-        );
-        let plain = |c: Coefficient| -> Vec<Complex64> {
-            let x = if c.side == Side::Output {
-                &y_dft
-            } else {
-                &u_dft
-            };
-            x.iter()
-                .zip(&spectra.jw)
-                .map(|(v, s)| v * s.powu(c.order as u32) * c.sign())
-                .collect()
-        };
-        let (output_modulated, input_modulated) = self.modulated_sides(spectra, u, y, basis);
-        for (index, (c, varying)) in self.structure.free.iter().enumerate() {
-            unknowns.push(Unknown::Constant(index));
-            columns.push(plain(*c));
-            unit_variance.push(0.0);
-            if *varying {
-                let side = match c.side {
-                    Side::Output => &output_modulated,
-                    Side::Input => &input_modulated,
-                };
-                let side = side.as_ref().expect("a side with a varying coefficient");
-                let weights = adjoint_leibniz_weights(c.order, &spectra.jw);
-                let deviation: Vec<Vec<Complex64>> = (0..basis.len())
-                    .into_par_iter()
-                    .map(|j| {
-                        side.deviation_column(basis, j, &weights)
-                            .into_iter()
-                            .map(|v| v * c.sign())
-                            .collect()
-                    })
-                    .collect();
-                for (j, col) in deviation.into_iter().enumerate() {
-                    unknowns.push(Unknown::Deviation(index, j));
-                    columns.push(col);
-                    unit_variance.push(basis.prior_variance(j, 1.0));
-                }
-            }
-        }
-        self.nuisance_columns(
-            spectra,
-            basis,
-            (&mut unknowns, &mut columns, &mut unit_variance),
-        );
-        let fixed = self.structure.fixed;
-        let rhs = plain(fixed).into_iter().map(|v| -v).collect();
-        Problem {
-            unknowns,
-            columns,
-            rhs,
-            unit_variance,
-        }
-    }
-}
-
-/// Every tone unknown with its column, tone by tone, modulator by modulator, cosine first.
-fn tone_columns(settings: &Settings, spectra: &Spectra) -> Vec<(Unknown, Vec<Complex64>)> {
-    let keys: Vec<(usize, usize, bool)> = (0..settings.tones_hz.len())
-        .flat_map(|i| (0..TONE_MODULATORS).flat_map(move |m| [(i, m, false), (i, m, true)]))
-        .collect();
-    keys.into_par_iter()
-        .map(|(i, m, sine)| {
-            let column = tone_column(spectra, settings.tones_hz[i], m, sine);
-            (Unknown::Tone(i, m, sine), column)
-        })
-        .collect()
 }
 
 /// `E_k(x) = sum_c x_c A_c(k) - b(k)`.

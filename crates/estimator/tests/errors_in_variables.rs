@@ -11,7 +11,9 @@
 use std::f64::consts::PI;
 
 use crate::common::{LtvOde, closed_loop_a0, digital_closed_loop_record, multisine, simulate};
-use ltvid_estimator::{Coefficient, Controller, Feedback, Intersample, LtvEstimator, Method};
+use ltvid_estimator::{
+    Coefficient, Controller, Feedback, Hyper, Intersample, LtvEstimator, Method,
+};
 use ltvid_signals::LineSelection;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -372,4 +374,69 @@ fn the_evidence_alone_is_the_fits_to_the_bit() {
     let fit = closed.fit(&record.u, &record.y, CL_TS).unwrap();
     let evidence = closed.log_evidence(&record.u, &record.y, CL_TS).unwrap();
     assert_eq!(evidence.to_bits(), fit.diagnostics.log_evidence.to_bits());
+}
+
+/// `LtvEstimator::evidence_against` gives each input's `log_evidence` against one output
+/// to the bit: varying coefficients on both sides (a derivative order on the input's),
+/// the smooth and transient terms, output-error weights, one length scale and the five of
+/// `Hyper::Auto` (scored side by side); inputs moved as a delay search moves them; and the
+/// same errors (an input of another length, a non-finite input or output).
+#[test]
+fn the_evidence_against_one_output_is_each_inputs_alone_to_the_bit() {
+    let (u, y) = ol_record();
+    let mut rng = ChaCha8Rng::seed_from_u64(29);
+    let normal = Normal::new(0.0, 0.05 * rms(&y)).unwrap();
+    let noisy: Vec<f64> = y.iter().map(|v| v + normal.sample(&mut rng)).collect();
+    let builder = || {
+        LtvEstimator::builder()
+            .orders(2, 1)
+            .fixed(Coefficient::a(2))
+            .varying([Coefficient::a(0), Coefficient::b(0), Coefficient::b(1)])
+            .band_hz(0.05, 10.0)
+            .smooth_term(true)
+            .method(Method::Ls)
+            .weighting(ltvid_estimator::BinWeighting::OutputError)
+    };
+    let one = builder().length_scale_s(20.0).build().unwrap();
+    let auto = builder().length_scale_s(Hyper::Auto).build().unwrap();
+    for estimator in [one, auto] {
+        let against = estimator.evidence_against(&noisy, OL_TS);
+        for shift in [0.0, 0.3, -1.7] {
+            // The input a fraction of a sample later, by linear interpolation.
+            let moved: Vec<f64> = (0..u.len())
+                .map(|k| {
+                    let at = (k as f64 - shift).clamp(0.0, (u.len() - 1) as f64);
+                    let (i, w) = (at.floor() as usize, at.fract());
+                    u[i] * (1.0 - w) + u[(i + 1).min(u.len() - 1)] * w
+                })
+                .collect();
+            let alone = estimator.log_evidence(&moved, &noisy, OL_TS).unwrap();
+            let built = against.log_evidence(&moved).unwrap();
+            assert_eq!(
+                built.to_bits(),
+                alone.to_bits(),
+                "shift {shift}: {built} {alone}"
+            );
+        }
+        let short = against.log_evidence(&u[1..]).unwrap_err();
+        assert_eq!(
+            short,
+            estimator.log_evidence(&u[1..], &noisy, OL_TS).unwrap_err()
+        );
+        let mut broken = u.clone();
+        broken[7] = f64::NAN;
+        // (Compared as text: the error holds the NaN, which equals nothing.)
+        let nan = against.log_evidence(&broken).unwrap_err().to_string();
+        let nan_alone = estimator.log_evidence(&broken, &noisy, OL_TS).unwrap_err();
+        assert_eq!(nan, nan_alone.to_string());
+        let mut bad_output = noisy.clone();
+        bad_output[3] = f64::INFINITY;
+        let refused = estimator
+            .evidence_against(&bad_output, OL_TS)
+            .log_evidence(&u);
+        assert_eq!(
+            refused.unwrap_err(),
+            estimator.log_evidence(&u, &bad_output, OL_TS).unwrap_err()
+        );
+    }
 }

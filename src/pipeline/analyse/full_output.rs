@@ -19,7 +19,11 @@
 use ltvid_analysis::full_output::static_map::{StaticMap, fit_static_map};
 use ltvid_analysis::full_output::{covariance_root, time_domain::simulate_from_rest};
 
-use crate::pipeline::analyse::lpv_model::LpvModel;
+use rayon::prelude::*;
+
+use crate::pipeline::analyse::lpv_model::{
+    FrozenPolynomials, LpvModel, Point, Trajectories, TrajectoriesAlong,
+};
 use crate::pipeline::analyse::scheduling::Scheduling;
 pub use crate::pipeline::analyse::tables::{EcmTable, StaticMapTable};
 use crate::pipeline::config::{ExperimentConfig, StaticMapSource};
@@ -96,9 +100,6 @@ pub fn static_map_warning(
     })
 }
 
-/// `(a, b)`: each coefficient's value at each sample, `a[n][k]`, `b[m][k]`.
-type Trajectories = (Vec<Vec<f64>>, Vec<Vec<f64>>);
-
 /// The frozen `A(s)` has no root with a positive real part (and its roots were found).
 fn stable(a: &[f64]) -> bool {
     ltvid_analysis::polynomial_roots(a).is_ok_and(|roots| roots.iter().all(|r| r.re <= 0.0))
@@ -109,9 +110,6 @@ type UnstableSpan = (f64, f64, f64);
 
 /// Points of the identified range where the dynamics are evaluated.
 const STABILITY_GRID: usize = 401;
-
-/// A scheduling point: `p` and the second variable's `q`, when the model has one.
-type Point = (f64, Option<f64>);
 
 /// The scheduling value whose dynamics each sample takes: `p` (and `q`) held at the
 /// identified range's edge beyond it (a polynomial carried outside can turn a pole
@@ -127,7 +125,9 @@ fn held_points(
     let grid: Vec<f64> = (0..STABILITY_GRID)
         .map(|g| lo + (hi - lo) * g as f64 / (STABILITY_GRID - 1) as f64)
         .collect();
-    let stable_at = |point: Point| model.polynomials_at(point).map(|(a, _)| stable(&a));
+    let polynomials = FrozenPolynomials::of(model)?;
+    let stable_at =
+        |point: Point| -> Result<bool, PipelineError> { Ok(stable(&polynomials.at(point).0)) };
     let stable_grid: Vec<bool> = grid
         .iter()
         .map(|v| stable_at((*v, None)))
@@ -182,37 +182,14 @@ fn held_points(
     Ok((held, span.map(|(a, b)| (a, b, share))))
 }
 
-/// The coefficient trajectories `a[n][k]`, `b[m][k]` of `model` at the held points, with
-/// `shift` added to the weights of one varying coefficient (`(index, direction)`) to
-/// propagate its std.
-fn trajectories(
-    model: &LpvModel,
-    held: &[Point],
-    shift: Option<(usize, &[f64])>,
-) -> Result<Trajectories, PipelineError> {
-    let [na, nb] = model.orders;
-    let mut a = vec![vec![0.0; held.len()]; na + 1];
-    let mut b = vec![vec![0.0; held.len()]; nb + 1];
-    let mut moved = model.clone();
-    if let Some((index, direction)) = shift {
-        let weights = &mut moved.varying[index].weights;
-        weights.iter_mut().zip(direction).for_each(|(w, d)| *w += d);
-    }
-    for (k, point) in held.iter().enumerate() {
-        let (ak, bk) = moved.polynomials_at(*point)?;
-        ak.iter().enumerate().for_each(|(n, v)| a[n][k] = *v);
-        bk.iter().enumerate().for_each(|(m, v)| b[m][k] = *v);
-    }
-    Ok((a, b))
-}
-
 /// The LPV model's responses to the whole input along a record: the delayed input and the
 /// held scheduling points, from which the response `y_d` (the part of the whole output
 /// that does not depend on the static map) and its band are simulated.
 struct Responses<'a> {
     model: &'a LpvModel,
     input: Vec<f64>,
-    held: Vec<Point>,
+    /// The coefficients at the held points.
+    along: TrajectoriesAlong,
     unstable: Option<UnstableSpan>,
     ts: f64,
 }
@@ -229,17 +206,22 @@ impl<'a> Responses<'a> {
         Ok(Self {
             model,
             input: delayed_held(u, ts, model.delay_s.unwrap_or(0.0)),
-            held,
+            along: FrozenPolynomials::of(model)?.trajectories(&held),
             unstable,
             ts,
         })
     }
 
-    /// The response with `shift` added to one varying coefficient's weights. Errors: a
-    /// response that diverges.
+    /// The response with `shift` added to one varying coefficient's weights
+    /// (`(index, direction)`, to propagate its std). Errors: a response that diverges.
     fn response(&self, shift: Option<(usize, &[f64])>) -> Result<Vec<f64>, PipelineError> {
-        let (a, b) = trajectories(self.model, &self.held, shift)?;
-        simulate_from_rest(&a, &b, &self.input, self.ts).map_err(analysis_err)
+        let simulate = |(a, b): &Trajectories| {
+            simulate_from_rest(a, b, &self.input, self.ts).map_err(analysis_err)
+        };
+        match shift {
+            None => simulate(self.along.base()),
+            Some((index, direction)) => simulate(&self.along.shifted(index, direction)),
+        }
     }
 
     /// The whole output: `h(p) + dynamic` and its std, `variance` (the static map's, at
@@ -250,12 +232,25 @@ impl<'a> Responses<'a> {
         dynamic: Vec<f64>,
     ) -> Result<FullOutput, PipelineError> {
         let mut variance: Vec<f64> = p.iter().map(|v| map.std_at(*v).powi(2)).collect();
-        for (index, coefficient) in self.model.varying.iter().enumerate() {
-            for direction in covariance_root(&coefficient.covariance) {
-                let moved = self.response(Some((index, &direction)))?;
-                for (k, value) in moved.iter().enumerate() {
-                    variance[k] += (value - dynamic[k]).powi(2);
-                }
+        let directions: Vec<(usize, Vec<f64>)> = self
+            .model
+            .varying
+            .iter()
+            .enumerate()
+            .flat_map(|(index, c)| {
+                covariance_root(&c.covariance)
+                    .into_iter()
+                    .map(move |d| (index, d))
+            })
+            .collect();
+        // The directions' responses side by side, summed in their order (the same numbers).
+        let moved: Vec<Result<Vec<f64>, PipelineError>> = directions
+            .par_iter()
+            .map(|(index, direction)| self.response(Some((*index, direction))))
+            .collect();
+        for moved in moved {
+            for (k, value) in moved?.iter().enumerate() {
+                variance[k] += (value - dynamic[k]).powi(2);
             }
         }
         Ok(FullOutput {

@@ -11,6 +11,8 @@
 //! `g(p)` has std `sqrt(f(p)' Cov(c) f(p))`; the fit's residual RMS (the part of `a(t)` that
 //! `g` does not follow) is kept beside it.
 
+pub mod polynomials;
+
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -24,6 +26,7 @@ use crate::pipeline::analyse::scheduling::{Scheduling, range_of, second_scheduli
 pub use crate::pipeline::analyse::scheduling::{SecondScheduling, SecondTerms};
 use crate::pipeline::analysis_err;
 use crate::pipeline::config::{ExperimentConfig, SchedulingKind, coefficient_named};
+pub use polynomials::{FrozenPolynomials, Point, Trajectories, TrajectoriesAlong};
 
 /// The `format` of `lpv.json` this version writes and reads.
 pub const LPV_FORMAT: &str = "ltvid-lpv-1";
@@ -119,7 +122,8 @@ impl VaryingCoefficient {
         Ok((kind, second))
     }
 
-    fn fit(&self) -> Result<LpvFit, String> {
+    /// The fit `g(p)` of these weights, its bases checked ([`Self::bases`]).
+    pub(crate) fn fit(&self) -> Result<LpvFit, String> {
         let (kind, second) = self.bases()?;
         Ok(LpvFit {
             kind,
@@ -312,27 +316,13 @@ impl LpvModel {
     }
 
     /// `(A, B)`'s ascending coefficients at `(p, q)` (extrapolated as the bases are): the
-    /// frozen model `sum a_n s^n`, `sum b_m s^m` there.
+    /// frozen model `sum a_n s^n`, `sum b_m s^m` there ([`FrozenPolynomials`] at many
+    /// points).
     pub fn polynomials_at(
         &self,
         point: (f64, Option<f64>),
     ) -> Result<(Vec<f64>, Vec<f64>), PipelineError> {
-        let [na, nb] = self.orders;
-        let (mut a, mut b) = (vec![0.0; na + 1], vec![0.0; nb + 1]);
-        for (name, v, _) in self.coefficients_at(point, true)? {
-            let order: usize = name[1..].parse().map_err(|_| {
-                PipelineError::Config(format!("LPV model: coefficient name {name:?}"))
-            })?;
-            let side = if name.starts_with('a') {
-                &mut a
-            } else {
-                &mut b
-            };
-            if let Some(slot) = side.get_mut(order) {
-                *slot = v;
-            }
-        }
-        Ok((a, b))
+        Ok(FrozenPolynomials::of(self)?.at(point))
     }
 }
 

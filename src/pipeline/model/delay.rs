@@ -6,7 +6,8 @@
 //! part). With `"auto"`, `tau` maximises the fit's log evidence `ln p(y | tau)` over
 //! `[-MAX_DELAY_SAMPLES, MAX_DELAY_SAMPLES] Ts`: seven samples of the range, then a golden
 //! section about the best to 0.02 of a sample (about 22 fits in all, each the evidence of
-//! the least-squares stage alone, `LtvEstimator::log_evidence`; the grid's seven, the
+//! the least-squares stage alone, `LtvEstimator::log_evidence`, against the output's side
+//! of the problem built once, `LtvEstimator::evidence_against`; the grid's seven, the
 //! section's first two and the parabola's three side by side); its std is
 //! `1 / sqrt(-d^2 ln p / d tau^2)` from a parabola through the maximum and its neighbours
 //! at `+- Ts / 20`, whose vertex is the estimate (a flat prior on `tau`: the evidence is
@@ -92,9 +93,12 @@ pub(crate) fn delay_of(
     }
     // `[model]`'s fields hold the first candidate until a search chooses one.
     let fit = estimator(config, feedback.clone())?;
+    // The output's side of the problem once for every delay (`LtvEstimator::evidence_against`).
+    let against = fit.evidence_against(y, ts);
     let evidence = |tau: f64| -> Result<f64, PipelineError> {
         // The evidence alone: the fit's, without its refinement (`LtvEstimator::log_evidence`).
-        fit.log_evidence(&delayed(u, ts, tau), y, ts)
+        against
+            .log_evidence(&delayed(u, ts, tau))
             .map_err(|source| PipelineError::Estimation {
                 cause: Some(format!("[data] delay_s = \"auto\" at {tau} s")),
                 source,

@@ -4,6 +4,7 @@
 //! [`LtvEstimatorBuilder`].
 
 mod builder;
+mod evidence;
 mod least_squares;
 mod length_scale;
 #[cfg(test)]
@@ -11,6 +12,7 @@ mod length_scale_tests;
 pub mod prescribed;
 
 pub use builder::LtvEstimatorBuilder;
+pub use evidence::EvidenceAgainst;
 pub use prescribed::PrescribedModel;
 
 use faer::Mat;
@@ -115,6 +117,13 @@ impl LtvEstimator {
         self.settings.log_evidence(u, y, ts)
     }
 
+    /// [`LtvEstimator::log_evidence`] of many inputs against the one output `y`, the
+    /// output's side of the problem built once ([`EvidenceAgainst`]): for a search over
+    /// the input (a delay's).
+    pub fn evidence_against<'a>(&'a self, y: &'a [f64], ts: f64) -> EvidenceAgainst<'a> {
+        EvidenceAgainst::new(&self.settings, y, ts)
+    }
+
     /// The model of this estimator's structure on the record `(u, y, ts)` with the given
     /// coefficients: `values` names every free coefficient once, a constant one with one
     /// value, a varying one with a value at every sample. See the [`prescribed`] module's docs.
@@ -196,7 +205,18 @@ impl Settings {
     /// See [`LtvEstimator::log_evidence`].
     pub(crate) fn log_evidence(&self, u: &[f64], y: &[f64], ts: f64) -> Result<f64> {
         let (spectra, basis, problem) = self.prepared(u, y, ts)?;
-        let ls = self.least_squares(&problem, &basis, &spectra)?;
+        self.evidence_of(&spectra, &basis, &problem)
+    }
+
+    /// The least-squares stage's log evidence of a built problem, its conditioning
+    /// checked.
+    pub(crate) fn evidence_of(
+        &self,
+        spectra: &Spectra,
+        basis: &HilbertSe,
+        problem: &Problem,
+    ) -> Result<f64> {
+        let ls = self.least_squares(problem, basis, spectra)?;
         check_condition(ls.normal.condition(&ls.r))?;
         Ok(ls.tuned.log_evidence)
     }

@@ -278,6 +278,13 @@ pub fn fit_ecm_on_records(records: &[EcmRecord], ts: f64, settings: EcmSettings)
     fit_joined((&i, &v, (&p, t), ts), settings, &starts)
 }
 
+/// Levenberg-Marquardt's tolerances on the relative reduction of the sum of squares and
+/// on the relative step: MINPACK's default, the square root of the machine epsilon. The
+/// crate's own default (30 epsilon) took 2.3 times the evaluations on the measured cell's
+/// two records (191 against 83 for two stages) for a change below 1e-4 mV of the
+/// circuit's RMS error (docs/benchmarks.md).
+const TOLERANCE: f64 = 1.49012e-8;
+
 /// The fit of the records joined, `starts` their first samples.
 fn fit_joined(
     (i, v, scheduling, ts): (&[f64], &[f64], Scheduled<'_>, f64),
@@ -298,6 +305,8 @@ fn fit_joined(
         s: s0,
     };
     let (problem, report) = LevenbergMarquardt::new()
+        .with_ftol(TOLERANCE)
+        .with_xtol(TOLERANCE)
         .with_patience(30)
         .minimize(problem);
     let failed = |reason: String| AnalysisError::FitFailed {
