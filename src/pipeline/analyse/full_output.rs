@@ -243,14 +243,18 @@ impl<'a> Responses<'a> {
                     .map(move |d| (index, d))
             })
             .collect();
-        // The directions' responses side by side, summed in their order (the same numbers).
-        let moved: Vec<Result<Vec<f64>, PipelineError>> = directions
-            .par_iter()
-            .map(|(index, direction)| self.response(Some((*index, direction))))
-            .collect();
-        for moved in moved {
-            for (k, value) in moved?.iter().enumerate() {
-                variance[k] += (value - dynamic[k]).powi(2);
+        // The directions' responses side by side, as many at once as there are threads (a
+        // long record holds that many responses, not one per direction), summed in their
+        // order: the same numbers as one after another.
+        for chunk in directions.chunks(rayon::current_num_threads().max(1)) {
+            let moved: Vec<Result<Vec<f64>, PipelineError>> = chunk
+                .par_iter()
+                .map(|(index, direction)| self.response(Some((*index, direction))))
+                .collect();
+            for moved in moved {
+                for (k, value) in moved?.iter().enumerate() {
+                    variance[k] += (value - dynamic[k]).powi(2);
+                }
             }
         }
         Ok(FullOutput {

@@ -34,9 +34,11 @@ pub struct EvidenceAgainst<'a> {
     y: &'a [f64],
     ts: f64,
     /// The output's sides; `None` when the record's output or band does not check (the
-    /// call then gives [`LtvEstimator::log_evidence`]'s error), or when the length scales'
-    /// output sides together would exceed the memory of one problem built side by side
-    /// (each call then builds everything, as [`LtvEstimator::log_evidence`]).
+    /// call then gives [`LtvEstimator::log_evidence`]'s error), or when there are several
+    /// length scales whose problems together are too large to be built side by side
+    /// (`PARALLEL_CANDIDATE_ENTRIES`: holding all their output sides would then cost
+    /// several problems' memory; each call then builds everything, as
+    /// [`LtvEstimator::log_evidence`]).
     ///
     /// [`LtvEstimator::log_evidence`]: super::LtvEstimator::log_evidence
     built: Option<Built>,
