@@ -111,7 +111,10 @@ impl FrozenPolynomials {
                 Moving {
                     slot: slot.filter(|_| !replaced),
                     weights: fit.coefficients.clone(),
-                    features: points.iter().map(|p| fit.features_at(p.0, p.1)).collect(),
+                    features: points
+                        .iter()
+                        .flat_map(|p| fit.features_at(p.0, p.1))
+                        .collect(),
                 }
             })
             .collect();
@@ -124,7 +127,8 @@ impl FrozenPolynomials {
 struct Moving {
     slot: Slot,
     weights: Vec<f64>,
-    features: Vec<Vec<f64>>,
+    /// The basis functions at each point, point after point (as many a point as weights).
+    features: Vec<f64>,
 }
 
 /// The coefficients along a set of points, and each varying coefficient's basis functions
@@ -155,7 +159,8 @@ impl TrajectoriesAlong {
         } else {
             &mut out.1[order]
         };
-        for (value, features) in row.iter_mut().zip(&moving.features) {
+        let functions = moving.weights.len().max(1);
+        for (value, features) in row.iter_mut().zip(moving.features.chunks(functions)) {
             *value = features.iter().zip(&weights).map(|(f, c)| f * c).sum();
         }
         out

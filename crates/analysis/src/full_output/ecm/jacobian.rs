@@ -37,11 +37,13 @@ impl Problem<'_> {
         let (n, terms, tau_terms) = (record.i.len(), record.terms(), record.tau_terms());
         let (knots, stage_count) = (record.settings.knots, record.settings.stages);
         let (width, parameters) = (knots + terms, s.len());
-        let stages = record.stage_columns(s);
-        let (gram, projected) = record.normal_equations(&self.fixed, &stages);
-        let cholesky = (gram + &self.penalty * self.lambda).cholesky()?;
-        let c = cholesky.solve(&projected);
-        let fit = record.misfit(&self.fixed, &stages, &c);
+        // The solve at `s`: the one kept from its residuals, else made here.
+        let kept = self.last.borrow_mut().take().filter(|last| last.s == s);
+        let solved = match kept {
+            Some(solved) => solved,
+            None => self.solved(s)?,
+        };
+        let (stages, cholesky, c, fit) = (&solved.stages, &solved.cholesky, &solved.c, &solved.fit);
         // `dX_j c` for every weight `j` (column-major, `n x parameters`), and `dX_j' r`
         // (its stage's `terms` columns).
         let mut moved = vec![0.0; n * parameters];
@@ -50,13 +52,13 @@ impl Problem<'_> {
             let weights = &c.as_slice()[width + stage * terms..width + (stage + 1) * terms];
             let range = stage * tau_terms..(stage + 1) * tau_terms;
             self.stage_slopes(
-                (stage, &stages, weights, &fit),
+                (stage, stages, weights, fit),
                 &mut moved[range.start * n..range.end * n],
                 &mut along_fit[range.start * terms..range.end * terms],
             );
         }
         let moved_matrix = MatRef::from_column_major_slice(&moved, n, parameters);
-        let mut rhs = record.transposed_product(&self.fixed, &stages, moved_matrix);
+        let mut rhs = record.transposed_product(&self.fixed, stages, moved_matrix);
         for j in 0..parameters {
             let stage = j / tau_terms;
             for t in 0..terms {
@@ -65,7 +67,7 @@ impl Problem<'_> {
         }
         let dc = -cholesky.solve(&rhs);
         let dc_matrix = MatRef::from_column_major_slice(dc.as_slice(), dc.nrows(), parameters);
-        let x_dc = record.product(&self.fixed, &stages, dc_matrix);
+        let x_dc = record.product(&self.fixed, stages, dc_matrix);
         let barrier = barrier_jacobian(record, s);
         let penalty_rows = knots - 2;
         let mut jacobian = DMatrix::zeros(n + penalty_rows + barrier.nrows(), parameters);

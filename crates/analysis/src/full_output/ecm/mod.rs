@@ -297,13 +297,7 @@ fn fit_joined(
     let penalty = second_difference_penalty(settings.knots, record.linear());
     let fixed = record.fixed();
     let (s0, lambda) = start(&record, &fixed, &penalty)?;
-    let problem = Problem {
-        record: &record,
-        fixed,
-        penalty,
-        lambda,
-        s: s0,
-    };
+    let problem = Problem::new(&record, (fixed, penalty), lambda, s0);
     let (problem, report) = LevenbergMarquardt::new()
         .with_ftol(TOLERANCE)
         .with_xtol(TOLERANCE)

@@ -1,18 +1,20 @@
 //! The variable-projection problem of the equivalent-circuit fit ([`super`]): the
 //! Levenberg-Marquardt crate's residuals and Jacobian over the `ln tau` polynomials.
 
+use std::cell::RefCell;
+
 use levenberg_marquardt::LeastSquaresProblem;
-use nalgebra::{DMatrix, DVector, Dyn, Owned};
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn, Owned};
 
 use super::Record;
-use super::normal::Fixed;
+use super::normal::{Fixed, StageColumns};
 
 /// The variable-projection problem (Golub and Pereyra 1973): the parameters are the
 /// `ln tau` polynomials `s`; for each `s` the linear ones are the penalised least squares
 /// `c(s) = (X'X + lambda P)^-1 X'v`, and the residuals `[X c - v; sqrt(lambda) D c; b(s)]`,
 /// `b` the barrier that keeps each `tau_k(p)` in the range a record can tell apart
 /// ([`Record::time_constant_bounds`]) at the ends and the centre of `p`'s range. The
-/// Jacobian is by forward differences (a few nonlinear parameters).
+/// Jacobian is exact (`jacobian.rs`).
 pub(super) struct Problem<'a> {
     pub(super) record: &'a Record<'a>,
     /// The normal equations' blocks that do not move with `s` ([`super::normal`]).
@@ -20,25 +22,71 @@ pub(super) struct Problem<'a> {
     pub(super) penalty: DMatrix<f64>,
     pub(super) lambda: f64,
     pub(super) s: DVector<f64>,
+    /// The last point's solve: the crate asks for the Jacobian at the point whose residuals
+    /// it evaluated last, which then need not be solved again (the same numbers).
+    pub(super) last: RefCell<Option<Solved>>,
 }
 
-impl Problem<'_> {
-    /// `c(s)` and the residuals, `None` when singular or not finite.
-    pub(super) fn solve(&self, s: &[f64]) -> Option<(DVector<f64>, DVector<f64>)> {
+/// The solve at one point `s`: the stages' columns, the penalised normal equations'
+/// factor, the linear parameters and the fit's residual `X c - v`.
+pub(super) struct Solved {
+    pub(super) s: Vec<f64>,
+    pub(super) stages: StageColumns,
+    pub(super) cholesky: Cholesky<f64, Dyn>,
+    pub(super) c: DVector<f64>,
+    pub(super) fit: Vec<f64>,
+}
+
+impl<'a> Problem<'a> {
+    /// The problem at the start `s` with the smoothing weight `lambda`.
+    pub(super) fn new(
+        record: &'a Record<'a>,
+        (fixed, penalty): (Fixed, DMatrix<f64>),
+        lambda: f64,
+        s: DVector<f64>,
+    ) -> Self {
+        Self {
+            record,
+            fixed,
+            penalty,
+            lambda,
+            s,
+            last: RefCell::new(None),
+        }
+    }
+
+    /// The solve at `s` ([`Solved`]), `None` when singular.
+    pub(super) fn solved(&self, s: &[f64]) -> Option<Solved> {
         let record = self.record;
         let stages = record.stage_columns(s);
         let (gram, projected) = record.normal_equations(&self.fixed, &stages);
-        let system = gram + &self.penalty * self.lambda;
-        let c = system.cholesky()?.solve(&projected);
-        let fitted = record.misfit(&self.fixed, &stages, &c);
+        let cholesky = (gram + &self.penalty * self.lambda).cholesky()?;
+        let c = cholesky.solve(&projected);
+        let fit = record.misfit(&self.fixed, &stages, &c);
+        Some(Solved {
+            s: s.to_vec(),
+            stages,
+            cholesky,
+            c,
+            fit,
+        })
+    }
+
+    /// `c(s)` and the residuals, `None` when singular or not finite; the solve is kept
+    /// for the Jacobian at `s`.
+    pub(super) fn solve(&self, s: &[f64]) -> Option<(DVector<f64>, DVector<f64>)> {
+        let record = self.record;
+        let solved = self.solved(s)?;
+        let c = solved.c.clone();
         let root = self.lambda.sqrt();
         let rows = record.settings.knots - 2;
         let penalty = (0..rows).map(|j| root * (c[j] - 2.0 * c[j + 1] + c[j + 2]));
         let barrier = barrier(record, s);
         let residuals = DVector::from_iterator(
-            fitted.len() + rows + barrier.len(),
-            fitted.iter().copied().chain(penalty).chain(barrier),
+            solved.fit.len() + rows + barrier.len(),
+            solved.fit.iter().copied().chain(penalty).chain(barrier),
         );
+        *self.last.borrow_mut() = Some(solved);
         residuals
             .iter()
             .all(|r| r.is_finite())
@@ -182,15 +230,36 @@ mod tests {
             0.1,
             0.05,
         ]);
-        let problem = Problem {
-            record: &record,
-            fixed: record.fixed(),
-            penalty: second_difference_penalty(settings.knots, linear),
-            lambda: 0.3,
+        let problem = Problem::new(
+            &record,
+            (
+                record.fixed(),
+                second_difference_penalty(settings.knots, linear),
+            ),
+            0.3,
             s,
-        };
+        );
         let exact = problem.exact_jacobian().unwrap();
+        // After the residuals at the point, its kept solve gives the same Jacobian to the
+        // bit.
+        problem.solve(problem.s.as_slice()).unwrap();
+        let kept = problem.exact_jacobian().unwrap();
+        assert!(
+            exact
+                .iter()
+                .zip(kept.iter())
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        );
         let naive = problem.central_differences().unwrap();
+        // The differences' residuals at other points leave a solve of another `s`, which
+        // the Jacobian at `s` does not take.
+        let again = problem.exact_jacobian().unwrap();
+        assert!(
+            exact
+                .iter()
+                .zip(again.iter())
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        );
         assert_eq!(exact.shape(), naive.shape());
         for j in 0..exact.ncols() {
             let scale = naive.column(j).norm();
