@@ -193,7 +193,7 @@ mod tests {
     use super::super::{EcmSettings, Record};
     use super::Problem;
     use crate::full_output::static_map::second_difference_penalty;
-    use nalgebra::DVector;
+    use nalgebra::{DMatrix, DVector};
 
     /// The exact Jacobian against central differences, on two records (the stages reset
     /// at the second's start), a second variable, and a stage beyond the barrier's bound.
@@ -243,23 +243,18 @@ mod tests {
         // After the residuals at the point, its kept solve gives the same Jacobian to the
         // bit.
         problem.solve(problem.s.as_slice()).unwrap();
-        let kept = problem.exact_jacobian().unwrap();
-        assert!(
-            exact
-                .iter()
-                .zip(kept.iter())
-                .all(|(a, b)| a.to_bits() == b.to_bits())
-        );
+        let same_bits = |other: &DMatrix<f64>| {
+            exact.shape() == other.shape()
+                && exact
+                    .iter()
+                    .zip(other.iter())
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+        };
+        assert!(same_bits(&problem.exact_jacobian().unwrap()));
         let naive = problem.central_differences().unwrap();
         // The differences' residuals at other points leave a solve of another `s`, which
         // the Jacobian at `s` does not take.
-        let again = problem.exact_jacobian().unwrap();
-        assert!(
-            exact
-                .iter()
-                .zip(again.iter())
-                .all(|(a, b)| a.to_bits() == b.to_bits())
-        );
+        assert!(same_bits(&problem.exact_jacobian().unwrap()));
         assert_eq!(exact.shape(), naive.shape());
         for j in 0..exact.ncols() {
             let scale = naive.column(j).norm();
