@@ -13,7 +13,7 @@ use crate::problem::OutputSide;
 use crate::settings::Settings;
 use crate::spectra::Spectra;
 
-use super::length_scale::{CheckedBases, PARALLEL_CANDIDATE_ENTRIES};
+use super::length_scale::CheckedBases;
 
 /// The output's side of each length scale's problem, built once
 /// ([`super::LtvEstimator::evidence_against`]).
@@ -57,12 +57,8 @@ impl<'a> EvidenceAgainst<'a> {
                     scored,
                     side_by_side,
                 } = checked;
-                let entries: usize = bases
-                    .iter()
-                    .map(|b| settings.unknown_count(b))
-                    .sum::<usize>()
-                    * spectra.bins.len();
-                if bases.len() > 1 && entries > PARALLEL_CANDIDATE_ENTRIES {
+                // Several length scales too large to be built side by side.
+                if bases.len() > 1 && !side_by_side {
                     return None;
                 }
                 let candidates = bases

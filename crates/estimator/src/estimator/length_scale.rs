@@ -14,7 +14,7 @@ use crate::spectra::Spectra;
 /// the length scales' problems are built side by side: 2^22 complex entries, 64 MiB; a
 /// larger record builds them one after another, so that its peak memory stays one
 /// problem's.
-pub(super) const PARALLEL_CANDIDATE_ENTRIES: usize = 1 << 22;
+const PARALLEL_CANDIDATE_ENTRIES: usize = 1 << 22;
 
 /// The length scales' bases of a record ([`Settings::checked_bases`]).
 pub(super) struct CheckedBases {
