@@ -6,7 +6,7 @@ use std::f64::consts::PI;
 use num_complex::Complex64;
 use rayon::prelude::*;
 
-use ltvid_signals::{RealDft, band_bins};
+use ltvid_signals::{BandDft, band_bins};
 
 use crate::basis::{HilbertSe, Quadrature};
 use crate::error::Result;
@@ -26,7 +26,9 @@ pub(crate) struct Spectra {
     pub jw: Vec<Complex64>,
     /// ZOH factor of the input on the band (ones when band-limited).
     pub input_factor: Vec<Complex64>,
-    pub plan: RealDft,
+    /// The DFT on the band's bins (`ltvid_signals::BandDft`: the chirp-z route on a
+    /// length with a large prime factor, the whole transform otherwise).
+    pub band: BandDft,
 }
 
 impl Spectra {
@@ -53,29 +55,27 @@ impl Spectra {
         Ok(Self {
             n,
             ts,
-            bins,
             jw,
             input_factor,
-            plan: RealDft::cached(n),
+            band: BandDft::cached(n, band_range(&bins)),
+            bins,
         })
     }
 
     /// DFT of `x` on the band, times the input factor for the input side.
     pub(crate) fn band_dft(&self, x: &[f64], side: Side) -> Vec<Complex64> {
-        self.band_of(&self.plan.forward(x), side)
+        self.on_side(self.band.forward(x), side)
     }
 
-    /// The band's bins of a full half spectrum `full` (times the input factor on the input
-    /// side).
-    fn band_of(&self, full: &[Complex64], side: Side) -> Vec<Complex64> {
-        self.bins
-            .iter()
-            .enumerate()
-            .map(|(i, k)| match side {
-                Side::Output => full[*k],
-                Side::Input => full[*k] * self.input_factor[i],
-            })
-            .collect()
+    /// The band's values `values` (one a bin), times the input factor on the input side.
+    fn on_side(&self, mut values: Vec<Complex64>, side: Side) -> Vec<Complex64> {
+        if side == Side::Input {
+            values
+                .iter_mut()
+                .zip(&self.input_factor)
+                .for_each(|(v, f)| *v *= f);
+        }
+        values
     }
 
     /// `DFT{ g(t) x^(n)(t) }` on the band, without its transient, for a smooth `g` given by
@@ -153,47 +153,46 @@ impl Spectra {
         if route == Route::Shifted {
             return self.modulated_shifted(basis, x, with_cosine, side);
         }
-        // Each worker's two transforms reuse their buffers (on a long record a buffer
-        // allocated per transform costs its page faults every time); the products and the
-        // FFTs are those of `band_dft` of the sampled product, to the bit.
-        let pairs: Vec<(Vec<Complex64>, Option<Vec<Complex64>>)> = (0..basis.len())
-            .into_par_iter()
+        // Each transform takes two of the real signals `x sin theta_j`, `x cos theta_j`
+        // (`BandDft::forward_pair_with`: one chirp-z transform for both), and each worker
+        // reuses its buffers (on a long record a buffer allocated per transform costs its
+        // page faults every time).
+        let parts: Vec<(usize, bool)> = (0..basis.len())
+            .flat_map(|j| [(j, false), (j, true)])
+            .filter(|(_, cosine)| with_cosine || !cosine)
+            .collect();
+        let transformed: Vec<[Vec<Complex64>; 2]> = parts
+            .par_chunks(2)
             .map_init(
-                || {
-                    let cosine = with_cosine.then(|| self.plan.buffers());
-                    (self.plan.buffers(), cosine)
-                },
-                |(sine, cosine), j| {
-                    let phasor = basis.phasor_samples(j, 0..self.n, self.ts).zip(x);
-                    match cosine.as_mut() {
-                        Some(cosine) => {
-                            let inputs = sine.input.iter_mut().zip(cosine.input.iter_mut());
-                            for ((z, v), (s, c)) in phasor.zip(inputs) {
-                                *s = z.im * v;
-                                *c = z.re * v;
-                            }
+                || self.band.workspace(),
+                |workspace, chunk| {
+                    let part = |(j, cosine): (usize, bool)| {
+                        basis
+                            .phasor_samples(j, 0..self.n, self.ts)
+                            .map(move |z| if cosine { z.re } else { z.im })
+                    };
+                    let first = part(chunk[0]);
+                    let second = chunk.get(1).map(|c| part(*c));
+                    let samples: Box<dyn Iterator<Item = (f64, f64)>> = match second {
+                        Some(second) => {
+                            Box::new(first.zip(second).zip(x).map(|((a, b), v)| (a * v, b * v)))
                         }
-                        None => {
-                            for ((z, v), s) in phasor.zip(sine.input.iter_mut()) {
-                                *s = z.im * v;
-                            }
-                        }
-                    }
-                    self.plan.forward_in_place(sine);
-                    let sine_part = self.band_of(&sine.spectrum, side);
-                    let cosine_part = cosine.as_mut().map(|cosine| {
-                        self.plan.forward_in_place(cosine);
-                        self.band_of(&cosine.spectrum, side)
-                    });
-                    (sine_part, cosine_part)
+                        None => Box::new(first.zip(x).map(|(a, v)| (a * v, 0.0))),
+                    };
+                    let [a, b] = self.band.forward_pair_with(samples, workspace);
+                    [self.on_side(a, side), self.on_side(b, side)]
                 },
             )
             .collect();
-        let (sine, cosine): (Vec<_>, Vec<_>) = pairs.into_iter().unzip();
-        ModulatedSpectra {
-            sine,
-            cosine: cosine.into_iter().flatten().collect(),
+        let mut sine = Vec::with_capacity(basis.len());
+        let mut cosine = Vec::with_capacity(if with_cosine { basis.len() } else { 0 });
+        for ((_, is_cosine), values) in parts.iter().zip(transformed.into_iter().flatten()) {
+            match is_cosine {
+                true => cosine.push(values),
+                false => sine.push(values),
+            }
         }
+        ModulatedSpectra { sine, cosine }
     }
 }
 
@@ -233,6 +232,14 @@ impl ModulatedSpectra {
 }
 
 /// The binomial coefficient `C(n, k)` as a float (the adjoint Leibniz weights).
+/// The band's bins as a range (bin 0 alone for an empty band).
+fn band_range(bins: &[usize]) -> std::ops::RangeInclusive<isize> {
+    match (bins.first(), bins.last()) {
+        (Some(lo), Some(hi)) => *lo as isize..=*hi as isize,
+        _ => 0..=0,
+    }
+}
+
 pub(crate) fn binomial(n: usize, k: usize) -> f64 {
     (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
 }

@@ -22,7 +22,9 @@ use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 
 use crate::error::{Result, SignalsError};
 
+mod band;
 mod buffers;
+pub use band::{BandDft, BandWorkspace, SMOOTH_FACTOR};
 pub use buffers::DftBuffers;
 
 /// A planned real DFT of one length, forward and inverse. Cheap to share between threads.

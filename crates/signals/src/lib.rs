@@ -61,8 +61,8 @@ pub use between_lines::slow_part_between_lines;
 pub use crest::{CrestOptions, CrestResult, optimise_phases};
 pub use detrend::{Detrended, TrendTerms, detrend};
 pub use dft::{
-    BinClasses, DftBuffers, RealDft, band_bins, bin_frequency_hz, check_band, check_band_edges,
-    classify_bins,
+    BandDft, BandWorkspace, BinClasses, DftBuffers, RealDft, band_bins, bin_frequency_hz,
+    check_band, check_band_edges, classify_bins,
 };
 pub use error::{Result, SignalsError, first_non_finite, is_positive_finite};
 pub use leakage::{REMAINDER_CUTOFF_SHARE, SlowLeakage, slow_leakage};

@@ -4,14 +4,17 @@
 //! The model's input is the logged input `tau` seconds earlier, `u(t - tau)`, taken on the
 //! DFT grid as the band-limited shift `U_k exp(-j w_k tau)` (the Nyquist bin keeps its real
 //! part). With `"auto"`, `tau` maximises the fit's log evidence `ln p(y | tau)` over
-//! `[-MAX_DELAY_SAMPLES, MAX_DELAY_SAMPLES] Ts`: seven samples of the range, then a golden
-//! section about the best to 0.02 of a sample (about 22 fits in all, each the evidence of
-//! the least-squares stage alone, `LtvEstimator::log_evidence`, against the output's side
-//! of the problem built once, `LtvEstimator::evidence_against`; the grid's seven, the
-//! section's first two and the parabola's three side by side); its std is
-//! `1 / sqrt(-d^2 ln p / d tau^2)` from a parabola through the maximum and its neighbours
-//! at `+- Ts / 20`, whose vertex is the estimate (a flat prior on `tau`: the evidence is
-//! its likelihood; it is sharply peaked, and not a parabola over a whole sample). A structure search's delay is that of its first candidate.
+//! `[-MAX_DELAY_SAMPLES, MAX_DELAY_SAMPLES] Ts`: seven samples of the range, then Brent's
+//! method (parabolic steps through the best three points, golden-section steps where they
+//! do not shrink the bracket; the grid's best three start it) within a sample of the best
+//! to 0.01 of a sample (about 16 fits in all, each the evidence of the least-squares stage
+//! alone, `LtvEstimator::log_evidence`, against the output's side of the problem built
+//! once, `LtvEstimator::evidence_against`, on the input's spectrum taken once; the grid's
+//! seven and the parabola's two side by side); its std is `1 / sqrt(-d^2 ln p / d
+//! tau^2)` from a parabola through the maximum and its neighbours at `+- Ts / 20`, whose
+//! vertex is the estimate (a flat prior on `tau`: the evidence is its likelihood; it is
+//! sharply peaked, and not a parabola over a whole sample). A structure search's delay is
+//! that of its first candidate.
 
 use ltvid_estimator::Feedback;
 use ltvid_signals::RealDft;
@@ -40,9 +43,14 @@ pub fn delayed(u: &[f64], ts: f64, delay_s: f64) -> Vec<f64> {
     if delay_s == 0.0 {
         return u.to_vec();
     }
-    let n = u.len();
-    let plan = RealDft::cached(n);
-    let mut spectrum = plan.forward(u);
+    let plan = RealDft::cached(u.len());
+    shifted(&plan, plan.forward(u), ts, delay_s)
+}
+
+/// The signal of half spectrum `spectrum` ([`RealDft`] `plan`'s) delayed by `delay_s`:
+/// [`delayed`]'s shift, on a spectrum transformed once for many delays (the search).
+fn shifted(plan: &RealDft, mut spectrum: Vec<Complex64>, ts: f64, delay_s: f64) -> Vec<f64> {
+    let n = plan.len();
     let last = spectrum.len() - 1;
     for (k, value) in spectrum.iter_mut().enumerate() {
         let phase = -2.0 * std::f64::consts::PI * k as f64 / (n as f64 * ts) * delay_s;
@@ -95,10 +103,17 @@ pub(crate) fn delay_of(
     let fit = estimator(config, feedback.clone())?;
     // The output's side of the problem once for every delay (`LtvEstimator::evidence_against`).
     let against = fit.evidence_against(y, ts);
+    // The input's spectrum once: each point is `delayed(u, ts, tau)` to the bit.
+    let plan = RealDft::cached(u.len());
+    let spectrum = plan.forward(u);
     let evidence = |tau: f64| -> Result<f64, PipelineError> {
+        let delayed_u = match tau == 0.0 {
+            true => u.to_vec(),
+            false => shifted(&plan, spectrum.clone(), ts, tau),
+        };
         // The evidence alone: the fit's, without its refinement (`LtvEstimator::log_evidence`).
         against
-            .log_evidence(&delayed(u, ts, tau))
+            .log_evidence(&delayed_u)
             .map_err(|source| PipelineError::Estimation {
                 cause: Some(format!("[data] delay_s = \"auto\" at {tau} s")),
                 source,
@@ -109,7 +124,9 @@ pub(crate) fn delay_of(
     let best = (0..grid.len())
         .max_by(|a, b| values[*a].total_cmp(&values[*b]))
         .expect("seven points");
-    let (tau, curvature) = maximum(&evidence, grid[best], MAX_DELAY_SAMPLES / 3.0 * ts, ts)?;
+    let known: Vec<(f64, f64)> = grid.into_iter().zip(values).collect();
+    let step = MAX_DELAY_SAMPLES / 3.0 * ts;
+    let (tau, curvature) = maximum(&evidence, (grid[best], step), &known, ts)?;
     Ok(Delay {
         delay_s: tau,
         std_s: Some(match curvature < 0.0 {
@@ -160,42 +177,165 @@ fn side_by_side<const N: usize>(
     Ok(out)
 }
 
-/// The maximum of `evidence` within `step` of `centre` and its curvature there: a golden
-/// section, then a parabola (module docs).
+/// The maximum of `evidence` within `step` of the grid's best point `centre` and its
+/// curvature there: Brent's method, then a parabola (module docs). `known` are the grid's
+/// points and values.
 fn maximum(
     evidence: &(dyn Fn(f64) -> Result<f64, PipelineError> + Sync),
-    centre: f64,
-    step: f64,
+    (centre, step): (f64, f64),
+    known: &[(f64, f64)],
     ts: f64,
 ) -> Result<(f64, f64), PipelineError> {
-    // A golden section on the best sample's neighbourhood, to 0.02 of a sample.
-    let (mut lo, mut hi) = (centre - step, centre + step);
-    let ratio = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut a, mut b) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
-    let [mut fa, mut fb] = side_by_side(evidence, [a, b])?;
-    while hi - lo > 0.02 * ts {
-        if fa > fb {
-            hi = b;
-            (b, fb) = (a, fa);
-            a = hi - ratio * (hi - lo);
-            fa = evidence(a)?;
-        } else {
-            lo = a;
-            (a, fa) = (b, fb);
-            b = lo + ratio * (hi - lo);
-            fb = evidence(b)?;
-        }
-    }
+    let (tau, best) = brent_maximum(evidence, (centre - step, centre + step), known, 0.01 * ts)?;
     // The std from the curvature at a twentieth of a sample about the maximum (the
     // evidence is sharply peaked: a parabola over a whole sample does not hold).
-    let middle = 0.5 * (lo + hi);
     let h = 0.05 * ts;
-    let [left, centre, right] = side_by_side(evidence, [middle - h, middle, middle + h])?;
-    let curvature = (left - 2.0 * centre + right) / (h * h);
+    let [left, right] = side_by_side(evidence, [tau - h, tau + h])?;
+    let curvature = (left - 2.0 * best + right) / (h * h);
     // That parabola's vertex, below the section's tolerance (kept within `h`).
-    let tau = match curvature < 0.0 {
-        true => middle + (0.5 * (left - right) / (curvature * h)).clamp(-h, h),
-        false => middle,
+    let vertex = match curvature < 0.0 {
+        true => tau + (0.5 * (left - right) / (curvature * h)).clamp(-h, h),
+        false => tau,
     };
-    Ok((tau, curvature))
+    Ok((vertex, curvature))
+}
+
+/// The maximum of `f` on `[lo, hi]` to `tolerance` by Brent's method: parabolic steps
+/// through the best three points, golden-section steps where a parabola does not shrink
+/// the bracket fast enough (R. P. Brent, "Algorithms for minimization without
+/// derivatives", Prentice-Hall 1973, ch. 5). It starts from the best of `known` points
+/// inside the bracket (the grid's), the next two best as its other points, so that its
+/// first step is already a parabola's. Returns the point and its value.
+fn brent_maximum(
+    f: &dyn Fn(f64) -> Result<f64, PipelineError>,
+    (mut lo, mut hi): (f64, f64),
+    known: &[(f64, f64)],
+    tolerance: f64,
+) -> Result<(f64, f64), PipelineError> {
+    const GOLDEN: f64 = 0.381_966_011_250_105_2; // (3 - sqrt 5) / 2
+    // The known points in the bracket (the grid's neighbours at its ends, to rounding).
+    let slack = 1e-9 * (hi - lo);
+    let mut inside: Vec<(f64, f64)> = known
+        .iter()
+        .copied()
+        .filter(|(x, _)| lo - slack <= *x && *x <= hi + slack)
+        .collect();
+    for (x, _) in &inside {
+        (lo, hi) = (lo.min(*x), hi.max(*x));
+    }
+    inside.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let mut x = inside.first().copied().expect("the grid's best is inside");
+    let (mut w, mut v) = (
+        inside.get(1).copied().unwrap_or(x),
+        inside.get(2).or(inside.get(1)).copied().unwrap_or(x),
+    );
+    // With two other points the first step may be a parabola's (up to half the bracket).
+    let (mut step, mut before) = (0.0f64, if w.0 == x.0 { 0.0 } else { hi - lo });
+    loop {
+        let middle = 0.5 * (lo + hi);
+        if (x.0 - middle).abs() <= 2.0 * tolerance - 0.5 * (hi - lo) {
+            return Ok(x);
+        }
+        let parabola = match before.abs() > tolerance {
+            true => parabolic_step((x, w, v), before, (lo, hi)),
+            false => None,
+        };
+        match parabola {
+            Some(vertex) => {
+                before = step;
+                step = vertex;
+                let next = x.0 + step;
+                if next - lo < 2.0 * tolerance || hi - next < 2.0 * tolerance {
+                    step = tolerance.copysign(middle - x.0);
+                }
+            }
+            None => {
+                before = if x.0 >= middle { lo - x.0 } else { hi - x.0 };
+                step = GOLDEN * before;
+            }
+        }
+        let next = x.0
+            + match step.abs() >= tolerance {
+                true => step,
+                false => tolerance.copysign(step),
+            };
+        let value = (next, f(next)?);
+        if value.1 >= x.1 {
+            match next >= x.0 {
+                true => lo = x.0,
+                false => hi = x.0,
+            }
+            (v, w, x) = (w, x, value);
+        } else {
+            match next < x.0 {
+                true => lo = next,
+                false => hi = next,
+            }
+            if value.1 >= w.1 || w.0 == x.0 {
+                (v, w) = (w, value);
+            } else if value.1 >= v.1 || v.0 == x.0 || v.0 == w.0 {
+                v = value;
+            }
+        }
+    }
+}
+
+/// The step from `x` to the vertex of the parabola through `x`, `w`, `v` (points and
+/// values), `None` where Brent's method takes a golden step instead: a degenerate
+/// parabola, a step of half the step before last `before` or more, or a vertex outside
+/// `(lo, hi)`.
+fn parabolic_step(
+    (x, w, v): ((f64, f64), (f64, f64), (f64, f64)),
+    before: f64,
+    (lo, hi): (f64, f64),
+) -> Option<f64> {
+    let r = (x.0 - w.0) * (x.1 - v.1);
+    let q = (x.0 - v.0) * (x.1 - w.1);
+    let mut p = (x.0 - v.0) * q - (x.0 - w.0) * r;
+    let mut q = 2.0 * (q - r);
+    if q > 0.0 {
+        p = -p;
+    }
+    q = q.abs();
+    let accepted = p.abs() < (0.5 * q * before).abs() && p > q * (lo - x.0) && p < q * (hi - x.0);
+    accepted.then(|| p / q)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::cell::Cell;
+
+    /// Brent's method against known maxima: a parabola (found by its first parabolic
+    /// step), a peak that is no parabola, and a maximum at the bracket's end, each to the
+    /// tolerance, in fewer evaluations than a golden section's.
+    #[test]
+    fn brents_method_finds_known_maxima_to_the_tolerance() {
+        let tolerance = 1e-3;
+        type Case<'a> = (&'a dyn Fn(f64) -> f64, f64, (f64, f64));
+        let cases: [Case; 3] = [
+            (&|x: f64| -(x - 0.3).powi(2), 0.3, (-1.0, 1.0)),
+            // The slope moves the peak to 0.62 - (0.1 / 1.5)^2.
+            (
+                &|x: f64| -(x - 0.62).abs().powf(1.5) - 0.1 * x,
+                0.62 - (0.1f64 / 1.5).powi(2),
+                (0.0, 2.0),
+            ),
+            (&|x: f64| x, 1.0, (-1.0, 1.0)),
+        ];
+        for (f, truth, (lo, hi)) in cases {
+            let calls = Cell::new(0);
+            let counted = |x: f64| -> Result<f64, PipelineError> {
+                calls.set(calls.get() + 1);
+                Ok(f(x))
+            };
+            let centre = 0.5 * (lo + hi);
+            let known = [(lo, f(lo)), (centre, f(centre)), (hi, f(hi))];
+            let (x, value) = brent_maximum(&counted, (lo, hi), &known, tolerance).unwrap();
+            assert!((x - truth).abs() <= 4.0 * tolerance, "{x} against {truth}");
+            assert_eq!(value, f(x));
+            // A golden section from the same bracket takes ln(2000) / ln(1.618) = 16.
+            assert!(calls.get() <= 14, "{} evaluations", calls.get());
+        }
+    }
 }

@@ -28,6 +28,8 @@ use std::f64::consts::PI;
 use num_complex::Complex64;
 use rayon::prelude::*;
 
+use ltvid_signals::BandDft;
+
 use super::{ModulatedSpectra, Spectra};
 use crate::basis::HilbertSe;
 use crate::model::Side;
@@ -77,37 +79,29 @@ impl Moments {
     }
 }
 
-/// Bin `m` (any integer) of the full DFT of a real signal of `n` samples, from its half
-/// spectrum.
-fn full_bin(half: &[Complex64], n: usize, m: isize) -> Complex64 {
-    let k = m.rem_euclid(n as isize) as usize;
-    if k < half.len() {
-        half[k]
-    } else {
-        half[n - k].conj()
-    }
-}
-
 impl Spectra {
-    /// The moment spectra of `x` on the bins `first..=last`.
+    /// The moment spectra of `x` on the bins `first..=last`, two moments a transform
+    /// (`BandDft::forward_pair_with`).
     fn moments(&self, x: &[f64], first: isize, last: isize) -> Moments {
         let n = self.n;
-        let per_term: Vec<Vec<Complex64>> = (0..TERMS)
-            .into_par_iter()
+        let plan = BandDft::cached(n, first..=last);
+        let orders: Vec<usize> = (0..TERMS).collect();
+        let pairs: Vec<[Vec<Complex64>; 2]> = orders
+            .par_chunks(2)
             .map_init(
-                || self.plan.buffers(),
-                |buffers, p| {
-                    for (i, (b, v)) in buffers.input.iter_mut().zip(x).enumerate() {
+                || plan.workspace(),
+                |workspace, pair| {
+                    let (p, q) = (pair[0] as i32, pair.get(1).map(|q| *q as i32));
+                    let samples = x.iter().enumerate().map(|(i, v)| {
                         let centred = i as f64 / n as f64 - 0.5;
-                        *b = v * centred.powi(p as i32);
-                    }
-                    self.plan.forward_in_place(buffers);
-                    (first..=last)
-                        .map(|m| full_bin(&buffers.spectrum, n, m))
-                        .collect()
+                        let second = q.map_or(0.0, |q| v * centred.powi(q));
+                        (v * centred.powi(p), second)
+                    });
+                    plan.forward_pair_with(samples, workspace)
                 },
             )
             .collect();
+        let per_term: Vec<Vec<Complex64>> = pairs.into_iter().flatten().take(TERMS).collect();
         let count = (last - first + 1) as usize;
         let mut values = vec![Complex64::new(0.0, 0.0); count * TERMS];
         for (p, term) in per_term.iter().enumerate() {
