@@ -17,16 +17,17 @@ fn record(n: usize, seed: f64) -> Vec<f64> {
 fn band_dfts(c: &mut Criterion) {
     let mut group = c.benchmark_group("band_dft");
     group.sample_size(20);
-    for (name, n, last) in [
-        ("hwfet_73121", 73_121usize, 3656isize),
-        ("us06_45189", 45_189, 2259),
-    ] {
+    let records = [
+        ("hwfet_73121", 73_121usize, 36isize..=3656isize),
+        ("us06_45189", 45_189, 23..=2259),
+    ];
+    for (name, n, bins) in records {
         let (a, b) = (record(n, 0.1), record(n, 0.7));
         let whole = RealDft::new(n);
         group.bench_function(format!("{name}_two_whole_transforms"), |bench| {
             bench.iter(|| (whole.forward(&a), whole.forward(&b)))
         });
-        let band = BandDft::new(n, 36.min(last)..=last);
+        let band = BandDft::new(n, bins);
         assert!(band.is_chirp());
         let mut workspace = band.workspace();
         group.bench_function(format!("{name}_one_chirp_pair"), |bench| {

@@ -9,7 +9,8 @@
 //!   crest-factor optimised, see [`crest`]), exact continuous-time value and derivative.
 //! - [`detrend()`]: `x ~ c0 + c1 t + K slow (co)sines`, `K` fixed or chosen by BIC.
 //! - [`dft`]: planned real FFTs (`X(k) = sum x[n] exp(-j 2 pi k n / N)`), bins of a band,
-//!   excited and non-excited bins of a periodic multisine.
+//!   excited and non-excited bins of a periodic multisine; [`BandDft`], the DFT on a band's
+//!   bins alone by the chirp-z transform where a record's length has a large prime factor.
 //! - [`noise_floor`]: the level of white noise in a signal, from second differences of its
 //!   DFT over a band where the signal has no content of its own.
 //! - [`between_lines`]: the slow part's remainder inside the band, read on the DFT bins

@@ -51,6 +51,20 @@ pub const SMOOTH_FACTOR: usize = 31;
 /// and bins beyond `N` included, by the DFT's period), by the cheaper of the chirp-z
 /// route and the whole real transform (module docs). Cheap to clone and share between
 /// threads.
+///
+/// # Example
+/// ```
+/// use ltvid_signals::{BandDft, RealDft};
+///
+/// let n = 4099; // a prime: the chirp-z route
+/// let x: Vec<f64> = (0..n).map(|i| (0.01 * i as f64).sin() + (i % 7) as f64).collect();
+/// let band = BandDft::new(n, 3..=200);
+/// assert!(band.is_chirp());
+/// let whole = RealDft::new(n).forward(&x);
+/// for (value, k) in band.forward(&x).iter().zip(3..=200usize) {
+///     assert!((value - whole[k]).norm() < 1e-9);
+/// }
+/// ```
 #[derive(Clone)]
 pub struct BandDft {
     n: usize,
