@@ -192,7 +192,7 @@ fn maximum(
     let h = 0.05 * ts;
     let [left, right] = side_by_side(evidence, [tau - h, tau + h])?;
     let curvature = (left - 2.0 * best + right) / (h * h);
-    // That parabola's vertex, below the section's tolerance (kept within `h`).
+    // That parabola's vertex, below Brent's tolerance (kept within `h`).
     let vertex = match curvature < 0.0 {
         true => tau + (0.5 * (left - right) / (curvature * h)).clamp(-h, h),
         false => tau,
