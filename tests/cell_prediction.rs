@@ -119,6 +119,21 @@ fn a_users_next_record_works_by_changing_only_csv() {
     let model = run.lpv_model.clone().unwrap();
     let circuit = model.ecm.as_ref().expect("a circuit of a lower degree");
     assert!(circuit.r0.len() < 3, "{:?}", circuit.r0);
+    // The quadratic's refusal is kept, with its reason, and the report's sentence names it.
+    let quadratic = circuit
+        .refused
+        .iter()
+        .find(|r| r.degree == 2)
+        .expect("the quadratic's refusal");
+    assert!(
+        quadratic.stages.is_none() && quadratic.reason.contains("negative resistance"),
+        "{quadratic:?}"
+    );
+    let sentence = circuit.describe(&model.scheduling, None);
+    assert!(
+        sentence.contains("Refused: every stage count, quadratic (stage"),
+        "{sentence}"
+    );
     let held_out = text.replace("hwfet.csv", "us06.csv");
     let held_out = ExperimentConfig::from_toml(&held_out, "us06.toml", &configs).unwrap();
     let whole = predict(&model, &held_out, true).unwrap().whole.unwrap();

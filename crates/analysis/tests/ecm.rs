@@ -80,7 +80,15 @@ fn a_known_circuit_is_recovered_and_its_stage_count_chosen() {
         .iter()
         .map(|v| v + noise.sample(&mut rng))
         .collect();
-    let (ecm, criteria) = fit_ecm_by_bic(&i, &v, &p, TS, (3, 2, 30)).unwrap();
+    let choice = fit_ecm_by_bic(&i, &v, &p, TS, (3, 2, 30)).unwrap();
+    // Every stage count tried is either fitted or refused with its reason.
+    assert_eq!(
+        choice.criteria.len() + choice.refused.len(),
+        3,
+        "{choice:?}"
+    );
+    assert!(choice.refused.iter().all(|(_, reason)| !reason.is_empty()));
+    let (ecm, criteria) = (choice.ecm, choice.criteria);
     println!(
         "criteria {criteria:?}, residual {:.3e} V, {} evaluations",
         ecm.residual_rms, ecm.evaluations
@@ -267,10 +275,10 @@ fn a_circuit_of_two_scheduling_variables_is_recovered_from_a_cool_and_a_warm_rec
     let soc_only = fit_ecm_by_bic_on_records(&alone, TS, (3, 2, 30));
     println!(
         "the state of charge alone: {:?}",
-        soc_only.as_ref().map(|f| f.0.residual_rms)
+        soc_only.as_ref().map(|f| f.ecm.residual_rms)
     );
     assert!(
-        !soc_only.is_ok_and(|(f, _)| f.residual_rms < 2.0 * fit.residual_rms),
+        !soc_only.is_ok_and(|f| f.ecm.residual_rms < 2.0 * fit.residual_rms),
         "a circuit of the state of charge alone follows both records"
     );
     // Some records with the second variable and some without: refused.

@@ -71,6 +71,22 @@ pub struct EcmTable {
     /// weight multiplies `(T - centre) / half_range` (absent: a circuit of `p` alone).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub second: Option<EcmSecondTable>,
+    /// The circuits tried and refused before this one was kept (absent in the files of
+    /// earlier versions: nothing recorded).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub refused: Vec<RefusedCircuit>,
+}
+
+/// A circuit [`EcmTable`]'s fit tried and refused.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RefusedCircuit {
+    /// Its RC stages (`None`: every count tried, the reason the first's).
+    pub stages: Option<usize>,
+    /// The degree of its parameters' polynomials in the scheduling variable.
+    pub degree: usize,
+    /// Why: the fit's error (a negative resistance in the range, a singular solution).
+    pub reason: String,
 }
 
 /// [`EcmTable::second`].
@@ -134,8 +150,58 @@ impl EcmTable {
         self.circuit().map(|_| ())
     }
 
-    /// The table of a fitted circuit and the criteria of those tried.
-    pub fn of(ecm: &Ecm, criteria: Vec<(usize, f64)>) -> Self {
+    /// The degree of the parameters' polynomials in the scheduling variable.
+    pub fn degree(&self) -> usize {
+        self.r0
+            .len()
+            .saturating_sub(1 + usize::from(self.second.is_some()))
+    }
+
+    /// report.md's sentence on the circuit: its stages and degree, the criteria compared
+    /// and the circuits refused, with their reasons.
+    pub fn describe(&self, scheduling: &str, second: Option<&str>) -> String {
+        let stages = self.resistances.len();
+        let degree = |degree: usize| match degree {
+            0 => "constant".to_string(),
+            1 => "linear".to_string(),
+            2 => "quadratic".to_string(),
+            d => format!("of degree {d}"),
+        };
+        let second = match (self.second, second) {
+            (Some(_), Some(name)) => format!(", each resistance plus a term linear in {name}"),
+            (Some(_), None) => ", each resistance plus a term linear in the second variable".into(),
+            (None, _) => String::new(),
+        };
+        let criteria: Vec<String> = self
+            .criteria
+            .iter()
+            .map(|(n, bic)| format!("{n}: {bic:.1}"))
+            .collect();
+        let mut s = format!(
+            "The equivalent circuit kept: R0 + {stages} RC stage{}, its parameters {} in {scheduling}{second}; the BIC of each stage count fitted: {}.",
+            if stages == 1 { "" } else { "s" },
+            degree(self.degree()),
+            criteria.join(", ")
+        );
+        if !self.refused.is_empty() {
+            let refused: Vec<String> = self
+                .refused
+                .iter()
+                .map(|r| {
+                    let count = r
+                        .stages
+                        .map_or("every stage count".to_string(), |n| format!("{n} stages"));
+                    let reason = r.reason.trim_start_matches("equivalent circuit: ");
+                    format!("{count}, {} ({reason})", degree(r.degree))
+                })
+                .collect();
+            s.push_str(&format!(" Refused: {}.", refused.join("; ")));
+        }
+        s
+    }
+
+    /// The table of a fitted circuit, the criteria of those tried and those refused.
+    pub fn of(ecm: &Ecm, criteria: Vec<(usize, f64)>, refused: Vec<RefusedCircuit>) -> Self {
         Self {
             centre: ecm.centre,
             half_range: ecm.half_range,
@@ -149,6 +215,7 @@ impl EcmTable {
                 centre: s.centre,
                 half_range: s.half_range,
             }),
+            refused,
         }
     }
 }

@@ -7,7 +7,7 @@
 use ltvid_analysis::full_output::ecm::fit_ecm_by_bic_on_records;
 
 use crate::pipeline::analyse::scheduling::Scheduling;
-use crate::pipeline::analyse::tables::EcmTable;
+use crate::pipeline::analyse::tables::{EcmTable, RefusedCircuit};
 use crate::pipeline::config::ExperimentConfig;
 use crate::pipeline::model::delay::delayed_held;
 use crate::pipeline::warning::{Warning, WarningCode};
@@ -67,14 +67,32 @@ pub fn ecm_baseline_on_records(
     // The quadratic first; a lower degree when no circuit of it is one (a polynomial over a
     // wide range of the state of charge that turns a resistance negative near an end).
     let mut first_error = None;
+    let mut refused = Vec::new();
     for degree in (0..=ECM_DEGREE).rev() {
         match fit_ecm_by_bic_on_records(
             &joined,
             ts,
             (config.baseline.ecm_max_stages, degree, ECM_KNOTS),
         ) {
-            Ok((ecm, criteria)) => return Ok(Some(EcmTable::of(&ecm, criteria))),
+            Ok(choice) => {
+                refused.extend(
+                    choice
+                        .refused
+                        .into_iter()
+                        .map(|(stages, reason)| RefusedCircuit {
+                            stages: Some(stages),
+                            degree,
+                            reason,
+                        }),
+                );
+                return Ok(Some(EcmTable::of(&choice.ecm, choice.criteria, refused)));
+            }
             Err(error) => {
+                refused.push(RefusedCircuit {
+                    stages: None,
+                    degree,
+                    reason: error.to_string(),
+                });
                 first_error.get_or_insert(error);
             }
         }

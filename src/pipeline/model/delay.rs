@@ -17,6 +17,8 @@
 //! that of its first candidate.
 
 use ltvid_estimator::Feedback;
+use std::sync::OnceLock;
+
 use ltvid_signals::RealDft;
 use num_complex::Complex64;
 
@@ -40,27 +42,49 @@ pub struct Delay {
 /// `u` delayed by `delay_s` (a fraction of a sample or more), band-limited, on the record's
 /// DFT grid (the record wraps around: its ends are what the transient terms model).
 pub fn delayed(u: &[f64], ts: f64, delay_s: f64) -> Vec<f64> {
-    if delay_s == 0.0 {
-        return u.to_vec();
-    }
-    let plan = RealDft::cached(u.len());
-    shifted(&plan, plan.forward(u), ts, delay_s)
+    Shifts::of(u, ts).delayed(delay_s)
 }
 
-/// The signal of half spectrum `spectrum` ([`RealDft`] `plan`'s) delayed by `delay_s`:
-/// [`delayed`]'s shift, on a spectrum transformed once for many delays (the search).
-fn shifted(plan: &RealDft, mut spectrum: Vec<Complex64>, ts: f64, delay_s: f64) -> Vec<f64> {
-    let n = plan.len();
-    let last = spectrum.len() - 1;
-    for (k, value) in spectrum.iter_mut().enumerate() {
-        let phase = -2.0 * std::f64::consts::PI * k as f64 / (n as f64 * ts) * delay_s;
-        let shift = Complex64::from_polar(1.0, phase);
-        *value *= shift;
-        if n.is_multiple_of(2) && k == last {
-            *value = Complex64::new(value.re, 0.0);
+/// A signal delayed by many delays (the search): its spectrum transformed once, at the
+/// first delay that is not zero, so that each is [`delayed`]'s to the bit.
+struct Shifts<'a> {
+    u: &'a [f64],
+    ts: f64,
+    plan: RealDft,
+    spectrum: OnceLock<Vec<Complex64>>,
+}
+
+impl<'a> Shifts<'a> {
+    fn of(u: &'a [f64], ts: f64) -> Self {
+        Self {
+            u,
+            ts,
+            plan: RealDft::cached(u.len()),
+            spectrum: OnceLock::new(),
         }
     }
-    plan.inverse(&spectrum)
+
+    /// The signal delayed by `delay_s`: itself at zero, else the band-limited shift
+    /// `U_k exp(-j w_k tau)` (the Nyquist bin keeps its real part).
+    fn delayed(&self, delay_s: f64) -> Vec<f64> {
+        if delay_s == 0.0 {
+            return self.u.to_vec();
+        }
+        let mut spectrum = self
+            .spectrum
+            .get_or_init(|| self.plan.forward(self.u))
+            .clone();
+        let n = self.plan.len();
+        let last = spectrum.len() - 1;
+        for (k, value) in spectrum.iter_mut().enumerate() {
+            let phase = -2.0 * std::f64::consts::PI * k as f64 / (n as f64 * self.ts) * delay_s;
+            *value *= Complex64::from_polar(1.0, phase);
+            if n.is_multiple_of(2) && k == last {
+                *value = Complex64::new(value.re, 0.0);
+            }
+        }
+        self.plan.inverse(&spectrum)
+    }
 }
 
 /// `u` delayed by `delay_s` as [`delayed`], the record held at its first and last values
@@ -104,13 +128,9 @@ pub(crate) fn delay_of(
     // The output's side of the problem once for every delay (`LtvEstimator::evidence_against`).
     let against = fit.evidence_against(y, ts);
     // The input's spectrum once: each point is `delayed(u, ts, tau)` to the bit.
-    let plan = RealDft::cached(u.len());
-    let spectrum = plan.forward(u);
+    let shifts = Shifts::of(u, ts);
     let evidence = |tau: f64| -> Result<f64, PipelineError> {
-        let delayed_u = match tau == 0.0 {
-            true => u.to_vec(),
-            false => shifted(&plan, spectrum.clone(), ts, tau),
-        };
+        let delayed_u = shifts.delayed(tau);
         // The evidence alone: the fit's, without its refinement (`LtvEstimator::log_evidence`).
         against
             .log_evidence(&delayed_u)

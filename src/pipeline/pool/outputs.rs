@@ -118,6 +118,10 @@ fn report(pooled: &Pooled, dirs: &[PathBuf]) -> String {
             );
         }
     }
+    if let Some(ecm) = &model.ecm {
+        let second = model.second_scheduling.as_ref().map(|s| &s.scheduling[..]);
+        let _ = writeln!(s, "\n{}", ecm.describe(&model.scheduling, second));
+    }
     if !pooled.warnings.is_empty() {
         s.push_str("\n## Warnings\n\n");
         for w in &pooled.warnings {

@@ -50,8 +50,9 @@ impl WholeOutput {
         })
     }
 
-    /// report.md's section: each model's RMS error over the record and its largest.
-    pub fn report_section(&self) -> String {
+    /// report.md's section: each model's RMS error over the record and its largest, and
+    /// the circuit `model` keeps (its stages, degree and the circuits refused).
+    pub fn report_section(&self, model: Option<&LpvModel>) -> String {
         let mut s = String::from(
             "\n## The whole output on this record (`whole_output.csv`)\n\n| model | RMS error | max error | bias |\n|---|---|---|---|\n",
         );
@@ -60,6 +61,12 @@ impl WholeOutput {
                 "| {} | {:.4e} | {:.4e} | {:+.3e} |\n",
                 e.model, e.rms, e.max, e.bias
             ));
+        }
+        if let Some(model) = model
+            && let Some(ecm) = &model.ecm
+        {
+            let second = model.second_scheduling.as_ref().map(|s| &s.scheduling[..]);
+            s.push_str(&format!("\n{}\n", ecm.describe(&model.scheduling, second)));
         }
         s
     }

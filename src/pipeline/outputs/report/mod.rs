@@ -53,7 +53,7 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
         ));
     }
     if let Some(whole) = &run.whole_output {
-        s.push_str(&whole.report_section());
+        s.push_str(&whole.report_section(run.lpv_model.as_ref()));
     }
     impedance_errors(&mut s, run);
     next_to_the_paper(&mut s, run);

@@ -370,16 +370,29 @@ fn negative_stage(record: &Record, c: &[f64]) -> Option<usize> {
     })
 }
 
-/// [`fit_ecm`] for `1..=max_stages` stages, the one of least BIC, and each fit's
-/// `(stages, bic)`; a fit that fails is skipped (the error is the first stage count's when
-/// none succeeds).
+/// The circuit [`fit_ecm_by_bic`] chose, with what it compared: each fitted stage count's
+/// BIC and each refused one's reason.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EcmChoice {
+    /// The circuit of least BIC.
+    pub ecm: Ecm,
+    /// `(stages, BIC)` of each circuit fitted.
+    pub criteria: Vec<(usize, f64)>,
+    /// `(stages, reason)` of each stage count whose fit failed or was refused (a negative
+    /// resistance in the range, a singular or non-finite solution).
+    pub refused: Vec<(usize, String)>,
+}
+
+/// [`fit_ecm`] for `1..=max_stages` stages, the one of least BIC ([`EcmChoice`]); a fit
+/// that fails is kept as refused, with its reason (the error is the first stage count's
+/// when none succeeds).
 pub fn fit_ecm_by_bic(
     i: &[f64],
     v: &[f64],
     p: &[f64],
     ts: f64,
     structure: (usize, usize, usize),
-) -> Result<(Ecm, Vec<(usize, f64)>)> {
+) -> Result<EcmChoice> {
     fit_ecm_by_bic_on_records(&[(i, v, p, None)], ts, structure)
 }
 
@@ -388,7 +401,7 @@ pub fn fit_ecm_by_bic_on_records(
     records: &[EcmRecord],
     ts: f64,
     (max_stages, degree, knots): (usize, usize, usize),
-) -> Result<(Ecm, Vec<(usize, f64)>)> {
+) -> Result<EcmChoice> {
     // The stage counts are fitted side by side (one per core).
     let fits: Vec<Result<Ecm>> = (1..=max_stages.max(1))
         .into_par_iter()
@@ -406,7 +419,7 @@ pub fn fit_ecm_by_bic_on_records(
         .collect();
     let mut best: Option<Ecm> = None;
     let mut first_error = None;
-    let mut criteria = Vec::new();
+    let (mut criteria, mut refused) = (Vec::new(), Vec::new());
     for (k, fit) in fits.into_iter().enumerate() {
         match fit {
             Ok(ecm) => {
@@ -416,12 +429,17 @@ pub fn fit_ecm_by_bic_on_records(
                 }
             }
             Err(error) => {
+                refused.push((k + 1, error.to_string()));
                 first_error.get_or_insert(error);
             }
         }
     }
     match (best, first_error) {
-        (Some(ecm), _) => Ok((ecm, criteria)),
+        (Some(ecm), _) => Ok(EcmChoice {
+            ecm,
+            criteria,
+            refused,
+        }),
         (None, Some(error)) => Err(error),
         (None, None) => unreachable!("at least one stage count is tried"),
     }
