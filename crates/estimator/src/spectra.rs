@@ -172,15 +172,20 @@ impl Spectra {
                             .map(move |z| if cosine { z.re } else { z.im })
                     };
                     let first = part(chunk[0]);
-                    let second = chunk.get(1).map(|c| part(*c));
-                    let samples: Box<dyn Iterator<Item = (f64, f64)>> = match second {
+                    match chunk.get(1).map(|c| part(*c)) {
                         Some(second) => {
-                            Box::new(first.zip(second).zip(x).map(|((a, b), v)| (a * v, b * v)))
+                            let samples =
+                                first.zip(second).zip(x).map(|((a, b), v)| (a * v, b * v));
+                            let [a, b] = self.band.forward_pair_with(samples, workspace);
+                            [self.on_side(a, side), self.on_side(b, side)]
                         }
-                        None => Box::new(first.zip(x).map(|(a, v)| (a * v, 0.0))),
-                    };
-                    let [a, b] = self.band.forward_pair_with(samples, workspace);
-                    [self.on_side(a, side), self.on_side(b, side)]
+                        // A lone part (an odd count): no second signal to transform.
+                        None => {
+                            let samples = first.zip(x).map(|(a, v)| a * v);
+                            let a = self.band.forward_with(samples, workspace);
+                            [self.on_side(a, side), Vec::new()]
+                        }
+                    }
                 },
             )
             .collect();

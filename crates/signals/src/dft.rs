@@ -13,9 +13,8 @@
 //! A band `[f_min, f_max]` selects all bins with `f_min <= f_k <= f_max` (edges included up
 //! to a relative rounding tolerance of `1e-9` of the bin spacing).
 
-use std::collections::HashMap;
 use std::ops::Range;
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::{Arc, Mutex};
 
 use num_complex::Complex64;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
@@ -24,8 +23,11 @@ use crate::error::{Result, SignalsError};
 
 mod band;
 mod buffers;
+mod cache;
+
 pub use band::{BandDft, BandWorkspace, SMOOTH_FACTOR};
 pub use buffers::DftBuffers;
+use cache::Recent;
 
 /// A planned real DFT of one length, forward and inverse. Cheap to share between threads.
 #[derive(Clone)]
@@ -61,13 +63,13 @@ impl RealDft {
     ///
     /// # Panics
     /// If `len == 0`.
+    /// The cache keeps the plans of the 32 lengths most recently used.
     pub fn cached(len: usize) -> Self {
-        static CACHE: OnceLock<Mutex<HashMap<usize, RealDft>>> = OnceLock::new();
-        let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
-        let mut map = cache
+        static CACHE: Mutex<Recent<usize, RealDft>> = Mutex::new(Recent::new(cache::CAPACITY));
+        let mut cache = CACHE
             .lock()
             .unwrap_or_else(|poisoned| poisoned.into_inner());
-        map.entry(len).or_insert_with(|| RealDft::new(len)).clone()
+        cache.get_or_insert_with(len, || RealDft::new(len))
     }
 
     /// The transform length `N`.

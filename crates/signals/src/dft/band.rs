@@ -33,14 +33,14 @@
 //! filtering approach to the computation of discrete Fourier transform", IEEE
 //! Transactions on Audio and Electroacoustics 18(4), 1970.
 
-use std::collections::HashMap;
 use std::f64::consts::PI;
 use std::ops::RangeInclusive;
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::{Arc, Mutex};
 
 use num_complex::Complex64;
 use rustfft::{Fft, FftPlanner};
 
+use super::cache::Recent;
 use super::{DftBuffers, RealDft};
 
 /// The largest prime factor of a length whose whole real transform is taken: up to it,
@@ -228,17 +228,15 @@ impl BandDft {
     ///
     /// # Panics
     /// As [`BandDft::new`].
+    /// The cache keeps the plans of the 32 lengths and bands most recently used.
     pub fn cached(n: usize, bins: RangeInclusive<isize>) -> Self {
-        type Cache = Mutex<HashMap<(usize, isize, isize), BandDft>>;
-        static CACHE: OnceLock<Cache> = OnceLock::new();
-        let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
-        let mut map = cache
+        type Cache = Mutex<Recent<(usize, isize, isize), BandDft>>;
+        static CACHE: Cache = Mutex::new(Recent::new(super::cache::CAPACITY));
+        let mut cache = CACHE
             .lock()
             .unwrap_or_else(|poisoned| poisoned.into_inner());
         let key = (n, *bins.start(), *bins.end());
-        map.entry(key)
-            .or_insert_with(|| BandDft::new(n, bins))
-            .clone()
+        cache.get_or_insert_with(key, || BandDft::new(n, bins))
     }
 
     /// The signals' length `N`.
@@ -309,6 +307,35 @@ impl BandDft {
                 }
             })
             .collect()
+    }
+
+    /// The DFT of one real signal at the plan's bins, from its samples: as the first of
+    /// [`BandDft::forward_pair_with`] with zeros for the second, without transforming those
+    /// zeros on the whole-transform route.
+    ///
+    /// # Panics
+    /// If `samples` does not give `N` samples, or the workspace is another plan's.
+    pub fn forward_with(
+        &self,
+        samples: impl Iterator<Item = f64>,
+        workspace: &mut BandWorkspace,
+    ) -> Vec<Complex64> {
+        match (&self.route, &mut workspace.route) {
+            (Route::Whole(plan), RouteBuffers::Whole([a, _])) => {
+                let mut count = 0;
+                for (into, sample) in a.input.iter_mut().zip(samples) {
+                    *into = sample;
+                    count += 1;
+                }
+                assert_eq!(count, self.n, "BandDft: the samples' length");
+                plan.forward_in_place(a);
+                self.on_bins(&a.spectrum)
+            }
+            _ => {
+                let [a, _] = self.forward_pair_with(samples.map(|v| (v, 0.0)), workspace);
+                a
+            }
+        }
     }
 
     /// The DFTs of two real signals at the plan's bins, from their samples in pairs `(a_n,

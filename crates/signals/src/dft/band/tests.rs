@@ -26,7 +26,7 @@ fn signal(n: usize, seed: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Both routes, one signal and two at once, against the naive DFT: prime, odd and even
+/// Both routes, one signal (`forward`, `forward_with`) and two at once, against the naive DFT: prime, odd and even
 /// lengths, ranges through bin 0, negative bins and bins beyond Nyquist and `N`.
 #[test]
 fn the_range_dft_is_the_naive_dft() {
@@ -44,13 +44,14 @@ fn the_range_dft_is_the_naive_dft() {
         let (a, b) = (signal(n, 1), signal(n, 2));
         let size: f64 = a.iter().chain(&b).map(|v| v.abs()).sum();
         let single = plan.forward(&a);
+        let alone = plan.forward_with(a.iter().copied(), &mut plan.workspace());
         let [pa, pb] = plan.forward_pair_with(
             a.iter().copied().zip(b.iter().copied()),
             &mut plan.workspace(),
         );
         for (i, k) in bins.clone().enumerate() {
             let (ta, tb) = (naive(&a, k), naive(&b, k));
-            for (ours, truth) in [(single[i], ta), (pa[i], ta), (pb[i], tb)] {
+            for (ours, truth) in [(single[i], ta), (alone[i], ta), (pa[i], ta), (pb[i], tb)] {
                 let gap = (ours - truth).norm();
                 assert!(
                     gap <= 1e-13 * size,
