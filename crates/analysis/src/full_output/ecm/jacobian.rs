@@ -24,7 +24,9 @@
 
 use faer::MatRef;
 use nalgebra::DMatrix;
+use rayon::prelude::*;
 
+use super::Record;
 use super::normal::StageColumns;
 use super::projection::{Problem, barrier_jacobian};
 
@@ -48,15 +50,17 @@ impl Problem<'_> {
         // (its stage's `terms` columns).
         let mut moved = vec![0.0; n * parameters];
         let mut along_fit = vec![0.0; parameters * terms];
-        for stage in 0..stage_count {
-            let weights = &c.as_slice()[width + stage * terms..width + (stage + 1) * terms];
-            let range = stage * tau_terms..(stage + 1) * tau_terms;
-            self.stage_slopes(
-                (stage, stages, weights, fit),
-                &mut moved[range.start * n..range.end * n],
-                &mut along_fit[range.start * terms..range.end * terms],
-            );
-        }
+        // Each stage's recursion is its own (side by side: a fit of several stages that
+        // runs alone, its other stage counts done, uses the idle cores).
+        moved
+            .par_chunks_mut(tau_terms * n)
+            .zip(along_fit.par_chunks_mut(tau_terms * terms))
+            .enumerate()
+            .take(stage_count)
+            .for_each(|(stage, (moved, along_fit))| {
+                let weights = &c.as_slice()[width + stage * terms..width + (stage + 1) * terms];
+                stage_slopes(record, (stage, stages, weights, fit), moved, along_fit);
+            });
         let moved_matrix = MatRef::from_column_major_slice(&moved, n, parameters);
         let mut rhs = record.transposed_product(&self.fixed, stages, moved_matrix);
         for j in 0..parameters {
@@ -87,50 +91,49 @@ impl Problem<'_> {
         }
         Some(jacobian)
     }
+}
 
-    /// For each `ln tau` weight `a` of `stage`: `dX_a c` into `moved` (the record's length
-    /// a weight) and `dX_a' r` into `along_fit` (the stage's `terms` columns a weight), by
-    /// the recursion of the module docs.
-    fn stage_slopes(
-        &self,
-        (stage, stages, weights, fit): (usize, &StageColumns, &[f64], &[f64]),
-        moved: &mut [f64],
-        along_fit: &mut [f64],
-    ) {
-        let record = self.record;
-        let (n, terms, tau_terms) = (record.i.len(), record.terms(), record.tau_terms());
-        let columns: Vec<&[f64]> = (0..terms)
-            .map(|t| stages.column(stage * terms + t))
-            .collect();
-        let decays = stages.decays(stage);
-        // `slopes[a * terms + t] = d x_t / d s_a` before the sample's update.
-        let mut slopes = vec![0.0; tau_terms * terms];
-        let mut powers = vec![0.0; terms];
-        for k in 0..n {
-            if record.starts.binary_search(&k).is_ok() {
-                slopes.fill(0.0);
+/// For each `ln tau` weight `a` of `stage`: `dX_a c` into `moved` (the record's length
+/// a weight) and `dX_a' r` into `along_fit` (the stage's `terms` columns a weight), by
+/// the recursion of the module docs.
+fn stage_slopes(
+    record: &Record,
+    (stage, stages, weights, fit): (usize, &StageColumns, &[f64], &[f64]),
+    moved: &mut [f64],
+    along_fit: &mut [f64],
+) {
+    let (n, terms, tau_terms) = (record.i.len(), record.terms(), record.tau_terms());
+    let columns: Vec<&[f64]> = (0..terms)
+        .map(|t| stages.column(stage * terms + t))
+        .collect();
+    let decays = stages.decays(stage);
+    // `slopes[a * terms + t] = d x_t / d s_a` before the sample's update.
+    let mut slopes = vec![0.0; tau_terms * terms];
+    let mut powers = vec![0.0; terms];
+    for k in 0..n {
+        if record.starts.binary_search(&k).is_ok() {
+            slopes.fill(0.0);
+        }
+        for (t, power) in powers.iter_mut().enumerate() {
+            *power = record.power(k, t);
+        }
+        for a in 0..tau_terms {
+            let mut value = 0.0;
+            for t in 0..terms {
+                // The column is minus the voltage, its slope minus the voltage's.
+                let slope = -slopes[a * terms + t];
+                value += weights[t] * slope;
+                along_fit[a * terms + t] += slope * fit[k];
             }
-            for (t, power) in powers.iter_mut().enumerate() {
-                *power = record.power(k, t);
-            }
-            for a in 0..tau_terms {
-                let mut value = 0.0;
-                for t in 0..terms {
-                    // The column is minus the voltage, its slope minus the voltage's.
-                    let slope = -slopes[a * terms + t];
-                    value += weights[t] * slope;
-                    along_fit[a * terms + t] += slope * fit[k];
-                }
-                moved[a * n + k] = value;
-            }
-            let (alpha, rate) = decays[k];
-            for a in 0..tau_terms {
-                let d_alpha = rate * powers[a];
-                for (t, column) in columns.iter().enumerate() {
-                    let state = -column[k];
-                    let slope = &mut slopes[a * terms + t];
-                    *slope = d_alpha * (state - powers[t] * record.i[k]) + alpha * *slope;
-                }
+            moved[a * n + k] = value;
+        }
+        let (alpha, rate) = decays[k];
+        for a in 0..tau_terms {
+            let d_alpha = rate * powers[a];
+            for (t, column) in columns.iter().enumerate() {
+                let state = -column[k];
+                let slope = &mut slopes[a * terms + t];
+                *slope = d_alpha * (state - powers[t] * record.i[k]) + alpha * *slope;
             }
         }
     }

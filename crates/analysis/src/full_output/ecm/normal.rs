@@ -13,6 +13,7 @@ use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{BlockStructure, matmul as triangular_matmul};
 use faer::{Accum, MatRef, Par};
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 
 use super::Record;
 
@@ -90,26 +91,29 @@ impl Record<'_> {
         let columns = self.settings.stages * terms;
         let mut values = vec![0.0; n * columns];
         let mut decays = vec![(0.0, 0.0); n * self.settings.stages];
-        let mut states = vec![0.0; columns];
-        for k in 0..n {
-            if self.starts.binary_search(&k).is_ok() {
-                states.fill(0.0);
-            }
-            for stage in 0..self.settings.stages {
-                let log_tau: f64 = (0..tau_terms)
-                    .map(|t| s[stage * tau_terms + t] * self.power(k, t))
-                    .sum();
-                let tau = log_tau.exp();
-                let alpha = (-self.ts / tau).exp();
-                decays[stage * n + k] = (alpha, alpha * self.ts / tau);
-                for t in 0..terms {
-                    let column = stage * terms + t;
-                    let state = &mut states[column];
-                    values[column * n + k] = -*state;
-                    *state = alpha * *state + self.power(k, t) * (1.0 - alpha) * self.i[k];
+        // Each stage's recursion is its own: side by side (the cores a lone fit leaves idle).
+        values
+            .par_chunks_mut(terms * n)
+            .zip(decays.par_chunks_mut(n))
+            .enumerate()
+            .for_each(|(stage, (values, decays))| {
+                let mut states = vec![0.0; terms];
+                for k in 0..n {
+                    if self.starts.binary_search(&k).is_ok() {
+                        states.fill(0.0);
+                    }
+                    let log_tau: f64 = (0..tau_terms)
+                        .map(|t| s[stage * tau_terms + t] * self.power(k, t))
+                        .sum();
+                    let tau = log_tau.exp();
+                    let alpha = (-self.ts / tau).exp();
+                    decays[k] = (alpha, alpha * self.ts / tau);
+                    for (t, state) in states.iter_mut().enumerate() {
+                        values[t * n + k] = -*state;
+                        *state = alpha * *state + self.power(k, t) * (1.0 - alpha) * self.i[k];
+                    }
                 }
-            }
-        }
+            });
         StageColumns {
             values,
             columns,
