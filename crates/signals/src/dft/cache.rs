@@ -78,7 +78,6 @@ mod tests {
         assert_eq!(made.get(), 4, "1 and 3 were kept");
         assert_eq!(get(2), 20);
         assert_eq!(made.get(), 5, "2 was dropped");
-        drop(get);
         assert_eq!(cache.len(), 3);
     }
 }
