@@ -141,12 +141,9 @@ pub(crate) fn delay_of(
     };
     let grid: [f64; 7] = std::array::from_fn(|k| (k as f64 - 3.0) * MAX_DELAY_SAMPLES / 3.0 * ts);
     let values = side_by_side(&evidence, grid)?;
-    let best = (0..grid.len())
-        .max_by(|a, b| values[*a].total_cmp(&values[*b]))
-        .expect("seven points");
     let known: Vec<(f64, f64)> = grid.into_iter().zip(values).collect();
     let step = MAX_DELAY_SAMPLES / 3.0 * ts;
-    let (tau, curvature) = maximum(&evidence, (grid[best], step), &known, ts)?;
+    let (tau, curvature) = maximum(&evidence, step, &known, ts)?;
     Ok(Delay {
         delay_s: tau,
         std_s: Some(match curvature < 0.0 {
@@ -197,15 +194,19 @@ fn side_by_side<const N: usize>(
     Ok(out)
 }
 
-/// The maximum of `evidence` within `step` of the grid's best point `centre` and its
-/// curvature there: Brent's method, then a parabola (module docs). `known` are the grid's
-/// points and values.
+/// The maximum of `evidence` within `step` of the best of the grid's points and values
+/// `known`, and its curvature there: Brent's method, then a parabola (module docs).
 fn maximum(
     evidence: &(dyn Fn(f64) -> Result<f64, PipelineError> + Sync),
-    (centre, step): (f64, f64),
+    step: f64,
     known: &[(f64, f64)],
     ts: f64,
 ) -> Result<(f64, f64), PipelineError> {
+    let (centre, _) = known
+        .iter()
+        .copied()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .expect("the grid's points");
     let (tau, best) = brent_maximum(evidence, (centre - step, centre + step), known, 0.01 * ts)?;
     // The std from the curvature at a twentieth of a sample about the maximum (the
     // evidence is sharply peaked: a parabola over a whole sample does not hold).
