@@ -60,10 +60,10 @@ impl RealDft {
 
     /// A plan of length `len` from a process-wide cache (planning a length costs about a
     /// millisecond for 40 000 points; the cache makes repeated fits of one length free of it).
+    /// The cache keeps the plans of the 32 lengths most recently used.
     ///
     /// # Panics
     /// If `len == 0`.
-    /// The cache keeps the plans of the 32 lengths most recently used.
     pub fn cached(len: usize) -> Self {
         static CACHE: Mutex<Recent<usize, RealDft>> = Mutex::new(Recent::new(cache::CAPACITY));
         let mut cache = CACHE

@@ -66,7 +66,6 @@ pub fn ecm_baseline_on_records(
         .collect();
     // The quadratic first; a lower degree when no circuit of it is one (a polynomial over a
     // wide range of the state of charge that turns a resistance negative near an end).
-    let mut first_error = None;
     let mut refused = Vec::new();
     for degree in (0..=ECM_DEGREE).rev() {
         match fit_ecm_by_bic_on_records(
@@ -93,11 +92,11 @@ pub fn ecm_baseline_on_records(
                     degree,
                     reason: error.to_string(),
                 });
-                first_error.get_or_insert(error);
             }
         }
     }
-    let cause = first_error.map_or_else(String::new, |e| e.to_string());
+    // Every degree failed: the first refusal is the quadratic's.
+    let cause = refused.first().map_or("", |r| &r.reason[..]);
     warnings.push(Warning::new(
         WarningCode::CircuitNotFitted,
         format!("no equivalent circuit could be fitted with its parameters quadratic, linear or constant in the scheduling variable (the quadratic's: {cause}); the run goes on without the circuit baseline"),

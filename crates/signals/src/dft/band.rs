@@ -224,11 +224,11 @@ impl BandDft {
     }
 
     /// A plan from a process-wide cache (planning a long record's chirp costs a few
-    /// transforms).
+    /// transforms). The cache keeps the plans of the 32 lengths and bands most recently
+    /// used.
     ///
     /// # Panics
     /// As [`BandDft::new`].
-    /// The cache keeps the plans of the 32 lengths and bands most recently used.
     pub fn cached(n: usize, bins: RangeInclusive<isize>) -> Self {
         type Cache = Mutex<Recent<(usize, isize, isize), BandDft>>;
         static CACHE: Cache = Mutex::new(Recent::new(super::cache::CAPACITY));
@@ -285,11 +285,7 @@ impl BandDft {
         assert_eq!(x.len(), self.n, "BandDft::forward: input length");
         match &self.route {
             Route::Whole(plan) => self.on_bins(&plan.forward(x)),
-            Route::Chirp(_) => {
-                let pairs = x.iter().map(|v| (*v, 0.0));
-                let [a, _] = self.forward_pair_with(pairs, &mut self.workspace());
-                a
-            }
+            Route::Chirp(_) => self.forward_with(x.iter().copied(), &mut self.workspace()),
         }
     }
 

@@ -26,8 +26,9 @@ fn signal(n: usize, seed: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Both routes, one signal (`forward`, `forward_with`) and two at once, against the naive DFT: prime, odd and even
-/// lengths, ranges through bin 0, negative bins and bins beyond Nyquist and `N`.
+/// Both routes, one signal (`forward`, `forward_with`) and two at once, against the naive
+/// DFT: prime, odd and even lengths, ranges through bin 0, negative bins and bins beyond
+/// Nyquist and `N`.
 #[test]
 fn the_range_dft_is_the_naive_dft() {
     let cases: [(usize, RangeInclusive<isize>, bool); 6] = [
