@@ -3,19 +3,15 @@
 
 use crate::error::Result;
 use crate::evidence_line::GroupLine;
-use crate::problem::{Problem, Unknown, largest_log_ratio};
+use crate::problem::{Problem, Unknown};
 use crate::settings::{Hyper, Settings};
 use crate::solve::{Normal, golden_min};
+
+mod mackay;
 
 /// Relative weight of the smooth term's prior: in column-normalised coordinates its
 /// precision is this fraction of one column's data information (scaled by the SE decay).
 const SMOOTH_PRIOR_RELATIVE: f64 = 1e-6;
-
-/// Largest number of MacKay fixed-point steps from a warm start.
-const MACKAY_ITERATIONS: usize = 40;
-/// The fixed point stops when no group's precision moves by more than this (natural log;
-/// 1e-4 decades).
-const MACKAY_TOLERANCE: f64 = 2.3e-4;
 
 /// What the evidence search returns for one weight set.
 pub(crate) struct Tuned {
@@ -138,43 +134,6 @@ impl Settings {
             }
         }
         (energy, gamma)
-    }
-
-    /// MacKay's fixed point of the evidence over the groups' prior precisions, from a warm
-    /// start (the previous IWLS pass): with `r_e = lambda_g / u_e` on the deviations of
-    /// group `g`, the stationarity of the log evidence (noise precision profiled) is
-    /// `lambda_g = gamma_g / (omega E_g)`, `E_g = sum_e x_e^2 / u_e`,
-    /// `gamma_g = sum_e (1 - r_e Sigma_ee)` with `Sigma = (G0 + diag r)^-1`. All groups move
-    /// at once (one Cholesky and one inverse per step, instead of a coordinate search of
-    /// about 60 solves per group), each by at most a decade; `None` when it does not settle
-    /// (then the search runs).
-    fn mackay_prior(&self, problem: &Problem, normal: &Normal, start: &[f64]) -> Option<Vec<f64>> {
-        let groups = self.groups();
-        let mut lambda = start.to_vec();
-        for _ in 0..MACKAY_ITERATIONS {
-            let r = self.relative_precision(problem, normal, &lambda);
-            let solution = normal.solve(&r).ok()?;
-            let omega = normal.profiled_omega(&solution, &r);
-            let sigma = normal.covariance(&solution, 1.0);
-            let (energy, gamma) = self.group_statistics(problem, &solution.x, &lambda, &sigma);
-            // Damped: at most one decade per step (a far start otherwise overshoots into
-            // a prior so weak that the normal matrix is singular).
-            let next: Vec<f64> = (0..groups)
-                .map(|g| {
-                    let target = gamma[g] / (omega * energy[g]);
-                    target.clamp(0.1 * lambda[g], 10.0 * lambda[g])
-                })
-                .collect();
-            if next.iter().any(|l| !(*l > 0.0 && l.is_finite())) {
-                return None;
-            }
-            let moved = largest_log_ratio(&next, &lambda);
-            lambda = next;
-            if moved < MACKAY_TOLERANCE {
-                return Some(lambda);
-            }
-        }
-        None
     }
 
     /// The evidence search over `log10 lambda` of each group of varying coefficients: a
