@@ -126,6 +126,17 @@ pub enum AnalysisError {
     },
 }
 
+impl AnalysisError {
+    /// Why, without the name of the fit: a [`AnalysisError::FitFailed`]'s `reason` alone
+    /// (a report that names the fit already says which), any other error's whole message.
+    pub fn reason(&self) -> String {
+        match self {
+            Self::FitFailed { reason, .. } => reason.clone(),
+            other => other.to_string(),
+        }
+    }
+}
+
 /// Result alias of this crate.
 pub type Result<T> = std::result::Result<T, AnalysisError>;
 

@@ -191,8 +191,7 @@ impl EcmTable {
                     let count = r
                         .stages
                         .map_or("every stage count".to_string(), |n| format!("{n} stages"));
-                    let reason = r.reason.trim_start_matches("equivalent circuit: ");
-                    format!("{count}, {} ({reason})", degree(r.degree))
+                    format!("{count}, {} ({})", degree(r.degree), r.reason)
                 })
                 .collect();
             s.push_str(&format!(" Refused: {}.", refused.join("; ")));

@@ -90,7 +90,7 @@ pub fn ecm_baseline_on_records(
                 refused.push(RefusedCircuit {
                     stages: None,
                     degree,
-                    reason: error.to_string(),
+                    reason: error.reason(),
                 });
             }
         }

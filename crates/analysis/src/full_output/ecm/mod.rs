@@ -379,7 +379,7 @@ pub struct EcmChoice {
     /// `(stages, BIC)` of each circuit fitted.
     pub criteria: Vec<(usize, f64)>,
     /// `(stages, reason)` of each stage count whose fit failed or was refused (a negative
-    /// resistance in the range, a singular or non-finite solution).
+    /// resistance in the range, a singular or non-finite solution; [`AnalysisError::reason`]).
     pub refused: Vec<(usize, String)>,
 }
 
@@ -429,7 +429,7 @@ pub fn fit_ecm_by_bic_on_records(
                 }
             }
             Err(error) => {
-                refused.push((k + 1, error.to_string()));
+                refused.push((k + 1, error.reason()));
                 first_error.get_or_insert(error);
             }
         }
