@@ -8,7 +8,9 @@
 //! estimate (its mean over the quarter) is compared with the run's estimate's mean over the
 //! same quarter; `local_fit_disagrees` is raised when some quarter differs by more than
 //! [`LOCAL_SHARE`] of the coefficient's scale (the largest `|a_n(t)|` of the run's estimate
-//! or of the quarters') and by more than [`LOCAL_STD`] of the quarter's posterior std. The
+//! or of the quarters') and by more than [`LOCAL_STD`] of the quarter's posterior std. A
+//! quarter whose errors-in-variables passes did not settle (a cycle between two estimates,
+//! or the cap of passes) tells no story of its own and is left out of the comparison. The
 //! check is skipped when a quarter is shorter than `1 / f_min` or the record longer than
 //! [`MAX_CHECKED_SAMPLES`] (its cost is about one more fit of the whole record).
 
@@ -46,6 +48,13 @@ fn mean_over(
     (!points.is_empty()).then(|| points.iter().sum::<f64>() / points.len() as f64)
 }
 
+/// False when `local`'s errors-in-variables passes ran and did not converge: the quarter's
+/// estimate is then one state of a cycle or of a creep, no fit of its own to compare.
+fn settled(local: &LtvEstimate) -> bool {
+    let d = &local.diagnostics;
+    !(d.method.errors_in_variables() && d.gtls_passes > 0 && !d.gtls_converged)
+}
+
 /// `local_fit_disagrees` for each coefficient some quarter's own fit contradicts (module
 /// docs); nothing when the check does not apply or a quarter cannot be fitted.
 pub fn local_warnings(
@@ -68,7 +77,7 @@ pub fn local_warnings(
             continue;
         }
         let mut rows = Vec::new();
-        for (range, local) in &locals {
+        for (range, local) in locals.iter().filter(|(_, local)| settled(local)) {
             let centre = (range.end - range.start) as f64 * 0.5 * ts;
             let (Some(global), Some(own), Ok(std)) = (
                 mean_over(estimate, c, range.clone(), 0),

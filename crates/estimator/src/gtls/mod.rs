@@ -27,7 +27,8 @@
 //! `mu_max` the largest eigenvalue of `L^-1 G L^-T` (`M = L L'`, Jacobi-scaled), and the
 //! solve `(Re(A' W A) + S^-1 - lambda G_AA) x = Re(A' W r) + lambda G_A,fix` (`r = -phi_fix`).
 //! The passes stop when no coefficient trajectory `a_n(t)` moves by more than
-//! [`TOLERANCE`] of its largest magnitude.
+//! [`TOLERANCE`] of its largest magnitude, and, not converged, at a 2-cycle
+//! ([`CYCLE_SHARE`]) or after [`MAX_PASSES`].
 
 use faer::{Mat, Par};
 use num_complex::Complex64;
@@ -43,6 +44,7 @@ use crate::settings::{BinWeighting, Settings};
 use crate::solve::{BLOCK_BINS, Normal, scaled_condition, solve_spd, spd_inverse};
 use crate::spectra::Spectra;
 
+mod cycle;
 #[cfg(test)]
 mod fixture;
 mod gram;
@@ -50,7 +52,10 @@ mod prior;
 mod sandwich;
 mod symbols;
 
+pub use cycle::CYCLE_SHARE;
 pub(crate) use sandwich::BinVariance;
+
+use cycle::is_cycling;
 
 use symbols::{ColumnSymbol, Quadrature, column_symbols, symbol_terms};
 
@@ -329,6 +334,20 @@ impl<'a> Gtls<'a> {
         ))
     }
 
+    /// The first pass: it keeps the least-squares weights, so that a noiseless record, where
+    /// `lambda ~ 0`, keeps its least-squares estimate; `None` when its noise level exceeds
+    /// `lambda_bound`.
+    fn first_pass(
+        &self,
+        weighting: &Weighting,
+        x: &[f64],
+        lambda_bound: Option<f64>,
+    ) -> Result<Option<(Vec<f64>, Solved)>> {
+        let gram = self.gram(&augmented(x), &weighting.weights);
+        let solution = self.solve(weighting, &gram)?;
+        Ok((!lambda_bound.is_some_and(|bound| solution.1.lambda > bound)).then_some(solution))
+    }
+
     /// Run the passes from the least-squares estimate `x0` with absolute weights `w0`;
     /// `None` when the first pass's noise level exceeds `lambda_bound` (the noise check:
     /// the residual is not sensor noise, so no pass is worth running).
@@ -343,18 +362,16 @@ impl<'a> Gtls<'a> {
         let mut weighting = self.weighting(w0.to_vec(), lambda_abs.to_vec())?;
         let mut x = x0.to_vec();
         let mut trajectories = self.trajectories(&x);
+        // The trajectories two passes back: a 2-cycle returns near them.
+        let mut two_back: Option<Vec<Vec<f64>>> = None;
         let (mut passes, mut converged, mut last_change) = (0, false, f64::NAN);
         let mut solved = None;
         for pass in 0..MAX_PASSES {
             let solution = if pass == 0 {
-                // The first pass keeps the least-squares weights, so that a noiseless
-                // record, where lambda ~ 0, keeps its least-squares estimate.
-                let gram = self.gram(&augmented(&x), &weighting.weights);
-                let solution = self.solve(&weighting, &gram)?;
-                if lambda_bound.is_some_and(|bound| solution.1.lambda > bound) {
-                    return Ok(None);
+                match self.first_pass(&weighting, &x, lambda_bound)? {
+                    Some(solution) => solution,
+                    None => return Ok(None),
                 }
-                solution
             } else {
                 let Some(weights) = self.reweighted(&x, &weighting)? else {
                     break;
@@ -373,11 +390,17 @@ impl<'a> Gtls<'a> {
             passes += 1;
             let next_trajectories = self.trajectories(&solution.0);
             last_change = largest_change(&trajectories, &next_trajectories);
-            trajectories = next_trajectories;
+            let cycling = two_back
+                .as_ref()
+                .is_some_and(|older| is_cycling(older, &next_trajectories, last_change));
+            two_back = Some(std::mem::replace(&mut trajectories, next_trajectories));
             x = solution.0;
             solved = Some(solution.1);
             if last_change < TOLERANCE {
                 converged = true;
+                break;
+            }
+            if cycling {
                 break;
             }
         }
