@@ -83,6 +83,12 @@ fn moved_within_the_noise(estimate: &LtvEstimate) -> bool {
         })
 }
 
+/// True when the errors-in-variables passes ran and stopped without converging (a 2-cycle
+/// or the cap of passes): `gtls_not_converged`, and a quarter the local check leaves out.
+pub(crate) fn gtls_unsettled(d: &Diagnostics) -> bool {
+    d.method.errors_in_variables() && d.gtls_passes > 0 && !d.gtls_converged
+}
+
 /// `iwls_not_converged` (when IWLS passes were asked for, and the last one moved some
 /// coefficient by more than [`IWLS_STEP_IN_STD`] of its std; `residual_failing`: the
 /// residual tests fail, so more passes cannot help), `gtls_not_converged`.
@@ -105,7 +111,7 @@ pub(crate) fn pass_warnings(
                 d.iwls_iterations, d.last_relative_change),
         ));
     }
-    if d.method.errors_in_variables() && d.gtls_passes > 0 && !d.gtls_converged {
+    if gtls_unsettled(d) {
         out.push(Warning::new(
             WarningCode::GtlsNotConverged,
             format!("the errors-in-variables passes stopped after {} with the coefficients still moving by {:.2e} (relative)",

@@ -17,6 +17,7 @@
 use ltvid_estimator::{Coefficient, Feedback, LtvEstimate};
 
 use crate::pipeline::baselines::frozen_config;
+use crate::pipeline::checks::fit::gtls_unsettled;
 use crate::pipeline::config::ExperimentConfig;
 use crate::pipeline::model::estimator::estimator;
 use crate::pipeline::warning::{Warning, WarningCode};
@@ -48,13 +49,6 @@ fn mean_over(
     (!points.is_empty()).then(|| points.iter().sum::<f64>() / points.len() as f64)
 }
 
-/// False when `local`'s errors-in-variables passes ran and did not converge: the quarter's
-/// estimate is then one state of a cycle or of a creep, no fit of its own to compare.
-fn settled(local: &LtvEstimate) -> bool {
-    let d = &local.diagnostics;
-    !(d.method.errors_in_variables() && d.gtls_passes > 0 && !d.gtls_converged)
-}
-
 /// `local_fit_disagrees` for each coefficient some quarter's own fit contradicts (module
 /// docs); nothing when the check does not apply or a quarter cannot be fitted.
 pub fn local_warnings(
@@ -77,7 +71,12 @@ pub fn local_warnings(
             continue;
         }
         let mut rows = Vec::new();
-        for (range, local) in locals.iter().filter(|(_, local)| settled(local)) {
+        // A quarter whose errors-in-variables passes did not converge is one state of a
+        // cycle or of a creep, no fit of its own to compare.
+        let settled = locals
+            .iter()
+            .filter(|(_, local)| !gtls_unsettled(&local.diagnostics));
+        for (range, local) in settled {
             let centre = (range.end - range.start) as f64 * 0.5 * ts;
             let (Some(global), Some(own), Ok(std)) = (
                 mean_over(estimate, c, range.clone(), 0),
