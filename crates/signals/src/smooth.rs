@@ -72,19 +72,31 @@ fn basis(n: usize, ts: f64, functions: usize) -> (DMatrix<f64>, Vec<f64>) {
             c => (c - 1) as f64 / (2.0 * extended),
         })
         .collect();
-    let matrix = DMatrix::from_fn(n, functions + 2, |row, col| {
-        let t = row as f64 * ts;
-        match col {
-            0 => 1.0,
-            1 => t / duration - 0.5,
-            c => {
-                let m = (c - 1) as f64;
-                (std::f64::consts::PI * m * (t + 0.5 * duration) / extended).sin()
-            }
+    // sin(m theta) by the recurrence sin(m theta) = 2 cos(theta) sin((m - 1) theta) -
+    // sin((m - 2) theta), a column from the two before (theta in [pi/4, 3pi/4), where its
+    // rounding grows as m eps; `tests::the_recurrence_is_the_sine`).
+    let mut matrix = DMatrix::zeros(n, functions + 2);
+    let theta = |row: usize| std::f64::consts::PI * (row as f64 * ts + 0.5 * duration) / extended;
+    let twice_cos: Vec<f64> = (0..n).map(|row| 2.0 * theta(row).cos()).collect();
+    for row in 0..n {
+        matrix[(row, 0)] = 1.0;
+        matrix[(row, 1)] = row as f64 * ts / duration - 0.5;
+    }
+    for col in 2..functions + 2 {
+        for row in 0..n {
+            matrix[(row, col)] = match col {
+                2 => theta(row).sin(),
+                3 => twice_cos[row] * matrix[(row, 2)],
+                _ => twice_cos[row] * matrix[(row, col - 1)] - matrix[(row, col - 2)],
+            };
         }
-    });
+    }
     (matrix, frequencies)
 }
+
+/// The effective number of functions below which the fixed point stops on the boundary of
+/// no slow part ([`fit_at`]).
+const GAMMA_FLOOR: f64 = 1e-6;
 
 /// The evidence-optimal fit at one length scale: `(log evidence, weights, sigma^2)`.
 fn fit_at(
@@ -115,10 +127,15 @@ fn fit_at(
         let fitted_energy = energy - 2.0 * mean.dot(projection) + (gram * &mean).dot(&mean);
         let misfit = fitted_energy.max(energy * 1e-30);
         let penalty: f64 = (0..p).map(|i| prior[i] * mean[i] * mean[i]).sum();
-        let gamma = (0..p)
-            .filter(|&i| prior[i] > 0.0)
-            .map(|i| 1.0 - alpha * prior[i] * inverse[(i, i)])
-            .sum::<f64>();
+        // The functions' effective number, sum over them of 1 - alpha d_i (P^-1)_ii, which
+        // is beta (G P^-1)_ii (as P = beta G + alpha D): read so, it has no cancellation
+        // against 1 where the prior holds every function (gamma near 0, where the other
+        // form reads rounding and sends alpha's update anywhere).
+        let gamma = beta
+            * (0..p)
+                .filter(|&i| prior[i] > 0.0)
+                .map(|i| gram.row(i).dot(&inverse.column(i).transpose()))
+                .sum::<f64>();
         let log_det: f64 = cholesky.l().diagonal().iter().map(|v| 2.0 * v.ln()).sum();
         let log_prior: f64 = prior
             .iter()
@@ -131,8 +148,12 @@ fn fit_at(
             - 0.5 * log_det;
         let next_alpha = (gamma / penalty.max(f64::MIN_POSITIVE)).max(f64::MIN_POSITIVE);
         let next_beta = ((n as f64 - gamma - 2.0).max(1.0)) / misfit;
-        let settled =
-            ((next_alpha / alpha).ln().abs() < 1e-9) && ((next_beta / beta).ln().abs() < 1e-9);
+        // Settled, or on the boundary alpha -> infinity: the data resolves less than
+        // GAMMA_FLOOR of a function (a signal with no slow part), where alpha grows by a
+        // constant factor a step, the trend shrinks as 1 / alpha and the evidence is within
+        // gamma / 2 of its limit.
+        let settled = gamma < GAMMA_FLOOR
+            || ((next_alpha / alpha).ln().abs() < 1e-9) && ((next_beta / beta).ln().abs() < 1e-9);
         result = Some((evidence, mean, 1.0 / beta));
         alpha = next_alpha;
         beta = next_beta;
@@ -186,8 +207,9 @@ pub fn smooth_trend(x: &[f64], ts: f64, cutoff_hz: f64) -> Result<SmoothTrend> {
     }
     let (phi, frequencies) = basis(n, ts, functions);
     let xv = DVector::from_column_slice(x);
-    let gram = phi.tr_mul(&phi);
-    let projection = phi.tr_mul(&xv);
+    let phi_t = phi.transpose();
+    let gram = &phi_t * &phi;
+    let projection = &phi_t * &xv;
     let energy = xv.norm_squared();
     let shortest = 1.0 / (2.0 * std::f64::consts::PI * cutoff_hz);
     let mut criterion = Vec::with_capacity(LENGTH_SCALE_GRID.len());
@@ -234,4 +256,58 @@ pub fn smooth_trend(x: &[f64], ts: f64, cutoff_hz: f64) -> Result<SmoothTrend> {
         criterion,
         residual_std: variance.sqrt(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{basis, smooth_trend};
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+
+    /// White noise has no slow part: at every length scale the fixed point reaches the
+    /// boundary of none (the same evidence), and the trend is the line's. Before the
+    /// effective number of functions was read without cancellation, the update of `alpha`
+    /// went anywhere from rounding: the evidences here spread over 174 nats (2800 on US06's
+    /// small signal) and the trend took the noise's slow share.
+    #[test]
+    fn white_noise_has_no_slow_part_at_any_length_scale() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let normal = Normal::new(0.0, 0.01).unwrap();
+        let x: Vec<f64> = (0..20_000).map(|_| normal.sample(&mut rng)).collect();
+        let slow = smooth_trend(&x, 0.1, 0.004).unwrap();
+        let evidences: Vec<f64> = slow.criterion.iter().map(|c| c.1).collect();
+        let spread = evidences.iter().fold(f64::NEG_INFINITY, |a, b| a.max(*b))
+            - evidences.iter().fold(f64::INFINITY, |a, b| a.min(*b));
+        let trend_rms =
+            (slow.trend.iter().map(|v| v * v).sum::<f64>() / slow.trend.len() as f64).sqrt();
+        println!("evidences {evidences:?}, trend RMS {trend_rms:e}");
+        assert_eq!(evidences.len(), 9);
+        assert!(spread < 1.0, "{spread}");
+        // Within a nat (noise has some power at the cut-off, which the shortest length
+        // scales take: measured 0.05 nats); the trend the line's fit to noise, of RMS about
+        // 0.01 sqrt(2 / N) = 1e-4.
+        assert!(trend_rms < 3e-4, "{trend_rms}");
+    }
+
+    /// The basis by its recurrence against `sin` itself, at the most functions allowed.
+    #[test]
+    fn the_recurrence_is_the_sine() {
+        let (n, ts) = (3000, 0.1);
+        let (matrix, _) = basis(n, ts, super::MAX_SMOOTH_FUNCTIONS);
+        let duration = n as f64 * ts;
+        let mut worst: f64 = 0.0;
+        for row in 0..n {
+            let t = row as f64 * ts;
+            assert_eq!(matrix[(row, 0)], 1.0);
+            assert!((matrix[(row, 1)] - (t / duration - 0.5)).abs() < 1e-15);
+            for m in 1..=super::MAX_SMOOTH_FUNCTIONS {
+                let exact = (std::f64::consts::PI * m as f64 * (t + 0.5 * duration)
+                    / (2.0 * duration))
+                    .sin();
+                worst = worst.max((matrix[(row, m + 1)] - exact).abs());
+            }
+        }
+        println!("worst error {worst:e}");
+        assert!(worst < 1e-12, "{worst}");
+    }
 }
