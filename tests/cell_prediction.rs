@@ -30,6 +30,17 @@ fn us06_predicts_hwfets_voltage_beside_the_equivalent_circuit() {
     let text = std::fs::read_to_string(configs.join("cell_identify.toml")).unwrap();
     let config = ExperimentConfig::from_toml(&text, "cell_identify.toml", &configs).unwrap();
     let run = run_experiment(&config, &mut |_| {}).unwrap();
+    // The local check left out US06's last quarter, whose own errors-in-variables passes
+    // fall into a 2-cycle (docs/method.md "Passes"), and the report says so.
+    let last_quarter = (3 * (run.u.len() / 4)) as f64 * run.ts;
+    assert_eq!(run.local_check_left_out_s, [last_quarter]);
+    let report = ltvid::pipeline::outputs::report::report(&run, &[]);
+    assert!(
+        report.contains(&format!(
+            "the quarter(s) from t = {last_quarter:.1} s left out"
+        )),
+        "{report}"
+    );
     let model = run.lpv_model.clone().unwrap();
     assert!(model.static_map.is_some() && model.ecm.is_some());
     let delay = model.delay_s.unwrap() / run.ts;

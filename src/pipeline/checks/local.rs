@@ -10,7 +10,8 @@
 //! [`LOCAL_SHARE`] of the coefficient's scale (the largest `|a_n(t)|` of the run's estimate
 //! or of the quarters') and by more than [`LOCAL_STD`] of the quarter's posterior std. A
 //! quarter whose errors-in-variables passes did not settle (a cycle between two estimates,
-//! or the cap of passes) tells no story of its own and is left out of the comparison. The
+//! or the cap of passes) tells no story of its own and is left out of the comparison (the
+//! run's `local_check_left_out_s`, in summary.json and report.md). The
 //! check is skipped when a quarter is shorter than `1 / f_min` or the record longer than
 //! [`MAX_CHECKED_SAMPLES`] (its cost is about one more fit of the whole record).
 
@@ -50,21 +51,36 @@ fn mean_over(
 }
 
 /// `local_fit_disagrees` for each coefficient some quarter's own fit contradicts (module
-/// docs); nothing when the check does not apply or a quarter cannot be fitted.
+/// docs), and the start (s) of each quarter left out of the comparison; nothing when the
+/// check does not apply or a quarter cannot be fitted.
 pub fn local_warnings(
     config: &ExperimentConfig,
     estimate: &LtvEstimate,
     (u, y, ts): (&[f64], &[f64], f64),
     feedback: &Feedback,
-) -> Vec<Warning> {
+) -> (Vec<Warning>, Vec<f64>) {
     let n = u.len();
     let quarter = n / QUARTERS;
     if n > MAX_CHECKED_SAMPLES || (quarter as f64 * ts) * config.estimator.band_hz[0] < 1.0 {
-        return Vec::new();
+        return (Vec::new(), Vec::new());
     }
     let Some(locals) = quarter_fits(config, estimate, (u, y, ts), feedback) else {
-        return Vec::new();
+        return (Vec::new(), Vec::new());
     };
+    let left_out: Vec<f64> = locals
+        .iter()
+        .filter(|(_, local)| gtls_unsettled(&local.diagnostics))
+        .map(|(range, _)| range.start as f64 * ts)
+        .collect();
+    (comparisons(estimate, &locals, ts), left_out)
+}
+
+/// The warnings of the settled quarters' comparisons (module docs).
+fn comparisons(
+    estimate: &LtvEstimate,
+    locals: &[(std::ops::Range<usize>, LtvEstimate)],
+    ts: f64,
+) -> Vec<Warning> {
     let mut out = Vec::new();
     for c in estimate.coefficients() {
         if c == estimate.fixed() {

@@ -216,23 +216,20 @@ pub struct ResultView<'a> {
 
 /// The checks of the estimate against what it cannot be (`physics`: a sign `[model]
 /// expect` rules out, an impedance that is not passive) and against the record's quarters
-/// fitted alone (`local`); `grid` the output grid's samples, `impedance` the frozen
-/// impedance's points (empty without `[analysis] impedance`).
+/// fitted alone (`local`, with the start of each quarter it left out); `grid` the output
+/// grid's samples, `impedance` the frozen impedance's points (empty without `[analysis]
+/// impedance`).
 pub fn on_estimate(
     (config, estimate, feedback): (&ExperimentConfig, &LtvEstimate, &ltvid_estimator::Feedback),
     (u, y, ts): (&[f64], &[f64], f64),
     (grid, impedance): (&[usize], &[ltvid_analysis::FrozenValue]),
-) -> Vec<Warning> {
+) -> (Vec<Warning>, Vec<f64>) {
     let times: Vec<f64> = grid.iter().map(|i| *i as f64 * ts).collect();
     let mut out = physics::sign_warnings(config, estimate, &times);
     out.extend(physics::passivity_warning(impedance));
-    out.extend(local::local_warnings(
-        config,
-        estimate,
-        (u, y, ts),
-        feedback,
-    ));
-    out
+    let (local, left_out) = local::local_warnings(config, estimate, (u, y, ts), feedback);
+    out.extend(local);
+    (out, left_out)
 }
 
 /// Warnings on the result.

@@ -92,6 +92,12 @@ fn optional_sections(run: &RunOutput, root: &mut serde_json::Map<String, serde_j
             root.insert(key.into(), residual_tests_json(tests));
         }
     }
+    if !run.local_check_left_out_s.is_empty() {
+        root.insert(
+            "local_check_left_out_s".into(),
+            serde_json::json!(run.local_check_left_out_s),
+        );
+    }
     if let Some(delay) = delay_json(run) {
         root.insert("delay".into(), delay);
     }

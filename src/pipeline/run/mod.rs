@@ -130,11 +130,12 @@ fn analyse_stage(
         .map_err(|e| with_cause(e, warnings))?;
     let residual_tests =
         residual_tests.or_else(|| ltvid_analysis::residual_tests(estimate, u_used).ok());
-    warnings.extend(warnings::on_estimate(
+    let (on_estimate, local_left_out_s) = warnings::on_estimate(
         (config, estimate, &noise_path.feedback),
         (u_used, y_used, ts),
         (&analysed.grid, &frozen.values),
-    ));
+    );
+    warnings.extend(on_estimate);
     warnings.extend(warnings::on_result(&ResultView {
         config,
         estimate,
@@ -159,6 +160,7 @@ fn analyse_stage(
         frozen,
         residual_tests,
         intersample,
+        local_left_out_s,
     })
 }
 

@@ -106,6 +106,9 @@ pub struct RunOutput {
     pub residual_tests: Option<ltvid_analysis::ResidualTests>,
     /// The residual tests on the validation record (simulations).
     pub validation_residual_tests: Option<ltvid_analysis::ResidualTests>,
+    /// The start (s) of each quarter the local check left out: its own fit's
+    /// errors-in-variables passes did not converge (`crate::pipeline::checks::local`).
+    pub local_check_left_out_s: Vec<f64>,
     /// The frozen response at 7 times and 30 frequencies (`[analysis] impedance`).
     pub impedance: Vec<ltvid_analysis::FrozenValue>,
     /// Per point of `impedance`: the model misfit's std per real component, from the
@@ -154,6 +157,7 @@ pub(crate) struct Results {
     pub(crate) frozen: crate::pipeline::analyse::impedance::FrozenResponses,
     pub(crate) residual_tests: Option<ltvid_analysis::ResidualTests>,
     pub(crate) intersample: Option<crate::pipeline::checks::intersample::IntersampleReading>,
+    pub(crate) local_left_out_s: Vec<f64>,
 }
 
 /// What the stages made, for [`assemble`].
@@ -204,6 +208,7 @@ pub(super) fn assemble(config: &ExperimentConfig, loaded: Loaded, made: Made) ->
         frozen,
         residual_tests,
         intersample,
+        local_left_out_s,
     } = results;
     RunOutput {
         name: config.name.clone(),
@@ -245,6 +250,7 @@ pub(super) fn assemble(config: &ExperimentConfig, loaded: Loaded, made: Made) ->
         structure_search: search,
         residual_tests,
         validation_residual_tests: analysed.validation_residual_tests.clone(),
+        local_check_left_out_s: local_left_out_s,
         impedance: frozen.values,
         impedance_misfit_std: frozen.misfit_std,
         impedance_truth: frozen.truth,
