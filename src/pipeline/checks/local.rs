@@ -67,18 +67,22 @@ pub fn local_warnings(
     let Some(locals) = quarter_fits(config, estimate, (u, y, ts), feedback) else {
         return (Vec::new(), Vec::new());
     };
-    let left_out: Vec<f64> = locals
+    // A quarter whose errors-in-variables passes did not converge is one state of a cycle
+    // or of a creep, no fit of its own to compare.
+    let (unsettled, settled): (Vec<_>, Vec<_>) = locals
         .iter()
-        .filter(|(_, local)| gtls_unsettled(&local.diagnostics))
+        .partition(|(_, local)| gtls_unsettled(&local.diagnostics));
+    let left_out = unsettled
+        .iter()
         .map(|(range, _)| range.start as f64 * ts)
         .collect();
-    (comparisons(estimate, &locals, ts), left_out)
+    (comparisons(estimate, &settled, ts), left_out)
 }
 
 /// The warnings of the settled quarters' comparisons (module docs).
 fn comparisons(
     estimate: &LtvEstimate,
-    locals: &[(std::ops::Range<usize>, LtvEstimate)],
+    settled: &[&(std::ops::Range<usize>, LtvEstimate)],
     ts: f64,
 ) -> Vec<Warning> {
     let mut out = Vec::new();
@@ -87,12 +91,7 @@ fn comparisons(
             continue;
         }
         let mut rows = Vec::new();
-        // A quarter whose errors-in-variables passes did not converge is one state of a
-        // cycle or of a creep, no fit of its own to compare.
-        let settled = locals
-            .iter()
-            .filter(|(_, local)| !gtls_unsettled(&local.diagnostics));
-        for (range, local) in settled {
+        for (range, local) in settled.iter().copied() {
             let centre = (range.end - range.start) as f64 * 0.5 * ts;
             let (Some(global), Some(own), Ok(std)) = (
                 mean_over(estimate, c, range.clone(), 0),

@@ -113,18 +113,6 @@ pub(crate) fn residual_tests(s: &mut String, run: &RunOutput) {
         ltvid_analysis::residual::OUTLIER_PEAK_FACTOR,
         verdict(t.has_outlier())
     );
-    if !run.local_check_left_out_s.is_empty() {
-        let starts: Vec<String> = run
-            .local_check_left_out_s
-            .iter()
-            .map(|t| format!("{t:.1}"))
-            .collect();
-        let _ = writeln!(
-            s,
-            "- local check (the record's quarters fitted alone, `local_fit_disagrees`): the quarter(s) from t = {} s left out, their errors-in-variables passes did not converge (docs/method.md \"Passes\"); the other quarters were compared",
-            starts.join(", ")
-        );
-    }
     if let Some(v) = &run.validation_residual_tests {
         let _ = writeln!(
             s,
@@ -132,4 +120,22 @@ pub(crate) fn residual_tests(s: &mut String, run: &RunOutput) {
             v.input_correlation, v.input_correlation_lag, v.peak_factor
         );
     }
+}
+
+/// The quarters the local check left out (`local_fit_disagrees`), when it left any: a
+/// paragraph of its own, since the check runs with or without the residual tests.
+pub(crate) fn local_check(s: &mut String, run: &RunOutput) {
+    if run.local_check_left_out_s.is_empty() {
+        return;
+    }
+    let starts: Vec<String> = run
+        .local_check_left_out_s
+        .iter()
+        .map(|t| format!("{t:.1}"))
+        .collect();
+    let _ = writeln!(
+        s,
+        "\nLocal check (the record's quarters fitted alone, `local_fit_disagrees`): the quarter(s) from t = {} s left out, their errors-in-variables passes did not converge (docs/method.md \"Passes\"); the other quarters were compared.",
+        starts.join(", ")
+    );
 }

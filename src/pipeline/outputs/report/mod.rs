@@ -4,7 +4,7 @@ pub(crate) mod checks;
 
 use std::fmt::Write as _;
 
-use crate::pipeline::outputs::report::checks::{residual_tests, structure_search};
+use crate::pipeline::outputs::report::checks::{local_check, residual_tests, structure_search};
 use crate::pipeline::run::RunOutput;
 
 /// `value` with `digits` significant digits: fixed notation between 1e-3 and 1e5,
@@ -35,6 +35,7 @@ pub fn report(run: &RunOutput, figures: &[String]) -> String {
     structure_search(&mut s, run);
     fits(&mut s, run);
     residual_tests(&mut s, run);
+    local_check(&mut s, run);
     truth_errors(&mut s, run);
     if let Some(baseline) = &run.baseline {
         s.push_str(&crate::pipeline::baselines::outputs::report_section(
